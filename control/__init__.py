@@ -1,0 +1,1 @@
+"""Controllers, the Drake diagrams that run them (simulation and HIL), safety supervision."""

@@ -1,0 +1,316 @@
+"""Modified (Craig) Denavit-Hartenberg model of the arm, and vectorized forward kinematics.
+
+Link transform (seed eq. 3.3/3.5, plus an optional Hayati tilt ``beta`` for chapter 4)::
+
+    T(i-1 -> i) = RotX(alpha[i-1]) . TransX(a[i-1]) . RotY(beta[i]) . RotZ(theta[i]) . TransZ(d[i])
+    theta[i]    = q[i] + theta_offset[i]
+
+``X_BT = X_B0 . T01 . ... . T56 . X_6T``: ``base`` is the pose of D-H frame 0 in the
+mount (base) frame B, ``tool`` the pose of the tool frame T in frame 6.
+
+Parameter sets
+--------------
+* :func:`nominal` - the project's nominal arm (``../shared/MODEL.md``): a true spherical
+  wrist; axes 4, 5, 6 meet at the wrist point and the tool point lies ``L4`` from it
+  along axis 6, on the ``-z6`` side. The tool frame is ``X_6T = RotX(pi) . TransZ(L4)``,
+  so its ``+z_T`` (the approach direction, out of the gripper) is ``-z6``.
+
+  Why ``-z6``: under Table 3.1's ranges (theta5 in [60, 120] deg) and with the arm
+  hanging below its mount (d1 = -L1), axis 6 points upward or sideways in every
+  in-limit configuration (in 200,000 samples the z-component of z6 never went below
+  -0.49). A gripper on ``+z6`` could then approach only from the side or from below;
+  on ``-z6`` it approaches from the side, tilted down, and straight down (about 11 %
+  of in-limit configurations point within 25 deg of vertical), which a table pick needs.
+* :func:`seed_literal` - Table 3.1 row 6 exactly as printed (``a5 = -L4`` along ``x5``),
+  with the tool frame at frame 6. Axis 6 then misses the wrist point by ``L4``; the arm
+  has no decoupled closed-form IK and is solved numerically.
+* :meth:`DHParameters.perturbed` - any parameter errors added (chapter 4).
+
+Table 3.1's "initial angle" column (0, 90, -90, 180, 90, 0 deg) is read as the arm's
+*home pose*, not as joint offsets: the ranges in the same table are ranges of the same
+``theta`` that enters eq. 3.5's matrices, and every home value lies in (or, for theta3,
+on the open end of) its range. So ``theta_offset`` is zero in the nominal model and
+:data:`HOME_Q` is a named configuration. theta3 = -90 deg is the folded elbow, which the
+seed's range excludes; the project's home uses -95 deg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError, ModelError
+from kejia_arm.system.joint_limits import JointLimits
+
+N_JOINTS = 6
+DEG = math.pi / 180.0
+
+#: Link lengths (m): L1 mount to joint 1, L2 joint 2 to joint 3, L3 joint 3 to the
+#: wrist point, L4 wrist point to the tool point (MODEL.md's suggested defaults).
+L1, L2, L3, L4 = 0.30, 0.25, 0.25, 0.10
+
+#: Table 3.1 ranges; ``True`` marks an open end.
+SEED_LOWER = np.array([-90.0, 0.0, -180.0, 90.0, 60.0, -30.0]) * DEG
+SEED_UPPER = np.array([90.0, 90.0, -90.0, 270.0, 120.0, 30.0]) * DEG
+SEED_LOWER_OPEN = (False, False, False, True, False, False)
+SEED_UPPER_OPEN = (False, False, True, False, False, False)
+
+#: Home pose (Table 3.1's "initial angle" column, theta3 moved off the open end).
+HOME_Q = np.array([0.0, 90.0, -95.0, 180.0, 90.0, 0.0]) * DEG
+
+
+def seed_limits() -> JointLimits:
+    return JointLimits(SEED_LOWER.copy(), SEED_UPPER.copy(), SEED_LOWER_OPEN, SEED_UPPER_OPEN)
+
+
+def _as6(name: str, v: ArrayLike) -> NDArray[np.float64]:
+    a = np.asarray(v, dtype=float).reshape(-1)
+    if a.size != N_JOINTS:
+        raise ModelError(f"D-H parameter '{name}' needs {N_JOINTS} values, got {a.size}")
+    if not np.all(np.isfinite(a)):
+        raise ModelError(f"D-H parameter '{name}' has non-finite values: {a.tolist()}")
+    return a
+
+
+def _as_pose(name: str, X: ArrayLike) -> NDArray[np.float64]:
+    X = np.asarray(X, dtype=float)
+    if X.shape != (4, 4) or not np.all(np.isfinite(X)):
+        raise ModelError(f"'{name}' must be a finite 4x4 homogeneous transform")
+    R = X[:3, :3]
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or abs(np.linalg.det(R) - 1.0) > 1e-9:
+        raise ModelError(f"'{name}' rotation is not orthonormal with det +1")
+    if np.abs(X[3] - [0, 0, 0, 1]).max() > 0:
+        raise ModelError(f"'{name}' bottom row must be [0, 0, 0, 1]")
+    return X
+
+
+def rot_x(a: float) -> NDArray[np.float64]:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
+
+
+def rot_y(b: float) -> NDArray[np.float64]:
+    c, s = math.cos(b), math.sin(b)
+    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
+
+
+def rot_z(t: float) -> NDArray[np.float64]:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def trans(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> NDArray[np.float64]:
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+@dataclass(frozen=True)
+class DHParameters:
+    """A modified-D-H parameter set (angles in rad, lengths in m), index i-1 = joint i."""
+
+    alpha: NDArray[np.float64]  # alpha[i-1]
+    a: NDArray[np.float64]  # a[i-1]
+    d: NDArray[np.float64]  # d[i]
+    theta_offset: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_JOINTS))
+    beta: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_JOINTS))
+    base: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
+    tool: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
+    limits: JointLimits = field(default_factory=seed_limits)
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        for f in ("alpha", "a", "d", "theta_offset", "beta"):
+            object.__setattr__(self, f, _as6(f, getattr(self, f)))
+        object.__setattr__(self, "base", _as_pose("base", self.base))
+        object.__setattr__(self, "tool", _as_pose("tool", self.tool))
+        if self.limits.n != N_JOINTS:
+            raise ModelError(f"joint limits must have {N_JOINTS} joints")
+        # Constant part of each link transform: RotX(alpha) TransX(a) RotY(beta).
+        C = np.empty((N_JOINTS, 4, 4))
+        for i in range(N_JOINTS):
+            C[i] = rot_x(self.alpha[i]) @ trans(x=self.a[i]) @ rot_y(self.beta[i])
+        object.__setattr__(self, "_C", C)
+
+    # ------------------------------------------------------------------ variants
+    def with_limits(self, limits: JointLimits) -> "DHParameters":
+        return replace(self, limits=limits)
+
+    def without_limits(self) -> "DHParameters":
+        return replace(self, limits=self.limits.without_limits())
+
+    def perturbed(
+        self,
+        *,
+        d_alpha: ArrayLike = 0.0,
+        d_a: ArrayLike = 0.0,
+        d_d: ArrayLike = 0.0,
+        d_theta: ArrayLike = 0.0,
+        d_beta: ArrayLike = 0.0,
+        name: str | None = None,
+    ) -> "DHParameters":
+        """A copy with parameter errors added (each a scalar or 6 values)."""
+
+        def add(base: NDArray[np.float64], delta: ArrayLike) -> NDArray[np.float64]:
+            return base + np.broadcast_to(np.asarray(delta, dtype=float), (N_JOINTS,))
+
+        return replace(
+            self,
+            alpha=add(self.alpha, d_alpha),
+            a=add(self.a, d_a),
+            d=add(self.d, d_d),
+            theta_offset=add(self.theta_offset, d_theta),
+            beta=add(self.beta, d_beta),
+            name=name or f"{self.name}+perturbed",
+        )
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "name": self.name,
+            "alpha": self.alpha.tolist(),
+            "a": self.a.tolist(),
+            "d": self.d.tolist(),
+            "theta_offset": self.theta_offset.tolist(),
+            "beta": self.beta.tolist(),
+            "base": self.base.tolist(),
+            "tool": self.tool.tolist(),
+        }
+
+    @staticmethod
+    def from_dict(data: dict[str, object], limits: JointLimits | None = None) -> "DHParameters":
+        try:
+            return DHParameters(
+                alpha=data["alpha"],  # type: ignore[arg-type]
+                a=data["a"],  # type: ignore[arg-type]
+                d=data["d"],  # type: ignore[arg-type]
+                theta_offset=data.get("theta_offset", np.zeros(N_JOINTS)),  # type: ignore[arg-type]
+                beta=data.get("beta", np.zeros(N_JOINTS)),  # type: ignore[arg-type]
+                base=data.get("base", np.eye(4)),  # type: ignore[arg-type]
+                tool=data.get("tool", np.eye(4)),  # type: ignore[arg-type]
+                limits=limits or seed_limits(),
+                name=str(data.get("name", "custom")),
+            )
+        except KeyError as e:
+            raise ModelError(f"D-H parameter set lacks field {e.args[0]!r}") from None
+
+    @property
+    def is_nominal_structure(self) -> bool:
+        """True if the closed-form (wrist-decoupled) IK applies to this parameter set.
+
+        That needs the nominal structure exactly: the alpha pattern (0, -90, 0, -90, -90, -90) deg,
+        a = (0, 0, a2, 0, 0, 0), d = (d1, 0, 0, d4, 0, 0), no beta and no joint offsets.
+        Any base and tool transform is allowed: with a spherical wrist the wrist point
+        follows from the target pose whatever the tool offset is.
+        """
+        alpha_ok = np.allclose(self.alpha, np.array([0, -90, 0, -90, -90, -90]) * DEG, atol=0, rtol=0)
+        a_ok = self.a[0] == 0 and self.a[1] == 0 and np.all(self.a[3:] == 0)
+        d_ok = self.d[1] == 0 and self.d[2] == 0 and self.d[4] == 0 and self.d[5] == 0
+        return bool(
+            alpha_ok
+            and a_ok
+            and d_ok
+            and self.a[2] != 0
+            and self.d[3] != 0
+            and not np.any(self.beta)
+            and not np.any(self.theta_offset)
+        )
+
+
+def nominal(limits: JointLimits | None = None) -> DHParameters:
+    """The project's nominal arm: spherical wrist, tool point L4 along +z6."""
+    return DHParameters(
+        alpha=np.array([0.0, -90.0, 0.0, -90.0, -90.0, -90.0]) * DEG,
+        a=np.array([0.0, 0.0, L2, 0.0, 0.0, 0.0]),
+        d=np.array([-L1, 0.0, 0.0, -L3, 0.0, 0.0]),
+        tool=rot_x(math.pi) @ trans(z=L4),
+        limits=limits or seed_limits(),
+        name="nominal",
+    )
+
+
+def seed_literal(limits: JointLimits | None = None) -> DHParameters:
+    """Table 3.1 exactly as printed after eq. 3.5: ``a5 = -L4`` along x5, tool = frame 6."""
+    return DHParameters(
+        alpha=np.array([0.0, -90.0, 0.0, -90.0, -90.0, -90.0]) * DEG,
+        a=np.array([0.0, 0.0, L2, 0.0, 0.0, -L4]),
+        d=np.array([-L1, 0.0, 0.0, -L3, 0.0, 0.0]),
+        limits=limits or seed_limits(),
+        name="seed",
+    )
+
+
+MODELS = {"nominal": nominal, "seed": seed_literal}
+
+
+def model_by_name(name: str) -> DHParameters:
+    try:
+        return MODELS[name]()
+    except KeyError:
+        raise InputError(f"unknown model {name!r}; choose one of {sorted(MODELS)}") from None
+
+
+# ---------------------------------------------------------------------- FK
+def _check_q(q: ArrayLike) -> NDArray[np.float64]:
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (N_JOINTS,):
+        raise InputError(f"joint configuration must have shape (..., {N_JOINTS}), got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise InputError("joint configuration contains NaN or inf")
+    return q
+
+
+def _apply_joint(M: NDArray[np.float64], theta: NDArray[np.float64], d: float) -> NDArray[np.float64]:
+    """M . RotZ(theta) . TransZ(d) for a batch M (N, 4, 4) and angles (N,)."""
+    c = np.cos(theta)[:, None]
+    s = np.sin(theta)[:, None]
+    m0, m1, m2, m3 = M[:, :, 0], M[:, :, 1], M[:, :, 2], M[:, :, 3]
+    out = np.empty_like(M)
+    out[:, :, 0] = c * m0 + s * m1
+    out[:, :, 1] = c * m1 - s * m0
+    out[:, :, 2] = m2
+    out[:, :, 3] = m3 + d * m2
+    return out
+
+
+def fk_frames(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
+    """Poses in the base frame B of D-H frames 1..6 and the tool frame.
+
+    ``q`` has shape (..., 6); the result has shape (..., 7, 4, 4): index 0..5 are
+    frames 1..6 (``X_B1`` ... ``X_B6``), index 6 is the tool frame ``X_BT``.
+    """
+    q = _check_q(q)
+    lead = q.shape[:-1]
+    qf = q.reshape(-1, N_JOINTS)
+    n = qf.shape[0]
+    theta = qf + params.theta_offset
+    out = np.empty((n, N_JOINTS + 1, 4, 4))
+    M = np.broadcast_to(params.base, (n, 4, 4))
+    C = params._C  # type: ignore[attr-defined]
+    for i in range(N_JOINTS):
+        M = _apply_joint(M @ C[i], theta[:, i], params.d[i])
+        out[:, i] = M
+    out[:, N_JOINTS] = M @ params.tool
+    return out.reshape(*lead, N_JOINTS + 1, 4, 4)
+
+
+def fk(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
+    """Tool pose ``X_BT`` for q of shape (..., 6) -> (..., 4, 4)."""
+    q = _check_q(q)
+    lead = q.shape[:-1]
+    qf = q.reshape(-1, N_JOINTS)
+    n = qf.shape[0]
+    theta = qf + params.theta_offset
+    M = np.broadcast_to(params.base, (n, 4, 4))
+    C = params._C  # type: ignore[attr-defined]
+    for i in range(N_JOINTS):
+        M = _apply_joint(M @ C[i], theta[:, i], params.d[i])
+    return (M @ params.tool).reshape(*lead, 4, 4)
+
+
+def link_transform(params: DHParameters, i: int, q_i: float) -> NDArray[np.float64]:
+    """The single link transform T(i-1 -> i) for joint index i (0-based)."""
+    th = q_i + params.theta_offset[i]
+    return params._C[i] @ rot_z(th) @ trans(z=params.d[i])  # type: ignore[attr-defined]

@@ -1,0 +1,1 @@
+"""The arm, gripper and scene assets (package data)."""
