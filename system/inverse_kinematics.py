@@ -284,9 +284,9 @@ def ik_batch(
     sol = sol.reshape(n, 8, N_JOINTS)
 
     # ---- wrap into limits, verify by FK, dedupe, sort
-    wrapped, in_lim = params.limits.wrap(sol)
-    unlimited = params.limits.without_limits()
-    wrapped_free, _ = unlimited.wrap(sol)
+    # (without limits: each angle within pi of the reference)
+    wrapped, in_lim = params.limits.wrap(sol, near=ref[:, None])
+    wrapped_free, _ = params.limits.without_limits().wrap(sol)
     X_chk = fk(params, wrapped_free.reshape(-1, N_JOINTS)).reshape(n, 8, 4, 4)
     err = np.abs(X_chk - Xs[:, None]).max(axis=(-2, -1))
     reproduces = (err < VERIFY_TOL) & finite[:, None] & ~unreachable[:, None]

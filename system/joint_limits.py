@@ -94,16 +94,19 @@ class JointLimits:
                 )
         return out
 
-    def wrap(self, q: ArrayLike, tol: float = CLOSED_END_TOL) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    def wrap(
+        self, q: ArrayLike, tol: float = CLOSED_END_TOL, near: ArrayLike | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Bring angles into the limits by multiples of 2*pi.
 
         Returns ``(q_wrapped, ok)``; ``ok`` is per configuration (shape ``q.shape[:-1]``).
         Values that land within ``tol`` outside a closed end are clamped onto it.
-        Without limits the angles are wrapped into (-pi, pi].
+        Without limits each angle is wrapped to within pi of ``near`` (default 0).
         """
         q = np.asarray(q, dtype=float)
         if not self.enabled:
-            w = q - TWO_PI * np.ceil((q - math.pi) / TWO_PI)
+            c = 0.0 if near is None else np.asarray(near, dtype=float)
+            w = q - TWO_PI * np.ceil((q - c - math.pi) / TWO_PI)
             return w, np.all(np.isfinite(w), axis=-1)
         lo = self.lower
         # smallest representative >= lo - tol

@@ -1,0 +1,149 @@
+"""The ``kejia-arm`` command line: one program, one module per subcommand.
+
+Every subcommand lives in ``kejia_arm/commands/<module>.py`` and provides::
+
+    def configure(parser: argparse.ArgumentParser) -> None   # its own arguments
+    def run(args: argparse.Namespace) -> CommandOutput      # the work
+
+``--json`` is added to every subcommand by this module. Human-readable text goes to
+stdout by default, JSON with ``--json``. A subcommand that fails (an ``ArmError``, or an
+output with ``ok=False``) exits non-zero with a one-line reason on stderr. Only the
+chosen subcommand's module is imported, so ``kejia-arm fk`` does not pay for Drake.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import sys
+import traceback
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from kejia_arm import __version__
+from kejia_arm.errors import ArmError
+
+#: name -> (module under kejia_arm.commands, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "pick": ("pick", "run the simulated pick task (the main job)"),
+    "fk": ("fk", "forward kinematics: tool pose of a joint configuration"),
+    "ik": ("ik", "inverse kinematics: all joint solutions of a tool pose"),
+    "dynamics": ("dynamics", "joint torques: Drake, Lagrange-Euler and simplified models"),
+    "urdf": ("urdf", "check or regenerate the URDF files from the D-H model"),
+    "trajectory": ("trajectory", "4-3-4 joint trajectories compared with toppra and ruckig"),
+    "plan": ("plan", "collision-free grasp approach with OMPL and FCL"),
+    "cartesian": ("cartesian", "straight-line tool moves through the OSQP differential IK"),
+    "workspace": ("workspace", "reachable workspace and singular surfaces"),
+    "errors": ("errors", "chapter 4: error budget, Monte Carlo, compensation, calibration"),
+    "drives": ("drives", "simulated CiA 402 drives on a CAN bus (for hardware-in-the-loop)"),
+    "hil": ("hil", "run a trajectory through the CAN hardware interface"),
+    "bench": ("bench", "benchmarks: model | trajectory | planning | pick | hil | all"),
+}
+
+
+@dataclass
+class CommandOutput:
+    """What a subcommand returns: JSON-able data, the human text, and whether it succeeded."""
+
+    data: dict[str, Any]
+    text: str
+    ok: bool = True
+    reason: str = ""
+    files: list[str] = field(default_factory=list)
+
+
+def to_jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [to_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return to_jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if np.isfinite(v) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if hasattr(x, "value") and hasattr(x, "name") and not isinstance(x, type):  # Enum
+        return to_jsonable(x.value)
+    return x
+
+
+def _top_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="kejia-arm",
+        description="Planning and control for the KeJia six-joint harmonic-drive arm.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Run 'kejia-arm COMMAND --help' for a command's options.",
+    )
+    p.add_argument("--version", action="version", version=f"kejia-arm {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_, help_) in COMMANDS.items():
+        sub.add_parser(name, help=help_, add_help=False)
+    return p
+
+
+def _fail(cmd: str, reason: str, as_json: bool, code: int = 1) -> int:
+    reason = " ".join(str(reason).split()) or "failed"
+    if as_json:
+        print(json.dumps({"ok": False, "command": cmd, "error": reason}))
+    print(f"kejia-arm {cmd}: error: {reason}", file=sys.stderr)
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    top = _top_parser()
+    if not argv or argv[0] not in COMMANDS:
+        top.parse_args(argv if argv else ["--help"])
+        return 2
+    cmd, rest = argv[0], argv[1:]
+    module_name, help_ = COMMANDS[cmd]
+    as_json = "--json" in rest
+    try:
+        module = importlib.import_module(f"kejia_arm.commands.{module_name}")
+    except ModuleNotFoundError as e:
+        if e.name == f"kejia_arm.commands.{module_name}":
+            return _fail(cmd, f"the '{cmd}' command is not available in this version", as_json, 2)
+        raise
+    parser = argparse.ArgumentParser(prog=f"kejia-arm {cmd}", description=help_)
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON instead of text")
+    module.configure(parser)
+    args = parser.parse_args(rest)
+    try:
+        out: CommandOutput = module.run(args)
+    except ArmError as e:
+        return _fail(cmd, str(e), args.json)
+    except KeyboardInterrupt:
+        return _fail(cmd, "interrupted", args.json, 130)
+    except Exception as e:  # noqa: BLE001 - the CLI must never dump a traceback on a user
+        if os.environ.get("KEJIA_DEBUG"):
+            traceback.print_exc()
+        return _fail(cmd, f"internal error: {type(e).__name__}: {e} (set KEJIA_DEBUG=1 for a traceback)", args.json, 3)
+    if args.json:
+        data = dict(out.data)
+        data.setdefault("ok", out.ok)
+        if out.files:
+            data.setdefault("files", out.files)
+        print(json.dumps(to_jsonable(data), indent=None))
+    else:
+        if out.text:
+            print(out.text)
+        for f in out.files:
+            print(f"wrote {f}")
+    if not out.ok:
+        reason = " ".join((out.reason or "failed").split())
+        print(f"kejia-arm {cmd}: error: {reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""``kejia-arm bench AREA``: benchmarks. Each area lives in ``kejia_arm/commands/bench_<area>.py``.
+
+An area module provides ``configure(parser)`` and ``run(args) -> CommandOutput`` like any
+subcommand. ``bench all`` runs every available area with its defaults and gathers the
+figures into one report (JSON and text).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import platform
+import time
+from pathlib import Path
+
+from kejia_arm.cli import CommandOutput, to_jsonable
+from kejia_arm.errors import InputError
+
+AREAS = ("model", "trajectory", "planning", "cartesian", "pick", "hil")
+
+
+def _load(area: str):
+    try:
+        return importlib.import_module(f"kejia_arm.commands.bench_{area}")
+    except ModuleNotFoundError as e:
+        if e.name == f"kejia_arm.commands.bench_{area}":
+            return None
+        raise
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("area", choices=AREAS + ("all",), help="what to benchmark")
+    p.add_argument("rest", nargs=argparse.REMAINDER, help="options of the area's benchmark (see bench AREA --help)")
+
+
+def machine_info() -> dict[str, object]:
+    import os
+
+    return {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+    }
+
+
+def run(args: argparse.Namespace) -> CommandOutput:
+    areas = AREAS if args.area == "all" else (args.area,)
+    reports: dict[str, object] = {}
+    texts = []
+    files: list[str] = []
+    for area in areas:
+        mod = _load(area)
+        if mod is None:
+            if args.area != "all":
+                raise InputError(f"the '{area}' benchmark is not available in this version")
+            reports[area] = {"available": False}
+            continue
+        sub = argparse.ArgumentParser(prog=f"kejia-arm bench {area}")
+        sub.add_argument("--json", action="store_true")
+        mod.configure(sub)
+        sub_args = sub.parse_args(args.rest if args.area != "all" else [])
+        out = mod.run(sub_args)
+        reports[area] = out.data
+        texts.append(f"== bench {area} ==\n{out.text}")
+        files += out.files
+    data = {"machine": machine_info(), "benchmarks": reports}
+    if args.area == "all":
+        path = Path("out/bench_all.json")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(to_jsonable(data), indent=2))
+        files.append(str(path))
+    return CommandOutput(data, "\n\n".join(texts), files=files)

@@ -1,0 +1,43 @@
+"""``kejia-arm fk``: tool pose of joint configurations (D-H model)."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from kejia_arm.cli import CommandOutput
+from kejia_arm.cli_util import fmt_pose, fmt_vec, load_json_file, parse_vector
+from kejia_arm.errors import InputError
+from kejia_arm.system.dh import MODELS, fk, model_by_name
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("q", nargs="*", help="six joint angles (rad, or deg with --deg)")
+    p.add_argument("--model", default="nominal", choices=sorted(MODELS), help="D-H parameter set (default nominal)")
+    p.add_argument("--deg", action="store_true", help="joint angles in degrees")
+    p.add_argument("--batch", metavar="FILE", help="JSON array of configurations; answers with a JSON array")
+
+
+def run(args: argparse.Namespace) -> CommandOutput:
+    params = model_by_name(args.model)
+    if args.batch:
+        if args.q:
+            raise InputError("give either joint angles or --batch, not both")
+        data = load_json_file(args.batch)
+        if not isinstance(data, list):
+            raise InputError(f"{args.batch}: expected a JSON array of 6-vectors")
+        qs = np.array([parse_vector([str(x) for x in item], deg=args.deg, what=f"{args.batch}[{i}]") if isinstance(item, list)
+                       else _bad(args.batch, i) for i, item in enumerate(data)]).reshape(-1, 6)
+        X = fk(params, qs)
+        items = [{"model": params.name, "q": q.tolist(), "X_BT": x.reshape(-1).tolist()} for q, x in zip(qs, X)]
+        return CommandOutput({"results": items}, "\n\n".join(f"q = {fmt_vec(it['q'])}\n{fmt_pose(x)}" for it, x in zip(items, X)))
+    q = parse_vector(args.q, deg=args.deg)
+    X = fk(params, q)
+    data = {"model": params.name, "q": q.tolist(), "X_BT": X.reshape(-1).tolist()}
+    text = f"model {params.name}, q = {fmt_vec(q)} rad\nX_BT (tool pose in the base frame):\n{fmt_pose(X)}"
+    return CommandOutput(data, text)
+
+
+def _bad(path: str, i: int):
+    raise InputError(f"{path}[{i}]: expected an array of 6 numbers")

@@ -1,0 +1,41 @@
+# Drive parameters of the six joints: the one place (besides the URDF, which is
+# generated from this file and system/dh.py) where the arm's drive numbers live.
+#
+# The seed gives none of these numbers. They are chosen for a ~5 kg service-robot arm
+# with cup-type harmonic drives (ratio 100) and small brushless servo motors; where a
+# number comes from, it says so. Replace them with the datasheet values of the parts
+# actually fitted.
+#
+# units: rad, rad/s, rad/s^2, rad/s^3, N m, kg m^2 (rotor inertia: motor side).
+#
+# gear_ratio       harmonic drive reduction N. 100 is the common ratio of size-11..17
+#                  cup-type drives (Harmonic Drive CSF series catalogue lists 50..160).
+# rotor_inertia    motor rotor + wave generator, motor side. Joints 1-3: 1.0e-5 (a 100 W
+#                  class servo rotor ~0.8e-5 plus a size-14 wave generator ~0.2e-5);
+#                  joints 4-6: 3.0e-6 (a 50 W class rotor + size-11 wave generator).
+#                  Reflected to the joint it is rotor_inertia * N^2 (0.1 and 0.03 kg m^2):
+#                  Drake applies exactly that through drake:rotor_inertia/gear_ratio.
+# effort           joint torque limit = the drive's repeated peak torque: about 28 N m
+#                  for a size-14 ratio-100 drive, 11 N m for size 11 (CSF catalogue
+#                  order of magnitude). Gravity needs at most ~10 N m at joint 2.
+# velocity         output speed limit: motor 3000 rpm / 100 = 3.1 rad/s, derated to 2.0
+#                  (joints 1-3) and 3.0 (joints 4-6).
+# acceleration     chosen so that joints 1-3 reach full speed in 0.25 s, 4-6 in 0.25 s.
+# jerk             chosen so that the acceleration ramps in 0.1 s.
+# encoder_counts   counts per output revolution: a 2500-line optical (Moire-fringe)
+#                  encoder on the motor, quadrature-decoded (x4) = 10,000 counts/rev,
+#                  times N = 100 -> 1,000,000 counts per joint revolution (6.3 urad).
+# viscous_friction joint-side viscous friction (N m s/rad), a typical order for
+#                  harmonic drives at these sizes; used by the simulation only.
+joints:
+  - {name: joint1, gear_ratio: 100, rotor_inertia: 1.0e-5, effort: 28.0, velocity: 2.0, acceleration: 8.0,  jerk: 80.0,  encoder_counts: 1000000, viscous_friction: 0.10}
+  - {name: joint2, gear_ratio: 100, rotor_inertia: 1.0e-5, effort: 28.0, velocity: 2.0, acceleration: 8.0,  jerk: 80.0,  encoder_counts: 1000000, viscous_friction: 0.10}
+  - {name: joint3, gear_ratio: 100, rotor_inertia: 1.0e-5, effort: 28.0, velocity: 2.0, acceleration: 8.0,  jerk: 80.0,  encoder_counts: 1000000, viscous_friction: 0.10}
+  - {name: joint4, gear_ratio: 100, rotor_inertia: 3.0e-6, effort: 11.0, velocity: 3.0, acceleration: 12.0, jerk: 120.0, encoder_counts: 1000000, viscous_friction: 0.05}
+  - {name: joint5, gear_ratio: 100, rotor_inertia: 3.0e-6, effort: 11.0, velocity: 3.0, acceleration: 12.0, jerk: 120.0, encoder_counts: 1000000, viscous_friction: 0.05}
+  - {name: joint6, gear_ratio: 100, rotor_inertia: 3.0e-6, effort: 11.0, velocity: 3.0, acceleration: 12.0, jerk: 120.0, encoder_counts: 1000000, viscous_friction: 0.05}
+gripper:
+  # two-finger parallel gripper, each finger prismatic along the tool's y axis
+  stroke: 0.04          # m per finger (opening 0 .. 80 mm)
+  force_limit: 40.0     # N per finger
+  velocity: 0.10        # m/s per finger
