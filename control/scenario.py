@@ -1,0 +1,357 @@
+"""The typed scenario: what the station, the controller and the pick task are built from.
+
+A scenario is a YAML file loaded with Drake's typed loader
+(:func:`pydrake.common.yaml.yaml_load_typed`) into the :class:`Scenario` dataclass. Every
+field has a default, so a scenario file names only what it changes; the default scenario
+is ``urdf/scenario_default.yaml``.
+
+Before Drake's loader runs, :func:`load_scenario` walks the YAML against the schema so that
+an unknown field or a value of the wrong type fails with the *path* of the field
+(``controller.bandwidth_hz``) and the file name; after loading, :meth:`Scenario.validate`
+checks values (positive periods, a known driver, ...) the same way. Both raise
+:class:`~kejia_arm.errors.ScenarioError`.
+
+Units: SI throughout (m, rad, s, N, N m); angles in the YAML are radians unless the field
+name ends in ``_deg``.
+"""
+
+
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from kejia_arm.errors import ScenarioError
+from kejia_arm.paths import ARM_URDF, URDF_DIR
+
+DEFAULT_SCENARIO_FILE = URDF_DIR / "scenario_default.yaml"
+DRIVERS = ("simulated", "can")
+CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
+CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar", "tamsi")
+TIMING_METHODS = ("434", "toppra", "ruckig")
+
+
+@dataclass
+class CanSettings:
+    """The CAN transport of ``driver: can`` (read by ``kejia_arm.system.can_hardware_interface``).
+
+    ``interface`` is a python-can interface name (``virtual``, ``socketcan``, ``slcan``),
+    ``channel`` its channel (``can0``, ``/dev/ttyACM0``, a virtual channel name),
+    ``bitrate`` in bit/s, ``cycle_hz`` the SYNC / PDO cycle rate, ``node_ids`` the
+    CANopen node ids of joints 1..6, ``eds`` the drive's EDS file ("" = the one in the
+    repository), ``mode`` the CiA 402 mode (``cst`` torque or ``csp`` position),
+    ``heartbeat_ms`` the producer heartbeat time the interface configures and supervises.
+    """
+
+    interface: str = "virtual"
+    channel: str = "kejia0"
+    bitrate: int = 1_000_000
+    cycle_hz: float = 250.0
+    node_ids: list[int] = field(default_factory=lambda: [1, 2, 3, 4, 5, 6])
+    eds: str = ""
+    mode: str = "cst"
+    heartbeat_ms: int = 100
+    timeout_s: float = 2.0
+
+
+@dataclass
+class ControllerSettings:
+    """Gains of the inverse-dynamics controller, by one rule.
+
+    The joint-space error dynamics under inverse dynamics are ``ë + kd ė + kp e = 0``
+    (per joint, in acceleration units). With ``ω = 2π·bandwidth_hz`` and damping ratio
+    ``ζ``: ``kp = ω²``, ``kd = 2ζω``, ``ki = integral_fraction·ω³`` (0 = no integral
+    term). ``control_period`` (s) is the period at which the torque command is
+    sampled and held (a zero-order hold between the controller and the station).
+    """
+
+    bandwidth_hz: float = 8.0
+    damping_ratio: float = 1.0
+    integral_fraction: float = 0.0
+    control_period: float = 0.001
+    #: include the reflected rotor inertia J·N² of the drives in the control model
+    reflected_inertia: bool = True
+
+
+@dataclass
+class GripperSettings:
+    """Finger position control: a PD law per finger, clipped at a force limit.
+
+    ``kp`` (N/m), ``kd`` (N s/m), ``force_limit`` (N per finger, at most the drive's
+    ``urdf/drives.yaml`` gripper.force_limit), ``open_width`` / ``closed_width`` the
+    commanded finger distance from the gripper centre (m) when open / when closing on an
+    object (closing below the object's half-width makes the fingers press with the
+    force limit).
+    """
+
+    kp: float = 2000.0
+    kd: float = 15.0
+    force_limit: float = 20.0
+    open_width: float = 0.035
+    closed_width: float = 0.0
+
+
+@dataclass
+class PlantSettings:
+    """The simulated plant: discrete time step (s), contact model and friction."""
+
+    time_step: float = 0.001
+    contact_model: str = "point"
+    discrete_contact_approximation: str = "sap"
+    #: Coulomb friction coefficient of the fingers' pads and of the objects (static = dynamic)
+    friction: float = 0.9
+    #: penetration allowance (m) of the point contact model
+    penetration_allowance: float = 0.001
+
+
+@dataclass
+class JointErrorSettings:
+    """Chapter-4 joint errors injected into the simulated station's measurements.
+
+    ``encoder_quantization``: round the joint angles to the encoder's counts per joint
+    revolution (``encoder_counts``; empty = the values in ``urdf/drives.yaml``).
+    ``backlash``: the dead band (rad, full width) of each joint's transmission as a
+    motor-side encoder sees it (empty = no backlash); see :mod:`kejia_arm.control.joint_errors`.
+    ``backlash_traverse_time``: time (s) the motor takes to cross the dead band when the
+    transmitted torque changes sign.
+    """
+
+    enabled: bool = False
+    encoder_quantization: bool = True
+    encoder_counts: list[float] = field(default_factory=list)
+    backlash: list[float] = field(default_factory=list)
+    backlash_traverse_time: float = 0.005
+
+
+@dataclass
+class ObjectPlacement:
+    """Random placement of the object to pick (the seed decides), around the scene's pose.
+
+    Offsets are uniform in ``±dx, ±dy`` (m, world frame) and ``±dyaw`` (rad about world z).
+    """
+
+    randomize: bool = False
+    dx: float = 0.03
+    dy: float = 0.03
+    dyaw: float = 0.3
+
+
+@dataclass
+class TaskSettings:
+    """The pick task: which object, where to put it, how to time the motions.
+
+    ``object`` is the name of a graspable object of the scene ("" = the scene's first).
+    ``place_offset`` [dx, dy] (m, world) is where the object's centre is put, relative to
+    where it stands. ``lift_height`` (m) is how far the object is lifted before transport.
+    ``timing`` chooses the time parameterization (``434``, ``toppra`` or ``ruckig``).
+    ``settle_time`` (s) is waited after each motion, ``grasp_time`` (s) for the fingers.
+    ``velocity_scale`` / ``acceleration_scale`` scale the drives' limits for timing.
+    """
+
+    object: str = ""
+    place_offset: list[float] = field(default_factory=lambda: [0.0, 0.06])
+    lift_height: float = 0.08
+    timing: str = "toppra"
+    planner: str = "RRTConnect"
+    planning_timeout: float = 2.0
+    settle_time: float = 0.3
+    grasp_time: float = 0.6
+    velocity_scale: float = 0.6
+    acceleration_scale: float = 0.5
+    placement: ObjectPlacement = field(default_factory=ObjectPlacement)
+
+
+@dataclass
+class Scenario:
+    """Everything the station, the controller and the pick task are built from.
+
+    ``scene``: a built-in scene name of :mod:`kejia_arm.planning.scene` or a scene YAML
+    file. ``arm_model``: the URDF ("" = ``urdf/kejia_arm.urdf``). ``driver``:
+    ``simulated`` (a Drake MultibodyPlant) or ``can`` (the CiA 402 hardware interface).
+    ``seed``: the random seed of everything random in the run (object placement).
+    """
+
+    name: str = "default"
+    scene: str = "table_pick"
+    arm_model: str = ""
+    driver: str = "simulated"
+    seed: int = 0
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    gripper: GripperSettings = field(default_factory=GripperSettings)
+    plant: PlantSettings = field(default_factory=PlantSettings)
+    joint_errors: JointErrorSettings = field(default_factory=JointErrorSettings)
+    can: CanSettings = field(default_factory=CanSettings)
+    task: TaskSettings = field(default_factory=TaskSettings)
+    #: where the scenario came from (set by the loader; not a YAML field)
+    source: str = "<defaults>"
+
+    def arm_urdf(self) -> Path:
+        """The arm's URDF as a path (relative names are looked up in ``urdf/``)."""
+        if not self.arm_model:
+            return ARM_URDF
+        p = Path(self.arm_model)
+        if not p.is_absolute() and not p.exists():
+            p = URDF_DIR / p
+        return p
+
+    def validate(self) -> "Scenario":
+        """Check values; raise :class:`ScenarioError` naming the source and the field."""
+
+        def bad(path: str, what: str) -> None:
+            raise ScenarioError(f"{self.source}: field '{path}': {what}")
+
+        def positive(path: str, v: float) -> None:
+            if not (math.isfinite(v) and v > 0):
+                bad(path, f"must be a positive finite number, got {v!r}")
+
+        if self.driver not in DRIVERS:
+            bad("driver", f"must be one of {', '.join(DRIVERS)}, got {self.driver!r}")
+        if not self.arm_urdf().is_file():
+            bad("arm_model", f"URDF file not found: {self.arm_urdf()}")
+        c = self.controller
+        positive("controller.bandwidth_hz", c.bandwidth_hz)
+        positive("controller.damping_ratio", c.damping_ratio)
+        positive("controller.control_period", c.control_period)
+        if not (math.isfinite(c.integral_fraction) and c.integral_fraction >= 0):
+            bad("controller.integral_fraction", f"must be >= 0, got {c.integral_fraction!r}")
+        if c.bandwidth_hz * c.control_period > 0.1:
+            bad("controller.bandwidth_hz", f"{c.bandwidth_hz} Hz is too high for a control period of "
+                f"{c.control_period} s (need bandwidth * period <= 0.1)")
+        g = self.gripper
+        for n in ("kp", "kd", "force_limit"):
+            positive(f"gripper.{n}", getattr(g, n))
+        if not (0 <= g.closed_width < g.open_width <= 0.04):
+            bad("gripper.open_width", f"need 0 <= closed_width < open_width <= 0.04 m, got {g.closed_width}, {g.open_width}")
+        p = self.plant
+        positive("plant.time_step", p.time_step)
+        if p.time_step > 0.005:
+            bad("plant.time_step", f"{p.time_step} s is too coarse for contact (at most 0.005 s)")
+        if p.contact_model not in CONTACT_MODELS:
+            bad("plant.contact_model", f"must be one of {', '.join(CONTACT_MODELS)}, got {p.contact_model!r}")
+        if p.discrete_contact_approximation not in CONTACT_APPROXIMATIONS:
+            bad("plant.discrete_contact_approximation",
+                f"must be one of {', '.join(CONTACT_APPROXIMATIONS)}, got {p.discrete_contact_approximation!r}")
+        positive("plant.friction", p.friction)
+        positive("plant.penetration_allowance", p.penetration_allowance)
+        e = self.joint_errors
+        for name, seq in (("encoder_counts", e.encoder_counts), ("backlash", e.backlash)):
+            if seq and len(seq) != 6:
+                bad(f"joint_errors.{name}", f"needs 6 values (one per joint) or none, got {len(seq)}")
+        if any(not (math.isfinite(v) and v > 0) for v in e.encoder_counts):
+            bad("joint_errors.encoder_counts", "counts must be positive")
+        if any(not (math.isfinite(v) and 0 <= v < 0.1) for v in e.backlash):
+            bad("joint_errors.backlash", "dead bands must be in [0, 0.1) rad")
+        positive("joint_errors.backlash_traverse_time", e.backlash_traverse_time)
+        cs = self.can
+        positive("can.cycle_hz", cs.cycle_hz)
+        positive("can.bitrate", float(cs.bitrate))
+        if len(cs.node_ids) != 6 or any(not 1 <= n <= 127 for n in cs.node_ids):
+            bad("can.node_ids", f"needs 6 CANopen node ids in 1..127, got {cs.node_ids}")
+        if cs.mode not in ("cst", "csp"):
+            bad("can.mode", f"must be cst or csp, got {cs.mode!r}")
+        t = self.task
+        if len(t.place_offset) != 2 or not all(math.isfinite(v) for v in t.place_offset):
+            bad("task.place_offset", f"needs 2 finite numbers [dx, dy] (m), got {t.place_offset}")
+        positive("task.lift_height", t.lift_height)
+        if t.lift_height < 0.05:
+            bad("task.lift_height", "must be at least 0.05 m (the success criterion)")
+        if t.timing not in TIMING_METHODS:
+            bad("task.timing", f"must be one of {', '.join(TIMING_METHODS)}, got {t.timing!r}")
+        for n in ("planning_timeout", "settle_time", "grasp_time"):
+            positive(f"task.{n}", getattr(t, n))
+        for n in ("velocity_scale", "acceleration_scale"):
+            v = getattr(t, n)
+            if not (0 < v <= 1):
+                bad(f"task.{n}", f"must be in (0, 1], got {v!r}")
+        pl = t.placement
+        for n in ("dx", "dy", "dyaw"):
+            v = getattr(pl, n)
+            if not (math.isfinite(v) and v >= 0):
+                bad(f"task.placement.{n}", f"must be >= 0, got {v!r}")
+        return self
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _check_against(schema: type, data: Any, path: str, source: str) -> None:
+    """Walk YAML data against a dataclass schema; raise ScenarioError at the first bad field."""
+
+    def bad(p: str, what: str) -> None:
+        raise ScenarioError(f"{source}: field '{p}': {what}")
+
+    if data is None:
+        return
+    if not isinstance(data, dict):
+        bad(path or "<top>", f"expected a mapping of fields, got {type(data).__name__}")
+    hints = typing.get_type_hints(schema)
+    fields = {f.name for f in dataclasses.fields(schema) if f.name != "source"}
+    for key, value in data.items():
+        p = f"{path}.{key}" if path else str(key)
+        if key not in fields:
+            bad(p, f"unknown field (known: {', '.join(sorted(fields))})")
+        _check_value(hints[key], value, p, source)
+
+
+def _check_value(tp: Any, value: Any, p: str, source: str) -> None:
+    def bad(what: str) -> None:
+        raise ScenarioError(f"{source}: field '{p}': {what}")
+
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        _check_against(tp, value, p, source)
+    elif origin is list:
+        (item,) = typing.get_args(tp)
+        if not isinstance(value, list):
+            bad(f"expected a list of {_type_name(item)}, got {value!r}")
+        for i, v in enumerate(value):
+            _check_value(item, v, f"{p}[{i}]", source)
+    elif tp is bool:
+        if not isinstance(value, bool):
+            bad(f"expected true or false, got {value!r}")
+    elif tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            bad(f"expected an integer, got {value!r}")
+    elif tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            bad(f"expected a number, got {value!r}")
+    elif tp is str:
+        if not isinstance(value, str):
+            bad(f"expected a string, got {value!r}")
+
+
+def load_scenario(path: str | Path | None = None, *, text: str | None = None) -> Scenario:
+    """Load and validate a scenario from a YAML file (default: the default scenario) or text."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    if text is None:
+        p = Path(path) if path is not None else DEFAULT_SCENARIO_FILE
+        try:
+            text = p.read_text()
+        except OSError as e:
+            raise ScenarioError(f"{p}: cannot read scenario file: {e.strerror}") from None
+        source = str(p)
+    else:
+        source = str(path) if path is not None else "<scenario text>"
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{source}: not valid YAML: {str(e).splitlines()[0]}") from None
+    _check_against(Scenario, raw, "", source)
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=text) if raw else Scenario()
+    except (RuntimeError, ValueError, TypeError) as e:  # the pre-check should have caught it
+        raise ScenarioError(f"{source}: {e}") from None
+    scenario.source = source
+    return scenario.validate()
+
+
+def default_scenario() -> Scenario:
+    """The default scenario (``urdf/scenario_default.yaml``)."""
+    return load_scenario(DEFAULT_SCENARIO_FILE)
