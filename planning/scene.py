@@ -1,0 +1,604 @@
+"""Typed scenes: the robot's mount, static obstacles and the objects that can be grasped.
+
+A scene is a YAML file (the built-in ones are in ``urdf/scenes/``)::
+
+    name: table_pick
+    description: free text
+    robot:
+      X_WB: {xyz: [0, 0, 1.0], rpy_deg: [0, 0, 0]}   # pose of the arm's mount frame B in the world W
+      q_start_deg: [0, 90, -95, 180, 90, 0]          # optional start configuration (default HOME_Q)
+    tables:                                          # composite: a top box and four legs to the floor
+      - {name: table, top_center: [0.25, 0, 0.34], size: [0.5, 0.8], thickness: 0.03}
+    shelves:                                         # composite: boards and walls, open toward -x of its frame
+      - {name: shelf, X_W: {xyz: [...]}, inner_size: [depth, width, height], thickness: 0.02, levels: [0.12]}
+    obstacles:                                       # primitives (and convex meshes)
+      - {name: block, kind: box, size: [x, y, z], X_W: {xyz: [...], rpy_deg: [...]}}
+      - {name: post, kind: cylinder, radius: r, length: h, X_W: {...}}
+      - {name: ball, kind: sphere, radius: r, X_W: {...}}
+      - {name: thing, kind: mesh, file: meshes/thing.obj, scale: 1.0, X_W: {...}}
+    objects:                                         # graspable: boxes and cylinders, free bodies
+      - name: red_box
+        kind: box                                    # or cylinder (radius, length; axis = z of the object)
+        size: [0.04, 0.04, 0.06]
+        mass: 0.10                                   # kg
+        X_W: {xyz: [...], rpy_deg: [...]}            # the object's centre and axes in W
+        place: {xyz: [...], rpy_deg: [...]}          # where the pick task must put it (centre pose in W)
+    placement_regions:                               # optional: where random placements may be drawn
+      - {name: front, center: [x, y, z], size: [sx, sy], yaw_deg: [-180, 180]}
+    default_object: red_box
+
+Units: metres, kilograms, degrees in ``rpy_deg`` (``rpy`` in radians is accepted too;
+URDF convention R = Rz(yaw) Ry(pitch) Rx(roll)). Frames: W world (z up, floor at z = 0),
+B the arm's mount frame, O an object's frame at its centre. Poses are 4x4 numpy arrays
+(``X_WB``, ``X_WO``). Every object's ``z = 0`` face or end is at ``-size_z/2``.
+
+Mesh obstacles are treated as their **convex hull** by both the FCL collision model and
+Drake's SceneGraph (which uses the convex hull of a mesh for proximity queries), so the
+two agree; the OBJ's ``v``/``f`` lines are all that is read.
+
+A malformed file raises :class:`~kejia_arm.errors.ScenarioError` whose message is
+``<file>: <field>: <what is wrong>``, e.g. ``table.yaml: objects[1].size: expected 3
+positive numbers, got [0.04, -0.02, 0.06]``.
+
+Where the built-in scenes sit (the arm hangs below its mount; joint 1 at z_B = -0.30):
+a reachability survey of the nominal arm with closed-form IK (200,000 random in-limit
+configurations, and IK on grids of grasp poses) found horizontal side grasps for
+z_B in [-0.62, -0.52] at radii 0.15-0.33 m, 15-30 deg tilted-down grasps down to
+z_B = -0.67, and steep (60-90 deg) approaches only within ~5 cm of axis 1. The tables'
+tops are therefore at z_B = -0.66 (z_W = 0.34 with the mount at z_W = 1.0), the shelf's
+board at z_B = -0.60, and objects stand 0.15-0.30 m from axis 1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import ScenarioError
+from kejia_arm.paths import SCENES_DIR
+
+#: The pick task's default scene.
+DEFAULT_SCENE = "table_pick"
+#: Built-in scene names (files ``urdf/scenes/<name>.yaml``).
+BUILTIN_SCENES = ("table_pick", "shelf_pick", "cluttered_table")
+#: Largest object the gripper can take across its fingers (m): 2 x 0.04 m stroke, minus clearance.
+MAX_GRASP_WIDTH = 0.07
+
+
+# ------------------------------------------------------------------ shapes
+@dataclass(frozen=True)
+class Box:
+    """A box centred on its frame; ``size`` = full extents along x, y, z (m)."""
+
+    size: tuple[float, float, float]
+    kind: str = "box"
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A cylinder centred on its frame, axis along z; ``length`` is the full height (m)."""
+
+    radius: float
+    length: float
+    kind: str = "cylinder"
+
+
+@dataclass(frozen=True)
+class Sphere:
+    radius: float
+    kind: str = "sphere"
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A mesh (OBJ), used as its convex hull; ``vertices`` (k, 3) in the geometry frame, scaled."""
+
+    file: Path
+    scale: float
+    vertices: NDArray[np.float64] = field(repr=False, compare=False)
+    kind: str = "mesh"
+
+
+Shape = Box | Cylinder | Sphere | Mesh
+
+
+def shape_half_height(shape: Shape) -> float:
+    """Half the extent along the shape's own z axis (m)."""
+    if isinstance(shape, Box):
+        return shape.size[2] / 2
+    if isinstance(shape, Cylinder):
+        return shape.length / 2
+    if isinstance(shape, Sphere):
+        return shape.radius
+    return float(np.abs(shape.vertices[:, 2]).max())
+
+
+def bounding_radius(shape: Shape) -> float:
+    """Radius of a sphere about the frame origin that contains the shape (m)."""
+    if isinstance(shape, Box):
+        return float(np.linalg.norm(shape.size) / 2)
+    if isinstance(shape, Cylinder):
+        return math.hypot(shape.radius, shape.length / 2)
+    if isinstance(shape, Sphere):
+        return shape.radius
+    return float(np.linalg.norm(shape.vertices, axis=1).max())
+
+
+# ------------------------------------------------------------------ scene elements
+@dataclass(frozen=True)
+class Obstacle:
+    """Static geometry welded to the world: ``X_WG`` is the geometry frame's pose in W."""
+
+    name: str
+    shape: Shape
+    X_WG: NDArray[np.float64]
+    color: tuple[float, float, float, float] = (0.6, 0.5, 0.4, 1.0)
+
+
+@dataclass(frozen=True)
+class GraspableObject:
+    """A free rigid body that can be picked: a box or an upright-or-not cylinder.
+
+    ``X_WO`` is its current pose (centre, axes), ``X_WO_place`` where it is to be put.
+    """
+
+    name: str
+    shape: Box | Cylinder
+    X_WO: NDArray[np.float64]
+    mass: float
+    X_WO_place: NDArray[np.float64]
+    color: tuple[float, float, float, float] = (0.8, 0.2, 0.2, 1.0)
+    friction: float = 0.8
+
+    @property
+    def width(self) -> float:
+        """The narrowest width the gripper could close across (m)."""
+        if isinstance(self.shape, Box):
+            return float(min(self.shape.size[0], self.shape.size[1]))
+        return 2.0 * self.shape.radius
+
+
+@dataclass(frozen=True)
+class PlacementRegion:
+    """A horizontal rectangle (centre in W, ``size`` along W's x and y) where objects may be placed.
+
+    ``center[2]`` is the height of the supporting surface; an object placed there stands
+    on it with its z axis up and a yaw drawn from ``yaw_deg``.
+    """
+
+    name: str
+    center: tuple[float, float, float]
+    size: tuple[float, float]
+    yaw_deg: tuple[float, float] = (-180.0, 180.0)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A typed scene; every pose is a 4x4 array in the world frame W."""
+
+    name: str
+    source: str
+    X_WB: NDArray[np.float64]
+    obstacles: tuple[Obstacle, ...]
+    objects: tuple[GraspableObject, ...]
+    regions: tuple[PlacementRegion, ...] = ()
+    q_start: NDArray[np.float64] | None = None
+    default_object: str | None = None
+    description: str = ""
+
+    def object(self, name: str) -> GraspableObject:
+        for o in self.objects:
+            if o.name == name:
+                return o
+        raise ScenarioError(f"{self.source}: objects: no object named {name!r} (have {[o.name for o in self.objects]})")
+
+    def obstacle(self, name: str) -> Obstacle:
+        for o in self.obstacles:
+            if o.name == name:
+                return o
+        raise ScenarioError(f"{self.source}: obstacles: no obstacle named {name!r}")
+
+    def with_object_pose(self, name: str, X_WO: ArrayLike) -> "Scene":
+        """A copy with one object moved (e.g. a random placement)."""
+        obj = self.object(name)
+        X = np.asarray(X_WO, dtype=float)
+        objects = tuple(replace(o, X_WO=X.copy()) if o is obj else o for o in self.objects)
+        return replace(self, objects=objects)
+
+    def without_objects(self, keep: tuple[str, ...] = ()) -> "Scene":
+        return replace(self, objects=tuple(o for o in self.objects if o.name in keep))
+
+    @property
+    def X_BW(self) -> NDArray[np.float64]:
+        return invert(self.X_WB)
+
+    def in_base(self, X_W: ArrayLike) -> NDArray[np.float64]:
+        """A pose given in W expressed in the arm's base frame B: ``X_BW @ X_W``."""
+        return self.X_BW @ np.asarray(X_W, dtype=float)
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "source": self.source,
+            "X_WB": self.X_WB.tolist(),
+            "obstacles": [{"name": o.name, "kind": o.shape.kind} for o in self.obstacles],
+            "objects": [
+                {"name": o.name, "kind": o.shape.kind, "p_WO": o.X_WO[:3, 3].tolist(), "mass": o.mass}
+                for o in self.objects
+            ],
+            "default_object": self.default_object,
+        }
+
+
+# ------------------------------------------------------------------ pose helpers
+def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> NDArray[np.float64]:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (URDF / Drake RollPitchYaw convention)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def pose(xyz: ArrayLike = (0, 0, 0), rpy: ArrayLike = (0, 0, 0)) -> NDArray[np.float64]:
+    """4x4 pose from a position (m) and roll-pitch-yaw (rad)."""
+    X = np.eye(4)
+    X[:3, :3] = rpy_to_matrix(*np.asarray(rpy, dtype=float))
+    X[:3, 3] = np.asarray(xyz, dtype=float)
+    return X
+
+
+def invert(X: ArrayLike) -> NDArray[np.float64]:
+    X = np.asarray(X, dtype=float)
+    out = np.eye(4)
+    R = X[:3, :3]
+    out[:3, :3] = R.T
+    out[:3, 3] = -R.T @ X[:3, 3]
+    return out
+
+
+# ------------------------------------------------------------------ parsing
+class _Ctx:
+    """Carries the file name for error messages."""
+
+    def __init__(self, source: str, base_dir: Path | None):
+        self.source = source
+        self.base_dir = base_dir
+
+    def fail(self, fld: str, what: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: {fld}: {what}")
+
+
+def _as_map(ctx: _Ctx, v: Any, fld: str, allowed: set[str], required: set[str] = frozenset()) -> dict[str, Any]:
+    if not isinstance(v, dict):
+        raise ctx.fail(fld, f"expected a mapping, got {type(v).__name__} {v!r}")
+    unknown = set(map(str, v)) - allowed
+    if unknown:
+        raise ctx.fail(f"{fld}.{sorted(unknown)[0]}", f"unknown field (allowed: {', '.join(sorted(allowed))})")
+    missing = required - set(v)
+    if missing:
+        raise ctx.fail(f"{fld}.{sorted(missing)[0]}", "required field is missing")
+    return v
+
+
+def _numbers(ctx: _Ctx, v: Any, fld: str, n: int, *, positive: bool = False) -> tuple[float, ...]:
+    ok = isinstance(v, (list, tuple)) and len(v) == n
+    if ok:
+        try:
+            vals = tuple(float(x) for x in v)
+            ok = all(not isinstance(x, bool) for x in v) and all(math.isfinite(x) for x in vals)
+        except (TypeError, ValueError):
+            ok = False
+    if ok and positive:
+        ok = all(x > 0 for x in vals)
+    if not ok:
+        kind = "positive " if positive else "finite "
+        raise ctx.fail(fld, f"expected {n} {kind}numbers, got {v!r}")
+    return vals
+
+
+def _number(ctx: _Ctx, v: Any, fld: str, *, positive: bool = False, minimum: float | None = None) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise ctx.fail(fld, f"expected a finite number, got {v!r}")
+    x = float(v)
+    if positive and x <= 0:
+        raise ctx.fail(fld, f"must be positive, got {x}")
+    if minimum is not None and x < minimum:
+        raise ctx.fail(fld, f"must be >= {minimum}, got {x}")
+    return x
+
+
+def _name(ctx: _Ctx, v: Any, fld: str) -> str:
+    if not isinstance(v, str) or not v.strip() or any(c in v for c in " /\\:"):
+        raise ctx.fail(fld, f"expected a non-empty name without spaces, '/', '\\' or ':', got {v!r}")
+    return v
+
+
+def _pose(ctx: _Ctx, v: Any, fld: str) -> NDArray[np.float64]:
+    m = _as_map(ctx, v, fld, {"xyz", "rpy_deg", "rpy"})
+    xyz = _numbers(ctx, m.get("xyz", [0, 0, 0]), f"{fld}.xyz", 3)
+    if "rpy_deg" in m and "rpy" in m:
+        raise ctx.fail(f"{fld}.rpy", "give either rpy_deg (degrees) or rpy (radians), not both")
+    if "rpy" in m:
+        rpy = _numbers(ctx, m["rpy"], f"{fld}.rpy", 3)
+    else:
+        rpy = tuple(math.radians(a) for a in _numbers(ctx, m.get("rpy_deg", [0, 0, 0]), f"{fld}.rpy_deg", 3))
+    return pose(xyz, rpy)
+
+
+def _color(ctx: _Ctx, v: Any, fld: str, default: tuple[float, ...]) -> tuple[float, float, float, float]:
+    if v is None:
+        return default  # type: ignore[return-value]
+    c = _numbers(ctx, v, fld, 4)
+    if not all(0.0 <= x <= 1.0 for x in c):
+        raise ctx.fail(fld, f"rgba values must lie in [0, 1], got {list(c)}")
+    return c  # type: ignore[return-value]
+
+
+def _load_obj_vertices(ctx: _Ctx, file: Any, fld: str, scale: float) -> tuple[Path, NDArray[np.float64]]:
+    if not isinstance(file, str) or not file:
+        raise ctx.fail(fld, f"expected a file name, got {file!r}")
+    p = Path(file)
+    if not p.is_absolute():
+        p = (ctx.base_dir or SCENES_DIR) / p
+    if not p.is_file():
+        raise ctx.fail(fld, f"mesh file {str(p)!r} not found")
+    if p.suffix.lower() != ".obj":
+        raise ctx.fail(fld, f"only .obj meshes are supported, got {p.name!r}")
+    verts = []
+    for line in p.read_text().splitlines():
+        if line.startswith("v "):
+            try:
+                verts.append([float(t) for t in line.split()[1:4]])
+            except ValueError:
+                raise ctx.fail(fld, f"{p.name}: malformed vertex line {line!r}") from None
+    V = np.asarray(verts, dtype=float) * scale
+    if V.shape[0] < 4 or not np.all(np.isfinite(V)):
+        raise ctx.fail(fld, f"{p.name}: a mesh needs at least 4 finite vertices, got {V.shape[0]}")
+    try:
+        from scipy.spatial import ConvexHull
+
+        ConvexHull(V)
+    except Exception:
+        raise ctx.fail(fld, f"{p.name}: the vertices span no volume (degenerate convex hull)") from None
+    return p, V
+
+
+def _shape(ctx: _Ctx, m: dict[str, Any], fld: str, kinds: tuple[str, ...]) -> Shape:
+    kind = m.get("kind")
+    if kind not in kinds:
+        raise ctx.fail(f"{fld}.kind", f"expected one of {list(kinds)}, got {kind!r}")
+    if kind == "box":
+        if "size" not in m:
+            raise ctx.fail(f"{fld}.size", "required field is missing (box needs size: [x, y, z])")
+        return Box(_numbers(ctx, m["size"], f"{fld}.size", 3, positive=True))  # type: ignore[arg-type]
+    if kind == "cylinder":
+        for k in ("radius", "length"):
+            if k not in m:
+                raise ctx.fail(f"{fld}.{k}", "required field is missing (cylinder needs radius and length)")
+        return Cylinder(
+            _number(ctx, m["radius"], f"{fld}.radius", positive=True),
+            _number(ctx, m["length"], f"{fld}.length", positive=True),
+        )
+    if kind == "sphere":
+        if "radius" not in m:
+            raise ctx.fail(f"{fld}.radius", "required field is missing")
+        return Sphere(_number(ctx, m["radius"], f"{fld}.radius", positive=True))
+    scale = _number(ctx, m.get("scale", 1.0), f"{fld}.scale", positive=True)
+    path, V = _load_obj_vertices(ctx, m.get("file"), f"{fld}.file", scale)
+    return Mesh(path, scale, V)
+
+
+_OBSTACLE_FIELDS = {"name", "kind", "size", "radius", "length", "file", "scale", "X_W", "color"}
+_OBJECT_FIELDS = {"name", "kind", "size", "radius", "length", "mass", "X_W", "place", "color", "friction"}
+
+
+def _table(ctx: _Ctx, v: Any, fld: str) -> list[Obstacle]:
+    m = _as_map(
+        ctx, v, fld, {"name", "top_center", "size", "thickness", "leg_size", "color"}, {"name", "top_center", "size"}
+    )
+    name = _name(ctx, m["name"], f"{fld}.name")
+    cx, cy, cz = _numbers(ctx, m["top_center"], f"{fld}.top_center", 3)
+    sx, sy = _numbers(ctx, m["size"], f"{fld}.size", 2, positive=True)
+    t = _number(ctx, m.get("thickness", 0.03), f"{fld}.thickness", positive=True)
+    leg = _number(ctx, m.get("leg_size", 0.04), f"{fld}.leg_size", positive=True)
+    if cz - t <= 0:
+        raise ctx.fail(f"{fld}.top_center", f"the top (z = {cz}) must lie above the floor by more than its thickness {t}")
+    if 2 * leg >= min(sx, sy):
+        raise ctx.fail(f"{fld}.leg_size", f"legs of {leg} m do not fit under a {sx} x {sy} m top")
+    color = _color(ctx, m.get("color"), f"{fld}.color", (0.55, 0.42, 0.30, 1.0))
+    out = [Obstacle(f"{name}_top", Box((sx, sy, t)), pose((cx, cy, cz - t / 2)), color)]
+    h = cz - t
+    for k, (ix, iy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+        px = cx + ix * (sx / 2 - leg / 2)
+        py = cy + iy * (sy / 2 - leg / 2)
+        out.append(Obstacle(f"{name}_leg{k}", Box((leg, leg, h)), pose((px, py, h / 2)), color))
+    return out
+
+
+def _shelf(ctx: _Ctx, v: Any, fld: str) -> list[Obstacle]:
+    """A shelf open toward -x of its frame S; S's origin at the middle of the bottom board's top, front edge."""
+    m = _as_map(ctx, v, fld, {"name", "X_W", "inner_size", "thickness", "levels", "color"}, {"name", "X_W", "inner_size"})
+    name = _name(ctx, m["name"], f"{fld}.name")
+    X_WS = _pose(ctx, m["X_W"], f"{fld}.X_W")
+    depth, width, height = _numbers(ctx, m["inner_size"], f"{fld}.inner_size", 3, positive=True)
+    t = _number(ctx, m.get("thickness", 0.02), f"{fld}.thickness", positive=True)
+    levels = m.get("levels", [])
+    if not isinstance(levels, list):
+        raise ctx.fail(f"{fld}.levels", f"expected a list of board heights above the bottom board, got {levels!r}")
+    color = _color(ctx, m.get("color"), f"{fld}.color", (0.45, 0.35, 0.25, 1.0))
+    boxes: list[tuple[str, tuple[float, float, float], tuple[float, float, float]]] = [
+        ("bottom", (depth, width + 2 * t, t), (depth / 2, 0.0, -t / 2)),
+        ("top", (depth, width + 2 * t, t), (depth / 2, 0.0, height + t / 2)),
+        ("back", (t, width + 2 * t, height + 2 * t), (depth + t / 2, 0.0, height / 2)),
+        ("left", (depth, t, height), (depth / 2, width / 2 + t / 2, height / 2)),
+        ("right", (depth, t, height), (depth / 2, -width / 2 - t / 2, height / 2)),
+    ]
+    for k, z in enumerate(levels):
+        zz = _number(ctx, z, f"{fld}.levels[{k}]", positive=True)
+        if zz >= height:
+            raise ctx.fail(f"{fld}.levels[{k}]", f"board height {zz} must be below the inner height {height}")
+        boxes.append((f"level{k}", (depth, width, t), (depth / 2, 0.0, zz + t / 2)))
+    return [Obstacle(f"{name}_{part}", Box(size), X_WS @ pose(c), color) for part, size, c in boxes]
+
+
+def _unique(ctx: _Ctx, names: list[tuple[str, str]]) -> None:
+    seen: dict[str, str] = {}
+    for fld, n in names:
+        if n in seen:
+            raise ctx.fail(fld, f"name {n!r} is used twice (also at {seen[n]})")
+        seen[n] = fld
+
+
+def parse_scene(data: Any, source: str = "<scene>", base_dir: Path | None = None) -> Scene:
+    """Build a :class:`Scene` from already-loaded YAML data; errors name ``source``."""
+    from kejia_arm.system.dh import HOME_Q
+
+    ctx = _Ctx(source, base_dir)
+    top = _as_map(
+        ctx,
+        data,
+        "(top level)",
+        {"name", "description", "robot", "tables", "shelves", "obstacles", "objects", "placement_regions", "default_object"},
+        {"name", "robot", "objects"},
+    )
+    name = _name(ctx, top["name"], "name")
+    desc = top.get("description", "")
+    if not isinstance(desc, str):
+        raise ctx.fail("description", f"expected text, got {desc!r}")
+    robot = _as_map(ctx, top["robot"], "robot", {"X_WB", "q_start_deg"}, {"X_WB"})
+    X_WB = _pose(ctx, robot["X_WB"], "robot.X_WB")
+    q_start = None
+    if "q_start_deg" in robot:
+        q_start = np.radians(_numbers(ctx, robot["q_start_deg"], "robot.q_start_deg", 6))
+    else:
+        q_start = HOME_Q.copy()
+
+    obstacles: list[Obstacle] = []
+    names: list[tuple[str, str]] = []
+    for key, fn in (("tables", _table), ("shelves", _shelf)):
+        items = top.get(key, [])
+        if not isinstance(items, list):
+            raise ctx.fail(key, f"expected a list, got {type(items).__name__}")
+        for i, it in enumerate(items):
+            parts = fn(ctx, it, f"{key}[{i}]")
+            obstacles += parts
+            names += [(f"{key}[{i}].name", p.name) for p in parts]
+    items = top.get("obstacles", [])
+    if not isinstance(items, list):
+        raise ctx.fail("obstacles", f"expected a list, got {type(items).__name__}")
+    for i, it in enumerate(items):
+        fld = f"obstacles[{i}]"
+        m = _as_map(ctx, it, fld, _OBSTACLE_FIELDS, {"name", "kind", "X_W"})
+        nm = _name(ctx, m["name"], f"{fld}.name")
+        shape = _shape(ctx, m, fld, ("box", "cylinder", "sphere", "mesh"))
+        X = _pose(ctx, m["X_W"], f"{fld}.X_W")
+        obstacles.append(Obstacle(nm, shape, X, _color(ctx, m.get("color"), f"{fld}.color", (0.6, 0.5, 0.4, 1.0))))
+        names.append((f"{fld}.name", nm))
+
+    items = top["objects"]
+    if not isinstance(items, list) or not items:
+        raise ctx.fail("objects", f"expected a non-empty list of graspable objects, got {items!r}")
+    objects: list[GraspableObject] = []
+    for i, it in enumerate(items):
+        fld = f"objects[{i}]"
+        m = _as_map(ctx, it, fld, _OBJECT_FIELDS, {"name", "kind", "mass", "X_W", "place"})
+        nm = _name(ctx, m["name"], f"{fld}.name")
+        shape = _shape(ctx, m, fld, ("box", "cylinder"))
+        mass = _number(ctx, m["mass"], f"{fld}.mass", positive=True)
+        X = _pose(ctx, m["X_W"], f"{fld}.X_W")
+        Xp = _pose(ctx, m["place"], f"{fld}.place")
+        mu = _number(ctx, m.get("friction", 0.8), f"{fld}.friction", positive=True)
+        obj = GraspableObject(nm, shape, X, mass, Xp, _color(ctx, m.get("color"), f"{fld}.color", (0.8, 0.2, 0.2, 1.0)), mu)  # type: ignore[arg-type]
+        if obj.width > MAX_GRASP_WIDTH:
+            raise ctx.fail(
+                f"{fld}.size" if isinstance(shape, Box) else f"{fld}.radius",
+                f"narrowest width {obj.width:.3f} m exceeds the gripper's {MAX_GRASP_WIDTH} m",
+            )
+        objects.append(obj)
+        names.append((f"{fld}.name", nm))
+    _unique(ctx, names)
+
+    regions: list[PlacementRegion] = []
+    items = top.get("placement_regions", [])
+    if not isinstance(items, list):
+        raise ctx.fail("placement_regions", f"expected a list, got {type(items).__name__}")
+    for i, it in enumerate(items):
+        fld = f"placement_regions[{i}]"
+        m = _as_map(ctx, it, fld, {"name", "center", "size", "yaw_deg"}, {"name", "center", "size"})
+        yaw = _numbers(ctx, m.get("yaw_deg", [-180, 180]), f"{fld}.yaw_deg", 2)
+        if yaw[1] < yaw[0]:
+            raise ctx.fail(f"{fld}.yaw_deg", f"range must be [low, high] with low <= high, got {list(yaw)}")
+        regions.append(
+            PlacementRegion(
+                _name(ctx, m["name"], f"{fld}.name"),
+                _numbers(ctx, m["center"], f"{fld}.center", 3),  # type: ignore[arg-type]
+                _numbers(ctx, m["size"], f"{fld}.size", 2, positive=True),  # type: ignore[arg-type]
+                yaw,  # type: ignore[arg-type]
+            )
+        )
+    default = top.get("default_object", objects[0].name)
+    if default not in [o.name for o in objects]:
+        raise ctx.fail("default_object", f"{default!r} is not one of the objects {[o.name for o in objects]}")
+    return Scene(name, source, X_WB, tuple(obstacles), tuple(objects), tuple(regions), q_start, default, desc)
+
+
+def scene_path(name_or_path: str | Path) -> Path:
+    """The file of a built-in scene name, or the given path."""
+    s = str(name_or_path)
+    if s in BUILTIN_SCENES or (not s.endswith((".yaml", ".yml")) and (SCENES_DIR / f"{s}.yaml").is_file()):
+        return SCENES_DIR / f"{s}.yaml"
+    return Path(s)
+
+
+def load_scene(name_or_path: str | Path = DEFAULT_SCENE) -> Scene:
+    """Load a built-in scene by name (``table_pick``, ``shelf_pick``, ``cluttered_table``) or a YAML file."""
+    p = scene_path(name_or_path)
+    if not p.is_file():
+        raise ScenarioError(
+            f"{name_or_path}: (file): no such scene file and not a built-in scene (built-in: {', '.join(BUILTIN_SCENES)})"
+        )
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "(yaml)"
+        raise ScenarioError(f"{p}: {where}: not valid YAML: {getattr(e, 'problem', e)}") from None
+    except OSError as e:
+        raise ScenarioError(f"{p}: (file): cannot read: {e.strerror}") from None
+    return parse_scene(data, str(p), p.parent)
+
+
+def load_scene_text(text: str, source: str = "<string>") -> Scene:
+    """Parse a scene from YAML text (for tests and inline scenarios)."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{source}: (yaml): not valid YAML: {getattr(e, 'problem', e)}") from None
+    return parse_scene(data, source, None)
+
+
+def sample_placement(
+    scene: Scene, object_name: str, rng: np.random.Generator, region: str | None = None
+) -> NDArray[np.float64]:
+    """A random upright pose ``X_WO`` of an object standing in one of the scene's placement regions."""
+    obj = scene.object(object_name)
+    regs = [r for r in scene.regions if region is None or r.name == region]
+    if not regs:
+        raise ScenarioError(f"{scene.source}: placement_regions: none named {region!r}" if region else f"{scene.source}: placement_regions: the scene has none")
+    r = regs[int(rng.integers(len(regs)))]
+    x = r.center[0] + (rng.random() - 0.5) * r.size[0]
+    y = r.center[1] + (rng.random() - 0.5) * r.size[1]
+    yaw = math.radians(r.yaw_deg[0] + rng.random() * (r.yaw_deg[1] - r.yaw_deg[0]))
+    return pose((x, y, r.center[2] + shape_half_height(obj.shape)), (0.0, 0.0, yaw))
