@@ -1,0 +1,218 @@
+"""The arm's controller, above the station: Drake's inverse dynamics on a model of the arm alone.
+
+The control model (:func:`make_control_plant`) is the arm's URDF in a continuous
+MultibodyPlant with the two finger joints replaced by welds (their actuators removed), so
+its six degrees of freedom are exactly the arm joints the station reports. The URDF's
+``drake:rotor_inertia`` and ``drake:gear_ratio`` make Drake add the reflected rotor
+inertia ``J·N²`` to the mass matrix diagonal (set ``controller.reflected_inertia: false``
+to drop it, e.g. to show what it is worth).
+
+Gains, one rule (:func:`gains`): inverse dynamics turns the arm into six decoupled double
+integrators; the error dynamics ``ë + kd·ė + kp·e + ki·∫e = 0`` are given a natural
+frequency ``ω = 2π·bandwidth_hz`` and damping ratio ``ζ``: ``kp = ω²``, ``kd = 2ζω``,
+``ki = integral_fraction·ω³``. The defaults (8 Hz, ζ = 1) are critically damped.
+
+:func:`make_controlled_arm` builds the whole closed loop: station ← zero-order hold (the
+control period) ← ``InverseDynamicsController`` ← :class:`JointTrajectoryPlayer`, whose
+trajectory (a ``PiecewisePolynomial`` of the six joint angles, e.g. from
+``TimedTrajectory.to_piecewise_polynomial()``) lives in the Context and is replaced by
+the supervisor between motions (:meth:`ControlledArm.play`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kejia_arm.control import ports
+from kejia_arm.control.scenario import ControllerSettings, Scenario
+from kejia_arm.errors import InputError, ModelError, ScenarioError
+from kejia_arm.system.drake_model import FINGER_JOINTS, add_arm
+
+
+def gains(c: ControllerSettings) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """(kp, ki, kd), each of 6, from the bandwidth rule (units 1/s², 1/s³, 1/s)."""
+    w = 2 * np.pi * c.bandwidth_hz
+    kp = np.full(6, w * w)
+    kd = np.full(6, 2 * c.damping_ratio * w)
+    ki = np.full(6, c.integral_fraction * w**3)
+    return kp, ki, kd
+
+
+def make_control_plant(scenario: Scenario, finger_opening: float | None = None) -> Any:
+    """A finalized continuous MultibodyPlant of the arm alone, fingers welded at ``finger_opening``.
+
+    ``finger_opening`` (m, default the scenario's open width) only moves the fingers' mass.
+    """
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.plant import MultibodyPlant
+
+    w = scenario.gripper.open_width if finger_opening is None else float(finger_opening)
+    plant = MultibodyPlant(time_step=0.0)
+    instance = add_arm(plant, scenario.arm_urdf())
+    for name in FINGER_JOINTS:
+        if not plant.HasJointNamed(name, instance):
+            continue
+        joint = plant.GetJointByName(name, instance)
+        if plant.HasJointActuatorNamed(f"{name}_actuator", instance):
+            plant.RemoveJointActuator(plant.GetJointActuatorByName(f"{name}_actuator", instance))
+        axis = np.asarray(joint.translation_axis()) if hasattr(joint, "translation_axis") else np.array([0.0, 1.0, 0.0])
+        X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame()
+        X_CM = joint.frame_on_child().GetFixedPoseInBodyFrame()
+        parent, child = joint.parent_body(), joint.child_body()
+        plant.RemoveJoint(joint)
+        # parent -> F (joint frame on parent) -> translate w along the axis -> M -> child
+        X_PC = X_PF.multiply(RigidTransform(axis * w)).multiply(X_CM.inverse())
+        plant.WeldFrames(parent.body_frame(), child.body_frame(), X_PC)
+    if not scenario.controller.reflected_inertia:
+        for i in plant.GetJointActuatorIndices(instance):
+            plant.get_mutable_joint_actuator(i).set_default_rotor_inertia(0.0)
+    try:
+        plant.Finalize()
+    except RuntimeError as e:
+        raise ModelError(f"{scenario.arm_urdf()}: control model: {str(e).splitlines()[0]}") from None
+    if plant.num_positions() != 6 or plant.num_actuators() != 6:
+        raise ModelError(f"{scenario.arm_urdf()}: control model has {plant.num_positions()} positions, expected 6")
+    return plant
+
+
+def make_trajectory_player(period: float, q0: NDArray[np.float64]):
+    """Build a :class:`JointTrajectoryPlayer` holding the constant trajectory ``q0`` at first."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.framework import BasicVector, LeafSystem
+    from pydrake.trajectories import PiecewisePolynomial
+
+    q0 = np.asarray(q0, dtype=float).reshape(6)
+
+    class JointTrajectoryPlayer(LeafSystem):
+        """Plays a joint trajectory q(t) (6 joints, rad) from a start time kept in the Context.
+
+        Abstract state: ``(t0, PiecewisePolynomial)``; at sim time t it outputs
+        ``desired_state`` = [q(τ), q̇(τ)] and ``desired_acceleration`` = q̈(τ) with
+        τ = clamp(t − t0, start, end) — before the start and after the end it holds the end
+        points with zero velocity and acceleration.
+        """
+
+        def __init__(self) -> None:
+            super().__init__()
+            hold = PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.column_stack([q0, q0]))
+            self._traj_index = self.DeclareAbstractState(AbstractValue.Make((0.0, hold)))
+            self.DeclareVectorOutputPort("desired_state", 12, self._calc_state, prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()})
+            self.DeclareVectorOutputPort("desired_acceleration", 6, self._calc_accel, prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()})
+
+        def _tau(self, context) -> tuple[float, Any, bool]:  # type: ignore[no-untyped-def]
+            t0, traj = context.get_abstract_state(self._traj_index).get_value()
+            tau = context.get_time() - t0
+            inside = traj.start_time() < tau < traj.end_time()
+            return float(np.clip(tau, traj.start_time(), traj.end_time())), traj, inside
+
+        def _calc_state(self, context, out: BasicVector) -> None:  # type: ignore[no-untyped-def]
+            tau, traj, inside = self._tau(context)
+            q = traj.value(tau).reshape(-1)
+            v = traj.EvalDerivative(tau, 1).reshape(-1) if inside and traj.get_number_of_segments() and traj.rows() == 6 else np.zeros(6)
+            out.SetFromVector(np.concatenate([q, v]))
+
+        def _calc_accel(self, context, out: BasicVector) -> None:  # type: ignore[no-untyped-def]
+            tau, traj, inside = self._tau(context)
+            out.SetFromVector(traj.EvalDerivative(tau, 2).reshape(-1) if inside else np.zeros(6))
+
+        def set_trajectory(self, context, t0: float, traj: Any) -> None:  # type: ignore[no-untyped-def]
+            """Play ``traj`` (rows = 6 joints) starting at sim time ``t0``."""
+            if traj.rows() != 6 or traj.cols() != 1:
+                raise InputError(f"trajectory must be 6x1-valued, got {traj.rows()}x{traj.cols()}")
+            context.get_mutable_abstract_state(self._traj_index).set_value((float(t0), traj))
+
+        def hold(self, context, q: NDArray[np.float64]) -> None:  # type: ignore[no-untyped-def]
+            """Hold the configuration ``q`` (6, rad)."""
+            q = np.asarray(q, dtype=float).reshape(6)
+            self.set_trajectory(context, 0.0, PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.column_stack([q, q])))
+
+    return JointTrajectoryPlayer()
+
+
+@dataclass
+class ControlledArm:
+    """The closed-loop diagram and handles to its parts.
+
+    ``diagram`` exports the inputs ``gripper_position_commanded`` and
+    ``gripper_force_limit`` (passed through to the station) and, as outputs, every station
+    output plus ``desired_state`` (12) and ``torque_commanded`` (6, before saturation).
+    """
+
+    diagram: Any
+    station: Any
+    player: Any
+    controller: Any
+    control_plant: Any
+    loggers: dict[str, Any]
+
+    def player_context(self, root_context: Any) -> Any:
+        return self.player.GetMyMutableContextFromRoot(root_context)
+
+    def play(self, root_context: Any, traj: Any, t0: float | None = None) -> float:
+        """Start ``traj`` at ``t0`` (default: now); returns the sim time it ends."""
+        t0 = root_context.get_time() if t0 is None else t0
+        self.player.set_trajectory(self.player_context(root_context), t0, traj)
+        return t0 + traj.end_time() - traj.start_time()
+
+    def hold(self, root_context: Any, q: NDArray[np.float64]) -> None:
+        self.player.hold(self.player_context(root_context), q)
+
+
+def make_controlled_arm(scenario: Scenario, meshcat: Any = None, *, q0: NDArray[np.float64] | None = None,
+                        log_period: float | None = None) -> ControlledArm:
+    """Station + inverse-dynamics controller + trajectory player, with loggers.
+
+    Loggers (``VectorLogSink`` at ``log_period``, default the control period):
+    ``desired`` (12), ``measured_q`` (6), ``measured_v`` (6), ``torque`` (6, applied).
+    """
+    from pydrake.systems.controllers import InverseDynamicsController
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput, Multiplexer, ZeroOrderHold
+
+    from kejia_arm.control.station import make_station
+    from kejia_arm.system.dh import HOME_Q
+
+    q0 = HOME_Q if q0 is None else np.asarray(q0, dtype=float)
+    c = scenario.controller
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", make_station(scenario, meshcat))
+    control_plant = make_control_plant(scenario)
+    kp, ki, kd = gains(c)
+    try:
+        controller = builder.AddNamedSystem(
+            "inverse_dynamics", InverseDynamicsController(control_plant, kp, ki, kd, has_reference_acceleration=True)
+        )
+    except RuntimeError as e:
+        raise ScenarioError(f"{scenario.source}: field 'controller': {e}") from None
+    player = builder.AddNamedSystem("trajectory_player", make_trajectory_player(c.control_period, q0))
+    est = builder.AddNamedSystem("estimated_state", Multiplexer([6, 6]))
+    zoh = builder.AddNamedSystem("torque_hold", ZeroOrderHold(c.control_period, 6))
+    builder.Connect(station.GetOutputPort(ports.ARM_POSITION_MEASURED), est.get_input_port(0))
+    builder.Connect(station.GetOutputPort(ports.ARM_VELOCITY_ESTIMATED), est.get_input_port(1))
+    builder.Connect(est.get_output_port(), controller.get_input_port_estimated_state())
+    builder.Connect(player.GetOutputPort("desired_state"), controller.get_input_port_desired_state())
+    builder.Connect(player.GetOutputPort("desired_acceleration"), controller.get_input_port_desired_acceleration())
+    builder.Connect(controller.get_output_port_control(), zoh.get_input_port())
+    builder.Connect(zoh.get_output_port(), station.GetInputPort(ports.ARM_TORQUE_COMMANDED))
+    builder.ExportInput(station.GetInputPort(ports.GRIPPER_POSITION_COMMANDED), ports.GRIPPER_POSITION_COMMANDED)
+    builder.ExportInput(station.GetInputPort(ports.GRIPPER_FORCE_LIMIT), ports.GRIPPER_FORCE_LIMIT)
+    for name in ports.OUTPUTS:
+        builder.ExportOutput(station.GetOutputPort(name), name)
+    builder.ExportOutput(player.GetOutputPort("desired_state"), "desired_state")
+    builder.ExportOutput(zoh.get_output_port(), "torque_commanded")
+    dt = log_period or c.control_period
+    loggers = {
+        "desired": LogVectorOutput(player.GetOutputPort("desired_state"), builder, dt),
+        "measured_q": LogVectorOutput(station.GetOutputPort(ports.ARM_POSITION_MEASURED), builder, dt),
+        "measured_v": LogVectorOutput(station.GetOutputPort(ports.ARM_VELOCITY_ESTIMATED), builder, dt),
+        "torque": LogVectorOutput(station.GetOutputPort(ports.ARM_TORQUE_MEASURED), builder, dt),
+    }
+    for k, v in loggers.items():
+        v.set_name(f"log_{k}")
+    diagram = builder.Build()
+    diagram.set_name("controlled_arm")
+    return ControlledArm(diagram, station, player, controller, control_plant, loggers)

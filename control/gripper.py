@@ -1,0 +1,73 @@
+"""Gripper position control with a force limit (the simulated station's finger drives).
+
+Each finger is a prismatic joint along ±y of the tool frame (0 = closed at the centre,
+0.04 m = fully open). The gripper is commanded by one opening ``w_cmd`` (each finger's
+distance from the centre, m) and a force limit ``F_max`` (N per finger). Per finger::
+
+    f = clip(kp·(w_ref − w) − kd·ẇ, −F_max, F_max)
+
+where ``w_ref`` follows ``w_cmd`` at the finger speed limit (``urdf/drives.yaml``
+gripper.velocity; a periodic discrete update at the control period keeps it in the
+Context). When the fingers close on an object narrower than the command, the position
+error is large and each finger presses with ``F_max``: the grip force is set by the force
+limit, as in a current-limited servo gripper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kejia_arm.errors import InputError
+
+
+def make_gripper_controller(kp: float, kd: float, force_limit_max: float, speed: float, period: float, w0: float):
+    """Build the :class:`GripperController` LeafSystem.
+
+    ``kp`` N/m, ``kd`` N s/m, ``force_limit_max`` N (the hard cap, whatever the input asks),
+    ``speed`` m/s (reference slew rate), ``period`` s, ``w0`` m (initial reference).
+    """
+    from pydrake.systems.framework import BasicVector, LeafSystem
+
+    if not (kp > 0 and kd >= 0 and force_limit_max > 0 and speed > 0 and period > 0):
+        raise InputError("gripper controller: kp, force limit, speed and period must be positive, kd >= 0")
+
+    class GripperController(LeafSystem):
+        """Inputs: ``finger_state`` (4: w_left, w_right, ẇ_left, ẇ_right), ``position_commanded``
+        (1, m), ``force_limit`` (1, N). Outputs: ``finger_force`` (2, N), ``opening`` (1, m: the
+        mean finger opening), ``grip_force`` (1, N: the mean squeezing force of the fingers,
+        positive when closing)."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.state_in = self.DeclareVectorInputPort("finger_state", 4)
+            self.cmd_in = self.DeclareVectorInputPort("position_commanded", 1)
+            self.limit_in = self.DeclareVectorInputPort("force_limit", 1)
+            self.DeclareDiscreteState(np.array([w0]))
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+            self.DeclareVectorOutputPort("finger_force", 2, self._calc_force)
+            self.DeclareVectorOutputPort("opening", 1, self._calc_opening)
+            self.DeclareVectorOutputPort("grip_force", 1, self._calc_grip)
+
+        def _update(self, context, discrete_state) -> None:  # type: ignore[no-untyped-def]
+            w_ref = context.get_discrete_state_vector().value()[0]
+            w_cmd = float(np.clip(self.cmd_in.Eval(context)[0], 0.0, 0.04))
+            step = speed * period
+            discrete_state.get_mutable_vector().SetAtIndex(0, w_ref + float(np.clip(w_cmd - w_ref, -step, step)))
+
+        def _force(self, context) -> np.ndarray:  # type: ignore[no-untyped-def]
+            x = self.state_in.Eval(context)
+            w_ref = context.get_discrete_state_vector().value()[0]
+            f_max = float(np.clip(self.limit_in.Eval(context)[0], 0.0, force_limit_max))
+            f = kp * (w_ref - x[:2]) - kd * x[2:]
+            return np.clip(f, -f_max, f_max)
+
+        def _calc_force(self, context, out: BasicVector) -> None:  # type: ignore[no-untyped-def]
+            out.SetFromVector(self._force(context))
+
+        def _calc_opening(self, context, out: BasicVector) -> None:  # type: ignore[no-untyped-def]
+            out.SetAtIndex(0, float(np.mean(self.state_in.Eval(context)[:2])))
+
+        def _calc_grip(self, context, out: BasicVector) -> None:  # type: ignore[no-untyped-def]
+            out.SetAtIndex(0, float(-np.mean(self._force(context))))
+
+    return GripperController()

@@ -1,0 +1,306 @@
+"""The station: the arm as a Drake diagram with the ports of :mod:`kejia_arm.control.ports`.
+
+:func:`make_station` builds, from a :class:`~kejia_arm.control.scenario.Scenario`, a
+Diagram that exports exactly :data:`~kejia_arm.control.ports.INPUTS` and
+:data:`~kejia_arm.control.ports.OUTPUTS`:
+
+* ``driver: simulated`` — a discrete MultibodyPlant (time step ``plant.time_step``, contact
+  with SAP, point or hydroelastic contact, Coulomb friction ``plant.friction``) with a
+  SceneGraph: the arm and its gripper (``kejia_arm.system.drake_model.add_arm``) mounted
+  where the scene says, the scene's fixed geometry and its free objects
+  (``kejia_arm.planning.scene_drake.add_scene_to_plant``). The joint torque command is
+  saturated at the URDF's effort limits (``arm_torque_measured`` reports what was
+  applied); the fingers are driven by :mod:`kejia_arm.control.gripper` (position control
+  with a force limit). With ``joint_errors.enabled`` the joint measurements go through
+  :class:`~kejia_arm.control.joint_errors` (encoder quantization, backlash).
+* ``driver: can`` — delegated to ``kejia_arm.system.can_hardware_interface.make_can_station``
+  (the CiA 402 drives on CAN), which exports the same ports.
+
+Nothing above the station (the inverse-dynamics controller, the pick supervisor) can tell
+the two apart. The simulated station's internal systems are named ``plant``,
+``scene_graph``, ``gripper_controller``, ``torque_saturation``; :func:`station_plant`
+finds the plant for code that inspects the simulation (success checks, recordings).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kejia_arm.control import ports
+from kejia_arm.control.scenario import Scenario
+from kejia_arm.errors import ScenarioError
+from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
+from kejia_arm.system.drive_parameters import load_drive_parameters
+
+
+@dataclass
+class SceneInfo:
+    """What the station knows about the scene it built: the arm's mount and the free objects."""
+
+    scene: Any
+    X_WB: Any
+    object_names: list[str] = field(default_factory=list)
+
+
+def load_scene_for(scenario: Scenario) -> Any:
+    """The scene named by ``scenario.scene`` (a built-in name or a YAML file)."""
+    try:
+        from kejia_arm.planning.scene import load_scene
+    except ImportError as e:
+        raise ScenarioError(f"{scenario.source}: field 'scene': the scene module is not available ({e})") from None
+    try:
+        return load_scene(scenario.scene)
+    except ScenarioError:
+        raise
+    except (OSError, ValueError, KeyError) as e:
+        raise ScenarioError(f"{scenario.source}: field 'scene': cannot load scene {scenario.scene!r}: {e}") from None
+
+
+def arm_mount(scene: Any) -> Any:
+    """The pose X_WB of the arm's base in the world, from the scene (identity if it names none)."""
+    from pydrake.math import RigidTransform
+
+    for name in ("X_WB", "mount"):
+        X = getattr(scene, name, None)
+        if X is None:
+            continue
+        if isinstance(X, RigidTransform):
+            return X
+        if hasattr(X, "to_rigid_transform"):
+            return X.to_rigid_transform()
+        if hasattr(X, "X_WB"):
+            return arm_mount(X)
+        return RigidTransform(np.asarray(X, dtype=float).reshape(4, 4))
+    return RigidTransform()
+
+
+def _set_contact(plant: Any, scenario: Scenario) -> None:
+    from pydrake.multibody.plant import ContactModel, DiscreteContactApproximation
+
+    p = scenario.plant
+    plant.set_contact_model(
+        ContactModel.kPoint if p.contact_model == "point" else ContactModel.kHydroelasticWithFallback
+    )
+    plant.set_discrete_contact_approximation(
+        {
+            "sap": DiscreteContactApproximation.kSap,
+            "lagged": DiscreteContactApproximation.kLagged,
+            "similar": DiscreteContactApproximation.kSimilar,
+            "tamsi": DiscreteContactApproximation.kTamsi,
+        }[p.discrete_contact_approximation]
+    )
+    plant.set_penetration_allowance(p.penetration_allowance)
+
+
+def _set_friction(plant: Any, scene_graph: Any, mu: float) -> None:
+    """Give every collision geometry of the plant Coulomb friction ``mu`` (static = dynamic)."""
+    from pydrake.geometry import ProximityProperties, Role
+    from pydrake.multibody.plant import CoulombFriction
+
+    inspector = scene_graph.model_inspector()
+    source = plant.get_source_id()
+    for gid in inspector.GetAllGeometryIds(Role.kProximity):
+        props = inspector.GetProximityProperties(gid)
+        new = ProximityProperties(props) if props is not None else ProximityProperties()
+        friction = CoulombFriction(mu, mu)
+        if new.HasProperty("material", "coulomb_friction"):
+            new.UpdateProperty("material", "coulomb_friction", friction)
+        else:
+            new.AddProperty("material", "coulomb_friction", friction)
+        scene_graph.AssignRole(source, gid, new, _replace_mode())
+
+
+def _filter_arm_self_collision(plant: Any, scene_graph: Any, instance: Any) -> None:
+    """No contact between the arm's own links (the planner keeps paths free of self-collision).
+
+    The URDF's primitive collision shapes of neighbouring links overlap in folded poses
+    (e.g. link2/link4 at the home pose); contact between them would fight the controller.
+    The fingers still touch the scene and the objects.
+    """
+    from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+
+    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
+    ids = [g for b in bodies for g in plant.GetCollisionGeometriesForBody(b)]
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+
+
+def _replace_mode():  # type: ignore[no-untyped-def]
+    from pydrake.geometry import RoleAssign
+
+    return RoleAssign.kReplace
+
+
+def build_plant(builder: Any, scenario: Scenario) -> tuple[Any, Any, Any, SceneInfo]:
+    """Add the discrete plant + scene graph with arm, gripper, scene and objects; finalize.
+
+    Returns (plant, scene_graph, arm_instance, SceneInfo).
+    """
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=scenario.plant.time_step)
+    _set_contact(plant, scenario)
+    scene = load_scene_for(scenario)
+    X_WB = arm_mount(scene)
+    instance = add_arm(plant, scenario.arm_urdf(), weld_to_world=True, X_WB=X_WB)
+    try:
+        from kejia_arm.planning.scene_drake import add_scene_to_plant
+    except ImportError as e:
+        raise ScenarioError(f"{scenario.source}: field 'scene': the Drake scene builder is not available ({e})") from None
+    added = add_scene_to_plant(plant, scene)
+    names = _object_names(plant, scene, added)
+    plant.Finalize()
+    _set_friction(plant, scene_graph, scenario.plant.friction)
+    _filter_arm_self_collision(plant, scene_graph, instance)
+    return plant, scene_graph, instance, SceneInfo(scene, X_WB, names)
+
+
+def _object_names(plant: Any, scene: Any, added: Any) -> list[str]:
+    """Names of the scene's free (graspable) objects, as bodies of the plant."""
+    names: list[str] = []
+    objs = getattr(scene, "objects", None) or []
+    for o in objs:
+        n = getattr(o, "name", None)
+        if n and plant.HasBodyNamed(n):
+            names.append(n)
+    if not names and isinstance(added, dict):
+        names = [str(k) for k in added if plant.HasBodyNamed(str(k))]
+    return names
+
+
+def _selection(rows: list[int], n: int) -> NDArray[np.float64]:
+    S = np.zeros((len(rows), n))
+    S[np.arange(len(rows)), rows] = 1.0
+    return S
+
+
+def make_station(scenario: Scenario, meshcat: Any = None) -> Any:
+    """The station Diagram for ``scenario`` (see the module docstring for what is inside).
+
+    ``meshcat``: a ``pydrake.geometry.Meshcat`` to draw the simulation in (simulated driver
+    only; the CAN station has no geometry of its own).
+    """
+    if scenario.driver == "can":
+        try:
+            from kejia_arm.system.can_hardware_interface import make_can_station
+        except ImportError as e:
+            raise ScenarioError(
+                f"{scenario.source}: field 'driver': 'can' needs kejia_arm.system.can_hardware_interface ({e})"
+            ) from None
+        return make_can_station(scenario)
+    if scenario.driver != "simulated":
+        raise ScenarioError(f"{scenario.source}: field 'driver': unknown driver {scenario.driver!r}")
+    return _make_simulated_station(scenario, meshcat)
+
+
+def _make_simulated_station(scenario: Scenario, meshcat: Any) -> Any:
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, MatrixGain, Multiplexer, Saturation
+
+    from kejia_arm.control.gripper import make_gripper_controller
+
+    drives = load_drive_parameters()
+    builder = DiagramBuilder()
+    plant, scene_graph, instance, _info = build_plant(builder, scenario)
+    plant.set_name("plant")
+    scene_graph.set_name("scene_graph")
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    arm_q = [plant.GetJointByName(j, instance).position_start() for j in ARM_JOINTS]
+    arm_v = [plant.GetJointByName(j, instance).velocity_start() for j in ARM_JOINTS]
+    fin_q = [plant.GetJointByName(j, instance).position_start() for j in FINGER_JOINTS]
+    fin_v = [plant.GetJointByName(j, instance).velocity_start() for j in FINGER_JOINTS]
+
+    # --- joint torques: saturate at the URDF effort limits
+    effort = np.array([plant.GetJointActuatorByName(f"{j}_actuator", instance).effort_limit() for j in ARM_JOINTS])
+    if not np.all(np.isfinite(effort)):
+        raise ScenarioError(f"{scenario.source}: field 'arm_model': the URDF lacks effort limits on some arm joints")
+    sat = builder.AddNamedSystem("torque_saturation", Saturation(-effort, effort))
+
+    # --- full state -> [arm q, arm v] and [finger q, finger v]
+    S_arm = builder.AddNamedSystem("arm_state_selector", MatrixGain(_selection(arm_q + [nq + i for i in arm_v], nq + nv)))
+    S_fin = builder.AddNamedSystem("finger_state_selector", MatrixGain(_selection(fin_q + [nq + i for i in fin_v], nq + nv)))
+    builder.Connect(plant.get_state_output_port(), S_arm.get_input_port())
+    builder.Connect(plant.get_state_output_port(), S_fin.get_input_port())
+
+    # --- gripper: PD with a force limit
+    g = scenario.gripper
+    gripper = builder.AddNamedSystem(
+        "gripper_controller",
+        make_gripper_controller(
+            g.kp, g.kd, min(g.force_limit, drives.gripper.force_limit) if g.force_limit else drives.gripper.force_limit,
+            drives.gripper.velocity, scenario.controller.control_period, g.open_width,
+        ),
+    )
+    builder.Connect(S_fin.get_output_port(), gripper.state_in)
+
+    # --- actuation: [tau_arm (6), f_fingers (2)] -> the plant's actuation vector
+    mux = builder.AddNamedSystem("actuation_mux", Multiplexer([6, 2]))
+    builder.Connect(sat.get_output_port(), mux.get_input_port(0))
+    builder.Connect(gripper.GetOutputPort("finger_force"), mux.get_input_port(1))
+    order = list(ARM_JOINTS) + list(FINGER_JOINTS)
+    B = np.zeros((plant.num_actuators(), 8))
+    for k, j in enumerate(order):
+        B[int(plant.GetJointActuatorByName(f"{j}_actuator", instance).input_start()), k] = 1.0
+    act = builder.AddNamedSystem("actuation_map", MatrixGain(B))
+    builder.Connect(mux.get_output_port(), act.get_input_port())
+    builder.Connect(act.get_output_port(), plant.get_actuation_input_port())
+
+    # --- joint measurements
+    e = scenario.joint_errors
+    if e.enabled:
+        from kejia_arm.control.joint_errors import make_joint_sensor
+
+        counts = (e.encoder_counts or drives.encoder_counts) if e.encoder_quantization else None
+        sensor = builder.AddNamedSystem(
+            "joint_sensor",
+            make_joint_sensor(scenario.controller.control_period, counts, e.backlash or None, e.backlash_traverse_time),
+        )
+        builder.Connect(S_arm.get_output_port(), sensor.state_in)
+        builder.Connect(sat.get_output_port(), sensor.torque_in)
+        q_port, v_port = sensor.GetOutputPort("position"), sensor.GetOutputPort("velocity")
+    else:
+        sq = builder.AddNamedSystem("arm_position", MatrixGain(_selection(list(range(6)), 12)))
+        sv = builder.AddNamedSystem("arm_velocity", MatrixGain(_selection(list(range(6, 12)), 12)))
+        builder.Connect(S_arm.get_output_port(), sq.get_input_port())
+        builder.Connect(S_arm.get_output_port(), sv.get_input_port())
+        q_port, v_port = sq.get_output_port(), sv.get_output_port()
+
+    status = builder.AddNamedSystem("arm_status", ConstantVectorSource(np.array([float(ports.STATE_OPERATING), 0.0])))
+
+    builder.ExportInput(sat.get_input_port(), ports.ARM_TORQUE_COMMANDED)
+    builder.ExportInput(gripper.cmd_in, ports.GRIPPER_POSITION_COMMANDED)
+    builder.ExportInput(gripper.limit_in, ports.GRIPPER_FORCE_LIMIT)
+    builder.ExportOutput(q_port, ports.ARM_POSITION_MEASURED)
+    builder.ExportOutput(v_port, ports.ARM_VELOCITY_ESTIMATED)
+    builder.ExportOutput(sat.get_output_port(), ports.ARM_TORQUE_MEASURED)
+    builder.ExportOutput(gripper.GetOutputPort("opening"), ports.GRIPPER_POSITION_MEASURED)
+    builder.ExportOutput(gripper.GetOutputPort("grip_force"), ports.GRIPPER_FORCE_MEASURED)
+    builder.ExportOutput(status.get_output_port(), ports.ARM_STATUS)
+
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
+
+        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return diagram
+
+
+def station_plant(station: Any) -> Any | None:
+    """The MultibodyPlant inside a simulated station (None for a hardware station)."""
+    try:
+        return station.GetSubsystemByName("plant")
+    except RuntimeError:
+        return None
+
+
+def check_station_ports(station: Any) -> None:
+    """Raise :class:`ScenarioError` unless ``station`` exports exactly the contract's ports."""
+    ins = {station.get_input_port(i).get_name() for i in range(station.num_input_ports())}
+    outs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
+    if ins != set(ports.INPUTS) or outs != set(ports.OUTPUTS):
+        raise ScenarioError(f"station ports differ from control/ports.py: inputs {sorted(ins)}, outputs {sorted(outs)}")
