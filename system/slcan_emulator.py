@@ -1,0 +1,198 @@
+"""A Lawicel (slcan) serial CAN adapter, emulated on a pseudo-terminal.
+
+The simulated drives process has no CAN controller and these machines have no vcan; so
+it plays the adapter: :class:`SlcanAdapterBus` opens a pty pair, publishes the slave's path
+(``/dev/pts/N``), and is the drives' CAN bus. The controller opens that path with
+python-can's ``slcan`` interface exactly as it would open a USB adapter.
+
+Host -> adapter (ASCII lines ending in CR, the Lawicel command set the python-can client uses)::
+
+    S0..S8      set bit rate (10k..1M)     -> CR
+    O / L / C   open / listen-only / close -> CR
+    V / v / N   versions, serial number    -> "V1013" CR ...
+    F           status flags               -> "F00" CR
+    tiiildd..   standard frame (also T extended, r/R remote) -> "z" CR (or BELL if closed)
+
+Adapter -> host: every frame from the bus as ``tiiildd..`` CR. Unknown commands answer BELL.
+"""
+
+from __future__ import annotations
+
+import os
+import pty
+import select
+import threading
+import time
+import tty
+from collections import deque
+
+import can
+
+from kejia_arm.errors import TransportError
+
+OK, ERROR = b"\r", b"\a"
+BITRATE_CODES = {b"S0": 10_000, b"S1": 20_000, b"S2": 50_000, b"S3": 100_000, b"S4": 125_000,
+                 b"S5": 250_000, b"S6": 500_000, b"S7": 800_000, b"S8": 1_000_000}
+
+
+def encode_frame(msg: can.Message) -> bytes:
+    """A frame as the adapter sends it to the host (Lawicel ASCII, no CR)."""
+    if msg.is_extended_id:
+        head = f"{'R' if msg.is_remote_frame else 'T'}{msg.arbitration_id:08X}{msg.dlc:d}"
+    else:
+        head = f"{'r' if msg.is_remote_frame else 't'}{msg.arbitration_id:03X}{msg.dlc:d}"
+    return (head + ("" if msg.is_remote_frame else bytes(msg.data).hex().upper())).encode()
+
+
+def decode_frame(line: bytes) -> can.Message | None:
+    """Parse a host transmit command (``t``/``T``/``r``/``R``); ``None`` if malformed."""
+    try:
+        kind = chr(line[0])
+        ext = kind in "TR"
+        n_id = 8 if ext else 3
+        can_id = int(line[1:1 + n_id], 16)
+        dlc = int(line[1 + n_id:2 + n_id])
+        if dlc > 8:
+            return None
+        remote = kind in "rR"
+        data = b"" if remote else bytes.fromhex(line[2 + n_id:2 + n_id + 2 * dlc].decode())
+        if not remote and len(data) != dlc:
+            return None
+    except (ValueError, IndexError, UnicodeDecodeError):
+        return None
+    return can.Message(arbitration_id=can_id, is_extended_id=ext, is_remote_frame=remote, dlc=dlc, data=data,
+                       timestamp=time.time())
+
+
+class SlcanAdapterBus(can.BusABC):
+    """The adapter's side of the pty, as a python-can bus for the drives' canopen network.
+
+    ``tty_path`` is what the host opens. ``close_adapter()`` pulls the plug: the pty master is
+    closed, the host's next read or write fails (the "bus gone" fault).
+    """
+
+    def __init__(self, **kwargs: object) -> None:
+        self._master, self._slave = pty.openpty()
+        tty.setraw(self._slave)
+        self.tty_path = os.ttyname(self._slave)
+        self._wlock = threading.Lock()
+        self._buf = bytearray()
+        self._rx: deque[can.Message] = deque()
+        self.is_open = False
+        self.bitrate: int | None = None
+        self.gone = False
+        self.frames_from_host = 0
+        self.frames_to_host = 0
+        self.channel_info = f"slcan emulator on {self.tty_path}"
+        super().__init__(channel=self.tty_path)
+
+    def _write(self, data: bytes) -> None:
+        if self.gone:
+            return
+        with self._wlock:
+            try:
+                os.write(self._master, data)
+            except OSError:
+                self.gone = True
+
+    def _handle(self, line: bytes) -> None:
+        if not line:
+            return
+        c = line[:1]
+        if c in (b"t", b"T", b"r", b"R"):
+            if not self.is_open:
+                self._write(ERROR)
+                return
+            msg = decode_frame(line)
+            if msg is None:
+                self._write(ERROR)
+                return
+            self.frames_from_host += 1
+            self._rx.append(msg)
+            self._write(b"z\r" if c in (b"t", b"r") else b"Z\r")
+        elif line[:2] in BITRATE_CODES:
+            self.bitrate = BITRATE_CODES[line[:2]]
+            self._write(OK)
+        elif c in (b"O", b"L"):
+            self.is_open = True
+            self._write(OK)
+        elif c == b"C":
+            self.is_open = False
+            self._write(OK)
+        elif c == b"V":
+            self._write(b"V1013\r")
+        elif c == b"v":
+            self._write(b"v1013\r")
+        elif c == b"N":
+            self._write(b"NKJ01\r")
+        elif c == b"F":
+            self._write(b"F00\r")
+        elif c in (b"Y", b"s", b"Z", b"M", b"m", b"X", b"W", b"Q"):
+            self._write(OK)  # FD rate, BTR, timestamps, filters, auto-poll: accepted and ignored
+        else:
+            self._write(ERROR)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            if self._rx:
+                return self._rx.popleft(), False
+            if self.gone:
+                time.sleep(timeout or 0.01)
+                return None, False
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            try:
+                ready, _, _ = select.select([self._master], [], [], remaining)
+            except (OSError, ValueError):
+                self.gone = True
+                continue
+            if ready:
+                try:
+                    chunk = os.read(self._master, 4096)
+                except OSError:
+                    chunk = b""
+                if not chunk:
+                    time.sleep(0.001)
+                    continue
+                self._buf.extend(chunk)
+                while True:
+                    i = self._buf.find(b"\r")
+                    if i < 0:
+                        break
+                    line = bytes(self._buf[:i])
+                    del self._buf[:i + 1]
+                    self._handle(line)
+            elif deadline is not None and time.monotonic() >= deadline:
+                return None, False
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.gone:
+            raise can.CanOperationError("slcan emulator: adapter closed")
+        if not self.is_open:
+            return  # a closed adapter does not forward bus traffic to the host
+        self.frames_to_host += 1
+        self._write(encode_frame(msg) + b"\r")
+
+    def close_adapter(self) -> None:
+        """Pull the adapter out: close the pty so the host's reads and writes fail."""
+        self.gone = True
+        for fd in (self._master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def shutdown(self) -> None:
+        if not self.gone:
+            self.close_adapter()
+        super().shutdown()
+
+
+def check_pty_available() -> None:
+    """Raise :class:`TransportError` if this machine cannot make a pseudo-terminal."""
+    try:
+        m, s = pty.openpty()
+    except OSError as e:
+        raise TransportError(f"cannot create a pseudo-terminal for the slcan emulator: {e}") from None
+    os.close(m)
+    os.close(s)
