@@ -1,0 +1,413 @@
+"""Differential inverse kinematics as a quadratic program, solved with OSQP.
+
+One control step (period ``dt``, s) chooses the joint velocities ``v`` (rad/s) that the arm
+holds until the next step, ``q_next = q + v dt``. The task is a desired tool twist
+``V_d = [omega_d; v_d]`` of the tool frame T in the base frame B (rad/s, m/s; rows ordered
+like :func:`kejia_arm.system.jacobian.geometric_jacobian`).
+
+The program
+-----------
+Decision variables ``x = [v (6), alpha (1), s (6)]``::
+
+    min   1/2 w_alpha (1 - alpha)^2  +  1/2 sum_i w_s,i s_i^2  +  1/2 eps |v|^2
+    s.t.  J(q) v - alpha V_d - s = 0                      (task, with slack s)
+          lo_j <= v_j <= hi_j                              (position, velocity, acceleration)
+          0 <= alpha <= 1                                  (never faster than asked)
+          a_k . v <= b_k,   k = 1..m                       (linearized collision distances)
+
+Why this form (direction-preserving with slack):
+
+* ``J v = alpha V_d`` keeps the tool's motion *parallel* to the requested twist: when a
+  joint bound binds (near a singularity ``J^-1 V_d`` grows, so velocity limits bind) the
+  program lowers ``alpha`` - the arm slows down on the line - instead of producing the
+  least-squares velocity that best matches ``V_d`` but points elsewhere (that is what a
+  clamped pseudo-inverse does, and it leaves the line).
+* The penalty on ``alpha`` is quadratic, ``(1 - alpha)^2``, and the slack weight is many
+  orders larger: giving up speed is cheap, leaving the direction is expensive. (With a
+  linear reward ``-alpha`` against a quadratic slack penalty, the solver would always buy
+  ``alpha = 1`` with slack, which defeats the purpose.)
+* The slack ``s`` exists because the hard form can be infeasible: the acceleration box
+  ``|v - v_prev| <= a_max dt`` does not contain ``v = 0`` while the arm moves, and near a
+  singularity the direction ``J^-1 V_d`` turns faster than the box allows. With the slack the
+  program is always feasible (collision rows aside) and the deviation it buys is
+  ``~ w_alpha / (w_s |V_d|)`` per step, which the caller's pose feedback removes.
+* ``eps |v|^2`` (small) makes the Hessian positive definite, so the answer is unique (the
+  cross-check against an independent solver is meaningful) and, where the task leaves
+  freedom (a singular J), picks the smallest joint motion.
+
+Joint position limits enter as velocity bounds that can always stop at the limit: with
+``d`` the distance to the bound, ``v <= min(d / dt, a dt (sqrt(1/4 + 2 d / (a dt^2)) - 1/2))``,
+the largest speed from which braking at ``a`` in whole control steps ends on the bound
+(``a`` = ``brake_fraction`` x the acceleration limit, so that braking starts early).
+Obeyed at one step, that bound stays compatible with the acceleration box at the next, so
+a joint decelerates into its limit and stops on it without overshoot.
+
+The sparsity structure of ``P`` and ``A`` is built once in :class:`DifferentialIKQP`; each
+step updates only ``A``'s values and the bounds (``osqp.OSQP.update``), and OSQP warm-starts
+from the previous solution.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError
+from kejia_arm.system.dh import N_JOINTS, DHParameters
+
+#: Number of task rows (a spatial velocity [omega; v]).
+N_TASK = 6
+#: Index layout of the decision vector.
+IV = slice(0, N_JOINTS)
+IA = N_JOINTS
+IS = slice(N_JOINTS + 1, N_JOINTS + 1 + N_TASK)
+N_VARS = N_JOINTS + 1 + N_TASK
+#: OSQP's infinity.
+INF = 1e30
+
+
+class DiffIKStatus(str, Enum):
+    SOLVED = "solved"
+    INACCURATE = "solved_inaccurate"
+    INFEASIBLE = "infeasible"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class JointBoxLimits:
+    """Position (rad), velocity (rad/s) and acceleration (rad/s^2) limits of the six joints.
+
+    ``lower``/``upper`` may be ``-inf``/``inf`` (no position limit). ``margin`` (rad) keeps the
+    controller that far inside each position bound, so open ends (Table 3.1's θ3 < -90°,
+    θ4 > 90°) are never touched.
+    """
+
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    acceleration: NDArray[np.float64]
+    margin: float = 1e-4
+    #: fraction of the acceleration limit used to brake into a position limit; below 1 the
+    #: joint starts braking earlier, which leaves the other joints (and the tool) room to slow
+    #: down with it instead of leaving the path.
+    brake_fraction: float = 0.25
+
+    def __post_init__(self) -> None:
+        for name in ("lower", "upper", "velocity", "acceleration"):
+            a = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            if a.size != N_JOINTS or np.any(np.isnan(a)):
+                raise InputError(f"joint {name} limits need {N_JOINTS} numbers, got {a.tolist()}")
+            object.__setattr__(self, name, a)
+        if np.any(self.velocity <= 0) or np.any(self.acceleration <= 0) or not np.all(np.isfinite(self.velocity)):
+            raise InputError("joint velocity and acceleration limits must be positive and finite")
+        if not (0 < self.brake_fraction <= 1):
+            raise InputError(f"brake_fraction must be in (0, 1], got {self.brake_fraction}")
+        if np.any(self.upper - self.lower < 2 * self.margin):
+            raise InputError("each joint's position range must be wider than twice the margin")
+
+    @staticmethod
+    def from_params(
+        params: DHParameters, drives: object | None = None, margin: float = 1e-4, brake_fraction: float = 0.25
+    ) -> "JointBoxLimits":
+        """Positions from ``params.limits`` (none if disabled), velocity and acceleration from
+        ``urdf/drives.yaml`` (or a given :class:`~kejia_arm.system.drive_parameters.DriveParameters`)."""
+        if drives is None:
+            from kejia_arm.system.drive_parameters import load_drive_parameters
+
+            drives = load_drive_parameters()
+        lim = params.limits
+        lo = lim.lower.copy() if lim.enabled else np.full(N_JOINTS, -np.inf)
+        hi = lim.upper.copy() if lim.enabled else np.full(N_JOINTS, np.inf)
+        return JointBoxLimits(
+            lo, hi, drives.velocity.copy(), drives.acceleration.copy(), margin, brake_fraction  # type: ignore[attr-defined]
+        )
+
+
+@dataclass(frozen=True)
+class DiffIKSettings:
+    """Weights and solver settings (see the module docstring for the program)."""
+
+    dt: float = 1e-3  #: control period (s)
+    w_alpha: float = 1.0  #: weight on (1 - alpha)^2
+    w_slack_translation: float = 1e7  #: weight on the translational slack, (s/m)^2
+    w_slack_rotation: float = 1e5  #: weight on the rotational slack, (s/rad)^2
+    regularization: float = 1e-6  #: eps on |v|^2, (s/rad)^2
+    max_collision_rows: int = 0  #: collision constraint rows reserved in the structure
+    eps_abs: float = 1e-6
+    eps_rel: float = 1e-6
+    max_iter: int = 4000
+    polish: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("dt", "w_alpha", "w_slack_translation", "w_slack_rotation", "regularization", "eps_abs", "eps_rel"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(f"DiffIKSettings.{name} must be a positive number, got {v!r}")
+        if not (isinstance(self.max_collision_rows, int) and self.max_collision_rows >= 0):
+            raise InputError("DiffIKSettings.max_collision_rows must be a non-negative integer")
+
+
+@dataclass(frozen=True)
+class LinearVelocityConstraint:
+    """One extra row ``a . v <= b`` on the joint velocities (rad/s); ``label`` names its source
+    (e.g. ``"link5-table"`` for a linearized collision distance)."""
+
+    a: NDArray[np.float64]
+    b: float
+    label: str = ""
+
+
+@dataclass
+class DiffIKStep:
+    """Result of one QP step."""
+
+    status: DiffIKStatus
+    v: NDArray[np.float64]  #: joint velocities (rad/s), projected onto the joint box
+    alpha: float  #: fraction of the desired twist achieved along its direction
+    slack: NDArray[np.float64]  #: task slack (rad/s, m/s)
+    lower: NDArray[np.float64]  #: the joint velocity box used (rad/s)
+    upper: NDArray[np.float64]
+    bound_kind_lower: list[str] = field(default_factory=list)  #: per joint: which limit set the bound
+    bound_kind_upper: list[str] = field(default_factory=list)
+    active_rows: list[str] = field(default_factory=list)  #: labels of binding extra rows
+    iterations: int = 0
+    solve_time: float = 0.0  #: seconds in OSQP update + solve
+
+    @property
+    def ok(self) -> bool:
+        return self.status in (DiffIKStatus.SOLVED, DiffIKStatus.INACCURATE)
+
+    def binding_joint_limits(self, tol: float = 1e-9) -> list[str]:
+        """Human-readable joint bounds that bind at this step, e.g. ``"joint 3 upper position limit"``."""
+        out = []
+        for j in range(N_JOINTS):
+            if self.v[j] >= self.upper[j] - tol and self.bound_kind_upper:
+                out.append(f"joint {j + 1} {self.bound_kind_upper[j]} (+)")
+            elif self.v[j] <= self.lower[j] + tol and self.bound_kind_lower:
+                out.append(f"joint {j + 1} {self.bound_kind_lower[j]} (-)")
+        return out
+
+
+def braking_speed(distance: NDArray[np.float64], accel: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+    """Largest speed (rad/s) from which a joint stops within ``distance`` (rad, >= 0) braking at
+    ``accel`` in whole steps of ``dt``; also no more than ``distance / dt`` (one step)."""
+    d = np.maximum(distance, 0.0)
+    adt = accel * dt
+    with np.errstate(invalid="ignore"):
+        b = adt * (np.sqrt(0.25 + 2.0 * d / (accel * dt * dt)) - 0.5)
+    b = np.where(np.isinf(d), np.inf, b)
+    return np.minimum(b, np.where(np.isinf(d), np.inf, d / dt))
+
+
+def joint_velocity_box(
+    q: NDArray[np.float64], v_prev: NDArray[np.float64], limits: JointBoxLimits, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], list[str], list[str]]:
+    """The box ``lo <= v <= hi`` (rad/s) from position, velocity and acceleration limits, and
+    which of the three set each bound. Position safety wins a conflict with the acceleration
+    limit (possible only by solver round-off)."""
+    a_brake = limits.acceleration * limits.brake_fraction
+    up_pos = braking_speed(limits.upper - limits.margin - q, a_brake, dt)
+    lo_pos = -braking_speed(q - limits.lower - limits.margin, a_brake, dt)
+    up_acc = v_prev + limits.acceleration * dt
+    lo_acc = v_prev - limits.acceleration * dt
+    ups = np.stack([limits.velocity, up_acc, up_pos])
+    los = np.stack([-limits.velocity, lo_acc, lo_pos])
+    hi = ups.min(axis=0)
+    lo = los.max(axis=0)
+    names = ("velocity limit", "acceleration limit", "upper position limit")
+    names_lo = ("velocity limit", "acceleration limit", "lower position limit")
+    kind_hi = [names[i] for i in ups.argmin(axis=0)]
+    kind_lo = [names_lo[i] for i in los.argmax(axis=0)]
+    bad = lo > hi
+    if np.any(bad):
+        # Keep the position bound (and the velocity limit); give up the acceleration bound.
+        hi_pv = np.minimum(limits.velocity, up_pos)
+        lo_pv = np.maximum(-limits.velocity, lo_pos)
+        lo = np.where(bad, np.minimum(np.maximum(lo, lo_pv), hi_pv), lo)
+        hi = np.where(bad, np.maximum(np.minimum(hi, hi_pv), lo), hi)
+        lo = np.minimum(lo, hi)
+    return lo, hi, kind_lo, kind_hi
+
+
+class DifferentialIKQP:
+    """The differential-IK QP on OSQP, set up once and updated each control step.
+
+    Usage::
+
+        qp = DifferentialIKQP(JointBoxLimits.from_params(params), DiffIKSettings(dt=1e-3))
+        step = qp.solve(q, v_prev, V_desired, geometric_jacobian(params, q))
+        q = q + step.v * qp.settings.dt
+    """
+
+    def __init__(self, limits: JointBoxLimits, settings: DiffIKSettings | None = None) -> None:
+        self.limits = limits
+        self.settings = settings or DiffIKSettings()
+        st = self.settings
+        self.n_rows = N_TASK + N_JOINTS + 1 + st.max_collision_rows
+        # Structural pattern of A (rows x vars).
+        mask = np.zeros((self.n_rows, N_VARS), dtype=bool)
+        mask[:N_TASK, IV] = True  # J
+        mask[:N_TASK, IA] = True  # -V_d
+        mask[np.arange(N_TASK), N_JOINTS + 1 + np.arange(N_TASK)] = True  # -I on slack
+        r0 = N_TASK
+        mask[r0 + np.arange(N_JOINTS), np.arange(N_JOINTS)] = True  # joint box
+        mask[r0 + N_JOINTS, IA] = True  # alpha box
+        rc = r0 + N_JOINTS + 1
+        if st.max_collision_rows:
+            mask[rc:, IV] = True
+        self._mask_T = mask.T.copy()
+        self._rc = rc
+        self._A = np.zeros((self.n_rows, N_VARS))
+        self._A[np.arange(N_TASK), N_JOINTS + 1 + np.arange(N_TASK)] = -1.0
+        self._A[r0 + np.arange(N_JOINTS), np.arange(N_JOINTS)] = 1.0
+        self._A[r0 + N_JOINTS, IA] = 1.0
+        self._l = np.zeros(self.n_rows)
+        self._u = np.zeros(self.n_rows)
+        self._l[r0 + N_JOINTS], self._u[r0 + N_JOINTS] = 0.0, 1.0
+        self._l[rc:], self._u[rc:] = -INF, INF
+        pdiag = np.concatenate(
+            [
+                np.full(N_JOINTS, st.regularization),
+                [st.w_alpha],
+                np.full(3, st.w_slack_rotation),
+                np.full(3, st.w_slack_translation),
+            ]
+        )
+        self._P = sp.diags(pdiag).tocsc()
+        self._q = np.zeros(N_VARS)
+        self._q[IA] = -st.w_alpha
+        self._osqp: osqp.OSQP | None = None
+        self.last_x = np.zeros(N_VARS)
+
+    # ----------------------------------------------------------------- matrices
+    def _csc(self) -> sp.csc_matrix:
+        # Column-major values in the structural pattern (explicit zeros kept).
+        n = N_VARS
+        indptr = np.concatenate([[0], np.cumsum(self._mask_T.sum(axis=1))])
+        indices = np.concatenate([np.flatnonzero(self._mask_T[j]) for j in range(n)])
+        data = self._A.T[self._mask_T]
+        return sp.csc_matrix((data, indices, indptr), shape=(self.n_rows, n))
+
+    def _fill(
+        self,
+        q: ArrayLike,
+        v_prev: ArrayLike,
+        V_desired: ArrayLike,
+        J: ArrayLike,
+        extra: tuple[LinearVelocityConstraint, ...] | list[LinearVelocityConstraint],
+    ) -> tuple[list[str], list[str]]:
+        q = np.asarray(q, dtype=float)
+        v_prev = np.asarray(v_prev, dtype=float)
+        V = np.asarray(V_desired, dtype=float)
+        J = np.asarray(J, dtype=float)
+        if q.shape != (N_JOINTS,) or v_prev.shape != (N_JOINTS,) or V.shape != (N_TASK,) or J.shape != (N_TASK, N_JOINTS):
+            raise InputError(
+                f"diff IK needs q (6,), v_prev (6,), V_desired (6,), J (6, 6); got {q.shape}, {v_prev.shape}, {V.shape}, {J.shape}"
+            )
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v_prev)) and np.all(np.isfinite(V)) and np.all(np.isfinite(J))):
+            raise InputError("diff IK inputs must be finite")
+        if len(extra) > self.settings.max_collision_rows:
+            raise InputError(
+                f"{len(extra)} extra velocity constraints but only {self.settings.max_collision_rows} rows were reserved "
+                "(DiffIKSettings.max_collision_rows)"
+            )
+        A = self._A
+        A[:N_TASK, IV] = J
+        A[:N_TASK, IA] = -V
+        lo, hi, klo, khi = joint_velocity_box(q, v_prev, self.limits, self.settings.dt)
+        r0 = N_TASK
+        self._l[r0 : r0 + N_JOINTS] = lo
+        self._u[r0 : r0 + N_JOINTS] = hi
+        rc = self._rc
+        A[rc:, IV] = 0.0
+        self._u[rc:] = INF
+        for k, row in enumerate(extra):
+            a = np.asarray(row.a, dtype=float)
+            if a.shape != (N_JOINTS,) or not np.all(np.isfinite(a)) or not math.isfinite(row.b):
+                raise InputError(f"extra velocity constraint {row.label!r} must have a finite a (6,) and b")
+            A[rc + k, IV] = a
+            self._u[rc + k] = row.b
+        self._box = (lo, hi)
+        return klo, khi
+
+    def problem(
+        self,
+        q: ArrayLike,
+        v_prev: ArrayLike,
+        V_desired: ArrayLike,
+        J: ArrayLike,
+        extra: tuple[LinearVelocityConstraint, ...] | list[LinearVelocityConstraint] = (),
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The step's program as dense arrays ``(P, q, A, l, u)``: ``min 1/2 x'Px + q'x, l <= Ax <= u``
+        (``INF`` = 1e30 for no bound). For cross-checks with other solvers."""
+        self._fill(q, v_prev, V_desired, J, extra)
+        return self._P.toarray(), self._q.copy(), self._A.copy(), self._l.copy(), self._u.copy()
+
+    # ----------------------------------------------------------------- solve
+    def solve(
+        self,
+        q: ArrayLike,
+        v_prev: ArrayLike,
+        V_desired: ArrayLike,
+        J: ArrayLike,
+        extra: tuple[LinearVelocityConstraint, ...] | list[LinearVelocityConstraint] = (),
+    ) -> DiffIKStep:
+        """One step: joint velocities for the desired tool twist ``V_desired`` = [omega; v] (B frame)
+        at configuration ``q`` with Jacobian ``J`` (6x6, rows [omega; v]), after ``v_prev``."""
+        klo, khi = self._fill(q, v_prev, V_desired, J, extra)
+        st = self.settings
+        t0 = time.perf_counter()
+        if self._osqp is None:
+            self._osqp = osqp.OSQP()
+            self._osqp.setup(
+                self._P,
+                self._q,
+                self._csc(),
+                self._l,
+                self._u,
+                eps_abs=st.eps_abs,
+                eps_rel=st.eps_rel,
+                max_iter=st.max_iter,
+                polishing=st.polish,
+                verbose=False,
+                warm_starting=True,
+            )
+        else:
+            self._osqp.update(Ax=self._A.T[self._mask_T], l=self._l, u=self._u)
+        res = self._osqp.solve(raise_error=False)
+        dt_solve = time.perf_counter() - t0
+        status_val = res.info.status_val
+        lo, hi = self._box
+        SS = osqp.SolverStatus
+        if status_val == SS.OSQP_SOLVED:
+            status = DiffIKStatus.SOLVED
+        elif status_val == SS.OSQP_SOLVED_INACCURATE:
+            status = DiffIKStatus.INACCURATE
+        elif status_val in (SS.OSQP_PRIMAL_INFEASIBLE, SS.OSQP_PRIMAL_INFEASIBLE_INACCURATE):
+            status = DiffIKStatus.INFEASIBLE
+        else:
+            status = DiffIKStatus.FAILED
+        if status in (DiffIKStatus.SOLVED, DiffIKStatus.INACCURATE):
+            x = np.array(res.x, dtype=float)
+            v = np.clip(x[IV], lo, hi)
+            alpha = float(min(max(x[IA], 0.0), 1.0))
+            slack = x[IS].copy()
+            self.last_x = x
+        else:
+            # No answer: brake as hard as the box allows toward zero velocity.
+            v = np.clip(np.zeros(N_JOINTS), lo, hi)
+            alpha, slack = 0.0, np.zeros(N_TASK)
+        active = []
+        for k, row in enumerate(extra):
+            if float(np.dot(row.a, v)) >= row.b - 1e-6 * max(1.0, abs(row.b)):
+                active.append(row.label)
+        return DiffIKStep(
+            status, v, alpha, slack, lo.copy(), hi.copy(), klo, khi, active, int(res.info.iter), dt_solve
+        )
