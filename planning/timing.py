@@ -1,0 +1,133 @@
+"""One entry point to time a joint path: :func:`time_path` (4-3-4, toppra or ruckig).
+
+Used by the planner and the pick task::
+
+    from kejia_arm.planning.timing import time_path
+    res = time_path(path)               # path: (k, 6) joint waypoints, rad
+    if res.ok:
+        traj = res.trajectory           # .duration, .sample(t) -> (q, qd, qdd, qddd)
+        pp = traj.to_piecewise_polynomial()   # exact, for the Drake diagram
+
+Every method returns a :class:`TimingResult` (status ``success`` / ``infeasible`` /
+``invalid_input`` / ``failed`` with a message, never an exception for bad input) whose
+``report`` is the check of the trajectory against *all* the limits
+(:func:`~kejia_arm.planning.trajectory_limits.check_trajectory`).
+
+Path handling (all methods):
+
+* consecutive duplicate waypoints (within 1e-12 rad) are merged; a path with a single distinct
+  configuration is ``invalid_input``;
+* ``"434"``: the rest-to-rest fastest 4-3-...-3-4 through every waypoint
+  (:func:`~kejia_arm.planning.trajectory_434.fastest_434`). It needs 4 configurations: with 2,
+  the lift-off and set-down points are placed on the straight joint-space line at 0.2 and 0.8 (of the fractions 0.1-0.4 tried on a sample move, 0.2 gave the shortest fastest 4-3-4);
+  with 3, the midpoint of the longer leg is added;
+* ``"toppra"``: time-optimal parameterization of the *geometric path of that 4-3-4*;
+* ``"ruckig"``: jerk-limited segments between the waypoints, chained with the 4-3-4's knot
+  velocities and accelerations.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from kejia_arm.errors import ArmError, InputError
+from kejia_arm.planning.timed_trajectory import TimedTrajectory, TimingResult, TimingStatus
+from kejia_arm.planning.trajectory_434 import check_via, densify_path, fastest_434
+from kejia_arm.planning.trajectory_limits import LimitReport, TrajectoryLimits, check_trajectory
+
+METHODS = ("434", "toppra", "ruckig")
+#: Waypoints closer than this (rad, max-norm) are merged.
+DUPLICATE_TOL = 1e-12
+
+_DYNAMICS: dict[float, Any] = {}
+
+
+def default_dynamics(payload_kg: float = 0.0) -> Any:
+    """The arm's inverse dynamics (Drake, from the URDF) with a point payload at the tool, cached."""
+    key = float(payload_kg)
+    dyn = _DYNAMICS.get(key)
+    if dyn is None:
+        from kejia_arm.system.dynamics import ArmDynamics
+
+        dyn = _DYNAMICS[key] = ArmDynamics.from_urdf(payload_kg=key)
+    return dyn
+
+
+def prepare_path(path: ArrayLike) -> tuple[np.ndarray, list[str]]:
+    """Validated (k >= 4, 6) configurations for the 4-3-4 and notes on what was changed."""
+    Q = check_via(path, min_points=1, what="path")
+    keep = np.concatenate([[True], np.abs(np.diff(Q, axis=0)).max(axis=1) > DUPLICATE_TOL])
+    notes = []
+    if not np.all(keep):
+        notes.append(f"{int((~keep).sum())} duplicate consecutive waypoint(s) merged")
+        Q = Q[keep]
+    if Q.shape[0] < 2:
+        raise InputError("path has a single distinct configuration: nothing to move")
+    Q, note = densify_path(Q)
+    if note:
+        notes.append(note)
+    return Q, notes
+
+
+def time_path(
+    path: ArrayLike,
+    method: str = "434",
+    limits: TrajectoryLimits | None = None,
+    *,
+    payload_kg: float = 0.0,
+    dynamics: Any = "default",
+    **options: Any,
+) -> TimingResult:
+    """Time the joint path ``path`` ((k, 6) waypoints, rad) with ``method`` under ``limits``
+    (default :meth:`TrajectoryLimits.default`).
+
+    ``dynamics``: ``"default"`` = the arm's Drake model with ``payload_kg`` (kg) at the tool
+    point; ``None`` = no torque limit; or any object with ``inverse_dynamics_batch``.
+    ``options`` go to the backend (toppra: ``n_grid``; ruckig: ``knots``).
+    """
+    if method not in METHODS:
+        return TimingResult(TimingStatus.INVALID_INPUT, f"unknown method {method!r}; choose one of {METHODS}", method=str(method))
+    try:
+        lim = limits or TrajectoryLimits.default()
+        Q, notes = prepare_path(path)
+        dyn = default_dynamics(payload_kg) if isinstance(dynamics, str) and dynamics == "default" else dynamics
+    except InputError as e:
+        return TimingResult(TimingStatus.INVALID_INPUT, str(e), method=method)
+    try:
+        base = fastest_434(Q, lim, dynamics=dyn)
+        if method == "434" or not base.ok:
+            res = base
+        elif method == "toppra":
+            from kejia_arm.planning.toppra_timing import toppra_time
+
+            res = toppra_time(base.trajectory, lim, dynamics=dyn, **options)
+        else:
+            from kejia_arm.planning.ruckig_timing import ruckig_time
+
+            res = ruckig_time(base.trajectory, lim, dynamics=dyn, **options)
+    except InputError as e:
+        return TimingResult(TimingStatus.INVALID_INPUT, str(e), method=method)
+    except ArmError as e:
+        return TimingResult(TimingStatus.FAILED, f"{type(e).__name__}: {e}", method=method)
+    if notes:
+        res.message = f"{res.message} ({'; '.join(notes)})"
+        res.info.setdefault("path_notes", notes)
+    res.info.setdefault("via", Q.tolist())
+    return res
+
+
+__all__ = [
+    "METHODS",
+    "LimitReport",
+    "TimedTrajectory",
+    "TimingResult",
+    "TimingStatus",
+    "TrajectoryLimits",
+    "check_trajectory",
+    "default_dynamics",
+    "prepare_path",
+    "time_path",
+]

@@ -1,0 +1,631 @@
+"""4-3-4 joint trajectories (seed §3.4.3, eqs. 3.50-3.66), generalized to 4-3-...-3-4.
+
+The seed's trajectory through four configurations ``theta_1 .. theta_4`` (start, lift-off,
+set-down, end) is a quartic, a cubic and a quartic in local time ``tau_j in [0, T_j]``,
+continuous in position, velocity and acceleration. The printed text has typos (eq. 3.50
+writes the third segment with the first segment's coefficients ``a_i``; eqs. 3.51/3.52 write
+``alpha_0``, ``alpha_1`` for ``a_0``, ``a_1``; the matrix form 3.65/3.66 is missing), so the
+system is re-derived here, for ``k >= 4`` configurations (``m = k - 1`` segments: quartic,
+``k - 3`` cubics, quartic):
+
+* unknowns: ``5 + 4 (k - 3) + 5 = 4 m + 2`` coefficients;
+* conditions: start position, velocity, acceleration (3), end position, velocity,
+  acceleration (3), and at each of the ``k - 2`` interior knots: the arriving segment ends at
+  the knot, the leaving one starts there, velocity and acceleration continuous (4 each):
+  ``6 + 4 (k - 2) = 4 m + 2``.
+
+Each segment's constant term is its start configuration and the first segment's linear and
+quadratic terms are the start velocity and half the start acceleration, so ``3 m`` unknowns
+remain: ``(c3, c4)`` of the first quartic, ``(c1, c2, c3)`` of each cubic, ``(c1..c4)`` of
+the last quartic. The ``3 m x 3 m`` matrix depends on the durations only; it is factorized
+once and solved for all six joints at once (six right-hand sides).
+
+Time scaling (:func:`fastest_434`): see the function's docstring for the method and why it
+is correct.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError, TrajectoryError
+from kejia_arm.planning.timed_trajectory import TimedTrajectory, TimingResult, TimingStatus
+from kejia_arm.planning.trajectory_limits import (
+    LimitReport,
+    TrajectoryLimits,
+    Violation,
+    check_trajectory,
+    position_ok,
+    torque_sample_times,
+)
+
+N_JOINTS = 6
+#: Smallest segment duration accepted (s).
+MIN_DURATION = 1e-6
+
+
+# ----------------------------------------------------------------------------- input checks
+def check_via(via: ArrayLike, *, min_points: int = 4, what: str = "via points") -> NDArray[np.float64]:
+    """Finite (k, 6) joint configurations (rad), k >= ``min_points``, or :class:`InputError`."""
+    try:
+        Q = np.asarray(via, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: expected a (k, 6) array of numbers") from None
+    if Q.ndim != 2 or Q.shape[1] != N_JOINTS:
+        raise InputError(f"{what}: expected shape (k, 6), got {Q.shape}")
+    if Q.shape[0] < min_points:
+        raise InputError(f"{what}: a 4-3-4 trajectory needs at least {min_points} configurations, got {Q.shape[0]}")
+    if not np.all(np.isfinite(Q)):
+        bad = np.argwhere(~np.isfinite(Q))[0]
+        raise InputError(f"{what}: configuration {bad[0]} joint {bad[1] + 1} is not finite")
+    return Q
+
+
+def check_durations(durations: ArrayLike, m: int) -> NDArray[np.float64]:
+    """``m`` finite, positive segment durations (s) or :class:`InputError`."""
+    try:
+        T = np.asarray(durations, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f"durations: expected {m} numbers") from None
+    if T.size != m:
+        raise InputError(f"durations: {m} segments need {m} durations, got {T.size}")
+    if not np.all(np.isfinite(T)):
+        raise InputError(f"durations must be finite, got {T.tolist()}")
+    if np.any(T < MIN_DURATION):
+        raise InputError(f"durations must be positive (>= {MIN_DURATION} s), got {T.tolist()}")
+    return T
+
+
+def _boundary(x: ArrayLike | None, what: str) -> NDArray[np.float64]:
+    if x is None:
+        return np.zeros(N_JOINTS)
+    a = np.asarray(x, dtype=float).reshape(-1)
+    if a.size == 1:
+        a = np.repeat(a, N_JOINTS)
+    if a.size != N_JOINTS or not np.all(np.isfinite(a)):
+        raise InputError(f"{what}: expected 6 finite values")
+    return a
+
+
+# ----------------------------------------------------------------------------- the linear system
+@dataclass
+class Trajectory434(TimedTrajectory):
+    """A 4-3-...-3-4 trajectory: ``coeffs[i, p, j]`` of segment i (cubics have ``p = 4`` zero);
+    ``via`` are the configurations it passes at ``knot_times`` (= ``breaks``)."""
+
+    via: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, N_JOINTS)))
+
+    @property
+    def durations(self) -> NDArray[np.float64]:
+        return np.diff(self.breaks)
+
+
+def _unknown_index(m: int) -> list[dict[int, int]]:
+    """Column of each unknown coefficient: ``idx[i][p]`` for segment i, power p."""
+    idx: list[dict[int, int]] = [{3: 0, 4: 1}]
+    col = 2
+    for _ in range(1, m - 1):
+        idx.append({1: col, 2: col + 1, 3: col + 2})
+        col += 3
+    idx.append({1: col, 2: col + 1, 3: col + 2, 4: col + 3})
+    return idx
+
+
+@dataclass(frozen=True)
+class _Structure:
+    """Sparsity pattern of the reduced system for ``m`` segments (built once per ``m``)."""
+
+    rows: NDArray[np.intp]
+    cols: NDArray[np.intp]
+    seg: NDArray[np.intp]
+    power: NDArray[np.float64]
+    mult: NDArray[np.float64]
+    c_seg: NDArray[np.intp]  # where each unknown goes in coeffs (segment, power)
+    c_pow: NDArray[np.intp]
+
+
+_STRUCTURES: dict[int, _Structure] = {}
+
+
+def _structure(m: int) -> _Structure:
+    st = _STRUCTURES.get(m)
+    if st is not None:
+        return st
+    idx = _unknown_index(m)
+    rows, cols, seg, power, mult = [], [], [], [], []
+    c_seg = np.zeros(3 * m, dtype=np.intp)
+    c_pow = np.zeros(3 * m, dtype=np.intp)
+    for i in range(m):
+        r = 3 * i
+        for p, col in idx[i].items():
+            c_seg[col], c_pow[col] = i, p
+            # d^k/dt^k of T^p: p!/(p-k)! T^(p-k), rows: position, velocity, acceleration
+            for k in range(3):
+                if p - k < 0:
+                    continue
+                rows.append(r + k)
+                cols.append(col)
+                seg.append(i)
+                power.append(p - k)
+                mult.append(math.factorial(p) / math.factorial(p - k))
+        if i + 1 < m:
+            for k, col in ((1, idx[i + 1][1]), (2, idx[i + 1][2])):
+                rows.append(r + k)
+                cols.append(col)
+                seg.append(i)
+                power.append(0)
+                mult.append(-float(k))
+    st = _Structure(
+        np.array(rows), np.array(cols), np.array(seg), np.array(power, dtype=float), np.array(mult), c_seg, c_pow
+    )
+    _STRUCTURES[m] = st
+    return st
+
+
+def system_matrix(durations: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The ``3m x 3m`` matrix of the reduced 4-3-...-3-4 system for segment durations ``durations``.
+
+    Rows per knot ``i = 1..m`` (end of segment ``i-1``, duration ``T``): position, velocity,
+    acceleration of segment ``i-1`` at ``T``; at an interior knot the velocity/acceleration
+    rows subtract the next segment's ``c1`` / ``2 c2``.
+    """
+    m = durations.size
+    st = _structure(m)
+    A = np.zeros((3 * m, 3 * m))
+    A[st.rows, st.cols] = st.mult * durations[st.seg] ** st.power
+    return A
+
+
+def coefficients_434(
+    Q: NDArray[np.float64],
+    T: NDArray[np.float64],
+    v0: NDArray[np.float64],
+    a0: NDArray[np.float64],
+    vf: NDArray[np.float64],
+    af: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Coefficients (m, 5, 6) of the 4-3-...-3-4 for checked inputs (no validation: the fast core)."""
+    m = T.size
+    st = _structure(m)
+    A = np.zeros((3 * m, 3 * m))
+    A[st.rows, st.cols] = st.mult * T[st.seg] ** st.power
+    B = np.zeros((3 * m, N_JOINTS))
+    T0 = T[0]
+    dQ = Q[1:] - Q[:-1]
+    B[0::3] = dQ
+    B[0] -= v0 * T0 + 0.5 * a0 * T0 * T0
+    B[1] = -v0 - a0 * T0
+    B[2] = -a0
+    B[3 * m - 2] += vf
+    B[3 * m - 1] += af
+    try:
+        x = np.linalg.solve(A, B)  # one LU factorization, six right-hand sides
+    except np.linalg.LinAlgError:
+        raise TrajectoryError(f"4-3-4 system is singular for durations {T.tolist()}") from None
+    C = np.zeros((m, 5, N_JOINTS))
+    C[:, 0, :] = Q[:-1]
+    C[0, 1], C[0, 2] = v0, 0.5 * a0
+    C[st.c_seg, st.c_pow] = x
+    return C
+
+
+def solve_434(
+    via: ArrayLike,
+    durations: ArrayLike,
+    *,
+    v0: ArrayLike | None = None,
+    a0: ArrayLike | None = None,
+    vf: ArrayLike | None = None,
+    af: ArrayLike | None = None,
+) -> Trajectory434:
+    """The 4-3-...-3-4 trajectory through ``via`` (k >= 4 configurations, rad) with segment
+    durations ``durations`` (k-1 values, s) and boundary velocities/accelerations (rad/s,
+    rad/s²; default 0 = rest to rest). Raises :class:`InputError` on malformed input and
+    :class:`TrajectoryError` if the system is singular (it is not for positive durations).
+    """
+    Q = check_via(via)
+    m = Q.shape[0] - 1
+    T = check_durations(durations, m)
+    return _solve(Q, T, _boundary(v0, "v0"), _boundary(a0, "a0"), _boundary(vf, "vf"), _boundary(af, "af"))
+
+
+def _solve(Q: NDArray[np.float64], T: NDArray[np.float64], v0, a0, vf, af) -> Trajectory434:  # noqa: ANN001
+    C = coefficients_434(Q, T, v0, a0, vf, af)
+    breaks = np.concatenate([[0.0], np.cumsum(T)])
+    return Trajectory434(breaks, C, "434", "exact: the 4-3-4 polynomials themselves", breaks.copy(), via=Q)
+
+
+# ----------------------------------------------------------------------------- time scaling
+def kinematic_scale(traj: TimedTrajectory, limits: TrajectoryLimits) -> tuple[float, str, int]:
+    """Smallest uniform time-scale factor ``c`` so that ``traj`` slowed by ``c`` (every duration
+    times ``c``) meets the velocity, acceleration and jerk limits, with the binding
+    (constraint, joint). Exact: under uniform scaling of a rest-to-rest trajectory the peaks
+    scale as ``1/c``, ``1/c²``, ``1/c³``."""
+    best = (0.0, "none", 0)
+    for order, name in ((1, "velocity"), (2, "acceleration"), (3, "jerk")):
+        pk, _ = traj.peak_abs(order)
+        r = (pk / limits.vector(name)) ** (1.0 / order)
+        j = int(np.argmax(r))
+        if r[j] > best[0]:
+            best = (float(r[j]), name, j + 1)
+    return best
+
+
+def position_violations(traj: TimedTrajectory, limits: TrajectoryLimits) -> list[Violation]:
+    """Exact position-limit violations (independent of any uniform time scaling)."""
+    if not limits.position.enabled:
+        return []
+    lo, tlo, hi, thi = traj.extrema(0)
+    out = []
+    pl = limits.position
+    for j in range(traj.n_joints):
+        for val, t, b in ((lo[j], tlo[j], pl.lower[j]), (hi[j], thi[j], pl.upper[j])):
+            if not bool(position_ok(pl, np.array([val]), j)[0]):
+                out.append(Violation("position", j + 1, float(t), float(val), float(b), float(abs(val - b))))
+    return out
+
+
+def torque_speed_limit(
+    traj: TimedTrajectory, limits: TrajectoryLimits, dynamics: Any, *, dt: float = 0.002
+) -> tuple[float, dict[str, Any]]:
+    """Largest speed factor ``u`` (traj replayed ``u`` times faster) such that the torque limit
+    holds for every speed in ``[0, u]`` at the sample times of ``traj``.
+
+    At a sample, replaying ``u`` times faster gives ``qd -> u qd``, ``qdd -> u² qdd`` and the
+    inverse dynamics ``g(q) + B qd u + (M qdd + C(q, qd) qd) u²``: exactly quadratic in ``u``
+    (viscous damping is the linear term). Its coefficients follow from three inverse-dynamics
+    evaluations (u = 0, 1, 2); the first crossing of ``±tau_max`` is a root of a quadratic.
+    ``u = 0`` itself (the quasi-static limit) is infeasible when gravity alone exceeds a limit:
+    then ``info["static"]`` names where, and ``u = 0`` is returned.
+    """
+    t = torque_sample_times(traj, dt, [traj.peak_abs(1)[1], traj.peak_abs(2)[1]])
+    q, qd, qdd = traj.derivative(t, 0), traj.derivative(t, 1), traj.derivative(t, 2)
+    f = dynamics.inverse_dynamics_batch
+    n = t.size
+    QQ = np.concatenate([q, q, q])
+    VV = np.concatenate([np.zeros_like(qd), qd, 2 * qd])
+    AA = np.concatenate([np.zeros_like(qdd), qdd, 4 * qdd])
+    tau = f(QQ, VV, AA)
+    g, t1, t2 = tau[:n], tau[n : 2 * n], tau[2 * n :]
+    k2 = 0.5 * (t2 - 2 * t1 + g)  # u² coefficient
+    k1 = t1 - g - k2  # u coefficient
+    lim = limits.torque[None, :]
+    info: dict[str, Any] = {"n_samples": int(n)}
+    static_bad = np.abs(g) > lim
+    if np.any(static_bad):
+        i, j = np.argwhere(static_bad)[0]
+        worst = np.unravel_index(np.argmax(np.abs(g) / lim), g.shape)
+        i, j = int(worst[0]), int(worst[1])
+        info["static"] = {
+            "time": float(t[i]),
+            "joint": j + 1,
+            "torque": float(g[i, j]),
+            "limit": float(lim[0, j]),
+            "q": q[i].tolist(),
+        }
+        return 0.0, info
+    u_first = np.full(g.shape, np.inf)
+    for sign in (1.0, -1.0):
+        # k2 u² + k1 u + g - sign*lim = 0, smallest positive root
+        c0 = g - sign * lim
+        with np.errstate(divide="ignore", invalid="ignore"):
+            disc = k1 * k1 - 4 * k2 * c0
+            sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+            quad = np.abs(k2) > 1e-14 * np.maximum(np.abs(lim), 1.0)
+            r1 = np.where(quad, (-k1 - sq) / (2 * np.where(quad, k2, 1.0)), np.nan)
+            r2 = np.where(quad, (-k1 + sq) / (2 * np.where(quad, k2, 1.0)), np.nan)
+            rl = np.where(~quad & (k1 != 0), -c0 / np.where(k1 != 0, k1, 1.0), np.nan)
+        for r in (r1, r2, rl):
+            u_first = np.where(np.isfinite(r) & (r > 0), np.minimum(u_first, r), u_first)
+    u = float(np.min(u_first))
+    if math.isfinite(u):
+        i, j = np.unravel_index(np.argmin(u_first), u_first.shape)
+        info["binding"] = {"time": float(t[i]), "joint": int(j) + 1}
+    return u, info
+
+
+def initial_durations(via: NDArray[np.float64], limits: TrajectoryLimits) -> NDArray[np.float64]:
+    """A starting guess for the segment durations (s): for each segment the slowest joint's
+    rest-to-rest time under the velocity and acceleration limits (trapezoid), plus a floor."""
+    d = np.abs(np.diff(via, axis=0))  # (m, 6)
+    v, a = limits.velocity[None, :], limits.acceleration[None, :]
+    t = np.maximum(d / v + v / a, 2 * np.sqrt(d / a))
+    t = np.where(np.isfinite(t), t, 0.0).max(axis=1)
+    floor = max(1e-3, 1e-3 * float(t.sum()))
+    return np.maximum(t, floor)
+
+
+@dataclass
+class ScalingInfo:
+    """How :func:`fastest_434` arrived at its durations."""
+
+    durations: NDArray[np.float64]
+    kinematic_durations: NDArray[np.float64]
+    binding: str
+    evaluations: int
+    torque_factor: float
+    seconds: float
+    torque: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "durations": self.durations.tolist(),
+            "kinematic_durations": self.kinematic_durations.tolist(),
+            "binding": self.binding,
+            "evaluations": self.evaluations,
+            "torque_factor": self.torque_factor,
+            "seconds": self.seconds,
+            "torque": self.torque,
+        }
+
+
+def _ratio_objective(via: NDArray[np.float64], limits: TrajectoryLimits):  # noqa: ANN202
+    zero = np.zeros(N_JOINTS)
+    counter = [0]
+
+    def total(T: NDArray[np.float64]) -> tuple[float, Trajectory434, float]:
+        counter[0] += 1
+        tr = _solve(via, T, zero, zero, zero, zero)
+        c, _, _ = kinematic_scale(tr, limits)
+        pen = 0.0
+        for v in position_violations(tr, limits):
+            pen += 1.0 + v.excess
+        return c * float(T.sum()), tr, pen
+
+    return total, counter
+
+
+def optimize_ratios(
+    via: NDArray[np.float64], limits: TrajectoryLimits, T0: NDArray[np.float64] | None = None, *, max_evals: int | None = None
+) -> tuple[NDArray[np.float64], int]:
+    """Segment durations (s) minimizing the total time of the kinematically scaled 4-3-4.
+
+    The total after exact uniform scaling, ``c(T) * sum(T)``, depends only on the duration
+    *ratios*; it is minimized by Nelder-Mead over the log-ratios (the first segment fixed),
+    from two starts (the per-segment guess and equal durations), keeping the better. Ratios
+    that send a joint outside its position range are penalized. Returns the kinematically
+    scaled durations and the number of 4-3-4 solves.
+    """
+    from scipy.optimize import minimize
+
+    m = via.shape[0] - 1
+    total, counter = _ratio_objective(via, limits)
+    if T0 is None:
+        T0 = initial_durations(via, limits)
+    starts = [T0, np.full(m, T0.mean())]
+    big = 1e6 * float(T0.sum() + 1.0)
+
+    def f(y: NDArray[np.float64]) -> float:
+        T = np.exp(np.concatenate([[0.0], y]))
+        val, _, pen = total(T)
+        return val + big * pen if pen else val
+
+    best_T, best_f = None, math.inf
+    budget = max_evals or (150 + 120 * (m - 1))
+    for s in starts:
+        y0 = np.log(s[1:] / s[0])
+        if m == 1:
+            yb = y0
+        else:
+            r = minimize(f, y0, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6 * float(s.sum()), "maxfev": budget, "adaptive": m > 3})
+            yb = r.x if r.fun <= f(y0) else y0
+        T = np.exp(np.concatenate([[0.0], yb]))
+        val, tr, pen = total(T)
+        if pen == 0 and val < best_f:
+            best_f, best_T = val, T * (val / T.sum())
+    if best_T is None:
+        raise _PositionInfeasible(total(starts[0])[1])
+    return best_T, counter[0]
+
+
+class _PositionInfeasible(Exception):
+    def __init__(self, traj: Trajectory434):
+        super().__init__("position")
+        self.traj = traj
+
+
+def fastest_434(
+    via: ArrayLike,
+    limits: TrajectoryLimits | None = None,
+    *,
+    dynamics: Any = None,
+    optimize: bool = True,
+    dt: float = 0.002,
+) -> TimingResult:
+    """The fastest rest-to-rest 4-3-...-3-4 through ``via`` that meets every limit.
+
+    Method (and why it is right):
+
+    1. **Uniform scaling is exact for the kinematic limits.** With zero boundary velocity and
+       acceleration, the solution for durations ``c T`` is ``q_c(t) = q(t / c)`` (it satisfies
+       every condition of the system, whose solution is unique). So the peaks of ``qd``,
+       ``qdd``, ``qddd`` scale exactly as ``1/c``, ``1/c²``, ``1/c³`` - monotone in ``c`` - and
+       the smallest ``c`` is ``max_j max(Vj/v, sqrt(Aj/a), cbrt(Jj/j))`` from the exact peaks
+       (:func:`kinematic_scale`). Positions do not depend on ``c``.
+    2. **Ratios** (how the time is split among segments) change the shape; they are optimized
+       by :func:`optimize_ratios` on the exactly scaled total.
+    3. **Torque does not scale uniformly** (gravity does not scale, damping as ``1/c``, inertia
+       and Coriolis as ``1/c²``). At each sample it is exactly quadratic in the speed factor
+       ``u = 1/c``; :func:`torque_speed_limit` finds the first ``u`` at which any sample reaches
+       a torque limit. If that is below the kinematic speed, all durations are stretched by
+       ``1/u``. If gravity alone exceeds a limit somewhere on the path, no duration helps: the
+       result is ``infeasible`` with the place and the numbers.
+    4. The result is re-checked with :func:`check_trajectory` (torque sampled every ``dt`` and
+       at the velocity/acceleration peaks); if that finds a torque peak between the samples of
+       step 3, durations grow by 0.1 % steps until it passes.
+
+    The result is tight: 1 % shorter (uniformly) violates a limit. When torque binds, the
+    ratios are those of the kinematic optimum (not re-optimized for torque).
+    """
+    t_start = time.perf_counter()
+    lim = limits or TrajectoryLimits.default()
+    try:
+        Q = check_via(via)
+    except InputError as e:
+        return TimingResult(TimingStatus.INVALID_INPUT, str(e), method="434")
+    bad = [f"via point {i}: {'; '.join(lim.position.violations(q))}" for i, q in enumerate(Q) if not lim.position.contains(q)]
+    if bad:
+        return TimingResult(TimingStatus.INFEASIBLE, "via points outside the joint limits: " + " | ".join(bad), method="434")
+    m = Q.shape[0] - 1
+    T0 = initial_durations(Q, lim)
+    try:
+        if optimize:
+            T_kin, evals = optimize_ratios(Q, lim, T0)
+        else:
+            tr0 = solve_434(Q, T0)
+            if position_violations(tr0, lim):
+                raise _PositionInfeasible(tr0)
+            c, _, _ = kinematic_scale(tr0, lim)
+            T_kin, evals = T0 * c, 1
+    except _PositionInfeasible as e:
+        rep = check_trajectory(e.traj, lim, constraints=("position",))
+        return TimingResult(
+            TimingStatus.INFEASIBLE,
+            "every tried duration split leaves the joint limits between via points: " + rep.summary(),
+            e.traj,
+            rep,
+            "434",
+        )
+    traj = solve_434(Q, T_kin)
+    c_check, binding, bj = kinematic_scale(traj, lim)
+    T = T_kin * c_check  # = T_kin up to rounding
+    traj = solve_434(Q, T)
+    binding_s = f"{binding} joint {bj}"
+    torque_info: dict[str, Any] = {}
+    factor = 1.0
+    if dynamics is not None:
+        u, torque_info = torque_speed_limit(traj, lim, dynamics, dt=dt)
+        if u == 0.0:
+            s = torque_info["static"]
+            msg = (
+                f"no duration can meet the torque limit: gravity alone needs {abs(s['torque']):.3f} N m at joint "
+                f"{s['joint']} (limit {s['limit']:.3f} N m) at t = {s['time']:.3f} s, q = "
+                f"[{', '.join(f'{x:.4f}' for x in s['q'])}] rad"
+            )
+            rep = check_trajectory(traj, lim, dynamics=dynamics, dt=dt)
+            return TimingResult(TimingStatus.INFEASIBLE, msg, traj, rep, "434", {"torque": torque_info})
+        if u < 1.0:
+            factor = 1.0 / u
+            T = T * factor
+            traj = solve_434(Q, T)
+            binding_s = f"torque joint {torque_info['binding']['joint']}"
+    rep = check_trajectory(traj, lim, dynamics=dynamics, dt=dt)
+    steps = 0
+    while not rep.ok and steps < 20 and all(v.constraint == "torque" for v in rep.violations):
+        T = T * 1.001
+        traj = solve_434(Q, T)
+        rep = check_trajectory(traj, lim, dynamics=dynamics, dt=dt)
+        steps += 1
+    info = ScalingInfo(T, T_kin, binding_s, evals, factor * 1.001**steps, time.perf_counter() - t_start, torque_info)
+    if not rep.ok:
+        return TimingResult(TimingStatus.FAILED, "time scaling did not converge: " + rep.summary(), traj, rep, "434", info.as_dict())
+    msg = f"fastest 4-3-4: {traj.duration:.4f} s over {m} segments, binding {binding_s}"
+    return TimingResult(TimingStatus.SUCCESS, msg, traj, rep, "434", info.as_dict())
+
+
+# ----------------------------------------------------------------------------- grasp approach
+@dataclass
+class ApproachVia:
+    """Start, lift-off, set-down and end configurations (rad) of a pick-and-place move."""
+
+    via: NDArray[np.float64]
+    X_BT: NDArray[np.float64]  # (4, 4, 4) tool poses of the four configurations (base frame)
+    distance: tuple[float, float]
+
+
+def approach_via_points(
+    params: Any,
+    q_start: ArrayLike,
+    q_end: ArrayLike,
+    *,
+    lift: float = 0.03,
+    set_down: float | None = None,
+) -> ApproachVia:
+    """The four 4-3-4 configurations of a move from a grasp at ``q_start`` to a place at ``q_end``.
+
+    Lift-off: the tool pose at ``q_start`` moved ``lift`` m back along its approach axis
+    (``-z_T``; the tool's +z is the approach direction), same orientation, solved by the
+    closed-form IK nearest ``q_start``. Set-down: the tool pose at ``q_end`` moved
+    ``set_down`` (default ``lift``) m back along its approach axis, IK nearest ``q_end``; the
+    last segment then moves ``set_down`` along +z_T onto the place pose. Raises
+    :class:`TrajectoryError` if a pose has no in-limit IK solution.
+    """
+    from kejia_arm.system.dh import fk
+    from kejia_arm.system.inverse_kinematics import ik
+
+    qs = check_via(np.asarray(q_start, dtype=float).reshape(1, -1), min_points=1, what="q_start")[0]
+    qe = check_via(np.asarray(q_end, dtype=float).reshape(1, -1), min_points=1, what="q_end")[0]
+    d1 = float(lift)
+    d2 = d1 if set_down is None else float(set_down)
+    for name, d in (("lift", d1), ("set_down", d2)):
+        if not (math.isfinite(d) and d >= 0):
+            raise InputError(f"{name} distance must be finite and >= 0 m, got {d}")
+    X_s, X_e = fk(params, qs), fk(params, qe)
+    out = [qs]
+    poses = [X_s]
+    for X, d, near, what in ((X_s, d1, qs, "lift-off"), (X_e, d2, qe, "set-down")):
+        Xo = X.copy()
+        Xo[:3, 3] = X[:3, 3] - d * X[:3, 2]
+        r = ik(params, Xo, near)
+        if not r.ok:
+            raise TrajectoryError(f"{what} pose {d} m back along the approach axis: IK {r.status.value}: {r.reason}")
+        out.append(r.solutions[0])
+        poses.append(Xo)
+    out.append(qe)
+    poses.append(X_e)
+    via = np.array([out[0], out[1], out[2], out[3]])
+    return ApproachVia(via, np.array([poses[0], poses[1], poses[2], poses[3]]), (d1, d2))
+
+
+def densify_path(path: NDArray[np.float64], fraction: float = 0.2) -> tuple[NDArray[np.float64], str]:
+    """At least four configurations for a 4-3-4 from a path of 2 or 3 (rad).
+
+    2 points: lift-off and set-down placed on the straight joint-space line at ``fraction``
+    and ``1 - fraction``. 3 points: the longer leg (max-norm) gets its midpoint.
+    """
+    k = path.shape[0]
+    if k >= 4:
+        return path, ""
+    if k == 2:
+        a, b = path
+        return np.array([a, a + fraction * (b - a), a + (1 - fraction) * (b - a), b]), (
+            f"2 waypoints: interior points placed on the straight line at {fraction:g} and {1 - fraction:g}"
+        )
+    if k == 3:
+        d = np.abs(np.diff(path, axis=0)).max(axis=1)
+        i = int(np.argmax(d))
+        mid = 0.5 * (path[i] + path[i + 1])
+        return np.insert(path, i + 1, mid, axis=0), f"3 waypoints: midpoint of leg {i + 1} added"
+    raise InputError(f"path needs at least 2 configurations, got {k}")
+
+
+def durations_text(T: Sequence[float]) -> str:
+    return ", ".join(f"{x:.4f}" for x in T)
+
+
+__all__ = [
+    "ApproachVia",
+    "LimitReport",
+    "ScalingInfo",
+    "Trajectory434",
+    "approach_via_points",
+    "check_durations",
+    "check_via",
+    "coefficients_434",
+    "densify_path",
+    "fastest_434",
+    "initial_durations",
+    "kinematic_scale",
+    "optimize_ratios",
+    "position_violations",
+    "solve_434",
+    "system_matrix",
+    "torque_speed_limit",
+]
