@@ -1,0 +1,495 @@
+"""Six simulated CiA 402 joint drives (plus the gripper's linear drive) moving a Drake simulation of the arm.
+
+Each drive is a canopen ``LocalNode`` built from ``urdf/kejia_drive.eds``: it answers SDO,
+produces heartbeats when 0x1017 is written, sends EMCY, and exchanges the PDOs of
+:mod:`kejia_arm.system.canopen_drive` on every SYNC. On SYNC the drives
+
+1. apply the controlwords and set-points received since the last SYNC (CiA 402 state machine),
+2. step the Drake plant by one cycle period (0x60C2) with the resulting torques:
+   saturated at the drive's max torque (0x6072 per mille of 0x6076) and the joint's effort
+   limit; a drive that is not OPERATION ENABLED holds its joint with the brake (the joint is
+   locked in the plant), QUICK STOP ACTIVE also brakes,
+3. answer with TPDO1/TPDO2: statusword, encoder position (increments, rounded: the encoder
+   resolution of 0x608F x 0x6091), velocity (increments/s), applied torque (per mille) and the
+   SYNC counter they answer.
+
+The plant is the simulated station's (``kejia_arm.control.station.build_plant``: the arm, the
+gripper, the scene and its objects, 1 ms discrete steps), so a controller sees the same
+dynamics over CAN as in pure simulation. Simulated time advances only on SYNC.
+
+Faults are injected on request (:func:`parse_fault`), at a drive-time ``at`` (s):
+``overcurrent`` / ``emcy`` (the drive faults and sends EMCY), ``following_error`` (CSP),
+``heartbeat_stop``; and on the bus (:class:`FaultInjectingBus`): ``loss`` (random frame loss,
+both directions), ``delay`` (a node's TPDOs arrive late), ``short_pdo`` (a TPDO of the wrong
+length), ``adapter_close`` (the slcan adapter goes away).
+"""
+
+from __future__ import annotations
+
+import random
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+import numpy as np
+
+from kejia_arm.errors import InputError
+from kejia_arm.system.canopen_drive import (
+    ALL_NODES,
+    ARM_NODES,
+    EDS_PATH,
+    GRIPPER_COUNTS_PER_M,
+    GRIPPER_NODE,
+    RPDO_OF_MODE,
+    load_object_dictionary,
+    period_from_entries,
+)
+from kejia_arm.system.cia402 import MODE_CSP, MODE_CST, DriveState, DriveStateMachine
+
+FAULT_KINDS = ("loss", "delay", "short_pdo", "heartbeat_stop", "emcy", "overcurrent", "following_error",
+               "adapter_close")
+EMCY_OVERCURRENT = 0x2310
+EMCY_FOLLOWING_ERROR = 0x8611
+#: Error register (0x1001) bits: generic, current, communication, manufacturer.
+ERR_GENERIC, ERR_CURRENT, ERR_COMM = 0x01, 0x02, 0x10
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One injected fault: ``kind``, the node it hits (0 = all / the bus), drive time ``at`` (s) and a value.
+
+    ``value``: loss probability (loss), delay in ms (delay), EMCY code (emcy).
+    """
+
+    kind: str
+    node: int = 0
+    at: float = 0.0
+    value: float = 0.0
+    seed: int = 0
+
+
+def parse_fault(text: str) -> FaultSpec:
+    """Parse ``kind[:key=value,...]``, e.g. ``loss:p=0.01``, ``delay:node=3,ms=8,at=1``, ``emcy:node=5,code=0x4310``."""
+    kind, _, rest = text.strip().partition(":")
+    if kind not in FAULT_KINDS:
+        raise InputError(f"unknown fault {kind!r}; choose one of {', '.join(FAULT_KINDS)}")
+    kw: dict[str, str] = {}
+    for item in filter(None, (s.strip() for s in rest.split(","))):
+        k, eq, v = item.partition("=")
+        if not eq:
+            raise InputError(f"fault {text!r}: expected key=value, got {item!r}")
+        kw[k.strip()] = v.strip()
+    allowed = {"node", "at", "p", "ms", "code", "seed"}
+    if set(kw) - allowed:
+        raise InputError(f"fault {text!r}: unknown key(s) {sorted(set(kw) - allowed)}; use {sorted(allowed)}")
+    try:
+        node = int(kw.get("node", "0"), 0)
+        at = float(kw.get("at", "0"))
+        seed = int(kw.get("seed", "0"), 0)
+        value = {"loss": float(kw.get("p", "0.01")), "delay": float(kw.get("ms", "10")),
+                 "emcy": float(int(kw.get("code", "0x1000"), 0)), "overcurrent": float(EMCY_OVERCURRENT),
+                 "following_error": float(EMCY_FOLLOWING_ERROR)}.get(kind, 0.0)
+    except ValueError as e:
+        raise InputError(f"fault {text!r}: {e}") from None
+    if kind in ("delay", "short_pdo", "heartbeat_stop", "emcy", "overcurrent", "following_error") and node not in ALL_NODES:
+        raise InputError(f"fault {text!r}: needs node=1..{GRIPPER_NODE}")
+    if kind == "loss" and not 0.0 <= value <= 1.0:
+        raise InputError(f"fault {text!r}: p must be in [0, 1]")
+    if at < 0 or not np.isfinite(at):
+        raise InputError(f"fault {text!r}: at must be a time >= 0 s")
+    return FaultSpec(kind, node, at, value, seed)
+
+
+class FaultInjectingBus(can.BusABC):
+    """The drives' bus with transport faults: random loss (both ways), late TPDOs, a short TPDO."""
+
+    def __init__(self, inner: can.BusABC, faults: list[FaultSpec], clock: Any):
+        self.inner = inner
+        self.faults = [f for f in faults if f.kind in ("loss", "delay", "short_pdo")]
+        self._clock = clock  # callable -> drive time (s)
+        loss = [f for f in self.faults if f.kind == "loss"]
+        self._p = loss[0].value if loss else 0.0
+        self._rng = random.Random(loss[0].seed if loss else 0)
+        self._short_done: set[int] = set()
+        self.dropped = 0
+        self.delayed = 0
+        self.truncated = 0
+        self._timers: list[threading.Timer] = []
+        self.channel_info = f"faults({getattr(inner, 'channel_info', '?')})"
+        super().__init__(channel=getattr(inner, "channel", None))
+
+    def _drop(self) -> bool:
+        if self._p > 0 and self._rng.random() < self._p:
+            self.dropped += 1
+            return True
+        return False
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self._drop():
+            return
+        now = self._clock()
+        cob = msg.arbitration_id
+        for f in self.faults:
+            if now < f.at or f.node == 0:
+                continue
+            if f.kind == "short_pdo" and cob == 0x180 + f.node and f.node not in self._short_done:
+                self._short_done.add(f.node)
+                self.truncated += 1
+                msg = can.Message(arbitration_id=cob, data=bytes(msg.data[:3]), is_extended_id=False)
+            elif f.kind == "delay" and cob in (0x180 + f.node, 0x280 + f.node):
+                self.delayed += 1
+                t = threading.Timer(f.value / 1000.0, self._send_now, args=(msg,))
+                t.daemon = True
+                self._timers.append(t)
+                t.start()
+                return
+        self._send_now(msg)
+
+    def _send_now(self, msg: can.Message) -> None:
+        try:
+            self.inner.send(msg)
+        except can.CanError:
+            pass  # the adapter is gone: nothing reaches the master any more
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        msg = self.inner.recv(timeout)
+        if msg is not None and self._drop():
+            return None, False
+        return msg, False
+
+    def shutdown(self) -> None:
+        for t in self._timers:
+            t.cancel()
+        self.inner.shutdown()
+        super().shutdown()
+
+
+class ArmSimulation:
+    """The arm (with ``with_scene``: the simulated station's whole plant) stepped with fixed actuation."""
+
+    def __init__(self, scenario: Any, q0: np.ndarray, finger0: float, *, with_scene: bool = False):
+        from pydrake.systems.analysis import Simulator
+        from pydrake.systems.framework import DiagramBuilder
+
+        from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
+        from kejia_arm.system.drive_parameters import load_drive_parameters
+
+        builder = DiagramBuilder()
+        if with_scene:  # the simulated station's plant: arm, gripper, scene objects, contact (~0.5 ms a step)
+            from kejia_arm.control.station import build_plant
+
+            plant, _sg, instance, _info = build_plant(builder, scenario)
+        else:  # the arm and gripper alone, same URDF and time step (~30 us a step): free-space motions
+            from pydrake.multibody.plant import MultibodyPlant
+
+            plant = builder.AddSystem(MultibodyPlant(time_step=scenario.plant.time_step))
+            instance = add_arm(plant, scenario.arm_urdf())
+            plant.Finalize()
+        self.diagram = builder.Build()
+        self.plant = plant
+        self.simulator = Simulator(self.diagram)
+        self.root = self.simulator.get_mutable_context()
+        self.ctx = plant.GetMyMutableContextFromRoot(self.root)
+        self.arm_joints = [plant.GetJointByName(j, instance) for j in ARM_JOINTS]
+        self.finger_joints = [plant.GetJointByName(j, instance) for j in FINGER_JOINTS]
+        self.effort = np.array([plant.GetJointActuatorByName(f"{j}_actuator", instance).effort_limit() for j in ARM_JOINTS])
+        order = list(ARM_JOINTS) + list(FINGER_JOINTS)
+        self._u_index = [int(plant.GetJointActuatorByName(f"{j}_actuator", instance).input_start()) for j in order]
+        self._u = np.zeros(plant.num_actuators())
+        self._port = plant.get_actuation_input_port()
+        self._port.FixValue(self.ctx, self._u)
+        for j, q in zip(self.arm_joints, q0):
+            j.set_angle(self.ctx, float(q))
+        for j in self.finger_joints:
+            j.set_translation(self.ctx, float(finger0))
+        self._locked = np.zeros(8, dtype=bool)
+        self._hold = np.zeros(8)
+        self.h = float(plant.time_step())
+        w = 300.0
+        inertia = np.concatenate([load_drive_parameters().reflected_inertia, [0.05, 0.05]])
+        self._k, self._d = inertia * w**2, 2 * 0.8 * inertia * w
+        self._brake_limit = np.concatenate([self.effort, [200.0, 200.0]])
+        self.simulator.Initialize()
+
+    def set_locks(self, locked: list[bool]) -> None:
+        """Brakes: engage (True) or release each of arm joints 1..6 and the two fingers.
+
+        A brake is a stiff spring-damper about the position where it engaged (Drake's joint
+        locking crashes with this plant's SAP solver in 1.51, see the README), evaluated at
+        every plant step: stiffness = reflected inertia x (300 rad/s)^2, damping ratio 0.8.
+        """
+        q, _ = self.arm_state()
+        qf, _ = self.finger_state()
+        pos = np.concatenate([q, qf])
+        for k, want in enumerate(locked):
+            if want and not self._locked[k]:
+                self._hold[k] = pos[k]
+            self._locked[k] = want
+
+    def _brake(self) -> np.ndarray:
+        q, v = self.arm_state()
+        qf, vf = self.finger_state()
+        x, xd = np.concatenate([q, qf]), np.concatenate([v, vf])
+        f = -self._k * (x - self._hold) - self._d * xd
+        return np.where(self._locked, np.clip(f, -self._brake_limit, self._brake_limit), 0.0)
+
+    def step(self, tau_arm: np.ndarray, f_fingers: np.ndarray, dt: float) -> None:
+        """Advance ``dt`` with the drives' torques held, the brakes re-evaluated every plant step."""
+        cmd = np.concatenate([tau_arm, f_fingers])
+        t_end = self.root.get_time() + dt
+        if not self._locked.any():  # all brakes released: one advance with the torques held
+            self._u[self._u_index] = cmd
+            self._port.FixValue(self.ctx, self._u)
+            self.simulator.AdvanceTo(t_end)
+            return
+        while self.root.get_time() < t_end - 1e-9:
+            u = np.where(self._locked, 0.0, cmd) + self._brake()
+            self._u[self._u_index] = u
+            self._port.FixValue(self.ctx, self._u)
+            self.simulator.AdvanceTo(min(t_end, self.root.get_time() + self.h))
+
+    def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
+        q = np.array([j.get_angle(self.ctx) for j in self.arm_joints])
+        v = np.array([j.get_angular_rate(self.ctx) for j in self.arm_joints])
+        return q, v
+
+    def finger_state(self) -> tuple[np.ndarray, np.ndarray]:
+        return (np.array([j.get_translation(self.ctx) for j in self.finger_joints]),
+                np.array([j.get_translation_rate(self.ctx) for j in self.finger_joints]))
+
+
+@dataclass
+class _DriveConfig:
+    mode: int = MODE_CST
+    period: float = 0.004
+    rated: float = 1.0
+    max_permille: int = 1000
+    following_window: int = 50000
+
+
+@dataclass
+class SimulatedDrive:
+    """One node: its canopen LocalNode, CiA 402 state machine and latched set-points."""
+
+    node_id: int
+    node: Any
+    sm: DriveStateMachine = field(default_factory=DriveStateMachine)
+    cfg: _DriveConfig = field(default_factory=_DriveConfig)
+    target_permille: int = 0
+    target_position: int = 0
+    max_permille: int = 1000
+    applied: float = 0.0
+    last_rpdo_seen: int = 0
+    heartbeat_stopped: bool = False
+
+    def od(self, index: int, sub: int = 0) -> int:
+        obj = self.node.object_dictionary[index]
+        if sub or not hasattr(obj, "decode_raw"):
+            obj = obj[sub]
+        return int(obj.decode_raw(self.node.get_data(index, sub)))
+
+    def load_config(self) -> None:
+        """Read the SDO-written configuration (at NMT start), then the PDO maps the master wrote."""
+        self.cfg = _DriveConfig(
+            mode=self.od(0x6060), period=period_from_entries(self.od(0x60C2, 1), self.od(0x60C2, 2)),
+            rated=float(self.od(0x6076)), max_permille=self.od(0x6072), following_window=self.od(0x6065),
+        )
+        self.max_permille = self.cfg.max_permille
+        self.node.tpdo.read(from_od=False)
+        self.node.rpdo.read(from_od=False)
+
+
+class SimulatedDrives:
+    """Nodes 1..7 on one canopen network, stepping :class:`ArmSimulation` on every SYNC."""
+
+    def __init__(self, bus: can.BusABC, scenario: Any, *, q0: np.ndarray, finger0: float = 0.035,
+                 faults: list[FaultSpec] | None = None, adapter: Any = None, with_scene: bool = False):
+        import canopen
+
+        from kejia_arm.system.drive_parameters import load_drive_parameters
+
+        self.faults = list(faults or [])
+        self.time = 0.0  # drive time: SYNCs x period
+        self.syncs = 0
+        self.adapter = adapter
+        self.bus = FaultInjectingBus(bus, self.faults, lambda: self.time)
+        self.network = canopen.Network(self.bus)
+        self.sim = ArmSimulation(scenario, np.asarray(q0, dtype=float), finger0, with_scene=with_scene)
+        self.params = load_drive_parameters()
+        g = scenario.gripper
+        self.gripper_kp, self.gripper_kd = g.kp, g.kd
+        self.drives: dict[int, SimulatedDrive] = {}
+        od = {n: load_object_dictionary(n, EDS_PATH) for n in ALL_NODES}
+        for n in ALL_NODES:
+            node = canopen.LocalNode(n, od[n])
+            self.network.add_node(node)
+            d = SimulatedDrive(n, node)
+            self._preset(d)
+            self.drives[n] = d
+        self.network.subscribe(0, self._on_nmt)
+        self.network.subscribe(0x80, self._on_sync)
+        self._lock = threading.Lock()
+        self._fired: set[int] = set()
+        self.sync_wall: list[float] = []
+
+    def _preset(self, d: SimulatedDrive) -> None:
+        """Drive-specific OD values (what a drive's firmware knows about its motor and encoder)."""
+        node, n = d.node, d.node_id
+        if n in ARM_NODES:
+            i = n - 1
+            motor_inc = int(round(self.params.encoder_counts[i] / self.params.gear_ratio[i]))
+            vals = {(0x608F, 1): motor_inc, (0x608F, 2): 1, (0x6091, 1): int(self.params.gear_ratio[i]),
+                    (0x6091, 2): 1, (0x6076, 0): int(round(self.params.effort[i] * 1000))}
+        else:  # the gripper's linear axis: micrometres, rated force in mN
+            vals = {(0x608F, 1): 1000, (0x608F, 2): 1, (0x6091, 1): 1, (0x6091, 2): 1,
+                    (0x6076, 0): int(round(self.params.gripper.force_limit * 1000)), (0x6060, 0): MODE_CSP}
+        for (idx, sub), v in vals.items():
+            obj = node.object_dictionary[idx]
+            obj = obj[sub] if sub or not hasattr(obj, "encode_raw") else obj
+            node.set_data(idx, sub, obj.encode_raw(v))
+        node.set_data(0x1018, 4, node.object_dictionary[0x1018][4].encode_raw(0x4B4A0000 + n))
+
+    def start(self) -> None:
+        """Connect the network (starts the receive thread) and announce the nodes (boot-up)."""
+        self.network.connect()
+        for d in self.drives.values():
+            d.sm.tick()  # self test done: SWITCH ON DISABLED
+            d.node.nmt.state = "PRE-OPERATIONAL"
+            self.network.send_message(0x700 + d.node_id, b"\x00")  # boot-up
+
+    def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        if len(data) < 2:
+            return
+        cmd, target = data[0], data[1]
+        if cmd != 0x01:
+            return
+        for n, d in self.drives.items():
+            if target in (0, n):
+                try:
+                    d.load_config()
+                except Exception as e:  # noqa: BLE001 - a misconfigured node reports and stays put
+                    d.node.emcy.send(0x6320, ERR_GENERIC)
+                    print(f"drives: node {n}: bad configuration: {e}", flush=True)
+
+    # ------------------------------------------------------------------ the cycle
+    def _due(self, kind: str) -> list[FaultSpec]:
+        return [f for i, f in enumerate(self.faults) if f.kind == kind and self.time >= f.at and i not in self._fired
+                and not self._fired.add(i)]  # type: ignore[func-returns-value]
+
+    def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        with self._lock:
+            counter = data[0] if len(data) else 0
+            self.sync_wall.append(time.monotonic())
+            self._cycle(counter)
+
+    def _cycle(self, counter: int) -> None:
+        drives = self.drives
+        for f in self._due("heartbeat_stop"):
+            drives[f.node].node.nmt.stop_heartbeat()
+            drives[f.node].heartbeat_stopped = True
+        for kind in ("emcy", "overcurrent", "following_error"):
+            for f in self._due(kind):
+                self._drive_fault(drives[f.node], int(f.value))
+        if self.adapter is not None and self._due("adapter_close"):
+            self.adapter.close_adapter()
+            return
+        q, v = self.sim.arm_state()
+        qf, vf = self.sim.finger_state()
+        dt = drives[1].cfg.period
+        tau = np.zeros(6)
+        f_fingers = np.zeros(2)
+        locked = [True] * 8
+        for n, d in drives.items():
+            d.sm.tick()
+            operational = d.node.nmt.state == "OPERATIONAL"
+            rpdo_num = RPDO_OF_MODE.get(d.cfg.mode, 1)
+            m = d.node.rpdo[rpdo_num] if operational else None
+            if m is not None and m.is_received:
+                m.is_received = False
+                try:
+                    d.sm.apply_controlword(int(m["Controlword"].raw))
+                    if d.cfg.mode == MODE_CST:
+                        d.target_permille = int(m["Target torque"].raw)
+                    else:
+                        d.target_position = int(m["Target position"].raw)
+                        d.max_permille = min(int(m["Max torque"].raw), d.cfg.max_permille)
+                except Exception:  # noqa: BLE001 - a malformed RPDO is not processed (CiA 301: EMCY 0x8210)
+                    d.node.emcy.send(0x8210, ERR_COMM)
+            enabled = d.sm.state is DriveState.OPERATION_ENABLED and operational
+            limit = d.max_permille * d.cfg.rated / 1e6
+            if n in ARM_NODES:
+                i = n - 1
+                if enabled:
+                    if d.cfg.mode == MODE_CST:
+                        demand = d.target_permille * d.cfg.rated / 1e6
+                    else:  # CSP: the drive's own position loop (stiff PD on the joint)
+                        err = d.target_position / self._cpr(i) - q[i]
+                        if abs(err) * self._cpr(i) > d.cfg.following_window:
+                            self._drive_fault(d, EMCY_FOLLOWING_ERROR)
+                        demand = 400.0 * err - 20.0 * v[i]
+                    tau[i] = float(np.clip(demand, -min(limit, self.sim.effort[i]), min(limit, self.sim.effort[i])))
+                    locked[i] = False
+                d.applied = tau[i] if enabled else 0.0
+            else:
+                if enabled:
+                    target = d.target_position / GRIPPER_COUNTS_PER_M
+                    f = self.gripper_kp * (target - qf) - self.gripper_kd * vf
+                    f_fingers = np.clip(f, -limit, limit)
+                    locked[6] = locked[7] = False
+                d.applied = float(np.mean(np.abs(f_fingers))) if enabled else 0.0
+        self.sim.set_locks(locked)
+        self.sim.step(tau, f_fingers, dt)
+        self.time += dt
+        self.syncs += 1
+        q, v = self.sim.arm_state()
+        qf, _ = self.sim.finger_state()
+        for n, d in drives.items():
+            if d.node.nmt.state != "OPERATIONAL":
+                continue
+            if n in ARM_NODES:
+                cpr = self._cpr(n - 1)
+                pos, vel = int(round(q[n - 1] * cpr)), int(round(v[n - 1] * cpr))
+            else:
+                pos, vel = int(round(float(np.mean(qf)) * GRIPPER_COUNTS_PER_M)), 0
+            permille = int(np.clip(round(d.applied * 1e6 / d.cfg.rated), -32768, 32767))
+            t1, t2 = d.node.tpdo[1], d.node.tpdo[2]
+            try:
+                t1["Statusword"].raw = d.sm.statusword()
+                t1["Position actual value"].raw = pos
+                t1["SYNC counter echo"].raw = counter
+                t2["Velocity actual value"].raw = vel
+                t2["Torque actual value"].raw = permille
+                t2["SYNC counter echo"].raw = counter
+                t1.transmit()
+                t2.transmit()
+            except (can.CanError, KeyError):
+                return
+
+    def _cpr(self, i: int) -> float:
+        """Encoder increments per rad of joint ``i`` (0x608F x 0x6091 / 2 pi)."""
+        return float(self.params.encoder_counts[i]) / (2 * np.pi)
+
+    def _drive_fault(self, d: SimulatedDrive, code: int) -> None:
+        if d.sm.state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
+            return
+        d.sm.fault(code)
+        reg = ERR_GENERIC | (ERR_CURRENT if code & 0xF000 == 0x2000 else 0)
+        d.node.set_data(0x603F, 0, d.node.object_dictionary[0x603F].encode_raw(code))
+        d.node.set_data(0x1001, 0, d.node.object_dictionary[0x1001].encode_raw(reg))
+        try:
+            d.node.emcy.send(code, reg)
+        except can.CanError:
+            pass
+
+    def stop(self) -> None:
+        for d in self.drives.values():
+            try:
+                d.node.nmt.stop_heartbeat()
+            except Exception:  # noqa: BLE001
+                pass
+        try:
+            self.network.disconnect()
+        except Exception:  # noqa: BLE001 - the adapter may already be gone
+            pass
