@@ -1,0 +1,735 @@
+"""Collision model of the arm in a scene, in python-fcl.
+
+Geometry: the URDF's collision primitives (``urdf/kejia_arm.urdf``) become
+``fcl.CollisionObject``s; their poses come from the vectorized D-H forward kinematics
+(``dh.fk_frames``): each URDF link frame *is* the D-H frame (``system/urdf_model.py``),
+the gripper palm is welded to link 6 and the fingers slide along +-y of the tool frame by
+the finger position (0..0.04 m each; the opening between the fingers is twice that).
+
+Queries (``q``: six joint angles in rad, frames: W = scene world, B = arm mount):
+
+* :meth:`CollisionModel.in_collision` / :meth:`in_collision_batch` - the verdict used by
+  planning. Each link geometry is covered by a few bounding spheres; numpy computes, for
+  a whole batch of configurations at once, the distance of every sphere to every obstacle
+  (exact point-to-box/cylinder/sphere distances) and to the spheres of the other links.
+  Only pairs whose spheres come within reach go to FCL's exact narrow phase
+  (``fcl.collide``), with the FCL objects' transforms set just for those pairs. The
+  culling is conservative (a sphere contains its geometry), so the verdict is FCL's.
+* :meth:`check` - the same verdict with detail: every colliding pair, found through an
+  FCL broad-phase manager (``DynamicAABBTreeCollisionManager``) for the environment and
+  pairwise FCL for the self-collision pairs.
+* :meth:`distances` / :meth:`min_distance` - signed distances with witness points
+  ``p_W_link``, ``p_W_other`` (``fcl.distance``, GJK/EPA), for clearance and linearized
+  collision constraints.
+
+Self-collision uses the allowed-collision matrix of :mod:`kejia_arm.planning.allowed_collisions`
+(adjacent links and pairs never seen colliding in a sample). The environment is the
+scene's obstacles and graspable objects; a grasped object is :meth:`attach`-ed to the tool
+frame (then it moves with the gripper, is checked against the environment and against
+the links other than the gripper, and is no longer part of the environment).
+``allow_touch`` lets the fingers touch one object (the one being grasped).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import fcl
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError, ModelError
+from kejia_arm.paths import ARM_URDF
+from kejia_arm.planning.scene import Box, Cylinder, Mesh, Scene, Shape, Sphere, invert, pose
+from kejia_arm.system.dh import N_JOINTS, DHParameters, fk_frames, nominal
+
+#: The arm's links that carry geometry, in URDF order, and the FK frame each hangs from:
+#: -1 = the mount frame B, 0..5 = D-H frames 1..6.
+ARM_LINKS = (
+    "base_link",
+    "link1",
+    "link2",
+    "link3",
+    "link4",
+    "link5",
+    "link6",
+    "gripper_base",
+    "left_finger",
+    "right_finger",
+)
+GRIPPER_LINKS = ("gripper_base", "left_finger", "right_finger")
+FINGER_LINKS = ("left_finger", "right_finger")
+#: Finger stroke (m) per finger.
+FINGER_STROKE = 0.04
+#: Slack added to bounding-sphere radii before a pair is sent to FCL (m).
+CULL_MARGIN = 1e-6
+
+
+# ------------------------------------------------------------------ URDF collision geometry
+@dataclass(frozen=True)
+class LinkGeometry:
+    """One collision primitive of a link: ``X_LG`` its pose in the link frame."""
+
+    link: str
+    shape: Shape
+    X_LG: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ArmGeometry:
+    """The arm's collision primitives and the fixed transforms of the gripper links."""
+
+    geometries: tuple[LinkGeometry, ...]
+    X_6G: NDArray[np.float64]  # gripper_base in link6
+    X_GF: dict[str, NDArray[np.float64]]  # finger frame in gripper_base at zero stroke
+    finger_axis: dict[str, NDArray[np.float64]]  # unit axis of each prismatic finger in gripper_base
+
+
+def _xyz_rpy(el: ET.Element | None) -> NDArray[np.float64]:
+    if el is None:
+        return np.eye(4)
+    xyz = [float(v) for v in el.get("xyz", "0 0 0").split()]
+    rpy = [float(v) for v in el.get("rpy", "0 0 0").split()]
+    return pose(xyz, rpy)
+
+
+def _urdf_shape(geom: ET.Element, where: str) -> Shape:
+    child = list(geom)[0]
+    if child.tag == "box":
+        return Box(tuple(float(v) for v in child.get("size", "").split()))  # type: ignore[arg-type]
+    if child.tag == "cylinder":
+        return Cylinder(float(child.get("radius", "nan")), float(child.get("length", "nan")))
+    if child.tag == "sphere":
+        return Sphere(float(child.get("radius", "nan")))
+    raise ModelError(f"{where}: collision geometry <{child.tag}> is not supported by the FCL model")
+
+
+def parse_urdf_xml(urdf: str | Path) -> ET.Element:
+    """The URDF's XML tree. Comments are removed first: the generated URDF's header comment
+    contains ``--``, which strict XML parsers (ElementTree) reject and Drake's parser accepts."""
+    urdf = Path(urdf)
+    try:
+        text = re.sub(r"<!--.*?-->", "", urdf.read_text(), flags=re.S)
+        return ET.fromstring(text)
+    except (OSError, ET.ParseError) as e:
+        raise ModelError(f"{urdf}: cannot read the URDF: {e}") from None
+
+
+def load_arm_geometry(urdf: str | Path = ARM_URDF) -> ArmGeometry:
+    """Parse the collision primitives and the gripper joints of the arm's URDF."""
+    root = parse_urdf_xml(urdf)
+    geoms = []
+    for link in root.findall("link"):
+        name = link.get("name", "")
+        for k, col in enumerate(link.findall("collision")):
+            g = col.find("geometry")
+            if g is None:
+                raise ModelError(f"{urdf}: link {name} collision {k} has no <geometry>")
+            if name not in ARM_LINKS:
+                raise ModelError(f"{urdf}: link {name!r} has collision geometry but is not a known arm link")
+            geoms.append(LinkGeometry(name, _urdf_shape(g, f"{urdf}: link {name}"), _xyz_rpy(col.find("origin"))))
+    joints = {j.find("child").get("link"): j for j in root.findall("joint")}  # type: ignore[union-attr]
+    try:
+        jg = joints["gripper_base"]
+        X_6G = _xyz_rpy(jg.find("origin"))
+        X_GF, axis = {}, {}
+        for f in FINGER_LINKS:
+            j = joints[f]
+            X_GF[f] = _xyz_rpy(j.find("origin"))
+            axis[f] = np.array([float(v) for v in j.find("axis").get("xyz").split()])  # type: ignore[union-attr]
+    except (KeyError, AttributeError):
+        raise ModelError(f"{urdf}: the gripper joints (gripper_mount, left/right_finger_joint) are missing") from None
+    return ArmGeometry(tuple(geoms), X_6G, X_GF, axis)
+
+
+# ------------------------------------------------------------------ bounding spheres
+def bounding_spheres(shape: Shape) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Centres (k, 3) in the geometry frame and radii (k,) of spheres whose union contains the shape."""
+    if isinstance(shape, Sphere):
+        return np.zeros((1, 3)), np.array([shape.radius])
+    if isinstance(shape, Cylinder):
+        r, L = shape.radius, shape.length
+        k = max(1, math.ceil(L / (1.2 * r)))
+        h = L / k
+        zc = -L / 2 + h * (np.arange(k) + 0.5)
+        return np.column_stack([np.zeros(k), np.zeros(k), zc]), np.full(k, math.hypot(r, h / 2))
+    if isinstance(shape, Mesh):
+        lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
+        return bounding_spheres_box(lo, hi)
+    s = np.asarray(shape.size, dtype=float)
+    return bounding_spheres_box(-s / 2, s / 2)
+
+
+def bounding_spheres_box(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    size = hi - lo
+    order = np.argsort(size)[::-1]
+    k = max(1, math.ceil(size[order[0]] / (1.2 * size[order[1]])))
+    piece = size.copy()
+    piece[order[0]] /= k
+    centres = np.tile((lo + hi) / 2, (k, 1))
+    centres[:, order[0]] = lo[order[0]] + piece[order[0]] * (np.arange(k) + 0.5)
+    return centres, np.full(k, float(np.linalg.norm(piece) / 2))
+
+
+def fcl_geometry(shape: Shape) -> fcl.CollisionGeometry:
+    if isinstance(shape, Box):
+        return fcl.Box(*shape.size)
+    if isinstance(shape, Cylinder):
+        return fcl.Cylinder(shape.radius, shape.length)
+    if isinstance(shape, Sphere):
+        return fcl.Sphere(shape.radius)
+    if isinstance(shape, Mesh):
+        from scipy.spatial import ConvexHull
+
+        hull = ConvexHull(shape.vertices)
+        used = np.unique(hull.simplices)
+        remap = -np.ones(shape.vertices.shape[0], dtype=int)
+        remap[used] = np.arange(used.size)
+        V = shape.vertices[used]
+        faces = []
+        for tri, eq in zip(hull.simplices, hull.equations):
+            a, b, c = V[remap[tri]]
+            if np.dot(np.cross(b - a, c - a), eq[:3]) < 0:
+                tri = tri[[0, 2, 1]]
+            faces += [3, *remap[tri]]
+        return fcl.Convex(V, len(hull.simplices), np.array(faces, dtype=np.int64))
+    raise TypeError(f"unsupported shape {shape!r}")
+
+
+def _fcl_tf(X: NDArray[np.float64]) -> fcl.Transform:
+    return fcl.Transform(np.ascontiguousarray(X[:3, :3]), np.ascontiguousarray(X[:3, 3]))
+
+
+def _near(kind: int, local: NDArray[np.float64], half: NDArray[np.float64], r2: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Whether points (..., 3), given in obstacle frames, lie within sqrt(r2) of the obstacle (box, cylinder, sphere)."""
+    if kind == 0:
+        return (np.maximum(np.abs(local) - half, 0.0) ** 2).sum(axis=-1) <= r2
+    if kind == 1:
+        radial = np.maximum(np.sqrt(local[..., 0] ** 2 + local[..., 1] ** 2) - half[..., 0], 0.0)
+        axial = np.maximum(np.abs(local[..., 2]) - half[..., 1], 0.0)
+        return radial * radial + axial * axial <= r2
+    rr = np.sqrt(r2) + half[..., 0]
+    return (local**2).sum(axis=-1) <= rr * rr
+
+
+def _point_distance(kind: int, half: NDArray[np.float64], local: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Distance (>= 0, 0 inside) from points given in an obstacle's frame to the obstacle."""
+    if kind == 0:  # box, half extents
+        return np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=-1)
+    if kind == 1:  # cylinder: half = (radius, half length, 0)
+        radial = np.maximum(np.hypot(local[..., 0], local[..., 1]) - half[0], 0.0)
+        axial = np.maximum(np.abs(local[..., 2]) - half[1], 0.0)
+        return np.hypot(radial, axial)
+    return np.maximum(np.linalg.norm(local, axis=-1) - half[0], 0.0)  # sphere
+
+
+def _cull_shape(shape: Shape) -> tuple[int, NDArray[np.float64], NDArray[np.float64]]:
+    """(kind, half-size, centre offset in the geometry frame) of a shape for point distances."""
+    if isinstance(shape, Box):
+        return 0, np.asarray(shape.size) / 2, np.zeros(3)
+    if isinstance(shape, Cylinder):
+        return 1, np.array([shape.radius, shape.length / 2, 0.0]), np.zeros(3)
+    if isinstance(shape, Sphere):
+        return 2, np.array([shape.radius, 0.0, 0.0]), np.zeros(3)
+    lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)  # a mesh: its bounding box
+    return 0, (hi - lo) / 2, (hi + lo) / 2
+
+
+# ------------------------------------------------------------------ results
+@dataclass
+class CollisionDetail:
+    """Result of :meth:`CollisionModel.check`: the colliding pairs (link, other)."""
+
+    in_collision: bool
+    pairs: list[tuple[str, str]] = field(default_factory=list)
+    out_of_limits: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, object]:
+        return {"in_collision": self.in_collision, "pairs": [list(p) for p in self.pairs], "out_of_limits": self.out_of_limits}
+
+    def __str__(self) -> str:
+        if not self.in_collision:
+            return "collision-free"
+        return "in collision: " + ", ".join(f"{a} - {b}" for a, b in self.pairs)
+
+
+@dataclass(frozen=True)
+class DistancePair:
+    """Signed distance (m, negative = penetration) between an arm link and another body, with witness points in W."""
+
+    link: str
+    other: str
+    distance: float
+    p_W_link: NDArray[np.float64]
+    p_W_other: NDArray[np.float64]
+
+
+@dataclass
+class _Env:
+    name: str
+    obj: fcl.CollisionObject
+    geom: fcl.CollisionGeometry  # kept: FCL contacts name the geometry, not the object
+    kind: int
+    half: NDArray[np.float64]
+    X_WC: NDArray[np.float64]  # frame of the culling shape in W (geometry frame shifted by its centre)
+    X_CW: NDArray[np.float64]
+
+
+# ------------------------------------------------------------------ the model
+class CollisionModel:
+    """The arm (with gripper) in a scene; see the module docstring for the queries.
+
+    ``finger_position`` is each finger's travel (0 = closed, 0.04 m = open), which sets
+    the gripper opening ``2 * finger_position``. ``acm`` defaults to the stored
+    allowed-collision matrix.
+    """
+
+    def __init__(
+        self,
+        scene: Scene | None,
+        params: DHParameters | None = None,
+        *,
+        finger_position: float = FINGER_STROKE,
+        acm: "frozenset[tuple[str, str]] | None" = None,
+        urdf: str | Path = ARM_URDF,
+    ):
+        from kejia_arm.planning.allowed_collisions import load_allowed_collisions
+
+        self.params = params or nominal()
+        self.scene = scene
+        self.X_WB = np.eye(4) if scene is None else np.asarray(scene.X_WB, dtype=float)
+        self.geometry = load_arm_geometry(urdf)
+        self.acm: frozenset[tuple[str, str]] = acm if acm is not None else load_allowed_collisions().pairs
+        self.checks = 0  # number of configurations checked (statistics for planners)
+        self._finger = 0.0
+        self._req = fcl.CollisionRequest()
+        # ---- arm geometries
+        self._g_link: list[str] = []
+        self._g_parent: list[int] = []  # -1 base, 0..5 D-H frames
+        self._g_X_PG: list[NDArray[np.float64]] = []
+        self._g_X_LG: list[NDArray[np.float64]] = []
+        self._g_obj: list[fcl.CollisionObject] = []
+        self._g_spheres: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
+        for lg in self.geometry.geometries:
+            self._add_arm_geometry(lg.link, lg.shape, lg.X_LG)
+        self._n_robot_geoms = len(self._g_link)
+        self._attached: tuple[str, int] | None = None  # (object name, geometry index)
+        self._touch: set[tuple[str, str]] = set()
+        self._env: list[_Env] = []
+        self._env_manager: fcl.DynamicAABBTreeCollisionManager | None = None
+        if scene is not None:
+            for ob in scene.obstacles:
+                self._add_env(ob.name, ob.shape, ob.X_WG)
+            for o in scene.objects:
+                self._add_env(o.name, o.shape, o.X_WO)
+        self.set_finger_position(finger_position)
+
+    # ---- construction helpers
+    def _parent_of(self, link: str) -> int:
+        if link == "base_link":
+            return -1
+        if link.startswith("link"):
+            return int(link[4:]) - 1
+        return N_JOINTS - 1  # gripper links and attached objects hang from link6
+
+    def _add_arm_geometry(self, link: str, shape: Shape, X_LG: NDArray[np.float64]) -> int:
+        self._g_link.append(link)
+        self._g_parent.append(self._parent_of(link))
+        self._g_X_LG.append(np.asarray(X_LG, dtype=float))
+        self._g_X_PG.append(np.asarray(X_LG, dtype=float))  # completed by _update_gripper_frames
+        self._g_obj.append(fcl.CollisionObject(fcl_geometry(shape), fcl.Transform()))
+        self._g_spheres.append(bounding_spheres(shape))
+        return len(self._g_link) - 1
+
+    def _add_env(self, name: str, shape: Shape, X_WG: NDArray[np.float64]) -> None:
+        X_WG = np.asarray(X_WG, dtype=float)
+        kind, half, off = _cull_shape(shape)
+        X_WC = X_WG @ pose(off)
+        geom = fcl_geometry(shape)
+        self._env.append(_Env(name, fcl.CollisionObject(geom, _fcl_tf(X_WG)), geom, kind, half, X_WC, invert(X_WC)))
+        self._env_manager = None
+
+    def _link_frame_in_parent(self, link: str) -> NDArray[np.float64]:
+        g = self.geometry
+        if link == "gripper_base":
+            return g.X_6G
+        if link in FINGER_LINKS:
+            return g.X_6G @ g.X_GF[link] @ pose(self._finger * g.finger_axis[link])
+        return np.eye(4)
+
+    def _rebuild(self) -> None:
+        """Recompute the per-geometry constants (fixed frames, sphere centres, pair lists)."""
+        n = len(self._g_link)
+        for i in range(n):
+            if i < self._n_robot_geoms:
+                self._g_X_PG[i] = self._link_frame_in_parent(self._g_link[i]) @ self._g_X_LG[i]
+        # spheres in parent frames
+        sc, sr, sg = [], [], []
+        for i in range(n):
+            c, r = self._g_spheres[i]
+            X = self._g_X_PG[i]
+            sc.append(c @ X[:3, :3].T + X[:3, 3])
+            sr.append(r)
+            sg.append(np.full(len(r), i))
+        self._s_centre = np.concatenate(sc)
+        self._s_radius = np.concatenate(sr) + CULL_MARGIN
+        self._s_geom = np.concatenate(sg)
+        self._s_parent = np.array(self._g_parent)[self._s_geom] + 1  # index into frames with base at 0
+        # pairs to check
+        self._g_env_pairs = np.ones((n, len(self._env)), dtype=bool)
+        env_names = [e.name for e in self._env]
+        for i in range(n):
+            for j, en in enumerate(env_names):
+                if (self._g_link[i], en) in self._touch:
+                    self._g_env_pairs[i, j] = False
+        self._self_pairs = []
+        for i in range(n):
+            for j in range(i + 1, n):
+                a, b = self._g_link[i], self._g_link[j]
+                if a == b or self._allowed(a, b):
+                    continue
+                self._self_pairs.append((i, j))
+        si, sj = [], []
+        for i, j in self._self_pairs:
+            ii = np.nonzero(self._s_geom == i)[0]
+            jj = np.nonzero(self._s_geom == j)[0]
+            si.append(np.repeat(ii, jj.size))
+            sj.append(np.tile(jj, ii.size))
+        self._sp_i = np.concatenate(si) if si else np.zeros(0, int)
+        self._sp_j = np.concatenate(sj) if sj else np.zeros(0, int)
+        self._sp_pair = (
+            np.concatenate([np.full(len(a), k) for k, a in enumerate(si)]) if si else np.zeros(0, int)
+        )
+        self._sp_thresh = self._s_radius[self._sp_i] + self._s_radius[self._sp_j]
+        self._sp_thresh2 = self._sp_thresh**2
+        # two-level culling constants: one coarse sphere per geometry, up to K fine ones
+        G = n
+        K = max(len(r) for _, r in self._g_spheres)
+        self._g_parent_idx = np.array(self._g_parent) + 1
+        self._g_fine_c = np.zeros((G, K, 3))
+        self._g_fine_r = -np.ones((G, K))
+        self._g_centre = np.zeros((G, 3))
+        self._g_radius = np.zeros(G)
+        for g in range(G):
+            sel = self._s_geom == g
+            c, r = self._s_centre[sel], self._s_radius[sel]
+            self._g_fine_c[g, : len(r)] = c
+            self._g_fine_r[g, : len(r)] = r
+            lo, hi = (c - r[:, None]).min(axis=0), (c + r[:, None]).max(axis=0)
+            mid = (lo + hi) / 2
+            self._g_centre[g] = mid
+            self._g_radius[g] = float((np.linalg.norm(c - mid, axis=1) + r).max())
+        self._g_radius2 = self._g_radius**2
+        self._g_fine_r2 = np.where(self._g_fine_r >= 0, self._g_fine_r**2, -1.0)
+        self._pairs_a = np.array([a for a, _ in self._self_pairs], dtype=int)
+        self._pairs_b = np.array([b for _, b in self._self_pairs], dtype=int)
+        self._pairs_thresh2 = (self._g_radius[self._pairs_a] + self._g_radius[self._pairs_b]) ** 2 if self._self_pairs else np.zeros(0)
+        self._e_kind = np.array([e.kind for e in self._env], dtype=int)
+        self._e_pos = np.zeros(len(self._env), dtype=int)
+        for kind in (0, 1, 2):
+            ks = [k for k, e in enumerate(self._env) if e.kind == kind]
+            self._e_pos[ks] = np.arange(len(ks))
+        self._s_radius2 = self._s_radius**2
+        self._e_groups = []
+        self._e_Rt: dict[int, NDArray[np.float64]] = {}
+        for kind in (0, 1, 2):
+            idx = np.array([k for k, e in enumerate(self._env) if e.kind == kind], dtype=int)
+            if idx.size:
+                R = np.stack([self._env[k].X_CW[:3, :3] for k in idx])
+                p = np.stack([self._env[k].X_CW[:3, 3] for k in idx])
+                half = np.stack([self._env[k].half for k in idx])
+                self._e_groups.append((idx, kind, R, p, half))
+                self._e_Rt[kind] = np.ascontiguousarray(np.concatenate([Rk.T for Rk in R], axis=1))  # (3, 3e)
+
+    def _allowed(self, a: str, b: str) -> bool:
+        if self._attached is not None:
+            obj = self._attached[0]
+            if obj in (a, b):
+                other = b if a == obj else a
+                return other in GRIPPER_LINKS or other == "link6"
+        return (a, b) in self.acm or (b, a) in self.acm
+
+    # ---- configuration of the model
+    @property
+    def finger_position(self) -> float:
+        return self._finger
+
+    def set_finger_position(self, s: float) -> None:
+        """Each finger's travel s in [0, 0.04] m (opening between the fingers = 2 s)."""
+        if not (0.0 <= s <= FINGER_STROKE + 1e-12):
+            raise InputError(f"finger position must lie in [0, {FINGER_STROKE}] m, got {s}")
+        self._finger = float(s)
+        self._rebuild()
+
+    def set_opening(self, width: float) -> None:
+        """Gripper opening between the fingers' inner faces (m), 0 .. 0.08."""
+        self.set_finger_position(width / 2.0)
+
+    def attach(self, object_name: str, X_TO: ArrayLike) -> None:
+        """Attach a scene object to the tool frame T at ``X_TO`` (its pose in T); it leaves the environment."""
+        if self.scene is None:
+            raise InputError("no scene: nothing to attach")
+        if self._attached is not None:
+            self.detach()
+        obj = self.scene.object(object_name)
+        X_TO = np.asarray(X_TO, dtype=float)
+        if X_TO.shape != (4, 4) or not np.all(np.isfinite(X_TO)):
+            raise InputError("X_TO must be a finite 4x4 pose")
+        idx = self._add_arm_geometry(object_name, obj.shape, self.params.tool @ X_TO)
+        self._attached = (object_name, idx)
+        self._touch.discard(("left_finger", object_name))
+        self._touch.discard(("right_finger", object_name))
+        self._env_mask_attached = object_name
+        self._env = [e for e in self._env if e.name != object_name]
+        self._env_manager = None
+        self._rebuild()
+
+    def detach(self, X_WO: ArrayLike | None = None) -> None:
+        """Remove the attached object from the gripper; with ``X_WO`` it becomes an obstacle there."""
+        if self._attached is None:
+            return
+        name, idx = self._attached
+        for lst in (self._g_link, self._g_parent, self._g_X_PG, self._g_X_LG, self._g_obj, self._g_spheres):
+            del lst[idx]
+        self._attached = None
+        if X_WO is not None and self.scene is not None:
+            self._add_env(name, self.scene.object(name).shape, np.asarray(X_WO, dtype=float))
+        self._rebuild()
+
+    @property
+    def attached(self) -> str | None:
+        return None if self._attached is None else self._attached[0]
+
+    def allow_touch(self, object_name: str | None, links: tuple[str, ...] = FINGER_LINKS) -> None:
+        """Let ``links`` touch ``object_name`` (e.g. the fingers and the object being grasped); None clears."""
+        self._touch = set() if object_name is None else {(lk, object_name) for lk in links}
+        self._rebuild()
+
+    def remove_environment_object(self, name: str) -> None:
+        self._env = [e for e in self._env if e.name != name]
+        self._env_manager = None
+        self._rebuild()
+
+    @property
+    def environment_names(self) -> list[str]:
+        return [e.name for e in self._env]
+
+    @property
+    def self_pairs(self) -> list[tuple[str, str]]:
+        """Link pairs checked for self-collision (not allowed by the ACM)."""
+        return sorted({tuple(sorted((self._g_link[i], self._g_link[j]))) for i, j in self._self_pairs})  # type: ignore[misc]
+
+    # ---- kinematics
+    def _frames(self, Q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(N, 7, 4, 4): the mount frame and D-H frames 1..6, in W."""
+        F = fk_frames(self.params, Q)[:, :N_JOINTS]
+        out = np.empty((Q.shape[0], N_JOINTS + 1, 4, 4))
+        out[:, 0] = self.X_WB
+        out[:, 1:] = self.X_WB @ F
+        return out
+
+    def geometry_poses(self, q: ArrayLike) -> dict[str, list[NDArray[np.float64]]]:
+        """Pose in W of every collision geometry, by link (for drawing and tests)."""
+        Q = _check_q(q).reshape(1, N_JOINTS)
+        F = self._frames(Q)[0]
+        out: dict[str, list[NDArray[np.float64]]] = {}
+        for i, link in enumerate(self._g_link):
+            out.setdefault(link, []).append(F[self._g_parent[i] + 1] @ self._g_X_PG[i])
+        return out
+
+    def _env_near(
+        self, P: NDArray[np.float64], r2: NDArray[np.float64], e_idx: NDArray[np.int64] | None
+    ) -> NDArray[np.bool_]:
+        """Which points P (..., 3) lie within sqrt(r2) (...) of which obstacles -> (..., E) or, with
+        ``e_idx`` (...) given, of that one obstacle each -> (...)."""
+        if e_idx is None:
+            out = np.zeros(P.shape[:-1] + (len(self._env),), dtype=bool)
+            flat = P.reshape(-1, 3)
+            for idx, kind, R, p, half in self._e_groups:
+                # one GEMM for all obstacles of a kind: rows of R_CW stacked -> (m, e, 3)
+                local = (flat @ self._e_Rt[kind]).reshape(P.shape[:-1] + (len(idx), 3)) + p
+                out[..., idx] = _near(kind, local, half, r2[..., None])
+            return out
+        out = np.zeros(P.shape[:-1], dtype=bool)
+        for idx, kind, R, p, half in self._e_groups:
+            pos = self._e_pos[e_idx]
+            sel = self._e_kind[e_idx] == kind
+            if not sel.any():
+                continue
+            Rs, ps, hs = R[pos[sel]], p[pos[sel]], half[pos[sel]]
+            local = (Rs * P[sel][..., None, :]).sum(axis=-1) + ps
+            out[sel] = _near(kind, local, hs, r2[sel])
+        return out
+
+    def _candidates(self, F: NDArray[np.float64]) -> dict[int, list[tuple[int, int, int]]]:
+        """Pairs whose bounding spheres overlap, per configuration: (0, geometry, env) or (1, geom, geom).
+
+        Two levels: one sphere per geometry first; the geometry's finer spheres (up to K) only
+        for the (configuration, pair) combinations the coarse sphere did not clear.
+        """
+        n = F.shape[0]
+        Fp = F[:, self._g_parent_idx]  # (n, G, 4, 4) parent frame of each geometry
+        Rg, pg = Fp[..., :3, :3], Fp[..., :3, 3]
+        Cg = (Rg * self._g_centre[None, :, None, :]).sum(axis=-1) + pg  # coarse centres (n, G, 3)
+        cand: dict[int, list[tuple[int, int, int]]] = {}
+        if self._env:
+            near = self._env_near(Cg, np.broadcast_to(self._g_radius2, (n, Cg.shape[1])), None)
+            near &= self._g_env_pairs[None]
+            ii, gg, ee = np.nonzero(near)
+            if ii.size:
+                # fine spheres of the flagged geometries: (T, K, 3)
+                fc = self._g_fine_c[gg]  # (T, K, 3) in the parent frame
+                P = np.matmul(fc, np.swapaxes(Rg[ii, gg], 1, 2)) + pg[ii, gg][:, None, :]
+                r2 = self._g_fine_r2[gg]  # (T, K), 0-radius^2 = -1 for padding
+                fine = self._env_near(P, np.maximum(r2, 0.0), np.broadcast_to(ee[:, None], r2.shape)) & (r2 >= 0)
+                keep = fine.any(axis=1)
+                for i, g, e in zip(ii[keep].tolist(), gg[keep].tolist(), ee[keep].tolist()):
+                    cand.setdefault(i, []).append((0, g, e))
+        if self._pairs_a.size:
+            d = Cg[:, self._pairs_a] - Cg[:, self._pairs_b]
+            hit = (d * d).sum(axis=-1) <= self._pairs_thresh2[None]
+            ii, kk = np.nonzero(hit)
+            if ii.size:
+                ga, gb = self._pairs_a[kk], self._pairs_b[kk]
+                Pa = np.matmul(self._g_fine_c[ga], np.swapaxes(Rg[ii, ga], 1, 2)) + pg[ii, ga][:, None, :]
+                Pb = np.matmul(self._g_fine_c[gb], np.swapaxes(Rg[ii, gb], 1, 2)) + pg[ii, gb][:, None, :]
+                dd = Pa[:, :, None, :] - Pb[:, None, :, :]
+                ra, rb = self._g_fine_r[ga], self._g_fine_r[gb]
+                ok = (ra[:, :, None] >= 0) & (rb[:, None, :] >= 0)
+                fine = ((dd * dd).sum(axis=-1) <= (ra[:, :, None] + rb[:, None, :]) ** 2) & ok
+                keep = fine.any(axis=(1, 2))
+                for i, a, b in zip(ii[keep].tolist(), ga[keep].tolist(), gb[keep].tolist()):
+                    cand.setdefault(i, []).append((1, a, b))
+        return cand
+
+    def _place(self, Fi: NDArray[np.float64], g: int) -> None:
+        X = Fi[self._g_parent[g] + 1] @ self._g_X_PG[g]
+        o = self._g_obj[g]
+        o.setRotation(X[:3, :3])
+        o.setTranslation(X[:3, 3])
+
+    # ---- the fast verdict
+    def in_collision(self, q: ArrayLike) -> bool:
+        """True if the configuration touches the environment or itself (limits are not checked here)."""
+        return bool(self.in_collision_batch(_check_q(q).reshape(1, N_JOINTS))[0])
+
+    def in_collision_batch(self, Q: ArrayLike, *, stop_at_first: bool = False) -> NDArray[np.bool_]:
+        """Verdicts for configurations Q (N, 6); ``stop_at_first`` stops at the first colliding one
+        (the rest are then reported colliding too - for motion checks, where one is enough)."""
+        Q = _check_q(Q).reshape(-1, N_JOINTS)
+        n = Q.shape[0]
+        self.checks += n
+        F = self._frames(Q)  # (n, 7, 4, 4)
+        cand = self._candidates(F)
+        out = np.zeros(n, dtype=bool)
+        if not cand:
+            return out
+        res = fcl.CollisionResult()
+        for i in sorted(cand):
+            Fi = F[i]
+            placed: dict[int, bool] = {}
+            for kind, a, b in cand[i]:
+                for g in (a,) if kind == 0 else (a, b):
+                    if g not in placed:
+                        self._place(Fi, g)
+                        placed[g] = True
+                other = self._env[b].obj if kind == 0 else self._g_obj[b]
+                res.is_collision = False
+                if fcl.collide(self._g_obj[a], other, self._req, res) > 0:
+                    out[i] = True
+                    break
+            if out[i] and stop_at_first:
+                out[i:] = True
+                break
+        return out
+
+    def is_valid(self, q: ArrayLike) -> bool:
+        """Within the joint limits and collision-free."""
+        qq = _check_q(q)
+        return bool(self.params.limits.contains(qq)) and not self.in_collision(qq)
+
+    # ---- detail through the FCL broad-phase manager
+    def _place_all(self, q: NDArray[np.float64]) -> None:
+        F = self._frames(q.reshape(1, N_JOINTS))[0]
+        for g, o in enumerate(self._g_obj):
+            X = F[self._g_parent[g] + 1] @ self._g_X_PG[g]
+            o.setRotation(X[:3, :3])
+            o.setTranslation(X[:3, 3])
+
+    def _manager(self) -> fcl.DynamicAABBTreeCollisionManager:
+        if self._env_manager is None:
+            m = fcl.DynamicAABBTreeCollisionManager()
+            m.registerObjects([e.obj for e in self._env])
+            m.setup()
+            self._env_manager = m
+        return self._env_manager
+
+    def check(self, q: ArrayLike) -> CollisionDetail:
+        """Every colliding (link, other) pair at q, and the joints out of limits."""
+        qq = _check_q(q).reshape(N_JOINTS)
+        self._place_all(qq)
+        pairs: set[tuple[str, str]] = set()
+        env_index = {id(e.geom): k for k, e in enumerate(self._env)}
+        if self._env:
+            m = self._manager()
+            for g, o in enumerate(self._g_obj):
+                data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=100, enable_contact=True))
+                m.collide(o, data, fcl.defaultCollisionCallback)
+                for c in data.result.contacts:
+                    for geo in (c.o1, c.o2):
+                        k = env_index.get(id(geo))
+                        if k is not None and self._g_env_pairs[g, k]:
+                            pairs.add((self._g_link[g], self._env[k].name))
+        for a, b in self._self_pairs:
+            res = fcl.CollisionResult()
+            if fcl.collide(self._g_obj[a], self._g_obj[b], self._req, res) > 0:
+                pairs.add((self._g_link[a], self._g_link[b]))
+        return CollisionDetail(bool(pairs), sorted(pairs), self.params.limits.violations(qq))
+
+    # ---- distances
+    def distances(self, q: ArrayLike, *, max_distance: float = math.inf, include_self: bool = True) -> list[DistancePair]:
+        """Signed distance and witness points (in W) of every checked (link, other) pair within ``max_distance``.
+
+        One entry per pair of bodies (the nearest of their primitives). Pairs allowed by the
+        ACM, and allowed touches, are left out.
+        """
+        qq = _check_q(q).reshape(N_JOINTS)
+        self._place_all(qq)
+        best: dict[tuple[str, str], DistancePair] = {}
+
+        def consider(a: str, b: str, oa: fcl.CollisionObject, ob_: fcl.CollisionObject) -> None:
+            req = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+            res = fcl.DistanceResult()
+            d = float(fcl.distance(oa, ob_, req, res))
+            if d > max_distance:
+                return
+            key = (a, b)
+            if key not in best or d < best[key].distance:
+                best[key] = DistancePair(a, b, d, np.array(res.nearest_points[0]), np.array(res.nearest_points[1]))
+
+        for g, o in enumerate(self._g_obj):
+            for k, e in enumerate(self._env):
+                if self._g_env_pairs[g, k]:
+                    consider(self._g_link[g], e.name, o, e.obj)
+        if include_self:
+            for a, b in self._self_pairs:
+                consider(self._g_link[a], self._g_link[b], self._g_obj[a], self._g_obj[b])
+        return sorted(best.values(), key=lambda p: p.distance)
+
+    def min_distance(self, q: ArrayLike) -> float:
+        """Smallest signed distance over all checked pairs (m); inf if there is nothing to check."""
+        ds = self.distances(q)
+        return ds[0].distance if ds else math.inf
+
+
+def _check_q(q: ArrayLike) -> NDArray[np.float64]:
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (N_JOINTS,):
+        raise InputError(f"joint configuration must have shape (..., {N_JOINTS}), got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise InputError("joint configuration contains NaN or inf")
+    return q
