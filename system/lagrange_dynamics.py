@@ -436,9 +436,12 @@ class LagrangeDynamics:
 
     def potential_energy(self, q: ArrayLike) -> float:
         """P = -sum_i m_i g^T T_i rbar_i (3.33), J (zero at the base origin)."""
-        q = check_joint_vector(q, "q")
-        T = fk_frames(self.params, q)[:N]
-        return float(-np.einsum("a,iab,ib->", self.g, T, self.J[:, :, 3]))
+        return float(self.potential_energy_batch(check_joint_vector(q, "q")[None])[0])
+
+    def potential_energy_batch(self, Q: ArrayLike) -> NDArray[np.float64]:
+        """P (3.33) for rows of q (N, 6) -> (N,), J."""
+        T = fk_frames(self.params, check_joint_batch(Q, "Q"))[:, :N]
+        return -np.einsum("a,niab,ib->n", self.g, T, self.J[:, :, 3])
 
     @property
     def link_masses(self) -> NDArray[np.float64]:

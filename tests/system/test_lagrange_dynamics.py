@@ -113,7 +113,9 @@ def test_power_balance_along_a_motion(lag: LagrangeDynamics) -> None:
     tau = lag.inverse_dynamics_batch(Q, V, A)
     K = 0.5 * np.einsum("ni,nik,nk->n", V, lag.mass_matrix_batch(Q), V)
     assert abs(K[7] - lag.kinetic_energy(Q[7], V[7])) < 1e-15
-    E = K + np.array([lag.potential_energy(q) for q in Q])
+    P = lag.potential_energy_batch(Q)
+    assert abs(P[9] - lag.potential_energy(Q[9])) < 1e-15
+    E = K + P
     power = np.einsum("ni,ni->n", V, tau - lag.damping * V)
     dEdt = np.gradient(E, t)
     assert np.abs(dEdt[2:-2] - power[2:-2]).max() < 1e-4 * max(1.0, np.abs(power).max())
