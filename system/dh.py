@@ -246,10 +246,15 @@ MODELS = {"nominal": nominal, "seed": seed_literal}
 
 
 def model_by_name(name: str) -> DHParameters:
-    try:
+    """A built-in model (``nominal``, ``seed``) or a parameter file (``*.json``/``*.yaml``/``*.yml``,
+    e.g. a calibrated arm written by ``kejia-arm errors calibrate --out FILE``)."""
+    if name in MODELS:
         return MODELS[name]()
-    except KeyError:
-        raise InputError(f"unknown model {name!r}; choose one of {sorted(MODELS)}") from None
+    from kejia_arm.system.parameter_file import is_parameter_file_name, load_parameter_file
+
+    if is_parameter_file_name(name):
+        return load_parameter_file(name)
+    raise InputError(f"unknown model {name!r}; choose one of {sorted(MODELS)} or a parameter file (.json/.yaml)")
 
 
 # ---------------------------------------------------------------------- FK
