@@ -102,7 +102,7 @@ class PlantSettings:
 
     time_step: float = 0.001
     contact_model: str = "point"
-    discrete_contact_approximation: str = "sap"
+    discrete_contact_approximation: str = "similar"
     #: Coulomb friction coefficient of the fingers' pads and of the objects (static = dynamic)
     friction: float = 0.9
     #: penetration allowance (m) of the point contact model
@@ -130,31 +130,31 @@ class JointErrorSettings:
 
 @dataclass
 class ObjectPlacement:
-    """Random placement of the object to pick (the seed decides), around the scene's pose.
+    """Random placement of the object to pick, drawn with ``kejia_arm.planning.scene.sample_placement``.
 
-    Offsets are uniform in ``±dx, ±dy`` (m, world frame) and ``±dyaw`` (rad about world z).
+    ``randomize``: draw the object's pose from the scene's placement region ``region``
+    ("" = any region of the scene) with the scenario's ``seed``; placements that overlap
+    another object or the place target (bounding circles plus ``clearance``, m) are redrawn.
     """
 
     randomize: bool = False
-    dx: float = 0.03
-    dy: float = 0.03
-    dyaw: float = 0.3
+    region: str = ""
+    clearance: float = 0.01
 
 
 @dataclass
 class TaskSettings:
     """The pick task: which object, where to put it, how to time the motions.
 
-    ``object`` is the name of a graspable object of the scene ("" = the scene's first).
-    ``place_offset`` [dx, dy] (m, world) is where the object's centre is put, relative to
-    where it stands. ``lift_height`` (m) is how far the object is lifted before transport.
+    ``object`` is the name of a graspable object of the scene ("" = the scene's default
+    object); it is put at the scene's place target for it (``place`` in the scene file).
+    ``lift_height`` (m) is how far the object is lifted before transport.
     ``timing`` chooses the time parameterization (``434``, ``toppra`` or ``ruckig``).
     ``settle_time`` (s) is waited after each motion, ``grasp_time`` (s) for the fingers.
     ``velocity_scale`` / ``acceleration_scale`` scale the drives' limits for timing.
     """
 
     object: str = ""
-    place_offset: list[float] = field(default_factory=lambda: [0.0, 0.06])
     lift_height: float = 0.08
     timing: str = "toppra"
     planner: str = "RRTConnect"
@@ -255,8 +255,6 @@ class Scenario:
         if cs.mode not in ("cst", "csp"):
             bad("can.mode", f"must be cst or csp, got {cs.mode!r}")
         t = self.task
-        if len(t.place_offset) != 2 or not all(math.isfinite(v) for v in t.place_offset):
-            bad("task.place_offset", f"needs 2 finite numbers [dx, dy] (m), got {t.place_offset}")
         positive("task.lift_height", t.lift_height)
         if t.lift_height < 0.05:
             bad("task.lift_height", "must be at least 0.05 m (the success criterion)")
@@ -269,10 +267,8 @@ class Scenario:
             if not (0 < v <= 1):
                 bad(f"task.{n}", f"must be in (0, 1], got {v!r}")
         pl = t.placement
-        for n in ("dx", "dy", "dyaw"):
-            v = getattr(pl, n)
-            if not (math.isfinite(v) and v >= 0):
-                bad(f"task.placement.{n}", f"must be >= 0, got {v!r}")
+        if not (math.isfinite(pl.clearance) and pl.clearance >= 0):
+            bad("task.placement.clearance", f"must be >= 0, got {pl.clearance!r}")
         return self
 
 

@@ -37,6 +37,16 @@ from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
 from kejia_arm.system.drive_parameters import load_drive_parameters
 
 
+#: point-contact stiffness (N/m) and Hunt-Crossley dissipation (s/m) of the arm's own
+#: collision geometry (finger pads): a stiff rubber-on-aluminium pad, 1e5 N/m, so a 20 N
+#: grip indents it by 0.2 mm.
+FINGER_STIFFNESS = 1.0e5
+FINGER_DISSIPATION = 20.0
+#: with hydroelastic contact the finger pads are rigid hydroelastic boxes (the objects are
+#: compliant, see ``planning/scene_drake.py``); resolution hint (m, unused by boxes)
+FINGER_HYDRO_RESOLUTION = 0.01
+
+
 @dataclass
 class SceneInfo:
     """What the station knows about the scene it built: the arm's mount and the free objects."""
@@ -96,8 +106,15 @@ def _set_contact(plant: Any, scenario: Scenario) -> None:
     plant.set_penetration_allowance(p.penetration_allowance)
 
 
-def _set_friction(plant: Any, scene_graph: Any, mu: float) -> None:
-    """Give every collision geometry of the plant Coulomb friction ``mu`` (static = dynamic)."""
+def _set_friction(plant: Any, scene_graph: Any, mu: float, *, hydroelastic: bool = False) -> None:
+    """Give every collision geometry Coulomb friction ``mu`` (static = dynamic).
+
+    Geometry without contact stiffness of its own (the arm's and the fingers', from the
+    URDF) gets :data:`FINGER_STIFFNESS` and :data:`FINGER_DISSIPATION` and, with
+    ``hydroelastic``, the finger pads become rigid hydroelastic geometry;
+    the scene's geometry keeps what ``add_scene_to_plant`` gave it.
+    """
+    from pydrake.geometry import AddRigidHydroelasticProperties
     from pydrake.geometry import ProximityProperties, Role
     from pydrake.multibody.plant import CoulombFriction
 
@@ -107,11 +124,45 @@ def _set_friction(plant: Any, scene_graph: Any, mu: float) -> None:
         props = inspector.GetProximityProperties(gid)
         new = ProximityProperties(props) if props is not None else ProximityProperties()
         friction = CoulombFriction(mu, mu)
+        if not new.HasProperty("material", "point_contact_stiffness"):
+            new.AddProperty("material", "point_contact_stiffness", FINGER_STIFFNESS)
+        if not new.HasProperty("material", "hunt_crossley_dissipation"):
+            new.AddProperty("material", "hunt_crossley_dissipation", FINGER_DISSIPATION)
+        if hydroelastic and not new.HasGroup("hydroelastic") and "finger" in inspector.GetName(gid):
+            AddRigidHydroelasticProperties(FINGER_HYDRO_RESOLUTION, new)
         if new.HasProperty("material", "coulomb_friction"):
             new.UpdateProperty("material", "coulomb_friction", friction)
         else:
             new.AddProperty("material", "coulomb_friction", friction)
         scene_graph.AssignRole(source, gid, new, _replace_mode())
+
+
+#: finger pad contact spheres (point contact): radius (m), how far they stand out of the
+#: finger's inner face (m), and their centres in the finger frame along x and z (m)
+PAD_RADIUS = 0.004
+PAD_PROTRUSION = 0.0015
+PAD_X = (-0.006, 0.006)
+PAD_Z = (0.016, 0.044)
+
+
+def _add_finger_pads(plant: Any, instance: Any) -> None:
+    """Four small contact spheres on each finger's inner face (point contact only).
+
+    With point contact a box-on-box pair touches at one point, about which a squeezed
+    object is free to turn; four pads per finger hold it like a real gripper's rubber pads.
+    """
+    from pydrake.geometry import Sphere
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.plant import CoulombFriction
+
+    for name, sign in (("left_finger", 1.0), ("right_finger", -1.0)):
+        body = plant.GetBodyByName(name, instance)
+        y = sign * (PAD_RADIUS - PAD_PROTRUSION)
+        for i, x in enumerate(PAD_X):
+            for k, z in enumerate(PAD_Z):
+                plant.RegisterCollisionGeometry(
+                    body, RigidTransform([x, y, z]), Sphere(PAD_RADIUS), f"{name}_pad{i}{k}", CoulombFriction(0.9, 0.9)
+                )
 
 
 def _filter_arm_self_collision(plant: Any, scene_graph: Any, instance: Any) -> None:
@@ -146,14 +197,17 @@ def build_plant(builder: Any, scenario: Scenario) -> tuple[Any, Any, Any, SceneI
     scene = load_scene_for(scenario)
     X_WB = arm_mount(scene)
     instance = add_arm(plant, scenario.arm_urdf(), weld_to_world=True, X_WB=X_WB)
+    if scenario.plant.contact_model == "point":
+        _add_finger_pads(plant, instance)
     try:
         from kejia_arm.planning.scene_drake import add_scene_to_plant
     except ImportError as e:
         raise ScenarioError(f"{scenario.source}: field 'scene': the Drake scene builder is not available ({e})") from None
-    added = add_scene_to_plant(plant, scene)
+    hydro = scenario.plant.contact_model != "point"
+    added = add_scene_to_plant(plant, scene, hydroelastic=hydro)
     names = _object_names(plant, scene, added)
     plant.Finalize()
-    _set_friction(plant, scene_graph, scenario.plant.friction)
+    _set_friction(plant, scene_graph, scenario.plant.friction, hydroelastic=hydro)
     _filter_arm_self_collision(plant, scene_graph, instance)
     return plant, scene_graph, instance, SceneInfo(scene, X_WB, names)
 

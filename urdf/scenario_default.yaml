@@ -19,12 +19,11 @@ gripper:
 plant:
   time_step: 0.001
   contact_model: point
-  discrete_contact_approximation: sap
+  discrete_contact_approximation: similar
   friction: 0.9
 joint_errors:
   enabled: false
 task:
   object: ""
-  place_offset: [0.0, 0.06]
   lift_height: 0.08
   timing: toppra
