@@ -316,3 +316,39 @@ def time_inverse_dynamics(dyn: ArmDynamics | None = None, n_calls: int = 2000, r
             dyn.inverse_dynamics(Q[k], V[k], A[k])
 
     return time_per_call(run, n_calls, repeats, "drake inverse_dynamics")
+
+
+def dynamics_timings(n_calls: int = 1000, repeats: int = 5, seed: int = 0) -> list[CallTiming]:
+    """Medians per call / per row of every dynamics path, for ``kejia-arm bench model``.
+
+    Drake single call (``inverse_dynamics``), Drake batch (``inverse_dynamics_batch``, a loop in
+    Python over Drake calls), the Lagrange-Euler model single call and vectorized batch, and the
+    simplified model's vectorized batch. Same random states for all.
+    """
+    from kejia_arm.system.lagrange_dynamics import LagrangeDynamics
+    from kejia_arm.system.simplified_dynamics import SimplifiedDynamics
+
+    drake = ArmDynamics.from_urdf()
+    lag = LagrangeDynamics()
+    simp = SimplifiedDynamics()
+    Q, V, A = random_states(n_calls, seed)
+    n_single = max(1, n_calls // 10)  # the Lagrange single call is slow; fewer calls suffice
+
+    def drake_single(n: int) -> None:
+        for k in range(n):
+            drake.inverse_dynamics(Q[k], V[k], A[k])
+
+    def lag_single(n: int) -> None:
+        for k in range(n):
+            lag.inverse_dynamics(Q[k], V[k], A[k])
+
+    return [
+        time_per_call(drake_single, n_calls, repeats, "drake inverse_dynamics (one call)"),
+        time_per_call(lambda n: drake.inverse_dynamics_batch(Q[:n], V[:n], A[:n]), n_calls, repeats,
+                      "drake inverse_dynamics_batch (per row)"),
+        time_per_call(lag_single, n_single, repeats, "lagrange inverse_dynamics (one call)"),
+        time_per_call(lambda n: lag.inverse_dynamics_batch(Q[:n], V[:n], A[:n]), n_calls, repeats,
+                      "lagrange inverse_dynamics_batch (per row, vectorized)"),
+        time_per_call(lambda n: simp.inverse_dynamics_batch(Q[:n], V[:n], A[:n]), n_calls, repeats,
+                      "simplified inverse_dynamics_batch (per row, vectorized)"),
+    ]

@@ -305,12 +305,17 @@ class LagrangeDynamics:
     def _kinematics(self, Q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Frames T_i (n, 6, 4, 4) in B and the joint twists Delta_j = T_j Q T_j^-1 (n, 6, 4, 4)."""
         T = fk_frames(self.params, Q)[:, :N]
-        Tinv = np.linalg.inv(T)
+        Tinv = np.zeros_like(T)  # rigid inverse [R^T, -R^T p]
+        Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+        Tinv[..., :3, :3] = Rt
+        Tinv[..., :3, 3] = -np.einsum("...ab,...b->...a", Rt, T[..., :3, 3])
+        Tinv[..., 3, 3] = 1.0
         Delta = T @ _Q @ Tinv
         return T, Delta
 
     @staticmethod
     def _U(T: NDArray[np.float64], Delta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """U (n, i, j, 4, 4) = dT_i/dq_j = Delta_j T_i for j <= i, else 0 (3.24)."""
         n = T.shape[0]
         U = np.zeros((n, N, N, 4, 4))
         for i in range(N):
@@ -319,7 +324,7 @@ class LagrangeDynamics:
 
     @staticmethod
     def _U3(T: NDArray[np.float64], Delta: NDArray[np.float64]) -> NDArray[np.float64]:
-        """U_ijk (n, i, j, k, 4, 4) = Delta_min(j,k) Delta_max(j,k) T_i for j, k <= i."""
+        """U_ijk (n, i, j, k, 4, 4) = Delta_min(j,k) Delta_max(j,k) T_i for j, k <= i (3.25)."""
         n = T.shape[0]
         DD = np.zeros((n, N, N, 4, 4))  # DD[j, k] = Delta_min Delta_max
         for j in range(N):
@@ -331,24 +336,51 @@ class LagrangeDynamics:
             U3[:, i, : i + 1, : i + 1] = DD[:, : i + 1, : i + 1] @ T[:, i, None, None]
         return U3
 
+    @staticmethod
+    def _Udd(T: NDArray[np.float64], Delta: NDArray[np.float64], V: NDArray[np.float64]) -> NDArray[np.float64]:
+        """sum_{k,m} U_jkm qd_k qd_m (n, 6, 4, 4) without forming U_jkm.
+
+        With W_k = Delta_k qd_k and U_jkm = Delta_min(k,m) Delta_max(k,m) T_j (k, m <= j), the double
+        sum is (sum_{k<=j} W_k W_k + 2 sum_{k<m<=j} W_k W_m) T_j, accumulated over j in one pass.
+        """
+        W = Delta * V[:, :, None, None]
+        out = np.empty_like(T)
+        S = np.zeros_like(T[:, 0])  # sum_{k<m} W_k
+        acc = np.zeros_like(T[:, 0])
+        for m in range(N):
+            acc = acc + W[:, m] @ W[:, m] + 2.0 * (S @ W[:, m])
+            S = S + W[:, m]
+            out[:, m] = acc @ T[:, m]
+        return out
+
     def _terms(self, Q: NDArray[np.float64], V: NDArray[np.float64] | None, full_h: bool = False):
+        """D (n, 6, 6), h (n, 6) or None, c (n, 6), and h_ikm (n, 6, 6, 6) if ``full_h``.
+
+        Traces are sums of elementwise products, ``Tr(A J B^T) = sum(A J * B)``, evaluated as
+        matrix products over the flattened (link j, row, column) index.
+        """
+        n = Q.shape[0]
         T, Delta = self._kinematics(Q)
-        U = self._U(T, Delta)
-        # D_ik = sum_j Tr(U_jk J_j U_ji^T)  (U_jk = 0 for k > j, so j runs over max(i,k)..n)
-        D = np.einsum("njkab,jbc,njiac->nik", U, self.J, U, optimize=True) + np.diag(self.I_act)
-        c = -np.einsum("a,njiab,jb->ni", self.g, U, self.J[:, :, 3], optimize=True)
+        U = self._U(T, Delta)  # [n, j, i]
+        Ui = U.transpose(0, 2, 1, 3, 4).reshape(n, N, N * 16)  # [n, i, (j, a, b)]
+        UJ = (U @ self.J[None, :, None]).transpose(0, 2, 1, 3, 4).reshape(n, N, N * 16)  # [n, k, (j, a, b)]
+        # D_ik = sum_j Tr(U_jk J_j U_ji^T)  (U_jk = 0 for k > j: j runs over max(i,k)..n)  (3.35)
+        D = Ui @ UJ.transpose(0, 2, 1) + np.diag(self.I_act)
+        # c_i = -sum_j g^T U_ji (m_j rbar_j)  (3.37)
+        mr = self.J[:, :, 3]  # (j, 4): m_j rbar_j
+        c = -np.einsum("njiab,jb->nia", U, mr) @ self.g
         h = H = None
-        if V is not None or full_h:
-            U3 = self._U3(T, Delta)
-            if full_h:
-                # h_ikm = sum_j Tr(U_jkm J_j U_ji^T)
-                H = np.einsum("njkmab,jbc,njiac->nikm", U3, self.J, U, optimize=True)
-            if V is not None:
-                if H is not None:
-                    h = np.einsum("nikm,nk,nm->ni", H, V, V, optimize=True)
-                else:
-                    Udd = np.einsum("njkmab,nk,nm->njab", U3, V, V, optimize=True)  # sum_km U_jkm qd_k qd_m
-                    h = np.einsum("njab,jbc,njiac->ni", Udd, self.J, U, optimize=True)
+        if full_h:
+            # h_ikm = sum_j Tr(U_jkm J_j U_ji^T)  (3.36, with U_jkm formed explicitly)
+            U3J = self._U3(T, Delta) @ self.J[None, :, None, None]  # [n, j, k, m]
+            U3f = U3J.transpose(0, 2, 3, 1, 4, 5).reshape(n, N * N, N * 16)  # [n, (k, m), (j, a, b)]
+            H = (Ui @ U3f.transpose(0, 2, 1)).reshape(n, N, N, N)
+        if V is not None:
+            if H is not None:
+                h = np.einsum("nikm,nk,nm->ni", H, V, V)
+            else:  # the same double sum, contracted with the rates before the trace
+                UddJ = (self._Udd(T, Delta, V) @ self.J[None]).reshape(n, N * 16, 1)
+                h = (Ui @ UddJ)[..., 0]
         return D, h, c, H
 
     def _chunks(self, n: int):

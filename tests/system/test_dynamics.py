@@ -103,3 +103,13 @@ def test_bad_batch_and_construction_raise(dyn: ArmDynamics) -> None:
         ArmDynamics.from_urdf(payload_kg=-1.0)
     with pytest.raises(InputError):
         ArmDynamics.from_urdf(fingers=(0.0, np.nan))
+
+
+def test_timing_helpers_run_for_the_bench() -> None:
+    from kejia_arm.system.dynamics import dynamics_timings, time_per_call
+
+    timings = dynamics_timings(n_calls=20, repeats=1)
+    assert [t.name.split()[0] for t in timings] == ["drake", "drake", "lagrange", "lagrange", "simplified"]
+    assert all(t.median_s > 0 and t.best_s <= t.median_s for t in timings)
+    with pytest.raises(InputError):
+        time_per_call(lambda n: None, 0)

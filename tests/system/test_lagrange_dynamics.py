@@ -90,6 +90,15 @@ def test_skew_symmetry_and_christoffel_consistency(lag: LagrangeDynamics) -> Non
         assert np.abs(fd - Ddot).max() < 1e-8
 
 
+def test_fast_h_equals_explicit_U_ijk_sum(lag: LagrangeDynamics) -> None:
+    """h_i from 3.36 with U_ijk formed explicitly equals the contracted (fast) path."""
+    Q, V, _ = random_states(64, seed=17)
+    H, _ = lag.christoffel_batch(Q)
+    h_explicit = np.einsum("nikm,nk,nm->ni", H, V, V)
+    h_fast = lag._terms(Q, V)[1]
+    np.testing.assert_allclose(h_fast, h_explicit, rtol=0, atol=1e-13)
+
+
 def test_U_is_the_derivative_of_the_frames(lag: LagrangeDynamics) -> None:
     """dA_i/dtheta_i = A_i Q (modified D-H): U_ij against central differences of the D-H frames."""
     q = random_states(1, seed=16)[0][0]
