@@ -85,12 +85,20 @@ def check_joint_batch(x: ArrayLike, what: str, n: int | None = None) -> NDArray[
 
 
 def check_fingers(fingers: ArrayLike) -> NDArray[np.float64]:
-    """Finger openings (m per finger): a scalar (both) or 2 values, each finite and >= 0."""
-    f = np.asarray(fingers, dtype=float).reshape(-1)
+    """Finger openings (m per finger): a scalar (both) or 2 values, each in [0, stroke] (drives.yaml)."""
+    from kejia_arm.system.drive_parameters import load_drive_parameters
+
+    try:
+        f = np.asarray(fingers, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f"fingers: expected 1 or 2 openings in m, got {fingers!r}") from None
     if f.size == 1:
         f = np.repeat(f, 2)
     if f.size != 2 or not np.all(np.isfinite(f)):
         raise InputError(f"fingers: expected 1 or 2 finite openings in m, got {np.asarray(fingers).tolist()}")
+    stroke = load_drive_parameters().gripper.stroke
+    if np.any(f < 0) or np.any(f > stroke):
+        raise InputError(f"fingers: openings must lie in [0, {stroke}] m, got {f.tolist()}")
     return f
 
 

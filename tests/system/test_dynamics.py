@@ -103,6 +103,10 @@ def test_bad_batch_and_construction_raise(dyn: ArmDynamics) -> None:
         ArmDynamics.from_urdf(payload_kg=-1.0)
     with pytest.raises(InputError):
         ArmDynamics.from_urdf(fingers=(0.0, np.nan))
+    with pytest.raises(InputError):
+        ArmDynamics.from_urdf(fingers=(0.0, 0.05))  # beyond the 0.04 m stroke
+    with pytest.raises(InputError):
+        ArmDynamics.from_urdf(fingers=-0.01)
 
 
 def test_timing_helpers_run_for_the_bench() -> None:
