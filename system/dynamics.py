@@ -46,11 +46,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, TOOL_FRAME, ArmPlant, add_arm
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError, ModelError
 from kejia_arm.paths import ARM_URDF
-from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, TOOL_FRAME, ArmPlant, add_arm
 
 N_ARM = 6
 PAYLOAD_BODY = "payload"
@@ -138,7 +138,11 @@ class ArmDynamics:
         self._q_idx = np.array([p.GetJointByName(j, arm.instance).position_start() for j in ARM_JOINTS])  # type: ignore
         self._v_idx = np.array([p.GetJointByName(j, arm.instance).velocity_start() for j in ARM_JOINTS])  # type: ignore
         self._finger_q_idx = np.array(
-            [p.GetJointByName(j, arm.instance).position_start() for j in FINGER_JOINTS if p.HasJointNamed(j, arm.instance)],  # type: ignore
+            [
+                p.GetJointByName(j, arm.instance).position_start()
+                for j in FINGER_JOINTS
+                if p.HasJointNamed(j, arm.instance)
+            ],  # type: ignore
             dtype=int,
         )
         self._q_full = np.zeros(p.num_positions())  # type: ignore[attr-defined]
@@ -158,7 +162,7 @@ class ArmDynamics:
         payload_kg: float = 0.0,
         fingers: ArrayLike = (0.0, 0.0),
         include_damping: bool = True,
-    ) -> "ArmDynamics":
+    ) -> ArmDynamics:
         """Parse ``urdf`` into a continuous-time plant welded at the world origin.
 
         ``payload_kg``: point mass at the tool point (``tool_frame`` origin), kg.
@@ -172,7 +176,9 @@ class ArmDynamics:
         plant = MultibodyPlant(time_step=0.0)
         instance = add_arm(plant, urdf)
         if m > 0:
-            body = plant.AddRigidBody(PAYLOAD_BODY, instance, SpatialInertia(m, np.zeros(3), UnitInertia(0.0, 0.0, 0.0)))
+            body = plant.AddRigidBody(
+                PAYLOAD_BODY, instance, SpatialInertia(m, np.zeros(3), UnitInertia(0.0, 0.0, 0.0))
+            )
             plant.WeldFrames(plant.GetFrameByName(TOOL_FRAME, instance), body.body_frame(), RigidTransform())
         try:
             plant.Finalize()
@@ -201,7 +207,9 @@ class ArmDynamics:
             self._v_full[self._v_idx] = v
         self._plant.SetVelocities(self._context, self._v_full)  # type: ignore[attr-defined]
 
-    def _inverse_dynamics_unchecked(self, q: NDArray[np.float64], v: NDArray[np.float64], vdot: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _inverse_dynamics_unchecked(
+        self, q: NDArray[np.float64], v: NDArray[np.float64], vdot: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         self._set_state(q, v)
         f = self._forces
         f.SetZero()
@@ -292,14 +300,23 @@ class CallTiming:
         return self.median_s * 1e6
 
     def as_dict(self) -> dict[str, float | int | str]:
-        return {"name": self.name, "calls": self.calls, "repeats": self.repeats,
-                "median_us_per_call": self.median_s * 1e6, "best_us_per_call": self.best_s * 1e6}
+        return {
+            "name": self.name,
+            "calls": self.calls,
+            "repeats": self.repeats,
+            "median_us_per_call": self.median_s * 1e6,
+            "best_us_per_call": self.best_s * 1e6,
+        }
 
 
 def random_states(n: int, seed: int = 0, *, v_max: float = 2.0, a_max: float = 8.0) -> tuple[NDArray[np.float64], ...]:
     """N random (q, v, vdot) rows: q uniform in [-pi, pi], v in [-v_max, v_max], vdot in [-a_max, a_max]."""
     rng = np.random.default_rng(seed)
-    return (rng.uniform(-np.pi, np.pi, (n, N_ARM)), rng.uniform(-v_max, v_max, (n, N_ARM)), rng.uniform(-a_max, a_max, (n, N_ARM)))
+    return (
+        rng.uniform(-np.pi, np.pi, (n, N_ARM)),
+        rng.uniform(-v_max, v_max, (n, N_ARM)),
+        rng.uniform(-a_max, a_max, (n, N_ARM)),
+    )
 
 
 def time_per_call(fn, n_calls: int, repeats: int = 5, name: str = "") -> CallTiming:
@@ -314,7 +331,9 @@ def time_per_call(fn, n_calls: int, repeats: int = 5, name: str = "") -> CallTim
     return CallTiming(name, n_calls, repeats, float(np.median(times)), float(np.min(times)))
 
 
-def time_inverse_dynamics(dyn: ArmDynamics | None = None, n_calls: int = 2000, repeats: int = 5, seed: int = 0) -> CallTiming:
+def time_inverse_dynamics(
+    dyn: ArmDynamics | None = None, n_calls: int = 2000, repeats: int = 5, seed: int = 0
+) -> CallTiming:
     """Median time of one :meth:`ArmDynamics.inverse_dynamics` call (Drake, incl. input checks)."""
     dyn = dyn or ArmDynamics.from_urdf()
     Q, V, A = random_states(n_calls, seed)
@@ -352,11 +371,23 @@ def dynamics_timings(n_calls: int = 1000, repeats: int = 5, seed: int = 0) -> li
 
     return [
         time_per_call(drake_single, n_calls, repeats, "drake inverse_dynamics (one call)"),
-        time_per_call(lambda n: drake.inverse_dynamics_batch(Q[:n], V[:n], A[:n]), n_calls, repeats,
-                      "drake inverse_dynamics_batch (per row)"),
+        time_per_call(
+            lambda n: drake.inverse_dynamics_batch(Q[:n], V[:n], A[:n]),
+            n_calls,
+            repeats,
+            "drake inverse_dynamics_batch (per row)",
+        ),
         time_per_call(lag_single, n_single, repeats, "lagrange inverse_dynamics (one call)"),
-        time_per_call(lambda n: lag.inverse_dynamics_batch(Q[:n], V[:n], A[:n]), n_calls, repeats,
-                      "lagrange inverse_dynamics_batch (per row, vectorized)"),
-        time_per_call(lambda n: simp.inverse_dynamics_batch(Q[:n], V[:n], A[:n]), n_calls, repeats,
-                      "simplified inverse_dynamics_batch (per row, vectorized)"),
+        time_per_call(
+            lambda n: lag.inverse_dynamics_batch(Q[:n], V[:n], A[:n]),
+            n_calls,
+            repeats,
+            "lagrange inverse_dynamics_batch (per row, vectorized)",
+        ),
+        time_per_call(
+            lambda n: simp.inverse_dynamics_batch(Q[:n], V[:n], A[:n]),
+            n_calls,
+            repeats,
+            "simplified inverse_dynamics_batch (per row, vectorized)",
+        ),
     ]

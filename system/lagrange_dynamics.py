@@ -54,12 +54,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from kejia_arm.errors import InputError, ModelError
-from kejia_arm.paths import ARM_URDF
 from kejia_arm.system.dh import DHParameters, fk_frames, nominal
 from kejia_arm.system.dynamics import check_fingers, check_joint_batch, check_joint_vector, check_payload
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import ModelError
+from kejia_arm.paths import ARM_URDF
 
 N = 6
 DRAKE_NS = "{http://drake.mit.edu}"
@@ -187,8 +187,15 @@ def read_urdf_inertias(urdf: str | Path = ARM_URDF) -> UrdfInertias:
         axis = _floats(ax.get("xyz") if ax is not None else "1 0 0", 3, f"{path}: joint {name} axis")
         dyn = j.find("dynamics")
         damping = float(dyn.get("damping", "0")) if dyn is not None else 0.0
-        joints[name] = UrdfJoint(name, j.get("type", ""), parent.get("link", ""), child.get("link", ""),
-                                 _origin(j.find("origin"), f"{path}: joint {name}"), axis / np.linalg.norm(axis), damping)
+        joints[name] = UrdfJoint(
+            name,
+            j.get("type", ""),
+            parent.get("link", ""),
+            child.get("link", ""),
+            _origin(j.find("origin"), f"{path}: joint {name}"),
+            axis / np.linalg.norm(axis),
+            damping,
+        )
     for t in root.findall("transmission"):
         tj, act = t.find("joint"), t.find("actuator")
         if tj is None or act is None or tj.get("name") not in joints:
@@ -196,9 +203,17 @@ def read_urdf_inertias(urdf: str | Path = ARM_URDF) -> UrdfInertias:
         ri, gr = act.find(f"{DRAKE_NS}rotor_inertia"), act.find(f"{DRAKE_NS}gear_ratio")
         jn = str(tj.get("name"))
         old = joints[jn]
-        joints[jn] = UrdfJoint(old.name, old.type, old.parent, old.child, old.X_PJ, old.axis, old.damping,
-                               float(ri.get("value", "0")) if ri is not None else 0.0,
-                               float(gr.get("value", "1")) if gr is not None else 1.0)
+        joints[jn] = UrdfJoint(
+            old.name,
+            old.type,
+            old.parent,
+            old.child,
+            old.X_PJ,
+            old.axis,
+            old.damping,
+            float(ri.get("value", "0")) if ri is not None else 0.0,
+            float(gr.get("value", "1")) if gr is not None else 1.0,
+        )
     for name in ARM_LINKS:
         if name not in links:
             raise ModelError(f"{path}: missing link {name}")

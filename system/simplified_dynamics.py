@@ -69,13 +69,13 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from kejia_arm.system.dh import DHParameters, link_transform, nominal
+from kejia_arm.system.dynamics import check_joint_batch, check_joint_vector
+from kejia_arm.system.lagrange_dynamics import GRAVITY, LagrangeDynamics
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
 from kejia_arm.paths import ARM_URDF
-from kejia_arm.system.dh import DHParameters, link_transform, nominal
-from kejia_arm.system.dynamics import check_joint_batch, check_joint_vector
-from kejia_arm.system.lagrange_dynamics import GRAVITY, LagrangeDynamics
 
 #: joints (0-based) that carry the seed's theta1..theta4, and dtheta/dq for each
 PLANAR_JOINTS = (0, 1, 2, 4)
@@ -143,10 +143,22 @@ def parameters_from_lagrange(lag: LagrangeDynamics) -> SimplifiedParameters:
     # hand: link 6 + gripper + fingers (+ payload), approach axis -z6
     m6, c6, Ic6 = _com_and_inertia(J[5])
     return SimplifiedParameters(
-        J_m1=float(I_act[0]), J_m2=float(I_act[1]), J_m3=float(I_act[2]), J_m4=float(I_act[4]),
-        I_l1=I_l1, I_l2=float(Ic2[2, 2]), I_l3=float(Ic3[2, 2]), I_l4=float(0.5 * (Ic6[0, 0] + Ic6[1, 1])),
-        m_l2=m2, m_l3=m3, m_l4=m6, m_r3=0.0, m_r4=m5,
-        d2=float(c2 @ u2), d3=float(c3 @ u3), d4=float(-c6[2]),
+        J_m1=float(I_act[0]),
+        J_m2=float(I_act[1]),
+        J_m3=float(I_act[2]),
+        J_m4=float(I_act[4]),
+        I_l1=I_l1,
+        I_l2=float(Ic2[2, 2]),
+        I_l3=float(Ic3[2, 2]),
+        I_l4=float(0.5 * (Ic6[0, 0] + Ic6[1, 1])),
+        m_l2=m2,
+        m_l3=m3,
+        m_l4=m6,
+        m_r3=0.0,
+        m_r4=m5,
+        d2=float(c2 @ u2),
+        d3=float(c3 @ u3),
+        d4=float(-c6[2]),
         L2=float(np.linalg.norm(link_transform(params, 2, 0.0)[:3, 3])),
         L3=float(np.linalg.norm(X34[:3, 3])),
         g=float(-lag.g[2]),
@@ -171,8 +183,12 @@ class SimplifiedDynamics:
             raise InputError(f"rotor_rates must be one of {ROTOR_RATES}, got {rotor_rates!r}")
         params = params if params is not None else nominal()
         if not params.is_nominal_structure:
-            raise InputError("the simplified model needs the nominal structure (spherical wrist, axes 2 and 3 parallel)")
-        lag = LagrangeDynamics(params, urdf, fingers=fingers, payload_kg=payload_kg, include_damping=False, gravity=gravity)
+            raise InputError(
+                "the simplified model needs the nominal structure (spherical wrist, axes 2 and 3 parallel)"
+            )
+        lag = LagrangeDynamics(
+            params, urdf, fingers=fingers, payload_kg=payload_kg, include_damping=False, gravity=gravity
+        )
         self.p = parameters_from_lagrange(lag)
         self.rotor_rates = rotor_rates
 
@@ -217,11 +233,15 @@ class SimplifiedDynamics:
         K_l2 = 0.5 * p.m_l2 * ((p.d2 * w2) ** 2 + (w1 * p.d2 * S2) ** 2) + 0.5 * p.I_l2 * w2**2
         K_m3 = 0.5 * p.m_r3 * ((w2 * L2_) ** 2 + (w1 * L2_ * S2) ** 2) + 0.5 * p.J_m3 * r3**2
         K_l3 = (
-            0.5 * p.m_l3 * ((w23 * p.d3 + w2 * L2_ * C3) ** 2 + (w2 * L2_ * S3) ** 2 + ((L2_ * S2 + p.d3 * S23) * w1) ** 2)
+            0.5
+            * p.m_l3
+            * ((w23 * p.d3 + w2 * L2_ * C3) ** 2 + (w2 * L2_ * S3) ** 2 + ((L2_ * S2 + p.d3 * S23) * w1) ** 2)
             + 0.5 * p.I_l3 * w23**2
         )
         K_m4 = (
-            0.5 * p.m_r4 * (((L2_ * S2 + L3_ * S23) * w1) ** 2 + (w2 * L2_ * C3 + w23 * L3_) ** 2 + (w2 * L2_ * S3) ** 2)
+            0.5
+            * p.m_r4
+            * (((L2_ * S2 + L3_ * S23) * w1) ** 2 + (w2 * L2_ * C3 + w23 * L3_) ** 2 + (w2 * L2_ * S3) ** 2)
             + 0.5 * p.J_m4 * r4**2
         )
         K_l4 = (
@@ -390,7 +410,9 @@ class Comparison:
         for i, ax in enumerate(axes.T.reshape(-1)):
             ax.plot(self.t, self.tau_full[:, i], "k-", lw=2, label="full (Drake = Lagrange-Euler)")
             ax.plot(self.t, self.tau_simplified[:, i], "C1--", lw=1.5, label="simplified (Fig. 3.4)")
-            ax.plot(self.t, self.tau_simplified_seed_rotors[:, i], "C2:", lw=1.2, label="simplified, seed's rotor rates")
+            ax.plot(
+                self.t, self.tau_simplified_seed_rotors[:, i], "C2:", lw=1.2, label="simplified, seed's rotor rates"
+            )
             ax.plot(self.t, self.diff[:, i], "C3-", lw=1, label="simplified - full")
             ax.axhline(0.0, color="0.8", lw=0.6)
             ax.set_ylabel(f"joint {i + 1} torque (N m)")

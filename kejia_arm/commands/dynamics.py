@@ -25,11 +25,22 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vdot", nargs="+", metavar="A", help="six joint accelerations (rad/s^2 or deg/s^2; default 0)")
     p.add_argument("--deg", action="store_true", help="--q/--v/--vdot in degrees (torques stay in N m)")
     p.add_argument("--payload", type=float, default=0.0, metavar="KG", help="point mass at the tool point (kg)")
-    p.add_argument("--fingers", type=float, default=0.0, metavar="M", help="locked finger opening per finger (m, 0..0.04)")
-    p.add_argument("--no-damping", action="store_true", help="leave out the URDF joint damping B*v (the seed's friction-free model)")
+    p.add_argument(
+        "--fingers", type=float, default=0.0, metavar="M", help="locked finger opening per finger (m, 0..0.04)"
+    )
+    p.add_argument(
+        "--no-damping",
+        action="store_true",
+        help="leave out the URDF joint damping B*v (the seed's friction-free model)",
+    )
     p.add_argument("--mass-matrix", action="store_true", help="also print the mass matrices (Drake and Lagrange)")
-    p.add_argument("--compare-plot", "--plot", dest="compare_plot", metavar="FILE.png",
-                   help="figure: full vs simplified torques along a typical move, with a summary")
+    p.add_argument(
+        "--compare-plot",
+        "--plot",
+        dest="compare_plot",
+        metavar="FILE.png",
+        help="figure: full vs simplified torques along a typical move, with a summary",
+    )
 
 
 def _compare(path: str, payload: float) -> tuple[dict, str]:
@@ -38,11 +49,17 @@ def _compare(path: str, payload: float) -> tuple[dict, str]:
     c = compare_along_motion(payload_kg=payload)
     s = c.summary()
     f = c.plot(path)
-    lines = [f"simplified vs full along a {c.t[-1]:.2f} s quintic move home -> table reach ({len(c.t)} samples, no damping):",
-             "  joint   rms full   max full   rms diff   max diff   rms diff/rms full   rms diff (seed rotor rates)"]
+    lines = [
+        f"simplified vs full along a {c.t[-1]:.2f} s quintic move home -> table reach"
+        f" ({len(c.t)} samples, no damping):",
+        "  joint   rms full   max full   rms diff   max diff   rms diff/rms full   rms diff (seed rotor rates)",
+    ]
     for i in range(6):
-        lines.append(f"  {i + 1:5d} {s['rms_full'][i]:10.4f} {s['max_abs_full'][i]:10.4f} {s['rms_diff'][i]:10.4f}"
-                     f" {s['max_abs_diff'][i]:10.4f} {100 * s['rms_diff_relative'][i]:17.1f}% {s['rms_diff_seed_rotors'][i]:14.4f}")
+        lines.append(
+            f"  {i + 1:5d} {s['rms_full'][i]:10.4f} {s['max_abs_full'][i]:10.4f} {s['rms_diff'][i]:10.4f}"
+            f" {s['max_abs_diff'][i]:10.4f} {100 * s['rms_diff_relative'][i]:17.1f}%"
+            f" {s['rms_diff_seed_rotors'][i]:14.4f}"
+        )
     return {"comparison": {"duration_s": float(c.t[-1]), "samples": len(c.t), **s}, "file": f}, "\n".join(lines)
 
 
@@ -75,13 +92,30 @@ def run(args: argparse.Namespace) -> CommandOutput:
         if damping:
             tau_s = tau_s + lag.damping * v  # the simplified model itself is friction-free; same B v as the others
         rel = float(np.linalg.norm(tau_l - tau_d) / max(float(np.linalg.norm(tau_d)), 1.0))
-        data.update({"q": q, "v": v, "vdot": a, "payload_kg": args.payload, "fingers_m": args.fingers,
-                     "damping_included": damping, "tau_drake": tau_d, "tau_lagrange": tau_l, "tau_simplified": tau_s,
-                     "rel_diff_lagrange_drake": rel})
-        text += [f"q    = {fmt_vec(q)} rad", f"v    = {fmt_vec(v)} rad/s", f"vdot = {fmt_vec(a)} rad/s^2",
-                 f"joint torques (N m){', incl. damping B v' if damping else ', no damping'}:",
-                 f"  Drake      {fmt_vec(tau_d)}", f"  Lagrange   {fmt_vec(tau_l)}", f"  simplified {fmt_vec(tau_s)}",
-                 f"  |Lagrange - Drake| / max(|Drake|, 1) = {rel:.2e}"]
+        data.update(
+            {
+                "q": q,
+                "v": v,
+                "vdot": a,
+                "payload_kg": args.payload,
+                "fingers_m": args.fingers,
+                "damping_included": damping,
+                "tau_drake": tau_d,
+                "tau_lagrange": tau_l,
+                "tau_simplified": tau_s,
+                "rel_diff_lagrange_drake": rel,
+            }
+        )
+        text += [
+            f"q    = {fmt_vec(q)} rad",
+            f"v    = {fmt_vec(v)} rad/s",
+            f"vdot = {fmt_vec(a)} rad/s^2",
+            f"joint torques (N m){', incl. damping B v' if damping else ', no damping'}:",
+            f"  Drake      {fmt_vec(tau_d)}",
+            f"  Lagrange   {fmt_vec(tau_l)}",
+            f"  simplified {fmt_vec(tau_s)}",
+            f"  |Lagrange - Drake| / max(|Drake|, 1) = {rel:.2e}",
+        ]
         if args.mass_matrix:
             M_d, M_l = drake.mass_matrix(q), lag.mass_matrix(q)
             data["mass_matrix"] = {"drake": M_d, "lagrange": M_l}

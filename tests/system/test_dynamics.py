@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.system.drive_parameters import load_drive_parameters
 from kejia_arm.system.dynamics import ArmDynamics, random_states
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 
@@ -47,7 +47,7 @@ def test_reflected_rotor_inertia_is_in_mass_matrix_and_inverse_dynamics(dyn_noda
     for a in p.GetJointActuatorIndices():  # type: ignore[attr-defined]
         p.get_joint_actuator(a).SetRotorInertia(ctx, 0.0)  # type: ignore[attr-defined]
     Q, V, A = random_states(20, seed=3)
-    for q, v, a in zip(Q, V, A):
+    for q, v, a in zip(Q, V, A, strict=True):
         dM = dyn_nodamp.mass_matrix(q) - other.mass_matrix(q)
         np.testing.assert_allclose(dM, np.diag(drives.reflected_inertia), atol=1e-14)
         dtau = dyn_nodamp.inverse_dynamics(q, v, a) - other.inverse_dynamics(q, v, a)
@@ -74,7 +74,9 @@ def test_payload_adds_point_mass_gravity(dyn_nodamp: ArmDynamics) -> None:
     Q, _, _ = random_states(10, seed=5)
     for q in Q:
         h = 1e-6
-        Jv = np.stack([(fk(params, q + h * e)[:3, 3] - fk(params, q - h * e)[:3, 3]) / (2 * h) for e in np.eye(6)], axis=1)
+        Jv = np.stack(
+            [(fk(params, q + h * e)[:3, 3] - fk(params, q - h * e)[:3, 3]) / (2 * h) for e in np.eye(6)], axis=1
+        )
         expect = Jv.T @ (m * np.array([0, 0, -9.81]))
         np.testing.assert_allclose(heavy.gravity(q) - dyn_nodamp.gravity(q), expect, atol=1e-7)
 

@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from kejia_arm.system.dynamics import ArmDynamics
 
 from kejia_arm.cli import main
-from kejia_arm.system.dynamics import ArmDynamics
 
 
 def run_json(capsys, *argv: str) -> tuple[int, dict]:

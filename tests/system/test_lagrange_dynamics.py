@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError, ModelError
-from kejia_arm.paths import ARM_URDF
 from kejia_arm.system.dh import fk_frames, nominal, seed_literal
 from kejia_arm.system.dynamics import ArmDynamics, random_states
 from kejia_arm.system.lagrange_dynamics import Inertial, LagrangeDynamics
+
+from kejia_arm.errors import InputError, ModelError
+from kejia_arm.paths import ARM_URDF
 from tests.conftest import sized
 
 REL_TOL = 1e-9
@@ -49,7 +49,7 @@ def test_lagrange_torques_equal_drake(payload: float, fingers: tuple[float, floa
 def test_terms_equal_drake(lag: LagrangeDynamics, drake: ArmDynamics) -> None:
     Q, V, _ = random_states(sized(200, 50), seed=12)
     M_L = lag.mass_matrix_batch(Q)
-    for k, (q, v) in enumerate(zip(Q, V)):
+    for k, (q, v) in enumerate(zip(Q, V, strict=True)):
         M_D = drake.mass_matrix(q)
         assert np.abs(M_L[k] - M_D).max() < REL_TOL * max(1.0, np.abs(M_D).max())
         np.testing.assert_allclose(lag.gravity(q), drake.gravity(q), rtol=0, atol=1e-11)
@@ -79,7 +79,7 @@ def test_rotor_inertia_is_on_the_diagonal(lag: LagrangeDynamics) -> None:
 def test_skew_symmetry_and_christoffel_consistency(lag: LagrangeDynamics) -> None:
     Q, V, _ = random_states(sized(200, 40), seed=15)
     h = 1e-6
-    for q, v in zip(Q, V):
+    for q, v in zip(Q, V, strict=True):
         C = lag.coriolis_matrix(q, v)
         Ddot = lag.mass_matrix_rate(q, v)
         N = Ddot - 2 * C

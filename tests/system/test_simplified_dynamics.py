@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.system.dh import fk_frames, nominal, seed_limits, seed_literal
 from kejia_arm.system.dynamics import ArmDynamics
 from kejia_arm.system.lagrange_dynamics import LagrangeDynamics
 from kejia_arm.system.simplified_dynamics import SimplifiedDynamics, compare_along_motion, quintic_motion
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 
@@ -66,7 +66,10 @@ def test_static_torques_are_exact_in_the_plane(simp: SimplifiedDynamics, drake: 
 
 
 def test_dominant_joints_are_well_approximated_in_the_plane(simp: SimplifiedDynamics, drake: ArmDynamics) -> None:
-    """Joints 2, 3 (the big pitch joints) and 5 within 1 %, 1 %, 2 % RMS; joint 1 within 10 % (yaw inertias neglected)."""
+    """Joints 2, 3 (the big pitch joints) and 5 within 1 %, 1 %, 2 % RMS; joint 1 within 10 %.
+
+    (Joint 1's error is the neglected rotational inertia of links 2..6 about the vertical axis.)
+    """
     Q, V, A = in_plane_states(sized(2000, 400), seed=23)
     td = drake.inverse_dynamics_batch(Q, V, A)
     ts = simp.inverse_dynamics_batch(Q, V, A)
@@ -76,7 +79,9 @@ def test_dominant_joints_are_well_approximated_in_the_plane(simp: SimplifiedDyna
 
 def test_lagrange_derivation_conserves_power(simp: SimplifiedDynamics) -> None:
     """d(K + P)/dt = qd^T tau along a motion: the numeric Lagrange equations fit the model's own energy."""
-    t, Q, V, A = quintic_motion(np.radians([0, 90, -95, 180, 90, 0]), np.radians([40, 35, -140, 215, 75, 20]), 1.2, 1201)
+    t, Q, V, A = quintic_motion(
+        np.radians([0, 90, -95, 180, 90, 0]), np.radians([40, 35, -140, 215, 75, 20]), 1.2, 1201
+    )
     tau = simp.inverse_dynamics_batch(Q, V, A)
     E = simp.energy(Q, V)
     power = np.einsum("ni,ni->n", V, tau)
