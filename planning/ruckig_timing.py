@@ -36,6 +36,8 @@ from kejia_arm.planning.trajectory_limits import TrajectoryLimits, check_traject
 
 #: Intervals shorter than this (s) are dropped when merging the joints' phase boundaries.
 MIN_INTERVAL = 1e-12
+#: Knot velocities / accelerations are kept this fraction inside the limits given to ruckig.
+KNOT_SHRINK = 1e-9
 #: Open position ends are passed to ruckig this far inside (rad).
 OPEN_END_MARGIN = 1e-9
 
@@ -98,9 +100,14 @@ def ruckig_chain(
 
     Returns (trajectory or None, error message, the ruckig Trajectory objects, solve seconds).
     """
-    from ruckig import InputParameter, Result, Ruckig, Trajectory
+    from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
     n = via.shape[1]
+    # a 4-3-4 knot state may sit exactly on a limit; ruckig rejects a target beyond it by rounding
+    vmax = limits.velocity * (1 - KNOT_SHRINK)
+    amax = limits.acceleration * acc_factor * (1 - KNOT_SHRINK)
+    V = np.clip(V, -vmax, vmax)
+    A = np.clip(A, -amax, amax)
     otg = Ruckig(n)
     inp = InputParameter(n)
     inp.max_velocity = limits.velocity.tolist()
@@ -118,7 +125,10 @@ def ruckig_chain(
         inp.target_position, inp.target_velocity, inp.target_acceleration = via[i + 1].tolist(), V[i + 1].tolist(), A[i + 1].tolist()
         tr = Trajectory(n)
         t0 = time.perf_counter()
-        res = otg.calculate(inp, tr)
+        try:
+            res = otg.calculate(inp, tr)
+        except RuckigError as e:
+            return None, f"ruckig leg {i + 1} ({i} -> {i + 1}): {e}", legs, t_solve
         t_solve += time.perf_counter() - t0
         if res not in (Result.Working, Result.Finished):
             return None, f"ruckig leg {i + 1} ({i} -> {i + 1}): {res.name}", legs, t_solve

@@ -238,6 +238,8 @@ def _real_roots_in(dc: NDArray[np.float64], h: NDArray[np.float64]) -> list[NDAr
             r2 = np.where(quad, a0 / np.where(qq != 0, qq, np.nan), np.nan)
             lin = np.where(~quad & (a1 != 0), -a0 / np.where(a1 != 0, a1, 1.0), np.nan)
         return [keep(r1), keep(np.where(quad, r2, lin))]
+    if deg == 3 and np.all(np.abs(dc[:, 3, :]) > 1e-12 * np.maximum(np.max(np.abs(dc), axis=1), 1e-300)):
+        return [keep(r) for r in _cubic_real_roots(dc[:, 0, :], dc[:, 1, :], dc[:, 2, :], dc[:, 3, :])]
     # general degree: companion eigenvalues for the polynomials whose leading coefficient is nonzero;
     # lower effective degrees are handled by recursing on trimmed coefficient arrays.
     lead = dc[:, deg, :]
@@ -305,3 +307,38 @@ class TimingResult:
             "report": self.report.as_dict() if self.report is not None else None,
             "info": self.info,
         }
+
+
+def _cubic_real_roots(
+    a0: NDArray[np.float64], a1: NDArray[np.float64], a2: NDArray[np.float64], a3: NDArray[np.float64]
+) -> list[NDArray[np.float64]]:
+    """Real roots of ``a3 x³ + a2 x² + a1 x + a0`` (elementwise, ``a3 != 0``), NaN where absent.
+
+    Closed form (trigonometric for three real roots, Cardano for one) followed by two Newton
+    steps on the original polynomial.
+    """
+    b, c, d = a2 / a3, a1 / a3, a0 / a3
+    p = c - b * b / 3.0
+    q = 2.0 * b**3 / 27.0 - b * c / 3.0 + d
+    disc = (q / 2.0) ** 2 + (p / 3.0) ** 3
+    shift = -b / 3.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        three = disc <= 0
+        # three real roots: x = 2 sqrt(-p/3) cos(phi/3 - 2 pi k / 3)
+        mneg = np.sqrt(np.maximum(-p / 3.0, 0.0))
+        arg = np.where(mneg > 0, (-q / 2.0) / np.where(mneg > 0, mneg**3, 1.0), 0.0)
+        phi = np.arccos(np.clip(arg, -1.0, 1.0))
+        t = [2 * mneg * np.cos((phi - 2 * np.pi * k) / 3.0) + shift for k in range(3)]
+        # one real root
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        one = np.cbrt(-q / 2.0 + sq) + np.cbrt(-q / 2.0 - sq) + shift
+        roots = [np.where(three, t[0], one), np.where(three, t[1], np.nan), np.where(three, t[2], np.nan)]
+        out = []
+        for r in roots:
+            for _ in range(2):
+                f = ((a3 * r + a2) * r + a1) * r + a0
+                fp = (3 * a3 * r + 2 * a2) * r + a1
+                step = np.where(np.abs(fp) > 0, f / np.where(np.abs(fp) > 0, fp, 1.0), 0.0)
+                r = r - step
+            out.append(r)
+    return out

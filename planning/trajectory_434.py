@@ -366,18 +366,88 @@ class ScalingInfo:
         }
 
 
+def fast_peaks(C: NDArray[np.float64], h: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """Exact per-joint peaks of a 4-3-4 from its coefficients ``C`` (m, 5, n) and durations ``h``:
+    ``(max|qd|, max|qdd|, max|qddd|, min q, max q)``, each (n,).
+
+    Same result as :meth:`TimedTrajectory.extrema`, specialized to degree 4 for the duration
+    optimizer: jerk is linear per segment (ends), acceleration quadratic (ends + vertex),
+    velocity cubic (ends + the roots of the quadratic acceleration, closed form), position
+    quartic (ends + the real roots of the cubic velocity, closed form).
+    """
+    from kejia_arm.planning.timed_trajectory import _cubic_real_roots
+
+    c0, c1, c2, c3, c4 = (C[:, p, :] for p in range(5))
+    H = h[:, None]
+    inside = lambda r: np.isfinite(r) & (r > 0) & (r < H)  # noqa: E731
+    # jerk 6c3 + 24c4 t
+    jk = np.maximum(np.abs(6 * c3), np.abs(6 * c3 + 24 * c4 * H)).max(axis=0)
+    # acceleration 2c2 + 6c3 t + 12c4 t^2
+    acc = lambda t: 2 * c2 + (6 * c3 + 12 * c4 * t) * t  # noqa: E731
+    a_end = np.maximum(np.abs(2 * c2), np.abs(acc(H)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tv = np.where(c4 != 0, -c3 / (4 * np.where(c4 != 0, c4, 1.0)), np.nan)
+        a_in = np.where(inside(tv), np.abs(acc(np.where(inside(tv), tv, 0.0))), 0.0)
+        ak = np.maximum(a_end, a_in).max(axis=0)
+        # velocity c1 + 2c2 t + 3c3 t^2 + 4c4 t^3; its extremes at acc = 0: 12c4 t^2 + 6c3 t + 2c2
+        vel = lambda t: c1 + (2 * c2 + (3 * c3 + 4 * c4 * t) * t) * t  # noqa: E731
+        vk = np.maximum(np.abs(c1), np.abs(vel(H)))
+        A2, A1, A0 = 12 * c4, 6 * c3, 2 * c2
+        disc = A1 * A1 - 4 * A2 * A0
+        sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+        qq = -0.5 * (A1 + np.copysign(sq, A1))
+        quad = A2 != 0
+        r1 = np.where(quad, qq / np.where(quad, A2, 1.0), np.where(A1 != 0, -A0 / np.where(A1 != 0, A1, 1.0), np.nan))
+        r2 = np.where(quad & (qq != 0), A0 / np.where(qq != 0, qq, 1.0), np.nan)
+        for r in (r1, r2):
+            ok = inside(r)
+            vk = np.maximum(vk, np.where(ok, np.abs(vel(np.where(ok, r, 0.0))), 0.0))
+        vk = vk.max(axis=0)
+        # position: ends + roots of the velocity
+        pos = lambda t: c0 + (c1 + (c2 + (c3 + c4 * t) * t) * t) * t  # noqa: E731
+        pe = pos(H)
+        qmin = np.minimum(c0, pe)
+        qmax = np.maximum(c0, pe)
+        cub = np.abs(c4) > 1e-12 * np.maximum(np.max(np.abs(C[:, 1:, :]), axis=1), 1e-300)
+        roots = _cubic_real_roots(c1, 2 * c2, 3 * c3, np.where(cub, 4 * c4, 1.0))
+        if not np.all(cub):  # the cubic segments: velocity is quadratic, 3 c3 t^2 + 2 c2 t + c1
+            B2, B1, B0 = 3 * c3, 2 * c2, c1
+            d2 = B1 * B1 - 4 * B2 * B0
+            s2 = np.sqrt(np.where(d2 >= 0, d2, np.nan))
+            q2 = -0.5 * (B1 + np.copysign(s2, B1))
+            qd = B2 != 0
+            u1 = np.where(qd, q2 / np.where(qd, B2, 1.0), np.where(B1 != 0, -B0 / np.where(B1 != 0, B1, 1.0), np.nan))
+            u2 = np.where(qd & (q2 != 0), B0 / np.where(q2 != 0, q2, 1.0), np.nan)
+            roots = [np.where(cub, roots[0], u1), np.where(cub, roots[1], u2), np.where(cub, roots[2], np.nan)]
+        for r in roots:
+            ok = inside(r)
+            val = pos(np.where(ok, r, 0.0))
+            qmin = np.minimum(qmin, np.where(ok, val, np.inf))
+            qmax = np.maximum(qmax, np.where(ok, val, -np.inf))
+    return vk, ak, jk, qmin.min(axis=0), qmax.max(axis=0)
+
+
+def _velocity_coeffs(C: NDArray[np.float64]) -> NDArray[np.float64]:
+    return C[:, 1:, :] * np.arange(1, C.shape[1], dtype=float)[None, :, None]
+
+
 def _ratio_objective(via: NDArray[np.float64], limits: TrajectoryLimits):  # noqa: ANN202
     zero = np.zeros(N_JOINTS)
     counter = [0]
 
     def total(T: NDArray[np.float64]) -> tuple[float, Trajectory434, float]:
         counter[0] += 1
-        tr = _solve(via, T, zero, zero, zero, zero)
-        c, _, _ = kinematic_scale(tr, limits)
+        C = coefficients_434(via, T, zero, zero, zero, zero)
+        vk, ak, jk, qmin, qmax = fast_peaks(C, T)
+        c = max(float(np.max(vk / limits.velocity)), float(np.max(np.sqrt(ak / limits.acceleration))),
+                float(np.max(np.cbrt(jk / limits.jerk))))
         pen = 0.0
-        for v in position_violations(tr, limits):
-            pen += 1.0 + v.excess
-        return c * float(T.sum()), tr, pen
+        pl = limits.position
+        if pl.enabled:
+            for j in range(N_JOINTS):
+                if not position_ok(pl, np.array([qmin[j], qmax[j]]), j).all():
+                    pen += 1.0 + max(pl.lower[j] - qmin[j], qmax[j] - pl.upper[j], 0.0)
+        return c * float(T.sum()), C, pen
 
     return total, counter
 
@@ -414,14 +484,14 @@ def optimize_ratios(
         if m == 1:
             yb = y0
         else:
-            r = minimize(f, y0, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6 * float(s.sum()), "maxfev": budget, "adaptive": m > 3})
+            r = minimize(f, y0, method="Nelder-Mead", options={"xatol": 1e-3, "fatol": 1e-5 * float(s.sum()), "maxfev": budget, "adaptive": m > 3})
             yb = r.x if r.fun <= f(y0) else y0
         T = np.exp(np.concatenate([[0.0], yb]))
-        val, tr, pen = total(T)
+        val, _, pen = total(T)
         if pen == 0 and val < best_f:
             best_f, best_T = val, T * (val / T.sum())
     if best_T is None:
-        raise _PositionInfeasible(total(starts[0])[1])
+        raise _PositionInfeasible(solve_434(via, starts[0]))
     return best_T, counter[0]
 
 
@@ -620,6 +690,7 @@ __all__ = [
     "check_via",
     "coefficients_434",
     "densify_path",
+    "fast_peaks",
     "fastest_434",
     "initial_durations",
     "kinematic_scale",
