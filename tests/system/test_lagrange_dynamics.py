@@ -170,3 +170,29 @@ def test_bad_model_raises(tmp_path) -> None:
         LagrangeDynamics(urdf=missing)
     with pytest.raises(ModelError):
         LagrangeDynamics(urdf=tmp_path / "nope.urdf")
+
+
+def test_seed_literal_arm_equals_drake() -> None:
+    """The formulation is general: the seed-literal arm (a5 = -L4) and its URDF agree with Drake too."""
+    from kejia_arm.system.drake_model import SEED_URDF
+
+    Q, V, A = random_states(sized(300, 100), seed=18)
+    tau_L = LagrangeDynamics(seed_literal(), SEED_URDF).inverse_dynamics_batch(Q, V, A)
+    tau_D = ArmDynamics.from_urdf(SEED_URDF).inverse_dynamics_batch(Q, V, A)
+    assert rel_err(tau_L, tau_D).max() < REL_TOL
+
+
+def test_lagrange_and_simplified_models_do_not_load_drake() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from kejia_arm.system.lagrange_dynamics import LagrangeDynamics\n"
+        "from kejia_arm.system.simplified_dynamics import SimplifiedDynamics\n"
+        "z = np.full(6, 0.5)\n"
+        "LagrangeDynamics().inverse_dynamics(z, z, z); SimplifiedDynamics().inverse_dynamics(z, z, z)\n"
+        "print(any(m.startswith('pydrake') for m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == "False"
