@@ -127,7 +127,7 @@ class EncoderModel:
         th_e = self.lines * np.asarray(theta_motor, dtype=float)
         return moire_interpolation_error(th_e, 1.0, self.harmonics_a, self.harmonics_b) / (self.lines * self.gear_ratio)
 
-    def peak_interpolation_error(self, n: int = 4096) -> float:
+    def peak_interpolation_error(self, n: int = 65536) -> float:
         """max |interpolation error| (rad, joint side) over one electrical period."""
         th = np.linspace(0, 2 * np.pi / self.lines, n, endpoint=False)
         return float(np.abs(self.interpolation_error(th)).max())

@@ -114,7 +114,7 @@ def test_budget_sampling_matches_stated_sigmas():
             if s.kind != "encoder":  # eq. 4.1's error has a small mean part (a constant offset)
                 assert abs(x.mean()) < 5 * s.sigma / math.sqrt(n)
             assert np.sqrt(np.mean(x**2)) == pytest.approx(s.sigma, rel=0.02)  # sigma is the RMS
-            assert np.abs(x).max() <= s.peak * (1 + 1e-9) or s.kind == "gaussian"
+            assert np.abs(x).max() <= s.peak * (1 + 1e-6) or s.kind == "gaussian"  # peak found on a grid
     tot = b.sample(rng, n)
     assert np.allclose(np.sqrt(np.mean(tot**2, axis=0)), b.sigma, rtol=0.02)
     # joint 6's bevel backlash dominates the budget (seed §4.4.1)
