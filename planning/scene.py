@@ -6,7 +6,7 @@ A scene is a YAML file (the built-in ones are in ``urdf/scenes/``)::
     description: free text
     robot:
       X_WB: {xyz: [0, 0, 1.0], rpy_deg: [0, 0, 0]}   # pose of the arm's mount frame B in the world W
-      q_start_deg: [0, 90, -95, 180, 90, 0]          # optional start configuration (default HOME_Q)
+      q_start_deg: [0, 60, -150, 180, 110, 0]        # optional start configuration (default READY_Q)
     tables:                                          # composite: a top box and four legs to the floor
       - {name: table, top_center: [0.25, 0, 0.34], size: [0.5, 0.8], thickness: 0.03}
     shelves:                                         # composite: boards and walls, open toward -x of its frame
@@ -63,6 +63,10 @@ from numpy.typing import ArrayLike, NDArray
 from kejia_arm.errors import ScenarioError
 from kejia_arm.paths import SCENES_DIR
 
+#: The "ready" start configuration of the built-in scenes (rad): Table 3.1's folded home pose
+#: (``dh.HOME_Q``) puts the wrist onto the shoulder - its collision geometry overlaps - so the
+#: scenes start from this collision-free pose with the gripper behind and below the mount.
+READY_Q = np.radians([0.0, 60.0, -150.0, 180.0, 110.0, 0.0])
 #: The pick task's default scene.
 DEFAULT_SCENE = "table_pick"
 #: Built-in scene names (files ``urdf/scenes/<name>.yaml``).
@@ -463,8 +467,6 @@ def _unique(ctx: _Ctx, names: list[tuple[str, str]]) -> None:
 
 def parse_scene(data: Any, source: str = "<scene>", base_dir: Path | None = None) -> Scene:
     """Build a :class:`Scene` from already-loaded YAML data; errors name ``source``."""
-    from kejia_arm.system.dh import HOME_Q
-
     ctx = _Ctx(source, base_dir)
     top = _as_map(
         ctx,
@@ -483,7 +485,7 @@ def parse_scene(data: Any, source: str = "<scene>", base_dir: Path | None = None
     if "q_start_deg" in robot:
         q_start = np.radians(_numbers(ctx, robot["q_start_deg"], "robot.q_start_deg", 6))
     else:
-        q_start = HOME_Q.copy()
+        q_start = READY_Q.copy()
 
     obstacles: list[Obstacle] = []
     names: list[tuple[str, str]] = []

@@ -1,0 +1,260 @@
+"""Grasp candidates for boxes and cylinders, with pre-grasp poses and closed-form IK of each.
+
+Frames: W world, B arm mount, T tool (``+z_T`` = approach direction, out of the gripper;
+the fingers close along ``y_T``), O the object (centre; for a cylinder ``z_O`` is its axis).
+
+Family of grasps. The fingers close across the object along a *clamp axis* ``y_T``; the
+approach ``z_T`` is perpendicular to it, tilted down from the horizontal by ``tilt``:
+``z_T = cos(tilt) h - sin(tilt) z_W`` with ``h`` the horizontal unit vector perpendicular
+to ``y_T``. ``tilt = 0`` is a side grasp, 90 deg a top grasp, in between a tilted grasp.
+
+* box standing upright: the clamp axis is one of the box's horizontal axes (both signs),
+  provided the box is at most ``MAX_GRASP_WIDTH`` wide across it; the approach comes from
+  either side along the other horizontal axis;
+* upright cylinder: the clamp axis is any horizontal direction (``yaw_step`` apart);
+* tilts ``TILTS_DEG``, and grasp heights along the object's axis from its centre up to
+  ``FINGER_HALF_WIDTH`` below its top. The tool point starts at that grasp point and is pulled
+  back along ``-z_T`` until no point of the object lies more than ``PALM_CLEARANCE_Z`` behind
+  it (the palm's face is 0.03 m behind the tool point); shifts beyond ``MAX_DEPTH_SHIFT`` would
+  leave the grasp point beyond the fingertips (0.02 m past the tool point) and are dropped;
+* objects that do not stand upright (``z_O`` more than 10 deg off ``z_W``) get only the grasps
+  across their own axes that are perpendicular to the approach.
+
+Pre-grasp: the grasp pose backed off by ``approach_distance`` along ``-z_T``. The lift
+after closing goes straight up by ``lift_height`` in W.
+
+IK: every candidate pose goes through :func:`~kejia_arm.system.inverse_kinematics.ik_batch`
+(all closed-form branches within the joint limits); each in-limit branch is one
+candidate. The pre-grasp configuration is the IK solution of the pre-grasp pose nearest to
+the grasp configuration.
+
+Ranking cost (dimensionless, lower is better)::
+
+    cost = |q_grasp - q_ref|_2 [rad] + 2 * max(0, 0.1 - m) / 0.1 + 0.3 * tilt [rad]
+
+``m`` is the smallest margin of ``q_grasp`` to a joint limit as a fraction of that joint's
+range (so grasps within 10 % of a limit pay up to 2), and the tilt term prefers side grasps,
+which leave the most room to the support surface.
+
+Gripper opening: each finger travels 0..0.04 m; the grasp closes to ``width / 2`` per
+finger, the approach is made with ``min(0.04, width / 2 + OPEN_CLEARANCE)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError
+from kejia_arm.planning.collision import FINGER_STROKE
+from kejia_arm.planning.scene import MAX_GRASP_WIDTH, Box, Cylinder, GraspableObject, Scene, invert
+from kejia_arm.system.dh import N_JOINTS, DHParameters, nominal
+from kejia_arm.system.inverse_kinematics import ik_batch
+
+TILTS_DEG = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+#: Clearance per finger beyond the object's half width when approaching (m).
+OPEN_CLEARANCE = 0.01
+APPROACH_DISTANCE = 0.04
+LIFT_HEIGHT = 0.05
+UPRIGHT_TOL_DEG = 10.0
+#: The palm's front face is 0.03 m behind the tool point; the object must stay this far (m) ahead of it.
+PALM_CLEARANCE_Z = 0.026
+#: Half the fingers' width along x_T (m): grasp heights keep the fingers on the object.
+FINGER_HALF_WIDTH = 0.012
+#: Largest pull-back of the tool point from the grasp point (the fingertips reach 0.02 m past it) (m).
+MAX_DEPTH_SHIFT = 0.018
+
+
+@dataclass
+class GraspCandidate:
+    """One grasp with one IK branch. Poses 4x4 in W; configurations (6,) rad."""
+
+    object_name: str
+    kind: str  # side | tilted | top
+    tilt: float  # rad below horizontal
+    X_WT: NDArray[np.float64]  # tool pose at the grasp
+    X_WT_pre: NDArray[np.float64]  # tool pose at the pre-grasp
+    X_TO: NDArray[np.float64]  # object pose in the tool frame (for attaching)
+    q_grasp: NDArray[np.float64]
+    q_pre: NDArray[np.float64]
+    finger_open: float  # per-finger travel on approach (m)
+    finger_closed: float  # per-finger travel when holding (m)
+    cost: float
+    branch: int
+    notes: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "object": self.object_name,
+            "kind": self.kind,
+            "tilt_deg": math.degrees(self.tilt),
+            "X_WT": self.X_WT.tolist(),
+            "X_WT_pre": self.X_WT_pre.tolist(),
+            "q_grasp": self.q_grasp.tolist(),
+            "q_pre": self.q_pre.tolist(),
+            "finger_open": self.finger_open,
+            "finger_closed": self.finger_closed,
+            "cost": self.cost,
+        }
+
+
+def _tool_pose(p_W: NDArray[np.float64], y_T: NDArray[np.float64], h: NDArray[np.float64], tilt: float) -> NDArray[np.float64]:
+    z = math.cos(tilt) * h - math.sin(tilt) * np.array([0.0, 0.0, 1.0])
+    z /= np.linalg.norm(z)
+    y = y_T - np.dot(y_T, z) * z
+    y /= np.linalg.norm(y)
+    x = np.cross(y, z)
+    X = np.eye(4)
+    X[:3, 0], X[:3, 1], X[:3, 2], X[:3, 3] = x, y, z, p_W
+    return X
+
+
+def grasp_poses(obj: GraspableObject, *, yaw_step_deg: float = 15.0, tilts_deg: tuple[float, ...] = TILTS_DEG) -> list[tuple[str, float, NDArray[np.float64]]]:
+    """Candidate tool poses ``X_WT`` at the grasp: (kind, tilt, pose)."""
+    X = obj.X_WO
+    R = X[:3, :3]
+    p = X[:3, 3]
+    up = np.array([0.0, 0.0, 1.0])
+    upright = abs(float(R[:, 2] @ up)) >= math.cos(math.radians(UPRIGHT_TOL_DEG))
+    out: list[tuple[str, float, NDArray[np.float64]]] = []
+
+    def kind_of(t: float) -> str:
+        return "side" if t == 0 else ("top" if abs(t - math.pi / 2) < 1e-9 else "tilted")
+
+    clamps: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []  # (y_T, h)
+    if isinstance(obj.shape, Cylinder) and upright:
+        for k in range(int(round(360.0 / yaw_step_deg))):
+            a = math.radians(k * yaw_step_deg)
+            h = np.array([math.cos(a), math.sin(a), 0.0])
+            clamps.append((np.cross(up, h), h))
+    elif isinstance(obj.shape, Box) and upright:
+        for ax_clamp, ax_app in ((0, 1), (1, 0)):
+            if obj.shape.size[ax_clamp] > MAX_GRASP_WIDTH:
+                continue
+            yc = R[:, ax_clamp].copy()
+            yc[2] = 0.0
+            yc /= np.linalg.norm(yc)
+            ha = R[:, ax_app].copy()
+            ha[2] = 0.0
+            ha /= np.linalg.norm(ha)
+            for sy in (1.0, -1.0):
+                for sh in (1.0, -1.0):
+                    clamps.append((sy * yc, sh * ha))
+    else:
+        # lying object: clamp across a horizontal-ish object axis, approach from above only
+        axes = [0, 1] if isinstance(obj.shape, Box) else [0, 1]
+        for ax in axes:
+            width = obj.shape.size[ax] if isinstance(obj.shape, Box) else 2 * obj.shape.radius
+            if width > MAX_GRASP_WIDTH:
+                continue
+            yc = R[:, ax].copy()
+            if abs(yc[2]) > 0.5:
+                continue
+            yc[2] = 0.0
+            yc /= np.linalg.norm(yc)
+            ha = np.cross(yc, up)
+            for sy in (1.0, -1.0):
+                clamps.append((sy * yc, ha))
+        tilts_deg = (90.0,)
+    hh = _half_extent(obj, R[:, 2]) if upright else 0.0
+    heights = sorted({0.0, 0.5 * max(0.0, hh - FINGER_HALF_WIDTH), max(0.0, hh - FINGER_HALF_WIDTH)})
+    for y_T, h in clamps:
+        for t in tilts_deg:
+            tilt = math.radians(t)
+            for s in heights:
+                X = _tool_pose(p + s * up, y_T, h, tilt)
+                # pull the tool point back along -z_T until the object clears the palm
+                back = _support(obj, -X[:3, 2], X[:3, 3])
+                shift = max(0.0, back - PALM_CLEARANCE_Z)
+                if shift > MAX_DEPTH_SHIFT:
+                    continue
+                X[:3, 3] -= shift * X[:3, 2]
+                out.append((kind_of(tilt), tilt, X))
+    return out
+
+
+def _half_extent(obj: GraspableObject, u: NDArray[np.float64]) -> float:
+    """Support of the object about its centre in direction u (m)."""
+    return _support(obj, u, obj.X_WO[:3, 3])
+
+
+def _support(obj: GraspableObject, u: NDArray[np.float64], p: NDArray[np.float64]) -> float:
+    """max over the object's points x of (x - p) . u (m)."""
+    R = obj.X_WO[:3, :3]
+    c = obj.X_WO[:3, 3]
+    uo = R.T @ u
+    if isinstance(obj.shape, Box):
+        ext = float(np.abs(uo) @ (np.asarray(obj.shape.size) / 2))
+    else:
+        a = abs(float(uo[2]))
+        ext = a * obj.shape.length / 2 + obj.shape.radius * math.sqrt(max(0.0, 1 - a * a))
+    return ext + float((c - p) @ u)
+
+
+def finger_travel(obj: GraspableObject) -> tuple[float, float]:
+    """(open, closed) per-finger travel (m) for an object."""
+    half = obj.width / 2.0
+    return min(FINGER_STROKE, half + OPEN_CLEARANCE), min(FINGER_STROKE, half)
+
+
+def grasp_candidates(
+    scene: Scene,
+    object_name: str,
+    *,
+    params: DHParameters | None = None,
+    q_ref: ArrayLike | None = None,
+    approach_distance: float = APPROACH_DISTANCE,
+    yaw_step_deg: float = 15.0,
+    tilts_deg: tuple[float, ...] = TILTS_DEG,
+) -> tuple[list[GraspCandidate], dict[str, int]]:
+    """All grasp candidates of an object with in-limit IK branches, cheapest first.
+
+    Returns ``(candidates, counts)`` where ``counts`` has the number of poses tried, poses
+    with an IK solution and candidates (branches). Collision checks are left to the caller.
+    """
+    params = params or nominal()
+    obj = scene.object(object_name)
+    q_ref = np.asarray(scene.q_start if q_ref is None else q_ref, dtype=float).reshape(-1)
+    if q_ref.size != N_JOINTS or not np.all(np.isfinite(q_ref)):
+        raise InputError(f"q_ref must be 6 finite joint angles, got {q_ref.tolist()}")
+    if not approach_distance > 0:
+        raise InputError(f"approach_distance must be positive, got {approach_distance}")
+    poses = grasp_poses(obj, yaw_step_deg=yaw_step_deg, tilts_deg=tilts_deg)
+    counts = {"poses": len(poses), "poses_with_ik": 0, "candidates": 0}
+    if not poses:
+        return [], counts
+    X_BW = invert(scene.X_WB)
+    X_WT = np.stack([p[2] for p in poses])
+    back = np.eye(4)
+    back[2, 3] = -approach_distance
+    X_WT_pre = X_WT @ back
+    br = ik_batch(params, X_BW @ X_WT, q_ref)
+    counts["poses_with_ik"] = int((br.count > 0).sum())
+    f_open, f_closed = finger_travel(obj)
+    lim = params.limits
+    rng_j = lim.upper - lim.lower
+    rows, sols = np.nonzero(np.arange(8)[None, :] < br.count[:, None])
+    if rows.size == 0:
+        return [], counts
+    Qg = br.solutions[rows, sols]
+    pre = ik_batch(params, X_BW @ X_WT_pre[rows], Qg)
+    out: list[GraspCandidate] = []
+    for k, (i, b) in enumerate(zip(rows, sols)):
+        if pre.count[k] == 0:
+            continue
+        qg = Qg[k]
+        qp = pre.solutions[k, 0]
+        kind, tilt, _ = poses[i]
+        margin = float(np.min(np.minimum(qg - lim.lower, lim.upper - qg) / rng_j))
+        cost = float(np.linalg.norm(qg - q_ref)) + 2.0 * max(0.0, 0.1 - margin) / 0.1 + 0.3 * tilt
+        out.append(
+            GraspCandidate(
+                obj.name, kind, tilt, X_WT[i], X_WT_pre[i], invert(X_WT[i]) @ obj.X_WO, qg, qp, f_open, f_closed, cost, int(b)
+            )
+        )
+    out.sort(key=lambda c: c.cost)
+    counts["candidates"] = len(out)
+    return out, counts
