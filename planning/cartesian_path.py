@@ -413,9 +413,19 @@ class CartesianResult:
 
 class DistanceSource(Protocol):
     """What :class:`CollisionRows` needs: ``kejia_arm.planning.collision.CollisionModel``'s
-    ``distances(q) -> [(link, other, distance, p_W_link, p_W_other), ...]`` (world frame W)."""
+    ``distances(q, max_distance=...)`` -> pairs with ``link``, ``other``, ``distance`` (m) and
+    witness points ``p_W_link``, ``p_W_other`` (world frame W), and its mount pose ``X_WB``."""
 
-    def distances(self, q: ArrayLike) -> Sequence[tuple[str, str, float, ArrayLike, ArrayLike]]: ...
+    X_WB: NDArray[np.float64]
+
+    def distances(self, q: ArrayLike, *, max_distance: float = math.inf) -> Sequence[Any]: ...
+
+
+def _pair_fields(pair: Any) -> tuple[str, str, float, NDArray[np.float64], NDArray[np.float64]]:
+    if hasattr(pair, "distance"):
+        return pair.link, pair.other, float(pair.distance), pair.p_W_link, pair.p_W_other
+    link, other, d, p_l, p_o = pair
+    return link, other, float(d), p_l, p_o
 
 
 #: URDF link -> index of the D-H frame it is rigidly attached to (-1: the fixed base).
@@ -434,17 +444,20 @@ LINK_FRAME = {
 }
 
 
-def point_jacobian(params: DHParameters, q: ArrayLike, link: str, p_B: ArrayLike) -> NDArray[np.float64]:
+def point_jacobian(
+    params: DHParameters, q: ArrayLike, link: str, p_B: ArrayLike, frames: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
     """Translational Jacobian (3x6, m/rad) of a point ``p_B`` (m, B) fixed to ``link``.
 
     Column ``i`` is ``z_i x (p - o_i)`` for the joints up to the link's D-H frame, else zero.
     Links not in :data:`LINK_FRAME` (obstacles, objects) are fixed: zero Jacobian.
+    ``frames`` may pass ``fk_frames(params, q)`` if already computed.
     """
     k = LINK_FRAME.get(link, -1)
     Jp = np.zeros((3, N_JOINTS))
     if k < 0:
         return Jp
-    F = fk_frames(params, q)
+    F = fk_frames(params, q) if frames is None else frames
     p = np.asarray(p_B, dtype=float)
     for i in range(k + 1):
         Jp[:, i] = np.cross(F[i, :3, 2], p - F[i, :3, 3])
@@ -459,12 +472,11 @@ class CollisionRows:
     ``p_o`` and unit normal ``n = (p_l - p_o) / d``, the distance rate is
     ``ddot = n . (J_l - J_o) v`` and the row keeps ``ddot >= -gain (d - clearance)``: the
     distance decays at most exponentially toward ``clearance`` and never crosses it in
-    continuous time. ``X_BW`` maps the model's world frame into the base frame.
+    continuous time. The model's world frame is mapped into the base frame with its ``X_WB``.
     """
 
     params: DHParameters
     model: DistanceSource
-    X_BW: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
     clearance: float = 0.01  #: m
     influence: float = 0.05  #: m
     gain: float = 20.0  #: 1/s
@@ -472,10 +484,13 @@ class CollisionRows:
 
     def __call__(self, q: NDArray[np.float64]) -> tuple[list[LinearVelocityConstraint], float, str]:
         """Rows at ``q``, and the smallest distance with its pair label."""
-        pairs = list(self.model.distances(q))
+        pairs = [_pair_fields(p) for p in self.model.distances(q)]
+        F = fk_frames(self.params, q)
         rows: list[tuple[float, LinearVelocityConstraint]] = []
         d_min, lab_min = math.inf, ""
-        R, t = self.X_BW[:3, :3], self.X_BW[:3, 3]
+        X_WB = np.asarray(getattr(self.model, "X_WB", np.eye(4)), dtype=float)
+        R = X_WB[:3, :3].T
+        t = -R @ X_WB[:3, 3]
         for link, other, d, p_l, p_o in pairs:
             label = f"{link}-{other}"
             if d < d_min:
@@ -489,7 +504,7 @@ class CollisionRows:
             if nrm < 1e-9:  # touching or penetrating: no witness normal; push along the link's motion away is unknown
                 continue
             n = diff / nrm
-            Jrel = point_jacobian(self.params, q, link, pl) - point_jacobian(self.params, q, other, po)
+            Jrel = point_jacobian(self.params, q, link, pl, F) - point_jacobian(self.params, q, other, po, F)
             # -n . Jrel v <= gain (d - clearance)
             rows.append((float(d), LinearVelocityConstraint(-(n @ Jrel), self.gain * (float(d) - self.clearance), label)))
         rows.sort(key=lambda r: r[0])
@@ -618,7 +633,7 @@ def follow_path_qp(
             if (
                 np.linalg.norm(e[3:]) < st.position_tol
                 and np.linalg.norm(e[:3]) < st.rotation_tol
-                and np.abs(v).max() < 1e-6
+                and np.abs(v).max() < 1e-4
             ):
                 break
             if k * dt - t_end_ref > st.settle_time:
@@ -815,7 +830,7 @@ def path_to_joint_space(
     min_d, pair = math.inf, ""
     if collision is not None and status is PathStatus.COMPLETED:
         for i in list(range(0, len(q), max(1, collision_every))) + [len(q) - 1]:
-            pairs = collision.model.distances(q[i])
+            pairs = [_pair_fields(p) for p in collision.model.distances(q[i])]
             for link, other, d, _, _ in pairs:
                 if d < min_d:
                     min_d, pair = float(d), f"{link}-{other}"

@@ -36,9 +36,9 @@ Why this form (direction-preserving with slack):
   freedom (a singular J), picks the smallest joint motion.
 
 Joint position limits enter as velocity bounds that can always stop at the limit: with
-``d`` the distance to the bound, ``v <= min(d / dt, a dt (sqrt(1/4 + 2 d / (a dt^2)) - 1/2))``,
-the largest speed from which braking at ``a`` in whole control steps ends on the bound
-(``a`` = ``brake_fraction`` x the acceleration limit, so that braking starts early).
+``d`` the distance to the bound, ``v`` is at most the largest speed from which braking by
+``a dt`` per control step ends on the bound (:func:`braking_speed`; ``a`` =
+``brake_fraction`` x the acceleration limit, so that braking starts early).
 Obeyed at one step, that bound stays compatible with the acceleration box at the next, so
 a joint decelerates into its limit and stops on it without overshoot.
 
@@ -196,14 +196,22 @@ class DiffIKStep:
 
 
 def braking_speed(distance: NDArray[np.float64], accel: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
-    """Largest speed (rad/s) from which a joint stops within ``distance`` (rad, >= 0) braking at
-    ``accel`` in whole steps of ``dt``; also no more than ``distance / dt`` (one step)."""
-    d = np.maximum(distance, 0.0)
+    """Largest speed ``v`` (rad/s) from which a joint stops within ``distance`` (rad, >= 0) when
+    each control step lowers its speed by at most ``accel dt``.
+
+    Braking from ``v = (m + f) a dt`` (integer ``m >= 0``, ``0 < f <= 1``) holds the speeds
+    ``v, v - a dt, ..., f a dt`` for one step each and travels ``D(v) = a dt^2 (m + 1)(f + m / 2)``;
+    this inverts ``D``. Because ``D(v) - v dt = D(v - a dt)``, a joint at this bound is again at the
+    bound one step later with ``a dt`` less speed, so the bound and the acceleration box never
+    conflict, and ``D(v) >= v dt`` means the next position never passes the limit.
+    """
+    d = np.maximum(np.asarray(distance, dtype=float), 0.0)
     adt = accel * dt
-    with np.errstate(invalid="ignore"):
-        b = adt * (np.sqrt(0.25 + 2.0 * d / (accel * dt * dt)) - 0.5)
-    b = np.where(np.isinf(d), np.inf, b)
-    return np.minimum(b, np.where(np.isinf(d), np.inf, d / dt))
+    finite = np.isfinite(d)
+    c = np.where(finite, d, 0.0) / (adt * dt)
+    m = np.maximum(np.ceil((np.sqrt(1.0 + 8.0 * c) - 1.0) / 2.0) - 1.0, 0.0)
+    f = np.clip(c / (m + 1.0) - m / 2.0, 0.0, 1.0)
+    return np.where(finite, (m + f) * adt, np.inf)
 
 
 def joint_velocity_box(
@@ -392,6 +400,10 @@ class DifferentialIKQP:
             status = DiffIKStatus.INACCURATE
         elif status_val in (SS.OSQP_PRIMAL_INFEASIBLE, SS.OSQP_PRIMAL_INFEASIBLE_INACCURATE):
             status = DiffIKStatus.INFEASIBLE
+        elif status_val == SS.OSQP_MAX_ITER_REACHED and np.all(np.isfinite(res.x)):
+            # ADMM's last iterate: its velocities are projected onto the joint box below, so the
+            # limits hold; only the task is met less exactly (the caller's feedback corrects it).
+            status = DiffIKStatus.INACCURATE
         else:
             status = DiffIKStatus.FAILED
         if status in (DiffIKStatus.SOLVED, DiffIKStatus.INACCURATE):

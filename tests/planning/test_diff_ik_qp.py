@@ -1,0 +1,196 @@
+"""The OSQP differential-IK program: cross-check with Clarabel through Drake's MathematicalProgram,
+the braking position bounds, singular behaviour and bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+from kejia_arm.errors import InputError
+from kejia_arm.planning.diff_ik_qp import (
+    DifferentialIKQP,
+    DiffIKSettings,
+    JointBoxLimits,
+    LinearVelocityConstraint,
+    braking_speed,
+    joint_velocity_box,
+)
+from kejia_arm.system.dh import nominal, seed_literal
+from kejia_arm.system.jacobian import geometric_jacobian
+from tests.conftest import sized
+
+
+def _random_in_limits(rng: np.random.Generator, params, n: int) -> np.ndarray:
+    lo, hi = params.limits.lower, params.limits.upper
+    return lo + 1e-3 + (hi - lo - 2e-3) * rng.random((n, 6))
+
+
+def _clarabel_solve(J, V, lo, hi, st: DiffIKSettings, rows):
+    """The same program written from its definition, solved by Clarabel (an interior-point solver)."""
+    prog = MathematicalProgram()
+    v = prog.NewContinuousVariables(6, "v")
+    alpha = prog.NewContinuousVariables(1, "alpha")[0]
+    s = prog.NewContinuousVariables(6, "s")
+    w_s = np.array([st.w_slack_rotation] * 3 + [st.w_slack_translation] * 3)
+    x = np.concatenate([v, [alpha], s])
+    # 1/2 w_a (1 - alpha)^2 = 1/2 w_a alpha^2 - w_a alpha + const
+    H = np.diag(np.concatenate([np.full(6, st.regularization), [st.w_alpha], w_s]))
+    g = np.zeros(13)
+    g[6] = -st.w_alpha
+    prog.AddQuadraticCost(H, g, x, is_convex=True)
+    Aeq = np.hstack([J, -V.reshape(6, 1), -np.eye(6)])
+    prog.AddLinearEqualityConstraint(Aeq, np.zeros(6), x)
+    prog.AddBoundingBoxConstraint(lo, hi, v)
+    prog.AddBoundingBoxConstraint(0.0, 1.0, alpha)
+    for r in rows:
+        prog.AddLinearConstraint(r.a.reshape(1, 6), [-np.inf], [r.b], v)
+    res = ClarabelSolver().Solve(prog)
+    assert res.is_success(), res.get_solution_result()
+    return res.GetSolution(v), float(res.GetSolution(alpha)), res.GetSolution(s)
+
+
+@pytest.mark.parametrize("with_rows", [False, True])
+def test_qp_matches_clarabel_on_random_instances(rng: np.random.Generator, with_rows: bool) -> None:
+    params = nominal()
+    limits = JointBoxLimits.from_params(params)
+    st = DiffIKSettings(max_collision_rows=3)
+    qp = DifferentialIKQP(limits, st)
+    n = sized(2000, 150)
+    Q = _random_in_limits(rng, params, n)
+    # include configurations right at a position bound (braking bound = 0 there)
+    Q[: n // 10, 1] = params.limits.upper[1] - limits.margin
+    worst_v = worst_a = 0.0
+    for i in range(n):
+        q = Q[i]
+        v_prev = (rng.random(6) - 0.5) * limits.velocity
+        lo, hi, _, _ = joint_velocity_box(q, v_prev, limits, st.dt)
+        v_prev = np.clip(v_prev, lo, hi)  # a previous velocity the controller could have had
+        lo, hi, _, _ = joint_velocity_box(q, v_prev, limits, st.dt)
+        V = np.concatenate([rng.normal(size=3) * 0.3, rng.normal(size=3) * 0.1])
+        J = geometric_jacobian(params, q)
+        rows = []
+        if with_rows:
+            for k in range(3):
+                a = rng.normal(size=6)
+                rows.append(LinearVelocityConstraint(a, float(a @ v_prev + rng.uniform(-0.01, 0.05)), f"row{k}"))
+        step = qp.solve(q, v_prev, V, J, rows)
+        assert step.ok, step.status
+        v_ref, a_ref, _ = _clarabel_solve(J, V, lo, hi, st, rows)
+        worst_v = max(worst_v, float(np.abs(step.v - v_ref).max()))
+        worst_a = max(worst_a, abs(step.alpha - a_ref))
+        # limits hold exactly (the velocity is projected onto the box)
+        assert np.all(step.v >= lo - 1e-15) and np.all(step.v <= hi + 1e-15)
+    # OSQP (eps 1e-6, ADMM) vs Clarabel (interior point): velocities agree within 2e-4 rad/s
+    assert worst_v < 2e-4, worst_v
+    assert worst_a < 2e-4, worst_a
+
+
+def test_braking_bound_never_overshoots_and_respects_acceleration(rng: np.random.Generator) -> None:
+    """Drive every joint toward its upper limit as fast as the box allows: it must stop on the
+    bound (never beyond), and every velocity change must respect the acceleration limit."""
+    params = nominal()
+    limits = JointBoxLimits.from_params(params, brake_fraction=1.0)
+    dt = 1e-3
+    n = sized(5000, 500)
+    q = _random_in_limits(rng, params, n)
+    v = np.zeros((n, 6))
+    a_lim = limits.acceleration * dt
+    a_brake = limits.acceleration * limits.brake_fraction
+    for k in range(3000):
+        # the upper bound of joint_velocity_box, vectorized over the batch
+        hi = np.minimum(np.minimum(limits.velocity, v + a_lim), braking_speed(limits.upper - limits.margin - q, a_brake, dt))
+        lo = np.maximum(np.maximum(-limits.velocity, v - a_lim), -braking_speed(q - limits.lower - limits.margin, a_brake, dt))
+        if k % 100 == 0:
+            for i in range(0, n, 97):
+                lo_i, hi_i, _, _ = joint_velocity_box(q[i], v[i], limits, dt)
+                assert np.allclose(hi_i, hi[i], rtol=0, atol=1e-12) and np.allclose(lo_i, lo[i], rtol=0, atol=1e-12)
+        assert np.all(lo <= hi + 1e-12)  # round-off only
+        v_new = hi  # greedy: as fast as allowed toward the upper limit
+        assert np.all(np.abs(v_new - v) <= a_lim * (1 + 1e-9) + 1e-12)
+        v = v_new
+        q = q + v * dt
+        assert np.all(q <= limits.upper - limits.margin + 1e-12)
+        if np.all(np.abs(v) < 1e-12):
+            break
+    # everything came to rest on (within 1e-6 rad of) the bound
+    assert np.abs(q - (limits.upper - limits.margin)).max() < 1e-6
+
+
+def test_braking_speed_formula() -> None:
+    a, dt = 8.0, 1e-3
+    # from n*a*dt, stopping in n steps travels a dt^2 n (n + 1) / 2
+    for n in (1, 2, 10, 250):
+        d = a * dt * dt * n * (n + 1) / 2
+        assert braking_speed(np.array([d]), np.array([a]), dt)[0] == pytest.approx(n * a * dt, rel=1e-12)
+    assert braking_speed(np.array([0.0]), np.array([a]), dt)[0] == 0.0
+    assert braking_speed(np.array([math.inf]), np.array([a]), dt)[0] == math.inf
+
+
+def test_at_the_wrist_singularity() -> None:
+    """At the wrist singularity (limits off): a twist in the range of J is tracked exactly with
+    bounded joint speeds; a twist with a component along the lost direction makes the program
+    slow down (alpha << 1) instead of commanding large joint speeds, and the unreachable
+    component is not amplified."""
+    params = nominal().without_limits()
+    limits = JointBoxLimits.from_params(params)
+    q = np.radians([10, 40, -140, 170, 0.0, 5])
+    J = geometric_jacobian(params, q)
+    U, S, _ = np.linalg.svd(J)
+    assert S[-1] < 1e-12
+    for V, feasible in ((0.05 * U[:, 0] + 0.02 * U[:, 2], True), (0.05 * U[:, 0] + 1e-3 * U[:, -1], False)):
+        qp = DifferentialIKQP(limits)
+        v = np.zeros(6)
+        for _ in range(400):
+            step = qp.solve(q, v, V, J)
+            v = step.v
+        assert np.all(np.abs(v) <= limits.velocity + 1e-12)
+        JV = J @ v
+        if feasible:
+            assert step.alpha > 0.999
+            assert np.abs(JV - V).max() < 1e-6
+        else:
+            assert step.alpha < 0.2
+            lost = abs(JV @ U[:, -1])
+            assert lost <= abs(V @ U[:, -1]) * step.alpha * 1.01 + 1e-9
+            assert np.abs(v).max() < 0.1  # no jump: small joint speeds
+
+
+def test_any_parameter_set_works() -> None:
+    """The seed-literal arm (no closed form) gets a step too: J from geometric_jacobian."""
+    params = seed_literal()
+    limits = JointBoxLimits.from_params(params)
+    q = np.radians([10, 40, -140, 170, 80, 5])
+    J = geometric_jacobian(params, q)
+    qp = DifferentialIKQP(limits)
+    V = np.array([0, 0, 0, 0.0, 0.0, -0.01])
+    v = np.zeros(6)
+    for _ in range(100):
+        step = qp.solve(q, v, V, J)
+        v = step.v
+    assert step.ok and step.alpha > 0.999
+    assert np.allclose(J @ v, V, atol=1e-6)
+
+
+def test_bad_input_raises() -> None:
+    params = nominal()
+    limits = JointBoxLimits.from_params(params)
+    qp = DifferentialIKQP(limits)
+    q = np.radians([10, 40, -140, 170, 80, 5])
+    J = geometric_jacobian(params, q)
+    with pytest.raises(InputError):
+        qp.solve(q[:5], np.zeros(6), np.zeros(6), J)
+    with pytest.raises(InputError):
+        qp.solve(q, np.zeros(6), np.full(6, np.nan), J)
+    with pytest.raises(InputError):
+        qp.solve(q, np.zeros(6), np.zeros(6), J, [LinearVelocityConstraint(np.ones(6), 1.0)])  # no rows reserved
+    with pytest.raises(InputError):
+        DiffIKSettings(dt=0.0)
+    with pytest.raises(InputError):
+        DiffIKSettings(max_collision_rows=-1)
+    with pytest.raises(InputError):
+        JointBoxLimits(limits.lower, limits.upper, -limits.velocity, limits.acceleration)
+    with pytest.raises(InputError):
+        JointBoxLimits(limits.lower, limits.upper, limits.velocity, limits.acceleration, brake_fraction=0.0)
