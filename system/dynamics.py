@@ -41,6 +41,7 @@ it is welded to ``tool_frame`` before the plant is finalized.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,6 +59,9 @@ PAYLOAD_BODY = "payload"
 
 def check_joint_vector(x: ArrayLike, what: str) -> NDArray[np.float64]:
     """A finite 6-vector (rad, rad/s or rad/s^2) or :class:`InputError`."""
+    # Fast path for the control loop and the bench (no array temporaries).
+    if type(x) is np.ndarray and x.shape == (N_ARM,) and x.dtype == np.float64 and all(map(math.isfinite, x.tolist())):
+        return x
     try:
         a = np.asarray(x, dtype=float)
     except (TypeError, ValueError):
