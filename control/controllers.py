@@ -90,7 +90,7 @@ def make_trajectory_player(period: float, q0: NDArray[np.float64]):
     class JointTrajectoryPlayer(LeafSystem):
         """Plays a joint trajectory q(t) (6 joints, rad) from a start time kept in the Context.
 
-        Abstract state: ``(t0, PiecewisePolynomial)``; at sim time t it outputs
+        Abstract state: ``(t0, q, q̇, q̈)`` (PiecewisePolynomials); at sim time t it outputs
         ``desired_state`` = [q(τ), q̇(τ)] and ``desired_acceleration`` = q̈(τ) with
         τ = clamp(t − t0, start, end) — before the start and after the end it holds the end
         points with zero velocity and acceleration.
@@ -99,31 +99,37 @@ def make_trajectory_player(period: float, q0: NDArray[np.float64]):
         def __init__(self) -> None:
             super().__init__()
             hold = PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.column_stack([q0, q0]))
-            self._traj_index = self.DeclareAbstractState(AbstractValue.Make((0.0, hold)))
+            self._traj_index = self.DeclareAbstractState(AbstractValue.Make(self._entry(0.0, hold)))
             self.DeclareVectorOutputPort("desired_state", 12, self._calc_state, prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()})
             self.DeclareVectorOutputPort("desired_acceleration", 6, self._calc_accel, prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()})
 
-        def _tau(self, context) -> tuple[float, Any, bool]:  # type: ignore[no-untyped-def]
-            t0, traj = context.get_abstract_state(self._traj_index).get_value()
+        @staticmethod
+        def _entry(t0: float, traj: Any) -> tuple[float, Any, Any, Any]:
+            """(t0, q(t), q̇(t), q̈(t)): the derivatives are made once, not at every evaluation."""
+            return (float(t0), traj, traj.derivative(1), traj.derivative(2))
+
+        def _tau(self, context) -> tuple[float, tuple[float, Any, Any, Any], bool]:  # type: ignore[no-untyped-def]
+            entry = context.get_abstract_state(self._traj_index).get_value()
+            t0, traj = entry[0], entry[1]
             tau = context.get_time() - t0
             inside = traj.start_time() < tau < traj.end_time()
-            return float(np.clip(tau, traj.start_time(), traj.end_time())), traj, inside
+            return float(np.clip(tau, traj.start_time(), traj.end_time())), entry, inside
 
         def _calc_state(self, context, out: BasicVector) -> None:  # type: ignore[no-untyped-def]
-            tau, traj, inside = self._tau(context)
-            q = traj.value(tau).reshape(-1)
-            v = traj.EvalDerivative(tau, 1).reshape(-1) if inside and traj.get_number_of_segments() and traj.rows() == 6 else np.zeros(6)
+            tau, e, inside = self._tau(context)
+            q = e[1].value(tau).reshape(-1)
+            v = e[2].value(tau).reshape(-1) if inside else np.zeros(6)
             out.SetFromVector(np.concatenate([q, v]))
 
         def _calc_accel(self, context, out: BasicVector) -> None:  # type: ignore[no-untyped-def]
-            tau, traj, inside = self._tau(context)
-            out.SetFromVector(traj.EvalDerivative(tau, 2).reshape(-1) if inside else np.zeros(6))
+            tau, e, inside = self._tau(context)
+            out.SetFromVector(e[3].value(tau).reshape(-1) if inside else np.zeros(6))
 
         def set_trajectory(self, context, t0: float, traj: Any) -> None:  # type: ignore[no-untyped-def]
             """Play ``traj`` (rows = 6 joints) starting at sim time ``t0``."""
             if traj.rows() != 6 or traj.cols() != 1:
                 raise InputError(f"trajectory must be 6x1-valued, got {traj.rows()}x{traj.cols()}")
-            context.get_mutable_abstract_state(self._traj_index).set_value((float(t0), traj))
+            context.get_mutable_abstract_state(self._traj_index).set_value(self._entry(t0, traj))
 
         def hold(self, context, q: NDArray[np.float64]) -> None:  # type: ignore[no-untyped-def]
             """Hold the configuration ``q`` (6, rad)."""
@@ -163,11 +169,12 @@ class ControlledArm:
 
 
 def make_controlled_arm(scenario: Scenario, meshcat: Any = None, *, q0: NDArray[np.float64] | None = None,
-                        log_period: float | None = None) -> ControlledArm:
+                        log_period: float | None = None, scene: Any = None) -> ControlledArm:
     """Station + inverse-dynamics controller + trajectory player, with loggers.
 
     Loggers (``VectorLogSink`` at ``log_period``, default the control period):
     ``desired`` (12), ``measured_q`` (6), ``measured_v`` (6), ``torque`` (6, applied).
+    ``scene``: a loaded scene replacing ``scenario.scene`` (simulated driver).
     """
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.framework import DiagramBuilder
@@ -179,7 +186,9 @@ def make_controlled_arm(scenario: Scenario, meshcat: Any = None, *, q0: NDArray[
     q0 = HOME_Q if q0 is None else np.asarray(q0, dtype=float)
     c = scenario.controller
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", make_station(scenario, meshcat))
+    station = builder.AddNamedSystem(
+        "station", make_station(scenario, meshcat) if scene is None else make_station(scenario, meshcat, scene=scene)
+    )
     control_plant = make_control_plant(scenario)
     kp, ki, kd = gains(c)
     try:

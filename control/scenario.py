@@ -155,8 +155,8 @@ class TaskSettings:
     """
 
     object: str = ""
-    lift_height: float = 0.08
-    timing: str = "toppra"
+    lift_height: float = 0.06
+    timing: str = "434"
     planner: str = "RRTConnect"
     planning_timeout: float = 2.0
     settle_time: float = 0.3

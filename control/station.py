@@ -185,16 +185,17 @@ def _replace_mode():  # type: ignore[no-untyped-def]
     return RoleAssign.kReplace
 
 
-def build_plant(builder: Any, scenario: Scenario) -> tuple[Any, Any, Any, SceneInfo]:
+def build_plant(builder: Any, scenario: Scenario, scene: Any = None) -> tuple[Any, Any, Any, SceneInfo]:
     """Add the discrete plant + scene graph with arm, gripper, scene and objects; finalize.
 
-    Returns (plant, scene_graph, arm_instance, SceneInfo).
+    ``scene``: a loaded scene to use instead of ``scenario.scene`` (e.g. with an object
+    moved to a random placement). Returns (plant, scene_graph, arm_instance, SceneInfo).
     """
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=scenario.plant.time_step)
     _set_contact(plant, scenario)
-    scene = load_scene_for(scenario)
+    scene = load_scene_for(scenario) if scene is None else scene
     X_WB = arm_mount(scene)
     instance = add_arm(plant, scenario.arm_urdf(), weld_to_world=True, X_WB=X_WB)
     if scenario.plant.contact_model == "point":
@@ -231,11 +232,12 @@ def _selection(rows: list[int], n: int) -> NDArray[np.float64]:
     return S
 
 
-def make_station(scenario: Scenario, meshcat: Any = None) -> Any:
+def make_station(scenario: Scenario, meshcat: Any = None, *, scene: Any = None) -> Any:
     """The station Diagram for ``scenario`` (see the module docstring for what is inside).
 
     ``meshcat``: a ``pydrake.geometry.Meshcat`` to draw the simulation in (simulated driver
-    only; the CAN station has no geometry of its own).
+    only; the CAN station has no geometry of its own). ``scene``: a loaded scene that
+    replaces ``scenario.scene`` (simulated driver).
     """
     if scenario.driver == "can":
         try:
@@ -247,10 +249,10 @@ def make_station(scenario: Scenario, meshcat: Any = None) -> Any:
         return make_can_station(scenario)
     if scenario.driver != "simulated":
         raise ScenarioError(f"{scenario.source}: field 'driver': unknown driver {scenario.driver!r}")
-    return _make_simulated_station(scenario, meshcat)
+    return _make_simulated_station(scenario, meshcat, scene)
 
 
-def _make_simulated_station(scenario: Scenario, meshcat: Any) -> Any:
+def _make_simulated_station(scenario: Scenario, meshcat: Any, scene: Any = None) -> Any:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, MatrixGain, Multiplexer, Saturation
 
@@ -258,7 +260,7 @@ def _make_simulated_station(scenario: Scenario, meshcat: Any) -> Any:
 
     drives = load_drive_parameters()
     builder = DiagramBuilder()
-    plant, scene_graph, instance, _info = build_plant(builder, scenario)
+    plant, scene_graph, instance, _info = build_plant(builder, scenario, scene)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
     nq, nv = plant.num_positions(), plant.num_velocities()

@@ -25,5 +25,5 @@ joint_errors:
   enabled: false
 task:
   object: ""
-  lift_height: 0.08
-  timing: toppra
+  lift_height: 0.06
+  timing: "434"

@@ -1,0 +1,546 @@
+"""The pick task: a supervisor that plans, times and plays approach → grasp → lift → transport → place → retreat.
+
+Planning (before the simulation starts, on the scene the simulation is built from):
+
+1. **Grasp**: :func:`kejia_arm.planning.grasps.grasp_candidates` (closed-form IK of every
+   grasp pose, ranked by its cost); candidates are tried cheapest first until one gives a
+   complete, collision-free plan.
+2. **Poses** of the plan, from the candidate's tool pose ``X_WT`` and the object's pose in
+   the tool ``X_TO``: pre-grasp (backed off along −z_T), grasp, lift (``task.lift_height``
+   straight up), above-place and place (``X_WT = X_WO_place · X_TO⁻¹``, 3 mm above the
+   support so the object is set down, not pushed into it), retreat (backed off along −z_T
+   and 1 cm up). Each through the closed-form IK, the branch nearest the previous pose.
+3. **Straight moves** (approach, lift, set-down, retreat) are four IK waypoints on the
+   straight tool line; **transit moves** (start → pre-grasp, lift → above-place, retreat
+   → start) use ``kejia_arm.planning.grasp_planning.plan_joint_path`` (OMPL) where that
+   module exists, else the straight joint-space line. Every path is checked densely
+   (≤ 0.5° per joint between checks) with the FCL model of
+   :class:`kejia_arm.planning.collision.CollisionModel`: fingers may touch the object
+   during approach and grasp, the object is attached to the tool while carried.
+4. **Timing**: :func:`kejia_arm.planning.timing.time_path` (``task.timing``: 434, toppra or
+   ruckig) under the drives' limits scaled by ``task.velocity_scale`` /
+   ``task.acceleration_scale``, with the object's mass as payload while carried.
+
+Execution: the closed-loop diagram of :func:`kejia_arm.control.controllers.make_controlled_arm`
+(station with contact, inverse-dynamics controller) plays each trajectory; between motions
+the supervisor commands the gripper (open to the candidate's approach width; close with
+``gripper.force_limit``) and waits ``task.settle_time`` / ``task.grasp_time``.
+
+Success (measured on the simulated object, not on the plan): the object's lowest point of
+the lift phase rose at least 5 cm above where it stood, and after the retreat its centre is
+within 1 cm of the place target. A failed run says which phase failed and why.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kejia_arm.control.scenario import Scenario
+from kejia_arm.errors import InputError
+
+LIFT_SUCCESS = 0.05  # m
+PLACE_TOLERANCE = 0.01  # m
+PLACE_CLEARANCE = 0.003  # m above the support when the object is set down
+RETREAT_UP = 0.01  # m
+CHECK_STEP = math.radians(0.5)  # rad between collision checks along a path
+STRAIGHT_WAYPOINTS = 4
+#: tilt changes (rad, about the tool's clamp axis y_T) tried for the lifted and above-place
+#: poses: lifting straight up at a fixed orientation soon meets joint 2's limit on this arm
+LIFT_TILTS = tuple(math.radians(a) for a in (0, -10, 10, -20, 20, -30, 30, -40, 40))
+
+
+class PickStatus(str, Enum):
+    """Outcome of one pick."""
+
+    SUCCESS = "success"
+    NO_GRASP = "no_grasp"  # no candidate gave a complete collision-free plan
+    TIMING_FAILED = "timing_failed"  # time_path found no trajectory for a segment
+    NOT_LIFTED = "not_lifted"  # the object did not rise 5 cm (slipped, not grasped)
+    PLACE_MISSED = "place_missed"  # placed farther than 1 cm from the target
+    INVALID_INPUT = "invalid_input"
+
+
+@dataclass
+class Segment:
+    """One motion of the plan: a joint path (k, 6) rad, its timed trajectory, the gripper before it."""
+
+    name: str
+    path: NDArray[np.float64]
+    source: str  # "straight line (IK)" | "joint line" | "OMPL ..."
+    payload_kg: float = 0.0
+    gripper_before: str = ""  # "" | "open" | "close"
+    trajectory: Any = None  # TimedTrajectory
+    timing_message: str = ""
+
+
+@dataclass
+class PickPlan:
+    ok: bool
+    message: str
+    object_name: str
+    candidate: Any = None
+    segments: list[Segment] = field(default_factory=list)
+    candidates_tried: int = 0
+    finger_open: float = 0.035
+
+
+@dataclass
+class PickResult:
+    """Everything one pick measured. Lengths in m, angles in rad, torques in N m, times in s."""
+
+    status: PickStatus
+    message: str
+    object_name: str = ""
+    p_WO_start: list[float] = field(default_factory=list)
+    p_WO_target: list[float] = field(default_factory=list)
+    p_WO_final: list[float] = field(default_factory=list)
+    lift_height: float = math.nan
+    place_error: float = math.nan
+    grip_force: float = math.nan
+    grip_opening: float = math.nan
+    tracking_rms: list[float] = field(default_factory=list)
+    tracking_max: list[float] = field(default_factory=list)
+    true_tracking_max: list[float] = field(default_factory=list)
+    peak_torque: list[float] = field(default_factory=list)
+    torque_limit: list[float] = field(default_factory=list)
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+    time_per_subsystem: dict[str, float] = field(default_factory=dict)
+    segments: list[dict[str, Any]] = field(default_factory=list)
+    grasp: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    logs: dict[str, NDArray[np.float64]] = field(default_factory=dict, repr=False)
+
+    @property
+    def success(self) -> bool:
+        return self.status == PickStatus.SUCCESS
+
+    def as_dict(self) -> dict[str, Any]:
+        d = {k: v for k, v in self.__dict__.items() if k != "logs"}
+        d["status"] = self.status.value
+        d["success"] = self.success
+        d["real_time_factor"] = self.sim_time / self.wall_time if self.wall_time > 0 else None
+        return d
+
+
+# ------------------------------------------------------------------ scene and placement
+def pick_scene(scenario: Scenario) -> tuple[Any, str]:
+    """The scene of the scenario (object moved to a seeded random placement if asked) and the object name."""
+    from kejia_arm.control.station import load_scene_for
+    from kejia_arm.planning.scene import bounding_radius, sample_placement
+
+    scene = load_scene_for(scenario)
+    name = scenario.task.object or scene.default_object or (scene.objects[0].name if scene.objects else "")
+    if not name:
+        raise InputError(f"{scene.source}: the scene has no graspable object")
+    obj = scene.object(name)
+    pl = scenario.task.placement
+    if pl.randomize:
+        rng = np.random.default_rng(scenario.seed)
+        r_obj = bounding_radius(obj.shape)
+        others = [(o.X_WO[:2, 3], bounding_radius(o.shape)) for o in scene.objects if o.name != name]
+        others.append((obj.X_WO_place[:2, 3], r_obj))
+        for _ in range(200):
+            X = sample_placement(scene, name, rng, pl.region or None)
+            if all(np.linalg.norm(X[:2, 3] - p) > r + r_obj + pl.clearance for p, r in others):
+                return scene.with_object_pose(name, X), name
+        raise InputError(f"{scene.source}: no placement of {name} free of the other objects in 200 draws")
+    return scene, name
+
+
+# ------------------------------------------------------------------ planning
+def _dense(path: NDArray[np.float64]) -> NDArray[np.float64]:
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(math.ceil(np.abs(b - a).max() / CHECK_STEP)))
+        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    return np.concatenate(out)
+
+
+def _path_free(cm: Any, path: NDArray[np.float64]) -> bool:
+    return not bool(np.any(cm.in_collision_batch(_dense(path), stop_at_first=True)))
+
+
+def _ik_near(params: Any, X_BT: NDArray[np.float64], q_near: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    from kejia_arm.system.inverse_kinematics import ik
+
+    r = ik(params, X_BT, q_near)
+    return r.solutions[0] if r.solutions.shape[0] else None
+
+
+def _straight(params: Any, X_BW: NDArray[np.float64], X_a: NDArray[np.float64], X_b: NDArray[np.float64],
+              q_a: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """IK waypoints on the straight tool line X_a → X_b (orientation slerped), branch-continuous from q_a."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([X_a[:3, :3], X_b[:3, :3]])))
+    qs = [q_a]
+    for s in np.linspace(0, 1, STRAIGHT_WAYPOINTS)[1:]:
+        X = np.eye(4)
+        X[:3, :3] = slerp([s]).as_matrix()[0]
+        X[:3, 3] = (1 - s) * X_a[:3, 3] + s * X_b[:3, 3]
+        if s == 1.0:
+            X = X_b
+        q = _ik_near(params, X_BW @ X, qs[-1])
+        if q is None or np.abs(q - qs[-1]).max() > math.radians(30):
+            return None
+        qs.append(q)
+    return np.array(qs)
+
+
+def _tilted(X: NDArray[np.float64], up: float, d: float) -> NDArray[np.float64]:
+    """X raised by ``up`` (m, world z) and turned by ``d`` (rad) about its own y axis."""
+    c, s_ = math.cos(d), math.sin(d)
+    R = np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])
+    out = X.copy()
+    out[:3, :3] = X[:3, :3] @ R
+    out[2, 3] += up
+    return out
+
+
+def _raised_line(params: Any, X_BW: NDArray[np.float64], X_low: NDArray[np.float64], up: float,
+                 q_ref: NDArray[np.float64], *, start_fixed: bool) -> NDArray[np.float64] | None:
+    """Joint path between the low pose and a pose ``up`` higher (tilt changes of LIFT_TILTS tried).
+
+    ``start_fixed``: the path starts at the low pose (a lift, branch from ``q_ref``); else it
+    ends there (a set-down) and starts at the raised pose nearest ``q_ref``.
+    """
+    for d in LIFT_TILTS:
+        X_high = _tilted(X_low, up, d)
+        if start_fixed:
+            path = _straight(params, X_BW, X_low, X_high, q_ref)
+        else:
+            q_high = _ik_near(params, X_BW @ X_high, q_ref)
+            path = None if q_high is None else _straight(params, X_BW, X_high, X_low, q_high)
+        if path is not None:
+            return path
+    return None
+
+
+def _raised_configs(params: Any, X_BW: NDArray[np.float64], X: NDArray[np.float64], q_ref: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """IK of the pose X backed off along its approach axis (0-8 cm) and raised (0-8 cm), with the
+    tilt changes of LIFT_TILTS: via configurations for transit moves, nearest q_ref first."""
+    out = []
+    for b in (0.0, 0.04, 0.08):
+        back = np.eye(4)
+        back[2, 3] = -b
+        for h in (0.0, 0.03, 0.05, 0.08):
+            for d in LIFT_TILTS:
+                if b == 0 and h == 0:
+                    continue
+                q = _ik_near(params, X_BW @ _tilted(X @ back, h, d), q_ref)
+                if q is not None:
+                    out.append(q)
+    out.sort(key=lambda q: float(np.abs(q - q_ref).max()))
+    return out[:40]
+
+
+def _split(q_a: NDArray[np.float64], q_b: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """Via configurations that move the wrist (joints 4-6) first, or the arm (joints 1-3) first."""
+    return [np.r_[q_a[:3], q_b[3:]], np.r_[q_b[:3], q_a[3:]]]
+
+
+def _transit(cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenario: Scenario,
+             via: list[NDArray[np.float64]] = ()) -> tuple[NDArray[np.float64] | None, str]:
+    """A collision-free joint path q_a → q_b: the joint line if free; else through one of the
+    ``via`` configurations (wrist first / arm first, or the low end raised); else OMPL
+    (where ``kejia_arm.planning.grasp_planning`` exists)."""
+    line = np.array([q_a, q_b])
+    if _path_free(cm, line):
+        return line, "joint line (FCL-checked)"
+    for q_v in via:
+        path = np.array([q_a, q_v, q_b])
+        if _path_free(cm, path):
+            return path, "two joint lines through a via configuration (FCL-checked)"
+    try:
+        from kejia_arm.planning.grasp_planning import plan_joint_path
+    except ImportError:
+        return None, "joint line in collision and kejia_arm.planning.grasp_planning.plan_joint_path is not available"
+    res = plan_joint_path(cm, q_a, q_b, planner=scenario.task.planner, timeout=scenario.task.planning_timeout)
+    path = getattr(res, "path", None)
+    if path is None or len(path) < 2 or not getattr(res, "ok", True):
+        return None, f"OMPL {scenario.task.planner}: {getattr(res, 'status', '?')} {getattr(res, 'message', '')}"
+    path = np.asarray(path, dtype=float)
+    if not _path_free(cm, path):
+        return None, f"OMPL {scenario.task.planner} path fails the dense FCL re-check"
+    return path, f"OMPL {scenario.task.planner}"
+
+
+def _collision_model(scene: Any, **kw: Any) -> Any:
+    """The FCL model of the arm in the scene, checking the arm (and a carried object) against the scene.
+
+    Arm self-collision is not checked: the URDF's primitive shapes of link 4 and link 6 /
+    the gripper overlap over much of joint 5's range (the seed's wrist is a ball joint,
+    see MODEL.md), and the simulated station filters arm self-contact the same way.
+    """
+    from kejia_arm.planning.collision import CollisionModel
+
+    cm = CollisionModel(scene, **kw)
+    return CollisionModel(scene, acm=frozenset(cm.acm) | frozenset(tuple(p) for p in cm.self_pairs), **kw)
+
+
+def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.float64], *, max_candidates: int = 40) -> PickPlan:
+    """The geometric plan (paths, no timing) of the pick; see the module docstring."""
+    from kejia_arm.planning.grasps import grasp_candidates
+    from kejia_arm.planning.scene import invert
+    from kejia_arm.system.dh import nominal
+
+    params = nominal()
+    obj = scene.object(name)
+    X_BW = invert(np.asarray(scene.X_WB))
+    cands, counts = grasp_candidates(scene, name, q_ref=q_start)
+    if not cands:
+        return PickPlan(False, f"no grasp of {name} has an in-limit IK solution ({counts})", name)
+    cm = _collision_model(scene)
+    reasons: dict[str, int] = {}
+
+    def reject(why: str) -> None:
+        reasons[why] = reasons.get(why, 0) + 1
+
+    up = scenario.task.lift_height
+    for k, c in enumerate(cands[:max_candidates]):
+        X_TO = np.asarray(c.X_TO)
+        X_WT_g = np.asarray(c.X_WT)
+        X_WT_pre = np.asarray(c.X_WT_pre)
+        X_WT_place = np.asarray(obj.X_WO_place) @ invert(X_TO)
+        X_WT_place[2, 3] += PLACE_CLEARANCE
+        back = np.eye(4)
+        back[2, 3] = -float(np.linalg.norm(X_WT_g[:3, 3] - X_WT_pre[:3, 3]))
+        X_WT_ret = X_WT_place @ back
+        X_WT_ret[2, 3] += RETREAT_UP
+        cm.detach()
+        cm.allow_touch(None)
+        cm.set_finger_position(c.finger_open)
+        if cm.in_collision(c.q_pre):
+            reject("pre-grasp in collision")
+            continue
+        approach = _straight(params, X_BW, X_WT_pre, X_WT_g, c.q_pre)
+        if approach is None:
+            reject("approach line has no continuous IK")
+            continue
+        cm.allow_touch(name)
+        if not _path_free(cm, approach):
+            reject("approach line in collision")
+            continue
+        lift_path = _raised_line(params, X_BW, X_WT_g, up, approach[-1], start_fixed=True)
+        if lift_path is None:
+            reject("lift line has no continuous IK")
+            continue
+        cm.allow_touch(None)
+        cm.set_finger_position(c.finger_closed)
+        cm.attach(name, X_TO)
+        q_lift_end = lift_path[-1]
+        if cm.in_collision(q_lift_end):
+            reject("lifted pose in collision")
+            continue
+        down = _raised_line(params, X_BW, X_WT_place, up, q_lift_end, start_fixed=False)
+        if down is None:
+            reject("no continuous IK for the set-down line from above the target")
+            continue
+        q_above = down[0]
+        if not _path_free(cm, down[:-1]):
+            reject("set-down line in collision")
+            continue
+        transport, src_transport = _transit(cm, q_lift_end, q_above, scenario)
+        if transport is None:
+            reject(f"transport: {src_transport}")
+            continue
+        cm.detach(np.asarray(obj.X_WO_place))
+        cm.set_finger_position(c.finger_open)
+        cm.allow_touch(name)
+        retreat = _straight(params, X_BW, X_WT_place, X_WT_ret, down[-1])
+        if retreat is None or not _path_free(cm, retreat):
+            reject("retreat line blocked or without continuous IK")
+            continue
+        cm.allow_touch(None)
+        cm.detach()
+        cm.set_finger_position(c.finger_open)
+        cm_start = _collision_model(scene, finger_position=c.finger_open)
+        via_pre = _raised_configs(params, X_BW, X_WT_pre, c.q_pre)
+        to_pre, src_pre = _transit(cm_start, q_start, c.q_pre, scenario, _split(q_start, c.q_pre) + via_pre)
+        if to_pre is None:
+            reject(f"start -> pre-grasp: {src_pre}")
+            continue
+        cm_end = _collision_model(scene.with_object_pose(name, np.asarray(obj.X_WO_place)), finger_position=c.finger_open)
+        via_ret = _raised_configs(params, X_BW, X_WT_ret, retreat[-1])
+        home, src_home = _transit(cm_end, retreat[-1], q_start, scenario, _split(retreat[-1], q_start) + via_ret)
+        m = float(obj.mass)
+        segs = [
+            Segment("to_pregrasp", to_pre, src_pre, 0.0, "open"),
+            Segment("approach", approach, "straight line (IK)", 0.0),
+            Segment("lift", lift_path, "straight line (IK)", m, "close"),
+            Segment("transport", transport, src_transport, m),
+            Segment("set_down", down, "straight line (IK)", m),
+            Segment("retreat", retreat, "straight line (IK)", 0.0, "open"),
+        ]
+        if home is not None:  # the return to the start is not part of the success criterion
+            segs.append(Segment("return", home, src_home, 0.0))
+        notes = "" if home is not None else f"; no return to the start ({src_home})"
+        return PickPlan(True, f"grasp candidate {k + 1} of {len(cands)} ({c.kind}, tilt {math.degrees(c.tilt):.0f} deg){notes}",
+                        name, c, segs, k + 1, c.finger_open)
+    return PickPlan(False, f"none of {min(len(cands), max_candidates)} grasp candidates gave a plan: "
+                    + "; ".join(f"{n} x {w}" for w, n in sorted(reasons.items(), key=lambda x: -x[1])), name,
+                    candidates_tried=min(len(cands), max_candidates))
+
+
+def time_segments(plan: PickPlan, scenario: Scenario) -> tuple[bool, str]:
+    """Time every segment with ``time_path``; returns (ok, message of the first failure)."""
+    from kejia_arm.planning.timing import TrajectoryLimits, time_path
+
+    t = scenario.task
+    lim = TrajectoryLimits.default().scaled(velocity=t.velocity_scale, acceleration=t.acceleration_scale,
+                                            jerk=t.acceleration_scale)
+    for s in plan.segments:
+        res = time_path(s.path, t.timing, lim, payload_kg=s.payload_kg)
+        s.timing_message = res.message
+        if not res.ok:
+            return False, f"segment {s.name}: {res.status.value}: {res.message}"
+        s.trajectory = res.trajectory
+    return True, ""
+
+
+# ------------------------------------------------------------------ execution
+def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str], None] | None = None) -> PickResult:
+    """Plan, time and simulate one pick of ``scenario``; see the module docstring."""
+    from pydrake.systems.analysis import Simulator
+
+    from kejia_arm.control import ports
+    from kejia_arm.control.controllers import make_controlled_arm
+    from kejia_arm.control.station import station_plant
+    from kejia_arm.system.dh import HOME_Q
+    from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS
+
+    say = progress or (lambda _m: None)
+    times: dict[str, float] = {}
+    wall0 = time.perf_counter()
+    t0 = time.perf_counter()
+    scene, name = pick_scene(scenario)
+    obj = scene.object(name)
+    q_start = np.asarray(scene.q_start if scene.q_start is not None else HOME_Q, dtype=float)
+    say(f"planning the pick of {name} at {np.round(obj.X_WO[:3, 3], 3).tolist()}")
+    plan = plan_pick(scenario, scene, name, q_start)
+    times["planning"] = time.perf_counter() - t0
+    base = dict(object_name=name, p_WO_start=obj.X_WO[:3, 3].tolist(), p_WO_target=obj.X_WO_place[:3, 3].tolist(),
+                seed=scenario.seed)
+    if not plan.ok:
+        return PickResult(PickStatus.NO_GRASP, plan.message, time_per_subsystem=times,
+                          wall_time=time.perf_counter() - wall0, **base)
+    say(f"plan: {plan.message}; timing {len(plan.segments)} segments ({scenario.task.timing})")
+    t0 = time.perf_counter()
+    ok, msg = time_segments(plan, scenario)
+    times["timing"] = time.perf_counter() - t0
+    if not ok:
+        return PickResult(PickStatus.TIMING_FAILED, msg, time_per_subsystem=times,
+                          wall_time=time.perf_counter() - wall0, **base)
+
+    t0 = time.perf_counter()
+    arm = make_controlled_arm(scenario, meshcat, q0=q_start, scene=scene)
+    d = arm.diagram
+    sim = Simulator(d)
+    ctx = sim.get_mutable_context()
+    plant = station_plant(arm.station)
+    pc = plant.GetMyMutableContextFromRoot(ctx)
+    inst = plant.GetModelInstanceByName("kejia_arm")
+    for j, v in zip(ARM_JOINTS, q_start):
+        plant.GetJointByName(j, inst).set_angle(pc, float(v))
+    for j in FINGER_JOINTS:
+        plant.GetJointByName(j, inst).set_translation(pc, float(plan.finger_open))
+    body = plant.GetBodyByName(name)
+    g = scenario.gripper
+    grip_cmd = d.GetInputPort(ports.GRIPPER_POSITION_COMMANDED)
+    grip_cmd.FixValue(ctx, [plan.finger_open])
+    d.GetInputPort(ports.GRIPPER_FORCE_LIMIT).FixValue(ctx, [g.force_limit])
+    arm.hold(ctx, q_start)
+    # the gripper controller's reference starts where the fingers are
+    gc = arm.station.GetSubsystemByName("gripper_controller")
+    gc.GetMyMutableContextFromRoot(ctx).get_mutable_discrete_state_vector().SetAtIndex(0, plan.finger_open)
+    if meshcat is not None:
+        meshcat.StartRecording(set_visualizations_while_recording=False)
+    sim.Initialize()
+    times["build"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    z0 = float(plant.EvalBodyPoseInWorld(pc, body).translation()[2])
+    true_q: list[NDArray[np.float64]] = []
+    true_t: list[float] = []
+    arm_q_idx = [plant.GetJointByName(j, inst).position_start() for j in ARM_JOINTS]
+
+    def advance(t_end: float) -> None:
+        step = 0.01
+        while ctx.get_time() < t_end - 1e-9:
+            sim.AdvanceTo(min(t_end, ctx.get_time() + step))
+            true_t.append(ctx.get_time())
+            true_q.append(plant.GetPositions(pc)[arm_q_idx])
+
+    lift_z: list[float] = []
+    seg_info = []
+    settle = scenario.task.settle_time
+    for s in plan.segments:
+        if s.gripper_before == "close":
+            say("closing the gripper")
+            grip_cmd.FixValue(ctx, [g.closed_width])
+            advance(ctx.get_time() + scenario.task.grasp_time)
+        elif s.gripper_before == "open":
+            grip_cmd.FixValue(ctx, [plan.finger_open])
+            advance(ctx.get_time() + scenario.task.grasp_time * 0.5)
+        pp = s.trajectory.to_piecewise_polynomial()
+        t_start = ctx.get_time()
+        t_end = arm.play(ctx, pp, t_start - pp.start_time())
+        say(f"{s.name}: {s.trajectory.duration:.2f} s ({s.source})")
+        advance(t_end + settle)
+        if s.name == "lift":
+            lift_z.append(float(plant.EvalBodyPoseInWorld(pc, body).translation()[2]))
+            grip_force = float(d.GetOutputPort(ports.GRIPPER_FORCE_MEASURED).Eval(ctx)[0])
+            grip_open = float(d.GetOutputPort(ports.GRIPPER_POSITION_MEASURED).Eval(ctx)[0])
+        if s.name == "transport":
+            lift_z.append(float(plant.EvalBodyPoseInWorld(pc, body).translation()[2]))
+        seg_info.append({"name": s.name, "duration": s.trajectory.duration, "source": s.source,
+                         "waypoints": int(s.path.shape[0]), "timing": s.timing_message})
+    times["simulation"] = time.perf_counter() - t0
+    if meshcat is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+
+    p_final = plant.EvalBodyPoseInWorld(pc, body).translation()
+    lifted = min(lift_z) - z0 if lift_z else math.nan
+    err = float(np.linalg.norm(p_final - obj.X_WO_place[:3, 3]))
+    # tracking: desired vs measured (what the controller saw) and vs the true joint angles
+    des_log = arm.loggers["desired"].FindLog(ctx)
+    q_log = arm.loggers["measured_q"].FindLog(ctx)
+    tau_log = arm.loggers["torque"].FindLog(ctx)
+    t_log = des_log.sample_times()
+    q_des = des_log.data()[:6]
+    e = q_des - q_log.data()
+    tq = np.array(true_t)
+    q_true = np.array(true_q).T
+    q_des_at_true = np.array([np.interp(tq, t_log, q_des[i]) for i in range(6)])
+    e_true = q_des_at_true - q_true
+    tau = tau_log.data()
+    effort = np.array([plant.GetJointActuatorByName(f"{j}_actuator", inst).effort_limit() for j in ARM_JOINTS])
+    if not lifted >= LIFT_SUCCESS:
+        status, msg = PickStatus.NOT_LIFTED, f"the object rose {lifted * 100:.1f} cm during the lift (needs {LIFT_SUCCESS * 100:.0f} cm)"
+    elif not err <= PLACE_TOLERANCE:
+        status, msg = PickStatus.PLACE_MISSED, f"the object ended {err * 1000:.1f} mm from its target (tolerance {PLACE_TOLERANCE * 1000:.0f} mm)"
+    else:
+        status, msg = PickStatus.SUCCESS, f"lifted {lifted * 100:.1f} cm, placed {err * 1000:.2f} mm from the target"
+    c = plan.candidate
+    return PickResult(
+        status, msg, p_WO_final=p_final.tolist(), lift_height=lifted, place_error=err,
+        grip_force=grip_force, grip_opening=grip_open,
+        tracking_rms=np.sqrt(np.mean(e**2, axis=1)).tolist(), tracking_max=np.abs(e).max(axis=1).tolist(),
+        true_tracking_max=np.abs(e_true).max(axis=1).tolist(),
+        peak_torque=np.abs(tau).max(axis=1).tolist(), torque_limit=effort.tolist(),
+        sim_time=ctx.get_time(), wall_time=time.perf_counter() - wall0, time_per_subsystem=times,
+        segments=seg_info,
+        grasp={"kind": c.kind, "tilt_deg": math.degrees(c.tilt), "cost": c.cost, "candidates_tried": plan.candidates_tried,
+               "q_grasp": np.asarray(c.q_grasp).tolist()},
+        logs={"t": t_log, "q_desired": q_des, "q_measured": q_log.data(), "torque": tau, "t_true": tq, "q_true": q_true},
+        **base,
+    )
