@@ -75,9 +75,9 @@ def so3_exp(r: ArrayLike) -> NDArray[np.float64]:
 def so3_log(R: ArrayLike) -> NDArray[np.float64]:
     """Rotation vector (rad) of a rotation matrix, robust near 0 and pi."""
     R = np.asarray(R, dtype=float)
-    c = max(-1.0, min(1.0, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))
-    th = math.acos(c)
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
     w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    th = math.atan2(0.5 * float(np.linalg.norm(w)), c)  # precise near 0, unlike acos
     if th < 1e-6:
         return 0.5 * w
     if math.pi - th < 1e-4:
@@ -140,9 +140,7 @@ class CartesianPath:
         R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
         out = np.empty(len(s))
         for i in range(len(s)):
-            Rr = self.pose(s[i])[:3, :3]
-            c = 0.5 * (np.trace(Rr.T @ R[i]) - 1.0)
-            out[i] = math.acos(max(-1.0, min(1.0, c)))
+            out[i] = float(np.linalg.norm(so3_log(self.pose(s[i])[:3, :3].T @ R[i])))
         return out
 
     def describe(self) -> dict[str, Any]:
