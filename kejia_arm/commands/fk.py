@@ -14,7 +14,8 @@ from kejia_arm.system.dh import MODELS, fk, model_by_name
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("q", nargs="*", help="six joint angles (rad, or deg with --deg)")
-    p.add_argument("--model", default="nominal", choices=sorted(MODELS), help="D-H parameter set (default nominal)")
+    p.add_argument("--model", default="nominal", metavar="|".join(sorted(MODELS)) + "|FILE",
+                   help="D-H parameter set: a built-in name or a parameter file (.json/.yaml); default nominal")
     p.add_argument("--deg", action="store_true", help="joint angles in degrees")
     p.add_argument("--batch", metavar="FILE", help="JSON array of configurations; answers with a JSON array")
 

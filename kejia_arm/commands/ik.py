@@ -16,7 +16,8 @@ from kejia_arm.system.inverse_kinematics import ik, ik_batch
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--X_BT", dest="X_BT", metavar="JSON", help="tool pose in the base frame: 4x4 nested JSON rows or 16 numbers")
     p.add_argument("--near", nargs="+", metavar="Q", help="reference configuration; solutions nearest to it first")
-    p.add_argument("--model", default="nominal", choices=sorted(MODELS))
+    p.add_argument("--model", default="nominal", metavar="|".join(sorted(MODELS)) + "|FILE",
+                   help="D-H parameter set: a built-in name or a parameter file (.json/.yaml); default nominal")
     p.add_argument("--deg", action="store_true", help="--near and printed solutions in degrees")
     p.add_argument("--no-limits", action="store_true", help="ignore the joint limits (all branches)")
     p.add_argument("--batch", metavar="FILE", help="JSON array of 4x4 poses; answers with a JSON array")
