@@ -74,3 +74,21 @@ def test_compensation_bad_input():
         comp.compensate(comp.as_built_4_4_1(), np.eye(4), nominal_params=dh.seed_literal())
     with pytest.raises(InputError):
         comp.newton_ik(dh.nominal(), np.eye(4)[None].repeat(3, 0), np.zeros((2, 6)))
+
+
+def test_agrees_with_the_independent_numeric_ik(rng):
+    # system/numeric_ik.py (another solver: LM seeded by its own nominal approximant) finds the
+    # same compensated command for targets whose command stays within the joint ranges
+    from kejia_arm.system.numeric_ik import ik_numeric_batch
+
+    ab = comp.as_built_4_4_1()
+    q, X = comp.workspace_targets(dh.nominal(), sized(400, 100), rng)
+    r = comp.compensate(ab, X, q)
+    sel = np.flatnonzero(r.converged & r.in_limits_after & (np.abs(q[:, 2] + np.pi / 2) > np.radians(2)))
+    br = ik_numeric_batch(ab, X[sel], r.q_nominal[sel])
+    assert (br.count[:] > 0).all()
+    for k, i in enumerate(sel):
+        sols = br.solutions[k, : br.count[k]]
+        d = np.abs(sols - r.q_compensated[i])
+        d = np.minimum(d, 2 * np.pi - d).max(axis=1)
+        assert d.min() < 1e-8
