@@ -1,0 +1,118 @@
+"""``kejia-arm pick``: run the simulated pick task (the project's main job)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from kejia_arm.cli import CommandOutput
+from kejia_arm.cli_util import figure, fmt_vec, save_figure
+from kejia_arm.errors import InputError
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", metavar="FILE", help="scenario YAML (default urdf/scenario_default.yaml)")
+    p.add_argument("--seed", type=int, help="random placement of the object, drawn with this seed (overrides the scenario)")
+    p.add_argument("--timing", choices=("434", "toppra", "ruckig"), help="time parameterization (overrides the scenario)")
+    p.add_argument("--meshcat", action="store_true", help="draw the run in Meshcat (prints its URL)")
+    p.add_argument("--record", metavar="FILE.html", help="write the Meshcat recording as a standalone HTML file")
+    p.add_argument("--plot-dir", "--plot", dest="plot_dir", metavar="DIR", help="write tracking and torque plots (PNG) into DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _load(args: argparse.Namespace):
+    from kejia_arm.control.scenario import default_scenario, load_scenario
+
+    sc = load_scenario(args.scenario) if args.scenario else default_scenario()
+    if args.seed is not None:
+        if args.seed < 0:
+            raise InputError(f"--seed must be >= 0, got {args.seed}")
+        sc.seed = args.seed
+        sc.task.placement.randomize = True
+    if args.timing:
+        sc.task.timing = args.timing
+    return sc
+
+
+def plots(result, plot_dir: str) -> list[str]:
+    """Tracking error and torque plots of a pick; returns the files written."""
+    logs = result.logs
+    if not logs:
+        return []
+    t = logs["t"]
+    fig, ax = figure(2, 1, figsize=(9, 6), sharex=True)
+    err = (logs["q_desired"] - logs["q_measured"]) * 1e3
+    for i in range(6):
+        ax[0].plot(t, err[i], label=f"joint {i + 1}")
+    ax[0].set_ylabel("desired - measured (mrad)")
+    ax[0].legend(ncol=6, fontsize=7)
+    ax[0].set_title(f"pick: {result.status.value} - {result.message}", fontsize=9)
+    for i in range(6):
+        ax[1].plot(t, logs["q_desired"][i], lw=0.8)
+    ax[1].set_ylabel("desired q (rad)")
+    ax[1].set_xlabel("time (s)")
+    files = [save_figure(fig, Path(plot_dir) / "pick_tracking.png")]
+    fig, ax = figure(1, 1, figsize=(9, 4))
+    for i in range(6):
+        line, = ax.plot(t, logs["torque"][i], label=f"joint {i + 1}")
+        ax.axhline(result.torque_limit[i], color=line.get_color(), ls=":", lw=0.7)
+        ax.axhline(-result.torque_limit[i], color=line.get_color(), ls=":", lw=0.7)
+    ax.set_ylabel("applied torque (N m); dotted: limits")
+    ax.set_xlabel("time (s)")
+    ax.legend(ncol=6, fontsize=7)
+    files.append(save_figure(fig, Path(plot_dir) / "pick_torques.png"))
+    return files
+
+
+def text_report(r) -> str:
+    lines = [
+        f"pick {r.object_name}: {'SUCCESS' if r.success else 'FAILED (' + r.status.value + ')'} - {r.message}",
+        f"  object start {fmt_vec(r.p_WO_start, prec=3)} m, target {fmt_vec(r.p_WO_target, prec=3)} m"
+        + (f", final {fmt_vec(r.p_WO_final, prec=4)} m" if r.p_WO_final else ""),
+    ]
+    if r.grasp:
+        lines.append(f"  grasp: {r.grasp['kind']}, tilt {r.grasp['tilt_deg']:.0f} deg (candidate {r.grasp['candidates_tried']});"
+                     f" grip force {r.grip_force:.1f} N per finger, opening {r.grip_opening * 1000:.1f} mm")
+    for s in r.segments:
+        lines.append(f"  {s['name']:<12} {s['duration']:6.2f} s  {s['source']}")
+    if r.tracking_max:
+        lines.append("  tracking error (desired - measured), mrad:")
+        lines.append("    RMS " + " ".join(f"{1e3 * v:7.3f}" for v in r.tracking_rms))
+        lines.append("    max " + " ".join(f"{1e3 * v:7.3f}" for v in r.tracking_max))
+        lines.append("  peak torque / limit (N m): " + "  ".join(f"{a:.2f}/{b:.0f}" for a, b in zip(r.peak_torque, r.torque_limit)))
+    tp = r.time_per_subsystem
+    lines.append(f"  simulated {r.sim_time:.2f} s in {r.wall_time:.2f} s wall"
+                 + (f" (real-time factor {r.sim_time / r.wall_time:.2f})" if r.wall_time > 0 and r.sim_time > 0 else "")
+                 + "; " + ", ".join(f"{k} {v:.2f} s" for k, v in tp.items()))
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> CommandOutput:
+    from kejia_arm.control.pick_task import run_pick
+
+    sc = _load(args)
+    if args.record and not args.record.lower().endswith((".html", ".htm")):
+        raise InputError(f"--record: expected a .html file name, got {args.record!r}")
+    meshcat = None
+    files: list[str] = []
+    if args.meshcat or args.record:
+        from kejia_arm.control.recording import start_meshcat
+
+        meshcat = start_meshcat()
+        if not args.quiet:
+            print(f"pick: Meshcat at {meshcat.web_url()}", file=sys.stderr)
+    say = None if args.quiet else (lambda m: print(f"pick: {m}", file=sys.stderr, flush=True))
+    r = run_pick(sc, meshcat=meshcat, progress=say)
+    if args.record and meshcat is not None:
+        from kejia_arm.control.recording import save_recording
+
+        files.append(save_recording(meshcat, args.record))
+    if args.plot_dir:
+        files += plots(r, args.plot_dir)
+    data = r.as_dict()
+    data["scenario"] = sc.source
+    text = text_report(r)
+    return CommandOutput(data, text, ok=r.success, reason="" if r.success else f"pick failed: {r.status.value}: {r.message}", files=files)
