@@ -3,6 +3,7 @@
 Actions::
 
     kejia-arm errors budget                      per-joint error budget (eq. 4.1-4.4)
+    kejia-arm errors firstorder [--configs N]    error_1 (eq. 4.10) vs the exact product (4.9): log-log slope
     kejia-arm errors montecarlo [--configs N --samples K --point "x y z"] [--plot map.png]
     kejia-arm errors compensate [--targets N --d4 M --alpha5 RAD] [--plot FILE.png]
     kejia-arm errors calibrate  [--measurements FILE.csv | --simulate N] [--mode position|pose]
@@ -29,7 +30,7 @@ from kejia_arm.cli_util import Progress, figure, parse_vector, save_figure
 from kejia_arm.errors import InputError
 from kejia_arm.system.dh import fk, model_by_name
 
-ACTIONS = ("budget", "montecarlo", "compensate", "calibrate")
+ACTIONS = ("budget", "montecarlo", "compensate", "calibrate", "firstorder")
 #: Published robot calibrations (industrial arms, laser tracker): mean error before and after (m).
 PUBLISHED_BEFORE = (3e-3, 4e-3)
 PUBLISHED_AFTER = (0.3e-3, 0.4e-3)
@@ -66,8 +67,50 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> CommandOutput:
-    return {"budget": _budget, "montecarlo": _montecarlo, "compensate": _compensate, "calibrate": _calibrate}[
-        args.action](args)
+    return {"budget": _budget, "montecarlo": _montecarlo, "compensate": _compensate, "calibrate": _calibrate,
+            "firstorder": _firstorder}[args.action](args)
+
+
+# ---------------------------------------------------------------------- first order vs exact
+def _firstorder(args: argparse.Namespace) -> CommandOutput:
+    from kejia_arm.system import kinematic_error_model as kem
+    from kejia_arm.system.error_montecarlo import sample_workspace
+
+    if args.configs < 1:
+        raise InputError("--configs must be >= 1")
+    params = model_by_name(args.model)
+    rng = np.random.default_rng(args.seed)
+    q = sample_workspace(params, args.configs, rng)
+    u = rng.normal(size=kem.N_PARAMS)
+    u /= np.abs(u).max()  # largest single error = the scale
+    sw = kem.first_order_residual_sweep(params, q, u, np.logspace(-6, -1, 11))
+    x441 = kem.errors_vector(d4=1e-3, alpha5=0.07)
+    ex = kem.exact_tool_error(params, x441, q)[:, :3, 3]
+    e1 = kem.first_order_tool_error(params, x441, q)[:, :3, 3]
+    miss = float(np.linalg.norm(ex - e1, axis=1).max())
+    lines = [f"first-order tool error (error_1, eq. 4.10) vs the exact product (eq. 4.9), {args.configs} in-limit "
+             "configurations, random direction over all 42 parameter errors",
+             f"  {'scale (rad, m)':>15} {'max |error_1|':>15} {'max |exact - nominal - error_1|':>33}"]
+    for s_, l_, r_ in zip(sw.scales, sw.first_order, sw.residual):
+        lines.append(f"  {s_:>15.1e} {l_:>15.3e} {r_:>33.3e}")
+    lines.append(f"  fitted log-log slope: residual {sw.slope:.4f} (2 = quadratic), error_1 {sw.slope_first_order:.4f}")
+    lines.append(f"  §4.4.1 errors (Delta d4 = 1 mm, Delta alpha5 = 0.07 rad): max exact position error "
+                 f"{_um(float(np.linalg.norm(ex, axis=1).max()))}, first order misses up to {_um(miss)}")
+    files = []
+    if args.plot:
+        fig, ax = figure(1, 1, figsize=(6, 4.5))
+        ax.loglog(sw.scales, sw.first_order, "o-", label="max |error_1| (slope %.2f)" % sw.slope_first_order)
+        ax.loglog(sw.scales, sw.residual, "s-", label="max residual (slope %.2f)" % sw.slope)
+        ax.set_xlabel("error size (rad, m)")
+        ax.set_ylabel("4x4 matrix entry")
+        ax.legend()
+        ax.set_title("first order vs exact product")
+        files.append(save_figure(fig, args.plot))
+    data = {"scales": sw.scales, "first_order_max": sw.first_order, "residual_max": sw.residual, "slope": sw.slope,
+            "slope_first_order": sw.slope_first_order, "seed_4_4_1_first_order_miss_m": miss}
+    ok = 1.9 < sw.slope < 2.1
+    return CommandOutput(data, "\n".join(lines), ok=ok, reason="" if ok else f"slope {sw.slope:.3f} is not ~2",
+                         files=files)
 
 
 def _um(x: float) -> str:

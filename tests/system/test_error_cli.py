@@ -63,3 +63,9 @@ def test_calibrate_bad_files(capsys, tmp_path):
     assert rc == 1 and "need at least" in capsys.readouterr().err
     rc = main(["errors", "calibrate", "--simulate", "30", "--out", str(tmp_path / "x.txt")])
     assert rc == 1 and ".json" in capsys.readouterr().err
+
+
+def test_firstorder(capsys, tmp_path):
+    rc, d = _json(capsys, ["errors", "firstorder", "--configs", "200", "--plot", str(tmp_path / "f.png")])
+    assert rc == 0 and 1.9 < d["slope"] < 2.1 and (tmp_path / "f.png").exists()
+    assert 1e-5 < d["seed_4_4_1_first_order_miss_m"] < 1e-3
