@@ -238,3 +238,31 @@ def test_bad_input_raises() -> None:
         follow_path_qp(params, [0.0] * 6, path, make_timing(0.05, 0.1, 0.5))  # out of limits
     with pytest.raises(InputError):
         cartesian_move(params, Q_REGULAR, path, method="magic")
+
+
+def test_move_into_the_table_stops_at_the_clearance() -> None:
+    """table_pick scene: a 10 cm move straight down from above the table. The closed-form
+    conversion with the FCL check says where the clearance is lost; the QP with linearized
+    collision rows stops there, on the line, with the true (FCL) distance at the clearance."""
+    from kejia_arm.planning.cartesian_path import CollisionRows
+    from kejia_arm.planning.collision import CollisionModel
+    from kejia_arm.planning.scene import load_scene
+
+    params = nominal()
+    model = CollisionModel(load_scene("table_pick"), params)
+    q0 = np.radians([58.76, 11.57, -146.43, 99.48, 116.52, -13.4])
+    assert model.min_distance(q0) > 0.025
+    path = LinePath(fk(params, q0), [0.0, 0.0, -0.10])
+    timing = make_timing(path.length, 0.1, 0.5)
+    rows = CollisionRows(params, model, clearance=0.01)
+    free = path_to_joint_space(params, q0, path, timing)
+    assert free.ok  # kinematically fine: only the table is in the way
+    ref = path_to_joint_space(params, q0, path, timing, collision=rows)
+    assert ref.status is PathStatus.COLLISION and "table_top" in ref.reason
+    res = follow_path_qp(params, q0, path, timing, collision=rows)
+    assert res.status is PathStatus.COLLISION and "table_top" in res.reason
+    assert res.stop_s < path.length and abs(res.stop_s - ref.stop_s) < 3e-3
+    assert res.max_deviation < 1e-4
+    d_true = [model.min_distance(q) for q in res.q[::25]] + [model.min_distance(res.q[-1])]
+    assert min(d_true) > 0.01 - 2e-4  # clearance kept (FCL, not the linearization), within 0.2 mm
+    assert model.min_distance(res.q[-1]) < 0.0105  # and it got there: stopped at the clearance
