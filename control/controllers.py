@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from kejia_arm.control import ports
 from kejia_arm.control.scenario import ControllerSettings, Scenario
 from kejia_arm.errors import InputError, ModelError, ScenarioError
-from kejia_arm.system.drake_model import FINGER_JOINTS, add_arm
+from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
 
 
 def gains(c: ControllerSettings) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -68,8 +68,8 @@ def make_control_plant(scenario: Scenario, finger_opening: float | None = None) 
         X_PC = X_PF.multiply(RigidTransform(axis * w)).multiply(X_CM.inverse())
         plant.WeldFrames(parent.body_frame(), child.body_frame(), X_PC)
     if not scenario.controller.reflected_inertia:
-        for i in plant.GetJointActuatorIndices(instance):
-            plant.get_mutable_joint_actuator(i).set_default_rotor_inertia(0.0)
+        for name in ARM_JOINTS:
+            plant.get_mutable_joint_actuator(plant.GetJointActuatorByName(f"{name}_actuator", instance).index()).set_default_rotor_inertia(0.0)
     try:
         plant.Finalize()
     except RuntimeError as e:

@@ -1,0 +1,73 @@
+"""The simulated pick task: a real simulation with contact (discrete plant, point contact with
+friction), the object lifted by the fingers' friction and put down at its target."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kejia_arm.control.pick_task import LIFT_SUCCESS, PLACE_TOLERANCE, PickStatus, run_pick
+from kejia_arm.control.scenario import default_scenario, load_scenario
+from tests.conftest import sized
+
+#: stated tracking tolerance with the chapter-4 joint errors injected (true joint angle
+#: against the desired one, any joint, any time of the pick), rad
+TRACKING_TOL_WITH_ERRORS = 3e-3
+#: the same without injected errors, rad
+TRACKING_TOL = 3e-3
+
+
+@pytest.fixture(scope="module")
+def default_pick():
+    return run_pick(default_scenario())
+
+
+def test_default_pick_succeeds(default_pick) -> None:
+    r = default_pick
+    assert r.status == PickStatus.SUCCESS, r.message
+    assert r.lift_height >= LIFT_SUCCESS
+    assert r.place_error <= PLACE_TOLERANCE
+    # the object was carried by contact: the fingers squeeze it with the force limit, and
+    # stand apart by about the box's width (40 mm) plus the pads' protrusion
+    assert r.grip_force == pytest.approx(default_scenario().gripper.force_limit, rel=0.05)
+    assert 0.018 < r.grip_opening < 0.023
+    # it moved from where it stood to the target (not a replay that leaves it in place)
+    assert np.linalg.norm(np.subtract(r.p_WO_final, r.p_WO_start)) > 0.1
+    assert max(r.tracking_max) < TRACKING_TOL and max(r.true_tracking_max) < TRACKING_TOL
+    assert all(p <= lim + 1e-9 for p, lim in zip(r.peak_torque, r.torque_limit))
+    assert r.sim_time > 3.0 and set(r.time_per_subsystem) >= {"planning", "timing", "simulation"}
+
+
+def test_pick_with_joint_errors_tracks_within_tolerance() -> None:
+    """Encoder quantization (urdf/drives.yaml counts) and 1 arcmin backlash per joint."""
+    b = 2.9e-4
+    sc = load_scenario(text=f"joint_errors: {{enabled: true, encoder_quantization: true, backlash: [{b}, {b}, {b}, {b}, {b}, {b}]}}")
+    r = run_pick(sc)
+    assert r.status == PickStatus.SUCCESS, r.message
+    assert max(r.true_tracking_max) < TRACKING_TOL_WITH_ERRORS, r.true_tracking_max
+
+
+def test_random_placements(capsys) -> None:
+    """Seeded random placements of the box in the scene's placement region.
+
+    Every placement for which the planner produced a plan must succeed in the simulation
+    (the controller's and the gripper's job); the planning failures are reported with their
+    reasons. The end-to-end rate is printed (``kejia-arm bench pick --n 50`` runs 50).
+    """
+    n = sized(50, 5)
+    results = []
+    for seed in range(1, n + 1):
+        sc = default_scenario()
+        sc.seed = seed
+        sc.task.placement.randomize = True
+        results.append(run_pick(sc))
+    planned = [r for r in results if r.status not in (PickStatus.NO_GRASP, PickStatus.TIMING_FAILED)]
+    ok = [r for r in results if r.success]
+    with capsys.disabled():
+        print(f"\nrandom placements: {len(ok)}/{n} succeeded end to end, {len(planned)} planned")
+        for r in results:
+            if not r.success:
+                print(f"  seed {r.seed}: {r.status.value}: {r.message}")
+    assert all(r.success for r in planned), [(r.seed, r.message) for r in planned if not r.success]
+    for r in results:
+        assert r.message  # every failure says why

@@ -1,0 +1,58 @@
+"""The typed scenario: defaults load, bad fields fail at load with the field named."""
+
+from __future__ import annotations
+
+import pytest
+
+from kejia_arm.control.scenario import DEFAULT_SCENARIO_FILE, Scenario, default_scenario, load_scenario
+from kejia_arm.errors import ScenarioError
+
+
+def test_default_scenario_loads_with_drake_typed_loader() -> None:
+    sc = default_scenario()
+    assert isinstance(sc, Scenario)
+    assert sc.driver == "simulated"
+    assert sc.source == str(DEFAULT_SCENARIO_FILE)
+    assert sc.controller.control_period > 0 and sc.plant.time_step > 0
+
+
+def test_values_are_read_from_yaml() -> None:
+    sc = load_scenario(text="controller: {bandwidth_hz: 5.5}\nseed: 7\ncan: {channel: can0, cycle_hz: 200}")
+    assert sc.controller.bandwidth_hz == 5.5 and sc.seed == 7
+    assert sc.can.channel == "can0" and sc.can.cycle_hz == 200.0
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("controller: {bandwidth: 3}", "controller.bandwidth"),
+        ("controller: {bandwidth_hz: fast}", "controller.bandwidth_hz"),
+        ("drivr: simulated", "drivr"),
+        ("driver: ethercat", "driver"),
+        ("plant: {time_step: -0.001}", "plant.time_step"),
+        ("plant: {contact_model: magic}", "plant.contact_model"),
+        ("joint_errors: {backlash: [0.001, 0.001]}", "joint_errors.backlash"),
+        ("can: {node_ids: [1, 2, 3, 4, 5, six]}", "can.node_ids[5]"),
+        ("task: {timing: linear}", "task.timing"),
+        ("task: {lift_height: 0.01}", "task.lift_height"),
+        ("task: {placement: {randomize: maybe}}", "task.placement.randomize"),
+        ("gripper: 3", "gripper"),
+        ("arm_model: no_such.urdf", "arm_model"),
+    ],
+)
+def test_bad_field_fails_at_load_naming_it(text: str, field: str) -> None:
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(text=text)
+    assert f"'{field}'" in str(e.value)
+
+
+def test_bad_file_names_the_file(tmp_path) -> None:
+    p = tmp_path / "bad.yaml"
+    p.write_text("controller:\n  damping_ratio: -1\n")
+    with pytest.raises(ScenarioError, match=r"bad\.yaml: field 'controller.damping_ratio'"):
+        load_scenario(p)
+    with pytest.raises(ScenarioError, match="cannot read"):
+        load_scenario(tmp_path / "missing.yaml")
+    p.write_text("controller: [unclosed\n")
+    with pytest.raises(ScenarioError, match="not valid YAML"):
+        load_scenario(p)

@@ -1,0 +1,103 @@
+"""The station: the port contract, torque saturation, the gripper force limit, and the controller."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kejia_arm.control import ports
+from kejia_arm.control.controllers import gains, make_control_plant, make_controlled_arm
+from kejia_arm.control.scenario import default_scenario, load_scenario
+from kejia_arm.control.station import check_station_ports, make_station, station_plant
+from kejia_arm.errors import ScenarioError
+from kejia_arm.system.dh import HOME_Q
+
+
+def test_station_exports_exactly_the_contract_ports() -> None:
+    st = make_station(default_scenario())
+    check_station_ports(st)
+    assert st.num_input_ports() == len(ports.INPUTS) and st.num_output_ports() == len(ports.OUTPUTS)
+
+
+def test_torque_is_saturated_at_urdf_effort_limits() -> None:
+    st = make_station(default_scenario())
+    ctx = st.CreateDefaultContext()
+    cmd = np.array([100.0, -100.0, 5.0, 50.0, -50.0, 1.0])
+    st.GetInputPort(ports.ARM_TORQUE_COMMANDED).FixValue(ctx, cmd)
+    st.GetInputPort(ports.GRIPPER_POSITION_COMMANDED).FixValue(ctx, [0.02])
+    st.GetInputPort(ports.GRIPPER_FORCE_LIMIT).FixValue(ctx, [10.0])
+    tau = st.GetOutputPort(ports.ARM_TORQUE_MEASURED).Eval(ctx)
+    np.testing.assert_allclose(tau, [28.0, -28.0, 5.0, 11.0, -11.0, 1.0])
+
+
+def test_control_plant_has_reflected_inertia_and_welded_fingers() -> None:
+    sc = default_scenario()
+    p = make_control_plant(sc)
+    assert p.num_positions() == 6
+    c = p.CreateDefaultContext()
+    p.SetPositions(c, HOME_Q)
+    M = p.CalcMassMatrix(c)
+    sc.controller.reflected_inertia = False
+    p0 = make_control_plant(sc)
+    c0 = p0.CreateDefaultContext()
+    p0.SetPositions(c0, HOME_Q)
+    dM = np.diag(M - p0.CalcMassMatrix(c0))
+    # J_rotor N^2 from urdf/drives.yaml: 1e-5 * 100^2 = 0.1 (joints 1-3), 3e-6 * 100^2 = 0.03 (4-6)
+    np.testing.assert_allclose(dM, [0.1, 0.1, 0.1, 0.03, 0.03, 0.03], rtol=1e-9)
+
+
+def test_gain_rule_is_critically_damped() -> None:
+    sc = default_scenario()
+    kp, ki, kd = gains(sc.controller)
+    w = 2 * np.pi * sc.controller.bandwidth_hz
+    np.testing.assert_allclose(kp, w**2)
+    np.testing.assert_allclose(kd, 2 * w)  # zeta = 1
+    # characteristic polynomial s^2 + kd s + kp has a double real root at -w
+    roots = np.roots([1.0, kd[0], kp[0]])
+    np.testing.assert_allclose(roots.real, [-w, -w], rtol=1e-6)
+
+
+def test_inverse_dynamics_holds_the_arm_and_gripper_force_is_limited() -> None:
+    """Closed loop, real simulation: the arm holds HOME_Q under gravity; closing the empty
+    gripper drives the fingers to the centre and the reported force never exceeds the limit."""
+    from pydrake.systems.analysis import Simulator
+
+    sc = default_scenario()
+    arm = make_controlled_arm(sc)
+    d = arm.diagram
+    sim = Simulator(d)
+    ctx = sim.get_mutable_context()
+    plant = station_plant(arm.station)
+    pc = plant.GetMyMutableContextFromRoot(ctx)
+    inst = plant.GetModelInstanceByName("kejia_arm")
+    q = plant.GetPositions(pc, inst)
+    q[:6] = HOME_Q + 0.02  # start 20 mrad off: the controller must pull it in
+    q[6:] = 0.03
+    plant.SetPositions(pc, inst, q)
+    d.GetInputPort(ports.GRIPPER_POSITION_COMMANDED).FixValue(ctx, [0.0])
+    d.GetInputPort(ports.GRIPPER_FORCE_LIMIT).FixValue(ctx, [5.0])
+    arm.hold(ctx, HOME_Q)
+    sim.Initialize()
+    forces = []
+    for t in np.arange(0.05, 1.0001, 0.05):
+        sim.AdvanceTo(t)
+        forces.append(d.GetOutputPort(ports.GRIPPER_FORCE_MEASURED).Eval(ctx)[0])
+    q_meas = d.GetOutputPort(ports.ARM_POSITION_MEASURED).Eval(ctx)
+    np.testing.assert_allclose(q_meas, HOME_Q, atol=1e-4)  # 8 Hz critically damped: e(1 s) ~ 1e-20
+    assert max(abs(f) for f in forces) <= 5.0 + 1e-9
+    assert d.GetOutputPort(ports.GRIPPER_POSITION_MEASURED).Eval(ctx)[0] < 0.005
+    np.testing.assert_array_equal(d.GetOutputPort(ports.ARM_STATUS).Eval(ctx), [ports.STATE_OPERATING, 0])
+
+
+def test_can_driver_station_exports_the_same_ports() -> None:
+    """driver: can goes to kejia_arm.system.can_hardware_interface.make_can_station (built, not run)."""
+    sc = load_scenario(text="driver: can")
+    try:
+        import kejia_arm.system.can_hardware_interface  # noqa: F401
+    except ImportError:
+        with pytest.raises(ScenarioError, match="driver"):
+            make_station(sc)
+        return
+    st = make_station(sc)
+    check_station_ports(st)
+    assert station_plant(st) is None or st.GetSubsystemByName("plant") is not None
