@@ -20,7 +20,7 @@ event                             seen in cycle      reaction (quick stop = HOLD
 ================================  =================  ===========================================
 TPDO missing / late (one cycle)   n (its deadline)   hold: the last value is kept, counted
 TPDO missing ``max_missed`` times n                  quick stop, SafetyFault 0x8250
-  in a row for one drive
+  in a row for one drive          (while enabling, the enable timeout applies instead)
 TPDO of the wrong length          n                  quick stop, SafetyFault 0x8210
 heartbeat lost                    n = consumer time  quick stop, SafetyFault 0x8130
                                   (2.5 x 0x1017)
@@ -122,6 +122,7 @@ class LoopStats:
     starts: list[float] = field(default_factory=list)
     exchange: list[float] = field(default_factory=list)
     missed_deadlines: int = 0
+    overruns: int = 0
     missed_frames: int = 0
     late_frames: int = 0
 
@@ -136,7 +137,7 @@ class LoopStats:
             "cycles": int(s.size), "period_mean_ms": 1e3 * float(d.mean()), "jitter_mean_ms": 1e3 * float(jit.mean()),
             "jitter_p99_ms": 1e3 * float(np.percentile(jit, 99)), "jitter_max_ms": 1e3 * float(jit.max()),
             "exchange_mean_ms": 1e3 * float(ex.mean()), "exchange_p99_ms": 1e3 * float(np.percentile(ex, 99)),
-            "exchange_max_ms": 1e3 * float(ex.max()), "missed_deadlines": self.missed_deadlines,
+            "exchange_max_ms": 1e3 * float(ex.max()), "missed_deadlines": self.missed_deadlines, "overruns": self.overruns,
             "missed_frames": self.missed_frames, "late_frames": self.late_frames,
         }
 
@@ -150,7 +151,7 @@ class CanHardwareInterface(LeafSystem):
 
     def __init__(self, settings: Any, *, log_dir: str | Path = "out/can", limits: SupervisionLimits | None = None,
                  joint_limits: Any = None, velocity_limits: Any = None, effort: Any = None,
-                 gripper_stroke: float | None = None, gripper_force: float | None = None):
+                 gripper_stroke: float | None = None, gripper_force: float | None = None, realtime: bool = True):
         super().__init__()
         from kejia_arm.system.dh import seed_limits
         from kejia_arm.system.drive_parameters import load_drive_parameters
@@ -218,6 +219,8 @@ class CanHardwareInterface(LeafSystem):
         self._enable_since = 0
         self._event_file: Any = None
         self._closed = False
+        self._wall0: float | None = None
+        self.realtime = realtime
 
     # ------------------------------------------------------------------ logging
     def _event(self, cycle: int, kind: str, message: str, node: int | None = None, code: int | None = None,
@@ -352,7 +355,7 @@ class CanHardwareInterface(LeafSystem):
     def _update(self, context: Any, discrete_state: Any) -> EventStatus:
         x = discrete_state.get_mutable_vector(self._xi).get_mutable_value()
         x[:] = context.get_discrete_state(self._xi).value()
-        t_start = time.monotonic()
+        t_start = self._pace(context.get_time())
         self.stats.starts.append(t_start)
         cycle = int(x[X_CYCLE]) + 1
         x[X_CYCLE] = cycle
@@ -386,6 +389,28 @@ class CanHardwareInterface(LeafSystem):
         self._absorb(cycle, x, got)
         x[X_STATE] = _STATUS_OF_MODE[int(x[X_MODE])]
         return EventStatus.Succeeded()
+
+    def _pace(self, t: float) -> float:
+        """Wait (GIL released) until this cycle's wall-clock time; returns the cycle's start time.
+
+        The interface paces the loop itself rather than the Simulator's real-time rate: the
+        receive thread must run while the loop waits, and a C++ sleep inside ``AdvanceTo``
+        would hold the interpreter lock. A cycle that starts more than one period late is an
+        overrun (counted as a missed deadline).
+        """
+        now = time.monotonic()
+        if not self.realtime:
+            return now
+        if self._wall0 is None:
+            self._wall0 = now - t
+        target = self._wall0 + t
+        if target > now:
+            time.sleep(target - now)
+            now = time.monotonic()
+        elif now - target > self.period:
+            self.stats.overruns += 1
+            self.stats.missed_deadlines += 1
+        return now
 
     def _supervise_async(self, cycle: int, x: np.ndarray, now: float) -> None:
         with self._cv:
@@ -483,7 +508,7 @@ class CanHardwareInterface(LeafSystem):
                 if miss[j] == 1:
                     self._event(cycle, "missed", f"drive {n}: TPDO{1 if a is None else 2} missing at the deadline; "
                                 "last value held", n)
-                if miss[j] >= self.limits.max_missed and x[X_MODE] in (ENABLING, OPERATING):
+                if miss[j] >= self.limits.max_missed and x[X_MODE] == OPERATING:  # enabling: its timeout rules
                     self._raise_fault(cycle, SafetyFault(
                         f"drive {n}: no TPDO for {int(miss[j])} consecutive cycles "
                         f"({1e3 * miss[j] * self.period:.0f} ms); quick stop", node=n, code=CODE_PDO_TIMEOUT), HOLDING, x)

@@ -111,23 +111,25 @@ class FaultInjectingBus(can.BusABC):
         self._clock = clock  # callable -> drive time (s)
         loss = [f for f in self.faults if f.kind == "loss"]
         self._p = loss[0].value if loss else 0.0
+        self._loss_at = loss[0].at if loss else 0.0
         self._rng = random.Random(loss[0].seed if loss else 0)
         self._short_done: set[int] = set()
         self.dropped = 0
         self.delayed = 0
         self.truncated = 0
         self._timers: list[threading.Timer] = []
+        self.gone = False  # adapter_close without an slcan adapter: the drives fall silent
         self.channel_info = f"faults({getattr(inner, 'channel_info', '?')})"
         super().__init__(channel=getattr(inner, "channel", None))
 
     def _drop(self) -> bool:
-        if self._p > 0 and self._rng.random() < self._p:
+        if self._p > 0 and self._clock() >= self._loss_at and self._rng.random() < self._p:
             self.dropped += 1
             return True
         return False
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        if self._drop():
+        if self.gone or self._drop():
             return
         now = self._clock()
         cob = msg.arbitration_id
@@ -155,7 +157,7 @@ class FaultInjectingBus(can.BusABC):
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         msg = self.inner.recv(timeout)
-        if msg is not None and self._drop():
+        if msg is not None and (self.gone or self._drop()):
             return None, False
         return msg, False
 
@@ -177,14 +179,20 @@ class ArmSimulation:
         from kejia_arm.system.drive_parameters import load_drive_parameters
 
         builder = DiagramBuilder()
+        self.arm_only = not with_scene
         if with_scene:  # the simulated station's plant: arm, gripper, scene objects, contact (~0.5 ms a step)
             from kejia_arm.control.station import build_plant
 
             plant, _sg, instance, _info = build_plant(builder, scenario)
-        else:  # the arm and gripper alone, same URDF and time step (~30 us a step): free-space motions
+        else:  # the arm and gripper alone, same URDF and time step: free-space motions
             from pydrake.multibody.plant import MultibodyPlant
 
+            from pydrake.multibody.plant import DiscreteContactApproximation
+
             plant = builder.AddSystem(MultibodyPlant(time_step=scenario.plant.time_step))
+            plant.set_name("plant")
+            # no contact in this plant: TAMSI steps it ~4x faster than SAP (0.1 vs 0.4 ms a step here)
+            plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
             instance = add_arm(plant, scenario.arm_urdf())
             plant.Finalize()
         self.diagram = builder.Build()
@@ -239,6 +247,9 @@ class ArmSimulation:
         """Advance ``dt`` with the drives' torques held, the brakes re-evaluated every plant step."""
         cmd = np.concatenate([tau_arm, f_fingers])
         t_end = self.root.get_time() + dt
+        if self._locked.all() and self.arm_only:
+            # every brake engaged and nothing else in the plant: nothing can move; the plant is not stepped
+            return
         if not self._locked.any():  # all brakes released: one advance with the torques held
             self._u[self._u_index] = cmd
             self._port.FixValue(self.ctx, self._u)
@@ -283,6 +294,7 @@ class SimulatedDrive:
     applied: float = 0.0
     last_rpdo_seen: int = 0
     heartbeat_stopped: bool = False
+    layouts: dict[int, list[tuple[str, str, int]]] = field(default_factory=dict)
 
     def od(self, index: int, sub: int = 0) -> int:
         obj = self.node.object_dictionary[index]
@@ -299,6 +311,34 @@ class SimulatedDrive:
         self.max_permille = self.cfg.max_permille
         self.node.tpdo.read(from_od=False)
         self.node.rpdo.read(from_od=False)
+        self.layouts = {k: pdo_layout(self.node.tpdo[k]) for k in (1, 2)}
+
+
+_STRUCT_OF = {(8, True): "b", (8, False): "B", (16, True): "h", (16, False): "H", (32, True): "i", (32, False): "I"}
+
+
+def pdo_layout(pdo_map: Any) -> list[tuple[str, str, int]]:
+    """(name, struct code, byte offset) of each object mapped in a canopen ``PdoMap`` (little endian)."""
+    from canopen.objectdictionary import SIGNED_TYPES
+
+    out = []
+    for var in pdo_map.map:
+        key = (var.length, var.od.data_type in SIGNED_TYPES)
+        if key not in _STRUCT_OF or var.offset % 8:
+            raise InputError(f"PDO {pdo_map.name}: cannot pack {var.name} ({var.length} bits at bit {var.offset})")
+        out.append((var.name, _STRUCT_OF[key], var.offset // 8))
+    return out
+
+
+def pack_pdo(layout: list[tuple[str, str, int]], values: dict[str, int]) -> bytes:
+    """The PDO's data bytes for ``values`` (what canopen's ``PdoMap`` would encode; checked by a golden test)."""
+    import struct
+
+    n = max(off + struct.calcsize(code) for _, code, off in layout) if layout else 0
+    buf = bytearray(n)
+    for name, code, off in layout:
+        struct.pack_into("<" + code, buf, off, values[name])
+    return bytes(buf)
 
 
 class SimulatedDrives:
@@ -332,7 +372,14 @@ class SimulatedDrives:
         self.network.subscribe(0x80, self._on_sync)
         self._lock = threading.Lock()
         self._fired: set[int] = set()
+        self.fired: list[dict[str, Any]] = []
+        self.on_event: Any = None
         self.sync_wall: list[float] = []
+        self.cycle_time: list[float] = []  # wall time of each SYNC's work (s)
+        for i, f in enumerate(self.faults):  # bus faults act from their time on; report when they start
+            if f.kind in ("loss", "delay", "short_pdo") and f.at == 0.0:
+                self._fired.add(i)
+                self.fired.append({"fault": f.kind, "node": f.node, "sync": 1, "drive_time": 0.0})
 
     def _preset(self, d: SimulatedDrive) -> None:
         """Drive-specific OD values (what a drive's firmware knows about its motor and encoder)."""
@@ -375,14 +422,27 @@ class SimulatedDrives:
 
     # ------------------------------------------------------------------ the cycle
     def _due(self, kind: str) -> list[FaultSpec]:
-        return [f for i, f in enumerate(self.faults) if f.kind == kind and self.time >= f.at and i not in self._fired
-                and not self._fired.add(i)]  # type: ignore[func-returns-value]
+        """Faults of ``kind`` whose time has come (each fires once; reported through ``on_event``)."""
+        out = []
+        for i, f in enumerate(self.faults):
+            if f.kind == kind and self.time >= f.at and i not in self._fired:
+                self._fired.add(i)
+                out.append(f)
+                self._report({"fault": f.kind, "node": f.node, "sync": self.syncs + 1, "drive_time": self.time})
+        return out
+
+    def _report(self, event: dict[str, Any]) -> None:
+        self.fired.append(event)
+        if self.on_event is not None:
+            self.on_event(event)
 
     def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
         with self._lock:
             counter = data[0] if len(data) else 0
-            self.sync_wall.append(time.monotonic())
+            t0 = time.monotonic()
+            self.sync_wall.append(t0)
             self._cycle(counter)
+            self.cycle_time.append(time.monotonic() - t0)
 
     def _cycle(self, counter: int) -> None:
         drives = self.drives
@@ -392,8 +452,14 @@ class SimulatedDrives:
         for kind in ("emcy", "overcurrent", "following_error"):
             for f in self._due(kind):
                 self._drive_fault(drives[f.node], int(f.value))
-        if self.adapter is not None and self._due("adapter_close"):
-            self.adapter.close_adapter()
+        for _ in self._due("delay") + self._due("short_pdo") + self._due("loss"):
+            pass  # acted on by FaultInjectingBus; reported here when their time comes
+        if self._due("adapter_close"):
+            if self.adapter is not None:
+                self.adapter.close_adapter()
+            else:
+                self.bus.faults.append(FaultSpec("adapter_close", 0, 0.0))
+                self.bus.gone = True
             return
         q, v = self.sim.arm_state()
         qf, vf = self.sim.finger_state()
@@ -445,7 +511,17 @@ class SimulatedDrives:
         self.syncs += 1
         q, v = self.sim.arm_state()
         qf, _ = self.sim.finger_state()
-        for n, d in drives.items():
+        if self.adapter is not None:
+            self.adapter.cork()
+        try:
+            self._transmit_tpdos(counter, q, v, qf)
+        finally:
+            if self.adapter is not None:
+                self.adapter.uncork()
+
+    def _transmit_tpdos(self, counter: int, q: np.ndarray, v: np.ndarray, qf: np.ndarray) -> None:
+        """TPDO1/TPDO2 of every operational node, packed by the layouts read from the (SDO-written) maps."""
+        for n, d in self.drives.items():
             if d.node.nmt.state != "OPERATIONAL":
                 continue
             if n in ARM_NODES:
@@ -454,16 +530,13 @@ class SimulatedDrives:
             else:
                 pos, vel = int(round(float(np.mean(qf)) * GRIPPER_COUNTS_PER_M)), 0
             permille = int(np.clip(round(d.applied * 1e6 / d.cfg.rated), -32768, 32767))
-            t1, t2 = d.node.tpdo[1], d.node.tpdo[2]
+            values = {"Statusword": d.sm.statusword(), "Position actual value": pos, "SYNC counter echo": counter,
+                      "Velocity actual value": vel, "Torque actual value": permille}
             try:
-                t1["Statusword"].raw = d.sm.statusword()
-                t1["Position actual value"].raw = pos
-                t1["SYNC counter echo"].raw = counter
-                t2["Velocity actual value"].raw = vel
-                t2["Torque actual value"].raw = permille
-                t2["SYNC counter echo"].raw = counter
-                t1.transmit()
-                t2.transmit()
+                for k in (1, 2):
+                    m = d.node.tpdo[k]
+                    if m.enabled:
+                        self.network.send_message(m.cob_id, pack_pdo(d.layouts[k], values))
             except (can.CanError, KeyError):
                 return
 

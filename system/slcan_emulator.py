@@ -81,6 +81,7 @@ class SlcanAdapterBus(can.BusABC):
         self.is_open = False
         self.bitrate: int | None = None
         self.gone = False
+        self._corked: bytearray | None = None
         self.frames_from_host = 0
         self.frames_to_host = 0
         self.channel_info = f"slcan emulator on {self.tty_path}"
@@ -171,7 +172,20 @@ class SlcanAdapterBus(can.BusABC):
         if not self.is_open:
             return  # a closed adapter does not forward bus traffic to the host
         self.frames_to_host += 1
-        self._write(encode_frame(msg) + b"\r")
+        line = encode_frame(msg) + b"\r"
+        if self._corked is not None:
+            self._corked.extend(line)
+        else:
+            self._write(line)
+
+    def cork(self) -> None:
+        """Collect the frames sent from now on and write them in one go at :meth:`uncork` (one USB packet)."""
+        self._corked = bytearray()
+
+    def uncork(self) -> None:
+        data, self._corked = self._corked, None
+        if data:
+            self._write(bytes(data))
 
     def close_adapter(self) -> None:
         """Pull the adapter out: close the pty so the host's reads and writes fail."""

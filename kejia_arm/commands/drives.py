@@ -1,0 +1,110 @@
+"""``kejia-arm drives``: the simulated CiA 402 drives as a process, behind an emulated slcan adapter.
+
+With ``--transport slcan`` (default) the process creates a pseudo-terminal, plays a Lawicel
+serial CAN adapter on it and prints one JSON line ``{"ready": true, "tty": "/dev/pts/N", ...}``
+on stdout; a controller then opens that path with python-can's ``slcan`` interface. With
+``--transport virtual`` / ``socketcan`` it joins ``--channel`` directly. Faults fire at drive
+time ``at`` (SYNCs x cycle period) and are reported as JSON lines ``{"fault": ...}``.
+The process ends when its stdin closes, on SIGTERM/SIGINT, or after ``--duration`` s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+
+from kejia_arm.cli import CommandOutput
+from kejia_arm.cli_util import parse_vector
+from kejia_arm.errors import InputError, ScenarioError
+from kejia_arm.system.can_transport import TRANSPORTS, BusConfig, open_bus
+from kejia_arm.system.simulated_drives import FAULT_KINDS, parse_fault
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--transport", choices=TRANSPORTS, default="slcan",
+                   help="slcan: emulate a serial adapter on a new pty (default); virtual/socketcan: join --channel")
+    p.add_argument("--channel", default="kejia0", help="channel for virtual / socketcan (default kejia0)")
+    p.add_argument("--bitrate", type=int, default=1_000_000, help="bit rate, bit/s (default 1000000)")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND[:k=v,...]",
+                   help=f"inject a fault ({', '.join(FAULT_KINDS)}), e.g. loss:p=0.01, delay:node=3,ms=8,at=1, "
+                        "emcy:node=5,code=0x4310,at=1, heartbeat_stop:node=2,at=1, adapter_close:at=1 (repeatable)")
+    p.add_argument("--q0", nargs=6, metavar="Q", help="initial joint angles (rad; default the home pose)")
+    p.add_argument("--finger", type=float, default=0.035, help="initial finger opening (m, default 0.035)")
+    p.add_argument("--scenario", metavar="FILE", help="scenario YAML (plant time step, gripper gains, scene)")
+    p.add_argument("--with-scene", action="store_true",
+                   help="simulate the scenario's whole plant (scene objects, contact; ~15x slower per step)")
+    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0 = until stdin closes)")
+
+
+def run(args: argparse.Namespace) -> CommandOutput:
+    from kejia_arm.control.scenario import default_scenario, load_scenario
+    from kejia_arm.system.dh import HOME_Q
+    from kejia_arm.system.simulated_drives import SimulatedDrives
+
+    faults = [parse_fault(f) for f in args.fault]
+    if args.duration < 0:
+        raise InputError("--duration must be >= 0")
+    try:
+        scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    except ScenarioError:
+        raise
+    q0 = parse_vector(args.q0, what="--q0") if args.q0 else HOME_Q
+    adapter = None
+    if args.transport == "slcan":
+        from kejia_arm.system.slcan_emulator import SlcanAdapterBus
+
+        adapter = SlcanAdapterBus()
+        bus = adapter
+        where = adapter.tty_path
+    else:
+        bus = open_bus(BusConfig(args.transport, args.channel, args.bitrate))
+        where = args.channel
+    drives = SimulatedDrives(bus, scenario, q0=q0, finger0=args.finger, faults=faults, adapter=adapter,
+                             with_scene=args.with_scene)
+    out_lock = threading.Lock()
+
+    def emit(obj: dict) -> None:
+        with out_lock:
+            sys.stdout.write(json.dumps(obj) + "\n")
+            sys.stdout.flush()
+
+    drives.on_event = emit
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+
+    def watch_stdin() -> None:
+        try:
+            while sys.stdin.read(1024):
+                pass
+        except (OSError, ValueError):
+            pass
+        stop.set()
+
+    if args.duration == 0:
+        threading.Thread(target=watch_stdin, daemon=True).start()
+    drives.start()
+    emit({"ready": True, "transport": args.transport, "tty": where, "nodes": sorted(drives.drives),
+          "faults": [f.__dict__ for f in faults]})
+    t0 = time.monotonic()
+    while not stop.wait(0.05):
+        if args.duration and time.monotonic() - t0 >= args.duration:
+            break
+    drives.stop()
+    if adapter is not None:
+        adapter.shutdown()
+    data = {"syncs": drives.syncs, "drive_time": drives.time, "dropped": drives.bus.dropped,
+            "delayed": drives.bus.delayed, "truncated": drives.bus.truncated, "faults_fired": drives.fired,
+            "cycle_ms_mean": 1e3 * float(np.mean(drives.cycle_time)) if drives.cycle_time else None,
+            "cycle_ms_max": 1e3 * float(np.max(drives.cycle_time)) if drives.cycle_time else None,
+            "frames_from_host": getattr(adapter, "frames_from_host", None),
+            "frames_to_host": getattr(adapter, "frames_to_host", None)}
+    text = (f"drives: {drives.syncs} SYNC cycles ({drives.time:.3f} s drive time); frames dropped {drives.bus.dropped}, "
+            f"delayed {drives.bus.delayed}, truncated {drives.bus.truncated}; faults fired {len(drives.fired)}")
+    return CommandOutput(data, text)

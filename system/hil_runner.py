@@ -1,0 +1,282 @@
+"""Hardware-in-the-loop runs: the ``kejia-arm drives`` process behind the slcan emulator, the CAN station
+under the project's inverse-dynamics controller, and the same task in pure simulation for comparison.
+
+:class:`DrivesProcess` starts and stops the drives process (a child of this one: stopped by its
+pid, never by name). :func:`run_reference` runs one reference trajectory through either station
+and returns the tracking error, the loop statistics and any fault.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import queue
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kejia_arm.errors import ArmError, InputError, TransportError
+
+
+class DrivesProcess:
+    """``kejia-arm drives`` as a child process; ``tty`` is the slcan adapter's pseudo-terminal."""
+
+    def __init__(self, *, faults: list[str] | None = None, q0: NDArray[np.float64] | None = None,
+                 transport: str = "slcan", channel: str = "kejia0", ready_timeout: float = 60.0,
+                 extra: list[str] | None = None):
+        cmd = [sys.executable, "-m", "kejia_arm.cli", "drives", "--json", "--transport", transport, "--channel", channel]
+        for f in faults or []:
+            cmd += ["--fault", f]
+        if q0 is not None:
+            cmd += ["--q0", *[repr(float(v)) for v in q0]]
+        cmd += extra or []
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env=env)
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.events: list[dict[str, Any]] = []
+        self.summary: dict[str, Any] = {}
+        self.stderr = ""
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        self.ready = self._wait_ready(ready_timeout)
+        self.tty = str(self.ready.get("tty", ""))
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.put(line)
+
+    def _wait_ready(self, timeout: float) -> dict[str, Any]:
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            try:
+                line = self.lines.get(timeout=0.1)
+            except queue.Empty:
+                if self.proc.poll() is not None:
+                    break
+                continue
+            try:
+                obj = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if obj.get("ready"):
+                return obj
+        err = self.stop()
+        raise TransportError(f"the drives process did not come up within {timeout:g} s ({err.strip()[-300:]})")
+
+    def stop(self, timeout: float = 15.0) -> str:
+        """Close its stdin (it then exits), wait, and as a last resort kill it; returns its stderr."""
+        if self.proc.poll() is None:
+            try:
+                assert self.proc.stdin is not None
+                self.proc.stdin.close()
+            except OSError:
+                pass
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.terminate()
+                try:
+                    self.proc.wait(5)
+                except subprocess.TimeoutExpired:
+                    self.proc.kill()
+                    self.proc.wait(5)
+        self._reader.join(5)
+        while True:
+            try:
+                line = self.lines.get_nowait()
+            except queue.Empty:
+                break
+            try:
+                obj = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if "fault" in obj:
+                self.events.append(obj)
+            elif "syncs" in obj:
+                self.summary = obj
+        if self.proc.stderr is not None:
+            try:
+                self.stderr = self.proc.stderr.read()
+            except (OSError, ValueError):
+                pass
+        return self.stderr
+
+    def __enter__(self) -> DrivesProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def reference_trajectory(q0: NDArray[np.float64], amplitude: NDArray[np.float64] | None = None,
+                         duration: float = 1.2) -> Any:
+    """A smooth out-and-back joint move from ``q0`` (zero velocity at the ends and at the turn)."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    a = np.array([0.3, -0.3, -0.3, 0.3, -0.2, 0.2]) if amplitude is None else np.asarray(amplitude, dtype=float)
+    q1 = q0 + a
+    z = np.zeros(6)
+    return PiecewisePolynomial.CubicHermite([0.0, duration, 2 * duration], np.column_stack([q0, q1, q0]),
+                                            np.column_stack([z, z, z]))
+
+
+@dataclass
+class RunResult:
+    """One run of the reference through a station."""
+
+    driver: str
+    completed: bool
+    t: NDArray[np.float64]
+    error: NDArray[np.float64]  # (6, N) desired - measured joint positions (rad)
+    fault: ArmError | None = None
+    fault_cycle: int | None = None
+    safe_cycle: int | None = None
+    status: NDArray[np.float64] | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+    bus_load: str = ""
+    can_log: str = ""
+    event_log: str = ""
+    frames_logged: int = 0
+    events: list[dict[str, Any]] = field(default_factory=list)
+    wall_s: float = 0.0
+
+    @property
+    def max_error(self) -> float:
+        return float(np.max(np.abs(self.error))) if self.error.size else float("nan")
+
+    @property
+    def rms_error(self) -> float:
+        return float(np.sqrt(np.mean(self.error**2))) if self.error.size else float("nan")
+
+    def per_joint_max(self) -> NDArray[np.float64]:
+        return np.max(np.abs(self.error), axis=1) if self.error.size else np.full(6, np.nan)
+
+
+def hil_scenario(base: Any, *, cycle_hz: float, tty: str = "", transport: str = "slcan", channel: str = "",
+                 heartbeat_ms: int = 20) -> Any:
+    """A copy of ``base`` set up for the CAN station on ``tty``.
+
+    The controller's torque hold keeps the base scenario's (short) period: the interface samples
+    it at each SYNC, so the torque applied over a cycle is computed from the positions that the
+    drives reported for the cycle's start - the same sampled loop as :func:`pure_scenario`.
+    """
+    s = copy.deepcopy(base)
+    s.driver = "can"
+    s.can.interface = transport
+    s.can.channel = tty or channel
+    s.can.cycle_hz = float(cycle_hz)
+    s.can.heartbeat_ms = int(heartbeat_ms)
+    if s.controller.control_period > 0.5 / float(cycle_hz):
+        s.controller.control_period = 0.001
+    return s
+
+
+def pure_scenario(base: Any, *, cycle_hz: float) -> Any:
+    """A copy of ``base`` for the pure simulation of a CAN run: simulated station, torque held for one CAN cycle."""
+    s = copy.deepcopy(base)
+    s.driver = "simulated"
+    s.controller.control_period = 1.0 / float(cycle_hz)
+    return s
+
+
+def run_reference(scenario: Any, traj: Any, q0: NDArray[np.float64], *, t_start: float = 0.1, settle: float = 0.3,
+                  realtime: bool = True, log_dir: str | Path = "out/can", limits: Any = None,
+                  gripper_opening: float = 0.035, gripper_force: float = 20.0) -> RunResult:
+    """Run ``traj`` (started at ``t_start``) through the station of ``scenario`` and measure tracking.
+
+    For ``driver: can`` the interface paces the loop in real time, the interface's monitor is set; a fault ends
+    the run early (``completed`` False, ``fault`` set). Pure simulation runs as fast as it can.
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from kejia_arm.control.controllers import make_controlled_arm
+
+    is_can = scenario.driver == "can"
+    if is_can:
+        from kejia_arm.system import can_hardware_interface as chi
+
+        orig = chi.make_can_station
+        # the station factory with this run's log directory and limits
+        chi_make = lambda sc: orig(sc, log_dir=log_dir, limits=limits)  # noqa: E731
+        chi.make_can_station = chi_make  # type: ignore[assignment]
+        try:
+            arm = make_controlled_arm(scenario, q0=q0)
+        finally:
+            chi.make_can_station = orig  # type: ignore[assignment]
+        hw = chi.can_interface_of(arm.station)
+    else:
+        arm = make_controlled_arm(scenario, q0=q0)
+        hw = None
+    sim = Simulator(arm.diagram)
+    ctx = sim.get_mutable_context()
+    arm.diagram.GetInputPort("gripper_position_commanded").FixValue(ctx, [gripper_opening])
+    arm.diagram.GetInputPort("gripper_force_limit").FixValue(ctx, [gripper_force])
+    if not is_can:  # the simulated station's plant starts at its default pose: put it at q0
+        from kejia_arm.control.station import station_plant
+        from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS
+
+        plant = station_plant(arm.station)
+        pctx = plant.GetMyMutableContextFromRoot(ctx)
+        for name, q in zip(ARM_JOINTS, q0):
+            plant.GetJointByName(name).set_angle(pctx, float(q))
+        for name in FINGER_JOINTS:
+            plant.GetJointByName(name).set_translation(pctx, float(gripper_opening))
+    fault: ArmError | None = None
+    completed = False
+    t0 = time.monotonic()
+    try:
+        if hw is not None:
+            sim.set_monitor(hw.monitor)
+        sim.Initialize()
+        sim.AdvanceTo(t_start)
+        if hw is None or hw.first_fault is None:
+            t_end = arm.play(ctx, traj, t_start) + settle
+            st = sim.AdvanceTo(t_end)
+            completed = ctx.get_time() >= t_end - 1e-9 and (hw is None or hw.first_fault is None)
+            del st
+    except ArmError as e:
+        fault = e
+    except RuntimeError as e:  # a Drake failure inside an event, with our message in it
+        fault = TransportError(f"simulation stopped: {str(e).splitlines()[0]}")
+    finally:
+        wall = time.monotonic() - t0
+        if hw is not None:
+            hw.close()
+    des = arm.loggers["desired"].FindLog(ctx)
+    mq = arm.loggers["measured_q"].FindLog(ctx)
+    n = min(des.num_samples(), mq.num_samples())
+    t = mq.sample_times()[:n]
+    mask = t >= t_start
+    err = (des.data()[:6, :n] - mq.data()[:, :n])[:, mask]
+    res = RunResult(scenario.driver, completed, t[mask], err, wall_s=wall)
+    res.status = np.asarray(arm.diagram.GetOutputPort("arm_status").Eval(ctx), dtype=float)
+    if hw is not None:
+        res.fault = fault or hw.first_fault
+        res.fault_cycle = hw.fault_cycle()
+        res.safe_cycle = hw.safe_cycle()
+        res.stats = hw.stats.summary(hw.period)
+        res.bus_load = hw.bus_load.text()
+        res.can_log = str(hw.can_log)
+        res.event_log = str(hw.event_log)
+        res.events = list(hw.events)
+        res.frames_logged = (hw.bus.sent + hw.bus.received) if hw.bus is not None else 0
+    else:
+        res.fault = fault
+    return res
+
+
+def check_q0(q0: Any) -> NDArray[np.float64]:
+    q = np.asarray(q0, dtype=float).reshape(-1)
+    if q.size != 6 or not np.all(np.isfinite(q)):
+        raise InputError(f"q0 needs 6 finite joint angles, got {q0!r}")
+    return q
