@@ -46,18 +46,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from kejia_arm.system import kinematic_error_model as kem
+from kejia_arm.system.compensation import rotation_log
+from kejia_arm.system.dh import N_JOINTS, DHParameters, fk
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from kejia_arm.errors import InputError
-from kejia_arm.system import kinematic_error_model as kem
-from kejia_arm.system.dh import N_JOINTS, DHParameters, fk
-from kejia_arm.system.compensation import rotation_log
 
 _WHY_BASE = "joint 1 follows the base directly: this is a base-pose error (base_*) already"
-_WHY_BETA = ("axes {p} and {i} are not parallel, so the common normal is well defined and Hayati's tilt "
-             "duplicates alpha/theta/d of the neighbouring links (beta is needed only at the parallel axes 2-3)")
+_WHY_BETA = (
+    "axes {p} and {i} are not parallel, so the common normal is well defined and Hayati's tilt "
+    "duplicates alpha/theta/d of the neighbouring links (beta is needed only at the parallel axes 2-3)"
+)
 #: Full-pose measurements: removed parameter -> why it cannot be identified.
 REMOVED_FULL_POSE: dict[str, str] = {
     "alpha0": _WHY_BASE,
@@ -67,7 +69,7 @@ REMOVED_FULL_POSE: dict[str, str] = {
     "d1": "a shift along axis 1: the same as a base translation",
     "beta2": _WHY_BETA.format(p=1, i=2),
     "d3": "axes 2 and 3 are parallel: an offset along z3 is the same as one along z2 (d2); Hayati's beta3 "
-          "takes its place (the seed's reason for beta, §4.3.1)",
+    "takes its place (the seed's reason for beta, §4.3.1)",
     "beta4": _WHY_BETA.format(p=3, i=4),
     "beta5": _WHY_BETA.format(p=4, i=5),
     "beta6": _WHY_BETA.format(p=5, i=6),
@@ -80,7 +82,7 @@ REMOVED_POSITION_ONLY_EXTRA: dict[str, str] = {
     "tool_ry": "a measured point has no orientation",
     "tool_rz": "a measured point has no orientation",
     "theta5": "the tool point lies on axis 6 through the wrist point, i.e. at a fixed point of frame 5: "
-              "rotating it about axis 5 moves it like a5",
+    "rotating it about axis 5 moves it like a5",
     "d5": "as for theta5: a shift along axis 5 moves the on-axis tool point like a tilt alpha5",
 }
 MODES = ("position", "pose")
@@ -152,7 +154,7 @@ class MeasurementSet:
     def has_orientation(self) -> bool:
         return self.R_BT is not None
 
-    def subset(self, idx: ArrayLike) -> "MeasurementSet":
+    def subset(self, idx: ArrayLike) -> MeasurementSet:
         idx = np.asarray(idx)
         return MeasurementSet(self.q[idx], self.p_BT[idx], None if self.R_BT is None else self.R_BT[idx], self.source)
 
@@ -164,7 +166,11 @@ def save_measurements_csv(ms: MeasurementSet, path: str | Path, comment: str = "
     cols = list(CSV_Q + CSV_P) + (list(CSV_QUAT) if ms.has_orientation else [])
     with path.open("w", newline="") as f:
         f.write("# kejia-arm calibration measurements: q1..q6 joint readings (rad); x,y,z tool point in the\n")
-        f.write("# base frame (m)" + ("; qw,qx,qy,qz tool orientation (unit quaternion)" if ms.has_orientation else "") + "\n")
+        f.write(
+            "# base frame (m)"
+            + ("; qw,qx,qy,qz tool orientation (unit quaternion)" if ms.has_orientation else "")
+            + "\n"
+        )
         for line in comment.splitlines():
             f.write(f"# {line}\n")
         w = csv.writer(f)
@@ -229,9 +235,16 @@ def load_measurements_csv(path: str | Path) -> MeasurementSet:
     return MeasurementSet(a[:, :6], a[:, 6:9], R, str(path))
 
 
-def simulate_measurements(true_params: DHParameters, q: ArrayLike, rng: np.random.Generator, *,
-                          sigma_position: float = SIGMA_POSITION, sigma_rotation: float = SIGMA_ROTATION,
-                          full_pose: bool = False, joint_error: ArrayLike | None = None) -> MeasurementSet:
+def simulate_measurements(
+    true_params: DHParameters,
+    q: ArrayLike,
+    rng: np.random.Generator,
+    *,
+    sigma_position: float = SIGMA_POSITION,
+    sigma_rotation: float = SIGMA_ROTATION,
+    full_pose: bool = False,
+    joint_error: ArrayLike | None = None,
+) -> MeasurementSet:
     """Tool measurements of the arm ``true_params`` at encoder readings ``q`` (N, 6).
 
     Gaussian noise: ``sigma_position`` (m) per axis, ``sigma_rotation`` (rad) per axis of a
@@ -249,8 +262,9 @@ def simulate_measurements(true_params: DHParameters, q: ArrayLike, rng: np.rando
     return MeasurementSet(q.copy(), p, R, "<simulated>")
 
 
-def random_identifiable_errors(rng: np.random.Generator, mode: str = "pose", *, length: float = PRIOR_LENGTH,
-                               angle: float = PRIOR_ANGLE) -> NDArray[np.float64]:
+def random_identifiable_errors(
+    rng: np.random.Generator, mode: str = "pose", *, length: float = PRIOR_LENGTH, angle: float = PRIOR_ANGLE
+) -> NDArray[np.float64]:
     """A 42-vector of Gaussian errors on the identifiable parameters of ``mode`` (zero elsewhere)."""
     x = np.zeros(kem.N_PARAMS)
     for n in identifiable_parameters(mode):
@@ -265,8 +279,9 @@ def _chain_rule(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np
     return kem.left_jacobian_so3(x[30:33]), kem.left_jacobian_so3(x[36:39])
 
 
-def stacked_jacobian(params: DHParameters, x: NDArray[np.float64], q: NDArray[np.float64], full_pose: bool
-                     ) -> NDArray[np.float64]:
+def stacked_jacobian(
+    params: DHParameters, x: NDArray[np.float64], q: NDArray[np.float64], full_pose: bool
+) -> NDArray[np.float64]:
     """d(model)/dx (m, 42) at ``params + x``: per pose 3 position rows (+3 rotation rows if ``full_pose``)."""
     P = kem.apply_errors(params, x)
     J = kem.identification_jacobian(P, q)
@@ -291,12 +306,17 @@ class Observability:
     min_singular_value: float  # s_min (Nahvi): larger is better
 
     def as_dict(self) -> dict[str, float]:
-        return {"n_poses": self.n_poses, "o1_product": self.o1_product, "condition_number": self.condition_number,
-                "min_singular_value": self.min_singular_value}
+        return {
+            "n_poses": self.n_poses,
+            "o1_product": self.o1_product,
+            "condition_number": self.condition_number,
+            "min_singular_value": self.min_singular_value,
+        }
 
 
-def _scaled_jacobian(params: DHParameters, q: NDArray[np.float64], mode: str, sigma_position: float,
-                     sigma_rotation: float) -> NDArray[np.float64]:
+def _scaled_jacobian(
+    params: DHParameters, q: NDArray[np.float64], mode: str, sigma_position: float, sigma_rotation: float
+) -> NDArray[np.float64]:
     names = identifiable_parameters(mode)
     cols = [kem.param_index(n) for n in names]
     full = mode == "pose"
@@ -307,21 +327,34 @@ def _scaled_jacobian(params: DHParameters, q: NDArray[np.float64], mode: str, si
     return np.concatenate(blocks, axis=1) * prior_std(names)  # (N, k, n)
 
 
-def observability(params: DHParameters, q: ArrayLike, mode: str = "position", *,
-                  sigma_position: float = SIGMA_POSITION, sigma_rotation: float = SIGMA_ROTATION) -> Observability:
+def observability(
+    params: DHParameters,
+    q: ArrayLike,
+    mode: str = "position",
+    *,
+    sigma_position: float = SIGMA_POSITION,
+    sigma_rotation: float = SIGMA_ROTATION,
+) -> Observability:
     _check_mode(mode)
     q = np.asarray(q, dtype=float).reshape(-1, N_JOINTS)
     A = _scaled_jacobian(params, q, mode, sigma_position, sigma_rotation)
     A = A.reshape(-1, A.shape[-1])
     s = np.linalg.svd(A, compute_uv=False)
-    n, m = s.size, A.shape[0]
+    _n, m = s.size, A.shape[0]
     smin = float(s[-1])
     o1 = float(np.exp(np.mean(np.log(np.maximum(s, 1e-300))))) / math.sqrt(m)
     return Observability(q.shape[0], s, o1, float(s[0] / smin) if smin > 0 else math.inf, smin)
 
 
-def select_poses(params: DHParameters, candidates: ArrayLike, n: int, mode: str = "position", *,
-                 sigma_position: float = SIGMA_POSITION, sigma_rotation: float = SIGMA_ROTATION) -> NDArray[np.int64]:
+def select_poses(
+    params: DHParameters,
+    candidates: ArrayLike,
+    n: int,
+    mode: str = "position",
+    *,
+    sigma_position: float = SIGMA_POSITION,
+    sigma_rotation: float = SIGMA_ROTATION,
+) -> NDArray[np.int64]:
     """Indices of ``n`` candidate configurations chosen greedily to maximise ``log det(J^T J)``.
 
     D-optimality = the product of the singular values (observability index O1). Each step
@@ -377,7 +410,9 @@ class CalibrationResult:
         return {
             "method": f"scipy.optimize.least_squares (lm), {self.mode} measurements",
             "n_poses": self.n_poses,
-            "identified": {n: {"error": float(v), "std": float(s)} for n, v, s in zip(self.names, self.x, self.std)},
+            "identified": {
+                n: {"error": float(v), "std": float(s)} for n, v, s in zip(self.names, self.x, self.std, strict=False)
+            },
             "removed": removed_parameters(self.mode),
             "rms_position_before_m": self.rms_position_before,
             "rms_position_after_m": self.rms_position_after,
@@ -388,8 +423,9 @@ class CalibrationResult:
         }
 
 
-def _residuals(params: DHParameters, x: NDArray[np.float64], ms: MeasurementSet, full: bool,
-               sp: float, sr: float) -> NDArray[np.float64]:
+def _residuals(
+    params: DHParameters, x: NDArray[np.float64], ms: MeasurementSet, full: bool, sp: float, sr: float
+) -> NDArray[np.float64]:
     X = fk(kem.apply_errors(params, x), ms.q)
     r = [(X[:, :3, 3] - ms.p_BT) / sp]
     if full:
@@ -403,9 +439,15 @@ def position_errors(params: DHParameters, ms: MeasurementSet) -> NDArray[np.floa
     return np.linalg.norm(fk(params, ms.q)[:, :3, 3] - ms.p_BT, axis=1)
 
 
-def calibrate(nominal_params: DHParameters, ms: MeasurementSet, mode: str | None = None, *,
-              sigma_position: float = SIGMA_POSITION, sigma_rotation: float = SIGMA_ROTATION,
-              name: str = "calibrated") -> CalibrationResult:
+def calibrate(
+    nominal_params: DHParameters,
+    ms: MeasurementSet,
+    mode: str | None = None,
+    *,
+    sigma_position: float = SIGMA_POSITION,
+    sigma_rotation: float = SIGMA_ROTATION,
+    name: str = "calibrated",
+) -> CalibrationResult:
     """Identify the parameter errors of ``mode`` ('position' or 'pose'; default: 'pose' if the
     measurements have orientations) relative to ``nominal_params`` from measurements ``ms``.
 
@@ -425,8 +467,10 @@ def calibrate(nominal_params: DHParameters, ms: MeasurementSet, mode: str | None
     n_eq = k * len(ms)
     if n_eq <= len(names):
         need = len(names) // k + 1
-        raise InputError(f"{ms.source}: {len(ms)} poses give {n_eq} equations for {len(names)} {mode} parameters; "
-                         f"need at least {need} poses (use 3-5x that for a useful fit)")
+        raise InputError(
+            f"{ms.source}: {len(ms)} poses give {n_eq} equations for {len(names)} {mode} parameters; "
+            f"need at least {need} poses (use 3-5x that for a useful fit)"
+        )
     weights = np.concatenate([np.full(3, 1 / sigma_position)] + ([np.full(3, 1 / sigma_rotation)] if full else []))
     W = np.tile(weights, len(ms))[:, None]
 
@@ -445,11 +489,14 @@ def calibrate(nominal_params: DHParameters, ms: MeasurementSet, mode: str | None
     scale = prior_std(names)
     rank = np.linalg.matrix_rank(J0 * scale, tol=1e-9 * np.linalg.norm(J0 * scale, 2))
     if rank < cols.size:
-        raise InputError(f"{ms.source}: the {len(ms)} poses excite only {rank} of {cols.size} parameter "
-                         "combinations; add poses that move every joint")
+        raise InputError(
+            f"{ms.source}: the {len(ms)} poses excite only {rank} of {cols.size} parameter "
+            "combinations; add poses that move every joint"
+        )
     r0 = fun(np.zeros(cols.size))
-    sol = least_squares(fun, np.zeros(cols.size), jac=jac, method="lm", x_scale=scale, xtol=1e-12, ftol=1e-12,
-                        gtol=1e-12, max_nfev=200)
+    sol = least_squares(
+        fun, np.zeros(cols.size), jac=jac, method="lm", x_scale=scale, xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200
+    )
     Jw = jac(sol.x)
     cov = np.linalg.inv(Jw.T @ Jw)
     std = np.sqrt(np.diag(cov))
@@ -469,11 +516,23 @@ def calibrate(nominal_params: DHParameters, ms: MeasurementSet, mode: str | None
     dof = n_eq - cols.size
     obs = observability(nominal_params, ms.q, mode, sigma_position=sigma_position, sigma_rotation=sigma_rotation)
     return CalibrationResult(
-        params=P, mode=mode, names=names, x=sol.x.copy(), std=std, covariance=cov, n_poses=len(ms),
-        rms_position_before=rms_pos(r0), rms_position_after=rms_pos(sol.fun),
-        rms_rotation_before=rms_rot(r0), rms_rotation_after=rms_rot(sol.fun),
-        chi2_reduced=float(sol.fun @ sol.fun / dof), success=bool(sol.success), message=str(sol.message),
-        nfev=int(sol.nfev), observability=obs, errors_42=x42,
+        params=P,
+        mode=mode,
+        names=names,
+        x=sol.x.copy(),
+        std=std,
+        covariance=cov,
+        n_poses=len(ms),
+        rms_position_before=rms_pos(r0),
+        rms_position_after=rms_pos(sol.fun),
+        rms_rotation_before=rms_rot(r0),
+        rms_rotation_after=rms_rot(sol.fun),
+        chi2_reduced=float(sol.fun @ sol.fun / dof),
+        success=bool(sol.success),
+        message=str(sol.message),
+        nfev=int(sol.nfev),
+        observability=obs,
+        errors_42=x42,
     )
 
 
@@ -488,8 +547,13 @@ class Validation:
     median_3d: float
 
     def as_dict(self) -> dict[str, float]:
-        return {"n_poses": self.n_poses, "rms_3d_m": self.rms_3d, "rms_per_axis_m": self.rms_per_axis,
-                "max_3d_m": self.max_3d, "median_3d_m": self.median_3d}
+        return {
+            "n_poses": self.n_poses,
+            "rms_3d_m": self.rms_3d,
+            "rms_per_axis_m": self.rms_per_axis,
+            "max_3d_m": self.max_3d,
+            "median_3d_m": self.median_3d,
+        }
 
 
 def validate(params: DHParameters, ms: MeasurementSet) -> Validation:

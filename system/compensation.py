@@ -23,11 +23,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from kejia_arm.system.dh import N_JOINTS, DHParameters, fk, fk_frames, nominal
+from kejia_arm.system.inverse_kinematics import IKStatus, ik_batch
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.system.dh import N_JOINTS, DHParameters, fk, fk_frames, nominal
-from kejia_arm.system.inverse_kinematics import IKStatus, ik_batch
 
 #: §4.4.1 measured errors: Delta d4 (m) and Delta alpha5 (rad).
 SEED_DELTA_D4 = 1e-3
@@ -37,8 +37,9 @@ NEWTON_TOL = 1e-12
 NEWTON_MAX_ITER = 100
 
 
-def as_built_4_4_1(params: DHParameters | None = None, d_d4: float = SEED_DELTA_D4,
-                   d_alpha5: float = SEED_DELTA_ALPHA5) -> DHParameters:
+def as_built_4_4_1(
+    params: DHParameters | None = None, d_d4: float = SEED_DELTA_D4, d_alpha5: float = SEED_DELTA_ALPHA5
+) -> DHParameters:
     """The §4.4.1 as-built arm: ``params`` (default nominal) with Delta d4 and Delta alpha5 added."""
     p = params or nominal()
     dd = np.zeros(N_JOINTS)
@@ -75,8 +76,14 @@ def geometric_jacobian_BT(params: DHParameters, q: NDArray[np.float64]) -> NDArr
     return np.concatenate([np.swapaxes(z, -1, -2), np.swapaxes(v, -1, -2)], axis=-2)
 
 
-def newton_ik(params: DHParameters, X_target: ArrayLike, q0: ArrayLike, *, tol: float = NEWTON_TOL,
-              max_iter: int = NEWTON_MAX_ITER) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+def newton_ik(
+    params: DHParameters,
+    X_target: ArrayLike,
+    q0: ArrayLike,
+    *,
+    tol: float = NEWTON_TOL,
+    max_iter: int = NEWTON_MAX_ITER,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
     """Batched damped Newton on ``params`` from ``q0`` (N, 6) to ``X_target`` (N, 4, 4).
 
     Returns ``(q, residual, iterations)`` with ``residual = max(|rotation error| rad,
@@ -134,9 +141,16 @@ class CompensationResult:
         """Per target: ``compensated``, ``out_of_limits`` (reached, but a joint is outside its range),
         ``not_converged`` (beyond the as-built arm's reach or singular), ``nominal_ik_failed``."""
         out = []
-        for ok, conv, lim in zip(self.ik_ok, self.converged, self.in_limits_after):
-            out.append("nominal_ik_failed" if not ok else "not_converged" if not conv
-                       else "compensated" if lim else "out_of_limits")
+        for ok, conv, lim in zip(self.ik_ok, self.converged, self.in_limits_after, strict=False):
+            out.append(
+                "nominal_ik_failed"
+                if not ok
+                else "not_converged"
+                if not conv
+                else "compensated"
+                if lim
+                else "out_of_limits"
+            )
         return out
 
     def summary(self) -> dict[str, object]:
@@ -153,8 +167,9 @@ class CompensationResult:
         st_list = self.status
         return {
             "targets": int(self.ik_ok.size),
-            "status_counts": {k: st_list.count(k) for k in ("compensated", "out_of_limits", "not_converged",
-                                                             "nominal_ik_failed")},
+            "status_counts": {
+                k: st_list.count(k) for k in ("compensated", "out_of_limits", "not_converged", "nominal_ik_failed")
+            },
             "uncompensated_position_error_all_m": st(self.position_error_before[self.ik_ok]),
             "nominal_ik_ok": int(self.ik_ok.sum()),
             "converged": int(ok.sum()),
@@ -168,9 +183,15 @@ class CompensationResult:
         }
 
 
-def compensate(as_built: DHParameters, X_target: ArrayLike, q_near: ArrayLike | None = None,
-               nominal_params: DHParameters | None = None, *, tol: float = NEWTON_TOL,
-               max_iter: int = NEWTON_MAX_ITER) -> CompensationResult:
+def compensate(
+    as_built: DHParameters,
+    X_target: ArrayLike,
+    q_near: ArrayLike | None = None,
+    nominal_params: DHParameters | None = None,
+    *,
+    tol: float = NEWTON_TOL,
+    max_iter: int = NEWTON_MAX_ITER,
+) -> CompensationResult:
     """Compensated joint commands reaching targets ``X_target`` (N, 4, 4) on the as-built arm.
 
     ``nominal_params`` (default :func:`nominal` with ``as_built``'s limits) must have the
@@ -186,8 +207,12 @@ def compensate(as_built: DHParameters, X_target: ArrayLike, q_near: ArrayLike | 
     if near is not None and near.shape[0] == 1 and X.shape[0] > 1:
         near = np.repeat(near, X.shape[0], axis=0)
     br = ik_batch(nom, X, near)
-    ok = br.status_code == [IKStatus.SUCCESS, IKStatus.UNREACHABLE, IKStatus.OUT_OF_LIMITS,
-                            IKStatus.INVALID_INPUT].index(IKStatus.SUCCESS)
+    ok = br.status_code == [
+        IKStatus.SUCCESS,
+        IKStatus.UNREACHABLE,
+        IKStatus.OUT_OF_LIMITS,
+        IKStatus.INVALID_INPUT,
+    ].index(IKStatus.SUCCESS)
     q_nom = np.full((X.shape[0], N_JOINTS), np.nan)
     q_nom[ok] = br.solutions[ok, 0]
     q_start = np.where(ok[:, None], q_nom, 0.0)
@@ -213,7 +238,9 @@ def compensate(as_built: DHParameters, X_target: ArrayLike, q_near: ArrayLike | 
     )
 
 
-def workspace_targets(params: DHParameters, n: int, rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def workspace_targets(
+    params: DHParameters, n: int, rng: np.random.Generator
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``n`` random in-limit configurations (uniform in the seed ranges) and their nominal tool poses."""
     lo, hi = params.limits.lower, params.limits.upper
     q = rng.uniform(lo, hi, (n, N_JOINTS))

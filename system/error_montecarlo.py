@@ -13,12 +13,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from kejia_arm.errors import InputError
 from kejia_arm.system.compensation import rotation_log
 from kejia_arm.system.dh import N_JOINTS, DHParameters, fk, fk_frames
 from kejia_arm.system.error_sources import ErrorBudget
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError
 
 
 def point_jacobian(params: DHParameters, q: ArrayLike, point_T: ArrayLike = (0.0, 0.0, 0.0)) -> NDArray[np.float64]:
@@ -64,8 +64,11 @@ class MonteCarloResult:
                 "p99": float(np.percentile(e, 99)),
                 "max": float(e.max()),
             },
-            "rotation_error_rad": {"rms": float(np.sqrt(np.mean(r**2))), "p95": float(np.percentile(r, 95)),
-                                   "max": float(r.max())},
+            "rotation_error_rad": {
+                "rms": float(np.sqrt(np.mean(r**2))),
+                "p95": float(np.percentile(r, 95)),
+                "max": float(r.max()),
+            },
             "rms_per_configuration_m": {"min": float(rms_c.min()), "max": float(rms_c.max())},
             "first_order_vs_monte_carlo_rms": float(np.sqrt(np.mean(self.linear_rms**2)) / np.sqrt(np.mean(e**2))),
             "per_source_rms_m": dict(self.per_source_rms),
@@ -77,8 +80,9 @@ def sample_workspace(params: DHParameters, n: int, rng: np.random.Generator) -> 
     return np.clip(rng.uniform(lo, hi, (n, N_JOINTS)), lo + 1e-9, hi - 1e-9)
 
 
-def _errors(params: DHParameters, q: NDArray[np.float64], dq: NDArray[np.float64], point_T: NDArray[np.float64]
-            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _errors(
+    params: DHParameters, q: NDArray[np.float64], dq: NDArray[np.float64], point_T: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     M, K = dq.shape[:2]
     X0 = fk(params, q)
     X1 = fk(params, q[:, None, :] + dq)  # (M, K, 4, 4)
@@ -89,9 +93,15 @@ def _errors(params: DHParameters, q: NDArray[np.float64], dq: NDArray[np.float64
     return pe, re
 
 
-def run_montecarlo(params: DHParameters, budget: ErrorBudget, n_configs: int, n_samples: int,
-                   rng: np.random.Generator, point_T: ArrayLike = (0.0, 0.0, 0.0),
-                   per_source: bool = True) -> MonteCarloResult:
+def run_montecarlo(
+    params: DHParameters,
+    budget: ErrorBudget,
+    n_configs: int,
+    n_samples: int,
+    rng: np.random.Generator,
+    point_T: ArrayLike = (0.0, 0.0, 0.0),
+    per_source: bool = True,
+) -> MonteCarloResult:
     """Tool-point position errors (m) from ``budget`` at ``n_configs`` random in-limit configurations."""
     if n_configs < 1 or n_samples < 2:
         raise InputError(f"need at least 1 configuration and 2 samples, got {n_configs} and {n_samples}")

@@ -44,10 +44,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from kejia_arm.system.dh import N_JOINTS
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.system.dh import N_JOINTS
 
 
 def _pos(name: str, v: float) -> float:
@@ -74,8 +74,12 @@ class Harmonic:
     phase: float = 0.0
 
 
-def moire_signals(theta_e: ArrayLike, amplitude: float = 1.0, harmonics_a: tuple[Harmonic, ...] = (),
-                  harmonics_b: tuple[Harmonic, ...] = ()) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def moire_signals(
+    theta_e: ArrayLike,
+    amplitude: float = 1.0,
+    harmonics_a: tuple[Harmonic, ...] = (),
+    harmonics_b: tuple[Harmonic, ...] = (),
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The two fringe signals ``(u_a, u_b)`` at electrical angles ``theta_e`` (rad), in units of A."""
     th = np.asarray(theta_e, dtype=float)
     ua = amplitude * np.sin(th)
@@ -87,8 +91,12 @@ def moire_signals(theta_e: ArrayLike, amplitude: float = 1.0, harmonics_a: tuple
     return ua, ub
 
 
-def moire_interpolation_error(theta_e: ArrayLike, amplitude: float = 1.0, harmonics_a: tuple[Harmonic, ...] = (),
-                              harmonics_b: tuple[Harmonic, ...] = ()) -> NDArray[np.float64]:
+def moire_interpolation_error(
+    theta_e: ArrayLike,
+    amplitude: float = 1.0,
+    harmonics_a: tuple[Harmonic, ...] = (),
+    harmonics_b: tuple[Harmonic, ...] = (),
+) -> NDArray[np.float64]:
     """Eq. 4.1: ``Delta th = atan2(u_a, u_b) - th`` (rad electrical, wrapped to (-pi, pi])."""
     _pos("amplitude", amplitude)
     th = np.asarray(theta_e, dtype=float)
@@ -217,14 +225,16 @@ def bevel_backlash_terms(t: BevelGearTolerances) -> NDArray[np.float64]:
             raise InputError(f"{name} needs two values (one per gear/shaft)")
         for x in v:
             _nonneg(name, x)
-    return np.array([
-        2 * t.delta_a * ta,  # j_t1 centre distance
-        t.E_si[0] + t.E_si[1],  # j_t2 tooth thickness (profile shift)
-        (t.F_i[0] + t.F_i[1]) * ta,  # j_t3 radial composite error (eccentricity, profile)
-        2 * (t.e[0] + t.e[1]) * ta,  # j_t4 gear-shaft clearance
-        ((t.runout_fixed[0] + t.runout_fixed[1]) + (t.runout_rotating[0] + t.runout_rotating[1])) * ta,  # j_t5
-        (t.bearing_clearance[0] + t.bearing_clearance[1]) * ta,  # j_t6 bearing clearance
-    ])
+    return np.array(
+        [
+            2 * t.delta_a * ta,  # j_t1 centre distance
+            t.E_si[0] + t.E_si[1],  # j_t2 tooth thickness (profile shift)
+            (t.F_i[0] + t.F_i[1]) * ta,  # j_t3 radial composite error (eccentricity, profile)
+            2 * (t.e[0] + t.e[1]) * ta,  # j_t4 gear-shaft clearance
+            ((t.runout_fixed[0] + t.runout_fixed[1]) + (t.runout_rotating[0] + t.runout_rotating[1])) * ta,  # j_t5
+            (t.bearing_clearance[0] + t.bearing_clearance[1]) * ta,  # j_t6 bearing clearance
+        ]
+    )
 
 
 def bevel_backlash(t: BevelGearTolerances) -> float:
@@ -331,8 +341,16 @@ class ErrorBudget:
         rows = []
         for jb in self.joints:
             for s in jb.sources:
-                rows.append({"joint": jb.joint, "source": s.name, "distribution": s.kind, "sigma_rad": s.sigma,
-                             "bound_rad": s.peak, "note": s.note})
+                rows.append(
+                    {
+                        "joint": jb.joint,
+                        "source": s.name,
+                        "distribution": s.kind,
+                        "sigma_rad": s.sigma,
+                        "bound_rad": s.peak,
+                        "note": s.note,
+                    }
+                )
         return rows
 
 
@@ -374,27 +392,55 @@ def default_budget(gear_ratio: ArrayLike | None = None, encoder_counts: ArrayLik
         z_mesh = max(2.0, 0.3 * teeth)
         hd = harmonic_drive_transmission_error(10e-6 / hd_radius[j], z_mesh, 1.0)
         src = [
-            ErrorSource("encoder_interpolation", "encoder", enc.peak_interpolation_error(),
-                        f"eq. 4.1, {lines} lines on the motor, ratio {N[j]:.0f}", enc),
-            ErrorSource("encoder_quantization", "uniform", enc.quantization_step / 2,
-                        f"{lines * 4 * N[j]:.0f} counts per joint turn"),
-            ErrorSource("harmonic_drive", "gaussian", hd / 3.0,
-                        f"eq. 4.2: sigma0 = 10 um / {hd_radius[j] * 1e3:.1f} mm, {z_mesh:.0f} teeth in mesh, k = 1;"
-                        f" bound {math.degrees(hd) * 60:.2f} arcmin"),
+            ErrorSource(
+                "encoder_interpolation",
+                "encoder",
+                enc.peak_interpolation_error(),
+                f"eq. 4.1, {lines} lines on the motor, ratio {N[j]:.0f}",
+                enc,
+            ),
+            ErrorSource(
+                "encoder_quantization",
+                "uniform",
+                enc.quantization_step / 2,
+                f"{lines * 4 * N[j]:.0f} counts per joint turn",
+            ),
+            ErrorSource(
+                "harmonic_drive",
+                "gaussian",
+                hd / 3.0,
+                f"eq. 4.2: sigma0 = 10 um / {hd_radius[j] * 1e3:.1f} mm, {z_mesh:.0f} teeth in mesh, k = 1;"
+                f" bound {math.degrees(hd) * 60:.2f} arcmin",
+            ),
         ]
         if j == 4:
             pk = belt_polygon_peak(belt_R, belt_z)
-            src.append(ErrorSource("timing_belt", "sinusoid", pk / belt_R,
-                                   f"polygon effect (4.3, chordal): z = {belt_z}, R_c = {belt_R * 1e3:.2f} mm, "
-                                   f"peak {pk * 1e6:.2f} um, 1:1 after the harmonic drive"))
+            src.append(
+                ErrorSource(
+                    "timing_belt",
+                    "sinusoid",
+                    pk / belt_R,
+                    f"polygon effect (4.3, chordal): z = {belt_z}, R_c = {belt_R * 1e3:.2f} mm, "
+                    f"peak {pk * 1e6:.2f} um, 1:1 after the harmonic drive",
+                )
+            )
         if j == 5:
             jt = bevel_backlash(bevel)
-            src.append(ErrorSource("bevel_backlash", "uniform", jt / bevel_rm / 2,
-                                   f"eq. 4.4: j_tSigma = {jt * 1e6:.1f} um at r_m = {bevel_rm * 1e3:.0f} mm, lost motion "
-                                   "+-half, 1:1 after the harmonic drive"))
+            src.append(
+                ErrorSource(
+                    "bevel_backlash",
+                    "uniform",
+                    jt / bevel_rm / 2,
+                    f"eq. 4.4: j_tSigma = {jt * 1e6:.1f} um at r_m = {bevel_rm * 1e3:.0f} mm, lost motion "
+                    "+-half, 1:1 after the harmonic drive",
+                )
+            )
         joints.append(JointBudget(j + 1, tuple(src)))
-    return ErrorBudget(tuple(joints), {
-        "drives": "urdf/drives.yaml: encoder on the motor, harmonic drive on every joint",
-        "belt": "joint 5: 1:1 timing belt after the harmonic drive (assumed; the seed names no joint)",
-        "bevel": "joint 6: 1:1 bevel gear after the harmonic drive (seed §4.4.1 item 3)",
-    })
+    return ErrorBudget(
+        tuple(joints),
+        {
+            "drives": "urdf/drives.yaml: encoder on the motor, harmonic drive on every joint",
+            "belt": "joint 5: 1:1 timing belt after the harmonic drive (assumed; the seed names no joint)",
+            "bevel": "joint 6: 1:1 bevel gear after the harmonic drive (seed §4.4.1 item 3)",
+        },
+    )

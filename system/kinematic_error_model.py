@@ -54,11 +54,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from kejia_arm.system.dh import N_JOINTS, DHParameters, fk, fk_frames, link_transform
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from kejia_arm.errors import InputError
-from kejia_arm.system.dh import N_JOINTS, DHParameters, fk, fk_frames, link_transform
 
 #: Per-joint error kinds, in the order they appear in an error vector.
 JOINT_KINDS = ("alpha", "a", "beta", "theta", "d")
@@ -151,12 +151,16 @@ def apply_errors(params: DHParameters, x: ArrayLike, name: str | None = None) ->
     if x.size != N_PARAMS or not np.all(np.isfinite(x)):
         raise InputError(f"parameter error vector must have {N_PARAMS} finite values, got {x.size}")
     J = x[:30].reshape(N_JOINTS, len(JOINT_KINDS))
-    out = params.perturbed(d_alpha=J[:, 0], d_a=J[:, 1], d_beta=J[:, 2], d_theta=J[:, 3], d_d=J[:, 4],
-                           name=name or f"{params.name}+errors")
+    out = params.perturbed(
+        d_alpha=J[:, 0], d_a=J[:, 1], d_beta=J[:, 2], d_theta=J[:, 3], d_d=J[:, 4], name=name or f"{params.name}+errors"
+    )
     from dataclasses import replace
 
-    return replace(out, base=_apply_pose_error(params.base, x[30:33], x[33:36]),
-                   tool=_apply_pose_error(params.tool, x[36:39], x[39:42]))
+    return replace(
+        out,
+        base=_apply_pose_error(params.base, x[30:33], x[33:36]),
+        tool=_apply_pose_error(params.tool, x[36:39], x[39:42]),
+    )
 
 
 # ------------------------------------------------------------------ per-link error matrices
@@ -186,8 +190,15 @@ def D_matrices(params: DHParameters, i: int) -> dict[str, NDArray[np.float64]]:
     return {k: twist_matrix(G[:3, j], G[3:, j]) for j, k in enumerate(JOINT_KINDS)}
 
 
-def delta_A(params: DHParameters, i: int, d_alpha: float = 0.0, d_a: float = 0.0, d_beta: float = 0.0,
-            d_theta: float = 0.0, d_d: float = 0.0) -> NDArray[np.float64]:
+def delta_A(
+    params: DHParameters,
+    i: int,
+    d_alpha: float = 0.0,
+    d_a: float = 0.0,
+    d_beta: float = 0.0,
+    d_theta: float = 0.0,
+    d_d: float = 0.0,
+) -> NDArray[np.float64]:
     """Error matrix ``delta_A_i`` (4x4, frame i-1) with ``dA_i = delta_A_i . A_i`` to first order."""
     G = link_generators(params, i)
     wv = G @ np.array([d_alpha, d_a, d_beta, d_theta, d_d], dtype=float)
@@ -228,11 +239,11 @@ def identification_twist_jacobian(params: DHParameters, q: ArrayLike) -> NDArray
     q = np.asarray(q, dtype=float).reshape(-1, N_JOINTS)
     n = q.shape[0]
     F = fk_frames(params, q)  # (N, 7, 4, 4)
-    prev = np.concatenate([np.broadcast_to(params.base, (n, 1, 4, 4)), F[:, :N_JOINTS - 1]], axis=1)
+    prev = np.concatenate([np.broadcast_to(params.base, (n, 1, 4, 4)), F[:, : N_JOINTS - 1]], axis=1)
     J = np.zeros((n, 6, N_PARAMS))
     for i in range(N_JOINTS):
         G = np.broadcast_to(link_generators(params, i), (n, 6, 5))
-        J[:, :, 5 * i:5 * i + 5] = adjoint(prev[:, i], G)
+        J[:, :, 5 * i : 5 * i + 5] = adjoint(prev[:, i], G)
     # base: X_B0' = [R(w) R, p + v] -> spatial twist (w, v - w x p_B0)
     pb = params.base[:3, 3]
     Gb = np.zeros((6, 6))
@@ -279,15 +290,16 @@ class FirstOrderSweep:
     slope_first_order: float  # slope of |error_1| (1 = linear)
 
 
-def first_order_residual_sweep(params: DHParameters, q: ArrayLike, direction: ArrayLike,
-                               scales: ArrayLike = np.logspace(-6, -2, 9)) -> FirstOrderSweep:
+def first_order_residual_sweep(
+    params: DHParameters, q: ArrayLike, direction: ArrayLike, scales: ArrayLike | None = None
+) -> FirstOrderSweep:
     """Scale a parameter-error direction, compare error_1 with the exact product (eq. 4.9/4.10).
 
     Returns the residual (what first order misses) per scale and its fitted log-log slope.
     """
     q = np.asarray(q, dtype=float).reshape(-1, N_JOINTS)
     u = np.asarray(direction, dtype=float)
-    s = np.asarray(scales, dtype=float)
+    s = np.logspace(-6, -2, 9) if scales is None else np.asarray(scales, dtype=float)
     res, lin = np.empty(s.size), np.empty(s.size)
     for k, sk in enumerate(s):
         ex = exact_tool_error(params, sk * u, q)

@@ -7,7 +7,7 @@ same keys; the suffix ``.json`` / ``.yaml`` / ``.yml`` picks the syntax)::
     {
       "format": "kejia-arm-dh-parameters", "version": 1,
       "name": "calibrated",
-      "convention": "modified D-H: RotX(alpha[i-1]) TransX(a[i-1]) RotY(beta[i]) RotZ(q[i]+theta_offset[i]) TransZ(d[i])",
+      "convention": "modified D-H: RotX(alpha[i-1]) TransX(a[i-1]) RotY(beta[i]) RotZ(q[i]+theta_offset[i]) ...",
       "units": {"angle": "rad", "length": "m"},
       "alpha": [6], "a": [6], "d": [6], "theta_offset": [6], "beta": [6],
       "base": 4x4 rows (X_B0), "tool": 4x4 rows (X_6T),
@@ -28,15 +28,17 @@ from typing import Any
 
 import numpy as np
 import yaml
-
-from kejia_arm.errors import ModelError
 from kejia_arm.system.dh import N_JOINTS, DHParameters, seed_limits
 from kejia_arm.system.joint_limits import JointLimits
 
+from kejia_arm.errors import ModelError
+
 FORMAT = "kejia-arm-dh-parameters"
 VERSION = 1
-CONVENTION = ("modified D-H: RotX(alpha[i-1]) TransX(a[i-1]) RotY(beta[i]) RotZ(q[i]+theta_offset[i]) "
-              "TransZ(d[i]); X_BT = base . T01 ... T56 . tool")
+CONVENTION = (
+    "modified D-H: RotX(alpha[i-1]) TransX(a[i-1]) RotY(beta[i]) RotZ(q[i]+theta_offset[i]) "
+    "TransZ(d[i]); X_BT = base . T01 ... T56 . tool"
+)
 SUFFIXES = (".json", ".yaml", ".yml")
 
 

@@ -45,7 +45,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("montecarlo")
     g.add_argument("--configs", type=int, default=1000, help="random in-limit configurations (default 1000)")
     g.add_argument("--samples", type=int, default=100, help="error draws per configuration (default 100)")
-    g.add_argument("--point", metavar="'X Y Z'", help="point in the tool frame (m) whose error is mapped (default 0 0 0)")
+    g.add_argument(
+        "--point", metavar="'X Y Z'", help="point in the tool frame (m) whose error is mapped (default 0 0 0)"
+    )
     g = p.add_argument_group("compensate")
     g.add_argument("--targets", type=int, default=5000, help="random workspace targets (default 5000)")
     g.add_argument("--d4", type=float, default=1e-3, help="as-built Delta d4 (m, default 1e-3, §4.4.1)")
@@ -53,22 +55,34 @@ def configure(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("calibrate")
     g.add_argument("--measurements", metavar="FILE.csv", help="tracker CSV: q1..q6,x,y,z[,qw,qx,qy,qz] (rad, m)")
     g.add_argument("--simulate", type=int, metavar="N", help="simulate N selected measurement poses (default 60)")
-    g.add_argument("--mode", choices=("position", "pose"), help="position only (laser tracker) or full pose "
-                   "(default: pose if the file has orientations, position for --simulate)")
+    g.add_argument(
+        "--mode",
+        choices=("position", "pose"),
+        help="position only (laser tracker) or full pose "
+        "(default: pose if the file has orientations, position for --simulate)",
+    )
     g.add_argument("--noise", type=float, default=5e-5, help="position noise sigma per axis (m, default 5e-5)")
     g.add_argument("--noise-rot", type=float, default=1e-4, help="orientation noise sigma (rad, default 1e-4)")
     g.add_argument("--candidates", type=int, default=2000, help="candidate poses for the selection (default 2000)")
     g.add_argument("--holdout", type=float, default=0.25, help="fraction of a measurement file held out (default 0.25)")
     g.add_argument("--holdout-poses", type=int, default=500, help="random held-out poses when simulating (default 500)")
-    g.add_argument("--budget-errors", action="store_true",
-                   help="simulate: add the joint errors of the error budget (non-geometric, not calibratable)")
+    g.add_argument(
+        "--budget-errors",
+        action="store_true",
+        help="simulate: add the joint errors of the error budget (non-geometric, not calibratable)",
+    )
     g.add_argument("--write-measurements", metavar="FILE.csv", help="simulate: also write the measurements as CSV")
     g.add_argument("--out", metavar="FILE", help="write the calibrated parameters (.json, .yaml or .yml)")
 
 
 def run(args: argparse.Namespace) -> CommandOutput:
-    return {"budget": _budget, "montecarlo": _montecarlo, "compensate": _compensate, "calibrate": _calibrate,
-            "firstorder": _firstorder}[args.action](args)
+    return {
+        "budget": _budget,
+        "montecarlo": _montecarlo,
+        "compensate": _compensate,
+        "calibrate": _calibrate,
+        "firstorder": _firstorder,
+    }[args.action](args)
 
 
 # ---------------------------------------------------------------------- first order vs exact
@@ -88,29 +102,40 @@ def _firstorder(args: argparse.Namespace) -> CommandOutput:
     ex = kem.exact_tool_error(params, x441, q)[:, :3, 3]
     e1 = kem.first_order_tool_error(params, x441, q)[:, :3, 3]
     miss = float(np.linalg.norm(ex - e1, axis=1).max())
-    lines = [f"first-order tool error (error_1, eq. 4.10) vs the exact product (eq. 4.9), {args.configs} in-limit "
-             "configurations, random direction over all 42 parameter errors",
-             f"  {'scale (rad, m)':>15} {'max |error_1|':>15} {'max |exact - nominal - error_1|':>33}"]
-    for s_, l_, r_ in zip(sw.scales, sw.first_order, sw.residual):
+    lines = [
+        f"first-order tool error (error_1, eq. 4.10) vs the exact product (eq. 4.9), {args.configs} in-limit "
+        "configurations, random direction over all 42 parameter errors",
+        f"  {'scale (rad, m)':>15} {'max |error_1|':>15} {'max |exact - nominal - error_1|':>33}",
+    ]
+    for s_, l_, r_ in zip(sw.scales, sw.first_order, sw.residual, strict=False):
         lines.append(f"  {s_:>15.1e} {l_:>15.3e} {r_:>33.3e}")
     lines.append(f"  fitted log-log slope: residual {sw.slope:.4f} (2 = quadratic), error_1 {sw.slope_first_order:.4f}")
-    lines.append(f"  §4.4.1 errors (Delta d4 = 1 mm, Delta alpha5 = 0.07 rad): max exact position error "
-                 f"{_um(float(np.linalg.norm(ex, axis=1).max()))}, first order misses up to {_um(miss)}")
+    lines.append(
+        f"  §4.4.1 errors (Delta d4 = 1 mm, Delta alpha5 = 0.07 rad): max exact position error "
+        f"{_um(float(np.linalg.norm(ex, axis=1).max()))}, first order misses up to {_um(miss)}"
+    )
     files = []
     if args.plot:
         fig, ax = figure(1, 1, figsize=(6, 4.5))
-        ax.loglog(sw.scales, sw.first_order, "o-", label="max |error_1| (slope %.2f)" % sw.slope_first_order)
-        ax.loglog(sw.scales, sw.residual, "s-", label="max residual (slope %.2f)" % sw.slope)
+        ax.loglog(sw.scales, sw.first_order, "o-", label=f"max |error_1| (slope {sw.slope_first_order:.2f})")
+        ax.loglog(sw.scales, sw.residual, "s-", label=f"max residual (slope {sw.slope:.2f})")
         ax.set_xlabel("error size (rad, m)")
         ax.set_ylabel("4x4 matrix entry")
         ax.legend()
         ax.set_title("first order vs exact product")
         files.append(save_figure(fig, args.plot))
-    data = {"scales": sw.scales, "first_order_max": sw.first_order, "residual_max": sw.residual, "slope": sw.slope,
-            "slope_first_order": sw.slope_first_order, "seed_4_4_1_first_order_miss_m": miss}
+    data = {
+        "scales": sw.scales,
+        "first_order_max": sw.first_order,
+        "residual_max": sw.residual,
+        "slope": sw.slope,
+        "slope_first_order": sw.slope_first_order,
+        "seed_4_4_1_first_order_miss_m": miss,
+    }
     ok = 1.9 < sw.slope < 2.1
-    return CommandOutput(data, "\n".join(lines), ok=ok, reason="" if ok else f"slope {sw.slope:.3f} is not ~2",
-                         files=files)
+    return CommandOutput(
+        data, "\n".join(lines), ok=ok, reason="" if ok else f"slope {sw.slope:.3f} is not ~2", files=files
+    )
 
 
 def _um(x: float) -> str:
@@ -126,16 +151,22 @@ def _budget(args: argparse.Namespace) -> CommandOutput:
 
     b = default_budget()
     rows = b.table()
-    lines = ["per-joint error budget (joint side, rad; sigma = RMS, bound = 3 sigma / half-width / amplitude)",
-             f"{'joint':>5}  {'source':<22} {'distribution':<12} {'sigma':>11} {'bound':>11}  note"]
+    lines = [
+        "per-joint error budget (joint side, rad; sigma = RMS, bound = 3 sigma / half-width / amplitude)",
+        f"{'joint':>5}  {'source':<22} {'distribution':<12} {'sigma':>11} {'bound':>11}  note",
+    ]
     for r in rows:
-        lines.append(f"{r['joint']:>5}  {r['source']:<22} {r['distribution']:<12} {r['sigma_rad']:>11.3e} "
-                     f"{r['bound_rad']:>11.3e}  {r['note']}")
+        lines.append(
+            f"{r['joint']:>5}  {r['source']:<22} {r['distribution']:<12} {r['sigma_rad']:>11.3e} "
+            f"{r['bound_rad']:>11.3e}  {r['note']}"
+        )
     lines.append("")
     lines.append("joint totals (RSS sigma / worst-case sum of bounds):")
     for jb in b.joints:
-        lines.append(f"  joint {jb.joint}: {jb.sigma:.3e} rad ({math.degrees(jb.sigma) * 3600:.1f} arcsec) / "
-                     f"{jb.worst_case:.3e} rad")
+        lines.append(
+            f"  joint {jb.joint}: {jb.sigma:.3e} rad ({math.degrees(jb.sigma) * 3600:.1f} arcsec) / "
+            f"{jb.worst_case:.3e} rad"
+        )
     lines += [f"assumption ({k}): {v}" for k, v in b.assumptions.items()]
     files = []
     if args.plot:
@@ -152,8 +183,12 @@ def _budget(args: argparse.Namespace) -> CommandOutput:
         ax.set_title("joint-side error variance by source")
         ax.legend(fontsize=8)
         files.append(save_figure(fig, args.plot))
-    data = {"sources": rows, "joint_sigma_rad": b.sigma.tolist(),
-            "joint_worst_case_rad": [jb.worst_case for jb in b.joints], "assumptions": b.assumptions}
+    data = {
+        "sources": rows,
+        "joint_sigma_rad": b.sigma.tolist(),
+        "joint_worst_case_rad": [jb.worst_case for jb in b.joints],
+        "assumptions": b.assumptions,
+    }
     return CommandOutput(data, "\n".join(lines), files=files)
 
 
@@ -178,7 +213,8 @@ def _montecarlo(args: argparse.Namespace) -> CommandOutput:
         f"p99 {_um(pe['p99'])}, max {_um(pe['max'])}",
         f"  per-configuration RMS from {_um(s['rms_per_configuration_m']['min'])} to "
         f"{_um(s['rms_per_configuration_m']['max'])}",
-        f"  orientation error: RMS {s['rotation_error_rad']['rms']:.3e} rad, p95 {s['rotation_error_rad']['p95']:.3e} rad",
+        f"  orientation error: RMS {s['rotation_error_rad']['rms']:.3e} rad, "
+        f"p95 {s['rotation_error_rad']['p95']:.3e} rad",
         f"  first-order propagation / Monte Carlo RMS: {s['first_order_vs_monte_carlo_rms']:.4f}",
         "  RMS position error with one source alone:",
     ]
@@ -197,7 +233,9 @@ def _compensate(args: argparse.Namespace) -> CommandOutput:
         raise InputError("--targets must be >= 1")
     nominal = model_by_name(args.model)
     if not nominal.is_nominal_structure:
-        raise InputError(f"compensation seeds from the closed-form IK: --model {args.model} is not of nominal structure")
+        raise InputError(
+            f"compensation seeds from the closed-form IK: --model {args.model} is not of nominal structure"
+        )
     as_built = as_built_4_4_1(nominal, args.d4, args.alpha5)
     q, X = workspace_targets(nominal, args.targets, np.random.default_rng(args.seed))
     bar = Progress(None, "errors compensate", quiet=args.quiet)
@@ -240,7 +278,9 @@ def _compensate(args: argparse.Namespace) -> CommandOutput:
         ax[1].legend()
         files.append(save_figure(fig, args.plot))
     ok = s["converged"] > 0 and pa["max"] < 1e-6
-    return CommandOutput(s, "\n".join(lines), ok=ok, reason="" if ok else "compensation did not reach 1 um", files=files)
+    return CommandOutput(
+        s, "\n".join(lines), ok=ok, reason="" if ok else "compensation did not reach 1 um", files=files
+    )
 
 
 # ---------------------------------------------------------------------- calibrate
@@ -268,8 +308,10 @@ def _calibrate(args: argparse.Namespace) -> CommandOutput:
         fit_idx, hold_idx = cal.split_holdout(len(ms_all), args.holdout, rng)
         ms, mh = ms_all.subset(fit_idx), ms_all.subset(hold_idx)
         truth_points = None
-        lines.append(f"measurements {args.measurements}: {len(ms_all)} poses ({'with' if ms_all.has_orientation else 'no'} "
-                     f"orientation); fit on {len(ms)}, {len(mh)} held out")
+        lines.append(
+            f"measurements {args.measurements}: {len(ms_all)} poses ({'with' if ms_all.has_orientation else 'no'} "
+            f"orientation); fit on {len(ms)}, {len(mh)} held out"
+        )
     else:
         n = args.simulate or 60
         mode = args.mode or "position"
@@ -288,37 +330,70 @@ def _calibrate(args: argparse.Namespace) -> CommandOutput:
 
             b = default_budget()
             je_fit, je_hold = b.sample(rng, len(q_fit)), b.sample(rng, len(q_hold))
-        ms = cal.simulate_measurements(truth, q_fit, rng, sigma_position=args.noise, sigma_rotation=args.noise_rot,
-                                       full_pose=mode == "pose", joint_error=je_fit)
+        ms = cal.simulate_measurements(
+            truth,
+            q_fit,
+            rng,
+            sigma_position=args.noise,
+            sigma_rotation=args.noise_rot,
+            full_pose=mode == "pose",
+            joint_error=je_fit,
+        )
         mh = cal.simulate_measurements(truth, q_hold, rng, sigma_position=args.noise, joint_error=je_hold)
         truth_points = cal.MeasurementSet(q_hold, fk(truth, q_hold)[:, :3, 3])
-        rand = cal.observability(nominal, cand[:n] if n <= len(cand) else cand, mode, sigma_position=args.noise,
-                                 sigma_rotation=args.noise_rot)
+        rand = cal.observability(
+            nominal,
+            cand[:n] if n <= len(cand) else cand,
+            mode,
+            sigma_position=args.noise,
+            sigma_rotation=args.noise_rot,
+        )
         data["observability_random"] = rand.as_dict()
-        lines.append(f"simulated arm: nominal + §4.4.1 (Delta d4 = 1 mm, Delta alpha5 = 0.07 rad) + random identifiable "
-                     f"errors (0.5 mm, 1 mrad); noise {args.noise * 1e3:.3f} mm per axis"
-                     + (", plus the budget's joint errors" if args.budget_errors else ""))
-        lines.append(f"  {n} poses chosen from {len(cand)} candidates by the D-optimal index; {len(q_hold)} random "
-                     "held-out poses")
+        lines.append(
+            f"simulated arm: nominal + §4.4.1 (Delta d4 = 1 mm, Delta alpha5 = 0.07 rad) + random identifiable "
+            f"errors (0.5 mm, 1 mrad); noise {args.noise * 1e3:.3f} mm per axis"
+            + (", plus the budget's joint errors" if args.budget_errors else "")
+        )
+        lines.append(
+            f"  {n} poses chosen from {len(cand)} candidates by the D-optimal index; {len(q_hold)} random "
+            "held-out poses"
+        )
         if args.write_measurements:
-            files.append(str(cal.save_measurements_csv(ms, args.write_measurements,
-                                                       comment=f"simulated, seed {args.seed}, noise {args.noise} m")))
+            files.append(
+                str(
+                    cal.save_measurements_csv(
+                        ms, args.write_measurements, comment=f"simulated, seed {args.seed}, noise {args.noise} m"
+                    )
+                )
+            )
     r = cal.calibrate(nominal, ms, mode, sigma_position=args.noise, sigma_rotation=args.noise_rot)
     bar.update(1, "solved")
     v_after = cal.validate(r.params, mh)
     v_before = cal.validate(nominal, mh)
     obs = r.observability
-    lines.append(f"mode {r.mode}: {len(r.names)} identified parameters; removed: {', '.join(cal.removed_parameters(r.mode))}")
-    lines.append(f"  observability of the fit poses: O1 (product) {obs.o1_product:.4g}, condition {obs.condition_number:.4g}, "
-                 f"min singular value {obs.min_singular_value:.4g}"
-                 + (f"  (random poses: {data['observability_random']['o1_product']:.4g}, "  # type: ignore[index]
-                    f"{data['observability_random']['condition_number']:.4g}, "  # type: ignore[index]
-                    f"{data['observability_random']['min_singular_value']:.4g})" if "observability_random" in data else ""))
+    lines.append(
+        f"mode {r.mode}: {len(r.names)} identified parameters; removed: {', '.join(cal.removed_parameters(r.mode))}"
+    )
+    lines.append(
+        f"  observability of the fit poses: O1 (product) {obs.o1_product:.4g}, condition {obs.condition_number:.4g}, "
+        f"min singular value {obs.min_singular_value:.4g}"
+        + (
+            f"  (random poses: {data['observability_random']['o1_product']:.4g}, "  # type: ignore[index]
+            f"{data['observability_random']['condition_number']:.4g}, "  # type: ignore[index]
+            f"{data['observability_random']['min_singular_value']:.4g})"
+            if "observability_random" in data
+            else ""
+        )
+    )
     lines.append(f"  least_squares: {r.message} ({r.nfev} evaluations), reduced chi^2 {r.chi2_reduced:.3f}")
-    lines.append(f"  fit residual RMS (3-D): {_um(r.rms_position_before)} nominal -> {_um(r.rms_position_after)} calibrated")
-    lines.append(f"  held-out ({v_after.n_poses} poses) vs measurements: RMS 3-D {_um(v_before.rms_3d)} nominal -> "
-                 f"{_um(v_after.rms_3d)} calibrated ({_um(v_after.rms_per_axis)} per axis; noise {_um(args.noise)}); "
-                 f"max {_um(v_after.max_3d)}")
+    lines.append(
+        f"  fit residual RMS (3-D): {_um(r.rms_position_before)} nominal -> {_um(r.rms_position_after)} calibrated"
+    )
+    lines.append(
+        f"  held-out ({v_after.n_poses} poses) vs measurements: RMS 3-D {_um(v_before.rms_3d)} nominal -> "
+        f"{_um(v_after.rms_3d)} calibrated ({_um(v_after.rms_per_axis)} per axis; noise {_um(args.noise)}); "
+        f"max {_um(v_after.max_3d)}"
+    )
     params_rows = []
     z = None
     if x_true is not None:
@@ -326,11 +401,18 @@ def _calibrate(args: argparse.Namespace) -> CommandOutput:
         z = (r.x - x_true[cols]) / r.std
         v_truth = cal.validate(r.params, truth_points) if truth_points is not None else None
         if v_truth is not None:
-            lines.append(f"  held-out vs the true (noise-free) positions: RMS {_um(v_truth.rms_3d)}, max {_um(v_truth.max_3d)}")
+            lines.append(
+                f"  held-out vs the true (noise-free) positions: RMS {_um(v_truth.rms_3d)}, max {_um(v_truth.max_3d)}"
+            )
             data["holdout_vs_truth"] = v_truth.as_dict()
-        lines.append(f"  injected vs identified: max |error / sigma| = {np.abs(z).max():.2f}; "
-                     f"{int(np.sum(np.abs(z) <= 3))}/{len(z)} within 3 sigma")
-    lines.append(f"  {'parameter':<10} {'identified':>14} {'sigma':>11}" + (f" {'injected':>14} {'z':>6}" if z is not None else ""))
+        lines.append(
+            f"  injected vs identified: max |error / sigma| = {np.abs(z).max():.2f}; "
+            f"{int(np.sum(np.abs(z) <= 3))}/{len(z)} within 3 sigma"
+        )
+    lines.append(
+        f"  {'parameter':<10} {'identified':>14} {'sigma':>11}"
+        + (f" {'injected':>14} {'z':>6}" if z is not None else "")
+    )
     for k, nm in enumerate(r.names):
         unit = "rad" if kem.IS_ANGLE[kem.param_index(nm)] else "m"
         row = {"name": nm, "unit": unit, "identified": float(r.x[k]), "std": float(r.std[k])}
@@ -344,13 +426,19 @@ def _calibrate(args: argparse.Namespace) -> CommandOutput:
     after_mm = v_after.rms_3d * 1e3
     lines.append(
         f"  vs published calibrations ({PUBLISHED_BEFORE[0] * 1e3:.0f}-{PUBLISHED_BEFORE[1] * 1e3:.0f} mm -> "
-        f"{PUBLISHED_AFTER[0] * 1e3:.1f}-{PUBLISHED_AFTER[1] * 1e3:.1f} mm): here {before_mm:.2f} mm -> {after_mm:.3f} mm. "
-        + ("Simulated geometric errors only, which the model represents exactly: the result is limited by the tracker "
-           "noise. A real arm adds what no D-H parameter holds (transmission error, backlash, compliance, heat; see "
-           "--budget-errors and 'errors montecarlo') and a tracker's own systematic errors."
-           if x_true is not None and not args.budget_errors else
-           "With the budget's joint errors added, the floor is the non-geometric error the D-H model cannot absorb."
-           if x_true is not None else "Measured data: the floor is whatever the D-H model cannot represent."))
+        f"{PUBLISHED_AFTER[0] * 1e3:.1f}-{PUBLISHED_AFTER[1] * 1e3:.1f} mm): "
+        f"here {before_mm:.2f} mm -> {after_mm:.3f} mm. "
+        + (
+            "Simulated geometric errors only, which the model represents exactly: the result is limited by the tracker "
+            "noise. A real arm adds what no D-H parameter holds (transmission error, backlash, compliance, heat; see "
+            "--budget-errors and 'errors montecarlo') and a tracker's own systematic errors."
+            if x_true is not None and not args.budget_errors
+            else "With the budget's joint errors added, the floor is the non-geometric error the D-H model "
+            "cannot absorb."
+            if x_true is not None
+            else "Measured data: the floor is whatever the D-H model cannot represent."
+        )
+    )
     if args.out:
         meta = r.metadata()
         meta["holdout"] = v_after.as_dict()
@@ -378,15 +466,21 @@ def _calibrate(args: argparse.Namespace) -> CommandOutput:
             ax[1].set_yscale("log")
         files.append(save_figure(fig, args.plot))
     bar.close()
-    data.update({
-        "mode": r.mode, "n_fit_poses": r.n_poses, "identified": params_rows,
-        "removed": cal.removed_parameters(r.mode), "observability": obs.as_dict(),
-        "least_squares": {"success": r.success, "message": r.message, "nfev": r.nfev},
-        "chi2_reduced": r.chi2_reduced,
-        "fit_rms_position_m": {"nominal": r.rms_position_before, "calibrated": r.rms_position_after},
-        "holdout_nominal": v_before.as_dict(), "holdout_calibrated": v_after.as_dict(),
-        "noise_m": args.noise,
-    })
+    data.update(
+        {
+            "mode": r.mode,
+            "n_fit_poses": r.n_poses,
+            "identified": params_rows,
+            "removed": cal.removed_parameters(r.mode),
+            "observability": obs.as_dict(),
+            "least_squares": {"success": r.success, "message": r.message, "nfev": r.nfev},
+            "chi2_reduced": r.chi2_reduced,
+            "fit_rms_position_m": {"nominal": r.rms_position_before, "calibrated": r.rms_position_after},
+            "holdout_nominal": v_before.as_dict(),
+            "holdout_calibrated": v_after.as_dict(),
+            "noise_m": args.noise,
+        }
+    )
     if z is not None:
         data["max_abs_z"] = float(np.abs(z).max())
     return CommandOutput(data, "\n".join(lines), ok=r.success, reason=r.message, files=files)

@@ -11,13 +11,13 @@ import json
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError, ModelError
 from kejia_arm.system import calibration as cal
 from kejia_arm.system import dh
 from kejia_arm.system import kinematic_error_model as kem
 from kejia_arm.system.compensation import newton_ik
 from kejia_arm.system.parameter_file import load_parameter_file, save_parameter_file
+
+from kejia_arm.errors import InputError, ModelError
 from tests.conftest import sized
 
 SIGMA = 5e-5  # 0.05 mm
@@ -75,7 +75,7 @@ def test_calibration_recovers_injected_errors(rng, mode):
     assert r.success
     cols = [kem.param_index(n) for n in r.names]
     z = (r.x - x_true[cols]) / r.std
-    assert np.all(np.abs(z) <= 3.0), dict(zip(r.names, np.round(z, 2)))
+    assert np.all(np.abs(z) <= 3.0), dict(zip(r.names, np.round(z, 2), strict=False))
     assert 0.6 < r.chi2_reduced < 1.5  # the residuals are the noise, nothing systematic left
     assert r.rms_position_before > 1e-3  # millimetres before
     # held-out poses (random, not selected): at most twice the noise
@@ -97,8 +97,9 @@ def test_uncertainty_is_calibrated_over_trials():
     for _ in range(sized(60, 15)):
         x_true, truth = _truth(rng, "position")
         q = cal.sample_configurations(nom, 80, rng)
-        r = cal.calibrate(nom, cal.simulate_measurements(truth, q, rng, sigma_position=SIGMA), "position",
-                          sigma_position=SIGMA)
+        r = cal.calibrate(
+            nom, cal.simulate_measurements(truth, q, rng, sigma_position=SIGMA), "position", sigma_position=SIGMA
+        )
         zs.append((r.x - x_true[[kem.param_index(n) for n in r.names]]) / r.std)
     z = np.concatenate(zs)
     assert np.mean(np.abs(z) <= 3) > 0.985
@@ -170,14 +171,17 @@ def test_bad_measurement_files(tmp_path, rng):
     with pytest.raises(InputError, match="qw,qx,qy,qz"):
         cal.load_measurements_csv(_write(tmp_path, "q1,q2,q3,q4,q5,q6,x,y,z,qw\n0,1,-2,3,1.5,0,0.1,0.2,-0.5,1\n"))
     with pytest.raises(InputError, match="quaternion norm"):
-        cal.load_measurements_csv(_write(tmp_path, "q1,q2,q3,q4,q5,q6,x,y,z,qw,qx,qy,qz\n"
-                                                    "0,1,-2,3,1.5,0,0.1,0.2,-0.5,1,1,0,0\n"))
+        cal.load_measurements_csv(
+            _write(tmp_path, "q1,q2,q3,q4,q5,q6,x,y,z,qw,qx,qy,qz\n0,1,-2,3,1.5,0,0.1,0.2,-0.5,1,1,0,0\n")
+        )
     with pytest.raises(InputError, match="cannot read"):
         cal.load_measurements_csv(tmp_path / "absent.csv")
     # too few poses for the parameters: 8 poses x 3 = 24 equations < 25 parameters
     nom = dh.nominal()
     q = cal.sample_configurations(nom, 8, rng)
-    ms = cal.load_measurements_csv(cal.save_measurements_csv(cal.simulate_measurements(nom, q, rng), tmp_path / "f.csv"))
+    ms = cal.load_measurements_csv(
+        cal.save_measurements_csv(cal.simulate_measurements(nom, q, rng), tmp_path / "f.csv")
+    )
     with pytest.raises(InputError, match="need at least 9 poses"):
         cal.calibrate(nom, ms)
     # enough rows but all the same pose: rank-deficient

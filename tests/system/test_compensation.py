@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from kejia_arm.system import compensation as comp
+from kejia_arm.system import dh
 
 from kejia_arm.errors import InputError
-from kejia_arm.system import dh
-from kejia_arm.system import compensation as comp
 from tests.conftest import sized
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 
 import numpy as np
+from kejia_arm.system import dh
 
 from kejia_arm.cli import main
-from kejia_arm.system import dh
 
 
 def _json(capsys, argv):
@@ -19,7 +19,9 @@ def _json(capsys, argv):
 def test_budget_and_montecarlo(capsys, tmp_path):
     rc, d = _json(capsys, ["errors", "budget", "--plot", str(tmp_path / "b.png")])
     assert rc == 0 and len(d["joint_sigma_rad"]) == 6 and (tmp_path / "b.png").exists()
-    rc, d = _json(capsys, ["errors", "montecarlo", "--configs", "50", "--samples", "20", "--plot", str(tmp_path / "m.png")])
+    rc, d = _json(
+        capsys, ["errors", "montecarlo", "--configs", "50", "--samples", "20", "--plot", str(tmp_path / "m.png")]
+    )
     assert rc == 0 and (tmp_path / "m.png").exists()
     assert 1e-5 < d["position_error_m"]["rms"] < 1e-3
     rc = main(["errors", "montecarlo", "--configs", "0"])
@@ -37,8 +39,25 @@ def test_compensate(capsys):
 
 def test_calibrate_simulated_then_file_and_model_loading(capsys, tmp_path):
     csv_path, out = tmp_path / "m.csv", tmp_path / "cal.json"
-    rc, d = _json(capsys, ["errors", "calibrate", "--simulate", "40", "--candidates", "400", "--holdout-poses", "200",
-                           "--write-measurements", str(csv_path), "--out", str(out), "--plot", str(tmp_path / "c.png")])
+    rc, d = _json(
+        capsys,
+        [
+            "errors",
+            "calibrate",
+            "--simulate",
+            "40",
+            "--candidates",
+            "400",
+            "--holdout-poses",
+            "200",
+            "--write-measurements",
+            str(csv_path),
+            "--out",
+            str(out),
+            "--plot",
+            str(tmp_path / "c.png"),
+        ],
+    )
     assert rc == 0 and csv_path.exists() and out.exists() and (tmp_path / "c.png").exists()
     assert d["max_abs_z"] <= 3.0
     assert d["holdout_calibrated"]["rms_3d_m"] <= 2 * d["noise_m"]

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.system import dh
 from kejia_arm.system import kinematic_error_model as kem
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 H = 1e-6  # finite-difference step (rad and m)
@@ -35,7 +35,7 @@ def test_link_generators_match_finite_differences(rng, which):
             for k, kind in enumerate(kem.JOINT_KINDS):
                 dv = np.zeros(5)
                 dv[k] = H
-                args = dict(zip(("d_alpha", "d_a", "d_beta", "d_theta", "d_d"), dv))
+                args = dict(zip(("d_alpha", "d_a", "d_beta", "d_theta", "d_d"), dv, strict=False))
                 e = np.zeros(6)
                 e[i] = H
                 kw = {f"d_{kind}": e}

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.system import dh
 from kejia_arm.system import error_montecarlo as mc
 from kejia_arm.system import error_sources as es
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 

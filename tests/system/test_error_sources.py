@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.system import error_sources as es
 from kejia_arm.system.drive_parameters import load_drive_parameters
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 TH = np.linspace(-np.pi, np.pi, 20001)
@@ -48,7 +48,9 @@ def test_encoder_joint_side_scaling():
     e_el = es.moire_interpolation_error(enc.lines * th_m, 1.0, enc.harmonics_a, enc.harmonics_b)
     assert np.allclose(enc.interpolation_error(th_m), e_el / (enc.lines * enc.gear_ratio), rtol=0, atol=1e-18)
     # periodic in one line pitch of the motor
-    assert np.allclose(enc.interpolation_error(th_m), enc.interpolation_error(th_m + 2 * np.pi / enc.lines * 7), atol=1e-15)
+    assert np.allclose(
+        enc.interpolation_error(th_m), enc.interpolation_error(th_m + 2 * np.pi / enc.lines * 7), atol=1e-15
+    )
 
 
 def test_harmonic_drive_formula():
@@ -92,11 +94,25 @@ def test_bevel_backlash_rss():
     j = es.bevel_backlash_terms(t)
     assert es.bevel_backlash(t) == pytest.approx(math.sqrt(float(np.sum(j**2))))
     ta = math.tan(math.radians(20))
-    only_a = es.BevelGearTolerances(delta_a=1e-5, E_si=(0, 0), F_i=(0, 0), e=(0, 0), runout_fixed=(0, 0),
-                                    runout_rotating=(0, 0), bearing_clearance=(0, 0))
+    only_a = es.BevelGearTolerances(
+        delta_a=1e-5,
+        E_si=(0, 0),
+        F_i=(0, 0),
+        e=(0, 0),
+        runout_fixed=(0, 0),
+        runout_rotating=(0, 0),
+        bearing_clearance=(0, 0),
+    )
     assert es.bevel_backlash(only_a) == pytest.approx(2e-5 * ta)
-    only_s = es.BevelGearTolerances(delta_a=0, E_si=(1e-5, 2e-5), F_i=(0, 0), e=(0, 0), runout_fixed=(0, 0),
-                                    runout_rotating=(0, 0), bearing_clearance=(0, 0))
+    only_s = es.BevelGearTolerances(
+        delta_a=0,
+        E_si=(1e-5, 2e-5),
+        F_i=(0, 0),
+        e=(0, 0),
+        runout_fixed=(0, 0),
+        runout_rotating=(0, 0),
+        bearing_clearance=(0, 0),
+    )
     assert es.bevel_backlash(only_s) == pytest.approx(3e-5)
     with pytest.raises(InputError):
         es.bevel_backlash(es.BevelGearTolerances(E_si=(1e-5,)))  # type: ignore[arg-type]
