@@ -366,7 +366,7 @@ class ScalingInfo:
         }
 
 
-def fast_peaks(C: NDArray[np.float64], h: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+def fast_peaks(C: NDArray[np.float64], h: NDArray[np.float64], *, per_segment: bool = False) -> tuple[NDArray[np.float64], ...]:
     """Exact per-joint peaks of a 4-3-4 from its coefficients ``C`` (m, 5, n) and durations ``h``:
     ``(max|qd|, max|qdd|, max|qddd|, min q, max q)``, each (n,).
 
@@ -381,14 +381,14 @@ def fast_peaks(C: NDArray[np.float64], h: NDArray[np.float64]) -> tuple[NDArray[
     H = h[:, None]
     inside = lambda r: np.isfinite(r) & (r > 0) & (r < H)  # noqa: E731
     # jerk 6c3 + 24c4 t
-    jk = np.maximum(np.abs(6 * c3), np.abs(6 * c3 + 24 * c4 * H)).max(axis=0)
+    jk = np.maximum(np.abs(6 * c3), np.abs(6 * c3 + 24 * c4 * H))
     # acceleration 2c2 + 6c3 t + 12c4 t^2
     acc = lambda t: 2 * c2 + (6 * c3 + 12 * c4 * t) * t  # noqa: E731
     a_end = np.maximum(np.abs(2 * c2), np.abs(acc(H)))
     with np.errstate(divide="ignore", invalid="ignore"):
         tv = np.where(c4 != 0, -c3 / (4 * np.where(c4 != 0, c4, 1.0)), np.nan)
         a_in = np.where(inside(tv), np.abs(acc(np.where(inside(tv), tv, 0.0))), 0.0)
-        ak = np.maximum(a_end, a_in).max(axis=0)
+        ak = np.maximum(a_end, a_in)
         # velocity c1 + 2c2 t + 3c3 t^2 + 4c4 t^3; its extremes at acc = 0: 12c4 t^2 + 6c3 t + 2c2
         vel = lambda t: c1 + (2 * c2 + (3 * c3 + 4 * c4 * t) * t) * t  # noqa: E731
         vk = np.maximum(np.abs(c1), np.abs(vel(H)))
@@ -402,7 +402,6 @@ def fast_peaks(C: NDArray[np.float64], h: NDArray[np.float64]) -> tuple[NDArray[
         for r in (r1, r2):
             ok = inside(r)
             vk = np.maximum(vk, np.where(ok, np.abs(vel(np.where(ok, r, 0.0))), 0.0))
-        vk = vk.max(axis=0)
         # position: ends + roots of the velocity
         pos = lambda t: c0 + (c1 + (c2 + (c3 + c4 * t) * t) * t) * t  # noqa: E731
         pe = pos(H)
@@ -424,7 +423,9 @@ def fast_peaks(C: NDArray[np.float64], h: NDArray[np.float64]) -> tuple[NDArray[
             val = pos(np.where(ok, r, 0.0))
             qmin = np.minimum(qmin, np.where(ok, val, np.inf))
             qmax = np.maximum(qmax, np.where(ok, val, -np.inf))
-    return vk, ak, jk, qmin.min(axis=0), qmax.max(axis=0)
+    if per_segment:  # (m, n) arrays
+        return vk, ak, jk, qmin, qmax
+    return vk.max(axis=0), ak.max(axis=0), jk.max(axis=0), qmin.min(axis=0), qmax.max(axis=0)
 
 
 def _velocity_coeffs(C: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -452,6 +453,31 @@ def _ratio_objective(via: NDArray[np.float64], limits: TrajectoryLimits):  # noq
     return total, counter
 
 
+def equalize_segments(
+    via: NDArray[np.float64], limits: TrajectoryLimits, T0: NDArray[np.float64], *, iterations: int = 40
+) -> NDArray[np.float64]:
+    """Per-segment scaling: stretch or shrink each segment by its own limit utilization.
+
+    Each segment's utilization ``r_i = max_j max(V_ij/v_j, sqrt(A_ij/a_j), cbrt(J_ij/j_j))`` is
+    the factor by which that segment alone would have to be slowed; ``T_i <- T_i * r_i^0.5``
+    moves time from under-used to over-used segments (damped, since the segments are coupled
+    through the knot velocities and accelerations). The fixed point has every segment equally
+    used; the caller scales the result uniformly and polishes it.
+    """
+    zero = np.zeros(N_JOINTS)
+    T = T0.copy()
+    for _ in range(iterations):
+        C = coefficients_434(via, T, zero, zero, zero, zero)
+        vk, ak, jk, _, _ = fast_peaks(C, T, per_segment=True)
+        r = np.maximum.reduce([vk / limits.velocity, np.sqrt(ak / limits.acceleration), np.cbrt(jk / limits.jerk)]).max(axis=1)
+        r = np.maximum(r, 1e-12)
+        r = r / np.exp(np.mean(np.log(r)))  # only the ratios matter
+        if np.max(np.abs(np.log(r))) < 1e-3:
+            break
+        T = T * np.sqrt(r)
+    return T
+
+
 def optimize_ratios(
     via: NDArray[np.float64], limits: TrajectoryLimits, T0: NDArray[np.float64] | None = None, *, max_evals: int | None = None
 ) -> tuple[NDArray[np.float64], int]:
@@ -469,7 +495,10 @@ def optimize_ratios(
     total, counter = _ratio_objective(via, limits)
     if T0 is None:
         T0 = initial_durations(via, limits)
-    starts = [T0, np.full(m, T0.mean())]
+    if m <= 3:
+        starts = [T0, np.full(m, T0.mean())]
+    else:  # many segments: start from the per-segment equalization only, smaller budget
+        starts = [equalize_segments(via, limits, T0)]
     big = 1e6 * float(T0.sum() + 1.0)
 
     def f(y: NDArray[np.float64]) -> float:
@@ -478,7 +507,7 @@ def optimize_ratios(
         return val + big * pen if pen else val
 
     best_T, best_f = None, math.inf
-    budget = max_evals or (150 + 120 * (m - 1))
+    budget = max_evals or (150 + 120 * (m - 1) if m <= 3 else 10 * m + 60)
     for s in starts:
         y0 = np.log(s[1:] / s[0])
         if m == 1:
@@ -690,6 +719,7 @@ __all__ = [
     "check_via",
     "coefficients_434",
     "densify_path",
+    "equalize_segments",
     "fast_peaks",
     "fastest_434",
     "initial_durations",
