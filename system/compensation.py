@@ -34,7 +34,7 @@ SEED_DELTA_D4 = 1e-3
 SEED_DELTA_ALPHA5 = 0.07
 #: Newton stops when rotation (rad) and position (m) errors are both below this.
 NEWTON_TOL = 1e-12
-NEWTON_MAX_ITER = 100
+NEWTON_MAX_ITER = 200
 
 
 def as_built_4_4_1(
