@@ -93,6 +93,9 @@ SIGMA_ROTATION = 1e-4
 #: Prior size of parameter errors (column scaling of the observability index; simulation).
 PRIOR_LENGTH = 5e-4  # m
 PRIOR_ANGLE = 1e-3  # rad
+#: Sanity bounds of a measurement file: |q| (rad) and |x|, |y|, |z| (m) beyond these are unit mistakes.
+MAX_ABS_Q = 4 * math.pi
+MAX_ABS_P = 5.0
 CSV_Q = tuple(f"q{i}" for i in range(1, N_JOINTS + 1))
 CSV_P = ("x", "y", "z")
 CSV_QUAT = ("qw", "qx", "qy", "qz")
@@ -224,6 +227,15 @@ def load_measurements_csv(path: str | Path) -> MeasurementSet:
     if not rows:
         raise InputError(f"{path}: header but no data rows")
     a = np.array(rows)
+    if np.abs(a[:, :6]).max() > MAX_ABS_Q:
+        raise InputError(
+            f"{path}: joint readings up to {np.abs(a[:, :6]).max():.4g}: q1..q6 must be in rad "
+            "(these look like degrees)"
+        )
+    if np.abs(a[:, 6:9]).max() > MAX_ABS_P:
+        raise InputError(
+            f"{path}: positions up to {np.abs(a[:, 6:9]).max():.4g}: x,y,z must be in m (these look like mm)"
+        )
     R = None
     if quat_present:
         qwxyz = a[:, 9:13]

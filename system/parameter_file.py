@@ -163,11 +163,3 @@ def load_parameter_file(path: str | Path) -> DHParameters:
     except yaml.YAMLError as e:
         raise ModelError(f"{path}: not valid YAML: {e}") from None
     return from_document(doc, path)
-
-
-def load_calibration_metadata(path: str | Path) -> dict[str, Any]:
-    """The ``calibration`` block of a parameter file ({} if absent)."""
-    path = Path(path)
-    text = path.read_text()
-    doc = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-    return dict(doc.get("calibration") or {}) if isinstance(doc, dict) else {}

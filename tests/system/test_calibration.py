@@ -176,6 +176,10 @@ def test_bad_measurement_files(tmp_path, rng):
         )
     with pytest.raises(InputError, match="cannot read"):
         cal.load_measurements_csv(tmp_path / "absent.csv")
+    with pytest.raises(InputError, match="look like degrees"):
+        cal.load_measurements_csv(_write(tmp_path, good_header + "0,60,-120,180,90,0,0.1,0.2,-0.5\n"))
+    with pytest.raises(InputError, match="look like mm"):
+        cal.load_measurements_csv(_write(tmp_path, good_header + "0,1,-2,3,1.5,0,100,200,-500\n"))
     # too few poses for the parameters: 8 poses x 3 = 24 equations < 25 parameters
     nom = dh.nominal()
     q = cal.sample_configurations(nom, 8, rng)
