@@ -51,6 +51,11 @@ PLACE_CLEARANCE = 0.003  # m above the support when the object is set down
 RETREAT_UP = 0.01  # m
 CHECK_STEP = math.radians(0.5)  # rad between collision checks along a path
 STRAIGHT_WAYPOINTS = 4
+#: retreats tried after the release: (fraction of the approach distance backed off along
+#: -z_T, height gained in m)
+RETREATS = ((1.0, RETREAT_UP), (1.0, 0.03), (0.5, 0.01), (0.5, 0.04), (0.3, 0.02), (0.0, 0.03), (0.0, 0.05))
+#: heights (m) above the target from which the object is set down (the lift height first)
+SET_DOWN_HEIGHTS = (1.0, 0.04, 0.025)  # 1.0 = task.lift_height
 #: tilt changes (rad, about the tool's clamp axis y_T) tried for the lifted and above-place
 #: poses: lifting straight up at a fixed orientation soon meets joint 2's limit on this arm
 LIFT_TILTS = tuple(math.radians(a) for a in (0, -10, 10, -20, 20, -30, 30, -40, 40))
@@ -132,7 +137,13 @@ class PickResult:
 
 # ------------------------------------------------------------------ scene and placement
 def pick_scene(scenario: Scenario) -> tuple[Any, str]:
-    """The scene of the scenario (object moved to a seeded random placement if asked) and the object name."""
+    """The scene of the scenario (object moved to a seeded random placement if asked) and the object name.
+
+    A random placement is drawn with ``sample_placement`` from the scene's placement region
+    and redrawn while it overlaps another object or the place target, or is out of reach:
+    no grasp of :func:`~kejia_arm.planning.grasps.grasp_candidates` (grasp and pre-grasp)
+    has an in-limit IK solution there.
+    """
     from kejia_arm.control.station import load_scene_for
     from kejia_arm.planning.scene import bounding_radius, sample_placement
 
@@ -147,11 +158,16 @@ def pick_scene(scenario: Scenario) -> tuple[Any, str]:
         r_obj = bounding_radius(obj.shape)
         others = [(o.X_WO[:2, 3], bounding_radius(o.shape)) for o in scene.objects if o.name != name]
         others.append((obj.X_WO_place[:2, 3], r_obj))
+        from kejia_arm.planning.grasps import grasp_candidates
+
         for _ in range(200):
             X = sample_placement(scene, name, rng, pl.region or None)
-            if all(np.linalg.norm(X[:2, 3] - p) > r + r_obj + pl.clearance for p, r in others):
-                return scene.with_object_pose(name, X), name
-        raise InputError(f"{scene.source}: no placement of {name} free of the other objects in 200 draws")
+            if not all(np.linalg.norm(X[:2, 3] - p) > r + r_obj + pl.clearance for p, r in others):
+                continue
+            moved = scene.with_object_pose(name, X)
+            if grasp_candidates(moved, name, q_ref=moved.q_start)[0]:  # in reach: some grasp has in-limit IK
+                return moved, name
+        raise InputError(f"{scene.source}: no placement of {name} in reach and free of the other objects in 200 draws")
     return scene, name
 
 
@@ -193,6 +209,30 @@ def _straight(params: Any, X_BW: NDArray[np.float64], X_a: NDArray[np.float64], 
             return None
         qs.append(q)
     return np.array(qs)
+
+
+def _place_poses(obj: Any) -> list[NDArray[np.float64]]:
+    """Poses that put the object's centre at its target: the target, then turned about z_W.
+
+    Success is judged on the position of the centre; a box whose cross-section is square
+    looks the same turned by 90 deg, any object may be put down turned - the supervisor
+    tries the target's yaw first, then +-90 deg, then steps of 15 deg.
+    """
+    from kejia_arm.planning.scene import Box
+
+    X = np.asarray(obj.X_WO_place, dtype=float)
+    yaws = [0.0]
+    if isinstance(obj.shape, Box) and abs(obj.shape.size[0] - obj.shape.size[1]) < 1e-9:
+        yaws += [math.pi / 2, -math.pi / 2, math.pi]
+    yaws += [math.radians(a) for a in (15, -15, 30, -30, 45, -45, 60, -60, 75, -75)]
+    out = []
+    for y in yaws:
+        R = np.eye(4)
+        R[:2, :2] = [[math.cos(y), -math.sin(y)], [math.sin(y), math.cos(y)]]
+        P = R @ X
+        P[:3, 3] = X[:3, 3]
+        out.append(P)
+    return out
 
 
 def _tilted(X: NDArray[np.float64], up: float, d: float) -> NDArray[np.float64]:
@@ -247,30 +287,40 @@ def _split(q_a: NDArray[np.float64], q_b: NDArray[np.float64]) -> list[NDArray[n
     return [np.r_[q_a[:3], q_b[3:]], np.r_[q_b[:3], q_a[3:]]]
 
 
+def _ompl_transit(cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenario: Scenario) -> tuple[NDArray[np.float64] | None, str]:
+    """OMPL (kejia_arm.planning.ompl_planner) from q_a to q_b; (None, why) if it fails or is absent."""
+    try:
+        from kejia_arm.planning.ompl_planner import JointSpacePlanner
+    except ImportError as e:
+        return None, f"OMPL planner not available ({e})"
+    t = scenario.task
+    res = JointSpacePlanner(cm, planner=t.planner).plan(q_a, q_b, t.planning_timeout)
+    if not res.ok or len(res.path) < 2:
+        return None, f"OMPL {t.planner}: {res.status.value}: {res.message}"
+    path = np.asarray(res.path, dtype=float)
+    if not _path_free(cm, path):
+        return None, f"OMPL {t.planner} path fails the dense FCL re-check"
+    return path, f"OMPL {t.planner} ({len(path)} waypoints, {res.planning_time:.2f} s)"
+
+
 def _transit(cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenario: Scenario,
              via: list[NDArray[np.float64]] = ()) -> tuple[NDArray[np.float64] | None, str]:
-    """A collision-free joint path q_a → q_b: the joint line if free; else through one of the
-    ``via`` configurations (wrist first / arm first, or the low end raised); else OMPL
-    (where ``kejia_arm.planning.grasp_planning`` exists)."""
+    """A collision-free joint path q_a → q_b: the joint line if it is free, else OMPL's path.
+
+    Only where OMPL is not installed, the ``via`` configurations (wrist first / arm first,
+    or the low end raised) are tried as two joint lines.
+    """
     line = np.array([q_a, q_b])
     if _path_free(cm, line):
         return line, "joint line (FCL-checked)"
+    path, src = _ompl_transit(cm, q_a, q_b, scenario)
+    if path is not None or "not available" not in src:
+        return path, src
     for q_v in via:
         path = np.array([q_a, q_v, q_b])
         if _path_free(cm, path):
-            return path, "two joint lines through a via configuration (FCL-checked)"
-    try:
-        from kejia_arm.planning.grasp_planning import plan_joint_path
-    except ImportError:
-        return None, "joint line in collision and kejia_arm.planning.grasp_planning.plan_joint_path is not available"
-    res = plan_joint_path(cm, q_a, q_b, planner=scenario.task.planner, timeout=scenario.task.planning_timeout)
-    path = getattr(res, "path", None)
-    if path is None or len(path) < 2 or not getattr(res, "ok", True):
-        return None, f"OMPL {scenario.task.planner}: {getattr(res, 'status', '?')} {getattr(res, 'message', '')}"
-    path = np.asarray(path, dtype=float)
-    if not _path_free(cm, path):
-        return None, f"OMPL {scenario.task.planner} path fails the dense FCL re-check"
-    return path, f"OMPL {scenario.task.planner}"
+            return path, "two joint lines through a via configuration (FCL-checked; OMPL absent)"
+    return None, f"joint line in collision and {src}"
 
 
 def _collision_model(scene: Any, **kw: Any) -> Any:
@@ -309,12 +359,6 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
         X_TO = np.asarray(c.X_TO)
         X_WT_g = np.asarray(c.X_WT)
         X_WT_pre = np.asarray(c.X_WT_pre)
-        X_WT_place = np.asarray(obj.X_WO_place) @ invert(X_TO)
-        X_WT_place[2, 3] += PLACE_CLEARANCE
-        back = np.eye(4)
-        back[2, 3] = -float(np.linalg.norm(X_WT_g[:3, 3] - X_WT_pre[:3, 3]))
-        X_WT_ret = X_WT_place @ back
-        X_WT_ret[2, 3] += RETREAT_UP
         cm.detach()
         cm.allow_touch(None)
         cm.set_finger_position(c.finger_open)
@@ -340,23 +384,40 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
         if cm.in_collision(q_lift_end):
             reject("lifted pose in collision")
             continue
-        down = _raised_line(params, X_BW, X_WT_place, up, q_lift_end, start_fixed=False)
+        down = None
+        for X_WO_p in _place_poses(obj):
+            X_WT_place = X_WO_p @ invert(X_TO)
+            X_WT_place[2, 3] += PLACE_CLEARANCE
+            for h in SET_DOWN_HEIGHTS:
+                down = _raised_line(params, X_BW, X_WT_place, up if h == 1.0 else min(h, up), q_lift_end, start_fixed=False)
+                if down is not None and _path_free(cm, down[:-1]):
+                    break
+                down = None
+            if down is not None:
+                break
         if down is None:
-            reject("no continuous IK for the set-down line from above the target")
+            reject("no collision-free set-down line with IK from above the target")
             continue
         q_above = down[0]
-        if not _path_free(cm, down[:-1]):
-            reject("set-down line in collision")
-            continue
         transport, src_transport = _transit(cm, q_lift_end, q_above, scenario)
         if transport is None:
             reject(f"transport: {src_transport}")
             continue
-        cm.detach(np.asarray(obj.X_WO_place))
+        cm.detach(X_WO_p)
         cm.set_finger_position(c.finger_open)
         cm.allow_touch(name)
-        retreat = _straight(params, X_BW, X_WT_place, X_WT_ret, down[-1])
-        if retreat is None or not _path_free(cm, retreat):
+        retreat = None
+        d_back = float(np.linalg.norm(X_WT_g[:3, 3] - X_WT_pre[:3, 3]))
+        for b_, h_ in RETREATS:
+            back = np.eye(4)
+            back[2, 3] = -b_ * d_back
+            X_WT_ret = X_WT_place @ back
+            X_WT_ret[2, 3] += h_
+            retreat = _straight(params, X_BW, X_WT_place, X_WT_ret, down[-1])
+            if retreat is not None and _path_free(cm, retreat):
+                break
+            retreat = None
+        if retreat is None:
             reject("retreat line blocked or without continuous IK")
             continue
         cm.allow_touch(None)
@@ -368,7 +429,7 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
         if to_pre is None:
             reject(f"start -> pre-grasp: {src_pre}")
             continue
-        cm_end = _collision_model(scene.with_object_pose(name, np.asarray(obj.X_WO_place)), finger_position=c.finger_open)
+        cm_end = _collision_model(scene.with_object_pose(name, X_WO_p), finger_position=c.finger_open)
         via_ret = _raised_configs(params, X_BW, X_WT_ret, retreat[-1])
         home, src_home = _transit(cm_end, retreat[-1], q_start, scenario, _split(retreat[-1], q_start) + via_ret)
         m = float(obj.mass)
