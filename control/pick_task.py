@@ -478,6 +478,11 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
     from kejia_arm.system.dh import HOME_Q
     from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS
 
+    from kejia_arm.errors import ScenarioError
+
+    if scenario.driver != "simulated":
+        raise ScenarioError(f"{scenario.source}: field 'driver': run_pick judges success on the simulated object, "
+                            f"so it needs driver: simulated (the CAN arm runs through kejia-arm hil)")
     say = progress or (lambda _m: None)
     times: dict[str, float] = {}
     wall0 = time.perf_counter()

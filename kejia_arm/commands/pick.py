@@ -17,7 +17,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (default urdf/scenario_default.yaml)")
     p.add_argument("--seed", type=int, help="random placement of the object, drawn with this seed (overrides the scenario)")
     p.add_argument("--timing", choices=("434", "toppra", "ruckig"), help="time parameterization (overrides the scenario)")
-    p.add_argument("--meshcat", action="store_true", help="draw the run in Meshcat (prints its URL)")
+    p.add_argument("--meshcat", action="store_true", help="draw the run in Meshcat (prints its URL; waits for Enter at the end on a terminal)")
     p.add_argument("--record", metavar="FILE.html", help="write the Meshcat recording as a standalone HTML file")
     p.add_argument("--plot-dir", "--plot", dest="plot_dir", metavar="DIR", help="write tracking and torque plots (PNG) into DIR")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -112,6 +112,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         files.append(save_recording(meshcat, args.record))
     if args.plot_dir:
         files += plots(r, args.plot_dir)
+    if args.meshcat and not args.record and sys.stdin.isatty():
+        input(f"pick: the recording is in Meshcat at {meshcat.web_url()} - press Enter to quit ")
     data = r.as_dict()
     data["scenario"] = sc.source
     text = text_report(r)

@@ -101,3 +101,39 @@ def test_can_driver_station_exports_the_same_ports() -> None:
     st = make_station(sc)
     check_station_ports(st)
     assert station_plant(st) is None or st.GetSubsystemByName("plant") is not None
+
+
+def test_joint_sensor_quantizes_and_applies_backlash_on_the_torque_side() -> None:
+    from pydrake.systems.analysis import Simulator
+
+    from kejia_arm.control.joint_errors import make_joint_sensor, quantize
+    from kejia_arm.system.drive_parameters import load_drive_parameters
+
+    counts = load_drive_parameters().encoder_counts
+    res = 2 * np.pi / counts
+    rng = np.random.default_rng(5)
+    th = rng.uniform(-3, 3, (1000, 6))
+    qz = quantize(th, counts)
+    assert np.all(np.abs(qz - th) <= res / 2 + 1e-15)
+    np.testing.assert_allclose(qz / res, np.round(qz / res), atol=1e-6)  # integer counts
+
+    b = np.full(6, 1e-3)
+    sensor = make_joint_sensor(0.001, counts, b, 0.005)
+    sim = Simulator(sensor)
+    ctx = sim.get_mutable_context()
+    q = rng.uniform(-1, 1, 6)
+    sensor.GetInputPort("state").FixValue(ctx, np.r_[q, np.zeros(6)])
+    tau = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+    port = sensor.GetInputPort("torque")
+    port.FixValue(ctx, tau)
+    sim.Initialize()
+    sim.AdvanceTo(0.02)  # > traverse time: the motor sits on the pressed flank
+    m = sensor.GetOutputPort("position").Eval(ctx)
+    np.testing.assert_allclose(m, quantize(q + np.sign(tau) * b / 2, counts), atol=1e-12)
+    port.FixValue(ctx, -tau)
+    sim.AdvanceTo(0.0225)  # half-way across the gap (2.5 ms of 5 ms)
+    m_mid = sensor.GetOutputPort("position").Eval(ctx)
+    assert np.all(np.abs(m_mid - q) < b / 2 * 0.5)  # crossing: neither flank
+    sim.AdvanceTo(0.04)
+    np.testing.assert_allclose(sensor.GetOutputPort("position").Eval(ctx), quantize(q - np.sign(tau) * b / 2, counts), atol=1e-12)
+    np.testing.assert_allclose(sensor.GetOutputPort("velocity").Eval(ctx), 0.0, atol=1e-9)
