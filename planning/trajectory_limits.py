@@ -23,6 +23,7 @@ by how much; :attr:`LimitReport.ok` is True when there is none.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
@@ -65,6 +66,14 @@ def _limit_vector(name: str, v: ArrayLike) -> NDArray[np.float64]:
     return a
 
 
+@functools.lru_cache(maxsize=1)
+def _drives() -> Any:
+    """``urdf/drives.yaml``, read once per process (the arrays are copied by every user)."""
+    from kejia_arm.system.drive_parameters import load_drive_parameters
+
+    return load_drive_parameters()
+
+
 @dataclass(frozen=True)
 class TrajectoryLimits:
     """Per-joint limits (6 joints): position ranges plus symmetric |velocity|, |acceleration|,
@@ -86,9 +95,8 @@ class TrajectoryLimits:
     def default(cls) -> "TrajectoryLimits":
         """Table 3.1's ranges (``dh.seed_limits()``) and the drive limits of ``urdf/drives.yaml``."""
         from kejia_arm.system.dh import seed_limits
-        from kejia_arm.system.drive_parameters import load_drive_parameters
 
-        d = load_drive_parameters()
+        d = _drives()
         return cls(seed_limits(), d.velocity.copy(), d.acceleration.copy(), d.jerk.copy(), d.effort.copy())
 
     def scaled(self, *, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0, torque: float = 1.0) -> "TrajectoryLimits":
