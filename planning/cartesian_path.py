@@ -620,12 +620,17 @@ def follow_path_qp(
     qp_settings: DiffIKSettings | None = None,
     collision: CollisionRows | None = None,
     record_every: int = 1,
+    progress: Callable[[float], None] | None = None,
+    step_log: list[tuple[NDArray[np.float64], ...]] | None = None,
 ) -> CartesianResult:
     """Execute ``path`` with ``timing`` from ``q_start`` through the OSQP differential IK.
 
     ``q_start`` must put the tool at ``path.X_start`` (within 1e-6 m / rad) and lie within
     the joint limits. Every control step is recorded (``record_every`` thins the record).
-    The result's ``details`` hold the QP solve-time statistics (s).
+    The result's ``details`` hold the QP solve-time statistics (s). ``progress`` is called
+    every 100 steps with the fraction of the path's nominal duration elapsed on the path clock.
+    ``step_log``, if given, receives each step's QP inputs ``(q, v_prev, V_desired, J)`` (for
+    benchmarks that replay them).
     """
     st = settings or FollowSettings()
     q = np.asarray(q_start, dtype=float).reshape(-1)
@@ -699,6 +704,8 @@ def follow_path_qp(
             rows, d_min, pair = collision(q)
             if d_min < d_min_seen:
                 d_min_seen, worst_pair = d_min, pair
+        if step_log is not None:
+            step_log.append((q.copy(), v.copy(), V.copy(), J.copy()))
         step = qp.solve(q, v, V, J, rows)
         solve_times.append(step.solve_time)
         if not step.ok:
@@ -711,6 +718,8 @@ def follow_path_qp(
         tau = min(tau + step.alpha * dt, timing.duration) if step.ok else tau
         if k % record_every == 0:
             record(k * dt, q, v, s_ref, X, step.alpha)
+        if progress is not None and k % 100 == 0:
+            progress(tau / timing.duration)
         if status is not PathStatus.COMPLETED:
             stop_s, stop_t = s_ref, k * dt
             break
@@ -887,6 +896,9 @@ def path_to_joint_space(
                 reason = f"at s = {s[i]:.4f} m: {pair} is {min_d * 1e3:.1f} mm apart (clearance {collision.clearance * 1e3:.1f} mm)"
                 stop = i
                 break
+    if status is not PathStatus.COMPLETED and stop < len(q):
+        # keep the samples up to (and including) the first one that cannot be followed
+        q, t, s, v, w = q[: stop + 1], t[: stop + 1], s[: stop + 1], v[: stop + 1], w[: stop + 1]
     F = fk(params, q)
     res = CartesianResult(
         status=status,
@@ -944,4 +956,3 @@ def cartesian_move(
     return follow_path_qp(params, q_start, path, timing, settings=fs, collision=collision)
 
 
-ProgressFn = Callable[[int], None]

@@ -174,8 +174,8 @@ class DiffIKStep:
     slack: NDArray[np.float64]  #: task slack (rad/s, m/s)
     lower: NDArray[np.float64]  #: the joint velocity box used (rad/s)
     upper: NDArray[np.float64]
-    bound_kind_lower: list[str] = field(default_factory=list)  #: per joint: which limit set the bound
-    bound_kind_upper: list[str] = field(default_factory=list)
+    bound_kind_lower: NDArray[np.int64] | None = None  #: per joint: index into BOUND_KINDS
+    bound_kind_upper: NDArray[np.int64] | None = None
     active_rows: list[str] = field(default_factory=list)  #: labels of binding extra rows
     iterations: int = 0
     solve_time: float = 0.0  #: seconds in OSQP update + solve
@@ -188,10 +188,10 @@ class DiffIKStep:
         """Human-readable joint bounds that bind at this step, e.g. ``"joint 3 upper position limit"``."""
         out = []
         for j in range(N_JOINTS):
-            if self.v[j] >= self.upper[j] - tol and self.bound_kind_upper:
-                out.append(f"joint {j + 1} {self.bound_kind_upper[j]} (+)")
-            elif self.v[j] <= self.lower[j] + tol and self.bound_kind_lower:
-                out.append(f"joint {j + 1} {self.bound_kind_lower[j]} (-)")
+            if self.v[j] >= self.upper[j] - tol and self.bound_kind_upper is not None:
+                out.append(f"joint {j + 1} {BOUND_KINDS[int(self.bound_kind_upper[j])]} (+)")
+            elif self.v[j] <= self.lower[j] + tol and self.bound_kind_lower is not None:
+                out.append(f"joint {j + 1} {BOUND_KINDS[int(self.bound_kind_lower[j])]} (-)")
         return out
 
 
@@ -204,40 +204,51 @@ def braking_speed(distance: NDArray[np.float64], accel: NDArray[np.float64], dt:
     this inverts ``D``. Because ``D(v) - v dt = D(v - a dt)``, a joint at this bound is again at the
     bound one step later with ``a dt`` less speed, so the bound and the acceleration box never
     conflict, and ``D(v) >= v dt`` means the next position never passes the limit.
+    Distances beyond 1e6 rad (no limit) are treated as 1e6 rad.
     """
-    d = np.maximum(np.asarray(distance, dtype=float), 0.0)
     adt = accel * dt
-    finite = np.isfinite(d)
-    c = np.where(finite, d, 0.0) / (adt * dt)
-    m = np.maximum(np.ceil((np.sqrt(1.0 + 8.0 * c) - 1.0) / 2.0) - 1.0, 0.0)
-    f = np.clip(c / (m + 1.0) - m / 2.0, 0.0, 1.0)
-    return np.where(finite, (m + f) * adt, np.inf)
+    c = np.minimum(np.maximum(distance, 0.0), 1e6) / (adt * dt)
+    m = np.maximum(np.ceil(0.5 * np.sqrt(1.0 + 8.0 * c) - 0.5) - 1.0, 0.0)
+    f = np.minimum(np.maximum(c / (m + 1.0) - 0.5 * m, 0.0), 1.0)
+    return (m + f) * adt
+
+
+BOUND_KINDS = ("velocity limit", "acceleration limit", "position limit")
+
+
+def _braking_scalar(d: float, adt: float, dt: float) -> float:
+    """:func:`braking_speed` for one joint (``adt`` = braking acceleration x dt)."""
+    if d <= 0.0:
+        return 0.0
+    c = min(d, 1e6) / (adt * dt)
+    m = max(math.ceil(0.5 * math.sqrt(1.0 + 8.0 * c) - 0.5) - 1.0, 0.0)
+    f = min(max(c / (m + 1.0) - 0.5 * m, 0.0), 1.0)
+    return (m + f) * adt
 
 
 def joint_velocity_box(
     q: NDArray[np.float64], v_prev: NDArray[np.float64], limits: JointBoxLimits, dt: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64], list[str], list[str]]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
     """The box ``lo <= v <= hi`` (rad/s) from position, velocity and acceleration limits, and
-    which of the three set each bound. Position safety wins a conflict with the acceleration
-    limit (possible only by solver round-off)."""
+    which of them set each bound (indices into :data:`BOUND_KINDS`). Position safety wins a
+    conflict with the acceleration limit (possible only by round-off)."""
     a_brake = limits.acceleration * limits.brake_fraction
-    up_pos = braking_speed(limits.upper - limits.margin - q, a_brake, dt)
-    lo_pos = -braking_speed(q - limits.lower - limits.margin, a_brake, dt)
-    up_acc = v_prev + limits.acceleration * dt
-    lo_acc = v_prev - limits.acceleration * dt
-    ups = np.stack([limits.velocity, up_acc, up_pos])
-    los = np.stack([-limits.velocity, lo_acc, lo_pos])
-    hi = ups.min(axis=0)
-    lo = los.max(axis=0)
-    names = ("velocity limit", "acceleration limit", "upper position limit")
-    names_lo = ("velocity limit", "acceleration limit", "lower position limit")
-    kind_hi = [names[i] for i in ups.argmin(axis=0)]
-    kind_lo = [names_lo[i] for i in los.argmax(axis=0)]
-    bad = lo > hi
-    if np.any(bad):
+    dist = np.concatenate([limits.upper - limits.margin - q, q - limits.lower - limits.margin])
+    b = braking_speed(dist, np.concatenate([a_brake, a_brake]), dt)
+    up_pos, lo_pos = b[:N_JOINTS], -b[N_JOINTS:]
+    adt = limits.acceleration * dt
+    up_acc = v_prev + adt
+    lo_acc = v_prev - adt
+    vel = limits.velocity
+    hi = np.minimum(np.minimum(vel, up_acc), up_pos)
+    lo = np.maximum(np.maximum(-vel, lo_acc), lo_pos)
+    kind_hi = np.where(hi == up_pos, 2, np.where(hi == up_acc, 1, 0))
+    kind_lo = np.where(lo == lo_pos, 2, np.where(lo == lo_acc, 1, 0))
+    if np.any(lo > hi):
+        bad = lo > hi
         # Keep the position bound (and the velocity limit); give up the acceleration bound.
-        hi_pv = np.minimum(limits.velocity, up_pos)
-        lo_pv = np.maximum(-limits.velocity, lo_pos)
+        hi_pv = np.minimum(vel, up_pos)
+        lo_pv = np.maximum(-vel, lo_pos)
         lo = np.where(bad, np.minimum(np.maximum(lo, lo_pv), hi_pv), lo)
         hi = np.where(bad, np.maximum(np.minimum(hi, hi_pv), lo), hi)
         lo = np.minimum(lo, hi)
@@ -293,6 +304,39 @@ class DifferentialIKQP:
         self._q[IA] = -st.w_alpha
         self._osqp: osqp.OSQP | None = None
         self.last_x = np.zeros(N_VARS)
+        # Per-joint constants of the velocity box as Python floats (the box is computed with
+        # scalar math: for six joints that is faster than numpy's per-call overhead).
+        lim = limits
+        self._hi_q = (lim.upper - lim.margin).tolist()
+        self._lo_q = (lim.lower + lim.margin).tolist()
+        self._vel = lim.velocity.tolist()
+        self._adt = (lim.acceleration * st.dt).tolist()
+        self._bdt = (lim.acceleration * lim.brake_fraction * st.dt).tolist()
+
+    def velocity_box(
+        self, q: NDArray[np.float64], v_prev: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+        """:func:`joint_velocity_box` for this program's limits and period, in scalar math."""
+        dt = self.settings.dt
+        ql, vl = q.tolist(), v_prev.tolist()
+        lo, hi, klo, khi = [0.0] * N_JOINTS, [0.0] * N_JOINTS, [0] * N_JOINTS, [0] * N_JOINTS
+        for j in range(N_JOINTS):
+            bdt = self._bdt[j]
+            up = _braking_scalar(self._hi_q[j] - ql[j], bdt, dt)
+            dn = -_braking_scalar(ql[j] - self._lo_q[j], bdt, dt)
+            vel, adt = self._vel[j], self._adt[j]
+            ua, la = vl[j] + adt, vl[j] - adt
+            h = min(vel, ua, up)
+            lw = max(-vel, la, dn)
+            khi[j] = 2 if h == up else (1 if h == ua else 0)
+            klo[j] = 2 if lw == dn else (1 if lw == la else 0)
+            if lw > h:  # round-off only: keep the position bound and the velocity limit
+                h_pv, l_pv = min(vel, up), max(-vel, dn)
+                lw = min(max(lw, l_pv), h_pv)
+                h = max(min(h, h_pv), lw)
+                lw = min(lw, h)
+            lo[j], hi[j] = lw, h
+        return np.array(lo), np.array(hi), np.array(klo), np.array(khi)
 
     # ----------------------------------------------------------------- matrices
     def _csc(self) -> sp.csc_matrix:
@@ -310,7 +354,7 @@ class DifferentialIKQP:
         V_desired: ArrayLike,
         J: ArrayLike,
         extra: tuple[LinearVelocityConstraint, ...] | list[LinearVelocityConstraint],
-    ) -> tuple[list[str], list[str]]:
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         q = np.asarray(q, dtype=float)
         v_prev = np.asarray(v_prev, dtype=float)
         V = np.asarray(V_desired, dtype=float)
@@ -319,7 +363,7 @@ class DifferentialIKQP:
             raise InputError(
                 f"diff IK needs q (6,), v_prev (6,), V_desired (6,), J (6, 6); got {q.shape}, {v_prev.shape}, {V.shape}, {J.shape}"
             )
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v_prev)) and np.all(np.isfinite(V)) and np.all(np.isfinite(J))):
+        if not math.isfinite(float(q.sum() + v_prev.sum() + V.sum() + J.sum())):
             raise InputError("diff IK inputs must be finite")
         if len(extra) > self.settings.max_collision_rows:
             raise InputError(
@@ -329,7 +373,7 @@ class DifferentialIKQP:
         A = self._A
         A[:N_TASK, IV] = J
         A[:N_TASK, IA] = -V
-        lo, hi, klo, khi = joint_velocity_box(q, v_prev, self.limits, self.settings.dt)
+        lo, hi, klo, khi = self.velocity_box(q, v_prev)
         r0 = N_TASK
         self._l[r0 : r0 + N_JOINTS] = lo
         self._u[r0 : r0 + N_JOINTS] = hi
@@ -388,10 +432,17 @@ class DifferentialIKQP:
                 warm_starting=True,
             )
         else:
-            self._osqp.update(Ax=self._A.T[self._mask_T], l=self._l, u=self._u)
-        res = self._osqp.solve(raise_error=False)
+            # The extension's own update/solve: the same calls osqp.OSQP.update/solve make, without
+            # the Python wrapper's per-call bookkeeping (derivative cache, result namespace).
+            solver = self._osqp._solver
+            solver.update_data_vec(q=None, l=self._l, u=self._u)
+            solver.update_data_mat(P_x=None, P_i=None, A_x=self._A.T[self._mask_T], A_i=None)
+        solver = self._osqp._solver
+        solver.solve()
         dt_solve = time.perf_counter() - t0
-        status_val = res.info.status_val
+        info = solver.info
+        status_val = info.status_val
+        x_sol = solver.solution.x
         lo, hi = self._box
         SS = osqp.SolverStatus
         if status_val == SS.OSQP_SOLVED:
@@ -400,14 +451,14 @@ class DifferentialIKQP:
             status = DiffIKStatus.INACCURATE
         elif status_val in (SS.OSQP_PRIMAL_INFEASIBLE, SS.OSQP_PRIMAL_INFEASIBLE_INACCURATE):
             status = DiffIKStatus.INFEASIBLE
-        elif status_val == SS.OSQP_MAX_ITER_REACHED and np.all(np.isfinite(res.x)):
+        elif status_val == SS.OSQP_MAX_ITER_REACHED and np.all(np.isfinite(x_sol)):
             # ADMM's last iterate: its velocities are projected onto the joint box below, so the
             # limits hold; only the task is met less exactly (the caller's feedback corrects it).
             status = DiffIKStatus.INACCURATE
         else:
             status = DiffIKStatus.FAILED
         if status in (DiffIKStatus.SOLVED, DiffIKStatus.INACCURATE):
-            x = np.array(res.x, dtype=float)
+            x = np.array(x_sol, dtype=float)
             v = np.clip(x[IV], lo, hi)
             alpha = float(min(max(x[IA], 0.0), 1.0))
             slack = x[IS].copy()
@@ -421,5 +472,5 @@ class DifferentialIKQP:
             if float(np.dot(row.a, v)) >= row.b - 1e-6 * max(1.0, abs(row.b)):
                 active.append(row.label)
         return DiffIKStep(
-            status, v, alpha, slack, lo.copy(), hi.copy(), klo, khi, active, int(res.info.iter), dt_solve
+            status, v, alpha, slack, lo.copy(), hi.copy(), klo, khi, active, int(info.iter), dt_solve
         )

@@ -38,8 +38,9 @@ from kejia_arm.system.jacobian import SINGULARITY_KINDS, manipulability
 #: |sin theta5|, |cos theta3| (unitless) and distance from axis 1 (m) below which a sample is
 #: drawn as "near" a singular set.
 NEAR_SINGULAR = 0.03
-#: Voxel edge (m) of the volume estimate.
-VOXEL = 0.01
+#: Voxel edge (m) of the volume estimate (occupied voxels: a lower bound that grows with the sample
+#: count - 50k, 200k, 800k in-limit samples gave 72, 88, 97 litres at 2 cm).
+VOXEL = 0.02
 
 
 @dataclass

@@ -94,6 +94,7 @@ def test_braking_bound_never_overshoots_and_respects_acceleration(rng: np.random
     params = nominal()
     limits = JointBoxLimits.from_params(params, brake_fraction=1.0)
     dt = 1e-3
+    qp = DifferentialIKQP(limits, DiffIKSettings(dt=dt))
     n = sized(5000, 500)
     q = _random_in_limits(rng, params, n)
     v = np.zeros((n, 6))
@@ -103,10 +104,12 @@ def test_braking_bound_never_overshoots_and_respects_acceleration(rng: np.random
         # the upper bound of joint_velocity_box, vectorized over the batch
         hi = np.minimum(np.minimum(limits.velocity, v + a_lim), braking_speed(limits.upper - limits.margin - q, a_brake, dt))
         lo = np.maximum(np.maximum(-limits.velocity, v - a_lim), -braking_speed(q - limits.lower - limits.margin, a_brake, dt))
-        if k % 100 == 0:
+        if k % 100 == 0:  # the per-configuration box (numpy) and the QP's scalar one agree with it
             for i in range(0, n, 97):
                 lo_i, hi_i, _, _ = joint_velocity_box(q[i], v[i], limits, dt)
                 assert np.allclose(hi_i, hi[i], rtol=0, atol=1e-12) and np.allclose(lo_i, lo[i], rtol=0, atol=1e-12)
+                lo_s, hi_s, _, _ = qp.velocity_box(q[i], v[i])
+                assert np.allclose(hi_s, hi[i], rtol=0, atol=1e-12) and np.allclose(lo_s, lo[i], rtol=0, atol=1e-12)
         assert np.all(lo <= hi + 1e-12)  # round-off only
         v_new = hi  # greedy: as fast as allowed toward the upper limit
         assert np.all(np.abs(v_new - v) <= a_lim * (1 + 1e-9) + 1e-12)
@@ -126,7 +129,7 @@ def test_braking_speed_formula() -> None:
         d = a * dt * dt * n * (n + 1) / 2
         assert braking_speed(np.array([d]), np.array([a]), dt)[0] == pytest.approx(n * a * dt, rel=1e-12)
     assert braking_speed(np.array([0.0]), np.array([a]), dt)[0] == 0.0
-    assert braking_speed(np.array([math.inf]), np.array([a]), dt)[0] == math.inf
+    assert braking_speed(np.array([math.inf]), np.array([a]), dt)[0] > 1e3  # no limit: far above any speed limit
 
 
 def test_at_the_wrist_singularity() -> None:
