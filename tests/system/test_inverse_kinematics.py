@@ -232,5 +232,7 @@ def test_scalar_path_equals_batch(rng):
             b = br.result(k)
             assert r.status is b.status, k
             assert r.solutions.shape == b.solutions.shape, k
-            np.testing.assert_allclose(r.solutions, b.solutions, atol=1e-12, rtol=0)
+            # same formulas; round-off differs (numpy matmul vs Python sums), amplified by
+            # 1/sin(theta5) next to the wrist singularity
+            np.testing.assert_allclose(r.solutions, b.solutions, atol=1e-9, rtol=0)
             assert r.singular == b.singular and sorted(r.singularities) == sorted(b.singularities)
