@@ -29,10 +29,9 @@ import time
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
-
 from kejia_arm.planning.timed_trajectory import TimedTrajectory, TimingResult, TimingStatus
 from kejia_arm.planning.trajectory_limits import TrajectoryLimits, check_trajectory
+from numpy.typing import NDArray
 
 #: Intervals shorter than this (s) are dropped when merging the joints' phase boundaries.
 MIN_INTERVAL = 1e-12
@@ -121,8 +120,16 @@ def ruckig_chain(
     t_off = 0.0
     t_solve = 0.0
     for i in range(via.shape[0] - 1):
-        inp.current_position, inp.current_velocity, inp.current_acceleration = via[i].tolist(), V[i].tolist(), A[i].tolist()
-        inp.target_position, inp.target_velocity, inp.target_acceleration = via[i + 1].tolist(), V[i + 1].tolist(), A[i + 1].tolist()
+        inp.current_position, inp.current_velocity, inp.current_acceleration = (
+            via[i].tolist(),
+            V[i].tolist(),
+            A[i].tolist(),
+        )
+        inp.target_position, inp.target_velocity, inp.target_acceleration = (
+            via[i + 1].tolist(),
+            V[i + 1].tolist(),
+            A[i + 1].tolist(),
+        )
         tr = Trajectory(n)
         t0 = time.perf_counter()
         try:
@@ -176,12 +183,14 @@ def ruckig_time(
     f = 1.0
     t_total = 0.0
     traj = rep = None
-    for attempt in range(max_retries + 1):
+    for attempt in range(max_retries + 1):  # noqa: B007 - attempt is reported after the loop
         # knot states of the 4-3-4 slowed by 1/sqrt(f): velocity x sqrt(f), acceleration x f
         traj, err, _, ts = ruckig_chain(via, V0 * np.sqrt(f), A0 * f, lim, acc_factor=f)
         t_total += ts
         if traj is None:
-            return TimingResult(TimingStatus.FAILED, err, method="ruckig", info={"solve_seconds": t_total, "acc_factor": f})
+            return TimingResult(
+                TimingStatus.FAILED, err, method="ruckig", info={"solve_seconds": t_total, "acc_factor": f}
+            )
         rep = check_trajectory(traj, lim, dynamics=dynamics, dt=dt)
         if rep.ok:
             break
@@ -190,9 +199,17 @@ def ruckig_time(
             break  # a kinematic violation: ruckig's own limits were not met - report it
         f *= 0.98 / max(tq)
     assert traj is not None and rep is not None
-    info = {"solve_seconds": t_total, "acc_factor": f, "attempts": attempt + 1, "knots": knots, "legs": via.shape[0] - 1}
+    info = {
+        "solve_seconds": t_total,
+        "acc_factor": f,
+        "attempts": attempt + 1,
+        "knots": knots,
+        "legs": via.shape[0] - 1,
+    }
     if not rep.ok:
-        return TimingResult(TimingStatus.FAILED, "ruckig chain violates the limits: " + rep.summary(), traj, rep, "ruckig", info)
+        return TimingResult(
+            TimingStatus.FAILED, "ruckig chain violates the limits: " + rep.summary(), traj, rep, "ruckig", info
+        )
     extra = "" if f == 1.0 else f"; acceleration/jerk limits scaled by {f:.3f} to meet the torque limit"
     return TimingResult(
         TimingStatus.SUCCESS,

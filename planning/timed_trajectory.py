@@ -142,7 +142,9 @@ class TimedTrajectory:
         return self.derivative(t, 0)
 
     # ----------------------------------------------------------------- exact extrema
-    def extrema(self, order: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def extrema(
+        self, order: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Exact per-joint extremes of the ``order``-th derivative over the whole trajectory.
 
         Returns ``(min_value, t_min, max_value, t_max)``, each shape (n,). On each piece the
@@ -198,9 +200,15 @@ class TimedTrajectory:
             mats.append(M)
         return PiecewisePolynomial(mats, self.breaks.tolist())
 
-    def shifted(self, t0: float) -> "TimedTrajectory":
+    def shifted(self, t0: float) -> TimedTrajectory:
         """The same trajectory starting at time ``t0``."""
-        return TimedTrajectory(self.breaks - self.breaks[0] + t0, self.coeffs, self.method, self.notes, self.knot_times - self.breaks[0] + t0)
+        return TimedTrajectory(
+            self.breaks - self.breaks[0] + t0,
+            self.coeffs,
+            self.method,
+            self.notes,
+            self.knot_times - self.breaks[0] + t0,
+        )
 
 
 def _real_roots_in(dc: NDArray[np.float64], h: NDArray[np.float64]) -> list[NDArray[np.float64]]:
@@ -251,7 +259,7 @@ def _real_roots_in(dc: NDArray[np.float64], h: NDArray[np.float64]) -> list[NDAr
         P = dc[ii, :, jj]  # (K, deg+1)
         comp = np.zeros((P.shape[0], deg, deg))
         comp[:, 1:, :-1] = np.eye(deg - 1)
-        comp[:, :, -1] = -P[:, :deg] / P[:, deg:deg + 1]
+        comp[:, :, -1] = -P[:, :deg] / P[:, deg : deg + 1]
         ev = np.linalg.eigvals(comp)  # (K, deg)
         hk = h[ii]
         real = np.abs(ev.imag) <= _IMAG_TOL * np.maximum(1.0, hk[:, None])
@@ -266,7 +274,7 @@ def _real_roots_in(dc: NDArray[np.float64], h: NDArray[np.float64]) -> list[NDAr
     return [keep(r) for r in res]
 
 
-class TimingStatus(str, Enum):
+class TimingStatus(str, Enum):  # noqa: UP042 - same pattern as IKStatus
     """Outcome of a time-parameterization request."""
 
     SUCCESS = "success"  # a trajectory that meets every checked limit

@@ -19,7 +19,8 @@ Path handling (all methods):
   configuration is ``invalid_input``;
 * ``"434"``: the rest-to-rest fastest 4-3-...-3-4 through every waypoint
   (:func:`~kejia_arm.planning.trajectory_434.fastest_434`). It needs 4 configurations: with 2,
-  the lift-off and set-down points are placed on the straight joint-space line at 0.2 and 0.8 (of the fractions 0.1-0.4 tried on a sample move, 0.2 gave the shortest fastest 4-3-4);
+  the lift-off and set-down points are placed on the straight joint-space line at 0.2 and 0.8
+  (of the fractions 0.1-0.4 tried on a sample move, 0.2 gave the shortest fastest 4-3-4);
   with 3, the midpoint of the longer leg is added;
 * ``"toppra"``: time-optimal parameterization of the *geometric path of that 4-3-4*;
 * ``"ruckig"``: jerk-limited segments between the waypoints, chained with the 4-3-4's knot
@@ -31,12 +32,12 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
-
-from kejia_arm.errors import ArmError, InputError
 from kejia_arm.planning.timed_trajectory import TimedTrajectory, TimingResult, TimingStatus
 from kejia_arm.planning.trajectory_434 import check_via, densify_path, fastest_434
 from kejia_arm.planning.trajectory_limits import LimitReport, TrajectoryLimits, check_trajectory
+from numpy.typing import ArrayLike
+
+from kejia_arm.errors import ArmError, InputError
 
 METHODS = ("434", "toppra", "ruckig")
 #: Waypoints closer than this (rad, max-norm) are merged.
@@ -89,7 +90,9 @@ def time_path(
     ``options`` go to the backend (toppra: ``n_grid``; ruckig: ``knots``).
     """
     if method not in METHODS:
-        return TimingResult(TimingStatus.INVALID_INPUT, f"unknown method {method!r}; choose one of {METHODS}", method=str(method))
+        return TimingResult(
+            TimingStatus.INVALID_INPUT, f"unknown method {method!r}; choose one of {METHODS}", method=str(method)
+        )
     try:
         lim = limits or TrajectoryLimits.default()
         Q, notes = prepare_path(path)

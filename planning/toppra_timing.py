@@ -33,11 +33,11 @@ import time
 from typing import Any
 
 import numpy as np
+from kejia_arm.planning.timed_trajectory import TimedTrajectory, TimingResult, TimingStatus
+from kejia_arm.planning.trajectory_limits import TrajectoryLimits, check_trajectory
 from numpy.typing import NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.planning.timed_trajectory import TimedTrajectory, TimingResult, TimingStatus
-from kejia_arm.planning.trajectory_limits import TrajectoryLimits, check_trajectory
 
 #: Constraints toppra is asked to meet (jerk is not one of them).
 TOPPRA_CONSTRAINTS = ("position", "velocity", "acceleration", "torque")
@@ -96,7 +96,9 @@ def batched_torque_constraint(inv_dyn_batch: Any, tau_lim: NDArray[np.float64]):
             return a, b, c, F, g, None, None
 
     lim = np.column_stack([-tau_lim, tau_lim])
-    return BatchedJointTorqueConstraint(lambda q, v, a: inv_dyn_batch(q[None], v[None], a[None])[0], lim, np.zeros(len(tau_lim)))
+    return BatchedJointTorqueConstraint(
+        lambda q, v, a: inv_dyn_batch(q[None], v[None], a[None])[0], lim, np.zeros(len(tau_lim))
+    )
 
 
 def undamped(dynamics: Any):  # noqa: ANN201
@@ -156,20 +158,22 @@ def toppra_time(
     ``n_grid``: number of uniform grid points (the path's knots are added).
     """
     if not isinstance(n_grid, int) or n_grid < 2:
-        return TimingResult(TimingStatus.INVALID_INPUT, f"n_grid must be an integer >= 2, got {n_grid!r}", method="toppra")
+        return TimingResult(
+            TimingStatus.INVALID_INPUT, f"n_grid must be an integer >= 2, got {n_grid!r}", method="toppra"
+        )
     ta = _toppra()
     lim = limits or TrajectoryLimits.default()
     T = path.duration
     grid = np.unique(np.concatenate([np.linspace(0.0, T, n_grid), path.breaks]))
     geo = trajectory_path(path)
     Interp = ta.constraint.DiscretizationType.Interpolation
-    f_nodamp, B = (undamped(dynamics) if dynamics is not None else (None, np.zeros(6)))
+    f_nodamp, B = undamped(dynamics) if dynamics is not None else (None, np.zeros(6))
     factors = {"velocity": 1.0, "acceleration": 1.0, "torque": 1.0}
     first_overshoot: dict[str, float] = {}
     t_solve = 0.0
     traj = None
     rep = None
-    for attempt in range(max_retries + 1):
+    for attempt in range(max_retries + 1):  # noqa: B007 - attempt is reported after the loop
         vl = lim.velocity * factors["velocity"]
         al = lim.acceleration * factors["acceleration"]
         cons = [
@@ -179,7 +183,11 @@ def toppra_time(
         if dynamics is not None:
             tl = lim.torque * factors["torque"] - B * lim.velocity
             if np.any(tl <= 0):
-                return TimingResult(TimingStatus.INFEASIBLE, "torque limit below the damping torque at the velocity limit", method="toppra")
+                return TimingResult(
+                    TimingStatus.INFEASIBLE,
+                    "torque limit below the damping torque at the velocity limit",
+                    method="toppra",
+                )
             tc = batched_torque_constraint(f_nodamp, tl)
             tc.set_discretization_type(Interp)
             cons.append(tc)
@@ -189,14 +197,21 @@ def toppra_time(
         t_solve += time.perf_counter() - t0
         code = algo.problem_data.return_code
         if sd is None or code != ta.algorithm.ParameterizationReturnCode.Ok or np.any(~np.isfinite(sd)):
-            status = TimingStatus.INFEASIBLE if code == ta.algorithm.ParameterizationReturnCode.FailUncontrollable else TimingStatus.FAILED
+            status = (
+                TimingStatus.INFEASIBLE
+                if code == ta.algorithm.ParameterizationReturnCode.FailUncontrollable
+                else TimingStatus.FAILED
+            )
             msg = f"toppra: {code}"
             if dynamics is not None:
                 static = np.abs(f_nodamp(path.derivative(grid, 0), np.zeros((grid.size, 6)), np.zeros((grid.size, 6))))
                 over = static > lim.torque[None, :]
                 if np.any(over):
                     i, j = np.unravel_index(np.argmax(static / lim.torque[None, :]), static.shape)
-                    msg += f"; gravity alone needs {static[i, j]:.3f} N m at joint {j + 1} (limit {lim.torque[j]:.3f}) at s = {grid[i]:.3f}"
+                    msg += (
+                        f"; gravity alone needs {static[i, j]:.3f} N m at joint {j + 1} "
+                        f"(limit {lim.torque[j]:.3f}) at s = {grid[i]:.3f}"
+                    )
                     status = TimingStatus.INFEASIBLE
             return TimingResult(status, msg, method="toppra", info={"solve_seconds": t_solve, "grid": int(grid.size)})
         sd = np.maximum(np.asarray(sd, dtype=float), 0.0)
@@ -206,7 +221,8 @@ def toppra_time(
             breaks,
             coeffs,
             "toppra",
-            f"exact: toppra's constant-sdd output on {grid.size} grid points, composed with the path polynomials (degree 8)",
+            f"exact: toppra's constant-sdd output on {grid.size} grid points, "
+            "composed with the path polynomials (degree 8)",
             knots,
         )
         rep = check_trajectory(traj, lim, dynamics=dynamics, dt=dt, constraints=TOPPRA_CONSTRAINTS)
@@ -235,11 +251,31 @@ def toppra_time(
         "torque_model": "toppra: a sdd + b sd^2 + c without damping; torque limit reduced by B*v_max",
     }
     if not rep.ok:
-        return TimingResult(TimingStatus.FAILED, "toppra output violates the limits after re-runs: " + rep.summary(), traj, rep, "toppra", info)
-    margin = "" if not first_overshoot else (
-        "; first pass exceeded " + ", ".join(f"{k} by {v:.2f} %" for k, v in first_overshoot.items()) + ", re-run with shrunk limits"
+        return TimingResult(
+            TimingStatus.FAILED,
+            "toppra output violates the limits after re-runs: " + rep.summary(),
+            traj,
+            rep,
+            "toppra",
+            info,
+        )
+    margin = (
+        ""
+        if not first_overshoot
+        else (
+            "; first pass exceeded "
+            + ", ".join(f"{k} by {v:.2f} %" for k, v in first_overshoot.items())
+            + ", re-run with shrunk limits"
+        )
     )
-    return TimingResult(TimingStatus.SUCCESS, f"toppra: {traj.duration:.4f} s on {grid.size} grid points{margin}", traj, rep, "toppra", info)
+    return TimingResult(
+        TimingStatus.SUCCESS,
+        f"toppra: {traj.duration:.4f} s on {grid.size} grid points{margin}",
+        traj,
+        rep,
+        "toppra",
+        info,
+    )
 
 
 def _acceleration_jumps(traj: TimedTrajectory) -> float:

@@ -33,9 +33,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from kejia_arm.errors import InputError, TrajectoryError
 from kejia_arm.planning.timed_trajectory import TimedTrajectory, TimingResult, TimingStatus
 from kejia_arm.planning.trajectory_limits import (
     LimitReport,
@@ -45,6 +42,9 @@ from kejia_arm.planning.trajectory_limits import (
     position_ok,
     torque_sample_times,
 )
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError, TrajectoryError
 
 N_JOINTS = 6
 #: Smallest segment duration accepted (s).
@@ -366,7 +366,9 @@ class ScalingInfo:
         }
 
 
-def fast_peaks(C: NDArray[np.float64], h: NDArray[np.float64], *, per_segment: bool = False) -> tuple[NDArray[np.float64], ...]:
+def fast_peaks(
+    C: NDArray[np.float64], h: NDArray[np.float64], *, per_segment: bool = False
+) -> tuple[NDArray[np.float64], ...]:
     """Exact per-joint peaks of a 4-3-4 from its coefficients ``C`` (m, 5, n) and durations ``h``:
     ``(max|qd|, max|qdd|, max|qddd|, min q, max q)``, each (n,).
 
@@ -440,8 +442,11 @@ def _ratio_objective(via: NDArray[np.float64], limits: TrajectoryLimits):  # noq
         counter[0] += 1
         C = coefficients_434(via, T, zero, zero, zero, zero)
         vk, ak, jk, qmin, qmax = fast_peaks(C, T)
-        c = max(float(np.max(vk / limits.velocity)), float(np.max(np.sqrt(ak / limits.acceleration))),
-                float(np.max(np.cbrt(jk / limits.jerk))))
+        c = max(
+            float(np.max(vk / limits.velocity)),
+            float(np.max(np.sqrt(ak / limits.acceleration))),
+            float(np.max(np.cbrt(jk / limits.jerk))),
+        )
         pen = 0.0
         pl = limits.position
         if pl.enabled:
@@ -469,7 +474,9 @@ def equalize_segments(
     for _ in range(iterations):
         C = coefficients_434(via, T, zero, zero, zero, zero)
         vk, ak, jk, _, _ = fast_peaks(C, T, per_segment=True)
-        r = np.maximum.reduce([vk / limits.velocity, np.sqrt(ak / limits.acceleration), np.cbrt(jk / limits.jerk)]).max(axis=1)
+        r = np.maximum.reduce([vk / limits.velocity, np.sqrt(ak / limits.acceleration), np.cbrt(jk / limits.jerk)]).max(
+            axis=1
+        )
         r = np.maximum(r, 1e-12)
         r = r / np.exp(np.mean(np.log(r)))  # only the ratios matter
         if np.max(np.abs(np.log(r))) < 1e-3:
@@ -479,7 +486,11 @@ def equalize_segments(
 
 
 def optimize_ratios(
-    via: NDArray[np.float64], limits: TrajectoryLimits, T0: NDArray[np.float64] | None = None, *, max_evals: int | None = None
+    via: NDArray[np.float64],
+    limits: TrajectoryLimits,
+    T0: NDArray[np.float64] | None = None,
+    *,
+    max_evals: int | None = None,
 ) -> tuple[NDArray[np.float64], int]:
     """Segment durations (s) minimizing the total time of the kinematically scaled 4-3-4.
 
@@ -513,7 +524,12 @@ def optimize_ratios(
         if m == 1:
             yb = y0
         else:
-            r = minimize(f, y0, method="Nelder-Mead", options={"xatol": 1e-3, "fatol": 1e-5 * float(s.sum()), "maxfev": budget, "adaptive": m > 3})
+            r = minimize(
+                f,
+                y0,
+                method="Nelder-Mead",
+                options={"xatol": 1e-3, "fatol": 1e-5 * float(s.sum()), "maxfev": budget, "adaptive": m > 3},
+            )
             yb = r.x if r.fun <= f(y0) else y0
         T = np.exp(np.concatenate([[0.0], yb]))
         val, _, pen = total(T)
@@ -569,9 +585,15 @@ def fastest_434(
         Q = check_via(via)
     except InputError as e:
         return TimingResult(TimingStatus.INVALID_INPUT, str(e), method="434")
-    bad = [f"via point {i}: {'; '.join(lim.position.violations(q))}" for i, q in enumerate(Q) if not lim.position.contains(q)]
+    bad = [
+        f"via point {i}: {'; '.join(lim.position.violations(q))}"
+        for i, q in enumerate(Q)
+        if not lim.position.contains(q)
+    ]
     if bad:
-        return TimingResult(TimingStatus.INFEASIBLE, "via points outside the joint limits: " + " | ".join(bad), method="434")
+        return TimingResult(
+            TimingStatus.INFEASIBLE, "via points outside the joint limits: " + " | ".join(bad), method="434"
+        )
     m = Q.shape[0] - 1
     T0 = initial_durations(Q, lim)
     try:
@@ -624,7 +646,9 @@ def fastest_434(
         steps += 1
     info = ScalingInfo(T, T_kin, binding_s, evals, factor * 1.001**steps, time.perf_counter() - t_start, torque_info)
     if not rep.ok:
-        return TimingResult(TimingStatus.FAILED, "time scaling did not converge: " + rep.summary(), traj, rep, "434", info.as_dict())
+        return TimingResult(
+            TimingStatus.FAILED, "time scaling did not converge: " + rep.summary(), traj, rep, "434", info.as_dict()
+        )
     msg = f"fastest 4-3-4: {traj.duration:.4f} s over {m} segments, binding {binding_s}"
     return TimingResult(TimingStatus.SUCCESS, msg, traj, rep, "434", info.as_dict())
 

@@ -18,11 +18,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
 from kejia_arm.planning.timed_trajectory import TimingResult, TimingStatus
 from kejia_arm.planning.trajectory_434 import check_durations, check_via, fastest_434, solve_434
 from kejia_arm.planning.trajectory_limits import CONSTRAINTS, UNITS, LimitReport, TrajectoryLimits, check_trajectory
+from numpy.typing import ArrayLike, NDArray
 
 METHOD_ORDER = ("434", "toppra", "ruckig")
 LABELS = {"434": "4-3-4", "toppra": "toppra", "ruckig": "ruckig"}
@@ -68,7 +67,9 @@ class Comparison:
                 "ratio_to_toppra": self.ratio_to_toppra(m),
                 "peaks": None if full is None else {c: full.peaks[c].tolist() for c in full.peaks},
                 "utilization": None if full is None else {c: full.utilization[c].tolist() for c in full.utilization},
-                "binding": None if r.report is None else dict(zip(("constraint", "joint", "utilization"), r.report.binding)),
+                "binding": None
+                if r.report is None
+                else dict(zip(("constraint", "joint", "utilization"), r.report.binding, strict=True)),
             }
             if m == "434" and r.trajectory is not None:
                 out["methods"][m]["segment_durations"] = np.diff(r.trajectory.breaks).tolist()
@@ -86,7 +87,9 @@ class Comparison:
             vals = []
             for m in METHOD_ORDER:
                 f = self.full.get(m)
-                vals.append(f"{100 * f.max_utilization(c):11.1f}%" if f is not None and c in f.utilization else f"{'-':>12s}")
+                vals.append(
+                    f"{100 * f.max_utilization(c):11.1f}%" if f is not None and c in f.utilization else f"{'-':>12s}"
+                )
             lines.append(f"{'peak ' + c[:5]:14s}" + "".join(vals))
         binds = []
         for m in METHOD_ORDER:
@@ -100,7 +103,9 @@ class Comparison:
         lines.append("(peaks: worst joint's |value| / limit; toppra bounds no jerk)")
         r434 = self.results["434"]
         if r434.trajectory is not None:
-            lines.append("4-3-4 segment durations [s]: " + ", ".join(f"{x:.4f}" for x in np.diff(r434.trajectory.breaks)))
+            lines.append(
+                "4-3-4 segment durations [s]: " + ", ".join(f"{x:.4f}" for x in np.diff(r434.trajectory.breaks))
+            )
         for m in METHOD_ORDER:
             lines.append(f"{LABELS[m]}: {self.results[m].message}")
             rep = self.results[m].report
@@ -153,7 +158,11 @@ def compare_motion(
         results["ruckig"] = ruckig_time(path, lim, dynamics=dynamics, knots=knots, dt=dt)
     full: dict[str, LimitReport | None] = {}
     for m, r in results.items():
-        full[m] = None if r.trajectory is None else check_trajectory(r.trajectory, lim, dynamics=dynamics, dt=dt, constraints=CONSTRAINTS)
+        full[m] = (
+            None
+            if r.trajectory is None
+            else check_trajectory(r.trajectory, lim, dynamics=dynamics, dt=dt, constraints=CONSTRAINTS)
+        )
     if dynamics is None:
         notes.append("torque not checked (no dynamics model)")
     return Comparison(Q, lim, results, full, durations is not None, notes)
@@ -161,8 +170,9 @@ def compare_motion(
 
 def plot_comparison(cmp: Comparison, path: str, *, dynamics: Any = None, n_samples: int = 600) -> str:
     """q, qd, qdd, jerk and torque of the three methods (columns) with the limits (dashed)."""
-    from kejia_arm.cli_util import figure, save_figure
     from kejia_arm.planning.trajectory_limits import torques_along
+
+    from kejia_arm.cli_util import figure, save_figure
 
     rows = ["position", "velocity", "acceleration", "jerk"] + (["torque"] if dynamics is not None else [])
     fig, axes = figure(len(rows), 3, figsize=(15, 2.6 * len(rows)), sharex="col", squeeze=False)
@@ -170,7 +180,11 @@ def plot_comparison(cmp: Comparison, path: str, *, dynamics: Any = None, n_sampl
     lim = cmp.limits
     for col, m in enumerate(METHOD_ORDER):
         r = cmp.results[m]
-        axes[0, col].set_title(f"{LABELS[m]}: {r.duration:.3f} s ({r.status.value})" if r.trajectory is not None else f"{LABELS[m]}: {r.status.value}")
+        axes[0, col].set_title(
+            f"{LABELS[m]}: {r.duration:.3f} s ({r.status.value})"
+            if r.trajectory is not None
+            else f"{LABELS[m]}: {r.status.value}"
+        )
         if r.trajectory is None:
             continue
         tr = r.trajectory
@@ -181,7 +195,13 @@ def plot_comparison(cmp: Comparison, path: str, *, dynamics: Any = None, n_sampl
         for row, name in enumerate(rows):
             ax = axes[row, col]
             for j in range(6):
-                ax.plot(t, data[row][:, j], color=colors[j], lw=1.0, label=f"joint {j + 1}" if (row == 0 and col == 0) else None)
+                ax.plot(
+                    t,
+                    data[row][:, j],
+                    color=colors[j],
+                    lw=1.0,
+                    label=f"joint {j + 1}" if (row == 0 and col == 0) else None,
+                )
                 if name == "position":
                     if lim.position.enabled:
                         ax.axhline(lim.position.lower[j], color=colors[j], ls="--", lw=0.6)

@@ -30,10 +30,10 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
+from kejia_arm.system.joint_limits import CLOSED_END_TOL, JointLimits
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.system.joint_limits import CLOSED_END_TOL, JointLimits
 
 N_JOINTS = 6
 #: Constraint names, in report order.
@@ -92,14 +92,16 @@ class TrajectoryLimits:
             object.__setattr__(self, f, _limit_vector(f, getattr(self, f)))
 
     @classmethod
-    def default(cls) -> "TrajectoryLimits":
+    def default(cls) -> TrajectoryLimits:
         """Table 3.1's ranges (``dh.seed_limits()``) and the drive limits of ``urdf/drives.yaml``."""
         from kejia_arm.system.dh import seed_limits
 
         d = _drives()
         return cls(seed_limits(), d.velocity.copy(), d.acceleration.copy(), d.jerk.copy(), d.effort.copy())
 
-    def scaled(self, *, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0, torque: float = 1.0) -> "TrajectoryLimits":
+    def scaled(
+        self, *, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0, torque: float = 1.0
+    ) -> TrajectoryLimits:
         """A copy with each limit multiplied by the given factor."""
         return replace(
             self,
@@ -109,7 +111,7 @@ class TrajectoryLimits:
             torque=self.torque * torque,
         )
 
-    def with_values(self, **kw: ArrayLike) -> "TrajectoryLimits":
+    def with_values(self, **kw: ArrayLike) -> TrajectoryLimits:
         return replace(self, **kw)  # type: ignore[arg-type]
 
     def vector(self, constraint: str) -> NDArray[np.float64]:
@@ -148,7 +150,11 @@ class Violation:
     def __str__(self) -> str:
         u = UNITS[self.constraint]
         if self.constraint == "position":
-            where = "on the open end" if self.excess == 0 else f"by {self.excess:.4g} {u} ({math.degrees(self.excess):.3g} deg)"
+            where = (
+                "on the open end"
+                if self.excess == 0
+                else f"by {self.excess:.4g} {u} ({math.degrees(self.excess):.3g} deg)"
+            )
             return (
                 f"position joint {self.joint} at t = {self.time:.4f} s: q = {self.value:.6g} {u} "
                 f"({math.degrees(self.value):.3f} deg) outside the limit {self.limit:.6g} {u} {where}"
@@ -214,7 +220,9 @@ class LimitReport:
     def summary(self) -> str:
         if self.ok:
             c, j, u = self.binding
-            return f"within all limits ({', '.join(self.checked)}); binding: {c} joint {j} at {100 * u:.1f} % of its limit"
+            return (
+                f"within all limits ({', '.join(self.checked)}); binding: {c} joint {j} at {100 * u:.1f} % of its limit"
+            )
         worst = max(self.violations, key=lambda v: v.ratio if v.constraint != "position" else 1 + v.excess)
         more = f" (+{len(self.violations) - 1} more)" if len(self.violations) > 1 else ""
         return f"{worst}{more}"
@@ -299,7 +307,9 @@ def check_trajectory(
                 for val, t, bound_idx in ((lo[j], tlo[j], 0), (hi[j], thi[j], 1)):
                     if not bool(position_ok(pl, np.array([val]), j)[0]):
                         bound = pl.lower[j] if bound_idx == 0 else pl.upper[j]
-                        viol.append(Violation("position", j + 1, float(t), float(val), float(bound), float(abs(val - bound))))
+                        viol.append(
+                            Violation("position", j + 1, float(t), float(val), float(bound), float(abs(val - bound)))
+                        )
         else:
             util["position"] = np.zeros(n)
     # ---------------------------------------------------------------- velocity / acceleration / jerk (exact)
@@ -329,7 +339,11 @@ def check_trajectory(
         peaks["torque"], ptimes["torque"] = pk, ts[k]
         util["torque"] = pk / lim
         for j in np.nonzero(pk > lim * (1 + LIMIT_RTOL))[0]:
-            viol.append(Violation("torque", int(j) + 1, float(ts[k[j]]), float(tau[k[j], j]), float(lim[j]), float(pk[j] - lim[j])))
+            viol.append(
+                Violation(
+                    "torque", int(j) + 1, float(ts[k[j]]), float(tau[k[j], j]), float(lim[j]), float(pk[j] - lim[j])
+                )
+            )
     for c in list(ptimes):
         if c not in peaks:
             del ptimes[c]

@@ -136,7 +136,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
     # 4. ruckig: offline calculate per leg, online update per 1 ms cycle
     otg = Ruckig(6)
     inp = InputParameter(6)
-    inp.max_velocity, inp.max_acceleration, inp.max_jerk = lim.velocity.tolist(), lim.acceleration.tolist(), lim.jerk.tolist()
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = (
+        lim.velocity.tolist(),
+        lim.acceleration.tolist(),
+        lim.jerk.tolist(),
+    )
     legs = [(q[i], q[i + 1]) for q in motions[:20] for i in range(3)]
 
     def calc_all() -> None:
@@ -173,13 +177,24 @@ def run(args: argparse.Namespace) -> CommandOutput:
         if b.ok:
             tp = toppra_time(b.trajectory, lim, dynamics=dyn, n_grid=args.grid)
             rk = ruckig_time(b.trajectory, lim, dynamics=dyn)
-            row.update({"toppra": tp.duration, "ruckig": rk.duration, "status_toppra": tp.status.value, "status_ruckig": rk.status.value,
-                        "binding_434": b.info.get("binding", "")})
+            row.update(
+                {
+                    "toppra": tp.duration,
+                    "ruckig": rk.duration,
+                    "status_toppra": tp.status.value,
+                    "status_ruckig": rk.status.value,
+                    "binding_434": b.info.get("binding", ""),
+                }
+            )
         rows.append(row)
         bar.update(1)
     bar.close()
     r434 = [r["434"] / r["toppra"] for r in rows if r.get("status_toppra") == "success"]
-    rrk = [r["ruckig"] / r["toppra"] for r in rows if r.get("status_toppra") == "success" and r.get("status_ruckig") == "success"]
+    rrk = [
+        r["ruckig"] / r["toppra"]
+        for r in rows
+        if r.get("status_toppra") == "success" and r.get("status_ruckig") == "success"
+    ]
     data["ratio_434_to_toppra"] = _stats(r434)
     data["ratio_ruckig_to_toppra"] = _stats(rrk)
     data["duration_434_s"] = _stats([r["434"] for r in rows])
@@ -196,20 +211,29 @@ def run(args: argparse.Namespace) -> CommandOutput:
     data["counts"] = counts
     data["toppra_grid_for_ratios"] = args.grid
     d = data
+    nan = float("nan")
+
+    def ratio(key: str) -> str:
+        r = d[key]
+        return f"median {r.get('median', nan):.3f} (p10 {r.get('p10', nan):.3f}, p90 {r.get('p90', nan):.3f})"
+
+    med = {k: d[f"duration_{k}_s"].get("median", nan) for k in ("434", "toppra", "ruckig")}
     text = "\n".join(
         [
-            f"4-3-4 solve, six joints:       {d['solve_434_core_us']:.1f} us (factorize + solve), {d['solve_434_full_us']:.1f} us with checks + object",
-            f"fastest 4-3-4 scaling:         {d['fastest_kinematic_ms']:.1f} ms (kinematic limits), {d['fastest_with_torque_ms']:.1f} ms (+ torque)",
-            f"toppra, 100 grid points:       {d['toppra_100_solve_ms']:.1f} ms (toppra), {d['toppra_100_with_recheck_ms']:.1f} ms with re-check",
-            f"toppra, 1000 grid points:      {d['toppra_1000_solve_ms']:.1f} ms (toppra), {d['toppra_1000_with_recheck_ms']:.1f} ms with re-check",
-            f"ruckig:                        {d['ruckig_calculate_per_leg_us']:.1f} us per offline leg, {d['ruckig_update_per_cycle_us']:.2f} us per 1 ms update cycle",
+            f"4-3-4 solve, six joints:       {d['solve_434_core_us']:.1f} us (factorize + solve), "
+            f"{d['solve_434_full_us']:.1f} us with checks + object",
+            f"fastest 4-3-4 scaling:         {d['fastest_kinematic_ms']:.1f} ms (kinematic limits), "
+            f"{d['fastest_with_torque_ms']:.1f} ms (+ torque)",
+            f"toppra, 100 grid points:       {d['toppra_100_solve_ms']:.1f} ms (toppra), "
+            f"{d['toppra_100_with_recheck_ms']:.1f} ms with re-check",
+            f"toppra, 1000 grid points:      {d['toppra_1000_solve_ms']:.1f} ms (toppra), "
+            f"{d['toppra_1000_with_recheck_ms']:.1f} ms with re-check",
+            f"ruckig:                        {d['ruckig_calculate_per_leg_us']:.1f} us per offline leg, "
+            f"{d['ruckig_update_per_cycle_us']:.2f} us per 1 ms update cycle",
             f"durations on {args.motions} motions (toppra grid {args.grid}):",
-            f"  4-3-4 / toppra:  median {d['ratio_434_to_toppra'].get('median', float('nan')):.3f} "
-            f"(p10 {d['ratio_434_to_toppra'].get('p10', float('nan')):.3f}, p90 {d['ratio_434_to_toppra'].get('p90', float('nan')):.3f})",
-            f"  ruckig / toppra: median {d['ratio_ruckig_to_toppra'].get('median', float('nan')):.3f} "
-            f"(p10 {d['ratio_ruckig_to_toppra'].get('p10', float('nan')):.3f}, p90 {d['ratio_ruckig_to_toppra'].get('p90', float('nan')):.3f})",
-            f"  median durations: 4-3-4 {d['duration_434_s'].get('median', float('nan')):.3f} s, toppra "
-            f"{d['duration_toppra_s'].get('median', float('nan')):.3f} s, ruckig {d['duration_ruckig_s'].get('median', float('nan')):.3f} s",
+            f"  4-3-4 / toppra:  {ratio('ratio_434_to_toppra')}",
+            f"  ruckig / toppra: {ratio('ratio_ruckig_to_toppra')}",
+            f"  median durations: 4-3-4 {med['434']:.3f} s, toppra {med['toppra']:.3f} s, ruckig {med['ruckig']:.3f} s",
             "  " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
         ]
     )

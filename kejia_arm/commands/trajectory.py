@@ -2,7 +2,8 @@
 
 Examples::
 
-    kejia-arm trajectory --via '0 90 -95 180 90 0; 10 80 -100 175 95 5; 40 60 -120 160 100 10; 50 55 -125 150 100 15' --deg --fastest
+    kejia-arm trajectory --deg --fastest \\
+        --via '0 90 -95 180 90 0; 10 80 -100 175 95 5; 40 60 -120 160 100 10; 50 55 -125 150 100 15'
     kejia-arm trajectory --via 'Q0;Q1;Q2;Q3' --durations 0.5,1.0,0.5 --plot out/traj.png --json
     kejia-arm trajectory --via 'Qpick;Qplace' --lift 0.03 --deg     # lift-off / set-down by IK
 """
@@ -19,16 +20,32 @@ from kejia_arm.errors import InputError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--via", required=True, metavar="'Q0;Q1;Q2;Q3'", help="joint configurations separated by ';' (4 or more; 2 with --lift)")
+    p.add_argument(
+        "--via",
+        required=True,
+        metavar="'Q0;Q1;Q2;Q3'",
+        help="joint configurations separated by ';' (4 or more; 2 with --lift)",
+    )
     g = p.add_mutually_exclusive_group()
     g.add_argument("--durations", metavar="T1,T2,T3", help="4-3-4 segment durations (s), one per segment")
     g.add_argument("--fastest", action="store_true", help="the fastest 4-3-4 meeting all limits (default)")
     p.add_argument("--deg", action="store_true", help="configurations in degrees (output stays in rad)")
-    p.add_argument("--lift", type=float, metavar="M", help="with 2 configurations (grasp, place): lift-off / set-down this far along the approach axis (IK)")
-    p.add_argument("--plot", metavar="FILE.png", help="plot q, qd, qdd, jerk and torque of the three methods with the limits")
+    p.add_argument(
+        "--lift",
+        type=float,
+        metavar="M",
+        help="with 2 configurations (grasp, place): lift-off / set-down this far along the approach axis (IK)",
+    )
+    p.add_argument(
+        "--plot", metavar="FILE.png", help="plot q, qd, qdd, jerk and torque of the three methods with the limits"
+    )
     p.add_argument("--grid", type=int, default=200, help="toppra grid points (default 200)")
-    p.add_argument("--knots", choices=("434", "rest"), default="434", help="ruckig knot states: the 4-3-4's (default) or rest")
-    p.add_argument("--payload", type=float, default=0.0, metavar="KG", help="payload at the tool point for the torque model (kg)")
+    p.add_argument(
+        "--knots", choices=("434", "rest"), default="434", help="ruckig knot states: the 4-3-4's (default) or rest"
+    )
+    p.add_argument(
+        "--payload", type=float, default=0.0, metavar="KG", help="payload at the tool point for the torque model (kg)"
+    )
     p.add_argument("--no-torque", action="store_true", help="ignore the torque limit (no dynamics model)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -55,7 +72,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
 
         ap = approach_via_points(nominal(), via[0], via[1], lift=args.lift)
         via = ap.via
-        notes.append(f"lift-off {fmt_vec(via[1], prec=4)} and set-down {fmt_vec(via[2], prec=4)} rad from IK, {args.lift} m along the approach axis")
+        notes.append(
+            f"lift-off {fmt_vec(via[1], prec=4)} and set-down {fmt_vec(via[2], prec=4)} rad from IK, "
+            f"{args.lift} m along the approach axis"
+        )
     elif via.shape[0] < 4:
         raise InputError(f"--via: a 4-3-4 needs at least 4 configurations, got {via.shape[0]} (use --lift with 2)")
     durations = None

@@ -7,8 +7,6 @@ import math
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError, TrajectoryError
 from kejia_arm.planning.trajectory_434 import (
     approach_via_points,
     densify_path,
@@ -16,6 +14,8 @@ from kejia_arm.planning.trajectory_434 import (
     solve_434,
 )
 from kejia_arm.system.dh import HOME_Q, fk, nominal
+
+from kejia_arm.errors import InputError, TrajectoryError
 from tests.conftest import sized
 
 TOL = 1e-9
@@ -71,20 +71,34 @@ def test_matches_the_seeds_full_14_by_14_system(rng):
         M = np.zeros((14, 14))
         R = np.zeros((14, 6))
         a, b, c = range(0, 5), range(5, 9), range(9, 14)
-        M[0, a[0]] = 1; R[0] = via[0]  # 3.51
-        M[1, a[1]] = 1; R[1] = v0  # 3.52
-        M[2, a[2]] = 2; R[2] = a0  # 3.53
-        M[3, list(a)] = [1, T1, T1**2, T1**3, T1**4]; R[3] = via[1]  # 3.54
-        M[4, b[0]] = 1; R[4] = via[1]  # 3.55
-        M[5, list(a)[1:]] = [1, 2 * T1, 3 * T1**2, 4 * T1**3]; M[5, b[1]] = -1  # 3.56
-        M[6, list(a)[2:]] = [2, 6 * T1, 12 * T1**2]; M[6, b[2]] = -2  # 3.57
-        M[7, list(b)] = [1, T2, T2**2, T2**3]; R[7] = via[2]  # 3.58
-        M[8, c[0]] = 1; R[8] = via[2]  # 3.59
-        M[9, list(b)[1:]] = [1, 2 * T2, 3 * T2**2]; M[9, c[1]] = -1  # 3.60
-        M[10, list(b)[2:]] = [2, 6 * T2]; M[10, c[2]] = -2  # 3.61
-        M[11, list(c)] = [1, T3, T3**2, T3**3, T3**4]; R[11] = via[3]  # 3.62
-        M[12, list(c)[1:]] = [1, 2 * T3, 3 * T3**2, 4 * T3**3]; R[12] = vf  # 3.63
-        M[13, list(c)[2:]] = [2, 6 * T3, 12 * T3**2]; R[13] = af  # 3.64
+        M[0, a[0]] = 1
+        R[0] = via[0]  # 3.51
+        M[1, a[1]] = 1
+        R[1] = v0  # 3.52
+        M[2, a[2]] = 2
+        R[2] = a0  # 3.53
+        M[3, list(a)] = [1, T1, T1**2, T1**3, T1**4]
+        R[3] = via[1]  # 3.54
+        M[4, b[0]] = 1
+        R[4] = via[1]  # 3.55
+        M[5, list(a)[1:]] = [1, 2 * T1, 3 * T1**2, 4 * T1**3]
+        M[5, b[1]] = -1  # 3.56
+        M[6, list(a)[2:]] = [2, 6 * T1, 12 * T1**2]
+        M[6, b[2]] = -2  # 3.57
+        M[7, list(b)] = [1, T2, T2**2, T2**3]
+        R[7] = via[2]  # 3.58
+        M[8, c[0]] = 1
+        R[8] = via[2]  # 3.59
+        M[9, list(b)[1:]] = [1, 2 * T2, 3 * T2**2]
+        M[9, c[1]] = -1  # 3.60
+        M[10, list(b)[2:]] = [2, 6 * T2]
+        M[10, c[2]] = -2  # 3.61
+        M[11, list(c)] = [1, T3, T3**2, T3**3, T3**4]
+        R[11] = via[3]  # 3.62
+        M[12, list(c)[1:]] = [1, 2 * T3, 3 * T3**2, 4 * T3**3]
+        R[12] = vf  # 3.63
+        M[13, list(c)[2:]] = [2, 6 * T3, 12 * T3**2]
+        R[13] = af  # 3.64
         x = np.linalg.solve(M, R)
         tr = solve_434(via, [T1, T2, T3], v0=v0, a0=a0, vf=vf, af=af)
         ref = np.zeros((3, 5, 6))
@@ -113,7 +127,9 @@ def test_exact_peaks_bound_dense_samples_and_are_attained(rng):
         T = rng.uniform(0.2, 2.0, via.shape[0] - 1)
         tr = solve_434(via, T)
         # dense samples plus the instants just before each knot (jerk jumps there)
-        t = np.sort(np.concatenate([np.linspace(0, tr.duration, 8001), tr.breaks, np.nextafter(tr.breaks[1:], -np.inf)]))
+        t = np.sort(
+            np.concatenate([np.linspace(0, tr.duration, 8001), tr.breaks, np.nextafter(tr.breaks[1:], -np.inf)])
+        )
         vk, ak, jk, qmin, qmax = fast_peaks(tr.coeffs, T)
         for order, pk in ((1, vk), (2, ak), (3, jk)):
             s = np.abs(tr.derivative(t, order)).max(axis=0)
@@ -122,7 +138,9 @@ def test_exact_peaks_bound_dense_samples_and_are_attained(rng):
             assert np.all(exact >= s - 1e-10)  # nothing is missed between samples
             assert np.all(exact <= s * (1 + 1e-3) + 1e-9)  # and the samples approach it
             if order < 3:  # attained at the reported time (jerk jumps at knots: one-sided there)
-                np.testing.assert_allclose(np.abs(tr.derivative(t_at, order))[np.arange(6), np.arange(6)], exact, rtol=1e-9)
+                np.testing.assert_allclose(
+                    np.abs(tr.derivative(t_at, order))[np.arange(6), np.arange(6)], exact, rtol=1e-9
+                )
         lo, _, hi, _ = tr.extrema(0)
         q = tr.derivative(t, 0)
         assert np.all(lo <= q.min(axis=0) + 1e-12) and np.all(hi >= q.max(axis=0) - 1e-12)
@@ -152,7 +170,7 @@ def test_vectorized_and_scalar_sampling_agree(rng):
     for i in range(0, 50, 7):
         s = tr.sample(t[i])
         assert s[0].shape == (6,)
-        for a, b in zip(s, (q[i], qd[i], qdd[i], qddd[i])):
+        for a, b in zip(s, (q[i], qd[i], qdd[i], qddd[i]), strict=True):
             np.testing.assert_allclose(a, b, rtol=0, atol=0)
     # outside [0, T]: the ends are held, derivatives zero
     q0, qd0, _, _ = tr.sample(-1.0)

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from kejia_arm.planning.ruckig_timing import ruckig_chain, ruckig_time
 from kejia_arm.planning.timing import TimingStatus, default_dynamics, time_path
 from kejia_arm.planning.toppra_timing import batched_torque_constraint, toppra_time, trajectory_path, undamped
 from kejia_arm.planning.trajectory_434 import fastest_434
-from kejia_arm.planning.trajectory_limits import TrajectoryLimits, check_trajectory
+from kejia_arm.planning.trajectory_limits import TrajectoryLimits
+
 from tests.conftest import sized
 
 
@@ -98,7 +98,8 @@ def test_batched_torque_constraint_equals_toppras_own(motions, dyn, lim):
     for disc in (toppra.constraint.DiscretizationType.Collocation, toppra.constraint.DiscretizationType.Interpolation):
         ours.set_discretization_type(disc)
         ref.set_discretization_type(disc)
-        for a, b in zip(ours.compute_constraint_params(path, grid), ref.compute_constraint_params(path, grid)):
+        pairs = zip(ours.compute_constraint_params(path, grid), ref.compute_constraint_params(path, grid), strict=True)
+        for a, b in pairs:
             if a is None:
                 assert b is None
             else:
@@ -143,7 +144,14 @@ def test_ruckig_polynomial_form_equals_ruckigs_at_time(motions, lim):
 @pytest.mark.parametrize("method", ["434", "toppra", "ruckig"])
 def test_drake_export_equals_evaluation_for_every_backend(method, lim):
     rng = np.random.default_rng(3)
-    via = np.radians([[0, 90, -95, 180, 90, 0], [10, 80, -100, 175, 95, 5], [40, 60, -120, 160, 100, 10], [50, 55, -125, 150, 100, 15]])
+    via = np.radians(
+        [
+            [0, 90, -95, 180, 90, 0],
+            [10, 80, -100, 175, 95, 5],
+            [40, 60, -120, 160, 100, 10],
+            [50, 55, -125, 150, 100, 15],
+        ]
+    )
     r = time_path(via, method, lim, n_grid=80) if method == "toppra" else time_path(via, method, lim)
     assert r.ok, r.message
     tr = r.trajectory

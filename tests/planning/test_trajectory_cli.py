@@ -20,7 +20,9 @@ def _run(capsys, *argv: str) -> tuple[int, str, str]:
 
 def test_fastest_json_compares_three_methods(capsys, tmp_path: Path):
     png = tmp_path / "traj.png"
-    code, out, err = _run(capsys, "--via", VIA_DEG, "--deg", "--fastest", "--json", "--quiet", "--grid", "100", "--plot", str(png))
+    code, out, err = _run(
+        capsys, "--via", VIA_DEG, "--deg", "--fastest", "--json", "--quiet", "--grid", "100", "--plot", str(png)
+    )
     assert code == 0, err
     data = json.loads(out)
     assert data["ok"] is True
@@ -31,24 +33,34 @@ def test_fastest_json_compares_three_methods(capsys, tmp_path: Path):
         assert m[k]["ratio_to_toppra"] == pytest.approx(m[k]["duration"] / m["toppra"]["duration"])
         assert m[k]["status"] == "success"
     # the fastest 4-3-4 uses some limit fully, and the peaks table has all four dynamic quantities
-    assert max(max(m["434"]["utilization"][c]) for c in ("velocity", "acceleration", "jerk", "torque")) == pytest.approx(1.0, abs=1e-6)
+    assert max(
+        max(m["434"]["utilization"][c]) for c in ("velocity", "acceleration", "jerk", "torque")
+    ) == pytest.approx(1.0, abs=1e-6)
     assert m["434"]["binding"]["constraint"] in ("velocity", "acceleration", "jerk", "torque")
     assert len(m["434"]["segment_durations"]) == 3
     assert png.exists() and png.stat().st_size > 10_000 and str(png) in data["files"]
 
 
 def test_text_output_and_given_durations(capsys):
-    code, out, _ = _run(capsys, "--via", VIA_DEG, "--deg", "--durations", "1,1,1", "--quiet", "--no-torque", "--grid", "60")
+    code, out, _ = _run(
+        capsys, "--via", VIA_DEG, "--deg", "--durations", "1,1,1", "--quiet", "--no-torque", "--grid", "60"
+    )
     assert code == 0
     assert "duration [s]" in out and "/ toppra" in out and "binding" in out
     assert "3.0000" in out  # the given 4-3-4 durations add up to 3 s
 
 
 def test_too_short_durations_fail_with_the_violation(capsys):
-    code, _, err = _run(capsys, "--via", VIA_DEG, "--deg", "--durations", "0.05,0.05,0.05", "--quiet", "--no-torque", "--grid", "60")
+    code, _, err = _run(
+        capsys, "--via", VIA_DEG, "--deg", "--durations", "0.05,0.05,0.05", "--quiet", "--no-torque", "--grid", "60"
+    )
     assert code == 1
     line = err.strip().splitlines()[-1]
-    assert line.startswith("kejia-arm trajectory: error:") and "joint" in line and ("velocity" in line or "jerk" in line or "acceleration" in line)
+    assert (
+        line.startswith("kejia-arm trajectory: error:")
+        and "joint" in line
+        and ("velocity" in line or "jerk" in line or "acceleration" in line)
+    )
 
 
 @pytest.mark.parametrize(
@@ -70,7 +82,19 @@ def test_bad_input_exits_nonzero_with_one_line(capsys, argv, match):
 
 
 def test_lift_derives_lift_off_and_set_down(capsys):
-    code, out, err = _run(capsys, "--via", "0 60 -120 180 90 0; 40 50 -130 160 100 10", "--deg", "--lift", "0.03", "--json", "--quiet", "--no-torque", "--grid", "60")
+    code, out, err = _run(
+        capsys,
+        "--via",
+        "0 60 -120 180 90 0; 40 50 -130 160 100 10",
+        "--deg",
+        "--lift",
+        "0.03",
+        "--json",
+        "--quiet",
+        "--no-torque",
+        "--grid",
+        "60",
+    )
     assert code == 0, err
     data = json.loads(out)
     assert len(data["via"]) == 4 and any("lift-off" in n for n in data["notes"])

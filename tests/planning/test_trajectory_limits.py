@@ -13,13 +13,13 @@ import math
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.planning.timing import TimingStatus, default_dynamics, time_path
 from kejia_arm.planning.trajectory_434 import _ratio_objective, fastest_434, solve_434, torque_speed_limit
 from kejia_arm.planning.trajectory_limits import TrajectoryLimits, check_trajectory, torques_along
 from kejia_arm.system.dh import HOME_Q
 from kejia_arm.system.joint_limits import JointLimits
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 
@@ -53,7 +53,9 @@ def test_default_limits_come_from_drives_yaml_and_table_3_1(lim):
     assert lim.position.upper_open == seed_limits().upper_open
 
 
-@pytest.mark.parametrize("field, value", [("velocity", -1.0), ("acceleration", 0.0), ("jerk", np.nan), ("torque", [1, 2, 3])])
+@pytest.mark.parametrize(
+    "field, value", [("velocity", -1.0), ("acceleration", 0.0), ("jerk", np.nan), ("torque", [1, 2, 3])]
+)
 def test_bad_limits_are_input_errors(lim, field, value):
     with pytest.raises(InputError, match=field):
         lim.with_values(**{field: value})
@@ -160,7 +162,9 @@ def test_torque_bound_case(rng, lim, dyn):
         kin = fastest_434(via, lim)
         t = np.linspace(0, kin.duration, 400)
         tau_kin = np.abs(torques_along(kin.trajectory, t, dyn)).max(axis=0)
-        g = np.abs(dyn.inverse_dynamics_batch(kin.trajectory.value(t), np.zeros((400, 6)), np.zeros((400, 6)))).max(axis=0)
+        g = np.abs(dyn.inverse_dynamics_batch(kin.trajectory.value(t), np.zeros((400, 6)), np.zeros((400, 6)))).max(
+            axis=0
+        )
         if np.any(tau_kin > 1.2 * g + 0.2):
             break
     else:
