@@ -79,9 +79,11 @@ def test_random_10cm_lines_that_the_closed_form_can_follow(rng: np.random.Genera
     assert done == want, f"only {done} followable lines in {tried} tries"
 
 
-def test_jerk_limited_timing_and_the_seed_literal_arm() -> None:
-    """The seed-literal arm has no closed form: the IK conversion refuses, the QP follows."""
-    params = seed_literal()
+@pytest.mark.parametrize("which", ["seed", "as-built"])
+def test_jerk_limited_timing_on_arms_without_closed_form(which: str) -> None:
+    """The seed-literal arm and the as-built arm of seed §4.4.1 (Delta d4 = 1 mm, Delta alpha5 =
+    0.07 rad) have no closed form: the IK conversion refuses, the QP follows."""
+    params = seed_literal() if which == "seed" else nominal().perturbed(d_d=[0, 0, 0, 1e-3, 0, 0], d_alpha=[0, 0, 0, 0, 0.07, 0])
     limits = JointBoxLimits.from_params(params)
     path = LinePath(fk(params, Q_REGULAR), [0.0, 0.0, -0.05])
     timing = make_timing(path.length, 0.1, 0.5, jerk=5.0)
