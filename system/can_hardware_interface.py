@@ -197,7 +197,10 @@ class CanHardwareInterface(LeafSystem):
             self.DeclareVectorOutputPort(name, n, lambda ctx, out, sl=sl: out.SetFromVector(
                 ctx.get_discrete_state(self._xi).value()[sl]), prerequisites_of_calc={self.xd_ticket()})
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
+        # 0.1 ms after the cycle's start: a torque hold sampled at the cycle's start (the controller's
+        # ZeroOrderHold at the CAN period) is then read fresh - no extra cycle of delay
+        self.event_offset = min(1e-4, 0.1 * self.period)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.event_offset, self._update)
 
         # I/O handles and records (the bus is outside the Context by nature)
         self.network: Any = None

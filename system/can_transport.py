@@ -6,8 +6,8 @@ name           what it opens (python-can interface)
 ``virtual``    ``interface="virtual"``: in-process, for unit tests (channel: any name)
 ``socketcan``  ``interface="socketcan"``: Linux CAN hardware, e.g. channel ``can0``
                (the bit rate is set on the link with ``ip link``, not here)
-``slcan``      ``interface="slcan"``: a Lawicel ASCII serial adapter, channel ``/dev/ttyACM0``
-               or the pseudo-terminal of :mod:`kejia_arm.system.slcan_emulator`
+``slcan``      python-can's ``slcan`` bus (a Lawicel ASCII serial adapter, channel ``/dev/ttyACM0``
+               or the pseudo-terminal of :mod:`kejia_arm.system.slcan_emulator`), with a faster reader
 =============  ==========================================================================
 
 :class:`RecordingBus` wraps the opened bus: every frame sent or received is written to a
@@ -59,11 +59,47 @@ class BusConfig:
                 "timeout": 0.001}
 
 
+def _slcan_class() -> type:
+    """python-can's slcan bus with a reader that takes everything waiting in one system call.
+
+    python-can 4.6's ``slcanBus._read`` reads the serial port one byte per call (select + read,
+    ~15 us a byte here): 14 TPDO lines a cycle cost ~4 ms. This subclass overrides only ``_read``;
+    opening, bit rate, sending and frame parsing are python-can's.
+    """
+    import serial
+    from can.interfaces.slcan import error_check, slcanBus
+
+    class SlcanBus(slcanBus):  # type: ignore[misc]
+        def _read(self, timeout: float | None) -> str | None:
+            terminators = (ord(self._OK), ord(self._ERROR))
+            deadline = serial.Timeout(timeout)
+            with error_check("Could not read from serial device"):
+                while True:
+                    for i, b in enumerate(self._buffer):
+                        if b in terminators:
+                            line = self._buffer[: i + 1].decode()
+                            del self._buffer[: i + 1]
+                            return line
+                    waiting = self.serialPortOrig.in_waiting
+                    chunk = self.serialPortOrig.read(max(1, waiting))
+                    if chunk:
+                        self._buffer.extend(chunk)
+                        continue
+                    if deadline.expired():
+                        return None
+
+    return SlcanBus
+
+
 def open_bus(config: BusConfig) -> can.BusABC:
     """Open the configured bus; failures become :class:`TransportError` naming transport and channel."""
     try:
+        if config.transport == "slcan":
+            kw = config.bus_kwargs()
+            kw.pop("interface")
+            return _slcan_class()(**kw)
         return can.Bus(**config.bus_kwargs())
-    except (can.CanError, OSError, ValueError, ImportError) as e:
+    except (can.CanError, OSError, ValueError, ImportError) as e:  # serial.SerialException is an OSError
         raise TransportError(f"cannot open {config.transport} CAN channel {config.channel!r}: {e}") from None
 
 

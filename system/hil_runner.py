@@ -166,9 +166,9 @@ def hil_scenario(base: Any, *, cycle_hz: float, tty: str = "", transport: str = 
                  heartbeat_ms: int = 20) -> Any:
     """A copy of ``base`` set up for the CAN station on ``tty``.
 
-    The controller's torque hold keeps the base scenario's (short) period: the interface samples
-    it at each SYNC, so the torque applied over a cycle is computed from the positions that the
-    drives reported for the cycle's start - the same sampled loop as :func:`pure_scenario`.
+    The controller's torque hold samples at the CAN cycle; the interface's event comes 0.1 ms
+    later, so the torque sent with SYNC k was computed from the state reported for cycle k and
+    the desired state at t_k - the same sampled loop as :func:`pure_scenario`.
     """
     s = copy.deepcopy(base)
     s.driver = "can"
@@ -176,8 +176,7 @@ def hil_scenario(base: Any, *, cycle_hz: float, tty: str = "", transport: str = 
     s.can.channel = tty or channel
     s.can.cycle_hz = float(cycle_hz)
     s.can.heartbeat_ms = int(heartbeat_ms)
-    if s.controller.control_period > 0.5 / float(cycle_hz):
-        s.controller.control_period = 0.001
+    s.controller.control_period = 1.0 / float(cycle_hz)
     return s
 
 

@@ -169,7 +169,18 @@ class FaultInjectingBus(can.BusABC):
 
 
 class ArmSimulation:
-    """The arm (with ``with_scene``: the simulated station's whole plant) stepped with fixed actuation."""
+    """The arm (with ``with_scene``: the simulated station's whole plant) under the drives' inner loops.
+
+    The inner loops are evaluated before every plant step (a drive's current and position loops
+    are much faster than the bus cycle): for each of the 8 axes (joints 1..6,
+    fingers) ``u = clip(ff + kp (target - x) - kd xdot, -limit, limit)``, set once per cycle by
+    :meth:`set_setpoints`. A CST axis has only ``ff``; a CSP axis / the gripper a PD; an engaged
+    brake locks the joint (Drake joint locking) in the arm-only plant; with the scene (SAP, where
+    Drake 1.51's joint locking crashed) it is a stiff PD about the position where it engaged
+    (stiffness = reflected inertia x (300 rad/s)^2, damping ratio 0.8). A gripper whose position
+    loop has settled (within 0.2 mm, 1 mm/s) is held the same way, so the plant can take the whole
+    cycle in one advance while only feed-forward torques act.
+    """
 
     def __init__(self, scenario: Any, q0: np.ndarray, finger0: float, *, with_scene: bool = False):
         from pydrake.systems.analysis import Simulator
@@ -185,9 +196,7 @@ class ArmSimulation:
 
             plant, _sg, instance, _info = build_plant(builder, scenario)
         else:  # the arm and gripper alone, same URDF and time step: free-space motions
-            from pydrake.multibody.plant import MultibodyPlant
-
-            from pydrake.multibody.plant import DiscreteContactApproximation
+            from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlant
 
             plant = builder.AddSystem(MultibodyPlant(time_step=scenario.plant.time_step))
             plant.set_name("plant")
@@ -195,80 +204,89 @@ class ArmSimulation:
             plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
             instance = add_arm(plant, scenario.arm_urdf())
             plant.Finalize()
-        self.diagram = builder.Build()
         self.plant = plant
+        self.arm_joints = [plant.GetJointByName(j, instance) for j in ARM_JOINTS]
+        self.finger_joints = [plant.GetJointByName(j, instance) for j in FINGER_JOINTS]
+        joints = self.arm_joints + self.finger_joints
+        self.effort = np.array([plant.GetJointActuatorByName(f"{j}_actuator", instance).effort_limit() for j in ARM_JOINTS])
+        nq = plant.num_positions()
+        qi = np.array([j.position_start() for j in joints])
+        vi = nq + np.array([j.velocity_start() for j in joints])
+        self._qi, self._vi = qi, vi
+
+        order = list(ARM_JOINTS) + list(FINGER_JOINTS)
+        self._u_index = np.array([int(plant.GetJointActuatorByName(f"{j}_actuator", instance).input_start())
+                                  for j in order])
+        self._u = np.zeros(plant.num_actuators())
+        self.diagram = builder.Build()
         self.simulator = Simulator(self.diagram)
         self.root = self.simulator.get_mutable_context()
         self.ctx = plant.GetMyMutableContextFromRoot(self.root)
-        self.arm_joints = [plant.GetJointByName(j, instance) for j in ARM_JOINTS]
-        self.finger_joints = [plant.GetJointByName(j, instance) for j in FINGER_JOINTS]
-        self.effort = np.array([plant.GetJointActuatorByName(f"{j}_actuator", instance).effort_limit() for j in ARM_JOINTS])
-        order = list(ARM_JOINTS) + list(FINGER_JOINTS)
-        self._u_index = [int(plant.GetJointActuatorByName(f"{j}_actuator", instance).input_start()) for j in order]
-        self._u = np.zeros(plant.num_actuators())
         self._port = plant.get_actuation_input_port()
         self._port.FixValue(self.ctx, self._u)
         for j, q in zip(self.arm_joints, q0):
             j.set_angle(self.ctx, float(q))
         for j in self.finger_joints:
             j.set_translation(self.ctx, float(finger0))
-        self._locked = np.zeros(8, dtype=bool)
-        self._hold = np.zeros(8)
         self.h = float(plant.time_step())
         w = 300.0
         inertia = np.concatenate([load_drive_parameters().reflected_inertia, [0.05, 0.05]])
-        self._k, self._d = inertia * w**2, 2 * 0.8 * inertia * w
-        self._brake_limit = np.concatenate([self.effort, [200.0, 200.0]])
+        self.brake_kp, self.brake_kd = inertia * w**2, 2 * 0.8 * inertia * w
+        self.brake_limit = np.concatenate([self.effort, [200.0, 200.0]])
+        self._sp = np.zeros((5, 8))
+        x = self.plant.GetPositionsAndVelocities(self.ctx)
+        self.hold = x[qi].copy()
+        self.braked = np.zeros(8, dtype=bool)
+        self.set_setpoints(np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(8), brake=np.ones(8, dtype=bool))
         self.simulator.Initialize()
 
-    def set_locks(self, locked: list[bool]) -> None:
-        """Brakes: engage (True) or release each of arm joints 1..6 and the two fingers.
+    def positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qdot) of the 8 axes: joints 1..6 (rad, rad/s) then the fingers (m, m/s)."""
+        x = self.plant.GetPositionsAndVelocities(self.ctx)
+        return x[self._qi], x[self._vi]
 
-        A brake is a stiff spring-damper about the position where it engaged (Drake's joint
-        locking crashes with this plant's SAP solver in 1.51, see the README), evaluated at
-        every plant step: stiffness = reflected inertia x (300 rad/s)^2, damping ratio 0.8.
-        """
-        q, _ = self.arm_state()
-        qf, _ = self.finger_state()
-        pos = np.concatenate([q, qf])
-        for k, want in enumerate(locked):
-            if want and not self._locked[k]:
-                self._hold[k] = pos[k]
-            self._locked[k] = want
+    def set_setpoints(self, ff: np.ndarray, kp: np.ndarray, kd: np.ndarray, target: np.ndarray, limit: np.ndarray,
+                      brake: np.ndarray | None = None) -> None:
+        """The inner loops for the next cycle; ``brake`` (8 bools) engages brakes (overrides the axis)."""
+        sp = np.array([ff, kp, kd, target, limit], dtype=float)
+        if brake is not None:
+            brake = np.asarray(brake, dtype=bool)
+            q, v = self.positions()
+            if self.arm_only:
+                # the gripper's position loop has settled: its axis is held like a brake
+                settled = (np.abs(sp[3, 6:] - q[6:]) < 2e-4) & (np.abs(v[6:]) < 1e-3) & (sp[1, 6:] > 0)
+                brake = brake.copy()
+                brake[6:] |= settled
+                for k in np.flatnonzero(brake != self.braked):  # exact brakes: Drake joint locking
+                    joint = (self.arm_joints + self.finger_joints)[k]
+                    joint.Lock(self.ctx) if brake[k] else joint.Unlock(self.ctx)
+                sp[:, brake] = 0.0
+            else:
+                newly = brake & ~self.braked
+                self.hold[newly] = q[newly]
+                sp[:, brake] = np.array([np.zeros(8), self.brake_kp, self.brake_kd, self.hold, self.brake_limit])[:, brake]
+            self.braked = brake
+        self._sp = sp
 
-    def _brake(self) -> np.ndarray:
-        q, v = self.arm_state()
-        qf, vf = self.finger_state()
-        x, xd = np.concatenate([q, qf]), np.concatenate([v, vf])
-        f = -self._k * (x - self._hold) - self._d * xd
-        return np.where(self._locked, np.clip(f, -self._brake_limit, self._brake_limit), 0.0)
+    def _effort(self) -> np.ndarray:
+        ff, kp, kd, target, limit = self._sp
+        q, v = self.positions()
+        return np.clip(ff + kp * (target - q) - kd * v, -limit, limit)
 
-    def step(self, tau_arm: np.ndarray, f_fingers: np.ndarray, dt: float) -> None:
-        """Advance ``dt`` with the drives' torques held, the brakes re-evaluated every plant step."""
-        cmd = np.concatenate([tau_arm, f_fingers])
+    def advance(self, dt: float) -> None:
+        """Advance ``dt`` in plant steps, the inner loops evaluated before each step."""
+        if self.braked.all() and self.arm_only:
+            return  # every axis locked and nothing else in the plant: nothing moves; the plant is not stepped
         t_end = self.root.get_time() + dt
-        if self._locked.all() and self.arm_only:
-            # every brake engaged and nothing else in the plant: nothing can move; the plant is not stepped
-            return
-        if not self._locked.any():  # all brakes released: one advance with the torques held
-            self._u[self._u_index] = cmd
-            self._port.FixValue(self.ctx, self._u)
-            self.simulator.AdvanceTo(t_end)
-            return
+        pure_ff = not (self._sp[1].any() or self._sp[2].any())
         while self.root.get_time() < t_end - 1e-9:
-            u = np.where(self._locked, 0.0, cmd) + self._brake()
-            self._u[self._u_index] = u
+            self._u[self._u_index] = self._effort()
             self._port.FixValue(self.ctx, self._u)
-            self.simulator.AdvanceTo(min(t_end, self.root.get_time() + self.h))
+            self.simulator.AdvanceTo(t_end if pure_ff else min(t_end, self.root.get_time() + self.h))
 
-    def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
-        q = np.array([j.get_angle(self.ctx) for j in self.arm_joints])
-        v = np.array([j.get_angular_rate(self.ctx) for j in self.arm_joints])
-        return q, v
-
-    def finger_state(self) -> tuple[np.ndarray, np.ndarray]:
-        return (np.array([j.get_translation(self.ctx) for j in self.finger_joints]),
-                np.array([j.get_translation_rate(self.ctx) for j in self.finger_joints]))
+    def applied(self) -> np.ndarray:
+        """The 8 efforts the inner loops apply now (N m, N)."""
+        return self._effort()
 
 
 @dataclass
@@ -461,12 +479,12 @@ class SimulatedDrives:
                 self.bus.faults.append(FaultSpec("adapter_close", 0, 0.0))
                 self.bus.gone = True
             return
-        q, v = self.sim.arm_state()
-        qf, vf = self.sim.finger_state()
         dt = drives[1].cfg.period
-        tau = np.zeros(6)
-        f_fingers = np.zeros(2)
         locked = [True] * 8
+        csp: dict[int, tuple[float, float]] = {}  # joint -> (target rad, torque limit)
+        cst = np.zeros(6)
+        arm_limit = np.zeros(6)
+        grip: tuple[float, float] | None = None  # (target m, force limit N)
         for n, d in drives.items():
             d.sm.tick()
             operational = d.node.nmt.state == "OPERATIONAL"
@@ -487,30 +505,40 @@ class SimulatedDrives:
             limit = d.max_permille * d.cfg.rated / 1e6
             if n in ARM_NODES:
                 i = n - 1
+                arm_limit[i] = min(limit, self.sim.effort[i])
                 if enabled:
-                    if d.cfg.mode == MODE_CST:
-                        demand = d.target_permille * d.cfg.rated / 1e6
-                    else:  # CSP: the drive's own position loop (stiff PD on the joint)
-                        err = d.target_position / self._cpr(i) - q[i]
-                        if abs(err) * self._cpr(i) > d.cfg.following_window:
-                            self._drive_fault(d, EMCY_FOLLOWING_ERROR)
-                        demand = 400.0 * err - 20.0 * v[i]
-                    tau[i] = float(np.clip(demand, -min(limit, self.sim.effort[i]), min(limit, self.sim.effort[i])))
                     locked[i] = False
-                d.applied = tau[i] if enabled else 0.0
+                    if d.cfg.mode == MODE_CST:
+                        cst[i] = float(np.clip(d.target_permille * d.cfg.rated / 1e6, -arm_limit[i], arm_limit[i]))
+                    else:
+                        csp[i] = (d.target_position / self._cpr(i), arm_limit[i])
+            elif enabled:
+                locked[6] = locked[7] = False
+                grip = (d.target_position / GRIPPER_COUNTS_PER_M, limit)
+        q_now, _ = self.sim.positions()
+        for i, (target, _lim) in csp.items():
+            d = drives[i + 1]
+            if abs(target - q_now[i]) * self._cpr(i) > d.cfg.following_window:
+                self._drive_fault(d, EMCY_FOLLOWING_ERROR)
+        ff, kp, kd, target, limit = (np.zeros(8) for _ in range(5))
+        ff[:6] = cst
+        limit[:6] = arm_limit
+        for i, (t, lim) in csp.items():
+            kp[i], kd[i], target[i], limit[i] = 400.0, 20.0, t, lim
+        if grip is not None:
+            kp[6:], kd[6:], target[6:], limit[6:] = self.gripper_kp, self.gripper_kd, grip[0], grip[1]
+        self.sim.set_setpoints(ff, kp, kd, target, limit, brake=np.array(locked))
+        self.sim.advance(dt)
+        u = self.sim.applied()
+        for n, d in drives.items():
+            if n in ARM_NODES:
+                d.applied = 0.0 if locked[n - 1] else float(u[n - 1])
             else:
-                if enabled:
-                    target = d.target_position / GRIPPER_COUNTS_PER_M
-                    f = self.gripper_kp * (target - qf) - self.gripper_kd * vf
-                    f_fingers = np.clip(f, -limit, limit)
-                    locked[6] = locked[7] = False
-                d.applied = float(np.mean(np.abs(f_fingers))) if enabled else 0.0
-        self.sim.set_locks(locked)
-        self.sim.step(tau, f_fingers, dt)
+                d.applied = 0.0 if locked[6] else float(np.mean(np.abs(u[6:])))
         self.time += dt
         self.syncs += 1
-        q, v = self.sim.arm_state()
-        qf, _ = self.sim.finger_state()
+        qa, va = self.sim.positions()
+        q, v, qf = qa[:6], va[:6], qa[6:]
         if self.adapter is not None:
             self.adapter.cork()
         try:

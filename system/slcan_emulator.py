@@ -76,6 +76,8 @@ class SlcanAdapterBus(can.BusABC):
         tty.setraw(self._slave)
         self.tty_path = os.ttyname(self._slave)
         self._wlock = threading.Lock()
+        self._out_ready = threading.Condition(self._wlock)
+        self._out = bytearray()
         self._buf = bytearray()
         self._rx: deque[can.Message] = deque()
         self.is_open = False
@@ -86,15 +88,30 @@ class SlcanAdapterBus(can.BusABC):
         self.frames_to_host = 0
         self.channel_info = f"slcan emulator on {self.tty_path}"
         super().__init__(channel=self.tty_path)
+        threading.Thread(target=self._writer, name="slcan-emulator-writer", daemon=True).start()
 
     def _write(self, data: bytes) -> None:
+        """Queue bytes for the host; a writer thread drains the queue into the pty (the adapter's USB buffer)."""
         if self.gone:
             return
         with self._wlock:
+            self._out.extend(data)
+            self._out_ready.notify()
+
+    def _writer(self) -> None:
+        while True:
+            with self._wlock:
+                while not self._out and not self.gone:
+                    self._out_ready.wait(0.1)
+                if self.gone:
+                    return
+                data = bytes(self._out)
+                self._out.clear()
             try:
-                os.write(self._master, data)
+                os.write(self._master, data)  # may block while the host is not reading
             except OSError:
                 self.gone = True
+                return
 
     def _handle(self, line: bytes) -> None:
         if not line:
@@ -190,6 +207,8 @@ class SlcanAdapterBus(can.BusABC):
     def close_adapter(self) -> None:
         """Pull the adapter out: close the pty so the host's reads and writes fail."""
         self.gone = True
+        with self._wlock:
+            self._out_ready.notify_all()
         for fd in (self._master, self._slave):
             try:
                 os.close(fd)
