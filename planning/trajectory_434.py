@@ -540,6 +540,53 @@ def optimize_ratios(
     return best_T, counter[0]
 
 
+def _refine_split_for_torque(
+    via: NDArray[np.float64], limits: TrajectoryLimits, dynamics: Any, T_start: NDArray[np.float64], *, max_evals: int = 50
+) -> tuple[NDArray[np.float64], int]:
+    """Re-optimize the duration split when torque binds (Nelder-Mead, small budget).
+
+    Objective: the total after scaling to the slower of the kinematic limit (exact) and the
+    torque limit (:func:`torque_speed_limit` on a coarse grid of ~150 samples). Returns the
+    better of the start and the result (durations scaled to feasibility on that grid; the
+    caller re-scales on the fine grid) and the number of evaluations.
+    """
+    from scipy.optimize import minimize
+
+    m = T_start.size
+    evals = [0]
+    zero = np.zeros(N_JOINTS)
+
+    def scaled(T: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        evals[0] += 1
+        C = coefficients_434(via, T, zero, zero, zero, zero)
+        vk, ak, jk, qmin, qmax = fast_peaks(C, T)
+        pl = limits.position
+        if pl.enabled and not all(position_ok(pl, np.array([qmin[j], qmax[j]]), j).all() for j in range(N_JOINTS)):
+            return None
+        c = max(
+            float(np.max(vk / limits.velocity)),
+            float(np.max(np.sqrt(ak / limits.acceleration))),
+            float(np.max(np.cbrt(jk / limits.jerk))),
+        )
+        Tk = T * c
+        u, _ = torque_speed_limit(solve_434(via, Tk), limits, dynamics, dt=float(Tk.sum()) / 150)
+        if u == 0.0:
+            return None
+        return Tk / min(u, 1.0)
+
+    def f(y: NDArray[np.float64]) -> float:
+        Ts = scaled(np.exp(np.concatenate([[0.0], y])) * T_start[0])
+        return math.inf if Ts is None else float(Ts.sum())
+
+    y0 = np.log(T_start[1:] / T_start[0])
+    f0 = f(y0)
+    r = minimize(f, y0, method="Nelder-Mead", options={"xatol": 2e-3, "fatol": 1e-4 * f0, "maxfev": max_evals, "initial_simplex": None})
+    if not (r.fun < f0):
+        return T_start, evals[0]
+    Ts = scaled(np.exp(np.concatenate([[0.0], r.x])) * T_start[0])
+    return (T_start if Ts is None else Ts), evals[0]
+
+
 class _PositionInfeasible(Exception):
     def __init__(self, traj: Trajectory434):
         super().__init__("position")
@@ -552,6 +599,7 @@ def fastest_434(
     *,
     dynamics: Any = None,
     optimize: bool = True,
+    refine_torque_split: bool = True,
     dt: float = 0.002,
 ) -> TimingResult:
     """The fastest rest-to-rest 4-3-...-3-4 through ``via`` that meets every limit.
@@ -576,8 +624,11 @@ def fastest_434(
        at the velocity/acceleration peaks); if that finds a torque peak between the samples of
        step 3, durations grow by 0.1 % steps until it passes.
 
-    The result is tight: 1 % shorter (uniformly) violates a limit. When torque binds, the
-    ratios are those of the kinematic optimum (not re-optimized for torque).
+    5. When torque binds, the split is re-optimized for it (:func:`_refine_split_for_torque`:
+       Nelder-Mead, 50 evaluations, torque on a coarse grid), then scaled exactly on the fine
+       grid (``refine_torque_split=False`` keeps the kinematic optimum's split).
+
+    The result is tight: 1 % shorter (uniformly) violates a limit.
     """
     t_start = time.perf_counter()
     lim = limits or TrajectoryLimits.default()
@@ -635,6 +686,15 @@ def fastest_434(
         if u < 1.0:
             factor = 1.0 / u
             T = T * factor
+            if optimize and refine_torque_split and m > 1:
+                T_ref, extra = _refine_split_for_torque(Q, lim, dynamics, T)
+                evals += extra
+                torque_info["split_refined_evaluations"] = extra
+                u2, torque_info2 = torque_speed_limit(solve_434(Q, T_ref), lim, dynamics, dt=dt)
+                if u2 > 0.0 and (T_ref / u2).sum() < T.sum():  # exact speed limit on the fine grid
+                    T = T_ref / u2
+                    factor = float(T.sum() / T_kin.sum())
+                    torque_info.update({k: v for k, v in torque_info2.items() if k != "static"})
             traj = solve_434(Q, T)
             binding_s = f"torque joint {torque_info['binding']['joint']}"
     rep = check_trajectory(traj, lim, dynamics=dynamics, dt=dt)

@@ -174,6 +174,8 @@ def test_torque_bound_case(rng, lim, dyn):
     assert r.ok, r.message
     assert "torque" in r.info["binding"]
     assert r.duration > kin.duration
+    # re-optimizing the split for torque never loses against keeping the kinematic split
+    assert r.duration <= fastest_434(via, low, dynamics=dyn, refine_torque_split=False).duration * (1 + 1e-9)
     assert check_trajectory(r.trajectory, low, dynamics=dyn, dt=0.001).ok
     faster = check_trajectory(solve_434(via, r.trajectory.durations * 0.99), low, dynamics=dyn)
     assert any(v.constraint == "torque" for v in faster.violations)
