@@ -49,6 +49,9 @@ NUMERIC_TOL = 1e-11
 MAX_ITER = 60
 #: Two converged solutions closer than this (rad, max-norm, modulo 2 pi) are the same one.
 SAME_SOLUTION_TOL = 1e-7
+#: After this many iterations a start with a residual above GIVE_UP_RESIDUAL is dropped.
+GIVE_UP_AFTER = 20
+GIVE_UP_RESIDUAL = 1e-4
 #: Fixed-point refinement steps of the second set of closed-form seeds.
 REFINE_STEPS = 2
 #: Spread-out starts tried for targets that the closed-form seeds do not solve within limits.
@@ -206,8 +209,13 @@ def solve_lm(
     iters = np.zeros(m, dtype=np.int64)
     stop = tol * 1e-2
     eye = np.eye(N_JOINTS)
-    for _ in range(max_iter):
-        act = np.flatnonzero((res > stop) & (lam < 1e6))
+    for it in range(max_iter):
+        alive = (res > stop) & (lam < 1e6)
+        if it >= GIVE_UP_AFTER:
+            # from a good start LM converges in a handful of steps; starts still far off by
+            # now are heading for a local minimum (another branch's basin edge): drop them
+            alive &= res < GIVE_UP_RESIDUAL
+        act = np.flatnonzero(alive)
         if act.size == 0:
             break
         iters[act] += 1

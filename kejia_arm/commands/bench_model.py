@@ -1,0 +1,205 @@
+"""``kejia-arm bench model``: speed of the arm model (kinematics, and dynamics when present).
+
+Figures (medians over ``--runs`` runs, all in this one process):
+
+* closed-form IK, one call of :func:`~kejia_arm.system.inverse_kinematics.ik` (us);
+* batch closed-form IK and batch FK throughput (poses/s) on ``--n`` poses;
+* numeric IK (seed-literal arm) per call, single and batched;
+* inverse dynamics per call, if :mod:`kejia_arm.system.dynamics` is installed;
+* side by side on the *same* targets (FK of random in-limit configurations of the nominal
+  arm, every solver started from ``HOME_Q``): our closed form, Drake's ``InverseKinematics``
+  and, if installed (optional extra ``bench``), Robotics Toolbox for Python's ``ikine_LM``
+  (``tol=1e-12``, ETS built once) - time per solve, success rate, and the ratio to ours.
+
+A peer "succeeds" if it reports success and our FK of its answer reproduces the target
+within ``PEER_POSE_TOL`` (m / rotation-matrix entries).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from kejia_arm.cli import CommandOutput
+from kejia_arm.cli_util import Progress, figure, save_figure
+from kejia_arm.errors import InputError
+from kejia_arm.system import dh
+from kejia_arm.system.inverse_kinematics import ik, ik_batch
+from kejia_arm.system.numeric_ik import ik_numeric, ik_numeric_batch
+
+#: A peer's answer counts as a solution if FK reproduces the target within this.
+PEER_POSE_TOL = 1e-6
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--n", type=int, default=200_000, help="poses in the batch IK/FK runs (default 200000)")
+    p.add_argument("--runs", type=int, default=5, help="runs per figure; medians are reported (default 5)")
+    p.add_argument("--peer-n", type=int, default=200, help="targets for single calls and peers (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the targets")
+    p.add_argument("--plot", metavar="PNG", nargs="?", const="out/bench_model.png", help="write a bar chart")
+    p.add_argument("--no-peers", action="store_true", help="skip Drake IK and Robotics Toolbox")
+
+
+def _median_time(fn: Callable[[], Any], runs: int) -> tuple[float, float]:
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), min(times)
+
+
+def _pose_ok(params: dh.DHParameters, q: np.ndarray, X: np.ndarray) -> bool:
+    return bool(np.all(np.isfinite(q)) and np.abs(dh.fk(params, q) - X).max() < PEER_POSE_TOL)
+
+
+def _rtb_ets(params: dh.DHParameters):  # -> roboticstoolbox ETS, or None
+    try:
+        import roboticstoolbox as rtb
+        from spatialmath import SE3
+    except ImportError:
+        return None
+    links = [
+        rtb.RevoluteMDH(
+            a=float(params.a[i]), alpha=float(params.alpha[i]), d=float(params.d[i]),
+            offset=float(params.theta_offset[i]), qlim=[float(params.limits.lower[i]), float(params.limits.upper[i])],
+        )
+        for i in range(6)
+    ]
+    robot = rtb.DHRobot(links, base=SE3(params.base, check=False), tool=SE3(params.tool, check=False), name="kejia")
+    return robot.ets()
+
+
+def run(args: argparse.Namespace) -> CommandOutput:
+    for name in ("n", "runs", "peer_n"):
+        if getattr(args, name) <= 0:
+            raise InputError(f"--{name.replace('_', '-')} must be positive")
+    runs = args.runs
+    rng = np.random.default_rng(args.seed)
+    p = dh.nominal()
+    q_big = rng.uniform(p.limits.lower, p.limits.upper, (args.n, 6))
+    X_big = dh.fk(p, q_big)
+    m = args.peer_n
+    X = X_big[:m]
+    bar = Progress(None, "bench model")
+    data: dict[str, Any] = {"n_batch": args.n, "runs": runs, "peer_targets": m}
+
+    # ---- closed form, one call
+    n_single = max(m, 2000)
+    Xs = [X_big[k % args.n] for k in range(n_single)]
+    t_med, t_best = _median_time(lambda: [ik(p, x) for x in Xs], runs)
+    single_us = t_med / n_single * 1e6
+    data["ik_single_us"] = single_us
+    data["ik_single_best_us"] = t_best / n_single * 1e6
+    bar.update(info="single IK")
+
+    # ---- batch IK / FK
+    t_med, t_best = _median_time(lambda: ik_batch(p, X_big), runs)
+    data["ik_batch_poses_per_s"] = args.n / t_med
+    data["ik_batch_best_poses_per_s"] = args.n / t_best
+    bar.update(info="batch IK")
+    t_med, t_best = _median_time(lambda: dh.fk(p, q_big), runs)
+    data["fk_batch_poses_per_s"] = args.n / t_med
+    data["fk_batch_best_poses_per_s"] = args.n / t_best
+    bar.update(info="batch FK")
+
+    # ---- numeric IK on the seed-literal arm
+    s = dh.seed_literal()
+    qs = rng.uniform(s.limits.lower, s.limits.upper, (m, 6))
+    Xn = dh.fk(s, qs)
+    n_num = min(m, 100)
+    ok_num = []
+    t_med, _ = _median_time(lambda: ok_num.append([ik_numeric(s, x).ok for x in Xn[:n_num]]), max(1, min(runs, 3)))
+    data["numeric_single_ms"] = t_med / n_num * 1e3
+    data["numeric_single_success"] = float(np.mean(ok_num[-1]))
+    t_med, _ = _median_time(lambda: ik_numeric_batch(s, Xn), max(1, min(runs, 3)))
+    br = ik_numeric_batch(s, Xn)
+    data["numeric_batch_ms_per_target"] = t_med / m * 1e3
+    data["numeric_batch_success"] = float(np.mean(br.status_code == 0))
+    bar.update(info="numeric IK")
+
+    # ---- dynamics (another helper's module; optional)
+    try:
+        from kejia_arm.system.dynamics import dynamics_timings
+    except ImportError:
+        data["dynamics"] = {"available": False}
+    else:
+        data["dynamics"] = [t.as_dict() for t in dynamics_timings(n_calls=500, repeats=runs, seed=args.seed)]
+    bar.update(info="dynamics")
+
+    # ---- peers on the same targets
+    peers: dict[str, dict[str, Any]] = {}
+    ours = [ik(p, x) for x in X]
+    peers["closed_form"] = {
+        "us_per_solve": single_us,
+        "success_rate": float(np.mean([r.ok and _pose_ok(p, r.solutions[0], x) for r, x in zip(ours, X)])),
+        "ratio_to_ours": 1.0,
+    }
+    if not args.no_peers:
+        from kejia_arm.system.drake_ik import DrakeIK
+
+        solver = DrakeIK(p)
+        res: list[Any] = []
+        t_med, _ = _median_time(lambda: res.append([solver.solve(x, dh.HOME_Q) for x in X]), max(1, min(runs, 3)))
+        ok = [r.ok and _pose_ok(p, r.solutions[0], x) for r, x in zip(res[-1], X)]
+        us = t_med / m * 1e6
+        peers["drake_inverse_kinematics"] = {"us_per_solve": us, "success_rate": float(np.mean(ok)), "ratio_to_ours": us / single_us}
+        bar.update(info="Drake IK")
+        ets = _rtb_ets(p)
+        if ets is None:
+            peers["rtb_ikine_LM"] = {"available": False, "reason": "roboticstoolbox-python not installed (pip install .[bench])"}
+        else:
+            sols: list[Any] = []
+            t_med, _ = _median_time(
+                lambda: sols.append([ets.ikine_LM(x, q0=dh.HOME_Q, tol=1e-12, seed=args.seed) for x in X]), max(1, min(runs, 3))
+            )
+            ok_flag = [bool(sol.success) for sol in sols[-1]]
+            ok = [f and _pose_ok(p, np.asarray(sol.q, dtype=float), x) for f, sol, x in zip(ok_flag, sols[-1], X)]
+            us = t_med / m * 1e6
+            peers["rtb_ikine_LM"] = {
+                "us_per_solve": us,
+                "success_rate": float(np.mean(ok)),
+                "reported_success_rate": float(np.mean(ok_flag)),
+                "ratio_to_ours": us / single_us,
+            }
+            bar.update(info="rtb ikine_LM")
+    data["peers"] = peers
+    bar.close()
+
+    lines = [
+        f"closed-form IK, one call:  {single_us:8.1f} us (median of {runs} runs x {n_single} calls; goal <= 20 us)",
+        f"batch closed-form IK:      {data['ik_batch_poses_per_s']:12,.0f} poses/s (N = {args.n}; goal >= 1,000,000)",
+        f"batch FK:                  {data['fk_batch_poses_per_s']:12,.0f} poses/s (N = {args.n}; goal >= 1,000,000)",
+        f"numeric IK (seed arm):     {data['numeric_single_ms']:8.2f} ms/call, success {data['numeric_single_success']:.1%}; "
+        f"batched {data['numeric_batch_ms_per_target']:.2f} ms/target, success {data['numeric_batch_success']:.1%}",
+    ]
+    if isinstance(data["dynamics"], list):
+        for t in data["dynamics"]:
+            lines.append(f"dynamics: {t['name']:<44} {t['median_us_per_call']:10.1f} us")
+    else:
+        lines.append("dynamics: kejia_arm.system.dynamics not available")
+    lines.append(f"same {m} targets, every solver from HOME_Q:")
+    for name, pr in peers.items():
+        if pr.get("available") is False:
+            lines.append(f"  {name:<26} not available: {pr['reason']}")
+        else:
+            lines.append(
+                f"  {name:<26} {pr['us_per_solve']:10.1f} us/solve  success {pr['success_rate']:6.1%}  x{pr['ratio_to_ours']:.0f} ours"
+            )
+    files = []
+    if args.plot:
+        fig, ax = figure(figsize=(7, 3.5))
+        names = [k for k, v in peers.items() if v.get("available") is not False]
+        vals = [peers[k]["us_per_solve"] for k in names]
+        ax.barh(names, vals, color=["tab:green", "tab:blue", "tab:orange"][: len(names)])
+        ax.set_xscale("log")
+        ax.set_xlabel("time per IK solve (us, log scale)")
+        for i, k in enumerate(names):
+            ax.text(vals[i], i, f" {vals[i]:.0f} us, {peers[k]['success_rate']:.0%}", va="center")
+        ax.set_title(f"IK on {m} random in-limit targets (nominal arm)")
+        files.append(save_figure(fig, args.plot))
+    return CommandOutput(data, "\n".join(lines), files=files)
