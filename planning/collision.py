@@ -305,7 +305,7 @@ class CollisionModel:
         self.geometry = load_arm_geometry(urdf)
         self.acm: frozenset[tuple[str, str]] = acm if acm is not None else load_allowed_collisions().pairs
         self.checks = 0  # number of configurations checked (statistics for planners)
-        self._finger = 0.0
+        self._finger = -1.0
         self._req = fcl.CollisionRequest()
         # ---- arm geometries
         self._g_link: list[str] = []
@@ -361,8 +361,30 @@ class CollisionModel:
             return g.X_6G @ g.X_GF[link] @ pose(self._finger * g.finger_axis[link])
         return np.eye(4)
 
+    _CACHED = (
+        "_s_centre", "_s_radius", "_s_geom", "_s_parent", "_g_env_pairs", "_self_pairs", "_sp_i", "_sp_j", "_sp_pair",
+        "_sp_thresh", "_sp_thresh2", "_g_parent_idx", "_g_fine_c", "_g_fine_r", "_g_centre", "_g_radius", "_g_radius2",
+        "_g_fine_r2", "_pairs_a", "_pairs_b", "_pairs_thresh2", "_e_kind", "_e_pos", "_s_radius2", "_e_groups", "_e_Rt",
+    )
+
     def _rebuild(self) -> None:
-        """Recompute the per-geometry constants (fixed frames, sphere centres, pair lists)."""
+        """Recompute the per-geometry constants (fixed frames, sphere centres, pair lists); cached by state."""
+        att = None
+        if self._attached is not None:
+            att = (self._attached[0], self._g_X_LG[self._attached[1]].tobytes())
+        key = (self._finger, frozenset(self._touch), att, tuple(id(e) for e in self._env))
+        cache = self.__dict__.setdefault("_rebuild_cache", {})
+        hit = cache.get(key)
+        if hit is not None:
+            self.__dict__.update(hit[0])
+            self._g_X_PG = list(hit[1])
+            return
+        self._rebuild_now()
+        if len(cache) > 256:
+            cache.clear()
+        cache[key] = ({k: self.__dict__[k] for k in self._CACHED}, list(self._g_X_PG))
+
+    def _rebuild_now(self) -> None:
         n = len(self._g_link)
         for i in range(n):
             if i < self._n_robot_geoms:
@@ -462,6 +484,8 @@ class CollisionModel:
         """Each finger's travel s in [0, 0.04] m (opening between the fingers = 2 s)."""
         if not (0.0 <= s <= FINGER_STROKE + 1e-12):
             raise InputError(f"finger position must lie in [0, {FINGER_STROKE}] m, got {s}")
+        if float(s) == self._finger and hasattr(self, "_s_centre"):
+            return
         self._finger = float(s)
         self._rebuild()
 
@@ -506,7 +530,17 @@ class CollisionModel:
 
     def allow_touch(self, object_name: str | None, links: tuple[str, ...] = FINGER_LINKS) -> None:
         """Let ``links`` touch ``object_name`` (e.g. the fingers and the object being grasped); None clears."""
-        self._touch = set() if object_name is None else {(lk, object_name) for lk in links}
+        new = set() if object_name is None else {(lk, object_name) for lk in links}
+        if new == self._touch:
+            return
+        self._touch = new
+        self._rebuild()
+
+    def set_allowed_touches(self, pairs: set[tuple[str, str]]) -> None:
+        """Replace the allowed (link or attached object, environment object) contacts."""
+        if set(pairs) == self._touch:
+            return
+        self._touch = set(pairs)
         self._rebuild()
 
     def remove_environment_object(self, name: str) -> None:
@@ -611,6 +645,23 @@ class CollisionModel:
         o = self._g_obj[g]
         o.setRotation(X[:3, :3])
         o.setTranslation(X[:3, 3])
+
+    def step_displacement(self, Q: ArrayLike) -> NDArray[np.float64]:
+        """Bound (m) on how far any point of the arm's collision geometry (and an attached object)
+        moves between consecutive configurations of Q (n, 6) -> (n-1,).
+
+        Each point lies in one of the bounding spheres of its link; between two poses of the
+        link it moves at most |delta c| + angle(R_a^T R_b) * r for that sphere (centre c, radius r).
+        """
+        Q = _check_q(Q).reshape(-1, N_JOINTS)
+        F = self._frames(Q)
+        Fp = F[:, self._s_parent]  # (n, S, 4, 4)
+        C = (Fp[..., :3, :3] * self._s_centre[None, :, None, :]).sum(axis=-1) + Fp[..., :3, 3]
+        dc = np.linalg.norm(np.diff(C, axis=0), axis=-1)  # (n-1, S)
+        R = F[:, :, :3, :3]
+        tr = np.einsum("nkij,nkij->nk", R[:-1], R[1:])  # trace(R_a^T R_b) per frame
+        ang = np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))  # (n-1, 7)
+        return (dc + ang[:, self._s_parent] * self._s_radius[None]).max(axis=1)
 
     # ---- the fast verdict
     def in_collision(self, q: ArrayLike) -> bool:

@@ -102,11 +102,12 @@ class GraspCandidate:
 
 
 def _tool_pose(p_W: NDArray[np.float64], y_T: NDArray[np.float64], h: NDArray[np.float64], tilt: float) -> NDArray[np.float64]:
-    z = math.cos(tilt) * h - math.sin(tilt) * np.array([0.0, 0.0, 1.0])
-    z /= np.linalg.norm(z)
-    y = y_T - np.dot(y_T, z) * z
-    y /= np.linalg.norm(y)
-    x = np.cross(y, z)
+    ct, st = math.cos(tilt), math.sin(tilt)
+    z = np.array([ct * h[0], ct * h[1], ct * h[2] - st])
+    z /= math.sqrt(z @ z)
+    y = y_T - (y_T @ z) * z
+    y /= math.sqrt(y @ y)
+    x = np.array([y[1] * z[2] - y[2] * z[1], y[2] * z[0] - y[0] * z[2], y[0] * z[1] - y[1] * z[0]])
     X = np.eye(4)
     X[:3, 0], X[:3, 1], X[:3, 2], X[:3, 3] = x, y, z, p_W
     return X

@@ -1,0 +1,482 @@
+"""Plan a collision-free grasp: free-space path to a pre-grasp, straight approach, close, lift.
+
+:func:`plan_grasp` (frames: W world, B mount, T tool; angles rad, lengths m, times s):
+
+1. validate the request (``invalid_input``); the start must be within limits and
+   collision-free (``start_in_collision``); the object must not overlap an obstacle by more
+   than ``OVERLAP_TOL`` (else ``goal_in_collision``);
+2. grasp candidates with all in-limit IK branches (:mod:`~kejia_arm.planning.grasps`);
+   none -> ``no_ik``;
+3. for each candidate, cheapest first: grasp and pre-grasp configurations collision-free
+   (fingers open; at the grasp the fingers may touch the object), else it is dropped -
+   all dropped -> ``goal_in_collision``; then the **Cartesian approach** pre-grasp -> grasp
+   and the **lift** (straight up ``LIFT_HEIGHT`` with the object attached and the fingers
+   closed on it) through IK at ``CARTESIAN_STEP`` (1 mm) steps, each step the IK branch
+   nearest the previous one (a joint jump above ``MAX_BRANCH_JUMP`` breaks continuity) and
+   every step collision-checked; candidates whose approach or lift fail are dropped - all
+   dropped -> ``unreachable``;
+4. OMPL from the start to any of the first ``MAX_GOALS`` surviving pre-grasps (the planner
+   chooses); no path in the time left -> ``timeout``;
+5. the three segments (``free``, ``approach``, ``lift``) are concatenated and, if
+   ``time_method`` is given, timed by :func:`kejia_arm.planning.timing.time_path`
+   (``stats["total_time"]`` excludes the timing, reported as ``stats["timing_time"]``).
+
+While lifting, the attached object may touch the surface it stood on for the first
+``SUPPORT_RELEASE`` (3 mm) of the lift.
+
+:func:`plan_joint_path` plans a free-space move between two configurations, optionally
+with an object attached (the transport move of a pick and place).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import ArmError, InputError
+from kejia_arm.planning.collision import FINGER_STROKE, CollisionModel
+from kejia_arm.planning.grasps import APPROACH_DISTANCE, LIFT_HEIGHT, GraspCandidate, grasp_candidates
+from kejia_arm.planning.ompl_planner import JointPlanStatus, JointSpacePlanner, path_length, planner_name
+from kejia_arm.planning.scene import Scene, invert
+from kejia_arm.system.dh import N_JOINTS, DHParameters, nominal
+from kejia_arm.system.inverse_kinematics import ik_batch
+
+CARTESIAN_STEP = 0.001
+MAX_BRANCH_JUMP = math.radians(3.0)
+MAX_GOALS = 4
+#: Share of the timeout after which no further candidates are checked once one is ready.
+CANDIDATE_BUDGET = 0.3
+SUPPORT_RELEASE = 0.003
+#: An object overlapping an obstacle by more than this (m) makes the problem infeasible.
+OVERLAP_TOL = 0.001
+
+
+class PlanStatus(str, Enum):
+    SUCCESS = "success"
+    START_IN_COLLISION = "start_in_collision"
+    GOAL_IN_COLLISION = "goal_in_collision"
+    NO_IK = "no_ik"
+    UNREACHABLE = "unreachable"
+    TIMEOUT = "timeout"
+    INVALID_INPUT = "invalid_input"
+
+
+@dataclass
+class Segment:
+    """One part of a plan: joint path (k, 6), finger travel (m) and what is attached."""
+
+    name: str
+    path: NDArray[np.float64]
+    finger_position: float
+    attached: str | None = None
+    touching: str | None = None  # object the fingers may touch during it
+
+    def as_dict(self) -> dict[str, object]:
+        return {"name": self.name, "path": self.path.tolist(), "finger_position": self.finger_position,
+                "attached": self.attached, "touching": self.touching}
+
+
+@dataclass
+class GraspPlanResult:
+    """Result of :func:`plan_grasp`. ``path`` is the concatenation of the segments."""
+
+    status: PlanStatus
+    message: str
+    segments: list[Segment] = field(default_factory=list)
+    grasp: GraspCandidate | None = None
+    trajectory: Any = None  # TimingResult from kejia_arm.planning.timing, if timed
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status is PlanStatus.SUCCESS
+
+    @property
+    def path(self) -> NDArray[np.float64]:
+        if not self.segments:
+            return np.zeros((0, N_JOINTS))
+        parts = [self.segments[0].path] + [s.path[1:] for s in self.segments[1:]]
+        return np.concatenate(parts)
+
+    def as_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"status": self.status.value, "message": self.message, "stats": self.stats,
+                             "segments": [s.as_dict() for s in self.segments],
+                             "grasp": self.grasp.as_dict() if self.grasp else None}
+        if self.trajectory is not None:
+            d["trajectory"] = {"status": getattr(self.trajectory.status, "value", str(self.trajectory.status)),
+                               "message": self.trajectory.message,
+                               "duration": getattr(getattr(self.trajectory, "trajectory", None), "duration", None)}
+        return d
+
+
+def cartesian_path(
+    params: DHParameters, X_BT_from: NDArray[np.float64], X_BT_to: NDArray[np.float64], q_from: NDArray[np.float64],
+    step: float = CARTESIAN_STEP,
+) -> NDArray[np.float64] | None:
+    """Joint path along the straight tool line (constant orientation) from ``q_from``'s pose to ``X_BT_to``.
+
+    Poses every ``step`` m; each IK solution is the branch nearest the previous configuration.
+    Returns None if a pose has no in-limit solution or the branch jumps by more than MAX_BRANCH_JUMP.
+    """
+    d = float(np.linalg.norm(X_BT_to[:3, 3] - X_BT_from[:3, 3]))
+    n = max(1, int(math.ceil(d / step)))
+    t = np.arange(1, n + 1) / n
+    X = np.repeat(X_BT_to[None], n, axis=0)
+    X[:, :3, 3] = X_BT_from[:3, 3] + (X_BT_to[:3, 3] - X_BT_from[:3, 3]) * t[:, None]
+    br = ik_batch(params, X, q_from)
+    out = [q_from]
+    prev = q_from
+    for i in range(n):
+        c = int(br.count[i])
+        if c == 0:
+            return None
+        S = br.solutions[i, :c]
+        k = int(np.argmin(np.abs(S - prev).max(axis=1)))
+        if np.abs(S[k] - prev).max() > MAX_BRANCH_JUMP:
+            return None
+        prev = S[k]
+        out.append(prev)
+    return np.array(out)
+
+
+def _supports(scene: Scene, name: str) -> list[str]:
+    """Obstacles the object touches or nearly touches (within OVERLAP_TOL): what it stands on."""
+    import fcl
+
+    from kejia_arm.planning.collision import fcl_geometry
+
+    obj = scene.object(name)
+    o = fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform(obj.X_WO[:3, :3], obj.X_WO[:3, 3]))
+    out = []
+    for ob in scene.obstacles:
+        e = fcl.CollisionObject(fcl_geometry(ob.shape), fcl.Transform(ob.X_WG[:3, :3], ob.X_WG[:3, 3]))
+        d = fcl.distance(o, e, fcl.DistanceRequest(enable_signed_distance=True), fcl.DistanceResult())
+        if d <= OVERLAP_TOL:
+            out.append((ob.name, d))
+    return [n for n, _ in out]
+
+
+def object_overlaps(scene: Scene, name: str) -> list[tuple[str, float]]:
+    """Obstacles the object penetrates by more than OVERLAP_TOL: (name, signed distance m)."""
+    import fcl
+
+    from kejia_arm.planning.collision import fcl_geometry
+
+    obj = scene.object(name)
+    o = fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform(obj.X_WO[:3, :3], obj.X_WO[:3, 3]))
+    out = []
+    for ob in scene.obstacles:
+        e = fcl.CollisionObject(fcl_geometry(ob.shape), fcl.Transform(ob.X_WG[:3, :3], ob.X_WG[:3, 3]))
+        req = fcl.CollisionRequest()
+        if fcl.collide(o, e, req, fcl.CollisionResult()) > 0:
+            d = fcl.distance(o, e, fcl.DistanceRequest(enable_signed_distance=True), fcl.DistanceResult())
+            if d < -OVERLAP_TOL:
+                out.append((ob.name, float(d)))
+    return out
+
+
+@dataclass
+class _Prepared:
+    cand: GraspCandidate
+    approach: NDArray[np.float64]
+    lift: NDArray[np.float64]
+
+
+def _check_segment(model: CollisionModel, planner: JointSpacePlanner, path: NDArray[np.float64]) -> bool:
+    ok, _ = planner.dense_check(path)
+    return ok
+
+
+def _lift_path(
+    params: DHParameters, scene: Scene, cand: GraspCandidate, q_grasp: NDArray[np.float64], lift_height: float
+) -> NDArray[np.float64] | None:
+    """Straight up by ``lift_height``; failing that, half of it; failing that, back along the approach
+    and up at 45 deg (a retreat). None if none has a continuous IK path."""
+    X_BW = scene.X_BW
+    up = np.array([0.0, 0.0, 1.0])
+    back = -cand.X_WT[:3, 2].copy()
+    back[2] = 0.0
+    nb = np.linalg.norm(back)
+    dirs = [up * lift_height, up * lift_height / 2]
+    if nb > 1e-6:
+        dirs.append((up + back / nb) / math.sqrt(2.0) * lift_height)
+    for d in dirs:
+        X = cand.X_WT.copy()
+        X[:3, 3] += d
+        path = cartesian_path(params, X_BW @ cand.X_WT, X_BW @ X, q_grasp)
+        if path is not None:
+            return path
+    return None
+
+
+def _prepare_cheap(
+    model: CollisionModel, scene: Scene, cand: GraspCandidate, lift_height: float
+) -> tuple[_Prepared | None, str]:
+    """Grasp and pre-grasp collision-free, approach and lift continuous in IK (no path collision checks yet)."""
+    params = model.params
+    X_BW = scene.X_BW
+    model.set_finger_position(cand.finger_open)
+    model.allow_touch(None)
+    if model.in_collision(cand.q_pre):
+        return None, "pre-grasp in collision"
+    model.allow_touch(cand.object_name)
+    hit = model.in_collision(cand.q_grasp)
+    model.allow_touch(None)
+    if hit:
+        return None, "grasp in collision"
+    approach = cartesian_path(params, X_BW @ cand.X_WT_pre, X_BW @ cand.X_WT, cand.q_pre)
+    if approach is None:
+        return None, "approach not continuous in IK"
+    lift = _lift_path(params, scene, cand, approach[-1], lift_height)
+    if lift is None:
+        return None, "lift not continuous in IK"
+    return _Prepared(cand, approach, lift), ""
+
+
+def _prepare_paths(model: CollisionModel, planner: JointSpacePlanner, p: _Prepared, supports: list[str]) -> str:
+    """Dense collision checks of the approach (fingers may touch the object) and the lift
+    (object attached, fingers closed; it may touch its support for the first SUPPORT_RELEASE). '' if fine."""
+    cand = p.cand
+    name = cand.object_name
+    model.set_finger_position(cand.finger_open)
+    model.allow_touch(name)
+    ok = _check_segment(model, planner, p.approach)
+    model.allow_touch(None)
+    if not ok:
+        return "approach in collision"
+    model.set_finger_position(cand.finger_closed)
+    model.attach(name, cand.X_TO)
+    try:
+        k_rel = int(math.ceil(SUPPORT_RELEASE / CARTESIAN_STEP))
+        model.set_allowed_touches({(name, s) for s in supports})
+        ok = _check_segment(model, planner, p.lift[: k_rel + 1])
+        model.allow_touch(None)
+        ok = ok and _check_segment(model, planner, p.lift[k_rel:])
+    finally:
+        model.allow_touch(None)
+        model.detach()
+        model.set_finger_position(cand.finger_open)
+    return "" if ok else "lift in collision"
+
+
+def plan_grasp(
+    scene: Scene,
+    object_name: str,
+    q_start: ArrayLike | None = None,
+    *,
+    planner: str = "RRTConnect",
+    timeout: float = 1.0,
+    seed: int | None = None,
+    params: DHParameters | None = None,
+    time_method: str | None = None,
+    lift_height: float = LIFT_HEIGHT,
+    approach_distance: float = APPROACH_DISTANCE,
+    model: CollisionModel | None = None,
+) -> GraspPlanResult:
+    """Plan start -> pre-grasp (OMPL) -> grasp (straight approach) -> lift. Never raises for bad input."""
+    t0 = time.perf_counter()
+    stats: dict[str, Any] = {"planner": planner, "timeout": timeout}
+
+    def done(status: PlanStatus, msg: str, **kw: Any) -> GraspPlanResult:
+        stats["total_time"] = time.perf_counter() - t0
+        if model_ref:
+            stats["collision_checks"] = model_ref[0].checks - stats.get("_checks0", 0)
+        stats.pop("_checks0", None)
+        return GraspPlanResult(status, msg, stats=stats, **kw)
+
+    model_ref: list[CollisionModel] = []
+    # ---- 1. input
+    try:
+        pname = planner_name(planner)
+        stats["planner"] = pname
+        if not isinstance(timeout, (int, float)) or not (timeout > 0) or not math.isfinite(timeout):
+            raise InputError(f"timeout must be a positive number of seconds, got {timeout!r}")
+        obj = scene.object(object_name)
+        qs = np.asarray(scene.q_start if q_start is None else q_start, dtype=float).reshape(-1)
+        if qs.size != N_JOINTS or not np.all(np.isfinite(qs)):
+            raise InputError(f"q_start must be 6 finite joint angles, got {np.asarray(q_start).tolist()}")
+        params = params or nominal()
+        viol = params.limits.violations(qs)
+        if viol:
+            raise InputError("q_start is out of the joint limits: " + "; ".join(viol))
+        if not (0 < lift_height <= 0.3) or not (0 < approach_distance <= 0.3):
+            raise InputError("lift_height and approach_distance must lie in (0, 0.3] m")
+    except ArmError as e:
+        return done(PlanStatus.INVALID_INPUT, str(e))
+    if model is None:
+        model = CollisionModel(scene, params)
+    model_ref.append(model)
+    stats["_checks0"] = model.checks
+    model.allow_touch(None)
+    if model.attached:
+        model.detach()
+    f_open = min(FINGER_STROKE, obj.width / 2 + 0.01)
+    model.set_finger_position(f_open)
+    jp = JointSpacePlanner(model, planner=pname, seed=seed)
+    # ---- start
+    det = model.check(qs)
+    if det.in_collision:
+        return done(PlanStatus.START_IN_COLLISION, f"start configuration {det}")
+    # ---- object inside an obstacle
+    ov = object_overlaps(scene, object_name)
+    if ov:
+        return done(PlanStatus.GOAL_IN_COLLISION,
+                    f"object {object_name!r} overlaps " + ", ".join(f"{n} by {-d * 1000:.1f} mm" for n, d in ov))
+    # ---- 2. candidates
+    cands, counts = grasp_candidates(scene, object_name, params=params, q_ref=qs, approach_distance=approach_distance)
+    stats.update({f"grasp_{k}": v for k, v in counts.items()})
+    if not cands:
+        return done(PlanStatus.NO_IK, f"none of {counts['poses']} grasp poses of {object_name!r} has an IK solution within the joint limits")
+    # ---- 3. check candidates
+    supports = _supports(scene, object_name)
+    prepared: list[_Prepared] = []
+    reasons: dict[str, int] = {}
+    cheap: list[_Prepared] = []
+    for c in cands:
+        p, why = _prepare_cheap(model, scene, c, lift_height)
+        if p is None:
+            reasons[why] = reasons.get(why, 0) + 1
+        else:
+            cheap.append(p)
+    budget = CANDIDATE_BUDGET * timeout
+    for p in cheap:
+        if prepared and time.perf_counter() - t0 > budget:
+            break
+        if time.perf_counter() - t0 > timeout:
+            break
+        why = _prepare_paths(model, jp, p, supports)
+        if why:
+            reasons[why] = reasons.get(why, 0) + 1
+            continue
+        prepared.append(p)
+        if len(prepared) >= MAX_GOALS:
+            break
+    stats["candidates_rejected"] = reasons
+    stats["candidates_ok"] = len(prepared)
+    model.set_finger_position(f_open)
+    model.allow_touch(None)
+    if not prepared:
+        in_coll = reasons.get("pre-grasp in collision", 0) + reasons.get("grasp in collision", 0)
+        summary = ", ".join(f"{v} {k}" for k, v in sorted(reasons.items()))
+        if time.perf_counter() - t0 > timeout:
+            return done(PlanStatus.TIMEOUT, f"timeout while checking grasp candidates ({summary})")
+        if in_coll == sum(reasons.values()):
+            return done(PlanStatus.GOAL_IN_COLLISION, f"every grasp or pre-grasp configuration collides ({summary})")
+        return done(PlanStatus.UNREACHABLE, f"no grasp has a collision-free straight approach and lift ({summary})")
+    # ---- 4. free-space path
+    left = timeout - (time.perf_counter() - t0)
+    if left <= 0:
+        return done(PlanStatus.TIMEOUT, "timeout before free-space planning")
+    jr = jp.plan(qs, np.stack([p.cand.q_pre for p in prepared]), left)
+    stats.update({"planning_time": jr.planning_time, "simplify_time": jr.simplify_time,
+                  "dense_check_time": jr.dense_check_time, "planner_attempts": jr.attempts, "raw_states": jr.raw_states})
+    if jr.status is JointPlanStatus.TIMEOUT:
+        return done(PlanStatus.TIMEOUT, jr.message)
+    if not jr.ok:  # start/goal checked above; only reachable through a model inconsistency
+        return done(PlanStatus.UNREACHABLE, jr.message)
+    chosen = prepared[jr.goal_index]
+    c = chosen.cand
+    segs = [
+        Segment("free", jr.path, c.finger_open),
+        Segment("approach", chosen.approach, c.finger_open, touching=object_name),
+        Segment("lift", chosen.lift, c.finger_closed, attached=object_name),
+    ]
+    res = done(PlanStatus.SUCCESS, f"{pname}: grasp '{c.kind}' (tilt {math.degrees(c.tilt):.0f} deg), "
+               f"{len(jr.path)} free-space waypoints", segments=segs, grasp=c)
+    P = res.path
+    res.stats["path_length"] = path_length(P)
+    res.stats["free_path_length"] = path_length(jr.path)
+    res.stats["waypoints"] = int(len(P))
+    if time_method is not None:
+        try:
+            from kejia_arm.planning.timing import time_path
+
+            tt = time.perf_counter()
+            res.trajectory = time_path(_waypoints(res), time_method)
+            res.stats["timing_time"] = time.perf_counter() - tt
+            res.stats["trajectory_duration"] = getattr(getattr(res.trajectory, "trajectory", None), "duration", None)
+        except ImportError:  # pragma: no cover - the timing module is part of the project
+            res.stats["trajectory_note"] = "timing unavailable"
+    return res
+
+
+def _waypoints(res: GraspPlanResult) -> NDArray[np.float64]:
+    """Vias for timing: the free-space waypoints, then the ends of the straight segments."""
+    segs = res.segments
+    out = [segs[0].path]
+    for s in segs[1:]:
+        out.append(s.path[-1:])
+    return np.concatenate(out)
+
+
+def plan_joint_path(
+    scene: Scene,
+    q_start: ArrayLike,
+    q_goal: ArrayLike,
+    *,
+    attached: tuple[str, ArrayLike] | None = None,
+    finger_position: float = FINGER_STROKE,
+    planner: str = "RRTConnect",
+    timeout: float = 1.0,
+    seed: int | None = None,
+    params: DHParameters | None = None,
+    model: CollisionModel | None = None,
+) -> GraspPlanResult:
+    """Free-space plan between two configurations; ``attached`` = (object name, X_TO) moves with the gripper."""
+    t0 = time.perf_counter()
+    try:
+        pname = planner_name(planner)
+        qs = np.asarray(q_start, dtype=float).reshape(-1)
+        qg = np.asarray(q_goal, dtype=float).reshape(-1)
+        for nm, q in (("q_start", qs), ("q_goal", qg)):
+            if q.size != N_JOINTS or not np.all(np.isfinite(q)):
+                raise InputError(f"{nm} must be 6 finite joint angles")
+        if not isinstance(timeout, (int, float)) or not (timeout > 0) or not math.isfinite(timeout):
+            raise InputError(f"timeout must be a positive number of seconds, got {timeout!r}")
+        params = params or nominal()
+        for nm, q in (("q_start", qs), ("q_goal", qg)):
+            v = params.limits.violations(q)
+            if v:
+                raise InputError(f"{nm} is out of the joint limits: " + "; ".join(v))
+        model = model or CollisionModel(scene, params)
+        model.allow_touch(None)
+        if model.attached:
+            model.detach()
+        model.set_finger_position(finger_position)
+        if attached is not None:
+            model.attach(attached[0], attached[1])
+    except ArmError as e:
+        return GraspPlanResult(PlanStatus.INVALID_INPUT, str(e), stats={"total_time": time.perf_counter() - t0})
+    c0 = model.checks
+    try:
+        jp = JointSpacePlanner(model, planner=pname, seed=seed)
+        d = model.check(qs)
+        if d.in_collision:
+            return GraspPlanResult(PlanStatus.START_IN_COLLISION, f"start configuration {d}", stats={"total_time": time.perf_counter() - t0})
+        d = model.check(qg)
+        if d.in_collision:
+            return GraspPlanResult(PlanStatus.GOAL_IN_COLLISION, f"goal configuration {d}", stats={"total_time": time.perf_counter() - t0})
+        jr = jp.plan(qs, qg[None], timeout - (time.perf_counter() - t0))
+    finally:
+        if attached is not None:
+            model.detach()
+    stats = {"planner": pname, "planning_time": jr.planning_time, "simplify_time": jr.simplify_time,
+             "dense_check_time": jr.dense_check_time, "collision_checks": model.checks - c0,
+             "total_time": time.perf_counter() - t0, "path_length": path_length(jr.path)}
+    if not jr.ok:
+        return GraspPlanResult(PlanStatus.TIMEOUT, jr.message, stats=stats)
+    seg = Segment("transport" if attached else "free", jr.path, finger_position, attached=attached[0] if attached else None)
+    return GraspPlanResult(PlanStatus.SUCCESS, jr.message, [seg], stats=stats)
+
+
+def scene_frame_pose(scene: Scene, X_BT: NDArray[np.float64]) -> NDArray[np.float64]:
+    return scene.X_WB @ X_BT
+
+
+__all__ = ["PlanStatus", "Segment", "GraspPlanResult", "plan_grasp", "plan_joint_path", "cartesian_path", "invert"]

@@ -1,0 +1,363 @@
+"""Joint-space motion planning with OMPL (2.0.1 nanobind bindings) on the FCL collision model.
+
+* State space: ``RealVectorStateSpace(6)`` bounded by the joint limits; an open end of a
+  range (theta3 < -90 deg, theta4 > 90 deg) is moved inward by ``OPEN_END_EPS`` (1e-6 rad).
+* State validity: within the bounds and :meth:`CollisionModel.in_collision` is False.
+* Motion validation (:class:`BatchMotionValidator`, an ``ob.MotionValidator`` subclass):
+  the straight joint-space segment is sampled so that no joint moves more than
+  ``MOTION_RESOLUTION`` (1 deg) between samples, and all samples are checked as one batch
+  of the collision model (stops at the first collision).
+* Planners by name: RRTConnect (default), RRTstar, BITstar, PRM, KPIECE1 (``RRT*``,
+  ``BIT*``, ``KPIECE`` accepted). Planning stops at the first exact solution (or at the
+  timeout); ``optimize=True`` lets the asymptotically optimal planners use the whole time.
+* The solution is shortened with OMPL's ``PathSimplifier`` (``reduceVertices``,
+  ``ropeShortcutPath``, ``collapseCloseVertices``, each with OMPL's default effort), then
+  **re-checked densely**: every segment sampled so that no joint
+  moves more than 0.5 deg and no point of the arm (or of an attached object) moves more than
+  1 mm between samples (measured on the collision geometry's bounding spheres, see
+  :meth:`JointSpacePlanner.densify`). A
+  path that fails the dense check is rejected and the planner runs again in the time left.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError, PlanningError
+from kejia_arm.planning.collision import CollisionModel
+from kejia_arm.system.dh import N_JOINTS
+
+#: Largest joint step (rad) between states checked by the planner's motion validator.
+MOTION_RESOLUTION = math.radians(1.0)
+#: Dense re-check resolution: joint step (rad) and Cartesian step of any point of the arm (m).
+DENSE_JOINT_STEP = math.radians(0.5)
+DENSE_CARTESIAN_STEP = 0.001
+#: Open ends of the joint ranges are moved inward by this much (rad).
+OPEN_END_EPS = 1e-6
+#: Planner names and their aliases.
+PLANNERS = ("RRTConnect", "RRTstar", "BITstar", "PRM", "KPIECE1")
+_ALIASES = {"rrtconnect": "RRTConnect", "rrt*": "RRTstar", "rrtstar": "RRTstar", "bit*": "BITstar", "bitstar": "BITstar",
+            "prm": "PRM", "kpiece": "KPIECE1", "kpiece1": "KPIECE1"}
+#: Fraction of the time left that a planner call leaves for simplification and the dense check.
+RESERVE_FRACTION = 0.15
+#: Distance (rad) within which a single-tree planner (KPIECE1) counts a goal as reached.
+GOAL_THRESHOLD = 0.02
+
+_OMPL_QUIET = False
+
+
+def planner_name(name: str) -> str:
+    """Canonical planner name; raises :class:`InputError` for an unknown one."""
+    key = str(name).strip().lower()
+    if key not in _ALIASES:
+        raise InputError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)} (aliases RRT*, BIT*, KPIECE)")
+    return _ALIASES[key]
+
+
+def _ompl() -> tuple[Any, Any, Any]:
+    global _OMPL_QUIET
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    if not _OMPL_QUIET:
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)
+        _OMPL_QUIET = True
+    return ob, og, ou
+
+
+class JointPlanStatus(str, Enum):
+    SUCCESS = "success"
+    START_INVALID = "start_invalid"
+    GOAL_INVALID = "goal_invalid"
+    TIMEOUT = "timeout"
+
+
+@dataclass
+class JointPlanResult:
+    """A joint-space plan: ``path`` (k, 6) rad from the start to the reached goal."""
+
+    status: JointPlanStatus
+    message: str
+    path: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, N_JOINTS)))
+    goal_index: int = -1
+    planning_time: float = 0.0
+    simplify_time: float = 0.0
+    dense_check_time: float = 0.0
+    collision_checks: int = 0
+    attempts: int = 0
+    raw_states: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return self.status is JointPlanStatus.SUCCESS
+
+
+def path_length(path: ArrayLike) -> float:
+    """Sum of joint-space Euclidean segment lengths (rad)."""
+    P = np.asarray(path, dtype=float)
+    return float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()) if len(P) > 1 else 0.0
+
+
+class BatchMotionValidator:
+    """Factory for an ``ob.MotionValidator`` that checks a segment's samples in one collision batch."""
+
+    def __new__(cls, si: Any, model: CollisionModel, resolution: float, lower: NDArray, upper: NDArray) -> Any:
+        ob, _, _ = _ompl()
+
+        class _MV(ob.MotionValidator):  # type: ignore[misc, valid-type]
+            def __init__(self, si_: Any):
+                super().__init__(si_)
+                self.valid = 0
+                self.invalid = 0
+
+            def checkMotion(self, s1: Any, s2: Any, *rest: Any) -> bool:  # noqa: N802 (OMPL's name)
+                a = np.array([s1[i] for i in range(N_JOINTS)])
+                b = np.array([s2[i] for i in range(N_JOINTS)])
+                n = max(1, int(math.ceil(np.abs(b - a).max() / resolution)))
+                t = np.arange(1, n + 1)[:, None] / n
+                Q = a + (b - a) * t
+                ok = bool(np.all((Q >= lower) & (Q <= upper))) and not bool(model.in_collision_batch(Q, stop_at_first=True).any())
+                if ok:
+                    self.valid += 1
+                else:
+                    self.invalid += 1
+                return ok
+
+        return _MV(si)
+
+
+class JointSpacePlanner:
+    """OMPL planning in joint space against a :class:`CollisionModel` (see the module docstring)."""
+
+    def __init__(
+        self,
+        model: CollisionModel,
+        *,
+        planner: str = "RRTConnect",
+        resolution: float = MOTION_RESOLUTION,
+        optimize: bool = False,
+        seed: int | None = None,
+        range_rad: float | None = None,
+    ):
+        self.model = model
+        self.planner = planner_name(planner)
+        if not (0 < resolution <= 0.2):
+            raise InputError(f"motion resolution must lie in (0, 0.2] rad, got {resolution}")
+        self.resolution = float(resolution)
+        self.optimize = optimize
+        self.seed = seed
+        self.range_rad = range_rad
+        lim = model.params.limits
+        lo = lim.lower + np.where(np.array(lim.lower_open), OPEN_END_EPS, 0.0)
+        hi = lim.upper - np.where(np.array(lim.upper_open), OPEN_END_EPS, 0.0)
+        self.lower, self.upper = lo, hi
+
+    # ---- validity
+    def state_valid(self, q: NDArray[np.float64]) -> bool:
+        return bool(np.all((q >= self.lower) & (q <= self.upper))) and not self.model.in_collision(q)
+
+    def densify(self, path: ArrayLike) -> NDArray[np.float64]:
+        """Samples of a joint path with joint steps <= 0.5 deg and every point of the arm moving <= 1 mm.
+
+        Starts from the joint-step sampling of each straight segment, then subdivides every
+        interval whose measured displacement bound (:meth:`CollisionModel.step_displacement`)
+        exceeds 1 mm, and measures again (up to 6 rounds; the bound is linear in small steps,
+        so one or two rounds suffice). New samples lie on the same straight joint-space lines.
+        """
+        P = np.asarray(path, dtype=float)
+        parts = [P[:1]]
+        for a, b in zip(P[:-1], P[1:]):
+            n = max(1, int(math.ceil(np.abs(b - a).max() / DENSE_JOINT_STEP)))
+            parts.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+        D = np.concatenate(parts)
+        for _ in range(6):
+            if len(D) < 2:
+                return D
+            d = self.model.step_displacement(D)
+            k = np.maximum(1, np.ceil(d / DENSE_CARTESIAN_STEP).astype(int))
+            if np.all(k <= 1):
+                return D
+            # interval i (D[i] -> D[i+1]) gets k[i] - 1 extra points
+            idx = np.repeat(np.arange(len(d)), k)
+            frac = np.concatenate([np.arange(m) / m for m in k])
+            new = D[idx] + (D[idx + 1] - D[idx]) * frac[:, None]
+            D = np.concatenate([new, D[-1:]])
+        raise PlanningError("dense sampling did not reach the 1 mm resolution in 6 rounds")  # pragma: no cover
+
+    def dense_check(self, path: ArrayLike) -> tuple[bool, int]:
+        """(collision-free?, index of the first colliding dense sample or -1)."""
+        D = self.densify(path)
+        inl = np.all((D >= self.lower - 1e-12) & (D <= self.upper + 1e-12), axis=1)
+        bad = np.nonzero(~inl)[0]
+        if bad.size:
+            return False, int(bad[0])
+        for k in range(0, len(D), 256):  # in chunks, stopping at the first collision
+            hit = self.model.in_collision_batch(D[k : k + 256], stop_at_first=True)
+            idx = np.nonzero(hit)[0]
+            if idx.size:
+                return False, k + int(idx[0])
+        return True, -1
+
+    def coarse_check(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
+        """The motion validator's check of one segment (joint step <= the planning resolution)."""
+        n = max(1, int(math.ceil(np.abs(b - a).max() / self.resolution)))
+        Q = a + (b - a) * (np.arange(1, n + 1)[:, None] / n)
+        return not bool(self.model.in_collision_batch(Q, stop_at_first=True).any())
+
+    # ---- planning
+    def plan(self, q_start: ArrayLike, goals: ArrayLike, timeout: float) -> JointPlanResult:
+        """Plan from ``q_start`` to any of ``goals`` ((m, 6) or (6,)) within ``timeout`` s."""
+        t0 = time.perf_counter()
+        qs = np.asarray(q_start, dtype=float).reshape(-1)
+        G = np.atleast_2d(np.asarray(goals, dtype=float))
+        if qs.size != N_JOINTS or not np.all(np.isfinite(qs)):
+            raise InputError(f"q_start must be 6 finite joint angles, got {qs.tolist()}")
+        if G.ndim != 2 or G.shape[1] != N_JOINTS or G.shape[0] == 0 or not np.all(np.isfinite(G)):
+            raise InputError(f"goals must be (m, 6) finite joint angles, got shape {G.shape}")
+        if not (timeout > 0 and math.isfinite(timeout)):
+            raise InputError(f"timeout must be a positive number of seconds, got {timeout}")
+        checks0 = self.model.checks
+        if not self.state_valid(qs):
+            return JointPlanResult(JointPlanStatus.START_INVALID, "start configuration is out of limits or in collision",
+                                   collision_checks=self.model.checks - checks0)
+        valid_goals = [i for i in range(G.shape[0]) if self.state_valid(G[i])]
+        if not valid_goals:
+            return JointPlanResult(JointPlanStatus.GOAL_INVALID, "every goal configuration is out of limits or in collision",
+                                   collision_checks=self.model.checks - checks0)
+        # direct connection first: a straight segment that passes the dense check needs no planner
+        for i in valid_goals:
+            path = np.stack([qs, G[i]])
+            if time.perf_counter() - t0 > 0.25 * timeout:
+                break
+            if not self.coarse_check(qs, G[i]):
+                continue
+            ok, _ = self.dense_check(path)
+            if ok:
+                el = time.perf_counter() - t0
+                return JointPlanResult(JointPlanStatus.SUCCESS, "direct joint-space segment", path, i, el, 0.0, 0.0,
+                                       self.model.checks - checks0, 0, 2)
+        ob, og, ou = _ompl()
+        if self.seed is not None:
+            try:
+                ou.RNG.setSeed(int(self.seed))
+            except Exception:  # OMPL refuses once random numbers were drawn; planning stays valid
+                pass
+        space = ob.RealVectorStateSpace(N_JOINTS)
+        bounds = ob.RealVectorBounds(N_JOINTS)
+        for j in range(N_JOINTS):
+            bounds.setLow(j, float(self.lower[j]))
+            bounds.setHigh(j, float(self.upper[j]))
+        space.setBounds(bounds)
+        ss = og.SimpleSetup(space)
+        si = ss.getSpaceInformation()
+        model = self.model
+        lo, hi = self.lower, self.upper
+
+        def is_valid(s: Any) -> bool:
+            q = np.array([s[0], s[1], s[2], s[3], s[4], s[5]])
+            return bool(np.all((q >= lo) & (q <= hi))) and not model.in_collision(q)
+
+        ss.setStateValidityChecker(is_valid)
+        mv = BatchMotionValidator(si, model, self.resolution, lo, hi)
+        si.setMotionValidator(mv)
+        si.setStateValidityCheckingResolution(self.resolution / max(space.getMaximumExtent(), 1e-9))
+        start = space.allocState()
+        for j in range(N_JOINTS):
+            start[j] = float(qs[j])
+        goal = ob.GoalStates(si)
+        goal.setThreshold(GOAL_THRESHOLD)
+        goal_states = []
+        for i in valid_goals:
+            g = space.allocState()
+            for j in range(N_JOINTS):
+                g[j] = float(G[i, j])
+            goal.addState(g)
+            goal_states.append(g)
+        ss.setStartState(start)
+        ss.setGoal(goal)
+        planner = getattr(og, self.planner)(si)
+        if self.range_rad is not None and hasattr(planner, "setRange"):
+            planner.setRange(float(self.range_rad))
+        ss.setPlanner(planner)
+        # path length objective; without optimize, any solution satisfies it, so RRT* and BIT*
+        # (which report a solution only when they stop) return at the first one
+        obj = ob.PathLengthOptimizationObjective(si)
+        if not self.optimize:
+            obj.setCostThreshold(ob.Cost(1e9))
+        ss.setOptimizationObjective(obj)
+        try:
+            ss.setup()
+        except Exception as e:  # pragma: no cover - OMPL setup errors are programming errors
+            raise PlanningError(f"OMPL setup failed: {e}") from None
+        pdef = ss.getProblemDefinition()
+        attempts = 0
+        plan_time = simp_time = dense_time = 0.0
+        raw = 0
+        while True:
+            left = timeout - (time.perf_counter() - t0)
+            if left <= 1e-3:
+                break
+            attempts += 1
+            ts = time.perf_counter()
+            left *= 1.0 - RESERVE_FRACTION  # leave time for simplification and the dense check
+            if self.optimize:
+                ptc = ob.timedPlannerTerminationCondition(left)
+            else:
+                ptc = ob.plannerOrTerminationCondition(
+                    ob.timedPlannerTerminationCondition(left), ob.exactSolnPlannerTerminationCondition(pdef)
+                )
+            status = ss.solve(ptc)
+            plan_time += time.perf_counter() - ts
+            code = status.getStatus()
+            exact = code == ob.PlannerStatus.EXACT_SOLUTION
+            if not exact and code == ob.PlannerStatus.APPROXIMATE_SOLUTION:
+                exact = self._close_approximate(ss, goal_states, mv)
+            if not exact:
+                continue
+            raw = ss.getSolutionPath().getStateCount()
+            ts = time.perf_counter()
+            left = timeout - (time.perf_counter() - t0)
+            if left > 2e-3:
+                ps = og.PathSimplifier(si)
+                sol = ss.getSolutionPath()
+                ps.reduceVertices(sol)
+                ps.ropeShortcutPath(sol)
+                ps.collapseCloseVertices(sol)
+            simp_time += time.perf_counter() - ts
+            P = np.array([[s[j] for j in range(N_JOINTS)] for s in ss.getSolutionPath().getStates()])
+            ts = time.perf_counter()
+            ok, _ = self.dense_check(P)
+            dense_time += time.perf_counter() - ts
+            if ok:
+                gi = int(np.argmin(np.abs(G[valid_goals] - P[-1]).max(axis=1)))
+                P[-1] = G[valid_goals[gi]]
+                return JointPlanResult(JointPlanStatus.SUCCESS, f"{self.planner}: exact solution", P, valid_goals[gi],
+                                       plan_time, simp_time, dense_time, self.model.checks - checks0, attempts, raw)
+            ss.clear()  # the dense check found a collision between motion-validator samples: plan again
+            ss.setStartState(start)
+            ss.setGoal(goal)
+        return JointPlanResult(JointPlanStatus.TIMEOUT, f"{self.planner}: no collision-free path within {timeout:.3g} s",
+                               planning_time=plan_time, simplify_time=simp_time, dense_check_time=dense_time,
+                               collision_checks=self.model.checks - checks0, attempts=attempts, raw_states=raw)
+
+    def _close_approximate(self, ss: Any, goal_states: list[Any], mv: Any) -> bool:
+        """An approximate solution ending within GOAL_THRESHOLD of a goal is closed by one checked segment."""
+        path = ss.getSolutionPath()
+        if path.getStateCount() == 0:
+            return False
+        last = path.getState(path.getStateCount() - 1)
+        q = np.array([last[j] for j in range(N_JOINTS)])
+        for g in goal_states:
+            qg = np.array([g[j] for j in range(N_JOINTS)])
+            if np.linalg.norm(qg - q) <= GOAL_THRESHOLD and mv.checkMotion(last, g):
+                path.append(g)
+                return True
+        return False
