@@ -11,13 +11,25 @@ gripper.velocity; a periodic discrete update at the control period keeps it in t
 Context). When the fingers close on an object narrower than the command, the position
 error is large and each finger presses with ``F_max``: the grip force is set by the force
 limit, as in a current-limited servo gripper.
+
+The law acts on the *mean* opening ``w = (w_left + w_right)/2``; the fingers of a parallel
+gripper are coupled mechanically (one screw or rack drives both), which the model imitates
+with a stiff spring-damper on their difference, ``±(−k_sym·(w_left − w_right)/2 −
+d_sym·(ẇ_left − ẇ_right)/2)``, outside the force limit. Without it two force-saturated
+fingers hold an object in neutral equilibrium anywhere between them, and lateral inertia
+during transport slides it sideways in the hand.
 """
+
 
 from __future__ import annotations
 
 import numpy as np
 
 from kejia_arm.errors import InputError
+
+#: stiffness (N/m) and damping (N s/m) of the finger coupling
+K_SYM = 5000.0
+D_SYM = 22.0
 
 
 def make_gripper_controller(kp: float, kd: float, force_limit_max: float, speed: float, period: float, w0: float):
@@ -58,8 +70,10 @@ def make_gripper_controller(kp: float, kd: float, force_limit_max: float, speed:
             x = self.state_in.Eval(context)
             w_ref = context.get_discrete_state_vector().value()[0]
             f_max = float(np.clip(self.limit_in.Eval(context)[0], 0.0, force_limit_max))
-            f = kp * (w_ref - x[:2]) - kd * x[2:]
-            return np.clip(f, -f_max, f_max)
+            w, wd = 0.5 * (x[0] + x[1]), 0.5 * (x[2] + x[3])
+            f = float(np.clip(kp * (w_ref - w) - kd * wd, -f_max, f_max))
+            f_sym = -K_SYM * 0.5 * (x[0] - x[1]) - D_SYM * 0.5 * (x[2] - x[3])
+            return np.array([f + f_sym, f - f_sym])
 
         def _calc_force(self, context, out: BasicVector) -> None:  # type: ignore[no-untyped-def]
             out.SetFromVector(self._force(context))
@@ -68,6 +82,6 @@ def make_gripper_controller(kp: float, kd: float, force_limit_max: float, speed:
             out.SetAtIndex(0, float(np.mean(self.state_in.Eval(context)[:2])))
 
         def _calc_grip(self, context, out: BasicVector) -> None:  # type: ignore[no-untyped-def]
-            out.SetAtIndex(0, float(-np.mean(self._force(context))))
+            out.SetAtIndex(0, float(-np.mean(self._force(context))))  # the coupling cancels in the mean
 
     return GripperController()

@@ -568,7 +568,8 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
         if s.name == "transport":
             lift_z.append(float(plant.EvalBodyPoseInWorld(pc, body).translation()[2]))
         seg_info.append({"name": s.name, "duration": s.trajectory.duration, "source": s.source,
-                         "waypoints": int(s.path.shape[0]), "timing": s.timing_message})
+                         "waypoints": int(s.path.shape[0]), "timing": s.timing_message,
+                         "p_WO_after": plant.EvalBodyPoseInWorld(pc, body).translation().tolist()})
     times["simulation"] = time.perf_counter() - t0
     if meshcat is not None:
         meshcat.StopRecording()
