@@ -37,6 +37,8 @@ seed's range excludes; the project's home uses -95 deg.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -301,18 +303,47 @@ def fk_frames(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
     return out.reshape(*lead, N_JOINTS + 1, 4, 4)
 
 
-def fk(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
-    """Tool pose ``X_BT`` for q of shape (..., 6) -> (..., 4, 4)."""
-    q = _check_q(q)
-    lead = q.shape[:-1]
-    qf = q.reshape(-1, N_JOINTS)
+#: Large FK batches are evaluated in chunks of this many rows (cache-sized), spread over
+#: up to FK_THREADS threads (numpy's inner loops release the GIL).
+FK_CHUNK = 4096
+FK_THREADS = max(1, min(4, os.cpu_count() or 1))
+_FK_POOL: ThreadPoolExecutor | None = None
+
+
+def _fk_rows(params: DHParameters, qf: NDArray[np.float64]) -> NDArray[np.float64]:
     n = qf.shape[0]
     theta = qf + params.theta_offset
     M = np.broadcast_to(params.base, (n, 4, 4))
     C = params._C  # type: ignore[attr-defined]
     for i in range(N_JOINTS):
-        M = _apply_joint(M @ C[i], theta[:, i], params.d[i])
-    return (M @ params.tool).reshape(*lead, 4, 4)
+        # M . C[i] as one (4n x 4) . (4 x 4) product: faster than n stacked 4x4 products
+        MC = np.ascontiguousarray(M).reshape(-1, 4) @ C[i]
+        M = _apply_joint(MC.reshape(n, 4, 4), theta[:, i], params.d[i])
+    return (M.reshape(-1, 4) @ params.tool).reshape(n, 4, 4)
+
+
+def fk(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
+    """Tool pose ``X_BT`` for q of shape (..., 6) -> (..., 4, 4)."""
+    global _FK_POOL
+    q = _check_q(q)
+    lead = q.shape[:-1]
+    qf = q.reshape(-1, N_JOINTS)
+    n = qf.shape[0]
+    if n <= FK_CHUNK:
+        return _fk_rows(params, qf).reshape(*lead, 4, 4)
+    out = np.empty((n, 4, 4))
+
+    def work(a: int) -> None:
+        out[a : a + FK_CHUNK] = _fk_rows(params, qf[a : a + FK_CHUNK])
+
+    if FK_THREADS > 1:
+        if _FK_POOL is None:
+            _FK_POOL = ThreadPoolExecutor(max_workers=FK_THREADS, thread_name_prefix="fk")
+        list(_FK_POOL.map(work, range(0, n, FK_CHUNK)))
+    else:
+        for a in range(0, n, FK_CHUNK):
+            work(a)
+    return out.reshape(*lead, 4, 4)
 
 
 def link_transform(params: DHParameters, i: int, q_i: float) -> NDArray[np.float64]:
