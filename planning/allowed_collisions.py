@@ -73,7 +73,11 @@ class AllowedCollisions:
 
 
 def urdf_hash(urdf: str | Path = ARM_URDF) -> str:
-    return hashlib.sha256(Path(urdf).read_bytes()).hexdigest()
+    """SHA-256 of the URDF with its XML comments removed (a changed header does not change the ACM)."""
+    import re
+
+    text = re.sub(r"<!--.*?-->", "", Path(urdf).read_text(), flags=re.S)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def adjacent_pairs(urdf: str | Path = ARM_URDF) -> list[tuple[str, str]]:

@@ -2,7 +2,7 @@
 # kejia_arm.planning.allowed_collisions (do not edit; regenerate with `kejia-arm plan --write-acm`).
 seed: 20261214
 samples: 10000
-urdf_sha256: b0c334a0239a1db8b9822c073a62ddd562924e8671cce54932c34dc54be4aa6a
+urdf_sha256: 47d87aab66b293d228ca4d5e73a113ef700539a778702e8cfa0a9548fa58309e
 adjacent:
 - [base_link, link1]
 - [gripper_base, left_finger]
