@@ -18,7 +18,8 @@ and the number of cycles within which it is taken (``n`` = the cycle the event i
 event                             seen in cycle      reaction (quick stop = HOLDING, status 1;
                                                      disable = FAULT, status 2)
 ================================  =================  ===========================================
-TPDO missing / late (one cycle)   n (its deadline)   hold: the last value is kept, counted
+TPDO missing / late (one cycle)   n (its deadline)   hold: the last value is kept (the position
+                                                     extrapolated with the last velocity), counted
 TPDO missing ``max_missed`` times n                  quick stop, SafetyFault 0x8250
   in a row for one drive          (while enabling, the enable timeout applies instead)
 TPDO of the wrong length          n                  quick stop, SafetyFault 0x8210
@@ -219,6 +220,8 @@ class CanHardwareInterface(LeafSystem):
         self._fault_cycle: int | None = None
         self._safe_cycle: int | None = None
         self._statusword: dict[int, int] = {}
+        self._late_sw: dict[int, tuple[int, int]] = {}  # node -> (cycle received, statusword), fresh or late
+        self._cycle_now = 0
         self._enable_since = 0
         self._event_file: Any = None
         self._closed = False
@@ -270,6 +273,7 @@ class CanHardwareInterface(LeafSystem):
         for n in self.nodes_all:
             node = canopen.RemoteNode(n, load_object_dictionary(n, self.eds))
             node.sdo.RESPONSE_TIMEOUT = self.limits.sdo_timeout
+            node.sdo.MAX_RETRIES = 3  # an SDO frame lost on the bus is requested again
             self.network.add_node(node)
             self.nodes[n] = node
         self.network.connect()
@@ -362,12 +366,13 @@ class CanHardwareInterface(LeafSystem):
         self.stats.starts.append(t_start)
         cycle = int(x[X_CYCLE]) + 1
         x[X_CYCLE] = cycle
+        self._cycle_now = cycle
         self._supervise_async(cycle, x, t_start)
         mode = int(x[X_MODE])
         tau = np.asarray(self.tau_in.Eval(context), dtype=float)
         grip = float(self.grip_in.Eval(context)[0])
         force = float(self.force_in.Eval(context)[0])
-        if mode == OPERATING:
+        if mode in (ENABLING, OPERATING):
             bad = self._check_command(tau, grip, force)
             if bad is not None:
                 self._raise_fault(cycle, bad, HOLDING, x)
@@ -389,6 +394,7 @@ class CanHardwareInterface(LeafSystem):
             return EventStatus.Succeeded()
         got = self._collect(t_start)
         self.stats.exchange.append(time.monotonic() - t_start)
+        self._supervise_frames(cycle, x)  # an EMCY that came with this cycle's answers is named first
         self._absorb(cycle, x, got)
         x[X_STATE] = _STATUS_OF_MODE[int(x[X_MODE])]
         return EventStatus.Succeeded()
@@ -416,6 +422,17 @@ class CanHardwareInterface(LeafSystem):
         return now
 
     def _supervise_async(self, cycle: int, x: np.ndarray, now: float) -> None:
+        self._supervise_frames(cycle, x)
+        timeout = self.limits.heartbeat_consumer_factor * self.settings.heartbeat_ms / 1000.0
+        for n in self.nodes_all:
+            if now - self._last_hb.get(n, now) > timeout and not any(
+                    getattr(f, "code", None) == CODE_HEARTBEAT and getattr(f, "node", None) == n for f in self.faults):
+                self._raise_fault(cycle, SafetyFault(
+                    f"drive {n}: heartbeat lost (none for {1e3 * (now - self._last_hb[n]):.0f} ms, consumer time "
+                    f"{1e3 * timeout:.0f} ms); quick stop", node=n, code=CODE_HEARTBEAT), HOLDING, x)
+
+    def _supervise_frames(self, cycle: int, x: np.ndarray) -> None:
+        """EMCYs and malformed PDOs received since the last look."""
         with self._cv:
             emcy, self._emcy = self._emcy, []
             bad_len, self._bad_length = self._bad_length, []
@@ -429,13 +446,6 @@ class CanHardwareInterface(LeafSystem):
             self._raise_fault(cycle, SafetyFault(f"drive {n}: TPDO{k} has {length} bytes, the map needs "
                                                  f"{self.nodes[n].tpdo[k].length // 8}; quick stop", node=n,
                                                  code=CODE_PDO_LENGTH), HOLDING, x)
-        timeout = self.limits.heartbeat_consumer_factor * self.settings.heartbeat_ms / 1000.0
-        for n in self.nodes_all:
-            if now - self._last_hb.get(n, now) > timeout and not any(
-                    getattr(f, "code", None) == CODE_HEARTBEAT and getattr(f, "node", None) == n for f in self.faults):
-                self._raise_fault(cycle, SafetyFault(
-                    f"drive {n}: heartbeat lost (none for {1e3 * (now - self._last_hb[n]):.0f} ms, consumer time "
-                    f"{1e3 * timeout:.0f} ms); quick stop", node=n, code=CODE_HEARTBEAT), HOLDING, x)
 
     def _check_command(self, tau: np.ndarray, grip: float, force: float) -> ArmError | None:
         for i, n in enumerate(self.arm_nodes):
@@ -468,12 +478,13 @@ class CanHardwareInterface(LeafSystem):
             if n in self.arm_nodes:
                 m = node.rpdo[1]
                 m["Controlword"].raw = cw
-                m["Target torque"].raw = sc.to_permille(tau[self.arm_nodes.index(n)]) if mode == OPERATING else 0
+                # while enabling, the set-point is already the controller's (gravity held when the brake opens)
+                m["Target torque"].raw = sc.to_permille(tau[self.arm_nodes.index(n)]) if mode in (ENABLING, OPERATING) else 0
             else:
                 m = node.rpdo[2]
                 m["Controlword"].raw = cw
                 m["Target position"].raw = sc.to_counts(min(max(grip, 0.0), self.gripper_stroke))
-                m["Max torque"].raw = max(0, min(1000, sc.to_permille(force))) if mode == OPERATING else 0
+                m["Max torque"].raw = max(0, min(1000, sc.to_permille(force))) if mode in (ENABLING, OPERATING) else 0
             m.transmit()
         self._sync_counter = self._sync_counter % 240 + 1
         with self._cv:
@@ -493,7 +504,12 @@ class CanHardwareInterface(LeafSystem):
                     break
                 self._cv.wait(remaining)
             got = {key: vals for key, (echo, vals) in self._rx.items() if echo == self._sync_counter}
-            late = sum(1 for key, (echo, _) in self._rx.items() if echo != self._sync_counter)
+            late = 0
+            for (n, k), (echo, vals) in self._rx.items():
+                if echo != self._sync_counter:
+                    late += 1
+                    if k == 1:  # a late answer still tells the drive's state (used for the safe-state check only)
+                        self._late_sw[n] = (self._cycle_now, vals["Statusword"])
         self.stats.late_frames += late
         missing = len(want - set(got))
         self.stats.missed_frames += missing
@@ -523,6 +539,9 @@ class CanHardwareInterface(LeafSystem):
                     x[X_Q.start + self.arm_nodes.index(n)] = sc.from_counts(a["Position actual value"])
                 else:
                     x[X_GP] = sc.from_counts(a["Position actual value"])
+            elif n in self.arm_nodes and x[X_MODE] == OPERATING:  # hold: extrapolate with the last velocity
+                i = self.arm_nodes.index(n)
+                x[X_Q.start + i] += self.period * x[X_V.start + i]
             if b is not None:
                 if n in self.arm_nodes:
                     i = self.arm_nodes.index(n)
@@ -538,6 +557,10 @@ class CanHardwareInterface(LeafSystem):
                 self._event(cycle, "info", "all drives OPERATION ENABLED")
             else:
                 self._enable_since += 1
+                if self._enable_since % 10 == 0:  # a node that missed the NMT start (lost frame) gets it again
+                    for n in self.nodes_all:
+                        if n not in self._statusword:
+                            self.nodes[n].nmt.send_command(0x01)
                 if self._enable_since > 4 * self.limits.enable_timeout_cycles:
                     n, s = next(((n, s) for n, s in states.items() if s is not DriveState.OPERATION_ENABLED),
                                 (self.nodes_all[0], None))
@@ -564,11 +587,15 @@ class CanHardwareInterface(LeafSystem):
                     self._raise_fault(cycle, SafetyFault(f"joint {i + 1} (drive {n}): velocity {v[i]:.3f} rad/s over "
                                                          f"{self.limits.velocity_factor:g} x {self.v_max[i]:g}; quick stop",
                                                          node=n, code=CODE_VELOCITY_RANGE), HOLDING, x)
+        for n in self.nodes_all:
+            if (n, 1) in got:
+                self._late_sw[n] = (cycle, got[(n, 1)]["Statusword"])
         if self._fault_cycle is not None and self._safe_cycle is None:
-            safe = len(states) == len(self.nodes_all) and all(
-                s is not DriveState.OPERATION_ENABLED for s in states.values())
-            fresh = all((n, 1) in got for n in self.nodes_all)
-            if safe and fresh:
+            latest = {n: self._late_sw.get(n) for n in self.nodes_all}
+            after = all(v is not None and v[0] > self._fault_cycle for v in latest.values())
+            safe = after and all(state_of(v[1]) is not DriveState.OPERATION_ENABLED for v in latest.values() if v)
+            if safe:
+                states = {n: state_of(v[1]) for n, v in latest.items() if v}
                 self._safe_cycle = cycle
                 self._event(cycle, "safe", "all drives report a safe state: " + ", ".join(
                     f"{n}: {s.value}" for n, s in states.items() if s is not None))

@@ -190,8 +190,8 @@ def pure_scenario(base: Any, *, cycle_hz: float) -> Any:
 
 def run_reference(scenario: Any, traj: Any, q0: NDArray[np.float64], *, t_start: float = 0.1, settle: float = 0.3,
                   realtime: bool = True, log_dir: str | Path = "out/can", limits: Any = None,
-                  gripper_opening: float = 0.035, gripper_force: float = 20.0) -> RunResult:
-    """Run ``traj`` (started at ``t_start``) through the station of ``scenario`` and measure tracking.
+                  gripper_opening: float = 0.035, gripper_force: float = 20.0, enable_timeout: float = 2.0) -> RunResult:
+    """Run ``traj`` (started at ``t_start``, or once the CAN drives are enabled) through ``scenario``'s station.
 
     For ``driver: can`` the interface paces the loop in real time, the interface's monitor is set; a fault ends
     the run early (``completed`` False, ``fault`` set). Pure simulation runs as fast as it can.
@@ -238,6 +238,14 @@ def run_reference(scenario: Any, traj: Any, q0: NDArray[np.float64], *, t_start:
             sim.set_monitor(hw.monitor)
         sim.Initialize()
         sim.AdvanceTo(t_start)
+        if hw is not None:  # the drives must be enabled before the move starts (brakes released)
+            status = arm.diagram.GetOutputPort("arm_status")
+            t_limit = t_start + enable_timeout
+            while status.Eval(ctx)[0] != 0 and hw.first_fault is None and ctx.get_time() < t_limit:
+                sim.AdvanceTo(ctx.get_time() + hw.period)
+            if status.Eval(ctx)[0] != 0 and hw.first_fault is None:
+                raise TransportError(f"the drives were not enabled within {enable_timeout:g} s")
+            t_start = ctx.get_time()
         if hw is None or hw.first_fault is None:
             t_end = arm.play(ctx, traj, t_start) + settle
             st = sim.AdvanceTo(t_end)

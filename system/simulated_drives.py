@@ -418,6 +418,11 @@ class SimulatedDrives:
 
     def start(self) -> None:
         """Connect the network (starts the receive thread) and announce the nodes (boot-up)."""
+        q, _ = self.sim.positions()
+        for n, d in self.drives.items():
+            pos = q[n - 1] * self._cpr(n - 1) if n in ARM_NODES else float(np.mean(q[6:])) * GRIPPER_COUNTS_PER_M
+            self._store_actuals(d, {"Statusword": d.sm.statusword(), "Position actual value": int(round(pos)),
+                                    "Velocity actual value": 0, "Torque actual value": 0})
         self.network.connect()
         for d in self.drives.values():
             d.sm.tick()  # self test done: SWITCH ON DISABLED
@@ -560,6 +565,7 @@ class SimulatedDrives:
             permille = int(np.clip(round(d.applied * 1e6 / d.cfg.rated), -32768, 32767))
             values = {"Statusword": d.sm.statusword(), "Position actual value": pos, "SYNC counter echo": counter,
                       "Velocity actual value": vel, "Torque actual value": permille}
+            self._store_actuals(d, values)
             try:
                 for k in (1, 2):
                     m = d.node.tpdo[k]
@@ -567,6 +573,15 @@ class SimulatedDrives:
                         self.network.send_message(m.cob_id, pack_pdo(d.layouts[k], values))
             except (can.CanError, KeyError):
                 return
+
+    @staticmethod
+    def _store_actuals(d: SimulatedDrive, values: dict[str, int]) -> None:
+        """Keep the actual values in the object dictionary too, for SDO reads (0x6041, 0x6064, 0x606C, 0x6077)."""
+        store = d.node.data_store
+        for index, name, size, signed in ((0x6041, "Statusword", 2, False), (0x6064, "Position actual value", 4, True),
+                                          (0x606C, "Velocity actual value", 4, True), (0x6077, "Torque actual value", 2, True)):
+            if name in values:
+                store.setdefault(index, {})[0] = int(values[name]).to_bytes(size, "little", signed=signed)
 
     def _cpr(self, i: int) -> float:
         """Encoder increments per rad of joint ``i`` (0x608F x 0x6091 / 2 pi)."""

@@ -1,0 +1,120 @@
+"""``kejia-arm hil``: a reference trajectory through the CAN station and the simulated drives, beside pure simulation.
+
+Starts ``kejia-arm drives`` as a child process behind the emulated slcan adapter (a pty), opens
+it with python-can's ``slcan`` interface, runs the project's inverse-dynamics controller on the
+CAN station (``driver: can``), then the same controller and trajectory on the simulated station,
+and reports: loop period statistics (mean, p99 and max jitter, missed deadlines), the bus load,
+the tracking error of both, any fault with its reaction, and the CAN log (``.asc``).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from kejia_arm.cli import CommandOutput
+from kejia_arm.cli_util import Progress, fmt_vec, parse_vector
+from kejia_arm.errors import InputError
+
+#: The HIL run passes when its largest tracking error exceeds pure simulation's by at most this (rad).
+DEFAULT_TOLERANCE = 1.0e-3
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--rate", type=float, default=100.0, help="SYNC / PDO cycle rate, Hz (default 100)")
+    p.add_argument("--bitrate", type=int, default=1_000_000, help="CAN bit rate, bit/s (default 1000000)")
+    p.add_argument("--heartbeat-ms", type=int, default=50, help="drive heartbeat period, ms (default 50)")
+    p.add_argument("--segment", type=float, default=1.2, help="duration of each half of the out-and-back move, s")
+    p.add_argument("--amplitude", nargs=6, metavar="DQ", help="joint excursion of the move, rad (default 0.3 0.3 ...)")
+    p.add_argument("--bandwidth", type=float, default=None, help="controller bandwidth, Hz (default: the scenario's)")
+    p.add_argument("--scenario", metavar="FILE", help="scenario YAML (controller gains, plant)")
+    p.add_argument("--fault", action="append", default=[], metavar="SPEC", help="fault for the drives (see kejia-arm drives)")
+    p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
+                   help=f"allowed excess of the HIL max tracking error over pure simulation, rad (default {DEFAULT_TOLERANCE})")
+    p.add_argument("--log-dir", default="out/can", help="where the .asc CAN log and the event log go (default out/can)")
+    p.add_argument("--plot", metavar="PNG", help="plot the tracking errors of both runs")
+    p.add_argument("--no-sim", action="store_true", help="skip the pure-simulation comparison")
+
+
+def run(args: argparse.Namespace) -> CommandOutput:
+    from kejia_arm.control.scenario import default_scenario, load_scenario
+    from kejia_arm.system.dh import HOME_Q
+    from kejia_arm.system.hil_runner import DrivesProcess, hil_scenario, pure_scenario, reference_trajectory, run_reference
+
+    if not (args.rate > 0 and np.isfinite(args.rate)):
+        raise InputError("--rate must be a positive number of Hz")
+    if not args.segment > 0:
+        raise InputError("--segment must be positive")
+    base = load_scenario(args.scenario) if args.scenario else default_scenario()
+    if args.bandwidth is not None:
+        if not args.bandwidth > 0:
+            raise InputError("--bandwidth must be positive")
+        base.controller.bandwidth_hz = args.bandwidth
+    base.can.bitrate = args.bitrate
+    amp = parse_vector(args.amplitude, what="--amplitude") if args.amplitude else None
+    q0 = HOME_Q
+    traj = reference_trajectory(q0, amp, args.segment)
+    # refuse an over-loaded bus before starting anything
+    from kejia_arm.system.bus_load import require_within_bound
+    from kejia_arm.system.canopen_drive import bus_load_of
+
+    load = require_within_bound(bus_load_of(args.rate, args.bitrate, heartbeat_ms=args.heartbeat_ms))
+    bar = Progress(None, "hil")
+    bar.update(0, "starting the drives process")
+    with DrivesProcess(q0=q0, faults=args.fault) as dp:
+        bar.update(0, f"drives on {dp.tty}; running {2 * args.segment:.1f} s in real time")
+        sc = hil_scenario(base, cycle_hz=args.rate, tty=dp.tty, heartbeat_ms=args.heartbeat_ms)
+        res = run_reference(sc, traj, q0, log_dir=args.log_dir)
+    sim = None
+    if not args.no_sim:
+        bar.update(0, "pure simulation")
+        sim = run_reference(pure_scenario(base, cycle_hz=args.rate), traj, q0)
+    bar.close()
+    ok = res.completed and res.fault is None
+    reason = "" if ok else f"HIL run stopped: {res.fault}"
+    excess = None
+    if sim is not None and ok:
+        excess = res.max_error - sim.max_error
+        if excess > args.tolerance:
+            ok, reason = False, (f"HIL tracking error {1e3 * res.max_error:.3f} mrad exceeds pure simulation's "
+                                 f"{1e3 * sim.max_error:.3f} mrad by more than {1e3 * args.tolerance:.3f} mrad")
+    data = {
+        "rate_hz": args.rate, "bitrate": args.bitrate, "bus_load": load.load, "bus_load_nominal": load.load_nominal,
+        "completed": res.completed, "fault": str(res.fault) if res.fault else None,
+        "fault_node": getattr(res.fault, "node", None), "fault_code": getattr(res.fault, "code", None),
+        "fault_cycle": res.fault_cycle, "safe_cycle": res.safe_cycle, "status": res.status,
+        "loop": res.stats, "hil_max_error": res.max_error, "hil_rms_error": res.rms_error,
+        "hil_max_error_per_joint": res.per_joint_max(),
+        "sim_max_error": sim.max_error if sim else None, "sim_rms_error": sim.rms_error if sim else None,
+        "sim_max_error_per_joint": sim.per_joint_max() if sim else None, "excess": excess, "tolerance": args.tolerance,
+        "can_log": res.can_log, "event_log": res.event_log, "frames_logged": res.frames_logged,
+        "drives": dp.summary, "faults_injected": dp.events,
+    }
+    st = res.stats
+    lines = [load.text(), "",
+             f"loop at {args.rate:g} Hz: {st.get('cycles', 0)} cycles, period mean {st.get('period_mean_ms', float('nan')):.3f} ms, "
+             f"jitter mean {st.get('jitter_mean_ms', float('nan')):.3f} / p99 {st.get('jitter_p99_ms', float('nan')):.3f} / "
+             f"max {st.get('jitter_max_ms', float('nan')):.3f} ms, exchange p99 {st.get('exchange_p99_ms', float('nan')):.3f} ms, "
+             f"missed deadlines {st.get('missed_deadlines', 0)} (frames missed {st.get('missed_frames', 0)}, late {st.get('late_frames', 0)})",
+             f"tracking max |q_d - q|: HIL {1e3 * res.max_error:.3f} mrad (rms {1e3 * res.rms_error:.3f})"
+             + (f", pure simulation {1e3 * sim.max_error:.3f} mrad (rms {1e3 * sim.rms_error:.3f})" if sim else ""),
+             f"  per joint HIL {fmt_vec(1e3 * res.per_joint_max(), prec=3)} mrad"
+             + (f"\n  per joint sim {fmt_vec(1e3 * sim.per_joint_max(), prec=3)} mrad" if sim else "")]
+    if res.fault is not None:
+        lines.append(f"fault at cycle {res.fault_cycle}: {res.fault}; safe state reported at cycle {res.safe_cycle}; "
+                     f"arm_status {res.status.tolist() if res.status is not None else None}")
+    lines.append(f"CAN log {res.can_log} ({res.frames_logged} frames), events {res.event_log}")
+    files = [res.can_log, res.event_log]
+    if args.plot:
+        from kejia_arm.cli_util import figure, save_figure
+
+        fig, ax = figure(figsize=(8, 4))
+        ax.plot(res.t, 1e3 * np.max(np.abs(res.error), axis=0), label=f"HIL over CAN ({args.rate:g} Hz)")
+        if sim is not None:
+            ax.plot(sim.t, 1e3 * np.max(np.abs(sim.error), axis=0), label="pure simulation", ls="--")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("max joint tracking error (mrad)")
+        ax.legend()
+        files.append(save_figure(fig, args.plot))
+    return CommandOutput(data, "\n".join(lines), ok=ok, reason=reason, files=files)
