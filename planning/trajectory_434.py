@@ -49,6 +49,8 @@ from kejia_arm.errors import InputError, TrajectoryError
 N_JOINTS = 6
 #: Smallest segment duration accepted (s).
 MIN_DURATION = 1e-6
+#: Above this many segments the banded solver is used (the dense one is faster for few).
+BANDED_FROM = 12
 
 
 # ----------------------------------------------------------------------------- input checks
@@ -129,6 +131,10 @@ class _Structure:
     mult: NDArray[np.float64]
     c_seg: NDArray[np.intp]  # where each unknown goes in coeffs (segment, power)
     c_pow: NDArray[np.intp]
+    lower: int  # band widths of the matrix
+    upper: int
+    band_rows: NDArray[np.intp]  # A[band_rows, band_cols_full] is the (lower+upper+1, n) band storage
+    band_cols_full: NDArray[np.intp]
 
 
 _STRUCTURES: dict[int, _Structure] = {}
@@ -162,11 +168,36 @@ def _structure(m: int) -> _Structure:
                 seg.append(i)
                 power.append(0)
                 mult.append(-float(k))
+    r_, c_ = np.array(rows), np.array(cols)
+    lower, upper = int(max(0, (r_ - c_).max())), int(max(0, (c_ - r_).max()))
+    n = 3 * m
+    # band storage ab[upper + i - j, j] = A[i, j]: row index i = j + k - upper for k = 0..l+u
+    k = np.arange(lower + upper + 1)[:, None]
+    jj = np.arange(n)[None, :]
+    ii = jj + k - upper
+    valid = (ii >= 0) & (ii < n)
+    band_rows = np.where(valid, ii, 0)
+    band_cols = np.broadcast_to(jj, band_rows.shape).copy()
     st = _Structure(
-        np.array(rows), np.array(cols), np.array(seg), np.array(power, dtype=float), np.array(mult), c_seg, c_pow
+        r_, c_, np.array(seg), np.array(power, dtype=float), np.array(mult), c_seg, c_pow,
+        lower, upper, band_rows, band_cols,
     )
+    if not np.all(valid):
+        # entries outside the matrix must read as zero: point them at a structural zero
+        zr, zc = _structural_zero(st, n)
+        band_rows[~valid], band_cols[~valid] = zr, zc
     _STRUCTURES[m] = st
     return st
+
+
+def _structural_zero(st: _Structure, n: int) -> tuple[int, int]:
+    """An (i, j) that is always zero in the system matrix (exists for m >= 2)."""
+    used = set(zip(st.rows.tolist(), st.cols.tolist(), strict=True))
+    for i in range(n):
+        for j in range(n):
+            if (i, j) not in used:
+                return i, j
+    raise TrajectoryError("no structural zero in the 4-3-4 matrix")  # pragma: no cover
 
 
 def system_matrix(durations: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -206,8 +237,13 @@ def coefficients_434(
     B[3 * m - 2] += vf
     B[3 * m - 1] += af
     try:
-        x = np.linalg.solve(A, B)  # one LU factorization, six right-hand sides
-    except np.linalg.LinAlgError:
+        if m <= BANDED_FROM:
+            x = np.linalg.solve(A, B)  # one LU factorization, six right-hand sides
+        else:  # the system is banded: O(m) band LU (LAPACK gbsv), also six right-hand sides
+            from scipy.linalg import solve_banded
+
+            x = solve_banded((st.lower, st.upper), A[st.band_rows, st.band_cols_full], B, check_finite=False)
+    except (np.linalg.LinAlgError, ValueError):
         raise TrajectoryError(f"4-3-4 system is singular for durations {T.tolist()}") from None
     C = np.zeros((m, 5, N_JOINTS))
     C[:, 0, :] = Q[:-1]
@@ -458,31 +494,28 @@ def _ratio_objective(via: NDArray[np.float64], limits: TrajectoryLimits):  # noq
     return total, counter
 
 
-def equalize_segments(
-    via: NDArray[np.float64], limits: TrajectoryLimits, T0: NDArray[np.float64], *, iterations: int = 40
-) -> NDArray[np.float64]:
-    """Per-segment scaling: stretch or shrink each segment by its own limit utilization.
+def _smooth_law(alpha: float, n: int = 2001) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A rest-to-rest time law on [0, 1]: ``(t, s(t))``, velocity ramping up over ``[0, alpha]``
+    with the quintic smoothstep (zero acceleration at both ends of the ramp), constant, and
+    down over ``[1 - alpha, 1]``. ``alpha = 0.5``: a bell, no constant part."""
+    t = np.linspace(0.0, 1.0, n)
+    x = np.clip(np.minimum(t, 1.0 - t) / alpha, 0.0, 1.0)
+    v = x**3 * (10 - 15 * x + 6 * x * x)
+    s_ = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    return t, s_ / s_[-1]
 
-    Each segment's utilization ``r_i = max_j max(V_ij/v_j, sqrt(A_ij/a_j), cbrt(J_ij/j_j))`` is
-    the factor by which that segment alone would have to be slowed; ``T_i <- T_i * r_i^0.5``
-    moves time from under-used to over-used segments (damped, since the segments are coupled
-    through the knot velocities and accelerations). The fixed point has every segment equally
-    used; the caller scales the result uniformly and polishes it.
-    """
-    zero = np.zeros(N_JOINTS)
-    T = T0.copy()
-    for _ in range(iterations):
-        C = coefficients_434(via, T, zero, zero, zero, zero)
-        vk, ak, jk, _, _ = fast_peaks(C, T, per_segment=True)
-        r = np.maximum.reduce([vk / limits.velocity, np.sqrt(ak / limits.acceleration), np.cbrt(jk / limits.jerk)]).max(
-            axis=1
-        )
-        r = np.maximum(r, 1e-12)
-        r = r / np.exp(np.mean(np.log(r)))  # only the ratios matter
-        if np.max(np.abs(np.log(r))) < 1e-3:
-            break
-        T = T * np.sqrt(r)
-    return T
+
+def time_law_durations(via: NDArray[np.float64], limits: TrajectoryLimits, alpha: float) -> NDArray[np.float64]:
+    """Segment durations (s, up to a common scale) that place the via points along one smooth
+    rest-to-rest time law (:func:`_smooth_law`), by their cumulative distance in the
+    velocity-limit metric ``max_j |dq_j| / v_j``."""
+    d = np.abs(np.diff(via, axis=0)) / limits.velocity[None, :]
+    d = np.where(np.isfinite(d), d, 0.0).max(axis=1)
+    d = np.maximum(d, 1e-6 * max(float(d.sum()), 1e-12))
+    sig = np.concatenate([[0.0], np.cumsum(d)]) / d.sum()
+    t, s_ = _smooth_law(alpha)
+    tk = np.interp(sig, s_, t)
+    return np.maximum(np.diff(tk), 1e-9)
 
 
 def optimize_ratios(
@@ -495,10 +528,14 @@ def optimize_ratios(
     """Segment durations (s) minimizing the total time of the kinematically scaled 4-3-4.
 
     The total after exact uniform scaling, ``c(T) * sum(T)``, depends only on the duration
-    *ratios*; it is minimized by Nelder-Mead over the log-ratios (the first segment fixed),
-    from two starts (the per-segment guess and equal durations), keeping the better. Ratios
-    that send a joint outside its position range are penalized. Returns the kinematically
-    scaled durations and the number of 4-3-4 solves.
+    *ratios*. Starts: the per-segment guess (:func:`initial_durations`), equal durations, and
+    the via points placed along a smooth rest-to-rest time law whose ramp fraction is searched
+    on a grid (:func:`time_law_durations`; this is what makes dense paths fast - a split chosen
+    segment by segment ignores that the segments are coupled). The best start is polished by
+    Nelder-Mead over the log-ratios (first segment fixed; all of them for 3 segments, the best
+    two and a smaller budget for up to 12, none beyond). Ratios that send a joint outside its
+    position range are penalized. Returns the kinematically scaled durations and the number of
+    4-3-4 solves.
     """
     from scipy.optimize import minimize
 
@@ -506,10 +543,29 @@ def optimize_ratios(
     total, counter = _ratio_objective(via, limits)
     if T0 is None:
         T0 = initial_durations(via, limits)
-    if m <= 3:
-        starts = [T0, np.full(m, T0.mean())]
-    else:  # many segments: start from the per-segment equalization only, smaller budget
-        starts = [equalize_segments(via, limits, T0)]
+    alphas = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5)
+    cands = [T0, np.full(m, T0.mean())] + [time_law_durations(via, limits, a) for a in alphas]
+    scored = []
+    for T in cands:
+        val, _, pen = total(T)
+        scored.append((pen > 0, val, T))
+    if m > 3:  # refine the best ramp fraction (1-D, bounded)
+        from scipy.optimize import minimize_scalar
+
+        law = [(v, a) for (p_, v, _), a in zip(scored[2:], alphas, strict=True) if not p_]
+        if law:
+            a0 = min(law)[1]
+            lo_a, hi_a = max(0.02, a0 - 0.1), min(0.5, a0 + 0.1)
+
+            def g(a: float) -> float:
+                val, _, pen = total(time_law_durations(via, limits, a))
+                return math.inf if pen else val
+
+            r = minimize_scalar(g, bounds=(lo_a, hi_a), method="bounded", options={"xatol": 2e-3, "maxiter": 20})
+            if math.isfinite(r.fun):
+                Tb = time_law_durations(via, limits, float(r.x))
+                scored.append((False, float(r.fun), Tb))
+    scored.sort(key=lambda x: (x[0], x[1]))
     big = 1e6 * float(T0.sum() + 1.0)
 
     def f(y: NDArray[np.float64]) -> float:
@@ -517,20 +573,27 @@ def optimize_ratios(
         val, _, pen = total(T)
         return val + big * pen if pen else val
 
+    if m <= 3:
+        starts, budget = [c[2] for c in scored], 150 + 120 * (m - 1)
+    elif m <= 12:
+        starts, budget = [c[2] for c in scored[:2]], 10 * m + 60
+    else:
+        starts, budget = [scored[0][2]], 0
+    if max_evals is not None:
+        budget = max_evals
     best_T, best_f = None, math.inf
-    budget = max_evals or (150 + 120 * (m - 1) if m <= 3 else 10 * m + 60)
-    for s in starts:
-        y0 = np.log(s[1:] / s[0])
-        if m == 1:
-            yb = y0
-        else:
+    for st in starts:
+        y0 = np.log(st[1:] / st[0])
+        yb = y0
+        if m > 1 and budget > 0:
             r = minimize(
                 f,
                 y0,
                 method="Nelder-Mead",
-                options={"xatol": 1e-3, "fatol": 1e-5 * float(s.sum()), "maxfev": budget, "adaptive": m > 3},
+                options={"xatol": 1e-3, "fatol": 1e-5 * float(st.sum()), "maxfev": budget, "adaptive": m > 3},
             )
-            yb = r.x if r.fun <= f(y0) else y0
+            if r.fun <= f(y0):
+                yb = r.x
         T = np.exp(np.concatenate([[0.0], yb]))
         val, _, pen = total(T)
         if pen == 0 and val < best_f:
@@ -803,7 +866,7 @@ __all__ = [
     "check_via",
     "coefficients_434",
     "densify_path",
-    "equalize_segments",
+    "time_law_durations",
     "fast_peaks",
     "fastest_434",
     "initial_durations",
