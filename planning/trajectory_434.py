@@ -179,8 +179,17 @@ def _structure(m: int) -> _Structure:
     band_rows = np.where(valid, ii, 0)
     band_cols = np.broadcast_to(jj, band_rows.shape).copy()
     st = _Structure(
-        r_, c_, np.array(seg), np.array(power, dtype=float), np.array(mult), c_seg, c_pow,
-        lower, upper, band_rows, band_cols,
+        r_,
+        c_,
+        np.array(seg),
+        np.array(power, dtype=float),
+        np.array(mult),
+        c_seg,
+        c_pow,
+        lower,
+        upper,
+        band_rows,
+        band_cols,
     )
     if not np.all(valid):
         # entries outside the matrix must read as zero: point them at a structural zero
@@ -604,7 +613,12 @@ def optimize_ratios(
 
 
 def _refine_split_for_torque(
-    via: NDArray[np.float64], limits: TrajectoryLimits, dynamics: Any, T_start: NDArray[np.float64], *, max_evals: int = 50
+    via: NDArray[np.float64],
+    limits: TrajectoryLimits,
+    dynamics: Any,
+    T_start: NDArray[np.float64],
+    *,
+    max_evals: int = 50,
 ) -> tuple[NDArray[np.float64], int]:
     """Re-optimize the duration split when torque binds (Nelder-Mead, small budget).
 
@@ -615,7 +629,6 @@ def _refine_split_for_torque(
     """
     from scipy.optimize import minimize
 
-    m = T_start.size
     evals = [0]
     zero = np.zeros(N_JOINTS)
 
@@ -643,7 +656,7 @@ def _refine_split_for_torque(
 
     y0 = np.log(T_start[1:] / T_start[0])
     f0 = f(y0)
-    r = minimize(f, y0, method="Nelder-Mead", options={"xatol": 2e-3, "fatol": 1e-4 * f0, "maxfev": max_evals, "initial_simplex": None})
+    r = minimize(f, y0, method="Nelder-Mead", options={"xatol": 2e-3, "fatol": 1e-4 * f0, "maxfev": max_evals})
     if not (r.fun < f0):
         return T_start, evals[0]
     Ts = scaled(np.exp(np.concatenate([[0.0], r.x])) * T_start[0])

@@ -243,3 +243,32 @@ def test_densify_short_paths():
     Q3, _ = densify_path(np.array([a, b, b + 3]))
     assert Q3.shape == (4, 6)
     np.testing.assert_allclose(Q3[2], b + 1.5)
+
+
+def test_banded_and_dense_solves_agree(rng, monkeypatch):
+    from kejia_arm.planning import trajectory_434 as t4
+
+    z = np.zeros(6)
+    for m in (13, 25, 60):
+        via = rng.normal(0, 1, (m + 1, 6))
+        T = rng.uniform(0.05, 2.0, m)
+        banded = t4.coefficients_434(via, T, z, z, z, z)
+        monkeypatch.setattr(t4, "BANDED_FROM", 10**9)
+        dense = t4.coefficients_434(via, T, z, z, z, z)
+        monkeypatch.setattr(t4, "BANDED_FROM", 12)
+        assert np.abs(banded - dense).max() <= 1e-9 * max(1.0, np.abs(dense).max())
+
+
+def test_dense_path_is_timed_through_every_waypoint():
+    """A 40-waypoint, nearly straight path (as a straight-line IK segment gives): every waypoint
+    passed, every limit met, and not much slower than the same move through 2 points."""
+    from kejia_arm.planning.timing import time_path
+
+    q1 = HOME_Q + np.array([0.5, -0.3, -0.4, 0.3, 0.2, 0.2])
+    s = np.linspace(0, 1, 40)[:, None]
+    path = HOME_Q + s * (q1 - HOME_Q) + 0.01 * np.sin(7 * s)
+    r = time_path(path, dynamics=None)
+    assert r.ok, r.message
+    np.testing.assert_allclose(r.trajectory.value(r.trajectory.knot_times), path, atol=1e-9)
+    two = time_path(path[[0, -1]], dynamics=None)
+    assert r.duration <= 1.8 * two.duration, (r.duration, two.duration)
