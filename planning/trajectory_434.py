@@ -696,13 +696,12 @@ def fastest_434(
        a torque limit. If that is below the kinematic speed, all durations are stretched by
        ``1/u``. If gravity alone exceeds a limit somewhere on the path, no duration helps: the
        result is ``infeasible`` with the place and the numbers.
-    4. The result is re-checked with :func:`check_trajectory` (torque sampled every ``dt`` and
+    4. When torque binds, the split is re-optimized for it (:func:`_refine_split_for_torque`:
+       Nelder-Mead, 50 evaluations, torque on a coarse grid), then scaled exactly on the fine
+       grid, and kept only if shorter (``refine_torque_split=False`` keeps the kinematic split).
+    5. The result is re-checked with :func:`check_trajectory` (torque sampled every ``dt`` and
        at the velocity/acceleration peaks); if that finds a torque peak between the samples of
        step 3, durations grow by 0.1 % steps until it passes.
-
-    5. When torque binds, the split is re-optimized for it (:func:`_refine_split_for_torque`:
-       Nelder-Mead, 50 evaluations, torque on a coarse grid), then scaled exactly on the fine
-       grid (``refine_torque_split=False`` keeps the kinematic optimum's split).
 
     The result is tight: 1 % shorter (uniformly) violates a limit.
     """
