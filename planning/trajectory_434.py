@@ -283,8 +283,15 @@ def solve_434(
 
 def _solve(Q: NDArray[np.float64], T: NDArray[np.float64], v0, a0, vf, af) -> Trajectory434:  # noqa: ANN001
     C = coefficients_434(Q, T, v0, a0, vf, af)
+    if not np.isfinite(C).all():
+        raise TrajectoryError(f"4-3-4 coefficients overflow for durations {T.tolist()}")
     breaks = np.concatenate([[0.0], np.cumsum(T)])
-    return Trajectory434(breaks, C, "434", "exact: the 4-3-4 polynomials themselves", breaks.copy(), via=Q)
+    # built without the generic re-validation: breaks increase (T > 0 checked) and C is finite
+    tr = object.__new__(Trajectory434)
+    tr.breaks, tr.coeffs, tr.method, tr.knot_times, tr.via = breaks, C, "434", breaks, Q
+    tr.notes = "exact: the 4-3-4 polynomials themselves"
+    tr._deriv_cache = None
+    return tr
 
 
 # ----------------------------------------------------------------------------- time scaling
