@@ -53,6 +53,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
     files: list[str] = []
     for area in areas:
         mod = _load(area)
+        if area == "planning" and args.area == "planning" and any(a == "--suite" or a.startswith("--suite=") for a in args.rest):
+            # problem suites (issue 8): planning/benchmark_runner.py has the same configure/run interface
+            mod = importlib.import_module("kejia_arm.planning.benchmark_runner")
         if mod is None:
             if args.area != "all":
                 raise InputError(f"the '{area}' benchmark is not available in this version")
