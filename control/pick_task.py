@@ -26,9 +26,9 @@ Execution: the closed-loop diagram of :func:`kejia_arm.control.controllers.make_
 the supervisor commands the gripper (open to the candidate's approach width; close with
 ``gripper.force_limit``) and waits ``task.settle_time`` / ``task.grasp_time``.
 
-Success (measured on the simulated object, not on the plan): the object's lowest point of
-the lift phase rose at least 5 cm above where it stood, and after the retreat its centre is
-within 1 cm of the place target. A failed run says which phase failed and why.
+Success (measured on the simulated object, not on the plan): at the end of the lift (after
+the settle time) the object's centre is at least 5 cm above where it stood, and at the end
+(after the retreat and the return) its centre is within 1 cm of the place target. A failed run says which phase failed and why.
 """
 
 from __future__ import annotations
@@ -323,24 +323,39 @@ def _transit(cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenar
     return None, f"joint line in collision and {src}"
 
 
-def _collision_model(scene: Any, **kw: Any) -> Any:
-    """The FCL model of the arm in the scene, checking the arm (and a carried object) against the scene.
+_OMPL_SEEDED = False
 
-    Arm self-collision is not checked: the URDF's primitive shapes of link 4 and link 6 /
-    the gripper overlap over much of joint 5's range (the seed's wrist is a ball joint,
-    see MODEL.md), and the simulated station filters arm self-contact the same way.
-    """
+
+def _ompl_seed(seed: int) -> int | None:
+    """OMPL's random generator is process-global and can be seeded once: the first plan of a
+    process gets the scenario's seed, later ones None (OMPL would only warn)."""
+    global _OMPL_SEEDED
+    if _OMPL_SEEDED:
+        return None
+    _OMPL_SEEDED = True
+    return seed
+
+
+def _collision_model(scene: Any, **kw: Any) -> Any:
+    """The FCL model of the arm in the scene (self-collision with the stored allowed-collision matrix)."""
     from kejia_arm.planning.collision import CollisionModel
 
-    cm = CollisionModel(scene, **kw)
-    return CollisionModel(scene, acm=frozenset(cm.acm) | frozenset(tuple(p) for p in cm.self_pairs), **kw)
+    return CollisionModel(scene, **kw)
+
+
+def _thin(path: NDArray[np.float64], n: int = STRAIGHT_WAYPOINTS) -> NDArray[np.float64]:
+    """``n`` evenly spaced waypoints of a dense straight-move path (its ends kept) for timing."""
+    path = np.asarray(path, dtype=float)
+    if len(path) <= n:
+        return path
+    return path[np.round(np.linspace(0, len(path) - 1, n)).astype(int)]
 
 
 def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.float64], *, max_candidates: int = 40) -> PickPlan:
     """The geometric plan (paths, no timing) of the pick; see the module docstring."""
     from kejia_arm.planning.grasps import grasp_candidates
     from kejia_arm.planning.scene import invert
-    from kejia_arm.system.dh import nominal
+    from kejia_arm.system.dh import fk, nominal
 
     params = nominal()
     obj = scene.object(name)
@@ -355,33 +370,64 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
         reasons[why] = reasons.get(why, 0) + 1
 
     up = scenario.task.lift_height
-    for k, c in enumerate(cands[:max_candidates]):
+    # first the grasp that plan_grasp (issue 4's grasp planner) chooses, with its segments;
+    # then, if the rest of the pick fails for it, every candidate in turn
+    trials: list[tuple[Any, dict[str, NDArray[np.float64]], str]] = []
+    pg_note = ""
+    try:
+        from kejia_arm.planning.grasp_planning import plan_grasp
+    except ImportError:
+        plan_grasp = None
+    if plan_grasp is not None:
+        t = scenario.task
+        pg = plan_grasp(scene, name, q_start, planner=t.planner, timeout=t.planning_timeout, seed=_ompl_seed(scenario.seed),
+                        lift_height=t.lift_height)
+        if pg.ok and pg.grasp is not None:
+            segs_pg = {sg.name: np.asarray(sg.path, dtype=float) for sg in pg.segments}
+            if {"free", "approach", "lift"} <= set(segs_pg):
+                trials.append((pg.grasp, segs_pg, f"plan_grasp: {pg.message}"))
+        else:
+            pg_note = f"plan_grasp: {pg.status.value}: {pg.message}; "
+    trials += [(c, {}, "") for c in cands[:max_candidates]]
+    for k, (c, given, pg_msg) in enumerate(trials):
         X_TO = np.asarray(c.X_TO)
         X_WT_g = np.asarray(c.X_WT)
         X_WT_pre = np.asarray(c.X_WT_pre)
         cm.detach()
         cm.allow_touch(None)
         cm.set_finger_position(c.finger_open)
-        if cm.in_collision(c.q_pre):
-            reject("pre-grasp in collision")
-            continue
-        approach = _straight(params, X_BW, X_WT_pre, X_WT_g, c.q_pre)
-        if approach is None:
-            reject("approach line has no continuous IK")
-            continue
-        cm.allow_touch(name)
-        if not _path_free(cm, approach):
-            reject("approach line in collision")
-            continue
-        lift_path = _raised_line(params, X_BW, X_WT_g, up, approach[-1], start_fixed=True)
-        if lift_path is None:
-            reject("lift line has no continuous IK")
-            continue
+        ext_path = None
+        if given:
+            approach, lift_path = _thin(given["approach"]), _thin(given["lift"])
+            X_WT_l0, X_WT_l1 = (np.asarray(scene.X_WB) @ fk(params, q) for q in (lift_path[0], lift_path[-1]))
+            rise = float(X_WT_l1[2, 3] - X_WT_l0[2, 3])
+            if rise < up - 1e-4:  # plan_grasp may have lifted less than asked (half, or back along the approach)
+                ext_path = _raised_line(params, X_BW, X_WT_l1, up - rise, lift_path[-1], start_fixed=True)
+                if ext_path is None:
+                    reject(f"plan_grasp lifted {rise * 100:.1f} cm and the lift cannot be extended")
+                    continue
+                lift_path = np.concatenate([lift_path, ext_path[1:]])
+        else:
+            if cm.in_collision(c.q_pre):
+                reject("pre-grasp in collision")
+                continue
+            approach = _straight(params, X_BW, X_WT_pre, X_WT_g, c.q_pre)
+            if approach is None:
+                reject("approach line has no continuous IK")
+                continue
+            cm.allow_touch(name)
+            if not _path_free(cm, approach):
+                reject("approach line in collision")
+                continue
+            lift_path = _raised_line(params, X_BW, X_WT_g, up, approach[-1], start_fixed=True)
+            if lift_path is None:
+                reject("lift line has no continuous IK")
+                continue
         cm.allow_touch(None)
         cm.set_finger_position(c.finger_closed)
         cm.attach(name, X_TO)
         q_lift_end = lift_path[-1]
-        if cm.in_collision(q_lift_end):
+        if cm.in_collision(q_lift_end) or (ext_path is not None and not _path_free(cm, ext_path)):
             reject("lifted pose in collision")
             continue
         down = None
@@ -423,9 +469,12 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
         cm.allow_touch(None)
         cm.detach()
         cm.set_finger_position(c.finger_open)
-        cm_start = _collision_model(scene, finger_position=c.finger_open)
-        via_pre = _raised_configs(params, X_BW, X_WT_pre, c.q_pre)
-        to_pre, src_pre = _transit(cm_start, q_start, c.q_pre, scenario, _split(q_start, c.q_pre) + via_pre)
+        if given:
+            to_pre, src_pre = given["free"], "plan_grasp free-space path (OMPL)"
+        else:
+            cm_start = _collision_model(scene, finger_position=c.finger_open)
+            via_pre = _raised_configs(params, X_BW, X_WT_pre, c.q_pre)
+            to_pre, src_pre = _transit(cm_start, q_start, c.q_pre, scenario, _split(q_start, c.q_pre) + via_pre)
         if to_pre is None:
             reject(f"start -> pre-grasp: {src_pre}")
             continue
@@ -435,8 +484,8 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
         m = float(obj.mass)
         segs = [
             Segment("to_pregrasp", to_pre, src_pre, 0.0, "open"),
-            Segment("approach", approach, "straight line (IK)", 0.0),
-            Segment("lift", lift_path, "straight line (IK)", m, "close"),
+            Segment("approach", approach, "plan_grasp approach (IK)" if given else "straight line (IK)", 0.0),
+            Segment("lift", lift_path, "plan_grasp lift (IK)" if given else "straight line (IK)", m, "close"),
             Segment("transport", transport, src_transport, m),
             Segment("set_down", down, "straight line (IK)", m),
             Segment("retreat", retreat, "straight line (IK)", 0.0, "open"),
@@ -444,9 +493,10 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
         if home is not None:  # the return to the start is not part of the success criterion
             segs.append(Segment("return", home, src_home, 0.0))
         notes = "" if home is not None else f"; no return to the start ({src_home})"
-        return PickPlan(True, f"grasp candidate {k + 1} of {len(cands)} ({c.kind}, tilt {math.degrees(c.tilt):.0f} deg){notes}",
+        which = pg_msg if given else f"{pg_note}grasp candidate {k + (0 if trials[0][1] else 1)} of {len(cands)}"
+        return PickPlan(True, f"{which} ({c.kind}, tilt {math.degrees(c.tilt):.0f} deg){notes}",
                         name, c, segs, k + 1, c.finger_open)
-    return PickPlan(False, f"none of {min(len(cands), max_candidates)} grasp candidates gave a plan: "
+    return PickPlan(False, f"{pg_note}none of {min(len(cands), max_candidates)} grasp candidates gave a plan: "
                     + "; ".join(f"{n} x {w}" for w, n in sorted(reasons.items(), key=lambda x: -x[1])), name,
                     candidates_tried=min(len(cands), max_candidates))
 
@@ -565,8 +615,6 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
             lift_z.append(float(plant.EvalBodyPoseInWorld(pc, body).translation()[2]))
             grip_force = float(d.GetOutputPort(ports.GRIPPER_FORCE_MEASURED).Eval(ctx)[0])
             grip_open = float(d.GetOutputPort(ports.GRIPPER_POSITION_MEASURED).Eval(ctx)[0])
-        if s.name == "transport":
-            lift_z.append(float(plant.EvalBodyPoseInWorld(pc, body).translation()[2]))
         seg_info.append({"name": s.name, "duration": s.trajectory.duration, "source": s.source,
                          "waypoints": int(s.path.shape[0]), "timing": s.timing_message,
                          "p_WO_after": plant.EvalBodyPoseInWorld(pc, body).translation().tolist()})
