@@ -384,42 +384,63 @@ def _solve_chunk(
     reproduces[:, 2:4] &= ~elbow_sing[:, None]
     reproduces[:, 6:8] &= ~elbow_sing[:, None]
 
-    sol = np.empty((n, 8, N_JOINTS))
-    sol[:, 0::2, 0] = T1
-    sol[:, 1::2, 0] = T1
-    sol[:, 0::2, 1] = T2
-    sol[:, 1::2, 1] = T2
-    sol[:, 0::2, 2] = T3
-    sol[:, 1::2, 2] = T3
-    sol[:, 0::2, 3] = t4
-    sol[:, 0::2, 4] = t5
-    sol[:, 0::2, 5] = t6
-    sol[:, 1::2, 3] = t4 + _PI
-    sol[:, 1::2, 4] = -t5
-    sol[:, 1::2, 5] = t6 + _PI
+    # ---- wrap into limits joint by joint (scalar bounds; arm joints on the 4 arm branches
+    # only), then sort the 8 candidates by distance to the reference
+    def wrap(x: NDArray[np.float64], j: int) -> tuple[NDArray[np.float64], NDArray[np.bool_] | None]:
+        if not k.limited:
+            c = ref[:, j, None]
+            return x - TWO_PI * np.ceil((x - c - _PI) / TWO_PI), None
+        lo, hi = k.lo[j], k.hi[j]
+        w = x + TWO_PI * np.ceil((lo - _CLOSED_TOL - x) * (1.0 / TWO_PI))
+        if k.lo_open[j]:
+            w = np.where(w <= lo, w + TWO_PI, w)
+            ok = w > lo
+            ok &= (w < hi) if k.hi_open[j] else (w <= hi + _CLOSED_TOL)
+        else:
+            ok = (w < hi) if k.hi_open[j] else (w <= hi + _CLOSED_TOL)
+        np.clip(w, lo, hi, out=w)
+        return w, ok
 
-    # ---- wrap into limits, sort
-    if k.limited:
-        lo = k.lo_a
-        w = sol + TWO_PI * np.ceil((lo - _CLOSED_TOL - sol) / TWO_PI)
-        if k.lo_open_a.any():
-            w = np.where(k.lo_open_a & (w <= lo), w + TWO_PI, w)
-        ok = np.where(k.hi_open_a, w < k.hi_a, w <= k.hi_a + _CLOSED_TOL)
-        if k.lo_open_a.any():
-            ok &= np.where(k.lo_open_a, w > lo, True)
-        in_lim = ok.all(axis=-1)
-        np.clip(w, lo, k.hi_a, out=w)
-    else:
-        c = ref[:, None]
-        w = sol - TWO_PI * np.ceil((sol - c - _PI) / TWO_PI)
-        in_lim = True
+    def pair(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(n, 4) values of wrist branches 0 and 1 -> (n, 8), column 2*b + wrist branch."""
+        out8 = np.empty((n, 8))
+        out8[:, 0::2] = a
+        out8[:, 1::2] = b
+        return out8
+
+    W = []
+    in_lim4 = np.ones((n, 4), dtype=bool)
+    for j, x in enumerate((T1, T2, T3)):
+        w, ok = wrap(x, j)
+        W.append(np.repeat(w, 2, axis=1))
+        if ok is not None:
+            in_lim4 &= ok
+    in_lim = np.repeat(in_lim4, 2, axis=1)
+    for j, (xa, xb) in enumerate(((t4, t4 + _PI), (t5, -t5), (t6, t6 + _PI)), start=3):
+        w, ok = wrap(pair(xa, xb), j)
+        W.append(w)
+        if ok is not None:
+            in_lim &= ok
     valid = reproduces & in_lim
     count = valid.sum(axis=1)
-    diff = w - ref[:, None]
-    d2 = np.where(valid, (diff * diff).sum(axis=-1), np.inf)
-    order = np.argsort(d2, axis=1, kind="stable")
-    out = np.take_along_axis(w, order[..., None], axis=1)
-    out[np.arange(8)[None, :] >= count[:, None]] = np.nan
+    d2 = np.zeros((n, 8))
+    for j in range(N_JOINTS):
+        dj = W[j] - ref[:, j, None]
+        d2 += dj * dj
+    d2[~valid] = np.inf
+    # under the seed's limits most poses have one valid candidate: sort only rows with more
+    kmax = int(count.max(initial=0))
+    order = np.zeros((n, max(kmax, 1)), dtype=np.intp)
+    one = count == 1
+    order[one, 0] = np.argmax(valid[one], axis=1)
+    many = np.flatnonzero(count > 1)
+    if many.size:
+        order[many] = np.argsort(d2[many], axis=1, kind="stable")[:, :kmax]
+    out = np.full((n, 8, N_JOINTS), np.nan)
+    if kmax:
+        filled = np.arange(kmax)[None, :] < count[:, None]
+        for j in range(N_JOINTS):
+            out[:, :kmax, j] = np.where(filled, np.take_along_axis(W[j], order[:, :kmax], axis=1), np.nan)
 
     any_rep = reproduces.any(axis=1)
     status = np.where(~finite, 3, np.where(~any_rep, 1, np.where(count > 0, 0, 2)))
