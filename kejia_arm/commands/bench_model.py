@@ -44,12 +44,18 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-peers", action="store_true", help="skip Drake IK and Robotics Toolbox")
 
 
-def _median_time(fn: Callable[[], Any], runs: int) -> tuple[float, float]:
-    times = []
+def _median_time(fn: Callable[[], Any], runs: int, cpu: list[float] | None = None) -> tuple[float, float]:
+    """(median, best) wall time of ``fn()`` over ``runs`` runs; appends the median CPU time
+    of this process (all threads) to ``cpu`` if given."""
+    times, cpus = [], []
     for _ in range(runs):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    if cpu is not None:
+        cpu.append(statistics.median(cpus))
     return statistics.median(times), min(times)
 
 
@@ -91,20 +97,24 @@ def run(args: argparse.Namespace) -> CommandOutput:
     # ---- closed form, one call
     n_single = max(m, 2000)
     Xs = [X_big[k % args.n] for k in range(n_single)]
-    t_med, t_best = _median_time(lambda: [ik(p, x) for x in Xs], runs)
+    cpu: list[float] = []
+    t_med, t_best = _median_time(lambda: [ik(p, x) for x in Xs], runs, cpu)
     single_us = t_med / n_single * 1e6
     data["ik_single_us"] = single_us
     data["ik_single_best_us"] = t_best / n_single * 1e6
+    data["ik_single_cpu_us"] = cpu[-1] / n_single * 1e6
     bar.update(info="single IK")
 
     # ---- batch IK / FK
-    t_med, t_best = _median_time(lambda: ik_batch(p, X_big), runs)
+    t_med, t_best = _median_time(lambda: ik_batch(p, X_big), runs, cpu)
     data["ik_batch_poses_per_s"] = args.n / t_med
     data["ik_batch_best_poses_per_s"] = args.n / t_best
+    data["ik_batch_poses_per_cpu_s"] = args.n / cpu[-1]
     bar.update(info="batch IK")
-    t_med, t_best = _median_time(lambda: dh.fk(p, q_big), runs)
+    t_med, t_best = _median_time(lambda: dh.fk(p, q_big), runs, cpu)
     data["fk_batch_poses_per_s"] = args.n / t_med
     data["fk_batch_best_poses_per_s"] = args.n / t_best
+    data["fk_batch_poses_per_cpu_s"] = args.n / cpu[-1]
     bar.update(info="batch FK")
 
     # ---- numeric IK on the seed-literal arm
@@ -170,10 +180,19 @@ def run(args: argparse.Namespace) -> CommandOutput:
     data["peers"] = peers
     bar.close()
 
+    import os
+
+    la = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    data["load_average_1min"] = la
+    data["cpus"] = os.cpu_count()
     lines = [
-        f"closed-form IK, one call:  {single_us:8.1f} us (median of {runs} runs x {n_single} calls; goal <= 20 us)",
-        f"batch closed-form IK:      {data['ik_batch_poses_per_s']:12,.0f} poses/s (N = {args.n}; goal >= 1,000,000)",
-        f"batch FK:                  {data['fk_batch_poses_per_s']:12,.0f} poses/s (N = {args.n}; goal >= 1,000,000)",
+        f"machine: {os.cpu_count()} CPUs, 1-min load average {la:.1f} (wall times include waiting for a CPU)",
+        f"closed-form IK, one call:  {single_us:8.1f} us wall, {data['ik_single_cpu_us']:.1f} us CPU "
+        f"(median of {runs} runs x {n_single} calls; goal <= 20 us)",
+        f"batch closed-form IK:      {data['ik_batch_poses_per_s']:12,.0f} poses/s wall, "
+        f"{data['ik_batch_poses_per_cpu_s']:,.0f} per CPU-second (N = {args.n}; goal >= 1,000,000)",
+        f"batch FK:                  {data['fk_batch_poses_per_s']:12,.0f} poses/s wall, "
+        f"{data['fk_batch_poses_per_cpu_s']:,.0f} per CPU-second (N = {args.n}; goal >= 1,000,000)",
         f"numeric IK (seed arm):     {data['numeric_single_ms']:8.2f} ms/call, success {data['numeric_single_success']:.1%}; "
         f"batched {data['numeric_batch_ms_per_target']:.2f} ms/target, success {data['numeric_batch_success']:.1%}",
     ]
