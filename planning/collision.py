@@ -507,21 +507,29 @@ class CollisionModel:
         self._attached = (object_name, idx)
         self._touch.discard(("left_finger", object_name))
         self._touch.discard(("right_finger", object_name))
-        self._env_mask_attached = object_name
+        self.__dict__.setdefault("_env_objects", {}).update({e.name: e for e in self._env if e.name == object_name})
         self._env = [e for e in self._env if e.name != object_name]
         self._env_manager = None
         self._rebuild()
 
     def detach(self, X_WO: ArrayLike | None = None) -> None:
-        """Remove the attached object from the gripper; with ``X_WO`` it becomes an obstacle there."""
+        """Remove the attached object from the gripper. It returns to the environment at ``X_WO``
+        (default: its pose in the scene, where it was picked up)."""
         if self._attached is None:
             return
         name, idx = self._attached
         for lst in (self._g_link, self._g_parent, self._g_X_PG, self._g_X_LG, self._g_obj, self._g_spheres):
             del lst[idx]
         self._attached = None
-        if X_WO is not None and self.scene is not None:
-            self._add_env(name, self.scene.object(name).shape, np.asarray(X_WO, dtype=float))
+        if self.scene is not None:
+            obj = self.scene.object(name)
+            X = obj.X_WO if X_WO is None else np.asarray(X_WO, dtype=float)
+            cached = self.__dict__.get("_env_objects", {}).get(name)
+            if X_WO is None and cached is not None:
+                self._env.append(cached)
+                self._env_manager = None
+            else:
+                self._add_env(name, obj.shape, X)
         self._rebuild()
 
     @property

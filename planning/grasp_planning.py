@@ -265,6 +265,39 @@ def _prepare_paths(model: CollisionModel, planner: JointSpacePlanner, p: _Prepar
     return "" if ok else "lift in collision"
 
 
+def feasible_grasps(
+    scene: Scene,
+    object_name: str,
+    *,
+    q_ref: ArrayLike | None = None,
+    params: DHParameters | None = None,
+    model: CollisionModel | None = None,
+    limit: int | None = None,
+    lift_height: float = LIFT_HEIGHT,
+) -> tuple[list[tuple[GraspCandidate, NDArray[np.float64], NDArray[np.float64]]], dict[str, int]]:
+    """Candidates whose grasp, pre-grasp, approach and lift pass every check (no free-space planning):
+    [(candidate, approach path, lift path)], and the rejection counts. A problem is *feasible* if this
+    is non-empty."""
+    params = params or nominal()
+    model = model or CollisionModel(scene, params)
+    cands, _ = grasp_candidates(scene, object_name, params=params, q_ref=q_ref)
+    jp = JointSpacePlanner(model)
+    supports = _supports(scene, object_name)
+    out = []
+    reasons: dict[str, int] = {}
+    for c in cands:
+        p, why = _prepare_cheap(model, scene, c, lift_height)
+        if p is not None:
+            why = _prepare_paths(model, jp, p, supports)
+        if why:
+            reasons[why] = reasons.get(why, 0) + 1
+            continue
+        out.append((p.cand, p.approach, p.lift))  # type: ignore[union-attr]
+        if limit is not None and len(out) >= limit:
+            break
+    return out, reasons
+
+
 def plan_grasp(
     scene: Scene,
     object_name: str,

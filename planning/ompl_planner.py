@@ -7,6 +7,8 @@
   the straight joint-space segment is sampled so that no joint moves more than
   ``MOTION_RESOLUTION`` (1 deg) between samples, and all samples are checked as one batch
   of the collision model (stops at the first collision).
+* Seeds: OMPL accepts a seed only before it draws its first random number, so the first
+  planner created with ``seed`` seeds the process; later seeds are ignored.
 * Planners by name: RRTConnect (default), RRTstar, BITstar, PRM, KPIECE1 (``RRT*``,
   ``BIT*``, ``KPIECE`` accepted). Planning stops at the first exact solution (or at the
   timeout); ``optimize=True`` lets the asymptotically optimal planners use the whole time.
@@ -51,6 +53,7 @@ RESERVE_FRACTION = 0.15
 GOAL_THRESHOLD = 0.02
 
 _OMPL_QUIET = False
+_SEEDED = False
 
 
 def planner_name(name: str) -> str:
@@ -245,11 +248,12 @@ class JointSpacePlanner:
                 return JointPlanResult(JointPlanStatus.SUCCESS, "direct joint-space segment", path, i, el, 0.0, 0.0,
                                        self.model.checks - checks0, 0, 2)
         ob, og, ou = _ompl()
-        if self.seed is not None:
-            try:
-                ou.RNG.setSeed(int(self.seed))
-            except Exception:  # OMPL refuses once random numbers were drawn; planning stays valid
-                pass
+        global _SEEDED
+        if self.seed is not None and not _SEEDED:
+            # OMPL takes a seed only before its first random number (once per process): later
+            # seeds would only print an error, so the first one is used for the whole process
+            ou.RNG.setSeed(int(self.seed))
+            _SEEDED = True
         space = ob.RealVectorStateSpace(N_JOINTS)
         bounds = ob.RealVectorBounds(N_JOINTS)
         for j in range(N_JOINTS):

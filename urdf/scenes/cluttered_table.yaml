@@ -19,7 +19,7 @@ objects:
     size: [0.04, 0.04, 0.08]
     mass: 0.10
     X_W: {xyz: [0.20, 0.0, 0.36], rpy_deg: [0, 0, 0]}
-    place: {xyz: [0.19, -0.10, 0.36], rpy_deg: [0, 0, 0]}
+    place: {xyz: [0.14, -0.06, 0.36], rpy_deg: [0, 0, 0]}
     color: [0.85, 0.15, 0.15, 1.0]
   - name: blue_can
     kind: cylinder
@@ -27,7 +27,7 @@ objects:
     length: 0.10
     mass: 0.15
     X_W: {xyz: [0.17, 0.13, 0.37], rpy_deg: [0, 0, 0]}
-    place: {xyz: [0.21, 0.07, 0.37], rpy_deg: [0, 0, 0]}
+    place: {xyz: [0.16, 0.06, 0.37], rpy_deg: [0, 0, 0]}
     color: [0.15, 0.30, 0.85, 1.0]
 placement_regions:
   - {name: gap, center: [0.19, 0.0, 0.32], size: [0.06, 0.14], yaw_deg: [-30, 30]}

@@ -14,7 +14,7 @@ objects:
     size: [0.04, 0.05, 0.08]
     mass: 0.10
     X_W: {xyz: [0.21, 0.0, 0.36], rpy_deg: [0, 0, 0]}
-    place: {xyz: [0.20, -0.10, 0.36], rpy_deg: [0, 0, 0]}
+    place: {xyz: [0.16, -0.06, 0.36], rpy_deg: [0, 0, 0]}
     color: [0.15, 0.70, 0.20, 1.0]
   - name: yellow_can
     kind: cylinder
@@ -22,7 +22,7 @@ objects:
     length: 0.10
     mass: 0.15
     X_W: {xyz: [0.19, 0.12, 0.37], rpy_deg: [0, 0, 0]}
-    place: {xyz: [0.22, 0.06, 0.37], rpy_deg: [0, 0, 0]}
+    place: {xyz: [0.14, 0.10, 0.37], rpy_deg: [0, 0, 0]}
     color: [0.90, 0.80, 0.10, 1.0]
 placement_regions:
   - {name: board, center: [0.21, 0.0, 0.32], size: [0.08, 0.24], yaw_deg: [-30, 30]}

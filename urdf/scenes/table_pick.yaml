@@ -14,7 +14,7 @@ objects:
     size: [0.04, 0.04, 0.08]
     mass: 0.10
     X_W: {xyz: [0.20, 0.04, 0.36], rpy_deg: [0, 0, 10]}
-    place: {xyz: [0.19, -0.10, 0.36], rpy_deg: [0, 0, 0]}
+    place: {xyz: [0.14, -0.06, 0.36], rpy_deg: [0, 0, 0]}
     color: [0.85, 0.15, 0.15, 1.0]
   - name: blue_can
     kind: cylinder
@@ -22,7 +22,7 @@ objects:
     length: 0.10
     mass: 0.15
     X_W: {xyz: [0.17, 0.15, 0.37], rpy_deg: [0, 0, 0]}
-    place: {xyz: [0.22, -0.03, 0.37], rpy_deg: [0, 0, 0]}
+    place: {xyz: [0.16, -0.12, 0.37], rpy_deg: [0, 0, 0]}
     color: [0.15, 0.30, 0.85, 1.0]
 placement_regions:
   - {name: front, center: [0.20, 0.0, 0.32], size: [0.10, 0.24], yaw_deg: [-45, 45]}

@@ -1,0 +1,197 @@
+"""Grasp planning end to end: success on random feasible placements, every path re-checked by
+Drake's SceneGraph at 1 mm / 0.5 deg, infeasible problems get the right status in time, all planners."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from kejia_arm.planning.collision import CollisionModel
+from kejia_arm.planning.grasp_planning import (
+    CARTESIAN_STEP,
+    SUPPORT_RELEASE,
+    GraspPlanResult,
+    PlanStatus,
+    feasible_grasps,
+    plan_grasp,
+    plan_joint_path,
+)
+from kejia_arm.planning.ompl_planner import DENSE_CARTESIAN_STEP, DENSE_JOINT_STEP, PLANNERS, JointSpacePlanner
+from kejia_arm.planning.scene import BUILTIN_SCENES, load_scene, pose, sample_placement
+from kejia_arm.planning.scene_drake import DrakeCollisionChecker
+from kejia_arm.system.dh import HOME_Q
+from tests.conftest import sized
+
+TIMEOUT = 1.0
+#: A plan returns within its timeout plus this (s): the final dense check and result assembly.
+OVERRUN = 0.25
+
+
+def drake_recheck(scene, res: GraspPlanResult, model: CollisionModel) -> int:
+    """Colliding dense samples of every segment according to SceneGraph (0 = collision-free)."""
+    dens = JointSpacePlanner(model)
+    bad = 0
+    for seg in res.segments:
+        if seg.attached:
+            g = res.grasp
+            model.set_finger_position(seg.finger_position)
+            model.attach(seg.attached, g.X_TO)
+            D = dens.densify(seg.path)
+            model.detach()
+            # the first SUPPORT_RELEASE of the lift may touch the surface the object stood on
+            k = int(math.ceil(SUPPORT_RELEASE / CARTESIAN_STEP))
+            start = dens.densify(seg.path[: k + 1]).shape[0] - 1
+            D = D[start:]
+            checker = DrakeCollisionChecker(scene, attached=(seg.attached, g.X_TO))
+        else:
+            model.set_finger_position(seg.finger_position)
+            D = dens.densify(seg.path)
+            checker = DrakeCollisionChecker(scene, touch=seg.touching)
+        steps = np.abs(np.diff(D, axis=0)).max(axis=1)
+        assert steps.max() <= DENSE_JOINT_STEP + 1e-12
+        bad += sum(checker.in_collision(q, seg.finger_position) for q in D)
+    return bad
+
+
+@pytest.mark.parametrize("scene_name", BUILTIN_SCENES)
+def test_success_on_random_feasible_placements(scene_name: str) -> None:
+    scene = load_scene(scene_name)
+    rng = np.random.default_rng(sum(map(ord, scene_name)))
+    n_target = sized(100, 10)
+    results = []
+    tried = 0
+    while len(results) < n_target and tried < 20 * n_target:
+        tried += 1
+        obj = scene.objects[tried % len(scene.objects)].name
+        s = scene.with_object_pose(obj, sample_placement(scene, obj, rng))
+        model = CollisionModel(s)
+        if not feasible_grasps(s, obj, model=model, limit=1)[0]:
+            continue
+        t0 = time.perf_counter()
+        res = plan_grasp(s, obj, timeout=TIMEOUT, seed=len(results), model=model)
+        elapsed = time.perf_counter() - t0
+        assert elapsed < TIMEOUT + OVERRUN, (res.status, elapsed)
+        results.append((s, res, model))
+    assert len(results) == n_target, f"only {len(results)} feasible placements in {tried} draws"
+    ok = [r for _, r, _ in results if r.ok]
+    assert len(ok) >= math.ceil(0.99 * n_target), [r.message for _, r, _ in results if not r.ok]
+    for s, r, model in results:
+        if not r.ok:
+            continue
+        assert [seg.name for seg in r.segments] == ["free", "approach", "lift"]
+        assert np.allclose(r.path[0], s.q_start)
+        assert r.stats["collision_checks"] > 0 and r.stats["path_length"] > 0
+        assert drake_recheck(s, r, model) == 0
+
+
+def test_infeasible_problems_get_their_status_in_time() -> None:
+    scene = load_scene("cluttered_table")
+    tall = scene.obstacle("tall_box")
+
+    def run(s, obj, q=None) -> GraspPlanResult:
+        t0 = time.perf_counter()
+        r = plan_grasp(s, obj, q, timeout=TIMEOUT)
+        assert time.perf_counter() - t0 < TIMEOUT + OVERRUN
+        return r
+
+    inside = scene.with_object_pose("red_box", tall.X_WG)  # the box inside the tall box
+    r = run(inside, "red_box")
+    assert r.status is PlanStatus.GOAL_IN_COLLISION and "tall_box" in r.message
+    far = scene.with_object_pose("red_box", pose((0.60, 0.0, 0.36)))  # on the table, out of reach
+    assert run(far, "red_box").status is PlanStatus.NO_IK
+    assert run(scene, "red_box", HOME_Q).status is PlanStatus.START_IN_COLLISION
+    for bad in ([0.0] * 5, [np.nan] * 6, [0, 0, 0, 0, 0, 0]):  # wrong size, NaN, out of limits
+        assert run(scene, "red_box", bad).status is PlanStatus.INVALID_INPUT
+    assert run(scene, "no_such_object").status is PlanStatus.INVALID_INPUT
+    assert plan_grasp(scene, "red_box", planner="AStar").status is PlanStatus.INVALID_INPUT
+    assert plan_grasp(scene, "red_box", timeout=-1).status is PlanStatus.INVALID_INPUT
+    # grasps exist but every approach is fenced in: a box in a tight cage of obstacles
+    from dataclasses import replace
+
+    from kejia_arm.planning.scene import Box, Obstacle
+
+    box = scene.object("red_box")
+    c = box.X_WO[:3, 3]
+    walls = [Obstacle(f"wall{k}", Box((0.01, 0.11, 0.12)) if k < 2 else Box((0.11, 0.01, 0.12)),
+                      pose(c + np.array(o) + [0, 0, 0.02])) for k, o in enumerate(([0.05, 0, 0], [-0.05, 0, 0], [0, 0.05, 0], [0, -0.05, 0]))]
+    caged = replace(scene, obstacles=scene.obstacles + tuple(walls))
+    r = run(caged, "red_box")
+    assert r.status in (PlanStatus.GOAL_IN_COLLISION, PlanStatus.UNREACHABLE), r.message
+
+
+def _hard_pairs(model: CollisionModel, planner: JointSpacePlanner, rng: np.random.Generator, n: int):
+    lim = model.params.limits
+    Q = lim.lower + (lim.upper - lim.lower) * rng.random((4000, 6))
+    V = Q[~model.in_collision_batch(Q)]
+    out = []
+    for k in range(0, len(V) - 1, 2):
+        if not planner.coarse_check(V[k], V[k + 1]):
+            out.append((V[k], V[k + 1]))
+            if len(out) == n:
+                break
+    return out
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_each_planner_finds_checked_paths(name: str) -> None:
+    scene = load_scene("cluttered_table")
+    model = CollisionModel(scene)
+    drake = DrakeCollisionChecker(scene)
+    jp = JointSpacePlanner(model, planner=name, seed=7)
+    pairs = _hard_pairs(model, jp, np.random.default_rng(11), sized(10, 2))
+    assert pairs
+    solved = 0
+    for a, b in pairs:
+        r = jp.plan(a, b, 2.0)
+        if not r.ok:
+            continue
+        solved += 1
+        assert np.allclose(r.path[0], a) and np.allclose(r.path[-1], b)
+        D = jp.densify(r.path)
+        assert not any(drake.in_collision(q) for q in D)
+    # RRTConnect solves all; the single-tree and optimizing planners at least one of these
+    # random (often narrow) problems within 2 s on a loaded 2-core machine
+    assert solved >= (len(pairs) if name == "RRTConnect" else 1)
+
+
+def test_timing_of_a_grasp_plan() -> None:
+    scene = load_scene("table_pick")
+    res = plan_grasp(scene, "red_box", timeout=TIMEOUT, time_method="434")
+    assert res.ok, res.message
+    tr = res.trajectory
+    assert tr is not None and tr.ok, tr.message
+    assert tr.trajectory.duration > 0
+    assert res.stats["trajectory_duration"] == pytest.approx(tr.trajectory.duration)
+
+
+def test_transport_with_attached_object() -> None:
+    """plan_joint_path with the object attached: from a grasp's lift to above the object's place target."""
+    from kejia_arm.system.inverse_kinematics import ik
+
+    scene = load_scene("table_pick")
+    obj = scene.object("red_box")
+    params = CollisionModel(scene).params
+    found = None
+    for cand, _approach, lift in feasible_grasps(scene, "red_box")[0]:
+        X_WT_place = obj.X_WO_place @ np.linalg.inv(cand.X_TO)
+        X_WT_place[2, 3] += 0.03
+        sol = ik(params, scene.X_BW @ X_WT_place, lift[-1])
+        if sol.ok:
+            found = (cand, lift[-1], sol.best)
+            break
+    assert found is not None, "no grasp of red_box can also place it"
+    cand, q_from, q_to = found
+    tr = plan_joint_path(scene, q_from, q_to, attached=("red_box", cand.X_TO), finger_position=cand.finger_closed, timeout=TIMEOUT)
+    assert tr.status is PlanStatus.SUCCESS, tr.message
+    assert tr.segments[0].attached == "red_box"
+    model = CollisionModel(scene)
+    model.set_finger_position(cand.finger_closed)
+    model.attach("red_box", cand.X_TO)
+    D = JointSpacePlanner(model).densify(tr.segments[0].path)
+    drake = DrakeCollisionChecker(scene, attached=("red_box", cand.X_TO))
+    assert not any(drake.in_collision(q, cand.finger_closed) for q in D)
+    assert plan_joint_path(scene, q_from, HOME_Q, timeout=TIMEOUT).status is PlanStatus.GOAL_IN_COLLISION
+    assert plan_joint_path(scene, q_from, [np.nan] * 6).status is PlanStatus.INVALID_INPUT
