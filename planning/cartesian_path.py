@@ -568,8 +568,10 @@ class FollowSettings:
 
     dt: float = 1e-3  #: control period (s)
     k_pose: float = 20.0  #: pose feedback gain (1/s) on [rotation error; position error]
-    stall_window: float = 0.2  #: s; the path is stuck if the reference advanced less than...
-    stall_alpha: float = 2e-3  #: ...this mean alpha over the window
+    stall_window: float = 0.2  #: s; the path is stuck if over this window the mean alpha is below...
+    stall_alpha: float = 2e-3  #: ...this, and...
+    stall_speed: float = 0.01  #: ...no joint moved faster on average than this fraction of its limit
+    #: (a crawl past a singularity has small alpha but joints at speed: not a stall)
     settle_time: float = 0.5  #: s allowed after the reference ends for the tool to settle
     max_time_factor: float = 20.0  #: give up after this many nominal durations (+ 1 s)
     singular_manipulability: float = 1e-4  #: below this (m^3) a stop is attributed to a singularity
@@ -659,6 +661,7 @@ def follow_path_qp(
     rec: dict[str, list[Any]] = {k: [] for k in ("t", "q", "v", "s", "p", "R", "alpha")}
     solve_times: list[float] = []
     alphas_window: list[float] = []
+    speed_window: list[NDArray[np.float64]] = []
     status, reason = PathStatus.COMPLETED, "followed the whole path"
     stop_s = stop_t = None
     t_end_ref: float | None = None
@@ -724,9 +727,15 @@ def follow_path_qp(
             stop_s, stop_t = s_ref, k * dt
             break
         alphas_window.append(step.alpha if tau < timing.duration else 1.0)
+        speed_window.append(np.abs(v) / limits.velocity)
         if len(alphas_window) > win:
             alphas_window.pop(0)
-        if len(alphas_window) == win and np.mean(alphas_window) < st.stall_alpha:
+            speed_window.pop(0)
+        if (
+            len(alphas_window) == win
+            and np.mean(alphas_window) < st.stall_alpha
+            and float(np.max(np.mean(speed_window, axis=0))) < st.stall_speed
+        ):
             status, reason = _diagnose_stop(params, q, step, limits, step.active_rows, d_min, st)
             stop_s, stop_t = s_ref, k * dt
             reason = f"stopped at s = {s_ref:.4f} m of {path.length:.4f} m (t = {k * dt:.3f} s): {reason}"

@@ -34,6 +34,16 @@ Why this form (direction-preserving with slack):
 * ``eps |v|^2`` (small) makes the Hessian positive definite, so the answer is unique (the
   cross-check against an independent solver is meaningful) and, where the task leaves
   freedom (a singular J), picks the smallest joint motion.
+* Near a singularity (smallest singular value of J below ``singular_sigma``) ``eps`` grows
+  (variable damping, as in damped least squares). Unconstrained, the program then gives
+  ``alpha = w_alpha / (w_alpha + eps |J^-1 V_d|^2)``: the tool slows down *gradually* as the
+  joint speeds the line needs grow, before a velocity bound binds. Without it the arm runs at
+  full speed until a bound binds and must then brake within one step, which the acceleration
+  limits forbid; the slack absorbs the difference and the tool leaves the line. Measured when
+  passing 1 deg from the wrist singularity at 0.05 m/s (10 cm line, limits off): 1.7 mm off
+  the line without damping, 0.55 mm with the default (0.03, sigma 0.1; the passage takes 6 s
+  instead of 2.1 s), 0.23 mm with 0.1 (14 s). Away from singularities ``eps`` is the small
+  constant and nothing slows down (a regular 10 cm line: 1.330 s against 1.326 s without).
 
 Joint position limits enter as velocity bounds that can always stop at the limit: with
 ``d`` the distance to the bound, ``v`` is at most the largest speed from which braking by
@@ -139,6 +149,10 @@ class DiffIKSettings:
     w_slack_translation: float = 1e7  #: weight on the translational slack, (s/m)^2
     w_slack_rotation: float = 1e5  #: weight on the rotational slack, (s/rad)^2
     regularization: float = 1e-6  #: eps on |v|^2, (s/rad)^2
+    #: extra eps near a singularity: eps += singular_damping (1 - sigma_min / singular_sigma)^2 when the
+    #: smallest singular value of J is below singular_sigma (0 switches it off); (s/rad)^2
+    singular_damping: float = 0.03
+    singular_sigma: float = 0.1  #: m/rad (J's rows mix rad/s and m/s; the translational rows dominate)
     max_collision_rows: int = 0  #: collision constraint rows reserved in the structure
     eps_abs: float = 1e-6
     eps_rel: float = 1e-6
@@ -150,6 +164,8 @@ class DiffIKSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"DiffIKSettings.{name} must be a positive number, got {v!r}")
+        if not (math.isfinite(self.singular_damping) and self.singular_damping >= 0 and self.singular_sigma > 0):
+            raise InputError("DiffIKSettings.singular_damping must be >= 0 and singular_sigma > 0")
         if not (isinstance(self.max_collision_rows, int) and self.max_collision_rows >= 0):
             raise InputError("DiffIKSettings.max_collision_rows must be a non-negative integer")
 
@@ -179,6 +195,8 @@ class DiffIKStep:
     active_rows: list[str] = field(default_factory=list)  #: labels of binding extra rows
     iterations: int = 0
     solve_time: float = 0.0  #: seconds in OSQP update + solve
+
+    regularization: float = 0.0  #: the eps on |v|^2 used at this step (s/rad)^2
 
     @property
     def ok(self) -> bool:
@@ -300,6 +318,8 @@ class DifferentialIKQP:
             ]
         )
         self._P = sp.diags(pdiag).tocsc()
+        self._pdiag = pdiag
+        self._eps = st.regularization  # the eps in the current P
         self._q = np.zeros(N_VARS)
         self._q[IA] = -st.w_alpha
         self._osqp: osqp.OSQP | None = None
@@ -373,6 +393,14 @@ class DifferentialIKQP:
         A = self._A
         A[:N_TASK, IV] = J
         A[:N_TASK, IA] = -V
+        st = self.settings
+        eps = st.regularization
+        if st.singular_damping > 0:
+            sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
+            if sigma < st.singular_sigma:
+                eps += st.singular_damping * (1.0 - sigma / st.singular_sigma) ** 2
+        self._eps_next = eps
+        self._pdiag[:N_JOINTS] = eps
         lo, hi, klo, khi = self.velocity_box(q, v_prev)
         r0 = N_TASK
         self._l[r0 : r0 + N_JOINTS] = lo
@@ -400,7 +428,7 @@ class DifferentialIKQP:
         """The step's program as dense arrays ``(P, q, A, l, u)``: ``min 1/2 x'Px + q'x, l <= Ax <= u``
         (``INF`` = 1e30 for no bound). For cross-checks with other solvers."""
         self._fill(q, v_prev, V_desired, J, extra)
-        return self._P.toarray(), self._q.copy(), self._A.copy(), self._l.copy(), self._u.copy()
+        return np.diag(self._pdiag), self._q.copy(), self._A.copy(), self._l.copy(), self._u.copy()
 
     # ----------------------------------------------------------------- solve
     def solve(
@@ -418,6 +446,8 @@ class DifferentialIKQP:
         t0 = time.perf_counter()
         if self._osqp is None:
             self._osqp = osqp.OSQP()
+            self._P = sp.diags(self._pdiag).tocsc()
+            self._eps = self._eps_next
             self._osqp.setup(
                 self._P,
                 self._q,
@@ -436,7 +466,11 @@ class DifferentialIKQP:
             # the Python wrapper's per-call bookkeeping (derivative cache, result namespace).
             solver = self._osqp._solver
             solver.update_data_vec(q=None, l=self._l, u=self._u)
-            solver.update_data_mat(P_x=None, P_i=None, A_x=self._A.T[self._mask_T], A_i=None)
+            if self._eps_next != self._eps:  # near a singularity: new damping on |v|^2
+                self._eps = self._eps_next
+                solver.update_data_mat(P_x=self._pdiag.copy(), P_i=None, A_x=self._A.T[self._mask_T], A_i=None)
+            else:
+                solver.update_data_mat(P_x=None, P_i=None, A_x=self._A.T[self._mask_T], A_i=None)
         solver = self._osqp._solver
         solver.solve()
         dt_solve = time.perf_counter() - t0
@@ -472,5 +506,5 @@ class DifferentialIKQP:
             if float(np.dot(row.a, v)) >= row.b - 1e-6 * max(1.0, abs(row.b)):
                 active.append(row.label)
         return DiffIKStep(
-            status, v, alpha, slack, lo.copy(), hi.copy(), klo, khi, active, int(info.iter), dt_solve
+            status, v, alpha, slack, lo.copy(), hi.copy(), klo, khi, active, int(info.iter), dt_solve, self._eps
         )

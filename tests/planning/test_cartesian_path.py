@@ -148,22 +148,27 @@ def test_line_through_the_wrist_singularity() -> None:
 
 
 def test_line_near_the_wrist_singularity_slows_down() -> None:
-    """Passing 1 deg from the wrist singularity, joints 4 and 6 must turn ~180 deg in a few mm:
-    the QP slows the tool (alpha -> 0), keeps every joint within its velocity and acceleration
-    limits, and finishes; the deviation from the line is bounded (measured 1.7 mm at
-    0.05 m/s with the default weights: the arm cannot decelerate fast enough to stay exactly
-    on the line with one-step look-ahead). The closed-form conversion at the same timing
-    reports the joint speed it would need."""
-    params, q0, path = _line_past_wrist_singularity(1.0)
+    """Passing 3 deg from the wrist singularity (limits off), joints 4 and 6 must turn ~180 deg
+    in a few mm. The QP slows the tool, keeps every joint within its velocity and acceleration
+    limits at every step, and finishes. With the singular damping (default) it slows down
+    gradually and stays closer to the line than without (measured: 0.65 mm against 1.8 mm at
+    0.1 m/s): without look-ahead the arm cannot brake fast enough once a velocity bound binds.
+    The closed-form conversion at the same timing reports the joint speed it would need."""
+    from kejia_arm.planning.diff_ik_qp import DiffIKSettings
+
+    params, q0, path = _line_past_wrist_singularity(3.0)
     limits = JointBoxLimits.from_params(params)
-    timing = make_timing(path.length, 0.05, 0.5)
-    res = follow_path_qp(params, q0, path, timing)
-    assert res.ok, res.reason
-    _assert_limits_every_step(res, params, limits, 1e-3)
-    assert res.alpha.min() < 0.05  # it slowed down
-    assert res.t[-1] > timing.duration + 0.5
-    assert np.abs(res.v[:, 3]).max() > 0.99 * limits.velocity[3]  # joint 4 at its speed limit
-    assert res.max_deviation < 2.5e-3
+    timing = make_timing(path.length, 0.1, 0.5)
+    devs = {}
+    for damping in (0.0, DiffIKSettings().singular_damping):
+        res = follow_path_qp(params, q0, path, timing, qp_settings=DiffIKSettings(singular_damping=damping))
+        assert res.ok, res.reason
+        _assert_limits_every_step(res, params, limits, 1e-3)
+        assert res.alpha.min() < 0.2  # it slowed down
+        assert res.t[-1] > timing.duration + 0.5
+        devs[damping] = res.max_deviation
+    assert devs[DiffIKSettings().singular_damping] < 1e-3
+    assert devs[DiffIKSettings().singular_damping] < 0.6 * devs[0.0]
     ref = path_to_joint_space(params, q0, path, timing)
     assert ref.status in (PathStatus.VELOCITY_LIMIT, PathStatus.SINGULARITY)
 

@@ -29,7 +29,10 @@ def _random_in_limits(rng: np.random.Generator, params, n: int) -> np.ndarray:
 
 
 def _clarabel_solve(J, V, lo, hi, st: DiffIKSettings, rows):
-    """The same program written from its definition, solved by Clarabel (an interior-point solver)."""
+    """The same program written from its definition, solved by Clarabel (an interior-point solver).
+    The damping on |v|^2 grows below the singular-value threshold (numpy's SVD here)."""
+    sigma = np.linalg.svd(J, compute_uv=False)[-1]
+    eps = st.regularization + st.singular_damping * max(0.0, 1.0 - sigma / st.singular_sigma) ** 2
     prog = MathematicalProgram()
     v = prog.NewContinuousVariables(6, "v")
     alpha = prog.NewContinuousVariables(1, "alpha")[0]
@@ -37,7 +40,7 @@ def _clarabel_solve(J, V, lo, hi, st: DiffIKSettings, rows):
     w_s = np.array([st.w_slack_rotation] * 3 + [st.w_slack_translation] * 3)
     x = np.concatenate([v, [alpha], s])
     # 1/2 w_a (1 - alpha)^2 = 1/2 w_a alpha^2 - w_a alpha + const
-    H = np.diag(np.concatenate([np.full(6, st.regularization), [st.w_alpha], w_s]))
+    H = np.diag(np.concatenate([np.full(6, eps), [st.w_alpha], w_s]))
     g = np.zeros(13)
     g[6] = -st.w_alpha
     prog.AddQuadraticCost(H, g, x, is_convex=True)
@@ -152,8 +155,15 @@ def test_at_the_wrist_singularity() -> None:
         assert np.all(np.abs(v) <= limits.velocity + 1e-12)
         JV = J @ v
         if feasible:
-            assert step.alpha > 0.999
-            assert np.abs(JV - V).max() < 1e-6
+            # unconstrained optimum of the damped program: v = alpha J^+ V with
+            # alpha = w_alpha / (w_alpha + eps |J^+ V|^2), eps = the full damping at sigma_min = 0
+            st = qp.settings
+            eps = st.regularization + st.singular_damping
+            expect = st.w_alpha / (st.w_alpha + eps * float(np.sum((np.linalg.pinv(J) @ V) ** 2)))
+            assert step.regularization == pytest.approx(eps, rel=1e-9)
+            assert step.alpha == pytest.approx(expect, abs=1e-4)
+            assert np.abs(JV - step.alpha * V).max() < 1e-6
+            assert np.allclose(v, step.alpha * np.linalg.pinv(J) @ V, atol=1e-5)
         else:
             assert step.alpha < 0.2
             lost = abs(JV @ U[:, -1])
