@@ -49,8 +49,9 @@ NUMERIC_TOL = 1e-11
 MAX_ITER = 60
 #: Two converged solutions closer than this (rad, max-norm, modulo 2 pi) are the same one.
 SAME_SOLUTION_TOL = 1e-7
-#: After this many iterations a start with a residual above GIVE_UP_RESIDUAL is dropped.
-GIVE_UP_AFTER = 20
+#: After this many iterations a closed-form start whose residual is still above
+#: GIVE_UP_RESIDUAL is dropped (q_near, given seeds and fallback starts run to max_iter).
+GIVE_UP_AFTER = 10
 GIVE_UP_RESIDUAL = 1e-4
 #: Fixed-point refinement steps of the second set of closed-form seeds.
 REFINE_STEPS = 2
@@ -189,6 +190,7 @@ def solve_lm(
     tol: float = NUMERIC_TOL,
     max_iter: int = MAX_ITER,
     box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    give_up: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
     """Run LM from M starts ``q0`` (M, 6) toward targets ``X_target`` (M, 4, 4), all at once.
 
@@ -196,6 +198,9 @@ def solve_lm(
     residual ``max(|rotation error| rad, |position error| m)`` and the iterations used.
     With ``box = (lower, upper)`` every iterate is clipped into the box (projected LM): it
     then converges to an in-box member of a solution family when there is one.
+    Starts flagged in ``give_up`` are dropped after :data:`GIVE_UP_AFTER` iterations if their
+    residual is still above :data:`GIVE_UP_RESIDUAL`: from a good start LM converges in a
+    handful of steps, and one still far off by then is heading for another basin's edge.
     """
     q = np.array(q0, dtype=float)
     m = q.shape[0]
@@ -211,10 +216,8 @@ def solve_lm(
     eye = np.eye(N_JOINTS)
     for it in range(max_iter):
         alive = (res > stop) & (lam < 1e6)
-        if it >= GIVE_UP_AFTER:
-            # from a good start LM converges in a handful of steps; starts still far off by
-            # now are heading for a local minimum (another branch's basin edge): drop them
-            alive &= res < GIVE_UP_RESIDUAL
+        if it >= GIVE_UP_AFTER and give_up is not None:
+            alive &= ~give_up | (res < GIVE_UP_RESIDUAL)
         act = np.flatnonzero(alive)
         if act.size == 0:
             break
@@ -251,15 +254,19 @@ def _run_starts(
     tol: float,
     max_iter: int,
     box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    give_up_cols: int = 0,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """LM from starts (n, s, 6) (NaN rows skipped) toward X (n, 4, 4): (solutions, converged)."""
+    """LM from starts (n, s, 6) (NaN rows skipped) toward X (n, 4, 4): (solutions, converged).
+    The first ``give_up_cols`` starts of each target may be dropped early (see :func:`solve_lm`)."""
     n, s = starts.shape[:2]
     has = np.all(np.isfinite(starts), axis=-1) & finite[:, None]
     rows, cols = np.nonzero(has)
     sol = np.full((n, s, N_JOINTS), np.nan)
     conv = np.zeros((n, s), dtype=bool)
     if rows.size:
-        q_sol, res, _ = solve_lm(params, X[rows], starts[rows, cols], tol=tol, max_iter=max_iter, box=box)
+        q_sol, res, _ = solve_lm(
+            params, X[rows], starts[rows, cols], tol=tol, max_iter=max_iter, box=box, give_up=cols < give_up_cols
+        )
         sol[rows, cols] = q_sol
         conv[rows, cols] = res <= tol
     return sol, conv
@@ -340,7 +347,7 @@ def ik_numeric_batch(
     raw = closed_form_seeds(params, Xs, ref, refine=0)  # (n, 8, 6)
     refined = closed_form_seeds(params, Xs, ref, refine=REFINE_STEPS)
     starts = np.concatenate([raw, refined, ref[:, None], np.broadcast_to(extra, (n,) + extra.shape)], axis=1)
-    sol, conv = _run_starts(params, Xs, starts, finite, tol, max_iter)
+    sol, conv = _run_starts(params, Xs, starts, finite, tol, max_iter, give_up_cols=raw.shape[1] + refined.shape[1])
     # fallback: targets without an in-limit solution get a fixed set of spread-out starts in
     # the limits, and a projected LM that stays there. These are mostly targets near the
     # folded elbow (theta3 within ~2 deg of -90 deg), where the wrist point nearly coincides

@@ -78,14 +78,16 @@ def test_numeric_ik_single_call_agrees_with_batch(rng):
     q = _in_limit_samples(p, rng, 40)
     X = dh.fk(p, q)
     br = ik_numeric_batch(p, X, q + 0.05)
+    found = 0
     for k in range(q.shape[0]):
         r = ik_numeric(p, X[k], q[k] + 0.05)
         assert r.status is br.status(k)
-        if r.ok:
-            np.testing.assert_allclose(r.solutions, br.result(k).solutions, atol=1e-9)
-            # starting next to the generating configuration finds it (near the folded elbow
-            # another solution can lie even closer to the reference)
-            assert np.abs(r.solutions - q[k]).max(axis=1).min() < 1e-8
+        assert r.ok
+        np.testing.assert_allclose(r.solutions, br.result(k).solutions, atol=1e-9)
+        found += np.abs(r.solutions - q[k]).max(axis=1).min() < 1e-8
+    # starting next to the generating configuration finds it; near the folded elbow two
+    # solutions can lie a few mrad apart, and LM from the reference may land on the other
+    assert found >= q.shape[0] - 2
 
 
 def test_numeric_ik_on_the_nominal_arm_matches_the_closed_form(rng):
