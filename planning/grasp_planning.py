@@ -49,7 +49,7 @@ from kejia_arm.system.inverse_kinematics import ik_batch
 
 CARTESIAN_STEP = 0.001
 MAX_BRANCH_JUMP = math.radians(3.0)
-MAX_GOALS = 4
+MAX_GOALS = 3
 #: Share of the timeout after which no further candidates are checked once one is ready.
 CANDIDATE_BUDGET = 0.3
 SUPPORT_RELEASE = 0.003
@@ -216,20 +216,22 @@ def _lift_path(
 
 
 def _prepare_cheap(
-    model: CollisionModel, scene: Scene, cand: GraspCandidate, lift_height: float
+    model: CollisionModel, scene: Scene, cand: GraspCandidate, lift_height: float, *, checked: bool = False
 ) -> tuple[_Prepared | None, str]:
-    """Grasp and pre-grasp collision-free, approach and lift continuous in IK (no path collision checks yet)."""
+    """Grasp and pre-grasp collision-free (unless ``checked`` already), approach and lift continuous
+    in IK (no path collision checks yet)."""
     params = model.params
     X_BW = scene.X_BW
-    model.set_finger_position(cand.finger_open)
-    model.allow_touch(None)
-    if model.in_collision(cand.q_pre):
-        return None, "pre-grasp in collision"
-    model.allow_touch(cand.object_name)
-    hit = model.in_collision(cand.q_grasp)
-    model.allow_touch(None)
-    if hit:
-        return None, "grasp in collision"
+    if not checked:
+        model.set_finger_position(cand.finger_open)
+        model.allow_touch(None)
+        if model.in_collision(cand.q_pre):
+            return None, "pre-grasp in collision"
+        model.allow_touch(cand.object_name)
+        hit = model.in_collision(cand.q_grasp)
+        model.allow_touch(None)
+        if hit:
+            return None, "grasp in collision"
     approach = cartesian_path(params, X_BW @ cand.X_WT_pre, X_BW @ cand.X_WT, cand.q_pre)
     if approach is None:
         return None, "approach not continuous in IK"
@@ -370,24 +372,28 @@ def plan_grasp(
     supports = _supports(scene, object_name)
     prepared: list[_Prepared] = []
     reasons: dict[str, int] = {}
-    cheap: list[_Prepared] = []
-    for c in cands:
-        p, why = _prepare_cheap(model, scene, c, lift_height)
-        if p is None:
-            reasons[why] = reasons.get(why, 0) + 1
-        else:
-            cheap.append(p)
+    # grasp and pre-grasp configurations of all candidates in two batches
+    model.set_finger_position(f_open)
+    model.allow_touch(None)
+    pre_hit = model.in_collision_batch(np.stack([c.q_pre for c in cands]))
+    model.allow_touch(object_name)
+    grasp_hit = model.in_collision_batch(np.stack([c.q_grasp for c in cands]))
+    model.allow_touch(None)
     budget = CANDIDATE_BUDGET * timeout
-    for p in cheap:
-        if prepared and time.perf_counter() - t0 > budget:
+    for k, c in enumerate(cands):
+        if pre_hit[k] or grasp_hit[k]:
+            why = "pre-grasp in collision" if pre_hit[k] else "grasp in collision"
+            reasons[why] = reasons.get(why, 0) + 1
+            continue
+        if (prepared and time.perf_counter() - t0 > budget) or time.perf_counter() - t0 > timeout:
             break
-        if time.perf_counter() - t0 > timeout:
-            break
-        why = _prepare_paths(model, jp, p, supports)
+        p, why = _prepare_cheap(model, scene, c, lift_height, checked=True)
+        if p is not None:
+            why = _prepare_paths(model, jp, p, supports)
         if why:
             reasons[why] = reasons.get(why, 0) + 1
             continue
-        prepared.append(p)
+        prepared.append(p)  # type: ignore[arg-type]
         if len(prepared) >= MAX_GOALS:
             break
     stats["candidates_rejected"] = reasons

@@ -165,8 +165,10 @@ def grasp_poses(obj: GraspableObject, *, yaw_step_deg: float = 15.0, tilts_deg: 
     for y_T, h in clamps:
         for t in tilts_deg:
             tilt = math.radians(t)
+            X0 = _tool_pose(p, y_T, h, tilt)
             for s in heights:
-                X = _tool_pose(p + s * up, y_T, h, tilt)
+                X = X0.copy()
+                X[2, 3] += s
                 # pull the tool point back along -z_T until the object clears the palm
                 back = _support(obj, -X[:3, 2], X[:3, 3])
                 shift = max(0.0, back - PALM_CLEARANCE_Z)

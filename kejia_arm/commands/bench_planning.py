@@ -1,0 +1,179 @@
+"""``kejia-arm bench planning``: state-validity checks per second and grasp-planning times per scene.
+
+Figures (each the median of ``--repeats`` runs unless stated):
+
+* ``checks_per_s``: configurations judged by :class:`CollisionModel` per second,
+  - ``batch64``: random in-limit configurations in batches of 64 (``in_collision_batch``);
+  - ``motion``: the planner's motion validator on straight segments between random valid
+    configurations, sampled at 1 deg (batches of a whole segment, stopping at a collision);
+  - ``single``: one configuration per call (``in_collision``, OMPL's state validity checker);
+* per scene: ``plan_grasp`` on seeded random feasible placements of the scene's objects from
+  its start pose: success rate, total time median / p95 (everything: candidates, IK, checks,
+  OMPL, simplification, dense re-check; no trajectory timing) and the OMPL part alone.
+
+:func:`random_problems` and :func:`run_problem` are the reusable pieces (one problem in, one
+result record out) for the full benchmark suite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import asdict, dataclass
+from typing import Any, Iterator
+
+import numpy as np
+
+from kejia_arm.cli import CommandOutput
+from kejia_arm.cli_util import Progress
+from kejia_arm.errors import InputError
+
+
+@dataclass
+class PlanningProblem:
+    """One grasp-planning problem: a scene (with the object placed), an object, a start, a planner."""
+
+    scene: Any
+    object_name: str
+    q_start: Any = None
+    planner: str = "RRTConnect"
+    timeout: float = 1.0
+    seed: int | None = None
+    label: str = ""
+
+
+def random_problems(scene_name: str, n: int, seed: int = 0, *, planner: str = "RRTConnect", timeout: float = 1.0,
+                    max_draws: int | None = None) -> Iterator[PlanningProblem]:
+    """``n`` feasible problems on a scene: its objects in turn, placed at random in its placement regions
+    (feasible = some grasp has a collision-free grasp, pre-grasp, approach and lift)."""
+    from kejia_arm.planning.grasp_planning import feasible_grasps
+    from kejia_arm.planning.scene import load_scene, sample_placement
+
+    scene = load_scene(scene_name)
+    rng = np.random.default_rng(seed)
+    made = draws = 0
+    limit = max_draws or 30 * n
+    while made < n and draws < limit:
+        draws += 1
+        obj = scene.objects[draws % len(scene.objects)].name
+        s = scene.with_object_pose(obj, sample_placement(scene, obj, rng)) if scene.regions else scene
+        if not feasible_grasps(s, obj, limit=1)[0]:
+            continue
+        made += 1
+        yield PlanningProblem(s, obj, None, planner, timeout, seed * 100_000 + made, f"{scene_name}#{made}")
+
+
+def run_problem(p: PlanningProblem) -> dict[str, Any]:
+    """Plan one problem; a flat JSON-able record (status, times in s, checks, path length)."""
+    from kejia_arm.planning.grasp_planning import plan_grasp
+
+    t0 = time.perf_counter()
+    res = plan_grasp(p.scene, p.object_name, p.q_start, planner=p.planner, timeout=p.timeout, seed=p.seed)
+    wall = time.perf_counter() - t0
+    st = res.stats
+    return {
+        "label": p.label,
+        "scene": p.scene.name,
+        "object": p.object_name,
+        "planner": p.planner,
+        "status": res.status.value,
+        "wall_time": wall,
+        "total_time": st.get("total_time", wall),
+        "planning_time": st.get("planning_time"),
+        "dense_check_time": st.get("dense_check_time"),
+        "collision_checks": st.get("collision_checks"),
+        "path_length": st.get("path_length"),
+        "grasp": res.grasp.kind if res.grasp else None,
+    }
+
+
+def _checks_per_s(scene_name: str, repeats: int, n: int) -> dict[str, float]:
+    from kejia_arm.planning.collision import CollisionModel
+    from kejia_arm.planning.ompl_planner import MOTION_RESOLUTION
+    from kejia_arm.planning.scene import load_scene
+
+    model = CollisionModel(load_scene(scene_name))
+    lim = model.params.limits
+    rng = np.random.default_rng(1)
+    Q = lim.lower + (lim.upper - lim.lower) * rng.random((n, 6))
+    V = Q[~model.in_collision_batch(Q)]
+    segs = []
+    for k in range(0, len(V) - 1, 2):
+        a, b = V[k], V[k + 1]
+        m = max(1, int(np.ceil(np.abs(b - a).max() / MOTION_RESOLUTION)))
+        segs.append(a + (b - a) * (np.arange(1, m + 1)[:, None] / m))
+    out: dict[str, list[float]] = {"batch64": [], "motion": [], "single": []}
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for k in range(0, n, 64):
+            model.in_collision_batch(Q[k : k + 64])
+        out["batch64"].append(n / (time.perf_counter() - t))
+        c0 = model.checks
+        t = time.perf_counter()
+        for S in segs:
+            model.in_collision_batch(S, stop_at_first=True)
+        out["motion"].append((model.checks - c0) / (time.perf_counter() - t))
+        m = min(n, 500)
+        t = time.perf_counter()
+        for q in Q[:m]:
+            model.in_collision(q)
+        out["single"].append(m / (time.perf_counter() - t))
+    return {k: float(np.median(v)) for k, v in out.items()}
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenes", nargs="+", default=None, help="scenes (default: the built-in ones)")
+    p.add_argument("--problems", type=int, default=20, help="random feasible problems per scene (default 20)")
+    p.add_argument("--planner", default="RRTConnect")
+    p.add_argument("--timeout", type=float, default=1.0)
+    p.add_argument("--repeats", type=int, default=3, help="runs of the validity-check timing (median)")
+    p.add_argument("--configs", type=int, default=4096, help="configurations per validity-check timing run")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def run(args: argparse.Namespace) -> CommandOutput:
+    from kejia_arm.planning.ompl_planner import planner_name
+    from kejia_arm.planning.scene import BUILTIN_SCENES
+
+    if args.problems < 1 or args.repeats < 1 or args.configs < 64:
+        raise InputError("--problems and --repeats must be >= 1, --configs >= 64")
+    planner = planner_name(args.planner)
+    scenes = args.scenes or list(BUILTIN_SCENES)
+    data: dict[str, Any] = {"planner": planner, "timeout": args.timeout, "problems_per_scene": args.problems, "scenes": {}}
+    lines = [f"planning benchmark: {planner}, timeout {args.timeout} s, {args.problems} random feasible problems per scene"]
+    lines.append(f"{'scene':<16} {'checks/s batch64':>16} {'motion':>9} {'single':>8}  {'success':>7} "
+                 f"{'total med':>9} {'p95':>7} {'OMPL med':>8} {'p95':>7}  (ms)")
+    for name in scenes:
+        cps = _checks_per_s(name, args.repeats, args.configs)
+        bar = Progress(args.problems, f"bench planning {name}", quiet=args.quiet)
+        recs = []
+        for prob in random_problems(name, args.problems, planner=planner, timeout=args.timeout):
+            recs.append(run_problem(prob))
+            bar.update()
+        bar.close()
+        ok = [r for r in recs if r["status"] == "success"]
+        tot = np.array([r["total_time"] for r in recs]) * 1000
+        omp = np.array([r["planning_time"] for r in ok if r["planning_time"] is not None]) * 1000
+        row = {
+            "checks_per_s": cps,
+            "problems": len(recs),
+            "success_rate": len(ok) / max(1, len(recs)),
+            "total_ms_median": float(np.median(tot)) if tot.size else None,
+            "total_ms_p95": float(np.percentile(tot, 95)) if tot.size else None,
+            "ompl_ms_median": float(np.median(omp)) if omp.size else None,
+            "ompl_ms_p95": float(np.percentile(omp, 95)) if omp.size else None,
+            "records": recs,
+        }
+        data["scenes"][name] = row
+
+        def f(x: float | None) -> str:
+            return "-" if x is None else f"{x:.1f}"
+
+        lines.append(f"{name:<16} {cps['batch64']:>16.0f} {cps['motion']:>9.0f} {cps['single']:>8.0f}  "
+                     f"{row['success_rate'] * 100:>6.1f}% {f(row['total_ms_median']):>9} {f(row['total_ms_p95']):>7} "
+                     f"{f(row['ompl_ms_median']):>8} {f(row['ompl_ms_p95']):>7}")
+    lines.append("goals: >= 20,000 validity checks/s; median planning time <= 50 ms on table_pick")
+    return CommandOutput(data, "\n".join(lines))
+
+
+__all__ = ["PlanningProblem", "random_problems", "run_problem", "asdict"]

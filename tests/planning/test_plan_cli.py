@@ -1,0 +1,45 @@
+"""``kejia-arm plan`` and ``kejia-arm bench planning``: text, JSON, plot, failures with a one-line reason."""
+
+from __future__ import annotations
+
+import json
+
+from kejia_arm.cli import main
+
+
+def test_plan_text_json_and_plot(capsys, tmp_path) -> None:
+    png = tmp_path / "plan.png"
+    assert main(["plan", "--scene", "table_pick", "--object", "blue_can", "--plot", str(png), "--time", "none"]) == 0
+    out = capsys.readouterr().out
+    assert "success" in out and "segment approach" in out and png.is_file() and png.stat().st_size > 1000
+    assert main(["plan", "--scene", "shelf_pick", "--json", "--seed", "3"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["ok"] and data["status"] == "success" and data["object"] == "green_box"
+    assert [s["name"] for s in data["segments"]] == ["free", "approach", "lift"]
+    assert data["trajectory"]["status"] == "success" and data["trajectory"]["duration"] > 0
+
+
+def test_plan_failures_exit_nonzero_with_reason(capsys, tmp_path) -> None:
+    assert main(["plan", "--scene", "table_pick", "--start", "0", "90", "-95", "180", "90", "0", "--deg"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "start_in_collision" in err[0]
+    assert main(["plan", "--scene", "no_such_scene"]) == 1
+    assert "no such scene file" in capsys.readouterr().err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nrobot: {X_WB: {xyz: [0, 0, 1]}}\nobjects:\n  - {name: b, kind: box, size: [1, 1], mass: 1, X_W: {}, place: {}}\n")
+    assert main(["plan", "--scene", str(bad), "--json"]) == 1
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["ok"] is False and "objects[0].size" in cap.err
+    assert main(["plan", "--scene", "table_pick", "--planner", "nope"]) == 1
+    assert "invalid_input" in capsys.readouterr().err
+    assert main(["plan", "--scene", "table_pick", "--timeout", "0"]) == 1
+
+
+def test_bench_planning_runs(capsys) -> None:
+    code = main(["bench", "--json", "planning", "--scenes", "table_pick", "--problems", "2", "--repeats", "1",
+                 "--configs", "256", "--quiet"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    row = data["benchmarks"]["planning"]["scenes"]["table_pick"]
+    assert row["problems"] == 2 and row["checks_per_s"]["batch64"] > 0
+    assert {r["status"] for r in row["records"]} <= {"success", "timeout", "unreachable", "goal_in_collision", "no_ik"}
