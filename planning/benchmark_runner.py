@@ -53,8 +53,10 @@ import json
 import math
 import os
 import platform
+import signal
 import socket
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -607,6 +609,9 @@ def run_benchmark(cfg: BenchConfig, *, command: str | None = None) -> dict[str, 
             bar.update(1, f"{rec['planner']} {rec['problem']} {rec.get('status')}")
 
     status = "complete"
+    old_term = None
+    if threading.current_thread() is threading.main_thread():
+        old_term = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)  # e.g. a scheduler ending the job
     try:
         _EXECUTORS[cfg.executor](
             todo,
@@ -620,6 +625,8 @@ def run_benchmark(cfg: BenchConfig, *, command: str | None = None) -> dict[str, 
     except RunInterrupted as e:
         status = f"interrupted: {e}"
     finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
         log.close()
         bar.close()
         session["elapsed_s"] = time.perf_counter() - t0
@@ -631,6 +638,10 @@ def run_benchmark(cfg: BenchConfig, *, command: str | None = None) -> dict[str, 
     if status != "complete":
         raise RunInterruptedWithSummary(status, summary)
     return summary
+
+
+def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 class RunInterruptedWithSummary(Exception):

@@ -51,6 +51,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     reports: dict[str, object] = {}
     texts = []
     files: list[str] = []
+    failures: list[str] = []
     for area in areas:
         mod = _load(area)
         if area == "planning" and args.area == "planning" and any(a == "--suite" or a.startswith("--suite=") for a in args.rest):
@@ -66,6 +67,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         mod.configure(sub)
         sub_args = sub.parse_args(args.rest if args.area != "all" else [])
         out = mod.run(sub_args)
+        if not out.ok:  # an area's failure (e.g. an interrupted planning suite) is the command's failure
+            failures.append(f"{area}: {out.reason}" if args.area == "all" else out.reason)
         reports[area] = out.data
         texts.append(f"== bench {area} ==\n{out.text}")
         files += out.files
@@ -75,4 +78,4 @@ def run(args: argparse.Namespace) -> CommandOutput:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(to_jsonable(data), indent=2))
         files.append(str(path))
-    return CommandOutput(data, "\n\n".join(texts), files=files)
+    return CommandOutput(data, "\n\n".join(texts), files=files, ok=not failures, reason="; ".join(failures))
