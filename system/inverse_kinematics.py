@@ -659,11 +659,14 @@ def _scalar_candidates(
             sv = 1.0 if i3 == 0 else -1.0
             vv = sv * v
             t3 = _atan2(s3, sv * c3m)
+            if prefilter:
+                w3 = _wrap1(k, 2, t3)
+                if w3 is None:
+                    continue
             t2 = ref[1] if uu_deg else _atan2(-u * Zc - vv * Xr, u * Xr - vv * Zc)
             if prefilter:
                 w2 = _wrap1(k, 1, t2)
-                w3 = _wrap1(k, 2, t3)
-                if w2 is None or w3 is None:
+                if w2 is None:
                     continue
             t23 = t2 + t3
             c23, s23 = _cos(t23), _sin(t23)
@@ -699,30 +702,35 @@ def _scalar_candidates(
             perr = max(abs(_cos(t1) * Xf - px), abs(_sin(t1) * Xf - py), abs(d1 + Zf - pz))
             if perr >= VERIFY_TOL:
                 continue
+            # R_36 from the first wrist triple; the second, (t4 + pi, -t5, t6 + pi), gives the
+            # same matrix identically and shares the check
+            t4, t5, t6 = wrists[0]
+            c4, s4, c5f, s5f, c6, s6 = _cos(t4), _sin(t4), _cos(t5), _sin(t5), _cos(t6), _sin(t6)
+            rerr = max(
+                abs(s4 * s6 + c4 * c5f * c6 - x0),
+                abs(s4 * c6 - s6 * c4 * c5f - x1),
+                abs(-s5f * c4 - z1),
+                abs(-s5f * c6 - x2),
+                abs(s5f * s6 - y2),
+                abs(-c5f - z2),
+                abs(s6 * c4 - s4 * c5f * c6 - b0),
+                abs(s4 * s6 * c5f + c4 * c6 - b1),
+                abs(s4 * s5f - b2),
+            )
+            if rerr >= VERIFY_TOL:
+                continue
             for t4, t5, t6 in wrists:
                 if prefilter:
-                    w4 = _wrap1(k, 3, t4)
                     w5 = _wrap1(k, 4, t5)
-                    w6 = _wrap1(k, 5, t6)
-                    if w4 is None or w5 is None or w6 is None:
+                    if w5 is None:
                         continue
-                c4, s4, c5f, s5f, c6, s6 = _cos(t4), _sin(t4), _cos(t5), _sin(t5), _cos(t6), _sin(t6)
-                rerr = max(
-                    abs(s4 * s6 + c4 * c5f * c6 - x0),
-                    abs(s4 * c6 - s6 * c4 * c5f - x1),
-                    abs(-s5f * c4 - z1),
-                    abs(-s5f * c6 - x2),
-                    abs(s5f * s6 - y2),
-                    abs(-c5f - z2),
-                    abs(s6 * c4 - s4 * c5f * c6 - b0),
-                    abs(s4 * s6 * c5f + c4 * c6 - b1),
-                    abs(s4 * s5f - b2),
-                )
-                if rerr < VERIFY_TOL:
-                    if prefilter:
-                        out.append(([w1, w2, w3, w4, w5, w6], wsing))  # type: ignore[list-item]
-                    else:
-                        out.append(([t1, t2, t3, t4, t5, t6], wsing))
+                    w4 = _wrap1(k, 3, t4)
+                    w6 = _wrap1(k, 5, t6)
+                    if w4 is None or w6 is None:
+                        continue
+                    out.append(([w1, w2, w3, w4, w5, w6], wsing))  # type: ignore[list-item]
+                else:
+                    out.append(([t1, t2, t3, t4, t5, t6], wsing))
     return out, False, elbow_sing, rho
 
 
