@@ -20,8 +20,8 @@ event                             seen in cycle      reaction (quick stop = HOLD
 ================================  =================  ===========================================
 TPDO missing / late (one cycle)   n (its deadline)   hold: the last value is kept (the position
                                                      extrapolated with the last velocity), counted
-TPDO missing ``max_missed`` times n                  quick stop, SafetyFault 0x8250
-  in a row for one drive          (while enabling, the enable timeout applies instead)
+TPDO missing in a row for one    n                  quick stop, SafetyFault 0x8250
+  drive for max(3 cycles, 100 ms) (while enabling, the enable timeout applies instead)
 TPDO of the wrong length          n                  quick stop, SafetyFault 0x8210
 heartbeat lost                    n = consumer time  quick stop, SafetyFault 0x8130
                                   (2.5 x 0x1017)
@@ -105,7 +105,12 @@ N_STATE = 31
 class SupervisionLimits:
     """The supervision's bounds (see the module docstring for the reactions)."""
 
-    max_missed: int = 3  # consecutive cycles without a drive's TPDOs before quick stop
+    max_missed: int = 3  # consecutive cycles without a drive's TPDOs before quick stop ...
+    pdo_timeout_s: float = 0.1  # ... and at least this long (the effective bound: max of the two)
+
+    def missed_bound(self, period: float) -> int:
+        """Consecutive cycles without a drive's TPDOs that trigger the quick stop."""
+        return max(self.max_missed, math.ceil(self.pdo_timeout_s / period - 1e-9))
     deadline_fraction: float = 0.8  # TPDOs must be in within this fraction of the period after SYNC
     heartbeat_consumer_factor: float = 2.5  # consumer time = factor x producer time
     enable_timeout_cycles: int = 25  # for each CiA 402 transition
@@ -165,6 +170,7 @@ class CanHardwareInterface(LeafSystem):
         if len(settings.node_ids) != 6 or len(set(settings.node_ids)) != 6 or GRIPPER_NODE in settings.node_ids:
             raise ScenarioError(f"field 'can.node_ids': need 6 distinct ids other than the gripper's {GRIPPER_NODE}")
         self.period = 1.0 / float(settings.cycle_hz)
+        self._missed_bound = self.limits.missed_bound(self.period)
         self.bus_load = require_within_bound(
             bus_load_of(settings.cycle_hz, settings.bitrate, arm_mode=MODE_CST, heartbeat_ms=settings.heartbeat_ms,
                         bound=self.limits.bus_load_bound))
@@ -527,7 +533,7 @@ class CanHardwareInterface(LeafSystem):
                 if miss[j] == 1:
                     self._event(cycle, "missed", f"drive {n}: TPDO{1 if a is None else 2} missing at the deadline; "
                                 "last value held", n)
-                if miss[j] >= self.limits.max_missed and x[X_MODE] == OPERATING:  # enabling: its timeout rules
+                if miss[j] >= self._missed_bound and x[X_MODE] == OPERATING:  # enabling: its timeout rules
                     self._raise_fault(cycle, SafetyFault(
                         f"drive {n}: no TPDO for {int(miss[j])} consecutive cycles "
                         f"({1e3 * miss[j] * self.period:.0f} ms); quick stop", node=n, code=CODE_PDO_TIMEOUT), HOLDING, x)

@@ -23,12 +23,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from kejia_arm.errors import InputError
 from kejia_arm.system.dh import HOME_Q, N_JOINTS, DHParameters, fk
 from kejia_arm.system.drake_model import ARM_JOINTS, BASE_FRAME, TOOL_FRAME
 from kejia_arm.system.inverse_kinematics import IKResult, IKStatus, check_pose
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError
 
 #: SNOPT major feasibility tolerance (on Drake's constraint values).
 SNOPT_FEASIBILITY_TOL = 1e-12
@@ -49,12 +49,11 @@ class DrakeIK:
         optimality_tol: float = SNOPT_OPTIMALITY_TOL,
         verify_tol: float = VERIFY_TOL,
     ) -> None:
+        from kejia_arm.system.drive_parameters import load_drive_parameters
+        from kejia_arm.system.urdf_model import build_urdf
         from pydrake.multibody.parsing import Parser
         from pydrake.multibody.plant import MultibodyPlant
         from pydrake.solvers import SnoptSolver
-
-        from kejia_arm.system.drive_parameters import load_drive_parameters
-        from kejia_arm.system.urdf_model import build_urdf
 
         self.params = params
         self.verify_tol = float(verify_tol)
@@ -119,7 +118,10 @@ class DrakeIK:
         if p.limits.enabled:
             q_sol, inside = p.limits.wrap(q_sol)
             if not bool(inside):
-                return IKResult(IKStatus.OUT_OF_LIMITS, "Drake IK's solution sits on an open limit end: " + "; ".join(p.limits.violations(q_sol)))
+                return IKResult(
+                    IKStatus.OUT_OF_LIMITS,
+                    "Drake IK's solution sits on an open limit end: " + "; ".join(p.limits.violations(q_sol)),
+                )
         else:
             q_sol = ref + (q_sol - ref + math.pi) % (2 * math.pi) - math.pi
         return IKResult(IKStatus.SUCCESS, f"1 solution (Drake IK, residual {err:.1e})", q_sol[None].copy())

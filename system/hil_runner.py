@@ -9,6 +9,7 @@ and returns the tracking error, the loop statistics and any fault.
 from __future__ import annotations
 
 import copy
+import gc
 import json
 import os
 import queue
@@ -233,6 +234,10 @@ def run_reference(scenario: Any, traj: Any, q0: NDArray[np.float64], *, t_start:
     fault: ArmError | None = None
     completed = False
     t0 = time.monotonic()
+    gc_was_enabled = gc.isenabled()
+    if is_can:  # no collector pauses (tens of ms in a large process) inside the real-time loop
+        gc.collect()
+        gc.disable()
     try:
         if hw is not None:
             sim.set_monitor(hw.monitor)
@@ -257,6 +262,8 @@ def run_reference(scenario: Any, traj: Any, q0: NDArray[np.float64], *, t_start:
         fault = TransportError(f"simulation stopped: {str(e).splitlines()[0]}")
     finally:
         wall = time.monotonic() - t0
+        if gc_was_enabled:
+            gc.enable()
         if hw is not None:
             hw.close()
     des = arm.loggers["desired"].FindLog(ctx)

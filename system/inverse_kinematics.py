@@ -50,16 +50,16 @@ from __future__ import annotations
 
 import math
 import os
-from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
+from kejia_arm.system.dh import HOME_Q, N_JOINTS, DHParameters
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError, ModelError
-from kejia_arm.system.dh import HOME_Q, N_JOINTS, DHParameters
 
 #: Below this |sin(theta5)|, |c3| or wrist distance from axis 1 (m), a configuration is
 #: flagged singular.
@@ -505,7 +505,15 @@ def ik_batch(
 
 # ----------------------------------------------------------------------------- scalar
 _HOME = tuple(float(x) for x in HOME_Q)
-_cos, _sin, _atan2, _sqrt, _hypot, _ceil, _isfinite = math.cos, math.sin, math.atan2, math.sqrt, math.hypot, math.ceil, math.isfinite
+_cos, _sin, _atan2, _sqrt, _hypot, _ceil, _isfinite = (
+    math.cos,
+    math.sin,
+    math.atan2,
+    math.sqrt,
+    math.hypot,
+    math.ceil,
+    math.isfinite,
+)
 
 
 def _rigid_mul(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> list[list[float]]:
@@ -586,11 +594,14 @@ def _violations(k: _Consts, q: list) -> list[str]:
         w = lo + (q[j] - lo) % TWO_PI  # in [lo, lo + 2 pi)
         if w - hi > lo + TWO_PI - w:
             w -= TWO_PI  # nearer the lower end
-        inside = (w > lo if k.lo_open[j] else w >= lo - _CLOSED_TOL) and (w < hi if k.hi_open[j] else w <= hi + _CLOSED_TOL)
+        inside = (w > lo if k.lo_open[j] else w >= lo - _CLOSED_TOL) and (
+            w < hi if k.hi_open[j] else w <= hi + _CLOSED_TOL
+        )
         if not inside:
             lb = "(" if k.lo_open[j] else "["
             hb = ")" if k.hi_open[j] else "]"
-            out.append(f"joint {j + 1} = {math.degrees(w):.4f} deg outside {lb}{math.degrees(lo):.1f}, {math.degrees(hi):.1f}{hb} deg")
+            rng = f"{lb}{math.degrees(lo):.1f}, {math.degrees(hi):.1f}{hb}"
+            out.append(f"joint {j + 1} = {math.degrees(w):.4f} deg outside {rng} deg")
     return out
 
 
@@ -777,8 +788,14 @@ def ik(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None) -
     r0, r1, r2, r3, r4, r5 = ref
     if len(cands) > 1:
         cands.sort(
-            key=lambda c: (c[0][0] - r0) ** 2 + (c[0][1] - r1) ** 2 + (c[0][2] - r2) ** 2
-            + (c[0][3] - r3) ** 2 + (c[0][4] - r4) ** 2 + (c[0][5] - r5) ** 2
+            key=lambda c: (
+                (c[0][0] - r0) ** 2
+                + (c[0][1] - r1) ** 2
+                + (c[0][2] - r2) ** 2
+                + (c[0][3] - r3) ** 2
+                + (c[0][4] - r4) ** 2
+                + (c[0][5] - r5) ** 2
+            )
         )
     kinds = []
     if any(c[1] for c in cands):

@@ -18,10 +18,10 @@ is still z of frame i for any parameter set.
 from __future__ import annotations
 
 import numpy as np
+from kejia_arm.system.dh import N_JOINTS, DHParameters, fk_frames
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.system.dh import N_JOINTS, DHParameters, fk_frames
 
 #: Default tolerance of :func:`classify_singularities`: |sin theta5|, |cos theta3| (unitless)
 #: and the wrist point's distance from axis 1 (m).
@@ -95,4 +95,4 @@ def classify_singularities(params: DHParameters, q: ArrayLike, tol: float = SING
     if qa.shape != (N_JOINTS,):
         raise InputError(f"classify_singularities takes one configuration of shape (6,), got {qa.shape}")
     flags = singularity_flags(params, qa, tol)
-    return [name for name, f in zip(SINGULARITY_KINDS, flags) if f]
+    return [name for name, f in zip(SINGULARITY_KINDS, flags, strict=True) if f]

@@ -31,9 +31,6 @@ import math
 from dataclasses import replace
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from kejia_arm.errors import InputError, ModelError
 from kejia_arm.system.dh import DEG, HOME_Q, N_JOINTS, DHParameters, fk, fk_frames, rot_x, trans
 from kejia_arm.system.inverse_kinematics import (
     BatchIKResult,
@@ -42,6 +39,9 @@ from kejia_arm.system.inverse_kinematics import (
     check_pose,
     ik_batch,
 )
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError, ModelError
 
 #: Default convergence tolerance: position error (m) and rotation error (rad).
 NUMERIC_TOL = 1e-11

@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import os
 import pty
+import queue
 import select
 import threading
 import time
 import tty
-from collections import deque
 
 import can
 
@@ -79,7 +79,7 @@ class SlcanAdapterBus(can.BusABC):
         self._out_ready = threading.Condition(self._wlock)
         self._out = bytearray()
         self._buf = bytearray()
-        self._rx: deque[can.Message] = deque()
+        self._rx: queue.Queue[can.Message] = queue.Queue()
         self.is_open = False
         self.bitrate: int | None = None
         self.gone = False
@@ -89,6 +89,7 @@ class SlcanAdapterBus(can.BusABC):
         self.channel_info = f"slcan emulator on {self.tty_path}"
         super().__init__(channel=self.tty_path)
         threading.Thread(target=self._writer, name="slcan-emulator-writer", daemon=True).start()
+        threading.Thread(target=self._reader, name="slcan-emulator-reader", daemon=True).start()
 
     def _write(self, data: bytes) -> None:
         """Queue bytes for the host; a writer thread drains the queue into the pty (the adapter's USB buffer)."""
@@ -126,7 +127,7 @@ class SlcanAdapterBus(can.BusABC):
                 self._write(ERROR)
                 return
             self.frames_from_host += 1
-            self._rx.append(msg)
+            self._rx.put(msg)
             self._write(b"z\r" if c in (b"t", b"r") else b"Z\r")
         elif line[:2] in BITRATE_CODES:
             self.bitrate = BITRATE_CODES[line[:2]]
@@ -150,38 +151,36 @@ class SlcanAdapterBus(can.BusABC):
         else:
             self._write(ERROR)
 
-    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            if self._rx:
-                return self._rx.popleft(), False
-            if self.gone:
-                time.sleep(timeout or 0.01)
-                return None, False
-            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+    def _reader(self) -> None:
+        """Read the host's bytes as they come (the adapter's USB endpoint): answer commands, queue frames."""
+        while not self.gone:
             try:
-                ready, _, _ = select.select([self._master], [], [], remaining)
+                ready, _, _ = select.select([self._master], [], [], 0.1)
             except (OSError, ValueError):
-                self.gone = True
+                break
+            if not ready:
                 continue
-            if ready:
-                try:
-                    chunk = os.read(self._master, 4096)
-                except OSError:
-                    chunk = b""
-                if not chunk:
-                    time.sleep(0.001)
-                    continue
-                self._buf.extend(chunk)
-                while True:
-                    i = self._buf.find(b"\r")
-                    if i < 0:
-                        break
-                    line = bytes(self._buf[:i])
-                    del self._buf[:i + 1]
-                    self._handle(line)
-            elif deadline is not None and time.monotonic() >= deadline:
-                return None, False
+            try:
+                chunk = os.read(self._master, 4096)
+            except OSError:
+                chunk = b""
+            if not chunk:
+                time.sleep(0.001)
+                continue
+            self._buf.extend(chunk)
+            while True:
+                i = self._buf.find(b"\r")
+                if i < 0:
+                    break
+                line = bytes(self._buf[:i])
+                del self._buf[:i + 1]
+                self._handle(line)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        try:
+            return self._rx.get(timeout=timeout if timeout is None or timeout > 0 else 0.0001), False
+        except queue.Empty:
+            return None, False
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if self.gone:

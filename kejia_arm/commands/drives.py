@@ -11,6 +11,7 @@ The process ends when its stdin closes, on SIGTERM/SIGINT, or after ``--duration
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import signal
 import sys
@@ -89,6 +90,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
 
     if args.duration == 0:
         threading.Thread(target=watch_stdin, daemon=True).start()
+    gc.collect()
+    gc.freeze()  # what exists now is never scanned again: no long collector pauses between SYNCs
     drives.start()
     emit({"ready": True, "transport": args.transport, "tty": where, "nodes": sorted(drives.drives),
           "faults": [f.__dict__ for f in faults]})

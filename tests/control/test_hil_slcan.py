@@ -68,7 +68,7 @@ def _injected_sync(dp, kind: str) -> int:
 @pytest.mark.timeout(120)
 def test_hil_reference_matches_pure_simulation(tmp_path):
     res, dp = _run(tmp_path)
-    assert res.fault is None, res.fault
+    assert res.fault is None, (res.fault, res.stats, dp.summary)
     assert res.completed
     assert res.status.tolist() == [ports.STATE_OPERATING, 0.0]
     sim = run_reference(pure_scenario(_base(), cycle_hz=RATE), reference_trajectory(HOME_Q, duration=1.0), HOME_Q)
@@ -85,7 +85,7 @@ def test_hil_reference_matches_pure_simulation(tmp_path):
 @pytest.mark.timeout(120)
 def test_fault_random_frame_loss_1_percent(tmp_path):
     """1 % of frames lost both ways: each missing TPDO is detected at its cycle's deadline and the last
-    value held; three in a row from one drive would quick-stop (probability ~1e-5 per drive-cycle)."""
+    value held; 100 ms of losses in a row from one drive would quick-stop (never, at 1 %)."""
     res, dp = _run(tmp_path, ["loss:p=0.01,seed=4"])
     assert dp.summary["dropped"] > 0
     missed = [e for e in res.events if e["kind"] == "missed"]
@@ -99,13 +99,13 @@ def test_fault_random_frame_loss_1_percent(tmp_path):
 
 @pytest.mark.timeout(120)
 def test_fault_delayed_frames(tmp_path):
-    """Drive 3's TPDOs arrive 70 ms late: stale (SYNC echo) or missing at every deadline -> quick stop
-    after 3 cycles, naming drive 3."""
-    res, dp = _run(tmp_path, [f"delay:node=3,ms=70,at={T_FAULT}"])
+    """Drive 3's TPDOs arrive 150 ms late: stale (SYNC echo) or missing at every deadline -> quick stop
+    after max(3 cycles, 100 ms) = 5 cycles at 50 Hz, naming drive 3."""
+    res, dp = _run(tmp_path, [f"delay:node=3,ms=150,at={T_FAULT}"])
     k = _injected_sync(dp, "delay")
     assert isinstance(res.fault, SafetyFault) and res.fault.node == 3 and res.fault.code == CODE_PDO_TIMEOUT
     assert "drive 3" in str(res.fault)
-    assert 0 <= res.fault_cycle - k <= SupervisionLimits().max_missed
+    assert 0 <= res.fault_cycle - k <= SupervisionLimits().missed_bound(1 / RATE)
     assert res.status[0] == ports.STATE_HOLDING and res.safe_cycle is not None
     _log_kept(res)
 
