@@ -20,7 +20,8 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -71,8 +72,11 @@ def _rtb_ets(params: dh.DHParameters):  # -> roboticstoolbox ETS, or None
         return None
     links = [
         rtb.RevoluteMDH(
-            a=float(params.a[i]), alpha=float(params.alpha[i]), d=float(params.d[i]),
-            offset=float(params.theta_offset[i]), qlim=[float(params.limits.lower[i]), float(params.limits.upper[i])],
+            a=float(params.a[i]),
+            alpha=float(params.alpha[i]),
+            d=float(params.d[i]),
+            offset=float(params.theta_offset[i]),
+            qlim=[float(params.limits.lower[i]), float(params.limits.upper[i])],
         )
         for i in range(6)
     ]
@@ -146,7 +150,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     ours = [ik(p, x) for x in X]
     peers["closed_form"] = {
         "us_per_solve": single_us,
-        "success_rate": float(np.mean([r.ok and _pose_ok(p, r.solutions[0], x) for r, x in zip(ours, X)])),
+        "success_rate": float(np.mean([r.ok and _pose_ok(p, r.solutions[0], x) for r, x in zip(ours, X, strict=True)])),
         "ratio_to_ours": 1.0,
     }
     if not args.no_peers:
@@ -155,20 +159,31 @@ def run(args: argparse.Namespace) -> CommandOutput:
         solver = DrakeIK(p)
         res: list[Any] = []
         t_med, _ = _median_time(lambda: res.append([solver.solve(x, dh.HOME_Q) for x in X]), max(1, min(runs, 3)))
-        ok = [r.ok and _pose_ok(p, r.solutions[0], x) for r, x in zip(res[-1], X)]
+        ok = [r.ok and _pose_ok(p, r.solutions[0], x) for r, x in zip(res[-1], X, strict=True)]
         us = t_med / m * 1e6
-        peers["drake_inverse_kinematics"] = {"us_per_solve": us, "success_rate": float(np.mean(ok)), "ratio_to_ours": us / single_us}
+        peers["drake_inverse_kinematics"] = {
+            "us_per_solve": us,
+            "success_rate": float(np.mean(ok)),
+            "ratio_to_ours": us / single_us,
+        }
         bar.update(info="Drake IK")
         ets = _rtb_ets(p)
         if ets is None:
-            peers["rtb_ikine_LM"] = {"available": False, "reason": "roboticstoolbox-python not installed (pip install .[bench])"}
+            peers["rtb_ikine_LM"] = {
+                "available": False,
+                "reason": "roboticstoolbox-python not installed (pip install .[bench])",
+            }
         else:
             sols: list[Any] = []
             t_med, _ = _median_time(
-                lambda: sols.append([ets.ikine_LM(x, q0=dh.HOME_Q, tol=1e-12, seed=args.seed) for x in X]), max(1, min(runs, 3))
+                lambda: sols.append([ets.ikine_LM(x, q0=dh.HOME_Q, tol=1e-12, seed=args.seed) for x in X]),
+                max(1, min(runs, 3)),
             )
             ok_flag = [bool(sol.success) for sol in sols[-1]]
-            ok = [f and _pose_ok(p, np.asarray(sol.q, dtype=float), x) for f, sol, x in zip(ok_flag, sols[-1], X)]
+            ok = [
+                f and _pose_ok(p, np.asarray(sol.q, dtype=float), x)
+                for f, sol, x in zip(ok_flag, sols[-1], X, strict=True)
+            ]
             us = t_med / m * 1e6
             peers["rtb_ikine_LM"] = {
                 "us_per_solve": us,
@@ -193,7 +208,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         f"{data['ik_batch_poses_per_cpu_s']:,.0f} per CPU-second (N = {args.n}; goal >= 1,000,000)",
         f"batch FK:                  {data['fk_batch_poses_per_s']:12,.0f} poses/s wall, "
         f"{data['fk_batch_poses_per_cpu_s']:,.0f} per CPU-second (N = {args.n}; goal >= 1,000,000)",
-        f"numeric IK (seed arm):     {data['numeric_single_ms']:8.2f} ms/call, success {data['numeric_single_success']:.1%}; "
+        f"numeric IK (seed arm):     {data['numeric_single_ms']:8.2f} ms/call, "
+        f"success {data['numeric_single_success']:.1%}; "
         f"batched {data['numeric_batch_ms_per_target']:.2f} ms/target, success {data['numeric_batch_success']:.1%}",
     ]
     if isinstance(data["dynamics"], list):
@@ -207,7 +223,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
             lines.append(f"  {name:<26} not available: {pr['reason']}")
         else:
             lines.append(
-                f"  {name:<26} {pr['us_per_solve']:10.1f} us/solve  success {pr['success_rate']:6.1%}  x{pr['ratio_to_ours']:.0f} ours"
+                f"  {name:<26} {pr['us_per_solve']:10.1f} us/solve  success {pr['success_rate']:6.1%}  "
+                f"x{pr['ratio_to_ours']:.0f} ours"
             )
     files = []
     if args.plot:

@@ -6,9 +6,9 @@ import json
 import math
 
 import numpy as np
+from kejia_arm.system import dh
 
 from kejia_arm.cli import main
-from kejia_arm.system import dh
 
 
 def run_json(capsys, *argv: str) -> tuple[int, dict]:
@@ -31,7 +31,9 @@ def test_fk_then_ik_round_trip(capsys):
     np.testing.assert_allclose(sols[0], Q, atol=1e-9)
     assert np.abs(dh.fk(dh.nominal(), sols) - X).max() < 1e-10
     # degrees in and out
-    rc, r = run_json(capsys, "ik", "--X_BT", json.dumps(X.tolist()), "--near", *[str(math.degrees(x)) for x in Q], "--deg")
+    rc, r = run_json(
+        capsys, "ik", "--X_BT", json.dumps(X.tolist()), "--near", *[str(math.degrees(x)) for x in Q], "--deg"
+    )
     assert rc == 0 and np.allclose(np.array(r["solutions"])[0], Q, atol=1e-9)
     # human text
     assert main(["ik", "--X_BT", json.dumps(X.tolist())]) == 0
@@ -68,7 +70,9 @@ def test_ik_failures_and_batch(capsys, tmp_path):
     qs.write_text(json.dumps([Q, [0.0] * 6]))
     rc, f = run_json(capsys, "fk", "--batch", str(qs))
     assert rc == 0 and len(f["results"]) == 2
-    np.testing.assert_allclose(np.array(f["results"][1]["X_BT"]).reshape(4, 4), dh.fk(dh.nominal(), np.zeros(6)), atol=1e-15)
+    np.testing.assert_allclose(
+        np.array(f["results"][1]["X_BT"]).reshape(4, 4), dh.fk(dh.nominal(), np.zeros(6)), atol=1e-15
+    )
 
 
 def test_bench_model_small_run(capsys, tmp_path):

@@ -1,7 +1,7 @@
 """Drake's InverseKinematics (the third, independent IK path) against the closed form and
 the numeric IK. Drake's orientation constraint leaves ~1e-6 rad (see drake_ik.py), so the
-agreement is stated at 1e-5 (pose, m and rad) and 1e-3 rad (joints: near ill-conditioned poses ~1e-6 rad of pose error moves
-joints by ~1e-4 rad)."""
+agreement is stated at 1e-5 (pose, m and rad) and 1e-3 rad (joints: near ill-conditioned
+poses ~1e-6 rad of pose error moves joints by ~1e-4 rad)."""
 
 from __future__ import annotations
 
@@ -9,12 +9,12 @@ import math
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.system import dh
 from kejia_arm.system.drake_ik import DrakeIK
 from kejia_arm.system.inverse_kinematics import IKStatus, ik
 from kejia_arm.system.numeric_ik import ik_numeric
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 

@@ -12,11 +12,11 @@ import math
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError, ModelError
 from kejia_arm.system import dh
 from kejia_arm.system.inverse_kinematics import IKStatus, ik, ik_batch
 from kejia_arm.system.jacobian import singularity_flags
+
+from kejia_arm.errors import InputError, ModelError
 from tests.conftest import sized
 
 POSE_TOL = 1e-10
@@ -71,7 +71,6 @@ def test_all_eight_branches_without_limits(rng):
     X = dh.fk(p, q)
     br = ik_batch(p, X, q)
     sols = br.solutions
-    mask = np.isfinite(sols[..., 0])
     assert np.all(br.status_code == 0)
     assert np.nanmax(_pose_err(p, sols, X)) < POSE_TOL
     found = np.any(_wrapdiff(sols, q[:, None]).max(axis=-1) < Q_TOL, axis=1)

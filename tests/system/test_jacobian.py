@@ -7,9 +7,6 @@ import math
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
-from kejia_arm.paths import ARM_URDF
 from kejia_arm.system import dh
 from kejia_arm.system.drake_model import ARM_JOINTS, BASE_FRAME, SEED_URDF, TOOL_FRAME, load_arm_plant
 from kejia_arm.system.jacobian import (
@@ -19,6 +16,9 @@ from kejia_arm.system.jacobian import (
     singularity_flags,
     wrist_point,
 )
+
+from kejia_arm.errors import InputError
+from kejia_arm.paths import ARM_URDF
 from tests.conftest import sized
 
 
@@ -64,8 +64,11 @@ def _fd_jacobian(params: dh.DHParameters, q: np.ndarray, h: float = 1e-6) -> np.
 
 def test_jacobian_equals_finite_differences_on_perturbed_arm(rng):
     p = dh.nominal().perturbed(
-        d_alpha=rng.normal(0, 0.03, 6), d_a=rng.normal(0, 1e-3, 6), d_d=rng.normal(0, 1e-3, 6),
-        d_theta=rng.normal(0, 0.02, 6), d_beta=[0, 0, 0.01, 0, 0, 0],
+        d_alpha=rng.normal(0, 0.03, 6),
+        d_a=rng.normal(0, 1e-3, 6),
+        d_d=rng.normal(0, 1e-3, 6),
+        d_theta=rng.normal(0, 0.02, 6),
+        d_beta=[0, 0, 0.01, 0, 0, 0],
     )
     q = rng.uniform(-math.pi, math.pi, (sized(5_000, 2_000), 6))
     np.testing.assert_allclose(geometric_jacobian(p, q), _fd_jacobian(p, q), rtol=0, atol=1e-8)

@@ -11,12 +11,12 @@ import math
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.system import dh
 from kejia_arm.system.compensation import as_built_4_4_1
 from kejia_arm.system.inverse_kinematics import IKStatus, ik
 from kejia_arm.system.numeric_ik import ik_numeric, ik_numeric_batch, nominal_approximant
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 POSE_TOL = 1e-10
@@ -41,8 +41,11 @@ def _arms(rng: np.random.Generator) -> dict[str, dh.DHParameters]:
         "as-built-4.4.1": as_built_4_4_1(),
         # chapter-4 sizes: ~1 mm on lengths, ~0.01 rad on angles, a Hayati tilt at joint 3
         "random-perturbed": dh.nominal().perturbed(
-            d_alpha=rng.normal(0, 0.01, 6), d_a=rng.normal(0, 1e-3, 6), d_d=rng.normal(0, 1e-3, 6),
-            d_theta=rng.normal(0, 0.01, 6), d_beta=[0, 0, 0.01, 0, 0, 0],
+            d_alpha=rng.normal(0, 0.01, 6),
+            d_a=rng.normal(0, 1e-3, 6),
+            d_d=rng.normal(0, 1e-3, 6),
+            d_theta=rng.normal(0, 0.01, 6),
+            d_beta=[0, 0, 0.01, 0, 0, 0],
         ),
     }
 
