@@ -548,8 +548,8 @@ def optimize_ratios(
     the via points placed along a smooth rest-to-rest time law whose ramp fraction is searched
     on a grid (:func:`time_law_durations`; this is what makes dense paths fast - a split chosen
     segment by segment ignores that the segments are coupled). The best start is polished by
-    Nelder-Mead over the log-ratios (first segment fixed; all of them for 3 segments, the best
-    two and a smaller budget for up to 12, none beyond). Ratios that send a joint outside its
+    Nelder-Mead over the log-ratios (first segment fixed; the best two starts, with a smaller
+    budget above 3 segments; none beyond 12). Ratios that send a joint outside its
     position range are penalized. Returns the kinematically scaled durations and the number of
     4-3-4 solves.
     """
@@ -590,7 +590,7 @@ def optimize_ratios(
         return val + big * pen if pen else val
 
     if m <= 3:
-        starts, budget = [c[2] for c in scored], 150 + 120 * (m - 1)
+        starts, budget = [c[2] for c in scored[:2]], 150 + 120 * (m - 1)
     elif m <= 12:
         starts, budget = [c[2] for c in scored[:2]], 10 * m + 60
     else:
