@@ -101,8 +101,17 @@ def time_path(
         return TimingResult(TimingStatus.INVALID_INPUT, str(e), method=method)
     try:
         base = fastest_434(Q, lim, dynamics=dyn)
-        if method == "434" or not base.ok:
+        if method == "434":
             res = base
+        elif not base.ok:  # toppra re-times the 4-3-4's path, ruckig uses its knot states
+            res = TimingResult(
+                base.status,
+                f"{method} needs the 4-3-4 first: {base.message}",
+                base.trajectory,
+                base.report,
+                method,
+                base.info,
+            )
         elif method == "toppra":
             from kejia_arm.planning.toppra_timing import toppra_time
 
