@@ -15,8 +15,10 @@
    nearest the previous one (a joint jump above ``MAX_BRANCH_JUMP`` breaks continuity) and
    every step collision-checked; candidates whose approach or lift fail are dropped - all
    dropped -> ``unreachable``;
-4. OMPL from the start to any of the first ``MAX_GOALS`` surviving pre-grasps (the planner
-   chooses); no path in the time left -> ``timeout``;
+4. if the straight joint-space move to the cheapest surviving pre-grasp passes the motion
+   and dense checks, that is the free-space path; otherwise OMPL plans from the start to any
+   of the first ``MAX_GOALS`` surviving pre-grasps (the planner chooses); no path in the
+   time left -> ``timeout``;
 5. the three segments (``free``, ``approach``, ``lift``) are concatenated and, if
    ``time_method`` is given, timed by :func:`kejia_arm.planning.timing.time_path`
    (``stats["total_time"]`` excludes the timing, reported as ``stats["timing_time"]``).
@@ -380,6 +382,7 @@ def plan_grasp(
     grasp_hit = model.in_collision_batch(np.stack([c.q_grasp for c in cands]))
     model.allow_touch(None)
     budget = CANDIDATE_BUDGET * timeout
+    direct = None
     for k, c in enumerate(cands):
         if pre_hit[k] or grasp_hit[k]:
             why = "pre-grasp in collision" if pre_hit[k] else "grasp in collision"
@@ -394,6 +397,12 @@ def plan_grasp(
             reasons[why] = reasons.get(why, 0) + 1
             continue
         prepared.append(p)  # type: ignore[arg-type]
+        if len(prepared) == 1:
+            # the cheapest usable grasp first: if the straight joint-space move reaches it, done
+            model.set_finger_position(f_open)
+            direct = jp.try_direct(qs, p.cand.q_pre)  # type: ignore[union-attr]
+            if direct is not None:
+                break
         if len(prepared) >= MAX_GOALS:
             break
     stats["candidates_rejected"] = reasons
@@ -410,9 +419,12 @@ def plan_grasp(
         return done(PlanStatus.UNREACHABLE, f"no grasp has a collision-free straight approach and lift ({summary})")
     # ---- 4. free-space path
     left = timeout - (time.perf_counter() - t0)
-    if left <= 0:
+    if direct is not None and len(prepared) == 1:
+        jr = direct
+    elif left <= 0:
         return done(PlanStatus.TIMEOUT, "timeout before free-space planning")
-    jr = jp.plan(qs, np.stack([p.cand.q_pre for p in prepared]), left)
+    else:
+        jr = jp.plan(qs, np.stack([p.cand.q_pre for p in prepared]), left)
     stats.update({"planning_time": jr.planning_time, "simplify_time": jr.simplify_time,
                   "dense_check_time": jr.dense_check_time, "planner_attempts": jr.attempts, "raw_states": jr.raw_states})
     if jr.status is JointPlanStatus.TIMEOUT:

@@ -216,6 +216,21 @@ class JointSpacePlanner:
         return not bool(self.model.in_collision_batch(Q, stop_at_first=True).any())
 
     # ---- planning
+    def try_direct(self, q_start: ArrayLike, q_goal: ArrayLike) -> JointPlanResult | None:
+        """The straight joint-space segment if it passes the motion check and the dense re-check, else None."""
+        t0 = time.perf_counter()
+        c0 = self.model.checks
+        a = np.asarray(q_start, dtype=float).reshape(N_JOINTS)
+        b = np.asarray(q_goal, dtype=float).reshape(N_JOINTS)
+        if not (self.state_valid(a) and self.state_valid(b)) or not self.coarse_check(a, b):
+            return None
+        path = np.stack([a, b])
+        if not self.dense_check(path)[0]:
+            return None
+        el = time.perf_counter() - t0
+        return JointPlanResult(JointPlanStatus.SUCCESS, "direct joint-space segment", path, 0, el, 0.0, 0.0,
+                               self.model.checks - c0, 0, 2)
+
     def plan(self, q_start: ArrayLike, goals: ArrayLike, timeout: float) -> JointPlanResult:
         """Plan from ``q_start`` to any of ``goals`` ((m, 6) or (6,)) within ``timeout`` s."""
         t0 = time.perf_counter()

@@ -67,9 +67,10 @@ def run_problem(p: PlanningProblem) -> dict[str, Any]:
     """Plan one problem; a flat JSON-able record (status, times in s, checks, path length)."""
     from kejia_arm.planning.grasp_planning import plan_grasp
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = plan_grasp(p.scene, p.object_name, p.q_start, planner=p.planner, timeout=p.timeout, seed=p.seed)
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     st = res.stats
     return {
         "label": p.label,
@@ -78,6 +79,7 @@ def run_problem(p: PlanningProblem) -> dict[str, Any]:
         "planner": p.planner,
         "status": res.status.value,
         "wall_time": wall,
+        "cpu_time": cpu,
         "total_time": st.get("total_time", wall),
         "planning_time": st.get("planning_time"),
         "dense_check_time": st.get("dense_check_time"),
@@ -102,22 +104,24 @@ def _checks_per_s(scene_name: str, repeats: int, n: int) -> dict[str, float]:
         a, b = V[k], V[k + 1]
         m = max(1, int(np.ceil(np.abs(b - a).max() / MOTION_RESOLUTION)))
         segs.append(a + (b - a) * (np.arange(1, m + 1)[:, None] / m))
-    out: dict[str, list[float]] = {"batch64": [], "motion": [], "single": []}
+    out: dict[str, list[float]] = {k: [] for k in ("batch64", "motion", "single", "batch64_cpu", "motion_cpu", "single_cpu")}
+
+    def timed(key: str, count: int, fn: Any) -> None:
+        t, c = time.perf_counter(), time.process_time()
+        fn()
+        out[key].append(count / (time.perf_counter() - t))
+        out[key + "_cpu"].append(count / max(time.process_time() - c, 1e-9))
+
+    m = min(n, 500)
     for _ in range(repeats):
-        t = time.perf_counter()
-        for k in range(0, n, 64):
-            model.in_collision_batch(Q[k : k + 64])
-        out["batch64"].append(n / (time.perf_counter() - t))
+        timed("batch64", n, lambda: [model.in_collision_batch(Q[k : k + 64]) for k in range(0, n, 64)])
         c0 = model.checks
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for S in segs:
             model.in_collision_batch(S, stop_at_first=True)
         out["motion"].append((model.checks - c0) / (time.perf_counter() - t))
-        m = min(n, 500)
-        t = time.perf_counter()
-        for q in Q[:m]:
-            model.in_collision(q)
-        out["single"].append(m / (time.perf_counter() - t))
+        out["motion_cpu"].append((model.checks - c0) / max(time.process_time() - c, 1e-9))
+        timed("single", m, lambda: [model.in_collision(q) for q in Q[:m]])
     return {k: float(np.median(v)) for k, v in out.items()}
 
 
@@ -139,10 +143,15 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError("--problems and --repeats must be >= 1, --configs >= 64")
     planner = planner_name(args.planner)
     scenes = args.scenes or list(BUILTIN_SCENES)
-    data: dict[str, Any] = {"planner": planner, "timeout": args.timeout, "problems_per_scene": args.problems, "scenes": {}}
-    lines = [f"planning benchmark: {planner}, timeout {args.timeout} s, {args.problems} random feasible problems per scene"]
-    lines.append(f"{'scene':<16} {'checks/s batch64':>16} {'motion':>9} {'single':>8}  {'success':>7} "
-                 f"{'total med':>9} {'p95':>7} {'OMPL med':>8} {'p95':>7}  (ms)")
+    import os
+
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    data: dict[str, Any] = {"planner": planner, "timeout": args.timeout, "problems_per_scene": args.problems,
+                            "load_average_1min": load, "cpus": os.cpu_count(), "scenes": {}}
+    lines = [f"planning benchmark: {planner}, timeout {args.timeout} s, {args.problems} random feasible problems per scene "
+             f"(load average {load:.1f} on {os.cpu_count()} CPUs; '_cpu' figures use process CPU time)"]
+    lines.append(f"{'scene':<16} {'checks/s batch64':>16} {'(cpu)':>7} {'motion':>7} {'(cpu)':>7} {'single':>7} {'(cpu)':>6}  "
+                 f"{'success':>7} {'total med':>9} {'p95':>7} {'cpu med':>7} {'p95':>6} {'OMPL med':>8} {'p95':>6}  (ms)")
     for name in scenes:
         cps = _checks_per_s(name, args.repeats, args.configs)
         bar = Progress(args.problems, f"bench planning {name}", quiet=args.quiet)
@@ -153,6 +162,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         bar.close()
         ok = [r for r in recs if r["status"] == "success"]
         tot = np.array([r["total_time"] for r in recs]) * 1000
+        cpu = np.array([r["cpu_time"] for r in recs]) * 1000
         omp = np.array([r["planning_time"] for r in ok if r["planning_time"] is not None]) * 1000
         row = {
             "checks_per_s": cps,
@@ -162,6 +172,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
             "total_ms_p95": float(np.percentile(tot, 95)) if tot.size else None,
             "ompl_ms_median": float(np.median(omp)) if omp.size else None,
             "ompl_ms_p95": float(np.percentile(omp, 95)) if omp.size else None,
+            "cpu_ms_median": float(np.median(cpu)) if cpu.size else None,
+            "cpu_ms_p95": float(np.percentile(cpu, 95)) if cpu.size else None,
             "records": recs,
         }
         data["scenes"][name] = row
@@ -169,9 +181,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
         def f(x: float | None) -> str:
             return "-" if x is None else f"{x:.1f}"
 
-        lines.append(f"{name:<16} {cps['batch64']:>16.0f} {cps['motion']:>9.0f} {cps['single']:>8.0f}  "
-                     f"{row['success_rate'] * 100:>6.1f}% {f(row['total_ms_median']):>9} {f(row['total_ms_p95']):>7} "
-                     f"{f(row['ompl_ms_median']):>8} {f(row['ompl_ms_p95']):>7}")
+        lines.append(f"{name:<16} {cps['batch64']:>16.0f} {cps['batch64_cpu']:>7.0f} {cps['motion']:>7.0f} {cps['motion_cpu']:>7.0f} "
+                     f"{cps['single']:>7.0f} {cps['single_cpu']:>6.0f}  {row['success_rate'] * 100:>6.1f}% "
+                     f"{f(row['total_ms_median']):>9} {f(row['total_ms_p95']):>7} {f(row['cpu_ms_median']):>7} {f(row['cpu_ms_p95']):>6} "
+                     f"{f(row['ompl_ms_median']):>8} {f(row['ompl_ms_p95']):>6}")
     lines.append("goals: >= 20,000 validity checks/s; median planning time <= 50 ms on table_pick")
     return CommandOutput(data, "\n".join(lines))
 
