@@ -60,17 +60,20 @@ def _plot(results: dict[str, Any], path_len: float, file: str) -> str:
     from kejia_arm.cli_util import figure, save_figure
 
     fig, axs = figure(3, 1, figsize=(8, 9), sharex=False)
+    style = {"qp": "-", "ik": "--"}
     for name, r in results.items():
-        axs[0].plot(r.s * 1e3, r.deviation * 1e3, label=f"{name}: tool point distance from the path")
-        axs[1].plot(r.t, r.v, lw=0.8)
-        axs[2].plot(r.t, r.alpha, label=name)
+        axs[0].plot(r.s * 1e3, r.deviation * 1e3, style[name], label=f"{name}: tool point distance from the path")
+        for j in range(r.v.shape[1]):
+            axs[1].plot(r.t, r.v[:, j], style[name], color=f"C{j}", lw=0.8, label=f"joint {j + 1}" if name == next(iter(results)) else None)
+        axs[2].plot(r.t, r.alpha, style[name], label=name)
     axs[0].set_xlabel("arc length reached (mm)")
     axs[0].set_ylabel("deviation (mm)")
     axs[0].set_xlim(0, path_len * 1e3)
     axs[0].legend(fontsize=8)
     axs[1].set_xlabel("t (s)")
     axs[1].set_ylabel("joint speeds (rad/s)")
-    axs[1].legend([f"joint {j + 1}" for j in range(6)], fontsize=7, ncol=6)
+    axs[1].set_title("joint speeds: " + ", ".join(f"{k} {'solid' if k == 'qp' else 'dashed (finite differences)'}" for k in results), fontsize=9)
+    axs[1].legend(fontsize=7, ncol=6)
     axs[2].set_xlabel("t (s)")
     axs[2].set_ylabel("alpha (speed fraction)")
     axs[2].legend(fontsize=8)
