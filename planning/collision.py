@@ -8,16 +8,19 @@ the finger position (0..0.04 m each; the opening between the fingers is twice th
 
 Queries (``q``: six joint angles in rad, frames: W = scene world, B = arm mount):
 
-* :meth:`CollisionModel.in_collision` / :meth:`in_collision_batch` - the verdict used by
-  planning. Each link geometry is covered by a few bounding spheres; numpy computes, for
+* :meth:`CollisionModel.in_collision` - one configuration (OMPL's state validity checker):
+  all FCL objects placed, the environment queried through the FCL broad-phase manager
+  (``DynamicAABBTreeCollisionManager``), then the self-collision pairs, first hit wins.
+* :meth:`CollisionModel.in_collision_batch` - many configurations (the motion validator,
+  dense re-checks). Each link geometry is covered by a few bounding spheres; numpy computes, for
   a whole batch of configurations at once, the distance of every sphere to every obstacle
   (exact point-to-box/cylinder/sphere distances) and to the spheres of the other links.
   Only pairs whose spheres come within reach go to FCL's exact narrow phase
   (``fcl.collide``), with the FCL objects' transforms set just for those pairs. The
   culling is conservative (a sphere contains its geometry), so the verdict is FCL's.
-* :meth:`check` - the same verdict with detail: every colliding pair, found through an
-  FCL broad-phase manager (``DynamicAABBTreeCollisionManager``) for the environment and
-  pairwise FCL for the self-collision pairs.
+* :meth:`check` - the same verdict with detail: every colliding pair (broad-phase manager
+  with contacts for the environment, pairwise FCL for the self-collision pairs).
+  Tests check that the three give the same verdict.
 * :meth:`distances` / :meth:`min_distance` - signed distances with witness points
   ``p_W_link``, ``p_W_other`` (``fcl.distance``, GJK/EPA), for clearance and linearized
   collision constraints.
@@ -672,15 +675,70 @@ class CollisionModel:
         return (dc + ang[:, self._s_parent] * self._s_radius[None]).max(axis=1)
 
     # ---- the fast verdict
+    def frames_single(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(7, 4, 4): the mount frame and D-H frames 1..6 in W for one configuration.
+
+        The same product as ``dh.fk_frames`` (a test checks they agree to 1e-12), written for
+        one configuration: the vectorized version's array set-up costs more than the product.
+        """
+        p = self.params
+        out = np.empty((N_JOINTS + 1, 4, 4))
+        out[0] = self.X_WB
+        M = self.X_WB @ p.base
+        C = p._C  # type: ignore[attr-defined]
+        th = q + p.theta_offset
+        for i in range(N_JOINTS):
+            c, s_ = math.cos(th[i]), math.sin(th[i])
+            M = M @ C[i] @ np.array([[c, -s_, 0.0, 0.0], [s_, c, 0.0, 0.0], [0.0, 0.0, 1.0, p.d[i]], [0.0, 0.0, 0.0, 1.0]])
+            out[i + 1] = M
+        return out
+
     def in_collision(self, q: ArrayLike) -> bool:
-        """True if the configuration touches the environment or itself (limits are not checked here)."""
-        return bool(self.in_collision_batch(_check_q(q).reshape(1, N_JOINTS))[0])
+        """True if the configuration touches the environment or itself (limits are not checked here).
+
+        One configuration: every geometry is placed and FCL decides - against the environment
+        through the broad-phase manager (geometries with allowed touches pairwise), then the
+        self-collision pairs; it stops at the first collision. Same verdict as the batch path.
+        """
+        qq = _check_q(q).reshape(N_JOINTS)
+        self.checks += 1
+        F = self.frames_single(qq)
+        objs = self._g_obj
+        for g in range(len(objs)):
+            X = F[self._g_parent[g] + 1] @ self._g_X_PG[g]
+            objs[g].setRotation(X[:3, :3])
+            objs[g].setTranslation(X[:3, 3])
+        if self._env:
+            m = self._manager()
+            all_env = self._g_env_pairs.all(axis=1)
+            for g in range(len(objs)):
+                if all_env[g]:
+                    data = fcl.CollisionData()
+                    m.collide(objs[g], data, fcl.defaultCollisionCallback)
+                    if data.result.is_collision:
+                        return True
+                else:
+                    for k in np.nonzero(self._g_env_pairs[g])[0]:
+                        if fcl.collide(objs[g], self._env[k].obj, self._req, fcl.CollisionResult()) > 0:
+                            return True
+        for a, b in self._self_pairs:
+            if fcl.collide(objs[a], objs[b], self._req, fcl.CollisionResult()) > 0:
+                return True
+        return False
 
     def in_collision_batch(self, Q: ArrayLike, *, stop_at_first: bool = False) -> NDArray[np.bool_]:
         """Verdicts for configurations Q (N, 6); ``stop_at_first`` stops at the first colliding one
         (the rest are then reported colliding too - for motion checks, where one is enough)."""
         Q = _check_q(Q).reshape(-1, N_JOINTS)
         n = Q.shape[0]
+        if n <= 2:  # the array set-up costs more than it saves
+            out = np.zeros(n, dtype=bool)
+            for i in range(n):
+                out[i] = self.in_collision(Q[i])
+                if out[i] and stop_at_first:
+                    out[i:] = True
+                    break
+            return out
         self.checks += n
         F = self._frames(Q)  # (n, 7, 4, 4)
         cand = self._candidates(F)

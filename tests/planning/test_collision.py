@@ -64,6 +64,12 @@ def test_fast_verdict_equals_broadphase_detail(rng: np.random.Generator) -> None
     single = np.array([model.in_collision(q) for q in Q])
     detail = np.array([model.check(q).in_collision for q in Q])
     assert np.array_equal(batch, single) and np.array_equal(batch, detail)
+    model.allow_touch("red_box")  # with allowed touches the paths differ (pairwise FCL): still the same verdict
+    assert np.array_equal(model.in_collision_batch(Q), np.array([model.in_collision(q) for q in Q]))
+    from kejia_arm.system.dh import fk_frames
+
+    for q in Q[:50]:  # the single-configuration FK is the D-H product
+        assert np.abs(model.frames_single(q)[1:] - scene.X_WB @ fk_frames(model.params, q)[:6]).max() < 1e-12
     d = model.check(HOME_Q)  # the folded home pose: wrist on the shoulder
     assert d.in_collision and ("link1", "link4") in d.pairs
 
