@@ -42,9 +42,6 @@ from enum import Enum
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from kejia_arm.errors import InputError
 from kejia_arm.planning.diff_ik_qp import (
     DifferentialIKQP,
     DiffIKSettings,
@@ -54,6 +51,9 @@ from kejia_arm.planning.diff_ik_qp import (
 )
 from kejia_arm.system.dh import N_JOINTS, DHParameters, fk, fk_frames
 from kejia_arm.system.jacobian import geometric_jacobian, manipulability, singularity_flags
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError
 
 # ======================================================================= SO(3) helpers
 
@@ -180,7 +180,7 @@ class LinePath(CartesianPath):
         self.direction = self.delta / self.length
 
     @staticmethod
-    def from_delta(X_start: ArrayLike, delta: ArrayLike, rotation: ArrayLike = (0.0, 0.0, 0.0)) -> "LinePath":
+    def from_delta(X_start: ArrayLike, delta: ArrayLike, rotation: ArrayLike = (0.0, 0.0, 0.0)) -> LinePath:
         return LinePath(X_start, delta, rotation)
 
     def position(self, s: float) -> NDArray[np.float64]:
@@ -206,7 +206,9 @@ class ArcPath(CartesianPath):
 
     kind = "arc"
 
-    def __init__(self, X_start: ArrayLike, center: ArrayLike, axis: ArrayLike, angle: float, rotate_tool: bool = False) -> None:
+    def __init__(
+        self, X_start: ArrayLike, center: ArrayLike, axis: ArrayLike, angle: float, rotate_tool: bool = False
+    ) -> None:
         self.X_start = _check_pose(X_start)
         self.center = _vec3(center, "arc center")
         n = _vec3(axis, "arc axis")
@@ -219,7 +221,9 @@ class ArcPath(CartesianPath):
         r0 = self.X_start[:3, 3] - self.center
         off_plane = float(r0 @ self.axis)
         if abs(off_plane) > 1e-6:
-            raise InputError(f"arc start is {off_plane * 1e3:.3f} mm off the arc's plane (center offset must be normal to the axis)")
+            raise InputError(
+                f"arc start is {off_plane * 1e3:.3f} mm off the arc's plane (center offset must be normal to the axis)"
+            )
         self.r0 = r0 - off_plane * self.axis
         self.radius = float(np.linalg.norm(self.r0))
         if self.radius < 1e-4:
@@ -251,12 +255,19 @@ class ArcPath(CartesianPath):
         p0 = self.position(0.0)
         p1 = self.position(self.length)
         ends = np.minimum(
-            np.linalg.norm(np.asarray(p, dtype=float) - p0, axis=-1), np.linalg.norm(np.asarray(p, dtype=float) - p1, axis=-1)
+            np.linalg.norm(np.asarray(p, dtype=float) - p0, axis=-1),
+            np.linalg.norm(np.asarray(p, dtype=float) - p1, axis=-1),
         )
         return np.where(inside, on_circle, ends)
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "center_m": self.center.tolist(), "axis": self.axis.tolist(), "angle_rad": self.angle, "radius_m": self.radius}
+        return {
+            **super().describe(),
+            "center_m": self.center.tolist(),
+            "axis": self.axis.tolist(),
+            "angle_rad": self.angle,
+            "radius_m": self.radius,
+        }
 
 
 # ======================================================================= timing
@@ -598,16 +609,21 @@ def _diagnose_stop(
         elif near_lo:
             at_limit.append(f"joint {j + 1} at its lower limit {math.degrees(limits.lower[j]):.1f} deg")
     if active_rows:
-        return PathStatus.COLLISION, f"collision clearance reached ({', '.join(active_rows)}; nearest {d_min * 1e3:.1f} mm)"
+        return (
+            PathStatus.COLLISION,
+            f"collision clearance reached ({', '.join(active_rows)}; nearest {d_min * 1e3:.1f} mm)",
+        )
     if at_limit:
         return PathStatus.JOINT_LIMIT, "; ".join(at_limit)
     w = float(manipulability(params, q))
     flags = singularity_flags(params, q, tol=0.05)
-    kinds = [n for n, f in zip(("wrist", "elbow", "shoulder"), flags) if f]
+    kinds = [n for n, f in zip(("wrist", "elbow", "shoulder"), flags, strict=True) if f]
     if w < settings.singular_manipulability or kinds:
         return PathStatus.SINGULARITY, f"near {' and '.join(kinds) or 'a'} singularity (manipulability {w:.2e} m^3)"
-    return PathStatus.SINGULARITY, f"the task direction is not reachable (manipulability {w:.2e} m^3); joint bounds: " + (
-        ", ".join(step.binding_joint_limits()) or "none binding"
+    return (
+        PathStatus.SINGULARITY,
+        f"the task direction is not reachable (manipulability {w:.2e} m^3); joint bounds: "
+        + (", ".join(step.binding_joint_limits()) or "none binding"),
     )
 
 
@@ -642,7 +658,10 @@ def follow_path_qp(
         raise InputError("q_start violates the joint limits: " + "; ".join(params.limits.violations(q)))
     e0 = pose_error(path.X_start, fk(params, q))
     if np.abs(e0).max() > 1e-6:
-        raise InputError(f"q_start puts the tool {np.linalg.norm(e0[3:]) * 1e3:.3f} mm / {np.linalg.norm(e0[:3]):.2e} rad away from the path start")
+        raise InputError(
+            f"q_start puts the tool {np.linalg.norm(e0[3:]) * 1e3:.3f} mm / {np.linalg.norm(e0[:3]):.2e} rad "
+            "away from the path start"
+        )
     if not (record_every >= 1):
         raise InputError("record_every must be >= 1")
     limits = limits or JointBoxLimits.from_params(params)
@@ -668,7 +687,9 @@ def follow_path_qp(
     d_min_seen = math.inf
     worst_pair = ""
 
-    def record(t: float, q: NDArray[np.float64], v: NDArray[np.float64], s: float, X: NDArray[np.float64], a: float) -> None:
+    def record(
+        t: float, q: NDArray[np.float64], v: NDArray[np.float64], s: float, X: NDArray[np.float64], a: float
+    ) -> None:
         rec["t"].append(t)
         rec["q"].append(q.copy())
         rec["v"].append(v.copy())
@@ -693,9 +714,12 @@ def follow_path_qp(
             ):
                 break
             if k * dt - t_end_ref > st.settle_time:
-                status, reason = PathStatus.SINGULARITY, (
-                    f"did not settle on the end pose within {st.settle_time} s "
-                    f"(error {np.linalg.norm(e[3:]) * 1e3:.3f} mm, {np.linalg.norm(e[:3]):.2e} rad)"
+                status, reason = (
+                    PathStatus.SINGULARITY,
+                    (
+                        f"did not settle on the end pose within {st.settle_time} s "
+                        f"(error {np.linalg.norm(e[3:]) * 1e3:.3f} mm, {np.linalg.norm(e[:3]):.2e} rad)"
+                    ),
                 )
                 stop_s, stop_t = s_ref, k * dt
                 break
@@ -714,7 +738,10 @@ def follow_path_qp(
         if not step.ok:
             status, reason = PathStatus.SOLVER_FAILURE, f"the QP reported {step.status.value} at s = {s_ref:.4f} m"
             if step.status is DiffIKStatus.INFEASIBLE and rows:
-                status, reason = PathStatus.COLLISION, f"no velocity keeps the clearance at s = {s_ref:.4f} m (nearest {pair} {d_min * 1e3:.1f} mm)"
+                status, reason = (
+                    PathStatus.COLLISION,
+                    f"no velocity keeps the clearance at s = {s_ref:.4f} m (nearest {pair} {d_min * 1e3:.1f} mm)",
+                )
         v = step.v
         q = q + v * dt
         X = fk(params, q)
@@ -768,7 +795,11 @@ def follow_path_qp(
         stop_t=stop_t,
     )
     ts = np.array(solve_times) if solve_times else np.zeros(1)
-    res.details["qp_solve_time_s"] = {"median": float(np.median(ts)), "p99": float(np.quantile(ts, 0.99)), "max": float(ts.max())}
+    res.details["qp_solve_time_s"] = {
+        "median": float(np.median(ts)),
+        "p99": float(np.quantile(ts, 0.99)),
+        "max": float(ts.max()),
+    }
     if collision is not None:
         res.details["min_distance_m"] = d_min_seen
         res.details["min_distance_pair"] = worst_pair
@@ -826,7 +857,16 @@ def path_to_joint_space(
         return CartesianResult(
             PathStatus.NO_CLOSED_FORM,
             f"model {params.name!r} has no closed-form IK; follow the path with the QP (method 'qp')",
-            "ik", np.zeros(0), empty, empty, np.zeros(0), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0), path.length,
+            "ik",
+            np.zeros(0),
+            empty,
+            empty,
+            np.zeros(0),
+            np.zeros((0, 3)),
+            np.zeros(0),
+            np.zeros(0),
+            np.zeros(0),
+            path.length,
         )
     limits = limits or JointBoxLimits.from_params(params)
     n = max(2, int(math.ceil(timing.duration / dt)) + 1)
@@ -855,7 +895,7 @@ def path_to_joint_space(
         if np.any(jump > max_step):
             jj = int(np.argmax(jump / max_step))
             flags = singularity_flags(params, q[i - 1], tol=0.05)
-            kinds = [nm for nm, f in zip(("wrist", "elbow", "shoulder"), flags) if f]
+            kinds = [nm for nm, f in zip(("wrist", "elbow", "shoulder"), flags, strict=True) if f]
             sig = _branch_signature(params, cands[j])
             if kinds:
                 status = PathStatus.SINGULARITY
@@ -891,7 +931,9 @@ def path_to_joint_space(
     if status is PathStatus.COMPLETED and w.min() < singular_manipulability:
         i = int(np.argmin(w))
         status = PathStatus.SINGULARITY
-        reason = f"at s = {s[i]:.4f} m: manipulability {w[i]:.2e} m^3 below {singular_manipulability:.0e} (near singular)"
+        reason = (
+            f"at s = {s[i]:.4f} m: manipulability {w[i]:.2e} m^3 below {singular_manipulability:.0e} (near singular)"
+        )
         stop = i
     min_d, pair = math.inf, ""
     if collision is not None and status is PathStatus.COMPLETED:
@@ -902,7 +944,10 @@ def path_to_joint_space(
                     min_d, pair = float(d), f"{link}-{other}"
             if min_d < collision.clearance:
                 status = PathStatus.COLLISION
-                reason = f"at s = {s[i]:.4f} m: {pair} is {min_d * 1e3:.1f} mm apart (clearance {collision.clearance * 1e3:.1f} mm)"
+                reason = (
+                    f"at s = {s[i]:.4f} m: {pair} is {min_d * 1e3:.1f} mm apart "
+                    f"(clearance {collision.clearance * 1e3:.1f} mm)"
+                )
                 stop = i
                 break
     if status is not PathStatus.COMPLETED and stop < len(q):
@@ -963,5 +1008,3 @@ def cartesian_move(
         return path_to_joint_space(params, q_start, path, timing, dt=dt or 2e-3, collision=collision)
     fs = FollowSettings(dt=dt or 1e-3)
     return follow_path_qp(params, q_start, path, timing, settings=fs, collision=collision)
-
-

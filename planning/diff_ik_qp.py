@@ -68,10 +68,10 @@ from enum import Enum
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from kejia_arm.system.dh import N_JOINTS, DHParameters
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.system.dh import N_JOINTS, DHParameters
 
 #: Number of task rows (a spatial velocity [omega; v]).
 N_TASK = 6
@@ -126,7 +126,7 @@ class JointBoxLimits:
     @staticmethod
     def from_params(
         params: DHParameters, drives: object | None = None, margin: float = 1e-4, brake_fraction: float = 0.25
-    ) -> "JointBoxLimits":
+    ) -> JointBoxLimits:
         """Positions from ``params.limits`` (none if disabled), velocity and acceleration from
         ``urdf/drives.yaml`` (or a given :class:`~kejia_arm.system.drive_parameters.DriveParameters`)."""
         if drives is None:
@@ -137,7 +137,12 @@ class JointBoxLimits:
         lo = lim.lower.copy() if lim.enabled else np.full(N_JOINTS, -np.inf)
         hi = lim.upper.copy() if lim.enabled else np.full(N_JOINTS, np.inf)
         return JointBoxLimits(
-            lo, hi, drives.velocity.copy(), drives.acceleration.copy(), margin, brake_fraction  # type: ignore[attr-defined]
+            lo,
+            hi,
+            drives.velocity.copy(),
+            drives.acceleration.copy(),
+            margin,
+            brake_fraction,  # type: ignore[attr-defined]
         )
 
 
@@ -161,7 +166,15 @@ class DiffIKSettings:
     polish: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("dt", "w_alpha", "w_slack_translation", "w_slack_rotation", "regularization", "eps_abs", "eps_rel"):
+        for name in (
+            "dt",
+            "w_alpha",
+            "w_slack_translation",
+            "w_slack_rotation",
+            "regularization",
+            "eps_abs",
+            "eps_rel",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"DiffIKSettings.{name} must be a positive number, got {v!r}")
@@ -380,15 +393,22 @@ class DifferentialIKQP:
         v_prev = np.asarray(v_prev, dtype=float)
         V = np.asarray(V_desired, dtype=float)
         J = np.asarray(J, dtype=float)
-        if q.shape != (N_JOINTS,) or v_prev.shape != (N_JOINTS,) or V.shape != (N_TASK,) or J.shape != (N_TASK, N_JOINTS):
+        if (
+            q.shape != (N_JOINTS,)
+            or v_prev.shape != (N_JOINTS,)
+            or V.shape != (N_TASK,)
+            or J.shape != (N_TASK, N_JOINTS)
+        ):
             raise InputError(
-                f"diff IK needs q (6,), v_prev (6,), V_desired (6,), J (6, 6); got {q.shape}, {v_prev.shape}, {V.shape}, {J.shape}"
+                "diff IK needs q (6,), v_prev (6,), V_desired (6,), J (6, 6); "
+                f"got {q.shape}, {v_prev.shape}, {V.shape}, {J.shape}"
             )
         if not math.isfinite(float(q.sum() + v_prev.sum() + V.sum() + J.sum())):
             raise InputError("diff IK inputs must be finite")
         if len(extra) > self.settings.max_collision_rows:
             raise InputError(
-                f"{len(extra)} extra velocity constraints but only {self.settings.max_collision_rows} rows were reserved "
+                f"{len(extra)} extra velocity constraints but only {self.settings.max_collision_rows} rows "
+                "were reserved "
                 "(DiffIKSettings.max_collision_rows)"
             )
         A = self._A
@@ -503,7 +523,7 @@ class DifferentialIKQP:
             v = np.clip(np.zeros(N_JOINTS), lo, hi)
             alpha, slack = 0.0, np.zeros(N_TASK)
         active = []
-        for k, row in enumerate(extra):
+        for row in extra:
             if float(np.dot(row.a, v)) >= row.b - 1e-6 * max(1.0, abs(row.b)):
                 active.append(row.label)
         return DiffIKStep(

@@ -29,11 +29,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from kejia_arm.system.dh import N_JOINTS, DHParameters, fk_frames
+from kejia_arm.system.jacobian import SINGULARITY_KINDS, manipulability
 from numpy.typing import NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.system.dh import N_JOINTS, DHParameters, fk_frames
-from kejia_arm.system.jacobian import SINGULARITY_KINDS, manipulability
 
 #: |sin theta5|, |cos theta3| (unitless) and distance from axis 1 (m) below which a sample is
 #: drawn as "near" a singular set.
@@ -130,7 +130,13 @@ def summarize(sample: WorkspaceSample) -> dict[str, Any]:
             "voxel_volume_m3": voxel_volume(p),
             "voxel_m": VOXEL,
         },
-        "manipulability_m3": {"p5": float(q5), "median": float(q50), "p95": float(q95), "max": float(w.max()), "min": float(w.min())},
+        "manipulability_m3": {
+            "p5": float(q5),
+            "median": float(q50),
+            "p95": float(q95),
+            "max": float(w.max()),
+            "min": float(w.min()),
+        },
         "singular": {},
     }
     for k, kind in enumerate(SINGULARITY_KINDS):
@@ -202,7 +208,9 @@ def plot_workspace(
     ax3.set_title(f"(a) tool point, {limited.n} in-limit samples")
     fig.colorbar(sc, ax=ax3, shrink=0.6, label="manipulability (m^3)")
 
-    def section(ax: Any, mask: NDArray[np.bool_], mask_free: NDArray[np.bool_], axes: tuple[int, int], title: str) -> None:
+    def section(
+        ax: Any, mask: NDArray[np.bool_], mask_free: NDArray[np.bool_], axes: tuple[int, int], title: str
+    ) -> None:
         names = ("x_B (m)", "y_B (m)", "z_B (m)")
         if np.any(mask):
             ea, eb, g = section_grid(p[mask], wpos[mask], axes, bin_size)
@@ -210,14 +218,26 @@ def plot_workspace(
             fig.colorbar(im, ax=ax, label="max manipulability in bin (m^3)")
         pf = free.p_tool
         near_w = mask_free & free.near("wrist")
-        ax.scatter(pf[near_w, axes[0]], pf[near_w, axes[1]], s=2, c="red", label=f"wrist-singular (limits off, |sin th5|<{NEAR_SINGULAR})")
+        ax.scatter(
+            pf[near_w, axes[0]],
+            pf[near_w, axes[1]],
+            s=2,
+            c="red",
+            label=f"wrist-singular (limits off, |sin th5|<{NEAR_SINGULAR})",
+        )
         ax.set_xlabel(names[axes[0]])
         ax.set_ylabel(names[axes[1]])
         ax.set_aspect("equal")
         ax.set_title(title)
         ax.legend(loc="lower left", fontsize=7)
 
-    section(axs[1], np.abs(p[:, 1]) < half_width, np.abs(free.p_tool[:, 1]) < half_width, (0, 2), f"(b) tool point, section |y_B| < {half_width * 100:.0f} cm")
+    section(
+        axs[1],
+        np.abs(p[:, 1]) < half_width,
+        np.abs(free.p_tool[:, 1]) < half_width,
+        (0, 2),
+        f"(b) tool point, section |y_B| < {half_width * 100:.0f} cm",
+    )
     if z_section is None:
         hist, edges = np.histogram(p[:, 2], bins=50)
         i = int(np.argmax(hist))
@@ -240,9 +260,22 @@ def plot_workspace(
         raise InputError("the workspace sample lacks its parameter set")
     r_out, r_in, p2 = elbow_radii(limited.params)
     t = np.linspace(0, 2 * np.pi, 400)
-    ax.plot(p2[0] + r_out * np.cos(t), p2[2] + r_out * np.sin(t), color="orange", lw=1.2, label=f"elbow stretched |p_W - p_2| = {r_out:.2f} m")
+    ax.plot(
+        p2[0] + r_out * np.cos(t),
+        p2[2] + r_out * np.sin(t),
+        color="orange",
+        lw=1.2,
+        label=f"elbow stretched |p_W - p_2| = {r_out:.2f} m",
+    )
     if r_in > 1e-6:
-        ax.plot(p2[0] + r_in * np.cos(t), p2[2] + r_in * np.sin(t), color="orange", lw=1.2, ls=":", label=f"elbow folded |p_W - p_2| = {r_in:.2f} m")
+        ax.plot(
+            p2[0] + r_in * np.cos(t),
+            p2[2] + r_in * np.sin(t),
+            color="orange",
+            lw=1.2,
+            ls=":",
+            label=f"elbow folded |p_W - p_2| = {r_in:.2f} m",
+        )
     else:
         ax.plot([p2[0]], [p2[2]], marker="o", color="orange", ms=6, ls="none", label="elbow folded (wrist on joint 2)")
     ax.axvline(0.0, color="magenta", lw=1.2, ls="--", label="shoulder: wrist point on axis 1")
@@ -251,7 +284,14 @@ def plot_workspace(
         idx = np.flatnonzero(ml & limited.near(kind))
         if idx.size:
             idx = rng.choice(idx, size=min(idx.size, 300), replace=False)
-            ax.scatter(pw[idx, 0], pw[idx, 2], s=8, c=colour, marker="x", label=f"in-limit samples near {kind} ({NEAR_SINGULAR})")
+            ax.scatter(
+                pw[idx, 0],
+                pw[idx, 2],
+                s=8,
+                c=colour,
+                marker="x",
+                label=f"in-limit samples near {kind} ({NEAR_SINGULAR})",
+            )
     ax.set_xlabel("x_B (m)")
     ax.set_ylabel("z_B (m)")
     ax.set_aspect("equal")

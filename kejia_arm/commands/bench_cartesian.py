@@ -103,7 +103,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
                 if r == 0:
                     key = str(res.status).split(".")[-1]
                     drake_status[key] = drake_status.get(key, 0) + 1
-                ok = res.status == DifferentialInverseKinematicsStatus.kSolutionFound and res.joint_velocities is not None
+                ok = (
+                    res.status == DifferentialInverseKinematicsStatus.kSolutionFound
+                    and res.joint_velocities is not None
+                )
                 v_drake.append(np.asarray(res.joint_velocities).reshape(-1) if ok else np.full(6, np.nan))
             t_kin = []
             for q, *_ in steps[:: max(1, len(steps) // 300)]:
@@ -140,13 +143,19 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "drake_version": getattr(pydrake, "__version__", "?"),
         "scenarios": report,
     }
-    lines = [f"differential-IK step time, median over {args.runs} runs of the per-run median (p99 in brackets); goal <= 100 us per QP step"]
+    lines = [
+        f"differential-IK step time, median over {args.runs} runs of the per-run median (p99 in brackets); "
+        "goal <= 100 us per QP step"
+    ]
     for name, r in report.items():
         lines.append(
-            f"  {name} ({r['steps']} steps): OSQP program {r['osqp_step_us']['median']:.1f} us ({r['osqp_step_us']['p99']:.0f}), "
-            f"Drake DoDifferentialInverseKinematics {r['drake_step_us']['median']:.1f} us ({r['drake_step_us']['p99']:.0f}), "
+            f"  {name} ({r['steps']} steps): OSQP program {r['osqp_step_us']['median']:.1f} us "
+            f"({r['osqp_step_us']['p99']:.0f}), "
+            f"Drake DoDifferentialInverseKinematics {r['drake_step_us']['median']:.1f} us "
+            f"({r['drake_step_us']['p99']:.0f}), "
             f"x{r['speedup_median']:.2f}; fk + Jacobian {r['kinematics_us']['median']:.1f} us; "
-            f"|v_ours - v_drake| median {r['answer_difference_rad_s']['median']:.2e} rad/s, max {r['answer_difference_rad_s']['max']:.2e}; "
+            f"|v_ours - v_drake| median {r['answer_difference_rad_s']['median']:.2e} rad/s, "
+            f"max {r['answer_difference_rad_s']['max']:.2e}; "
             f"Drake status {r['drake_status_counts']}"
         )
     return CommandOutput(data, "\n".join(lines))

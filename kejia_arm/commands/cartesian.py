@@ -21,7 +21,14 @@ from kejia_arm.system.dh import MODELS, fk, model_by_name
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--from", dest="q_from", nargs="+", required=True, metavar="Q", help="start configuration (6 values, rad or --deg)")
+    p.add_argument(
+        "--from",
+        dest="q_from",
+        nargs="+",
+        required=True,
+        metavar="Q",
+        help="start configuration (6 values, rad or --deg)",
+    )
     p.add_argument("--deg", action="store_true", help="--from in degrees (and printed joint values)")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--line", metavar="DX,DY,DZ", help="straight line of the tool point by this offset (m, base frame)")
@@ -30,15 +37,23 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="CX,CY,CZ,NX,NY,NZ,ANGLE",
         help="circular arc: centre offset from the start point (m, base frame), axis, angle (deg)",
     )
-    p.add_argument("--rotate", metavar="RX,RY,RZ", help="also turn the tool by this rotation vector (deg, base frame) along a line")
+    p.add_argument(
+        "--rotate", metavar="RX,RY,RZ", help="also turn the tool by this rotation vector (deg, base frame) along a line"
+    )
     p.add_argument("--rotate-tool", action="store_true", help="along an arc, turn the tool with the arc")
     p.add_argument("--speed", type=float, default=0.05, help="tool speed along the path (m/s), default 0.05")
     p.add_argument("--accel", type=float, default=0.25, help="tool acceleration along the path (m/s^2), default 0.25")
     p.add_argument("--jerk", type=float, default=None, help="jerk limit (m/s^3): ruckig timing instead of trapezoidal")
-    p.add_argument("--method", choices=("qp", "ik", "both"), default=None, help="default: both for the nominal model, qp otherwise")
+    p.add_argument(
+        "--method", choices=("qp", "ik", "both"), default=None, help="default: both for the nominal model, qp otherwise"
+    )
     p.add_argument("--model", default="nominal", metavar="|".join(sorted(MODELS)) + "|FILE", help="D-H parameter set")
-    p.add_argument("--no-limits", action="store_true", help="ignore the joint position limits (velocity/acceleration limits stay)")
-    p.add_argument("--scene", metavar="NAME|FILE", help="keep a clearance from this scene's obstacles (FCL, linearized in the QP)")
+    p.add_argument(
+        "--no-limits", action="store_true", help="ignore the joint position limits (velocity/acceleration limits stay)"
+    )
+    p.add_argument(
+        "--scene", metavar="NAME|FILE", help="keep a clearance from this scene's obstacles (FCL, linearized in the QP)"
+    )
     p.add_argument("--clearance", type=float, default=0.01, help="clearance from obstacles (m), default 0.01")
     p.add_argument("--rate", type=float, default=1000.0, help="QP control rate (Hz), default 1000")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure: deviation, joint speeds, alpha")
@@ -64,7 +79,14 @@ def _plot(results: dict[str, Any], path_len: float, file: str) -> str:
     for name, r in results.items():
         axs[0].plot(r.s * 1e3, r.deviation * 1e3, style[name], label=f"{name}: tool point distance from the path")
         for j in range(r.v.shape[1]):
-            axs[1].plot(r.t, r.v[:, j], style[name], color=f"C{j}", lw=0.8, label=f"joint {j + 1}" if name == next(iter(results)) else None)
+            axs[1].plot(
+                r.t,
+                r.v[:, j],
+                style[name],
+                color=f"C{j}",
+                lw=0.8,
+                label=f"joint {j + 1}" if name == next(iter(results)) else None,
+            )
         axs[2].plot(r.t, r.alpha, style[name], label=name)
     axs[0].set_xlabel("arc length reached (mm)")
     axs[0].set_ylabel("deviation (mm)")
@@ -72,7 +94,10 @@ def _plot(results: dict[str, Any], path_len: float, file: str) -> str:
     axs[0].legend(fontsize=8)
     axs[1].set_xlabel("t (s)")
     axs[1].set_ylabel("joint speeds (rad/s)")
-    axs[1].set_title("joint speeds: " + ", ".join(f"{k} {'solid' if k == 'qp' else 'dashed (finite differences)'}" for k in results), fontsize=9)
+    axs[1].set_title(
+        "joint speeds: " + ", ".join(f"{k} {'solid' if k == 'qp' else 'dashed (finite differences)'}" for k in results),
+        fontsize=9,
+    )
     axs[1].legend(fontsize=7, ncol=6)
     axs[2].set_xlabel("t (s)")
     axs[2].set_ylabel("alpha (speed fraction)")
@@ -111,8 +136,12 @@ def run(args: argparse.Namespace) -> CommandOutput:
 
         if not (math.isfinite(args.clearance) and args.clearance > 0):
             raise InputError(f"--clearance must be positive, got {args.clearance}")
-        collision = CollisionRows(params, CollisionModel(load_scene(args.scene), params), clearance=args.clearance,
-                                  influence=max(0.05, 3 * args.clearance))
+        collision = CollisionRows(
+            params,
+            CollisionModel(load_scene(args.scene), params),
+            clearance=args.clearance,
+            influence=max(0.05, 3 * args.clearance),
+        )
     results: dict[str, Any] = {}
     if method in ("ik", "both"):
         results["ik"] = path_to_joint_space(params, q0, path, timing, collision=collision)
@@ -125,7 +154,14 @@ def run(args: argparse.Namespace) -> CommandOutput:
 
         qps = DiffIKSettings(dt=dt, max_collision_rows=collision.max_rows if collision else 0)
         results["qp"] = follow_path_qp(
-            params, q0, path, timing, settings=FollowSettings(dt=dt), qp_settings=qps, collision=collision, progress=report
+            params,
+            q0,
+            path,
+            timing,
+            settings=FollowSettings(dt=dt),
+            qp_settings=qps,
+            collision=collision,
+            progress=report,
         )
         bar.close()
     files: list[str] = []
@@ -134,12 +170,19 @@ def run(args: argparse.Namespace) -> CommandOutput:
     data = {
         "model": params.name,
         "path": path.describe(),
-        "timing": {"kind": timing.kind, "duration_s": timing.duration, "speed_m_s": args.speed, "accel_m_s2": args.accel, "jerk_m_s3": args.jerk},
+        "timing": {
+            "kind": timing.kind,
+            "duration_s": timing.duration,
+            "speed_m_s": args.speed,
+            "accel_m_s2": args.accel,
+            "jerk_m_s3": args.jerk,
+        },
         "results": {k: r.summary() for k, r in results.items()},
     }
     unit = "deg" if args.deg else "rad"
     lines = [
-        f"model {params.name}: {path.kind} of {path.length * 1e3:.1f} mm from tool point {fmt_vec(X0[:3, 3], prec=4)} m, "
+        f"model {params.name}: {path.kind} of {path.length * 1e3:.1f} mm from tool point "
+        f"{fmt_vec(X0[:3, 3], prec=4)} m, "
         f"{timing.kind} timing {timing.duration:.3f} s"
     ]
     for k, r in results.items():
@@ -147,15 +190,22 @@ def run(args: argparse.Namespace) -> CommandOutput:
         lines.append(f"[{k}] {r.status.value}: {r.reason}")
         lines.append(
             f"     reached {sm['reached_s_m'] * 1e3:.2f} mm in {sm['duration_s']:.3f} s ({sm['steps']} steps); "
-            f"max deviation {sm['max_deviation_m'] * 1e3:.4f} mm, max rotation error {math.degrees(sm['max_rotation_error_rad']):.4f} deg"
+            f"max deviation {sm['max_deviation_m'] * 1e3:.4f} mm, "
+            f"max rotation error {math.degrees(sm['max_rotation_error_rad']):.4f} deg"
         )
         if r.q.size:
             lines.append(f"     q_end = {fmt_vec(r.q[-1], deg=args.deg, prec=4)} {unit}")
         if "qp_solve_time_s" in r.details:
             qt = r.details["qp_solve_time_s"]
-            lines.append(f"     QP update+solve per step: median {qt['median'] * 1e6:.1f} us, p99 {qt['p99'] * 1e6:.1f} us; min alpha {sm['min_alpha']:.3f}")
+            lines.append(
+                f"     QP update+solve per step: median {qt['median'] * 1e6:.1f} us, p99 {qt['p99'] * 1e6:.1f} us; "
+                f"min alpha {sm['min_alpha']:.3f}"
+            )
         if "min_distance_m" in r.details and r.details["min_distance_m"] is not None:
-            lines.append(f"     nearest obstacle distance {r.details['min_distance_m'] * 1e3:.2f} mm ({r.details.get('min_distance_pair', '')})")
+            lines.append(
+                f"     nearest obstacle distance {r.details['min_distance_m'] * 1e3:.2f} mm "
+                f"({r.details.get('min_distance_pair', '')})"
+            )
     ok = all(r.ok for r in results.values())
     reason = "; ".join(f"{k}: {r.status.value}: {r.reason}" for k, r in results.items() if not r.ok)
     return CommandOutput(data, "\n".join(lines), ok=ok, reason=reason, files=files)

@@ -13,10 +13,14 @@ from kejia_arm.system.dh import MODELS, model_by_name
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--samples", type=int, default=200_000, help="configurations sampled in the joint ranges (default 200000)")
+    p.add_argument(
+        "--samples", type=int, default=200_000, help="configurations sampled in the joint ranges (default 200000)"
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--model", default="nominal", metavar="|".join(sorted(MODELS)) + "|FILE", help="D-H parameter set")
-    p.add_argument("--z-section", type=float, default=None, help="height (m, base frame) of the horizontal section in the plot")
+    p.add_argument(
+        "--z-section", type=float, default=None, help="height (m, base frame) of the horizontal section in the plot"
+    )
     p.add_argument("--plot", metavar="FILE.png", help="write the point cloud and sections with the singular sets")
 
 
@@ -46,14 +50,20 @@ def run(args: argparse.Namespace) -> CommandOutput:
         f"model {params.name}: {s_lim['samples']} configurations uniform in the joint ranges",
         f"  tool point x {tp['x_m'][0]:+.3f}..{tp['x_m'][1]:+.3f} m, y {tp['y_m'][0]:+.3f}..{tp['y_m'][1]:+.3f} m, "
         f"z {tp['z_m'][0]:+.3f}..{tp['z_m'][1]:+.3f} m, radius from axis 1 up to {tp['radius_from_axis1_m'][1]:.3f} m",
-        f"  occupied volume {tp['voxel_volume_m3'] * 1e3:.1f} litres ({tp['voxel_m'] * 100:.0f} cm voxels holding a sample, a lower bound; "
+        f"  occupied volume {tp['voxel_volume_m3'] * 1e3:.1f} litres "
+        f"({tp['voxel_m'] * 100:.0f} cm voxels holding a sample, a lower bound; "
         f"limits off: {s_free['tool_point']['voxel_volume_m3'] * 1e3:.1f} litres)",
         f"  manipulability (m^3): median {m['median']:.2e}, 5% {m['p5']:.2e}, 95% {m['p95']:.2e}, max {m['max']:.2e}",
     ]
-    for kind, names in (("wrist", "|sin theta5|"), ("elbow", "|cos theta3|"), ("shoulder", "wrist distance from axis 1 (m)")):
+    for kind, names in (
+        ("wrist", "|sin theta5|"),
+        ("elbow", "|cos theta3|"),
+        ("shoulder", "wrist distance from axis 1 (m)"),
+    ):
         a, b = s_lim["singular"][kind], s_free["singular"][kind]
         lines.append(
-            f"  {kind:8s}: min {names} in limits {a['min_measure']:.3g} ({a['fraction_near'] * 100:.1f}% within {a['near_tolerance']}), "
+            f"  {kind:8s}: min {names} in limits {a['min_measure']:.3g} "
+            f"({a['fraction_near'] * 100:.1f}% within {a['near_tolerance']}), "
             f"limits off {b['min_measure']:.3g} ({b['fraction_near'] * 100:.1f}%)"
         )
     return CommandOutput(data, "\n".join(lines), files=files)

@@ -6,8 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.planning.cartesian_path import (
     ArcPath,
     LinePath,
@@ -25,6 +23,8 @@ from kejia_arm.planning.diff_ik_qp import JointBoxLimits
 from kejia_arm.system.dh import fk, nominal, seed_literal
 from kejia_arm.system.inverse_kinematics import ik
 from kejia_arm.system.jacobian import geometric_jacobian
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 Q_REGULAR = np.radians([10, 40, -140, 170, 80, 5])
@@ -83,7 +83,11 @@ def test_random_10cm_lines_that_the_closed_form_can_follow(rng: np.random.Genera
 def test_jerk_limited_timing_on_arms_without_closed_form(which: str) -> None:
     """The seed-literal arm and the as-built arm of seed §4.4.1 (Delta d4 = 1 mm, Delta alpha5 =
     0.07 rad) have no closed form: the IK conversion refuses, the QP follows."""
-    params = seed_literal() if which == "seed" else nominal().perturbed(d_d=[0, 0, 0, 1e-3, 0, 0], d_alpha=[0, 0, 0, 0, 0.07, 0])
+    params = (
+        seed_literal()
+        if which == "seed"
+        else nominal().perturbed(d_d=[0, 0, 0, 1e-3, 0, 0], d_alpha=[0, 0, 0, 0, 0.07, 0])
+    )
     limits = JointBoxLimits.from_params(params)
     path = LinePath(fk(params, Q_REGULAR), [0.0, 0.0, -0.05])
     timing = make_timing(path.length, 0.1, 0.5, jerk=5.0)
@@ -209,7 +213,11 @@ def test_ik_conversion_keeps_its_branch_without_limits() -> None:
 
 # ----------------------------------------------------------------- pieces
 def test_timings_respect_their_limits() -> None:
-    for timing in (TrapezoidalTiming(0.1, 0.08, 0.4), TrapezoidalTiming(0.01, 0.5, 0.4), RuckigTiming(0.1, 0.08, 0.4, 4.0)):
+    for timing in (
+        TrapezoidalTiming(0.1, 0.08, 0.4),
+        TrapezoidalTiming(0.01, 0.5, 0.4),
+        RuckigTiming(0.1, 0.08, 0.4, 4.0),
+    ):
         t = np.linspace(0, timing.duration, 2001)
         s, sd, sdd = np.array([timing(ti) for ti in t]).T
         assert s[0] == 0 and s[-1] == pytest.approx(timing.length, abs=1e-12)

@@ -7,13 +7,10 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
-
-from kejia_arm.errors import InputError
 from kejia_arm.planning.diff_ik_qp import (
     DifferentialIKQP,
-    DiffIKStatus,
     DiffIKSettings,
+    DiffIKStatus,
     JointBoxLimits,
     LinearVelocityConstraint,
     braking_speed,
@@ -21,6 +18,9 @@ from kejia_arm.planning.diff_ik_qp import (
 )
 from kejia_arm.system.dh import nominal, seed_literal
 from kejia_arm.system.jacobian import geometric_jacobian
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 
@@ -120,7 +120,9 @@ def test_qp_matches_clarabel_on_random_instances(rng: np.random.Generator, with_
         assert abs(f_osqp - f_ref) <= 1e-5 * max(1.0, abs(f_ref)), (i, f_osqp, f_ref)
         dv.append(float(np.abs(step.v - ref[0]).max()))
         compared += 1
-    assert compared >= 0.8 * (n - infeasible), f"only {compared} of {n - infeasible} instances had two converged answers"
+    assert compared >= 0.8 * (n - infeasible), (
+        f"only {compared} of {n - infeasible} instances had two converged answers"
+    )
     assert infeasible < 0.05 * n
     assert max(dv) < 5e-4, max(dv)
     assert float(np.median(dv)) < 1e-6
@@ -140,8 +142,12 @@ def test_braking_bound_never_overshoots_and_respects_acceleration(rng: np.random
     a_brake = limits.acceleration * limits.brake_fraction
     for k in range(3000):
         # the upper bound of joint_velocity_box, vectorized over the batch
-        hi = np.minimum(np.minimum(limits.velocity, v + a_lim), braking_speed(limits.upper - limits.margin - q, a_brake, dt))
-        lo = np.maximum(np.maximum(-limits.velocity, v - a_lim), -braking_speed(q - limits.lower - limits.margin, a_brake, dt))
+        hi = np.minimum(
+            np.minimum(limits.velocity, v + a_lim), braking_speed(limits.upper - limits.margin - q, a_brake, dt)
+        )
+        lo = np.maximum(
+            np.maximum(-limits.velocity, v - a_lim), -braking_speed(q - limits.lower - limits.margin, a_brake, dt)
+        )
         if k % 100 == 0:  # the per-configuration box (numpy) and the QP's scalar one agree with it
             for i in range(0, n, 97):
                 lo_i, hi_i, _, _ = joint_velocity_box(q[i], v[i], limits, dt)

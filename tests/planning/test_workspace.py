@@ -7,12 +7,12 @@ import math
 
 import numpy as np
 import pytest
-
-from kejia_arm.cli import main
-from kejia_arm.errors import InputError
 from kejia_arm.planning.workspace import elbow_radii, sample_workspace, section_grid, summarize, voxel_volume
 from kejia_arm.system.dh import fk, nominal
 from kejia_arm.system.jacobian import manipulability
+
+from kejia_arm.cli import main
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 
@@ -99,8 +99,24 @@ def test_workspace_cli_json_and_plot(tmp_path, capsys) -> None:
 def test_cartesian_cli(tmp_path, capsys) -> None:
     png = tmp_path / "line.png"
     rc, out, _ = _run(
-        ["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", "--line", "0,0,-0.03", "--speed", "0.1",
-         "--json", "--plot", str(png)],
+        [
+            "cartesian",
+            "--from",
+            "10",
+            "40",
+            "-140",
+            "170",
+            "80",
+            "5",
+            "--deg",
+            "--line",
+            "0,0,-0.03",
+            "--speed",
+            "0.1",
+            "--json",
+            "--plot",
+            str(png),
+        ],
         capsys,
     )
     assert rc == 0
@@ -109,16 +125,51 @@ def test_cartesian_cli(tmp_path, capsys) -> None:
     assert data["results"]["qp"]["max_deviation_m"] < 1e-4
     assert png.stat().st_size > 10_000
     # into the joint-6 limit: non-zero exit with where and why
-    rc, out, err = _run(["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", "--line", "0,0.05,0",
-                         "--method", "qp", "--speed", "0.1"], capsys)
+    rc, out, err = _run(
+        [
+            "cartesian",
+            "--from",
+            "10",
+            "40",
+            "-140",
+            "170",
+            "80",
+            "5",
+            "--deg",
+            "--line",
+            "0,0.05,0",
+            "--method",
+            "qp",
+            "--speed",
+            "0.1",
+        ],
+        capsys,
+    )
     assert rc == 1 and "joint 6" in err and "stopped at s =" in err
     # bad input: one-line reasons, no traceback
-    for argv in (["cartesian", "--from", "1", "2", "--line", "0,0,0.1"],
-                 ["cartesian", "--from", "0", "0", "0", "0", "0", "0", "--line", "0,0,0.1"],
-                 ["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", "--line", "0,0"],
-                 ["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", "--line", "0,0,0.1", "--speed", "-1"],
-                 ["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", "--model", "seed", "--line", "0,0,0.1",
-                  "--method", "ik"]):
+    for argv in (
+        ["cartesian", "--from", "1", "2", "--line", "0,0,0.1"],
+        ["cartesian", "--from", "0", "0", "0", "0", "0", "0", "--line", "0,0,0.1"],
+        ["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", "--line", "0,0"],
+        ["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", "--line", "0,0,0.1", "--speed", "-1"],
+        [
+            "cartesian",
+            "--from",
+            "10",
+            "40",
+            "-140",
+            "170",
+            "80",
+            "5",
+            "--deg",
+            "--model",
+            "seed",
+            "--line",
+            "0,0,0.1",
+            "--method",
+            "ik",
+        ],
+    ):
         rc, _, err = _run(argv, capsys)
         assert rc == 1, argv
         assert err.count("\n") == 1 and "Traceback" not in err
