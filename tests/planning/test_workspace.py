@@ -124,6 +124,15 @@ def test_cartesian_cli(tmp_path, capsys) -> None:
     assert data["results"]["qp"]["status"] == "completed" and data["results"]["ik"]["status"] == "completed"
     assert data["results"]["qp"]["max_deviation_m"] < 1e-4
     assert png.stat().st_size > 10_000
+    # an arc (closed form only: quick) and a line that also turns the tool
+    for extra in (["--arc", "0,0,-0.04,0,1,0,30"], ["--line", "0,0,-0.02", "--rotate", "0,0,5"]):
+        rc, out, _ = _run(
+            ["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", *extra, "--method", "ik", "--json"],
+            capsys,
+        )
+        assert rc == 0, extra
+        res = json.loads(out)["results"]["ik"]
+        assert res["status"] == "completed" and res["max_deviation_m"] < 1e-9 and res["max_rotation_error_rad"] < 1e-9
     # into the joint-6 limit: non-zero exit with where and why
     rc, out, err = _run(
         [
