@@ -246,11 +246,13 @@ def _tilted(X: NDArray[np.float64], up: float, d: float) -> NDArray[np.float64]:
 
 
 def _raised_line(params: Any, X_BW: NDArray[np.float64], X_low: NDArray[np.float64], up: float,
-                 q_ref: NDArray[np.float64], *, start_fixed: bool) -> NDArray[np.float64] | None:
+                 q_ref: NDArray[np.float64], *, start_fixed: bool,
+                 valid: Callable[[NDArray[np.float64]], bool] | None = None) -> NDArray[np.float64] | None:
     """Joint path between the low pose and a pose ``up`` higher (tilt changes of LIFT_TILTS tried).
 
     ``start_fixed``: the path starts at the low pose (a lift, branch from ``q_ref``); else it
-    ends there (a set-down) and starts at the raised pose nearest ``q_ref``.
+    ends there (a set-down) and starts at the raised pose nearest ``q_ref``. ``valid``: a
+    check of the whole path (e.g. collision-free); the first tilt whose path passes is taken.
     """
     for d in LIFT_TILTS:
         X_high = _tilted(X_low, up, d)
@@ -259,7 +261,7 @@ def _raised_line(params: Any, X_BW: NDArray[np.float64], X_low: NDArray[np.float
         else:
             q_high = _ik_near(params, X_BW @ X_high, q_ref)
             path = None if q_high is None else _straight(params, X_BW, X_high, X_low, q_high)
-        if path is not None:
+        if path is not None and (valid is None or valid(path)):
             return path
     return None
 
@@ -301,6 +303,14 @@ def _ompl_transit(cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], s
     if not _path_free(cm, path):
         return None, f"OMPL {t.planner} path fails the dense FCL re-check"
     return path, f"OMPL {t.planner} ({len(path)} waypoints, {res.planning_time:.2f} s)"
+
+
+def _carried_free(cm: Any, name: str, X_TO: NDArray[np.float64], finger: float, path: NDArray[np.float64]) -> bool:
+    """``path`` collision-free with the object attached to the closed fingers (the model is left so)."""
+    cm.allow_touch(None)
+    cm.set_finger_position(finger)
+    cm.attach(name, X_TO)
+    return _path_free(cm, path)
 
 
 def _transit(cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenario: Scenario,
@@ -366,7 +376,10 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
     cm = _collision_model(scene)
     reasons: dict[str, int] = {}
 
+    current = {"given": False}
+
     def reject(why: str) -> None:
+        why = f"(plan_grasp's grasp) {why}" if current["given"] else why
         reasons[why] = reasons.get(why, 0) + 1
 
     up = scenario.task.lift_height
@@ -390,6 +403,7 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             pg_note = f"plan_grasp: {pg.status.value}: {pg.message}; "
     trials += [(c, {}, "") for c in cands[:max_candidates]]
     for k, (c, given, pg_msg) in enumerate(trials):
+        current["given"] = bool(given)
         X_TO = np.asarray(c.X_TO)
         X_WT_g = np.asarray(c.X_WT)
         X_WT_pre = np.asarray(c.X_WT_pre)
@@ -402,7 +416,8 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             X_WT_l0, X_WT_l1 = (np.asarray(scene.X_WB) @ fk(params, q) for q in (lift_path[0], lift_path[-1]))
             rise = float(X_WT_l1[2, 3] - X_WT_l0[2, 3])
             if rise < up - 1e-4:  # plan_grasp may have lifted less than asked (half, or back along the approach)
-                ext_path = _raised_line(params, X_BW, X_WT_l1, up - rise, lift_path[-1], start_fixed=True)
+                ext_path = _raised_line(params, X_BW, X_WT_l1, up - rise, lift_path[-1], start_fixed=True,
+                                        valid=lambda p: _carried_free(cm, name, X_TO, c.finger_closed, p))
                 if ext_path is None:
                     reject(f"plan_grasp lifted {rise * 100:.1f} cm and the lift cannot be extended")
                     continue
@@ -419,7 +434,8 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             if not _path_free(cm, approach):
                 reject("approach line in collision")
                 continue
-            lift_path = _raised_line(params, X_BW, X_WT_g, up, approach[-1], start_fixed=True)
+            lift_path = _raised_line(params, X_BW, X_WT_g, up, approach[-1], start_fixed=True,
+                                     valid=lambda p: _carried_free(cm, name, X_TO, c.finger_closed, p[-2:]))
             if lift_path is None:
                 reject("lift line has no continuous IK")
                 continue
@@ -435,10 +451,10 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             X_WT_place = X_WO_p @ invert(X_TO)
             X_WT_place[2, 3] += PLACE_CLEARANCE
             for h in SET_DOWN_HEIGHTS:
-                down = _raised_line(params, X_BW, X_WT_place, up if h == 1.0 else min(h, up), q_lift_end, start_fixed=False)
-                if down is not None and _path_free(cm, down[:-1]):
+                down = _raised_line(params, X_BW, X_WT_place, up if h == 1.0 else min(h, up), q_lift_end, start_fixed=False,
+                                    valid=lambda p: _path_free(cm, p[:-1]))
+                if down is not None:
                     break
-                down = None
             if down is not None:
                 break
         if down is None:
@@ -451,8 +467,9 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             continue
         cm.detach(X_WO_p)
         cm.set_finger_position(c.finger_open)
-        cm.allow_touch(name)
+        cm.allow_touch(None)  # the opened fingers must leave the placed object without touching it
         retreat = None
+        why_ret = "no continuous IK"
         d_back = float(np.linalg.norm(X_WT_g[:3, 3] - X_WT_pre[:3, 3]))
         for b_, h_ in RETREATS:
             back = np.eye(4)
@@ -460,11 +477,21 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             X_WT_ret = X_WT_place @ back
             X_WT_ret[2, 3] += h_
             retreat = _straight(params, X_BW, X_WT_place, X_WT_ret, down[-1])
-            if retreat is not None and _path_free(cm, retreat):
-                break
+            if retreat is not None:
+                D = _dense(retreat)
+                hit = cm.in_collision_batch(D, stop_at_first=True)
+                if not hit.any():
+                    break
+                why_ret = f"blocked: {cm.check(D[int(np.argmax(hit))])}"
             retreat = None
+        if retreat is None:  # last resort: straight up with a change of tilt
+            for h_ in (0.03, 0.05):
+                retreat = _raised_line(params, X_BW, X_WT_place, h_, down[-1], start_fixed=True,
+                                       valid=lambda p: _path_free(cm, p))
+                if retreat is not None:
+                    break
         if retreat is None:
-            reject("retreat line blocked or without continuous IK")
+            reject(f"retreat line {why_ret}")
             continue
         cm.allow_touch(None)
         cm.detach()
