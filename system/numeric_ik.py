@@ -10,7 +10,12 @@ Approximant (:func:`nominal_approximant`): the nominal alpha/a/d pattern with th
 folded into its base, and link 6's constant part plus ``TransZ(d6)`` and the tool folded into
 its tool, so that the approximant is exact at ``theta6 = 0`` for link 6 (for the seed-literal
 arm: tool ``TransX(-L4)``). Joint offsets are subtracted from the seeds. All its branches
-(limits off) seed the solver, plus ``q_near`` and any seeds given.
+(limits off) seed the solver, once as they are and once refined by a fixed-point correction
+(:func:`closed_form_seeds`), plus ``q_near`` and any seeds given. A closed-form start still
+above :data:`GIVE_UP_RESIDUAL` after :data:`GIVE_UP_AFTER` iterations is dropped. Targets
+that no start solves within limits get :data:`FALLBACK_STARTS` spread-out starts inside the
+limits and a projected LM that stays there (mostly poses within ~2 deg of the folded elbow,
+where the wrist point nearly sits on the shoulder and the solution set is nearly a continuum).
 
 Solver: damped least squares with Levenberg-Marquardt's adaptive damping. Pose error in the
 base frame B, ``e = [log(R_BT* R_BT(q)^T); p_BT* - p_BT(q)]`` (rad, m), same row order as the
@@ -73,7 +78,6 @@ def nominal_approximant(params: DHParameters) -> DHParameters:
     C = params._C  # type: ignore[attr-defined]
     base = params.base @ C[0]
     tool = rot_x(-_NOMINAL_ALPHA[5]) @ C[5] @ trans(z=float(params.d[5])) @ params.tool
-    # re-orthonormalize round-off of the products (DHParameters checks orthonormality at 1e-9)
     return replace(
         params,
         alpha=_NOMINAL_ALPHA.copy(),
