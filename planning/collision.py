@@ -365,9 +365,8 @@ class CollisionModel:
         return np.eye(4)
 
     _CACHED = (
-        "_s_centre", "_s_radius", "_s_geom", "_s_parent", "_g_env_pairs", "_self_pairs", "_sp_i", "_sp_j", "_sp_pair",
-        "_sp_thresh", "_sp_thresh2", "_g_parent_idx", "_g_fine_c", "_g_fine_r", "_g_centre", "_g_radius", "_g_radius2",
-        "_g_fine_r2", "_pairs_a", "_pairs_b", "_pairs_thresh2", "_e_kind", "_e_pos", "_s_radius2", "_e_groups", "_e_Rt",
+        "_s_centre", "_s_radius", "_s_geom", "_s_parent", "_g_env_pairs", "_self_pairs", "_g_parent_idx", "_g_fine_c", "_g_fine_r", "_g_centre", "_g_radius", "_g_radius2",
+        "_g_fine_r2", "_pairs_a", "_pairs_b", "_pairs_thresh2", "_e_kind", "_e_pos", "_e_groups", "_e_Rt",
     )
 
     def _rebuild(self) -> None:
@@ -406,11 +405,12 @@ class CollisionModel:
         self._s_parent = np.array(self._g_parent)[self._s_geom] + 1  # index into frames with base at 0
         # pairs to check
         self._g_env_pairs = np.ones((n, len(self._env)), dtype=bool)
-        env_names = [e.name for e in self._env]
-        for i in range(n):
-            for j, en in enumerate(env_names):
-                if (self._g_link[i], en) in self._touch:
-                    self._g_env_pairs[i, j] = False
+        if self._touch:
+            env_index = {e.name: j for j, e in enumerate(self._env)}
+            for i in range(n):
+                for lk, en in self._touch:
+                    if lk == self._g_link[i] and en in env_index:
+                        self._g_env_pairs[i, env_index[en]] = False
         self._self_pairs = []
         for i in range(n):
             for j in range(i + 1, n):
@@ -418,19 +418,6 @@ class CollisionModel:
                 if a == b or self._allowed(a, b):
                     continue
                 self._self_pairs.append((i, j))
-        si, sj = [], []
-        for i, j in self._self_pairs:
-            ii = np.nonzero(self._s_geom == i)[0]
-            jj = np.nonzero(self._s_geom == j)[0]
-            si.append(np.repeat(ii, jj.size))
-            sj.append(np.tile(jj, ii.size))
-        self._sp_i = np.concatenate(si) if si else np.zeros(0, int)
-        self._sp_j = np.concatenate(sj) if sj else np.zeros(0, int)
-        self._sp_pair = (
-            np.concatenate([np.full(len(a), k) for k, a in enumerate(si)]) if si else np.zeros(0, int)
-        )
-        self._sp_thresh = self._s_radius[self._sp_i] + self._s_radius[self._sp_j]
-        self._sp_thresh2 = self._sp_thresh**2
         # two-level culling constants: one coarse sphere per geometry, up to K fine ones
         G = n
         K = max(len(r) for _, r in self._g_spheres)
@@ -458,7 +445,6 @@ class CollisionModel:
         for kind in (0, 1, 2):
             ks = [k for k, e in enumerate(self._env) if e.kind == kind]
             self._e_pos[ks] = np.arange(len(ks))
-        self._s_radius2 = self._s_radius**2
         self._e_groups = []
         self._e_Rt: dict[int, NDArray[np.float64]] = {}
         for kind in (0, 1, 2):
