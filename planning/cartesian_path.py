@@ -46,6 +46,7 @@ from kejia_arm.planning.diff_ik_qp import (
     DifferentialIKQP,
     DiffIKSettings,
     DiffIKStatus,
+    DiffIKStep,
     JointBoxLimits,
     LinearVelocityConstraint,
 )
@@ -623,7 +624,7 @@ def _diagnose_stop(
     return (
         PathStatus.SINGULARITY,
         f"the task direction is not reachable (manipulability {w:.2e} m^3); joint bounds: "
-        + (", ".join(step.binding_joint_limits()) or "none binding"),
+        + (", ".join(step.binding_joint_limits() if step is not None else []) or "none binding"),
     )
 
 
@@ -700,6 +701,7 @@ def follow_path_qp(
 
     X = fk(params, q)
     record(0.0, q, v, 0.0, X, 1.0)
+    step: DiffIKStep | None = None
     for k in range(1, n_max + 1):
         s_ref, sd_ref, _ = timing(tau)
         X_ref = path.pose(s_ref)
@@ -714,12 +716,11 @@ def follow_path_qp(
             ):
                 break
             if k * dt - t_end_ref > st.settle_time:
-                status, reason = (
-                    PathStatus.SINGULARITY,
-                    (
-                        f"did not settle on the end pose within {st.settle_time} s "
-                        f"(error {np.linalg.norm(e[3:]) * 1e3:.3f} mm, {np.linalg.norm(e[:3]):.2e} rad)"
-                    ),
+                rows_active = step.active_rows if step is not None else []
+                status, why = _diagnose_stop(params, q, step, limits, rows_active, math.inf, st)
+                reason = (
+                    f"did not settle on the end pose within {st.settle_time} s "
+                    f"(error {np.linalg.norm(e[3:]) * 1e3:.3f} mm, {np.linalg.norm(e[:3]):.2e} rad): {why}"
                 )
                 stop_s, stop_t = s_ref, k * dt
                 break
@@ -768,10 +769,9 @@ def follow_path_qp(
             reason = f"stopped at s = {s_ref:.4f} m of {path.length:.4f} m (t = {k * dt:.3f} s): {reason}"
             break
     else:
-        status = PathStatus.SINGULARITY
         s_ref = timing(tau)[0]
         stop_s, stop_t = s_ref, n_max * dt
-        why = _diagnose_stop(params, q, step, limits, [], math.inf, st)[1]
+        status, why = _diagnose_stop(params, q, step, limits, step.active_rows if step else [], math.inf, st)
         reason = f"too slow: after {t_max:.2f} s only s = {s_ref:.4f} m of {path.length:.4f} m; {why}"
     if rec["t"][-1] != k * dt and status is PathStatus.COMPLETED:
         record(k * dt, q, v, timing(tau)[0], X, 1.0)
