@@ -27,12 +27,24 @@ from numpy.typing import NDArray
 from kejia_arm.errors import ArmError, InputError, TransportError
 
 
+#: Scheduling priority (nice value) of the real-time loop and the drives process, where permitted.
+LOOP_NICE = -10
+
+
+def _raise_priority() -> None:
+    """Run at ``LOOP_NICE`` if allowed (root / CAP_SYS_NICE), else stay as is: a HIL loop is real-time work."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, LOOP_NICE)
+    except (PermissionError, OSError):
+        pass
+
+
 class DrivesProcess:
     """``kejia-arm drives`` as a child process; ``tty`` is the slcan adapter's pseudo-terminal."""
 
     def __init__(self, *, faults: list[str] | None = None, q0: NDArray[np.float64] | None = None,
                  transport: str = "slcan", channel: str = "kejia0", ready_timeout: float = 60.0,
-                 extra: list[str] | None = None):
+                 extra: list[str] | None = None, priority: bool = True):
         cmd = [sys.executable, "-m", "kejia_arm.cli", "drives", "--json", "--transport", transport, "--channel", channel]
         for f in faults or []:
             cmd += ["--fault", f]
@@ -41,7 +53,7 @@ class DrivesProcess:
         cmd += extra or []
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, env=env)
+                                     text=True, env=env, preexec_fn=_raise_priority if priority else None)
         self.lines: queue.Queue[str] = queue.Queue()
         self.events: list[dict[str, Any]] = []
         self.summary: dict[str, Any] = {}
@@ -235,9 +247,13 @@ def run_reference(scenario: Any, traj: Any, q0: NDArray[np.float64], *, t_start:
     completed = False
     t0 = time.monotonic()
     gc_was_enabled = gc.isenabled()
+    nice_before = os.getpriority(os.PRIO_PROCESS, 0)
     if is_can:  # no collector pauses (tens of ms in a large process) inside the real-time loop
         gc.collect()
         gc.disable()
+        _raise_priority()
+        switch_before = sys.getswitchinterval()
+        sys.setswitchinterval(0.0005)  # the receive thread gets the interpreter lock within 0.5 ms
     try:
         if hw is not None:
             sim.set_monitor(hw.monitor)
@@ -264,6 +280,13 @@ def run_reference(scenario: Any, traj: Any, q0: NDArray[np.float64], *, t_start:
         wall = time.monotonic() - t0
         if gc_was_enabled:
             gc.enable()
+        if is_can:
+            sys.setswitchinterval(switch_before)
+        if os.getpriority(os.PRIO_PROCESS, 0) != nice_before:
+            try:
+                os.setpriority(os.PRIO_PROCESS, 0, nice_before)
+            except OSError:
+                pass
         if hw is not None:
             hw.close()
     des = arm.loggers["desired"].FindLog(ctx)

@@ -372,7 +372,8 @@ class SimulatedDrives:
         self.time = 0.0  # drive time: SYNCs x period
         self.syncs = 0
         self.adapter = adapter
-        self.bus = FaultInjectingBus(bus, self.faults, lambda: self.time)
+        self._t_cycle = 0.0  # drive time at the start of the current SYNC's cycle: the bus faults' clock
+        self.bus = FaultInjectingBus(bus, self.faults, lambda: self._t_cycle)
         self.network = canopen.Network(self.bus)
         self.sim = ArmSimulation(scenario, np.asarray(q0, dtype=float), finger0, with_scene=with_scene)
         self.params = load_drive_parameters()
@@ -469,6 +470,7 @@ class SimulatedDrives:
 
     def _cycle(self, counter: int) -> None:
         drives = self.drives
+        self._t_cycle = self.time
         for f in self._due("heartbeat_stop"):
             drives[f.node].node.nmt.stop_heartbeat()
             drives[f.node].heartbeat_stopped = True

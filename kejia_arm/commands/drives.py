@@ -92,6 +92,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         threading.Thread(target=watch_stdin, daemon=True).start()
     gc.collect()
     gc.freeze()  # what exists now is never scanned again: no long collector pauses between SYNCs
+    sys.setswitchinterval(0.0005)  # hand the interpreter lock to the I/O threads within 0.5 ms, not 5 ms
     drives.start()
     emit({"ready": True, "transport": args.transport, "tty": where, "nodes": sorted(drives.drives),
           "faults": [f.__dict__ for f in faults]})
