@@ -14,8 +14,8 @@
 * position, velocity, acceleration and jerk **exactly**: every backend is a piecewise
   polynomial, so the per-joint extremes are found at piece ends and at the real roots of the
   next derivative (no sampling, nothing missed between samples);
-* torque on samples (the dynamics is not polynomial): a uniform grid of spacing ``dt``, every
-  break, and the times of the exact velocity and acceleration peaks.
+* torque on samples (the dynamics is not polynomial): a uniform grid of spacing ``dt``, both
+  sides of every break, and the times of the exact velocity and acceleration peaks.
 
 Every violation says which constraint, which joint (1-based), when, the value, the limit and
 by how much; :attr:`LimitReport.ok` is True when there is none.
@@ -255,10 +255,12 @@ def position_ok(limits: JointLimits, q: NDArray[np.float64], joint: int) -> NDAr
 
 
 def torque_sample_times(traj: Any, dt: float, extra: Iterable[NDArray[np.float64]] = ()) -> NDArray[np.float64]:
-    """Sample times for the torque check: grid of spacing <= dt, every break, and ``extra``."""
+    """Sample times for the torque check: grid of spacing <= dt, every break and the instant just
+    before it (the acceleration of toppra's output jumps at breaks: both sides are sampled), and
+    ``extra``."""
     T = traj.duration
     n = max(int(math.ceil(T / dt)), 1) + 1
-    parts = [np.linspace(traj.start_time, traj.start_time + T, n), traj.breaks]
+    parts = [np.linspace(traj.start_time, traj.start_time + T, n), traj.breaks, np.nextafter(traj.breaks[1:], -np.inf)]
     parts.extend(np.asarray(e, dtype=float).reshape(-1) for e in extra)
     return np.unique(np.concatenate(parts))
 
