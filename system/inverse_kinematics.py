@@ -159,10 +159,30 @@ def check_pose(X: ArrayLike, name: str = "X_BT") -> tuple[NDArray[np.float64], N
     X = np.asarray(X, dtype=float)
     if X.shape[-2:] != (4, 4):
         raise InputError(f"{name} must have shape (4, 4) or (N, 4, 4), got {X.shape}")
-    finite = np.all(np.isfinite(X), axis=(-2, -1))
-    R = np.where(finite[..., None, None], X, np.eye(4))[..., :3, :3]
-    err = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(-2, -1))
-    det = np.linalg.det(R)
+    finite = np.isfinite(X).all(axis=(-2, -1))
+    Xc = X if finite.all() else np.where(finite[..., None, None], X, np.eye(4))
+    # R^T R - I and det R from the columns, component-wise (much cheaper than stacked
+    # matmul + np.linalg.det over many poses)
+    c = [[Xc[..., i, j] for i in range(3)] for j in range(3)]  # c[j][i] = R[i, j]
+
+    def dot(a: list[NDArray[np.float64]], b: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+    err = np.abs(dot(c[0], c[0]) - 1.0)
+    for e in (
+        np.abs(dot(c[1], c[1]) - 1.0),
+        np.abs(dot(c[2], c[2]) - 1.0),
+        np.abs(dot(c[0], c[1])),
+        np.abs(dot(c[0], c[2])),
+        np.abs(dot(c[1], c[2])),
+    ):
+        err = np.maximum(err, e)
+    cross = [
+        c[1][1] * c[2][2] - c[1][2] * c[2][1],
+        c[1][2] * c[2][0] - c[1][0] * c[2][2],
+        c[1][0] * c[2][1] - c[1][1] * c[2][0],
+    ]
+    det = dot(c[0], cross)
     bad = (err > ORTHO_TOL) | (np.abs(det - 1.0) > ORTHO_TOL)
     if np.any(bad):
         idx = np.argwhere(np.atleast_1d(bad))[0]
@@ -171,7 +191,7 @@ def check_pose(X: ArrayLike, name: str = "X_BT") -> tuple[NDArray[np.float64], N
             f"{name}{where}: rotation is not orthonormal with det +1 "
             f"(|R^T R - I| = {np.atleast_1d(err)[tuple(idx)]:.2e}, det = {np.atleast_1d(det)[tuple(idx)]:.6f})"
         )
-    bottom = np.where(finite[..., None], X[..., 3, :], [0, 0, 0, 1.0])
+    bottom = Xc[..., 3, :]
     if np.any(np.abs(bottom - [0, 0, 0, 1.0]) > 1e-12):
         raise InputError(f"{name}: bottom row of a homogeneous transform must be [0, 0, 0, 1]")
     return X, finite
@@ -355,7 +375,14 @@ def _solve_chunk(
     # ---- verification by re-composition from the returned angles: the wrist point from
     # theta1..3 and all nine entries of R_36 from theta4..6. The second wrist branch
     # (t4 + pi, -t5, t6 + pi) gives the same R_36 identically, so it shares the check.
-    ct1, st1, ct2, st2, ct3, st3 = np.cos(T1), np.sin(T1), np.cos(T2), np.sin(T2), np.cos(T3), np.sin(T3)
+    # (T1 is t1a + {0, 0, pi, pi} and T3 takes two values: their cosines and sines follow from
+    # those of t1a and of the two T3 values by cos(x + pi) = -cos(x), sin(x + pi) = -sin(x))
+    ct1 = np.cos(t1a)[:, None] * sx
+    st1 = np.sin(t1a)[:, None] * sx
+    T3u = T3[:, :2]
+    ct3 = np.tile(np.cos(T3u), 2)
+    st3 = np.tile(np.sin(T3u), 2)
+    ct2, st2 = np.cos(T2), np.sin(T2)
     uf = a2 - d4 * st3
     vf = d4 * ct3
     Xf = ct2 * uf - st2 * vf
