@@ -16,6 +16,7 @@ Figures (medians of ``--repeats`` runs, all in this process):
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from typing import Any
@@ -96,7 +97,12 @@ def run(args: argparse.Namespace) -> CommandOutput:
     dyn = default_dynamics()
     motions = motion_set(max(args.motions, 10), args.seed)
     bar = Progress(5 + args.motions, "bench trajectory", quiet=args.quiet)
-    data: dict[str, Any] = {"repeats": reps, "seed": args.seed, "motions": args.motions}
+    data: dict[str, Any] = {
+        "repeats": reps,
+        "seed": args.seed,
+        "motions": args.motions,
+        "load_average_start": os.getloadavg(),
+    }
 
     # 1. the 4-3-4 solve for six joints
     Q = motions[0]
@@ -210,6 +216,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
             counts[f"434 binds {c}"] = counts.get(f"434 binds {c}", 0) + 1
     data["counts"] = counts
     data["toppra_grid_for_ratios"] = args.grid
+    data["load_average_end"] = os.getloadavg()
     d = data
     nan = float("nan")
 
@@ -235,6 +242,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
             f"  ruckig / toppra: {ratio('ratio_ruckig_to_toppra')}",
             f"  median durations: 4-3-4 {med['434']:.3f} s, toppra {med['toppra']:.3f} s, ruckig {med['ruckig']:.3f} s",
             "  " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
+            f"load average (1 min) at start / end: {d['load_average_start'][0]:.1f} / {d['load_average_end'][0]:.1f} "
+            f"on {os.cpu_count()} CPUs (times grow with it)",
         ]
     )
     return CommandOutput(data, text)
