@@ -772,9 +772,12 @@ def fastest_434(
                 T_ref, extra = _refine_split_for_torque(Q, lim, dynamics, T)
                 evals += extra
                 torque_info["split_refined_evaluations"] = extra
-                u2, torque_info2 = torque_speed_limit(solve_434(Q, T_ref), lim, dynamics, dt=dt)
-                if u2 > 0.0 and (T_ref / u2).sum() < T.sum():  # exact speed limit on the fine grid
-                    T = T_ref / u2
+                tr_ref = solve_434(Q, T_ref)
+                u2, torque_info2 = torque_speed_limit(tr_ref, lim, dynamics, dt=dt)
+                # exact scale on the fine grid: the slower of the kinematic and the torque limit
+                scale = max(kinematic_scale(tr_ref, lim)[0], 1.0 / u2) if u2 > 0.0 else math.inf
+                if (T_ref * scale).sum() < T.sum():
+                    T = T_ref * scale
                     factor = float(T.sum() / T_kin.sum())
                     torque_info.update({k: v for k, v in torque_info2.items() if k != "static"})
             traj = solve_434(Q, T)
