@@ -25,12 +25,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
-
 from kejia_arm.control import ports
 from kejia_arm.control.scenario import ControllerSettings, Scenario
-from kejia_arm.errors import InputError, ModelError, ScenarioError
 from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
+from numpy.typing import NDArray
+
+from kejia_arm.errors import InputError, ModelError, ScenarioError
 
 
 def gains(c: ControllerSettings) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -69,7 +69,9 @@ def make_control_plant(scenario: Scenario, finger_opening: float | None = None) 
         plant.WeldFrames(parent.body_frame(), child.body_frame(), X_PC)
     if not scenario.controller.reflected_inertia:
         for name in ARM_JOINTS:
-            plant.get_mutable_joint_actuator(plant.GetJointActuatorByName(f"{name}_actuator", instance).index()).set_default_rotor_inertia(0.0)
+            plant.get_mutable_joint_actuator(
+                plant.GetJointActuatorByName(f"{name}_actuator", instance).index()
+            ).set_default_rotor_inertia(0.0)
     try:
         plant.Finalize()
     except RuntimeError as e:
@@ -100,8 +102,18 @@ def make_trajectory_player(period: float, q0: NDArray[np.float64]):
             super().__init__()
             hold = PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.column_stack([q0, q0]))
             self._traj_index = self.DeclareAbstractState(AbstractValue.Make(self._entry(0.0, hold)))
-            self.DeclareVectorOutputPort("desired_state", 12, self._calc_state, prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()})
-            self.DeclareVectorOutputPort("desired_acceleration", 6, self._calc_accel, prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()})
+            self.DeclareVectorOutputPort(
+                "desired_state",
+                12,
+                self._calc_state,
+                prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()},
+            )
+            self.DeclareVectorOutputPort(
+                "desired_acceleration",
+                6,
+                self._calc_accel,
+                prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()},
+            )
 
         @staticmethod
         def _entry(t0: float, traj: Any) -> tuple[float, Any, Any, Any]:
@@ -168,20 +180,25 @@ class ControlledArm:
         self.player.hold(self.player_context(root_context), q)
 
 
-def make_controlled_arm(scenario: Scenario, meshcat: Any = None, *, q0: NDArray[np.float64] | None = None,
-                        log_period: float | None = None, scene: Any = None) -> ControlledArm:
+def make_controlled_arm(
+    scenario: Scenario,
+    meshcat: Any = None,
+    *,
+    q0: NDArray[np.float64] | None = None,
+    log_period: float | None = None,
+    scene: Any = None,
+) -> ControlledArm:
     """Station + inverse-dynamics controller + trajectory player, with loggers.
 
     Loggers (``VectorLogSink`` at ``log_period``, default the control period):
     ``desired`` (12), ``measured_q`` (6), ``measured_v`` (6), ``torque`` (6, applied).
     ``scene``: a loaded scene replacing ``scenario.scene`` (simulated driver).
     """
+    from kejia_arm.control.station import make_station
+    from kejia_arm.system.dh import HOME_Q
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput, Multiplexer, ZeroOrderHold
-
-    from kejia_arm.control.station import make_station
-    from kejia_arm.system.dh import HOME_Q
 
     q0 = HOME_Q if q0 is None else np.asarray(q0, dtype=float)
     c = scenario.controller

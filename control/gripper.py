@@ -20,7 +20,6 @@ fingers hold an object in neutral equilibrium anywhere between them, and lateral
 during transport slides it sideways in the hand.
 """
 
-
 from __future__ import annotations
 
 import numpy as np

@@ -28,21 +28,23 @@ the supervisor commands the gripper (open to the candidate's approach width; clo
 
 Success (measured on the simulated object, not on the plan): at the end of the lift (after
 the settle time) the object's centre is at least 5 cm above where it stood, and at the end
-(after the retreat and the return) its centre is within 1 cm of the place target. A failed run says which phase failed and why.
+(after the retreat and the return) its centre is within 1 cm of the place target.
+A failed run says which phase failed and why.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
-from typing import Any, Callable
+from enum import StrEnum
+from typing import Any
 
 import numpy as np
+from kejia_arm.control.scenario import Scenario
 from numpy.typing import NDArray
 
-from kejia_arm.control.scenario import Scenario
 from kejia_arm.errors import InputError
 
 LIFT_SUCCESS = 0.05  # m
@@ -61,7 +63,7 @@ SET_DOWN_HEIGHTS = (1.0, 0.04, 0.025)  # 1.0 = task.lift_height
 LIFT_TILTS = tuple(math.radians(a) for a in (0, -10, 10, -20, 20, -30, 30, -40, 40))
 
 
-class PickStatus(str, Enum):
+class PickStatus(StrEnum):
     """Outcome of one pick."""
 
     SUCCESS = "success"
@@ -174,7 +176,7 @@ def pick_scene(scenario: Scenario) -> tuple[Any, str]:
 # ------------------------------------------------------------------ planning
 def _dense(path: NDArray[np.float64]) -> NDArray[np.float64]:
     out = [path[:1]]
-    for a, b in zip(path[:-1], path[1:]):
+    for a, b in zip(path[:-1], path[1:], strict=True):
         n = max(1, int(math.ceil(np.abs(b - a).max() / CHECK_STEP)))
         out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
     return np.concatenate(out)
@@ -191,8 +193,9 @@ def _ik_near(params: Any, X_BT: NDArray[np.float64], q_near: NDArray[np.float64]
     return r.solutions[0] if r.solutions.shape[0] else None
 
 
-def _straight(params: Any, X_BW: NDArray[np.float64], X_a: NDArray[np.float64], X_b: NDArray[np.float64],
-              q_a: NDArray[np.float64]) -> NDArray[np.float64] | None:
+def _straight(
+    params: Any, X_BW: NDArray[np.float64], X_a: NDArray[np.float64], X_b: NDArray[np.float64], q_a: NDArray[np.float64]
+) -> NDArray[np.float64] | None:
     """IK waypoints on the straight tool line X_a → X_b (orientation slerped), branch-continuous from q_a."""
     from scipy.spatial.transform import Rotation, Slerp
 
@@ -245,9 +248,16 @@ def _tilted(X: NDArray[np.float64], up: float, d: float) -> NDArray[np.float64]:
     return out
 
 
-def _raised_line(params: Any, X_BW: NDArray[np.float64], X_low: NDArray[np.float64], up: float,
-                 q_ref: NDArray[np.float64], *, start_fixed: bool,
-                 valid: Callable[[NDArray[np.float64]], bool] | None = None) -> NDArray[np.float64] | None:
+def _raised_line(
+    params: Any,
+    X_BW: NDArray[np.float64],
+    X_low: NDArray[np.float64],
+    up: float,
+    q_ref: NDArray[np.float64],
+    *,
+    start_fixed: bool,
+    valid: Callable[[NDArray[np.float64]], bool] | None = None,
+) -> NDArray[np.float64] | None:
     """Joint path between the low pose and a pose ``up`` higher (tilt changes of LIFT_TILTS tried).
 
     ``start_fixed``: the path starts at the low pose (a lift, branch from ``q_ref``); else it
@@ -266,7 +276,9 @@ def _raised_line(params: Any, X_BW: NDArray[np.float64], X_low: NDArray[np.float
     return None
 
 
-def _raised_configs(params: Any, X_BW: NDArray[np.float64], X: NDArray[np.float64], q_ref: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+def _raised_configs(
+    params: Any, X_BW: NDArray[np.float64], X: NDArray[np.float64], q_ref: NDArray[np.float64]
+) -> list[NDArray[np.float64]]:
     """IK of the pose X backed off along its approach axis (0-8 cm) and raised (0-8 cm), with the
     tilt changes of LIFT_TILTS: via configurations for transit moves, nearest q_ref first."""
     out = []
@@ -289,7 +301,9 @@ def _split(q_a: NDArray[np.float64], q_b: NDArray[np.float64]) -> list[NDArray[n
     return [np.r_[q_a[:3], q_b[3:]], np.r_[q_b[:3], q_a[3:]]]
 
 
-def _ompl_transit(cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenario: Scenario) -> tuple[NDArray[np.float64] | None, str]:
+def _ompl_transit(
+    cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenario: Scenario
+) -> tuple[NDArray[np.float64] | None, str]:
     """OMPL (kejia_arm.planning.ompl_planner) from q_a to q_b; (None, why) if it fails or is absent."""
     try:
         from kejia_arm.planning.ompl_planner import JointSpacePlanner
@@ -313,8 +327,9 @@ def _carried_free(cm: Any, name: str, X_TO: NDArray[np.float64], finger: float, 
     return _path_free(cm, path)
 
 
-def _transit(cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenario: Scenario,
-             via: list[NDArray[np.float64]] = ()) -> tuple[NDArray[np.float64] | None, str]:
+def _transit(
+    cm: Any, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenario: Scenario, via: list[NDArray[np.float64]] = ()
+) -> tuple[NDArray[np.float64] | None, str]:
     """A collision-free joint path q_a → q_b: the joint line if it is free, else OMPL's path.
 
     Only where OMPL is not installed, the ``via`` configurations (wrist first / arm first,
@@ -361,7 +376,9 @@ def _thin(path: NDArray[np.float64], n: int = STRAIGHT_WAYPOINTS) -> NDArray[np.
     return path[np.round(np.linspace(0, len(path) - 1, n)).astype(int)]
 
 
-def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.float64], *, max_candidates: int = 40) -> PickPlan:
+def plan_pick(
+    scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.float64], *, max_candidates: int = 40
+) -> PickPlan:
     """The geometric plan (paths, no timing) of the pick; see the module docstring."""
     from kejia_arm.planning.grasps import grasp_candidates
     from kejia_arm.planning.scene import invert
@@ -393,8 +410,15 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
         plan_grasp = None
     if plan_grasp is not None:
         t = scenario.task
-        pg = plan_grasp(scene, name, q_start, planner=t.planner, timeout=t.planning_timeout, seed=_ompl_seed(scenario.seed),
-                        lift_height=t.lift_height)
+        pg = plan_grasp(
+            scene,
+            name,
+            q_start,
+            planner=t.planner,
+            timeout=t.planning_timeout,
+            seed=_ompl_seed(scenario.seed),
+            lift_height=t.lift_height,
+        )
         if pg.ok and pg.grasp is not None:
             segs_pg = {sg.name: np.asarray(sg.path, dtype=float) for sg in pg.segments}
             if {"free", "approach", "lift"} <= set(segs_pg):
@@ -416,8 +440,15 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             X_WT_l0, X_WT_l1 = (np.asarray(scene.X_WB) @ fk(params, q) for q in (lift_path[0], lift_path[-1]))
             rise = float(X_WT_l1[2, 3] - X_WT_l0[2, 3])
             if rise < up - 1e-4:  # plan_grasp may have lifted less than asked (half, or back along the approach)
-                ext_path = _raised_line(params, X_BW, X_WT_l1, up - rise, lift_path[-1], start_fixed=True,
-                                        valid=lambda p: _carried_free(cm, name, X_TO, c.finger_closed, p))
+                ext_path = _raised_line(
+                    params,
+                    X_BW,
+                    X_WT_l1,
+                    up - rise,
+                    lift_path[-1],
+                    start_fixed=True,
+                    valid=lambda p, X_TO=X_TO, c=c: _carried_free(cm, name, X_TO, c.finger_closed, p),
+                )
                 if ext_path is None:
                     reject(f"plan_grasp lifted {rise * 100:.1f} cm and the lift cannot be extended")
                     continue
@@ -434,8 +465,15 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             if not _path_free(cm, approach):
                 reject("approach line in collision")
                 continue
-            lift_path = _raised_line(params, X_BW, X_WT_g, up, approach[-1], start_fixed=True,
-                                     valid=lambda p: _carried_free(cm, name, X_TO, c.finger_closed, p[-2:]))
+            lift_path = _raised_line(
+                params,
+                X_BW,
+                X_WT_g,
+                up,
+                approach[-1],
+                start_fixed=True,
+                valid=lambda p, X_TO=X_TO, c=c: _carried_free(cm, name, X_TO, c.finger_closed, p[-2:]),
+            )
             if lift_path is None:
                 reject("lift line has no continuous IK")
                 continue
@@ -451,8 +489,15 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             X_WT_place = X_WO_p @ invert(X_TO)
             X_WT_place[2, 3] += PLACE_CLEARANCE
             for h in SET_DOWN_HEIGHTS:
-                down = _raised_line(params, X_BW, X_WT_place, up if h == 1.0 else min(h, up), q_lift_end, start_fixed=False,
-                                    valid=lambda p: _path_free(cm, p[:-1]))
+                down = _raised_line(
+                    params,
+                    X_BW,
+                    X_WT_place,
+                    up if h == 1.0 else min(h, up),
+                    q_lift_end,
+                    start_fixed=False,
+                    valid=lambda p: _path_free(cm, p[:-1]),
+                )
                 if down is not None:
                     break
             if down is not None:
@@ -486,8 +531,9 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             retreat = None
         if retreat is None:  # last resort: straight up with a change of tilt
             for h_ in (0.03, 0.05):
-                retreat = _raised_line(params, X_BW, X_WT_place, h_, down[-1], start_fixed=True,
-                                       valid=lambda p: _path_free(cm, p))
+                retreat = _raised_line(
+                    params, X_BW, X_WT_place, h_, down[-1], start_fixed=True, valid=lambda p: _path_free(cm, p)
+                )
                 if retreat is not None:
                     break
         if retreat is None:
@@ -521,11 +567,16 @@ def plan_pick(scenario: Scenario, scene: Any, name: str, q_start: NDArray[np.flo
             segs.append(Segment("return", home, src_home, 0.0))
         notes = "" if home is not None else f"; no return to the start ({src_home})"
         which = pg_msg if given else f"{pg_note}grasp candidate {k + (0 if trials[0][1] else 1)} of {len(cands)}"
-        return PickPlan(True, f"{which} ({c.kind}, tilt {math.degrees(c.tilt):.0f} deg){notes}",
-                        name, c, segs, k + 1, c.finger_open)
-    return PickPlan(False, f"{pg_note}none of {min(len(cands), max_candidates)} grasp candidates gave a plan: "
-                    + "; ".join(f"{n} x {w}" for w, n in sorted(reasons.items(), key=lambda x: -x[1])), name,
-                    candidates_tried=min(len(cands), max_candidates))
+        return PickPlan(
+            True, f"{which} ({c.kind}, tilt {math.degrees(c.tilt):.0f} deg){notes}", name, c, segs, k + 1, c.finger_open
+        )
+    return PickPlan(
+        False,
+        f"{pg_note}none of {min(len(cands), max_candidates)} grasp candidates gave a plan: "
+        + "; ".join(f"{n} x {w}" for w, n in sorted(reasons.items(), key=lambda x: -x[1])),
+        name,
+        candidates_tried=min(len(cands), max_candidates),
+    )
 
 
 def time_segments(plan: PickPlan, scenario: Scenario) -> tuple[bool, str]:
@@ -533,8 +584,9 @@ def time_segments(plan: PickPlan, scenario: Scenario) -> tuple[bool, str]:
     from kejia_arm.planning.timing import TrajectoryLimits, time_path
 
     t = scenario.task
-    lim = TrajectoryLimits.default().scaled(velocity=t.velocity_scale, acceleration=t.acceleration_scale,
-                                            jerk=t.acceleration_scale)
+    lim = TrajectoryLimits.default().scaled(
+        velocity=t.velocity_scale, acceleration=t.acceleration_scale, jerk=t.acceleration_scale
+    )
     for s in plan.segments:
         res = time_path(s.path, t.timing, lim, payload_kg=s.payload_kg)
         s.timing_message = res.message
@@ -547,19 +599,20 @@ def time_segments(plan: PickPlan, scenario: Scenario) -> tuple[bool, str]:
 # ------------------------------------------------------------------ execution
 def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str], None] | None = None) -> PickResult:
     """Plan, time and simulate one pick of ``scenario``; see the module docstring."""
-    from pydrake.systems.analysis import Simulator
-
     from kejia_arm.control import ports
     from kejia_arm.control.controllers import make_controlled_arm
     from kejia_arm.control.station import station_plant
     from kejia_arm.system.dh import HOME_Q
     from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS
+    from pydrake.systems.analysis import Simulator
 
     from kejia_arm.errors import ScenarioError
 
     if scenario.driver != "simulated":
-        raise ScenarioError(f"{scenario.source}: field 'driver': run_pick judges success on the simulated object, "
-                            f"so it needs driver: simulated (the CAN arm runs through kejia-arm hil)")
+        raise ScenarioError(
+            f"{scenario.source}: field 'driver': run_pick judges success on the simulated object, "
+            f"so it needs driver: simulated (the CAN arm runs through kejia-arm hil)"
+        )
     say = progress or (lambda _m: None)
     times: dict[str, float] = {}
     wall0 = time.perf_counter()
@@ -570,18 +623,24 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
     say(f"planning the pick of {name} at {np.round(obj.X_WO[:3, 3], 3).tolist()}")
     plan = plan_pick(scenario, scene, name, q_start)
     times["planning"] = time.perf_counter() - t0
-    base = dict(object_name=name, p_WO_start=obj.X_WO[:3, 3].tolist(), p_WO_target=obj.X_WO_place[:3, 3].tolist(),
-                seed=scenario.seed)
+    base = dict(
+        object_name=name,
+        p_WO_start=obj.X_WO[:3, 3].tolist(),
+        p_WO_target=obj.X_WO_place[:3, 3].tolist(),
+        seed=scenario.seed,
+    )
     if not plan.ok:
-        return PickResult(PickStatus.NO_GRASP, plan.message, time_per_subsystem=times,
-                          wall_time=time.perf_counter() - wall0, **base)
+        return PickResult(
+            PickStatus.NO_GRASP, plan.message, time_per_subsystem=times, wall_time=time.perf_counter() - wall0, **base
+        )
     say(f"plan: {plan.message}; timing {len(plan.segments)} segments ({scenario.task.timing})")
     t0 = time.perf_counter()
     ok, msg = time_segments(plan, scenario)
     times["timing"] = time.perf_counter() - t0
     if not ok:
-        return PickResult(PickStatus.TIMING_FAILED, msg, time_per_subsystem=times,
-                          wall_time=time.perf_counter() - wall0, **base)
+        return PickResult(
+            PickStatus.TIMING_FAILED, msg, time_per_subsystem=times, wall_time=time.perf_counter() - wall0, **base
+        )
 
     t0 = time.perf_counter()
     arm = make_controlled_arm(scenario, meshcat, q0=q_start, scene=scene)
@@ -591,7 +650,7 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
     plant = station_plant(arm.station)
     pc = plant.GetMyMutableContextFromRoot(ctx)
     inst = plant.GetModelInstanceByName("kejia_arm")
-    for j, v in zip(ARM_JOINTS, q_start):
+    for j, v in zip(ARM_JOINTS, q_start, strict=True):
         plant.GetJointByName(j, inst).set_angle(pc, float(v))
     for j in FINGER_JOINTS:
         plant.GetJointByName(j, inst).set_translation(pc, float(plan.finger_open))
@@ -642,9 +701,16 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
             lift_z.append(float(plant.EvalBodyPoseInWorld(pc, body).translation()[2]))
             grip_force = float(d.GetOutputPort(ports.GRIPPER_FORCE_MEASURED).Eval(ctx)[0])
             grip_open = float(d.GetOutputPort(ports.GRIPPER_POSITION_MEASURED).Eval(ctx)[0])
-        seg_info.append({"name": s.name, "duration": s.trajectory.duration, "source": s.source,
-                         "waypoints": int(s.path.shape[0]), "timing": s.timing_message,
-                         "p_WO_after": plant.EvalBodyPoseInWorld(pc, body).translation().tolist()})
+        seg_info.append(
+            {
+                "name": s.name,
+                "duration": s.trajectory.duration,
+                "source": s.source,
+                "waypoints": int(s.path.shape[0]),
+                "timing": s.timing_message,
+                "p_WO_after": plant.EvalBodyPoseInWorld(pc, body).translation().tolist(),
+            }
+        )
     times["simulation"] = time.perf_counter() - t0
     if meshcat is not None:
         meshcat.StopRecording()
@@ -667,22 +733,49 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
     tau = tau_log.data()
     effort = np.array([plant.GetJointActuatorByName(f"{j}_actuator", inst).effort_limit() for j in ARM_JOINTS])
     if not lifted >= LIFT_SUCCESS:
-        status, msg = PickStatus.NOT_LIFTED, f"the object rose {lifted * 100:.1f} cm during the lift (needs {LIFT_SUCCESS * 100:.0f} cm)"
+        status, msg = (
+            PickStatus.NOT_LIFTED,
+            f"the object rose {lifted * 100:.1f} cm during the lift (needs {LIFT_SUCCESS * 100:.0f} cm)",
+        )
     elif not err <= PLACE_TOLERANCE:
-        status, msg = PickStatus.PLACE_MISSED, f"the object ended {err * 1000:.1f} mm from its target (tolerance {PLACE_TOLERANCE * 1000:.0f} mm)"
+        status, msg = (
+            PickStatus.PLACE_MISSED,
+            f"the object ended {err * 1000:.1f} mm from its target (tolerance {PLACE_TOLERANCE * 1000:.0f} mm)",
+        )
     else:
         status, msg = PickStatus.SUCCESS, f"lifted {lifted * 100:.1f} cm, placed {err * 1000:.2f} mm from the target"
     c = plan.candidate
     return PickResult(
-        status, msg, p_WO_final=p_final.tolist(), lift_height=lifted, place_error=err,
-        grip_force=grip_force, grip_opening=grip_open,
-        tracking_rms=np.sqrt(np.mean(e**2, axis=1)).tolist(), tracking_max=np.abs(e).max(axis=1).tolist(),
+        status,
+        msg,
+        p_WO_final=p_final.tolist(),
+        lift_height=lifted,
+        place_error=err,
+        grip_force=grip_force,
+        grip_opening=grip_open,
+        tracking_rms=np.sqrt(np.mean(e**2, axis=1)).tolist(),
+        tracking_max=np.abs(e).max(axis=1).tolist(),
         true_tracking_max=np.abs(e_true).max(axis=1).tolist(),
-        peak_torque=np.abs(tau).max(axis=1).tolist(), torque_limit=effort.tolist(),
-        sim_time=ctx.get_time(), wall_time=time.perf_counter() - wall0, time_per_subsystem=times,
+        peak_torque=np.abs(tau).max(axis=1).tolist(),
+        torque_limit=effort.tolist(),
+        sim_time=ctx.get_time(),
+        wall_time=time.perf_counter() - wall0,
+        time_per_subsystem=times,
         segments=seg_info,
-        grasp={"kind": c.kind, "tilt_deg": math.degrees(c.tilt), "cost": c.cost, "candidates_tried": plan.candidates_tried,
-               "q_grasp": np.asarray(c.q_grasp).tolist()},
-        logs={"t": t_log, "q_desired": q_des, "q_measured": q_log.data(), "torque": tau, "t_true": tq, "q_true": q_true},
+        grasp={
+            "kind": c.kind,
+            "tilt_deg": math.degrees(c.tilt),
+            "cost": c.cost,
+            "candidates_tried": plan.candidates_tried,
+            "q_grasp": np.asarray(c.q_grasp).tolist(),
+        },
+        logs={
+            "t": t_log,
+            "q_desired": q_des,
+            "q_measured": q_log.data(),
+            "torque": tau,
+            "t_true": tq,
+            "q_true": q_true,
+        },
         **base,
     )

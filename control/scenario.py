@@ -15,8 +15,6 @@ Units: SI throughout (m, rad, s, N, N m); angles in the YAML are radians unless 
 name ends in ``_deg``.
 """
 
-
-
 import dataclasses
 import math
 import typing
@@ -220,13 +218,19 @@ class Scenario:
         if not (math.isfinite(c.integral_fraction) and c.integral_fraction >= 0):
             bad("controller.integral_fraction", f"must be >= 0, got {c.integral_fraction!r}")
         if c.bandwidth_hz * c.control_period > 0.1:
-            bad("controller.bandwidth_hz", f"{c.bandwidth_hz} Hz is too high for a control period of "
-                f"{c.control_period} s (need bandwidth * period <= 0.1)")
+            bad(
+                "controller.bandwidth_hz",
+                f"{c.bandwidth_hz} Hz is too high for a control period of "
+                f"{c.control_period} s (need bandwidth * period <= 0.1)",
+            )
         g = self.gripper
         for n in ("kp", "kd", "force_limit"):
             positive(f"gripper.{n}", getattr(g, n))
         if not (0 <= g.closed_width < g.open_width <= 0.04):
-            bad("gripper.open_width", f"need 0 <= closed_width < open_width <= 0.04 m, got {g.closed_width}, {g.open_width}")
+            bad(
+                "gripper.open_width",
+                f"need 0 <= closed_width < open_width <= 0.04 m, got {g.closed_width}, {g.open_width}",
+            )
         p = self.plant
         positive("plant.time_step", p.time_step)
         if p.time_step > 0.005:
@@ -234,8 +238,10 @@ class Scenario:
         if p.contact_model not in CONTACT_MODELS:
             bad("plant.contact_model", f"must be one of {', '.join(CONTACT_MODELS)}, got {p.contact_model!r}")
         if p.discrete_contact_approximation not in CONTACT_APPROXIMATIONS:
-            bad("plant.discrete_contact_approximation",
-                f"must be one of {', '.join(CONTACT_APPROXIMATIONS)}, got {p.discrete_contact_approximation!r}")
+            bad(
+                "plant.discrete_contact_approximation",
+                f"must be one of {', '.join(CONTACT_APPROXIMATIONS)}, got {p.discrete_contact_approximation!r}",
+            )
         positive("plant.friction", p.friction)
         positive("plant.penetration_allowance", p.penetration_allowance)
         e = self.joint_errors

@@ -28,14 +28,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
-
 from kejia_arm.control import ports
 from kejia_arm.control.scenario import Scenario
-from kejia_arm.errors import ScenarioError
 from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
 from kejia_arm.system.drive_parameters import load_drive_parameters
+from numpy.typing import NDArray
 
+from kejia_arm.errors import ScenarioError
 
 #: point-contact stiffness (N/m) and Hunt-Crossley dissipation (s/m) of the arm's own
 #: collision geometry (finger pads): a stiff rubber-on-aluminium pad, 1e5 N/m, so a 20 N
@@ -114,8 +113,7 @@ def _set_friction(plant: Any, scene_graph: Any, mu: float, *, hydroelastic: bool
     ``hydroelastic``, the finger pads become rigid hydroelastic geometry;
     the scene's geometry keeps what ``add_scene_to_plant`` gave it.
     """
-    from pydrake.geometry import AddRigidHydroelasticProperties
-    from pydrake.geometry import ProximityProperties, Role
+    from pydrake.geometry import AddRigidHydroelasticProperties, ProximityProperties, Role
     from pydrake.multibody.plant import CoulombFriction
 
     inspector = scene_graph.model_inspector()
@@ -203,7 +201,9 @@ def build_plant(builder: Any, scenario: Scenario, scene: Any = None) -> tuple[An
     try:
         from kejia_arm.planning.scene_drake import add_scene_to_plant
     except ImportError as e:
-        raise ScenarioError(f"{scenario.source}: field 'scene': the Drake scene builder is not available ({e})") from None
+        raise ScenarioError(
+            f"{scenario.source}: field 'scene': the Drake scene builder is not available ({e})"
+        ) from None
     hydro = scenario.plant.contact_model != "point"
     added = add_scene_to_plant(plant, scene, hydroelastic=hydro)
     names = _object_names(plant, scene, added)
@@ -253,10 +253,9 @@ def make_station(scenario: Scenario, meshcat: Any = None, *, scene: Any = None) 
 
 
 def _make_simulated_station(scenario: Scenario, meshcat: Any, scene: Any = None) -> Any:
+    from kejia_arm.control.gripper import make_gripper_controller
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, MatrixGain, Multiplexer, Saturation
-
-    from kejia_arm.control.gripper import make_gripper_controller
 
     drives = load_drive_parameters()
     builder = DiagramBuilder()
@@ -276,8 +275,12 @@ def _make_simulated_station(scenario: Scenario, meshcat: Any, scene: Any = None)
     sat = builder.AddNamedSystem("torque_saturation", Saturation(-effort, effort))
 
     # --- full state -> [arm q, arm v] and [finger q, finger v]
-    S_arm = builder.AddNamedSystem("arm_state_selector", MatrixGain(_selection(arm_q + [nq + i for i in arm_v], nq + nv)))
-    S_fin = builder.AddNamedSystem("finger_state_selector", MatrixGain(_selection(fin_q + [nq + i for i in fin_v], nq + nv)))
+    S_arm = builder.AddNamedSystem(
+        "arm_state_selector", MatrixGain(_selection(arm_q + [nq + i for i in arm_v], nq + nv))
+    )
+    S_fin = builder.AddNamedSystem(
+        "finger_state_selector", MatrixGain(_selection(fin_q + [nq + i for i in fin_v], nq + nv))
+    )
     builder.Connect(plant.get_state_output_port(), S_arm.get_input_port())
     builder.Connect(plant.get_state_output_port(), S_fin.get_input_port())
 
@@ -286,8 +289,12 @@ def _make_simulated_station(scenario: Scenario, meshcat: Any, scene: Any = None)
     gripper = builder.AddNamedSystem(
         "gripper_controller",
         make_gripper_controller(
-            g.kp, g.kd, min(g.force_limit, drives.gripper.force_limit) if g.force_limit else drives.gripper.force_limit,
-            drives.gripper.velocity, scenario.controller.control_period, g.open_width,
+            g.kp,
+            g.kd,
+            min(g.force_limit, drives.gripper.force_limit) if g.force_limit else drives.gripper.force_limit,
+            drives.gripper.velocity,
+            scenario.controller.control_period,
+            g.open_width,
         ),
     )
     builder.Connect(S_fin.get_output_port(), gripper.state_in)

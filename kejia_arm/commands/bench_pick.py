@@ -47,14 +47,18 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "real_time_factor_median": statistics.median(rtf) if rtf else None,
         "simulation_real_time_factor_median": statistics.median(
             r.sim_time / r.time_per_subsystem["simulation"] for r in runs if r.time_per_subsystem.get("simulation")
-        ) if any(r.time_per_subsystem.get("simulation") for r in runs) else None,
+        )
+        if any(r.time_per_subsystem.get("simulation") for r in runs)
+        else None,
         "time_per_subsystem_median": per,
     }
     lines = [
-        f"default pick x{args.runs}: success {sum(r.success for r in runs)}/{args.runs}; simulated {data['sim_time']:.2f} s,"
+        f"default pick x{args.runs}: success {sum(r.success for r in runs)}/{args.runs};"
+        f" simulated {data['sim_time']:.2f} s,"
         f" wall {data['wall_time_median']:.2f} s (median)",
         f"  real-time factor (sim / wall, whole pick): {data['real_time_factor_median']:.2f}"
-        if rtf else "  real-time factor: n/a (no run reached the simulation)",
+        if rtf
+        else "  real-time factor: n/a (no run reached the simulation)",
     ]
     if data["simulation_real_time_factor_median"]:
         lines.append(f"  real-time factor of the simulation alone: {data['simulation_real_time_factor_median']:.2f}")
@@ -71,7 +75,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
             bar.update(info=f"{sum(x.success for x in res)} ok")
         bar.close()
         planned = [r for r in res if r.status not in (PickStatus.NO_GRASP, PickStatus.TIMING_FAILED)]
-        fails = [{"seed": r.seed, "status": r.status.value, "message": r.message, "p_WO": r.p_WO_start} for r in res if not r.success]
+        fails = [
+            {"seed": r.seed, "status": r.status.value, "message": r.message, "p_WO": r.p_WO_start}
+            for r in res
+            if not r.success
+        ]
         by_status: dict[str, int] = {}
         for f in fails:
             by_status[f["status"]] = by_status.get(f["status"], 0) + 1
@@ -86,8 +94,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
             "place_error_max": max((r.place_error for r in res if r.success), default=None),
         }
         rd = data["random"]
-        lines.append(f"random placements (seeds 1..{args.n}): {rd['success']}/{args.n} succeeded ({100 * rd['success_rate']:.0f} %);"
-                     f" {rd['planned']} planned, of which {sum(r.success for r in planned)} succeeded")
+        lines.append(
+            f"random placements (seeds 1..{args.n}): {rd['success']}/{args.n} succeeded"
+            f" ({100 * rd['success_rate']:.0f} %);"
+            f" {rd['planned']} planned, of which {sum(r.success for r in planned)} succeeded"
+        )
         for f in fails:
             lines.append(f"  seed {f['seed']}: {f['status']}: {f['message']}")
     if not args.quiet:

@@ -6,8 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import figure, fmt_vec, save_figure
 from kejia_arm.errors import InputError
@@ -15,11 +13,21 @@ from kejia_arm.errors import InputError
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (default urdf/scenario_default.yaml)")
-    p.add_argument("--seed", type=int, help="random placement of the object, drawn with this seed (overrides the scenario)")
-    p.add_argument("--timing", choices=("434", "toppra", "ruckig"), help="time parameterization (overrides the scenario)")
-    p.add_argument("--meshcat", action="store_true", help="draw the run in Meshcat (prints its URL; waits for Enter at the end on a terminal)")
+    p.add_argument(
+        "--seed", type=int, help="random placement of the object, drawn with this seed (overrides the scenario)"
+    )
+    p.add_argument(
+        "--timing", choices=("434", "toppra", "ruckig"), help="time parameterization (overrides the scenario)"
+    )
+    p.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="draw the run in Meshcat (prints its URL; waits for Enter at the end on a terminal)",
+    )
     p.add_argument("--record", metavar="FILE.html", help="write the Meshcat recording as a standalone HTML file")
-    p.add_argument("--plot-dir", "--plot", dest="plot_dir", metavar="DIR", help="write tracking and torque plots (PNG) into DIR")
+    p.add_argument(
+        "--plot-dir", "--plot", dest="plot_dir", metavar="DIR", help="write tracking and torque plots (PNG) into DIR"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -57,7 +65,7 @@ def plots(result, plot_dir: str) -> list[str]:
     files = [save_figure(fig, Path(plot_dir) / "pick_tracking.png")]
     fig, ax = figure(1, 1, figsize=(9, 4))
     for i in range(6):
-        line, = ax.plot(t, logs["torque"][i], label=f"joint {i + 1}")
+        (line,) = ax.plot(t, logs["torque"][i], label=f"joint {i + 1}")
         ax.axhline(result.torque_limit[i], color=line.get_color(), ls=":", lw=0.7)
         ax.axhline(-result.torque_limit[i], color=line.get_color(), ls=":", lw=0.7)
     ax.set_ylabel("applied torque (N m); dotted: limits")
@@ -74,19 +82,27 @@ def text_report(r) -> str:
         + (f", final {fmt_vec(r.p_WO_final, prec=4)} m" if r.p_WO_final else ""),
     ]
     if r.grasp:
-        lines.append(f"  grasp: {r.grasp['kind']}, tilt {r.grasp['tilt_deg']:.0f} deg (candidate {r.grasp['candidates_tried']});"
-                     f" grip force {r.grip_force:.1f} N per finger, opening {r.grip_opening * 1000:.1f} mm")
+        lines.append(
+            f"  grasp: {r.grasp['kind']}, tilt {r.grasp['tilt_deg']:.0f} deg (candidate {r.grasp['candidates_tried']});"
+            f" grip force {r.grip_force:.1f} N per finger, opening {r.grip_opening * 1000:.1f} mm"
+        )
     for s in r.segments:
         lines.append(f"  {s['name']:<12} {s['duration']:6.2f} s  {s['source']}")
     if r.tracking_max:
         lines.append("  tracking error (desired - measured), mrad:")
         lines.append("    RMS " + " ".join(f"{1e3 * v:7.3f}" for v in r.tracking_rms))
         lines.append("    max " + " ".join(f"{1e3 * v:7.3f}" for v in r.tracking_max))
-        lines.append("  peak torque / limit (N m): " + "  ".join(f"{a:.2f}/{b:.0f}" for a, b in zip(r.peak_torque, r.torque_limit)))
+        lines.append(
+            "  peak torque / limit (N m): "
+            + "  ".join(f"{a:.2f}/{b:.0f}" for a, b in zip(r.peak_torque, r.torque_limit, strict=True))
+        )
     tp = r.time_per_subsystem
-    lines.append(f"  simulated {r.sim_time:.2f} s in {r.wall_time:.2f} s wall"
-                 + (f" (real-time factor {r.sim_time / r.wall_time:.2f})" if r.wall_time > 0 and r.sim_time > 0 else "")
-                 + "; " + ", ".join(f"{k} {v:.2f} s" for k, v in tp.items()))
+    lines.append(
+        f"  simulated {r.sim_time:.2f} s in {r.wall_time:.2f} s wall"
+        + (f" (real-time factor {r.sim_time / r.wall_time:.2f})" if r.wall_time > 0 and r.sim_time > 0 else "")
+        + "; "
+        + ", ".join(f"{k} {v:.2f} s" for k, v in tp.items())
+    )
     return "\n".join(lines)
 
 
@@ -117,4 +133,6 @@ def run(args: argparse.Namespace) -> CommandOutput:
     data = r.as_dict()
     data["scenario"] = sc.source
     text = text_report(r)
-    return CommandOutput(data, text, ok=r.success, reason="" if r.success else f"pick failed: {r.status.value}: {r.message}", files=files)
+    return CommandOutput(
+        data, text, ok=r.success, reason="" if r.success else f"pick failed: {r.status.value}: {r.message}", files=files
+    )

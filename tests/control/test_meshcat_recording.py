@@ -13,13 +13,12 @@ CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/ch
 
 
 def _record(path: Path) -> None:
-    from pydrake.systems.analysis import Simulator
-
     from kejia_arm.control import ports
     from kejia_arm.control.controllers import make_controlled_arm
     from kejia_arm.control.recording import save_recording, start_meshcat
     from kejia_arm.control.scenario import default_scenario
     from kejia_arm.system.dh import HOME_Q
+    from pydrake.systems.analysis import Simulator
 
     meshcat = start_meshcat()
     arm = make_controlled_arm(default_scenario(), meshcat)
@@ -28,7 +27,9 @@ def _record(path: Path) -> None:
     arm.diagram.GetInputPort(ports.GRIPPER_POSITION_COMMANDED).FixValue(ctx, [0.03])
     arm.diagram.GetInputPort(ports.GRIPPER_FORCE_LIMIT).FixValue(ctx, [10.0])
     plant = arm.station.GetSubsystemByName("plant")
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), plant.GetModelInstanceByName("kejia_arm"), np.r_[HOME_Q, 0.03, 0.03])
+    plant.SetPositions(
+        plant.GetMyMutableContextFromRoot(ctx), plant.GetModelInstanceByName("kejia_arm"), np.r_[HOME_Q, 0.03, 0.03]
+    )
     arm.hold(ctx, HOME_Q)
     meshcat.StartRecording(set_visualizations_while_recording=False)
     sim.AdvanceTo(0.3)
@@ -46,8 +47,18 @@ def test_recording_renders_the_arm_in_headless_chromium(tmp_path: Path) -> None:
     text = html.read_text()
     assert len(text) > 100_000  # the inlined viewer and the recorded scene
     shot = tmp_path / "shot.png"
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
-           "--window-size=800,600", "--virtual-time-budget=8000", f"--screenshot={shot}", html.as_uri()]
+    cmd = [
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--use-gl=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--window-size=800,600",
+        "--virtual-time-budget=8000",
+        f"--screenshot={shot}",
+        html.as_uri(),
+    ]
     subprocess.run(cmd, capture_output=True, timeout=120, check=False)
     assert shot.exists(), "chromium wrote no screenshot"
     img = np.asarray(Image.open(shot).convert("RGB"), dtype=float)

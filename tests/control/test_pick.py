@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from kejia_arm.control.pick_task import LIFT_SUCCESS, PLACE_TOLERANCE, PickStatus, run_pick
 from kejia_arm.control.scenario import default_scenario, load_scenario
+
 from tests.conftest import sized
 
 #: stated tracking tolerance with the chapter-4 joint errors injected (true joint angle
@@ -34,14 +34,16 @@ def test_default_pick_succeeds(default_pick) -> None:
     # it moved from where it stood to the target (not a replay that leaves it in place)
     assert np.linalg.norm(np.subtract(r.p_WO_final, r.p_WO_start)) > 0.1
     assert max(r.tracking_max) < TRACKING_TOL and max(r.true_tracking_max) < TRACKING_TOL
-    assert all(p <= lim + 1e-9 for p, lim in zip(r.peak_torque, r.torque_limit))
+    assert all(p <= lim + 1e-9 for p, lim in zip(r.peak_torque, r.torque_limit, strict=True))
     assert r.sim_time > 3.0 and set(r.time_per_subsystem) >= {"planning", "timing", "simulation"}
 
 
 def test_pick_with_joint_errors_tracks_within_tolerance() -> None:
     """Encoder quantization (urdf/drives.yaml counts) and 1 arcmin backlash per joint."""
     b = 2.9e-4
-    sc = load_scenario(text=f"joint_errors: {{enabled: true, encoder_quantization: true, backlash: [{b}, {b}, {b}, {b}, {b}, {b}]}}")
+    sc = load_scenario(
+        text=f"joint_errors: {{enabled: true, encoder_quantization: true, backlash: [{b}, {b}, {b}, {b}, {b}, {b}]}}"
+    )
     r = run_pick(sc)
     assert r.status == PickStatus.SUCCESS, r.message
     assert max(r.true_tracking_max) < TRACKING_TOL_WITH_ERRORS, r.true_tracking_max

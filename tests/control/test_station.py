@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from kejia_arm.control import ports
 from kejia_arm.control.controllers import gains, make_control_plant, make_controlled_arm
 from kejia_arm.control.scenario import default_scenario, load_scenario
 from kejia_arm.control.station import check_station_ports, make_station, station_plant
-from kejia_arm.errors import ScenarioError
 from kejia_arm.system.dh import HOME_Q
+
+from kejia_arm.errors import ScenarioError
 
 
 def test_station_exports_exactly_the_contract_ports() -> None:
@@ -104,10 +104,9 @@ def test_can_driver_station_exports_the_same_ports() -> None:
 
 
 def test_joint_sensor_quantizes_and_applies_backlash_on_the_torque_side() -> None:
-    from pydrake.systems.analysis import Simulator
-
     from kejia_arm.control.joint_errors import make_joint_sensor, quantize
     from kejia_arm.system.drive_parameters import load_drive_parameters
+    from pydrake.systems.analysis import Simulator
 
     counts = load_drive_parameters().encoder_counts
     res = 2 * np.pi / counts
@@ -135,5 +134,7 @@ def test_joint_sensor_quantizes_and_applies_backlash_on_the_torque_side() -> Non
     m_mid = sensor.GetOutputPort("position").Eval(ctx)
     assert np.all(np.abs(m_mid - q) < b / 2 * 0.5)  # crossing: neither flank
     sim.AdvanceTo(0.04)
-    np.testing.assert_allclose(sensor.GetOutputPort("position").Eval(ctx), quantize(q - np.sign(tau) * b / 2, counts), atol=1e-12)
+    np.testing.assert_allclose(
+        sensor.GetOutputPort("position").Eval(ctx), quantize(q - np.sign(tau) * b / 2, counts), atol=1e-12
+    )
     np.testing.assert_allclose(sensor.GetOutputPort("velocity").Eval(ctx), 0.0, atol=1e-9)
