@@ -775,13 +775,17 @@ def fastest_434(
                 tr_ref = solve_434(Q, T_ref)
                 u2, torque_info2 = torque_speed_limit(tr_ref, lim, dynamics, dt=dt)
                 # exact scale on the fine grid: the slower of the kinematic and the torque limit
-                scale = max(kinematic_scale(tr_ref, lim)[0], 1.0 / u2) if u2 > 0.0 else math.inf
+                kin_c, kin_name, kin_j = kinematic_scale(tr_ref, lim)
+                scale = max(kin_c, 1.0 / u2) if u2 > 0.0 else math.inf
                 if (T_ref * scale).sum() < T.sum():
                     T = T_ref * scale
                     factor = float(T.sum() / T_kin.sum())
                     torque_info.update({k: v for k, v in torque_info2.items() if k != "static"})
+                    if kin_c >= 1.0 / u2:
+                        torque_info["binding"] = {"constraint": kin_name, "joint": kin_j}
             traj = solve_434(Q, T)
-            binding_s = f"torque joint {torque_info['binding']['joint']}"
+            b = torque_info["binding"]
+            binding_s = f"{b.get('constraint', 'torque')} joint {b['joint']}"
     rep = check_trajectory(traj, lim, dynamics=dynamics, dt=dt)
     steps = 0
     while not rep.ok and steps < 20 and all(v.constraint == "torque" for v in rep.violations):
