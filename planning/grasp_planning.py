@@ -20,8 +20,11 @@
    of the first ``MAX_GOALS`` surviving pre-grasps (the planner chooses); no path in the
    time left -> ``timeout``;
 5. the three segments (``free``, ``approach``, ``lift``) are concatenated and, if
-   ``time_method`` is given, timed by :func:`kejia_arm.planning.timing.time_path`
-   (``stats["total_time"]`` excludes the timing, reported as ``stats["timing_time"]``).
+   ``time_method`` is given, each is timed rest-to-rest by
+   :func:`kejia_arm.planning.timing.time_path` and the *timed* trajectory is sampled every
+   2 ms and collision-checked (``stats["trajectory_collision_free"]``; a segment whose
+   polynomial leaves the free space is re-timed through more of its dense samples).
+   ``stats["total_time"]`` excludes the timing, reported as ``stats["timing_time"]``.
 
 While lifting, the attached object may touch the surface it stood on for the first
 ``SUPPORT_RELEASE`` (3 mm) of the lift.
@@ -92,7 +95,7 @@ class GraspPlanResult:
     message: str
     segments: list[Segment] = field(default_factory=list)
     grasp: GraspCandidate | None = None
-    trajectory: Any = None  # TimingResult from kejia_arm.planning.timing, if timed
+    trajectory: Any = None  # list of TimingResult (one per segment, kejia_arm.planning.timing), if timed
     stats: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -111,9 +114,13 @@ class GraspPlanResult:
                              "segments": [s.as_dict() for s in self.segments],
                              "grasp": self.grasp.as_dict() if self.grasp else None}
         if self.trajectory is not None:
-            d["trajectory"] = {"status": getattr(self.trajectory.status, "value", str(self.trajectory.status)),
-                               "message": self.trajectory.message,
-                               "duration": getattr(getattr(self.trajectory, "trajectory", None), "duration", None)}
+            d["trajectory"] = {
+                "status": "success" if all(t.ok for t in self.trajectory) else "failed",
+                "duration": self.stats.get("trajectory_duration"),
+                "collision_free": self.stats.get("trajectory_collision_free"),
+                "segments": [{"status": getattr(t.status, "value", str(t.status)), "message": t.message,
+                              "duration": getattr(getattr(t, "trajectory", None), "duration", None)} for t in self.trajectory],
+            }
         return d
 
 
@@ -445,25 +452,86 @@ def plan_grasp(
     res.stats["free_path_length"] = path_length(jr.path)
     res.stats["waypoints"] = int(len(P))
     if time_method is not None:
+        res.stats["_payload"] = obj.mass
         try:
             from kejia_arm.planning.timing import time_path
 
             tt = time.perf_counter()
-            res.trajectory = time_path(_waypoints(res), time_method)
+            res.trajectory, free_ok = _time_segments(res, time_method, model, jp, supports)
             res.stats["timing_time"] = time.perf_counter() - tt
-            res.stats["trajectory_duration"] = getattr(getattr(res.trajectory, "trajectory", None), "duration", None)
+            if all(t.ok for t in res.trajectory):
+                res.stats["trajectory_duration"] = float(sum(t.trajectory.duration for t in res.trajectory))
+            res.stats["trajectory_collision_free"] = free_ok
         except ImportError:  # pragma: no cover - the timing module is part of the project
             res.stats["trajectory_note"] = "timing unavailable"
+    res.stats.pop("_payload", None)
     return res
 
 
-def _waypoints(res: GraspPlanResult) -> NDArray[np.float64]:
-    """Vias for timing: the free-space waypoints, then the ends of the straight segments."""
-    segs = res.segments
-    out = [segs[0].path]
-    for s in segs[1:]:
-        out.append(s.path[-1:])
-    return np.concatenate(out)
+#: Timed trajectories are sampled every this many seconds for the collision re-check.
+TRAJECTORY_CHECK_DT = 0.002
+
+
+def _time_segments(
+    res: GraspPlanResult, method: str, model: CollisionModel, jp: JointSpacePlanner, supports: list[str]
+) -> tuple[list[Any], bool]:
+    """Time each segment rest-to-rest with ``time_path`` and re-check the *timed* trajectory.
+
+    A polynomial through the waypoints leaves the straight joint-space lines between them, so
+    each timed segment is sampled every TRAJECTORY_CHECK_DT s and collision-checked in the
+    segment's own state (fingers, touch, attached object). If a sample collides, the segment is
+    timed again through more of its dense samples (every 8th, then every 2nd).
+    Returns the timing results and whether every timed segment is collision-free.
+    """
+    from kejia_arm.planning.timing import time_path
+
+    g = res.grasp
+    out = []
+    all_ok = True
+    for seg in res.segments:
+        dense = jp.densify(seg.path) if len(seg.path) > 1 else seg.path
+        tries = [seg.path, dense[::8], dense[::2]]
+        best = None
+        for vias in tries:
+            vias = np.concatenate([vias, seg.path[-1:]]) if np.abs(vias[-1] - seg.path[-1]).max() > 0 else vias
+            tr = time_path(vias, method, payload_kg=(res.stats.get("_payload", 0.0) if seg.attached else 0.0))
+            best = tr
+            if not tr.ok:
+                break
+            T = tr.trajectory
+            ts = np.arange(0.0, T.duration + TRAJECTORY_CHECK_DT, TRAJECTORY_CHECK_DT)
+            Q = np.array([T.sample(min(t, T.duration))[0] for t in ts])
+            if _segment_collides(model, seg, g, Q, supports):
+                continue
+            break
+        else:
+            all_ok = False
+        out.append(best)
+        if best is not None and not best.ok:
+            all_ok = False
+    return out, all_ok
+
+
+def _segment_collides(model: CollisionModel, seg: Segment, g: GraspCandidate | None, Q: NDArray[np.float64],
+                      supports: list[str]) -> bool:
+    model.set_finger_position(seg.finger_position)
+    model.allow_touch(seg.touching)
+    try:
+        if seg.attached and g is not None:
+            model.attach(seg.attached, g.X_TO)
+            # the first SUPPORT_RELEASE of the lift may touch the support
+            z0 = seg.path[0]
+            from kejia_arm.system.dh import fk
+
+            dz = fk(model.params, Q)[:, 2, 3] - fk(model.params, z0)[2, 3]
+            model.set_allowed_touches({(seg.attached, s) for s in supports})
+            hit = bool(model.in_collision_batch(Q[dz < SUPPORT_RELEASE]).any()) if (dz < SUPPORT_RELEASE).any() else False
+            model.allow_touch(None)
+            return hit or (bool(model.in_collision_batch(Q[dz >= SUPPORT_RELEASE]).any()) if (dz >= SUPPORT_RELEASE).any() else False)
+        return bool(model.in_collision_batch(Q).any())
+    finally:
+        model.allow_touch(None)
+        model.detach()
 
 
 def plan_joint_path(

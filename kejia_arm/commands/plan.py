@@ -97,9 +97,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
         lines.append(f"  path length {st['path_length']:.3f} rad (free part {st['free_path_length']:.3f}), "
                      f"{st.get('collision_checks', 0)} collision checks")
         if res.trajectory is not None:
-            tr = res.trajectory
-            dur = getattr(getattr(tr, "trajectory", None), "duration", None)
-            lines.append(f"  timing ({args.time_method}): {tr.status.value}" + (f", duration {dur:.3f} s" if dur else f" - {tr.message}"))
+            for seg, tr in zip(res.segments, res.trajectory):
+                dur = getattr(getattr(tr, "trajectory", None), "duration", None)
+                lines.append(f"  timing ({args.time_method}) {seg.name:<8}: {tr.status.value}" + (f", {dur:.3f} s" if dur else f" - {tr.message}"))
+            lines.append(f"  timed trajectory collision-free (sampled every 2 ms): {st.get('trajectory_collision_free')}")
     t = [f"{k.replace('_time', '')} {st[k] * 1000:.1f} ms" for k in ("total_time", "planning_time", "simplify_time", "dense_check_time") if k in st]
     if t:
         lines.append("  times: " + ", ".join(t))

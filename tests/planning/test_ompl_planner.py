@@ -158,13 +158,17 @@ def test_each_planner_finds_checked_paths(name: str) -> None:
 
 
 def test_timing_of_a_grasp_plan() -> None:
-    scene = load_scene("table_pick")
-    res = plan_grasp(scene, "red_box", timeout=TIMEOUT, time_method="434")
+    """Each segment timed by time_path; the timed trajectory (not just its waypoints) is collision-free."""
+    scene = load_scene("cluttered_table")
+    res = plan_grasp(scene, "blue_can", timeout=TIMEOUT, time_method="434")
     assert res.ok, res.message
-    tr = res.trajectory
-    assert tr is not None and tr.ok, tr.message
-    assert tr.trajectory.duration > 0
-    assert res.stats["trajectory_duration"] == pytest.approx(tr.trajectory.duration)
+    assert res.trajectory is not None and len(res.trajectory) == 3
+    for seg, tr in zip(res.segments, res.trajectory):
+        assert tr.ok, tr.message
+        T = tr.trajectory
+        assert np.allclose(T.sample(0.0)[0], seg.path[0], atol=1e-9) and np.allclose(T.sample(T.duration)[0], seg.path[-1], atol=1e-9)
+    assert res.stats["trajectory_collision_free"] is True
+    assert res.stats["trajectory_duration"] == pytest.approx(sum(t.trajectory.duration for t in res.trajectory))
 
 
 def test_transport_with_attached_object() -> None:
