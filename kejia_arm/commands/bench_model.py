@@ -127,8 +127,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
     Xn = dh.fk(s, qs)
     n_num = min(m, 100)
     ok_num = []
-    t_med, _ = _median_time(lambda: ok_num.append([ik_numeric(s, x).ok for x in Xn[:n_num]]), max(1, min(runs, 3)))
+    t_med, _ = _median_time(lambda: ok_num.append([ik_numeric(s, x).ok for x in Xn[:n_num]]), max(1, min(runs, 3)), cpu)
     data["numeric_single_ms"] = t_med / n_num * 1e3
+    data["numeric_single_cpu_ms"] = cpu[-1] / n_num * 1e3
     data["numeric_single_success"] = float(np.mean(ok_num[-1]))
     t_med, _ = _median_time(lambda: ik_numeric_batch(s, Xn), max(1, min(runs, 3)))
     br = ik_numeric_batch(s, Xn)
@@ -148,8 +149,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
     # ---- peers on the same targets
     peers: dict[str, dict[str, Any]] = {}
     ours = [ik(p, x) for x in X]
+    cpu_ratio_base = data["ik_single_cpu_us"]
     peers["closed_form"] = {
         "us_per_solve": single_us,
+        "cpu_us_per_solve": data["ik_single_cpu_us"],
+        "cpu_ratio_to_ours": 1.0,
         "success_rate": float(np.mean([r.ok and _pose_ok(p, r.solutions[0], x) for r, x in zip(ours, X, strict=True)])),
         "ratio_to_ours": 1.0,
     }
@@ -158,13 +162,15 @@ def run(args: argparse.Namespace) -> CommandOutput:
 
         solver = DrakeIK(p)
         res: list[Any] = []
-        t_med, _ = _median_time(lambda: res.append([solver.solve(x, dh.HOME_Q) for x in X]), max(1, min(runs, 3)))
+        t_med, _ = _median_time(lambda: res.append([solver.solve(x, dh.HOME_Q) for x in X]), max(1, min(runs, 3)), cpu)
         ok = [r.ok and _pose_ok(p, r.solutions[0], x) for r, x in zip(res[-1], X, strict=True)]
         us = t_med / m * 1e6
         peers["drake_inverse_kinematics"] = {
             "us_per_solve": us,
+            "cpu_us_per_solve": cpu[-1] / m * 1e6,
             "success_rate": float(np.mean(ok)),
             "ratio_to_ours": us / single_us,
+            "cpu_ratio_to_ours": cpu[-1] / m * 1e6 / cpu_ratio_base,
         }
         bar.update(info="Drake IK")
         ets = _rtb_ets(p)
@@ -178,6 +184,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
             t_med, _ = _median_time(
                 lambda: sols.append([ets.ikine_LM(x, q0=dh.HOME_Q, tol=1e-12, seed=args.seed) for x in X]),
                 max(1, min(runs, 3)),
+                cpu,
             )
             ok_flag = [bool(sol.success) for sol in sols[-1]]
             ok = [
@@ -187,9 +194,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
             us = t_med / m * 1e6
             peers["rtb_ikine_LM"] = {
                 "us_per_solve": us,
+                "cpu_us_per_solve": cpu[-1] / m * 1e6,
                 "success_rate": float(np.mean(ok)),
                 "reported_success_rate": float(np.mean(ok_flag)),
                 "ratio_to_ours": us / single_us,
+                "cpu_ratio_to_ours": cpu[-1] / m * 1e6 / cpu_ratio_base,
             }
             bar.update(info="rtb ikine_LM")
     data["peers"] = peers
@@ -208,7 +217,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         f"{data['ik_batch_poses_per_cpu_s']:,.0f} per CPU-second (N = {args.n}; goal >= 1,000,000)",
         f"batch FK:                  {data['fk_batch_poses_per_s']:12,.0f} poses/s wall, "
         f"{data['fk_batch_poses_per_cpu_s']:,.0f} per CPU-second (N = {args.n}; goal >= 1,000,000)",
-        f"numeric IK (seed arm):     {data['numeric_single_ms']:8.2f} ms/call, "
+        f"numeric IK (seed arm):     {data['numeric_single_ms']:8.2f} ms/call "
+        f"({data['numeric_single_cpu_ms']:.2f} ms CPU), "
         f"success {data['numeric_single_success']:.1%}; "
         f"batched {data['numeric_batch_ms_per_target']:.2f} ms/target, success {data['numeric_batch_success']:.1%}",
     ]
@@ -223,8 +233,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
             lines.append(f"  {name:<26} not available: {pr['reason']}")
         else:
             lines.append(
-                f"  {name:<26} {pr['us_per_solve']:10.1f} us/solve  success {pr['success_rate']:6.1%}  "
-                f"x{pr['ratio_to_ours']:.0f} ours"
+                f"  {name:<26} {pr['us_per_solve']:10.1f} us/solve ({pr['cpu_us_per_solve']:.1f} CPU)  "
+                f"success {pr['success_rate']:6.1%}  "
+                f"x{pr['ratio_to_ours']:.0f} ours (CPU x{pr['cpu_ratio_to_ours']:.0f})"
             )
     files = []
     if args.plot:
