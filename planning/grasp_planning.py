@@ -431,7 +431,7 @@ def plan_grasp(
     elif left <= 0:
         return done(PlanStatus.TIMEOUT, "timeout before free-space planning")
     else:
-        jr = jp.plan(qs, np.stack([p.cand.q_pre for p in prepared]), left)
+        jr = jp.plan(qs, np.stack([p.cand.q_pre for p in prepared]), left, skip_direct=(0,))
     stats.update({"planning_time": jr.planning_time, "simplify_time": jr.simplify_time,
                   "dense_check_time": jr.dense_check_time, "planner_attempts": jr.attempts, "raw_states": jr.raw_states})
     if jr.status is JointPlanStatus.TIMEOUT:

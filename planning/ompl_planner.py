@@ -231,8 +231,11 @@ class JointSpacePlanner:
         return JointPlanResult(JointPlanStatus.SUCCESS, "direct joint-space segment", path, 0, el, 0.0, 0.0,
                                self.model.checks - c0, 0, 2)
 
-    def plan(self, q_start: ArrayLike, goals: ArrayLike, timeout: float) -> JointPlanResult:
-        """Plan from ``q_start`` to any of ``goals`` ((m, 6) or (6,)) within ``timeout`` s."""
+    def plan(self, q_start: ArrayLike, goals: ArrayLike, timeout: float, *, skip_direct: tuple[int, ...] = ()) -> JointPlanResult:
+        """Plan from ``q_start`` to any of ``goals`` ((m, 6) or (6,)) within ``timeout`` s.
+
+        The straight segment to each goal is tried first (except for the goal indices in
+        ``skip_direct``, already tried by the caller)."""
         t0 = time.perf_counter()
         qs = np.asarray(q_start, dtype=float).reshape(-1)
         G = np.atleast_2d(np.asarray(goals, dtype=float))
@@ -252,6 +255,8 @@ class JointSpacePlanner:
                                    collision_checks=self.model.checks - checks0)
         # direct connection first: a straight segment that passes the dense check needs no planner
         for i in valid_goals:
+            if i in skip_direct:
+                continue
             path = np.stack([qs, G[i]])
             if time.perf_counter() - t0 > 0.25 * timeout:
                 break
