@@ -55,12 +55,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
-
 from kejia_arm.control import ports
-from kejia_arm.errors import ArmError, InputError, SafetyFault, ScenarioError, TransportError
+from kejia_arm.system.bus_load import require_within_bound
+from kejia_arm.system.can_transport import BusConfig, RecordingBus, open_bus
 from kejia_arm.system.canopen_drive import (
-    ARM_NODES,
     EDS_PATH,
     GRIPPER_COUNTS_PER_M,
     GRIPPER_NODE,
@@ -84,13 +82,18 @@ from kejia_arm.system.cia402 import (
     next_controlword,
     state_of,
 )
-from kejia_arm.system.can_transport import BusConfig, RecordingBus, open_bus
-from kejia_arm.system.bus_load import require_within_bound
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
+
+from kejia_arm.errors import ArmError, InputError, SafetyFault, ScenarioError, TransportError
 
 ENABLING, OPERATING, HOLDING, FAULT = 0, 1, 2, 3
 MODE_NAMES = {ENABLING: "enabling", OPERATING: "operating", HOLDING: "holding (quick stop)", FAULT: "disabled (fault)"}
-_STATUS_OF_MODE = {ENABLING: ports.STATE_HOLDING, OPERATING: ports.STATE_OPERATING, HOLDING: ports.STATE_HOLDING,
-                   FAULT: ports.STATE_FAULT}
+_STATUS_OF_MODE = {
+    ENABLING: ports.STATE_HOLDING,
+    OPERATING: ports.STATE_OPERATING,
+    HOLDING: ports.STATE_HOLDING,
+    FAULT: ports.STATE_FAULT,
+}
 CODE_PDO_TIMEOUT, CODE_PDO_LENGTH, CODE_HEARTBEAT, CODE_BUS = 0x8250, 0x8210, 0x8130, 0x8100
 CODE_COMMAND_RANGE, CODE_POSITION_RANGE, CODE_VELOCITY_RANGE, CODE_ENABLE = 0x6320, 0x8611, 0x8400, 0x5441
 
@@ -111,6 +114,7 @@ class SupervisionLimits:
     def missed_bound(self, period: float) -> int:
         """Consecutive cycles without a drive's TPDOs that trigger the quick stop."""
         return max(self.max_missed, math.ceil(self.pdo_timeout_s / period - 1e-9))
+
     deadline_fraction: float = 0.8  # TPDOs must be in within this fraction of the period after SYNC
     heartbeat_consumer_factor: float = 2.5  # consumer time = factor x producer time
     enable_timeout_cycles: int = 25  # for each CiA 402 transition
@@ -140,11 +144,18 @@ class LoopStats:
         jit = np.abs(d - period)
         ex = np.asarray(self.exchange)
         return {
-            "cycles": int(s.size), "period_mean_ms": 1e3 * float(d.mean()), "jitter_mean_ms": 1e3 * float(jit.mean()),
-            "jitter_p99_ms": 1e3 * float(np.percentile(jit, 99)), "jitter_max_ms": 1e3 * float(jit.max()),
-            "exchange_mean_ms": 1e3 * float(ex.mean()), "exchange_p99_ms": 1e3 * float(np.percentile(ex, 99)),
-            "exchange_max_ms": 1e3 * float(ex.max()), "missed_deadlines": self.missed_deadlines, "overruns": self.overruns,
-            "missed_frames": self.missed_frames, "late_frames": self.late_frames,
+            "cycles": int(s.size),
+            "period_mean_ms": 1e3 * float(d.mean()),
+            "jitter_mean_ms": 1e3 * float(jit.mean()),
+            "jitter_p99_ms": 1e3 * float(np.percentile(jit, 99)),
+            "jitter_max_ms": 1e3 * float(jit.max()),
+            "exchange_mean_ms": 1e3 * float(ex.mean()),
+            "exchange_p99_ms": 1e3 * float(np.percentile(ex, 99)),
+            "exchange_max_ms": 1e3 * float(ex.max()),
+            "missed_deadlines": self.missed_deadlines,
+            "overruns": self.overruns,
+            "missed_frames": self.missed_frames,
+            "late_frames": self.late_frames,
         }
 
 
@@ -155,9 +166,19 @@ class CanHardwareInterface(LeafSystem):
     eds, mode, heartbeat_ms, timeout_s). ``log_dir``: where the ``.asc`` CAN log and the event log go.
     """
 
-    def __init__(self, settings: Any, *, log_dir: str | Path = "out/can", limits: SupervisionLimits | None = None,
-                 joint_limits: Any = None, velocity_limits: Any = None, effort: Any = None,
-                 gripper_stroke: float | None = None, gripper_force: float | None = None, realtime: bool = True):
+    def __init__(
+        self,
+        settings: Any,
+        *,
+        log_dir: str | Path = "out/can",
+        limits: SupervisionLimits | None = None,
+        joint_limits: Any = None,
+        velocity_limits: Any = None,
+        effort: Any = None,
+        gripper_stroke: float | None = None,
+        gripper_force: float | None = None,
+        realtime: bool = True,
+    ):
         super().__init__()
         from kejia_arm.system.dh import seed_limits
         from kejia_arm.system.drive_parameters import load_drive_parameters
@@ -165,15 +186,23 @@ class CanHardwareInterface(LeafSystem):
         self.settings = settings
         self.limits = limits or SupervisionLimits()
         if settings.mode != "cst":
-            raise ScenarioError("field 'can.mode': the station's arm input is a torque, so the arm runs in cst; "
-                                "csp is used by the gripper's axis (node 7)")
+            raise ScenarioError(
+                "field 'can.mode': the station's arm input is a torque, so the arm runs in cst; "
+                "csp is used by the gripper's axis (node 7)"
+            )
         if len(settings.node_ids) != 6 or len(set(settings.node_ids)) != 6 or GRIPPER_NODE in settings.node_ids:
             raise ScenarioError(f"field 'can.node_ids': need 6 distinct ids other than the gripper's {GRIPPER_NODE}")
         self.period = 1.0 / float(settings.cycle_hz)
         self._missed_bound = self.limits.missed_bound(self.period)
         self.bus_load = require_within_bound(
-            bus_load_of(settings.cycle_hz, settings.bitrate, arm_mode=MODE_CST, heartbeat_ms=settings.heartbeat_ms,
-                        bound=self.limits.bus_load_bound))
+            bus_load_of(
+                settings.cycle_hz,
+                settings.bitrate,
+                arm_mode=MODE_CST,
+                heartbeat_ms=settings.heartbeat_ms,
+                bound=self.limits.bus_load_bound,
+            )
+        )
         interpolation_period_entries(self.period)  # refuses a period 0x60C2 cannot hold
         self.bus_config = BusConfig(settings.interface, settings.channel, settings.bitrate)
         drives = load_drive_parameters()
@@ -196,13 +225,21 @@ class CanHardwareInterface(LeafSystem):
         self.grip_in = self.DeclareVectorInputPort(ports.GRIPPER_POSITION_COMMANDED, 1)
         self.force_in = self.DeclareVectorInputPort(ports.GRIPPER_FORCE_LIMIT, 1)
         self._xi = self.DeclareDiscreteState(N_STATE)
-        for name, sl in ((ports.ARM_POSITION_MEASURED, X_Q), (ports.ARM_VELOCITY_ESTIMATED, X_V),
-                         (ports.ARM_TORQUE_MEASURED, X_TAU), (ports.GRIPPER_POSITION_MEASURED, slice(X_GP, X_GP + 1)),
-                         (ports.GRIPPER_FORCE_MEASURED, slice(X_GF, X_GF + 1)),
-                         (ports.ARM_STATUS, slice(X_STATE, X_CODE + 1))):
+        for name, sl in (
+            (ports.ARM_POSITION_MEASURED, X_Q),
+            (ports.ARM_VELOCITY_ESTIMATED, X_V),
+            (ports.ARM_TORQUE_MEASURED, X_TAU),
+            (ports.GRIPPER_POSITION_MEASURED, slice(X_GP, X_GP + 1)),
+            (ports.GRIPPER_FORCE_MEASURED, slice(X_GF, X_GF + 1)),
+            (ports.ARM_STATUS, slice(X_STATE, X_CODE + 1)),
+        ):
             n = sl.stop - sl.start
-            self.DeclareVectorOutputPort(name, n, lambda ctx, out, sl=sl: out.SetFromVector(
-                ctx.get_discrete_state(self._xi).value()[sl]), prerequisites_of_calc={self.xd_ticket()})
+            self.DeclareVectorOutputPort(
+                name,
+                n,
+                lambda ctx, out, sl=sl: out.SetFromVector(ctx.get_discrete_state(self._xi).value()[sl]),
+                prerequisites_of_calc={self.xd_ticket()},
+            )
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         # 0.1 ms after the cycle's start: a torque hold sampled at the cycle's start (the controller's
         # ZeroOrderHold at the CAN period) is then read fresh - no extra cycle of delay
@@ -235,8 +272,9 @@ class CanHardwareInterface(LeafSystem):
         self.realtime = realtime
 
     # ------------------------------------------------------------------ logging
-    def _event(self, cycle: int, kind: str, message: str, node: int | None = None, code: int | None = None,
-               **extra: Any) -> None:
+    def _event(
+        self, cycle: int, kind: str, message: str, node: int | None = None, code: int | None = None, **extra: Any
+    ) -> None:
         e = {"cycle": cycle, "wall": time.time(), "kind": kind, "node": node, "code": code, "message": message, **extra}
         self.events.append(e)
         if self._event_file is not None:
@@ -283,7 +321,9 @@ class CanHardwareInterface(LeafSystem):
             self.network.add_node(node)
             self.nodes[n] = node
         self.network.connect()
-        self._event(0, "info", f"bus open: {self.bus_config.transport} {self.bus_config.channel}; {self.bus_load.text()}")
+        self._event(
+            0, "info", f"bus open: {self.bus_config.transport} {self.bus_config.channel}; {self.bus_load.text()}"
+        )
         try:
             self.network.nmt.state = "PRE-OPERATIONAL"
             q0 = np.zeros(6)
@@ -291,7 +331,9 @@ class CanHardwareInterface(LeafSystem):
                 self._configure(n)
             for i, n in enumerate(self.arm_nodes):
                 q0[i] = self.scaling[n].from_counts(int(self.nodes[n].sdo["Position actual value"].raw))
-            self._grip0 = self.scaling[GRIPPER_NODE].from_counts(int(self.nodes[GRIPPER_NODE].sdo["Position actual value"].raw))
+            self._grip0 = self.scaling[GRIPPER_NODE].from_counts(
+                int(self.nodes[GRIPPER_NODE].sdo["Position actual value"].raw)
+            )
             self._q0 = q0
             now = time.monotonic()
             for n in self.nodes_all:
@@ -329,8 +371,13 @@ class CanHardwareInterface(LeafSystem):
         node.sdo["Modes of operation"].raw = mode
         rated = int(node.sdo["Motor rated torque"].raw)
         if n in self.arm_nodes:
-            self.scaling[n] = joint_scaling(int(node.sdo[0x608F][1].raw), int(node.sdo[0x608F][2].raw),
-                                            int(node.sdo[0x6091][1].raw), int(node.sdo[0x6091][2].raw), rated)
+            self.scaling[n] = joint_scaling(
+                int(node.sdo[0x608F][1].raw),
+                int(node.sdo[0x608F][2].raw),
+                int(node.sdo[0x6091][1].raw),
+                int(node.sdo[0x6091][2].raw),
+                rated,
+            )
             i = self.arm_nodes.index(n)
             node.sdo["Max torque"].raw = min(1000, int(self.effort[i] * 1e6 / rated))
         else:
@@ -341,8 +388,11 @@ class CanHardwareInterface(LeafSystem):
         configure_pdo_maps(node.rpdo, RPDO_MAPS, {RPDO_OF_MODE[mode]})
         node.tpdo.save()
         node.rpdo.save()
-        self._event(0, "info", f"node {n} configured: mode {mode}, rated {rated} m, "
-                    f"{self.scaling[n].counts_per_unit:.1f} counts/unit")
+        self._event(
+            0,
+            "info",
+            f"node {n} configured: mode {mode}, rated {rated} m, {self.scaling[n].counts_per_unit:.1f} counts/unit",
+        )
 
     # ------------------------------------------------------------------ receive callbacks (notifier thread)
     def _on_tpdo(self, n: int, k: int, m: Any) -> None:
@@ -392,8 +442,9 @@ class CanHardwareInterface(LeafSystem):
                     self.bus.error = err
         if self.bus is not None and self.bus.error is not None:
             if not any(isinstance(f, TransportError) for f in self.faults):
-                self._raise_fault(cycle, TransportError(f"CAN bus lost on {self.bus_config.channel}: {self.bus.error}"),
-                                  FAULT, x)
+                self._raise_fault(
+                    cycle, TransportError(f"CAN bus lost on {self.bus_config.channel}: {self.bus.error}"), FAULT, x
+                )
                 x[X_CODE] = CODE_BUS
             x[X_STATE] = _STATUS_OF_MODE[int(x[X_MODE])]
             self.stats.exchange.append(time.monotonic() - t_start)
@@ -432,10 +483,19 @@ class CanHardwareInterface(LeafSystem):
         timeout = self.limits.heartbeat_consumer_factor * self.settings.heartbeat_ms / 1000.0
         for n in self.nodes_all:
             if now - self._last_hb.get(n, now) > timeout and not any(
-                    getattr(f, "code", None) == CODE_HEARTBEAT and getattr(f, "node", None) == n for f in self.faults):
-                self._raise_fault(cycle, SafetyFault(
-                    f"drive {n}: heartbeat lost (none for {1e3 * (now - self._last_hb[n]):.0f} ms, consumer time "
-                    f"{1e3 * timeout:.0f} ms); quick stop", node=n, code=CODE_HEARTBEAT), HOLDING, x)
+                getattr(f, "code", None) == CODE_HEARTBEAT and getattr(f, "node", None) == n for f in self.faults
+            ):
+                self._raise_fault(
+                    cycle,
+                    SafetyFault(
+                        f"drive {n}: heartbeat lost (none for {1e3 * (now - self._last_hb[n]):.0f} ms, consumer time "
+                        f"{1e3 * timeout:.0f} ms); quick stop",
+                        node=n,
+                        code=CODE_HEARTBEAT,
+                    ),
+                    HOLDING,
+                    x,
+                )
 
     def _supervise_frames(self, cycle: int, x: np.ndarray) -> None:
         """EMCYs and malformed PDOs received since the last look."""
@@ -446,26 +506,53 @@ class CanHardwareInterface(LeafSystem):
             if code & 0xFF00 == 0:
                 self._event(cycle, "emcy", f"drive {n}: error reset", n, code)
                 continue
-            self._raise_fault(cycle, SafetyFault(f"drive {n} sent EMCY 0x{code:04X} (error register 0x{reg:02X}): "
-                                                 f"{_emcy_text(code)}; all drives disabled", node=n, code=code), FAULT, x)
+            self._raise_fault(
+                cycle,
+                SafetyFault(
+                    f"drive {n} sent EMCY 0x{code:04X} (error register 0x{reg:02X}): "
+                    f"{_emcy_text(code)}; all drives disabled",
+                    node=n,
+                    code=code,
+                ),
+                FAULT,
+                x,
+            )
         for n, k, length in bad_len:
-            self._raise_fault(cycle, SafetyFault(f"drive {n}: TPDO{k} has {length} bytes, the map needs "
-                                                 f"{self.nodes[n].tpdo[k].length // 8}; quick stop", node=n,
-                                                 code=CODE_PDO_LENGTH), HOLDING, x)
+            self._raise_fault(
+                cycle,
+                SafetyFault(
+                    f"drive {n}: TPDO{k} has {length} bytes, the map needs "
+                    f"{self.nodes[n].tpdo[k].length // 8}; quick stop",
+                    node=n,
+                    code=CODE_PDO_LENGTH,
+                ),
+                HOLDING,
+                x,
+            )
 
     def _check_command(self, tau: np.ndarray, grip: float, force: float) -> ArmError | None:
         for i, n in enumerate(self.arm_nodes):
             if not math.isfinite(tau[i]) or abs(tau[i]) > self.effort[i]:
-                return SafetyFault(f"joint {i + 1} (drive {n}): torque command {tau[i]:.4g} N m is outside "
-                                   f"+-{self.effort[i]:g} N m; not sent, quick stop", node=n, code=CODE_COMMAND_RANGE)
+                return SafetyFault(
+                    f"joint {i + 1} (drive {n}): torque command {tau[i]:.4g} N m is outside "
+                    f"+-{self.effort[i]:g} N m; not sent, quick stop",
+                    node=n,
+                    code=CODE_COMMAND_RANGE,
+                )
         if not (math.isfinite(grip) and -1e-9 <= grip <= self.gripper_stroke + 1e-9):
-            return SafetyFault(f"gripper (drive {GRIPPER_NODE}): opening command {grip:.4g} m is outside "
-                               f"[0, {self.gripper_stroke:g}] m; not sent, quick stop", node=GRIPPER_NODE,
-                               code=CODE_COMMAND_RANGE)
+            return SafetyFault(
+                f"gripper (drive {GRIPPER_NODE}): opening command {grip:.4g} m is outside "
+                f"[0, {self.gripper_stroke:g}] m; not sent, quick stop",
+                node=GRIPPER_NODE,
+                code=CODE_COMMAND_RANGE,
+            )
         if not (math.isfinite(force) and 0 <= force <= self.gripper_force + 1e-9):
-            return SafetyFault(f"gripper (drive {GRIPPER_NODE}): force limit {force:.4g} N is outside "
-                               f"[0, {self.gripper_force:g}] N; not sent, quick stop", node=GRIPPER_NODE,
-                               code=CODE_COMMAND_RANGE)
+            return SafetyFault(
+                f"gripper (drive {GRIPPER_NODE}): force limit {force:.4g} N is outside "
+                f"[0, {self.gripper_force:g}] N; not sent, quick stop",
+                node=GRIPPER_NODE,
+                code=CODE_COMMAND_RANGE,
+            )
         return None
 
     def _send(self, cycle: int, mode: int, tau: np.ndarray, grip: float, force: float) -> None:
@@ -485,7 +572,9 @@ class CanHardwareInterface(LeafSystem):
                 m = node.rpdo[1]
                 m["Controlword"].raw = cw
                 # while enabling, the set-point is already the controller's (gravity held when the brake opens)
-                m["Target torque"].raw = sc.to_permille(tau[self.arm_nodes.index(n)]) if mode in (ENABLING, OPERATING) else 0
+                m["Target torque"].raw = (
+                    sc.to_permille(tau[self.arm_nodes.index(n)]) if mode in (ENABLING, OPERATING) else 0
+                )
             else:
                 m = node.rpdo[2]
                 m["Controlword"].raw = cw
@@ -531,12 +620,24 @@ class CanHardwareInterface(LeafSystem):
             if a is None or b is None:
                 miss[j] += 1
                 if miss[j] == 1:
-                    self._event(cycle, "missed", f"drive {n}: TPDO{1 if a is None else 2} missing at the deadline; "
-                                "last value held", n)
+                    self._event(
+                        cycle,
+                        "missed",
+                        f"drive {n}: TPDO{1 if a is None else 2} missing at the deadline; last value held",
+                        n,
+                    )
                 if miss[j] >= self._missed_bound and x[X_MODE] == OPERATING:  # enabling: its timeout rules
-                    self._raise_fault(cycle, SafetyFault(
-                        f"drive {n}: no TPDO for {int(miss[j])} consecutive cycles "
-                        f"({1e3 * miss[j] * self.period:.0f} ms); quick stop", node=n, code=CODE_PDO_TIMEOUT), HOLDING, x)
+                    self._raise_fault(
+                        cycle,
+                        SafetyFault(
+                            f"drive {n}: no TPDO for {int(miss[j])} consecutive cycles "
+                            f"({1e3 * miss[j] * self.period:.0f} ms); quick stop",
+                            node=n,
+                            code=CODE_PDO_TIMEOUT,
+                        ),
+                        HOLDING,
+                        x,
+                    )
             else:
                 miss[j] = 0
             if a is not None:
@@ -568,31 +669,68 @@ class CanHardwareInterface(LeafSystem):
                         if n not in self._statusword:
                             self.nodes[n].nmt.send_command(0x01)
                 if self._enable_since > 4 * self.limits.enable_timeout_cycles:
-                    n, s = next(((n, s) for n, s in states.items() if s is not DriveState.OPERATION_ENABLED),
-                                (self.nodes_all[0], None))
-                    self._raise_fault(cycle, SafetyFault(
-                        f"drive {n}: not OPERATION ENABLED after {self._enable_since} cycles (stuck in "
-                        f"{s.value if s else 'no statusword'})", node=n, code=CODE_ENABLE), FAULT, x)
+                    n, s = next(
+                        ((n, s) for n, s in states.items() if s is not DriveState.OPERATION_ENABLED),
+                        (self.nodes_all[0], None),
+                    )
+                    self._raise_fault(
+                        cycle,
+                        SafetyFault(
+                            f"drive {n}: not OPERATION ENABLED after {self._enable_since} cycles (stuck in "
+                            f"{s.value if s else 'no statusword'})",
+                            node=n,
+                            code=CODE_ENABLE,
+                        ),
+                        FAULT,
+                        x,
+                    )
         elif mode == OPERATING:
             for n, s in states.items():
                 if s is not DriveState.OPERATION_ENABLED:
                     code = int(self.nodes[n].sdo["Error code"].raw) if s is DriveState.FAULT else 0
-                    self._raise_fault(cycle, SafetyFault(f"drive {n} left OPERATION ENABLED (now {s.value if s else '?'}"
-                                                         f", error code 0x{code:04X}); all drives disabled",
-                                                         node=n, code=code), FAULT, x)
+                    self._raise_fault(
+                        cycle,
+                        SafetyFault(
+                            f"drive {n} left OPERATION ENABLED (now {s.value if s else '?'}"
+                            f", error code 0x{code:04X}); all drives disabled",
+                            node=n,
+                            code=code,
+                        ),
+                        FAULT,
+                        x,
+                    )
                     break
             q, v = x[X_Q], x[X_V]
             for i, n in enumerate(self.arm_nodes):
                 if int(x[X_MODE]) != OPERATING:
                     break
-                if q[i] < self.q_lo[i] - self.limits.position_margin or q[i] > self.q_hi[i] + self.limits.position_margin:
-                    self._raise_fault(cycle, SafetyFault(f"joint {i + 1} (drive {n}): position {q[i]:.4f} rad outside "
-                                                         f"[{self.q_lo[i]:.4f}, {self.q_hi[i]:.4f}] + margin; quick stop",
-                                                         node=n, code=CODE_POSITION_RANGE), HOLDING, x)
+                if (
+                    q[i] < self.q_lo[i] - self.limits.position_margin
+                    or q[i] > self.q_hi[i] + self.limits.position_margin
+                ):
+                    self._raise_fault(
+                        cycle,
+                        SafetyFault(
+                            f"joint {i + 1} (drive {n}): position {q[i]:.4f} rad outside "
+                            f"[{self.q_lo[i]:.4f}, {self.q_hi[i]:.4f}] + margin; quick stop",
+                            node=n,
+                            code=CODE_POSITION_RANGE,
+                        ),
+                        HOLDING,
+                        x,
+                    )
                 elif abs(v[i]) > self.limits.velocity_factor * self.v_max[i]:
-                    self._raise_fault(cycle, SafetyFault(f"joint {i + 1} (drive {n}): velocity {v[i]:.3f} rad/s over "
-                                                         f"{self.limits.velocity_factor:g} x {self.v_max[i]:g}; quick stop",
-                                                         node=n, code=CODE_VELOCITY_RANGE), HOLDING, x)
+                    self._raise_fault(
+                        cycle,
+                        SafetyFault(
+                            f"joint {i + 1} (drive {n}): velocity {v[i]:.3f} rad/s over "
+                            f"{self.limits.velocity_factor:g} x {self.v_max[i]:g}; quick stop",
+                            node=n,
+                            code=CODE_VELOCITY_RANGE,
+                        ),
+                        HOLDING,
+                        x,
+                    )
         for n in self.nodes_all:
             if (n, 1) in got:
                 self._late_sw[n] = (cycle, got[(n, 1)]["Statusword"])
@@ -603,8 +741,12 @@ class CanHardwareInterface(LeafSystem):
             if safe:
                 states = {n: state_of(v[1]) for n, v in latest.items() if v}
                 self._safe_cycle = cycle
-                self._event(cycle, "safe", "all drives report a safe state: " + ", ".join(
-                    f"{n}: {s.value}" for n, s in states.items() if s is not None))
+                self._event(
+                    cycle,
+                    "safe",
+                    "all drives report a safe state: "
+                    + ", ".join(f"{n}: {s.value}" for n, s in states.items() if s is not None),
+                )
 
     # ------------------------------------------------------------------ results
     def monitor(self, root_context: Any) -> EventStatus:
@@ -651,7 +793,7 @@ class CanHardwareInterface(LeafSystem):
 def _bounds(limits: Any) -> list[tuple[float, float]]:
     """(lower, upper) per joint from a JointLimits object or a (6, 2) array."""
     if hasattr(limits, "lower") and hasattr(limits, "upper"):
-        return list(zip(np.asarray(limits.lower, dtype=float), np.asarray(limits.upper, dtype=float)))
+        return list(zip(np.asarray(limits.lower, dtype=float), np.asarray(limits.upper, dtype=float), strict=True))
     arr = np.asarray(limits, dtype=float).reshape(6, 2)
     return [(float(a), float(b)) for a, b in arr]
 
@@ -668,8 +810,9 @@ def make_can_station(scenario: Any, *, log_dir: str | Path = "out/can", limits: 
     The interface is the subsystem named ``can_hardware_interface`` (see :func:`can_interface_of`).
     """
     builder = DiagramBuilder()
-    hw = builder.AddNamedSystem("can_hardware_interface", CanHardwareInterface(scenario.can, log_dir=log_dir,
-                                                                               limits=limits))
+    hw = builder.AddNamedSystem(
+        "can_hardware_interface", CanHardwareInterface(scenario.can, log_dir=log_dir, limits=limits)
+    )
     for name in ports.INPUTS:
         builder.ExportInput(hw.GetInputPort(name), name)
     for name in ports.OUTPUTS:

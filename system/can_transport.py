@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 import can
+from kejia_arm.system.bus_load import BITRATES
 
 from kejia_arm.errors import InputError, TransportError
-from kejia_arm.system.bus_load import BITRATES
 
 TRANSPORTS = ("virtual", "socketcan", "slcan")
 
@@ -55,8 +55,13 @@ class BusConfig:
         if self.transport == "socketcan":
             return {"interface": "socketcan", "channel": self.channel}
         # A pty answers at once: no 2 s settle time as a USB adapter's firmware might need.
-        return {"interface": "slcan", "channel": self.channel, "bitrate": self.bitrate, "sleep_after_open": 0.0,
-                "timeout": 0.001}
+        return {
+            "interface": "slcan",
+            "channel": self.channel,
+            "bitrate": self.bitrate,
+            "sleep_after_open": 0.0,
+            "timeout": 0.001,
+        }
 
 
 def _slcan_class() -> type:

@@ -25,10 +25,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from kejia_arm.errors import ModelError, TransportError
-from kejia_arm.paths import URDF_DIR
 from kejia_arm.system.bus_load import BusLoad, cyclic_bus_load
 from kejia_arm.system.cia402 import MODE_CSP, MODE_CST
+
+from kejia_arm.errors import ModelError, TransportError
+from kejia_arm.paths import URDF_DIR
 
 EDS_PATH = URDF_DIR / "kejia_drive.eds"
 ARM_NODES = (1, 2, 3, 4, 5, 6)
@@ -62,14 +63,22 @@ def load_object_dictionary(node_id: int, eds: str | Path = EDS_PATH) -> Any:
         raise ModelError(f"{eds}: cannot parse the drive EDS: {e}") from None
 
 
-def bus_load_of(rate_hz: float, bitrate: int, *, arm_mode: int = MODE_CST, heartbeat_ms: int = 0,
-                bound: float = 0.70) -> BusLoad:
+def bus_load_of(
+    rate_hz: float, bitrate: int, *, arm_mode: int = MODE_CST, heartbeat_ms: int = 0, bound: float = 0.70
+) -> BusLoad:
     """Worst-case bus load of one SYNC cycle with this module's packing (6 arm axes + gripper)."""
     rpdo = [pdo_bytes(RPDO_MAPS[RPDO_OF_MODE[arm_mode]])] * len(ARM_NODES) + [pdo_bytes(RPDO_CSP)]
     tpdo = [pdo_bytes(TPDO1), pdo_bytes(TPDO2)] * len(ALL_NODES)
-    return cyclic_bus_load(rate_hz, bitrate, rpdo_bytes=rpdo, tpdo_bytes=tpdo, sync_bytes=1,
-                           heartbeat_period_s=heartbeat_ms / 1000 if heartbeat_ms else None,
-                           n_heartbeat_nodes=len(ALL_NODES), bound=bound)
+    return cyclic_bus_load(
+        rate_hz,
+        bitrate,
+        rpdo_bytes=rpdo,
+        tpdo_bytes=tpdo,
+        sync_bytes=1,
+        heartbeat_period_s=heartbeat_ms / 1000 if heartbeat_ms else None,
+        n_heartbeat_nodes=len(ALL_NODES),
+        bound=bound,
+    )
 
 
 @dataclass(frozen=True)
@@ -102,7 +111,9 @@ class AxisScaling:
         return self.rated / 1e6
 
 
-def joint_scaling(encoder_increments: int, motor_revs: int, gear_motor: int, gear_shaft: int, rated_mNm: int) -> AxisScaling:
+def joint_scaling(
+    encoder_increments: int, motor_revs: int, gear_motor: int, gear_shaft: int, rated_mNm: int
+) -> AxisScaling:
     """Scaling of a joint drive from its 0x608F (encoder resolution) and 0x6091 (gear ratio) entries."""
     if min(encoder_increments, motor_revs, gear_motor, gear_shaft, rated_mNm) <= 0:
         raise TransportError(
@@ -126,8 +137,9 @@ def period_from_entries(value: int, index: int) -> float:
     return value * 10.0**index
 
 
-def configure_pdo_maps(pdo_maps: Any, maps: dict[int, tuple[tuple[str, int], ...]], enabled: set[int],
-                       trans_type: int = 1) -> None:
+def configure_pdo_maps(
+    pdo_maps: Any, maps: dict[int, tuple[tuple[str, int], ...]], enabled: set[int], trans_type: int = 1
+) -> None:
     """Set ``pdo_maps`` (``node.rpdo`` or ``node.tpdo`` of canopen) to ``maps``; only ``enabled`` ones are valid.
 
     Transmission type 1: synchronous, every SYNC. The caller writes them with ``save()``.

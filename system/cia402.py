@@ -13,7 +13,7 @@ this module adds what canopen's blocking ``BaseNode402`` cannot give a periodic 
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 
 from canopen.profiles.p402 import OperationMode, State402
 
@@ -35,7 +35,7 @@ SW_TARGET_REACHED = 1 << 10
 SW_FOLLOWING_ERROR = 1 << 13  # CSP: following error (mode-specific bit 13)
 
 
-class DriveState(str, Enum):
+class DriveState(StrEnum):
     NOT_READY_TO_SWITCH_ON = "NOT READY TO SWITCH ON"
     SWITCH_ON_DISABLED = "SWITCH ON DISABLED"
     READY_TO_SWITCH_ON = "READY TO SWITCH ON"
@@ -163,8 +163,12 @@ class DriveStateMachine:
 
     def statusword(self, *, following_error: bool = False) -> int:
         sw = _SW_OUT[self.state] | SW_REMOTE
-        if self.state in (DriveState.READY_TO_SWITCH_ON, DriveState.SWITCHED_ON, DriveState.OPERATION_ENABLED,
-                          DriveState.QUICK_STOP_ACTIVE):
+        if self.state in (
+            DriveState.READY_TO_SWITCH_ON,
+            DriveState.SWITCHED_ON,
+            DriveState.OPERATION_ENABLED,
+            DriveState.QUICK_STOP_ACTIVE,
+        ):
             sw |= SW_VOLTAGE_ENABLED
         if following_error:
             sw |= SW_FOLLOWING_ERROR

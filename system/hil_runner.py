@@ -26,7 +26,6 @@ from numpy.typing import NDArray
 
 from kejia_arm.errors import ArmError, InputError, TransportError
 
-
 #: Scheduling priority (nice value) of the real-time loop and the drives process, where permitted.
 LOOP_NICE = -10
 
@@ -42,18 +41,43 @@ def _raise_priority() -> None:
 class DrivesProcess:
     """``kejia-arm drives`` as a child process; ``tty`` is the slcan adapter's pseudo-terminal."""
 
-    def __init__(self, *, faults: list[str] | None = None, q0: NDArray[np.float64] | None = None,
-                 transport: str = "slcan", channel: str = "kejia0", ready_timeout: float = 60.0,
-                 extra: list[str] | None = None, priority: bool = True):
-        cmd = [sys.executable, "-m", "kejia_arm.cli", "drives", "--json", "--transport", transport, "--channel", channel]
+    def __init__(
+        self,
+        *,
+        faults: list[str] | None = None,
+        q0: NDArray[np.float64] | None = None,
+        transport: str = "slcan",
+        channel: str = "kejia0",
+        ready_timeout: float = 60.0,
+        extra: list[str] | None = None,
+        priority: bool = True,
+    ):
+        cmd = [
+            sys.executable,
+            "-m",
+            "kejia_arm.cli",
+            "drives",
+            "--json",
+            "--transport",
+            transport,
+            "--channel",
+            channel,
+        ]
         for f in faults or []:
             cmd += ["--fault", f]
         if q0 is not None:
             cmd += ["--q0", *[repr(float(v)) for v in q0]]
         cmd += extra or []
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, env=env, preexec_fn=_raise_priority if priority else None)
+        self.proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            preexec_fn=_raise_priority if priority else None,
+        )
         self.lines: queue.Queue[str] = queue.Queue()
         self.events: list[dict[str, Any]] = []
         self.summary: dict[str, Any] = {}
@@ -131,16 +155,18 @@ class DrivesProcess:
         self.stop()
 
 
-def reference_trajectory(q0: NDArray[np.float64], amplitude: NDArray[np.float64] | None = None,
-                         duration: float = 1.2) -> Any:
+def reference_trajectory(
+    q0: NDArray[np.float64], amplitude: NDArray[np.float64] | None = None, duration: float = 1.2
+) -> Any:
     """A smooth out-and-back joint move from ``q0`` (zero velocity at the ends and at the turn)."""
     from pydrake.trajectories import PiecewisePolynomial
 
     a = np.array([0.3, -0.3, -0.3, 0.3, -0.2, 0.2]) if amplitude is None else np.asarray(amplitude, dtype=float)
     q1 = q0 + a
     z = np.zeros(6)
-    return PiecewisePolynomial.CubicHermite([0.0, duration, 2 * duration], np.column_stack([q0, q1, q0]),
-                                            np.column_stack([z, z, z]))
+    return PiecewisePolynomial.CubicHermite(
+        [0.0, duration, 2 * duration], np.column_stack([q0, q1, q0]), np.column_stack([z, z, z])
+    )
 
 
 @dataclass
@@ -175,8 +201,9 @@ class RunResult:
         return np.max(np.abs(self.error), axis=1) if self.error.size else np.full(6, np.nan)
 
 
-def hil_scenario(base: Any, *, cycle_hz: float, tty: str = "", transport: str = "slcan", channel: str = "",
-                 heartbeat_ms: int = 20) -> Any:
+def hil_scenario(
+    base: Any, *, cycle_hz: float, tty: str = "", transport: str = "slcan", channel: str = "", heartbeat_ms: int = 20
+) -> Any:
     """A copy of ``base`` set up for the CAN station on ``tty``.
 
     The controller's torque hold samples at the CAN cycle; the interface's event comes 0.1 ms
@@ -201,17 +228,27 @@ def pure_scenario(base: Any, *, cycle_hz: float) -> Any:
     return s
 
 
-def run_reference(scenario: Any, traj: Any, q0: NDArray[np.float64], *, t_start: float = 0.1, settle: float = 0.3,
-                  realtime: bool = True, log_dir: str | Path = "out/can", limits: Any = None,
-                  gripper_opening: float = 0.035, gripper_force: float = 20.0, enable_timeout: float = 2.0) -> RunResult:
+def run_reference(
+    scenario: Any,
+    traj: Any,
+    q0: NDArray[np.float64],
+    *,
+    t_start: float = 0.1,
+    settle: float = 0.3,
+    realtime: bool = True,
+    log_dir: str | Path = "out/can",
+    limits: Any = None,
+    gripper_opening: float = 0.035,
+    gripper_force: float = 20.0,
+    enable_timeout: float = 2.0,
+) -> RunResult:
     """Run ``traj`` (started at ``t_start``, or once the CAN drives are enabled) through ``scenario``'s station.
 
     For ``driver: can`` the interface paces the loop in real time, the interface's monitor is set; a fault ends
     the run early (``completed`` False, ``fault`` set). Pure simulation runs as fast as it can.
     """
-    from pydrake.systems.analysis import Simulator
-
     from kejia_arm.control.controllers import make_controlled_arm
+    from pydrake.systems.analysis import Simulator
 
     is_can = scenario.driver == "can"
     if is_can:
@@ -239,7 +276,7 @@ def run_reference(scenario: Any, traj: Any, q0: NDArray[np.float64], *, t_start:
 
         plant = station_plant(arm.station)
         pctx = plant.GetMyMutableContextFromRoot(ctx)
-        for name, q in zip(ARM_JOINTS, q0):
+        for name, q in zip(ARM_JOINTS, q0, strict=True):
             plant.GetJointByName(name).set_angle(pctx, float(q))
         for name in FINGER_JOINTS:
             plant.GetJointByName(name).set_translation(pctx, float(gripper_opening))

@@ -34,8 +34,6 @@ from typing import Any
 
 import can
 import numpy as np
-
-from kejia_arm.errors import InputError
 from kejia_arm.system.canopen_drive import (
     ALL_NODES,
     ARM_NODES,
@@ -48,8 +46,18 @@ from kejia_arm.system.canopen_drive import (
 )
 from kejia_arm.system.cia402 import MODE_CSP, MODE_CST, DriveState, DriveStateMachine
 
-FAULT_KINDS = ("loss", "delay", "short_pdo", "heartbeat_stop", "emcy", "overcurrent", "following_error",
-               "adapter_close")
+from kejia_arm.errors import InputError
+
+FAULT_KINDS = (
+    "loss",
+    "delay",
+    "short_pdo",
+    "heartbeat_stop",
+    "emcy",
+    "overcurrent",
+    "following_error",
+    "adapter_close",
+)
 EMCY_OVERCURRENT = 0x2310
 EMCY_FOLLOWING_ERROR = 0x8611
 #: Error register (0x1001) bits: generic, current, communication, manufacturer.
@@ -88,12 +96,19 @@ def parse_fault(text: str) -> FaultSpec:
         node = int(kw.get("node", "0"), 0)
         at = float(kw.get("at", "0"))
         seed = int(kw.get("seed", "0"), 0)
-        value = {"loss": float(kw.get("p", "0.01")), "delay": float(kw.get("ms", "10")),
-                 "emcy": float(int(kw.get("code", "0x1000"), 0)), "overcurrent": float(EMCY_OVERCURRENT),
-                 "following_error": float(EMCY_FOLLOWING_ERROR)}.get(kind, 0.0)
+        value = {
+            "loss": float(kw.get("p", "0.01")),
+            "delay": float(kw.get("ms", "10")),
+            "emcy": float(int(kw.get("code", "0x1000"), 0)),
+            "overcurrent": float(EMCY_OVERCURRENT),
+            "following_error": float(EMCY_FOLLOWING_ERROR),
+        }.get(kind, 0.0)
     except ValueError as e:
         raise InputError(f"fault {text!r}: {e}") from None
-    if kind in ("delay", "short_pdo", "heartbeat_stop", "emcy", "overcurrent", "following_error") and node not in ALL_NODES:
+    if (
+        kind in ("delay", "short_pdo", "heartbeat_stop", "emcy", "overcurrent", "following_error")
+        and node not in ALL_NODES
+    ):
         raise InputError(f"fault {text!r}: needs node=1..{GRIPPER_NODE}")
     if kind == "loss" and not 0.0 <= value <= 1.0:
         raise InputError(f"fault {text!r}: p must be in [0, 1]")
@@ -183,11 +198,10 @@ class ArmSimulation:
     """
 
     def __init__(self, scenario: Any, q0: np.ndarray, finger0: float, *, with_scene: bool = False):
-        from pydrake.systems.analysis import Simulator
-        from pydrake.systems.framework import DiagramBuilder
-
         from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
         from kejia_arm.system.drive_parameters import load_drive_parameters
+        from pydrake.systems.analysis import Simulator
+        from pydrake.systems.framework import DiagramBuilder
 
         builder = DiagramBuilder()
         self.arm_only = not with_scene
@@ -208,15 +222,18 @@ class ArmSimulation:
         self.arm_joints = [plant.GetJointByName(j, instance) for j in ARM_JOINTS]
         self.finger_joints = [plant.GetJointByName(j, instance) for j in FINGER_JOINTS]
         joints = self.arm_joints + self.finger_joints
-        self.effort = np.array([plant.GetJointActuatorByName(f"{j}_actuator", instance).effort_limit() for j in ARM_JOINTS])
+        self.effort = np.array(
+            [plant.GetJointActuatorByName(f"{j}_actuator", instance).effort_limit() for j in ARM_JOINTS]
+        )
         nq = plant.num_positions()
         qi = np.array([j.position_start() for j in joints])
         vi = nq + np.array([j.velocity_start() for j in joints])
         self._qi, self._vi = qi, vi
 
         order = list(ARM_JOINTS) + list(FINGER_JOINTS)
-        self._u_index = np.array([int(plant.GetJointActuatorByName(f"{j}_actuator", instance).input_start())
-                                  for j in order])
+        self._u_index = np.array(
+            [int(plant.GetJointActuatorByName(f"{j}_actuator", instance).input_start()) for j in order]
+        )
         self._u = np.zeros(plant.num_actuators())
         self.diagram = builder.Build()
         self.simulator = Simulator(self.diagram)
@@ -224,7 +241,7 @@ class ArmSimulation:
         self.ctx = plant.GetMyMutableContextFromRoot(self.root)
         self._port = plant.get_actuation_input_port()
         self._port.FixValue(self.ctx, self._u)
-        for j, q in zip(self.arm_joints, q0):
+        for j, q in zip(self.arm_joints, q0, strict=True):
             j.set_angle(self.ctx, float(q))
         for j in self.finger_joints:
             j.set_translation(self.ctx, float(finger0))
@@ -237,7 +254,9 @@ class ArmSimulation:
         x = self.plant.GetPositionsAndVelocities(self.ctx)
         self.hold = x[qi].copy()
         self.braked = np.zeros(8, dtype=bool)
-        self.set_setpoints(np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(8), brake=np.ones(8, dtype=bool))
+        self.set_setpoints(
+            np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(8), brake=np.ones(8, dtype=bool)
+        )
         self.simulator.Initialize()
 
     def positions(self) -> tuple[np.ndarray, np.ndarray]:
@@ -245,8 +264,15 @@ class ArmSimulation:
         x = self.plant.GetPositionsAndVelocities(self.ctx)
         return x[self._qi], x[self._vi]
 
-    def set_setpoints(self, ff: np.ndarray, kp: np.ndarray, kd: np.ndarray, target: np.ndarray, limit: np.ndarray,
-                      brake: np.ndarray | None = None) -> None:
+    def set_setpoints(
+        self,
+        ff: np.ndarray,
+        kp: np.ndarray,
+        kd: np.ndarray,
+        target: np.ndarray,
+        limit: np.ndarray,
+        brake: np.ndarray | None = None,
+    ) -> None:
         """The inner loops for the next cycle; ``brake`` (8 bools) engages brakes (overrides the axis)."""
         sp = np.array([ff, kp, kd, target, limit], dtype=float)
         if brake is not None:
@@ -264,7 +290,9 @@ class ArmSimulation:
             else:
                 newly = brake & ~self.braked
                 self.hold[newly] = q[newly]
-                sp[:, brake] = np.array([np.zeros(8), self.brake_kp, self.brake_kd, self.hold, self.brake_limit])[:, brake]
+                sp[:, brake] = np.array([np.zeros(8), self.brake_kp, self.brake_kd, self.hold, self.brake_limit])[
+                    :, brake
+                ]
             self.braked = brake
         self._sp = sp
 
@@ -323,8 +351,11 @@ class SimulatedDrive:
     def load_config(self) -> None:
         """Read the SDO-written configuration (at NMT start), then the PDO maps the master wrote."""
         self.cfg = _DriveConfig(
-            mode=self.od(0x6060), period=period_from_entries(self.od(0x60C2, 1), self.od(0x60C2, 2)),
-            rated=float(self.od(0x6076)), max_permille=self.od(0x6072), following_window=self.od(0x6065),
+            mode=self.od(0x6060),
+            period=period_from_entries(self.od(0x60C2, 1), self.od(0x60C2, 2)),
+            rated=float(self.od(0x6076)),
+            max_permille=self.od(0x6072),
+            following_window=self.od(0x6065),
         )
         self.max_permille = self.cfg.max_permille
         self.node.tpdo.read(from_od=False)
@@ -362,10 +393,18 @@ def pack_pdo(layout: list[tuple[str, str, int]], values: dict[str, int]) -> byte
 class SimulatedDrives:
     """Nodes 1..7 on one canopen network, stepping :class:`ArmSimulation` on every SYNC."""
 
-    def __init__(self, bus: can.BusABC, scenario: Any, *, q0: np.ndarray, finger0: float = 0.035,
-                 faults: list[FaultSpec] | None = None, adapter: Any = None, with_scene: bool = False):
+    def __init__(
+        self,
+        bus: can.BusABC,
+        scenario: Any,
+        *,
+        q0: np.ndarray,
+        finger0: float = 0.035,
+        faults: list[FaultSpec] | None = None,
+        adapter: Any = None,
+        with_scene: bool = False,
+    ):
         import canopen
-
         from kejia_arm.system.drive_parameters import load_drive_parameters
 
         self.faults = list(faults or [])
@@ -406,11 +445,22 @@ class SimulatedDrives:
         if n in ARM_NODES:
             i = n - 1
             motor_inc = int(round(self.params.encoder_counts[i] / self.params.gear_ratio[i]))
-            vals = {(0x608F, 1): motor_inc, (0x608F, 2): 1, (0x6091, 1): int(self.params.gear_ratio[i]),
-                    (0x6091, 2): 1, (0x6076, 0): int(round(self.params.effort[i] * 1000))}
+            vals = {
+                (0x608F, 1): motor_inc,
+                (0x608F, 2): 1,
+                (0x6091, 1): int(self.params.gear_ratio[i]),
+                (0x6091, 2): 1,
+                (0x6076, 0): int(round(self.params.effort[i] * 1000)),
+            }
         else:  # the gripper's linear axis: micrometres, rated force in mN
-            vals = {(0x608F, 1): 1000, (0x608F, 2): 1, (0x6091, 1): 1, (0x6091, 2): 1,
-                    (0x6076, 0): int(round(self.params.gripper.force_limit * 1000)), (0x6060, 0): MODE_CSP}
+            vals = {
+                (0x608F, 1): 1000,
+                (0x608F, 2): 1,
+                (0x6091, 1): 1,
+                (0x6091, 2): 1,
+                (0x6076, 0): int(round(self.params.gripper.force_limit * 1000)),
+                (0x6060, 0): MODE_CSP,
+            }
         for (idx, sub), v in vals.items():
             obj = node.object_dictionary[idx]
             obj = obj[sub] if sub or not hasattr(obj, "encode_raw") else obj
@@ -422,8 +472,15 @@ class SimulatedDrives:
         q, _ = self.sim.positions()
         for n, d in self.drives.items():
             pos = q[n - 1] * self._cpr(n - 1) if n in ARM_NODES else float(np.mean(q[6:])) * GRIPPER_COUNTS_PER_M
-            self._store_actuals(d, {"Statusword": d.sm.statusword(), "Position actual value": int(round(pos)),
-                                    "Velocity actual value": 0, "Torque actual value": 0})
+            self._store_actuals(
+                d,
+                {
+                    "Statusword": d.sm.statusword(),
+                    "Position actual value": int(round(pos)),
+                    "Velocity actual value": 0,
+                    "Torque actual value": 0,
+                },
+            )
         self.network.connect()
         for d in self.drives.values():
             d.sm.tick()  # self test done: SWITCH ON DISABLED
@@ -565,8 +622,13 @@ class SimulatedDrives:
             else:
                 pos, vel = int(round(float(np.mean(qf)) * GRIPPER_COUNTS_PER_M)), 0
             permille = int(np.clip(round(d.applied * 1e6 / d.cfg.rated), -32768, 32767))
-            values = {"Statusword": d.sm.statusword(), "Position actual value": pos, "SYNC counter echo": counter,
-                      "Velocity actual value": vel, "Torque actual value": permille}
+            values = {
+                "Statusword": d.sm.statusword(),
+                "Position actual value": pos,
+                "SYNC counter echo": counter,
+                "Velocity actual value": vel,
+                "Torque actual value": permille,
+            }
             self._store_actuals(d, values)
             try:
                 for k in (1, 2):
@@ -580,8 +642,12 @@ class SimulatedDrives:
     def _store_actuals(d: SimulatedDrive, values: dict[str, int]) -> None:
         """Keep the actual values in the object dictionary too, for SDO reads (0x6041, 0x6064, 0x606C, 0x6077)."""
         store = d.node.data_store
-        for index, name, size, signed in ((0x6041, "Statusword", 2, False), (0x6064, "Position actual value", 4, True),
-                                          (0x606C, "Velocity actual value", 4, True), (0x6077, "Torque actual value", 2, True)):
+        for index, name, size, signed in (
+            (0x6041, "Statusword", 2, False),
+            (0x6064, "Position actual value", 4, True),
+            (0x606C, "Velocity actual value", 4, True),
+            (0x6077, "Torque actual value", 2, True),
+        ):
             if name in values:
                 store.setdefault(index, {})[0] = int(values[name]).to_bytes(size, "little", signed=signed)
 

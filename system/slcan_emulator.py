@@ -31,8 +31,17 @@ import can
 from kejia_arm.errors import TransportError
 
 OK, ERROR = b"\r", b"\a"
-BITRATE_CODES = {b"S0": 10_000, b"S1": 20_000, b"S2": 50_000, b"S3": 100_000, b"S4": 125_000,
-                 b"S5": 250_000, b"S6": 500_000, b"S7": 800_000, b"S8": 1_000_000}
+BITRATE_CODES = {
+    b"S0": 10_000,
+    b"S1": 20_000,
+    b"S2": 50_000,
+    b"S3": 100_000,
+    b"S4": 125_000,
+    b"S5": 250_000,
+    b"S6": 500_000,
+    b"S7": 800_000,
+    b"S8": 1_000_000,
+}
 
 
 def encode_frame(msg: can.Message) -> bytes:
@@ -50,18 +59,19 @@ def decode_frame(line: bytes) -> can.Message | None:
         kind = chr(line[0])
         ext = kind in "TR"
         n_id = 8 if ext else 3
-        can_id = int(line[1:1 + n_id], 16)
-        dlc = int(line[1 + n_id:2 + n_id])
+        can_id = int(line[1 : 1 + n_id], 16)
+        dlc = int(line[1 + n_id : 2 + n_id])
         if dlc > 8:
             return None
         remote = kind in "rR"
-        data = b"" if remote else bytes.fromhex(line[2 + n_id:2 + n_id + 2 * dlc].decode())
+        data = b"" if remote else bytes.fromhex(line[2 + n_id : 2 + n_id + 2 * dlc].decode())
         if not remote and len(data) != dlc:
             return None
     except (ValueError, IndexError, UnicodeDecodeError):
         return None
-    return can.Message(arbitration_id=can_id, is_extended_id=ext, is_remote_frame=remote, dlc=dlc, data=data,
-                       timestamp=time.time())
+    return can.Message(
+        arbitration_id=can_id, is_extended_id=ext, is_remote_frame=remote, dlc=dlc, data=data, timestamp=time.time()
+    )
 
 
 class SlcanAdapterBus(can.BusABC):
@@ -173,7 +183,7 @@ class SlcanAdapterBus(can.BusABC):
                 if i < 0:
                     break
                 line = bytes(self._buf[:i])
-                del self._buf[:i + 1]
+                del self._buf[: i + 1]
                 self._handle(line)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:

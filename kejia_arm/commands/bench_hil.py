@@ -26,13 +26,13 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> CommandOutput:
     import numpy as np
+    from pydrake.trajectories import PiecewisePolynomial
 
     from kejia_arm.control.scenario import default_scenario
     from kejia_arm.system.bus_load import require_within_bound
     from kejia_arm.system.canopen_drive import bus_load_of
     from kejia_arm.system.dh import HOME_Q
     from kejia_arm.system.hil_runner import DrivesProcess, hil_scenario, run_reference
-    from pydrake.trajectories import PiecewisePolynomial
 
     try:
         rates = sorted(float(r) for r in args.rates.split(",") if r.strip())
@@ -64,17 +64,37 @@ def run(args: argparse.Namespace) -> CommandOutput:
                 base = default_scenario()
                 # a sampled controller needs bandwidth well below the rate: at most rate / 12.5 (4 Hz at 50 Hz)
                 base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, rate / 12.5)
-                res = run_reference(hil_scenario(base, cycle_hz=rate, tty=dp.tty, heartbeat_ms=50), traj,
-                                    HOME_Q, settle=0.0, log_dir="out/can/bench")
+                res = run_reference(
+                    hil_scenario(base, cycle_hz=rate, tty=dp.tty, heartbeat_ms=50),
+                    traj,
+                    HOME_Q,
+                    settle=0.0,
+                    log_dir="out/can/bench",
+                )
         except ArmError as e:
             row.update(error=str(e))
             rows.append(row)
             bar.update(1, f"{rate:g} Hz failed")
             continue
         st = res.stats
-        row.update({k: st.get(k) for k in ("cycles", "missed_deadlines", "overruns", "missed_frames", "late_frames",
-                                           "jitter_mean_ms", "jitter_p99_ms", "jitter_max_ms", "exchange_mean_ms",
-                                           "exchange_p99_ms", "exchange_max_ms")})
+        row.update(
+            {
+                k: st.get(k)
+                for k in (
+                    "cycles",
+                    "missed_deadlines",
+                    "overruns",
+                    "missed_frames",
+                    "late_frames",
+                    "jitter_mean_ms",
+                    "jitter_p99_ms",
+                    "jitter_max_ms",
+                    "exchange_mean_ms",
+                    "exchange_p99_ms",
+                    "exchange_max_ms",
+                )
+            }
+        )
         row["completed"] = res.completed
         row["fault"] = str(res.fault) if res.fault else None
         row["drives_cycle_ms_mean"] = dp.summary.get("cycle_ms_mean")
@@ -96,13 +116,25 @@ def run(args: argparse.Namespace) -> CommandOutput:
         elif "error" in r:
             lines.append(f"  {r['rate_hz']:6.0f} Hz  error: {r['error']}")
         else:
-            lines.append(f"  {r['rate_hz']:6.0f} Hz  bus {100 * r['bus_load']:4.1f} %  missed {r['missed_deadlines']:4d}/"
-                         f"{r['cycles']}  jitter mean {r['jitter_mean_ms']:.3f} p99 {r['jitter_p99_ms']:.3f} max "
-                         f"{r['jitter_max_ms']:.3f} ms  exchange p99 {r['exchange_p99_ms']:.2f} ms  drives "
-                         f"{r['drives_cycle_ms_mean']:.2f}/{r['drives_cycle_ms_max']:.2f} ms  "
-                         f"{'sustained' if r['sustained'] else 'NOT sustained' + (': ' + r['fault'] if r['fault'] else '')}")
-    lines.append(f"highest sustained rate: {best['rate_hz']:g} Hz (jitter p99 {best['jitter_p99_ms']:.3f} ms, max "
-                 f"{best['jitter_max_ms']:.3f} ms)" if best else "no rate was sustained without a missed deadline")
-    data = {"duration_s": args.duration, "rows": rows, "sustained_rate_hz": best["rate_hz"] if best else None,
-            "jitter_at_sustained": {k: best[k] for k in ("jitter_mean_ms", "jitter_p99_ms", "jitter_max_ms")} if best else None}
+            lines.append(
+                f"  {r['rate_hz']:6.0f} Hz  bus {100 * r['bus_load']:4.1f} %  missed {r['missed_deadlines']:4d}/"
+                f"{r['cycles']}  jitter mean {r['jitter_mean_ms']:.3f} p99 {r['jitter_p99_ms']:.3f} max "
+                f"{r['jitter_max_ms']:.3f} ms  exchange p99 {r['exchange_p99_ms']:.2f} ms  drives "
+                f"{r['drives_cycle_ms_mean']:.2f}/{r['drives_cycle_ms_max']:.2f} ms  "
+                f"{'sustained' if r['sustained'] else 'NOT sustained' + (': ' + r['fault'] if r['fault'] else '')}"
+            )
+    lines.append(
+        f"highest sustained rate: {best['rate_hz']:g} Hz (jitter p99 {best['jitter_p99_ms']:.3f} ms, max "
+        f"{best['jitter_max_ms']:.3f} ms)"
+        if best
+        else "no rate was sustained without a missed deadline"
+    )
+    data = {
+        "duration_s": args.duration,
+        "rows": rows,
+        "sustained_rate_hz": best["rate_hz"] if best else None,
+        "jitter_at_sustained": {k: best[k] for k in ("jitter_mean_ms", "jitter_p99_ms", "jitter_max_ms")}
+        if best
+        else None,
+    }
     return CommandOutput(data, "\n".join(lines))

@@ -28,18 +28,30 @@ from kejia_arm.system.simulated_drives import FAULT_KINDS, parse_fault
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--transport", choices=TRANSPORTS, default="slcan",
-                   help="slcan: emulate a serial adapter on a new pty (default); virtual/socketcan: join --channel")
+    p.add_argument(
+        "--transport",
+        choices=TRANSPORTS,
+        default="slcan",
+        help="slcan: emulate a serial adapter on a new pty (default); virtual/socketcan: join --channel",
+    )
     p.add_argument("--channel", default="kejia0", help="channel for virtual / socketcan (default kejia0)")
     p.add_argument("--bitrate", type=int, default=1_000_000, help="bit rate, bit/s (default 1000000)")
-    p.add_argument("--fault", action="append", default=[], metavar="KIND[:k=v,...]",
-                   help=f"inject a fault ({', '.join(FAULT_KINDS)}), e.g. loss:p=0.01, delay:node=3,ms=8,at=1, "
-                        "emcy:node=5,code=0x4310,at=1, heartbeat_stop:node=2,at=1, adapter_close:at=1 (repeatable)")
+    p.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="KIND[:k=v,...]",
+        help=f"inject a fault ({', '.join(FAULT_KINDS)}), e.g. loss:p=0.01, delay:node=3,ms=8,at=1, "
+        "emcy:node=5,code=0x4310,at=1, heartbeat_stop:node=2,at=1, adapter_close:at=1 (repeatable)",
+    )
     p.add_argument("--q0", nargs=6, metavar="Q", help="initial joint angles (rad; default the home pose)")
     p.add_argument("--finger", type=float, default=0.035, help="initial finger opening (m, default 0.035)")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (plant time step, gripper gains, scene)")
-    p.add_argument("--with-scene", action="store_true",
-                   help="simulate the scenario's whole plant (scene objects, contact; ~15x slower per step)")
+    p.add_argument(
+        "--with-scene",
+        action="store_true",
+        help="simulate the scenario's whole plant (scene objects, contact; ~15x slower per step)",
+    )
     p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0 = until stdin closes)")
 
 
@@ -66,8 +78,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
     else:
         bus = open_bus(BusConfig(args.transport, args.channel, args.bitrate))
         where = args.channel
-    drives = SimulatedDrives(bus, scenario, q0=q0, finger0=args.finger, faults=faults, adapter=adapter,
-                             with_scene=args.with_scene)
+    drives = SimulatedDrives(
+        bus, scenario, q0=q0, finger0=args.finger, faults=faults, adapter=adapter, with_scene=args.with_scene
+    )
     out_lock = threading.Lock()
 
     def emit(obj: dict) -> None:
@@ -94,8 +107,15 @@ def run(args: argparse.Namespace) -> CommandOutput:
     gc.freeze()  # what exists now is never scanned again: no long collector pauses between SYNCs
     sys.setswitchinterval(0.0005)  # hand the interpreter lock to the I/O threads within 0.5 ms, not 5 ms
     drives.start()
-    emit({"ready": True, "transport": args.transport, "tty": where, "nodes": sorted(drives.drives),
-          "faults": [f.__dict__ for f in faults]})
+    emit(
+        {
+            "ready": True,
+            "transport": args.transport,
+            "tty": where,
+            "nodes": sorted(drives.drives),
+            "faults": [f.__dict__ for f in faults],
+        }
+    )
     t0 = time.monotonic()
     while not stop.wait(0.05):
         if args.duration and time.monotonic() - t0 >= args.duration:
@@ -103,12 +123,22 @@ def run(args: argparse.Namespace) -> CommandOutput:
     drives.stop()
     if adapter is not None:
         adapter.shutdown()
-    data = {"syncs": drives.syncs, "drive_time": drives.time, "dropped": drives.bus.dropped,
-            "delayed": drives.bus.delayed, "truncated": drives.bus.truncated, "faults_fired": drives.fired,
-            "cycle_ms_mean": 1e3 * float(np.mean(drives.cycle_time)) if drives.cycle_time else None,
-            "cycle_ms_max": 1e3 * float(np.max(drives.cycle_time)) if drives.cycle_time else None,
-            "frames_from_host": getattr(adapter, "frames_from_host", None),
-            "frames_to_host": getattr(adapter, "frames_to_host", None)}
-    text = (f"drives: {drives.syncs} SYNC cycles ({drives.time:.3f} s drive time); frames dropped {drives.bus.dropped}, "
-            f"delayed {drives.bus.delayed}, truncated {drives.bus.truncated}; faults fired {len(drives.fired)}")
+    data = {
+        "cpu_s": time.process_time(),
+        "wall_s": time.monotonic() - t0,
+        "syncs": drives.syncs,
+        "drive_time": drives.time,
+        "dropped": drives.bus.dropped,
+        "delayed": drives.bus.delayed,
+        "truncated": drives.bus.truncated,
+        "faults_fired": drives.fired,
+        "cycle_ms_mean": 1e3 * float(np.mean(drives.cycle_time)) if drives.cycle_time else None,
+        "cycle_ms_max": 1e3 * float(np.max(drives.cycle_time)) if drives.cycle_time else None,
+        "frames_from_host": getattr(adapter, "frames_from_host", None),
+        "frames_to_host": getattr(adapter, "frames_to_host", None),
+    }
+    text = (
+        f"drives: {drives.syncs} SYNC cycles ({drives.time:.3f} s drive time); frames dropped {drives.bus.dropped}, "
+        f"delayed {drives.bus.delayed}, truncated {drives.bus.truncated}; faults fired {len(drives.fired)}"
+    )
     return CommandOutput(data, text)

@@ -29,9 +29,15 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--amplitude", nargs=6, metavar="DQ", help="joint excursion of the move, rad (default 0.3 0.3 ...)")
     p.add_argument("--bandwidth", type=float, default=None, help="controller bandwidth, Hz (default: the scenario's)")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (controller gains, plant)")
-    p.add_argument("--fault", action="append", default=[], metavar="SPEC", help="fault for the drives (see kejia-arm drives)")
-    p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
-                   help=f"allowed excess of the HIL max tracking error over pure simulation, rad (default {DEFAULT_TOLERANCE})")
+    p.add_argument(
+        "--fault", action="append", default=[], metavar="SPEC", help="fault for the drives (see kejia-arm drives)"
+    )
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        default=DEFAULT_TOLERANCE,
+        help=f"allowed excess of the HIL max tracking error over pure simulation, rad (default {DEFAULT_TOLERANCE})",
+    )
     p.add_argument("--log-dir", default="out/can", help="where the .asc CAN log and the event log go (default out/can)")
     p.add_argument("--plot", metavar="PNG", help="plot the tracking errors of both runs")
     p.add_argument("--no-sim", action="store_true", help="skip the pure-simulation comparison")
@@ -40,7 +46,13 @@ def configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.control.scenario import default_scenario, load_scenario
     from kejia_arm.system.dh import HOME_Q
-    from kejia_arm.system.hil_runner import DrivesProcess, hil_scenario, pure_scenario, reference_trajectory, run_reference
+    from kejia_arm.system.hil_runner import (
+        DrivesProcess,
+        hil_scenario,
+        pure_scenario,
+        reference_trajectory,
+        run_reference,
+    )
 
     if not (args.rate > 0 and np.isfinite(args.rate)):
         raise InputError("--rate must be a positive number of Hz")
@@ -77,33 +89,63 @@ def run(args: argparse.Namespace) -> CommandOutput:
     if sim is not None and ok:
         excess = res.max_error - sim.max_error
         if excess > args.tolerance:
-            ok, reason = False, (f"HIL tracking error {1e3 * res.max_error:.3f} mrad exceeds pure simulation's "
-                                 f"{1e3 * sim.max_error:.3f} mrad by more than {1e3 * args.tolerance:.3f} mrad")
+            ok, reason = (
+                False,
+                (
+                    f"HIL tracking error {1e3 * res.max_error:.3f} mrad exceeds pure simulation's "
+                    f"{1e3 * sim.max_error:.3f} mrad by more than {1e3 * args.tolerance:.3f} mrad"
+                ),
+            )
     data = {
-        "rate_hz": args.rate, "bitrate": args.bitrate, "bus_load": load.load, "bus_load_nominal": load.load_nominal,
-        "completed": res.completed, "fault": str(res.fault) if res.fault else None,
-        "fault_node": getattr(res.fault, "node", None), "fault_code": getattr(res.fault, "code", None),
-        "fault_cycle": res.fault_cycle, "safe_cycle": res.safe_cycle, "status": res.status,
-        "loop": res.stats, "hil_max_error": res.max_error, "hil_rms_error": res.rms_error,
+        "rate_hz": args.rate,
+        "bitrate": args.bitrate,
+        "bus_load": load.load,
+        "bus_load_nominal": load.load_nominal,
+        "completed": res.completed,
+        "fault": str(res.fault) if res.fault else None,
+        "fault_node": getattr(res.fault, "node", None),
+        "fault_code": getattr(res.fault, "code", None),
+        "fault_cycle": res.fault_cycle,
+        "safe_cycle": res.safe_cycle,
+        "status": res.status,
+        "loop": res.stats,
+        "hil_max_error": res.max_error,
+        "hil_rms_error": res.rms_error,
         "hil_max_error_per_joint": res.per_joint_max(),
-        "sim_max_error": sim.max_error if sim else None, "sim_rms_error": sim.rms_error if sim else None,
-        "sim_max_error_per_joint": sim.per_joint_max() if sim else None, "excess": excess, "tolerance": args.tolerance,
-        "can_log": res.can_log, "event_log": res.event_log, "frames_logged": res.frames_logged,
-        "drives": dp.summary, "faults_injected": dp.events,
+        "sim_max_error": sim.max_error if sim else None,
+        "sim_rms_error": sim.rms_error if sim else None,
+        "sim_max_error_per_joint": sim.per_joint_max() if sim else None,
+        "excess": excess,
+        "tolerance": args.tolerance,
+        "can_log": res.can_log,
+        "event_log": res.event_log,
+        "frames_logged": res.frames_logged,
+        "drives": dp.summary,
+        "faults_injected": dp.events,
     }
     st = res.stats
-    lines = [load.text(), "",
-             f"loop at {args.rate:g} Hz: {st.get('cycles', 0)} cycles, period mean {st.get('period_mean_ms', float('nan')):.3f} ms, "
-             f"jitter mean {st.get('jitter_mean_ms', float('nan')):.3f} / p99 {st.get('jitter_p99_ms', float('nan')):.3f} / "
-             f"max {st.get('jitter_max_ms', float('nan')):.3f} ms, exchange p99 {st.get('exchange_p99_ms', float('nan')):.3f} ms, "
-             f"missed deadlines {st.get('missed_deadlines', 0)} (frames missed {st.get('missed_frames', 0)}, late {st.get('late_frames', 0)})",
-             f"tracking max |q_d - q|: HIL {1e3 * res.max_error:.3f} mrad (rms {1e3 * res.rms_error:.3f})"
-             + (f", pure simulation {1e3 * sim.max_error:.3f} mrad (rms {1e3 * sim.rms_error:.3f})" if sim else ""),
-             f"  per joint HIL {fmt_vec(1e3 * res.per_joint_max(), prec=3)} mrad"
-             + (f"\n  per joint sim {fmt_vec(1e3 * sim.per_joint_max(), prec=3)} mrad" if sim else "")]
+    nan = float("nan")
+    g = {
+        k: st.get(k, nan)
+        for k in ("period_mean_ms", "jitter_mean_ms", "jitter_p99_ms", "jitter_max_ms", "exchange_p99_ms")
+    }
+    lines = [
+        load.text(),
+        "",
+        f"loop at {args.rate:g} Hz: {st.get('cycles', 0)} cycles, period mean {g['period_mean_ms']:.3f} ms, "
+        f"jitter mean {g['jitter_mean_ms']:.3f} / p99 {g['jitter_p99_ms']:.3f} / max {g['jitter_max_ms']:.3f} ms, "
+        f"exchange p99 {g['exchange_p99_ms']:.3f} ms, missed deadlines {st.get('missed_deadlines', 0)} "
+        f"(frames missed {st.get('missed_frames', 0)}, late {st.get('late_frames', 0)})",
+        f"tracking max |q_d - q|: HIL {1e3 * res.max_error:.3f} mrad (rms {1e3 * res.rms_error:.3f})"
+        + (f", pure simulation {1e3 * sim.max_error:.3f} mrad (rms {1e3 * sim.rms_error:.3f})" if sim else ""),
+        f"  per joint HIL {fmt_vec(1e3 * res.per_joint_max(), prec=3)} mrad"
+        + (f"\n  per joint sim {fmt_vec(1e3 * sim.per_joint_max(), prec=3)} mrad" if sim else ""),
+    ]
     if res.fault is not None:
-        lines.append(f"fault at cycle {res.fault_cycle}: {res.fault}; safe state reported at cycle {res.safe_cycle}; "
-                     f"arm_status {res.status.tolist() if res.status is not None else None}")
+        lines.append(
+            f"fault at cycle {res.fault_cycle}: {res.fault}; safe state reported at cycle {res.safe_cycle}; "
+            f"arm_status {res.status.tolist() if res.status is not None else None}"
+        )
     lines.append(f"CAN log {res.can_log} ({res.frames_logged} frames), events {res.event_log}")
     files = [res.can_log, res.event_log]
     if args.plot:

@@ -17,10 +17,8 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-
 from kejia_arm.control import ports
 from kejia_arm.control.scenario import default_scenario
-from kejia_arm.errors import SafetyFault, TransportError
 from kejia_arm.system.can_hardware_interface import (
     CODE_COMMAND_RANGE,
     CODE_HEARTBEAT,
@@ -30,6 +28,8 @@ from kejia_arm.system.can_hardware_interface import (
 )
 from kejia_arm.system.dh import HOME_Q
 from kejia_arm.system.hil_runner import DrivesProcess, hil_scenario, pure_scenario, reference_trajectory, run_reference
+
+from kejia_arm.errors import SafetyFault, TransportError
 
 RATE = 50.0
 HEARTBEAT_MS = 50
@@ -81,6 +81,7 @@ def test_hil_reference_matches_pure_simulation(tmp_path):
 
 
 # ---------------------------------------------------------------- the fault matrix (README table)
+
 
 @pytest.mark.timeout(120)
 def test_fault_random_frame_loss_1_percent(tmp_path):

@@ -15,8 +15,6 @@ import can
 import canopen
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError, TransportError
 from kejia_arm.system.bus_load import cyclic_bus_load, frame_bits, require_within_bound
 from kejia_arm.system.can_transport import BusConfig, open_bus
 from kejia_arm.system.canopen_drive import (
@@ -41,6 +39,8 @@ from kejia_arm.system.cia402 import (
 )
 from kejia_arm.system.simulated_drives import pack_pdo, parse_fault, pdo_layout
 from kejia_arm.system.slcan_emulator import decode_frame, encode_frame
+
+from kejia_arm.errors import InputError, TransportError
 
 pytestmark = pytest.mark.timeout(60)
 _chan = itertools.count()
@@ -121,9 +121,13 @@ def test_tpdo_packing_of_the_drives_equals_canopen_encoding():
     node.tpdo.read(from_od=True)
     rng = np.random.default_rng(7)
     for _ in range(500):
-        vals = {"Statusword": int(rng.integers(0, 2**16)), "Position actual value": int(rng.integers(-2**31, 2**31)),
-                "SYNC counter echo": int(rng.integers(0, 256)), "Velocity actual value": int(rng.integers(-2**31, 2**31)),
-                "Torque actual value": int(rng.integers(-2**15, 2**15))}
+        vals = {
+            "Statusword": int(rng.integers(0, 2**16)),
+            "Position actual value": int(rng.integers(-(2**31), 2**31)),
+            "SYNC counter echo": int(rng.integers(0, 256)),
+            "Velocity actual value": int(rng.integers(-(2**31), 2**31)),
+            "Torque actual value": int(rng.integers(-(2**15), 2**15)),
+        }
         for k in (1, 2):
             m = node.tpdo[k]
             for name, _ in TPDO_MAPS[k]:
@@ -131,8 +135,9 @@ def test_tpdo_packing_of_the_drives_equals_canopen_encoding():
             assert pack_pdo(pdo_layout(m), vals) == bytes(m.data)
     # and one golden frame written out by hand: statusword 0x0237, position 1000000, echo 7
     lay = pdo_layout(node.tpdo[1])
-    assert pack_pdo(lay, {"Statusword": 0x0237, "Position actual value": 1_000_000, "SYNC counter echo": 7}) == \
-        bytes([0x37, 0x02, 0x40, 0x42, 0x0F, 0x00, 0x07])
+    assert pack_pdo(lay, {"Statusword": 0x0237, "Position actual value": 1_000_000, "SYNC counter echo": 7}) == bytes(
+        [0x37, 0x02, 0x40, 0x42, 0x0F, 0x00, 0x07]
+    )
     net.disconnect()
 
 
@@ -185,8 +190,12 @@ def test_cia402_state_machine_reaches_operation_enabled_and_quick_stop():
         s = state_of(d.statusword())
         seen.append(s)
         d.apply_controlword(next_controlword(s))
-    assert seen[:4] == [DriveState.SWITCH_ON_DISABLED, DriveState.READY_TO_SWITCH_ON, DriveState.SWITCHED_ON,
-                        DriveState.OPERATION_ENABLED]
+    assert seen[:4] == [
+        DriveState.SWITCH_ON_DISABLED,
+        DriveState.READY_TO_SWITCH_ON,
+        DriveState.SWITCHED_ON,
+        DriveState.OPERATION_ENABLED,
+    ]
     assert [next_controlword(s) for s in seen[:3]] == [CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE_OPERATION]
     d.apply_controlword(CW_QUICK_STOP)
     assert state_of(d.statusword()) is DriveState.QUICK_STOP_ACTIVE and d.power_stage_on
@@ -266,8 +275,11 @@ def test_slcan_line_codec_round_trip():
     for _ in range(2000):
         ext = bool(rng.integers(0, 2))
         n = int(rng.integers(0, 9))
-        msg = can.Message(arbitration_id=int(rng.integers(0, 2**29 if ext else 2**11)), is_extended_id=ext,
-                          data=bytes(rng.integers(0, 256, n).astype(np.uint8)))
+        msg = can.Message(
+            arbitration_id=int(rng.integers(0, 2**29 if ext else 2**11)),
+            is_extended_id=ext,
+            data=bytes(rng.integers(0, 256, n).astype(np.uint8)),
+        )
         back = decode_frame(encode_frame(msg))
         assert back is not None and back.arbitration_id == msg.arbitration_id and bytes(back.data) == bytes(msg.data)
         assert back.is_extended_id == ext

@@ -10,13 +10,13 @@ import time
 import can
 import numpy as np
 import pytest
-
 from kejia_arm.control import ports
 from kejia_arm.control.scenario import default_scenario
-from kejia_arm.errors import InputError, ScenarioError, TransportError
 from kejia_arm.system.can_hardware_interface import CanHardwareInterface, can_interface_of, make_can_station
 from kejia_arm.system.dh import HOME_Q
 from kejia_arm.system.simulated_drives import SimulatedDrives
+
+from kejia_arm.errors import InputError, ScenarioError, TransportError
 
 pytestmark = pytest.mark.timeout(90)
 _chan = itertools.count()
@@ -73,9 +73,8 @@ def test_no_drives_on_the_bus_is_a_transport_error_not_a_hang(tmp_path):
 def test_bring_up_and_hold_with_in_process_drives(tmp_path):
     """Gravity torques held at the home pose: the drives are enabled through the CiA 402 states in
     order (controlwords 0x06, 0x07, 0x0F on the bus) and the arm stays put."""
-    from pydrake.systems.analysis import Simulator
-
     from kejia_arm.system.drake_model import load_arm_plant
+    from pydrake.systems.analysis import Simulator
 
     s = _scenario()
     drives = SimulatedDrives(can.Bus(interface="virtual", channel=s.can.channel), s, q0=HOME_Q)
@@ -107,7 +106,10 @@ def test_bring_up_and_hold_with_in_process_drives(tmp_path):
     assert np.max(np.abs(q - HOME_Q)) < 0.06
     rated = np.array([hw.scaling[n].torque_resolution for n in hw.arm_nodes])
     assert np.all(np.abs(tau - g) <= rated / 2 + 1e-9)
-    cws = [int.from_bytes(m.data[:2], "little") for m in can.ASCReader(hw.can_log)
-           if m.arbitration_id == 0x201 and not m.is_rx]
+    cws = [
+        int.from_bytes(m.data[:2], "little")
+        for m in can.ASCReader(hw.can_log)
+        if m.arbitration_id == 0x201 and not m.is_rx
+    ]
     first = [cws.index(c) for c in (0x06, 0x07, 0x0F)]
     assert first == sorted(first) and cws[-1] == 0x0F
