@@ -19,7 +19,7 @@ base     1.2   (0, 0, -0.125)                        mount plate, column to join
 link1    0.9   (0, 0, 0)                             joint-2 drive, cylinder along y1
 link2    1.4   (0.14, 0, 0)                          upper-arm box, elbow drive cylinder
 link3    0.9   (0, -0.10, 0)                         forearm cylinder along -y3
-link4    0.5   (0, 0, 0.06)                          wrist housing along z4 (toward the elbow)
+link4    0.5   (0, 0, 0.06)                          wrist housing along z4 (toward the elbow), 6-11 cm
 link5    0.35  (0, 0, 0)                             wrist ball
 link6    0.15  (0, 0, -0.04)                         flange (on -z6, the tool side)
 gripper  0.35  (0, 0, -0.045) in the tool frame      palm box
@@ -166,7 +166,10 @@ def arm_links(params: DHParameters) -> list[LinkSpec]:
             (Shape("cylinder", (0.03, max(L3 - 0.10, 0.02)), (0.0, -(0.04 + (L3 - 0.10) / 2), 0.0), ALONG_Y),),
             GREY,
         ),
-        LinkSpec("link4", 0.5, (0.0, 0.0, 0.06), (Shape("cylinder", (0.035, 0.055), (0.0, 0.0, 0.0625)),), BLUE),
+        # The wrist housing starts 6 cm from the wrist point: with theta5 in [60, 120] deg the
+        # gripper folds up to 60 deg back toward the forearm, and a housing reaching closer
+        # would collide with the flange/palm in about a quarter of in-limit configurations.
+        LinkSpec("link4", 0.5, (0.0, 0.0, 0.06), (Shape("cylinder", (0.03, 0.05), (0.0, 0.0, 0.085)),), BLUE),
         LinkSpec("link5", 0.35, (0.0, 0.0, 0.0), (Shape("sphere", (0.035,)),), GREY),
         LinkSpec("link6", 0.15, (0.0, 0.0, -0.04), (Shape("cylinder", (0.03, 0.02), (0.0, 0.0, -0.045)),), DARK),
     ]

@@ -26,9 +26,9 @@
     <collision name="link3_collision0"><origin xyz="0 -0.11499999999999999 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.029999999999999999" length="0.14999999999999999"/></geometry></collision>
   </link>
   <link name="link4">
-    <inertial><origin xyz="0 0 0.059999999999999998" rpy="0 0 0"/><mass value="0.5"/><inertia ixx="0.00027916666666666671" ixy="0" ixz="0" iyy="0.00027916666666666671" iyz="0" izz="0.00030625000000000004"/></inertial>
-    <visual name="link4_visual0"><origin xyz="0 0 0.0625" rpy="0 0 0"/><geometry><cylinder radius="0.035000000000000003" length="0.055"/></geometry><material name="link4_mat0"><color rgba="0.20 0.40 0.75 1"/></material></visual>
-    <collision name="link4_collision0"><origin xyz="0 0 0.0625" rpy="0 0 0"/><geometry><cylinder radius="0.035000000000000003" length="0.055"/></geometry></collision>
+    <inertial><origin xyz="0 0 0.059999999999999998" rpy="0 0 0"/><mass value="0.5"/><inertia ixx="0.00021666666666666666" ixy="0" ixz="0" iyy="0.00021666666666666666" iyz="0" izz="0.00022499999999999999"/></inertial>
+    <visual name="link4_visual0"><origin xyz="0 0 0.085000000000000006" rpy="0 0 0"/><geometry><cylinder radius="0.029999999999999999" length="0.050000000000000003"/></geometry><material name="link4_mat0"><color rgba="0.20 0.40 0.75 1"/></material></visual>
+    <collision name="link4_collision0"><origin xyz="0 0 0.085000000000000006" rpy="0 0 0"/><geometry><cylinder radius="0.029999999999999999" length="0.050000000000000003"/></geometry></collision>
   </link>
   <link name="link5">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.34999999999999998"/><inertia ixx="0.00017150000000000002" ixy="0" ixz="0" iyy="0.00017150000000000002" iyz="0" izz="0.00017150000000000002"/></inertial>
