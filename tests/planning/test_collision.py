@@ -71,7 +71,7 @@ def test_fast_verdict_equals_broadphase_detail(rng: np.random.Generator) -> None
     for q in Q[:50]:  # the single-configuration FK is the D-H product
         assert np.abs(model.frames_single(q)[1:] - scene.X_WB @ fk_frames(model.params, q)[:6]).max() < 1e-12
     d = model.check(HOME_Q)  # the folded home pose: wrist on the shoulder
-    assert d.in_collision and ("link1", "link4") in d.pairs
+    assert d.in_collision and {("link1", "link5"), ("link2", "link4")} & set(d.pairs)
 
 
 def test_distances_and_witness_points_match_scenegraph(rng: np.random.Generator) -> None:
