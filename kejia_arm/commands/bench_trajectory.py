@@ -57,14 +57,19 @@ def motion_set(n: int, seed: int, lift: float = 0.03) -> list[np.ndarray]:
     return out
 
 
-def _median_time(fn: Any, calls: int, repeats: int) -> float:
+def _median_time(fn: Any, calls: int, repeats: int, cpu: list[float] | None = None) -> float:
+    """Median wall time per call over ``repeats`` runs of ``calls`` calls; the median CPU time
+    of this thread per call is appended to ``cpu`` (less sensitive to other jobs on the machine)."""
     fn()
-    runs = []
+    runs, cpus = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for _ in range(calls):
             fn()
         runs.append((time.perf_counter() - t0) / calls)
+        cpus.append((time.thread_time() - c0) / calls)
+    if cpu is not None:
+        cpu.append(statistics.median(cpus))
     return statistics.median(runs)
 
 
@@ -108,8 +113,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
     Q = motions[0]
     T = np.array([0.3, 0.6, 0.3])
     z = np.zeros(6)
-    data["solve_434_core_us"] = 1e6 * _median_time(lambda: coefficients_434(Q, T, z, z, z, z), 2000, reps)
-    data["solve_434_full_us"] = 1e6 * _median_time(lambda: solve_434(Q, T), 2000, reps)
+    cpu: list[float] = []
+    data["solve_434_core_us"] = 1e6 * _median_time(lambda: coefficients_434(Q, T, z, z, z, z), 2000, reps, cpu)
+    data["solve_434_full_us"] = 1e6 * _median_time(lambda: solve_434(Q, T), 2000, reps, cpu)
+    data["solve_434_core_cpu_us"], data["solve_434_full_cpu_us"] = 1e6 * cpu[0], 1e6 * cpu[1]
     bar.update(1, "solve")
 
     # 2. fastest scaling
@@ -228,7 +235,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
     text = "\n".join(
         [
             f"4-3-4 solve, six joints:       {d['solve_434_core_us']:.1f} us (factorize + solve), "
-            f"{d['solve_434_full_us']:.1f} us with checks + object",
+            f"{d['solve_434_full_us']:.1f} us with checks + object; CPU time {d['solve_434_core_cpu_us']:.1f} / "
+            f"{d['solve_434_full_cpu_us']:.1f} us",
             f"fastest 4-3-4 scaling:         {d['fastest_kinematic_ms']:.1f} ms (kinematic limits), "
             f"{d['fastest_with_torque_ms']:.1f} ms (+ torque)",
             f"toppra, 100 grid points:       {d['toppra_100_solve_ms']:.1f} ms (toppra), "
