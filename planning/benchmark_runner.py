@@ -25,8 +25,8 @@ Executors (``--executor``):
   Ray retries a task whose worker died.
 * ``serial``: in this process (debugging; a hung run ends the process, ``--resume`` records it).
 
-Hung runs: every run has a watchdog (``faulthandler``, which fires even while a C++ call holds the
-GIL) at ``2 x timeout + --watchdog`` s; it writes the stuck threads' tracebacks and ends the worker;
+Hung runs: every planner call has a watchdog (``faulthandler``, which fires even while a C++ call
+holds the GIL) at ``2 x timeout + --watchdog`` s; it writes the stuck threads' tracebacks and ends the worker;
 the run is recorded as ``error`` with message ``hung: ...`` and not retried.
 
 Long runs: a progress line on stderr; each result is appended to ``results.jsonl`` (flushed and
@@ -73,7 +73,7 @@ EXECUTORS = ("process", "ray", "serial")
 #: Pool restarts in a row that record nothing new before the run gives up.
 MAX_POOL_RESTARTS = 3
 #: Seconds beyond twice the planning timeout before a run counts as hung.
-WATCHDOG_GRACE = 60.0
+WATCHDOG_GRACE = 30.0
 RESULTS = "results.jsonl"
 HANGS = "watchdog"
 MANIFEST = "run.json"
@@ -147,6 +147,10 @@ def machine_info() -> dict[str, Any]:
         "cpus": os.cpu_count(),
     }
     try:
+        info["load_average_1_5_15min"] = [round(x, 2) for x in os.getloadavg()]  # other work on the machine
+    except OSError:
+        pass
+    try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
                 info["cpu_model"] = line.split(":", 1)[1].strip()
@@ -214,7 +218,7 @@ def _problem_and_model(suite_ref: str, pid: str) -> tuple[Any, Any]:
 
 
 def watchdog_seconds(timeout: float, grace: float = WATCHDOG_GRACE) -> float:
-    """Wall time (s) after which a run counts as hung: planning, simplification, dense check and timing."""
+    """Wall time (s) after which a planner call counts as hung (planning, simplification and dense check)."""
     return 2.0 * float(timeout) + float(grace)
 
 
@@ -225,27 +229,22 @@ def _hang_file(folder: str, key: str) -> Path:
 def run_task(task: dict[str, Any]) -> dict[str, Any]:
     """One benchmark run; never raises for a planning or timing failure (it is recorded).
 
-    With ``task["watchdog_dir"]`` a ``faulthandler`` watchdog (a C thread that needs no GIL)
-    ends the process if the run has not returned after :func:`watchdog_seconds`, after writing
-    every thread's traceback to ``<watchdog_dir>/<pid>.<key>.hang``; the driver then records the
-    run as hung (see :func:`collect_hangs`). The file exists, empty, while the run is going.
+    With ``task["watchdog_dir"]`` the planner call is guarded by a ``faulthandler`` watchdog (a C
+    thread that needs no GIL): if ``plan`` has not returned after :func:`watchdog_seconds`, it
+    writes every thread's traceback to ``<watchdog_dir>/<pid>.<key>.hang`` and ends the process;
+    the driver then records the run as hung (see :func:`collect_hangs`). The file exists, empty,
+    while the run is going. Trajectory timing (which may be slow, but does not block) is not guarded.
     """
     _warm_up(task.get("timing", TIMING_METHODS))  # imports and model loading are not part of any run's watchdog time
     wd = task.get("watchdog_dir")
     if not wd:
-        return _run_task(task)
-    import faulthandler
-
+        return _run_task(task, None)
     hf = _hang_file(wd, task["key"])
     hf.parent.mkdir(parents=True, exist_ok=True)
     with open(hf, "w") as fh:
-        faulthandler.dump_traceback_later(
-            watchdog_seconds(task["timeout"], task.get("watchdog_grace", WATCHDOG_GRACE)), exit=True, file=fh
-        )
         try:
-            return _run_task(task)
+            return _run_task(task, (fh, watchdog_seconds(task["timeout"], task.get("watchdog_grace", WATCHDOG_GRACE))))
         finally:
-            faulthandler.cancel_dump_traceback_later()
             fh.close()
             hf.unlink(missing_ok=True)
 
@@ -325,7 +324,9 @@ def collect_hangs(folder: Path, timeout: float, grace: float = WATCHDOG_GRACE) -
     return recs, stale
 
 
-def _run_task(task: dict[str, Any]) -> dict[str, Any]:
+def _run_task(task: dict[str, Any], watch: tuple[Any, float] | None) -> dict[str, Any]:
+    import faulthandler
+
     t0 = time.perf_counter()
     rec: dict[str, Any] = {k: task[k] for k in ("key", "suite", "problem", "planner", "run", "timeout")}
     rec.update(worker=f"{socket.gethostname()}:{os.getpid()}", planned=False, solved=False)
@@ -338,7 +339,13 @@ def _run_task(task: dict[str, Any]) -> dict[str, Any]:
             rec.update(status="goal_invalid", message=f"known infeasible, not planned: {prob.reason}")
         else:
             planner = JointSpacePlanner(model, planner=task["planner"])
-            res = planner.plan(prob.q_start, prob.goals, float(task["timeout"]))
+            if watch is not None:
+                faulthandler.dump_traceback_later(watch[1], exit=True, file=watch[0])
+            try:
+                res = planner.plan(prob.q_start, prob.goals, float(task["timeout"]))
+            finally:
+                if watch is not None:
+                    faulthandler.cancel_dump_traceback_later()
             rec.update(
                 planned=True,
                 status=res.status.value,
@@ -633,6 +640,12 @@ def run_benchmark(cfg: BenchConfig, *, command: str | None = None) -> dict[str, 
         session["status"] = status
         session["tasks_done"] = len(log.records)
         man_path.write_text(json.dumps(manifest, indent=2))
+    if status == "complete":  # markers of runs whose worker was replaced; nothing is left to resume
+        collect_hangs(out / HANGS, float(cfg.timeout), float(cfg.watchdog_grace))
+        try:
+            (out / HANGS).rmdir()
+        except OSError:
+            pass
     summary = write_reports(out, cfg, list(log.records.values()), manifest)
     summary["status"] = status
     if status != "complete":
@@ -684,6 +697,8 @@ def summarize(records: list[dict[str, Any]], planners: list[str], methods: list[
                     1 for r in rs if r.get("feasibility") == "infeasible" and r.get("solved")
                 ),
                 "errors": sum(1 for r in rs if r.get("status") == "error"),
+                "timeouts": sum(1 for r in planned if r.get("status") == "timeout"),
+                "hung": sum(1 for r in planned if r.get("hung")),
                 "solved": len(solved),
                 "success_rate": (len(solved) / len(planned)) if planned else None,
                 "direct_share": (sum(1 for r in solved if r.get("direct")) / len(solved)) if solved else None,
@@ -725,6 +740,8 @@ def _flat_row(row: dict[str, Any], methods: list[str]) -> dict[str, Any]:
             "known_infeasible_runs",
             "infeasible_claimed_solved",
             "errors",
+            "timeouts",
+            "hung",
         )
     }
     for k in _CSV_STATS:
@@ -1012,13 +1029,14 @@ def format_table(rows: list[dict[str, Any]], methods: list[str]) -> str:
         return "-" if x is None else f"{x:.{p}f}"
 
     head = (
-        f"{'suite':<17} {'planner':<11} {'solved':>9} {'t mean':>7} {'t med':>7} {'t p95':>7} {'simp':>6} "
+        f"{'suite':<17} {'planner':<11} {'solved':>9} {'t/o':>4} {'hung':>4} {'t mean':>7} {'t med':>7} {'t p95':>7} {'simp':>6} "
         f"{'len rad':>7} {'checks':>8}" + "".join(f" {('T ' + m):>8}" for m in methods)
     )
     lines = [head]
     for r in rows:
         lines.append(
-            f"{r['suite']:<17} {r['planner']:<11} {r['solved']:>4}/{r['runs']:<4} {f(r['planning_time']['mean']):>7} "
+            f"{r['suite']:<17} {r['planner']:<11} {r['solved']:>4}/{r['runs']:<4} {r['timeouts']:>4} {r['hung']:>4} "
+            f"{f(r['planning_time']['mean']):>7} "
             f"{f(r['planning_time']['median']):>7} {f(r['planning_time']['p95']):>7} {f(r['simplify_time']['mean']):>6} "
             f"{f(r['path_length']['mean'], 2):>7} {f(r['collision_checks']['mean'], 0):>8}"
             + "".join(f" {f(r[f'duration_{m}']['mean'], 2):>8}" for m in methods)
@@ -1047,8 +1065,9 @@ def run_cli(a: argparse.Namespace) -> Any:
         )
     text = format_table(summary["per_suite_planner"], methods)
     text += (
-        f"\n(planning time: OMPL solve time of solved runs, s; simp: simplification, s; len: joint-space path length;"
-        f" checks: configurations collision-checked; T: trajectory duration, s)\n{summary['tasks_recorded']} runs in {cfg.out}"
+        "\n(t/o: timeouts; hung: runs the watchdog ended; t: OMPL solve time of solved runs, s; simp: simplification, s;"
+        " len: joint-space path length; checks: configurations collision-checked; T: trajectory duration, s)"
+        f"\n{summary['tasks_recorded']} runs in {cfg.out}"
     )
     return CommandOutput(summary, text, files=summary.get("files", []))
 

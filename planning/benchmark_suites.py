@@ -577,6 +577,18 @@ def generate_problem(
     return Problem(pid, suite, index, ss, data, "target", q0, goals, grasps, f_open, feas, reason, witness, stats)
 
 
+def model_fingerprint() -> str:
+    """sha256 (first 16 hex digits) of the arm URDF and the allowed-collision data the problems were screened with."""
+    import hashlib
+
+    from kejia_arm.paths import ARM_URDF, URDF_DIR
+
+    h = hashlib.sha256()
+    for f in (ARM_URDF, URDF_DIR / "allowed_collisions.yaml"):
+        h.update(f.read_bytes() if f.is_file() else b"")
+    return h.hexdigest()[:16]
+
+
 def generate_suite(
     suite: str, n: int = DEFAULT_PROBLEMS, seed: int = DEFAULT_SEED, *, prescreen_timeout: float = PRESCREEN_TIMEOUT
 ) -> Suite:
@@ -588,6 +600,7 @@ def generate_suite(
         "problems": n,
         "prescreen_timeout": prescreen_timeout,
         "max_goals": MAX_GOALS,
+        "model_fingerprint": model_fingerprint(),
         "format": FORMAT_VERSION,
     }
     return Suite(suite, seed, probs, gen)

@@ -72,6 +72,24 @@ def run(args: argparse.Namespace) -> CommandOutput:
         reports[area] = out.data
         texts.append(f"== bench {area} ==\n{out.text}")
         files += out.files
+    if args.area == "all":
+        # planning problem suites (issue 8): a small fresh run - problem 0 of every suite, RRTConnect, one run
+        # (the full table: benchmarks/results/planning_suites/, README "Planning benchmarks")
+        import shutil
+
+        from kejia_arm.planning import benchmark_runner as suites_runner
+
+        suite_out = Path("out/bench_all_planning_suites")
+        shutil.rmtree(suite_out, ignore_errors=True)
+        sub = argparse.ArgumentParser(prog="kejia-arm bench planning --suite")
+        suites_runner.configure(sub)
+        out = suites_runner.run(sub.parse_args(["--suite", "all", "--problems", "1", "--planners", "RRTConnect", "--runs", "1",
+                                                "--timeout", "1", "--out", str(suite_out), "--quiet"]))
+        if not out.ok:
+            failures.append(f"planning suites: {out.reason}")
+        reports["planning_suites"] = out.data
+        texts.append(f"== bench planning --suite all --problems 1 --planners RRTConnect --runs 1 ==\n{out.text}")
+        files += out.files
     data = {"machine": machine_info(), "benchmarks": reports}
     if args.area == "all":
         path = Path("out/bench_all.json")

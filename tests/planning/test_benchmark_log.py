@@ -8,8 +8,6 @@ import sqlite3
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.planning.ompl_benchmark_log import (
     Experiment,
     PlannerRuns,
@@ -18,6 +16,8 @@ from kejia_arm.planning.ompl_benchmark_log import (
     read_with_ompl,
     write_experiment,
 )
+
+from kejia_arm.errors import InputError
 
 ompl_tools = pytest.importorskip("ompl.tools", reason="the ompl wheel does not ship ompl.tools (readBenchmarkLog)")
 

@@ -14,9 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from kejia_arm.cli import main
-from kejia_arm.errors import InputError
 from kejia_arm.planning.benchmark_runner import (
     BenchConfig,
     ResultLog,
@@ -27,6 +24,9 @@ from kejia_arm.planning.benchmark_runner import (
 )
 from kejia_arm.planning.benchmark_suites import load_suite
 from kejia_arm.planning.ompl_benchmark_log import read_with_ompl
+
+from kejia_arm.cli import main
+from kejia_arm.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable

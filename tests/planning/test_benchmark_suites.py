@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
-
-from kejia_arm.errors import InputError, ScenarioError
 from kejia_arm.planning.benchmark_suites import (
     FEASIBLE,
     INFEASIBLE,
@@ -14,12 +12,15 @@ from kejia_arm.planning.benchmark_suites import (
     generate_problem,
     goal_set,
     load_suite,
+    model_fingerprint,
     parse_suite_names,
     save_suite,
     suite_path,
 )
 from kejia_arm.planning.collision import CollisionModel
 from kejia_arm.planning.ompl_planner import JointSpacePlanner
+
+from kejia_arm.errors import InputError, ScenarioError
 
 
 @pytest.fixture(scope="module")
@@ -58,9 +59,16 @@ def test_stored_problems_are_what_the_seeded_generator_makes(suite_name, suites)
     assert other.scene != suite.problems[0].scene  # the seed matters
 
 
+STALE = (
+    "the stored suite was screened with another arm model (URDF / allowed collisions changed since): "
+    "regenerate with 'python -m kejia_arm.planning.benchmark_suites --write' and re-run the committed benchmark"
+)
+
+
 @pytest.mark.parametrize("suite_name", SUITES)
 def test_stored_problems_are_valid(suite_name, suites):
     """Scenes parse into the Scene type, starts and goals are collision-free and in limits, witnesses hold."""
+    assert suites[suite_name].generator.get("model_fingerprint") == model_fingerprint(), STALE
     for p in suites[suite_name].problems:
         scene = p.build_scene()
         scene.object(p.target)
