@@ -434,6 +434,8 @@ class SimulatedDrives:
         self.on_event: Any = None
         self.sync_wall: list[float] = []
         self.cycle_time: list[float] = []  # wall time of each SYNC's work (s)
+        self._last_counter = 0
+        self.lost_syncs = 0
         for i, f in enumerate(self.faults):  # bus faults act from their time on; report when they start
             if f.kind in ("loss", "delay", "short_pdo") and f.at == 0.0:
                 self._fired.add(i)
@@ -522,8 +524,23 @@ class SimulatedDrives:
             counter = data[0] if len(data) else 0
             t0 = time.monotonic()
             self.sync_wall.append(t0)
+            self._catch_up(counter)
             self._cycle(counter)
             self.cycle_time.append(time.monotonic() - t0)
+
+    def _catch_up(self, counter: int) -> None:
+        """SYNCs lost on the bus (the counter jumped): the arm kept moving; integrate those cycles with
+        the set-points the drives still held, so drive time stays the master's time."""
+        last, self._last_counter = self._last_counter, counter
+        if not (last and counter):
+            return
+        lost = (counter - last - 1) % 240
+        if 0 < lost < 10:
+            self.lost_syncs += lost
+            for _ in range(lost):
+                self.sim.advance(self.drives[1].cfg.period)
+                self.time += self.drives[1].cfg.period
+                self.syncs += 1
 
     def _cycle(self, counter: int) -> None:
         drives = self.drives

@@ -127,6 +127,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "cpu_s": time.process_time(),
         "wall_s": time.monotonic() - t0,
         "syncs": drives.syncs,
+        "lost_syncs": drives.lost_syncs,
         "drive_time": drives.time,
         "dropped": drives.bus.dropped,
         "delayed": drives.bus.delayed,
