@@ -18,7 +18,7 @@ from kejia_arm.errors import ArmError, InputError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--rates", default="50,100,150,200,250", help="cycle rates to try, Hz, comma separated")
+    p.add_argument("--rates", default="50,100,125,200,250", help="cycle rates to try, Hz, comma separated")
     p.add_argument("--duration", type=float, default=60.0, help="seconds per rate (default 60; shorter for dev)")
     p.add_argument("--bitrate", type=int, default=1_000_000, help="CAN bit rate, bit/s")
     p.add_argument("--keep-going", action="store_true", help="try every rate even after one missed deadlines")

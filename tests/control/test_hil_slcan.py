@@ -135,13 +135,17 @@ def test_fault_heartbeat_stops(tmp_path):
 
 
 @pytest.mark.timeout(120)
-def test_fault_emcy(tmp_path):
-    res, dp = _run(tmp_path, [f"emcy:node=5,code=0x4310,at={T_FAULT}"])
-    k = _injected_sync(dp, "emcy")
-    assert isinstance(res.fault, SafetyFault) and res.fault.node == 5 and res.fault.code == 0x4310
-    assert "EMCY 0x4310" in str(res.fault)
+@pytest.mark.parametrize(
+    "spec, code, kind", [("emcy:node=5,code=0x4310", 0x4310, "emcy"), ("overcurrent:node=5", 0x2310, "overcurrent")]
+)
+def test_fault_emcy(tmp_path, spec, code, kind):
+    """A drive fault with its EMCY (a generic one, and the drives' over-current): disable all drives."""
+    res, dp = _run(tmp_path, [f"{spec},at={T_FAULT}"])
+    k = _injected_sync(dp, kind)
+    assert isinstance(res.fault, SafetyFault) and res.fault.node == 5 and res.fault.code == code
+    assert f"EMCY 0x{code:04X}" in str(res.fault)
     assert 0 <= res.fault_cycle - k <= 2
-    assert res.status.tolist() == [ports.STATE_FAULT, 0x4310] and res.safe_cycle is not None
+    assert res.status.tolist() == [ports.STATE_FAULT, code] and res.safe_cycle is not None
     _log_kept(res)
 
 
