@@ -55,11 +55,14 @@ class Sniffer(can.Listener):
         self.frames.append(msg)
         self.ev.set()
 
-    def wait(self, n: int, timeout: float = 2.0) -> list[can.Message]:
+    def wait(self, n: int, timeout: float = 5.0, until_id: int | None = None) -> list[can.Message]:
+        """Frames seen so far, once there are ``n`` of them (and one with ``until_id``) or at the timeout."""
         t_end = time.monotonic() + timeout
-        while len(self.frames) < n and time.monotonic() < t_end:
+        while time.monotonic() < t_end:
+            if len(self.frames) >= n and (until_id is None or any(m.arbitration_id == until_id for m in self.frames)):
+                break
             time.sleep(0.001)
-        return self.frames
+        return list(self.frames)
 
 
 @pytest.fixture
@@ -154,7 +157,7 @@ def test_sdo_nmt_sync_golden_frames(pair):
         assert node.sdo["Modes of operation"].raw == 10
         net.nmt.state = "OPERATIONAL"
         net.sync.transmit(9)
-        f = spy.wait(7)
+        f = spy.wait(8, until_id=0x080)
         req = [m for m in f if m.arbitration_id == 0x605]
         rsp = [m for m in f if m.arbitration_id == 0x585]
         assert bytes(req[0].data) == bytes([0x2F, 0x60, 0x60, 0x00, 0x0A, 0, 0, 0])  # 1 byte, expedited
