@@ -186,7 +186,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     rows = []
     for q in motions[: args.motions]:
         b = fastest_434(q, lim, dynamics=dyn)
-        row: dict[str, Any] = {"434": b.duration, "status_434": b.status.value}
+        row: dict[str, Any] = {"434": b.duration if b.ok else float("nan"), "status_434": b.status.value}
         if b.ok:
             tp = toppra_time(b.trajectory, lim, dynamics=dyn, n_grid=args.grid)
             rk = ruckig_time(b.trajectory, lim, dynamics=dyn)
