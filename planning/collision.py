@@ -43,12 +43,12 @@ from pathlib import Path
 
 import fcl
 import numpy as np
+from kejia_arm.planning.scene import Box, Cylinder, Mesh, Scene, Shape, Sphere, invert, pose
+from kejia_arm.system.dh import N_JOINTS, DHParameters, fk_frames, nominal
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError, ModelError
 from kejia_arm.paths import ARM_URDF
-from kejia_arm.planning.scene import Box, Cylinder, Mesh, Scene, Shape, Sphere, invert, pose
-from kejia_arm.system.dh import N_JOINTS, DHParameters, fk_frames, nominal
 
 #: The arm's links that carry geometry, in URDF order, and the FK frame each hangs from:
 #: -1 = the mount frame B, 0..5 = D-H frames 1..6.
@@ -297,7 +297,7 @@ class CollisionModel:
         params: DHParameters | None = None,
         *,
         finger_position: float = FINGER_STROKE,
-        acm: "frozenset[tuple[str, str]] | None" = None,
+        acm: frozenset[tuple[str, str]] | None = None,
         urdf: str | Path = ARM_URDF,
     ):
         from kejia_arm.planning.allowed_collisions import load_allowed_collisions
@@ -580,13 +580,13 @@ class CollisionModel:
         if e_idx is None:
             out = np.zeros(P.shape[:-1] + (len(self._env),), dtype=bool)
             flat = P.reshape(-1, 3)
-            for idx, kind, R, p, half in self._e_groups:
+            for idx, kind, _R, p, half in self._e_groups:
                 # one GEMM for all obstacles of a kind: rows of R_CW stacked -> (m, e, 3)
                 local = (flat @ self._e_Rt[kind]).reshape(P.shape[:-1] + (len(idx), 3)) + p
                 out[..., idx] = _near(kind, local, half, r2[..., None])
             return out
         out = np.zeros(P.shape[:-1], dtype=bool)
-        for idx, kind, R, p, half in self._e_groups:
+        for _idx, kind, R, p, half in self._e_groups:
             pos = self._e_pos[e_idx]
             sel = self._e_kind[e_idx] == kind
             if not sel.any():

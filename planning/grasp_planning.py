@@ -42,15 +42,15 @@ from enum import Enum
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from kejia_arm.errors import ArmError, InputError
 from kejia_arm.planning.collision import FINGER_STROKE, CollisionModel
 from kejia_arm.planning.grasps import APPROACH_DISTANCE, LIFT_HEIGHT, GraspCandidate, grasp_candidates
 from kejia_arm.planning.ompl_planner import JointPlanStatus, JointSpacePlanner, path_length, planner_name
 from kejia_arm.planning.scene import Scene, invert
 from kejia_arm.system.dh import N_JOINTS, DHParameters, nominal
 from kejia_arm.system.inverse_kinematics import ik_batch
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import ArmError, InputError
 
 CARTESIAN_STEP = 0.001
 MAX_BRANCH_JUMP = math.radians(3.0)
@@ -157,7 +157,6 @@ def cartesian_path(
 def _supports(scene: Scene, name: str) -> list[str]:
     """Obstacles the object touches or nearly touches (within OVERLAP_TOL): what it stands on."""
     import fcl
-
     from kejia_arm.planning.collision import fcl_geometry
 
     obj = scene.object(name)
@@ -174,7 +173,6 @@ def _supports(scene: Scene, name: str) -> list[str]:
 def object_overlaps(scene: Scene, name: str) -> list[tuple[str, float]]:
     """Obstacles the object penetrates by more than OVERLAP_TOL: (name, signed distance m)."""
     import fcl
-
     from kejia_arm.planning.collision import fcl_geometry
 
     obj = scene.object(name)
@@ -453,17 +451,12 @@ def plan_grasp(
     res.stats["waypoints"] = int(len(P))
     if time_method is not None:
         res.stats["_payload"] = obj.mass
-        try:
-            from kejia_arm.planning.timing import time_path
-
-            tt = time.perf_counter()
-            res.trajectory, free_ok = _time_segments(res, time_method, model, jp, supports)
-            res.stats["timing_time"] = time.perf_counter() - tt
-            if all(t.ok for t in res.trajectory):
-                res.stats["trajectory_duration"] = float(sum(t.trajectory.duration for t in res.trajectory))
-            res.stats["trajectory_collision_free"] = free_ok
-        except ImportError:  # pragma: no cover - the timing module is part of the project
-            res.stats["trajectory_note"] = "timing unavailable"
+        tt = time.perf_counter()
+        res.trajectory, free_ok = _time_segments(res, time_method, model, jp, supports)
+        res.stats["timing_time"] = time.perf_counter() - tt
+        if all(t.ok for t in res.trajectory):
+            res.stats["trajectory_duration"] = float(sum(t.trajectory.duration for t in res.trajectory))
+        res.stats["trajectory_collision_free"] = free_ok
     res.stats.pop("_payload", None)
     return res
 

@@ -46,13 +46,13 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from kejia_arm.errors import InputError
 from kejia_arm.planning.collision import FINGER_STROKE
 from kejia_arm.planning.scene import MAX_GRASP_WIDTH, Box, Cylinder, GraspableObject, Scene, invert
 from kejia_arm.system.dh import N_JOINTS, DHParameters, nominal
 from kejia_arm.system.inverse_kinematics import ik_batch
+from numpy.typing import ArrayLike, NDArray
+
+from kejia_arm.errors import InputError
 
 TILTS_DEG = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
 #: Clearance per finger beyond the object's half width when approaching (m).

@@ -208,14 +208,14 @@ class Scene:
                 return o
         raise ScenarioError(f"{self.source}: obstacles: no obstacle named {name!r}")
 
-    def with_object_pose(self, name: str, X_WO: ArrayLike) -> "Scene":
+    def with_object_pose(self, name: str, X_WO: ArrayLike) -> Scene:
         """A copy with one object moved (e.g. a random placement)."""
         obj = self.object(name)
         X = np.asarray(X_WO, dtype=float)
         objects = tuple(replace(o, X_WO=X.copy()) if o is obj else o for o in self.objects)
         return replace(self, objects=objects)
 
-    def without_objects(self, keep: tuple[str, ...] = ()) -> "Scene":
+    def without_objects(self, keep: tuple[str, ...] = ()) -> Scene:
         return replace(self, objects=tuple(o for o in self.objects if o.name in keep))
 
     @property

@@ -13,9 +13,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
-
 from kejia_arm.planning.scene import Box, Cylinder, Mesh, Scene, Shape, Sphere
+from numpy.typing import ArrayLike
 
 #: Contact parameters given to every proximity geometry of the scene (point contact).
 POINT_STIFFNESS = 2.0e4  # N/m
@@ -146,11 +145,10 @@ class SceneDiagram:
 
 def build_scene_diagram(scene: Scene, *, free_objects: bool = False, hydroelastic: bool = False) -> SceneDiagram:
     """A continuous plant + SceneGraph with the arm mounted at ``scene.X_WB`` and the scene added."""
+    from kejia_arm.system.drake_model import add_arm
     from pydrake.math import RigidTransform
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
-
-    from kejia_arm.system.drake_model import add_arm
 
     builder = DiagramBuilder()
     plant, sg = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
@@ -180,13 +178,12 @@ class DrakeCollisionChecker:
         touch: str | None = None,
         attached: tuple[str, Any] | None = None,
     ):
+        from kejia_arm.planning.allowed_collisions import load_allowed_collisions
+        from kejia_arm.system.drake_model import TOOL_FRAME, add_arm
         from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
         from pydrake.math import RigidTransform
         from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
         from pydrake.systems.framework import DiagramBuilder
-
-        from kejia_arm.planning.allowed_collisions import load_allowed_collisions
-        from kejia_arm.system.drake_model import TOOL_FRAME, add_arm
 
         acm = acm if acm is not None else load_allowed_collisions().pairs
         builder = DiagramBuilder()

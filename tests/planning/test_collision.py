@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from kejia_arm.errors import InputError
 from kejia_arm.planning.allowed_collisions import load_allowed_collisions, sample_allowed_collisions, urdf_hash
 from kejia_arm.planning.collision import CollisionModel, load_arm_geometry
 from kejia_arm.planning.scene import BUILTIN_SCENES, load_scene
 from kejia_arm.planning.scene_drake import DrakeCollisionChecker
 from kejia_arm.system.dh import HOME_Q
+
+from kejia_arm.errors import InputError
 from tests.conftest import sized
 
 #: A verdict may differ from SceneGraph's only where SceneGraph's signed distance is within this (m).

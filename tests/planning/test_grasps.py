@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from kejia_arm.planning.grasps import (
     APPROACH_DISTANCE,
     PALM_CLEARANCE_Z,

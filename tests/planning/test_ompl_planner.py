@@ -8,7 +8,6 @@ import time
 
 import numpy as np
 import pytest
-
 from kejia_arm.planning.collision import CollisionModel
 from kejia_arm.planning.grasp_planning import (
     CARTESIAN_STEP,
@@ -19,10 +18,11 @@ from kejia_arm.planning.grasp_planning import (
     plan_grasp,
     plan_joint_path,
 )
-from kejia_arm.planning.ompl_planner import DENSE_CARTESIAN_STEP, DENSE_JOINT_STEP, PLANNERS, JointSpacePlanner
+from kejia_arm.planning.ompl_planner import DENSE_JOINT_STEP, PLANNERS, JointSpacePlanner
 from kejia_arm.planning.scene import BUILTIN_SCENES, load_scene, pose, sample_placement
 from kejia_arm.planning.scene_drake import DrakeCollisionChecker
 from kejia_arm.system.dh import HOME_Q
+
 from tests.conftest import sized
 
 TIMEOUT = 1.0
