@@ -113,3 +113,19 @@ def test_bring_up_and_hold_with_in_process_drives(tmp_path):
     ]
     first = [cws.index(c) for c in (0x06, 0x07, 0x0F)]
     assert first == sorted(first) and cws[-1] == 0x0F
+
+
+def test_cli_refuses_bad_requests_with_one_line_reasons(capsys):
+    from kejia_arm.cli import main
+
+    assert main(["hil", "--rate", "500"]) == 1
+    err = capsys.readouterr().err
+    assert "refused" in err and "126.9 %" in err and err.count("\n") == 1
+    assert main(["drives", "--fault", "bogus"]) == 1
+    assert "unknown fault 'bogus'" in capsys.readouterr().err
+    assert main(["drives", "--fault", "delay:node=9"]) == 1
+    assert "node=1..7" in capsys.readouterr().err
+    # a bench rate over the bus-load bound is reported as refused without starting anything
+    assert main(["bench", "hil", "--rates", "500", "--duration", "1", "--json"]) == 0
+    out = capsys.readouterr().out
+    assert "refused" in out
