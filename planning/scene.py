@@ -42,11 +42,12 @@ positive numbers, got [0.04, -0.02, 0.06]``.
 
 Where the built-in scenes sit (the arm hangs below its mount; joint 1 at z_B = -0.30):
 a reachability survey of the nominal arm with closed-form IK (200,000 random in-limit
-configurations, and IK on grids of grasp poses) found horizontal side grasps for
-z_B in [-0.62, -0.52] at radii 0.15-0.33 m, 15-30 deg tilted-down grasps down to
-z_B = -0.67, and steep (60-90 deg) approaches only within ~5 cm of axis 1. The tables'
-tops are therefore at z_B = -0.66 (z_W = 0.34 with the mount at z_W = 1.0), the shelf's
-board at z_B = -0.60, and objects stand 0.15-0.30 m from axis 1.
+configurations, IK on grids of grasp poses, and the collision model) found collision-free
+grasp + pre-grasp + approach + lift mostly for tilted-down approaches (30-45 deg below the
+horizontal) with the object's centre near z_B = -0.64, 0.13-0.27 m from axis 1 (60-100 %
+of random placements feasible with the table top at z_B -0.64 .. -0.70, none at -0.60).
+The tables' tops and the shelf board are therefore at z_B = -0.68 (z_W = 0.32 with the mount
+at z_W = 1.0), and the place targets are positions some pick grasp can also reach.
 """
 
 from __future__ import annotations
