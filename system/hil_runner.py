@@ -283,6 +283,7 @@ def run_reference(
     fault: ArmError | None = None
     completed = False
     t0 = time.monotonic()
+    cpu0 = time.process_time()
     gc_was_enabled = gc.isenabled()
     nice_before = os.getpriority(os.PRIO_PROCESS, 0)
     if is_can:  # no collector pauses (tens of ms in a large process) inside the real-time loop
@@ -295,6 +296,7 @@ def run_reference(
         if hw is not None:
             sim.set_monitor(hw.monitor)
         sim.Initialize()
+        cpu0 = time.process_time()  # the loop's CPU time from here: the set-up (SDO, EDS parsing) excluded
         sim.AdvanceTo(t_start)
         if hw is not None:  # the drives must be enabled before the move starts (brakes released)
             status = arm.diagram.GetOutputPort("arm_status")
@@ -315,6 +317,7 @@ def run_reference(
         fault = TransportError(f"simulation stopped: {str(e).splitlines()[0]}")
     finally:
         wall = time.monotonic() - t0
+        cpu_used = time.process_time() - cpu0
         if gc_was_enabled:
             gc.enable()
         if is_can:
@@ -339,6 +342,8 @@ def run_reference(
         res.fault_cycle = hw.fault_cycle()
         res.safe_cycle = hw.safe_cycle()
         res.stats = hw.stats.summary(hw.period)
+        cycles = res.stats.get("cycles", 0)
+        res.stats["cpu_ms_per_cycle"] = 1e3 * cpu_used / cycles if cycles else None
         res.bus_load = hw.bus_load.text()
         res.can_log = str(hw.can_log)
         res.event_log = str(hw.event_log)

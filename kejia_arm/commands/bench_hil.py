@@ -99,6 +99,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         row["fault"] = str(res.fault) if res.fault else None
         row["drives_cycle_ms_mean"] = dp.summary.get("cycle_ms_mean")
         row["drives_cycle_ms_max"] = dp.summary.get("cycle_ms_max")
+        row["drives_cpu_ms_per_sync"] = dp.summary.get("cpu_ms_per_sync")
+        row["master_cpu_ms_per_cycle"] = st.get("cpu_ms_per_cycle")
         row["max_tracking_error_mrad"] = 1e3 * res.max_error
         sustained = res.completed and res.fault is None and st.get("missed_deadlines", 1) == 0
         row["sustained"] = sustained

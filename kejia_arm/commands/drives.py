@@ -117,14 +117,17 @@ def run(args: argparse.Namespace) -> CommandOutput:
         }
     )
     t0 = time.monotonic()
+    cpu0 = time.process_time()
     while not stop.wait(0.05):
         if args.duration and time.monotonic() - t0 >= args.duration:
             break
     drives.stop()
     if adapter is not None:
         adapter.shutdown()
+    cpu = time.process_time() - cpu0  # the loop's CPU time (all threads), set-up excluded
     data = {
-        "cpu_s": time.process_time(),
+        "cpu_s": cpu,
+        "cpu_ms_per_sync": 1e3 * cpu / drives.syncs if drives.syncs else None,
         "wall_s": time.monotonic() - t0,
         "syncs": drives.syncs,
         "lost_syncs": drives.lost_syncs,

@@ -22,12 +22,17 @@ DEFAULT_TOLERANCE = 1.0e-3
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--rate", type=float, default=100.0, help="SYNC / PDO cycle rate, Hz (default 100)")
+    p.add_argument("--rate", type=float, default=50.0, help="SYNC / PDO cycle rate, Hz (default 50)")
     p.add_argument("--bitrate", type=int, default=1_000_000, help="CAN bit rate, bit/s (default 1000000)")
     p.add_argument("--heartbeat-ms", type=int, default=50, help="drive heartbeat period, ms (default 50)")
     p.add_argument("--segment", type=float, default=1.2, help="duration of each half of the out-and-back move, s")
     p.add_argument("--amplitude", nargs=6, metavar="DQ", help="joint excursion of the move, rad (default 0.3 0.3 ...)")
-    p.add_argument("--bandwidth", type=float, default=None, help="controller bandwidth, Hz (default: the scenario's)")
+    p.add_argument(
+        "--bandwidth",
+        type=float,
+        default=None,
+        help="controller bandwidth, Hz (default: the scenario's, at most rate / 12.5 for the sampled loop)",
+    )
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (controller gains, plant)")
     p.add_argument(
         "--fault", action="append", default=[], metavar="SPEC", help="fault for the drives (see kejia-arm drives)"
@@ -63,6 +68,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         if not args.bandwidth > 0:
             raise InputError("--bandwidth must be positive")
         base.controller.bandwidth_hz = args.bandwidth
+    else:  # a controller sampled at the CAN rate needs its bandwidth well below it (4 Hz at 50 Hz)
+        base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, args.rate / 12.5)
     base.can.bitrate = args.bitrate
     amp = parse_vector(args.amplitude, what="--amplitude") if args.amplitude else None
     q0 = HOME_Q
