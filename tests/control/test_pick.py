@@ -50,11 +50,13 @@ def test_pick_with_joint_errors_tracks_within_tolerance() -> None:
 
 
 def test_random_placements(capsys) -> None:
-    """Seeded random placements of the box in the scene's placement region.
+    """Seeded random placements (seeds 1..n) of the box in the scene's placement region, in reach.
 
-    Every placement for which the planner produced a plan must succeed in the simulation
-    (the controller's and the gripper's job); the planning failures are reported with their
-    reasons. The end-to-end rate is printed (``kejia-arm bench pick --n 50`` runs 50).
+    Every placement for which a plan was found must succeed in the simulation (the
+    controller's and the gripper's job), and every failure says why. With
+    ``KEJIA_TEST_SIZE=full`` (50 placements, as ``kejia-arm bench pick --n 50``) the
+    end-to-end success rate must be at least 95 %; the 5 CI placements are too few for a
+    rate, so there only the first two conditions are checked and the rate is printed.
     """
     n = sized(50, 5)
     results = []
@@ -73,3 +75,5 @@ def test_random_placements(capsys) -> None:
     assert all(r.success for r in planned), [(r.seed, r.message) for r in planned if not r.success]
     for r in results:
         assert r.message  # every failure says why
+    if n >= 50:
+        assert len(ok) >= 0.95 * n, f"{len(ok)}/{n} succeeded"
