@@ -56,3 +56,18 @@ def test_bad_file_names_the_file(tmp_path) -> None:
     p.write_text("controller: [unclosed\n")
     with pytest.raises(ScenarioError, match="not valid YAML"):
         load_scenario(p)
+
+
+def test_pick_cli_rejects_bad_input_with_one_line_reason(tmp_path, capsys) -> None:
+    from kejia_arm.cli import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("task: {timing: linear}\n")
+    for argv, what in (
+        (["pick", "--scenario", str(bad)], "field 'task.timing'"),
+        (["pick", "--record", str(tmp_path / "x.txt")], "--record"),
+        (["pick", "--seed", "-1"], "--seed"),
+    ):
+        assert main(argv) != 0
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err and what in err[-1]
