@@ -1074,3 +1074,32 @@ def run_cli(a: argparse.Namespace) -> Any:
 
 #: ``bench.py`` calls ``run(args)`` on an area module.
 run = run_cli
+
+
+def markdown_table(rows: list[dict[str, Any]], methods: list[str]) -> str:
+    """The summary as a Markdown table (for the README)."""
+
+    def f(x: Any, p: int = 2) -> str:
+        return "–" if x is None else f"{x:.{p}f}"
+
+    head = (
+        "| suite | planner | solved / runs | timeouts | hung | t mean / median / p95 (s) | simplify (s) | path (rad) "
+        "| collision checks | " + " | ".join(f"T {m} (s)" for m in methods) + " |"
+    )
+    lines = [head, "|" + "---|" * (9 + len(methods))]
+    for r in rows:
+        t = r["planning_time"]
+        lines.append(
+            f"| {r['suite']} | {r['planner']} | {r['solved']} / {r['runs']} | {r['timeouts']} | {r['hung']} | "
+            f"{f(t['mean'], 3)} / {f(t['median'], 3)} / {f(t['p95'], 3)} | {f(r['simplify_time']['mean'], 3)} | "
+            f"{f(r['path_length']['mean'])} | {f(r['collision_checks']['mean'], 0)} | "
+            + " | ".join(f(r[f"duration_{m}"]["mean"]) for m in methods)
+            + " |"
+        )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover - README table: python -m kejia_arm.planning.benchmark_runner DIR
+    d = Path(sys.argv[1] if len(sys.argv) > 1 else "benchmarks/results/planning_suites")
+    sm = json.loads((d / "summary.json").read_text())
+    print(markdown_table(sm["per_suite_planner"], list(sm["config"]["timing"])))

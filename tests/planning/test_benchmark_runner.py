@@ -73,6 +73,24 @@ def _check_outputs(out: Path, n_tasks: int, planners: list[str], methods: list[s
     assert len(logs) == len({(r["suite"], r["problem"]) for r in recs})
     counts = read_with_ompl(out / "check.db", logs)
     assert counts["runs"] == n_tasks and counts["experiments"] == len(logs)
+    # and OMPL's command-line script itself (database + the best-planner views Planner Arena reads)
+    db = out / "script.db"
+    proc = subprocess.run(
+        [PY, "-m", "ompl.ompl_benchmark_statistics", "-d", str(db), *map(str, logs)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    import sqlite3
+
+    con = sqlite3.connect(db)
+    assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == n_tasks
+    best = con.execute("SELECT COUNT(*) FROM bestPlannerConfigsPerExperiment").fetchone()[0]
+    assert best == len(logs)
+    solved_db = con.execute("SELECT SUM(solved) FROM runs").fetchone()[0] or 0
+    assert solved_db == sum(1 for r in recs if r["solved"])
+    con.close()
     return recs
 
 
