@@ -66,6 +66,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         sub.add_argument("--json", action="store_true")
         mod.configure(sub)
         sub_args = sub.parse_args(args.rest if args.area != "all" else [])
+        if getattr(sub_args, "json", False):  # 'bench AREA ... --json': the remainder swallowed the top-level flag
+            args.json = True
         out = mod.run(sub_args)
         if not out.ok:  # an area's failure (e.g. an interrupted planning suite) is the command's failure
             failures.append(f"{area}: {out.reason}" if args.area == "all" else out.reason)

@@ -190,7 +190,7 @@ def _start(out: Path, extra: list[str] = ()) -> subprocess.Popen:
         "--planners",
         "RRTConnect,BITstar",
         "--runs",
-        "2",
+        "3",
         "--timeout",
         "0.5",
         "--timing",
@@ -227,7 +227,7 @@ def _wait_lines(out: Path, n: int, proc: subprocess.Popen, limit: float = 120.0)
     pytest.fail("no results appeared in time")
 
 
-N_TASKS = 2 * 3 * 2 * 2  # suites x problems x planners x runs
+N_TASKS = 2 * 3 * 2 * 3  # suites x problems x planners x runs
 
 
 def test_interrupted_run_resumes_without_redoing_or_losing(tmp_path):
@@ -262,7 +262,7 @@ def _cfg(out: Path) -> BenchConfig:
         suites=["table_pick", "box"],
         planners=["RRTConnect", "BITstar"],
         timeout=0.5,
-        runs=2,
+        runs=3,
         problems=3,
         timing=[],
         out=out,
@@ -367,3 +367,32 @@ def test_bad_input(tmp_path, capsys):
     cfg.resume, cfg.runs = True, 2
     with pytest.raises(InputError, match="was written for"):
         run_benchmark(cfg)
+
+
+def test_json_output(tmp_path, capsys):
+    argv = [
+        "bench",
+        "planning",
+        "--suite",
+        "clutter",
+        "--problems",
+        "1",
+        "--planners",
+        "RRTConnect",
+        "--runs",
+        "1",
+        "--timeout",
+        "1",
+        "--timing",
+        "none",
+        "--executor",
+        "serial",
+        "--out",
+        str(tmp_path / "j"),
+        "--quiet",
+        "--json",
+    ]
+    assert main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    rows = data["benchmarks"]["planning"]["per_suite_planner"]
+    assert data["ok"] is True and rows[0]["suite"] == "clutter" and rows[0]["runs"] == 1
