@@ -77,3 +77,18 @@ def test_random_placements(capsys) -> None:
         assert r.message  # every failure says why
     if n >= 50:
         assert len(ok) >= 0.95 * n, f"{len(ok)}/{n} succeeded"
+
+
+def test_pick_report_json_and_plots(default_pick, tmp_path) -> None:
+    import json
+
+    from kejia_arm.cli import to_jsonable
+    from kejia_arm.commands.pick import plots, text_report
+
+    d = json.loads(json.dumps(to_jsonable(default_pick.as_dict())))
+    assert d["status"] == "success" and d["success"] is True
+    assert len(d["tracking_rms"]) == 6 and len(d["peak_torque"]) == 6 and d["real_time_factor"] > 0
+    assert {s["name"] for s in d["segments"]} >= {"to_pregrasp", "approach", "lift", "transport", "set_down", "retreat"}
+    files = plots(default_pick, str(tmp_path))
+    assert len(files) == 2 and all((tmp_path / f.split("/")[-1]).stat().st_size > 10_000 for f in files)
+    assert "SUCCESS" in text_report(default_pick)
