@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         files += out.files
     if args.area == "all":
         # planning problem suites (issue 8): a small fresh run - problem 0 of every suite, RRTConnect, one run
-        # (the full table: benchmarks/results/planning_suites/, README "Planning benchmarks")
+        # (the full table: benchmarks/results/planning_suites_all/, README "Planning benchmarks")
         import shutil
 
         from kejia_arm.planning import benchmark_runner as suites_runner
