@@ -305,6 +305,19 @@ class JointSpacePlanner:
                 g[j] = float(G[i, j])
             goal.addState(g)
             goal_states.append(g)
+        # PRM checks for solutions in a second thread, which samples further goal states through
+        # the Python validity checker; OMPL's solve() keeps the GIL, so with more than one goal
+        # state that thread waits for the GIL forever and solve() never returns (seen with OMPL
+        # 2.0.1). PRM is therefore given one goal state per attempt, cycling through the goals.
+        one_goal_at_a_time = self.planner.startswith("PRM") and len(goal_states) > 1
+        single_goals = []
+        if one_goal_at_a_time:
+            for g in goal_states:
+                sg = ob.GoalState(si)
+                sg.setThreshold(GOAL_THRESHOLD)
+                sg.setState(g)
+                single_goals.append(sg)
+            goal = single_goals[0]
         ss.setStartState(start)
         ss.setGoal(goal)
         planner = getattr(og, self.planner)(si)
@@ -332,6 +345,15 @@ class JointSpacePlanner:
             attempts += 1
             ts = time.perf_counter()
             left *= 1.0 - RESERVE_FRACTION  # leave time for simplification and the dense check
+            if one_goal_at_a_time:
+                k = (attempts - 1) % len(single_goals)
+                if attempts > 1:
+                    ss.clear()
+                    ss.setStartState(start)
+                    goal = single_goals[k]
+                    ss.setGoal(goal)
+                # share what is left between the goals not yet tried in this round
+                left /= max(1, len(single_goals) - k)
             if self.optimize:
                 ptc = ob.timedPlannerTerminationCondition(left)
             else:
