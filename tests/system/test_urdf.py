@@ -67,3 +67,26 @@ def test_total_mass_about_5kg():
     plant = arm.plant
     total = sum(plant.get_body(b).default_mass() for b in plant.GetBodyIndices(arm.instance) if plant.get_body(b).name() != "base_link")
     assert 4.0 < total < 6.0
+
+
+def test_urdf_of_a_calibrated_parameter_file_loads_in_drake_and_the_scenario(tmp_path, rng):
+    """A calibrated arm (parameter file) -> URDF -> Drake FK = D-H FK; a scenario can name it."""
+    from kejia_arm.cli import main
+    from kejia_arm.control.scenario import load_scenario
+    from kejia_arm.system import dh
+    from kejia_arm.system.drake_model import DH_FRAMES
+    from kejia_arm.system.parameter_file import save_parameter_file
+
+    p = dh.nominal().perturbed(d_d=[0, 0, 0, 1e-3, 0, 0], d_alpha=[0, 0, 0, 0, 0.07, 0], d_theta=rng.normal(0, 1e-3, 6))
+    pfile = save_parameter_file(p, tmp_path / "calibrated.json")
+    out = tmp_path / "calibrated.urdf"
+    assert main(["urdf", "--model", str(pfile), "--out", str(out)]) == 0
+    arm = load_arm_plant(out)
+    loaded = dh.model_by_name(str(pfile))
+    for q in rng.uniform(-np.pi, np.pi, (200, 6)):
+        F = dh.fk_frames(loaded, q)
+        for j, frame in enumerate(DH_FRAMES):
+            assert np.abs(arm.frame_pose(q, frame) - F[j]).max() < 1e-12
+    sc = load_scenario(text=f"arm_model: {out}\n")
+    assert sc.arm_urdf() == out
+    assert main(["urdf", "--model", str(pfile)]) == 1  # --out missing: one-line error
