@@ -44,7 +44,7 @@ from pathlib import Path
 import fcl
 import numpy as np
 from kejia_arm.planning.scene import Box, Cylinder, Mesh, Scene, Shape, Sphere, invert, pose
-from kejia_arm.system.dh import N_JOINTS, DHParameters, fk_frames, nominal
+from kejia_arm.system.dh import N_JOINTS, DHParameters, check_q, fk_frames, nominal
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError, ModelError
@@ -565,7 +565,7 @@ class CollisionModel:
 
     def geometry_poses(self, q: ArrayLike) -> dict[str, list[NDArray[np.float64]]]:
         """Pose in W of every collision geometry, by link (for drawing and tests)."""
-        Q = _check_q(q).reshape(1, N_JOINTS)
+        Q = check_q(q).reshape(1, N_JOINTS)
         F = self._frames(Q)[0]
         out: dict[str, list[NDArray[np.float64]]] = {}
         for i, link in enumerate(self._g_link):
@@ -650,7 +650,7 @@ class CollisionModel:
         Each point lies in one of the bounding spheres of its link; between two poses of the
         link it moves at most |delta c| + angle(R_a^T R_b) * r for that sphere (centre c, radius r).
         """
-        Q = _check_q(Q).reshape(-1, N_JOINTS)
+        Q = check_q(Q).reshape(-1, N_JOINTS)
         F = self._frames(Q)
         Fp = F[:, self._s_parent]  # (n, S, 4, 4)
         C = (Fp[..., :3, :3] * self._s_centre[None, :, None, :]).sum(axis=-1) + Fp[..., :3, 3]
@@ -686,7 +686,7 @@ class CollisionModel:
         through the broad-phase manager (geometries with allowed touches pairwise), then the
         self-collision pairs; it stops at the first collision. Same verdict as the batch path.
         """
-        qq = _check_q(q).reshape(N_JOINTS)
+        qq = check_q(q).reshape(N_JOINTS)
         self.checks += 1
         F = self.frames_single(qq)
         objs = self._g_obj
@@ -715,7 +715,7 @@ class CollisionModel:
     def in_collision_batch(self, Q: ArrayLike, *, stop_at_first: bool = False) -> NDArray[np.bool_]:
         """Verdicts for configurations Q (N, 6); ``stop_at_first`` stops at the first colliding one
         (the rest are then reported colliding too - for motion checks, where one is enough)."""
-        Q = _check_q(Q).reshape(-1, N_JOINTS)
+        Q = check_q(Q).reshape(-1, N_JOINTS)
         n = Q.shape[0]
         if n <= 2:  # the array set-up costs more than it saves
             out = np.zeros(n, dtype=bool)
@@ -752,7 +752,7 @@ class CollisionModel:
 
     def is_valid(self, q: ArrayLike) -> bool:
         """Within the joint limits and collision-free."""
-        qq = _check_q(q)
+        qq = check_q(q)
         return bool(self.params.limits.contains(qq)) and not self.in_collision(qq)
 
     # ---- detail through the FCL broad-phase manager
@@ -773,7 +773,7 @@ class CollisionModel:
 
     def check(self, q: ArrayLike) -> CollisionDetail:
         """Every colliding (link, other) pair at q, and the joints out of limits."""
-        qq = _check_q(q).reshape(N_JOINTS)
+        qq = check_q(q).reshape(N_JOINTS)
         self._place_all(qq)
         pairs: set[tuple[str, str]] = set()
         env_index = {id(e.geom): k for k, e in enumerate(self._env)}
@@ -800,7 +800,7 @@ class CollisionModel:
         One entry per pair of bodies (the nearest of their primitives). Pairs allowed by the
         ACM, and allowed touches, are left out.
         """
-        qq = _check_q(q).reshape(N_JOINTS)
+        qq = check_q(q).reshape(N_JOINTS)
         self._place_all(qq)
         best: dict[tuple[str, str], DistancePair] = {}
 
@@ -829,10 +829,3 @@ class CollisionModel:
         return ds[0].distance if ds else math.inf
 
 
-def _check_q(q: ArrayLike) -> NDArray[np.float64]:
-    q = np.asarray(q, dtype=float)
-    if q.shape[-1:] != (N_JOINTS,):
-        raise InputError(f"joint configuration must have shape (..., {N_JOINTS}), got {q.shape}")
-    if not np.all(np.isfinite(q)):
-        raise InputError("joint configuration contains NaN or inf")
-    return q

@@ -260,7 +260,8 @@ def model_by_name(name: str) -> DHParameters:
 
 
 # ---------------------------------------------------------------------- FK
-def _check_q(q: ArrayLike) -> NDArray[np.float64]:
+def check_q(q: ArrayLike) -> NDArray[np.float64]:
+    """Joint configuration(s) of shape (..., 6) as floats; InputError on a wrong shape, NaN or inf."""
     q = np.asarray(q, dtype=float)
     if q.shape[-1:] != (N_JOINTS,):
         raise InputError(f"joint configuration must have shape (..., {N_JOINTS}), got {q.shape}")
@@ -288,7 +289,7 @@ def fk_frames(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
     ``q`` has shape (..., 6); the result has shape (..., 7, 4, 4): index 0..5 are
     frames 1..6 (``X_B1`` ... ``X_B6``), index 6 is the tool frame ``X_BT``.
     """
-    q = _check_q(q)
+    q = check_q(q)
     lead = q.shape[:-1]
     qf = q.reshape(-1, N_JOINTS)
     n = qf.shape[0]
@@ -325,7 +326,7 @@ def _fk_rows(params: DHParameters, qf: NDArray[np.float64]) -> NDArray[np.float6
 def fk(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
     """Tool pose ``X_BT`` for q of shape (..., 6) -> (..., 4, 4)."""
     global _FK_POOL
-    q = _check_q(q)
+    q = check_q(q)
     lead = q.shape[:-1]
     qf = q.reshape(-1, N_JOINTS)
     n = qf.shape[0]
