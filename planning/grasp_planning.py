@@ -47,7 +47,7 @@ from kejia_arm.planning.grasps import APPROACH_DISTANCE, LIFT_HEIGHT, GraspCandi
 from kejia_arm.planning.ompl_planner import JointPlanStatus, JointSpacePlanner, path_length, planner_name
 from kejia_arm.planning.scene import Scene, invert
 from kejia_arm.system.dh import N_JOINTS, DHParameters, nominal
-from kejia_arm.system.inverse_kinematics import ik_batch
+from kejia_arm.system.numeric_ik import ik_batch_any
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import ArmError, InputError
@@ -138,7 +138,7 @@ def cartesian_path(
     t = np.arange(1, n + 1) / n
     X = np.repeat(X_BT_to[None], n, axis=0)
     X[:, :3, 3] = X_BT_from[:3, 3] + (X_BT_to[:3, 3] - X_BT_from[:3, 3]) * t[:, None]
-    br = ik_batch(params, X, q_from)
+    br = ik_batch_any(params, X, q_from)
     out = [q_from]
     prev = q_from
     for i in range(n):

@@ -23,7 +23,8 @@ to ``y_T``. ``tilt = 0`` is a side grasp, 90 deg a top grasp, in between a tilte
 Pre-grasp: the grasp pose backed off by ``approach_distance`` along ``-z_T``. The lift
 after closing goes straight up by ``lift_height`` in W.
 
-IK: every candidate pose goes through :func:`~kejia_arm.system.inverse_kinematics.ik_batch`
+IK: every candidate pose goes through :func:`~kejia_arm.system.numeric_ik.ik_batch_any` (the closed form
+:func:`~kejia_arm.system.inverse_kinematics.ik_batch` on the nominal arm, numeric IK on a calibrated one)
 (all closed-form branches within the joint limits); each in-limit branch is one
 candidate. The pre-grasp configuration is the IK solution of the pre-grasp pose nearest to
 the grasp configuration.
@@ -49,7 +50,7 @@ import numpy as np
 from kejia_arm.planning.collision import FINGER_STROKE
 from kejia_arm.planning.scene import MAX_GRASP_WIDTH, Box, Cylinder, GraspableObject, Scene, invert
 from kejia_arm.system.dh import N_JOINTS, DHParameters, nominal
-from kejia_arm.system.inverse_kinematics import ik_batch
+from kejia_arm.system.numeric_ik import ik_batch_any
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
@@ -234,16 +235,16 @@ def grasp_candidates(
     back = np.eye(4)
     back[2, 3] = -approach_distance
     X_WT_pre = X_WT @ back
-    br = ik_batch(params, X_BW @ X_WT, q_ref)
+    br = ik_batch_any(params, X_BW @ X_WT, q_ref)
     counts["poses_with_ik"] = int((br.count > 0).sum())
     f_open, f_closed = finger_travel(obj)
     lim = params.limits
     rng_j = lim.upper - lim.lower
-    rows, sols = np.nonzero(np.arange(8)[None, :] < br.count[:, None])
+    rows, sols = np.nonzero(np.arange(br.solutions.shape[1])[None, :] < br.count[:, None])
     if rows.size == 0:
         return [], counts
     Qg = br.solutions[rows, sols]
-    pre = ik_batch(params, X_BW @ X_WT_pre[rows], Qg)
+    pre = ik_batch_any(params, X_BW @ X_WT_pre[rows], Qg)
     out: list[GraspCandidate] = []
     for k, (i, b) in enumerate(zip(rows, sols)):
         if pre.count[k] == 0:

@@ -436,3 +436,13 @@ def ik_numeric(
             viol = params.limits.violations(free.solutions[0, 0])
             r.reason += "; nearest unlimited solution: " + "; ".join(viol)
     return r
+
+
+def ik_batch_any(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None) -> BatchIKResult:
+    """IK of N poses for any parameter set: the closed form where the arm has the nominal
+    spherical-wrist structure, this module's numeric IK otherwise (seed-literal, calibrated)."""
+    from kejia_arm.system.inverse_kinematics import ik_batch
+
+    if params.is_nominal_structure:
+        return ik_batch(params, X_BT, q_near)
+    return ik_numeric_batch(params, X_BT, q_near)

@@ -29,6 +29,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time", dest="time_method", choices=("434", "toppra", "ruckig", "none"), default="434",
                    help="time the path with this method (default 434)")
     p.add_argument("--plot", metavar="FILE.png", help="plot the joint paths and the tool path")
+    p.add_argument("--model", default="nominal",
+                   help="arm model: nominal (default), seed, or a parameter file (e.g. a calibrated arm from "
+                   "'kejia-arm errors calibrate --out FILE'); non-nominal arms use the numeric IK")
     p.add_argument("--write-acm", action="store_true", help="re-sample the allowed-collision matrix and write it")
 
 
@@ -79,12 +82,16 @@ def run(args: argparse.Namespace) -> CommandOutput:
     q0 = parse_vector(args.start, deg=args.deg, what="--start") if args.start else None
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         raise InputError(f"--timeout must be a positive number of seconds, got {args.timeout}")
+    from kejia_arm.system.dh import model_by_name
+
+    params = model_by_name(args.model)
     res = plan_grasp(scene, obj, q0, planner=args.planner, timeout=args.timeout, seed=args.seed,
-                     time_method=None if args.time_method == "none" else args.time_method)
+                     time_method=None if args.time_method == "none" else args.time_method, params=params)
     data = res.as_dict()
-    data.update({"scene": scene.name, "object": obj})
+    data.update({"scene": scene.name, "object": obj, "model": params.name})
     unit = "deg" if args.deg else "rad"
-    lines = [f"scene {scene.name}, object {obj}, planner {res.stats.get('planner', args.planner)}: {res.status.value} - {res.message}"]
+    lines = [f"scene {scene.name}, object {obj}, model {params.name}, planner {res.stats.get('planner', args.planner)}: "
+             f"{res.status.value} - {res.message}"]
     st = res.stats
     if res.ok:
         g = res.grasp

@@ -230,3 +230,24 @@ def test_prm_with_several_goals_returns_within_its_timeout() -> None:
     assert "STATUS" in r.stdout
     # 1 s planning budget plus interpreter, OMPL and scene start-up; a deadlock would hit the 120 s timeout
     assert time.perf_counter() - t0 < 60
+
+
+def test_grasp_plan_on_a_calibrated_arm_uses_its_own_kinematics(tmp_path) -> None:
+    """A parameter file of the §4.4.1 as-built arm (no closed form): grasp IK goes numeric and the
+    approach ends where the *as-built* arm puts the tool on the grasp pose."""
+    from kejia_arm.planning.scene import invert
+    from kejia_arm.system.compensation import as_built_4_4_1
+    from kejia_arm.system.dh import fk, model_by_name, nominal
+    from kejia_arm.system.parameter_file import save_parameter_file
+
+    path = save_parameter_file(as_built_4_4_1(), tmp_path / "as_built.json")
+    params = model_by_name(str(path))
+    assert not params.is_nominal_structure
+    scene = load_scene("table_pick")
+    r = plan_grasp(scene, scene.default_object, None, planner="RRTConnect", timeout=30.0, seed=2, params=params)
+    assert r.status is PlanStatus.SUCCESS, r.message
+    q_grasp = r.segments[1].path[-1]  # end of the straight approach
+    X_BT_target = invert(np.asarray(scene.X_WB)) @ r.grasp.X_WT
+    assert np.abs(fk(params, q_grasp) - X_BT_target).max() < 1e-6
+    # the nominal model would put the tool elsewhere: the calibration matters
+    assert np.abs(fk(nominal(), q_grasp)[:3, 3] - X_BT_target[:3, 3]).max() > 5e-4
