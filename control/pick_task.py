@@ -167,7 +167,7 @@ def pick_scene(scenario: Scenario) -> tuple[Any, str]:
             if not all(np.linalg.norm(X[:2, 3] - p) > r + r_obj + pl.clearance for p, r in others):
                 continue
             moved = scene.with_object_pose(name, X)
-            if grasp_candidates(moved, name, q_ref=moved.q_start)[0]:  # in reach: some grasp has in-limit IK
+            if grasp_candidates(moved, name, params=scenario.arm_params(), q_ref=moved.q_start)[0]:  # in reach
                 return moved, name
         raise InputError(f"{scene.source}: no placement of {name} in reach and free of the other objects in 200 draws")
     return scene, name
@@ -188,8 +188,9 @@ def _path_free(cm: Any, path: NDArray[np.float64]) -> bool:
 
 def _ik_near(params: Any, X_BT: NDArray[np.float64], q_near: NDArray[np.float64]) -> NDArray[np.float64] | None:
     from kejia_arm.system.inverse_kinematics import ik
+    from kejia_arm.system.numeric_ik import ik_numeric
 
-    r = ik(params, X_BT, q_near)
+    r = ik(params, X_BT, q_near) if params.is_nominal_structure else ik_numeric(params, X_BT, q_near)
     return r.solutions[0] if r.solutions.shape[0] else None
 
 
@@ -361,11 +362,11 @@ def _ompl_seed(seed: int) -> int | None:
     return seed
 
 
-def _collision_model(scene: Any, **kw: Any) -> Any:
+def _collision_model(scene: Any, params: Any, **kw: Any) -> Any:
     """The FCL model of the arm in the scene (self-collision with the stored allowed-collision matrix)."""
     from kejia_arm.planning.collision import CollisionModel
 
-    return CollisionModel(scene, **kw)
+    return CollisionModel(scene, params, **kw)
 
 
 def _thin(path: NDArray[np.float64], n: int = STRAIGHT_WAYPOINTS) -> NDArray[np.float64]:
@@ -382,15 +383,15 @@ def plan_pick(
     """The geometric plan (paths, no timing) of the pick; see the module docstring."""
     from kejia_arm.planning.grasps import grasp_candidates
     from kejia_arm.planning.scene import invert
-    from kejia_arm.system.dh import fk, nominal
+    from kejia_arm.system.dh import fk
 
-    params = nominal()
+    params = scenario.arm_params()  # the nominal arm, or a calibrated one (scenario arm_parameters)
     obj = scene.object(name)
     X_BW = invert(np.asarray(scene.X_WB))
-    cands, counts = grasp_candidates(scene, name, q_ref=q_start)
+    cands, counts = grasp_candidates(scene, name, params=params, q_ref=q_start)
     if not cands:
         return PickPlan(False, f"no grasp of {name} has an in-limit IK solution ({counts})", name)
-    cm = _collision_model(scene)
+    cm = _collision_model(scene, params)
     reasons: dict[str, int] = {}
 
     current = {"given": False}
@@ -418,6 +419,7 @@ def plan_pick(
             timeout=t.planning_timeout,
             seed=_ompl_seed(scenario.seed),
             lift_height=t.lift_height,
+            params=params,
         )
         if pg.ok and pg.grasp is not None:
             segs_pg = {sg.name: np.asarray(sg.path, dtype=float) for sg in pg.segments}
@@ -545,13 +547,13 @@ def plan_pick(
         if given:
             to_pre, src_pre = given["free"], "plan_grasp free-space path (OMPL)"
         else:
-            cm_start = _collision_model(scene, finger_position=c.finger_open)
+            cm_start = _collision_model(scene, params, finger_position=c.finger_open)
             via_pre = _raised_configs(params, X_BW, X_WT_pre, c.q_pre)
             to_pre, src_pre = _transit(cm_start, q_start, c.q_pre, scenario, _split(q_start, c.q_pre) + via_pre)
         if to_pre is None:
             reject(f"start -> pre-grasp: {src_pre}")
             continue
-        cm_end = _collision_model(scene.with_object_pose(name, X_WO_p), finger_position=c.finger_open)
+        cm_end = _collision_model(scene.with_object_pose(name, X_WO_p), params, finger_position=c.finger_open)
         via_ret = _raised_configs(params, X_BW, X_WT_ret, retreat[-1])
         home, src_home = _transit(cm_end, retreat[-1], q_start, scenario, _split(retreat[-1], q_start) + via_ret)
         m = float(obj.mass)

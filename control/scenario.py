@@ -17,6 +17,7 @@ name ends in ``_deg``.
 
 import dataclasses
 import math
+import os
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from kejia_arm.errors import ScenarioError
+from kejia_arm.errors import ArmError, ScenarioError
 from kejia_arm.paths import ARM_URDF, URDF_DIR
 
 DEFAULT_SCENARIO_FILE = URDF_DIR / "scenario_default.yaml"
@@ -169,7 +170,10 @@ class Scenario:
     """Everything the station, the controller and the pick task are built from.
 
     ``scene``: a built-in scene name of :mod:`kejia_arm.planning.scene` or a scene YAML
-    file. ``arm_model``: the URDF ("" = ``urdf/kejia_arm.urdf``). ``driver``:
+    file. ``arm_model``: the URDF ("" = ``urdf/kejia_arm.urdf``). ``arm_parameters``: a D-H
+    parameter file (e.g. a calibrated arm from ``kejia-arm errors calibrate --out FILE``; "" =
+    the nominal arm): planning and IK use it, and when ``arm_model`` is empty the plant and the
+    controller use a URDF generated from it. ``driver``:
     ``simulated`` (a Drake MultibodyPlant) or ``can`` (the CiA 402 hardware interface).
     ``seed``: the random seed of everything random in the run (object placement).
     """
@@ -177,6 +181,7 @@ class Scenario:
     name: str = "default"
     scene: str = "table_pick"
     arm_model: str = ""
+    arm_parameters: str = ""
     driver: str = "simulated"
     seed: int = 0
     controller: ControllerSettings = field(default_factory=ControllerSettings)
@@ -188,8 +193,31 @@ class Scenario:
     #: where the scenario came from (set by the loader; not a YAML field)
     source: str = "<defaults>"
 
+    def arm_params(self) -> Any:  # DHParameters
+        """The arm's D-H parameters: ``arm_parameters`` if given, else the nominal arm."""
+        from kejia_arm.system.dh import model_by_name, nominal
+
+        return model_by_name(self.arm_parameters) if self.arm_parameters else nominal()
+
     def arm_urdf(self) -> Path:
-        """The arm's URDF as a path (relative names are looked up in ``urdf/``)."""
+        """The arm's URDF as a path (relative names are looked up in ``urdf/``).
+
+        With ``arm_parameters`` and no ``arm_model``: a URDF generated from the parameters
+        (cached by content in the temporary directory)."""
+        if not self.arm_model and self.arm_parameters:
+            import hashlib
+            import tempfile
+
+            from kejia_arm.system.drive_parameters import load_drive_parameters
+            from kejia_arm.system.urdf_model import build_urdf
+
+            text = build_urdf(self.arm_params(), load_drive_parameters())
+            out = Path(tempfile.gettempdir()) / f"kejia_arm_{hashlib.sha256(text.encode()).hexdigest()[:16]}.urdf"
+            if not out.is_file():
+                tmp = out.with_suffix(f".{os.getpid()}.tmp")
+                tmp.write_text(text)
+                tmp.replace(out)
+            return out
         if not self.arm_model:
             return ARM_URDF
         p = Path(self.arm_model)
@@ -209,6 +237,11 @@ class Scenario:
 
         if self.driver not in DRIVERS:
             bad("driver", f"must be one of {', '.join(DRIVERS)}, got {self.driver!r}")
+        if self.arm_parameters:
+            try:
+                self.arm_params()
+            except ArmError as e:
+                bad("arm_parameters", str(e))
         if not self.arm_urdf().is_file():
             bad("arm_model", f"URDF file not found: {self.arm_urdf()}")
         c = self.controller
