@@ -187,10 +187,9 @@ def _path_free(cm: Any, path: NDArray[np.float64]) -> bool:
 
 
 def _ik_near(params: Any, X_BT: NDArray[np.float64], q_near: NDArray[np.float64]) -> NDArray[np.float64] | None:
-    from kejia_arm.system.inverse_kinematics import ik
-    from kejia_arm.system.numeric_ik import ik_numeric
+    from kejia_arm.system.numeric_ik import ik_any
 
-    r = ik(params, X_BT, q_near) if params.is_nominal_structure else ik_numeric(params, X_BT, q_near)
+    r = ik_any(params, X_BT, q_near)
     return r.solutions[0] if r.solutions.shape[0] else None
 
 

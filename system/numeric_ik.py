@@ -438,6 +438,16 @@ def ik_numeric(
     return r
 
 
+def ik_any(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None) -> IKResult:
+    """IK of one pose for any parameter set: the closed form where the arm has the nominal
+    spherical-wrist structure, :func:`ik_numeric` otherwise (seed-literal, calibrated)."""
+    from kejia_arm.system.inverse_kinematics import ik
+
+    if params.is_nominal_structure:
+        return ik(params, X_BT, q_near)
+    return ik_numeric(params, X_BT, q_near)
+
+
 def ik_batch_any(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None) -> BatchIKResult:
     """IK of N poses for any parameter set: the closed form where the arm has the nominal
     spherical-wrist structure, this module's numeric IK otherwise (seed-literal, calibrated)."""

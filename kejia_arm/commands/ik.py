@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from functools import partial
 
 import numpy as np
 
@@ -10,7 +11,8 @@ from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import fmt_vec, load_json_file, parse_pose, parse_vector
 from kejia_arm.errors import InputError
 from kejia_arm.system.dh import MODELS, model_by_name
-from kejia_arm.system.inverse_kinematics import ik, ik_batch
+from kejia_arm.system.inverse_kinematics import ik_batch
+from kejia_arm.system.numeric_ik import ik_any
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -23,20 +25,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch", metavar="FILE", help="JSON array of 4x4 poses; answers with a JSON array")
 
 
-def _solver(params):
-    if params.is_nominal_structure:
-        return lambda X, near: ik(params, X, near)
-    from kejia_arm.system.numeric_ik import ik_numeric  # the seed-literal and perturbed arms
-
-    return lambda X, near: ik_numeric(params, X, near)
-
-
 def run(args: argparse.Namespace) -> CommandOutput:
     params = model_by_name(args.model)
     if args.no_limits:
         params = params.without_limits()
     near = parse_vector(args.near, deg=args.deg, what="--near") if args.near else None
-    solve = _solver(params)
+    solve = partial(ik_any, params)  # closed form on the nominal arm, numeric IK otherwise
     if args.batch:
         if args.X_BT:
             raise InputError("give either --X_BT or --batch, not both")
