@@ -24,7 +24,7 @@ TPDO missing in a row for one    n                  quick stop, SafetyFault 0x82
   drive for max(3 cycles, 100 ms) (while enabling, the enable timeout applies instead)
 TPDO of the wrong length          n                  quick stop, SafetyFault 0x8210
 heartbeat lost                    n = consumer time  quick stop, SafetyFault 0x8130
-                                  (2.5 x 0x1017)
+                                  (3 x 0x1017)
 EMCY (error code != 0)            n = next cycle     disable all drives, SafetyFault(EMCY code)
 a drive leaves OPERATION ENABLED  n                  disable all drives, SafetyFault(0x603F code)
 bus error / adapter gone          n                  disable (nothing can be sent), TransportError
@@ -116,7 +116,8 @@ class SupervisionLimits:
         return max(self.max_missed, math.ceil(self.pdo_timeout_s / period - 1e-9))
 
     deadline_fraction: float = 0.8  # TPDOs must be in within this fraction of the period after SYNC
-    heartbeat_consumer_factor: float = 2.5  # consumer time = factor x producer time
+    heartbeat_consumer_factor: float = 3.0  # consumer time = factor x producer time: one lost
+    # heartbeat plus up to a whole producer period of scheduling jitter is tolerated; two in a row are not
     enable_timeout_cycles: int = 25  # for each CiA 402 transition
     position_margin: float = 0.05  # rad beyond the joint limits
     velocity_factor: float = 1.5  # x the joint's velocity limit

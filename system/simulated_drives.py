@@ -130,6 +130,7 @@ class FaultInjectingBus(can.BusABC):
         self._rng = random.Random(loss[0].seed if loss else 0)
         self._short_done: set[int] = set()
         self.dropped = 0
+        self.dropped_heartbeats: dict[int, int] = {}  # node -> heartbeats (0x700 + node) lost on the way out
         self.delayed = 0
         self.truncated = 0
         self._timers: list[threading.Timer] = []
@@ -144,7 +145,12 @@ class FaultInjectingBus(can.BusABC):
         return False
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        if self.gone or self._drop():
+        if self.gone:
+            return
+        if self._drop():
+            if 0x701 <= msg.arbitration_id <= 0x77F:
+                node = msg.arbitration_id - 0x700
+                self.dropped_heartbeats[node] = self.dropped_heartbeats.get(node, 0) + 1
             return
         now = self._clock()
         cob = msg.arbitration_id

@@ -133,6 +133,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "lost_syncs": drives.lost_syncs,
         "drive_time": drives.time,
         "dropped": drives.bus.dropped,
+        "dropped_heartbeats": {str(k): v for k, v in sorted(drives.bus.dropped_heartbeats.items())},
         "delayed": drives.bus.delayed,
         "truncated": drives.bus.truncated,
         "faults_fired": drives.fired,

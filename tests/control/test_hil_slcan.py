@@ -86,15 +86,20 @@ def test_hil_reference_matches_pure_simulation(tmp_path):
 @pytest.mark.timeout(120)
 def test_fault_random_frame_loss_1_percent(tmp_path):
     """1 % of frames lost both ways: each missing TPDO is detected at its cycle's deadline and the last
-    value held; 100 ms of losses in a row from one drive would quick-stop (never, at 1 %)."""
+    value held; 100 ms of losses in a row from one drive would quick-stop (never, at 1 %). A lost
+    heartbeat alone is tolerated (consumer time 3 producer periods)."""
     res, dp = _run(tmp_path, ["loss:p=0.01,seed=4"])
     assert dp.summary["dropped"] > 0
     missed = [e for e in res.events if e["kind"] == "missed"]
     assert res.stats["missed_frames"] > 0 and missed
     if res.fault is None:
         assert res.completed and res.max_error < 5e-3
-    else:  # the stated reaction, if three losses did line up
-        assert isinstance(res.fault, SafetyFault) and res.fault.code == CODE_PDO_TIMEOUT
+    elif isinstance(res.fault, SafetyFault) and res.fault.code == CODE_HEARTBEAT:
+        # only a stated reaction if that drive's heartbeat really was lost (and the next one late):
+        # a heartbeat fault on a drive whose heartbeats all went out is a supervision bug
+        assert dp.summary["dropped_heartbeats"].get(str(res.fault.node), 0) > 0, (res.fault, dp.summary)
+    else:  # the stated reaction, if the losses of one drive's TPDOs did line up for 100 ms
+        assert isinstance(res.fault, SafetyFault) and res.fault.code == CODE_PDO_TIMEOUT, res.fault
     _log_kept(res)
 
 
