@@ -180,6 +180,20 @@ class ControlledArm:
         self.player.hold(self.player_context(root_context), q)
 
 
+def _start_plant_at(station: Any, q0: NDArray[np.float64]) -> None:
+    """A simulated station's plant starts where the trajectory player holds the arm: the arm joints'
+    default angles become ``q0``, so every new context (and ``SetDefaultContext``) starts there.
+    A hardware station has no plant; its arm is wherever the drives report it."""
+    from kejia_arm.control.station import station_plant
+
+    plant = station_plant(station)
+    if plant is None:
+        return
+    inst = plant.GetModelInstanceByName("kejia_arm")
+    for name, v in zip(ARM_JOINTS, q0, strict=True):
+        plant.GetJointByName(name, inst).set_default_angle(float(v))
+
+
 def make_controlled_arm(
     scenario: Scenario,
     meshcat: Any = None,
@@ -200,12 +214,15 @@ def make_controlled_arm(
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput, Multiplexer, ZeroOrderHold
 
-    q0 = HOME_Q if q0 is None else np.asarray(q0, dtype=float)
+    q0 = HOME_Q if q0 is None else np.asarray(q0, dtype=float).reshape(-1)
+    if q0.shape != (6,) or not np.all(np.isfinite(q0)):
+        raise InputError(f"q0 needs 6 finite joint angles, got {q0.tolist()!r}")
     c = scenario.controller
     builder = DiagramBuilder()
     station = builder.AddNamedSystem(
         "station", make_station(scenario, meshcat) if scene is None else make_station(scenario, meshcat, scene=scene)
     )
+    _start_plant_at(station, q0)
     control_plant = make_control_plant(scenario)
     kp, ki, kd = gains(c)
     try:

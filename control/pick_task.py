@@ -650,9 +650,7 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
     ctx = sim.get_mutable_context()
     plant = station_plant(arm.station)
     pc = plant.GetMyMutableContextFromRoot(ctx)
-    inst = plant.GetModelInstanceByName("kejia_arm")
-    for j, v in zip(ARM_JOINTS, q_start, strict=True):
-        plant.GetJointByName(j, inst).set_angle(pc, float(v))
+    inst = plant.GetModelInstanceByName("kejia_arm")  # the arm starts at q_start (make_controlled_arm)
     for j in FINGER_JOINTS:
         plant.GetJointByName(j, inst).set_translation(pc, float(plan.finger_open))
     body = plant.GetBodyByName(name)

@@ -270,14 +270,12 @@ def run_reference(
     ctx = sim.get_mutable_context()
     arm.diagram.GetInputPort("gripper_position_commanded").FixValue(ctx, [gripper_opening])
     arm.diagram.GetInputPort("gripper_force_limit").FixValue(ctx, [gripper_force])
-    if not is_can:  # the simulated station's plant starts at its default pose: put it at q0
+    if not is_can:  # the simulated plant starts at q0 (make_controlled_arm); open the fingers
         from kejia_arm.control.station import station_plant
-        from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS
+        from kejia_arm.system.drake_model import FINGER_JOINTS
 
         plant = station_plant(arm.station)
         pctx = plant.GetMyMutableContextFromRoot(ctx)
-        for name, q in zip(ARM_JOINTS, q0, strict=True):
-            plant.GetJointByName(name).set_angle(pctx, float(q))
         for name in FINGER_JOINTS:
             plant.GetJointByName(name).set_translation(pctx, float(gripper_opening))
     fault: ArmError | None = None

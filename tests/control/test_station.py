@@ -89,6 +89,22 @@ def test_inverse_dynamics_holds_the_arm_and_gripper_force_is_limited() -> None:
     np.testing.assert_array_equal(d.GetOutputPort(ports.ARM_STATUS).Eval(ctx), [ports.STATE_OPERATING, 0])
 
 
+def test_simulated_arm_starts_where_the_player_holds_it() -> None:
+    """q0 is the plant's default pose: a fresh context measures q0 and the player's desired state is
+    q0 with zero velocity, so the first control step asks for no jump; a bad q0 is refused."""
+    from kejia_arm.errors import InputError
+    from kejia_arm.planning.scene import READY_Q
+
+    arm = make_controlled_arm(default_scenario(), q0=READY_Q)
+    ctx = arm.diagram.CreateDefaultContext()
+    np.testing.assert_allclose(arm.diagram.GetOutputPort(ports.ARM_POSITION_MEASURED).Eval(ctx), READY_Q, atol=1e-12)
+    desired = arm.diagram.GetOutputPort("desired_state").Eval(ctx)
+    np.testing.assert_allclose(desired, np.r_[READY_Q, np.zeros(6)], atol=1e-12)
+    for bad in ([0.0] * 5, [float("nan")] * 6):
+        with pytest.raises(InputError, match="q0 needs 6 finite"):
+            make_controlled_arm(default_scenario(), q0=bad)
+
+
 def test_can_driver_station_exports_the_same_ports() -> None:
     """driver: can goes to kejia_arm.system.can_hardware_interface.make_can_station (built, not run)."""
     sc = load_scenario(text="driver: can")
