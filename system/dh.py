@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError, ModelError
+from kejia_arm.system import _kinematics
 from kejia_arm.system.joint_limits import JointLimits
 
 N_JOINTS = 6
@@ -136,6 +137,12 @@ class DHParameters:
         for i in range(N_JOINTS):
             C[i] = rot_x(self.alpha[i]) @ trans(x=self.a[i]) @ rot_y(self.beta[i])
         object.__setattr__(self, "_C", C)
+        # The same constants packed for the compiled kinematics (system/_kinematics.c): rows
+        # 0..2 of the base, of each C[i] and of the tool, then d and theta_offset.
+        pack = np.concatenate(
+            [self.base[:3].ravel(), C[:, :3, :].ravel(), self.d, self.theta_offset, self.tool[:3].ravel()]
+        )
+        object.__setattr__(self, "_fk_pack", pack)
 
     # ------------------------------------------------------------------ variants
     def with_limits(self, limits: JointLimits) -> "DHParameters":
@@ -283,12 +290,52 @@ def _apply_joint(M: NDArray[np.float64], theta: NDArray[np.float64], d: float) -
     return out
 
 
+def _check_shape(q: ArrayLike) -> NDArray[np.float64]:
+    """q as a C-contiguous float64 array of shape (..., 6) (finiteness is checked by the caller)."""
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (N_JOINTS,):
+        raise InputError(f"joint configuration must have shape (..., {N_JOINTS}), got {q.shape}")
+    return q if q.flags.c_contiguous else np.ascontiguousarray(q)
+
+
+_NOT_FINITE = "joint configuration contains NaN or inf"
+
+#: Threads of the compiled batch FK (and of the batch IK); a batch is split only when each
+#: thread gets at least a few thousand rows.
+FK_THREADS = max(1, min(4, os.cpu_count() or 1))
+
+
 def fk_frames(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
     """Poses in the base frame B of D-H frames 1..6 and the tool frame.
 
     ``q`` has shape (..., 6); the result has shape (..., 7, 4, 4): index 0..5 are
     frames 1..6 (``X_B1`` ... ``X_B6``), index 6 is the tool frame ``X_BT``.
+    Computed by the compiled kinematics (:mod:`kejia_arm.system.fastkin`);
+    :func:`fk_frames_numpy` is the numpy reference it is tested against.
     """
+    q = _check_shape(q)
+    out = np.empty(q.shape[:-1] + (N_JOINTS + 1, 4, 4))
+    if _kinematics.fk_frames(params._fk_pack, q, out, FK_THREADS):  # type: ignore[attr-defined]
+        raise InputError(_NOT_FINITE)
+    return out
+
+
+def fk(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
+    """Tool pose ``X_BT`` for q of shape (..., 6) -> (..., 4, 4).
+
+    Compiled (GIL released, large batches split over :data:`FK_THREADS` threads);
+    :func:`fk_numpy` is the numpy reference it is tested against.
+    """
+    q = _check_shape(q)
+    out = np.empty(q.shape[:-1] + (4, 4))
+    if _kinematics.fk(params._fk_pack, q, out, FK_THREADS):  # type: ignore[attr-defined]
+        raise InputError(_NOT_FINITE)
+    return out
+
+
+# ---------------------------------------------------------------------- numpy reference
+def fk_frames_numpy(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
+    """:func:`fk_frames` in numpy (the reference of the compiled path)."""
     q = check_q(q)
     lead = q.shape[:-1]
     qf = q.reshape(-1, N_JOINTS)
@@ -304,10 +351,9 @@ def fk_frames(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
     return out.reshape(*lead, N_JOINTS + 1, 4, 4)
 
 
-#: Large FK batches are evaluated in chunks of this many rows (cache-sized), spread over
-#: up to FK_THREADS threads (numpy's inner loops release the GIL).
+#: The numpy reference evaluates large FK batches in chunks of this many rows (cache-sized),
+#: spread over up to FK_THREADS threads (numpy's inner loops release the GIL).
 FK_CHUNK = 4096
-FK_THREADS = max(1, min(4, os.cpu_count() or 1))
 _FK_POOL: ThreadPoolExecutor | None = None
 
 
@@ -323,8 +369,8 @@ def _fk_rows(params: DHParameters, qf: NDArray[np.float64]) -> NDArray[np.float6
     return (M.reshape(-1, 4) @ params.tool).reshape(n, 4, 4)
 
 
-def fk(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
-    """Tool pose ``X_BT`` for q of shape (..., 6) -> (..., 4, 4)."""
+def fk_numpy(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
+    """:func:`fk` in numpy (the reference of the compiled path)."""
     global _FK_POOL
     q = check_q(q)
     lead = q.shape[:-1]
