@@ -404,20 +404,131 @@ static inline double clamp1(double x)
 #define KIND_SHOULDER 2
 #define KIND_ELBOW 4
 
+/* The quantities of one target pose that every branch shares (see ik_core). */
+typedef struct {
+    const IKPack *k;
+    const double *ref;
+    double px, py, pz, rho, Zc, t1a, c1, s1, s3, c3m, u, v;
+    double r20, r21, r22, A0, A1, A2, B0, B1, B2;
+    int elbow_sing, uu_deg;
+} Pose;
+
+/*
+ * One arm branch (i1: theta1 = t1a or t1a + pi; i3: c3 = +c3m or -c3m) of a pose: its wrist
+ * solutions (raw angles, 1 or 2 rows of 6 in q, the count in *nw) and whether the wrist is
+ * singular there. Returns 1 if the branch reproduces the target (the verification), 0 if
+ * not, and -1 if `prefilter` is set and theta1..3 cannot be brought into the limits (the
+ * wrist is then not solved; this cannot decide the status, see ik_core).
+ */
+static inline int solve_branch(const Pose *P, int i1, int i3, int prefilter, double q[2][NJ], int *nw, int *wsing)
+{
+    const IKPack *k = P->k;
+    const double *ref = P->ref;
+    const double a2 = k->a2, d4 = k->d4, d1 = k->d1;
+    const double t1 = P->t1a + i1 * PI_;
+    double tmp;
+    if (prefilter && !wrap_limited(k, 0, t1, &tmp))
+        return -1;
+    const double sx = i1 == 0 ? 1.0 : -1.0;
+    const double Xr = sx * P->rho;
+    const double a0 = sx * P->A0, a1 = sx * P->A1, a2_ = sx * P->A2;
+    const double b0 = sx * P->B0, b1 = sx * P->B1, b2 = sx * P->B2;
+    const double sv = i3 == 0 ? 1.0 : -1.0;
+    const double vv = sv * P->v, u = P->u, Zc = P->Zc, s3 = P->s3;
+    const double t3 = atan2(s3, sv * P->c3m);
+    if (prefilter && !wrap_limited(k, 2, t3, &tmp))
+        return -1;
+    const double t2 = P->uu_deg ? ref[1] : atan2(-u * Zc - vv * Xr, u * Xr - vv * Zc);
+    if (prefilter && !wrap_limited(k, 1, t2, &tmp))
+        return -1;
+    const double ct3 = cos(t3), st3 = sin(t3), ct2 = cos(t2), st2 = sin(t2);
+    /* verification, part 1: the wrist point re-composed from theta1..3 */
+    {
+        const double uf = a2 - d4 * st3;
+        const double vf = d4 * ct3;
+        const double Xf = ct2 * uf - st2 * vf;
+        const double Zf = -(st2 * uf + ct2 * vf);
+        /* cos, sin of t1 = t1a + i1 pi are sx times those of t1a */
+        const double e0 = fabs(sx * P->c1 * Xf - P->px), e1 = fabs(sx * P->s1 * Xf - P->py);
+        const double e2 = fabs(d1 + Zf - P->pz);
+        double perr = e0 > e1 ? e0 : e1;
+        if (e2 > perr)
+            perr = e2;
+        if (!(perr < k->verify_tol))
+            return 0;
+    }
+    const double t23 = t2 + t3;
+    const double c23 = cos(t23), s23 = sin(t23);
+    const double x0 = c23 * a0 - s23 * P->r20;
+    const double x1 = c23 * a1 - s23 * P->r21;
+    const double z1 = c23 * a2_ - s23 * P->r22;
+    const double x2 = -s23 * a0 - c23 * P->r20;
+    const double y2 = -s23 * a1 - c23 * P->r21;
+    const double z2 = -s23 * a2_ - c23 * P->r22;
+    const double s5m = hypot(z1, b2);
+    const double c5 = clamp1(-z2);
+    *wsing = s5m < k->singular_tol;
+    double t4, t5, t6;
+    if (s5m < k->degenerate_tol) {
+        /* wrist singular: only t4 -+ t6 is determined; the member nearest the reference */
+        const int plus = c5 >= 0;
+        double kk = plus ? atan2(x1, x0) : atan2(x1, -x0);
+        const double sign = plus ? -1.0 : 1.0;
+        const double target = ref[3] + sign * ref[5];
+        kk = kk + TWO_PI_ * nearbyint((target - kk) / TWO_PI_);
+        t4 = ref[3] - (target - kk) / 2.0;
+        t5 = plus ? 0.0 : PI_;
+        t6 = sign * (kk - t4);
+        *nw = 1;
+    } else {
+        t4 = atan2(b2, -z1);
+        t6 = atan2(y2, -x2);
+        t5 = atan2(s5m, c5);
+        *nw = 2;
+    }
+    /* verification, part 2: all of R_36 re-composed from theta4..6 (the second wrist triple,
+     * (t4 + pi, -t5, t6 + pi), gives the same matrix identically) */
+    {
+        const double c4 = cos(t4), s4 = sin(t4), c5f = cos(t5), s5f = sin(t5), c6 = cos(t6), s6 = sin(t6);
+        const double e[9] = {
+            fabs(s4 * s6 + c4 * c5f * c6 - x0), fabs(s4 * c6 - s6 * c4 * c5f - x1),
+            fabs(-s5f * c4 - z1),                fabs(-s5f * c6 - x2),
+            fabs(s5f * s6 - y2),                 fabs(-c5f - z2),
+            fabs(s6 * c4 - s4 * c5f * c6 - b0),  fabs(s4 * s6 * c5f + c4 * c6 - b1),
+            fabs(s4 * s5f - b2),
+        };
+        double rerr = e[0];
+        for (int i = 1; i < 9; i++)
+            if (e[i] > rerr)
+                rerr = e[i];
+        if (!(rerr < k->verify_tol))
+            return 0;
+    }
+    q[0][0] = t1, q[0][1] = t2, q[0][2] = t3, q[0][3] = t4, q[0][4] = t5, q[0][5] = t6;
+    if (*nw == 2)
+        q[1][0] = t1, q[1][1] = t2, q[1][2] = t3, q[1][3] = t4 + PI_, q[1][4] = -t5, q[1][5] = t6 + PI_;
+    return 1;
+}
+
 /*
  * All closed-form solutions of one finite, validated pose X (4 x 4 row-major, tool in base).
  * Writes the solutions within limits, nearest to ref first, into sol (up to 8 x 6; the rows
  * after *count are left alone), the singularity bits into *kind, and - where the status is
  * out_of_limits and nearest is not NULL - the nearest solution without limits into nearest.
  * Returns the status: 0 success, 1 unreachable, 2 out of limits.
+ *
+ * Branch order: theta1 branch, then elbow branch, then wrist branch (the Python paths' order,
+ * which decides the order of equally near solutions). With limits, a first pass skips the
+ * branches whose theta1..3 are out of limits before their wrist is solved; only if it finds
+ * nothing does a second pass without limits tell "out of limits" from "unreachable".
  */
 static int ik_core(const IKPack *k, const double *X, const double *ref, double *sol, int *count, int *kind,
                    double *nearest)
 {
     const double d1 = k->d1, a2 = k->a2, d4 = k->d4;
     const int limited = k->limited != 0.0;
-    const double sing = k->singular_tol, degen = k->degenerate_tol, vtol = k->verify_tol;
     double X06[12], tmp[12];
+    Pose P;
     *count = 0;
     *kind = 0;
     if (k->base_identity != 0.0) {
@@ -426,133 +537,54 @@ static int ik_core(const IKPack *k, const double *X, const double *ref, double *
         rigid_mul(X, k->Tinv, tmp);
         rigid_mul(k->Binv, tmp, X06);
     }
-    const double px = X06[3], py = X06[7], pz = X06[11];
-    const double rho = hypot(px, py);
-    const double Zc = pz - d1;
-    double s3 = (a2 * a2 + d4 * d4 - rho * rho - Zc * Zc) / (2.0 * a2 * d4);
-    const double dist = sqrt(rho * rho + Zc * Zc);
+    P.k = k;
+    P.ref = ref;
+    P.px = X06[3], P.py = X06[7], P.pz = X06[11];
+    P.rho = hypot(P.px, P.py);
+    P.Zc = P.pz - d1;
+    double s3 = (a2 * a2 + d4 * d4 - P.rho * P.rho - P.Zc * P.Zc) / (2.0 * a2 * d4);
+    const double dist = sqrt(P.rho * P.rho + P.Zc * P.Zc);
     const double over = fabs(s3) - 1.0;
     const double excess = fabs(2 * a2 * d4) * (over > 0.0 ? over : 0.0) / (2 * (dist > 1e-12 ? dist : 1e-12));
     if (excess > k->reach_tol)
         return 1;
-    const double t1a = rho < degen ? ref[0] : atan2(py, px);
-    const double c1 = cos(t1a), s1 = sin(t1a);
+    P.t1a = P.rho < k->degenerate_tol ? ref[0] : atan2(P.py, P.px);
+    const double c1 = cos(P.t1a), s1 = sin(P.t1a);
+    P.c1 = c1;
+    P.s1 = s1;
     s3 = clamp1(s3);
+    P.s3 = s3;
     const double one_s3 = 1.0 - s3 * s3;
-    const double c3m = sqrt(one_s3 > 0.0 ? one_s3 : 0.0);
-    const int elbow_sing = c3m < sing;
-    const double u = a2 - d4 * s3;
-    const double v = d4 * c3m;
-    const int uu_deg = (u * u + v * v) < degen * degen;
+    P.c3m = sqrt(one_s3 > 0.0 ? one_s3 : 0.0);
+    P.elbow_sing = P.c3m < k->singular_tol;
+    P.u = a2 - d4 * s3;
+    P.v = d4 * P.c3m;
+    P.uu_deg = (P.u * P.u + P.v * P.v) < k->degenerate_tol * k->degenerate_tol;
     const double r00 = X06[0], r01 = X06[1], r02 = X06[2];
     const double r10 = X06[4], r11 = X06[5], r12 = X06[6];
-    const double r20 = X06[8], r21 = X06[9], r22 = X06[10];
-    const double A0 = c1 * r00 + s1 * r10, A1 = c1 * r01 + s1 * r11, A2 = c1 * r02 + s1 * r12;
-    const double B0 = -s1 * r00 + c1 * r10, B1 = -s1 * r01 + c1 * r11, B2 = -s1 * r02 + c1 * r12;
+    P.r20 = X06[8], P.r21 = X06[9], P.r22 = X06[10];
+    P.A0 = c1 * r00 + s1 * r10, P.A1 = c1 * r01 + s1 * r11, P.A2 = c1 * r02 + s1 * r12;
+    P.B0 = -s1 * r00 + c1 * r10, P.B1 = -s1 * r01 + c1 * r11, P.B2 = -s1 * r02 + c1 * r12;
 
-    double cq[8][NJ], cd2[8];
-    int cws[8], nc = 0, any_rep = 0;
-    double best_free = INFINITY;
-
+    double cq[8][NJ], cd2[8], raw[2][NJ];
+    int cws[8], nc = 0, nw, wsing;
     for (int i1 = 0; i1 < 2; i1++) {
-        const double t1 = t1a + i1 * PI_;
-        const double sx = i1 == 0 ? 1.0 : -1.0;
-        const double Xr = sx * rho;
-        const double a0 = sx * A0, a1 = sx * A1, a2_ = sx * A2, b0 = sx * B0, b1 = sx * B1, b2 = sx * B2;
         for (int i3 = 0; i3 < 2; i3++) {
-            if (i3 == 1 && elbow_sing)
+            if (i3 == 1 && P.elbow_sing)
                 continue;
-            const double sv = i3 == 0 ? 1.0 : -1.0;
-            const double vv = sv * v;
-            const double t3 = atan2(s3, sv * c3m);
-            const double t2 = uu_deg ? ref[1] : atan2(-u * Zc - vv * Xr, u * Xr - vv * Zc);
-            const double t23 = t2 + t3;
-            const double c23 = cos(t23), s23 = sin(t23);
-            const double x0 = c23 * a0 - s23 * r20;
-            const double x1 = c23 * a1 - s23 * r21;
-            const double z1 = c23 * a2_ - s23 * r22;
-            const double x2 = -s23 * a0 - c23 * r20;
-            const double y2 = -s23 * a1 - c23 * r21;
-            const double z2 = -s23 * a2_ - c23 * r22;
-            const double s5m = hypot(z1, b2);
-            const double c5 = clamp1(-z2);
-            const int wsing = s5m < sing;
-            double W[2][3];
-            int nw;
-            if (s5m < degen) {
-                /* wrist singular: only t4 -+ t6 is determined; the member nearest the reference */
-                const int plus = c5 >= 0;
-                double kk = plus ? atan2(x1, x0) : atan2(x1, -x0);
-                const double sign = plus ? -1.0 : 1.0;
-                const double target = ref[3] + sign * ref[5];
-                kk = kk + TWO_PI_ * nearbyint((target - kk) / TWO_PI_);
-                const double t4 = ref[3] - (target - kk) / 2.0;
-                W[0][0] = t4;
-                W[0][1] = plus ? 0.0 : PI_;
-                W[0][2] = sign * (kk - t4);
-                nw = 1;
-            } else {
-                const double t4 = atan2(b2, -z1), t6 = atan2(y2, -x2), t5 = atan2(s5m, c5);
-                W[0][0] = t4;
-                W[0][1] = t5;
-                W[0][2] = t6;
-                W[1][0] = t4 + PI_;
-                W[1][1] = -t5;
-                W[1][2] = t6 + PI_;
-                nw = 2;
-            }
-            /* verification: the wrist point from theta1..3, all of R_36 from theta4..6 */
-            {
-                const double ct3 = cos(t3), st3 = sin(t3), ct2 = cos(t2), st2 = sin(t2);
-                const double uf = a2 - d4 * st3;
-                const double vf = d4 * ct3;
-                const double Xf = ct2 * uf - st2 * vf;
-                const double Zf = -(st2 * uf + ct2 * vf);
-                const double e0 = fabs(cos(t1) * Xf - px), e1 = fabs(sin(t1) * Xf - py), e2 = fabs(d1 + Zf - pz);
-                double perr = e0 > e1 ? e0 : e1;
-                if (e2 > perr)
-                    perr = e2;
-                if (!(perr < vtol))
-                    continue;
-                const double t4 = W[0][0], t5 = W[0][1], t6 = W[0][2];
-                const double c4 = cos(t4), s4 = sin(t4), c5f = cos(t5), s5f = sin(t5), c6 = cos(t6), s6 = sin(t6);
-                const double e[9] = {
-                    fabs(s4 * s6 + c4 * c5f * c6 - x0), fabs(s4 * c6 - s6 * c4 * c5f - x1),
-                    fabs(-s5f * c4 - z1),                fabs(-s5f * c6 - x2),
-                    fabs(s5f * s6 - y2),                 fabs(-c5f - z2),
-                    fabs(s6 * c4 - s4 * c5f * c6 - b0),  fabs(s4 * s6 * c5f + c4 * c6 - b1),
-                    fabs(s4 * s5f - b2),
-                };
-                double rerr = e[0];
-                for (int i = 1; i < 9; i++)
-                    if (e[i] > rerr)
-                        rerr = e[i];
-                if (!(rerr < vtol))
-                    continue;
-            }
-            any_rep = 1;
+            if (solve_branch(&P, i1, i3, limited, raw, &nw, &wsing) != 1)
+                continue;
             for (int w = 0; w < nw; w++) {
-                const double raw[NJ] = {t1, t2, t3, W[w][0], W[w][1], W[w][2]};
                 double *q = cq[nc];
                 if (limited) {
-                    if (nearest) {
-                        double f[NJ];
-                        for (int j = 0; j < NJ; j++)
-                            f[j] = wrap_free(raw[j], ref[j]);
-                        const double df = dist2(f, ref);
-                        if (df < best_free) {
-                            best_free = df;
-                            memcpy(nearest, f, sizeof(f));
-                        }
-                    }
                     int ok = 1;
                     for (int j = 0; j < NJ && ok; j++)
-                        ok = wrap_limited(k, j, raw[j], &q[j]);
+                        ok = wrap_limited(k, j, raw[w][j], &q[j]);
                     if (!ok)
                         continue;
                 } else {
                     for (int j = 0; j < NJ; j++)
-                        q[j] = wrap_free(raw[j], ref[j]);
+                        q[j] = wrap_free(raw[w][j], ref[j]);
                 }
                 cd2[nc] = dist2(q, ref);
                 cws[nc] = wsing;
@@ -560,10 +592,34 @@ static int ik_core(const IKPack *k, const double *X, const double *ref, double *
             }
         }
     }
-    if (!any_rep)
-        return 1;
-    if (nc == 0)
-        return 2;
+    if (nc == 0) {
+        /* nothing within limits: reachable outside them (and the nearest such solution), or not */
+        int any_rep = 0;
+        double best = INFINITY;
+        for (int i1 = 0; i1 < 2; i1++) {
+            for (int i3 = 0; i3 < 2; i3++) {
+                if ((i3 == 1 && P.elbow_sing) || !limited)
+                    continue;
+                if (solve_branch(&P, i1, i3, 0, raw, &nw, &wsing) != 1)
+                    continue;
+                any_rep = 1;
+                if (!nearest)
+                    goto decided;
+                for (int w = 0; w < nw; w++) {
+                    double f[NJ];
+                    for (int j = 0; j < NJ; j++)
+                        f[j] = wrap_free(raw[w][j], ref[j]);
+                    const double df = dist2(f, ref);
+                    if (df < best) {
+                        best = df;
+                        memcpy(nearest, f, sizeof(f));
+                    }
+                }
+            }
+        }
+    decided:
+        return any_rep ? 2 : 1;
+    }
     /* stable insertion sort of the candidates by distance to the reference */
     int order[8];
     for (int i = 0; i < nc; i++) {
@@ -580,9 +636,9 @@ static int ik_core(const IKPack *k, const double *X, const double *ref, double *
         if (cws[order[i]])
             kd |= KIND_WRIST;
     }
-    if (rho < sing)
+    if (P.rho < k->singular_tol)
         kd |= KIND_SHOULDER;
-    if (elbow_sing)
+    if (P.elbow_sing)
         kd |= KIND_ELBOW;
     *count = nc;
     *kind = kd;
@@ -590,25 +646,27 @@ static int ik_core(const IKPack *k, const double *X, const double *ref, double *
 }
 
 /*
- * ik(pack, X (16 doubles), ref (6), sol (48, out), nearest (6, out)) -> int
- *   -1 / -2: malformed pose (rotation / bottom row; the caller raises with the Python check's
- *   message), -3: ref not finite, else status + 4 * count + 64 * kind (status 3: pose not
- *   finite). nearest is written for status 2.
+ * ik(pack, X (16 doubles), ref (6), out (9 x 6)) -> int
+ *   out rows 0..7: the solutions (rows from count on are unspecified); row 8: for status 2, the
+ *   nearest solution without limits (for the caller's reason text).
+ *   Returns -1 / -2 for a malformed pose (rotation / bottom row; the caller raises with the
+ *   Python check's message), -3 if ref is not finite, else status + 4 * count + 64 * kind
+ *   (status 3: the pose is not finite).
  */
 static PyObject *py_ik(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
-    if (nargs != 5) {
-        PyErr_Format(PyExc_TypeError, "_kinematics.ik: expected 5 arguments, got %zd", nargs);
+    if (nargs != 4) {
+        PyErr_Format(PyExc_TypeError, "_kinematics.ik: expected 4 arguments, got %zd", nargs);
         return NULL;
     }
-    Py_buffer b[5];
-    const int writable[5] = {0, 0, 0, 1, 1};
-    const Py_ssize_t want[5] = {IK_PACK_LEN, 16, NJ, 8 * NJ, NJ};
-    static const char *names[5] = {"pack", "X", "ref", "sol", "nearest"};
+    Py_buffer b[4];
+    const int writable[4] = {0, 0, 0, 1};
+    const Py_ssize_t want[4] = {IK_PACK_LEN, 16, NJ, 9 * NJ};
+    static const char *names[4] = {"pack", "X", "ref", "out"};
     int got = 0;
     PyObject *res = NULL;
-    for (; got < 5; got++) {
+    for (; got < 4; got++) {
         if (get_buf(args[got], &b[got], writable[got], sizeof(double), names[got]) < 0)
             goto done;
         if (check_len(&b[got], want[got] * (Py_ssize_t)sizeof(double), names[got]) < 0) {
@@ -620,6 +678,7 @@ static PyObject *py_ik(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         const IKPack *k = (const IKPack *)b[0].buf;
         const double *X = (const double *)b[1].buf;
         const double *ref = (const double *)b[2].buf;
+        double *out = (double *)b[3].buf;
         long code;
         const int chk = check_pose(k, X);
         if (chk < 0) {
@@ -630,7 +689,7 @@ static PyObject *py_ik(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             code = 3;
         } else {
             int count, kind;
-            const int st = ik_core(k, X, ref, (double *)b[3].buf, &count, &kind, (double *)b[4].buf);
+            const int st = ik_core(k, X, ref, out, &count, &kind, out + 8 * NJ);
             code = st + 4L * count + 64L * kind;
         }
         res = PyLong_FromLong(code);
@@ -758,7 +817,7 @@ static PyMethodDef methods[] = {
     {"fk_jacobian", (PyCFunction)(void (*)(void))py_fk_jacobian, METH_FASTCALL,
      "fk_jacobian(pack, q, X, J, threads) -> 0 / 1. Tool poses (n, 4, 4) and Jacobians (n, 6, 6)."},
     {"ik", (PyCFunction)(void (*)(void))py_ik, METH_FASTCALL,
-     "ik(pack, X, ref, sol, nearest) -> code (status + 4 count + 64 kind, or negative on bad input)."},
+     "ik(pack, X, ref, out) -> code (status + 4 count + 64 kind, or negative on bad input)."},
     {"ik_batch", (PyCFunction)(void (*)(void))py_ik_batch, METH_FASTCALL,
      "ik_batch(pack, X, ref, sol, count, status, kind, threads) -> 0, or negative on a malformed pose."},
     {NULL, NULL, 0, NULL},

@@ -40,10 +40,13 @@ Under the seed's limits theta5 is in [60, 120] deg, so the wrist singularity can
 occur; it does with limits off (``params.without_limits()``), which is how the branch
 logic is tested.
 
-Two implementations of the same algorithm: :func:`ik` (one pose, plain ``math`` on
-Python floats: a numpy call costs about a microsecond, and one pose needs hundreds) and
-:func:`ik_batch` (numpy over N poses, in chunks spread over threads; numpy's ufuncs
-release the GIL). The tests cross-check them on thousands of poses.
+Implementations. :func:`ik` and :func:`ik_batch` run the compiled closed form
+(``system/_kinematics.c``: one pose in about a microsecond; a batch without the GIL, split
+over :data:`THREADS` threads). The pure-Python and numpy versions of the same algorithm stay
+as the reference, ``backend="python"`` (:func:`_ik_python`: plain ``math`` on Python floats;
+:func:`_ik_batch_python`: numpy over N poses, in chunks spread over threads). The C code
+follows the scalar Python operation by operation, and the tests compare all three on many
+thousands of poses (same statuses, flags and order; solutions within 1e-10).
 """
 
 from __future__ import annotations
@@ -60,6 +63,7 @@ from kejia_arm.system.dh import HOME_Q, N_JOINTS, DHParameters
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError, ModelError
+from kejia_arm.system import _kinematics
 
 #: Below this |sin(theta5)|, |c3| or wrist distance from axis 1 (m), a configuration is
 #: flagged singular.
@@ -487,16 +491,12 @@ def _pool() -> ThreadPoolExecutor:
     return _POOL
 
 
-def ik_batch(
+def _ik_batch_python(
     params: DHParameters,
     X_BT: ArrayLike,
     q_near: ArrayLike | None = None,
 ) -> BatchIKResult:
-    """All closed-form solutions for N target tool poses (N, 4, 4) in B at once.
-
-    ``q_near`` (6,) or (N, 6) is the reference (default :data:`HOME_Q`). Malformed poses raise
-    :class:`InputError` (see :func:`check_pose`); NaN poses get status ``invalid_input``.
-    """
+    """:func:`ik_batch` in numpy (the reference of the compiled path)."""
     k = _consts(params)
     X, finite = check_pose(X_BT)
     if X.ndim == 2:
@@ -772,15 +772,8 @@ def _scalar_candidates(
     return out, False, elbow_sing, rho
 
 
-def ik(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None) -> IKResult:
-    """All closed-form IK solutions of one target pose ``X_BT`` (4x4, tool in base), nearest
-    to ``q_near`` (rad, default :data:`HOME_Q`) first.
-
-    Never raises for an unreachable, out-of-limits or NaN target: those come back as a
-    result with a status and reason (out-of-limits names the joints of the nearest solution
-    without limits). Raises :class:`InputError` for a malformed pose (wrong shape,
-    non-orthonormal rotation) or reference.
-    """
+def _ik_python(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None) -> IKResult:
+    """:func:`ik` in pure Python (the reference of the compiled path)."""
     k = _consts(params)
     M, finite = _check_pose_scalar(X_BT)
     if q_near is None:
@@ -842,3 +835,133 @@ def _consts_free(params: DHParameters) -> _Consts:
         c = _consts(params.without_limits())
         object.__setattr__(params, "_ik_consts_free", c)
     return c
+
+
+# ----------------------------------------------------------------------------- compiled
+def _cpack(params: DHParameters) -> NDArray[np.float64]:
+    """The constants of :func:`_consts` and the tolerances, packed for the C code (its
+    ``IKPack``), cached on the parameter object."""
+    P = params.__dict__.get("_ik_cpack")
+    if P is not None:
+        return P
+    k = _consts(params)
+    P = np.concatenate(
+        [
+            [k.d1, k.a2, k.d4, float(k.base_identity), float(k.limited)],
+            k.B_inv[:3].ravel(),
+            k.T_inv[:3].ravel(),
+            k.lo_a,
+            k.hi_a,
+            k.lo_open_a.astype(float),
+            k.hi_open_a.astype(float),
+            [SINGULAR_TOL, DEGENERATE_TOL, VERIFY_TOL, REACH_TOL, _CLOSED_TOL, ORTHO_TOL, _BOTTOM_TOL],
+        ]
+    )
+    assert P.size == _kinematics.IK_PACK_LEN
+    object.__setattr__(params, "_ik_cpack", P)
+    return P
+
+
+#: Bottom row of a target pose: allowed deviation from [0, 0, 0, 1] (both paths).
+_BOTTOM_TOL = 1e-12
+_HOME_A = np.array(HOME_Q, dtype=float)
+_SUCCESS_REASONS = [f"{c} solution(s) within limits" for c in range(9)]
+_KIND_NAMES = [[n for b, n in ((1, "wrist"), (2, "shoulder"), (4, "elbow")) if m & b] for m in range(8)]
+_BACKENDS = ("c", "python")
+
+
+def _f64(a: ArrayLike) -> NDArray[np.float64]:
+    if type(a) is not np.ndarray or a.dtype != np.float64:
+        a = np.asarray(a, dtype=float)
+    return a if a.flags.c_contiguous else np.ascontiguousarray(a)
+
+
+def ik(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None, *, backend: str = "c") -> IKResult:
+    """All closed-form IK solutions of one target pose ``X_BT`` (4x4, tool in base), nearest
+    to ``q_near`` (rad, default :data:`HOME_Q`) first.
+
+    Never raises for an unreachable, out-of-limits or NaN target: those come back as a
+    result with a status and reason (out-of-limits names the joints of the nearest solution
+    without limits). Raises :class:`InputError` for a malformed pose (wrong shape,
+    non-orthonormal rotation) or reference. ``backend="python"`` runs the pure-Python
+    reference instead of the compiled code.
+    """
+    if backend != "c":
+        if backend == "python":
+            return _ik_python(params, X_BT, q_near)
+        raise InputError(f"IK backend must be one of {_BACKENDS}, got {backend!r}")
+    P = params.__dict__.get("_ik_cpack")
+    if P is None:
+        P = _cpack(params)
+    M = _f64(X_BT)
+    if M.shape != (4, 4):
+        raise InputError(f"X_BT must be a 4x4 matrix, got shape {M.shape}")
+    if q_near is None:
+        ref = _HOME_A
+    else:
+        ref = _f64(q_near)
+        if ref.shape != (N_JOINTS,):
+            _check_pose_scalar(M)  # a malformed pose is reported first
+            raise InputError(f"q_near must have 6 values, got shape {ref.shape}")
+    out = np.empty((9, N_JOINTS))
+    code = _kinematics.ik(P, M, ref, out)
+    if code < 0:
+        if code == -3:
+            raise InputError("q_near contains NaN or inf")
+        _check_pose_scalar(M)  # raises with the reference's message
+        raise InputError("X_BT is not a rigid homogeneous transform")
+    status = code & 3
+    if status == 0:
+        count = (code >> 2) & 15
+        kind = code >> 6
+        return IKResult(IKStatus.SUCCESS, _SUCCESS_REASONS[count], out[:count], kind != 0, list(_KIND_NAMES[kind]))
+    if status == 2:
+        viol = _violations(_consts(params), out[8].tolist())
+        reason = _REASONS[IKStatus.OUT_OF_LIMITS] + "; nearest unlimited solution: " + "; ".join(viol)
+        return IKResult(IKStatus.OUT_OF_LIMITS, reason)
+    code_status = _STATUS_CODES[status]
+    return IKResult(code_status, _REASONS[code_status])
+
+
+def ik_batch(
+    params: DHParameters,
+    X_BT: ArrayLike,
+    q_near: ArrayLike | None = None,
+    *,
+    backend: str = "c",
+) -> BatchIKResult:
+    """All closed-form solutions for N target tool poses (N, 4, 4) in B at once.
+
+    ``q_near`` (6,) or (N, 6) is the reference (default :data:`HOME_Q`). Malformed poses raise
+    :class:`InputError` (see :func:`check_pose`); NaN poses get status ``invalid_input``.
+    Compiled, without the GIL, split over :data:`THREADS` threads for large N;
+    ``backend="python"`` runs the numpy reference instead.
+    """
+    if backend != "c":
+        if backend == "python":
+            return _ik_batch_python(params, X_BT, q_near)
+        raise InputError(f"IK backend must be one of {_BACKENDS}, got {backend!r}")
+    P = _cpack(params)
+    X = np.asarray(X_BT, dtype=float)
+    if X.shape[-2:] != (4, 4) or X.ndim not in (2, 3):
+        raise InputError(f"X_BT must have shape (4, 4) or (N, 4, 4), got {X.shape}")
+    if X.ndim == 2:
+        X = X[None]
+    X = np.ascontiguousarray(X)
+    n = X.shape[0]
+    if q_near is None:
+        ref = _HOME_A
+    else:
+        ref = np.asarray(q_near, dtype=float)
+        if ref.shape not in ((N_JOINTS,), (n, N_JOINTS)) or not np.all(np.isfinite(ref)):
+            check_pose(X)  # malformed poses are reported first
+            raise InputError(f"reference configuration must be finite with shape (6,) or (N, 6), got {ref.shape}")
+        ref = np.ascontiguousarray(ref)
+    sol = np.empty((n, 8, N_JOINTS))
+    count = np.empty(n, dtype=np.int64)
+    status = np.empty(n, dtype=np.int64)
+    kind = np.empty(n, dtype=np.int64)
+    if _kinematics.ik_batch(P, X, ref, sol, count, status, kind, THREADS):
+        check_pose(X)  # raises with the reference's message
+        raise InputError("X_BT holds a pose that is not a rigid homogeneous transform")
+    return BatchIKResult(sol, count, status, kind > 0, kind)
