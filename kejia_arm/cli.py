@@ -41,7 +41,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "workspace": ("workspace", "reachable workspace and singular surfaces"),
     "errors": ("errors", "chapter 4: error budget, Monte Carlo, compensation, calibration"),
     "drives": ("drives", "simulated CiA 402 drives on a CAN bus (for hardware-in-the-loop)"),
-    "hil": ("hil", "run a trajectory through the CAN hardware interface"),
+    "hil": ("hil", "run a trajectory or the pick through the CAN hardware interface"),
     "bench": ("bench", "benchmarks: model | trajectory | planning | pick | hil | all"),
 }
 

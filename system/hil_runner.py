@@ -3,7 +3,9 @@ under the project's inverse-dynamics controller, and the same task in pure simul
 
 :class:`DrivesProcess` starts and stops the drives process (a child of this one: stopped by its
 pid, never by name). :func:`run_reference` runs one reference trajectory through either station
-and returns the tracking error, the loop statistics and any fault.
+and returns the tracking error, the loop statistics and any fault. :func:`pick_schedule` turns the
+pick task's plan into one trajectory with gripper events, and :func:`judge_pick` applies the pick's
+success criteria to the object's positions (from the simulated plant, or logged by the drives).
 """
 
 from __future__ import annotations
@@ -19,12 +21,13 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from kejia_arm.errors import ArmError, InputError, TransportError
+from kejia_arm.errors import ArmError, InputError, PlanningError, TransportError
 
 #: Scheduling priority (nice value) of the real-time loop and the drives process, where permitted.
 LOOP_NICE = -10
@@ -188,6 +191,8 @@ class RunResult:
     frames_logged: int = 0
     events: list[dict[str, Any]] = field(default_factory=list)
     wall_s: float = 0.0
+    t_start: float = 0.0  # the station time at which the trajectory started (s)
+    probes: list[list[float]] = field(default_factory=list)  # see run_reference's probe_body
 
     @property
     def max_error(self) -> float:
@@ -241,11 +246,19 @@ def run_reference(
     gripper_opening: float = 0.035,
     gripper_force: float = 20.0,
     enable_timeout: float = 2.0,
+    gripper_events: Sequence[tuple[float, float]] = (),
+    scene: Any = None,
+    probe_body: str | None = None,
+    probe_times: Sequence[float] = (),
 ) -> RunResult:
     """Run ``traj`` (started at ``t_start``, or once the CAN drives are enabled) through ``scenario``'s station.
 
     For ``driver: can`` the interface paces the loop in real time, the interface's monitor is set; a fault ends
     the run early (``completed`` False, ``fault`` set). Pure simulation runs as fast as it can.
+    ``gripper_events``: (time from the trajectory's start, opening m) at which the gripper command changes.
+    ``scene``: the simulated station's scene instead of the scenario's (e.g. the pick's placement).
+    ``probe_body`` / ``probe_times``: in pure simulation, that body's world position at those times (from
+    the trajectory's start) and at its start go to ``RunResult.probes`` (the CAN drives log theirs).
     """
     from kejia_arm.control.controllers import make_controlled_arm
     from pydrake.systems.analysis import Simulator
@@ -264,7 +277,7 @@ def run_reference(
             chi.make_can_station = orig  # type: ignore[assignment]
         hw = chi.can_interface_of(arm.station)
     else:
-        arm = make_controlled_arm(scenario, q0=q0)
+        arm = make_controlled_arm(scenario, q0=q0, scene=scene)
         hw = None
     sim = Simulator(arm.diagram)
     ctx = sim.get_mutable_context()
@@ -280,6 +293,7 @@ def run_reference(
             plant.GetJointByName(name).set_translation(pctx, float(gripper_opening))
     fault: ArmError | None = None
     completed = False
+    probes: list[list[float]] = []
     t0 = time.monotonic()
     cpu0 = time.process_time()
     gc_was_enabled = gc.isenabled()
@@ -306,9 +320,30 @@ def run_reference(
             t_start = ctx.get_time()
         if hw is None or hw.first_fault is None:
             t_end = arm.play(ctx, traj, t_start) + settle
-            st = sim.AdvanceTo(t_end)
+            grip = arm.diagram.GetInputPort("gripper_position_commanded")
+            body = probe = None
+            if probe_body is not None and not is_can:
+                from kejia_arm.control.station import station_plant
+
+                plant = station_plant(arm.station)
+                body, pctx = plant.GetBodyByName(probe_body), plant.GetMyMutableContextFromRoot(ctx)
+
+                def probe() -> list[float]:
+                    return plant.EvalBodyPoseInWorld(pctx, body).translation().tolist()
+
+                probes.append(probe())
+            stops = sorted([(t, "grip", w) for t, w in gripper_events] + [(t, "probe", 0.0) for t in probe_times])
+            for t_rel, kind, width in stops:
+                if hw is not None and hw.first_fault is not None:
+                    break
+                sim.AdvanceTo(max(ctx.get_time(), t_start + t_rel))
+                if kind == "grip":
+                    grip.FixValue(ctx, [width])
+                elif probe is not None:
+                    probes.append(probe())
+            if hw is None or hw.first_fault is None:
+                sim.AdvanceTo(t_end)
             completed = ctx.get_time() >= t_end - 1e-9 and (hw is None or hw.first_fault is None)
-            del st
     except ArmError as e:
         fault = e
     except RuntimeError as e:  # a Drake failure inside an event, with our message in it
@@ -334,6 +369,8 @@ def run_reference(
     mask = t >= t_start
     err = (des.data()[:6, :n] - mq.data()[:, :n])[:, mask]
     res = RunResult(scenario.driver, completed, t[mask], err, wall_s=wall)
+    res.t_start = t_start
+    res.probes = probes
     res.status = np.asarray(arm.diagram.GetOutputPort("arm_status").Eval(ctx), dtype=float)
     if hw is not None:
         res.fault = fault or hw.first_fault
@@ -350,6 +387,107 @@ def run_reference(
     else:
         res.fault = fault
     return res
+
+
+@dataclass
+class PickSchedule:
+    """The pick task's timed plan as one joint trajectory (from t = 0) and the gripper commands along it."""
+
+    scene: Any
+    object_name: str
+    q0: NDArray[np.float64]
+    finger_open: float
+    trajectory: Any  # PiecewisePolynomial, 6 x 1
+    gripper_events: list[tuple[float, float]]  # (t, opening m)
+    checkpoints: dict[str, float]  # "lift": after the lift segment has settled, "end"
+    segments: list[dict[str, Any]]
+    plan_message: str = ""
+
+
+def pick_schedule(scenario: Any) -> PickSchedule:
+    """Plan and time the pick of ``scenario`` (as ``kejia-arm pick`` does) and lay it out in time.
+
+    The same sequence as the simulated pick: before a segment the gripper closes (and is given
+    ``grasp_time``) or opens (half of it); each segment is followed by ``settle_time`` of hold.
+    Raises :class:`PlanningError` when no plan or no timing is found.
+    """
+    from kejia_arm.control.pick_task import pick_scene, plan_pick, time_segments
+    from kejia_arm.system.dh import HOME_Q
+    from pydrake.trajectories import PiecewisePolynomial
+
+    scene, name = pick_scene(scenario)
+    q = np.asarray(scene.q_start if scene.q_start is not None else HOME_Q, dtype=float)
+    q0 = q.copy()
+    plan = plan_pick(scenario, scene, name, q0)
+    if not plan.ok:
+        raise PlanningError(f"no pick plan for {name}: {plan.message}")
+    ok, msg = time_segments(plan, scenario)
+    if not ok:
+        raise PlanningError(f"the pick of {name} could not be timed: {msg}")
+    task = scenario.task
+    pieces: list[Any] = []
+    events: list[tuple[float, float]] = []
+    checkpoints: dict[str, float] = {}
+    segments: list[dict[str, Any]] = []
+    tau = 0.0
+
+    def hold(duration: float) -> None:
+        nonlocal tau
+        if duration > 0:
+            pieces.append(PiecewisePolynomial.FirstOrderHold([tau, tau + duration], np.column_stack([q, q])))
+            tau += duration
+
+    for seg in plan.segments:
+        if seg.gripper_before == "close":
+            events.append((tau, scenario.gripper.closed_width))
+            hold(task.grasp_time)
+        elif seg.gripper_before == "open":
+            events.append((tau, plan.finger_open))
+            hold(0.5 * task.grasp_time)
+        pp = seg.trajectory.to_piecewise_polynomial()
+        pp.shiftRight(tau - pp.start_time())
+        pieces.append(pp)
+        segments.append({"name": seg.name, "start": tau, "duration": pp.end_time() - tau, "source": seg.source})
+        tau = pp.end_time()
+        q = np.asarray(pp.value(tau), dtype=float).reshape(-1)
+        hold(task.settle_time)
+        if seg.name == "lift":
+            checkpoints["lift"] = tau
+    checkpoints["end"] = tau
+    traj = pieces[0]
+    for p in pieces[1:]:
+        traj.ConcatenateInTime(p)
+    return PickSchedule(scene, name, q0, plan.finger_open, traj, events, checkpoints, segments, plan.message)
+
+
+def judge_pick(schedule: PickSchedule, p_start: Sequence[float], p_lift: Sequence[float], p_end: Sequence[float]) -> dict[str, Any]:
+    """The pick task's success criteria on the object's positions at the start, after the lift, at the end."""
+    from kejia_arm.control.pick_task import LIFT_SUCCESS, PLACE_TOLERANCE
+
+    obj = schedule.scene.object(schedule.object_name)
+    lifted = float(p_lift[2] - p_start[2])
+    err = float(np.linalg.norm(np.asarray(p_end, dtype=float) - obj.X_WO_place[:3, 3]))
+    if not lifted >= LIFT_SUCCESS:
+        ok, msg = False, f"the object rose {lifted * 100:.1f} cm during the lift (needs {LIFT_SUCCESS * 100:.0f} cm)"
+    elif not err <= PLACE_TOLERANCE:
+        ok, msg = False, f"the object ended {err * 1000:.1f} mm from its target (tolerance {PLACE_TOLERANCE * 1000:.0f} mm)"
+    else:
+        ok, msg = True, f"lifted {lifted * 100:.1f} cm, placed {err * 1000:.2f} mm from the target"
+    return {"success": ok, "message": msg, "lift_height": lifted, "place_error": err, "p_end": list(map(float, p_end))}
+
+
+def logged_object_positions(summary: dict[str, Any], name: str, times: Sequence[float]) -> list[list[float]]:
+    """The drives' logged position of ``name`` at drive times ``times`` (linear interpolation).
+
+    The drives' time is their SYNC count x period: it runs with the station's clock (a SYNC is sent
+    every period from t = 0), so a station time is a drive time to within a cycle.
+    """
+    log = summary.get("objects")
+    if not log or name not in log.get("p", {}):
+        raise TransportError(f"the drives process logged no positions of {name!r} (was it started with --pick-scene?)")
+    t = np.asarray(log["t"], dtype=float)
+    p = np.asarray(log["p"][name], dtype=float)
+    return [[float(np.interp(tt, t, p[:, i])) for i in range(3)] for tt in times]
 
 
 def check_q0(q0: Any) -> NDArray[np.float64]:

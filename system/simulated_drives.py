@@ -203,18 +203,23 @@ class ArmSimulation:
     cycle in one advance while only feed-forward torques act.
     """
 
-    def __init__(self, scenario: Any, q0: np.ndarray, finger0: float, *, with_scene: bool = False):
+    def __init__(
+        self, scenario: Any, q0: np.ndarray, finger0: float, *, with_scene: bool = False, scene: Any = None
+    ):
         from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
         from kejia_arm.system.drive_parameters import load_drive_parameters
         from pydrake.systems.analysis import Simulator
         from pydrake.systems.framework import DiagramBuilder
 
         builder = DiagramBuilder()
+        with_scene = with_scene or scene is not None
         self.arm_only = not with_scene
+        self.object_bodies: dict[str, Any] = {}  # the scene's free objects, by name (with_scene)
         if with_scene:  # the simulated station's plant: arm, gripper, scene objects, contact (~0.5 ms a step)
             from kejia_arm.control.station import build_plant
 
-            plant, _sg, instance, _info = build_plant(builder, scenario)
+            plant, _sg, instance, info = build_plant(builder, scenario, scene)
+            self.object_bodies = {n: plant.GetBodyByName(n) for n in info.object_names}
         else:  # the arm and gripper alone, same URDF and time step: free-space motions
             from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlant
 
@@ -257,6 +262,11 @@ class ArmSimulation:
         self.brake_kp, self.brake_kd = inertia * w**2, 2 * 0.8 * inertia * w
         self.brake_limit = np.concatenate([self.effort, [200.0, 200.0]])
         self._sp = np.zeros((5, 8))
+        # the gripper's position loop: the station's law (control/gripper.py) on the mean opening, its
+        # reference slewed at the finger speed limit, the fingers coupled by a stiff spring-damper
+        self._grip_active = False
+        self._w_ref = float(finger0)
+        self._grip_speed = float(load_drive_parameters().gripper.velocity)
         x = self.plant.GetPositionsAndVelocities(self.ctx)
         self.hold = x[qi].copy()
         self.braked = np.zeros(8, dtype=bool)
@@ -300,12 +310,24 @@ class ArmSimulation:
                     :, brake
                 ]
             self.braked = brake
+        active = bool(sp[1, 6] > 0 and not self.braked[6:].any())
+        if active and not self._grip_active:  # the reference starts where the fingers are
+            self._w_ref = float(np.mean(self.positions()[0][6:]))
+        self._grip_active = active
         self._sp = sp
 
     def _effort(self) -> np.ndarray:
         ff, kp, kd, target, limit = self._sp
         q, v = self.positions()
-        return np.clip(ff + kp * (target - q) - kd * v, -limit, limit)
+        u = np.clip(ff + kp * (target - q) - kd * v, -limit, limit)
+        if self._grip_active:
+            from kejia_arm.control.gripper import D_SYM, K_SYM
+
+            w, wd = 0.5 * (q[6] + q[7]), 0.5 * (v[6] + v[7])
+            f = float(np.clip(kp[6] * (self._w_ref - w) - kd[6] * wd, -limit[6], limit[6]))
+            c = -K_SYM * 0.5 * (q[6] - q[7]) - D_SYM * 0.5 * (v[6] - v[7])
+            u[6], u[7] = f + c, f - c
+        return u
 
     def advance(self, dt: float) -> None:
         """Advance ``dt`` in plant steps, the inner loops evaluated before each step."""
@@ -314,9 +336,18 @@ class ArmSimulation:
         t_end = self.root.get_time() + dt
         pure_ff = not (self._sp[1].any() or self._sp[2].any())
         while self.root.get_time() < t_end - 1e-9:
+            if self._grip_active:
+                step = self._grip_speed * self.h
+                self._w_ref += float(np.clip(self._sp[3, 6] - self._w_ref, -step, step))
             self._u[self._u_index] = self._effort()
             self._port.FixValue(self.ctx, self._u)
             self.simulator.AdvanceTo(t_end if pure_ff else min(t_end, self.root.get_time() + self.h))
+
+    def object_positions(self) -> dict[str, list[float]]:
+        """World positions (m) of the scene's free objects (empty for the arm-only plant)."""
+        return {
+            n: self.plant.EvalBodyPoseInWorld(self.ctx, b).translation().tolist() for n, b in self.object_bodies.items()
+        }
 
     def applied(self) -> np.ndarray:
         """The 8 efforts the inner loops apply now (N m, N)."""
@@ -409,6 +440,7 @@ class SimulatedDrives:
         faults: list[FaultSpec] | None = None,
         adapter: Any = None,
         with_scene: bool = False,
+        scene: Any = None,
     ):
         import canopen
         from kejia_arm.system.drive_parameters import load_drive_parameters
@@ -420,7 +452,9 @@ class SimulatedDrives:
         self._t_cycle = 0.0  # drive time at the start of the current SYNC's cycle: the bus faults' clock
         self.bus = FaultInjectingBus(bus, self.faults, lambda: self._t_cycle)
         self.network = canopen.Network(self.bus)
-        self.sim = ArmSimulation(scenario, np.asarray(q0, dtype=float), finger0, with_scene=with_scene)
+        self.sim = ArmSimulation(scenario, np.asarray(q0, dtype=float), finger0, with_scene=with_scene, scene=scene)
+        #: (drive time, {object: [x, y, z]}) after every cycle, when the plant has scene objects
+        self.object_log: list[tuple[float, dict[str, list[float]]]] = []
         self.params = load_drive_parameters()
         g = scenario.gripper
         self.gripper_kp, self.gripper_kd = g.kp, g.kd
@@ -624,6 +658,8 @@ class SimulatedDrives:
                 d.applied = 0.0 if locked[6] else float(np.mean(np.abs(u[6:])))
         self.time += dt
         self.syncs += 1
+        if self.sim.object_bodies:
+            self.object_log.append((self.time, self.sim.object_positions()))
         qa, va = self.sim.positions()
         q, v, qf = qa[:6], va[:6], qa[6:]
         if self.adapter is not None:

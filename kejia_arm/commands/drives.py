@@ -52,6 +52,14 @@ def configure(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="simulate the scenario's whole plant (scene objects, contact; ~15x slower per step)",
     )
+    p.add_argument(
+        "--pick-scene",
+        action="store_true",
+        help="simulate the scene of the scenario's pick (its object at the seeded placement of kejia-arm pick); "
+        "implies --with-scene",
+    )
+    p.add_argument("--seed", type=int, default=None, help="with --pick-scene: the pick's seed (default the scenario's)")
+    p.add_argument("--plant-time-step", type=float, default=None, help="the plant's time step, s (default the scenario's)")
     p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0 = until stdin closes)")
 
 
@@ -78,8 +86,25 @@ def run(args: argparse.Namespace) -> CommandOutput:
     else:
         bus = open_bus(BusConfig(args.transport, args.channel, args.bitrate))
         where = args.channel
+    if args.plant_time_step is not None:
+        scenario.plant.time_step = args.plant_time_step
+        scenario.validate()
+    scene = None
+    if args.pick_scene:
+        from kejia_arm.control.pick_task import pick_scene
+
+        if args.seed is not None:
+            scenario.seed = args.seed
+        scene, _name = pick_scene(scenario)
     drives = SimulatedDrives(
-        bus, scenario, q0=q0, finger0=args.finger, faults=faults, adapter=adapter, with_scene=args.with_scene
+        bus,
+        scenario,
+        q0=q0,
+        finger0=args.finger,
+        faults=faults,
+        adapter=adapter,
+        with_scene=args.with_scene,
+        scene=scene,
     )
     out_lock = threading.Lock()
 
@@ -142,6 +167,12 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "frames_from_host": getattr(adapter, "frames_from_host", None),
         "frames_to_host": getattr(adapter, "frames_to_host", None),
     }
+    if drives.object_log:  # the scene objects' positions after every cycle (drive time, s; m)
+        names = sorted(drives.object_log[0][1])
+        data["objects"] = {
+            "t": [t for t, _ in drives.object_log],
+            "p": {n: [p[n] for _, p in drives.object_log] for n in names},
+        }
     text = (
         f"drives: {drives.syncs} SYNC cycles ({drives.time:.3f} s drive time); frames dropped {drives.bus.dropped}, "
         f"delayed {drives.bus.delayed}, truncated {drives.bus.truncated}; faults fired {len(drives.fired)}"

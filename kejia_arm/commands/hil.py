@@ -1,10 +1,16 @@
-"""``kejia-arm hil``: a reference trajectory through the CAN station and the simulated drives, beside pure simulation.
+"""``kejia-arm hil``: a reference trajectory, or the pick task, through the CAN station and the simulated drives,
+beside pure simulation.
 
 Starts ``kejia-arm drives`` as a child process behind the emulated slcan adapter (a pty), opens
 it with python-can's ``slcan`` interface, runs the project's inverse-dynamics controller on the
 CAN station (``driver: can``), then the same controller and trajectory on the simulated station,
 and reports: loop period statistics (mean, p99 and max jitter, missed deadlines), the bus load,
 the tracking error of both, any fault with its reaction, and the CAN log (``.asc``).
+
+``--pick``: the pick of ``kejia-arm pick`` (same plan, timing and gripper sequence) instead of the
+reference move. The drives process then simulates the pick's scene (``--pick-scene``: the same
+seeded placement), logs the objects' positions every cycle, and the pick is judged on the object
+the drives moved, with the pick task's criteria (lifted >= 5 cm, placed within 1 cm).
 """
 
 from __future__ import annotations
@@ -19,10 +25,18 @@ from kejia_arm.errors import InputError
 
 #: The HIL run passes when its largest tracking error exceeds pure simulation's by at most this (rad).
 DEFAULT_TOLERANCE = 1.0e-3
+#: Cycle rate of the reference move (Hz).
+REFERENCE_RATE = 50.0
+#: With --pick the drives simulate the scene with contact: at a 2 ms plant step that costs them
+#: ~12 ms (up to ~29 ms) of CPU per 40 ms cycle on these 2 cores, so the pick runs at 25 Hz.
+PICK_RATE = 25.0
+PICK_TIME_STEP = 0.002
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--rate", type=float, default=50.0, help="SYNC / PDO cycle rate, Hz (default 50)")
+    p.add_argument(
+        "--rate", type=float, default=None, help=f"SYNC / PDO cycle rate, Hz (default {REFERENCE_RATE:g}; {PICK_RATE:g} with --pick)"
+    )
     p.add_argument("--bitrate", type=int, default=1_000_000, help="CAN bit rate, bit/s (default 1000000)")
     p.add_argument("--heartbeat-ms", type=int, default=50, help="drive heartbeat period, ms (default 50)")
     p.add_argument("--segment", type=float, default=1.2, help="duration of each half of the out-and-back move, s")
@@ -46,6 +60,20 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log-dir", default="out/can", help="where the .asc CAN log and the event log go (default out/can)")
     p.add_argument("--plot", metavar="PNG", help="plot the tracking errors of both runs")
     p.add_argument("--no-sim", action="store_true", help="skip the pure-simulation comparison")
+    p.add_argument(
+        "--pick",
+        action="store_true",
+        help="run the pick task (planned as kejia-arm pick plans it) instead of the reference move: the drives "
+        "simulate the scene with its objects, and the pick is judged on the object they moved",
+    )
+    p.add_argument("--seed", type=int, default=None, help="with --pick: the pick's seed (default the scenario's)")
+    p.add_argument(
+        "--plant-time-step",
+        type=float,
+        default=None,
+        help="the plant's time step in both simulations (drives and pure), s "
+        f"(default the scenario's; {PICK_TIME_STEP:g} with --pick)",
+    )
 
 
 def run(args: argparse.Namespace) -> CommandOutput:
@@ -59,6 +87,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
         run_reference,
     )
 
+    if args.rate is None:
+        args.rate = PICK_RATE if args.pick else REFERENCE_RATE
+    if args.pick and args.plant_time_step is None:
+        args.plant_time_step = PICK_TIME_STEP
     if not (args.rate > 0 and np.isfinite(args.rate)):
         raise InputError("--rate must be a positive number of Hz")
     if not args.segment > 0:
@@ -72,26 +104,64 @@ def run(args: argparse.Namespace) -> CommandOutput:
         base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, args.rate / 12.5)
     base.can.bitrate = args.bitrate
     amp = parse_vector(args.amplitude, what="--amplitude") if args.amplitude else None
-    q0 = HOME_Q
-    traj = reference_trajectory(q0, amp, args.segment)
+    if args.seed is not None:
+        base.seed = args.seed
+    if args.plant_time_step is not None:
+        base.plant.time_step = args.plant_time_step
+        base.validate()
+    schedule = None
+    bar = Progress(None, "hil")
+    if args.pick:
+        from kejia_arm.system.hil_runner import pick_schedule
+
+        bar.update(0, "planning the pick")
+        schedule = pick_schedule(base)
+        q0, traj = schedule.q0, schedule.trajectory
+        drives_args = ["--pick-scene", "--finger", repr(schedule.finger_open), "--seed", str(base.seed)]
+        run_kw = dict(gripper_events=schedule.gripper_events, gripper_opening=schedule.finger_open)
+        probe_rel = [schedule.checkpoints["lift"], schedule.checkpoints["end"] + 0.3]  # 0.3: run_reference's settle
+    else:
+        q0 = HOME_Q
+        traj = reference_trajectory(q0, amp, args.segment)
+        drives_args = []
+        run_kw = {}
+    if args.scenario:
+        drives_args += ["--scenario", str(args.scenario)]
+    drives_args += ["--plant-time-step", repr(base.plant.time_step)]
     # refuse an over-loaded bus before starting anything
     from kejia_arm.system.bus_load import require_within_bound
     from kejia_arm.system.canopen_drive import bus_load_of
 
     load = require_within_bound(bus_load_of(args.rate, args.bitrate, heartbeat_ms=args.heartbeat_ms))
-    bar = Progress(None, "hil")
     bar.update(0, "starting the drives process")
-    with DrivesProcess(q0=q0, faults=args.fault) as dp:
-        bar.update(0, f"drives on {dp.tty}; running {2 * args.segment:.1f} s in real time")
+    with DrivesProcess(q0=q0, faults=args.fault, extra=drives_args) as dp:
+        bar.update(0, f"drives on {dp.tty}; running {traj.end_time() - traj.start_time():.1f} s in real time")
         sc = hil_scenario(base, cycle_hz=args.rate, tty=dp.tty, heartbeat_ms=args.heartbeat_ms)
-        res = run_reference(sc, traj, q0, log_dir=args.log_dir)
+        res = run_reference(sc, traj, q0, log_dir=args.log_dir, **run_kw)
     sim = None
     if not args.no_sim:
         bar.update(0, "pure simulation")
-        sim = run_reference(pure_scenario(base, cycle_hz=args.rate), traj, q0)
+        sim_kw = dict(run_kw)
+        if schedule is not None:
+            sim_kw.update(scene=schedule.scene, probe_body=schedule.object_name, probe_times=probe_rel)
+        sim = run_reference(pure_scenario(base, cycle_hz=args.rate), traj, q0, **sim_kw)
     bar.close()
     ok = res.completed and res.fault is None
     reason = "" if ok else f"HIL run stopped: {res.fault}"
+    pick: dict | None = None
+    if schedule is not None:
+        from kejia_arm.system.hil_runner import judge_pick, logged_object_positions
+
+        pick = {"object": schedule.object_name, "plan": schedule.plan_message, "segments": schedule.segments}
+        if dp.summary.get("objects"):
+            ts = [res.t_start + t for t in [0.0, *probe_rel]]
+            pick["hil"] = judge_pick(schedule, *logged_object_positions(dp.summary, schedule.object_name, ts))
+        else:
+            pick["hil"] = {"success": False, "message": "the drives process logged no object positions"}
+        if sim is not None and len(sim.probes) == 3:
+            pick["sim"] = judge_pick(schedule, *sim.probes)
+        if ok and not pick["hil"]["success"]:
+            ok, reason = False, f"pick over CAN failed: {pick['hil']['message']}"
     excess = None
     if sim is not None and ok:
         excess = res.max_error - sim.max_error
@@ -127,8 +197,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "can_log": res.can_log,
         "event_log": res.event_log,
         "frames_logged": res.frames_logged,
-        "drives": dp.summary,
+        "drives": {k: v for k, v in dp.summary.items() if k != "objects"},
         "faults_injected": dp.events,
+        "pick": pick,
     }
     st = res.stats
     nan = float("nan")
@@ -153,6 +224,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
             f"fault at cycle {res.fault_cycle}: {res.fault}; safe state reported at cycle {res.safe_cycle}; "
             f"arm_status {res.status.tolist() if res.status is not None else None}"
         )
+    if pick is not None:
+        lines.append(f"pick of {pick['object']} over CAN: {pick['hil']['message']}")
+        if "sim" in pick:
+            lines.append(f"pick of {pick['object']} in pure simulation: {pick['sim']['message']}")
     lines.append(f"CAN log {res.can_log} ({res.frames_logged} frames), events {res.event_log}")
     files = [res.can_log, res.event_log]
     if args.plot:

@@ -183,3 +183,35 @@ def test_fault_out_of_range_command(tmp_path):
             per_mille = int.from_bytes(msg.data[2:4], "little", signed=True)
             assert abs(per_mille) <= 1000
     _log_kept(res)
+
+
+# ---------------------------------------------------------------- the pick over CAN
+
+
+@pytest.mark.timeout(300)
+def test_pick_over_can_matches_pure_simulation(tmp_path):
+    """``kejia-arm hil --pick``: the pick task's plan through the real slcan path at 25 Hz; the drives
+    process simulates the scene with contact and logs the object, and the pick is judged on the object
+    the drives moved. Stated tolerances: success by the pick's own criteria in both runs, and the HIL
+    run's largest tracking error within 1 mrad of pure simulation's (which is ~18 mrad at this 2 Hz
+    bandwidth: the gains are limited by the 25 Hz sampled loop)."""
+    import contextlib
+    import io
+
+    from kejia_arm.cli import main
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(["hil", "--pick", "--log-dir", str(tmp_path), "--json"])
+    data = json.loads(buf.getvalue())
+    assert data["rate_hz"] == 25.0
+    assert data["fault"] is None, (data["fault"], data["loop"])
+    assert data["completed"]
+    pick = data["pick"]
+    assert pick["hil"]["success"], pick["hil"]
+    assert pick["sim"]["success"], pick["sim"]
+    assert pick["hil"]["lift_height"] >= 0.05 and pick["hil"]["place_error"] <= 0.01
+    assert data["excess"] <= TOLERANCE, (data["hil_max_error"], data["sim_max_error"])
+    assert rc == 0
+    frames = list(can.ASCReader(data["can_log"]))
+    assert len(frames) == data["frames_logged"] > 0
