@@ -419,7 +419,9 @@ def _table(ctx: _Ctx, v: Any, fld: str) -> list[Obstacle]:
     t = _number(ctx, m.get("thickness", 0.03), f"{fld}.thickness", positive=True)
     leg = _number(ctx, m.get("leg_size", 0.04), f"{fld}.leg_size", positive=True)
     if cz - t <= 0:
-        raise ctx.fail(f"{fld}.top_center", f"the top (z = {cz}) must lie above the floor by more than its thickness {t}")
+        raise ctx.fail(
+            f"{fld}.top_center", f"the top (z = {cz}) must lie above the floor by more than its thickness {t}"
+        )
     if 2 * leg >= min(sx, sy):
         raise ctx.fail(f"{fld}.leg_size", f"legs of {leg} m do not fit under a {sx} x {sy} m top")
     color = _color(ctx, m.get("color"), f"{fld}.color", (0.55, 0.42, 0.30, 1.0))
@@ -434,7 +436,9 @@ def _table(ctx: _Ctx, v: Any, fld: str) -> list[Obstacle]:
 
 def _shelf(ctx: _Ctx, v: Any, fld: str) -> list[Obstacle]:
     """A shelf open toward -x of its frame S; S's origin at the middle of the bottom board's top, front edge."""
-    m = _as_map(ctx, v, fld, {"name", "X_W", "inner_size", "thickness", "levels", "color"}, {"name", "X_W", "inner_size"})
+    m = _as_map(
+        ctx, v, fld, {"name", "X_W", "inner_size", "thickness", "levels", "color"}, {"name", "X_W", "inner_size"}
+    )
     name = _name(ctx, m["name"], f"{fld}.name")
     X_WS = _pose(ctx, m["X_W"], f"{fld}.X_W")
     depth, width, height = _numbers(ctx, m["inner_size"], f"{fld}.inner_size", 3, positive=True)
@@ -473,7 +477,17 @@ def parse_scene(data: Any, source: str = "<scene>", base_dir: Path | None = None
         ctx,
         data,
         "(top level)",
-        {"name", "description", "robot", "tables", "shelves", "obstacles", "objects", "placement_regions", "default_object"},
+        {
+            "name",
+            "description",
+            "robot",
+            "tables",
+            "shelves",
+            "obstacles",
+            "objects",
+            "placement_regions",
+            "default_object",
+        },
         {"name", "robot", "objects"},
     )
     name = _name(ctx, top["name"], "name")
@@ -523,7 +537,9 @@ def parse_scene(data: Any, source: str = "<scene>", base_dir: Path | None = None
         X = _pose(ctx, m["X_W"], f"{fld}.X_W")
         Xp = _pose(ctx, m["place"], f"{fld}.place")
         mu = _number(ctx, m.get("friction", 0.8), f"{fld}.friction", positive=True)
-        obj = GraspableObject(nm, shape, X, mass, Xp, _color(ctx, m.get("color"), f"{fld}.color", (0.8, 0.2, 0.2, 1.0)), mu)  # type: ignore[arg-type]
+        obj = GraspableObject(
+            nm, shape, X, mass, Xp, _color(ctx, m.get("color"), f"{fld}.color", (0.8, 0.2, 0.2, 1.0)), mu
+        )  # type: ignore[arg-type]
         if obj.width > MAX_GRASP_WIDTH:
             raise ctx.fail(
                 f"{fld}.size" if isinstance(shape, Box) else f"{fld}.radius",
@@ -599,7 +615,11 @@ def sample_placement(
     obj = scene.object(object_name)
     regs = [r for r in scene.regions if region is None or r.name == region]
     if not regs:
-        raise ScenarioError(f"{scene.source}: placement_regions: none named {region!r}" if region else f"{scene.source}: placement_regions: the scene has none")
+        raise ScenarioError(
+            f"{scene.source}: placement_regions: none named {region!r}"
+            if region
+            else f"{scene.source}: placement_regions: the scene has none"
+        )
     r = regs[int(rng.integers(len(regs)))]
     x = r.center[0] + (rng.random() - 0.5) * r.size[0]
     y = r.center[1] + (rng.random() - 0.5) * r.size[1]

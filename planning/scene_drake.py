@@ -133,9 +133,9 @@ class SceneDiagram:
         from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS
 
         pc = self.plant_context()
-        for name, v in zip(ARM_JOINTS, np.asarray(q_arm, dtype=float)):
+        for name, v in zip(ARM_JOINTS, np.asarray(q_arm, dtype=float), strict=True):
             self.plant.GetJointByName(name, self.arm).set_angle(pc, float(v))
-        for name, v in zip(FINGER_JOINTS, np.asarray(fingers, dtype=float)):
+        for name, v in zip(FINGER_JOINTS, np.asarray(fingers, dtype=float), strict=True):
             self.plant.GetJointByName(name, self.arm).set_translation(pc, float(v))
 
     def query_object(self) -> Any:
@@ -190,15 +190,27 @@ class DrakeCollisionChecker:
         plant, sg = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
         arm = add_arm(plant, X_WB=RigidTransform(np.asarray(scene.X_WB)))
         att_name = attached[0] if attached else None
-        placed = scene if att_name is None else scene.without_objects(tuple(o.name for o in scene.objects if o.name != att_name))
+        placed = (
+            scene
+            if att_name is None
+            else scene.without_objects(tuple(o.name for o in scene.objects if o.name != att_name))
+        )
         handles = add_scene_to_plant(plant, placed, free_objects=False)
         att_body = None
         if attached is not None:
             obj = scene.object(attached[0])
             inst = plant.AddModelInstance(f"{obj.name}_attached")
             att_body = plant.AddRigidBody(obj.name, inst, spatial_inertia(obj.shape, obj.mass))
-            plant.RegisterCollisionGeometry(att_body, RigidTransform(), drake_shape(obj.shape), f"{obj.name}::attached", _proximity(0.8, False, False))
-            plant.WeldFrames(plant.GetFrameByName(TOOL_FRAME, arm), att_body.body_frame(), RigidTransform(np.asarray(attached[1])))
+            plant.RegisterCollisionGeometry(
+                att_body,
+                RigidTransform(),
+                drake_shape(obj.shape),
+                f"{obj.name}::attached",
+                _proximity(0.8, False, False),
+            )
+            plant.WeldFrames(
+                plant.GetFrameByName(TOOL_FRAME, arm), att_body.body_frame(), RigidTransform(np.asarray(attached[1]))
+            )
         plant.Finalize()
         self.plant, self.scene_graph, self.arm = plant, sg, arm
         self.diagram = builder.Build()
@@ -213,7 +225,9 @@ class DrakeCollisionChecker:
         for a, b in acm:
             if a in arm_links and b in arm_links:
                 decl.ExcludeBetween(geoms(arm_links[a]), geoms(arm_links[b]))
-        world_fixed = [gid for gid in inspector.GetAllGeometryIds() if inspector.GetFrameId(gid) == inspector.world_frame_id()]
+        world_fixed = [
+            gid for gid in inspector.GetAllGeometryIds() if inspector.GetFrameId(gid) == inspector.world_frame_id()
+        ]
         fixed = list(world_fixed)
         obj_geoms = []
         for name, h in handles.items():

@@ -20,14 +20,14 @@ TOOL_FRAME = "tool_frame"
 SEED_URDF = URDF_DIR / "kejia_arm_seed.urdf"
 
 
-def add_package(parser: "object") -> None:
+def add_package(parser: object) -> None:
     """Make ``package://kejia_arm/...`` resolvable for a Drake ``Parser``."""
     pm = parser.package_map()  # type: ignore[attr-defined]
     if not pm.Contains(PACKAGE_NAME):
         pm.Add(PACKAGE_NAME, str(URDF_DIR))
 
 
-def add_arm(plant: "object", urdf: str | Path = ARM_URDF, *, weld_to_world: bool = True, X_WB: object = None):
+def add_arm(plant: object, urdf: str | Path = ARM_URDF, *, weld_to_world: bool = True, X_WB: object = None):
     """Parse the arm into ``plant`` (not finalized). Returns the model instance.
 
     Raises :class:`ModelError` with the file name if Drake cannot parse the URDF.
@@ -75,7 +75,7 @@ class ArmPlant:
         q = np.zeros(self.nq)
         q[self.arm_position_indices()] = q_arm
         if self.nq > 6:
-            for name, v in zip(FINGER_JOINTS, np.asarray(fingers, dtype=float).reshape(-1)):
+            for name, v in zip(FINGER_JOINTS, np.asarray(fingers, dtype=float).reshape(-1), strict=True):
                 q[self.plant.GetJointByName(name, self.instance).position_start()] = v  # type: ignore
         return q
 
@@ -84,7 +84,9 @@ class ArmPlant:
         p = self.plant
         p.SetPositions(self.context, self.full_q(q_arm))  # type: ignore[attr-defined]
         X = p.CalcRelativeTransform(  # type: ignore[attr-defined]
-            self.context, p.GetFrameByName(BASE_FRAME, self.instance), p.GetFrameByName(frame, self.instance)  # type: ignore
+            self.context,
+            p.GetFrameByName(BASE_FRAME, self.instance),
+            p.GetFrameByName(frame, self.instance),  # type: ignore
         )
         return X.GetAsMatrix4()
 

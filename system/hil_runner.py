@@ -19,9 +19,9 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -460,7 +460,9 @@ def pick_schedule(scenario: Any) -> PickSchedule:
     return PickSchedule(scene, name, q0, plan.finger_open, traj, events, checkpoints, segments, plan.message)
 
 
-def judge_pick(schedule: PickSchedule, p_start: Sequence[float], p_lift: Sequence[float], p_end: Sequence[float]) -> dict[str, Any]:
+def judge_pick(
+    schedule: PickSchedule, p_start: Sequence[float], p_lift: Sequence[float], p_end: Sequence[float]
+) -> dict[str, Any]:
     """The pick task's success criteria on the object's positions at the start, after the lift, at the end."""
     from kejia_arm.control.pick_task import LIFT_SUCCESS, PLACE_TOLERANCE
 
@@ -470,7 +472,10 @@ def judge_pick(schedule: PickSchedule, p_start: Sequence[float], p_lift: Sequenc
     if not lifted >= LIFT_SUCCESS:
         ok, msg = False, f"the object rose {lifted * 100:.1f} cm during the lift (needs {LIFT_SUCCESS * 100:.0f} cm)"
     elif not err <= PLACE_TOLERANCE:
-        ok, msg = False, f"the object ended {err * 1000:.1f} mm from its target (tolerance {PLACE_TOLERANCE * 1000:.0f} mm)"
+        ok, msg = (
+            False,
+            f"the object ended {err * 1000:.1f} mm from its target (tolerance {PLACE_TOLERANCE * 1000:.0f} mm)",
+        )
     else:
         ok, msg = True, f"lifted {lifted * 100:.1f} cm, placed {err * 1000:.2f} mm from the target"
     return {"success": ok, "message": msg, "lift_height": lifted, "place_error": err, "p_end": list(map(float, p_end))}

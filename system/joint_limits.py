@@ -58,10 +58,10 @@ class JointLimits:
         return int(self.lower.size)
 
     @staticmethod
-    def unlimited(n: int = 6) -> "JointLimits":
+    def unlimited(n: int = 6) -> JointLimits:
         return JointLimits(np.full(n, -math.pi), np.full(n, math.pi), enabled=False)
 
-    def without_limits(self) -> "JointLimits":
+    def without_limits(self) -> JointLimits:
         return JointLimits(self.lower, self.upper, self.lower_open, self.upper_open, enabled=False)
 
     def contains(self, q: ArrayLike, tol: float = CLOSED_END_TOL) -> NDArray[np.bool_]:

@@ -36,11 +36,10 @@ from dataclasses import dataclass
 from xml.sax.saxutils import escape
 
 import numpy as np
-from numpy.typing import NDArray
-
 from kejia_arm.system.dh import N_JOINTS, DHParameters, rot_y, rot_z, trans
 from kejia_arm.system.dh import rot_x as _rot_x
 from kejia_arm.system.drive_parameters import DriveParameters
+from numpy.typing import NDArray
 
 #: Fingertip reach beyond the tool point, palm position and finger size, in the tool frame (m).
 PALM_Z = (-0.055, -0.03)

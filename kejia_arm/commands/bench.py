@@ -54,7 +54,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
     failures: list[str] = []
     for area in areas:
         mod = _load(area)
-        if area == "planning" and args.area == "planning" and any(a == "--suite" or a.startswith("--suite=") for a in args.rest):
+        if (
+            area == "planning"
+            and args.area == "planning"
+            and any(a == "--suite" or a.startswith("--suite=") for a in args.rest)
+        ):
             # problem suites (issue 8): planning/benchmark_runner.py has the same configure/run interface
             mod = importlib.import_module("kejia_arm.planning.benchmark_runner")
         if mod is None:
@@ -85,8 +89,25 @@ def run(args: argparse.Namespace) -> CommandOutput:
         shutil.rmtree(suite_out, ignore_errors=True)
         sub = argparse.ArgumentParser(prog="kejia-arm bench planning --suite")
         suites_runner.configure(sub)
-        out = suites_runner.run(sub.parse_args(["--suite", "all", "--problems", "1", "--planners", "RRTConnect", "--runs", "1",
-                                                "--timeout", "1", "--out", str(suite_out), "--quiet"]))
+        out = suites_runner.run(
+            sub.parse_args(
+                [
+                    "--suite",
+                    "all",
+                    "--problems",
+                    "1",
+                    "--planners",
+                    "RRTConnect",
+                    "--runs",
+                    "1",
+                    "--timeout",
+                    "1",
+                    "--out",
+                    str(suite_out),
+                    "--quiet",
+                ]
+            )
+        )
         if not out.ok:
             failures.append(f"planning suites: {out.reason}")
         reports["planning_suites"] = out.data

@@ -14,8 +14,12 @@ from kejia_arm.system.dh import MODELS, fk, model_by_name
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("q", nargs="*", help="six joint angles (rad, or deg with --deg)")
-    p.add_argument("--model", default="nominal", metavar="|".join(sorted(MODELS)) + "|FILE",
-                   help="D-H parameter set: a built-in name or a parameter file (.json/.yaml); default nominal")
+    p.add_argument(
+        "--model",
+        default="nominal",
+        metavar="|".join(sorted(MODELS)) + "|FILE",
+        help="D-H parameter set: a built-in name or a parameter file (.json/.yaml); default nominal",
+    )
     p.add_argument("--deg", action="store_true", help="joint angles in degrees")
     p.add_argument("--batch", metavar="FILE", help="JSON array of configurations; answers with a JSON array")
 
@@ -28,11 +32,19 @@ def run(args: argparse.Namespace) -> CommandOutput:
         data = load_json_file(args.batch)
         if not isinstance(data, list):
             raise InputError(f"{args.batch}: expected a JSON array of 6-vectors")
-        qs = np.array([parse_vector([str(x) for x in item], deg=args.deg, what=f"{args.batch}[{i}]") if isinstance(item, list)
-                       else _bad(args.batch, i) for i, item in enumerate(data)]).reshape(-1, 6)
+        qs = np.array(
+            [
+                parse_vector([str(x) for x in item], deg=args.deg, what=f"{args.batch}[{i}]")
+                if isinstance(item, list)
+                else _bad(args.batch, i)
+                for i, item in enumerate(data)
+            ]
+        ).reshape(-1, 6)
         X = fk(params, qs)
-        items = [{"model": params.name, "q": q.tolist(), "X_BT": x.reshape(-1).tolist()} for q, x in zip(qs, X)]
-        return CommandOutput({"results": items}, "\n\n".join(f"q = {fmt_vec(it['q'])}\n{fmt_pose(x)}" for it, x in zip(items, X)))
+        items = [{"model": params.name, "q": q.tolist(), "X_BT": x.reshape(-1).tolist()} for q, x in zip(qs, X, strict=True)]
+        return CommandOutput(
+            {"results": items}, "\n\n".join(f"q = {fmt_vec(it['q'])}\n{fmt_pose(x)}" for it, x in zip(items, X, strict=True))
+        )
     q = parse_vector(args.q, deg=args.deg)
     X = fk(params, q)
     data = {"model": params.name, "q": q.tolist(), "X_BT": X.reshape(-1).tolist()}

@@ -16,10 +16,16 @@ from kejia_arm.system.numeric_ik import ik_any
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--X_BT", dest="X_BT", metavar="JSON", help="tool pose in the base frame: 4x4 nested JSON rows or 16 numbers")
+    p.add_argument(
+        "--X_BT", dest="X_BT", metavar="JSON", help="tool pose in the base frame: 4x4 nested JSON rows or 16 numbers"
+    )
     p.add_argument("--near", nargs="+", metavar="Q", help="reference configuration; solutions nearest to it first")
-    p.add_argument("--model", default="nominal", metavar="|".join(sorted(MODELS)) + "|FILE",
-                   help="D-H parameter set: a built-in name or a parameter file (.json/.yaml); default nominal")
+    p.add_argument(
+        "--model",
+        default="nominal",
+        metavar="|".join(sorted(MODELS)) + "|FILE",
+        help="D-H parameter set: a built-in name or a parameter file (.json/.yaml); default nominal",
+    )
     p.add_argument("--deg", action="store_true", help="--near and printed solutions in degrees")
     p.add_argument("--no-limits", action="store_true", help="ignore the joint limits (all branches)")
     p.add_argument("--batch", metavar="FILE", help="JSON array of 4x4 poses; answers with a JSON array")
@@ -49,7 +55,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
     if not args.X_BT:
         raise InputError("--X_BT (or --batch) is required")
     r = solve(parse_pose(args.X_BT), near)
-    lines = [f"model {params.name}: {r.status.value} - {r.reason}" + (f" (singular: {', '.join(r.singularities)})" if r.singular else "")]
+    lines = [
+        f"model {params.name}: {r.status.value} - {r.reason}"
+        + (f" (singular: {', '.join(r.singularities)})" if r.singular else "")
+    ]
     for k, q in enumerate(r.solutions):
         lines.append(f"  {k + 1}: {fmt_vec(q, deg=args.deg)} {'deg' if args.deg else 'rad'}")
     return CommandOutput(r.as_dict(), "\n".join(lines), ok=r.ok, reason=f"{r.status.value}: {r.reason}")

@@ -19,19 +19,31 @@ from kejia_arm.errors import InputError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scene", default="table_pick", help="built-in scene name or a scene YAML file (default table_pick)")
+    p.add_argument(
+        "--scene", default="table_pick", help="built-in scene name or a scene YAML file (default table_pick)"
+    )
     p.add_argument("--object", dest="object_name", help="object to grasp (default: the scene's default object)")
     p.add_argument("--planner", default="RRTConnect", help="RRTConnect (default), RRTstar, BITstar, PRM, KPIECE1")
     p.add_argument("--timeout", type=float, default=1.0, help="planning time limit, s (default 1)")
     p.add_argument("--seed", type=int, default=None, help="OMPL random seed")
-    p.add_argument("--start", nargs="+", metavar="Q", help="start configuration (default: the scene's); rad unless --deg")
+    p.add_argument(
+        "--start", nargs="+", metavar="Q", help="start configuration (default: the scene's); rad unless --deg"
+    )
     p.add_argument("--deg", action="store_true", help="--start and printed joint values in degrees")
-    p.add_argument("--time", dest="time_method", choices=("434", "toppra", "ruckig", "none"), default="434",
-                   help="time the path with this method (default 434)")
+    p.add_argument(
+        "--time",
+        dest="time_method",
+        choices=("434", "toppra", "ruckig", "none"),
+        default="434",
+        help="time the path with this method (default 434)",
+    )
     p.add_argument("--plot", metavar="FILE.png", help="plot the joint paths and the tool path")
-    p.add_argument("--model", default="nominal",
-                   help="arm model: nominal (default), seed, or a parameter file (e.g. a calibrated arm from "
-                   "'kejia-arm errors calibrate --out FILE'); non-nominal arms use the numeric IK")
+    p.add_argument(
+        "--model",
+        default="nominal",
+        help="arm model: nominal (default), seed, or a parameter file (e.g. a calibrated arm from "
+        "'kejia-arm errors calibrate --out FILE'); non-nominal arms use the numeric IK",
+    )
     p.add_argument("--write-acm", action="store_true", help="re-sample the allowed-collision matrix and write it")
 
 
@@ -71,9 +83,12 @@ def run(args: argparse.Namespace) -> CommandOutput:
         from kejia_arm.planning.allowed_collisions import ACM_FILE, write_allowed_collisions
 
         acm = write_allowed_collisions()
-        return CommandOutput(acm.as_dict(), f"wrote {ACM_FILE}: {len(acm.checked)} pairs checked, "
-                             f"{len(acm.adjacent)} adjacent and {len(acm.never)} never colliding in {acm.samples} samples",
-                             files=[str(ACM_FILE)])
+        return CommandOutput(
+            acm.as_dict(),
+            f"wrote {ACM_FILE}: {len(acm.checked)} pairs checked, "
+            f"{len(acm.adjacent)} adjacent and {len(acm.never)} never colliding in {acm.samples} samples",
+            files=[str(ACM_FILE)],
+        )
     from kejia_arm.planning.grasp_planning import plan_grasp
     from kejia_arm.planning.scene import load_scene
 
@@ -85,36 +100,61 @@ def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.system.dh import model_by_name
 
     params = model_by_name(args.model)
-    res = plan_grasp(scene, obj, q0, planner=args.planner, timeout=args.timeout, seed=args.seed,
-                     time_method=None if args.time_method == "none" else args.time_method, params=params)
+    res = plan_grasp(
+        scene,
+        obj,
+        q0,
+        planner=args.planner,
+        timeout=args.timeout,
+        seed=args.seed,
+        time_method=None if args.time_method == "none" else args.time_method,
+        params=params,
+    )
     data = res.as_dict()
     data.update({"scene": scene.name, "object": obj, "model": params.name})
     unit = "deg" if args.deg else "rad"
-    lines = [f"scene {scene.name}, object {obj}, model {params.name}, planner {res.stats.get('planner', args.planner)}: "
-             f"{res.status.value} - {res.message}"]
+    lines = [
+        f"scene {scene.name}, object {obj}, model {params.name}, planner {res.stats.get('planner', args.planner)}: "
+        f"{res.status.value} - {res.message}"
+    ]
     st = res.stats
     if res.ok:
         g = res.grasp
-        lines.append(f"  grasp: {g.kind}, tilt {math.degrees(g.tilt):.0f} deg, cost {g.cost:.3f}, fingers open {g.finger_open * 1000:.0f} mm "
-                     f"-> closed {g.finger_closed * 1000:.0f} mm (each)")
+        lines.append(
+            f"  grasp: {g.kind}, tilt {math.degrees(g.tilt):.0f} deg, cost {g.cost:.3f}, fingers open {g.finger_open * 1000:.0f} mm "
+            f"-> closed {g.finger_closed * 1000:.0f} mm (each)"
+        )
         lines.append(f"  q_pre   {fmt_vec(g.q_pre, deg=args.deg, prec=3)} {unit}")
         lines.append(f"  q_grasp {fmt_vec(g.q_grasp, deg=args.deg, prec=3)} {unit}")
         for seg in res.segments:
             lines.append(f"  segment {seg.name:<8} {len(seg.path):4d} waypoints")
-        lines.append(f"  path length {st['path_length']:.3f} rad (free part {st['free_path_length']:.3f}), "
-                     f"{st.get('collision_checks', 0)} collision checks")
+        lines.append(
+            f"  path length {st['path_length']:.3f} rad (free part {st['free_path_length']:.3f}), "
+            f"{st.get('collision_checks', 0)} collision checks"
+        )
         if res.trajectory is not None:
-            for seg, tr in zip(res.segments, res.trajectory):
+            for seg, tr in zip(res.segments, res.trajectory, strict=False):
                 dur = getattr(getattr(tr, "trajectory", None), "duration", None)
-                lines.append(f"  timing ({args.time_method}) {seg.name:<8}: {tr.status.value}" + (f", {dur:.3f} s" if dur else f" - {tr.message}"))
-            lines.append(f"  timed trajectory collision-free (sampled every 2 ms): {st.get('trajectory_collision_free')}")
-    t = [f"{k.replace('_time', '')} {st[k] * 1000:.1f} ms" for k in ("total_time", "planning_time", "simplify_time", "dense_check_time") if k in st]
+                lines.append(
+                    f"  timing ({args.time_method}) {seg.name:<8}: {tr.status.value}"
+                    + (f", {dur:.3f} s" if dur else f" - {tr.message}")
+                )
+            lines.append(
+                f"  timed trajectory collision-free (sampled every 2 ms): {st.get('trajectory_collision_free')}"
+            )
+    t = [
+        f"{k.replace('_time', '')} {st[k] * 1000:.1f} ms"
+        for k in ("total_time", "planning_time", "simplify_time", "dense_check_time")
+        if k in st
+    ]
     if t:
         lines.append("  times: " + ", ".join(t))
     rej = st.get("candidates_rejected")
     if rej:
-        lines.append(f"  grasp candidates: {st.get('grasp_candidates', 0)} with IK of {st.get('grasp_poses', 0)} poses, "
-                     f"{st.get('candidates_ok', 0)} usable; rejected: " + ", ".join(f"{v} {k}" for k, v in sorted(rej.items())))
+        lines.append(
+            f"  grasp candidates: {st.get('grasp_candidates', 0)} with IK of {st.get('grasp_poses', 0)} poses, "
+            f"{st.get('candidates_ok', 0)} usable; rejected: " + ", ".join(f"{v} {k}" for k, v in sorted(rej.items()))
+        )
     files = []
     if args.plot and res.ok:
         files.append(_plot(res, scene, args.plot))

@@ -16,9 +16,14 @@ from kejia_arm.system.urdf_model import build_urdf, generated_files
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--write", action="store_true", help="regenerate the files in urdf/ from the D-H model")
-    p.add_argument("--model", help="write the URDF of this model instead: nominal, seed or a parameter file "
-                   "(e.g. from 'kejia-arm errors calibrate --out FILE'); needs --out")
-    p.add_argument("--out", metavar="FILE.urdf", help="where to write the URDF of --model (a scenario's arm_model can name it)")
+    p.add_argument(
+        "--model",
+        help="write the URDF of this model instead: nominal, seed or a parameter file "
+        "(e.g. from 'kejia-arm errors calibrate --out FILE'); needs --out",
+    )
+    p.add_argument(
+        "--out", metavar="FILE.urdf", help="where to write the URDF of --model (a scenario's arm_model can name it)"
+    )
     p.add_argument("--no-gripper", action="store_true", help="with --model: the arm without the gripper")
 
 
@@ -36,13 +41,21 @@ def run(args: argparse.Namespace) -> CommandOutput:
             out.write_text(text)
         except OSError as e:
             raise InputError(f"{out}: cannot write the URDF: {e.strerror}") from None
-        return CommandOutput({"model": params.name, "urdf": str(out)}, f"URDF of model {params.name!r}", files=[str(out)])
+        return CommandOutput(
+            {"model": params.name, "urdf": str(out)}, f"URDF of model {params.name!r}", files=[str(out)]
+        )
     files = generated_files()
     stale = [n for n, t in files.items() if not (URDF_DIR / n).is_file() or (URDF_DIR / n).read_text() != t]
     if args.write:
         for n, t in files.items():
             (URDF_DIR / n).write_text(t)
-        return CommandOutput({"written": sorted(files), "dir": str(URDF_DIR)}, f"regenerated {', '.join(sorted(files))} in {URDF_DIR}")
+        return CommandOutput(
+            {"written": sorted(files), "dir": str(URDF_DIR)}, f"regenerated {', '.join(sorted(files))} in {URDF_DIR}"
+        )
     ok = not stale
-    text = "URDF files are up to date with the D-H model" if ok else f"out of date: {', '.join(stale)} (run kejia-arm urdf --write)"
+    text = (
+        "URDF files are up to date with the D-H model"
+        if ok
+        else f"out of date: {', '.join(stale)} (run kejia-arm urdf --write)"
+    )
     return CommandOutput({"dir": str(URDF_DIR), "stale": stale}, text, ok=ok, reason=text)

@@ -26,7 +26,9 @@ def test_plan_failures_exit_nonzero_with_reason(capsys, tmp_path) -> None:
     assert main(["plan", "--scene", "no_such_scene"]) == 1
     assert "no such scene file" in capsys.readouterr().err
     bad = tmp_path / "bad.yaml"
-    bad.write_text("name: x\nrobot: {X_WB: {xyz: [0, 0, 1]}}\nobjects:\n  - {name: b, kind: box, size: [1, 1], mass: 1, X_W: {}, place: {}}\n")
+    bad.write_text(
+        "name: x\nrobot: {X_WB: {xyz: [0, 0, 1]}}\nobjects:\n  - {name: b, kind: box, size: [1, 1], mass: 1, X_W: {}, place: {}}\n"
+    )
     assert main(["plan", "--scene", str(bad), "--json"]) == 1
     cap = capsys.readouterr()
     assert json.loads(cap.out)["ok"] is False and "objects[0].size" in cap.err
@@ -36,8 +38,22 @@ def test_plan_failures_exit_nonzero_with_reason(capsys, tmp_path) -> None:
 
 
 def test_bench_planning_runs(capsys) -> None:
-    code = main(["bench", "--json", "planning", "--scenes", "table_pick", "--problems", "2", "--repeats", "1",
-                 "--configs", "256", "--quiet"])
+    code = main(
+        [
+            "bench",
+            "--json",
+            "planning",
+            "--scenes",
+            "table_pick",
+            "--problems",
+            "2",
+            "--repeats",
+            "1",
+            "--configs",
+            "256",
+            "--quiet",
+        ]
+    )
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     row = data["benchmarks"]["planning"]["scenes"]["table_pick"]

@@ -79,10 +79,18 @@ BAD = [
     (GOOD.replace("name: post", "name: box"), "objects[0].name", "used twice"),
     (GOOD.replace("rpy_deg: [0, 0, 30]", "rpy_deg: [0, 30]"), "objects[0].X_W.rpy_deg", "expected 3 finite numbers"),
     (GOOD + "default_object: mug\n", "default_object", "not one of the objects"),
-    (GOOD.replace("top_center: [0.3, 0.0, 0.32]", "top_center: [0.3, 0.0, 0.01]"), "tables[0].top_center", "above the floor"),
+    (
+        GOOD.replace("top_center: [0.3, 0.0, 0.32]", "top_center: [0.3, 0.0, 0.01]"),
+        "tables[0].top_center",
+        "above the floor",
+    ),
     (GOOD.replace("xyz: [0.4, 0.3, 0.42]", "xyz: [0.4, .nan, 0.42]"), "obstacles[0].X_W.xyz", "finite"),
     ("robot: [1, 2\n", "(yaml)", "not valid YAML"),
-    (GOOD.replace("kind: cylinder, radius: 0.02, ", "kind: cylinder, "), "obstacles[0].radius", "required field is missing"),
+    (
+        GOOD.replace("kind: cylinder, radius: 0.02, ", "kind: cylinder, "),
+        "obstacles[0].radius",
+        "required field is missing",
+    ),
 ]
 
 
@@ -103,7 +111,11 @@ def test_malformed_scene_file_on_disk(tmp_path) -> None:
     with pytest.raises(ScenarioError, match="no such scene file"):
         load_scene(tmp_path / "missing.yaml")
     mesh = tmp_path / "m.yaml"
-    mesh.write_text(GOOD.replace("obstacles:\n", "obstacles:\n  - {name: m, kind: mesh, file: nothere.obj, X_W: {xyz: [0, 0, 0]}}\n"))
+    mesh.write_text(
+        GOOD.replace(
+            "obstacles:\n", "obstacles:\n  - {name: m, kind: mesh, file: nothere.obj, X_W: {xyz: [0, 0, 0]}}\n"
+        )
+    )
     with pytest.raises(ScenarioError, match=r"m\.yaml: obstacles\[0\]\.file: mesh file .* not found"):
         load_scene(mesh)
 
@@ -112,7 +124,12 @@ def test_mesh_obstacle_is_its_convex_hull(tmp_path) -> None:
     obj = tmp_path / "wedge.obj"
     obj.write_text("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
     p = tmp_path / "s.yaml"
-    p.write_text(GOOD.replace("obstacles:\n", "obstacles:\n  - {name: wedge, kind: mesh, file: wedge.obj, scale: 2.0, X_W: {xyz: [0.5, 0, 0.5]}}\n"))
+    p.write_text(
+        GOOD.replace(
+            "obstacles:\n",
+            "obstacles:\n  - {name: wedge, kind: mesh, file: wedge.obj, scale: 2.0, X_W: {xyz: [0.5, 0, 0.5]}}\n",
+        )
+    )
     s = load_scene(p)
     m = s.obstacle("wedge").shape
     assert m.kind == "mesh" and np.allclose(m.vertices.max(axis=0), 0.2)

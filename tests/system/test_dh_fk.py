@@ -6,13 +6,13 @@ import dataclasses
 
 import numpy as np
 import pytest
+from kejia_arm.system import dh
+from kejia_arm.system.drake_model import DH_FRAMES, SEED_URDF, load_arm_plant
+from kejia_arm.system.drive_parameters import load_drive_parameters
+from kejia_arm.system.urdf_model import build_urdf
 
 from kejia_arm.errors import InputError, ModelError
-from kejia_arm.system import dh
 from kejia_arm.paths import ARM_URDF
-from kejia_arm.system.drake_model import DH_FRAMES, SEED_URDF, load_arm_plant
-from kejia_arm.system.urdf_model import build_urdf
-from kejia_arm.system.drive_parameters import load_drive_parameters
 from tests.conftest import sized
 
 
@@ -40,8 +40,11 @@ def test_seed_literal_fk_equals_drake(rng):
 
 def test_perturbed_fk_equals_drake_of_generated_urdf(tmp_path, rng):
     p = dh.nominal().perturbed(
-        d_alpha=rng.normal(0, 0.01, 6), d_a=rng.normal(0, 1e-3, 6), d_d=rng.normal(0, 1e-3, 6),
-        d_theta=rng.normal(0, 0.01, 6), d_beta=[0, 0, 0.005, 0, 0, 0],
+        d_alpha=rng.normal(0, 0.01, 6),
+        d_a=rng.normal(0, 1e-3, 6),
+        d_d=rng.normal(0, 1e-3, 6),
+        d_theta=rng.normal(0, 0.01, 6),
+        d_beta=[0, 0, 0.005, 0, 0, 0],
     )
     path = tmp_path / "perturbed.urdf"
     path.write_text(build_urdf(p, load_drive_parameters()))

@@ -8,11 +8,11 @@ import subprocess
 
 import numpy as np
 import pytest
-
-from kejia_arm.paths import ARM_URDF, PACKAGE_XML, URDF_DIR
 from kejia_arm.system.drake_model import ARM_JOINTS, SEED_URDF, load_arm_plant
 from kejia_arm.system.drive_parameters import load_drive_parameters
 from kejia_arm.system.urdf_model import generated_files
+
+from kejia_arm.paths import ARM_URDF, PACKAGE_XML, URDF_DIR
 
 
 def test_checked_in_files_equal_generator_output():
@@ -34,7 +34,11 @@ def test_drive_parameters_reach_drake():
     plant = arm.plant
     for i, j in enumerate(ARM_JOINTS):
         joint = plant.GetJointByName(j)
-        act = [plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices() if plant.get_joint_actuator(a).joint().name() == j][0]
+        act = [
+            plant.get_joint_actuator(a)
+            for a in plant.GetJointActuatorIndices()
+            if plant.get_joint_actuator(a).joint().name() == j
+        ][0]
         assert act.default_rotor_inertia() == drives.rotor_inertia[i]
         assert act.default_gear_ratio() == drives.gear_ratio[i]
         assert act.effort_limit() == drives.effort[i]
@@ -65,17 +69,22 @@ def test_check_urdf_accepts(urdf):
 def test_total_mass_about_5kg():
     arm = load_arm_plant()
     plant = arm.plant
-    total = sum(plant.get_body(b).default_mass() for b in plant.GetBodyIndices(arm.instance) if plant.get_body(b).name() != "base_link")
+    total = sum(
+        plant.get_body(b).default_mass()
+        for b in plant.GetBodyIndices(arm.instance)
+        if plant.get_body(b).name() != "base_link"
+    )
     assert 4.0 < total < 6.0
 
 
 def test_urdf_of_a_calibrated_parameter_file_loads_in_drake_and_the_scenario(tmp_path, rng):
     """A calibrated arm (parameter file) -> URDF -> Drake FK = D-H FK; a scenario can name it."""
-    from kejia_arm.cli import main
     from kejia_arm.control.scenario import load_scenario
     from kejia_arm.system import dh
     from kejia_arm.system.drake_model import DH_FRAMES
     from kejia_arm.system.parameter_file import save_parameter_file
+
+    from kejia_arm.cli import main
 
     p = dh.nominal().perturbed(d_d=[0, 0, 0, 1e-3, 0, 0], d_alpha=[0, 0, 0, 0, 0.07, 0], d_theta=rng.normal(0, 1e-3, 6))
     pfile = save_parameter_file(p, tmp_path / "calibrated.json")
