@@ -35,6 +35,7 @@ the links other than the gripper, and is no longer part of the environment).
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import xml.etree.ElementTree as ET
@@ -44,6 +45,7 @@ from pathlib import Path
 import fcl
 import numpy as np
 from kejia_arm.planning.scene import Box, Cylinder, Mesh, Scene, Shape, Sphere, invert, pose
+from kejia_arm.system import fastkin
 from kejia_arm.system.dh import N_JOINTS, DHParameters, check_q, fk_frames, nominal
 from numpy.typing import ArrayLike, NDArray
 
@@ -70,6 +72,9 @@ FINGER_LINKS = ("left_finger", "right_finger")
 FINGER_STROKE = 0.04
 #: Slack added to bounding-sphere radii before a pair is sent to FCL (m).
 CULL_MARGIN = 1e-6
+_SHAPE1 = (6,)
+_ONES4 = np.ones(4)
+_EYE4 = np.eye(4)
 
 
 # ------------------------------------------------------------------ URDF collision geometry
@@ -147,6 +152,28 @@ def load_arm_geometry(urdf: str | Path = ARM_URDF) -> ArmGeometry:
     except (KeyError, AttributeError):
         raise ModelError(f"{urdf}: the gripper joints (gripper_mount, left/right_finger_joint) are missing") from None
     return ArmGeometry(tuple(geoms), X_6G, X_GF, axis)
+
+
+_STRUCTURES: dict[tuple[object, ...], dict[str, object]] = {}
+_TEMPLATES: dict[tuple[str, int, int], tuple[ArmGeometry, list[tuple[NDArray[np.float64], NDArray[np.float64]]]]] = {}
+
+
+def _arm_template(urdf: str | Path) -> tuple[ArmGeometry, list[tuple[NDArray[np.float64], NDArray[np.float64]]]]:
+    """The URDF's collision geometry and each primitive's bounding spheres, parsed once per file version
+    (a model is built per planning problem)."""
+    path = Path(urdf).resolve()
+    try:
+        st = path.stat()
+        key = (str(path), st.st_mtime_ns, st.st_size)
+    except OSError:
+        key = None
+    hit = _TEMPLATES.get(key) if key is not None else None
+    if hit is None:
+        geo = load_arm_geometry(urdf)
+        hit = (geo, [bounding_spheres(g.shape) for g in geo.geometries])
+        if key is not None:
+            _TEMPLATES[key] = hit
+    return hit
 
 
 # ------------------------------------------------------------------ bounding spheres
@@ -271,6 +298,9 @@ class DistancePair:
     p_W_other: NDArray[np.float64]
 
 
+_ENV_IDS = itertools.count()
+
+
 @dataclass
 class _Env:
     name: str
@@ -280,6 +310,7 @@ class _Env:
     half: NDArray[np.float64]
     X_WC: NDArray[np.float64]  # frame of the culling shape in W (geometry frame shifted by its centre)
     X_CW: NDArray[np.float64]
+    uid: int = field(default_factory=lambda: next(_ENV_IDS))  # identity for the constants' cache
 
 
 # ------------------------------------------------------------------ the model
@@ -305,11 +336,12 @@ class CollisionModel:
         self.params = params or nominal()
         self.scene = scene
         self.X_WB = np.eye(4) if scene is None else np.asarray(scene.X_WB, dtype=float)
-        self.geometry = load_arm_geometry(urdf)
+        self.geometry, spheres = _arm_template(urdf)
         self.acm: frozenset[tuple[str, str]] = acm if acm is not None else load_allowed_collisions().pairs
         self.checks = 0  # number of configurations checked (statistics for planners)
         self._finger = -1.0
         self._req = fcl.CollisionRequest()
+        self._res = fcl.CollisionResult()
         # ---- arm geometries
         self._g_link: list[str] = []
         self._g_parent: list[int] = []  # -1 base, 0..5 D-H frames
@@ -317,8 +349,8 @@ class CollisionModel:
         self._g_X_LG: list[NDArray[np.float64]] = []
         self._g_obj: list[fcl.CollisionObject] = []
         self._g_spheres: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
-        for lg in self.geometry.geometries:
-            self._add_arm_geometry(lg.link, lg.shape, lg.X_LG)
+        for lg, sph in zip(self.geometry.geometries, spheres):
+            self._add_arm_geometry(lg.link, lg.shape, lg.X_LG, sph)
         self._n_robot_geoms = len(self._g_link)
         self._attached: tuple[str, int] | None = None  # (object name, geometry index)
         self._touch: set[tuple[str, str]] = set()
@@ -339,13 +371,16 @@ class CollisionModel:
             return int(link[4:]) - 1
         return N_JOINTS - 1  # gripper links and attached objects hang from link6
 
-    def _add_arm_geometry(self, link: str, shape: Shape, X_LG: NDArray[np.float64]) -> int:
+    def _add_arm_geometry(
+        self, link: str, shape: Shape, X_LG: NDArray[np.float64],
+        spheres: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    ) -> int:
         self._g_link.append(link)
         self._g_parent.append(self._parent_of(link))
         self._g_X_LG.append(np.asarray(X_LG, dtype=float))
         self._g_X_PG.append(np.asarray(X_LG, dtype=float))  # completed by _update_gripper_frames
         self._g_obj.append(fcl.CollisionObject(fcl_geometry(shape), fcl.Transform()))
-        self._g_spheres.append(bounding_spheres(shape))
+        self._g_spheres.append(bounding_spheres(shape) if spheres is None else spheres)
         return len(self._g_link) - 1
 
     def _add_env(self, name: str, shape: Shape, X_WG: NDArray[np.float64]) -> None:
@@ -365,96 +400,143 @@ class CollisionModel:
         return np.eye(4)
 
     _CACHED = (
-        "_s_centre", "_s_radius", "_s_geom", "_s_parent", "_g_env_pairs", "_self_pairs", "_g_parent_idx", "_g_fine_c", "_g_fine_r", "_g_centre", "_g_radius", "_g_radius2",
-        "_g_fine_r2", "_pairs_a", "_pairs_b", "_pairs_thresh2", "_e_kind", "_e_pos", "_e_groups", "_e_Rt",
+        "_s_centre", "_s_radius", "_s_r2", "_s_geom", "_s_parent", "_g_env_pairs", "_g_env_all", "_self_pairs",
+        "_g_parent_idx", "_g_starts", "_c_h", "_c_parents", "_c_groups", "_p_a", "_p_b", "_p_thr2", "_p_starts",
+        "_p_ga", "_p_gb", "_p_pair", "_p_M", "_c_take4", "_b_RtP", "_b_half", "_b_sum", "_b_r2", "_b_mask", "_b_key",
     )
 
     def _rebuild(self) -> None:
-        """Recompute the per-geometry constants (fixed frames, sphere centres, pair lists); cached by state."""
-        att = None
-        if self._attached is not None:
-            att = (self._attached[0], self._g_X_LG[self._attached[1]].tobytes())
-        key = (self._finger, frozenset(self._touch), att, tuple(id(e) for e in self._env))
+        """Recompute the per-geometry constants (fixed frames, bounding spheres, pair lists).
+
+        Cached by the model's state (finger travel, allowed touches, which object is attached,
+        the environment); the attached object's pose only moves its own spheres, which are
+        re-placed after a cache hit."""
+        att = None if self._attached is None else self._attached[0]
+        key = (self._finger, frozenset(self._touch), att, tuple(e.uid for e in self._env))
         cache = self.__dict__.setdefault("_rebuild_cache", {})
         hit = cache.get(key)
-        if hit is not None:
-            self.__dict__.update(hit[0])
-            self._g_X_PG = list(hit[1])
+        if hit is None:
+            self._rebuild_now()
+            if len(cache) > 256:
+                cache.clear()
+            cache[key] = ({k: self.__dict__[k] for k in self._CACHED}, self._g_X_PG[: self._n_robot_geoms])
             return
-        self._rebuild_now()
-        if len(cache) > 256:
-            cache.clear()
-        cache[key] = ({k: self.__dict__[k] for k in self._CACHED}, list(self._g_X_PG))
+        self.__dict__.update(hit[0])
+        self._g_X_PG = list(hit[1]) + self._g_X_LG[self._n_robot_geoms :]
+        if self._attached is not None:
+            g = self._attached[1]
+            sel = self._s_geom == g
+            c, _ = self._g_spheres[g]
+            X = self._g_X_PG[g]
+            self._s_centre = self._s_centre.copy()
+            self._s_centre[sel] = c @ X[:3, :3].T + X[:3, 3]
+            self._c_h = self._c_h.copy()
+            self._c_h[:3, sel] = self._s_centre[sel].T
+
+    def _structure(self) -> dict[str, object]:
+        """The constants that depend only on which geometries there are (the arm's, and an attached
+        object's) and on the ACM: sphere radii and owners, the self-collision pairs and their sphere
+        pairs. Shared between models (read-only arrays)."""
+        att = None if self._attached is None else self._attached[0]
+        counts = [len(r) for _, r in self._g_spheres]
+        radius = np.concatenate([r for _, r in self._g_spheres]) + CULL_MARGIN
+        key = (tuple(self._g_link), tuple(self._g_parent), tuple(counts), radius.tobytes(), att, self.acm)
+        st = _STRUCTURES.get(key)
+        if st is not None:
+            return st
+        n = len(self._g_link)
+        s_geom = np.repeat(np.arange(n), counts)
+        S = radius.size
+        g_parent_idx = np.array(self._g_parent) + 1  # index into the frames (mount frame at 0)
+        s_parent = g_parent_idx[s_geom]
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
+        spheres_of = [np.arange(starts[g], starts[g] + counts[g]) for g in range(n)]
+        parents = []  # (frame, spheres hanging from it: a slice where contiguous)
+        for f in np.unique(s_parent).tolist():
+            ix = np.nonzero(s_parent == f)[0]
+            parents.append((f, slice(int(ix[0]), int(ix[-1]) + 1) if ix[-1] - ix[0] + 1 == ix.size else ix))
+        self_pairs = [(i, j) for i in range(n) for j in range(i + 1, n)
+                      if self._g_link[i] != self._g_link[j] and not self._allowed(self._g_link[i], self._g_link[j])]
+        pa = [np.repeat(spheres_of[a], counts[b]) for a, b in self_pairs]
+        pb = [np.tile(spheres_of[b], counts[a]) for a, b in self_pairs]
+        p_a = np.concatenate(pa) if pa else np.zeros(0, dtype=int)
+        p_b = np.concatenate(pb) if pb else np.zeros(0, dtype=int)
+        sizes = np.array([counts[a] * counts[b] for a, b in self_pairs], dtype=int)
+        P = p_a.size
+        p_M = np.zeros((P, S))  # sphere-pair centre differences as one product
+        p_M[np.arange(P), p_a] = 1.0
+        p_M[np.arange(P), p_b] -= 1.0
+        st = {
+            "_s_radius": radius, "_s_r2": radius**2, "_s_geom": s_geom, "_s_parent": s_parent,
+            "_g_parent_idx": g_parent_idx, "_g_starts": starts, "_c_parents": parents,
+            "_c_take4": ((s_parent[:, None] * 4 + np.arange(4)[None, :]) * S + np.arange(S)[:, None]).ravel(),
+            "_self_pairs": self_pairs, "_p_a": p_a, "_p_b": p_b, "_p_thr2": (radius[p_a] + radius[p_b]) ** 2,
+            "_p_starts": np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int) if sizes.size else np.zeros(0, dtype=int),
+            "_p_ga": np.array([a for a, _ in self_pairs], dtype=int), "_p_gb": np.array([b for _, b in self_pairs], dtype=int),
+            "_p_pair": np.repeat(np.arange(len(self_pairs)), sizes), "_p_M": p_M,
+        }
+        if len(_STRUCTURES) > 64:
+            _STRUCTURES.clear()
+        _STRUCTURES[key] = st
+        return st
 
     def _rebuild_now(self) -> None:
         n = len(self._g_link)
-        for i in range(n):
-            if i < self._n_robot_geoms:
-                self._g_X_PG[i] = self._link_frame_in_parent(self._g_link[i]) @ self._g_X_LG[i]
-        # spheres in parent frames
-        sc, sr, sg = [], [], []
-        for i in range(n):
-            c, r = self._g_spheres[i]
-            X = self._g_X_PG[i]
-            sc.append(c @ X[:3, :3].T + X[:3, 3])
-            sr.append(r)
-            sg.append(np.full(len(r), i))
-        self._s_centre = np.concatenate(sc)
-        self._s_radius = np.concatenate(sr) + CULL_MARGIN
-        self._s_geom = np.concatenate(sg)
-        self._s_parent = np.array(self._g_parent)[self._s_geom] + 1  # index into frames with base at 0
-        # pairs to check
-        self._g_env_pairs = np.ones((n, len(self._env)), dtype=bool)
+        for i in range(self._n_robot_geoms):
+            link = self._g_link[i]
+            if link in FINGER_LINKS or i not in self.__dict__.setdefault("_fixed_X_PG", {}):
+                X = self._link_frame_in_parent(link) @ self._g_X_LG[i]
+                if link not in FINGER_LINKS:
+                    self._fixed_X_PG[i] = X
+            else:
+                X = self._fixed_X_PG[i]
+            self._g_X_PG[i] = X
+        self.__dict__.update(self._structure())
+        # bounding-sphere centres in the parent frames (homogeneous, (4, S))
+        self._s_centre = np.concatenate([c @ X[:3, :3].T + X[:3, 3] for (c, _), X in zip(self._g_spheres, self._g_X_PG)])
+        S = self._s_radius.shape[0]
+        self._c_h = np.vstack([self._s_centre.T, np.ones(S)])
+        # environment pairs to check
+        E = len(self._env)
+        self._g_env_pairs = np.ones((n, E), dtype=bool)
         if self._touch:
             env_index = {e.name: j for j, e in enumerate(self._env)}
             for i in range(n):
                 for lk, en in self._touch:
                     if lk == self._g_link[i] and en in env_index:
                         self._g_env_pairs[i, env_index[en]] = False
-        self._self_pairs = []
-        for i in range(n):
-            for j in range(i + 1, n):
-                a, b = self._g_link[i], self._g_link[j]
-                if a == b or self._allowed(a, b):
-                    continue
-                self._self_pairs.append((i, j))
-        # two-level culling constants: one coarse sphere per geometry, up to K fine ones
-        G = n
-        K = max(len(r) for _, r in self._g_spheres)
-        self._g_parent_idx = np.array(self._g_parent) + 1
-        self._g_fine_c = np.zeros((G, K, 3))
-        self._g_fine_r = -np.ones((G, K))
-        self._g_centre = np.zeros((G, 3))
-        self._g_radius = np.zeros(G)
-        for g in range(G):
-            sel = self._s_geom == g
-            c, r = self._s_centre[sel], self._s_radius[sel]
-            self._g_fine_c[g, : len(r)] = c
-            self._g_fine_r[g, : len(r)] = r
-            lo, hi = (c - r[:, None]).min(axis=0), (c + r[:, None]).max(axis=0)
-            mid = (lo + hi) / 2
-            self._g_centre[g] = mid
-            self._g_radius[g] = float((np.linalg.norm(c - mid, axis=1) + r).max())
-        self._g_radius2 = self._g_radius**2
-        self._g_fine_r2 = np.where(self._g_fine_r >= 0, self._g_fine_r**2, -1.0)
-        self._pairs_a = np.array([a for a, _ in self._self_pairs], dtype=int)
-        self._pairs_b = np.array([b for _, b in self._self_pairs], dtype=int)
-        self._pairs_thresh2 = (self._g_radius[self._pairs_a] + self._g_radius[self._pairs_b]) ** 2 if self._self_pairs else np.zeros(0)
-        self._e_kind = np.array([e.kind for e in self._env], dtype=int)
-        self._e_pos = np.zeros(len(self._env), dtype=int)
-        for kind in (0, 1, 2):
-            ks = [k for k, e in enumerate(self._env) if e.kind == kind]
-            self._e_pos[ks] = np.arange(len(ks))
-        self._e_groups = []
-        self._e_Rt: dict[int, NDArray[np.float64]] = {}
+        self._g_env_all = self._g_env_pairs.all(axis=1).tolist()
+        s_env = self._g_env_pairs[self._s_geom]  # (S, E)
+        X_CB = [e.X_CW @ self.X_WB for e in self._env]  # the culling works in the mount frame B
+        # obstacles by shape kind (batches): rotations stacked for one product per kind
+        self._c_groups = []
         for kind in (0, 1, 2):
             idx = np.array([k for k, e in enumerate(self._env) if e.kind == kind], dtype=int)
-            if idx.size:
-                R = np.stack([self._env[k].X_CW[:3, :3] for k in idx])
-                p = np.stack([self._env[k].X_CW[:3, 3] for k in idx])
-                half = np.stack([self._env[k].half for k in idx])
-                self._e_groups.append((idx, kind, R, p, half))
-                self._e_Rt[kind] = np.ascontiguousarray(np.concatenate([Rk.T for Rk in R], axis=1))  # (3, 3e)
+            if not idx.size:
+                continue
+            Rt = np.ascontiguousarray(np.concatenate([X_CB[k][:3, :3].T for k in idx], axis=1))  # (3, 3e)
+            pf = np.concatenate([X_CB[k][:3, 3] for k in idx])  # (3e,)
+            half = np.stack([self._env[k].half for k in idx])  # (e, 3)
+            mask = np.ascontiguousarray(s_env[:, idx])  # (S, e): pairs checked
+            extra = (self._s_radius[:, None] + half[None, :, 0]) ** 2 if kind == 2 else self._s_r2[:, None]
+            self._c_groups.append((kind, idx, Rt, pf, half, mask, extra))
+        # one configuration: every obstacle by its box (a cylinder or sphere by its bounding box)
+        if E:
+            RtP = np.zeros((4, 3 * E))
+            boxes = []
+            for j, e in enumerate(self._env):
+                RtP[:3, 3 * j : 3 * j + 3] = X_CB[j][:3, :3].T
+                RtP[3, 3 * j : 3 * j + 3] = X_CB[j][:3, 3]
+                h = e.half
+                boxes.append(h if e.kind == 0 else (np.array([h[0], h[0], h[1]]) if e.kind == 1 else np.full(3, h[0])))
+            self._b_RtP = RtP
+            self._b_half = np.concatenate(boxes)
+            self._b_sum = np.kron(np.eye(E), np.ones((3, 1)))  # (3E, E): sums each obstacle's three terms
+            self._b_r2 = self._s_r2[:, None]
+            self._b_mask = None if s_env.all() else np.ascontiguousarray(s_env)
+            self._b_key = (self._s_geom[:, None] * E + np.arange(E)[None, :]).ravel()  # flat (sphere, obstacle) -> geometry * E + obstacle
+        else:
+            self._b_RtP = self._b_half = self._b_sum = self._b_r2 = self._b_mask = self._b_key = None
 
     def _allowed(self, a: str, b: str) -> bool:
         if self._attached is not None:
@@ -556,12 +638,17 @@ class CollisionModel:
 
     # ---- kinematics
     def _frames(self, Q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(N, 7, 4, 4): the mount frame and D-H frames 1..6, in W."""
-        F = fk_frames(self.params, Q)[:, :N_JOINTS]
-        out = np.empty((Q.shape[0], N_JOINTS + 1, 4, 4))
-        out[:, 0] = self.X_WB
-        out[:, 1:] = self.X_WB @ F
+        """(N, 8, 4, 4) in the mount frame B: B itself (identity), D-H frames 1..6, the tool frame."""
+        out = np.empty((Q.shape[0], N_JOINTS + 2, 4, 4))
+        out[:, 0] = _EYE4
+        out[:, 1:] = fk_frames(self.params, Q)
         return out
+
+    def frames(self, Q: ArrayLike) -> NDArray[np.float64]:
+        """(N, 8, 4, 4) for configurations Q (N, 6): the mount frame, D-H frames 1..6 and the tool
+        frame, in the mount frame B (the culling works in B; poses in W are ``X_WB @ frame``). Can be
+        passed to :meth:`in_collision_batch` and :meth:`step_displacement` as ``frames``."""
+        return self._frames(check_q(Q).reshape(-1, N_JOINTS))
 
     def geometry_poses(self, q: ArrayLike) -> dict[str, list[NDArray[np.float64]]]:
         """Pose in W of every collision geometry, by link (for drawing and tests)."""
@@ -569,92 +656,97 @@ class CollisionModel:
         F = self._frames(Q)[0]
         out: dict[str, list[NDArray[np.float64]]] = {}
         for i, link in enumerate(self._g_link):
-            out.setdefault(link, []).append(F[self._g_parent[i] + 1] @ self._g_X_PG[i])
+            out.setdefault(link, []).append(self.X_WB @ F[self._g_parent[i] + 1] @ self._g_X_PG[i])
         return out
 
-    def _env_near(
-        self, P: NDArray[np.float64], r2: NDArray[np.float64], e_idx: NDArray[np.int64] | None
-    ) -> NDArray[np.bool_]:
-        """Which points P (..., 3) lie within sqrt(r2) (...) of which obstacles -> (..., E) or, with
-        ``e_idx`` (...) given, of that one obstacle each -> (...)."""
-        if e_idx is None:
-            out = np.zeros(P.shape[:-1] + (len(self._env),), dtype=bool)
-            flat = P.reshape(-1, 3)
-            for idx, kind, _R, p, half in self._e_groups:
-                # one GEMM for all obstacles of a kind: rows of R_CW stacked -> (m, e, 3)
-                local = (flat @ self._e_Rt[kind]).reshape(P.shape[:-1] + (len(idx), 3)) + p
-                out[..., idx] = _near(kind, local, half, r2[..., None])
-            return out
-        out = np.zeros(P.shape[:-1], dtype=bool)
-        for _idx, kind, R, p, half in self._e_groups:
-            pos = self._e_pos[e_idx]
-            sel = self._e_kind[e_idx] == kind
-            if not sel.any():
+    # ---- bounding-sphere culling
+    def _centres(self, F: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Bounding-sphere centres in B (n, S, 3) for frames F (n, 8, 4, 4): one product per parent frame."""
+        n = F.shape[0]
+        C = np.empty((n, self._s_radius.shape[0], 3))
+        for f, sel in self._c_parents:
+            X = np.ascontiguousarray(F[:, f, :3, :]).reshape(3 * n, 4) @ self._c_h[:, sel]
+            C[:, sel] = X.reshape(n, 3, -1).transpose(0, 2, 1)
+        return C
+
+    def _flags(self, C: NDArray[np.float64]) -> tuple[list[NDArray[np.bool_]], NDArray[np.bool_] | None]:
+        """Sphere-level overlaps for centres C (n, S, 3): per obstacle kind (n, S, e) - the sphere
+        comes within its radius of the obstacle (exact point-to-box/cylinder/sphere distance) and
+        the pair is checked - and for the self-collision sphere pairs (n, P). A geometry pair none
+        of whose sphere pairs overlap cannot touch (each sphere contains its part of the geometry)."""
+        n, S, _ = C.shape
+        flat = C.reshape(n * S, 3)
+        env = []
+        for kind, idx, Rt, pf, half, mask, r2 in self._c_groups:
+            L = (flat @ Rt + pf).reshape(n, S, len(idx), 3)  # points in each obstacle's frame
+            if kind == 0:
+                d = np.abs(L)
+                d -= half
+                np.maximum(d, 0.0, out=d)
+                hit = np.einsum("nsek,nsek->nse", d, d) <= r2
+            elif kind == 1:
+                rad = np.sqrt(L[..., 0] ** 2 + L[..., 1] ** 2) - half[:, 0]
+                np.maximum(rad, 0.0, out=rad)
+                ax = np.abs(L[..., 2]) - half[:, 1]
+                np.maximum(ax, 0.0, out=ax)
+                hit = rad * rad + ax * ax <= r2
+            else:
+                hit = np.einsum("nsek,nsek->nse", L, L) <= r2  # r2 = (sphere + obstacle radius)^2
+            hit &= mask
+            env.append(hit)
+        sh = None
+        if self._p_a.size:
+            d = C[:, self._p_a] - C[:, self._p_b]
+            sh = np.einsum("npk,npk->np", d, d) <= self._p_thr2
+        return env, sh
+
+    def _candidate_arrays(self, C: NDArray[np.float64]) -> tuple[list[int], list[int], list[int], list[int]]:
+        """Geometry pairs the spheres do not clear, ordered by configuration: (config, 0 = environment /
+        1 = self, geometry, environment index or second geometry), as lists."""
+        env, sh = self._flags(C)
+        parts = []
+        for (_kind, idx, *_), hit in zip(self._c_groups, env):
+            if not hit.any():
                 continue
-            Rs, ps, hs = R[pos[sel]], p[pos[sel]], half[pos[sel]]
-            local = (Rs * P[sel][..., None, :]).sum(axis=-1) + ps
-            out[sel] = _near(kind, local, hs, r2[sel])
-        return out
+            gh = np.logical_or.reduceat(hit, self._g_starts, axis=1)  # (n, G, e)
+            ii, gg, ee = np.nonzero(gh)
+            parts.append((ii, np.zeros_like(ii), gg, idx[ee]))
+        if sh is not None and sh.any():
+            ph = np.logical_or.reduceat(sh, self._p_starts, axis=1)  # (n, pairs)
+            ii, kk = np.nonzero(ph)
+            parts.append((ii, np.ones_like(ii), self._p_ga[kk], self._p_gb[kk]))
+        if not parts:
+            return [], [], [], []
+        ci, ck, ca, cb = (np.concatenate([p[j] for p in parts]) for j in range(4))
+        if len(parts) > 1:
+            o = np.argsort(ci, kind="stable")
+            ci, ck, ca, cb = ci[o], ck[o], ca[o], cb[o]
+        return ci.tolist(), ck.tolist(), ca.tolist(), cb.tolist()
 
     def _candidates(self, F: NDArray[np.float64]) -> dict[int, list[tuple[int, int, int]]]:
-        """Pairs whose bounding spheres overlap, per configuration: (0, geometry, env) or (1, geom, geom).
-
-        Two levels: one sphere per geometry first; the geometry's finer spheres (up to K) only
-        for the (configuration, pair) combinations the coarse sphere did not clear.
-        """
-        n = F.shape[0]
-        Fp = F[:, self._g_parent_idx]  # (n, G, 4, 4) parent frame of each geometry
-        Rg, pg = Fp[..., :3, :3], Fp[..., :3, 3]
-        Cg = (Rg * self._g_centre[None, :, None, :]).sum(axis=-1) + pg  # coarse centres (n, G, 3)
+        """Pairs whose bounding spheres overlap, per configuration: (0, geometry, env) or (1, geom, geom)."""
         cand: dict[int, list[tuple[int, int, int]]] = {}
-        if self._env:
-            near = self._env_near(Cg, np.broadcast_to(self._g_radius2, (n, Cg.shape[1])), None)
-            near &= self._g_env_pairs[None]
-            ii, gg, ee = np.nonzero(near)
-            if ii.size:
-                # fine spheres of the flagged geometries: (T, K, 3)
-                fc = self._g_fine_c[gg]  # (T, K, 3) in the parent frame
-                P = np.matmul(fc, np.swapaxes(Rg[ii, gg], 1, 2)) + pg[ii, gg][:, None, :]
-                r2 = self._g_fine_r2[gg]  # (T, K), 0-radius^2 = -1 for padding
-                fine = self._env_near(P, np.maximum(r2, 0.0), np.broadcast_to(ee[:, None], r2.shape)) & (r2 >= 0)
-                keep = fine.any(axis=1)
-                for i, g, e in zip(ii[keep].tolist(), gg[keep].tolist(), ee[keep].tolist()):
-                    cand.setdefault(i, []).append((0, g, e))
-        if self._pairs_a.size:
-            d = Cg[:, self._pairs_a] - Cg[:, self._pairs_b]
-            hit = (d * d).sum(axis=-1) <= self._pairs_thresh2[None]
-            ii, kk = np.nonzero(hit)
-            if ii.size:
-                ga, gb = self._pairs_a[kk], self._pairs_b[kk]
-                Pa = np.matmul(self._g_fine_c[ga], np.swapaxes(Rg[ii, ga], 1, 2)) + pg[ii, ga][:, None, :]
-                Pb = np.matmul(self._g_fine_c[gb], np.swapaxes(Rg[ii, gb], 1, 2)) + pg[ii, gb][:, None, :]
-                dd = Pa[:, :, None, :] - Pb[:, None, :, :]
-                ra, rb = self._g_fine_r[ga], self._g_fine_r[gb]
-                ok = (ra[:, :, None] >= 0) & (rb[:, None, :] >= 0)
-                fine = ((dd * dd).sum(axis=-1) <= (ra[:, :, None] + rb[:, None, :]) ** 2) & ok
-                keep = fine.any(axis=(1, 2))
-                for i, a, b in zip(ii[keep].tolist(), ga[keep].tolist(), gb[keep].tolist()):
-                    cand.setdefault(i, []).append((1, a, b))
+        for i, k, a, b in zip(*self._candidate_arrays(self._centres(F))):
+            cand.setdefault(i, []).append((k, a, b))
         return cand
 
     def _place(self, Fi: NDArray[np.float64], g: int) -> None:
-        X = Fi[self._g_parent[g] + 1] @ self._g_X_PG[g]
+        X = self.X_WB @ (Fi[self._g_parent[g] + 1] @ self._g_X_PG[g])
         o = self._g_obj[g]
         o.setRotation(X[:3, :3])
         o.setTranslation(X[:3, 3])
 
-    def step_displacement(self, Q: ArrayLike) -> NDArray[np.float64]:
+    def step_displacement(self, Q: ArrayLike, *, frames: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """Bound (m) on how far any point of the arm's collision geometry (and an attached object)
-        moves between consecutive configurations of Q (n, 6) -> (n-1,).
+        moves between consecutive configurations of Q (n, 6) -> (n-1,). ``frames``: :meth:`frames` of Q.
 
         Each point lies in one of the bounding spheres of its link; between two poses of the
         link it moves at most |delta c| + angle(R_a^T R_b) * r for that sphere (centre c, radius r).
         """
-        Q = check_q(Q).reshape(-1, N_JOINTS)
-        F = self._frames(Q)
-        Fp = F[:, self._s_parent]  # (n, S, 4, 4)
-        C = (Fp[..., :3, :3] * self._s_centre[None, :, None, :]).sum(axis=-1) + Fp[..., :3, 3]
-        dc = np.linalg.norm(np.diff(C, axis=0), axis=-1)  # (n-1, S)
+        F = self._frames(check_q(Q).reshape(-1, N_JOINTS)) if frames is None else frames
+        C = self._centres(F)
+        dC = np.diff(C, axis=0)
+        dc = np.sqrt(np.einsum("nsk,nsk->ns", dC, dC))  # (n-1, S)
         R = F[:, :, :3, :3]
         tr = np.einsum("nkij,nkij->nk", R[:-1], R[1:])  # trace(R_a^T R_b) per frame
         ang = np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))  # (n-1, 7)
@@ -662,62 +754,109 @@ class CollisionModel:
 
     # ---- the fast verdict
     def frames_single(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(7, 4, 4): the mount frame and D-H frames 1..6 in W for one configuration.
-
-        The same product as ``dh.fk_frames`` (a test checks they agree to 1e-12), written for
-        one configuration: the vectorized version's array set-up costs more than the product.
-        """
-        p = self.params
-        out = np.empty((N_JOINTS + 1, 4, 4))
-        out[0] = self.X_WB
-        M = self.X_WB @ p.base
-        C = p._C  # type: ignore[attr-defined]
-        th = q + p.theta_offset
-        for i in range(N_JOINTS):
-            c, s_ = math.cos(th[i]), math.sin(th[i])
-            M = M @ C[i] @ np.array([[c, -s_, 0.0, 0.0], [s_, c, 0.0, 0.0], [0.0, 0.0, 1.0, p.d[i]], [0.0, 0.0, 0.0, 1.0]])
-            out[i + 1] = M
+        """(8, 4, 4) for one configuration: the mount frame, D-H frames 1..6 and the tool frame, in
+        the mount frame B (the compiled FK, :func:`kejia_arm.system.fastkin.fk_frames`)."""
+        out = np.empty((N_JOINTS + 2, 4, 4))
+        out[0] = _EYE4
+        out[1:] = fastkin.fk_frames(self.params, q)
         return out
 
     def in_collision(self, q: ArrayLike) -> bool:
         """True if the configuration touches the environment or itself (limits are not checked here).
 
-        One configuration: every geometry is placed and FCL decides - against the environment
-        through the broad-phase manager (geometries with allowed touches pairwise), then the
-        self-collision pairs; it stops at the first collision. Same verdict as the batch path.
+        One configuration (OMPL's state validity checker): the bounding spheres of every
+        geometry are tested in a few array operations against the obstacles' bounding boxes
+        (a cylinder or sphere obstacle by its box: looser, still conservative) and against the
+        spheres of the other geometries of the self-collision pairs; only the pairs they do not
+        clear go to FCL's exact test (``fcl.collide``), and the first FCL collision decides. If
+        the spheres clear every pair the configuration is free without asking FCL. Same
+        verdict as :meth:`in_collision_fcl`, the plain FCL check (tested).
         """
-        qq = check_q(q).reshape(N_JOINTS)
+        if not (type(q) is np.ndarray and q.shape == _SHAPE1 and q.dtype == np.float64):
+            q = check_q(q).reshape(N_JOINTS)
         self.checks += 1
-        F = self.frames_single(qq)
+        F = self.frames_single(q)  # raises InputError for NaN / inf
+        # homogeneous sphere centres in W (S, 4): every frame row times the local centres, picked
+        C = (F.reshape(-1, 4) @ self._c_h).ravel()[self._c_take4].reshape(-1, 4)
+        objs, parent, X_PG, X_WB = self._g_obj, self._g_parent, self._g_X_PG, self.X_WB
+        req, res = self._req, self._res
+        placed: set[int] = set()
+        if self._b_RtP is not None:
+            L = C @ self._b_RtP  # (S, 3E): centres in every obstacle's frame
+            np.abs(L, out=L)
+            L -= self._b_half
+            np.maximum(L, 0.0, out=L)
+            L *= L
+            hit = (L @ self._b_sum) <= self._b_r2  # (S, E): sphere within reach of the obstacle's box
+            if self._b_mask is not None:
+                hit &= self._b_mask
+            flagged = np.flatnonzero(hit)
+            if flagged.size:
+                E = len(self._env)
+                env = self._env
+                for k in dict.fromkeys(self._b_key[flagged].tolist()):
+                    g, e = divmod(k, E)
+                    if g not in placed:
+                        X = X_WB @ (F[parent[g] + 1] @ X_PG[g])
+                        objs[g].setRotation(X[:3, :3])
+                        objs[g].setTranslation(X[:3, 3])
+                        placed.add(g)
+                    if fcl.collide(objs[g], env[e].obj, req, res) > 0:
+                        res.is_collision = False
+                        res.contacts.clear()  # the result is reused: FCL appends its contact
+                        return True
+        if self._p_a.size:
+            d = self._p_M @ C  # (P, 4): centre differences of the sphere pairs (last column 0)
+            d *= d
+            kk = np.flatnonzero((d @ _ONES4) <= self._p_thr2)
+            if kk.size:
+                for k in dict.fromkeys(self._p_pair[kk].tolist()):
+                    a, b = self._self_pairs[k]
+                    for g in (a, b):
+                        if g not in placed:
+                            X = X_WB @ (F[parent[g] + 1] @ X_PG[g])
+                            objs[g].setRotation(X[:3, :3])
+                            objs[g].setTranslation(X[:3, 3])
+                            placed.add(g)
+                    if fcl.collide(objs[a], objs[b], req, res) > 0:
+                        res.is_collision = False
+                        res.contacts.clear()
+                        return True
+        return False
+
+    def in_collision_fcl(self, q: ArrayLike) -> bool:
+        """The plain FCL verdict, without the bounding spheres: every geometry placed, the
+        environment through the FCL broad-phase manager (geometries with allowed touches
+        pairwise), then every self-collision pair. The reference the fast paths are tested against."""
+        qq = check_q(q).reshape(N_JOINTS)
+        self._place_all(qq)
         objs = self._g_obj
-        for g in range(len(objs)):
-            X = F[self._g_parent[g] + 1] @ self._g_X_PG[g]
-            objs[g].setRotation(X[:3, :3])
-            objs[g].setTranslation(X[:3, 3])
         if self._env:
             m = self._manager()
-            all_env = self._g_env_pairs.all(axis=1)
             for g in range(len(objs)):
-                if all_env[g]:
+                if self._g_env_all[g]:
                     data = fcl.CollisionData()
                     m.collide(objs[g], data, fcl.defaultCollisionCallback)
                     if data.result.is_collision:
                         return True
                 else:
                     for k in np.nonzero(self._g_env_pairs[g])[0]:
-                        if fcl.collide(objs[g], self._env[k].obj, self._req, fcl.CollisionResult()) > 0:
+                        if fcl.collide(objs[g], self._env[k].obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                             return True
         for a, b in self._self_pairs:
-            if fcl.collide(objs[a], objs[b], self._req, fcl.CollisionResult()) > 0:
+            if fcl.collide(objs[a], objs[b], fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                 return True
         return False
 
-    def in_collision_batch(self, Q: ArrayLike, *, stop_at_first: bool = False) -> NDArray[np.bool_]:
+    def in_collision_batch(
+        self, Q: ArrayLike, *, stop_at_first: bool = False, frames: NDArray[np.float64] | None = None
+    ) -> NDArray[np.bool_]:
         """Verdicts for configurations Q (N, 6); ``stop_at_first`` stops at the first colliding one
-        (the rest are then reported colliding too - for motion checks, where one is enough)."""
+        (the rest are then reported colliding too - for motion checks, where one is enough).
+        ``frames`` may pass :meth:`frames` of Q if already computed."""
         Q = check_q(Q).reshape(-1, N_JOINTS)
         n = Q.shape[0]
-        if n <= 2:  # the array set-up costs more than it saves
+        if n <= 2 and frames is None:  # the array set-up costs more than it saves
             out = np.zeros(n, dtype=bool)
             for i in range(n):
                 out[i] = self.in_collision(Q[i])
@@ -726,28 +865,38 @@ class CollisionModel:
                     break
             return out
         self.checks += n
-        F = self._frames(Q)  # (n, 7, 4, 4)
-        cand = self._candidates(F)
+        F = self._frames(Q) if frames is None else frames
         out = np.zeros(n, dtype=bool)
-        if not cand:
+        ci, ck, ca, cb = self._candidate_arrays(self._centres(F))
+        if not ci:
             return out
-        res = fcl.CollisionResult()
-        for i in sorted(cand):
-            Fi = F[i]
-            placed: dict[int, bool] = {}
-            for kind, a, b in cand[i]:
-                for g in (a,) if kind == 0 else (a, b):
-                    if g not in placed:
-                        self._place(Fi, g)
-                        placed[g] = True
-                other = self._env[b].obj if kind == 0 else self._g_obj[b]
+        objs = self._g_obj
+        env_objs = [e.obj for e in self._env]
+        parent, X_PG, X_WB = self._g_parent, self._g_X_PG, self.X_WB
+        req, res = self._req, self._res
+        cur, done = -1, -1
+        placed: set[int] = set()
+        Fi = F[0]
+        for i, k, a, b in zip(ci, ck, ca, cb):
+            if i == done:
+                continue
+            if i != cur:
+                cur, Fi = i, F[i]
+                placed = set()
+            for g in (a,) if k == 0 else (a, b):
+                if g not in placed:
+                    X = X_WB @ (Fi[parent[g] + 1] @ X_PG[g])
+                    objs[g].setRotation(X[:3, :3])
+                    objs[g].setTranslation(X[:3, 3])
+                    placed.add(g)
+            if fcl.collide(objs[a], env_objs[b] if k == 0 else objs[b], req, res) > 0:
                 res.is_collision = False
-                if fcl.collide(self._g_obj[a], other, self._req, res) > 0:
-                    out[i] = True
+                res.contacts.clear()  # the result is reused: FCL appends its contact
+                out[i] = True
+                done = i
+                if stop_at_first:
+                    out[i:] = True
                     break
-            if out[i] and stop_at_first:
-                out[i:] = True
-                break
         return out
 
     def is_valid(self, q: ArrayLike) -> bool:
@@ -759,7 +908,7 @@ class CollisionModel:
     def _place_all(self, q: NDArray[np.float64]) -> None:
         F = self._frames(q.reshape(1, N_JOINTS))[0]
         for g, o in enumerate(self._g_obj):
-            X = F[self._g_parent[g] + 1] @ self._g_X_PG[g]
+            X = self.X_WB @ F[self._g_parent[g] + 1] @ self._g_X_PG[g]
             o.setRotation(X[:3, :3])
             o.setTranslation(X[:3, 3])
 

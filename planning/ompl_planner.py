@@ -41,6 +41,9 @@ MOTION_RESOLUTION = math.radians(1.0)
 #: Dense re-check resolution: joint step (rad) and Cartesian step of any point of the arm (m).
 DENSE_JOINT_STEP = math.radians(0.5)
 DENSE_CARTESIAN_STEP = 0.001
+#: Intervals longer than the Cartesian step are cut into pieces of this fraction of it (a margin
+#: for the bound's curvature, so that the re-measured pieces pass).
+DENSE_SUBDIVIDE = 0.95
 #: Open ends of the joint ranges are moved inward by this much (rad).
 OPEN_END_EPS = 1e-6
 #: Planner names and their aliases.
@@ -172,38 +175,52 @@ class JointSpacePlanner:
 
         Starts from the joint-step sampling of each straight segment, then subdivides every
         interval whose measured displacement bound (:meth:`CollisionModel.step_displacement`)
-        exceeds 1 mm, and measures again (up to 6 rounds; the bound is linear in small steps,
-        so one or two rounds suffice). New samples lie on the same straight joint-space lines.
+        exceeds 1 mm (into pieces aimed at 0.95 mm, so that one round usually suffices), and
+        measures again, until every interval passes (up to 8 rounds). New samples lie on the
+        same straight joint-space lines.
         """
-        P = np.asarray(path, dtype=float)
-        parts = [P[:1]]
-        for a, b in zip(P[:-1], P[1:]):
-            n = max(1, int(math.ceil(np.abs(b - a).max() / DENSE_JOINT_STEP)))
-            parts.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
-        D = np.concatenate(parts)
-        for _ in range(6):
-            if len(D) < 2:
-                return D
-            d = self.model.step_displacement(D)
-            k = np.maximum(1, np.ceil(d / DENSE_CARTESIAN_STEP).astype(int))
-            if np.all(k <= 1):
-                return D
-            # interval i (D[i] -> D[i+1]) gets k[i] - 1 extra points
-            idx = np.repeat(np.arange(len(d)), k)
-            frac = np.concatenate([np.arange(m) / m for m in k])
-            new = D[idx] + (D[idx + 1] - D[idx]) * frac[:, None]
-            D = np.concatenate([new, D[-1:]])
-        raise PlanningError("dense sampling did not reach the 1 mm resolution in 6 rounds")  # pragma: no cover
+        return self._dense_samples(path)[0]
+
+    def _dense_samples(self, path: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`densify`'s samples D and their frames (``CollisionModel.frames``), computed once
+        for the displacement bound and the collision checks."""
+        P = np.asarray(path, dtype=float).reshape(-1, N_JOINTS)
+        model = self.model
+        if len(P) < 2:
+            return P, model.frames(P)
+        dP = np.diff(P, axis=0)
+        n = np.maximum(1, np.ceil(np.abs(dP).max(axis=1) / DENSE_JOINT_STEP).astype(int))
+        seg = np.repeat(np.arange(len(dP)), n)
+        k = np.arange(seg.size) - np.repeat(np.cumsum(n) - n, n) + 1  # 1..n within each segment
+        D = np.concatenate([P[:1], P[seg] + dP[seg] * (k / n[seg])[:, None]])
+        F = model.frames(D)
+        for _ in range(8):
+            d = model.step_displacement(D, frames=F)
+            over = d > DENSE_CARTESIAN_STEP
+            if not over.any():
+                return D, F
+            # interval i (D[i] -> D[i+1]) is cut into m[i] pieces; m[i] = 1 keeps it
+            m = np.where(over, np.ceil(d / (DENSE_SUBDIVIDE * DENSE_CARTESIAN_STEP)), 1).astype(int)
+            idx = np.repeat(np.arange(len(d)), m)
+            j = np.arange(idx.size) - np.repeat(np.cumsum(m) - m, m)  # 0..m-1 within each interval
+            new = j > 0
+            Dn = D[idx]
+            Dn[new] += (D[idx[new] + 1] - D[idx[new]]) * (j[new] / m[idx[new]])[:, None]
+            Fn = F[idx]
+            Fn[new] = model.frames(Dn[new])
+            D = np.concatenate([Dn, D[-1:]])
+            F = np.concatenate([Fn, F[-1:]])
+        raise PlanningError("dense sampling did not reach the 1 mm resolution in 8 rounds")  # pragma: no cover
 
     def dense_check(self, path: ArrayLike) -> tuple[bool, int]:
         """(collision-free?, index of the first colliding dense sample or -1)."""
-        D = self.densify(path)
+        D, F = self._dense_samples(path)
         inl = np.all((D >= self.lower - 1e-12) & (D <= self.upper + 1e-12), axis=1)
         bad = np.nonzero(~inl)[0]
         if bad.size:
             return False, int(bad[0])
         for k in range(0, len(D), 256):  # in chunks, stopping at the first collision
-            hit = self.model.in_collision_batch(D[k : k + 256], stop_at_first=True)
+            hit = self.model.in_collision_batch(D[k : k + 256], stop_at_first=True, frames=F[k : k + 256])
             idx = np.nonzero(hit)[0]
             if idx.size:
                 return False, k + int(idx[0])

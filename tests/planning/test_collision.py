@@ -66,10 +66,11 @@ def test_fast_verdict_equals_broadphase_detail(rng: np.random.Generator) -> None
     assert np.array_equal(batch, single) and np.array_equal(batch, detail)
     model.allow_touch("red_box")  # with allowed touches the paths differ (pairwise FCL): still the same verdict
     assert np.array_equal(model.in_collision_batch(Q), np.array([model.in_collision(q) for q in Q]))
-    from kejia_arm.system.dh import fk_frames
+    from kejia_arm.system.dh import fk_frames_numpy
 
-    for q in Q[:50]:  # the single-configuration FK is the D-H product
-        assert np.abs(model.frames_single(q)[1:] - scene.X_WB @ fk_frames(model.params, q)[:6]).max() < 1e-12
+    for q in Q[:50]:  # the single-configuration frames (mount frame B) are the numpy D-H product
+        F = model.frames_single(q)
+        assert np.abs(F[1:] - fk_frames_numpy(model.params, q)).max() < 1e-12 and np.array_equal(F[0], np.eye(4))
     d = model.check(HOME_Q)  # the folded home pose: wrist on the shoulder
     assert d.in_collision and {("link1", "link5"), ("link2", "link4")} & set(d.pairs)
 
