@@ -35,6 +35,7 @@ API for the planners (grasp approach and retreat)::
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -51,7 +52,8 @@ from kejia_arm.planning.diff_ik_qp import (
     LinearVelocityConstraint,
 )
 from kejia_arm.system.dh import N_JOINTS, DHParameters, fk, fk_frames
-from kejia_arm.system.jacobian import geometric_jacobian, manipulability, singularity_flags
+from kejia_arm.system.fastkin import fk_jacobian
+from kejia_arm.system.jacobian import manipulability, singularity_flags
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
@@ -64,32 +66,52 @@ def _skew(w: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def so3_exp(r: ArrayLike) -> NDArray[np.float64]:
-    """Rotation matrix of the rotation vector ``r`` (rad), Rodrigues' formula."""
-    r = np.asarray(r, dtype=float)
-    th = float(np.linalg.norm(r))
+    """Rotation matrix of the rotation vector ``r`` (rad), Rodrigues' formula
+    ``I + sin(th) K + (1 - cos(th)) K^2`` written out entry by entry (``K^2 = k k^T - I``)."""
+    x, y, z = np.asarray(r, dtype=float).reshape(3).tolist()
+    th = math.sqrt(x * x + y * y + z * z)
     if th < 1e-12:
-        return np.eye(3) + _skew(r)
-    K = _skew(r / th)
-    return np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * (K @ K)
+        return np.array([[1.0, -z, y], [z, 1.0, -x], [-y, x, 1.0]])
+    kx, ky, kz = x / th, y / th, z / th
+    sn, c = math.sin(th), math.cos(th)
+    C = 1.0 - c
+    return np.array(
+        [
+            [c + kx * kx * C, kx * ky * C - kz * sn, kx * kz * C + ky * sn],
+            [ky * kx * C + kz * sn, c + ky * ky * C, ky * kz * C - kx * sn],
+            [kz * kx * C - ky * sn, kz * ky * C + kx * sn, c + kz * kz * C],
+        ]
+    )
 
 
 def so3_log(R: ArrayLike) -> NDArray[np.float64]:
     """Rotation vector (rad) of a rotation matrix, robust near 0 and pi."""
     R = np.asarray(R, dtype=float)
-    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    th = math.atan2(0.5 * float(np.linalg.norm(w)), c)  # precise near 0, unlike acos
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    c = 0.5 * (r00 + r11 + r22 - 1.0)
+    wx, wy, wz = r21 - r12, r02 - r20, r10 - r01
+    th = math.atan2(0.5 * math.sqrt(wx * wx + wy * wy + wz * wz), c)  # precise near 0, unlike acos
     if th < 1e-6:
-        return 0.5 * w
+        return np.array([0.5 * wx, 0.5 * wy, 0.5 * wz])
     if math.pi - th < 1e-4:
         # axis from the symmetric part: R = 2 n n^T - I (+ O(pi - th))
+        w = np.array([wx, wy, wz])
         B = 0.5 * (R + np.eye(3))
         i = int(np.argmax(np.diag(B)))
         n = B[:, i] / math.sqrt(max(B[i, i], 1e-300))
         if np.dot(n, w) < 0:
             n = -n
         return th * n
-    return th / (2.0 * math.sin(th)) * w
+    f = th / (2.0 * math.sin(th))
+    return np.array([f * wx, f * wy, f * wz])
+
+
+def rotation_angles(R: ArrayLike) -> NDArray[np.float64]:
+    """Rotation angles (rad, in [0, pi]) of rotation matrices (..., 3, 3): ``|so3_log(R)|``, batched."""
+    R = np.asarray(R, dtype=float)
+    c = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
+    w = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    return np.arctan2(0.5 * np.linalg.norm(w, axis=-1), c)
 
 
 def pose_error(X_ref: NDArray[np.float64], X: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -119,13 +141,32 @@ class CartesianPath:
         """Distance (m) of point(s) ``p`` (..., 3) from the geometric path (not the timed reference)."""
         raise NotImplementedError
 
+    @functools.cached_property
+    def turns(self) -> bool:
+        """Whether the orientation changes along the path (``rotation`` is set once, at creation)."""
+        return bool(np.any(self.rotation))
+
     def pose(self, s: float) -> NDArray[np.float64]:
         """``X_BT`` at arc length ``s`` (clamped to the path)."""
         s = min(max(float(s), 0.0), self.length)
-        X = np.eye(4)
-        X[:3, :3] = so3_exp(self.rotation * (s / self.length)) @ self.X_start[:3, :3]
+        X = self.X_start.copy()
+        if self.turns:
+            X[:3, :3] = so3_exp(self.rotation * (s / self.length)) @ self.X_start[:3, :3]
         X[:3, 3] = self.position(s)
         return X
+
+    def orientations(self, s: ArrayLike) -> NDArray[np.float64]:
+        """Reference orientations ``R(s)`` (N, 3, 3) at arc lengths ``s`` (N,), batched: every
+        ``R(s)`` turns about the one axis of ``rotation``, by ``|rotation| s / L``."""
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, self.length)
+        R0 = self.X_start[:3, :3]
+        th = float(np.linalg.norm(self.rotation))
+        if th == 0.0:
+            return np.broadcast_to(R0, (len(s), 3, 3)).copy()
+        K = _skew(self.rotation / th)
+        phi = th * s / self.length
+        E = np.eye(3) + np.sin(phi)[:, None, None] * K + (1.0 - np.cos(phi))[:, None, None] * (K @ K)
+        return E @ R0
 
     def twist_per_s(self, s: float) -> NDArray[np.float64]:
         """``dX/ds`` as a twist per metre of arc length: ``[r / L; tangent]``."""
@@ -139,10 +180,7 @@ class CartesianPath:
         """Angle (rad) between the reference orientation at ``s`` (N,) and ``R`` (N, 3, 3)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
-        out = np.empty(len(s))
-        for i in range(len(s)):
-            out[i] = float(np.linalg.norm(so3_log(self.pose(s[i])[:3, :3].T @ R[i])))
-        return out
+        return rotation_angles(np.swapaxes(self.orientations(s), -1, -2) @ R)
 
     def describe(self) -> dict[str, Any]:
         return {"kind": self.kind, "length_m": self.length, "rotation_rad": self.rotation.tolist()}
@@ -680,8 +718,12 @@ def follow_path_qp(
     win = max(1, int(round(st.stall_window / dt)))
     rec: dict[str, list[Any]] = {k: [] for k in ("t", "q", "v", "s", "p", "R", "alpha")}
     solve_times: list[float] = []
-    alphas_window: list[float] = []
-    speed_window: list[NDArray[np.float64]] = []
+    # stall detection over the last `win` steps: ring buffers with running sums
+    alpha_ring = [0.0] * win
+    alpha_sum = 0.0
+    speed_ring = np.zeros((win, N_JOINTS))
+    inv_vel = 1.0 / limits.velocity
+    n_seen = 0
     status, reason = PathStatus.COMPLETED, "followed the whole path"
     stop_s = stop_t = None
     t_end_ref: float | None = None
@@ -691,15 +733,16 @@ def follow_path_qp(
     def record(
         t: float, q: NDArray[np.float64], v: NDArray[np.float64], s: float, X: NDArray[np.float64], a: float
     ) -> None:
+        # q, v and X are new arrays each step (never changed in place): no copies needed
         rec["t"].append(t)
-        rec["q"].append(q.copy())
-        rec["v"].append(v.copy())
+        rec["q"].append(q)
+        rec["v"].append(v)
         rec["s"].append(s)
-        rec["p"].append(X[:3, 3].copy())
-        rec["R"].append(X[:3, :3].copy())
+        rec["p"].append(X[:3, 3])
+        rec["R"].append(X[:3, :3])
         rec["alpha"].append(a)
 
-    X = fk(params, q)
+    X, J = fk_jacobian(params, q)  # tool pose and geometric Jacobian (compiled), one call per step
     record(0.0, q, v, 0.0, X, 1.0)
     step: DiffIKStep | None = None
     for k in range(1, n_max + 1):
@@ -725,7 +768,6 @@ def follow_path_qp(
                 stop_s, stop_t = s_ref, k * dt
                 break
         V = path.twist_per_s(s_ref) * sd_ref + st.k_pose * e
-        J = geometric_jacobian(params, q)
         rows: list[LinearVelocityConstraint] = []
         d_min, pair = math.inf, ""
         if collision is not None:
@@ -745,7 +787,7 @@ def follow_path_qp(
                 )
         v = step.v
         q = q + v * dt
-        X = fk(params, q)
+        X, J = fk_jacobian(params, q)
         tau = min(tau + step.alpha * dt, timing.duration) if step.ok else tau
         if k % record_every == 0:
             record(k * dt, q, v, s_ref, X, step.alpha)
@@ -754,15 +796,17 @@ def follow_path_qp(
         if status is not PathStatus.COMPLETED:
             stop_s, stop_t = s_ref, k * dt
             break
-        alphas_window.append(step.alpha if tau < timing.duration else 1.0)
-        speed_window.append(np.abs(v) / limits.velocity)
-        if len(alphas_window) > win:
-            alphas_window.pop(0)
-            speed_window.pop(0)
+        i_ring = n_seen % win
+        a_now = step.alpha if tau < timing.duration else 1.0
+        alpha_sum += a_now - alpha_ring[i_ring]
+        alpha_ring[i_ring] = a_now
+        np.multiply(np.abs(v), inv_vel, out=speed_ring[i_ring])
+        n_seen += 1
         if (
-            len(alphas_window) == win
-            and np.mean(alphas_window) < st.stall_alpha
-            and float(np.max(np.mean(speed_window, axis=0))) < st.stall_speed
+            n_seen >= win
+            and alpha_sum < st.stall_alpha * win  # a running sum; the exact sums decide
+            and math.fsum(alpha_ring) < st.stall_alpha * win
+            and float(np.sum(speed_ring, axis=0).max()) < st.stall_speed * win
         ):
             status, reason = _diagnose_stop(params, q, step, limits, step.active_rows, d_min, st)
             stop_s, stop_t = s_ref, k * dt

@@ -53,9 +53,24 @@ Joint position limits enter as velocity bounds that can always stop at the limit
 Obeyed at one step, that bound stays compatible with the acceleration box at the next, so
 a joint decelerates into its limit and stops on it without overshoot.
 
-The sparsity structure of ``P`` and ``A`` is built once in :class:`DifferentialIKQP`; each
-step updates only ``A``'s values and the bounds (``osqp.OSQP.update``), and OSQP warm-starts
-from the previous solution.
+The sparsity structure of ``P`` and ``A`` is built once in :class:`DifferentialIKQP`, in OSQP's
+compressed-column arrays; each step writes the Jacobian, the twist and the collision rows into
+views of ``A``'s value array and hands OSQP the values and the bounds (no sparse matrix is built
+per step), and OSQP warm-starts from the previous solution.
+
+Solver settings and what they cost (one step, measured with ``kejia-arm bench cartesian``):
+
+* OSQP's Ruiz equilibration is off (``scaling = 0``). OSQP 1.x recomputes it on every matrix
+  update, ~8 us of a step, and with the alpha rescaling below the program is well enough
+  conditioned without it (fewer ADMM iterations on the benchmark's steps than with it).
+* Below ``|V_d| = alpha_scale_below`` alpha is rescaled for OSQP (its column of ``A`` keeps a
+  norm of ``alpha_scale_below``): at the start of a move, asking 1 mm/s, the alpha column was
+  a thousand times smaller than the others and one step took 1000 ADMM iterations.
+* Convergence is checked every 5 iterations (OSQP's default 25 made 25 the minimum; a
+  warm-started step usually converges in 5-20), at ``eps_abs = eps_rel = 3e-7``, no polishing;
+  rho is adapted every 25 iterations (at 50, steps braking into a joint limit took 45 each).
+  The answers are compared with Clarabel on every step of three executed moves in the tests,
+  and with a tight OSQP solve (1e-11, Ruiz scaling, polishing) in the benchmark.
 """
 
 from __future__ import annotations
@@ -67,9 +82,10 @@ from enum import Enum
 
 import numpy as np
 import osqp
-import scipy.sparse as sp
 from kejia_arm.system.dh import N_JOINTS, DHParameters
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg.lapack import dgesdd as _dgesdd
+from scipy.linalg.lapack import dgesdd_lwork as _dgesdd_lwork
 
 from kejia_arm.errors import InputError
 
@@ -160,10 +176,20 @@ class DiffIKSettings:
     singular_damping: float = 0.03
     singular_sigma: float = 0.1  #: m/rad (J's rows mix rad/s and m/s; the translational rows dominate)
     max_collision_rows: int = 0  #: collision constraint rows reserved in the structure
-    eps_abs: float = 1e-6
-    eps_rel: float = 1e-6
+    eps_abs: float = 3e-7
+    eps_rel: float = 3e-7
     max_iter: int = 4000
     polish: bool = False
+    #: OSQP checks convergence every this many ADMM iterations (its own default is 25)
+    check_termination: int = 5
+    scaling: int = 0  #: OSQP's Ruiz equilibration iterations
+    adaptive_rho: bool = True
+    #: ADMM iterations between rho updates (OSQP's default here would be 50; most steps converge before)
+    adaptive_rho_interval: int = 25
+    rho: float = 0.1  #: OSQP's initial ADMM step size
+    #: |V_d| (m/s and rad/s mixed, as in J's rows) below which alpha is rescaled for OSQP (see
+    #: DifferentialIKQP._fill); 0 switches the rescaling off
+    alpha_scale_below: float = 0.03
 
     def __post_init__(self) -> None:
         for name in (
@@ -174,14 +200,21 @@ class DiffIKSettings:
             "regularization",
             "eps_abs",
             "eps_rel",
+            "rho",
         ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"DiffIKSettings.{name} must be a positive number, got {v!r}")
+        if not (math.isfinite(self.alpha_scale_below) and self.alpha_scale_below >= 0):
+            raise InputError(f"DiffIKSettings.alpha_scale_below must be >= 0, got {self.alpha_scale_below!r}")
         if not (math.isfinite(self.singular_damping) and self.singular_damping >= 0 and self.singular_sigma > 0):
             raise InputError("DiffIKSettings.singular_damping must be >= 0 and singular_sigma > 0")
         if not (isinstance(self.max_collision_rows, int) and self.max_collision_rows >= 0):
             raise InputError("DiffIKSettings.max_collision_rows must be a non-negative integer")
+        for name in ("max_iter", "check_termination", "scaling", "adaptive_rho_interval"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= (0 if name == "scaling" else 1)):
+                raise InputError(f"DiffIKSettings.{name} must be a positive integer, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -245,6 +278,20 @@ def braking_speed(distance: NDArray[np.float64], accel: NDArray[np.float64], dt:
     return (m + f) * adt
 
 
+def _sigma_min(J: NDArray[np.float64]) -> float:
+    """Smallest singular value of the 6x6 Jacobian, from LAPACK's dgesdd called directly (numpy's
+    ``svd`` wrapper spends longer in Python than LAPACK spends on a 6x6 matrix). ``J.T`` is a
+    Fortran-ordered view: no copy; its singular values are those of ``J``."""
+    out = _dgesdd(J.T, compute_uv=0, lwork=_DGESDD_LWORK)
+    if out[-1] != 0:  # pragma: no cover - LAPACK did not converge
+        return float(np.linalg.svd(J, compute_uv=False)[-1])
+    return float(out[1][-1])
+
+
+_add_reduce = np.add.reduce
+_DGESDD_LWORK = int(_dgesdd_lwork(N_TASK, N_JOINTS, compute_uv=0)[0])
+
+
 BOUND_KINDS = ("velocity limit", "acceleration limit", "position limit")
 
 
@@ -295,34 +342,53 @@ class DifferentialIKQP:
         qp = DifferentialIKQP(JointBoxLimits.from_params(params), DiffIKSettings(dt=1e-3))
         step = qp.solve(q, v_prev, V_desired, geometric_jacobian(params, q))
         q = q + step.v * qp.settings.dt
+
+    The constraint matrix lives in OSQP's compressed-column form from the start: its row
+    indices and column pointers are fixed here, and each step writes the Jacobian, the desired
+    twist and the collision rows into views of the one value array (no sparse matrix is built
+    per step). Column ``v_j`` holds the task rows (``J[:, j]``), the box row of joint ``j`` and
+    the collision rows; column ``alpha`` the task rows (``-V_d``) and its box row; column
+    ``s_i`` the task row ``i`` (``-1``).
     """
 
     def __init__(self, limits: JointBoxLimits, settings: DiffIKSettings | None = None) -> None:
         self.limits = limits
         self.settings = settings or DiffIKSettings()
         st = self.settings
-        self.n_rows = N_TASK + N_JOINTS + 1 + st.max_collision_rows
-        # Structural pattern of A (rows x vars).
-        mask = np.zeros((self.n_rows, N_VARS), dtype=bool)
-        mask[:N_TASK, IV] = True  # J
-        mask[:N_TASK, IA] = True  # -V_d
-        mask[np.arange(N_TASK), N_JOINTS + 1 + np.arange(N_TASK)] = True  # -I on slack
-        r0 = N_TASK
-        mask[r0 + np.arange(N_JOINTS), np.arange(N_JOINTS)] = True  # joint box
-        mask[r0 + N_JOINTS, IA] = True  # alpha box
-        rc = r0 + N_JOINTS + 1
-        if st.max_collision_rows:
-            mask[rc:, IV] = True
-        self._mask_T = mask.T.copy()
+        m = st.max_collision_rows
+        r0 = N_TASK  # first joint box row
+        rc = N_TASK + N_JOINTS + 1  # first collision row
+        self.n_rows = rc + m
         self._rc = rc
-        self._A = np.zeros((self.n_rows, N_VARS))
-        self._A[np.arange(N_TASK), N_JOINTS + 1 + np.arange(N_TASK)] = -1.0
-        self._A[r0 + np.arange(N_JOINTS), np.arange(N_JOINTS)] = 1.0
-        self._A[r0 + N_JOINTS, IA] = 1.0
+        per_v = N_TASK + 1 + m  # entries per v column
+        indices: list[int] = []
+        indptr = [0]
+        for j in range(N_JOINTS):
+            indices += [*range(N_TASK), r0 + j, *range(rc, rc + m)]
+            indptr.append(len(indices))
+        indices += [*range(N_TASK), r0 + N_JOINTS]
+        indptr.append(len(indices))
+        for i in range(N_TASK):
+            indices.append(i)
+            indptr.append(len(indices))
+        self._A_i = np.array(indices, dtype=np.int64)
+        self._A_p = np.array(indptr, dtype=np.int64)
+        self._Ax = Ax = np.zeros(len(indices))
+        cols_v = Ax[: N_JOINTS * per_v].reshape(N_JOINTS, per_v)  # row j = the values of column v_j
+        cols_v[:, N_TASK] = 1.0
+        self._AJt = cols_v[:, :N_TASK]  # = J^T
+        self._Aet = cols_v[:, N_TASK + 1 :]  # = (collision rows)^T
+        o = N_JOINTS * per_v
+        self._AV = Ax[o : o + N_TASK]  # = -V_d
+        Ax[o + N_TASK] = 1.0
+        Ax[o + N_TASK + 1 :] = -1.0
         self._l = np.zeros(self.n_rows)
         self._u = np.zeros(self.n_rows)
+        self._l_box = self._l[r0 : r0 + N_JOINTS]  # views: the joint velocity box
+        self._u_box = self._u[r0 : r0 + N_JOINTS]
         self._l[r0 + N_JOINTS], self._u[r0 + N_JOINTS] = 0.0, 1.0
         self._l[rc:], self._u[rc:] = -INF, INF
+        self._n_extra = 0  # collision rows filled at the previous step
         pdiag = np.concatenate(
             [
                 np.full(N_JOINTS, st.regularization),
@@ -331,12 +397,13 @@ class DifferentialIKQP:
                 np.full(3, st.w_slack_translation),
             ]
         )
-        self._P = sp.diags(pdiag).tocsc()
         self._pdiag = pdiag
-        self._eps = st.regularization  # the eps in the current P
+        self._eps = st.regularization  # the eps in OSQP's current P
+        self._eps_next = st.regularization
         self._q = np.zeros(N_VARS)
         self._q[IA] = -st.w_alpha
         self._osqp: osqp.OSQP | None = None
+        self._solver: object | None = None
         self.last_x = np.zeros(N_VARS)
         # Per-joint constants of the velocity box as Python floats (the box is computed with
         # scalar math: for six joints that is faster than numpy's per-call overhead).
@@ -346,41 +413,62 @@ class DifferentialIKQP:
         self._vel = lim.velocity.tolist()
         self._adt = (lim.acceleration * st.dt).tolist()
         self._bdt = (lim.acceleration * lim.brake_fraction * st.dt).tolist()
+        self._i2a = (0.5 / (lim.acceleration * lim.brake_fraction)).tolist()  # 1 / (2 a_brake)
+        SS = osqp.SolverStatus
+        self._status_of = {
+            SS.OSQP_SOLVED: DiffIKStatus.SOLVED,
+            SS.OSQP_SOLVED_INACCURATE: DiffIKStatus.INACCURATE,
+            SS.OSQP_PRIMAL_INFEASIBLE: DiffIKStatus.INFEASIBLE,
+            SS.OSQP_PRIMAL_INFEASIBLE_INACCURATE: DiffIKStatus.INFEASIBLE,
+        }
+        self._max_iter_status = SS.OSQP_MAX_ITER_REACHED
+        self._svd = _sigma_min
 
     def velocity_box(
         self, q: NDArray[np.float64], v_prev: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
         """:func:`joint_velocity_box` for this program's limits and period, in scalar math."""
+        lo, hi, klo, khi = self._box(np.asarray(q, dtype=float).tolist(), np.asarray(v_prev, dtype=float).tolist())
+        return np.array(lo), np.array(hi), np.array(klo), np.array(khi)
+
+    def _box(self, ql: list[float], vl: list[float]) -> tuple[list[float], list[float], list[int], list[int]]:
         dt = self.settings.dt
-        ql, vl = q.tolist(), v_prev.tolist()
         lo, hi, klo, khi = [0.0] * N_JOINTS, [0.0] * N_JOINTS, [0] * N_JOINTS, [0] * N_JOINTS
+        hi_q, lo_q, vels, adts, bdts, i2a = self._hi_q, self._lo_q, self._vel, self._adt, self._bdt, self._i2a
         for j in range(N_JOINTS):
-            bdt = self._bdt[j]
-            up = _braking_scalar(self._hi_q[j] - ql[j], bdt, dt)
-            dn = -_braking_scalar(ql[j] - self._lo_q[j], bdt, dt)
-            vel, adt = self._vel[j], self._adt[j]
-            ua, la = vl[j] + adt, vl[j] - adt
-            h = min(vel, ua, up)
-            lw = max(-vel, la, dn)
-            khi[j] = 2 if h == up else (1 if h == ua else 0)
-            klo[j] = 2 if lw == dn else (1 if lw == la else 0)
+            qj, vj, vel, adt = ql[j], vl[j], vels[j], adts[j]
+            ua = vj + adt
+            la = vj - adt
+            if vel < ua:
+                h, kh = vel, 0
+            else:
+                h, kh = ua, 1
+            if -vel > la:
+                lw, kl = -vel, 0
+            else:
+                lw, kl = la, 1
+            # The braking bound b(d) can only bind if b(d) < h, i.e. d < D(h), the distance
+            # braking from h takes; D(h) <= h^2 / (2 a) + h dt, so beyond that it is skipped.
+            up = dn = INF
+            d = hi_q[j] - qj
+            if h > 0.0 and d <= h * (h * i2a[j] + dt) * 1.000001 + 1e-12:
+                up = _braking_scalar(d, bdts[j], dt)
+                if up <= h:
+                    h, kh = up, 2
+            d = qj - lo_q[j]
+            if lw < 0.0 and d <= lw * (lw * i2a[j] - dt) * 1.000001 + 1e-12:
+                dn = -_braking_scalar(d, bdts[j], dt)
+                if dn >= lw:
+                    lw, kl = dn, 2
             if lw > h:  # round-off only: keep the position bound and the velocity limit
                 h_pv, l_pv = min(vel, up), max(-vel, dn)
                 lw = min(max(lw, l_pv), h_pv)
                 h = max(min(h, h_pv), lw)
                 lw = min(lw, h)
-            lo[j], hi[j] = lw, h
-        return np.array(lo), np.array(hi), np.array(klo), np.array(khi)
+            lo[j], hi[j], klo[j], khi[j] = lw, h, kl, kh
+        return lo, hi, klo, khi
 
-    # ----------------------------------------------------------------- matrices
-    def _csc(self) -> sp.csc_matrix:
-        # Column-major values in the structural pattern (explicit zeros kept).
-        n = N_VARS
-        indptr = np.concatenate([[0], np.cumsum(self._mask_T.sum(axis=1))])
-        indices = np.concatenate([np.flatnonzero(self._mask_T[j]) for j in range(n)])
-        data = self._A.T[self._mask_T]
-        return sp.csc_matrix((data, indices, indptr), shape=(self.n_rows, n))
-
+    # ----------------------------------------------------------------- data
     def _fill(
         self,
         q: ArrayLike,
@@ -388,7 +476,9 @@ class DifferentialIKQP:
         V_desired: ArrayLike,
         J: ArrayLike,
         extra: tuple[LinearVelocityConstraint, ...] | list[LinearVelocityConstraint],
-    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    ) -> tuple[NDArray[np.float64], list[int], list[int]]:
+        """Check the inputs and write this step's data into the program's arrays; returns the
+        joint velocity box as a (2, 6) array [lower; upper] and which limits set it."""
         q = np.asarray(q, dtype=float)
         v_prev = np.asarray(v_prev, dtype=float)
         V = np.asarray(V_desired, dtype=float)
@@ -403,40 +493,56 @@ class DifferentialIKQP:
                 "diff IK needs q (6,), v_prev (6,), V_desired (6,), J (6, 6); "
                 f"got {q.shape}, {v_prev.shape}, {V.shape}, {J.shape}"
             )
-        if not math.isfinite(float(q.sum() + v_prev.sum() + V.sum() + J.sum())):
-            raise InputError("diff IK inputs must be finite")
-        if len(extra) > self.settings.max_collision_rows:
+        n_extra = len(extra)
+        if n_extra > self.settings.max_collision_rows:
             raise InputError(
-                f"{len(extra)} extra velocity constraints but only {self.settings.max_collision_rows} rows "
-                "were reserved "
-                "(DiffIKSettings.max_collision_rows)"
+                f"{n_extra} extra velocity constraints but only {self.settings.max_collision_rows} rows "
+                "were reserved (DiffIKSettings.max_collision_rows)"
             )
-        A = self._A
-        A[:N_TASK, IV] = J
-        A[:N_TASK, IA] = -V
+        ql = q.tolist()
+        vl = v_prev.tolist()
+        self._AJt[...] = J.T
+        # Below |V_d| = alpha_scale_below, OSQP's variable is beta = alpha / k with
+        # k = alpha_scale_below / |V_d| > 1: its column of A is -k V_d (norm alpha_scale_below),
+        # its cost 1/2 w_alpha (1 - k beta)^2, its box [0, 1 / k]. The same program, better
+        # conditioned for ADMM when the twist asked is small (a step asking 1 mm/s, at the
+        # start of a move, took 1000 iterations without this).
+        Vl = V.tolist()
+        nV = math.hypot(*Vl)
+        c = self.settings.alpha_scale_below
+        k = c / nV if c > nV > 1e-12 else 1.0
+        np.multiply(V, -k, out=self._AV)
+        self._k = k
+        w = self.settings.w_alpha
+        self._pdiag[IA] = w * k * k
+        self._q[IA] = -w * k
+        self._u[N_TASK + N_JOINTS] = 1.0 / k
+        # one sum over every input: NaN or inf anywhere makes it non-finite
+        if not math.isfinite(sum(ql) + sum(vl) + float(_add_reduce(self._Ax))):
+            raise InputError("diff IK inputs must be finite")
         st = self.settings
         eps = st.regularization
         if st.singular_damping > 0:
-            sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
+            sigma = self._svd(J)
             if sigma < st.singular_sigma:
                 eps += st.singular_damping * (1.0 - sigma / st.singular_sigma) ** 2
         self._eps_next = eps
-        self._pdiag[:N_JOINTS] = eps
-        lo, hi, klo, khi = self.velocity_box(q, v_prev)
-        r0 = N_TASK
-        self._l[r0 : r0 + N_JOINTS] = lo
-        self._u[r0 : r0 + N_JOINTS] = hi
-        rc = self._rc
-        A[rc:, IV] = 0.0
-        self._u[rc:] = INF
-        for k, row in enumerate(extra):
-            a = np.asarray(row.a, dtype=float)
-            if a.shape != (N_JOINTS,) or not np.all(np.isfinite(a)) or not math.isfinite(row.b):
-                raise InputError(f"extra velocity constraint {row.label!r} must have a finite a (6,) and b")
-            A[rc + k, IV] = a
-            self._u[rc + k] = row.b
-        self._box = (lo, hi)
-        return klo, khi
+        lo, hi, klo, khi = self._box(ql, vl)
+        box = np.array((lo, hi))
+        self._l_box[:] = box[0]
+        self._u_box[:] = box[1]
+        if n_extra or self._n_extra:
+            rc = self._rc
+            self._Aet[...] = 0.0
+            self._u[rc:] = INF
+            for i, row in enumerate(extra):
+                a = np.asarray(row.a, dtype=float)
+                if a.shape != (N_JOINTS,) or not np.all(np.isfinite(a)) or not math.isfinite(row.b):
+                    raise InputError(f"extra velocity constraint {row.label!r} must have a finite a (6,) and b")
+                self._Aet[:, i] = a
+                self._u[rc + i] = row.b
+            self._n_extra = n_extra
+        return box, klo, khi
 
     def problem(
         self,
@@ -448,8 +554,49 @@ class DifferentialIKQP:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The step's program as dense arrays ``(P, q, A, l, u)``: ``min 1/2 x'Px + q'x, l <= Ax <= u``
         (``INF`` = 1e30 for no bound). For cross-checks with other solvers."""
+        import scipy.sparse as sp
+
         self._fill(q, v_prev, V_desired, J, extra)
-        return np.diag(self._pdiag), self._q.copy(), self._A.copy(), self._l.copy(), self._u.copy()
+        # undo the scaling of alpha (see _fill): the program in alpha, as documented
+        k = self._k
+        pdiag = self._pdiag.copy()
+        pdiag[IV] = self._eps_next
+        pdiag[IA] = self.settings.w_alpha
+        g = self._q.copy()
+        g[IA] = -self.settings.w_alpha
+        A = sp.csc_matrix((self._Ax.copy(), self._A_i, self._A_p), shape=(self.n_rows, N_VARS)).toarray()
+        A[:N_TASK, IA] /= k
+        u = self._u.copy()
+        u[N_TASK + N_JOINTS] = 1.0
+        return np.diag(pdiag), g, A, self._l.copy(), u
+
+    def _setup(self) -> None:
+        import scipy.sparse as sp
+
+        st = self.settings
+        self._pdiag[IV] = self._eps = self._eps_next
+        P = sp.csc_matrix((self._pdiag.copy(), np.arange(N_VARS), np.arange(N_VARS + 1)), shape=(N_VARS, N_VARS))
+        A = sp.csc_matrix((self._Ax.copy(), self._A_i, self._A_p), shape=(self.n_rows, N_VARS))
+        self._osqp = osqp.OSQP()
+        self._osqp.setup(
+            P,
+            self._q,
+            A,
+            self._l,
+            self._u,
+            eps_abs=st.eps_abs,
+            eps_rel=st.eps_rel,
+            max_iter=st.max_iter,
+            polishing=st.polish,
+            check_termination=st.check_termination,
+            scaling=st.scaling,
+            adaptive_rho=st.adaptive_rho,
+            adaptive_rho_interval=st.adaptive_rho_interval,
+            rho=st.rho,
+            verbose=False,
+            warm_starting=True,
+        )
+        self._solver = self._osqp._solver
 
     # ----------------------------------------------------------------- solve
     def solve(
@@ -462,70 +609,45 @@ class DifferentialIKQP:
     ) -> DiffIKStep:
         """One step: joint velocities for the desired tool twist ``V_desired`` = [omega; v] (B frame)
         at configuration ``q`` with Jacobian ``J`` (6x6, rows [omega; v]), after ``v_prev``."""
-        klo, khi = self._fill(q, v_prev, V_desired, J, extra)
-        st = self.settings
+        box, klo, khi = self._fill(q, v_prev, V_desired, J, extra)
         t0 = time.perf_counter()
-        if self._osqp is None:
-            self._osqp = osqp.OSQP()
-            self._P = sp.diags(self._pdiag).tocsc()
-            self._eps = self._eps_next
-            self._osqp.setup(
-                self._P,
-                self._q,
-                self._csc(),
-                self._l,
-                self._u,
-                eps_abs=st.eps_abs,
-                eps_rel=st.eps_rel,
-                max_iter=st.max_iter,
-                polishing=st.polish,
-                verbose=False,
-                warm_starting=True,
-            )
+        solver = self._solver
+        if solver is None:
+            self._setup()
+            solver = self._solver
         else:
-            # The extension's own update/solve: the same calls osqp.OSQP.update/solve make, without
-            # the Python wrapper's per-call bookkeeping (derivative cache, result namespace).
-            solver = self._osqp._solver
-            solver.update_data_vec(q=None, l=self._l, u=self._u)
-            if self._eps_next != self._eps:  # near a singularity: new damping on |v|^2
-                self._eps = self._eps_next
-                solver.update_data_mat(P_x=self._pdiag.copy(), P_i=None, A_x=self._A.T[self._mask_T], A_i=None)
-            else:
-                solver.update_data_mat(P_x=None, P_i=None, A_x=self._A.T[self._mask_T], A_i=None)
-        solver = self._osqp._solver
+            # The extension's own update/solve: the calls osqp.OSQP.update/solve make, without the
+            # Python wrapper's per-call bookkeeping (derivative cache, result namespace).
+            solver.update_data_vec(q=self._q, l=self._l, u=self._u)
+            self._eps = self._eps_next
+            self._pdiag[IV] = self._eps
+            solver.update_data_mat(P_x=self._pdiag, P_i=None, A_x=self._Ax, A_i=None)
         solver.solve()
         dt_solve = time.perf_counter() - t0
         info = solver.info
         status_val = info.status_val
-        x_sol = solver.solution.x
-        lo, hi = self._box
-        SS = osqp.SolverStatus
-        if status_val == SS.OSQP_SOLVED:
-            status = DiffIKStatus.SOLVED
-        elif status_val == SS.OSQP_SOLVED_INACCURATE:
-            status = DiffIKStatus.INACCURATE
-        elif status_val in (SS.OSQP_PRIMAL_INFEASIBLE, SS.OSQP_PRIMAL_INFEASIBLE_INACCURATE):
-            status = DiffIKStatus.INFEASIBLE
-        elif status_val == SS.OSQP_MAX_ITER_REACHED and np.all(np.isfinite(x_sol)):
+        x = solver.solution.x  # a new array each access
+        status = self._status_of.get(status_val, DiffIKStatus.FAILED)
+        if status_val == self._max_iter_status and np.all(np.isfinite(x)):
             # ADMM's last iterate: its velocities are projected onto the joint box below, so the
             # limits hold; only the task is met less exactly (the caller's feedback corrects it).
             status = DiffIKStatus.INACCURATE
-        else:
-            status = DiffIKStatus.FAILED
-        if status in (DiffIKStatus.SOLVED, DiffIKStatus.INACCURATE):
-            x = np.array(x_sol, dtype=float)
-            v = np.clip(x[IV], lo, hi)
-            alpha = float(min(max(x[IA], 0.0), 1.0))
-            slack = x[IS].copy()
+        lo, hi = box
+        if status is DiffIKStatus.SOLVED or status is DiffIKStatus.INACCURATE:
+            v = np.minimum(np.maximum(x[IV], lo), hi)
+            x[IA] *= self._k  # alpha from beta
+            a = float(x[IA])
+            alpha = 0.0 if a < 0.0 else (1.0 if a > 1.0 else a)
+            slack = x[IS]
             self.last_x = x
         else:
             # No answer: brake as hard as the box allows toward zero velocity.
-            v = np.clip(np.zeros(N_JOINTS), lo, hi)
+            v = np.minimum(np.maximum(0.0, lo), hi)
             alpha, slack = 0.0, np.zeros(N_TASK)
         active = []
         for row in extra:
             if float(np.dot(row.a, v)) >= row.b - 1e-6 * max(1.0, abs(row.b)):
                 active.append(row.label)
         return DiffIKStep(
-            status, v, alpha, slack, lo.copy(), hi.copy(), klo, khi, active, int(info.iter), dt_solve, self._eps
+            status, v, alpha, slack, lo, hi, *np.array((klo, khi)), active, info.iter, dt_solve, self._eps
         )

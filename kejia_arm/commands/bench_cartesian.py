@@ -3,16 +3,32 @@
 
 The steps are recorded from QP executions of Cartesian moves (a regular 10 cm line, a line
 past the wrist singularity with limits off, and a move into a joint limit): each step's
-``(q, v_prev, V_desired, J)``. Both solvers then replay exactly those inputs in order (each
-with its own warm start), ``--runs`` times; the figures are medians over runs of the
-per-run median (and 99th percentile) time per step. Also reported: the kinematics a step
-needs (``fk`` + ``geometric_jacobian``), and how far the two answers are apart (they solve
-different programs: Drake's has no task slack and a linear reward on alpha).
+``(q, v_prev, V_desired, J)``. Then, ``--runs`` times, each of these replays exactly those
+inputs in order (each with its own warm start):
+
+* **QP step** - ``DifferentialIKQP.solve``: input checks, velocity box, damping (one 6x6 SVD),
+  writing the data into OSQP's arrays, OSQP's update and solve, the result. Of it, OSQP's
+  own update + solve is reported too (``step.solve_time``).
+* **control step** - the compiled FK + Jacobian at ``q`` (``fastkin.fk_jacobian``, the call
+  ``follow_path_qp`` makes each step) followed by the QP step: what a 1 kHz loop needs
+  besides its reference and feedback arithmetic.
+* **Drake** - ``DoDifferentialInverseKinematics(q, v_prev, V, J, params)`` with the same
+  position, velocity and acceleration limits (it needs no FK: J is given), and the same
+  after the compiled FK + Jacobian.
+
+Figures: the median over runs of the per-run median (and 99th percentile) wall time per step,
+the CPU time per step (``process_time`` over a replay; less sensitive to other processes
+taking the core than wall time), and the 1-minute load average at the start and end.
+Accuracy: on the first run, every step's joint velocities are compared with a tight
+reference solve of the same program (OSQP from a cold start with Ruiz scaling, eps 1e-11,
+polishing). The difference to Drake's answers is stated too, but Drake solves a different
+program (no task slack, a linear reward on alpha), so it is no accuracy measure.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from typing import Any
 
@@ -25,11 +41,13 @@ from kejia_arm.errors import InputError
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=int, default=5, help="replays of the recorded steps (default 5)")
-    p.add_argument("--steps", type=int, default=1500, help="steps recorded per scenario (default 1500)")
+    p.add_argument(
+        "--steps", type=int, default=0, help="at most this many steps per scenario (default 0: every step of each move)"
+    )
 
 
 def _record(steps: int) -> dict[str, tuple[Any, list[tuple[np.ndarray, ...]]]]:
-    """The QP inputs of the first ``steps`` control steps of three Cartesian moves."""
+    """The QP inputs of the control steps of three Cartesian moves (the first ``steps``; 0: all)."""
     from kejia_arm.planning.cartesian_path import LinePath, follow_path_qp, make_timing
     from kejia_arm.system.dh import fk, nominal
     from kejia_arm.system.inverse_kinematics import ik
@@ -52,8 +70,24 @@ def _record(steps: int) -> dict[str, tuple[Any, list[tuple[np.ndarray, ...]]]]:
     for name, (params, q0, path) in scen.items():
         log: list[tuple[np.ndarray, ...]] = []
         follow_path_qp(params, q0, path, make_timing(path.length, 0.1, 0.5), step_log=log)
-        out[name] = (params, log[:steps])
+        out[name] = (params, log[:steps] if steps else log)
     return out
+
+
+def _reference(limits: Any, steps: list[tuple[np.ndarray, ...]]) -> list[np.ndarray | None]:
+    """Joint velocities of a tight, cold-started solve of each step's program (None: not solved)."""
+    from kejia_arm.planning.diff_ik_qp import DifferentialIKQP, DiffIKSettings, DiffIKStatus
+
+    tight = DiffIKSettings(eps_abs=1e-11, eps_rel=1e-11, polish=True, scaling=10, check_termination=1, max_iter=200_000)
+    out: list[np.ndarray | None] = []
+    for q, v_prev, V, J in steps:
+        st = DifferentialIKQP(limits, tight).solve(q, v_prev, V, J)
+        out.append(st.v if st.status is DiffIKStatus.SOLVED else None)
+    return out
+
+
+def _med(xs: list[float]) -> float:
+    return 1e6 * float(np.median(xs))
 
 
 def run(args: argparse.Namespace) -> CommandOutput:
@@ -64,15 +98,19 @@ def run(args: argparse.Namespace) -> CommandOutput:
     )
 
     from kejia_arm.planning.diff_ik_qp import DifferentialIKQP, DiffIKSettings, JointBoxLimits
-    from kejia_arm.system.dh import fk
+    from kejia_arm.system.dh import fk_numpy
+    from kejia_arm.system.fastkin import fk_jacobian
     from kejia_arm.system.jacobian import geometric_jacobian
 
-    if not (1 <= args.runs <= 100) or not (10 <= args.steps <= 100_000):
-        raise InputError("--runs must be in [1, 100] and --steps in [10, 100000]")
+    if not (1 <= args.runs <= 100) or not (args.steps == 0 or 10 <= args.steps <= 100_000):
+        raise InputError("--runs must be in [1, 100] and --steps 0 or in [10, 100000]")
+    load_start = os.getloadavg()[0]
     bar = Progress(None, "bench cartesian", quiet=getattr(args, "json", False))
     recorded = _record(args.steps)
     bar.update(1, "recorded steps")
     dt = 1e-3
+    settings = DiffIKSettings(dt=dt)
+    pc, cpu = time.perf_counter, time.process_time
     report: dict[str, Any] = {}
     for name, (params, steps) in recorded.items():
         limits = JointBoxLimits.from_params(params)
@@ -82,80 +120,159 @@ def run(args: argparse.Namespace) -> CommandOutput:
             dparams.set_joint_position_limits((limits.lower + limits.margin, limits.upper - limits.margin))
         dparams.set_joint_velocity_limits((-limits.velocity, limits.velocity))
         dparams.set_joint_acceleration_limits((-limits.acceleration, limits.acceleration))
-        med_ours, p99_ours, med_drake, p99_drake, med_kin = [], [], [], [], []
-        dv: list[float] = []
+        ref = _reference(limits, steps)
+        bar.update(1, f"{name}: reference solves")
+        keys = ("qp", "osqp", "control", "drake", "drake_control", "kin", "kin_numpy")
+        med: dict[str, list[float]] = {k: [] for k in keys}
+        p99: dict[str, list[float]] = {k: [] for k in keys}
+        cpu_step: dict[str, list[float]] = {k: [] for k in ("qp", "control", "drake")}
+        agree: dict[str, float] = {}
         drake_status: dict[str, int] = {}
+        iters: list[int] = []
+        n = len(steps)
+
+        def note(
+            key: str, ts: list[float], med: dict[str, list[float]] = med, p99: dict[str, list[float]] = p99
+        ) -> None:
+            med[key].append(float(np.median(ts)))
+            p99[key].append(float(np.quantile(ts, 0.99)))
+
         for r in range(args.runs):
-            qp = DifferentialIKQP(limits, DiffIKSettings(dt=dt))
-            t_ours = []
-            v_ours = []
+            # QP step alone
+            qp = DifferentialIKQP(limits, settings)
+            t_qp, t_osqp, v_ours = [], [], []
+            c0 = cpu()
             for q, v_prev, V, J in steps:
-                t0 = time.perf_counter()
+                t0 = pc()
                 st = qp.solve(q, v_prev, V, J)
-                t_ours.append(time.perf_counter() - t0)
+                t_qp.append(pc() - t0)
+                t_osqp.append(st.solve_time)
                 v_ours.append(st.v)
-            t_drake = []
-            v_drake = []
+                if r == 0:
+                    iters.append(st.iterations)
+            cpu_step["qp"].append((cpu() - c0) / n)
+            note("qp", t_qp)
+            note("osqp", t_osqp)
+            # control step: compiled FK + Jacobian, then the QP step on that Jacobian
+            qp = DifferentialIKQP(limits, settings)
+            t_ctl = []
+            c0 = cpu()
+            for q, v_prev, V, _ in steps:
+                t0 = pc()
+                _, Jq = fk_jacobian(params, q)
+                qp.solve(q, v_prev, V, Jq)
+                t_ctl.append(pc() - t0)
+            cpu_step["control"].append((cpu() - c0) / n)
+            note("control", t_ctl)
+            # Drake, alone and after the same kinematics
+            t_dr, v_drake = [], []
+            c0 = cpu()
             for q, v_prev, V, J in steps:
-                t0 = time.perf_counter()
+                t0 = pc()
                 res = DoDifferentialInverseKinematics(q, v_prev, V, J, dparams)
-                t_drake.append(time.perf_counter() - t0)
+                t_dr.append(pc() - t0)
                 if r == 0:
                     key = str(res.status).split(".")[-1]
                     drake_status[key] = drake_status.get(key, 0) + 1
-                ok = (
-                    res.status == DifferentialInverseKinematicsStatus.kSolutionFound
-                    and res.joint_velocities is not None
-                )
-                v_drake.append(np.asarray(res.joint_velocities).reshape(-1) if ok else np.full(6, np.nan))
-            t_kin = []
-            for q, *_ in steps[:: max(1, len(steps) // 300)]:
-                t0 = time.perf_counter()
-                fk(params, q)
+                    ok = (
+                        res.status == DifferentialInverseKinematicsStatus.kSolutionFound
+                        and res.joint_velocities is not None
+                    )
+                    v_drake.append(np.asarray(res.joint_velocities).reshape(-1) if ok else np.full(6, np.nan))
+            cpu_step["drake"].append((cpu() - c0) / n)
+            note("drake", t_dr)
+            t_drc = []
+            for q, v_prev, V, _ in steps:
+                t0 = pc()
+                _, Jq = fk_jacobian(params, q)
+                DoDifferentialInverseKinematics(q, v_prev, V, Jq, dparams)
+                t_drc.append(pc() - t0)
+            note("drake_control", t_drc)
+            # kinematics alone: compiled, and the numpy reference implementation
+            t_kin, t_np = [], []
+            for q, *_ in steps:
+                t0 = pc()
+                fk_jacobian(params, q)
+                t_kin.append(pc() - t0)
+            for q, *_ in steps[:: max(1, n // 300)]:
+                t0 = pc()
+                fk_numpy(params, q)
                 geometric_jacobian(params, q)
-                t_kin.append(time.perf_counter() - t0)
-            med_ours.append(float(np.median(t_ours)))
-            p99_ours.append(float(np.quantile(t_ours, 0.99)))
-            med_drake.append(float(np.median(t_drake)))
-            p99_drake.append(float(np.quantile(t_drake, 0.99)))
-            med_kin.append(float(np.median(t_kin)))
+                t_np.append(pc() - t0)
+            note("kin", t_kin)
+            note("kin_numpy", t_np)
             if r == 0:
-                d = np.abs(np.array(v_ours) - np.array(v_drake)).max(axis=1)
-                dv = [float(np.nanmedian(d)), float(np.nanmax(d))]
+                ok = [i for i in range(n) if ref[i] is not None]
+                dv = np.array([np.abs(v_ours[i] - ref[i]).max() for i in ok])  # type: ignore[operator]
+                dtw = np.array([np.abs(steps[i][3] @ (v_ours[i] - ref[i])).max() for i in ok])  # type: ignore[operator]
+                dd = np.abs(np.array(v_ours) - np.array(v_drake)).max(axis=1)
+                agree = {
+                    "reference_solved": len(ok),
+                    "dv_median": float(np.median(dv)),
+                    "dv_max": float(dv.max()),
+                    "dtwist_max": float(dtw.max()),
+                    "drake_dv_median": float(np.nanmedian(dd)),
+                    "drake_dv_max": float(np.nanmax(dd)),
+                }
             bar.update(1, f"{name} run {r + 1}")
         report[name] = {
-            "steps": len(steps),
-            "osqp_step_us": {"median": 1e6 * float(np.median(med_ours)), "p99": 1e6 * float(np.median(p99_ours))},
-            "drake_step_us": {"median": 1e6 * float(np.median(med_drake)), "p99": 1e6 * float(np.median(p99_drake))},
-            "kinematics_us": {"median": 1e6 * float(np.median(med_kin))},
-            "speedup_median": float(np.median(med_drake) / np.median(med_ours)),
-            "answer_difference_rad_s": {"median": dv[0], "max": dv[1]},
+            "steps": n,
+            "osqp_step_us": {"median": _med(med["qp"]), "p99": _med(p99["qp"]), "cpu": _med(cpu_step["qp"])},
+            "osqp_update_solve_us": {"median": _med(med["osqp"]), "p99": _med(p99["osqp"])},
+            "control_step_us": {
+                "median": _med(med["control"]),
+                "p99": _med(p99["control"]),
+                "cpu": _med(cpu_step["control"]),
+            },
+            "drake_step_us": {"median": _med(med["drake"]), "p99": _med(p99["drake"]), "cpu": _med(cpu_step["drake"])},
+            "drake_control_step_us": {"median": _med(med["drake_control"]), "p99": _med(p99["drake_control"])},
+            "kinematics_us": {"fastkin": _med(med["kin"]), "numpy": _med(med["kin_numpy"])},
+            "drake_over_ours_qp_step": float(np.median(med["drake"]) / np.median(med["qp"])),
+            "drake_over_ours_control_step": float(np.median(med["drake_control"]) / np.median(med["control"])),
+            "osqp_iterations": {
+                "mean": float(np.mean(iters)),
+                "p99": float(np.quantile(iters, 0.99)),
+                "max": max(iters),
+            },
+            "agreement_rad_s": agree,
             "drake_status_counts": drake_status,
         }
     bar.close()
     import osqp
     import pydrake
 
+    load_end = os.getloadavg()[0]
     data = {
         "goal_us_per_qp_step": 100.0,
         "runs": args.runs,
+        "load_average_1min": {"start": load_start, "end": load_end},
         "osqp_version": osqp.__version__,
         "drake_version": getattr(pydrake, "__version__", "?"),
         "scenarios": report,
     }
     lines = [
-        f"differential-IK step time, median over {args.runs} runs of the per-run median (p99 in brackets); "
-        "goal <= 100 us per QP step"
+        f"differential-IK step time (us), median over {args.runs} runs of the per-run median, p99 in brackets, "
+        f"CPU time per step after 'cpu'; goal <= 100 us per QP step; load average {load_start:.2f} -> {load_end:.2f}"
     ]
     for name, r in report.items():
-        lines.append(
-            f"  {name} ({r['steps']} steps): OSQP program {r['osqp_step_us']['median']:.1f} us "
-            f"({r['osqp_step_us']['p99']:.0f}), "
-            f"Drake DoDifferentialInverseKinematics {r['drake_step_us']['median']:.1f} us "
-            f"({r['drake_step_us']['p99']:.0f}), "
-            f"x{r['speedup_median']:.2f}; fk + Jacobian {r['kinematics_us']['median']:.1f} us; "
-            f"|v_ours - v_drake| median {r['answer_difference_rad_s']['median']:.2e} rad/s, "
-            f"max {r['answer_difference_rad_s']['max']:.2e}; "
-            f"Drake status {r['drake_status_counts']}"
-        )
+        a = r["agreement_rad_s"]
+        it = r["osqp_iterations"]
+        qs = r["osqp_step_us"]
+        lines += [
+            f"  {name} ({r['steps']} steps):",
+            f"    QP step {qs['median']:.1f} ({qs['p99']:.0f}, cpu {qs['cpu']:.1f})"
+            f", of it OSQP update + solve {r['osqp_update_solve_us']['median']:.1f}"
+            f" ({it['mean']:.1f} ADMM iterations mean, max {it['max']});"
+            f" Drake DoDifferentialInverseKinematics {r['drake_step_us']['median']:.1f}"
+            f" ({r['drake_step_us']['p99']:.0f}, cpu {r['drake_step_us']['cpu']:.1f}):"
+            f" Drake / ours x{r['drake_over_ours_qp_step']:.2f}",
+            f"    control step (fastkin FK + Jacobian + QP step) {r['control_step_us']['median']:.1f}"
+            f" ({r['control_step_us']['p99']:.0f}, cpu {r['control_step_us']['cpu']:.1f});"
+            f" with Drake {r['drake_control_step_us']['median']:.1f}: x{r['drake_over_ours_control_step']:.2f};"
+            f" FK + Jacobian {r['kinematics_us']['fastkin']:.1f} (numpy {r['kinematics_us']['numpy']:.0f})",
+            f"    vs the tight reference ({a['reference_solved']} steps): |dv| median {a['dv_median']:.1e}, "
+            f"max {a['dv_max']:.1e} rad/s, |J dv| max {a['dtwist_max']:.1e}; "
+            f"|v - v_Drake| median {a['drake_dv_median']:.1e}, max {a['drake_dv_max']:.1e}; "
+            f"Drake status {r['drake_status_counts']}",
+        ]
     return CommandOutput(data, "\n".join(lines))
