@@ -577,9 +577,11 @@ static int ik_core(const IKPack *k, const double *X, const double *ref, double *
             for (int w = 0; w < nw; w++) {
                 double *q = cq[nc];
                 if (limited) {
+                    /* theta5 first: under the seed's limits it rejects most second wrist branches */
+                    static const int joint_order[NJ] = {4, 3, 5, 0, 1, 2};
                     int ok = 1;
-                    for (int j = 0; j < NJ && ok; j++)
-                        ok = wrap_limited(k, j, raw[w][j], &q[j]);
+                    for (int jj = 0; jj < NJ && ok; jj++)
+                        ok = wrap_limited(k, joint_order[jj], raw[w][joint_order[jj]], &q[joint_order[jj]]);
                     if (!ok)
                         continue;
                 } else {

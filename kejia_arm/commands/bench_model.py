@@ -2,8 +2,11 @@
 
 Figures (medians over ``--runs`` runs, all in this one process):
 
-* closed-form IK, one call of :func:`~kejia_arm.system.inverse_kinematics.ik` (us);
-* batch closed-form IK and batch FK throughput (poses/s) on ``--n`` poses;
+* closed-form IK, one call of :func:`~kejia_arm.system.inverse_kinematics.ik` (us), compiled,
+  and the pure-Python reference (``backend="python"``) beside it;
+* batch closed-form IK and batch FK throughput (poses/s) on ``--n`` poses (compiled; the numpy
+  reference of the batch IK beside it);
+* FK and FK + tool Jacobian of one configuration (:mod:`kejia_arm.system.fastkin`, us);
 * numeric IK (seed-literal arm) per call, single and batched;
 * inverse dynamics per call, if :mod:`kejia_arm.system.dynamics` is installed;
 * side by side on the *same* targets (FK of random in-limit configurations of the nominal
@@ -28,7 +31,7 @@ import numpy as np
 from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import Progress, figure, save_figure
 from kejia_arm.errors import InputError
-from kejia_arm.system import dh
+from kejia_arm.system import dh, fastkin
 from kejia_arm.system.inverse_kinematics import ik, ik_batch
 from kejia_arm.system.numeric_ik import ik_numeric, ik_numeric_batch
 
@@ -107,13 +110,25 @@ def run(args: argparse.Namespace) -> CommandOutput:
     data["ik_single_us"] = single_us
     data["ik_single_best_us"] = t_best / n_single * 1e6
     data["ik_single_cpu_us"] = cpu[-1] / n_single * 1e6
+    t_med, _ = _median_time(lambda: [ik(p, x, backend="python") for x in Xs], runs)
+    data["ik_single_python_us"] = t_med / n_single * 1e6
     bar.update(info="single IK")
+
+    # ---- one configuration: FK, FK + Jacobian (compiled)
+    qs1 = [q_big[k % args.n] for k in range(n_single)]
+    t_med, _ = _median_time(lambda: [fastkin.fk_tool(p, q) for q in qs1], runs)
+    data["fk_single_us"] = t_med / n_single * 1e6
+    t_med, _ = _median_time(lambda: [fastkin.fk_jacobian(p, q) for q in qs1], runs)
+    data["fk_jacobian_single_us"] = t_med / n_single * 1e6
+    data["compiled_module"] = fastkin.compiled_module_path()
 
     # ---- batch IK / FK
     t_med, t_best = _median_time(lambda: ik_batch(p, X_big), runs, cpu)
     data["ik_batch_poses_per_s"] = args.n / t_med
     data["ik_batch_best_poses_per_s"] = args.n / t_best
     data["ik_batch_poses_per_cpu_s"] = args.n / cpu[-1]
+    t_med, _ = _median_time(lambda: ik_batch(p, X_big, backend="python"), max(1, min(runs, 3)))
+    data["ik_batch_python_poses_per_s"] = args.n / t_med
     bar.update(info="batch IK")
     t_med, t_best = _median_time(lambda: dh.fk(p, q_big), runs, cpu)
     data["fk_batch_poses_per_s"] = args.n / t_med
@@ -211,10 +226,15 @@ def run(args: argparse.Namespace) -> CommandOutput:
     data["cpus"] = os.cpu_count()
     lines = [
         f"machine: {os.cpu_count()} CPUs, 1-min load average {la:.1f} (wall times include waiting for a CPU)",
+        f"compiled kinematics:       {data['compiled_module']}",
         f"closed-form IK, one call:  {single_us:8.1f} us wall, {data['ik_single_cpu_us']:.1f} us CPU "
-        f"(median of {runs} runs x {n_single} calls; goal <= 20 us)",
+        f"(median of {runs} runs x {n_single} calls; goal <= 20 us); "
+        f"pure-Python reference {data['ik_single_python_us']:.1f} us",
         f"batch closed-form IK:      {data['ik_batch_poses_per_s']:12,.0f} poses/s wall, "
-        f"{data['ik_batch_poses_per_cpu_s']:,.0f} per CPU-second (N = {args.n}; goal >= 1,000,000)",
+        f"{data['ik_batch_poses_per_cpu_s']:,.0f} per CPU-second (N = {args.n}; goal >= 1,000,000); "
+        f"numpy reference {data['ik_batch_python_poses_per_s']:,.0f} poses/s",
+        f"one configuration:         FK {data['fk_single_us']:.2f} us, FK + tool Jacobian "
+        f"{data['fk_jacobian_single_us']:.2f} us (kejia_arm.system.fastkin)",
         f"batch FK:                  {data['fk_batch_poses_per_s']:12,.0f} poses/s wall, "
         f"{data['fk_batch_poses_per_cpu_s']:,.0f} per CPU-second (N = {args.n}; goal >= 1,000,000)",
         f"numeric IK (seed arm):     {data['numeric_single_ms']:8.2f} ms/call "

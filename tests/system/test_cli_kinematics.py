@@ -83,6 +83,9 @@ def test_bench_model_small_run(capsys, tmp_path):
     assert rc == 0
     b = d["benchmarks"]["model"]
     assert b["ik_single_us"] > 0 and b["ik_batch_poses_per_s"] > 0 and b["fk_batch_poses_per_s"] > 0
+    assert b["ik_single_python_us"] > 0 and b["ik_batch_python_poses_per_s"] > 0
+    assert b["fk_single_us"] > 0 and b["fk_jacobian_single_us"] > 0
+    assert "_kinematics" in b["compiled_module"]  # the figures are the compiled code's
     assert b["numeric_single_success"] == 1.0
     assert b["peers"]["closed_form"]["success_rate"] == 1.0
     assert 0.0 <= b["peers"]["drake_inverse_kinematics"]["success_rate"] <= 1.0
