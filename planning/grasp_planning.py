@@ -13,12 +13,16 @@
    and the **lift** (straight up ``LIFT_HEIGHT`` with the object attached and the fingers
    closed on it) through IK at ``CARTESIAN_STEP`` (1 mm) steps, each step the IK branch
    nearest the previous one (a joint jump above ``MAX_BRANCH_JUMP`` breaks continuity) and
-   every step collision-checked; candidates whose approach or lift fail are dropped - all
-   dropped -> ``unreachable``;
+   every step collision-checked densely (1 mm / 0.5 deg); candidates whose approach or lift
+   fail are dropped - all dropped -> ``unreachable``. The collision checks of the approach
+   and lift are made for the cheapest candidate at once and for the others only once the
+   free-space planner has chosen them (step 4): most plans end at the cheapest grasp;
 4. if the straight joint-space move to the cheapest surviving pre-grasp passes the motion
    and dense checks, that is the free-space path; otherwise OMPL plans from the start to any
-   of the first ``MAX_GOALS`` surviving pre-grasps (the planner chooses); no path in the
-   time left -> ``timeout``;
+   of the first ``MAX_GOALS`` candidates that passed the IK part of step 3 (the planner
+   chooses); if it reaches one whose approach or lift then collides, that one is dropped and
+   the planner runs again to the others in the time left; no path in the time left ->
+   ``timeout``;
 5. the three segments (``free``, ``approach``, ``lift``) are concatenated and, if
    ``time_method`` is given, each is timed rest-to-rest by
    :func:`kejia_arm.planning.timing.time_path` and the *timed* trajectory is sampled every
@@ -388,6 +392,7 @@ def plan_grasp(
     model.allow_touch(None)
     budget = CANDIDATE_BUDGET * timeout
     direct = None
+    checked: list[bool] = []  # approach and lift densely checked
     for k, c in enumerate(cands):
         if pre_hit[k] or grasp_hit[k]:
             why = "pre-grasp in collision" if pre_hit[k] else "grasp in collision"
@@ -396,12 +401,14 @@ def plan_grasp(
         if (prepared and time.perf_counter() - t0 > budget) or time.perf_counter() - t0 > timeout:
             break
         p, why = _prepare_cheap(model, scene, c, lift_height, checked=True)
-        if p is not None:
+        if p is not None and not prepared:
+            # the cheapest usable grasp is checked in full before anything is planned
             why = _prepare_paths(model, jp, p, supports)
         if why:
             reasons[why] = reasons.get(why, 0) + 1
             continue
         prepared.append(p)  # type: ignore[arg-type]
+        checked.append(len(prepared) == 1)
         if len(prepared) == 1:
             # the cheapest usable grasp first: if the straight joint-space move reaches it, done
             model.set_finger_position(f_open)
@@ -411,10 +418,10 @@ def plan_grasp(
         if len(prepared) >= MAX_GOALS:
             break
     stats["candidates_rejected"] = reasons
-    stats["candidates_ok"] = len(prepared)
     model.set_finger_position(f_open)
     model.allow_touch(None)
     if not prepared:
+        stats["candidates_ok"] = 0
         in_coll = reasons.get("pre-grasp in collision", 0) + reasons.get("grasp in collision", 0)
         summary = ", ".join(f"{v} {k}" for k, v in sorted(reasons.items()))
         if time.perf_counter() - t0 > timeout:
@@ -422,21 +429,50 @@ def plan_grasp(
         if in_coll == sum(reasons.values()):
             return done(PlanStatus.GOAL_IN_COLLISION, f"every grasp or pre-grasp configuration collides ({summary})")
         return done(PlanStatus.UNREACHABLE, f"no grasp has a collision-free straight approach and lift ({summary})")
-    # ---- 4. free-space path
-    left = timeout - (time.perf_counter() - t0)
-    if direct is not None and len(prepared) == 1:
-        jr = direct
-    elif left <= 0:
-        return done(PlanStatus.TIMEOUT, "timeout before free-space planning")
-    else:
-        jr = jp.plan(qs, np.stack([p.cand.q_pre for p in prepared]), left, skip_direct=(0,))
-    stats.update({"planning_time": jr.planning_time, "simplify_time": jr.simplify_time,
-                  "dense_check_time": jr.dense_check_time, "planner_attempts": jr.attempts, "raw_states": jr.raw_states})
+    # ---- 4. free-space path; a reached goal whose approach and lift were not checked yet is checked
+    # now, and dropped (planning again to the others) if they collide
+    goals = list(range(len(prepared)))
+    skip: tuple[int, ...] = (0,)
+    plan_t = simp_t = dense_t = 0.0
+    attempts = raw = 0
+    while True:
+        left = timeout - (time.perf_counter() - t0)
+        if direct is not None:
+            jr = direct
+        elif left <= 0:
+            stats["candidates_ok"] = len(goals)
+            return done(PlanStatus.TIMEOUT, "timeout before free-space planning")
+        else:
+            jr = jp.plan(qs, np.stack([prepared[i].cand.q_pre for i in goals]), left, skip_direct=skip)
+        plan_t += jr.planning_time
+        simp_t += jr.simplify_time
+        dense_t += jr.dense_check_time
+        attempts += jr.attempts
+        raw = jr.raw_states
+        if not jr.ok:
+            break
+        gi = goals[jr.goal_index]
+        if checked[gi]:
+            break
+        why = _prepare_paths(model, jp, prepared[gi], supports)
+        model.set_finger_position(f_open)
+        model.allow_touch(None)
+        if not why:
+            checked[gi] = True
+            break
+        reasons[why] = reasons.get(why, 0) + 1
+        goals.remove(gi)  # never the first, which is checked: some goal is left
+        skip = tuple(range(len(goals)))  # their straight moves were tried
+        direct = None
+    stats["candidates_ok"] = len(goals)
+    stats["candidates_checked"] = int(sum(checked))
+    stats.update({"planning_time": plan_t, "simplify_time": simp_t, "dense_check_time": dense_t,
+                  "planner_attempts": attempts, "raw_states": raw})
     if jr.status is JointPlanStatus.TIMEOUT:
         return done(PlanStatus.TIMEOUT, jr.message)
     if not jr.ok:  # start/goal checked above; only reachable through a model inconsistency
         return done(PlanStatus.UNREACHABLE, jr.message)
-    chosen = prepared[jr.goal_index]
+    chosen = prepared[gi]
     c = chosen.cand
     segs = [
         Segment("free", jr.path, c.finger_open),

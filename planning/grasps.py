@@ -163,21 +163,51 @@ def grasp_poses(obj: GraspableObject, *, yaw_step_deg: float = 15.0, tilts_deg: 
         tilts_deg = (90.0,)
     hh = _half_extent(obj, R[:, 2]) if upright else 0.0
     heights = sorted({0.0, 0.5 * max(0.0, hh - FINGER_HALF_WIDTH), max(0.0, hh - FINGER_HALF_WIDTH)})
-    for y_T, h in clamps:
-        for t in tilts_deg:
-            tilt = math.radians(t)
-            X0 = _tool_pose(p, y_T, h, tilt)
-            for s in heights:
-                X = X0.copy()
-                X[2, 3] += s
-                # pull the tool point back along -z_T until the object clears the palm
-                back = _support(obj, -X[:3, 2], X[:3, 3])
-                shift = max(0.0, back - PALM_CLEARANCE_Z)
-                if shift > MAX_DEPTH_SHIFT:
-                    continue
-                X[:3, 3] -= shift * X[:3, 2]
-                out.append((kind_of(tilt), tilt, X))
+    if not clamps:
+        return out
+    # every (clamp, tilt, height) at once, in that nesting order
+    Y = np.array([y for y, _ in clamps])[:, None, :]  # (m, 1, 3)
+    Hd = np.array([h for _, h in clamps])[:, None, :]
+    tilts = np.radians(np.asarray(tilts_deg, dtype=float))
+    ct, st = np.cos(tilts)[None, :], np.sin(tilts)[None, :]
+    z = np.stack([ct * Hd[..., 0], ct * Hd[..., 1], ct * Hd[..., 2] - st], axis=-1)  # approach axis (m, t, 3)
+    z /= np.sqrt(z[..., 0] ** 2 + z[..., 1] ** 2 + z[..., 2] ** 2)[..., None]
+    y = Y - (Y[..., 0] * z[..., 0] + Y[..., 1] * z[..., 1] + Y[..., 2] * z[..., 2])[..., None] * z
+    y /= np.sqrt(y[..., 0] ** 2 + y[..., 1] ** 2 + y[..., 2] ** 2)[..., None]
+    x = np.stack([y[..., 1] * z[..., 2] - y[..., 2] * z[..., 1], y[..., 2] * z[..., 0] - y[..., 0] * z[..., 2],
+                  y[..., 0] * z[..., 1] - y[..., 1] * z[..., 0]], axis=-1)
+    m, t, k = z.shape[0], z.shape[1], len(heights)
+    Xs = np.zeros((m, t, k, 4, 4))
+    Xs[..., 3, 3] = 1.0
+    Xs[..., :3, 0] = x[:, :, None]
+    Xs[..., :3, 1] = y[:, :, None]
+    Xs[..., :3, 2] = z[:, :, None]
+    Xs[..., :3, 3] = p
+    Xs[..., 2, 3] += np.asarray(heights)
+    # pull the tool point back along -z_T until the object clears the palm
+    back = _support_many(obj, -z[:, :, None, :], Xs[..., :3, 3])
+    shift = np.maximum(0.0, back - PALM_CLEARANCE_Z)
+    keep = shift <= MAX_DEPTH_SHIFT
+    Xs[..., :3, 3] -= shift[..., None] * z[:, :, None, :]
+    kinds = [kind_of(float(tl)) for tl in tilts]
+    for i, j, _h in zip(*np.nonzero(keep)):
+        out.append((kinds[j], float(tilts[j]), Xs[i, j, _h].copy()))
     return out
+
+
+def _support_many(obj: GraspableObject, u: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`_support` for directions u (..., 3) and points p (..., 3) (broadcast)."""
+    R = obj.X_WO[:3, :3]
+    c = obj.X_WO[:3, 3]
+    uo = u @ R  # R^T u for each row
+    if isinstance(obj.shape, Box):
+        half = np.asarray(obj.shape.size, dtype=float) / 2
+        ext = np.abs(uo[..., 0]) * half[0] + np.abs(uo[..., 1]) * half[1] + np.abs(uo[..., 2]) * half[2]
+    else:
+        a = np.abs(uo[..., 2])
+        ext = a * obj.shape.length / 2 + obj.shape.radius * np.sqrt(np.maximum(0.0, 1 - a * a))
+    d = c - p
+    return ext + (d[..., 0] * u[..., 0] + d[..., 1] * u[..., 1] + d[..., 2] * u[..., 2])
 
 
 def _half_extent(obj: GraspableObject, u: NDArray[np.float64]) -> float:
