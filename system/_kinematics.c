@@ -122,22 +122,39 @@ static inline void jacobian_from_frames(const double *F, const double *T, double
 
 typedef void (*row_fn)(void *ctx, Py_ssize_t a, Py_ssize_t b, int tid);
 
+/* Rows are handed out in chunks from a shared counter, so a thread whose core is busy with
+ * other work takes fewer of them (the results do not depend on which thread did which rows). */
+#define CHUNK_ROWS 1024
+
 typedef struct {
     row_fn fn;
     void *ctx;
-    Py_ssize_t a, b;
-    int tid;
-} Span;
+    Py_ssize_t n;
+    Py_ssize_t next; /* next row to hand out (atomic) */
+} Pool;
 
-static void *span_main(void *arg)
+typedef struct {
+    Pool *pool;
+    int tid;
+} Worker;
+
+static void *worker_main(void *arg)
 {
-    Span *s = (Span *)arg;
-    s->fn(s->ctx, s->a, s->b, s->tid);
+    Worker *w = (Worker *)arg;
+    Pool *p = w->pool;
+    for (;;) {
+        const Py_ssize_t a = __atomic_fetch_add(&p->next, (Py_ssize_t)CHUNK_ROWS, __ATOMIC_RELAXED);
+        if (a >= p->n)
+            break;
+        const Py_ssize_t b = a + CHUNK_ROWS < p->n ? a + CHUNK_ROWS : p->n;
+        p->fn(p->ctx, a, b, w->tid);
+    }
     return NULL;
 }
 
-/* Run fn over rows [0, n) on up to `threads` threads (the caller's thread takes the first
- * span); returns the number of spans used. Called without the GIL. */
+/* Run fn over rows [0, n) on up to `threads` threads (the caller's thread is one of them);
+ * fn(ctx, a, b, tid) may be called several times per thread id. Returns the number of
+ * thread ids used. Called without the GIL. */
 static int parallel_rows(row_fn fn, void *ctx, Py_ssize_t n, int threads)
 {
     if (threads > MAX_THREADS)
@@ -149,26 +166,21 @@ static int parallel_rows(row_fn fn, void *ctx, Py_ssize_t n, int threads)
         fn(ctx, 0, n, 0);
         return 1;
     }
-    Span spans[MAX_THREADS];
+    Pool pool = {fn, ctx, n, 0};
+    Worker workers[MAX_THREADS];
     pthread_t tids[MAX_THREADS];
     int started[MAX_THREADS];
     for (int t = 0; t < threads; t++) {
-        spans[t].fn = fn;
-        spans[t].ctx = ctx;
-        spans[t].a = n * t / threads;
-        spans[t].b = n * (t + 1) / threads;
-        spans[t].tid = t;
+        workers[t].pool = &pool;
+        workers[t].tid = t;
         started[t] = 0;
     }
     for (int t = 1; t < threads; t++)
-        started[t] = pthread_create(&tids[t], NULL, span_main, &spans[t]) == 0;
-    span_main(&spans[0]);
-    for (int t = 1; t < threads; t++) {
+        started[t] = pthread_create(&tids[t], NULL, worker_main, &workers[t]) == 0;
+    worker_main(&workers[0]); /* a thread that failed to start leaves its rows to the others */
+    for (int t = 1; t < threads; t++)
         if (started[t])
             pthread_join(tids[t], NULL);
-        else
-            span_main(&spans[t]); /* could not start a thread: do its rows here */
-    }
     return threads;
 }
 
@@ -740,7 +752,8 @@ static void ik_rows(void *vctx, Py_ssize_t a, Py_ssize_t b, int tid)
         job->status[i] = st;
         job->kind[i] = kind;
     }
-    job->bad[tid] = bad;
+    if (bad == -1 || (bad == -2 && job->bad[tid] == 0))
+        job->bad[tid] = bad; /* this thread id's worst so far (it may get several chunks) */
 }
 
 /*
