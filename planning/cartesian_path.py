@@ -15,8 +15,10 @@ Following a path
   step: when the program slows the tool (``alpha < 1``: near a singularity, at a joint
   limit, before an obstacle), the reference waits, so the tool stays on the path instead
   of falling behind and cutting corners. Pose feedback (gain ``k_pose``) removes the drift
-  of integration and solver tolerance. Works for any :class:`DHParameters` (seed-literal,
-  calibrated), since it needs only FK and the geometric Jacobian.
+  of integration and solver tolerance. Approaching the end of the path, the path speed is
+  capped so that the joints can stop by the end (see :func:`follow_path_qp`). Works for any
+  :class:`DHParameters` (seed-literal, calibrated), since it needs only FK and the geometric
+  Jacobian (compiled: :func:`kejia_arm.system.fastkin.fk_jacobian`).
 * :func:`path_to_joint_space` - samples the timed path and solves each pose with the
   closed-form IK (nominal structure only), choosing at each sample the solution nearest to
   the previous one; a jump larger than the joints could make in one sample is reported as
@@ -421,7 +423,9 @@ class CartesianResult:
     p_BT: NDArray[np.float64]  #: tool point (m, B), (N, 3)
     deviation: NDArray[np.float64]  #: distance of the tool point from the geometric path (m)
     rotation_error: NDArray[np.float64]  #: angle from the reference orientation (rad)
-    alpha: NDArray[np.float64]  #: QP speed fraction (1 for the IK method)
+    #: speed along the path as a fraction of the timing law's: the QP's alpha times the
+    #: end-braking cap (1 for the IK method)
+    alpha: NDArray[np.float64]
     path_length: float
     stop_s: float | None = None  #: where the path could not be followed (m), if it could not
     stop_t: float | None = None
@@ -627,6 +631,14 @@ class FollowSettings:
     singular_manipulability: float = 1e-4  #: below this (m^3) a stop is attributed to a singularity
     position_tol: float = 1e-5  #: m, settled at the end
     rotation_tol: float = 1e-4  #: rad, settled at the end
+    #: braking into the path's end: the path speed is capped so that every joint, at its current
+    #: rate per metre of path, could stop by the end decelerating at this fraction of its
+    #: acceleration limit (0 switches the cap off; see follow_path_qp)
+    end_brake_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.end_brake_fraction) and 0.0 <= self.end_brake_fraction <= 1.0):
+            raise InputError(f"FollowSettings.end_brake_fraction must be in [0, 1], got {self.end_brake_fraction!r}")
 
 
 def _diagnose_stop(
@@ -688,6 +700,16 @@ def follow_path_qp(
     every 100 steps with the fraction of the path's nominal duration elapsed on the path clock.
     ``step_log``, if given, receives each step's QP inputs ``(q, v_prev, V_desired, J)`` (for
     benchmarks that replay them).
+
+    End braking: the timing law decelerates the *tool*, but a joint that turns fast per metre
+    of path (near a singularity, e.g. joint 1 with the wrist point close to axis 1) may need
+    more than its acceleration limit to stop with it; it then overshoots and the tool leaves
+    the line at the end (0.55 mm after passing 1 deg from the wrist singularity, all of it in
+    the last 0.5 mm of the path). So each step takes ``g_j = |v_j| / ds`` (rad per metre of
+    path, from the last step's joint speeds and path speed ``ds``) and caps the path speed at
+    ``sqrt(2 (L - s) / max_j(g_j / a_j))`` with ``a_j`` = ``end_brake_fraction`` x the joint's
+    acceleration limit: at that speed every joint could stop by the end at ``a_j`` if its rate
+    per metre stayed as it is. The cap scales the twist asked and the path clock together.
     """
     st = settings or FollowSettings()
     q = np.asarray(q_start, dtype=float).reshape(-1)
@@ -745,8 +767,17 @@ def follow_path_qp(
     X, J = fk_jacobian(params, q)  # tool pose and geometric Jacobian (compiled), one call per step
     record(0.0, q, v, 0.0, X, 1.0)
     step: DiffIKStep | None = None
+    # end braking: joint rates per metre of path (rad/m) over their braking accelerations, from the
+    # last step that moved along the path; the largest decides the path speed cap (see docstring)
+    inv_brake = 1.0 / (limits.acceleration * st.end_brake_fraction) if st.end_brake_fraction > 0 else None
+    g_max = 0.0
     for k in range(1, n_max + 1):
         s_ref, sd_ref, _ = timing(tau)
+        scale = 1.0
+        if g_max > 0.0 and sd_ref > 0.0:
+            cap = math.sqrt(2.0 * max(path.length - s_ref, 0.0) / g_max)
+            if cap < sd_ref:
+                scale = cap / sd_ref
         X_ref = path.pose(s_ref)
         e = pose_error(X_ref, X)
         if tau >= timing.duration:
@@ -767,7 +798,7 @@ def follow_path_qp(
                 )
                 stop_s, stop_t = s_ref, k * dt
                 break
-        V = path.twist_per_s(s_ref) * sd_ref + st.k_pose * e
+        V = path.twist_per_s(s_ref) * (sd_ref * scale) + st.k_pose * e
         rows: list[LinearVelocityConstraint] = []
         d_min, pair = math.inf, ""
         if collision is not None:
@@ -788,16 +819,19 @@ def follow_path_qp(
         v = step.v
         q = q + v * dt
         X, J = fk_jacobian(params, q)
-        tau = min(tau + step.alpha * dt, timing.duration) if step.ok else tau
+        tau = min(tau + step.alpha * scale * dt, timing.duration) if step.ok else tau
+        path_speed = step.alpha * scale * sd_ref
+        if inv_brake is not None and path_speed > 1e-6:
+            g_max = float((np.abs(v) * inv_brake).max()) / path_speed
         if k % record_every == 0:
-            record(k * dt, q, v, s_ref, X, step.alpha)
+            record(k * dt, q, v, s_ref, X, step.alpha * scale)
         if progress is not None and k % 100 == 0:
             progress(tau / timing.duration)
         if status is not PathStatus.COMPLETED:
             stop_s, stop_t = s_ref, k * dt
             break
         i_ring = n_seen % win
-        a_now = step.alpha if tau < timing.duration else 1.0
+        a_now = step.alpha * scale if tau < timing.duration else 1.0
         alpha_sum += a_now - alpha_ring[i_ring]
         alpha_ring[i_ring] = a_now
         np.multiply(np.abs(v), inv_vel, out=speed_ring[i_ring])

@@ -40,11 +40,14 @@ Why this form (direction-preserving with slack):
   joint speeds the line needs grow, before a velocity bound binds. Without it the arm runs at
   full speed until a bound binds and must then brake within one step, which the acceleration
   limits forbid; the slack absorbs the difference and the tool leaves the line. Measured when
-  passing 1 deg from the wrist singularity at 0.05 m/s (10 cm line, limits off): 1.7 mm off
-  the line without damping, 0.55 mm with the default (0.03, sigma 0.1; the passage takes 6 s
-  instead of 2.1 s), 0.23 mm with 0.1 (14 s). Where ``sigma_min`` is above the threshold
-  ``eps`` is the small constant; in between the slow-down is mild (the regular 10 cm line of
-  the tests has sigma_min ~0.05 and alpha >= 0.996: 1.330 s against 1.326 s undamped).
+  passing 1 deg from the wrist singularity at 0.05 m/s (10 cm line, limits off, with
+  ``follow_path_qp``'s end braking): 1.7 mm off the line without damping (3.4 s), 0.004 mm with
+  the default (0.03, sigma 0.1; 4.8 s instead of the 2.1 s of the timing law), 0.012 mm with
+  0.1 (10.4 s). (Without the end braking the default left the line by 0.55 mm, not in the
+  passage but at the path's end, where joint 1 could not stop with the tool.) Where
+  ``sigma_min`` is above the threshold ``eps`` is the small constant; in between the slow-down
+  is mild (the regular 10 cm line of the tests has sigma_min ~0.05 and alpha >= 0.996: 1.330 s
+  against 1.326 s undamped).
 
 Joint position limits enter as velocity bounds that can always stop at the limit: with
 ``d`` the distance to the bound, ``v`` is at most the largest speed from which braking by

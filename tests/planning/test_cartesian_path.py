@@ -155,9 +155,10 @@ def test_line_near_the_wrist_singularity_slows_down() -> None:
     """Passing 3 deg from the wrist singularity (limits off), joints 4 and 6 must turn ~180 deg
     in a few mm. The QP slows the tool, keeps every joint within its velocity and acceleration
     limits at every step, and finishes. With the singular damping (default) it slows down
-    gradually and stays closer to the line than without (measured: 0.65 mm against 1.8 mm at
-    0.1 m/s): without look-ahead the arm cannot brake fast enough once a velocity bound binds.
-    The closed-form conversion at the same timing reports the joint speed it would need."""
+    gradually and stays within 0.1 mm of the line, far closer than without (measured: 0.009 mm
+    against 0.17 mm at 0.1 m/s): without look-ahead the arm cannot brake fast enough once a
+    velocity bound binds. The closed-form conversion at the same timing reports the joint speed
+    it would need."""
     from kejia_arm.planning.diff_ik_qp import DiffIKSettings
 
     params, q0, path = _line_past_wrist_singularity(3.0)
@@ -171,7 +172,7 @@ def test_line_near_the_wrist_singularity_slows_down() -> None:
         assert res.alpha.min() < 0.2  # it slowed down
         assert res.t[-1] > timing.duration + 0.5
         devs[damping] = res.max_deviation
-    assert devs[DiffIKSettings().singular_damping] < 1e-3
+    assert devs[DiffIKSettings().singular_damping] < 1e-4
     assert devs[DiffIKSettings().singular_damping] < 0.6 * devs[0.0]
     ref = path_to_joint_space(params, q0, path, timing)
     assert ref.status in (PathStatus.VELOCITY_LIMIT, PathStatus.SINGULARITY)
@@ -253,6 +254,10 @@ def test_bad_input_raises() -> None:
         follow_path_qp(params, [0.0] * 6, path, make_timing(0.05, 0.1, 0.5))  # out of limits
     with pytest.raises(InputError):
         cartesian_move(params, Q_REGULAR, path, method="magic")
+    from kejia_arm.planning.cartesian_path import FollowSettings
+
+    with pytest.raises(InputError):
+        FollowSettings(end_brake_fraction=1.5)
 
 
 def test_move_into_the_table_stops_at_the_clearance() -> None:

@@ -159,13 +159,15 @@ def _recorded_moves() -> dict[str, tuple[object, list[tuple[np.ndarray, ...]]]]:
 def test_warm_started_steps_of_real_moves_match_clarabel() -> None:
     """The production settings (no OSQP equilibration, convergence checked every 5 iterations,
     eps 3e-7, warm start from the previous step) replayed over every step of three executed moves
-    (~3,600 steps), each step's program also solved by Clarabel (every step; ci: every 8th):
-    joint velocities within 1e-4 rad/s (where the damped program is flat: near the wrist
-    singularity), the tool twist they make, J v, within 1e-5 (m/s, rad/s), and the median
-    joint-velocity difference below 1e-5 rad/s; every step solved."""
+    (~6,300 steps), each step's program also solved by Clarabel (every step; ci: every 8th):
+    every step solved; the tool twist the joint velocities make, J v, within 1e-5 (m/s, rad/s;
+    measured 2e-6); the joint velocities themselves within 1e-5 rad/s on the regular line and the
+    move into the limit (measured 1.1e-6), and within 5e-4 rad/s over the wrist passage (measured
+    2.5e-4, at sigma_min ~1e-3: along J's near-null direction the objective is flat and OSQP's
+    relative tolerance is loose against the slack terms), median below 1e-5."""
     every = sized(1, 8)
     dvs, dtw = [], []
-    for _name, (params, steps) in _recorded_moves().items():
+    for name, (params, steps) in _recorded_moves().items():
         limits = JointBoxLimits.from_params(params)
         st = DiffIKSettings()
         qp = DifferentialIKQP(limits, st)
@@ -176,10 +178,11 @@ def test_warm_started_steps_of_real_moves_match_clarabel() -> None:
                 continue
             ref = _clarabel_solve(J, V, step.lower, step.upper, st, [])
             assert ref is not None
-            dvs.append(float(np.abs(step.v - ref[0]).max()))
+            dv = float(np.abs(step.v - ref[0]).max())
+            assert dv < (5e-4 if name == "wrist" else 1e-5), (name, i, dv)
+            dvs.append(dv)
             dtw.append(float(np.abs(J @ (step.v - ref[0])).max()))
-    assert len(dvs) >= 3500 // every
-    assert max(dvs) < 1e-4, max(dvs)
+    assert len(dvs) >= 6000 // every
     assert max(dtw) < 1e-5, max(dtw)
     assert float(np.median(dvs)) < 1e-5, float(np.median(dvs))
 
