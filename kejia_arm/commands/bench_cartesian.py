@@ -98,9 +98,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     )
 
     from kejia_arm.planning.diff_ik_qp import DifferentialIKQP, DiffIKSettings, JointBoxLimits
-    from kejia_arm.system.dh import fk_numpy
     from kejia_arm.system.fastkin import fk_jacobian
-    from kejia_arm.system.jacobian import geometric_jacobian
 
     if not (1 <= args.runs <= 100) or not (args.steps == 0 or 10 <= args.steps <= 100_000):
         raise InputError("--runs must be in [1, 100] and --steps 0 or in [10, 100000]")
@@ -122,7 +120,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         dparams.set_joint_acceleration_limits((-limits.acceleration, limits.acceleration))
         ref = _reference(limits, steps)
         bar.update(1, f"{name}: reference solves")
-        keys = ("qp", "osqp", "control", "drake", "drake_control", "kin", "kin_numpy")
+        keys = ("qp", "osqp", "control", "drake", "drake_control", "kin")
         med: dict[str, list[float]] = {k: [] for k in keys}
         p99: dict[str, list[float]] = {k: [] for k in keys}
         cpu_step: dict[str, list[float]] = {k: [] for k in ("qp", "control", "drake")}
@@ -188,19 +186,13 @@ def run(args: argparse.Namespace) -> CommandOutput:
                 DoDifferentialInverseKinematics(q, v_prev, V, Jq, dparams)
                 t_drc.append(pc() - t0)
             note("drake_control", t_drc)
-            # kinematics alone: compiled, and the numpy reference implementation
-            t_kin, t_np = [], []
+            # the kinematics alone
+            t_kin = []
             for q, *_ in steps:
                 t0 = pc()
                 fk_jacobian(params, q)
                 t_kin.append(pc() - t0)
-            for q, *_ in steps[:: max(1, n // 300)]:
-                t0 = pc()
-                fk_numpy(params, q)
-                geometric_jacobian(params, q)
-                t_np.append(pc() - t0)
             note("kin", t_kin)
-            note("kin_numpy", t_np)
             if r == 0:
                 ok = [i for i in range(n) if ref[i] is not None]
                 dv = np.array([np.abs(v_ours[i] - ref[i]).max() for i in ok])  # type: ignore[operator]
@@ -226,7 +218,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
             },
             "drake_step_us": {"median": _med(med["drake"]), "p99": _med(p99["drake"]), "cpu": _med(cpu_step["drake"])},
             "drake_control_step_us": {"median": _med(med["drake_control"]), "p99": _med(p99["drake_control"])},
-            "kinematics_us": {"fastkin": _med(med["kin"]), "numpy": _med(med["kin_numpy"])},
+            "kinematics_us": {"median": _med(med["kin"]), "p99": _med(p99["kin"])},
             "drake_over_ours_qp_step": float(np.median(med["drake"]) / np.median(med["qp"])),
             "drake_over_ours_control_step": float(np.median(med["drake_control"]) / np.median(med["control"])),
             "osqp_iterations": {
@@ -269,7 +261,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
             f"    control step (fastkin FK + Jacobian + QP step) {r['control_step_us']['median']:.1f}"
             f" ({r['control_step_us']['p99']:.0f}, cpu {r['control_step_us']['cpu']:.1f});"
             f" with Drake {r['drake_control_step_us']['median']:.1f}: x{r['drake_over_ours_control_step']:.2f};"
-            f" FK + Jacobian {r['kinematics_us']['fastkin']:.1f} (numpy {r['kinematics_us']['numpy']:.0f})",
+            f" of it FK + Jacobian {r['kinematics_us']['median']:.1f}",
             f"    vs the tight reference ({a['reference_solved']} steps): |dv| median {a['dv_median']:.1e}, "
             f"max {a['dv_max']:.1e} rad/s, |J dv| max {a['dtwist_max']:.1e}; "
             f"|v - v_Drake| median {a['drake_dv_median']:.1e}, max {a['drake_dv_max']:.1e}; "
