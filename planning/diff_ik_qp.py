@@ -506,14 +506,14 @@ class DifferentialIKQP:
         vl = v_prev.tolist()
         self._AJt[...] = J.T
         # Below |V_d| = alpha_scale_below, OSQP's variable is beta = alpha / k with
-        # k = alpha_scale_below / |V_d| > 1: its column of A is -k V_d (norm alpha_scale_below),
+        # k = alpha_scale_below / |V_d| > 1 (at most 1e3): its column of A is -k V_d (norm alpha_scale_below),
         # its cost 1/2 w_alpha (1 - k beta)^2, its box [0, 1 / k]. The same program, better
         # conditioned for ADMM when the twist asked is small (a step asking 1 mm/s, at the
         # start of a move, took 1000 iterations without this).
         Vl = V.tolist()
         nV = math.hypot(*Vl)
         c = self.settings.alpha_scale_below
-        k = c / nV if c > nV > 1e-12 else 1.0
+        k = min(c / nV, 1e3) if c > nV > 0.0 else 1.0  # at most 1e3: w_alpha k^2 stays below the slack weights
         np.multiply(V, -k, out=self._AV)
         self._k = k
         w = self.settings.w_alpha
