@@ -8,22 +8,32 @@ the finger position (0..0.04 m each; the opening between the fingers is twice th
 
 Queries (``q``: six joint angles in rad, frames: W = scene world, B = arm mount):
 
-* :meth:`CollisionModel.in_collision` - one configuration (OMPL's state validity checker):
-  all FCL objects placed, the environment queried through the FCL broad-phase manager
-  (``DynamicAABBTreeCollisionManager``), then the self-collision pairs, first hit wins.
+* :meth:`CollisionModel.in_collision` - one configuration (OMPL's state validity checker).
+  Each link geometry is covered by a few bounding spheres (their union contains it). With the
+  compiled FK (:mod:`kejia_arm.system.fastkin`), a handful of array operations give every
+  sphere's distance to every obstacle's box (exact point-to-box distance; a cylinder or sphere
+  obstacle is taken by its bounding box) and to the spheres of the geometries it is checked
+  against for self-collision. A geometry pair none of whose spheres come within reach cannot
+  touch; only the remaining pairs go to FCL's exact test (``fcl.collide``), and the first FCL
+  collision decides. If the spheres clear everything, FCL is not asked.
 * :meth:`CollisionModel.in_collision_batch` - many configurations (the motion validator,
-  dense re-checks). Each link geometry is covered by a few bounding spheres; numpy computes, for
-  a whole batch of configurations at once, the distance of every sphere to every obstacle
-  (exact point-to-box/cylinder/sphere distances) and to the spheres of the other links.
-  Only pairs whose spheres come within reach go to FCL's exact narrow phase
-  (``fcl.collide``), with the FCL objects' transforms set just for those pairs. The
-  culling is conservative (a sphere contains its geometry), so the verdict is FCL's.
+  dense re-checks): the same sphere test for a whole batch at once (in chunks of 64), FCL for
+  the pairs the spheres do not clear, with the FCL objects' transforms set just for those
+  pairs. The culling is conservative (a sphere contains its geometry, plus ``CULL_MARGIN``),
+  so the verdict is FCL's.
+* :meth:`CollisionModel.in_collision_fcl` - the plain FCL verdict without the spheres (every
+  geometry placed, every checked pair through ``fcl.collide``): the reference the two fast
+  paths are tested against (same verdicts on random and near-contact configurations).
 * :meth:`check` - the same verdict with detail: every colliding pair (broad-phase manager
   with contacts for the environment, pairwise FCL for the self-collision pairs).
-  Tests check that the three give the same verdict.
 * :meth:`distances` / :meth:`min_distance` - signed distances with witness points
   ``p_W_link``, ``p_W_other`` (``fcl.distance``, GJK/EPA), for clearance and linearized
   collision constraints.
+
+The culling works in the mount frame B (the FK's frame; the obstacles are moved into B once).
+Per-state constants (sphere centres in their link frames, pair lists, obstacle boxes) are
+computed when the finger travel, the allowed touches, the attached object or the environment
+change, and cached by that state.
 
 Self-collision uses the allowed-collision matrix of :mod:`kejia_arm.planning.allowed_collisions`
 (adjacent links and pairs never seen colliding in a sample). The environment is the
@@ -74,6 +84,9 @@ FINGER_STROKE = 0.04
 CULL_MARGIN = 1e-6
 _SHAPE1 = (6,)
 _ONES4 = np.ones(4)
+_ONES3 = np.ones(3)
+#: Configurations culled per array operation in a batch.
+_CULL_CHUNK = 64
 _EYE4 = np.eye(4)
 
 
@@ -234,29 +247,6 @@ def _fcl_tf(X: NDArray[np.float64]) -> fcl.Transform:
     return fcl.Transform(np.ascontiguousarray(X[:3, :3]), np.ascontiguousarray(X[:3, 3]))
 
 
-def _near(kind: int, local: NDArray[np.float64], half: NDArray[np.float64], r2: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Whether points (..., 3), given in obstacle frames, lie within sqrt(r2) of the obstacle (box, cylinder, sphere)."""
-    if kind == 0:
-        return (np.maximum(np.abs(local) - half, 0.0) ** 2).sum(axis=-1) <= r2
-    if kind == 1:
-        radial = np.maximum(np.sqrt(local[..., 0] ** 2 + local[..., 1] ** 2) - half[..., 0], 0.0)
-        axial = np.maximum(np.abs(local[..., 2]) - half[..., 1], 0.0)
-        return radial * radial + axial * axial <= r2
-    rr = np.sqrt(r2) + half[..., 0]
-    return (local**2).sum(axis=-1) <= rr * rr
-
-
-def _point_distance(kind: int, half: NDArray[np.float64], local: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Distance (>= 0, 0 inside) from points given in an obstacle's frame to the obstacle."""
-    if kind == 0:  # box, half extents
-        return np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=-1)
-    if kind == 1:  # cylinder: half = (radius, half length, 0)
-        radial = np.maximum(np.hypot(local[..., 0], local[..., 1]) - half[0], 0.0)
-        axial = np.maximum(np.abs(local[..., 2]) - half[1], 0.0)
-        return np.hypot(radial, axial)
-    return np.maximum(np.linalg.norm(local, axis=-1) - half[0], 0.0)  # sphere
-
-
 def _cull_shape(shape: Shape) -> tuple[int, NDArray[np.float64], NDArray[np.float64]]:
     """(kind, half-size, centre offset in the geometry frame) of a shape for point distances."""
     if isinstance(shape, Box):
@@ -401,8 +391,8 @@ class CollisionModel:
 
     _CACHED = (
         "_s_centre", "_s_radius", "_s_r2", "_s_geom", "_s_parent", "_g_env_pairs", "_g_env_all", "_self_pairs",
-        "_g_parent_idx", "_g_starts", "_c_h", "_c_parents", "_c_groups", "_p_a", "_p_b", "_p_thr2", "_p_starts",
-        "_p_ga", "_p_gb", "_p_pair", "_p_M", "_c_take4", "_b_RtP", "_b_half", "_b_sum", "_b_r2", "_b_mask", "_b_key",
+        "_g_parent_idx", "_g_starts", "_c_h", "_c_parents", "_p_a", "_p_b", "_p_thr2", "_p_starts",
+        "_p_ga", "_p_gb", "_p_pair", "_p_M", "_c_take4", "_b_RtP", "_b_half", "_b_sum", "_b_r2", "_b_mask", "_b_key", "_b_Rt3", "_b_p3",
     )
 
     def _rebuild(self) -> None:
@@ -432,7 +422,7 @@ class CollisionModel:
             self._s_centre[sel] = c @ X[:3, :3].T + X[:3, 3]
             self._c_h = self._c_h.copy()
             self._c_h[:3, sel] = self._s_centre[sel].T
-
+    
     def _structure(self) -> dict[str, object]:
         """The constants that depend only on which geometries there are (the arm's, and an attached
         object's) and on the ACM: sphere radii and owners, the self-collision pairs and their sphere
@@ -508,19 +498,7 @@ class CollisionModel:
         self._g_env_all = self._g_env_pairs.all(axis=1).tolist()
         s_env = self._g_env_pairs[self._s_geom]  # (S, E)
         X_CB = [e.X_CW @ self.X_WB for e in self._env]  # the culling works in the mount frame B
-        # obstacles by shape kind (batches): rotations stacked for one product per kind
-        self._c_groups = []
-        for kind in (0, 1, 2):
-            idx = np.array([k for k, e in enumerate(self._env) if e.kind == kind], dtype=int)
-            if not idx.size:
-                continue
-            Rt = np.ascontiguousarray(np.concatenate([X_CB[k][:3, :3].T for k in idx], axis=1))  # (3, 3e)
-            pf = np.concatenate([X_CB[k][:3, 3] for k in idx])  # (3e,)
-            half = np.stack([self._env[k].half for k in idx])  # (e, 3)
-            mask = np.ascontiguousarray(s_env[:, idx])  # (S, e): pairs checked
-            extra = (self._s_radius[:, None] + half[None, :, 0]) ** 2 if kind == 2 else self._s_r2[:, None]
-            self._c_groups.append((kind, idx, Rt, pf, half, mask, extra))
-        # one configuration: every obstacle by its box (a cylinder or sphere by its bounding box)
+        # every obstacle by its box (a cylinder or sphere by its bounding box), all in one product
         if E:
             RtP = np.zeros((4, 3 * E))
             boxes = []
@@ -530,6 +508,8 @@ class CollisionModel:
                 h = e.half
                 boxes.append(h if e.kind == 0 else (np.array([h[0], h[0], h[1]]) if e.kind == 1 else np.full(3, h[0])))
             self._b_RtP = RtP
+            self._b_Rt3 = np.ascontiguousarray(RtP[:3])
+            self._b_p3 = RtP[3].copy()
             self._b_half = np.concatenate(boxes)
             self._b_sum = np.kron(np.eye(E), np.ones((3, 1)))  # (3E, E): sums each obstacle's three terms
             self._b_r2 = self._s_r2[:, None]
@@ -537,6 +517,7 @@ class CollisionModel:
             self._b_key = (self._s_geom[:, None] * E + np.arange(E)[None, :]).ravel()  # flat (sphere, obstacle) -> geometry * E + obstacle
         else:
             self._b_RtP = self._b_half = self._b_sum = self._b_r2 = self._b_mask = self._b_key = None
+            self._b_Rt3 = self._b_p3 = None
 
     def _allowed(self, a: str, b: str) -> bool:
         if self._attached is not None:
@@ -656,7 +637,7 @@ class CollisionModel:
         F = self._frames(Q)[0]
         out: dict[str, list[NDArray[np.float64]]] = {}
         for i, link in enumerate(self._g_link):
-            out.setdefault(link, []).append(self.X_WB @ F[self._g_parent[i] + 1] @ self._g_X_PG[i])
+            out.setdefault(link, []).append(self.X_WB @ (F[self._g_parent[i] + 1] @ self._g_X_PG[i]))
         return out
 
     # ---- bounding-sphere culling
@@ -669,52 +650,42 @@ class CollisionModel:
             C[:, sel] = X.reshape(n, 3, -1).transpose(0, 2, 1)
         return C
 
-    def _flags(self, C: NDArray[np.float64]) -> tuple[list[NDArray[np.bool_]], NDArray[np.bool_] | None]:
-        """Sphere-level overlaps for centres C (n, S, 3): per obstacle kind (n, S, e) - the sphere
-        comes within its radius of the obstacle (exact point-to-box/cylinder/sphere distance) and
-        the pair is checked - and for the self-collision sphere pairs (n, P). A geometry pair none
-        of whose sphere pairs overlap cannot touch (each sphere contains its part of the geometry)."""
-        n, S, _ = C.shape
-        flat = C.reshape(n * S, 3)
-        env = []
-        for kind, idx, Rt, pf, half, mask, r2 in self._c_groups:
-            L = (flat @ Rt + pf).reshape(n, S, len(idx), 3)  # points in each obstacle's frame
-            if kind == 0:
-                d = np.abs(L)
-                d -= half
-                np.maximum(d, 0.0, out=d)
-                hit = np.einsum("nsek,nsek->nse", d, d) <= r2
-            elif kind == 1:
-                rad = np.sqrt(L[..., 0] ** 2 + L[..., 1] ** 2) - half[:, 0]
-                np.maximum(rad, 0.0, out=rad)
-                ax = np.abs(L[..., 2]) - half[:, 1]
-                np.maximum(ax, 0.0, out=ax)
-                hit = rad * rad + ax * ax <= r2
-            else:
-                hit = np.einsum("nsek,nsek->nse", L, L) <= r2  # r2 = (sphere + obstacle radius)^2
-            hit &= mask
-            env.append(hit)
-        sh = None
-        if self._p_a.size:
-            d = C[:, self._p_a] - C[:, self._p_b]
-            sh = np.einsum("npk,npk->np", d, d) <= self._p_thr2
-        return env, sh
-
     def _candidate_arrays(self, C: NDArray[np.float64]) -> tuple[list[int], list[int], list[int], list[int]]:
-        """Geometry pairs the spheres do not clear, ordered by configuration: (config, 0 = environment /
-        1 = self, geometry, environment index or second geometry), as lists."""
-        env, sh = self._flags(C)
+        """Geometry pairs the bounding spheres do not clear, for sphere centres C (n, S, 3) in B, ordered
+        by configuration: (config, 0 = environment / 1 = self, geometry, environment index or second
+        geometry), as lists.
+
+        Each sphere against each obstacle's box (a cylinder or sphere obstacle by its bounding box:
+        looser, still conservative; exact point-to-box distance) and the sphere pairs of the
+        self-collision pairs; in chunks of ``_CULL_CHUNK`` configurations (small array products:
+        fast, and below the size where the BLAS library starts threads)."""
+        n, S, _ = C.shape
+        E = len(self._env)
+        P = self._p_a.size
         parts = []
-        for (_kind, idx, *_), hit in zip(self._c_groups, env):
-            if not hit.any():
-                continue
-            gh = np.logical_or.reduceat(hit, self._g_starts, axis=1)  # (n, G, e)
-            ii, gg, ee = np.nonzero(gh)
-            parts.append((ii, np.zeros_like(ii), gg, idx[ee]))
-        if sh is not None and sh.any():
-            ph = np.logical_or.reduceat(sh, self._p_starts, axis=1)  # (n, pairs)
-            ii, kk = np.nonzero(ph)
-            parts.append((ii, np.ones_like(ii), self._p_ga[kk], self._p_gb[kk]))
+        for a in range(0, n, _CULL_CHUNK):
+            Cc = C[a : a + _CULL_CHUNK]
+            m = Cc.shape[0]
+            if E:
+                L = Cc.reshape(m * S, 3) @ self._b_Rt3
+                L += self._b_p3
+                np.abs(L, out=L)
+                L -= self._b_half
+                np.maximum(L, 0.0, out=L)
+                L *= L
+                hit = (L @ self._b_sum).reshape(m, S, E) <= self._b_r2
+                if self._b_mask is not None:
+                    hit &= self._b_mask
+                if hit.any():
+                    ii, gg, ee = np.nonzero(np.logical_or.reduceat(hit, self._g_starts, axis=1))
+                    parts.append((ii + a, np.zeros_like(ii), gg, ee))
+            if P:
+                d = Cc[:, self._p_a] - Cc[:, self._p_b]
+                d *= d
+                sh = (d @ _ONES3) <= self._p_thr2
+                if sh.any():
+                    ii, kk = np.nonzero(np.logical_or.reduceat(sh, self._p_starts, axis=1))
+                    parts.append((ii + a, np.ones_like(ii), self._p_ga[kk], self._p_gb[kk]))
         if not parts:
             return [], [], [], []
         ci, ck, ca, cb = (np.concatenate([p[j] for p in parts]) for j in range(4))
@@ -825,24 +796,19 @@ class CollisionModel:
         return False
 
     def in_collision_fcl(self, q: ArrayLike) -> bool:
-        """The plain FCL verdict, without the bounding spheres: every geometry placed, the
-        environment through the FCL broad-phase manager (geometries with allowed touches
-        pairwise), then every self-collision pair. The reference the fast paths are tested against."""
+        """The plain FCL verdict, without the bounding spheres: every geometry placed and every checked
+        pair - geometry and obstacle, and the self-collision pairs - through ``fcl.collide``. The
+        reference the two fast paths are tested against (they ask FCL the same way for the pairs the
+        spheres do not clear). FCL's broad-phase manager (:meth:`check`) calls the narrow phase with
+        the objects the other way round; the two orders can differ within a fraction of a micrometre
+        of contact (seen: box against cylinder at 5e-8 and 2e-7 m penetration)."""
         qq = check_q(q).reshape(N_JOINTS)
         self._place_all(qq)
         objs = self._g_obj
-        if self._env:
-            m = self._manager()
-            for g in range(len(objs)):
-                if self._g_env_all[g]:
-                    data = fcl.CollisionData()
-                    m.collide(objs[g], data, fcl.defaultCollisionCallback)
-                    if data.result.is_collision:
-                        return True
-                else:
-                    for k in np.nonzero(self._g_env_pairs[g])[0]:
-                        if fcl.collide(objs[g], self._env[k].obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
-                            return True
+        for g in range(len(objs)):
+            for k in np.nonzero(self._g_env_pairs[g])[0]:
+                if fcl.collide(objs[g], self._env[k].obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+                    return True
         for a, b in self._self_pairs:
             if fcl.collide(objs[a], objs[b], fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                 return True
@@ -908,7 +874,7 @@ class CollisionModel:
     def _place_all(self, q: NDArray[np.float64]) -> None:
         F = self._frames(q.reshape(1, N_JOINTS))[0]
         for g, o in enumerate(self._g_obj):
-            X = self.X_WB @ F[self._g_parent[g] + 1] @ self._g_X_PG[g]
+            X = self.X_WB @ (F[self._g_parent[g] + 1] @ self._g_X_PG[g])  # as the fast paths place them
             o.setRotation(X[:3, :3])
             o.setTranslation(X[:3, 3])
 

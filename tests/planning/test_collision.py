@@ -75,6 +75,64 @@ def test_fast_verdict_equals_broadphase_detail(rng: np.random.Generator) -> None
     assert d.in_collision and {("link1", "link5"), ("link2", "link4")} & set(d.pairs)
 
 
+def _near_contact(model: CollisionModel, rng: np.random.Generator, Q: np.ndarray, verdict: np.ndarray, n: int) -> np.ndarray:
+    """Configurations within 1e-7 rad of the contact boundary, both sides: bisection (by the plain FCL
+    verdict) between free and colliding configurations of Q along the straight joint-space line."""
+    free, hit = Q[~verdict], Q[verdict]
+    out = []
+    for k in range(n):
+        a, b = free[rng.integers(len(free))], hit[rng.integers(len(hit))]
+        lo, hi = 0.0, 1.0  # free at lo, colliding at hi
+        while (hi - lo) * np.abs(b - a).max() > 1e-7:
+            mid = (lo + hi) / 2
+            if model.in_collision_fcl(a + (b - a) * mid):
+                hi = mid
+            else:
+                lo = mid
+        out += [a + (b - a) * lo, a + (b - a) * hi]
+    return np.array(out)
+
+
+@pytest.mark.parametrize("scene_name", BUILTIN_SCENES)
+def test_sphere_culling_gives_the_plain_fcl_verdict(scene_name: str, rng: np.random.Generator) -> None:
+    """The one-configuration check and the batch check (bounding spheres first, FCL for the pairs they
+    do not clear) give exactly the plain FCL verdict (every geometry placed, broad-phase manager and
+    pairwise FCL, no spheres): 10,000 random in-limit configurations at four finger travels, with the
+    object's touch allowed and with it attached, and configurations within 1e-7 rad of contact."""
+    scene = load_scene(scene_name)
+    model = CollisionModel(scene)
+    obj = scene.objects[0].name
+    n = 10_000
+    Q = _random_q(model, rng, n)
+    states = [("open", 0.04), ("mid", 0.027), ("near", 0.013), ("closed", 0.0)]
+    per = n // (len(states) + 2)
+    X_TO = np.eye(4)
+    X_TO[2, 3] = 0.03  # the object held 3 cm in front of the tool point
+    colliding = []
+    for k, (what, f) in enumerate(states + [("touch", 0.02), ("attached", 0.015)]):
+        model.allow_touch(None)
+        model.detach()
+        model.set_finger_position(f)
+        if what == "touch":
+            model.allow_touch(obj)
+        if what == "attached":
+            model.attach(obj, X_TO)
+        S = Q[k * per : (k + 1) * per]
+        ref = np.array([model.in_collision_fcl(q) for q in S])
+        if what in ("open", "attached"):  # and near the contact boundary
+            B = _near_contact(model, rng, S, ref, 150)
+            S = np.concatenate([S, B])
+            ref = np.concatenate([ref, [model.in_collision_fcl(q) for q in B]])
+            assert 0.2 < ref[-len(B):].mean() < 0.8  # both sides of the boundary are there
+        single = np.array([model.in_collision(q) for q in S])
+        batch = model.in_collision_batch(S)
+        assert np.array_equal(single, ref), f"{what}: {np.count_nonzero(single != ref)} single-check differences"
+        assert np.array_equal(batch, ref), f"{what}: {np.count_nonzero(batch != ref)} batch differences"
+        colliding.append(ref.mean())
+    assert all(0.2 < c < 0.9 for c in colliding)  # both verdicts occur in every state: the test can fail
+    assert not model._res.contacts  # the reused FCL result does not pile up contacts
+
+
 def test_distances_and_witness_points_match_scenegraph(rng: np.random.Generator) -> None:
     scene = load_scene("table_pick")
     model = CollisionModel(scene)
@@ -151,6 +209,11 @@ def test_bad_input_raises() -> None:
         model.in_collision([0.0] * 5)
     with pytest.raises(InputError):
         model.in_collision([np.nan] * 6)
+    for bad in (np.full(6, np.nan), np.array([0.0, 1.0, -2.0, 3.0, np.inf, 0.0])):  # the planners' array path
+        with pytest.raises(InputError):
+            model.in_collision(bad)
+    with pytest.raises(InputError):
+        model.in_collision_batch(np.full((5, 6), np.nan))
     with pytest.raises(InputError):
         model.set_finger_position(0.05)
     with pytest.raises(InputError):

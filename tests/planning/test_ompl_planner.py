@@ -251,3 +251,52 @@ def test_grasp_plan_on_a_calibrated_arm_uses_its_own_kinematics(tmp_path) -> Non
     assert np.abs(fk(params, q_grasp) - X_BT_target).max() < 1e-6
     # the nominal model would put the tool elsewhere: the calibration matters
     assert np.abs(fk(nominal(), q_grasp)[:3, 3] - X_BT_target[:3, 3]).max() > 5e-4
+
+
+def _geometry_points(model: CollisionModel, q: np.ndarray) -> np.ndarray:
+    """Corner points of every box and rim points of every cylinder of the arm at q, in W (m, 3)."""
+    from kejia_arm.planning.scene import Box, Cylinder
+
+    poses = model.geometry_poses(q)
+    seen: dict[str, int] = {}
+    pts = []
+    for lg in model.geometry.geometries:
+        k = seen.get(lg.link, 0)
+        seen[lg.link] = k + 1
+        X = poses[lg.link][k]
+        if isinstance(lg.shape, Box):
+            h = np.asarray(lg.shape.size) / 2
+            local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+        elif isinstance(lg.shape, Cylinder):
+            a = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+            ring = np.column_stack([lg.shape.radius * np.cos(a), lg.shape.radius * np.sin(a)])
+            local = np.vstack([np.column_stack([ring, np.full(12, z)]) for z in (-lg.shape.length / 2, lg.shape.length / 2)])
+        else:
+            local = np.zeros((1, 3))
+        pts.append(local @ X[:3, :3].T + X[:3, 3])
+    return np.vstack(pts)
+
+
+def test_dense_samples_meet_both_resolutions(rng: np.random.Generator) -> None:
+    """densify: joint steps <= 0.5 deg and no point of the arm (measured on the geometry's corners and
+    rims, independently of the bound) moving more than 1 mm between samples; the samples run along
+    the path through its waypoints; the frames it computes once are the FK of the samples; the dense
+    check stops at the first sample the plain FCL check finds colliding."""
+    from kejia_arm.planning.ompl_planner import DENSE_CARTESIAN_STEP
+
+    scene = load_scene("table_pick")
+    model = CollisionModel(scene)
+    jp = JointSpacePlanner(model)
+    lim = model.params.limits
+    for _ in range(3):
+        P = lim.lower + (lim.upper - lim.lower) * rng.random((3, 6))
+        P[1:] = P[:1] + (P[1:] - P[:1]) * 0.3  # segments of a usual length
+        D, F = jp._dense_samples(P)
+        assert np.array_equal(F, model.frames(D))
+        assert np.abs(np.diff(D, axis=0)).max() <= DENSE_JOINT_STEP + 1e-12
+        assert all(np.abs(D - p).max(axis=1).min() < 1e-12 for p in P)
+        pts = np.array([_geometry_points(model, q) for q in D])
+        assert np.linalg.norm(np.diff(pts, axis=0), axis=2).max() <= DENSE_CARTESIAN_STEP + 1e-12
+        ok, idx = jp.dense_check(P)
+        hits = [k for k, q in enumerate(D) if model.in_collision_fcl(q)]
+        assert ok == (not hits) and idx == (hits[0] if hits else -1)
