@@ -55,7 +55,7 @@ from pathlib import Path
 import fcl
 import numpy as np
 from kejia_arm.planning.scene import Box, Cylinder, Mesh, Scene, Shape, Sphere, invert, pose
-from kejia_arm.system import fastkin
+from kejia_arm.system import _kinematics
 from kejia_arm.system.dh import N_JOINTS, DHParameters, check_q, fk_frames, nominal
 from numpy.typing import ArrayLike, NDArray
 
@@ -393,6 +393,7 @@ class CollisionModel:
         "_s_centre", "_s_radius", "_s_r2", "_s_geom", "_s_parent", "_g_env_pairs", "_g_env_all", "_self_pairs",
         "_g_parent_idx", "_g_starts", "_c_h", "_c_parents", "_p_a", "_p_b", "_p_thr2", "_p_starts",
         "_p_ga", "_p_gb", "_p_pair", "_p_M", "_c_take4", "_b_RtP", "_b_half", "_b_sum", "_b_r2", "_b_mask", "_b_key", "_b_Rt3", "_b_p3",
+        "_u_SE", "_u_RtP", "_u_half", "_u_thr", "_u_key",
     )
 
     def _rebuild(self) -> None:
@@ -518,6 +519,23 @@ class CollisionModel:
         else:
             self._b_RtP = self._b_half = self._b_sum = self._b_r2 = self._b_mask = self._b_key = None
             self._b_Rt3 = self._b_p3 = None
+        # one configuration: the obstacle rows and the self-pair rows in one array (see in_collision)
+        self._u_SE = S * E
+        RtP4 = np.zeros((4, 4 * E))
+        half4 = np.zeros((E, 4))
+        if E:
+            for j in range(E):
+                RtP4[:, 4 * j : 4 * j + 3] = self._b_RtP[:, 3 * j : 3 * j + 3]
+                half4[j, :3] = self._b_half[3 * j : 3 * j + 3]
+            thr_env = np.where(s_env, self._s_r2[:, None], -1.0).ravel()  # -1: pair not checked
+            key_env = self._b_key
+        else:
+            thr_env = np.zeros(0)
+            key_env = np.zeros(0, dtype=int)
+        self._u_RtP = RtP4
+        self._u_half = np.vstack([np.tile(half4, (S, 1)), np.zeros((self._p_a.size, 4))])
+        self._u_thr = np.concatenate([thr_env, self._p_thr2])
+        self._u_key = np.concatenate([key_env, -1 - self._p_pair])
 
     def _allowed(self, a: str, b: str) -> bool:
         if self._attached is not None:
@@ -726,10 +744,16 @@ class CollisionModel:
     # ---- the fast verdict
     def frames_single(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """(8, 4, 4) for one configuration: the mount frame, D-H frames 1..6 and the tool frame, in
-        the mount frame B (the compiled FK, :func:`kejia_arm.system.fastkin.fk_frames`)."""
+        the mount frame B. The compiled FK of :mod:`kejia_arm.system.fastkin` (its C function, which
+        writes straight into the result: ``fastkin.fk_frames`` with one copy less); InputError for
+        NaN / inf."""
+        q = np.ascontiguousarray(q, dtype=float)
+        if q.shape != _SHAPE1:
+            q = check_q(q).reshape(N_JOINTS)
         out = np.empty((N_JOINTS + 2, 4, 4))
         out[0] = _EYE4
-        out[1:] = fastkin.fk_frames(self.params, q)
+        if _kinematics.fk_frames(self.params._fk_pack, q, out[1:], 1):  # type: ignore[attr-defined]
+            raise InputError("joint configuration contains NaN or inf")
         return out
 
     def in_collision(self, q: ArrayLike) -> bool:
@@ -743,56 +767,50 @@ class CollisionModel:
         the spheres clear every pair the configuration is free without asking FCL. Same
         verdict as :meth:`in_collision_fcl`, the plain FCL check (tested).
         """
-        if not (type(q) is np.ndarray and q.shape == _SHAPE1 and q.dtype == np.float64):
-            q = check_q(q).reshape(N_JOINTS)
+        if not (type(q) is np.ndarray and q.shape == _SHAPE1 and q.dtype == np.float64 and q.flags.c_contiguous):
+            q = np.ascontiguousarray(check_q(q).reshape(N_JOINTS))
         self.checks += 1
         F = self.frames_single(q)  # raises InputError for NaN / inf
-        # homogeneous sphere centres in W (S, 4): every frame row times the local centres, picked
+        # homogeneous sphere centres in B (S, 4): every frame row times the local centres, picked
         C = (F.reshape(-1, 4) @ self._c_h).ravel()[self._c_take4].reshape(-1, 4)
+        # one array for both tests: rows (sphere, obstacle) = the centre in the obstacle's frame,
+        # rows (sphere pair) = the difference of the two centres; then the distance to the box
+        # (zero half sizes for the pairs) against the reach of the spheres
+        SE = self._u_SE
+        V = np.empty((SE + self._p_a.size, 4))
+        if SE:
+            np.matmul(C, self._u_RtP, out=V[:SE].reshape(C.shape[0], -1))
+        np.matmul(self._p_M, C, out=V[SE:])
+        np.abs(V, out=V)
+        V -= self._u_half
+        np.maximum(V, 0.0, out=V)
+        V *= V
+        flagged = np.flatnonzero((V @ _ONES4) <= self._u_thr)
+        if not flagged.size:
+            return False
         objs, parent, X_PG, X_WB = self._g_obj, self._g_parent, self._g_X_PG, self.X_WB
         req, res = self._req, self._res
         placed: set[int] = set()
-        if self._b_RtP is not None:
-            L = C @ self._b_RtP  # (S, 3E): centres in every obstacle's frame
-            np.abs(L, out=L)
-            L -= self._b_half
-            np.maximum(L, 0.0, out=L)
-            L *= L
-            hit = (L @ self._b_sum) <= self._b_r2  # (S, E): sphere within reach of the obstacle's box
-            if self._b_mask is not None:
-                hit &= self._b_mask
-            flagged = np.flatnonzero(hit)
-            if flagged.size:
-                E = len(self._env)
-                env = self._env
-                for k in dict.fromkeys(self._b_key[flagged].tolist()):
-                    g, e = divmod(k, E)
-                    if g not in placed:
-                        X = X_WB @ (F[parent[g] + 1] @ X_PG[g])
-                        objs[g].setRotation(X[:3, :3])
-                        objs[g].setTranslation(X[:3, 3])
-                        placed.add(g)
-                    if fcl.collide(objs[g], env[e].obj, req, res) > 0:
-                        res.is_collision = False
-                        res.contacts.clear()  # the result is reused: FCL appends its contact
-                        return True
-        if self._p_a.size:
-            d = self._p_M @ C  # (P, 4): centre differences of the sphere pairs (last column 0)
-            d *= d
-            kk = np.flatnonzero((d @ _ONES4) <= self._p_thr2)
-            if kk.size:
-                for k in dict.fromkeys(self._p_pair[kk].tolist()):
-                    a, b = self._self_pairs[k]
-                    for g in (a, b):
-                        if g not in placed:
-                            X = X_WB @ (F[parent[g] + 1] @ X_PG[g])
-                            objs[g].setRotation(X[:3, :3])
-                            objs[g].setTranslation(X[:3, 3])
-                            placed.add(g)
-                    if fcl.collide(objs[a], objs[b], req, res) > 0:
-                        res.is_collision = False
-                        res.contacts.clear()
-                        return True
+        E = len(self._env)
+        for k in dict.fromkeys(self._u_key[flagged].tolist()):
+            if k >= 0:  # geometry * E + obstacle
+                a, e = divmod(k, E)
+                pair = (a,)
+                other = self._env[e].obj
+            else:  # -1 - self pair
+                a, b = self._self_pairs[-1 - k]
+                pair = (a, b)
+                other = objs[b]
+            for g in pair:
+                if g not in placed:
+                    X = X_WB @ (F[parent[g] + 1] @ X_PG[g])
+                    objs[g].setRotation(X[:3, :3])
+                    objs[g].setTranslation(X[:3, 3])
+                    placed.add(g)
+            if fcl.collide(objs[a], other, req, res) > 0:
+                res.is_collision = False
+                res.contacts.clear()  # the result is reused: FCL appends its contact
+                return True
         return False
 
     def in_collision_fcl(self, q: ArrayLike) -> bool:
