@@ -364,12 +364,13 @@ class CollisionModel:
     def _add_arm_geometry(
         self, link: str, shape: Shape, X_LG: NDArray[np.float64],
         spheres: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+        obj: fcl.CollisionObject | None = None,
     ) -> int:
         self._g_link.append(link)
         self._g_parent.append(self._parent_of(link))
         self._g_X_LG.append(np.asarray(X_LG, dtype=float))
         self._g_X_PG.append(np.asarray(X_LG, dtype=float))  # completed by _update_gripper_frames
-        self._g_obj.append(fcl.CollisionObject(fcl_geometry(shape), fcl.Transform()))
+        self._g_obj.append(fcl.CollisionObject(fcl_geometry(shape), fcl.Transform()) if obj is None else obj)
         self._g_spheres.append(bounding_spheres(shape) if spheres is None else spheres)
         return len(self._g_link) - 1
 
@@ -565,21 +566,10 @@ class CollisionModel:
 
     def attach(self, object_name: str, X_TO: ArrayLike) -> None:
         """Attach a scene object to the tool frame T at ``X_TO`` (its pose in T); it leaves the environment."""
-        if self.scene is None:
-            raise InputError("no scene: nothing to attach")
+        X = self._check_attach(object_name, X_TO)
         if self._attached is not None:
-            self.detach()
-        obj = self.scene.object(object_name)
-        X_TO = np.asarray(X_TO, dtype=float)
-        if X_TO.shape != (4, 4) or not np.all(np.isfinite(X_TO)):
-            raise InputError("X_TO must be a finite 4x4 pose")
-        idx = self._add_arm_geometry(object_name, obj.shape, self.params.tool @ X_TO)
-        self._attached = (object_name, idx)
-        self._touch.discard(("left_finger", object_name))
-        self._touch.discard(("right_finger", object_name))
-        self.__dict__.setdefault("_env_objects", {}).update({e.name: e for e in self._env if e.name == object_name})
-        self._env = [e for e in self._env if e.name != object_name]
-        self._env_manager = None
+            self._detach_only()
+        self._attach_only(object_name, X)
         self._rebuild()
 
     def detach(self, X_WO: ArrayLike | None = None) -> None:
@@ -587,20 +577,80 @@ class CollisionModel:
         (default: its pose in the scene, where it was picked up)."""
         if self._attached is None:
             return
-        name, idx = self._attached
+        self._detach_only(X_WO)
+        self._rebuild()
+
+    def configure(
+        self,
+        finger_position: float | None = None,
+        *,
+        attached: tuple[str, ArrayLike] | None = None,
+        touches: set[tuple[str, str]] | frozenset[tuple[str, str]] = frozenset(),
+    ) -> None:
+        """Set the finger travel (unchanged if None), the attached object ((name, X_TO) or None =
+        nothing attached; the object returns to where it was picked up) and the allowed touches
+        (as :meth:`set_allowed_touches`) in one step: the constants are updated once, not after
+        each change as with the single setters."""
+        if finger_position is not None and not (0.0 <= finger_position <= FINGER_STROKE + 1e-12):
+            raise InputError(f"finger position must lie in [0, {FINGER_STROKE}] m, got {finger_position}")
+        before = (self._finger, frozenset(self._touch), self.attached)
+        moved = False
+        if attached is None:
+            if self._attached is not None:
+                self._detach_only()
+        else:
+            name, X_TO = attached
+            X = self._check_attach(name, X_TO)
+            cur = self._attached
+            if cur is None or cur[0] != name or not np.array_equal(self._g_X_LG[cur[1]], self.params.tool @ X):
+                if cur is not None:
+                    self._detach_only()
+                self._attach_only(name, X)
+                moved = True
+        if finger_position is not None:
+            self._finger = float(finger_position)
+        self._touch = set(touches)
+        if moved or before != (self._finger, frozenset(self._touch), self.attached):
+            self._rebuild()
+
+    def _check_attach(self, object_name: str, X_TO: ArrayLike) -> NDArray[np.float64]:
+        if self.scene is None:
+            raise InputError("no scene: nothing to attach")
+        self.scene.object(object_name)  # raises for an unknown name
+        X = np.asarray(X_TO, dtype=float)
+        if X.shape != (4, 4) or not np.all(np.isfinite(X)):
+            raise InputError("X_TO must be a finite 4x4 pose")
+        return X
+
+    def _attach_only(self, object_name: str, X_TO: NDArray[np.float64]) -> None:
+        obj = self.scene.object(object_name)  # type: ignore[union-attr]
+        parts = self.__dict__.setdefault("_attach_parts", {})
+        if object_name not in parts:  # the FCL object and spheres of an object, made once
+            parts[object_name] = (fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform()), bounding_spheres(obj.shape))
+        fobj, spheres = parts[object_name]
+        idx = self._add_arm_geometry(object_name, obj.shape, self.params.tool @ X_TO, spheres, fobj)
+        self._attached = (object_name, idx)
+        self._touch.discard(("left_finger", object_name))
+        self._touch.discard(("right_finger", object_name))
+        for k, e in enumerate(self._env):
+            if e.name == object_name:  # kept, with its place in the list, for the return
+                self.__dict__.setdefault("_env_objects", {})[object_name] = (k, e)
+        self._env = [e for e in self._env if e.name != object_name]
+        self._env_manager = None
+
+    def _detach_only(self, X_WO: ArrayLike | None = None) -> None:
+        name, idx = self._attached  # type: ignore[misc]
         for lst in (self._g_link, self._g_parent, self._g_X_PG, self._g_X_LG, self._g_obj, self._g_spheres):
             del lst[idx]
         self._attached = None
         if self.scene is not None:
             obj = self.scene.object(name)
-            X = obj.X_WO if X_WO is None else np.asarray(X_WO, dtype=float)
             cached = self.__dict__.get("_env_objects", {}).get(name)
             if X_WO is None and cached is not None:
-                self._env.append(cached)
+                self._env.insert(min(cached[0], len(self._env)), cached[1])
                 self._env_manager = None
             else:
-                self._add_env(name, obj.shape, X)
-        self._rebuild()
+                self._add_env(name, obj.shape, obj.X_WO if X_WO is None else np.asarray(X_WO, dtype=float))
 
     @property
     def attached(self) -> str | None:

@@ -46,7 +46,7 @@ from enum import Enum
 from typing import Any
 
 import numpy as np
-from kejia_arm.planning.collision import FINGER_STROKE, CollisionModel
+from kejia_arm.planning.collision import FINGER_LINKS, FINGER_STROKE, CollisionModel
 from kejia_arm.planning.grasps import APPROACH_DISTANCE, LIFT_HEIGHT, GraspCandidate, grasp_candidates
 from kejia_arm.planning.ompl_planner import JointPlanStatus, JointSpacePlanner, path_length, planner_name
 from kejia_arm.planning.scene import Scene, invert
@@ -143,6 +143,12 @@ def cartesian_path(
     X = np.repeat(X_BT_to[None], n, axis=0)
     X[:, :3, 3] = X_BT_from[:3, 3] + (X_BT_to[:3, 3] - X_BT_from[:3, 3]) * t[:, None]
     br = ik_batch_any(params, X, q_from)
+    cnt = br.count[:n]
+    if not cnt.all():
+        return None
+    if (cnt == 1).all():  # one in-limit branch at every pose (the usual case): no choice to make
+        P = np.vstack([np.asarray(q_from, dtype=float).reshape(1, N_JOINTS), br.solutions[:n, 0]])
+        return None if np.abs(np.diff(P, axis=0)).max() > MAX_BRANCH_JUMP else P
     out = [q_from]
     prev = q_from
     for i in range(n):
@@ -257,24 +263,21 @@ def _prepare_paths(model: CollisionModel, planner: JointSpacePlanner, p: _Prepar
     (object attached, fingers closed; it may touch its support for the first SUPPORT_RELEASE). '' if fine."""
     cand = p.cand
     name = cand.object_name
-    model.set_finger_position(cand.finger_open)
-    model.allow_touch(name)
+    fingers = {(lk, name) for lk in FINGER_LINKS}
+    model.configure(cand.finger_open, touches=fingers)
     ok = _check_segment(model, planner, p.approach)
-    model.allow_touch(None)
     if not ok:
+        model.configure(cand.finger_open)
         return "approach in collision"
-    model.set_finger_position(cand.finger_closed)
-    model.attach(name, cand.X_TO)
     try:
         k_rel = int(math.ceil(SUPPORT_RELEASE / CARTESIAN_STEP))
-        model.set_allowed_touches({(name, s) for s in supports})
+        held = (name, cand.X_TO)
+        model.configure(cand.finger_closed, attached=held, touches={(name, s) for s in supports})
         ok = _check_segment(model, planner, p.lift[: k_rel + 1])
-        model.allow_touch(None)
+        model.configure(cand.finger_closed, attached=held)
         ok = ok and _check_segment(model, planner, p.lift[k_rel:])
     finally:
-        model.allow_touch(None)
-        model.detach()
-        model.set_finger_position(cand.finger_open)
+        model.configure(cand.finger_open)
     return "" if ok else "lift in collision"
 
 

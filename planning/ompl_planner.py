@@ -12,9 +12,10 @@
 * Planners by name: RRTConnect (default), RRTstar, BITstar, PRM, KPIECE1 (``RRT*``,
   ``BIT*``, ``KPIECE`` accepted). Planning stops at the first exact solution (or at the
   timeout); ``optimize=True`` lets the asymptotically optimal planners use the whole time.
-* The solution is shortened with OMPL's ``PathSimplifier`` (``reduceVertices``,
-  ``ropeShortcutPath``, ``collapseCloseVertices``, each with OMPL's default effort), then
-  **re-checked densely**: every segment sampled so that no joint
+* The solution is shortened with OMPL's ``PathSimplifier`` (``reduceVertices`` and
+  ``ropeShortcutPath``, with OMPL's default effort; on the grasp problems they shorten the
+  path by a third, and ``collapseCloseVertices`` after them by 1-2 % for a fifth of the
+  simplification time, so it is left out), then **re-checked densely**: every segment sampled so that no joint
   moves more than 0.5 deg and no point of the arm (or of an attached object) moves more than
   1 mm between samples (measured on the collision geometry's bounding spheres, see
   :meth:`JointSpacePlanner.densify`). A
@@ -117,6 +118,7 @@ class BatchMotionValidator:
 
     def __new__(cls, si: Any, model: CollisionModel, resolution: float, lower: NDArray, upper: NDArray) -> Any:
         ob, _, _ = _ompl()
+        bounds = list(zip(np.asarray(lower).tolist(), np.asarray(upper).tolist()))
 
         class _MV(ob.MotionValidator):  # type: ignore[misc, valid-type]
             def __init__(self, si_: Any):
@@ -125,12 +127,15 @@ class BatchMotionValidator:
                 self.invalid = 0
 
             def checkMotion(self, s1: Any, s2: Any, *rest: Any) -> bool:  # noqa: N802 (OMPL's name)
-                a = np.array([s1[i] for i in range(N_JOINTS)])
-                b = np.array([s2[i] for i in range(N_JOINTS)])
-                n = max(1, int(math.ceil(np.abs(b - a).max() / resolution)))
-                t = np.arange(1, n + 1)[:, None] / n
-                Q = a + (b - a) * t
-                ok = bool(np.all((Q >= lower) & (Q <= upper))) and not bool(model.in_collision_batch(Q, stop_at_first=True).any())
+                va = [s1[0], s1[1], s1[2], s1[3], s1[4], s1[5]]
+                vb = [s2[0], s2[1], s2[2], s2[3], s2[4], s2[5]]
+                # the segment lies in the (convex) bounds if its ends do
+                ok = all(lo <= x <= hi and lo <= y <= hi for x, y, (lo, hi) in zip(va, vb, bounds))
+                if ok:
+                    a, b = np.array(va), np.array(vb)
+                    n = max(1, int(math.ceil(np.abs(b - a).max() / resolution)))
+                    Q = a + (b - a) * (np.arange(1, n + 1)[:, None] / n)
+                    ok = not bool(model.in_collision_batch(Q, stop_at_first=True).any())
                 if ok:
                     self.valid += 1
                 else:
@@ -169,6 +174,21 @@ class JointSpacePlanner:
     # ---- validity
     def state_valid(self, q: NDArray[np.float64]) -> bool:
         return bool(np.all((q >= self.lower) & (q <= self.upper))) and not self.model.in_collision(q)
+
+    def validity_checker(self) -> Any:
+        """OMPL's state validity checker: a function of an OMPL state, within the bounds and
+        collision-free (:meth:`CollisionModel.in_collision`)."""
+        in_collision = self.model.in_collision
+        bounds = list(zip(self.lower.tolist(), self.upper.tolist()))
+
+        def is_valid(s: Any) -> bool:
+            v = [s[0], s[1], s[2], s[3], s[4], s[5]]
+            for x, (a, b) in zip(v, bounds):
+                if not a <= x <= b:
+                    return False
+            return not in_collision(np.array(v))
+
+        return is_valid
 
     def densify(self, path: ArrayLike) -> NDArray[np.float64]:
         """Samples of a joint path with joint steps <= 0.5 deg and every point of the arm moving <= 1 mm.
@@ -301,12 +321,7 @@ class JointSpacePlanner:
         si = ss.getSpaceInformation()
         model = self.model
         lo, hi = self.lower, self.upper
-
-        def is_valid(s: Any) -> bool:
-            q = np.array([s[0], s[1], s[2], s[3], s[4], s[5]])
-            return bool(np.all((q >= lo) & (q <= hi))) and not model.in_collision(q)
-
-        ss.setStateValidityChecker(is_valid)
+        ss.setStateValidityChecker(self.validity_checker())
         mv = BatchMotionValidator(si, model, self.resolution, lo, hi)
         si.setMotionValidator(mv)
         si.setStateValidityCheckingResolution(self.resolution / max(space.getMaximumExtent(), 1e-9))
@@ -393,7 +408,6 @@ class JointSpacePlanner:
                 sol = ss.getSolutionPath()
                 ps.reduceVertices(sol)
                 ps.ropeShortcutPath(sol)
-                ps.collapseCloseVertices(sol)
             simp_time += time.perf_counter() - ts
             P = np.array([[s[j] for j in range(N_JOINTS)] for s in ss.getSolutionPath().getStates()])
             ts = time.perf_counter()
