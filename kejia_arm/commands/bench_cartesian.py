@@ -16,6 +16,11 @@ inputs in order (each with its own warm start):
   position, velocity and acceleration limits (it needs no FK: J is given), and the same
   after the compiled FK + Jacobian.
 
+Each is timed in its own loop over the steps, back to back (warm caches). Interleaved with a
+Drake call between steps, both ours and Drake's take about twice as long (measured 155 against
+70 us for ours): a control loop doing other work between steps should expect more than these
+figures.
+
 Figures: the median over runs of the per-run median (and 99th percentile) wall time per step,
 the CPU time per step (``process_time`` over a replay; less sensitive to other processes
 taking the core than wall time), and the 1-minute load average at the start and end.
@@ -30,6 +35,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+import timeit
 from typing import Any
 
 import numpy as np
@@ -103,6 +109,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
     if not (1 <= args.runs <= 100) or not (args.steps == 0 or 10 <= args.steps <= 100_000):
         raise InputError("--runs must be in [1, 100] and --steps 0 or in [10, 100000]")
     load_start = os.getloadavg()[0]
+    # the machine's speed at the time: best of 5 x 20,000 of a fixed pure-Python workload
+    # (these machines are shared virtual machines: the host's load does not show in the load average)
+    calibration_us = 1e6 * min(timeit.repeat("sum(range(100))", number=20_000, repeat=5)) / 20_000
     bar = Progress(None, "bench cartesian", quiet=getattr(args, "json", False))
     recorded = _record(args.steps)
     bar.update(1, "recorded steps")
@@ -238,13 +247,15 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "goal_us_per_qp_step": 100.0,
         "runs": args.runs,
         "load_average_1min": {"start": load_start, "end": load_end},
+        "calibration_sum_range_100_us": calibration_us,
         "osqp_version": osqp.__version__,
         "drake_version": getattr(pydrake, "__version__", "?"),
         "scenarios": report,
     }
     lines = [
         f"differential-IK step time (us), median over {args.runs} runs of the per-run median, p99 in brackets, "
-        f"CPU time per step after 'cpu'; goal <= 100 us per QP step; load average {load_start:.2f} -> {load_end:.2f}"
+        f"CPU time per step after 'cpu'; goal <= 100 us per QP step; load average {load_start:.2f} -> {load_end:.2f}; "
+        f"machine speed: sum(range(100)) {calibration_us:.2f} us"
     ]
     for name, r in report.items():
         a = r["agreement_rad_s"]
