@@ -387,6 +387,50 @@ def load_scenario(path: str | Path | None = None, *, text: str | None = None) ->
     return scenario.validate()
 
 
+def apply_overrides(scenario: Scenario, assignments: list[str] | tuple[str, ...]) -> Scenario:
+    """Set scalar fields from ``FIELD=VALUE`` strings (``plant.time_step=0.002``, ``seed=3``), then validate.
+
+    The field must exist and hold a scalar (number, string, bool); the value is read as YAML and must
+    have the field's type (an integer is accepted for a float). Raises :class:`ScenarioError` naming
+    the assignment. Returns ``scenario`` (changed in place).
+    """
+    for a in assignments:
+        key, sep, text = a.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ScenarioError(f"--set {a!r}: expected FIELD=VALUE, e.g. plant.time_step=0.002")
+        *parents, leaf = key.split(".")
+        obj: Any = scenario
+        for part in parents:
+            if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
+                raise ScenarioError(f"--set {a!r}: no scenario field {key!r}")
+            obj = getattr(obj, part)
+        names = {f.name for f in dataclasses.fields(obj)} if dataclasses.is_dataclass(obj) else set()
+        if leaf not in names or leaf == "source":
+            raise ScenarioError(f"--set {a!r}: no scenario field {key!r}")
+        old = getattr(obj, leaf)
+        if not isinstance(old, (bool, int, float, str)):
+            raise ScenarioError(f"--set {a!r}: field {key!r} is not a scalar; set its own fields")
+        try:
+            value = yaml.safe_load(text) if text.strip() else ""
+        except yaml.YAMLError:
+            value = text
+        if isinstance(old, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(old, float):
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            value = float(value) if ok else value
+        elif isinstance(old, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        else:
+            value, ok = text, True
+        if not ok:
+            kind = {bool: "a bool (true/false)", int: "an int", float: "a float"}.get(type(old), "a string")
+            raise ScenarioError(f"--set {a!r}: field {key!r} needs {kind}, got {text!r}")
+        setattr(obj, leaf, value)
+    return scenario.validate()
+
+
 def default_scenario() -> Scenario:
     """The default scenario (``urdf/scenario_default.yaml``)."""
     return load_scenario(DEFAULT_SCENARIO_FILE)

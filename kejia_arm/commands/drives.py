@@ -58,13 +58,18 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="simulate the scene of the scenario's pick (its object at the seeded placement of kejia-arm pick); "
         "implies --with-scene",
     )
-    p.add_argument("--seed", type=int, default=None, help="with --pick-scene: the pick's seed (default the scenario's)")
-    p.add_argument("--plant-time-step", type=float, default=None, help="the plant's time step, s (default the scenario's)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a scenario field, e.g. plant.time_step=0.002 or seed=3 (repeatable)",
+    )
     p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0 = until stdin closes)")
 
 
 def run(args: argparse.Namespace) -> CommandOutput:
-    from kejia_arm.control.scenario import default_scenario, load_scenario
+    from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
     from kejia_arm.system.dh import HOME_Q
     from kejia_arm.system.simulated_drives import SimulatedDrives
 
@@ -86,15 +91,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
     else:
         bus = open_bus(BusConfig(args.transport, args.channel, args.bitrate))
         where = args.channel
-    if args.plant_time_step is not None:
-        scenario.plant.time_step = args.plant_time_step
-        scenario.validate()
+    apply_overrides(scenario, args.set)
     scene = None
     if args.pick_scene:
         from kejia_arm.control.pick_task import pick_scene
 
-        if args.seed is not None:
-            scenario.seed = args.seed
         scene, _name = pick_scene(scenario)
     drives = SimulatedDrives(
         bus,

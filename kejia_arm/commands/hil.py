@@ -27,10 +27,10 @@ from kejia_arm.errors import InputError
 DEFAULT_TOLERANCE = 1.0e-3
 #: Cycle rate of the reference move (Hz).
 REFERENCE_RATE = 50.0
-#: With --pick the drives simulate the scene with contact: at a 2 ms plant step that costs them
-#: ~12 ms (up to ~29 ms) of CPU per 40 ms cycle on these 2 cores, so the pick runs at 25 Hz.
+#: With --pick the drives simulate the scene with contact, which must keep up with the bus cycle:
+#: the pick runs at 25 Hz, with a 2 ms plant step and TAMSI (half SAP's cost here) in both simulations.
 PICK_RATE = 25.0
-PICK_TIME_STEP = 0.002
+PICK_OVERRIDES = ("plant.time_step=0.002", "plant.discrete_contact_approximation=tamsi")
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -66,18 +66,21 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="run the pick task (planned as kejia-arm pick plans it) instead of the reference move: the drives "
         "simulate the scene with its objects, and the pick is judged on the object they moved",
     )
-    p.add_argument("--seed", type=int, default=None, help="with --pick: the pick's seed (default the scenario's)")
     p.add_argument(
-        "--plant-time-step",
-        type=float,
-        default=None,
-        help="the plant's time step in both simulations (drives and pure), s "
-        f"(default the scenario's; {PICK_TIME_STEP:g} with --pick)",
+        "--seed", type=int, default=None, help="with --pick: random placement of the object drawn with this seed"
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a scenario field in both simulations (drives and pure), e.g. plant.time_step=0.001 "
+        f"(repeatable; --pick sets {' '.join(PICK_OVERRIDES)} first)",
     )
 
 
 def run(args: argparse.Namespace) -> CommandOutput:
-    from kejia_arm.control.scenario import default_scenario, load_scenario
+    from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
     from kejia_arm.system.dh import HOME_Q
     from kejia_arm.system.hil_runner import (
         DrivesProcess,
@@ -89,8 +92,6 @@ def run(args: argparse.Namespace) -> CommandOutput:
 
     if args.rate is None:
         args.rate = PICK_RATE if args.pick else REFERENCE_RATE
-    if args.pick and args.plant_time_step is None:
-        args.plant_time_step = PICK_TIME_STEP
     if not (args.rate > 0 and np.isfinite(args.rate)):
         raise InputError("--rate must be a positive number of Hz")
     if not args.segment > 0:
@@ -104,11 +105,18 @@ def run(args: argparse.Namespace) -> CommandOutput:
         base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, args.rate / 12.5)
     base.can.bitrate = args.bitrate
     amp = parse_vector(args.amplitude, what="--amplitude") if args.amplitude else None
+    overrides = list(PICK_OVERRIDES) if args.pick else []
     if args.seed is not None:
-        base.seed = args.seed
-    if args.plant_time_step is not None:
-        base.plant.time_step = args.plant_time_step
-        base.validate()
+        if args.seed < 0:
+            raise InputError(f"--seed must be >= 0, got {args.seed}")
+        overrides += [f"seed={args.seed}", "task.placement.randomize=true"]
+    overrides += args.set
+    apply_overrides(base, overrides)
+    # refuse an over-loaded bus before starting anything
+    from kejia_arm.system.bus_load import require_within_bound
+    from kejia_arm.system.canopen_drive import bus_load_of
+
+    load = require_within_bound(bus_load_of(args.rate, args.bitrate, heartbeat_ms=args.heartbeat_ms))
     schedule = None
     bar = Progress(None, "hil")
     if args.pick:
@@ -117,7 +125,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         bar.update(0, "planning the pick")
         schedule = pick_schedule(base)
         q0, traj = schedule.q0, schedule.trajectory
-        drives_args = ["--pick-scene", "--finger", repr(schedule.finger_open), "--seed", str(base.seed)]
+        drives_args = ["--pick-scene", "--finger", repr(schedule.finger_open)]
         run_kw = dict(gripper_events=schedule.gripper_events, gripper_opening=schedule.finger_open)
         probe_rel = [schedule.checkpoints["lift"], schedule.checkpoints["end"] + 0.3]  # 0.3: run_reference's settle
     else:
@@ -127,12 +135,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         run_kw = {}
     if args.scenario:
         drives_args += ["--scenario", str(args.scenario)]
-    drives_args += ["--plant-time-step", repr(base.plant.time_step)]
-    # refuse an over-loaded bus before starting anything
-    from kejia_arm.system.bus_load import require_within_bound
-    from kejia_arm.system.canopen_drive import bus_load_of
-
-    load = require_within_bound(bus_load_of(args.rate, args.bitrate, heartbeat_ms=args.heartbeat_ms))
+    for o in overrides:
+        drives_args += ["--set", o]
     bar.update(0, "starting the drives process")
     with DrivesProcess(q0=q0, faults=args.fault, extra=drives_args) as dp:
         bar.update(0, f"drives on {dp.tty}; running {traj.end_time() - traj.start_time():.1f} s in real time")

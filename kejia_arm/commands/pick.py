@@ -28,11 +28,18 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--plot-dir", "--plot", dest="plot_dir", metavar="DIR", help="write tracking and torque plots (PNG) into DIR"
     )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a scenario field, e.g. controller.bandwidth_hz=6 or plant.time_step=0.002 (repeatable)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def _load(args: argparse.Namespace):
-    from kejia_arm.control.scenario import default_scenario, load_scenario
+    from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
 
     sc = load_scenario(args.scenario) if args.scenario else default_scenario()
     if args.seed is not None:
@@ -42,7 +49,7 @@ def _load(args: argparse.Namespace):
         sc.task.placement.randomize = True
     if args.timing:
         sc.task.timing = args.timing
-    return sc
+    return apply_overrides(sc, args.set)
 
 
 def plots(result, plot_dir: str) -> list[str]:

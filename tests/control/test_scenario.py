@@ -71,3 +71,37 @@ def test_pick_cli_rejects_bad_input_with_one_line_reason(tmp_path, capsys) -> No
         assert main(argv) != 0
         err = capsys.readouterr().err.strip().splitlines()
         assert err and what in err[-1]
+
+
+def test_field_overrides_are_typed_and_validated() -> None:
+    """``--set FIELD=VALUE`` (pick, hil, drives): the field must exist and keep its type; the result is
+    validated like a loaded file."""
+    from kejia_arm.control.scenario import apply_overrides
+
+    s = apply_overrides(
+        default_scenario(),
+        ["plant.time_step=0.002", "seed=7", "task.placement.randomize=true", "plant.discrete_contact_approximation=tamsi"],
+    )
+    assert s.plant.time_step == 0.002 and s.seed == 7 and s.task.placement.randomize is True
+    assert s.plant.discrete_contact_approximation == "tamsi"
+    assert apply_overrides(default_scenario(), ["controller.bandwidth_hz=6"]).controller.bandwidth_hz == 6.0
+    for bad, msg in [
+        ("plant.time_stp=0.002", "no scenario field 'plant.time_stp'"),
+        ("plant=1", "not a scalar"),
+        ("seed=1.5", "needs an int"),
+        ("plant.time_step=fast", "needs a float"),
+        ("task.placement.randomize=1", "needs a bool"),
+        ("no_equals_sign", "expected FIELD=VALUE"),
+        ("plant.time_step=0.5", "too coarse"),  # validation after the assignment
+        ("plant.discrete_contact_approximation=magic", "must be one of"),
+    ]:
+        with pytest.raises(ScenarioError, match=msg):
+            apply_overrides(default_scenario(), [bad])
+
+
+def test_cli_set_errors_are_one_line(capsys) -> None:
+    from kejia_arm.cli import main
+
+    assert main(["pick", "--set", "plant.time_stp=1", "--quiet"]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["kejia-arm pick: error: --set 'plant.time_stp=1': no scenario field 'plant.time_stp'"]
