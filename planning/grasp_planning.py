@@ -314,6 +314,54 @@ def feasible_grasps(
     return out, reasons
 
 
+def _plan_to_checked_goal(
+    jp: JointSpacePlanner, model: CollisionModel, qs: NDArray[np.float64], prepared: list[_Prepared], checked: list[bool],
+    supports: list[str], f_open: float, deadline: float, direct: Any, reasons: dict[str, int],
+) -> tuple[Any, int, dict[str, Any]]:
+    """Free-space path from ``qs`` to one of the prepared pre-grasps (``direct``: the straight move to
+    the first, if it passed). A reached goal whose approach and lift are not ``checked`` yet is checked
+    now; if they collide it is dropped (counted in ``reasons``) and the planner runs again to the
+    others until ``deadline``. Returns (the planner's result, or None if no time was left; the index
+    of the reached goal in ``prepared``; summed statistics). ``checked[0]`` must be True."""
+    goals = list(range(len(prepared)))
+    skip: tuple[int, ...] = (0,)
+    totals: dict[str, Any] = {"planning_time": 0.0, "simplify_time": 0.0, "dense_check_time": 0.0,
+                              "planner_attempts": 0, "raw_states": 0}
+    jr: Any = None
+    gi = -1
+    while True:
+        left = deadline - time.perf_counter()
+        if direct is not None:
+            jr = direct
+        elif left <= 0:
+            jr = None
+            break
+        else:
+            jr = jp.plan(qs, np.stack([prepared[i].cand.q_pre for i in goals]), left, skip_direct=skip)
+        totals["planning_time"] += jr.planning_time
+        totals["simplify_time"] += jr.simplify_time
+        totals["dense_check_time"] += jr.dense_check_time
+        totals["planner_attempts"] += jr.attempts
+        totals["raw_states"] = jr.raw_states
+        if not jr.ok:
+            break
+        gi = goals[jr.goal_index]
+        if checked[gi]:
+            break
+        why = _prepare_paths(model, jp, prepared[gi], supports)
+        model.set_finger_position(f_open)
+        model.allow_touch(None)
+        if not why:
+            checked[gi] = True
+            break
+        reasons[why] = reasons.get(why, 0) + 1
+        goals.remove(gi)  # never the first, which is checked: some goal is left
+        skip = tuple(range(len(goals)))  # their straight moves were tried
+        direct = None
+    totals["candidates_ok"] = len(goals)
+    return jr, gi, totals
+
+
 def plan_grasp(
     scene: Scene,
     object_name: str,
@@ -432,45 +480,12 @@ def plan_grasp(
         if in_coll == sum(reasons.values()):
             return done(PlanStatus.GOAL_IN_COLLISION, f"every grasp or pre-grasp configuration collides ({summary})")
         return done(PlanStatus.UNREACHABLE, f"no grasp has a collision-free straight approach and lift ({summary})")
-    # ---- 4. free-space path; a reached goal whose approach and lift were not checked yet is checked
-    # now, and dropped (planning again to the others) if they collide
-    goals = list(range(len(prepared)))
-    skip: tuple[int, ...] = (0,)
-    plan_t = simp_t = dense_t = 0.0
-    attempts = raw = 0
-    while True:
-        left = timeout - (time.perf_counter() - t0)
-        if direct is not None:
-            jr = direct
-        elif left <= 0:
-            stats["candidates_ok"] = len(goals)
-            return done(PlanStatus.TIMEOUT, "timeout before free-space planning")
-        else:
-            jr = jp.plan(qs, np.stack([prepared[i].cand.q_pre for i in goals]), left, skip_direct=skip)
-        plan_t += jr.planning_time
-        simp_t += jr.simplify_time
-        dense_t += jr.dense_check_time
-        attempts += jr.attempts
-        raw = jr.raw_states
-        if not jr.ok:
-            break
-        gi = goals[jr.goal_index]
-        if checked[gi]:
-            break
-        why = _prepare_paths(model, jp, prepared[gi], supports)
-        model.set_finger_position(f_open)
-        model.allow_touch(None)
-        if not why:
-            checked[gi] = True
-            break
-        reasons[why] = reasons.get(why, 0) + 1
-        goals.remove(gi)  # never the first, which is checked: some goal is left
-        skip = tuple(range(len(goals)))  # their straight moves were tried
-        direct = None
-    stats["candidates_ok"] = len(goals)
+    # ---- 4. free-space path
+    jr, gi, totals = _plan_to_checked_goal(jp, model, qs, prepared, checked, supports, f_open, t0 + timeout, direct, reasons)
+    stats.update(totals)
     stats["candidates_checked"] = int(sum(checked))
-    stats.update({"planning_time": plan_t, "simplify_time": simp_t, "dense_check_time": dense_t,
-                  "planner_attempts": attempts, "raw_states": raw})
+    if jr is None:
+        return done(PlanStatus.TIMEOUT, "timeout before free-space planning")
     if jr.status is JointPlanStatus.TIMEOUT:
         return done(PlanStatus.TIMEOUT, jr.message)
     if not jr.ok:  # start/goal checked above; only reachable through a model inconsistency

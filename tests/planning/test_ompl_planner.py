@@ -300,3 +300,34 @@ def test_dense_samples_meet_both_resolutions(rng: np.random.Generator) -> None:
         ok, idx = jp.dense_check(P)
         hits = [k for k, q in enumerate(D) if model.in_collision_fcl(q)]
         assert ok == (not hits) and idx == (hits[0] if hits else -1)
+
+
+def test_a_reached_goal_whose_lift_collides_is_dropped() -> None:
+    """The grasps after the cheapest have their approach and lift checked only once the planner
+    reaches them: here it reaches (by the straight move from a start at its pre-grasp) a grasp whose
+    lift really collides - straight down into the table - drops it and plans on to the checked one."""
+    from kejia_arm.planning.grasp_planning import _plan_to_checked_goal, _Prepared, _prepare_paths, _supports, cartesian_path
+
+    scene = load_scene("table_pick")
+    model = CollisionModel(scene)
+    feas = feasible_grasps(scene, "red_box", model=model)[0]
+    assert len(feas) >= 2
+    (ca, apa, la), (cb, apb, _) = feas[0], feas[1]
+    X = cb.X_WT.copy()
+    X[2, 3] -= 0.05
+    down = cartesian_path(model.params, scene.X_BW @ cb.X_WT, scene.X_BW @ X, apb[-1])
+    assert down is not None
+    supports = _supports(scene, "red_box")
+    jp = JointSpacePlanner(model, seed=3)
+    bad = _Prepared(cb, apb, down)
+    model.set_finger_position(ca.finger_open)
+    assert _prepare_paths(model, jp, bad, supports) == "lift in collision"  # it does collide
+    reasons: dict[str, int] = {}
+    checked = [True, False]
+    jr, gi, totals = _plan_to_checked_goal(jp, model, cb.q_pre, [_Prepared(ca, apa, la), bad], checked, supports,
+                                           ca.finger_open, time.perf_counter() + 2.0, None, reasons)
+    assert jr is not None and jr.ok, jr
+    assert gi == 0 and reasons == {"lift in collision": 1} and checked == [True, False]
+    assert np.allclose(jr.path[0], cb.q_pre) and np.allclose(jr.path[-1], ca.q_pre)
+    assert totals["candidates_ok"] == 1 and model.attached is None and model.finger_position == ca.finger_open
+    assert JointSpacePlanner(model).dense_check(jr.path)[0]
