@@ -230,6 +230,14 @@ class LinePath(CartesianPath):
     def tangent(self, s: float) -> NDArray[np.float64]:
         return self.direction
 
+    def twist_per_s(self, s: float) -> NDArray[np.float64]:
+        """``[r / L; direction]``: the same at every ``s`` on a line (a read-only array)."""
+        tw = self.__dict__.get("_twist")
+        if tw is None:
+            tw = self._twist = np.concatenate([self.rotation / self.length, self.direction])
+            tw.flags.writeable = False
+        return tw
+
     def distance(self, p: ArrayLike) -> NDArray[np.float64]:
         d = np.asarray(p, dtype=float) - self.X_start[:3, 3]
         t = np.clip(d @ self.direction, 0.0, self.length)
@@ -819,10 +827,12 @@ def follow_path_qp(
         v = step.v
         q = q + v * dt
         X, J = fk_jacobian(params, q)
-        tau = min(tau + step.alpha * scale * dt, timing.duration) if step.ok else tau
+        ok = step.ok
+        tau = min(tau + step.alpha * scale * dt, timing.duration) if ok else tau
+        av = np.abs(v)
         path_speed = step.alpha * scale * sd_ref
         if inv_brake is not None and path_speed > 1e-6:
-            g_max = float((np.abs(v) * inv_brake).max()) / path_speed
+            g_max = float(np.multiply(av, inv_brake).max()) / path_speed
         if k % record_every == 0:
             record(k * dt, q, v, s_ref, X, step.alpha * scale)
         if progress is not None and k % 100 == 0:
@@ -834,7 +844,7 @@ def follow_path_qp(
         a_now = step.alpha * scale if tau < timing.duration else 1.0
         alpha_sum += a_now - alpha_ring[i_ring]
         alpha_ring[i_ring] = a_now
-        np.multiply(np.abs(v), inv_vel, out=speed_ring[i_ring])
+        np.multiply(av, inv_vel, out=speed_ring[i_ring])
         n_seen += 1
         if (
             n_seen >= win

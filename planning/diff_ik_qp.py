@@ -79,6 +79,7 @@ Solver settings and what they cost (one step, measured with ``kejia-arm bench ca
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from enum import Enum
@@ -149,9 +150,7 @@ class JointBoxLimits:
         """Positions from ``params.limits`` (none if disabled), velocity and acceleration from
         ``urdf/drives.yaml`` (or a given :class:`~kejia_arm.system.drive_parameters.DriveParameters`)."""
         if drives is None:
-            from kejia_arm.system.drive_parameters import load_drive_parameters
-
-            drives = load_drive_parameters()
+            drives = _default_drives()
         lim = params.limits
         lo = lim.lower.copy() if lim.enabled else np.full(N_JOINTS, -np.inf)
         hi = lim.upper.copy() if lim.enabled else np.full(N_JOINTS, np.inf)
@@ -261,6 +260,24 @@ class DiffIKStep:
             elif self.v[j] <= self.lower[j] + tol and self.bound_kind_lower is not None:
                 out.append(f"joint {j + 1} {BOUND_KINDS[int(self.bound_kind_lower[j])]} (-)")
         return out
+
+
+_DRIVES_CACHE: dict[tuple[str, int, int], object] = {}
+
+
+def _default_drives() -> object:
+    """``urdf/drives.yaml``, parsed once per version of the file (parsing it takes ~7 ms, more than
+    a short Cartesian move's QP set-up); a changed file (modification time or size) is re-read."""
+    from kejia_arm.system.drive_parameters import DRIVES_FILE, load_drive_parameters
+
+    st = os.stat(DRIVES_FILE)
+    key = (str(DRIVES_FILE), st.st_mtime_ns, st.st_size)
+    drives = _DRIVES_CACHE.get(key)
+    if drives is None:
+        drives = load_drive_parameters(DRIVES_FILE)
+        _DRIVES_CACHE.clear()
+        _DRIVES_CACHE[key] = drives
+    return drives
 
 
 def braking_speed(distance: NDArray[np.float64], accel: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
