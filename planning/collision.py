@@ -833,7 +833,7 @@ class CollisionModel:
         np.matmul(self._p_M, C, out=V[SE:])
         np.abs(V, out=V)
         V -= self._u_half
-        np.maximum(V, 0.0, out=V)
+        np.maximum(V, 0.0, out=V)  # what lies outside the box (all of a pair's difference)
         V *= V
         flagged = np.flatnonzero((V @ _ONES4) <= self._u_thr)
         if not flagged.size:

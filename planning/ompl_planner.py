@@ -253,6 +253,24 @@ class JointSpacePlanner:
         return not bool(self.model.in_collision_batch(Q, stop_at_first=True).any())
 
     # ---- planning
+    def setup(self) -> tuple[Any, Any, Any, Any]:
+        """OMPL's ``SimpleSetup`` for this planner's joint space: (setup, state space, space information,
+        motion validator), with the bounds, the validity checker and the batch motion validator set."""
+        ob, og, _ = _ompl()
+        space = ob.RealVectorStateSpace(N_JOINTS)
+        bounds = ob.RealVectorBounds(N_JOINTS)
+        for j in range(N_JOINTS):
+            bounds.setLow(j, float(self.lower[j]))
+            bounds.setHigh(j, float(self.upper[j]))
+        space.setBounds(bounds)
+        ss = og.SimpleSetup(space)
+        si = ss.getSpaceInformation()
+        ss.setStateValidityChecker(self.validity_checker())
+        mv = BatchMotionValidator(si, self.model, self.resolution, self.lower, self.upper)
+        si.setMotionValidator(mv)
+        si.setStateValidityCheckingResolution(self.resolution / max(space.getMaximumExtent(), 1e-9))
+        return ss, space, si, mv
+
     def try_direct(self, q_start: ArrayLike, q_goal: ArrayLike) -> JointPlanResult | None:
         """The straight joint-space segment if it passes the motion check and the dense re-check, else None."""
         t0 = time.perf_counter()
@@ -311,20 +329,7 @@ class JointSpacePlanner:
             # seeds would only print an error, so the first one is used for the whole process
             ou.RNG.setSeed(int(self.seed))
             _SEEDED = True
-        space = ob.RealVectorStateSpace(N_JOINTS)
-        bounds = ob.RealVectorBounds(N_JOINTS)
-        for j in range(N_JOINTS):
-            bounds.setLow(j, float(self.lower[j]))
-            bounds.setHigh(j, float(self.upper[j]))
-        space.setBounds(bounds)
-        ss = og.SimpleSetup(space)
-        si = ss.getSpaceInformation()
-        model = self.model
-        lo, hi = self.lower, self.upper
-        ss.setStateValidityChecker(self.validity_checker())
-        mv = BatchMotionValidator(si, model, self.resolution, lo, hi)
-        si.setMotionValidator(mv)
-        si.setStateValidityCheckingResolution(self.resolution / max(space.getMaximumExtent(), 1e-9))
+        ss, space, si, mv = self.setup()
         start = space.allocState()
         for j in range(N_JOINTS):
             start[j] = float(qs[j])

@@ -6,7 +6,10 @@ Figures (each the median of ``--repeats`` runs unless stated):
   - ``batch64``: random in-limit configurations in batches of 64 (``in_collision_batch``);
   - ``motion``: the planner's motion validator on straight segments between random valid
     configurations, sampled at 1 deg (batches of a whole segment, stopping at a collision);
-  - ``single``: one configuration per call (``in_collision``, OMPL's state validity checker);
+  - ``single``: one configuration per call (``CollisionModel.in_collision``, what OMPL's state
+    validity checker calls);
+  - ``single_ompl``: one OMPL state per call through OMPL itself (``SpaceInformation.isValid`` ->
+    the planner's validity checker: state conversion, bounds, ``in_collision``);
 * per scene: ``plan_grasp`` on seeded random feasible placements of the scene's objects from
   its start pose: success rate, total time median / p95 (everything: candidates, IK, checks,
   OMPL, simplification, dense re-check; no trajectory timing) and the OMPL part alone.
@@ -105,7 +108,8 @@ def _checks_per_s(scene_name: str, repeats: int, n: int) -> dict[str, float]:
         a, b = V[k], V[k + 1]
         m = max(1, int(np.ceil(np.abs(b - a).max() / MOTION_RESOLUTION)))
         segs.append(a + (b - a) * (np.arange(1, m + 1)[:, None] / m))
-    out: dict[str, list[float]] = {k: [] for k in ("batch64", "motion", "single", "batch64_cpu", "motion_cpu", "single_cpu")}
+    keys = ("batch64", "motion", "single", "single_ompl")
+    out: dict[str, list[float]] = {k: [] for k in keys + tuple(k + "_cpu" for k in keys)}
 
     def timed(key: str, count: int, fn: Any) -> None:
         t, c = time.perf_counter(), time.process_time()
@@ -114,6 +118,15 @@ def _checks_per_s(scene_name: str, repeats: int, n: int) -> dict[str, float]:
         out[key + "_cpu"].append(count / max(time.process_time() - c, 1e-9))
 
     m = min(n, 500)
+    from kejia_arm.planning.ompl_planner import JointSpacePlanner
+
+    _ss, space, si, _mv = JointSpacePlanner(model).setup()
+    states = []
+    for q in Q[:m]:
+        s = space.allocState()
+        for j in range(6):
+            s[j] = float(q[j])
+        states.append(s)
     for _ in range(repeats):
         timed("batch64", n, lambda: [model.in_collision_batch(Q[k : k + 64]) for k in range(0, n, 64)])
         c0 = model.checks
@@ -123,6 +136,7 @@ def _checks_per_s(scene_name: str, repeats: int, n: int) -> dict[str, float]:
         out["motion"].append((model.checks - c0) / (time.perf_counter() - t))
         out["motion_cpu"].append((model.checks - c0) / max(time.process_time() - c, 1e-9))
         timed("single", m, lambda: [model.in_collision(q) for q in Q[:m]])
+        timed("single_ompl", m, lambda: [si.isValid(s) for s in states])
     return {k: float(np.median(v)) for k, v in out.items()}
 
 
@@ -151,8 +165,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
                             "load_average_1min": load, "cpus": os.cpu_count(), "scenes": {}}
     lines = [f"planning benchmark: {planner}, timeout {args.timeout} s, {args.problems} random feasible problems per scene "
              f"(load average {load:.1f} on {os.cpu_count()} CPUs; '_cpu' figures use process CPU time)"]
-    lines.append(f"{'scene':<16} {'checks/s batch64':>16} {'(cpu)':>7} {'motion':>7} {'(cpu)':>7} {'single':>7} {'(cpu)':>6}  "
-                 f"{'success':>7} {'total med':>9} {'p95':>7} {'cpu med':>7} {'p95':>6} {'OMPL med':>8} {'p95':>6}  (ms)")
+    lines.append(f"{'scene':<16} {'checks/s batch64':>16} {'(cpu)':>7} {'motion':>7} {'(cpu)':>7} {'single':>7} {'(cpu)':>6} "
+                 f"{'via OMPL':>8} {'(cpu)':>6}  {'success':>7} {'total med':>9} {'p95':>7} {'cpu med':>7} {'p95':>6} "
+                 f"{'OMPL med':>8} {'p95':>6}  (ms)")
     for name in scenes:
         cps = _checks_per_s(name, args.repeats, args.configs)
         bar = Progress(args.problems, f"bench planning {name}", quiet=args.quiet)
@@ -183,7 +198,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
             return "-" if x is None else f"{x:.1f}"
 
         lines.append(f"{name:<16} {cps['batch64']:>16.0f} {cps['batch64_cpu']:>7.0f} {cps['motion']:>7.0f} {cps['motion_cpu']:>7.0f} "
-                     f"{cps['single']:>7.0f} {cps['single_cpu']:>6.0f}  {row['success_rate'] * 100:>6.1f}% "
+                     f"{cps['single']:>7.0f} {cps['single_cpu']:>6.0f} {cps['single_ompl']:>8.0f} {cps['single_ompl_cpu']:>6.0f}  "
+                     f"{row['success_rate'] * 100:>6.1f}% "
                      f"{f(row['total_ms_median']):>9} {f(row['total_ms_p95']):>7} {f(row['cpu_ms_median']):>7} {f(row['cpu_ms_p95']):>6} "
                      f"{f(row['ompl_ms_median']):>8} {f(row['ompl_ms_p95']):>6}")
     lines.append("goals: >= 20,000 validity checks/s; median planning time <= 50 ms on table_pick")
