@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from kejia_arm.planning.allowed_collisions import load_allowed_collisions, sample_allowed_collisions, urdf_hash
 from kejia_arm.planning.collision import CollisionModel, load_arm_geometry
-from kejia_arm.planning.scene import BUILTIN_SCENES, load_scene
+from kejia_arm.planning.scene import BUILTIN_SCENES, load_scene, pose
 from kejia_arm.planning.scene_drake import DrakeCollisionChecker
 from kejia_arm.system.dh import HOME_Q
 
@@ -181,6 +181,36 @@ def test_attach_detach_and_touch() -> None:
         assert ("red_box", "table_top") in model.check(r.best).pairs
     model.detach()
     assert model.attached is None and "red_box" in CollisionModel(scene).environment_names
+
+
+def test_configure_equals_the_single_setters(rng: np.random.Generator) -> None:
+    """configure (finger travel, attached object, touches in one update) gives the verdicts of the
+    same state reached through set_finger_position / attach / set_allowed_touches, in any order of
+    states, and puts a detached object back where it was in the environment."""
+    scene = load_scene("cluttered_table")
+    obj = scene.objects[0].name
+    fast, slow = CollisionModel(scene), CollisionModel(scene)
+    names = fast.environment_names
+    Q = _random_q(fast, rng, 400)
+    X_TO = np.eye(4)
+    X_TO[2, 3] = 0.03
+    states = [(0.03, None, set()), (0.03, None, {("left_finger", obj), ("right_finger", obj)}),
+              (0.01, X_TO, {(obj, "table_top")}), (0.01, X_TO, set()), (0.02, X_TO @ pose((0.0, 0.01, 0.0)), set()),
+              (0.04, None, set()), (0.01, X_TO, set())]
+    for f, X, touches in states:
+        fast.configure(f, attached=None if X is None else (obj, X), touches=touches)
+        slow.detach()
+        slow.set_allowed_touches(set())
+        slow.set_finger_position(f)
+        if X is not None:
+            slow.attach(obj, X)
+        slow.set_allowed_touches(touches)
+        assert fast.attached == slow.attached and fast.finger_position == slow.finger_position
+        v = fast.in_collision_batch(Q)
+        assert np.array_equal(v, slow.in_collision_batch(Q)) and np.array_equal(v, [slow.in_collision_fcl(q) for q in Q])
+        assert 0.1 < v.mean() < 0.9
+    fast.configure(0.04)
+    assert fast.attached is None and fast.environment_names == names
 
 
 def test_finger_frames_match_drake(rng: np.random.Generator) -> None:
