@@ -161,10 +161,10 @@ def test_warm_started_steps_of_real_moves_match_clarabel() -> None:
     eps 3e-7, warm start from the previous step) replayed over every step of three executed moves
     (~6,300 steps), each step's program also solved by Clarabel (every step; ci: every 8th):
     every step solved; the tool twist the joint velocities make, J v, within 1e-5 (m/s, rad/s;
-    measured 2e-6); the joint velocities themselves within 1e-5 rad/s on the regular line and the
-    move into the limit (measured 1.1e-6), and within 5e-4 rad/s over the wrist passage (measured
-    2.5e-4, at sigma_min ~1e-3: along J's near-null direction the objective is flat and OSQP's
-    relative tolerance is loose against the slack terms), median below 1e-5."""
+    measured 1.1e-6); the joint velocities themselves within 1e-5 rad/s on the regular line and
+    the move into the limit (measured 1.2e-6), and within 5e-4 rad/s over the wrist passage
+    (measured 1.2e-4, at sigma_min ~1e-3: along J's near-null direction the objective is flat and
+    OSQP's relative tolerance is loose against the slack terms), median below 1e-5."""
     every = sized(1, 8)
     dvs, dtw = [], []
     for name, (params, steps) in _recorded_moves().items():
