@@ -17,10 +17,11 @@ Queries (``q``: six joint angles in rad, frames: W = scene world, B = arm mount)
   touch; only the remaining pairs go to FCL's exact test (``fcl.collide``), and the first FCL
   collision decides. If the spheres clear everything, FCL is not asked.
 * :meth:`CollisionModel.in_collision_batch` - many configurations (the motion validator,
-  dense re-checks): the same sphere test for a whole batch at once (in chunks of 64), FCL for
-  the pairs the spheres do not clear, with the FCL objects' transforms set just for those
-  pairs. The culling is conservative (a sphere contains its geometry, plus ``CULL_MARGIN``),
-  so the verdict is FCL's.
+  dense re-checks): the same sphere test for a whole batch at once (in chunks of 64; each
+  sphere is first bounded over the chunk by one ball, and only the pairs that ball can reach are
+  tested configuration by configuration), FCL for the pairs the spheres do not clear, with the
+  FCL objects' transforms set just for those pairs. The culling is conservative (a sphere
+  contains its geometry, plus ``CULL_MARGIN``), so the verdict is FCL's.
 * :meth:`CollisionModel.in_collision_fcl` - the plain FCL verdict without the spheres (every
   geometry placed, every checked pair through ``fcl.collide``): the reference the two fast
   paths are tested against (same verdicts on random and near-contact configurations).
@@ -393,7 +394,7 @@ class CollisionModel:
     _CACHED = (
         "_s_centre", "_s_radius", "_s_r2", "_s_geom", "_s_parent", "_g_env_pairs", "_g_env_all", "_self_pairs",
         "_g_parent_idx", "_g_starts", "_c_h", "_c_parents", "_p_a", "_p_b", "_p_thr2", "_p_starts",
-        "_p_ga", "_p_gb", "_p_pair", "_p_M", "_c_take4", "_b_RtP", "_b_half", "_b_sum", "_b_r2", "_b_mask", "_b_key", "_b_Rt3", "_b_p3",
+        "_p_ga", "_p_gb", "_p_pair", "_p_M", "_c_take4", "_b_RtP", "_b_half", "_b_sum", "_b_r2", "_b_mask", "_b_key", "_b_Rt3", "_b_p3", "_b_Rte", "_b_pe", "_b_he",
         "_u_SE", "_u_RtP", "_u_half", "_u_thr", "_u_key",
     )
 
@@ -512,14 +513,17 @@ class CollisionModel:
             self._b_RtP = RtP
             self._b_Rt3 = np.ascontiguousarray(RtP[:3])
             self._b_p3 = RtP[3].copy()
+            self._b_Rte = np.stack([RtP[:3, 3 * j : 3 * j + 3] for j in range(E)])  # (E, 3, 3): local = c @ Rte[e] + pe[e]
+            self._b_pe = RtP[3].reshape(E, 3).copy()
             self._b_half = np.concatenate(boxes)
+            self._b_he = self._b_half.reshape(E, 3).copy()
             self._b_sum = np.kron(np.eye(E), np.ones((3, 1)))  # (3E, E): sums each obstacle's three terms
             self._b_r2 = self._s_r2[:, None]
             self._b_mask = None if s_env.all() else np.ascontiguousarray(s_env)
             self._b_key = (self._s_geom[:, None] * E + np.arange(E)[None, :]).ravel()  # flat (sphere, obstacle) -> geometry * E + obstacle
         else:
             self._b_RtP = self._b_half = self._b_sum = self._b_r2 = self._b_mask = self._b_key = None
-            self._b_Rt3 = self._b_p3 = None
+            self._b_Rt3 = self._b_p3 = self._b_Rte = self._b_pe = self._b_he = None
         # one configuration: the obstacle rows and the self-pair rows in one array (see in_collision)
         self._u_SE = S * E
         RtP4 = np.zeros((4, 4 * E))
@@ -725,35 +729,58 @@ class CollisionModel:
 
         Each sphere against each obstacle's box (a cylinder or sphere obstacle by its bounding box:
         looser, still conservative; exact point-to-box distance) and the sphere pairs of the
-        self-collision pairs; in chunks of ``_CULL_CHUNK`` configurations (small array products:
-        fast, and below the size where the BLAS library starts threads)."""
+        self-collision pairs, in chunks of ``_CULL_CHUNK`` configurations (small array products:
+        fast, and below the size where the BLAS library starts threads). Per chunk, each sphere's
+        centres are first bounded by one ball (around the middle of their bounding box): the
+        (sphere, obstacle) and sphere pairs whose balls stay out of reach cannot overlap in any
+        configuration of the chunk and are not tested one by one (exact: the distance to a box,
+        or between two points, changes by at most the distance the points move)."""
         n, S, _ = C.shape
         E = len(self._env)
-        P = self._p_a.size
+        GE = len(self._g_link) * max(E, 1)
         parts = []
         for a in range(0, n, _CULL_CHUNK):
             Cc = C[a : a + _CULL_CHUNK]
             m = Cc.shape[0]
+            lo, hi = Cc.min(axis=0), Cc.max(axis=0)
+            mid = (lo + hi) * 0.5
+            d = hi - lo
+            reach = self._s_radius + 0.5 * np.sqrt((d * d) @ _ONES3)  # (S,)
             if E:
-                L = Cc.reshape(m * S, 3) @ self._b_Rt3
+                L = mid @ self._b_Rt3
                 L += self._b_p3
                 np.abs(L, out=L)
                 L -= self._b_half
                 np.maximum(L, 0.0, out=L)
                 L *= L
-                hit = (L @ self._b_sum).reshape(m, S, E) <= self._b_r2
+                near = (L @ self._b_sum) <= (reach * reach)[:, None]  # (S, E)
                 if self._b_mask is not None:
-                    hit &= self._b_mask
-                if hit.any():
-                    ii, gg, ee = np.nonzero(np.logical_or.reduceat(hit, self._g_starts, axis=1))
-                    parts.append((ii + a, np.zeros_like(ii), gg, ee))
-            if P:
-                d = Cc[:, self._p_a] - Cc[:, self._p_b]
-                d *= d
-                sh = (d @ _ONES3) <= self._p_thr2
-                if sh.any():
-                    ii, kk = np.nonzero(np.logical_or.reduceat(sh, self._p_starts, axis=1))
-                    parts.append((ii + a, np.ones_like(ii), self._p_ga[kk], self._p_gb[kk]))
+                    near &= self._b_mask
+                ss, ee = np.nonzero(near)
+                if ss.size:
+                    Lk = np.einsum("nkj,kji->nki", Cc[:, ss], self._b_Rte[ee]) + self._b_pe[ee]
+                    np.abs(Lk, out=Lk)
+                    Lk -= self._b_he[ee]
+                    np.maximum(Lk, 0.0, out=Lk)
+                    Lk *= Lk
+                    ii, kk = np.nonzero((Lk @ _ONES3) <= self._s_r2[ss])
+                    if ii.size:
+                        u = np.unique(ii * GE + self._s_geom[ss[kk]] * E + ee[kk])
+                        g, e = np.divmod(u % GE, E)
+                        parts.append((u // GE + a, np.zeros_like(u), g, e))
+            if self._p_a.size:
+                dm = mid[self._p_a] - mid[self._p_b]
+                rr = reach[self._p_a] + reach[self._p_b]
+                kk = np.flatnonzero((dm * dm) @ _ONES3 <= rr * rr)
+                if kk.size:
+                    dd = Cc[:, self._p_a[kk]] - Cc[:, self._p_b[kk]]
+                    dd *= dd
+                    ii, jj = np.nonzero((dd @ _ONES3) <= self._p_thr2[kk])
+                    if ii.size:
+                        npair = len(self._self_pairs)
+                        u = np.unique(ii * npair + self._p_pair[kk[jj]])
+                        k = u % npair
+                        parts.append((u // npair + a, np.ones_like(u), self._p_ga[k], self._p_gb[k]))
         if not parts:
             return [], [], [], []
         ci, ck, ca, cb = (np.concatenate([p[j] for p in parts]) for j in range(4))

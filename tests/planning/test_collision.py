@@ -119,11 +119,13 @@ def test_sphere_culling_gives_the_plain_fcl_verdict(scene_name: str, rng: np.ran
             model.attach(obj, X_TO)
         S = Q[k * per : (k + 1) * per]
         ref = np.array([model.in_collision_fcl(q) for q in S])
-        if what in ("open", "attached"):  # and near the contact boundary
-            B = _near_contact(model, rng, S, ref, 150)
-            S = np.concatenate([S, B])
-            ref = np.concatenate([ref, [model.in_collision_fcl(q) for q in B]])
-            assert 0.2 < ref[-len(B):].mean() < 0.8  # both sides of the boundary are there
+        if what in ("open", "attached"):  # and near the contact boundary, and along short motions
+            B = _near_contact(model, rng, S, ref, 100)
+            a, b = S[:12], S[12:24]
+            M = (a[:, None] + (b - a)[:, None] * np.linspace(0, 0.1, 50)[None, :, None]).reshape(-1, 6)
+            S = np.concatenate([S, B, M])
+            ref = np.concatenate([ref, [model.in_collision_fcl(q) for q in B], [model.in_collision_fcl(q) for q in M]])
+            assert 0.2 < ref[len(S) - len(M) - len(B) : len(S) - len(M)].mean() < 0.8  # both sides of the boundary
         single = np.array([model.in_collision(q) for q in S])
         batch = model.in_collision_batch(S)
         assert np.array_equal(single, ref), f"{what}: {np.count_nonzero(single != ref)} single-check differences"
