@@ -28,6 +28,9 @@ def save_recording(meshcat: Any, path: str | Path) -> str:
     p = Path(path)
     if p.suffix.lower() not in (".html", ".htm"):
         raise InputError(f"--record: expected a .html file name, got {str(p)!r}")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(meshcat.StaticHtml())
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(meshcat.StaticHtml())
+    except OSError as e:
+        raise InputError(f"--record {p}: cannot write the recording: {e.strerror or e}") from None
     return str(p)

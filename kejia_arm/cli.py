@@ -90,6 +90,34 @@ def _top_parser() -> argparse.ArgumentParser:
     return p
 
 
+class _SubcommandParser(argparse.ArgumentParser):
+    """A subcommand's parser: a usage error also answers in JSON on stdout when ``--json`` was given."""
+
+    json_requested = False
+
+    def error(self, message: str):  # type: ignore[override]
+        if self.json_requested:
+            print(json.dumps({"ok": False, "command": self.prog.removeprefix("kejia-arm "), "error": message}))
+        super().error(message)
+
+
+def _os_error_reason(e: OSError) -> str:
+    """'PATH: what went wrong' for a file the user named (no traceback, no internal-error label)."""
+    where = e.filename if e.filename2 is None else f"{e.filename} -> {e.filename2}"
+    return f"{where}: {e.strerror or e}"
+
+
+def _print_out(text: str) -> None:
+    """Print to stdout; a closed pipe (``kejia-arm ... | head``) ends the output quietly."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        # the reader is gone: point stdout at /dev/null so the interpreter's final flush cannot fail
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        raise
+
+
 def _fail(cmd: str, reason: str, as_json: bool, code: int = 1) -> int:
     reason = " ".join(str(reason).split()) or "failed"
     if as_json:
@@ -113,7 +141,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if e.name == f"kejia_arm.commands.{module_name}":
             return _fail(cmd, f"the '{cmd}' command is not available in this version", as_json, 2)
         raise
-    parser = argparse.ArgumentParser(prog=f"kejia-arm {cmd}", description=help_)
+    parser = _SubcommandParser(prog=f"kejia-arm {cmd}", description=help_)
+    parser.json_requested = as_json
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON instead of text")
     module.configure(parser)
     args = parser.parse_args(rest)
@@ -123,26 +152,39 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(cmd, str(e), args.json)
     except KeyboardInterrupt:
         return _fail(cmd, "interrupted", args.json, 130)
+    except OSError as e:
+        if e.filename is None:  # not about a file the user named: an internal error
+            return _internal_error(cmd, e, args.json)
+        return _fail(cmd, _os_error_reason(e), args.json)
     except Exception as e:  # noqa: BLE001 - the CLI must never dump a traceback on a user
-        if os.environ.get("KEJIA_DEBUG"):
-            traceback.print_exc()
-        return _fail(cmd, f"internal error: {type(e).__name__}: {e} (set KEJIA_DEBUG=1 for a traceback)", args.json, 3)
-    if args.json:
-        data = dict(out.data)
-        data.setdefault("ok", out.ok)
-        if out.files:
-            data.setdefault("files", out.files)
-        print(json.dumps(to_jsonable(data), indent=None))
-    else:
-        if out.text:
-            print(out.text)
-        for f in out.files:
-            print(f"wrote {f}")
+        return _internal_error(cmd, e, args.json)
+    reason = " ".join((out.reason or "failed").split())
+    try:
+        if args.json:
+            data = dict(out.data)
+            data.setdefault("ok", out.ok)
+            if not out.ok:
+                data.setdefault("error", reason)
+            if out.files:
+                data.setdefault("files", out.files)
+            _print_out(json.dumps(to_jsonable(data), indent=None))
+        else:
+            if out.text:
+                _print_out(out.text)
+            for f in out.files:
+                _print_out(f"wrote {f}")
+    except BrokenPipeError:
+        return 1
     if not out.ok:
-        reason = " ".join((out.reason or "failed").split())
         print(f"kejia-arm {cmd}: error: {reason}", file=sys.stderr)
         return 1
     return 0
+
+
+def _internal_error(cmd: str, e: BaseException, as_json: bool) -> int:
+    if os.environ.get("KEJIA_DEBUG"):
+        traceback.print_exception(e)
+    return _fail(cmd, f"internal error: {type(e).__name__}: {e} (set KEJIA_DEBUG=1 for a traceback)", as_json, 3)
 
 
 if __name__ == "__main__":  # pragma: no cover

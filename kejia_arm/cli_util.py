@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
+import tempfile
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
@@ -120,12 +122,81 @@ def figure(nrows: int = 1, ncols: int = 1, **kw: Any):  # -> (Figure, axes)
     return plt.subplots(nrows, ncols, **kw)
 
 
+def plot_formats() -> set[str]:
+    """File name suffixes (without the dot) that matplotlib can write."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return set(FigureCanvasBase.get_supported_filetypes())
+
+
+def check_output_path(
+    path: str | Path, what: str, *, suffixes: Sequence[str] | None = None, plot: bool = False
+) -> Path:
+    """Refuse, before any work is done, an output file that cannot be written: its folder is a file
+    or not writable, the path is a folder, or its suffix is not one of ``suffixes`` (or, with
+    ``plot``, not a format matplotlib writes). Returns the path; creates no folder."""
+    p = Path(path)
+    if str(path).strip() == "":
+        raise InputError(f"{what}: empty file name")
+    if p.is_dir():
+        raise InputError(f"{what} {p}: is a folder, expected a file name")
+    ext = p.suffix.lower().lstrip(".")
+    if plot:
+        formats = plot_formats()
+        if ext not in formats:
+            raise InputError(
+                f"{what} {p}: cannot write a plot as {'.' + ext if ext else 'a file without a suffix'!r} "
+                f"(use one of {', '.join('.' + f for f in sorted(formats))})"
+            )
+    elif suffixes is not None and ext not in {s.lower().lstrip(".") for s in suffixes}:
+        raise InputError(f"{what} {p}: expected a file name ending in {' or '.join(suffixes)}")
+    _check_folder(p.parent, f"{what} {p}")
+    return p
+
+
+def check_output_dir(path: str | Path, what: str) -> Path:
+    """Refuse, before any work is done, an output folder that is a file or cannot be created or written."""
+    p = Path(path)
+    if str(path).strip() == "":
+        raise InputError(f"{what}: empty folder name")
+    _check_folder(p, f"{what} {p}")
+    return p
+
+
+def _check_folder(folder: Path, what: str) -> None:
+    """The nearest existing ancestor of ``folder`` must be a writable folder (the rest is created later)."""
+
+    f = folder if str(folder) else Path(".")
+    while not f.exists():
+        if f.parent == f:
+            break
+        f = f.parent
+    if not f.is_dir():
+        raise InputError(f"{what}: {f} is not a folder")
+    if not os.access(f, os.W_OK | os.X_OK):
+        raise InputError(f"{what}: cannot write into {f} (permission denied)")
+    try:  # what access() cannot tell (root, read-only or virtual file systems): try it, leaving nothing
+        with tempfile.TemporaryFile(dir=f):
+            pass
+    except OSError as e:
+        raise InputError(f"{what}: cannot write into {f} ({e.strerror or e})") from None
+
+
 def save_figure(fig: Any, path: str | Path) -> str:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
     import matplotlib.pyplot as plt
 
-    plt.close(fig)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+    except OSError as e:
+        raise InputError(f"{path}: cannot write the plot: {e.strerror or e}") from None
+    except ValueError as e:  # matplotlib: an unknown format
+        raise InputError(f"{path}: cannot write the plot: {e}") from None
+    finally:
+        plt.close(fig)
     return str(path)

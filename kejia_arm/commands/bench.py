@@ -46,7 +46,27 @@ def machine_info() -> dict[str, object]:
     }
 
 
+def _parse_all_options(rest: list[str]) -> argparse.Namespace:
+    """``bench all`` runs every area with its defaults: it takes ``--json`` and ``--help`` only
+    (so ``bench all --help`` prints help instead of starting the whole benchmark suite)."""
+    p = argparse.ArgumentParser(
+        prog="kejia-arm bench all",
+        description="Run every benchmark area with its defaults (several minutes) and gather the figures "
+        "into out/bench_all.json. For an area's options run 'kejia-arm bench AREA --help'.",
+    )
+    p.add_argument("--json", action="store_true")
+    ns, unknown = p.parse_known_args(rest)
+    if unknown:
+        raise InputError(
+            f"bench all runs every area with its defaults and takes no options (got {' '.join(unknown)}); "
+            "run 'kejia-arm bench AREA ...' for an area's options"
+        )
+    return ns
+
+
 def run(args: argparse.Namespace) -> CommandOutput:
+    if args.area == "all" and _parse_all_options(list(args.rest)).json:
+        args.json = True
     areas = AREAS if args.area == "all" else (args.area,)
     reports: dict[str, object] = {}
     texts = []

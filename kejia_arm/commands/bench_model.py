@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from kejia_arm.cli import CommandOutput
-from kejia_arm.cli_util import Progress, figure, save_figure
+from kejia_arm.cli_util import Progress, check_output_path, figure, save_figure
 from kejia_arm.errors import InputError
 from kejia_arm.system import dh, fastkin
 from kejia_arm.system.inverse_kinematics import ik, ik_batch
@@ -91,6 +91,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
     for name in ("n", "runs", "peer_n"):
         if getattr(args, name) <= 0:
             raise InputError(f"--{name.replace('_', '-')} must be positive")
+    if args.plot:
+        check_output_path(args.plot, "--plot", plot=True)
     runs = args.runs
     rng = np.random.default_rng(args.seed)
     p = dh.nominal()

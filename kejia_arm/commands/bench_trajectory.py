@@ -25,6 +25,7 @@ import numpy as np
 
 from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import Progress
+from kejia_arm.errors import InputError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -97,6 +98,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.planning.trajectory_434 import coefficients_434, fastest_434, solve_434
     from kejia_arm.planning.trajectory_limits import TrajectoryLimits
 
+    for name, low in (("motions", 1), ("repeats", 1), ("grid", 2)):
+        if getattr(args, name) < low:
+            raise InputError(f"--{name} must be >= {low}, got {getattr(args, name)}")
     reps = max(1, args.repeats)
     lim = TrajectoryLimits.default()
     dyn = default_dynamics()

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from kejia_arm.cli import CommandOutput
-from kejia_arm.cli_util import Progress, fmt_vec, parse_vector
+from kejia_arm.cli_util import Progress, check_output_path, fmt_vec, parse_vector
 from kejia_arm.errors import InputError
 from kejia_arm.system.dh import MODELS, fk, model_by_name
 
@@ -115,6 +115,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
     )
     from kejia_arm.planning.diff_ik_qp import DiffIKSettings
 
+    if args.plot:
+        check_output_path(args.plot, "--plot", plot=True)
     params = model_by_name(args.model)
     if args.no_limits:
         params = params.without_limits()

@@ -23,7 +23,7 @@ import numpy as np
 from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import parse_vector
 from kejia_arm.errors import InputError, ScenarioError
-from kejia_arm.system.can_transport import TRANSPORTS, BusConfig, open_bus
+from kejia_arm.system.can_transport import BITRATES, TRANSPORTS, BusConfig, open_bus
 from kejia_arm.system.simulated_drives import FAULT_KINDS, parse_fault
 
 
@@ -74,8 +74,12 @@ def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.system.simulated_drives import SimulatedDrives
 
     faults = [parse_fault(f) for f in args.fault]
-    if args.duration < 0:
-        raise InputError("--duration must be >= 0")
+    if not (args.duration >= 0 and np.isfinite(args.duration)):
+        raise InputError(f"--duration must be a finite number >= 0 s, got {args.duration}")
+    if not (np.isfinite(args.finger) and 0.0 <= args.finger <= 0.04):
+        raise InputError(f"--finger must be in [0, 0.04] m, got {args.finger}")
+    if args.bitrate not in BITRATES:
+        raise InputError(f"--bitrate {args.bitrate} is not a classic CAN rate ({', '.join(map(str, BITRATES))})")
     try:
         scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     except ScenarioError:

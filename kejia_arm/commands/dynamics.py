@@ -13,7 +13,7 @@ import argparse
 import numpy as np
 
 from kejia_arm.cli import CommandOutput
-from kejia_arm.cli_util import fmt_vec, parse_vector
+from kejia_arm.cli_util import check_output_path, fmt_vec, parse_vector
 from kejia_arm.errors import InputError
 
 JOINT_NAMES = [f"joint{i}" for i in range(1, 7)]
@@ -70,6 +70,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--payload must be finite and >= 0 kg, got {args.payload}")
     if not (np.isfinite(args.fingers) and 0.0 <= args.fingers <= 0.04):
         raise InputError(f"--fingers must be in [0, 0.04] m, got {args.fingers}")
+    if args.compare_plot:
+        check_output_path(args.compare_plot, "--compare-plot", plot=True)
     data: dict = {}
     text: list[str] = []
     files: list[str] = []

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from kejia_arm.cli import CommandOutput
-from kejia_arm.cli_util import Progress, figure, parse_vector, save_figure
+from kejia_arm.cli_util import Progress, check_output_path, figure, parse_vector, save_figure
 from kejia_arm.errors import InputError
 from kejia_arm.system.dh import fk, model_by_name
 
@@ -76,6 +76,14 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> CommandOutput:
+    # refuse unwritable outputs before the work
+    if args.plot:
+        check_output_path(args.plot, "--plot", plot=True)
+    if args.action == "calibrate":
+        if args.out:
+            check_output_path(args.out, "--out", suffixes=(".json", ".yaml", ".yml"))
+        if args.write_measurements:
+            check_output_path(args.write_measurements, "--write-measurements")
     return {
         "budget": _budget,
         "montecarlo": _montecarlo,
@@ -295,6 +303,13 @@ def _calibrate(args: argparse.Namespace) -> CommandOutput:
         raise InputError("--noise and --noise-rot must be positive")
     if args.out and not is_parameter_file_name(args.out):
         raise InputError(f"--out {args.out}: must end in .json, .yaml or .yml")
+    if args.simulate is not None and args.simulate < 1:
+        raise InputError(f"--simulate must be >= 1 poses, got {args.simulate}")
+    if args.measurements is None:
+        if args.holdout_poses < 1:
+            raise InputError(f"--holdout-poses must be >= 1, got {args.holdout_poses}")
+        if args.candidates < 1:
+            raise InputError(f"--candidates must be >= 1, got {args.candidates}")
     nominal = model_by_name(args.model)
     rng = np.random.default_rng(args.seed)
     bar = Progress(None, "errors calibrate", quiet=args.quiet)
@@ -313,7 +328,7 @@ def _calibrate(args: argparse.Namespace) -> CommandOutput:
             f"orientation); fit on {len(ms)}, {len(mh)} held out"
         )
     else:
-        n = args.simulate or 60
+        n = 60 if args.simulate is None else args.simulate
         mode = args.mode or "position"
         x_true = cal.random_identifiable_errors(rng, mode)
         x_true[kem.param_index("d4")] += 1e-3

@@ -20,7 +20,7 @@ import argparse
 import numpy as np
 
 from kejia_arm.cli import CommandOutput
-from kejia_arm.cli_util import Progress, fmt_vec, parse_vector
+from kejia_arm.cli_util import Progress, check_output_dir, check_output_path, fmt_vec, parse_vector
 from kejia_arm.errors import InputError
 
 #: The HIL run passes when its largest tracking error exceeds pure simulation's by at most this (rad).
@@ -96,6 +96,19 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError("--rate must be a positive number of Hz")
     if not args.segment > 0:
         raise InputError("--segment must be positive")
+    if args.heartbeat_ms <= 0:
+        raise InputError(f"--heartbeat-ms must be a positive number of ms, got {args.heartbeat_ms}")
+    if not (args.tolerance >= 0 and np.isfinite(args.tolerance)):
+        raise InputError(f"--tolerance must be a finite number >= 0 rad, got {args.tolerance}")
+    if args.seed is not None and not args.pick:
+        raise InputError("--seed applies to --pick (the reference move has nothing random)")
+    from kejia_arm.system.simulated_drives import parse_fault
+
+    for f in args.fault:  # the drives process would refuse it; say so before starting it
+        parse_fault(f)
+    if args.plot:
+        check_output_path(args.plot, "--plot", plot=True)
+    check_output_dir(args.log_dir, "--log-dir")
     base = load_scenario(args.scenario) if args.scenario else default_scenario()
     if args.bandwidth is not None:
         if not args.bandwidth > 0:

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from kejia_arm.cli import CommandOutput
-from kejia_arm.cli_util import figure, fmt_vec, save_figure
+from kejia_arm.cli_util import check_output_dir, check_output_path, figure, fmt_vec, save_figure
 from kejia_arm.errors import InputError
 
 
@@ -119,6 +119,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
     sc = _load(args)
     if args.record and not args.record.lower().endswith((".html", ".htm")):
         raise InputError(f"--record: expected a .html file name, got {args.record!r}")
+    # refuse unwritable outputs now, not after the run
+    if args.record:
+        check_output_path(args.record, "--record", suffixes=(".html", ".htm"))
+    if args.plot_dir:
+        check_output_dir(args.plot_dir, "--plot-dir")
     meshcat = None
     files: list[str] = []
     if args.meshcat or args.record:

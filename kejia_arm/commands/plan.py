@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from kejia_arm.cli import CommandOutput
-from kejia_arm.cli_util import figure, fmt_vec, parse_vector, save_figure
+from kejia_arm.cli_util import check_output_path, figure, fmt_vec, parse_vector, save_figure
 from kejia_arm.errors import InputError
 
 
@@ -47,8 +47,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--write-acm", action="store_true", help="re-sample the allowed-collision matrix and write it")
 
 
-def _plot(res, scene, path: str) -> str:
-    from kejia_arm.system.dh import fk, nominal
+def _plot(res, scene, path: str, params) -> str:
+    """Joint paths and the tool point's side view; the tool point by the FK of the arm that was planned for."""
+    from kejia_arm.system.dh import fk
 
     fig, (ax1, ax2) = figure(1, 2, figsize=(11, 4))
     k0 = 0
@@ -59,7 +60,7 @@ def _plot(res, scene, path: str) -> str:
         for j in range(6):
             ax1.plot(x, np.degrees(P[:, j]), color=colors.get(seg.name, "k"), lw=1)
         k0 += len(P) - 1
-        X = fk(nominal(), P)
+        X = fk(params, P)
         p_W = (scene.X_WB[:3, :3] @ X[:, :3, 3].T).T + scene.X_WB[:3, 3]
         ax2.plot(p_W[:, 0], p_W[:, 2], color=colors.get(seg.name, "k"), label=seg.name)
     ax1.set_xlabel("waypoint")
@@ -92,6 +93,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.planning.grasp_planning import plan_grasp
     from kejia_arm.planning.scene import load_scene
 
+    if args.plot:
+        check_output_path(args.plot, "--plot", plot=True)
     scene = load_scene(args.scene)
     obj = args.object_name or scene.default_object
     q0 = parse_vector(args.start, deg=args.deg, what="--start") if args.start else None
@@ -157,5 +160,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
         )
     files = []
     if args.plot and res.ok:
-        files.append(_plot(res, scene, args.plot))
-    return CommandOutput(data, "\n".join(lines), ok=res.ok, reason=f"{res.status.value}: {res.message}", files=files)
+        files.append(_plot(res, scene, args.plot, params))
+    reason = f"{res.status.value}: {res.message}"
+    if res.status.value == "timeout" and not params.is_nominal_structure:
+        reason += (
+            f" (model {params.name!r} has no closed-form IK: the numeric IK of the grasp candidates counts "
+            f"against --timeout {args.timeout:g} s; give it more, e.g. --timeout 10)"
+        )
+    return CommandOutput(data, "\n".join(lines), ok=res.ok, reason=reason, files=files)

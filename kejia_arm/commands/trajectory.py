@@ -15,7 +15,7 @@ import argparse
 import numpy as np
 
 from kejia_arm.cli import CommandOutput
-from kejia_arm.cli_util import Progress, fmt_vec, parse_vector
+from kejia_arm.cli_util import Progress, check_output_path, fmt_vec, parse_vector
 from kejia_arm.errors import InputError
 
 
@@ -63,6 +63,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.planning.trajectory_compare import compare_motion, plot_comparison
     from kejia_arm.planning.trajectory_limits import TrajectoryLimits
 
+    if args.plot:
+        check_output_path(args.plot, "--plot", plot=True)
     via = parse_via(args.via, deg=args.deg)
     notes = []
     if args.lift is not None:

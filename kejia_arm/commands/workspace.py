@@ -7,7 +7,7 @@ import argparse
 import math
 
 from kejia_arm.cli import CommandOutput
-from kejia_arm.cli_util import Progress
+from kejia_arm.cli_util import Progress, check_output_path
 from kejia_arm.errors import InputError
 from kejia_arm.system.dh import MODELS, model_by_name
 
@@ -31,6 +31,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--samples must be in [1000, 5000000], got {args.samples}")
     if args.z_section is not None and not math.isfinite(args.z_section):
         raise InputError("--z-section must be finite")
+    if args.plot:
+        check_output_path(args.plot, "--plot", plot=True)
     params = model_by_name(args.model)
     bar = Progress(3 if args.plot else 2, "workspace", quiet=args.json)
     limited = sample_workspace(params, args.samples, seed=args.seed)
@@ -38,6 +40,14 @@ def run(args: argparse.Namespace) -> CommandOutput:
     free = sample_workspace(params.without_limits(), args.samples, seed=args.seed + 1)
     bar.update(1, "limits-off samples")
     files = []
+    if args.plot and args.z_section is not None:
+        z_lo = min(float(limited.p_tool[:, 2].min()), float(free.p_tool[:, 2].min()))
+        z_hi = max(float(limited.p_tool[:, 2].max()), float(free.p_tool[:, 2].max()))
+        if not z_lo <= args.z_section <= z_hi:
+            raise InputError(
+                f"--z-section {args.z_section} m is outside the sampled tool heights "
+                f"[{z_lo:.3f}, {z_hi:.3f}] m (base frame, z up; the arm hangs below its mount)"
+            )
     if args.plot:
         files.append(plot_workspace(limited, free, args.plot, z_section=args.z_section))
         bar.update(1, "plot")

@@ -1,0 +1,189 @@
+"""The ``kejia-arm`` dispatcher and its helpers (``kejia_arm/cli.py``, ``kejia_arm/cli_util.py``):
+one-line errors and exit codes, JSON on failure, closed pipes, and output paths refused before
+any work. Each case is what a user typed; the slow commands are run as processes with a time
+limit, so a regression (a refusal that no longer happens) fails in seconds instead of running
+the work it should have refused."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from kejia_arm.cli import main
+from kejia_arm.cli_util import check_output_dir, check_output_path, save_figure
+from kejia_arm.errors import InputError
+
+UNWRITABLE = "/proc/kejia-arm-test"  # /proc takes no new files, even for root
+
+
+def _cli(*argv: str, timeout: float = 60.0, stdin: str = "") -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "kejia_arm.cli", *argv],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        input=stdin,
+    )
+
+
+def _one_line_error(err: str, *needles: str) -> None:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines and lines[-1].startswith("kejia-arm "), err
+    assert "Traceback" not in err and "internal error" not in err, err
+    for n in needles:
+        assert n in lines[-1], (n, err)
+
+
+# ---------------------------------------------------------------- the dispatcher
+def test_closed_pipe_ends_quietly() -> None:
+    """``kejia-arm fk ... --json | head -c 0``: the reader is gone before the answer is written."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kejia_arm.cli", "fk", "0", "1", "-2", "3", "1.5", "0", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    proc.stdout.close()  # type: ignore[union-attr]
+    err = proc.stderr.read().decode()  # type: ignore[union-attr]
+    rc = proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert rc == 1
+
+
+def test_failure_json_carries_the_reason(capsys) -> None:
+    """A command that fails with a result (not an exception) still says why in its JSON."""
+    rc = main(["ik", "--X_BT", json.dumps([[1, 0, 0, 5], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]), "--json"])
+    out, err = capsys.readouterr()
+    d = json.loads(out.strip().splitlines()[-1])
+    assert rc == 1 and d["ok"] is False and d["status"] == "unreachable"
+    assert d["error"].startswith("unreachable") and d["error"] in err
+
+
+def test_usage_error_with_json_answers_in_json(capsys) -> None:
+    with pytest.raises(SystemExit) as e:
+        main(["fk", "--json", "--no-such-option"])
+    out, err = capsys.readouterr()
+    assert e.value.code == 2
+    d = json.loads(out.strip().splitlines()[-1])
+    assert d == {"ok": False, "command": "fk", "error": "unrecognized arguments: --no-such-option"}
+    assert "unrecognized arguments" in err
+
+
+def test_file_the_user_named_is_a_one_line_error_not_an_internal_one(capsys) -> None:
+    """An OSError about a named file (here from the planning-suite runner's --out) exits 1 with its path."""
+    rc = main(
+        ["bench", "planning", "--suite", "table_pick", "--problems", "1", "--planners", "RRTConnect", "--runs", "1"]
+        + ["--timing", "none", "--out", UNWRITABLE + "/suite"]
+    )
+    assert rc == 1
+    _one_line_error(capsys.readouterr().err, UNWRITABLE)
+
+
+# ---------------------------------------------------------------- output paths
+def test_check_output_path_and_dir(tmp_path: Path) -> None:
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    assert check_output_path(tmp_path / "new" / "deeper" / "p.png", "--plot", plot=True).name == "p.png"
+    assert not (tmp_path / "new").exists()  # nothing is created by the check
+    assert check_output_path(tmp_path / "p.svg", "--plot", plot=True).suffix == ".svg"
+    assert check_output_dir(tmp_path / "plots" / "run1", "--plot-dir").name == "run1"
+    bad = [
+        (lambda: check_output_path(tmp_path / "p.txt", "--plot", plot=True), "cannot write a plot as '.txt'"),
+        (lambda: check_output_path(tmp_path / "p", "--plot", plot=True), "without a suffix"),
+        (lambda: check_output_path(tmp_path, "--plot", plot=True), "is a folder"),
+        (lambda: check_output_path(f / "p.png", "--plot", plot=True), "is not a folder"),
+        (lambda: check_output_path(UNWRITABLE + "/p.png", "--plot", plot=True), "cannot write into /proc"),
+        (lambda: check_output_path(tmp_path / "r.htm5", "--record", suffixes=(".html",)), "ending in .html"),
+        (lambda: check_output_dir(f, "--plot-dir"), "is not a folder"),
+        (lambda: check_output_dir("", "--plot-dir"), "empty folder name"),
+    ]
+    for call, match in bad:
+        with pytest.raises(InputError, match=match):
+            call()
+    assert list(tmp_path.iterdir()) == [f]
+
+
+def test_save_figure_refuses_with_an_input_error(tmp_path: Path) -> None:
+    from kejia_arm.cli_util import figure
+
+    fig, _ = figure()
+    with pytest.raises(InputError, match="cannot write the plot"):
+        save_figure(fig, UNWRITABLE + "/p.png")
+    fig, _ = figure()
+    with pytest.raises(InputError, match="cannot write the plot"):
+        save_figure(fig, tmp_path / "p.nosuchformat")
+    fig, _ = figure()
+    assert Path(save_figure(fig, tmp_path / "sub" / "p.png")).stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["pick", "--plot-dir", "FILE"], "--plot-dir"),
+        (["pick", "--record", UNWRITABLE + "/r.html"], "--record"),
+        (["dynamics", "--compare-plot", "cmp.txt"], "'.txt'"),
+        (
+            ["trajectory", "--via", "0 90 -95 180 90 0;10 80 -100 175 95 5;40 60 -120 160 100 10;50 55 -125 150 100 15"]
+            + ["--deg", "--plot", UNWRITABLE + "/t.png"],
+            "--plot",
+        ),
+        (["plan", "--plot", "DIR"], "is a folder"),
+        (
+            ["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", "--line", "0,0,-0.1"]
+            + ["--plot", UNWRITABLE + "/c.png"],
+            "--plot",
+        ),
+        (["workspace", "--plot", "w.txt"], "'.txt'"),
+        (["errors", "calibrate", "--out", UNWRITABLE + "/cal.json"], "--out"),
+        (["errors", "calibrate", "--write-measurements", UNWRITABLE + "/m.csv"], "--write-measurements"),
+        (["errors", "montecarlo", "--plot", "DIR"], "is a folder"),
+        (["hil", "--plot", UNWRITABLE + "/h.png"], "--plot"),
+        (["hil", "--log-dir", UNWRITABLE + "/can"], "--log-dir"),
+        (["bench", "model", "--plot", UNWRITABLE + "/b.png"], "--plot"),
+    ],
+)
+def test_unwritable_outputs_are_refused_before_the_work(tmp_path: Path, argv: list[str], needle: str) -> None:
+    (tmp_path / "FILE").write_text("")
+    (tmp_path / "DIR").mkdir()
+    argv = [str(tmp_path / a) if a in ("FILE", "DIR", "cmp.txt", "w.txt") else a for a in argv]
+    r = _cli(*argv, "--json", timeout=30)  # the refused work (a pick, a workspace of 200,000) takes longer
+    assert r.returncode == 1, r.stderr
+    _one_line_error(r.stderr, needle)
+    assert json.loads(r.stdout.strip().splitlines()[-1])["ok"] is False
+
+
+# ---------------------------------------------------------------- values refused up front
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["errors", "calibrate", "--simulate", "0"], "--simulate must be >= 1"),
+        (["errors", "calibrate", "--holdout-poses", "0"], "--holdout-poses must be >= 1"),
+        (["hil", "--heartbeat-ms", "0"], "--heartbeat-ms"),
+        (["hil", "--tolerance=-1"], "--tolerance"),
+        (["hil", "--seed", "3"], "--seed applies to --pick"),
+        (["hil", "--fault", "bogus"], "unknown fault 'bogus'"),
+        (["drives", "--duration", "nan"], "--duration"),
+        (["drives", "--finger", "0.5"], "--finger must be in [0, 0.04]"),
+        (["drives", "--bitrate", "0"], "not a classic CAN rate"),
+        (["bench", "all", "--runs", "1"], "takes no options"),
+        (["bench", "trajectory", "--repeats", "0"], "--repeats must be >= 1"),
+        (["bench", "trajectory", "--motions", "0"], "--motions must be >= 1"),
+        (["bench", "trajectory", "--grid", "1"], "--grid must be >= 2"),
+        (["workspace", "--samples", "1000", "--z-section", "5", "--plot", "OUT/w.png"], "outside the sampled"),
+    ],
+)
+def test_bad_values_are_refused_with_one_line(tmp_path: Path, argv: list[str], needle: str) -> None:
+    argv = [a.replace("OUT", str(tmp_path)) for a in argv]
+    r = _cli(*argv, timeout=45)  # old behaviour: ran (drives --duration nan: forever), then failed or not
+    assert r.returncode == 1, (r.stdout[-500:], r.stderr[-500:])
+    _one_line_error(r.stderr, needle)
+    assert not (tmp_path / "w.png").exists()
+
+
+def test_bench_all_help_prints_help_and_runs_nothing() -> None:
+    r = _cli("bench", "all", "--help", timeout=30)
+    assert r.returncode == 0 and "usage: kejia-arm bench all" in r.stdout
+    assert "== bench" not in r.stdout
