@@ -377,7 +377,10 @@ def load_scenario(path: str | Path | None = None, *, text: str | None = None) ->
     try:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as e:
-        raise ScenarioError(f"{source}: not valid YAML: {str(e).splitlines()[0]}") from None
+        mark = getattr(e, "problem_mark", None)
+        where = f" line {mark.line + 1}:" if mark is not None else ""
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ScenarioError(f"{source}:{where} not valid YAML: {problem}") from None
     _check_against(Scenario, raw, "", source)
     try:
         scenario = yaml_load_typed(schema=Scenario, data=text) if raw else Scenario()

@@ -107,7 +107,8 @@ class Comparison:
                 "4-3-4 segment durations [s]: " + ", ".join(f"{x:.4f}" for x in np.diff(r434.trajectory.breaks))
             )
         for m in METHOD_ORDER:
-            lines.append(f"{LABELS[m]}: {self.results[m].message}")
+            msg = " ".join(self.results[m].message.split())  # one line (ruckig's messages carry newlines)
+            lines.append(msg if LABELS[m] in msg.split(":")[0] else f"{LABELS[m]}: {msg}")
             rep = self.results[m].report
             if rep is not None and not rep.ok:
                 for v in rep.violations[:6]:

@@ -110,7 +110,12 @@ class DrivesProcess:
                 continue
             if obj.get("ready"):
                 return obj
+        exited = self.proc.poll()
         err = self.stop()
+        if exited is not None:
+            raise TransportError(
+                f"the drives process exited (status {exited}) before it was ready: {err.strip()[-300:]}"
+            )
         raise TransportError(f"the drives process did not come up within {timeout:g} s ({err.strip()[-300:]})")
 
     def stop(self, timeout: float = 15.0) -> str:

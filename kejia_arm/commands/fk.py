@@ -21,7 +21,9 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="D-H parameter set: a built-in name or a parameter file (.json/.yaml); default nominal",
     )
     p.add_argument("--deg", action="store_true", help="joint angles in degrees")
-    p.add_argument("--batch", metavar="FILE", help="JSON array of configurations; answers with a JSON array")
+    p.add_argument(
+        "--batch", metavar="FILE", help="JSON array of 6-vectors; one pose per entry (with --json: a 'results' list)"
+    )
 
 
 def run(args: argparse.Namespace) -> CommandOutput:

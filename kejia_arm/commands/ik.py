@@ -28,7 +28,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--deg", action="store_true", help="--near and printed solutions in degrees")
     p.add_argument("--no-limits", action="store_true", help="ignore the joint limits (all branches)")
-    p.add_argument("--batch", metavar="FILE", help="JSON array of 4x4 poses; answers with a JSON array")
+    p.add_argument(
+        "--batch",
+        metavar="FILE",
+        help="JSON array of 4x4 poses; one IK result per entry (with --json: a 'results' list)",
+    )
 
 
 def run(args: argparse.Namespace) -> CommandOutput:
@@ -44,7 +48,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
         if not isinstance(data, list):
             raise InputError(f"{args.batch}: expected a JSON array of 4x4 poses")
         poses = np.array([parse_pose(__import__("json").dumps(x), f"{args.batch}[{i}]") for i, x in enumerate(data)])
-        if params.is_nominal_structure:
+        if not data:  # an empty batch answers with no results, like fk --batch
+            results = []
+        elif params.is_nominal_structure:
             br = ik_batch(params, poses, near)
             results = [br.result(i) for i in range(len(br))]
         else:

@@ -56,6 +56,9 @@ def test_bad_file_names_the_file(tmp_path) -> None:
     p.write_text("controller: [unclosed\n")
     with pytest.raises(ScenarioError, match="not valid YAML"):
         load_scenario(p)
+    p.write_text("name: x\nplant:\n  time_step: 0.001\n  friction: [0.9\n")  # the parser notices at the end
+    with pytest.raises(ScenarioError, match=r"bad\.yaml: line 5: not valid YAML: expected ','"):
+        load_scenario(p)
 
 
 def test_pick_cli_rejects_bad_input_with_one_line_reason(tmp_path, capsys) -> None:

@@ -98,3 +98,17 @@ def test_lift_derives_lift_off_and_set_down(capsys):
     assert code == 0, err
     data = json.loads(out)
     assert len(data["via"]) == 4 and any("lift-off" in n for n in data["notes"])
+
+
+def test_method_lines_name_each_method_once(capsys):
+    """The per-method lines of the text: one line each, the method named once (ruckig's own
+    message has newlines and its own prefix)."""
+    code, out, _ = _run(
+        capsys, "--via", VIA_DEG, "--deg", "--durations", "0.1,0.1,0.1", "--quiet", "--no-torque", "--grid", "60"
+    )
+    assert code == 1
+    lines = out.splitlines()
+    for label in ("4-3-4", "toppra", "ruckig"):
+        mine = [ln for ln in lines if ln.startswith(label) and ":" in ln and "segment durations" not in ln]
+        assert len(mine) == 1 and not mine[0].startswith(f"{label}: {label}"), out
+    assert not any(ln.startswith("[ruckig]") for ln in lines), out

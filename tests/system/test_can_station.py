@@ -125,6 +125,13 @@ def test_cli_refuses_bad_requests_with_one_line_reasons(capsys):
     assert "unknown fault 'bogus'" in capsys.readouterr().err
     assert main(["drives", "--fault", "delay:node=9"]) == 1
     assert "node=1..7" in capsys.readouterr().err
+    # a drives process that exits during start-up is reported at once, with its reason
+    from kejia_arm.system.hil_runner import DrivesProcess
+
+    t0 = time.monotonic()
+    with pytest.raises(TransportError, match=r"exited \(status 1\) before it was ready: .*unknown fault 'bogus'"):
+        DrivesProcess(faults=["bogus"], priority=False)
+    assert time.monotonic() - t0 < 30
     # a bench rate over the bus-load bound is reported as refused without starting anything
     assert main(["bench", "hil", "--rates", "500", "--duration", "1", "--json"]) == 0
     out = capsys.readouterr().out

@@ -70,6 +70,10 @@ def test_ik_failures_and_batch(capsys, tmp_path):
     qs.write_text(json.dumps([Q, [0.0] * 6]))
     rc, f = run_json(capsys, "fk", "--batch", str(qs))
     assert rc == 0 and len(f["results"]) == 2
+    empty = tmp_path / "empty.json"
+    empty.write_text("[]")
+    for cmd in ("fk", "ik"):  # an empty batch is no work, not an error
+        assert run_json(capsys, cmd, "--batch", str(empty)) == (0, {"results": [], "ok": True})
     np.testing.assert_allclose(
         np.array(f["results"][1]["X_BT"]).reshape(4, 4), dh.fk(dh.nominal(), np.zeros(6)), atol=1e-15
     )
