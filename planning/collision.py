@@ -88,6 +88,8 @@ _ONES4 = np.ones(4)
 _ONES3 = np.ones(3)
 #: Configurations culled per array operation in a batch.
 _CULL_CHUNK = 64
+#: Above this share of pairs within reach of a chunk, all pairs are tested (one product) instead of a selection.
+_SPARSE_SHARE = 0.15
 _EYE4 = np.eye(4)
 
 
@@ -757,7 +759,18 @@ class CollisionModel:
                 if self._b_mask is not None:
                     near &= self._b_mask
                 ss, ee = np.nonzero(near)
-                if ss.size:
+                if ss.size > _SPARSE_SHARE * near.size:  # most pairs within reach (far-apart configurations): all at once
+                    L = Cc.reshape(m * S, 3) @ self._b_Rt3
+                    L += self._b_p3
+                    np.abs(L, out=L)
+                    L -= self._b_half
+                    np.maximum(L, 0.0, out=L)
+                    L *= L
+                    hit = ((L @ self._b_sum).reshape(m, S, E) <= self._b_r2) & near
+                    if hit.any():
+                        ii, gg, ee = np.nonzero(np.logical_or.reduceat(hit, self._g_starts, axis=1))
+                        parts.append((ii + a, np.zeros_like(ii), gg, ee))
+                elif ss.size:
                     Lk = np.einsum("nkj,kji->nki", Cc[:, ss], self._b_Rte[ee]) + self._b_pe[ee]
                     np.abs(Lk, out=Lk)
                     Lk -= self._b_he[ee]
@@ -771,7 +784,8 @@ class CollisionModel:
             if self._p_a.size:
                 dm = mid[self._p_a] - mid[self._p_b]
                 rr = reach[self._p_a] + reach[self._p_b]
-                kk = np.flatnonzero((dm * dm) @ _ONES3 <= rr * rr)
+                near_p = (dm * dm) @ _ONES3 <= rr * rr
+                kk = np.arange(near_p.size) if near_p.sum() > _SPARSE_SHARE * near_p.size else np.flatnonzero(near_p)
                 if kk.size:
                     dd = Cc[:, self._p_a[kk]] - Cc[:, self._p_b[kk]]
                     dd *= dd
