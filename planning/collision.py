@@ -342,7 +342,7 @@ class CollisionModel:
         self._g_X_LG: list[NDArray[np.float64]] = []
         self._g_obj: list[fcl.CollisionObject] = []
         self._g_spheres: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
-        for lg, sph in zip(self.geometry.geometries, spheres):
+        for lg, sph in zip(self.geometry.geometries, spheres, strict=True):
             self._add_arm_geometry(lg.link, lg.shape, lg.X_LG, sph)
         self._n_robot_geoms = len(self._g_link)
         self._attached: tuple[str, int] | None = None  # (object name, geometry index)
@@ -396,7 +396,8 @@ class CollisionModel:
     _CACHED = (
         "_s_centre", "_s_radius", "_s_r2", "_s_geom", "_s_parent", "_g_env_pairs", "_g_env_all", "_self_pairs",
         "_g_parent_idx", "_g_starts", "_c_h", "_c_parents", "_p_a", "_p_b", "_p_thr2", "_p_starts",
-        "_p_ga", "_p_gb", "_p_pair", "_p_M", "_c_take4", "_b_RtP", "_b_half", "_b_sum", "_b_r2", "_b_mask", "_b_key", "_b_Rt3", "_b_p3", "_b_Rte", "_b_pe", "_b_he",
+        "_p_ga", "_p_gb", "_p_pair", "_p_M", "_c_take4", "_b_RtP", "_b_half", "_b_sum", "_b_r2", "_b_mask", "_b_key",
+        "_b_Rt3", "_b_p3", "_b_Rte", "_b_pe", "_b_he",
         "_u_SE", "_u_RtP", "_u_half", "_u_thr", "_u_key",
     )
 
@@ -427,7 +428,7 @@ class CollisionModel:
             self._s_centre[sel] = c @ X[:3, :3].T + X[:3, 3]
             self._c_h = self._c_h.copy()
             self._c_h[:3, sel] = self._s_centre[sel].T
-    
+
     def _structure(self) -> dict[str, object]:
         """The constants that depend only on which geometries there are (the arm's, and an attached
         object's) and on the ACM: sphere radii and owners, the self-collision pairs and their sphere
@@ -466,8 +467,9 @@ class CollisionModel:
             "_g_parent_idx": g_parent_idx, "_g_starts": starts, "_c_parents": parents,
             "_c_take4": ((s_parent[:, None] * 4 + np.arange(4)[None, :]) * S + np.arange(S)[:, None]).ravel(),
             "_self_pairs": self_pairs, "_p_a": p_a, "_p_b": p_b, "_p_thr2": (radius[p_a] + radius[p_b]) ** 2,
-            "_p_starts": np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int) if sizes.size else np.zeros(0, dtype=int),
-            "_p_ga": np.array([a for a, _ in self_pairs], dtype=int), "_p_gb": np.array([b for _, b in self_pairs], dtype=int),
+            "_p_starts": np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int) if sizes.size else np.zeros(0, int),
+            "_p_ga": np.array([a for a, _ in self_pairs], dtype=int),
+            "_p_gb": np.array([b for _, b in self_pairs], dtype=int),
             "_p_pair": np.repeat(np.arange(len(self_pairs)), sizes), "_p_M": p_M,
         }
         if len(_STRUCTURES) > 64:
@@ -488,7 +490,9 @@ class CollisionModel:
             self._g_X_PG[i] = X
         self.__dict__.update(self._structure())
         # bounding-sphere centres in the parent frames (homogeneous, (4, S))
-        self._s_centre = np.concatenate([c @ X[:3, :3].T + X[:3, 3] for (c, _), X in zip(self._g_spheres, self._g_X_PG)])
+        self._s_centre = np.concatenate(
+            [c @ X[:3, :3].T + X[:3, 3] for (c, _), X in zip(self._g_spheres, self._g_X_PG, strict=True)]
+        )
         S = self._s_radius.shape[0]
         self._c_h = np.vstack([self._s_centre.T, np.ones(S)])
         # environment pairs to check
@@ -515,14 +519,16 @@ class CollisionModel:
             self._b_RtP = RtP
             self._b_Rt3 = np.ascontiguousarray(RtP[:3])
             self._b_p3 = RtP[3].copy()
-            self._b_Rte = np.stack([RtP[:3, 3 * j : 3 * j + 3] for j in range(E)])  # (E, 3, 3): local = c @ Rte[e] + pe[e]
+            # per obstacle: local = c @ Rte[e] + pe[e]
+            self._b_Rte = np.stack([RtP[:3, 3 * j : 3 * j + 3] for j in range(E)])
             self._b_pe = RtP[3].reshape(E, 3).copy()
             self._b_half = np.concatenate(boxes)
             self._b_he = self._b_half.reshape(E, 3).copy()
             self._b_sum = np.kron(np.eye(E), np.ones((3, 1)))  # (3E, E): sums each obstacle's three terms
             self._b_r2 = self._s_r2[:, None]
             self._b_mask = None if s_env.all() else np.ascontiguousarray(s_env)
-            self._b_key = (self._s_geom[:, None] * E + np.arange(E)[None, :]).ravel()  # flat (sphere, obstacle) -> geometry * E + obstacle
+            # flat index (sphere, obstacle) -> geometry * E + obstacle
+            self._b_key = (self._s_geom[:, None] * E + np.arange(E)[None, :]).ravel()
         else:
             self._b_RtP = self._b_half = self._b_sum = self._b_r2 = self._b_mask = self._b_key = None
             self._b_Rt3 = self._b_p3 = self._b_Rte = self._b_pe = self._b_he = None
@@ -632,7 +638,8 @@ class CollisionModel:
         obj = self.scene.object(object_name)  # type: ignore[union-attr]
         parts = self.__dict__.setdefault("_attach_parts", {})
         if object_name not in parts:  # the FCL object and spheres of an object, made once
-            parts[object_name] = (fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform()), bounding_spheres(obj.shape))
+            fobj = fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform())
+            parts[object_name] = (fobj, bounding_spheres(obj.shape))
         fobj, spheres = parts[object_name]
         idx = self._add_arm_geometry(object_name, obj.shape, self.params.tool @ X_TO, spheres, fobj)
         self._attached = (object_name, idx)
@@ -759,7 +766,7 @@ class CollisionModel:
                 if self._b_mask is not None:
                     near &= self._b_mask
                 ss, ee = np.nonzero(near)
-                if ss.size > _SPARSE_SHARE * near.size:  # most pairs within reach (far-apart configurations): all at once
+                if ss.size > _SPARSE_SHARE * near.size:  # many pairs within reach (far-apart configurations): all
                     L = Cc.reshape(m * S, 3) @ self._b_Rt3
                     L += self._b_p3
                     np.abs(L, out=L)
@@ -806,7 +813,7 @@ class CollisionModel:
     def _candidates(self, F: NDArray[np.float64]) -> dict[int, list[tuple[int, int, int]]]:
         """Pairs whose bounding spheres overlap, per configuration: (0, geometry, env) or (1, geom, geom)."""
         cand: dict[int, list[tuple[int, int, int]]] = {}
-        for i, k, a, b in zip(*self._candidate_arrays(self._centres(F))):
+        for i, k, a, b in zip(*self._candidate_arrays(self._centres(F)), strict=True):
             cand.setdefault(i, []).append((k, a, b))
         return cand
 
@@ -952,7 +959,7 @@ class CollisionModel:
         cur, done = -1, -1
         placed: set[int] = set()
         Fi = F[0]
-        for i, k, a, b in zip(ci, ck, ca, cb):
+        for i, k, a, b in zip(ci, ck, ca, cb, strict=True):
             if i == done:
                 continue
             if i != cur:

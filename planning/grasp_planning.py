@@ -315,8 +315,16 @@ def feasible_grasps(
 
 
 def _plan_to_checked_goal(
-    jp: JointSpacePlanner, model: CollisionModel, qs: NDArray[np.float64], prepared: list[_Prepared], checked: list[bool],
-    supports: list[str], f_open: float, deadline: float, direct: Any, reasons: dict[str, int],
+    jp: JointSpacePlanner,
+    model: CollisionModel,
+    qs: NDArray[np.float64],
+    prepared: list[_Prepared],
+    checked: list[bool],
+    supports: list[str],
+    f_open: float,
+    deadline: float,
+    direct: Any,
+    reasons: dict[str, int],
 ) -> tuple[Any, int, dict[str, Any]]:
     """Free-space path from ``qs`` to one of the prepared pre-grasps (``direct``: the straight move to
     the first, if it passed). A reached goal whose approach and lift are not ``checked`` yet is checked

@@ -190,7 +190,7 @@ def grasp_poses(obj: GraspableObject, *, yaw_step_deg: float = 15.0, tilts_deg: 
     keep = shift <= MAX_DEPTH_SHIFT
     Xs[..., :3, 3] -= shift[..., None] * z[:, :, None, :]
     kinds = [kind_of(float(tl)) for tl in tilts]
-    for i, j, _h in zip(*np.nonzero(keep)):
+    for i, j, _h in zip(*np.nonzero(keep), strict=True):
         out.append((kinds[j], float(tilts[j]), Xs[i, j, _h].copy()))
     return out
 

@@ -118,7 +118,7 @@ class BatchMotionValidator:
 
     def __new__(cls, si: Any, model: CollisionModel, resolution: float, lower: NDArray, upper: NDArray) -> Any:
         ob, _, _ = _ompl()
-        bounds = list(zip(np.asarray(lower).tolist(), np.asarray(upper).tolist()))
+        bounds = list(zip(np.asarray(lower).tolist(), np.asarray(upper).tolist(), strict=True))
 
         class _MV(ob.MotionValidator):  # type: ignore[misc, valid-type]
             def __init__(self, si_: Any):
@@ -130,7 +130,7 @@ class BatchMotionValidator:
                 va = [s1[0], s1[1], s1[2], s1[3], s1[4], s1[5]]
                 vb = [s2[0], s2[1], s2[2], s2[3], s2[4], s2[5]]
                 # the segment lies in the (convex) bounds if its ends do
-                ok = all(lo <= x <= hi and lo <= y <= hi for x, y, (lo, hi) in zip(va, vb, bounds))
+                ok = all(lo <= x <= hi and lo <= y <= hi for x, y, (lo, hi) in zip(va, vb, bounds, strict=True))
                 if ok:
                     a, b = np.array(va), np.array(vb)
                     n = max(1, int(math.ceil(np.abs(b - a).max() / resolution)))
@@ -179,11 +179,11 @@ class JointSpacePlanner:
         """OMPL's state validity checker: a function of an OMPL state, within the bounds and
         collision-free (:meth:`CollisionModel.in_collision`)."""
         in_collision = self.model.in_collision
-        bounds = list(zip(self.lower.tolist(), self.upper.tolist()))
+        bounds = list(zip(self.lower.tolist(), self.upper.tolist(), strict=True))
 
         def is_valid(s: Any) -> bool:
             v = [s[0], s[1], s[2], s[3], s[4], s[5]]
-            for x, (a, b) in zip(v, bounds):
+            for x, (a, b) in zip(v, bounds, strict=True):
                 if not a <= x <= b:
                     return False
             return not in_collision(np.array(v))

@@ -200,7 +200,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         lines.append(f"{name:<16} {cps['batch64']:>16.0f} {cps['batch64_cpu']:>7.0f} {cps['motion']:>7.0f} {cps['motion_cpu']:>7.0f} "
                      f"{cps['single']:>7.0f} {cps['single_cpu']:>6.0f} {cps['single_ompl']:>8.0f} {cps['single_ompl_cpu']:>6.0f}  "
                      f"{row['success_rate'] * 100:>6.1f}% "
-                     f"{f(row['total_ms_median']):>9} {f(row['total_ms_p95']):>7} {f(row['cpu_ms_median']):>7} {f(row['cpu_ms_p95']):>6} "
+                     f"{f(row['total_ms_median']):>9} {f(row['total_ms_p95']):>7} "
+                     f"{f(row['cpu_ms_median']):>7} {f(row['cpu_ms_p95']):>6} "
                      f"{f(row['ompl_ms_median']):>8} {f(row['ompl_ms_p95']):>6}")
     lines.append("goals: >= 20,000 validity checks/s; median planning time <= 50 ms on table_pick")
     return CommandOutput(data, "\n".join(lines))

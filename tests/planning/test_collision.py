@@ -75,12 +75,14 @@ def test_fast_verdict_equals_broadphase_detail(rng: np.random.Generator) -> None
     assert d.in_collision and {("link1", "link5"), ("link2", "link4")} & set(d.pairs)
 
 
-def _near_contact(model: CollisionModel, rng: np.random.Generator, Q: np.ndarray, verdict: np.ndarray, n: int) -> np.ndarray:
+def _near_contact(
+    model: CollisionModel, rng: np.random.Generator, Q: np.ndarray, verdict: np.ndarray, n: int
+) -> np.ndarray:
     """Configurations within 1e-7 rad of the contact boundary, both sides: bisection (by the plain FCL
     verdict) between free and colliding configurations of Q along the straight joint-space line."""
     free, hit = Q[~verdict], Q[verdict]
     out = []
-    for k in range(n):
+    for _ in range(n):
         a, b = free[rng.integers(len(free))], hit[rng.integers(len(hit))]
         lo, hi = 0.0, 1.0  # free at lo, colliding at hi
         while (hi - lo) * np.abs(b - a).max() > 1e-7:
@@ -209,7 +211,8 @@ def test_configure_equals_the_single_setters(rng: np.random.Generator) -> None:
         slow.set_allowed_touches(touches)
         assert fast.attached == slow.attached and fast.finger_position == slow.finger_position
         v = fast.in_collision_batch(Q)
-        assert np.array_equal(v, slow.in_collision_batch(Q)) and np.array_equal(v, [slow.in_collision_fcl(q) for q in Q])
+        assert np.array_equal(v, slow.in_collision_batch(Q))
+        assert np.array_equal(v, [slow.in_collision_fcl(q) for q in Q])
         assert 0.1 < v.mean() < 0.9
     fast.configure(0.04)
     assert fast.attached is None and fast.environment_names == names

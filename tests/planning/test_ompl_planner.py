@@ -270,7 +270,8 @@ def _geometry_points(model: CollisionModel, q: np.ndarray) -> np.ndarray:
         elif isinstance(lg.shape, Cylinder):
             a = np.linspace(0, 2 * np.pi, 12, endpoint=False)
             ring = np.column_stack([lg.shape.radius * np.cos(a), lg.shape.radius * np.sin(a)])
-            local = np.vstack([np.column_stack([ring, np.full(12, z)]) for z in (-lg.shape.length / 2, lg.shape.length / 2)])
+            ends = (-lg.shape.length / 2, lg.shape.length / 2)
+            local = np.vstack([np.column_stack([ring, np.full(12, z)]) for z in ends])
         else:
             local = np.zeros((1, 3))
         pts.append(local @ X[:3, :3].T + X[:3, 3])
@@ -306,7 +307,13 @@ def test_a_reached_goal_whose_lift_collides_is_dropped() -> None:
     """The grasps after the cheapest have their approach and lift checked only once the planner
     reaches them: here it reaches (by the straight move from a start at its pre-grasp) a grasp whose
     lift really collides - straight down into the table - drops it and plans on to the checked one."""
-    from kejia_arm.planning.grasp_planning import _plan_to_checked_goal, _Prepared, _prepare_paths, _supports, cartesian_path
+    from kejia_arm.planning.grasp_planning import (
+        _plan_to_checked_goal,
+        _Prepared,
+        _prepare_paths,
+        _supports,
+        cartesian_path,
+    )
 
     scene = load_scene("table_pick")
     model = CollisionModel(scene)
