@@ -868,7 +868,10 @@ class CollisionModel:
         if not (type(q) is np.ndarray and q.shape == _SHAPE1 and q.dtype == np.float64 and q.flags.c_contiguous):
             q = np.ascontiguousarray(check_q(q).reshape(N_JOINTS))
         self.checks += 1
-        F = self.frames_single(q)  # raises InputError for NaN / inf
+        F = np.empty((N_JOINTS + 2, 4, 4))  # as frames_single (inline: the call is a tenth of the time)
+        F[0] = _EYE4
+        if _kinematics.fk_frames(self.params._fk_pack, q, F[1:], 1):  # type: ignore[attr-defined]
+            raise InputError("joint configuration contains NaN or inf")
         # homogeneous sphere centres in B (S, 4): every frame row times the local centres, picked
         C = (F.reshape(-1, 4) @ self._c_h).ravel()[self._c_take4].reshape(-1, 4)
         # one array for both tests: rows (sphere, obstacle) = the centre in the obstacle's frame,
