@@ -117,7 +117,7 @@ def _checks_per_s(scene_name: str, repeats: int, n: int) -> dict[str, float]:
         out[key].append(count / (time.perf_counter() - t))
         out[key + "_cpu"].append(count / max(time.process_time() - c, 1e-9))
 
-    m = min(n, 500)
+    m = min(n, 2000)  # one at a time: 2,000 per run (short runs suffer most from the other jobs)
     from kejia_arm.planning.ompl_planner import JointSpacePlanner
 
     _ss, space, si, _mv = JointSpacePlanner(model).setup()
