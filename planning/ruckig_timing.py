@@ -155,6 +155,24 @@ def ruckig_chain(
     return traj, "", legs, t_solve
 
 
+def _gravity_excess(traj: Any, lim: TrajectoryLimits, dynamics: Any, dt: float) -> str | None:
+    """Where gravity alone (the torque at rest, q as sampled along ``traj``) exceeds a torque
+    limit, the largest such excess in words; ``None`` where it does not."""
+    t = np.linspace(0.0, traj.duration, max(2, int(np.ceil(traj.duration / dt)) + 1))
+    q = traj.derivative(t, 0)
+    zero = np.zeros_like(q)
+    f = dynamics.inverse_dynamics_batch if hasattr(dynamics, "inverse_dynamics_batch") else dynamics
+    static = np.abs(np.asarray(f(q, zero, zero), dtype=float))
+    ratio = static / lim.torque[None, :]
+    i, j = np.unravel_index(np.argmax(ratio), ratio.shape)
+    if ratio[i, j] <= 1.0:
+        return None
+    return (
+        f"gravity alone needs {static[i, j]:.3f} N m at joint {j + 1} (limit {lim.torque[j]:.3f} N m) "
+        f"at t = {t[i]:.3f} s, q = [{', '.join(f'{x:.4f}' for x in q[i])}] rad"
+    )
+
+
 def ruckig_time(
     base: Any,
     limits: TrajectoryLimits | None = None,
@@ -197,6 +215,19 @@ def ruckig_time(
         tq = [v.ratio for v in rep.violations if v.constraint == "torque"]
         if not tq or len(tq) < len(rep.violations):
             break  # a kinematic violation: ruckig's own limits were not met - report it
+        if attempt == 0:
+            # slowing down leaves gravity: where it alone exceeds a limit, no scaling helps (and each
+            # retry would be a longer motion to check, ~10,000 s after 8 retries)
+            static = _gravity_excess(traj, lim, dynamics, dt)
+            if static is not None:
+                return TimingResult(
+                    TimingStatus.INFEASIBLE,
+                    f"ruckig: no duration can meet the torque limit: {static}",
+                    traj,
+                    rep,
+                    "ruckig",
+                    {"solve_seconds": t_total, "acc_factor": f, "attempts": 1, "knots": knots},
+                )
         f *= 0.98 / max(tq)
     assert traj is not None and rep is not None
     info = {

@@ -202,7 +202,7 @@ def toppra_time(
                 if code == ta.algorithm.ParameterizationReturnCode.FailUncontrollable
                 else TimingStatus.FAILED
             )
-            msg = f"toppra: {code}"
+            msg = f"toppra: {getattr(code, 'value', code)}"  # the enum's text ("Error: Instance is not controllable")
             if dynamics is not None:
                 static = np.abs(f_nodamp(path.derivative(grid, 0), np.zeros((grid.size, 6)), np.zeros((grid.size, 6))))
                 over = static > lim.torque[None, :]

@@ -122,6 +122,28 @@ def test_ruckig_is_rechecked_against_the_same_limits(motions, lim, dyn):
                 np.testing.assert_allclose(v_knots, path.derivative(path.knot_times, 1), atol=1e-6)
 
 
+def test_ruckig_reports_gravity_beyond_the_limit_at_once(motions, lim):
+    """A payload whose weight alone exceeds a torque limit: slowing ruckig down cannot help, so it says
+    so on the first attempt (it used to scale 8 times, to a ~10,000 s motion and minutes of checks).
+    The excess it names is the weight's torque at rest, checked here with Drake at that configuration."""
+    import re
+    import time
+
+    heavy = default_dynamics(100.0)
+    t0 = time.perf_counter()
+    r = ruckig_time(motions[0], lim, dynamics=heavy)
+    assert time.perf_counter() - t0 < 30
+    assert r.status == TimingStatus.INFEASIBLE and r.info["attempts"] == 1, r.message
+    m = re.search(r"gravity alone needs ([0-9.]+) N m at joint (\d) .* q = \[([^\]]+)\] rad", r.message)
+    assert m, r.message
+    q = np.array([float(x) for x in m.group(3).split(",")])
+    tau = np.abs(heavy.inverse_dynamics(q, np.zeros(6), np.zeros(6)))
+    j = int(m.group(2)) - 1
+    # q is printed to 1e-4 rad: the torque there agrees to ~300 N m/rad x 5e-5 rad
+    assert tau[j] == pytest.approx(float(m.group(1)), abs=0.05) and tau[j] > lim.torque[j]
+    assert r.trajectory.duration < 2 * motions[0].duration + 5  # the first chain, not a stretched one
+
+
 def test_ruckig_polynomial_form_equals_ruckigs_at_time(motions, lim):
     path = motions[0]
     V = path.derivative(path.knot_times, 1)

@@ -112,3 +112,11 @@ def test_method_lines_name_each_method_once(capsys):
         mine = [ln for ln in lines if ln.startswith(label) and ":" in ln and "segment durations" not in ln]
         assert len(mine) == 1 and not mine[0].startswith(f"{label}: {label}"), out
     assert not any(ln.startswith("[ruckig]") for ln in lines), out
+
+
+def test_gravity_beyond_the_torque_limit_is_named_in_words(capsys):
+    """A 100 kg payload: no timing can hold it; toppra's reason is its return code's text, not the enum's repr."""
+    code, out, _ = _run(capsys, "--via", VIA_DEG, "--deg", "--payload", "100", "--quiet", "--grid", "60")
+    assert code == 1
+    line = next(ln for ln in out.splitlines() if ln.startswith("toppra"))
+    assert "not controllable" in line and "gravity alone needs" in line and "ReturnCode" not in line, line
