@@ -49,8 +49,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
         )
     q = parse_vector(args.q, deg=args.deg)
     X = fk(params, q)
-    data = {"model": params.name, "q": q.tolist(), "X_BT": X.reshape(-1).tolist()}
+    outside = params.limits.violations(q)  # FK is defined everywhere; say when the arm cannot go there
+    data = {"model": params.name, "q": q.tolist(), "X_BT": X.reshape(-1).tolist(), "outside_limits": outside}
     text = f"model {params.name}, q = {fmt_vec(q)} rad\nX_BT (tool pose in the base frame):\n{fmt_pose(X)}"
+    if outside:
+        text += "\nnote: q is outside the joint limits: " + "; ".join(outside)
     return CommandOutput(data, text)
 
 

@@ -97,3 +97,17 @@ def test_bench_model_small_run(capsys, tmp_path):
     assert png.is_file() and png.stat().st_size > 1000
     assert main(["bench", "model", "--runs", "0"]) != 0
     capsys.readouterr()
+
+
+def test_fk_says_when_q_is_outside_the_joint_limits(capsys):
+    """FK is computed anywhere, but the answer says which joints the arm cannot reach (seeded q's)."""
+    lim = dh.nominal().limits
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-4, 4, (20, 6)):
+        rc, d = run_json(capsys, "fk", *[repr(float(x)) for x in q])
+        assert rc == 0
+        named = {int(s.split()[1]) for s in d["outside_limits"]}
+        expected = {j + 1 for j in range(6) if not lim.contains(np.where(np.arange(6) == j, q, Q))}
+        assert named == expected, (q, d["outside_limits"])
+    rc, d = run_json(capsys, "fk", *map(str, Q))
+    assert rc == 0 and d["outside_limits"] == []
