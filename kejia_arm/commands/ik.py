@@ -61,8 +61,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
     if not args.X_BT:
         raise InputError("--X_BT (or --batch) is required")
     r = solve(parse_pose(args.X_BT), near)
+    # with --no-limits the solver's "within limits" means within no limits: say so instead
+    reason = r.reason.replace(" within limits", "") if args.no_limits else r.reason
     lines = [
-        f"model {params.name}: {r.status.value} - {r.reason}"
+        f"model {params.name}{', joint limits off' if args.no_limits else ''}: {r.status.value} - {reason}"
         + (f" (singular: {', '.join(r.singularities)})" if r.singular else "")
     ]
     for k, q in enumerate(r.solutions):

@@ -111,3 +111,12 @@ def test_fk_says_when_q_is_outside_the_joint_limits(capsys):
         assert named == expected, (q, d["outside_limits"])
     rc, d = run_json(capsys, "fk", *map(str, Q))
     assert rc == 0 and d["outside_limits"] == []
+
+
+def test_ik_without_limits_does_not_claim_solutions_within_limits(capsys):
+    X = dh.fk(dh.nominal(), Q)
+    assert main(["ik", "--X_BT", json.dumps(X.tolist()), "--no-limits"]) == 0
+    head = capsys.readouterr().out.splitlines()[0]
+    assert "joint limits off" in head and "within limits" not in head, head
+    assert main(["ik", "--X_BT", json.dumps(X.tolist())]) == 0
+    assert "within limits" in capsys.readouterr().out.splitlines()[0]
