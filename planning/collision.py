@@ -924,12 +924,13 @@ class CollisionModel:
         qq = check_q(q).reshape(N_JOINTS)
         self._place_all(qq)
         objs = self._g_obj
+        req, res = fcl.CollisionRequest(), fcl.CollisionResult()  # no contact is kept: it returns at the first
         for g in range(len(objs)):
             for k in np.nonzero(self._g_env_pairs[g])[0]:
-                if fcl.collide(objs[g], self._env[k].obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+                if fcl.collide(objs[g], self._env[k].obj, req, res) > 0:
                     return True
         for a, b in self._self_pairs:
-            if fcl.collide(objs[a], objs[b], fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+            if fcl.collide(objs[a], objs[b], req, res) > 0:
                 return True
         return False
 
