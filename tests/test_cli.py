@@ -173,6 +173,11 @@ def test_unwritable_outputs_are_refused_before_the_work(tmp_path: Path, argv: li
         (["bench", "trajectory", "--motions", "0"], "--motions must be >= 1"),
         (["bench", "trajectory", "--grid", "1"], "--grid must be >= 2"),
         (["workspace", "--samples", "1000", "--z-section", "5", "--plot", "OUT/w.png"], "outside the sampled"),
+        (
+            ["cartesian", "--from", "10", "40", "-140", "170", "80", "5", "--deg", "--line", "0,0,-0.1"]
+            + ["--speed", "1e-5"],
+            "would take 10000 s",
+        ),
     ],
 )
 def test_bad_values_are_refused_with_one_line(tmp_path: Path, argv: list[str], needle: str) -> None:

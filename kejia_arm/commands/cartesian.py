@@ -19,6 +19,9 @@ from kejia_arm.cli_util import Progress, check_output_path, fmt_vec, parse_vecto
 from kejia_arm.errors import InputError
 from kejia_arm.system.dh import MODELS, fk, model_by_name
 
+#: Longest motion (s) the command computes: at 1 kHz that is 300,000 QP steps (about half a minute).
+MAX_MOTION_S = 300.0
+
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
@@ -128,6 +131,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
     X0 = fk(params, q0)
     path = _path(args, X0)
     timing = make_timing(path.length, args.speed, args.accel, args.jerk)
+    if timing.duration > MAX_MOTION_S:  # e.g. --speed 1e-5: hours of 1 kHz control steps to compute
+        raise InputError(
+            f"the {path.kind} of {path.length * 1e3:.1f} mm would take {timing.duration:.0f} s at --speed "
+            f"{args.speed:g} m/s (at most {MAX_MOTION_S:.0f} s of motion are computed); raise --speed or --accel"
+        )
     method = args.method or ("both" if params.is_nominal_structure else "qp")
     if method in ("ik", "both") and not params.is_nominal_structure:
         raise InputError(f"model {params.name!r} has no closed-form IK: use --method qp")
