@@ -143,6 +143,21 @@ def compose_const_accel(
     return breaks, R
 
 
+def _normalized_path(path: TimedTrajectory, lim: TrajectoryLimits) -> tuple[TimedTrajectory, float]:
+    """``path`` dilated in its parameter, q~(s) = q(c s), so that the largest |dq~/ds| / v_max over the
+    joints is 1; returns it and c (an original parameter is c times the new one). Same curve, exact:
+    the local polynomial coefficients of power p are multiplied by c^p."""
+    peak = float(np.max(path.peak_abs(1)[0] / lim.velocity))
+    if not (np.isfinite(peak) and peak > 0):
+        return path, 1.0
+    c = 1.0 / peak
+    powers = c ** np.arange(path.coeffs.shape[1])
+    dilated = TimedTrajectory(
+        path.breaks / c, path.coeffs * powers[None, :, None], path.method, path.notes, path.knot_times / c
+    )
+    return dilated, c
+
+
 def toppra_time(
     path: TimedTrajectory,
     limits: TrajectoryLimits | None = None,
@@ -163,6 +178,10 @@ def toppra_time(
         )
     ta = _toppra()
     lim = limits or TrajectoryLimits.default()
+    # toppra sees the same geometric path with its parameter scaled to "time at the velocity limit"
+    # (the fastest joint's |dq/ds| = its velocity limit at its peak): the 4-3-4's own time made toppra
+    # report a slow path (durations 10, 10, 10 s) as not controllable, the same curve at 3, 3, 3 s not
+    path, s_scale = _normalized_path(path, lim)
     T = path.duration
     grid = np.unique(np.concatenate([np.linspace(0.0, T, n_grid), path.breaks]))
     geo = trajectory_path(path)
@@ -210,7 +229,7 @@ def toppra_time(
                     i, j = np.unravel_index(np.argmax(static / lim.torque[None, :]), static.shape)
                     msg += (
                         f"; gravity alone needs {static[i, j]:.3f} N m at joint {j + 1} "
-                        f"(limit {lim.torque[j]:.3f}) at s = {grid[i]:.3f}"
+                        f"(limit {lim.torque[j]:.3f}) at s = {grid[i] * s_scale:.3f}"
                     )
                     status = TimingStatus.INFEASIBLE
             return TimingResult(status, msg, method="toppra", info={"solve_seconds": t_solve, "grid": int(grid.size)})

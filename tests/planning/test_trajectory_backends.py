@@ -122,6 +122,25 @@ def test_ruckig_is_rechecked_against_the_same_limits(motions, lim, dyn):
                 np.testing.assert_allclose(v_knots, path.derivative(path.knot_times, 1), atol=1e-6)
 
 
+def test_toppra_retimes_a_slow_path_like_the_same_curve_at_speed(motions, lim, dyn):
+    """A 4-3-4 with durations x c is the same curve (q(t/c)); toppra's answer must not depend on c.
+    It used to call the path at c = 10 (the 4-3-4's time as path parameter) not controllable."""
+    from kejia_arm.planning.trajectory_434 import solve_434
+
+    for path in motions[:2]:
+        seg = np.diff(path.breaks)
+        ref = toppra_time(path, lim, dynamics=dyn, n_grid=60)
+        assert ref.ok, ref.message
+        for c in (0.5, 10.0, 40.0):
+            slow = solve_434(path.via, seg * c)
+            r = toppra_time(slow, lim, dynamics=dyn, n_grid=60)
+            assert r.ok, (c, r.message)
+            assert r.duration == pytest.approx(ref.duration, rel=1e-6)
+            tr = r.trajectory
+            np.testing.assert_allclose(tr.value(tr.knot_times), path.via, atol=1e-8)
+            independent_recheck(tr, lim, dyn, jerk=False)
+
+
 def test_ruckig_reports_gravity_beyond_the_limit_at_once(motions, lim):
     """A payload whose weight alone exceeds a torque limit: slowing ruckig down cannot help, so it says
     so on the first attempt (it used to scale 8 times, to a ~10,000 s motion and minutes of checks).
