@@ -100,6 +100,12 @@ def run(args: argparse.Namespace) -> CommandOutput:
     data = cmp.as_dict()
     reason = ""
     if not cmp.ok:
-        bad = [f"{m}: {r.message}" for m, r in cmp.results.items() if not r.ok]
+        from kejia_arm.planning.trajectory_compare import LABELS
+
+        bad = [
+            r.message if LABELS[m] in r.message.split(":")[0] else f"{LABELS[m]}: {r.message}"
+            for m, r in cmp.results.items()
+            if not r.ok
+        ]
         reason = bad[0] if bad else "failed"
     return CommandOutput(data, cmp.text(), ok=cmp.ok, reason=reason, files=files)

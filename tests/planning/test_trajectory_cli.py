@@ -103,10 +103,11 @@ def test_lift_derives_lift_off_and_set_down(capsys):
 def test_method_lines_name_each_method_once(capsys):
     """The per-method lines of the text: one line each, the method named once (ruckig's own
     message has newlines and its own prefix)."""
-    code, out, _ = _run(
+    code, out, err = _run(
         capsys, "--via", VIA_DEG, "--deg", "--durations", "0.1,0.1,0.1", "--quiet", "--no-torque", "--grid", "60"
     )
     assert code == 1
+    assert err.strip().splitlines()[-1].startswith("kejia-arm trajectory: error: 4-3-4 with the given durations"), err
     lines = out.splitlines()
     for label in ("4-3-4", "toppra", "ruckig"):
         mine = [ln for ln in lines if ln.startswith(label) and ":" in ln and "segment durations" not in ln]
