@@ -76,8 +76,14 @@ VERIFY_TOL = 1e-9
 DEDUPE_TOL = 1e-9
 #: A target whose wrist point is beyond reach by less than this (m) is clamped onto it.
 REACH_TOL = 1e-9
-#: Tolerance on the orthonormality of a target rotation.
-ORTHO_TOL = 1e-6
+#: Tolerance on the orthonormality of a target rotation (max |R^T R - I|, |det R - 1|): a pose
+#: printed to 6 decimals is off by up to ~3e-6.
+ORTHO_TOL = 1e-5
+#: A target rotation accepted by ORTHO_TOL but off SO(3) by more than this (max |R^T R - I|) can
+#: be reproduced by no joint angles to VERIFY_TOL; where that leaves no solution, :func:`ik` and
+#: :func:`ik_batch` solve the pose with the nearest rotation instead (poses printed to 6 decimals,
+#: float32 data).
+PROJECT_TOL = 1e-12
 #: Batch size of one numpy pass in :func:`ik_batch` (fits the caches) and its thread count.
 CHUNK = 2048
 THREADS = max(1, min(4, os.cpu_count() or 1))
@@ -876,6 +882,21 @@ def _f64(a: ArrayLike) -> NDArray[np.float64]:
     return a if a.flags.c_contiguous else np.ascontiguousarray(a)
 
 
+def _rotation_error(X: NDArray[np.float64]) -> NDArray[np.float64]:
+    """max |R^T R - I| of the rotation part of pose(s) (..., 4, 4)."""
+    R = X[..., :3, :3]
+    return np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(-2, -1))
+
+
+def _nearest_rigid(X: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Pose(s) (..., 4, 4) with the rotation replaced by the nearest rotation (U V^T of its SVD;
+    det +1 since the rotation passed the ORTHO_TOL check)."""
+    U, _, Vt = np.linalg.svd(X[..., :3, :3])
+    out = np.array(X, dtype=float, copy=True)
+    out[..., :3, :3] = U @ Vt
+    return out
+
+
 def ik(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None, *, backend: str = "c") -> IKResult:
     """All closed-form IK solutions of one target pose ``X_BT`` (4x4, tool in base), nearest
     to ``q_near`` (rad, default :data:`HOME_Q`) first.
@@ -884,8 +905,20 @@ def ik(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None, *
     result with a status and reason (out-of-limits names the joints of the nearest solution
     without limits). Raises :class:`InputError` for a malformed pose (wrong shape,
     non-orthonormal rotation) or reference. ``backend="python"`` runs the pure-Python
-    reference instead of the compiled code.
+    reference instead of the compiled code. A rotation within :data:`ORTHO_TOL` of SO(3) but
+    not on it, which no joint angles reproduce, is solved as its nearest rotation
+    (:data:`PROJECT_TOL`).
     """
+    r = _ik_exact(params, X_BT, q_near, backend)
+    if r.status is IKStatus.UNREACHABLE:
+        X = np.asarray(X_BT, dtype=float)
+        if X.shape == (4, 4) and np.isfinite(X).all() and _rotation_error(X) > PROJECT_TOL:
+            return _ik_exact(params, _nearest_rigid(X), q_near, backend)
+    return r
+
+
+def _ik_exact(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None, backend: str) -> IKResult:
+    """:func:`ik` on the pose as given."""
     if backend != "c":
         if backend == "python":
             return _ik_python(params, X_BT, q_near)
@@ -935,8 +968,28 @@ def ik_batch(
     ``q_near`` (6,) or (N, 6) is the reference (default :data:`HOME_Q`). Malformed poses raise
     :class:`InputError` (see :func:`check_pose`); NaN poses get status ``invalid_input``.
     Compiled, without the GIL, split over :data:`THREADS` threads for large N;
-    ``backend="python"`` runs the numpy reference instead.
+    ``backend="python"`` runs the numpy reference instead. Unreachable poses whose rotation is
+    off SO(3) by more than :data:`PROJECT_TOL` are solved again with the nearest rotation (as :func:`ik`).
     """
+    res = _ik_batch_exact(params, X_BT, q_near, backend)
+    idx = np.flatnonzero(res.status_code == _STATUS_CODES.index(IKStatus.UNREACHABLE))
+    if idx.size:
+        X = np.asarray(X_BT, dtype=float).reshape(-1, 4, 4)[idx]
+        off = np.isfinite(X).all(axis=(1, 2))
+        off[off] = _rotation_error(X[off]) > PROJECT_TOL
+        idx, X = idx[off], X[off]
+        if idx.size:
+            ref = q_near
+            if q_near is not None and np.ndim(q_near) == 2:
+                ref = np.asarray(q_near, dtype=float)[idx]
+            sub = _ik_batch_exact(params, _nearest_rigid(X), ref, backend)
+            res.solutions[idx], res.count[idx], res.status_code[idx] = sub.solutions, sub.count, sub.status_code
+            res.singular[idx], res.singular_kind[idx] = sub.singular, sub.singular_kind
+    return res
+
+
+def _ik_batch_exact(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None, backend: str) -> BatchIKResult:
+    """:func:`ik_batch` on the poses as given."""
     if backend != "c":
         if backend == "python":
             return _ik_batch_python(params, X_BT, q_near)

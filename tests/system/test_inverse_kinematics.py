@@ -235,3 +235,32 @@ def test_scalar_path_equals_batch(rng):
             # 1/sin(theta5) next to the wrist singularity
             np.testing.assert_allclose(r.solutions, b.solutions, atol=1e-9, rtol=0)
             assert r.singular == b.singular and sorted(r.singularities) == sorted(b.singularities)
+
+
+def test_rounded_and_float32_poses_are_solved_as_their_nearest_rotation(rng):
+    """A pose copied from printed output (6 decimals) or float32 data has a rotation a little off SO(3)
+    (accepted: within ORTHO_TOL); no joint angles reproduce it, so such a pose used to come back
+    'unreachable'. It is solved as its nearest rotation: the generating configuration is found
+    (to the rounding's effect, ~1e-5 rad) and FK of the answer is within the rounding of the given pose."""
+    p = dh.nominal()
+    lim = p.limits
+    margin = 3 * DEG  # keep clear of the limits and the folded elbow, where 1e-6 of pose moves q a lot
+    q = rng.uniform(lim.lower + margin, lim.upper - margin, (sized(3_000, 400), 6))
+    X = dh.fk(p, q)
+    for name, Xg, pose_tol in (("6 decimals", np.round(X, 6), 3e-6), ("float32", X.astype(np.float32), 3e-7)):
+        Xg = np.asarray(Xg, dtype=float)
+        for backend in ("c", "python"):
+            br = ik_batch(p, Xg, q, backend=backend)
+            found = np.abs(br.solutions[:, 0] - q).max(axis=1) < 1e-3
+            ok = br.status_code == 0
+            assert ok.mean() > 0.995 and found[ok].mean() > 0.995, (name, backend, ok.mean(), found[ok].mean())
+            err = np.abs(dh.fk(p, br.solutions[ok, 0]) - Xg[ok]).max(axis=(-2, -1))
+            assert err.max() < pose_tol, (name, backend, err.max())
+            for i in range(0, len(q), 97):  # the single-pose call agrees with the batch
+                r = ik(p, Xg[i], q[i], backend=backend)
+                assert r.status.value == br.status(i).value
+                if r.ok:
+                    np.testing.assert_allclose(r.solutions[0], br.solutions[i, 0], atol=1e-9)
+    # an exact rotation is never altered: the exact pose still round-trips to 1e-10
+    br = ik_batch(p, X, q)
+    assert np.all(br.status_code == 0) and np.nanmax(_pose_err(p, br.solutions, X)) < POSE_TOL
