@@ -909,19 +909,14 @@ def ik(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None = None, *
     not on it, which no joint angles reproduce, is solved as its nearest rotation
     (:data:`PROJECT_TOL`).
     """
-    r = _ik_exact(params, X_BT, q_near, backend)
-    if r.status is IKStatus.UNREACHABLE:
-        X = np.asarray(X_BT, dtype=float)
-        if X.shape == (4, 4) and np.isfinite(X).all() and _rotation_error(X) > PROJECT_TOL:
-            return _ik_exact(params, _nearest_rigid(X), q_near, backend)
-    return r
-
-
-def _ik_exact(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None, backend: str) -> IKResult:
-    """:func:`ik` on the pose as given."""
     if backend != "c":
         if backend == "python":
-            return _ik_python(params, X_BT, q_near)
+            r = _ik_python(params, X_BT, q_near)
+            if r.status is IKStatus.UNREACHABLE:
+                retried = _projected_retry(params, X_BT, q_near, backend)
+                if retried is not None:
+                    return retried
+            return r
         raise InputError(f"IK backend must be one of {_BACKENDS}, got {backend!r}")
     P = params.__dict__.get("_ik_cpack")
     if P is None:
@@ -953,7 +948,20 @@ def _ik_exact(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None, b
         reason = _REASONS[IKStatus.OUT_OF_LIMITS] + "; nearest unlimited solution: " + "; ".join(viol)
         return IKResult(IKStatus.OUT_OF_LIMITS, reason)
     code_status = _STATUS_CODES[status]
+    if code_status is IKStatus.UNREACHABLE:
+        retried = _projected_retry(params, M, q_near, backend)
+        if retried is not None:
+            return retried
     return IKResult(code_status, _REASONS[code_status])
+
+
+def _projected_retry(params: DHParameters, X_BT: ArrayLike, q_near: ArrayLike | None, backend: str) -> IKResult | None:
+    """:func:`ik` of the pose with its rotation replaced by the nearest rotation, where the given
+    rotation is off SO(3) by more than :data:`PROJECT_TOL`; ``None`` where it is not."""
+    X = np.asarray(X_BT, dtype=float)
+    if X.shape != (4, 4) or not np.isfinite(X).all() or _rotation_error(X) <= PROJECT_TOL:
+        return None
+    return ik(params, _nearest_rigid(X), q_near, backend=backend)
 
 
 def ik_batch(
