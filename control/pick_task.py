@@ -45,7 +45,7 @@ import numpy as np
 from kejia_arm.control.scenario import Scenario
 from numpy.typing import NDArray
 
-from kejia_arm.errors import InputError
+from kejia_arm.errors import InputError, ScenarioError
 
 LIFT_SUCCESS = 0.05  # m
 PLACE_TOLERANCE = 0.01  # m
@@ -162,6 +162,11 @@ def pick_scene(scenario: Scenario) -> tuple[Any, str]:
         others.append((obj.X_WO_place[:2, 3], r_obj))
         from kejia_arm.planning.grasps import grasp_candidates
 
+        if pl.region and pl.region not in {r.name for r in scene.regions}:
+            raise ScenarioError(
+                f"{scenario.source}: field 'task.placement.region': the scene {scene.name!r} has no placement "
+                f"region {pl.region!r} (has {[r.name for r in scene.regions]})"
+            )
         for _ in range(200):
             X = sample_placement(scene, name, rng, pl.region or None)
             if not all(np.linalg.norm(X[:2, 3] - p) > r + r_obj + pl.clearance for p, r in others):

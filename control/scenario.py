@@ -259,6 +259,11 @@ class Scenario:
         g = self.gripper
         for n in ("kp", "kd", "force_limit"):
             positive(f"gripper.{n}", getattr(g, n))
+        from kejia_arm.system.drive_parameters import load_drive_parameters
+
+        f_max = float(load_drive_parameters().gripper.force_limit)
+        if g.force_limit > f_max:
+            bad("gripper.force_limit", f"{g.force_limit} N is above the gripper drive's {f_max:g} N (urdf/drives.yaml)")
         if not (0 <= g.closed_width < g.open_width <= 0.04):
             bad(
                 "gripper.open_width",

@@ -21,6 +21,7 @@ result record out) for the full benchmark suite.
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
@@ -156,6 +157,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
 
     if args.problems < 1 or args.repeats < 1 or args.configs < 64:
         raise InputError("--problems and --repeats must be >= 1, --configs >= 64")
+    if not (args.timeout > 0 and math.isfinite(args.timeout)):
+        raise InputError(f"--timeout must be a positive number of seconds, got {args.timeout}")
     planner = planner_name(args.planner)
     scenes = args.scenes or list(BUILTIN_SCENES)
     import os

@@ -108,3 +108,13 @@ def test_cli_set_errors_are_one_line(capsys) -> None:
     assert main(["pick", "--set", "plant.time_stp=1", "--quiet"]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["kejia-arm pick: error: --set 'plant.time_stp=1': no scenario field 'plant.time_stp'"]
+
+
+def test_grip_force_above_the_drive_and_unknown_region_are_refused() -> None:
+    from kejia_arm.control.pick_task import pick_scene
+
+    with pytest.raises(ScenarioError, match="gripper.force_limit.*above the gripper drive's 40 N"):
+        load_scenario(text="gripper: {force_limit: 200}")
+    s = load_scenario(text="task: {placement: {randomize: true, region: nowhere}}", path="my.yaml")
+    with pytest.raises(ScenarioError, match="my.yaml: field 'task.placement.region'.*no placement region 'nowhere'"):
+        pick_scene(s)

@@ -59,3 +59,8 @@ def test_bench_planning_runs(capsys) -> None:
     row = data["benchmarks"]["planning"]["scenes"]["table_pick"]
     assert row["problems"] == 2 and row["checks_per_s"]["batch64"] > 0
     assert {r["status"] for r in row["records"]} <= {"success", "timeout", "unreachable", "goal_in_collision", "no_ik"}
+
+
+def test_bench_planning_refuses_a_zero_timeout(capsys) -> None:
+    assert main(["bench", "planning", "--timeout", "0", "--problems", "1", "--repeats", "1"]) == 1
+    assert "--timeout must be a positive number of seconds" in capsys.readouterr().err
