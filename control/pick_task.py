@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 from kejia_arm.control.scenario import Scenario
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError, ScenarioError
 
@@ -603,6 +603,25 @@ def time_segments(plan: PickPlan, scenario: Scenario) -> tuple[bool, str]:
 
 
 # ------------------------------------------------------------------ execution
+def judge_pick(obj: Any, lifted: float, p_final: ArrayLike) -> tuple[PickStatus, str, float]:
+    """The pick's success criteria: (status, message, place error m) of ``obj`` that rose ``lifted`` m
+    during the lift and ended at ``p_final`` (world, m)."""
+    err = float(np.linalg.norm(np.asarray(p_final, dtype=float) - obj.X_WO_place[:3, 3]))
+    if not lifted >= LIFT_SUCCESS:
+        return (
+            PickStatus.NOT_LIFTED,
+            f"the object rose {lifted * 100:.1f} cm during the lift (needs {LIFT_SUCCESS * 100:.0f} cm)",
+            err,
+        )
+    if not err <= PLACE_TOLERANCE:
+        return (
+            PickStatus.PLACE_MISSED,
+            f"the object ended {err * 1000:.1f} mm from its target (tolerance {PLACE_TOLERANCE * 1000:.0f} mm)",
+            err,
+        )
+    return PickStatus.SUCCESS, f"lifted {lifted * 100:.1f} cm, placed {err * 1000:.2f} mm from the target", err
+
+
 def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str], None] | None = None) -> PickResult:
     """Plan, time and simulate one pick of ``scenario``; see the module docstring."""
     from kejia_arm.control import ports
@@ -722,7 +741,7 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
 
     p_final = plant.EvalBodyPoseInWorld(pc, body).translation()
     lifted = min(lift_z) - z0 if lift_z else math.nan
-    err = float(np.linalg.norm(p_final - obj.X_WO_place[:3, 3]))
+    status, msg, err = judge_pick(obj, lifted, p_final)
     # tracking: desired vs measured (what the controller saw) and vs the true joint angles
     des_log = arm.loggers["desired"].FindLog(ctx)
     q_log = arm.loggers["measured_q"].FindLog(ctx)
@@ -736,18 +755,6 @@ def run_pick(scenario: Scenario, *, meshcat: Any = None, progress: Callable[[str
     e_true = q_des_at_true - q_true
     tau = tau_log.data()
     effort = np.array([plant.GetJointActuatorByName(f"{j}_actuator", inst).effort_limit() for j in ARM_JOINTS])
-    if not lifted >= LIFT_SUCCESS:
-        status, msg = (
-            PickStatus.NOT_LIFTED,
-            f"the object rose {lifted * 100:.1f} cm during the lift (needs {LIFT_SUCCESS * 100:.0f} cm)",
-        )
-    elif not err <= PLACE_TOLERANCE:
-        status, msg = (
-            PickStatus.PLACE_MISSED,
-            f"the object ended {err * 1000:.1f} mm from its target (tolerance {PLACE_TOLERANCE * 1000:.0f} mm)",
-        )
-    else:
-        status, msg = PickStatus.SUCCESS, f"lifted {lifted * 100:.1f} cm, placed {err * 1000:.2f} mm from the target"
     c = plan.candidate
     return PickResult(
         status,

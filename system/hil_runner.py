@@ -468,22 +468,21 @@ def pick_schedule(scenario: Any) -> PickSchedule:
 def judge_pick(
     schedule: PickSchedule, p_start: Sequence[float], p_lift: Sequence[float], p_end: Sequence[float]
 ) -> dict[str, Any]:
-    """The pick task's success criteria on the object's positions at the start, after the lift, at the end."""
-    from kejia_arm.control.pick_task import LIFT_SUCCESS, PLACE_TOLERANCE
+    """The pick task's success criteria (:func:`~kejia_arm.control.pick_task.judge_pick`) on the object's
+    positions at the start, after the lift, at the end."""
+    from kejia_arm.control.pick_task import PickStatus
+    from kejia_arm.control.pick_task import judge_pick as judge
 
-    obj = schedule.scene.object(schedule.object_name)
     lifted = float(p_lift[2] - p_start[2])
-    err = float(np.linalg.norm(np.asarray(p_end, dtype=float) - obj.X_WO_place[:3, 3]))
-    if not lifted >= LIFT_SUCCESS:
-        ok, msg = False, f"the object rose {lifted * 100:.1f} cm during the lift (needs {LIFT_SUCCESS * 100:.0f} cm)"
-    elif not err <= PLACE_TOLERANCE:
-        ok, msg = (
-            False,
-            f"the object ended {err * 1000:.1f} mm from its target (tolerance {PLACE_TOLERANCE * 1000:.0f} mm)",
-        )
-    else:
-        ok, msg = True, f"lifted {lifted * 100:.1f} cm, placed {err * 1000:.2f} mm from the target"
-    return {"success": ok, "message": msg, "lift_height": lifted, "place_error": err, "p_end": list(map(float, p_end))}
+    status, msg, err = judge(schedule.scene.object(schedule.object_name), lifted, p_end)
+    return {
+        "success": status is PickStatus.SUCCESS,
+        "status": status.value,
+        "message": msg,
+        "lift_height": lifted,
+        "place_error": err,
+        "p_end": list(map(float, p_end)),
+    }
 
 
 def logged_object_positions(summary: dict[str, Any], name: str, times: Sequence[float]) -> list[list[float]]:

@@ -203,9 +203,7 @@ class ArmSimulation:
     cycle in one advance while only feed-forward torques act.
     """
 
-    def __init__(
-        self, scenario: Any, q0: np.ndarray, finger0: float, *, with_scene: bool = False, scene: Any = None
-    ):
+    def __init__(self, scenario: Any, q0: np.ndarray, finger0: float, *, with_scene: bool = False, scene: Any = None):
         from kejia_arm.system.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
         from kejia_arm.system.drive_parameters import load_drive_parameters
         from pydrake.systems.analysis import Simulator
@@ -267,6 +265,9 @@ class ArmSimulation:
         self._grip_active = False
         self._w_ref = float(finger0)
         self._grip_speed = float(load_drive_parameters().gripper.velocity)
+        from kejia_arm.control.gripper import D_SYM, K_SYM
+
+        self._k_sym, self._d_sym = K_SYM, D_SYM
         x = self.plant.GetPositionsAndVelocities(self.ctx)
         self.hold = x[qi].copy()
         self.braked = np.zeros(8, dtype=bool)
@@ -321,11 +322,9 @@ class ArmSimulation:
         q, v = self.positions()
         u = np.clip(ff + kp * (target - q) - kd * v, -limit, limit)
         if self._grip_active:
-            from kejia_arm.control.gripper import D_SYM, K_SYM
-
             w, wd = 0.5 * (q[6] + q[7]), 0.5 * (v[6] + v[7])
             f = float(np.clip(kp[6] * (self._w_ref - w) - kd[6] * wd, -limit[6], limit[6]))
-            c = -K_SYM * 0.5 * (q[6] - q[7]) - D_SYM * 0.5 * (v[6] - v[7])
+            c = -self._k_sym * 0.5 * (q[6] - q[7]) - self._d_sym * 0.5 * (v[6] - v[7])
             u[6], u[7] = f + c, f - c
         return u
 
