@@ -484,7 +484,8 @@ def plan_grasp(
         in_coll = reasons.get("pre-grasp in collision", 0) + reasons.get("grasp in collision", 0)
         summary = ", ".join(f"{v} {k}" for k, v in sorted(reasons.items()))
         if time.perf_counter() - t0 > timeout:
-            return done(PlanStatus.TIMEOUT, f"timeout while checking grasp candidates ({summary})")
+            checked_note = f" ({summary})" if summary else " (none checked in full)"
+            return done(PlanStatus.TIMEOUT, f"timeout while checking grasp candidates{checked_note}")
         if in_coll == sum(reasons.values()):
             return done(PlanStatus.GOAL_IN_COLLISION, f"every grasp or pre-grasp configuration collides ({summary})")
         return done(PlanStatus.UNREACHABLE, f"no grasp has a collision-free straight approach and lift ({summary})")

@@ -338,3 +338,17 @@ def test_a_reached_goal_whose_lift_collides_is_dropped() -> None:
     assert np.allclose(jr.path[0], cb.q_pre) and np.allclose(jr.path[-1], ca.q_pre)
     assert totals["candidates_ok"] == 1 and model.attached is None and model.finger_position == ca.finger_open
     assert JointSpacePlanner(model).dense_check(jr.path)[0]
+
+
+def test_timeout_on_a_calibrated_arm_says_what_was_checked(tmp_path) -> None:
+    """The numeric IK of a non-nominal arm counts against the timeout: a short one ends as TIMEOUT,
+    and the message does not end in an empty list of reasons."""
+    from kejia_arm.system.compensation import as_built_4_4_1
+    from kejia_arm.system.dh import model_by_name
+    from kejia_arm.system.parameter_file import save_parameter_file
+
+    params = model_by_name(str(save_parameter_file(as_built_4_4_1(), tmp_path / "as_built.json")))
+    scene = load_scene("table_pick")
+    r = plan_grasp(scene, scene.default_object, None, timeout=0.05, seed=2, params=params)
+    assert r.status is PlanStatus.TIMEOUT, r.message
+    assert "()" not in r.message, r.message
