@@ -42,11 +42,11 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from kejia_arm.system import _kinematics
+from kejia_arm.system.joint_limits import JointLimits
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError, ModelError
-from kejia_arm.system import _kinematics
-from kejia_arm.system.joint_limits import JointLimits
 
 N_JOINTS = 6
 DEG = math.pi / 180.0
@@ -145,10 +145,10 @@ class DHParameters:
         object.__setattr__(self, "_fk_pack", pack)
 
     # ------------------------------------------------------------------ variants
-    def with_limits(self, limits: JointLimits) -> "DHParameters":
+    def with_limits(self, limits: JointLimits) -> DHParameters:
         return replace(self, limits=limits)
 
-    def without_limits(self) -> "DHParameters":
+    def without_limits(self) -> DHParameters:
         return replace(self, limits=self.limits.without_limits())
 
     def perturbed(
@@ -160,7 +160,7 @@ class DHParameters:
         d_theta: ArrayLike = 0.0,
         d_beta: ArrayLike = 0.0,
         name: str | None = None,
-    ) -> "DHParameters":
+    ) -> DHParameters:
         """A copy with parameter errors added (each a scalar or 6 values)."""
 
         def add(base: NDArray[np.float64], delta: ArrayLike) -> NDArray[np.float64]:
@@ -189,7 +189,7 @@ class DHParameters:
         }
 
     @staticmethod
-    def from_dict(data: dict[str, object], limits: JointLimits | None = None) -> "DHParameters":
+    def from_dict(data: dict[str, object], limits: JointLimits | None = None) -> DHParameters:
         try:
             return DHParameters(
                 alpha=data["alpha"],  # type: ignore[arg-type]
@@ -292,7 +292,8 @@ def _apply_joint(M: NDArray[np.float64], theta: NDArray[np.float64], d: float) -
 
 def _check_shape(q: ArrayLike) -> NDArray[np.float64]:
     """q as a C-contiguous float64 array of shape (..., 6) (finiteness is checked by the caller)."""
-    q = np.asarray(q, dtype=float)
+    if type(q) is not np.ndarray or q.dtype != np.float64:  # a float64 array (the usual case) is not copied
+        q = np.asarray(q, dtype=float)
     if q.shape[-1:] != (N_JOINTS,):
         raise InputError(f"joint configuration must have shape (..., {N_JOINTS}), got {q.shape}")
     return q if q.flags.c_contiguous else np.ascontiguousarray(q)

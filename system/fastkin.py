@@ -23,47 +23,28 @@ A wrong shape or a NaN/inf in ``q`` raises :class:`~kejia_arm.errors.InputError`
 from __future__ import annotations
 
 import numpy as np
+from kejia_arm.system import _kinematics
+from kejia_arm.system.dh import (
+    _NOT_FINITE,
+    FK_THREADS,
+    N_JOINTS,
+    DHParameters,
+    _check_shape,
+    fk_frames,  # the compiled frames (dh.fk_frames)
+)
+from kejia_arm.system.dh import fk as fk_tool  # the compiled tool pose (dh.fk), under this module's name
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.system import _kinematics
-from kejia_arm.system.dh import FK_THREADS, N_JOINTS, DHParameters
 
-_SHAPE1 = (N_JOINTS,)
-_NOT_FINITE = "joint configuration contains NaN or inf"
-
-
-def _q(q: ArrayLike) -> NDArray[np.float64]:
-    if type(q) is not np.ndarray or q.dtype != np.float64:
-        q = np.asarray(q, dtype=float)
-    if q.shape[-1:] != _SHAPE1:
-        raise InputError(f"joint configuration must have shape (..., {N_JOINTS}), got {q.shape}")
-    return q if q.flags.c_contiguous else np.ascontiguousarray(q)
-
-
-def fk_tool(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
-    """Tool pose ``X_BT`` (4, 4) of ``q`` (6,) (rad); (..., 4, 4) for q of shape (..., 6)."""
-    q = _q(q)
-    out = np.empty(q.shape[:-1] + (4, 4))
-    if _kinematics.fk(params._fk_pack, q, out, FK_THREADS):  # type: ignore[attr-defined]
-        raise InputError(_NOT_FINITE)
-    return out
-
-
-def fk_frames(params: DHParameters, q: ArrayLike) -> NDArray[np.float64]:
-    """D-H frames 1..6 and the tool frame in B, (7, 4, 4) for q (6,); (..., 7, 4, 4) for a batch."""
-    q = _q(q)
-    out = np.empty(q.shape[:-1] + (N_JOINTS + 1, 4, 4))
-    if _kinematics.fk_frames(params._fk_pack, q, out, FK_THREADS):  # type: ignore[attr-defined]
-        raise InputError(_NOT_FINITE)
-    return out
+__all__ = ["compiled_module_path", "fk_frames", "fk_jacobian", "fk_tool", "jacobian"]
 
 
 def fk_jacobian(params: DHParameters, q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(X_BT (4, 4), J (6, 6))``: the tool pose and the tool-frame geometric Jacobian in B,
     rows ``[omega; v]`` (the convention of :func:`kejia_arm.system.jacobian.geometric_jacobian`).
     For q of shape (..., 6): ((..., 4, 4), (..., 6, 6))."""
-    q = _q(q)
+    q = _check_shape(q)
     lead = q.shape[:-1]
     X = np.empty(lead + (4, 4))
     J = np.empty(lead + (6, N_JOINTS))
