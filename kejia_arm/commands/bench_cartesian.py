@@ -52,8 +52,16 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _record(steps: int) -> dict[str, tuple[Any, list[tuple[np.ndarray, ...]]]]:
-    """The QP inputs of the control steps of three Cartesian moves (the first ``steps``; 0: all)."""
+#: The three recorded moves (their names are the bench's JSON keys).
+LINE_MOVE = "regular 10 cm line"
+LIMIT_MOVE = "into the joint-6 limit"
+WRIST_MOVE = "1 deg past the wrist singularity (limits off)"
+
+
+def record_moves(steps: int = 0) -> dict[str, tuple[Any, list[tuple[np.ndarray, ...]]]]:
+    """The QP inputs ``(q, v_prev, V, J)`` of the control steps of three executed Cartesian moves
+    (the first ``steps``; 0: all), with the arm each ran on: the regular line, a move into the
+    joint-6 limit, and a line passing 1 deg from the wrist singularity (limits off)."""
     from kejia_arm.planning.cartesian_path import LinePath, follow_path_qp, make_timing
     from kejia_arm.system.dh import fk, nominal
     from kejia_arm.system.inverse_kinematics import ik
@@ -68,9 +76,9 @@ def _record(steps: int) -> dict[str, tuple[Any, list[tuple[np.ndarray, ...]]]]:
     X0 = fk(pf, q_mid)
     X0[:3, 3] -= 0.05 * d
     scen = {
-        "regular 10 cm line": (p, q_reg, LinePath(fk(p, q_reg), [0, 0, -0.1])),
-        "into the joint-6 limit": (p, q_reg, LinePath(fk(p, q_reg), [0, 0.1, 0])),
-        "1 deg past the wrist singularity (limits off)": (pf, ik(pf, X0, q_mid).solutions[0], LinePath(X0, 0.1 * d)),
+        LINE_MOVE: (p, q_reg, LinePath(fk(p, q_reg), [0, 0, -0.1])),
+        LIMIT_MOVE: (p, q_reg, LinePath(fk(p, q_reg), [0, 0.1, 0])),
+        WRIST_MOVE: (pf, ik(pf, X0, q_mid).solutions[0], LinePath(X0, 0.1 * d)),
     }
     out = {}
     for name, (params, q0, path) in scen.items():
@@ -113,7 +121,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     # (these machines are shared virtual machines: the host's load does not show in the load average)
     calibration_us = 1e6 * min(timeit.repeat("sum(range(100))", number=20_000, repeat=5)) / 20_000
     bar = Progress(None, "bench cartesian", quiet=getattr(args, "json", False))
-    recorded = _record(args.steps)
+    recorded = record_moves(args.steps)
     bar.update(1, "recorded steps")
     dt = 1e-3
     settings = DiffIKSettings(dt=dt)

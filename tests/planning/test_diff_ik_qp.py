@@ -128,34 +128,6 @@ def test_qp_matches_clarabel_on_random_instances(rng: np.random.Generator, with_
     assert float(np.median(dv)) < 1e-6
 
 
-def _recorded_moves() -> dict[str, tuple[object, list[tuple[np.ndarray, ...]]]]:
-    """The QP inputs of every control step of three executed 10 cm moves: the regular line, a move
-    into the joint-6 limit, and a line passing 1 deg from the wrist singularity (limits off)."""
-    from kejia_arm.planning.cartesian_path import LinePath, follow_path_qp, make_timing
-    from kejia_arm.system.dh import fk
-    from kejia_arm.system.inverse_kinematics import ik
-
-    p = nominal()
-    pf = p.without_limits()
-    q_reg = np.radians([10, 40, -140, 170, 80, 5])
-    q_mid = np.radians([10, 40, -140, 170, 1.0, 5])
-    G = np.linalg.pinv(geometric_jacobian(pf, q_mid))[4, 3:]
-    d = G / np.linalg.norm(G)
-    X0 = fk(pf, q_mid)
-    X0[:3, 3] -= 0.05 * d
-    moves = {
-        "line": (p, q_reg, LinePath(fk(p, q_reg), [0, 0, -0.1])),
-        "limit": (p, q_reg, LinePath(fk(p, q_reg), [0, 0.1, 0])),
-        "wrist": (pf, ik(pf, X0, q_mid).solutions[0], LinePath(X0, 0.1 * d)),
-    }
-    out = {}
-    for name, (params, q0, path) in moves.items():
-        log: list[tuple[np.ndarray, ...]] = []
-        follow_path_qp(params, q0, path, make_timing(path.length, 0.1, 0.5), step_log=log)
-        out[name] = (params, log)
-    return out
-
-
 def test_warm_started_steps_of_real_moves_match_clarabel() -> None:
     """The production settings (no OSQP equilibration, convergence checked every 5 iterations,
     eps 3e-7, warm start from the previous step) replayed over every step of three executed moves
@@ -167,7 +139,9 @@ def test_warm_started_steps_of_real_moves_match_clarabel() -> None:
     OSQP's relative tolerance is loose against the slack terms), median below 1e-5."""
     every = sized(1, 8)
     dvs, dtw = [], []
-    for name, (params, steps) in _recorded_moves().items():
+    from kejia_arm.commands.bench_cartesian import WRIST_MOVE, record_moves
+
+    for name, (params, steps) in record_moves().items():
         limits = JointBoxLimits.from_params(params)
         st = DiffIKSettings()
         qp = DifferentialIKQP(limits, st)
@@ -179,7 +153,7 @@ def test_warm_started_steps_of_real_moves_match_clarabel() -> None:
             ref = _clarabel_solve(J, V, step.lower, step.upper, st, [])
             assert ref is not None
             dv = float(np.abs(step.v - ref[0]).max())
-            assert dv < (5e-4 if name == "wrist" else 1e-5), (name, i, dv)
+            assert dv < (5e-4 if name == WRIST_MOVE else 1e-5), (name, i, dv)
             dvs.append(dv)
             dtw.append(float(np.abs(J @ (step.v - ref[0])).max()))
     assert len(dvs) >= 6000 // every
