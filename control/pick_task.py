@@ -53,6 +53,7 @@ from kejia_arm.control.scenario import Scenario
 from kejia_arm.errors import InputError, ScenarioError
 from kejia_arm.planning.collision import CollisionModel
 from kejia_arm.planning.grasp_planning import plan_grasp
+from kejia_arm.planning.grasps import PRE_GRASPS
 from kejia_arm.planning.ompl_planner import JointSpacePlanner
 from kejia_arm.planning.scene import Scene
 from kejia_arm.system.kinematics.dh import DHParameters
@@ -277,12 +278,20 @@ def _straight(
     return np.array(qs)
 
 
-def _place_poses(obj: Any) -> list[NDArray[np.float64]]:
+#: yaws (deg, about z_W) of the set-down tried after the target's own: every 15 deg of the circle.
+#: Success is judged on the centre's position, so a turned object placed on the target is placed;
+#: a turn of +-75 deg at most (the range before) left shelf and clutter placements with no
+#: collision-free set-down for any grasp (the arm reached the target only from the other side).
+PLACE_YAWS_DEG = (15, -15, 30, -30, 45, -45, 60, -60, 75, -75, 90, -90, 105, -105, 120, -120, 135, -135, 150,
+                  -150, 165, -165, 180)
+
+
+def _place_poses(obj: Any, yaws_deg: Sequence[float] = PLACE_YAWS_DEG) -> list[NDArray[np.float64]]:
     """Poses that put the object's centre at its target: the target, then turned about z_W.
 
     Success is judged on the position of the centre; a box whose cross-section is square
     looks the same turned by 90 deg, any object may be put down turned - the supervisor
-    tries the target's yaw first, then +-90 deg, then steps of 15 deg.
+    tries the target's yaw first, then (a square box) +-90 and 180 deg, then ``yaws_deg``.
     """
     from kejia_arm.planning.scene import Box
 
@@ -290,15 +299,51 @@ def _place_poses(obj: Any) -> list[NDArray[np.float64]]:
     yaws = [0.0]
     if isinstance(obj.shape, Box) and abs(obj.shape.size[0] - obj.shape.size[1]) < 1e-9:
         yaws += [math.pi / 2, -math.pi / 2, math.pi]
-    yaws += [math.radians(a) for a in (15, -15, 30, -30, 45, -45, 60, -60, 75, -75)]
+    yaws += [math.radians(a) for a in yaws_deg]
     out = []
-    for y in yaws:
+    for y in dict.fromkeys(round(y, 12) for y in yaws):
         R = np.eye(4)
         R[:2, :2] = [[math.cos(y), -math.sin(y)], [math.sin(y), math.cos(y)]]
         P = R @ X
         P[:3, 3] = X[:3, 3]
         out.append(P)
     return out
+
+
+def _set_down(
+    params: DHParameters,
+    X_BW: NDArray[np.float64],
+    cm: CollisionModel,
+    obj: Any,
+    X_TO: NDArray[np.float64],
+    q_lift_end: NDArray[np.float64],
+    up: float,
+    yaws_deg: Sequence[float] = PLACE_YAWS_DEG,
+) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None, NDArray[np.float64] | None]:
+    """The set-down of ``obj`` held at ``X_TO`` (``cm`` has it attached): (joint path from above the place
+    pose down to it, the object's place pose, the tool's place pose), or (None, None, None).
+
+    The place poses of :func:`_place_poses` in turn, each from the heights SET_DOWN_HEIGHTS; the path must
+    be free and at its last configuration only the carried object may touch something."""
+    from kejia_arm.planning.scene import invert
+
+    name = obj.name
+    for X_WO_p in _place_poses(obj, yaws_deg):
+        X_WT_place = X_WO_p @ invert(X_TO)
+        X_WT_place[2, 3] += PLACE_CLEARANCE
+        for h in SET_DOWN_HEIGHTS:
+            down = _raised_line(
+                params,
+                X_BW,
+                X_WT_place,
+                up if h == 1.0 else min(h, up),
+                q_lift_end,
+                start_fixed=False,
+                valid=lambda p: _path_free(cm, p[:-1]) and _arm_free_at_place(cm, name, p[-1]),
+            )
+            if down is not None:
+                return down, X_WO_p, X_WT_place
+    return None, None, None
 
 
 def _tilted(X: NDArray[np.float64], up: float, d: float) -> NDArray[np.float64]:
@@ -419,7 +464,7 @@ def plan_pick(
     params = scenario.arm_params()  # the nominal arm, or a calibrated one (scenario arm_parameters)
     obj = scene.object(name)
     X_BW = invert(np.asarray(scene.X_WB))
-    cands, counts = grasp_candidates(scene, name, params=params, q_ref=q_start)
+    cands, counts = grasp_candidates(scene, name, params=params, q_ref=q_start, pre_grasps=PRE_GRASPS)
     if not cands:
         return PickPlan(False, f"no grasp of {name} has an in-limit IK solution ({counts})", name)
     cm = _collision_model(scene, params)
@@ -446,6 +491,7 @@ def plan_pick(
         seed=_ompl_seed(scenario.seed),
         lift_height=t.lift_height,
         params=params,
+        pre_grasps=PRE_GRASPS,
     )
     if pg.ok and pg.grasp is not None:
         segs_pg = {sg.name: np.asarray(sg.path, dtype=float) for sg in pg.segments}
@@ -512,25 +558,8 @@ def plan_pick(
         if cm.in_collision(q_lift_end) or (ext_path is not None and not _path_free(cm, ext_path)):
             reject("lifted pose in collision")
             continue
-        down = None
-        for X_WO_p in _place_poses(obj):
-            X_WT_place = X_WO_p @ invert(X_TO)
-            X_WT_place[2, 3] += PLACE_CLEARANCE
-            for h in SET_DOWN_HEIGHTS:
-                down = _raised_line(
-                    params,
-                    X_BW,
-                    X_WT_place,
-                    up if h == 1.0 else min(h, up),
-                    q_lift_end,
-                    start_fixed=False,
-                    valid=lambda p: _path_free(cm, p[:-1]) and _arm_free_at_place(cm, name, p[-1]),
-                )
-                if down is not None:
-                    break
-            if down is not None:
-                break
-        if down is None:
+        down, X_WO_p, X_WT_place = _set_down(params, X_BW, cm, obj, X_TO, q_lift_end, up)
+        if down is None or X_WO_p is None or X_WT_place is None:
             reject("no collision-free set-down line with IK from above the target")
             continue
         q_above = down[0]

@@ -417,8 +417,11 @@ def plan_grasp(
     lift_height: float = LIFT_HEIGHT,
     approach_distance: float = APPROACH_DISTANCE,
     model: CollisionModel | None = None,
+    pre_grasps: tuple[str, ...] = ("back",),
 ) -> GraspPlanResult:
-    """Plan start -> pre-grasp (OMPL) -> grasp (straight approach) -> lift. Never raises for bad input."""
+    """Plan start -> pre-grasp (OMPL) -> grasp (straight approach) -> lift. Never raises for bad input.
+
+    ``pre_grasps``: the pre-grasps of each grasp (:data:`kejia_arm.planning.grasps.PRE_GRASPS`)."""
     t0 = time.perf_counter()
     stats: dict[str, Any] = {"planner": planner, "timeout": timeout}
 
@@ -470,7 +473,12 @@ def plan_grasp(
             f"object {object_name!r} overlaps " + ", ".join(f"{n} by {-d * 1000:.1f} mm" for n, d in ov),
         )
     # ---- 2. candidates
-    cands, counts = grasp_candidates(scene, object_name, params=params, q_ref=qs, approach_distance=approach_distance)
+    try:
+        cands, counts = grasp_candidates(
+            scene, object_name, params=params, q_ref=qs, approach_distance=approach_distance, pre_grasps=pre_grasps
+        )
+    except InputError as e:
+        return done(PlanStatus.INVALID_INPUT, str(e))
     stats.update({f"grasp_{k}": v for k, v in counts.items()})
     if not cands:
         return done(

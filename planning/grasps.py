@@ -20,8 +20,12 @@ to ``y_T``. ``tilt = 0`` is a side grasp, 90 deg a top grasp, in between a tilte
 * objects that do not stand upright (``z_O`` more than 10 deg off ``z_W``) get only the grasps
   across their own axes that are perpendicular to the approach.
 
-Pre-grasp: the grasp pose backed off by ``approach_distance`` along ``-z_T``. The lift
-after closing goes straight up by ``lift_height`` in W.
+Pre-grasp: the grasp pose backed off by ``approach_distance`` along ``-z_T`` (``back``, the
+default and the only one of the original family). ``pre_grasps`` adds others of the same grasp
+(:func:`pre_grasp_poses`): half as far back (``back_short``), straight above (``above``) and
+between the two (``back_above``); the pick asks for all of them, since near the arm's inner edge
+of reach the backed-off pre-grasp had no IK and beside a neighbour it met the neighbour. The
+lift after closing goes straight up by ``lift_height`` in W.
 
 IK: every candidate pose goes through :func:`~kejia_arm.system.kinematics.numeric_ik.ik_batch_any` (the closed form
 :func:`~kejia_arm.system.kinematics.inverse_kinematics.ik_batch` on the nominal arm, numeric IK on a calibrated one)
@@ -31,7 +35,7 @@ the grasp configuration.
 
 Ranking cost (dimensionless, lower is better)::
 
-    cost = |q_grasp - q_ref|_2 [rad] + 2 * max(0, 0.1 - m) / 0.1 + 0.3 * tilt [rad]
+    cost = |q_grasp - q_ref|_2 [rad] + 2 * max(0, 0.1 - m) / 0.1 + 0.3 * tilt [rad] + PRE_GRASP_COST[pre-grasp]
 
 ``m`` is the smallest margin of ``q_grasp`` to a joint limit as a fraction of that joint's
 range (so grasps within 10 % of a limit pay up to 2), and the tilt term prefers side grasps,
@@ -69,6 +73,14 @@ UPRIGHT_TOL_DEG = 10.0
 PALM_CLEARANCE_Z = 0.026
 #: Half the fingers' width along x_T (m): grasp heights keep the fingers on the object.
 FINGER_HALF_WIDTH = 0.012
+#: The pre-grasps of a grasp (:func:`pre_grasp_poses`) and what each adds to its ranking cost: backed
+#: off along -z_T (the original), the same at SHORT_PRE_GRASP of the distance, straight above the
+#: grasp, and between the two (45 deg). Near the inner edge of reach or beside a neighbour the
+#: pre-grasp backed off toward the arm had no IK or met the neighbour while another had neither.
+PRE_GRASP_COST: dict[str, float] = {"back": 0.0, "back_above": 0.3, "above": 0.4, "back_short": 0.5}
+PRE_GRASPS = tuple(PRE_GRASP_COST)
+#: the ``back_short`` pre-grasp's distance as a fraction of the approach distance
+SHORT_PRE_GRASP = 0.5
 #: Largest pull-back of the tool point from the grasp point (the fingertips reach 0.02 m past it) (m).
 MAX_DEPTH_SHIFT = 0.018
 
@@ -90,6 +102,7 @@ class GraspCandidate:
     cost: float
     branch: int
     notes: list[str] = field(default_factory=list)
+    pre_grasp: str = "back"  # which of PRE_GRASPS
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -103,6 +116,7 @@ class GraspCandidate:
             "finger_open": self.finger_open,
             "finger_closed": self.finger_closed,
             "cost": self.cost,
+            "pre_grasp": self.pre_grasp,
         }
 
 
@@ -264,6 +278,40 @@ def open_travel(obj: GraspableObject, poses: list[tuple[str, float, NDArray[np.f
     return min(FINGER_STROKE, widest + OPEN_CLEARANCE)
 
 
+def pre_grasp_poses(X_WT: NDArray[np.float64], name: str, distance: float) -> NDArray[np.float64]:
+    """Tool poses (n, 4, 4) of the pre-grasp ``name`` (:data:`PRE_GRASPS`) of the grasps ``X_WT`` (n, 4, 4).
+
+    Every pre-grasp keeps the grasp's orientation and lies off it in the plane of ``x_T`` and
+    ``z_T``, never ahead along ``+z_T``: the straight approach then moves the open fingers
+    parallel to the faces they close on and the palm toward the object no faster than along
+    the approach axis, so no pre-grasp of the family runs the gripper into the object.
+    ``above`` is ``distance`` straight up in W; for a grasp whose closing axis is not horizontal
+    it is turned into that plane (the part of ``z_W`` square to ``y_T``).
+    """
+    X = np.array(X_WT, dtype=float, copy=True)
+    z = X[:, :3, 2]
+    y = X[:, :3, 1]
+    up = np.array([0.0, 0.0, 1.0])
+    up_t = up[None, :] - (y @ up)[:, None] * y  # z_W without its part along y_T
+    up_t /= np.maximum(np.linalg.norm(up_t, axis=1), 1e-9)[:, None]
+    # never ahead along +z_T: drop the part of "up" that would push the palm toward the object
+    up_t -= np.maximum(0.0, np.sum(up_t * z, axis=1))[:, None] * z
+    up_t /= np.maximum(np.linalg.norm(up_t, axis=1), 1e-9)[:, None]
+    if name == "back":
+        d = -z * distance
+    elif name == "back_short":
+        d = -z * distance * SHORT_PRE_GRASP
+    elif name == "above":
+        d = up_t * distance
+    elif name == "back_above":
+        v = up_t - z
+        d = v / np.maximum(np.linalg.norm(v, axis=1), 1e-9)[:, None] * distance
+    else:
+        raise InputError(f"unknown pre-grasp {name!r} (one of {list(PRE_GRASPS)})")
+    X[:, :3, 3] += d
+    return X
+
+
 def grasp_candidates(
     scene: Scene,
     object_name: str,
@@ -273,8 +321,13 @@ def grasp_candidates(
     approach_distance: float = APPROACH_DISTANCE,
     yaw_step_deg: float = 15.0,
     tilts_deg: tuple[float, ...] = TILTS_DEG,
+    pre_grasps: tuple[str, ...] = ("back",),
 ) -> tuple[list[GraspCandidate], dict[str, int]]:
     """All grasp candidates of an object with in-limit IK branches, cheapest first.
+
+    ``pre_grasps``: the pre-grasps tried for every grasp pose, names of :data:`PRE_GRASPS`
+    (``"back"`` alone is the original family; each further one adds a candidate per grasp
+    whose pre-grasp has IK, ranked with :data:`PRE_GRASP_COST` added).
 
     Returns ``(candidates, counts)`` where ``counts`` has the number of poses tried, poses
     with an IK solution and candidates (branches). Collision checks are left to the caller.
@@ -286,15 +339,15 @@ def grasp_candidates(
         raise InputError(f"q_ref must be 6 finite joint angles, got {q_ref.tolist()}")
     if not approach_distance > 0:
         raise InputError(f"approach_distance must be positive, got {approach_distance}")
+    bad = [p for p in pre_grasps if p not in PRE_GRASPS]
+    if bad or not pre_grasps:
+        raise InputError(f"pre_grasps must name some of {list(PRE_GRASPS)}, got {list(pre_grasps)}")
     poses = grasp_poses(obj, yaw_step_deg=yaw_step_deg, tilts_deg=tilts_deg)
     counts = {"poses": len(poses), "poses_with_ik": 0, "candidates": 0}
     if not poses:
         return [], counts
     X_BW = invert(scene.X_WB)
     X_WT = np.stack([p[2] for p in poses])
-    back = np.eye(4)
-    back[2, 3] = -approach_distance
-    X_WT_pre = X_WT @ back
     br = ik_batch_any(params, X_BW @ X_WT, q_ref)
     counts["poses_with_ik"] = int((br.count > 0).sum())
     closed = [closed_travel(obj, X) for X in X_WT]
@@ -305,33 +358,37 @@ def grasp_candidates(
     if rows.size == 0:
         return [], counts
     Qg = br.solutions[rows, sols]
-    pre = ik_batch_any(params, X_BW @ X_WT_pre[rows], Qg)
     out: list[GraspCandidate] = []
-    for k, (i, b) in enumerate(zip(rows, sols, strict=False)):
-        f_closed = closed[i]
-        if pre.count[k] == 0 or f_closed > FINGER_STROKE:
-            continue
-        qg = Qg[k]
-        qp = pre.solutions[k, 0]
-        kind, tilt, _ = poses[i]
-        margin = float(np.min(np.minimum(qg - lim.lower, lim.upper - qg) / rng_j))
-        cost = float(np.linalg.norm(qg - q_ref)) + 2.0 * max(0.0, 0.1 - margin) / 0.1 + 0.3 * tilt
-        out.append(
-            GraspCandidate(
-                obj.name,
-                kind,
-                tilt,
-                X_WT[i],
-                X_WT_pre[i],
-                invert(X_WT[i]) @ obj.X_WO,
-                qg,
-                qp,
-                f_open,
-                f_closed,
-                cost,
-                int(b),
+    for pre_name in pre_grasps:
+        X_WT_pre = pre_grasp_poses(X_WT[rows], pre_name, approach_distance)
+        pre = ik_batch_any(params, X_BW @ X_WT_pre, Qg)
+        for k, (i, b) in enumerate(zip(rows, sols, strict=False)):
+            f_closed = closed[i]
+            if pre.count[k] == 0 or f_closed > FINGER_STROKE:
+                continue
+            qg = Qg[k]
+            qp = pre.solutions[k, 0]
+            kind, tilt, _ = poses[i]
+            margin = float(np.min(np.minimum(qg - lim.lower, lim.upper - qg) / rng_j))
+            cost = float(np.linalg.norm(qg - q_ref)) + 2.0 * max(0.0, 0.1 - margin) / 0.1 + 0.3 * tilt
+            cost += PRE_GRASP_COST[pre_name]
+            out.append(
+                GraspCandidate(
+                    obj.name,
+                    kind,
+                    tilt,
+                    X_WT[i],
+                    X_WT_pre[k],
+                    invert(X_WT[i]) @ obj.X_WO,
+                    qg,
+                    qp,
+                    f_open,
+                    f_closed,
+                    cost,
+                    int(b),
+                    pre_grasp=pre_name,
+                )
             )
-        )
     out.sort(key=lambda c: c.cost)
     counts["candidates"] = len(out)
     return out, counts
