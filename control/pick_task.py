@@ -17,7 +17,7 @@ Planning (before the simulation starts, on the scene the simulation is built fro
    (≤ 0.5° per joint between checks) with the FCL model of
    :class:`kejia_arm.planning.collision.CollisionModel`: fingers may touch the object
    during approach and grasp, the object is attached to the tool while carried.
-4. **Timing**: :func:`kejia_arm.planning.timing.time_path` (``task.timing``: 434, toppra or
+4. **Timing**: :func:`kejia_arm.planning.timing.time_path_in_limits` (``task.timing``: 434, toppra or
    ruckig) under the drives' limits scaled by ``task.velocity_scale`` /
    ``task.acceleration_scale``, with the object's mass as payload while carried.
 
@@ -635,15 +635,17 @@ def plan_pick(
 
 
 def time_segments(plan: PickPlan, scenario: Scenario) -> tuple[bool, str]:
-    """Time every segment with ``time_path``; returns (ok, message of the first failure)."""
-    from kejia_arm.planning.timing import TrajectoryLimits, time_path
+    """Time every segment with ``time_path_in_limits`` (``time_path``, re-timed through more points of the
+    same path where the curve left a joint limit between via points); returns (ok, message of the first
+    failure)."""
+    from kejia_arm.planning.timing import TrajectoryLimits, time_path_in_limits
 
     t = scenario.task
     lim = TrajectoryLimits.default().scaled(
         velocity=t.velocity_scale, acceleration=t.acceleration_scale, jerk=t.acceleration_scale
     )
     for s in plan.segments:
-        res = time_path(s.path, t.timing, lim, payload_kg=s.payload_kg)
+        res = time_path_in_limits(s.path, t.timing, lim, payload_kg=s.payload_kg)
         s.timing_message = res.message
         if not res.ok:
             return False, f"segment {s.name}: {res.status.value}: {res.message}"
