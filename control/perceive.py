@@ -94,6 +94,10 @@ class Sighting:
     wall_time: float = 0.0
     #: the pose the planner is given (the estimate, offset where a test asks)
     planned_X_WO: NDArray[np.float64] | None = None
+    #: which camera position this view was taken from (:func:`look_around`; 0 = ``camera.position``)
+    view: int = 0
+    #: every view :func:`look_around` took (view, position_B, status, points)
+    views: list[dict[str, Any]] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         e = self.estimate
@@ -106,6 +110,8 @@ class Sighting:
             "yaw_error_deg": math.degrees(self.yaw_error) if math.isfinite(self.yaw_error) else None,
             "points": e.n_points,
             "wall_time": self.wall_time,
+            "view": self.view,
+            "views": self.views,
         }
 
 
@@ -136,6 +142,42 @@ def look(scenario: Scenario, scene: Any, name: str, q_start: Any) -> Sighting:
     est, cloud, images = perceive(st, ctx, scenario, obj)
     e_p, e_y = pose_error(est, obj.X_WO)
     return Sighting(est, e_p, e_y, images, cloud, time.perf_counter() - t0)
+
+
+def look_around(scenario: Scenario, scene: Any, name: str, q_start: Any) -> Sighting:
+    """:func:`look` from the camera's position, then from each of ``camera.look_again_from`` in turn
+    while no view has given an estimate (the head camera moved there, looking at ``camera.target``).
+
+    Returns the first view's sighting that has an estimate, else the first view's (its status
+    stays ``not_seen`` and its message names how many views saw too little). ``view`` says which
+    view it is (0 = the camera's own position), ``views`` what each tried view found; ``wall_time``
+    is that of all of them."""
+    import copy
+    import time
+
+    t0 = time.perf_counter()
+    first = look(scenario, scene, name, q_start)
+    tried = [_view_note(0, scenario.camera.position, first)]
+    if first.estimate.ok or scenario.camera.mount != "head":
+        first.views = tried
+        return first
+    for k, pos in enumerate(scenario.camera.look_again_from, start=1):
+        sc = copy.deepcopy(scenario)
+        sc.camera.position = [float(x) for x in pos]
+        s = look(sc, scene, name, q_start)
+        tried.append(_view_note(k, pos, s))
+        if s.estimate.ok:
+            s.view, s.views, s.wall_time = k, tried, time.perf_counter() - t0
+            return s
+    first.views, first.wall_time = tried, time.perf_counter() - t0
+    if len(tried) > 1:
+        first.estimate.message = f"{first.estimate.message}; so from every one of {len(tried)} camera positions"
+    return first
+
+
+def _view_note(k: int, pos: Any, s: Sighting) -> dict[str, Any]:
+    return {"view": k, "position_B": [float(x) for x in pos], "status": s.estimate.status.value,
+            "points": s.estimate.n_points}
 
 
 def show_in_meshcat(meshcat: Any, sight: Sighting, obj: Any, prefix: str = "/perception") -> None:

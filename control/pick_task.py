@@ -681,15 +681,16 @@ def _perceive_step(
     offset: ArrayLike | None,
     meshcat: Meshcat | None,
 ) -> Any:
-    """The camera's estimate of the object (``control.perceive.look``), offset if asked, drawn in Meshcat."""
+    """The camera's estimate of the object (``control.perceive.look_around``: from a second camera position where
+    the first saw too little), offset if asked, drawn in Meshcat."""
     import copy
 
-    from kejia_arm.control.perceive import look, show_in_meshcat
+    from kejia_arm.control.perceive import look_around, show_in_meshcat
 
     if scenario.driver != "simulated":  # the camera is simulated in either case: the scene seen before the arm moves
         scenario = copy.deepcopy(scenario)
         scenario.driver = "simulated"
-    sight = look(scenario, scene, name, q_start)
+    sight = look_around(scenario, scene, name, q_start)
     X = None if sight.estimate.X_WO is None else np.array(sight.estimate.X_WO)
     if X is not None and offset is not None:
         d = np.asarray(offset, dtype=float).reshape(-1)

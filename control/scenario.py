@@ -197,6 +197,11 @@ class CameraSettings:
     ``frames``: how many depth frames (30 Hz apart) the pick's perception fuses.
     ``enabled: false`` builds the station without a camera (and the pick uses the scene
     file's object pose, as before issue 17).
+    ``look_again_from``: head-camera positions (m, frame B, each looking at ``target``) the pick
+    looks from, in turn, when the view before did not give an estimate (the object hidden behind
+    a neighbour, say): the head camera moved there, or another camera there. ``[]`` = one view;
+    a wrist camera (``mount: wrist``) looks once.
+    The defaults are in front of the table, to the arm's left, and above its left edge.
     """
 
     enabled: bool = True
@@ -214,6 +219,7 @@ class CameraSettings:
     noise_scale: float = 1.0
     dropout_angle_deg: float = 78.0
     frames: int = 1
+    look_again_from: list[list[float]] = field(default_factory=lambda: [[0.45, 0.35, 0.30], [0.20, 0.50, 0.40]])
 
 
 @dataclass
@@ -500,6 +506,16 @@ class Scenario:
         d = math.dist(cam.position, cam.target)
         if not d >= 0.1:
             bad("camera.target", f"must be at least 0.1 m from camera.position (is {d:.3g} m)")
+        if len(cam.look_again_from) > 8:
+            bad("camera.look_again_from", f"at most 8 positions, got {len(cam.look_again_from)}")
+        for i, p in enumerate(cam.look_again_from):
+            where = f"camera.look_again_from[{i}]"
+            if len(p) != 3 or not all(math.isfinite(x) for x in p):
+                bad(where, f"needs 3 finite numbers, got {input_files.describe(p)}")
+            elif max(abs(x) for x in p) > 3.0:
+                bad(where, f"more than 3 m from the frame's origin: {input_files.describe(p)}")
+            elif not math.dist(p, cam.target) >= 0.1:
+                bad(where, f"must be at least 0.1 m from camera.target (is {math.dist(p, cam.target):.3g} m)")
         if not (16 <= cam.width <= 4096 and 16 <= cam.height <= 4096):
             bad(
                 "camera.width",

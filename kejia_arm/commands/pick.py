@@ -180,7 +180,12 @@ def text_report(r) -> str:
             else "no estimate"
         )
         where = fmt_vec([row[3] for row in pe["X_WO_estimated"][:3]], prec=4) + " m, " if pe["X_WO_estimated"] else ""
-        lines.append(f"  perception: {pe['status']}, estimated {where}{err} ({pe['message']})")
+        again = (
+            f", seen from camera position {pe['view'] + 1} of {len(pe['views'])} (the first saw too little)"
+            if pe.get("view")
+            else ""
+        )
+        lines.append(f"  perception: {pe['status']}, estimated {where}{err} ({pe['message']}){again}")
     if r.grasp:
         lines.append(
             f"  grasp: {r.grasp['kind']}, tilt {r.grasp['tilt_deg']:.0f} deg (candidate {r.grasp['candidates_tried']});"

@@ -137,6 +137,22 @@ def test_bad_camera_settings_are_refused_naming_the_field(assignment: str, field
     assert "\n" not in str(e.value)
 
 
+def test_bad_look_again_positions_are_refused_and_good_ones_load(tmp_path) -> None:
+    from kejia_arm.control.scenario import load_scenario
+
+    for bad, why in (([[0.1, 0.2]], "needs 3 finite numbers"), ([[4.0, 0.0, 0.0]], "more than 3 m"),
+                     ([[0.2, 0.0, -0.64]], "at least 0.1 m from camera.target")):
+        sc = default_scenario()
+        sc.camera.look_again_from = bad
+        with pytest.raises(ScenarioError, match=r"field 'camera\.look_again_from\[0\]': .*" + why):
+            sc.validate()
+    f = tmp_path / "sc.yaml"
+    f.write_text("camera:\n  look_again_from: [[0.4, 0.3, 0.3]]\n")
+    assert load_scenario(f).camera.look_again_from == [[0.4, 0.3, 0.3]]
+    f.write_text("camera:\n  look_again_from: []\n")
+    assert load_scenario(f).camera.look_again_from == []
+
+
 def test_a_camera_pose_looking_straight_down_or_far_away_is_refused() -> None:
     sc = default_scenario()
     sc.camera.target = [sc.camera.position[0], sc.camera.position[1], -0.6]

@@ -22,21 +22,74 @@ ROOT = Path(__file__).resolve().parents[2]
 FOLLOW_TOL = 0.0025
 
 
-def test_an_occluded_object_fails_clearly_before_planning(tmp_path: Path) -> None:
-    """A plate hung between the head camera and the box: not_seen, one line, no plan, no simulation."""
+def _with_plate(tmp_path: Path, size: str, xyz: str) -> Path:
+    """table_pick with a thin plate hung over the table (an occluder the arm does not reach for)."""
     text = (SCENES_DIR / "table_pick.yaml").read_text()
     text = text.replace(
         "objects:",
-        "obstacles:\n  - {name: plate, kind: box, size: [0.20, 0.20, 0.01], X_W: {xyz: [0.12, 0.10, 0.60]}}\nobjects:",
+        f"obstacles:\n  - {{name: plate, kind: box, size: {size}, X_W: {{xyz: {xyz}}}}}\nobjects:",
         1,
     )
     scene = tmp_path / "occluded.yaml"
     scene.write_text(text)
-    r = run_pick(apply_overrides(default_scenario(), [f"scene={scene}"]))
+    return scene
+
+
+#: a plate between the head camera and the box: it hides the box from the head camera only
+HEAD_ONLY = ("[0.20, 0.20, 0.01]", "[0.12, 0.10, 0.60]")
+
+
+def test_an_occluded_object_fails_clearly_before_planning(tmp_path: Path) -> None:
+    """A plate between the head camera and the box, one view (look_again_from: []): not_seen, one line,
+    no plan, no simulation."""
+    sc = apply_overrides(default_scenario(), [f"scene={_with_plate(tmp_path, *HEAD_ONLY)}"])
+    sc.camera.look_again_from = []
+    r = run_pick(sc)
     assert r.status == PickStatus.NOT_SEEN
     assert r.message.startswith("perception: not_seen:") and "occluded" in r.message and "\n" not in r.message
     assert r.sim_time == 0.0 and "planning" not in r.time_per_subsystem
     assert r.perception["status"] == "not_seen" and r.perception["X_WO_estimated"] is None
+    assert len(r.perception["views"]) == 1
+
+
+def test_hidden_from_the_head_camera_it_looks_again_from_elsewhere(tmp_path: Path) -> None:
+    """The same plate with the default camera positions: the first view sees nothing of the box, the next
+    one estimates it (within 5 mm of the simulator's pose), and the pick plans with that estimate."""
+    from kejia_arm.control.pick_task import prepare_pick
+
+    sc = apply_overrides(default_scenario(), [f"scene={_with_plate(tmp_path, *HEAD_ONLY)}"])
+    assert sc.camera.look_again_from
+    p = prepare_pick(sc)
+    pe = p.perception
+    assert pe["views"][0]["status"] == "not_seen" and pe["views"][0]["points"] < 40
+    assert pe["status"] == "ok" and pe["view"] >= 1 and pe["views"][-1]["view"] == pe["view"]
+    assert pe["position_error_mm"] < 5.0
+    assert p.status in (None, PickStatus.NO_GRASP, PickStatus.TIMING_FAILED), p.message  # planned, not not_seen
+
+
+def test_hidden_from_every_camera_position_it_is_not_seen(tmp_path: Path) -> None:
+    """A plate over the whole table hides the box from every position: not_seen, saying so, each view tried."""
+    scene = _with_plate(tmp_path, "[0.6, 0.9, 0.01]", "[0.30, 0.0, 0.55]")
+    sc = apply_overrides(default_scenario(), [f"scene={scene}"])
+    r = run_pick(sc)
+    n = 1 + len(sc.camera.look_again_from)
+    assert r.status == PickStatus.NOT_SEEN and "\n" not in r.message
+    assert r.message.startswith("perception: not_seen:") and f"from every one of {n} camera positions" in r.message
+    assert [v["status"] for v in r.perception["views"]] == ["not_seen"] * n
+
+
+def test_behind_the_blue_can_the_box_is_seen_from_the_second_position() -> None:
+    """cluttered_table seed 32: from the head camera red_box hides behind blue_can (20 red points, 40 needed:
+    not_seen in the 50-seed benchmark); the pick now takes its estimate from another position."""
+    from kejia_arm.control.perceive import look_around
+    from kejia_arm.control.pick_task import pick_scene
+
+    sc = apply_overrides(default_scenario(), ["scene=cluttered_table"])
+    sc.seed, sc.task.placement.randomize = 32, True
+    scene, name = pick_scene(sc)
+    s = look_around(sc, scene, name, scene.q_start)
+    assert s.views[0]["status"] == "not_seen"
+    assert s.estimate.ok and s.view >= 1 and s.position_error < 0.005
 
 
 def test_a_perturbed_estimate_moves_the_placement_by_the_offset() -> None:
