@@ -50,10 +50,12 @@ grip force (N), status state, status code, supervisor mode, cycle count, consecu
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -338,6 +340,10 @@ class CanHardwareInterface(LeafSystem):
         self._late_info: dict[int, str] = {}  # node -> what was last seen of its answers, for the fault text
         self._last_hb_cycle: dict[int, int] = {}
         self._miss_since: dict[int, tuple[int, int]] = {}  # node -> (cycle, SYNC counter) its misses began
+        #: once the drives are started, the loop's own thread reads the bus (no notifier thread): each frame
+        #: is read where it is needed, a TPDO decoded at once, every other frame handed to canopen
+        self._inline_rx = False
+        self._tpdo_of_cob: dict[int, tuple[int, int]] = {}  # TPDO COB-ID -> (node, TPDO number)
 
     # ------------------------------------------------------------------ logging
     def _event(
@@ -384,6 +390,9 @@ class CanHardwareInterface(LeafSystem):
         self._event_file = open(self.event_log, "a")
         self.bus = RecordingBus(open_bus(self.bus_config), self.can_log)
         self.network = canopen.Network(self.bus)
+        # the notifier thread serves the set-up (SDO); it is stopped before the cycles start, and a short
+        # receive time-out lets it stop at once
+        self.network.NOTIFIER_CYCLE = 0.02
         for n in self.nodes_all:
             node = canopen.RemoteNode(n, load_object_dictionary(n, self.eds))
             node.sdo.RESPONSE_TIMEOUT = self.limits.sdo_timeout
@@ -426,6 +435,8 @@ class CanHardwareInterface(LeafSystem):
                     except (KeyError, ValueError):
                         pass  # canopen had not subscribed it
                     self.network.subscribe(cob, lambda _id, data, _ts, n=n, k=k: self._on_tpdo(n, k, data))
+                    self._tpdo_of_cob[cob] = (n, k)
+            self._read_inline()
             self.network.nmt.state = "OPERATIONAL"
             self._started = True
             self._event(0, "info", "all nodes configured and started (NMT operational)")
@@ -541,6 +552,77 @@ class CanHardwareInterface(LeafSystem):
             self._emcy.append((n, int(e.code), int(e.register)))
             self._cv.notify_all()
 
+    def _read_inline(self) -> None:
+        """Stop the notifier thread: from now on the loop reads the bus itself (:meth:`_pump`).
+
+        Every frame would otherwise go through a second thread and the interpreter lock twice (read there,
+        handed to the loop by a condition variable); read in the loop, a TPDO is decoded as it arrives.
+        """
+        notifier = getattr(self.network, "notifier", None)
+        if notifier is not None:
+            notifier.stop(1.0)
+        self._inline_rx = True
+
+    @contextlib.contextmanager
+    def _notifier_for_sdo(self) -> Iterator[None]:
+        """An SDO exchange during the cycles (its answer is awaited by canopen): a notifier thread reads the
+        bus meanwhile, and is stopped again after."""
+        if not self._inline_rx or self.bus is None:
+            yield
+            return
+        import can
+
+        notifier = can.Notifier(self.bus, self.network.listeners, 0.02)
+        try:
+            yield
+        finally:
+            notifier.stop(1.0)
+
+    def _pump(self, timeout: float) -> bool:
+        """Read the frames waiting (up to ``timeout`` s for the first) and dispatch them; False when none came."""
+        bus = self.bus
+        if bus is None or bus.error is not None:
+            if timeout > 0:
+                time.sleep(min(timeout, 0.01))
+            return False
+        msgs = bus.recv_ready(max(0.0, timeout))
+        for msg in msgs:
+            if msg.is_error_frame or msg.is_remote_frame:
+                continue
+            cob = msg.arbitration_id
+            nk = self._tpdo_of_cob.get(cob)
+            if nk is not None:
+                self._on_tpdo(nk[0], nk[1], msg.data)
+                continue
+            try:  # heartbeats, EMCY, SDO: canopen's own handling, as its notifier thread would do it
+                self.network.notify(cob, msg.data, msg.timestamp)
+            except Exception as e:  # noqa: BLE001 - a failing handler is a failure of the receive side
+                if bus.error is None:
+                    bus.error = TransportError(f"CAN receive handling failed: {type(e).__name__}: {e}")
+        return bool(msgs)
+
+    def _drain(self) -> None:
+        """Dispatch everything that has come since the last look (inline reading), without waiting."""
+        if self._inline_rx:
+            for _ in range(10_000):  # bounded: a bus flooding faster than this is read on the next cycle
+                if not self._pump(0.0):
+                    break
+
+    def _wait_until(self, done: Any, t_end: float) -> None:
+        """Until ``done()`` (evaluated with ``_cv`` held) or ``t_end``: frames read here (inline) or by the
+        notifier thread (during the set-up)."""
+        while True:
+            with self._cv:
+                if done():
+                    return
+                remaining = t_end - time.monotonic()
+                if remaining <= 0:
+                    return
+                if not self._inline_rx:
+                    self._cv.wait(remaining)
+                    continue
+            self._pump(remaining)
+
     # ------------------------------------------------------------------ the cycle
     def _update(self, context: Any, discrete_state: Any) -> EventStatus:
         x = discrete_state.get_mutable_vector(self._xi).get_mutable_value()
@@ -550,6 +632,7 @@ class CanHardwareInterface(LeafSystem):
         cycle = int(x[X_CYCLE]) + 1
         x[X_CYCLE] = cycle
         self._cycle_now = cycle
+        self._drain()  # heartbeats, EMCY, late answers that came since the last cycle
         self._supervise_async(cycle, x, t_start)
         mode = int(x[X_MODE])
         tau = np.asarray(self.tau_in.Eval(context), dtype=float)
@@ -792,15 +875,13 @@ class CanHardwareInterface(LeafSystem):
         deadline = self._t_sync + wait
         want = self._want
         counter = self._sync_counter
+
+        def done() -> bool:
+            fresh = {key for key, (echo, _, _) in self._rx.items() if echo == counter}
+            return want <= fresh or bool(self._bad_length or self._emcy)
+
+        self._wait_until(done, deadline)
         with self._cv:
-            while True:
-                fresh = {key for key, (echo, _, _) in self._rx.items() if echo == counter}
-                if want <= fresh or (self._bad_length or self._emcy):
-                    break
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    break
-                self._cv.wait(remaining)
             got = {key: vals for key, (echo, vals, _) in self._rx.items() if echo == counter}
             t_last = max((t for echo, _, t in self._rx.values() if echo == counter), default=None)
             self._note_late(self._cycle_now)
@@ -900,7 +981,10 @@ class CanHardwareInterface(LeafSystem):
         elif mode == OPERATING:
             for n, s in states.items():
                 if s is not DriveState.OPERATION_ENABLED:
-                    code = int(self.nodes[n].sdo["Error code"].raw) if s is DriveState.FAULT else 0
+                    code = 0
+                    if s is DriveState.FAULT:
+                        with self._notifier_for_sdo():
+                            code = int(self.nodes[n].sdo["Error code"].raw)
                     self._raise_fault(
                         cycle,
                         SafetyFault(
@@ -995,7 +1079,6 @@ class CanHardwareInterface(LeafSystem):
         Returns {node: final state name} and logs a ``safe_stop`` event. Not real-time: each cycle waits
         for its answers (or ``period`` + 50 ms).
         """
-        import canopen
 
         result: dict[int, str] = {}
         if self.network is None or self.bus is None or not self.nodes:
@@ -1007,18 +1090,8 @@ class CanHardwareInterface(LeafSystem):
             return result
         enabled = (DriveState.OPERATION_ENABLED, DriveState.QUICK_STOP_ACTIVE)
         if not self._started:  # no PDOs yet: read each statusword by SDO, and disable by SDO what is enabled
-            for n, node in self.nodes.items():
-                if n not in self._answered:
-                    result[n] = "unconfirmed (did not answer SDO)"
-                    continue
-                try:
-                    s = state_of(int(node.sdo[0x6041].raw))
-                    if s in enabled:
-                        node.sdo[0x6040].raw = CW_DISABLE_VOLTAGE
-                        s = state_of(int(node.sdo[0x6041].raw))
-                    result[n] = s.value if s else "no statusword"
-                except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as e:
-                    result[n] = f"unconfirmed (SDO: {e})"
+            with self._notifier_for_sdo():
+                result = self._sdo_safe_stop(enabled)
             self._event(
                 self._cycle_now,
                 "safe_stop",
@@ -1026,6 +1099,33 @@ class CanHardwareInterface(LeafSystem):
             )
             self.stop_states = result
             return result
+        return self._pdo_safe_stop(enabled)
+
+    def _sdo_safe_stop(self, enabled: tuple[DriveState, ...]) -> dict[int, str]:
+        """Before the PDOs run: each statusword read by SDO, and what is enabled disabled by SDO."""
+        import canopen
+
+        result: dict[int, str] = {}
+        for n, node in self.nodes.items():
+            if n not in self._answered:
+                result[n] = "unconfirmed (did not answer SDO)"
+                continue
+            try:
+                s = state_of(int(node.sdo[0x6041].raw))
+                if s in enabled:
+                    node.sdo[0x6040].raw = CW_DISABLE_VOLTAGE
+                    s = state_of(int(node.sdo[0x6041].raw))
+                result[n] = s.value if s else "no statusword"
+            except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as e:
+                result[n] = f"unconfirmed (SDO: {e})"
+        return result
+
+    def _pdo_safe_stop(self, enabled: tuple[DriveState, ...]) -> dict[int, str]:
+        """Once the PDOs run: quick stop, then disable voltage by controlword, one cycle at a time."""
+        import canopen
+
+        assert self.bus is not None and self.network is not None
+        result: dict[int, str] = {}
         last: dict[int, DriveState | None] = {
             n: (state_of(self._statusword[n]) if n in self._statusword else None) for n in self.nodes_all
         }
@@ -1062,16 +1162,16 @@ class CanHardwareInterface(LeafSystem):
             with self._cv:
                 self._window_open = True
             t_end = time.monotonic() + self.period + 0.05
+
+            def all_answered() -> bool:
+                assert self.bus is not None
+                fresh = {
+                    n for (n, k), (echo, _, _) in self._rx.items() if k == self._sw_tpdo and echo == self._sync_counter
+                }
+                return fresh >= set(self.nodes_all) or self.bus.error is not None
+
+            self._wait_until(all_answered, t_end)
             with self._cv:
-                while True:
-                    fresh = {
-                        n
-                        for (n, k), (echo, _, _) in self._rx.items()
-                        if k == self._sw_tpdo and echo == self._sync_counter
-                    }
-                    if fresh >= set(self.nodes_all) or time.monotonic() >= t_end or self.bus.error is not None:
-                        break
-                    self._cv.wait(max(0.0, t_end - time.monotonic()))
                 answered = {
                     n for (n, k), (echo, _, _) in self._rx.items() if k == self._sw_tpdo and echo == self._sync_counter
                 }

@@ -39,6 +39,8 @@ import contextlib
 import inspect
 import json
 import logging
+import os
+import select
 import subprocess
 import threading
 import time
@@ -79,9 +81,7 @@ class BusConfig:
 
     def __post_init__(self) -> None:
         if self.transport not in INTERFACES:
-            raise InputError(
-                f"unknown CAN interface {self.transport!r}; python-can knows {', '.join(INTERFACES)}"
-            )
+            raise InputError(f"unknown CAN interface {self.transport!r}; python-can knows {', '.join(INTERFACES)}")
         if not self.channel:
             raise InputError(f"the {self.transport} interface needs a channel")
         if isinstance(self.bitrate, bool) or self.bitrate not in BITRATES:
@@ -296,12 +296,76 @@ def _slcan_class() -> type:
             with error_check("Could not write to serial device"):
                 self.serialPortOrig.write(out.encode())
 
+        def recv_ready(self, timeout: float | None) -> list[can.Message]:
+            """Every frame waiting now (after waiting up to ``timeout`` s for the first), parsed in one pass.
+
+            Standard data frames (``tIIIL...``: every cyclic frame here) are parsed directly; any other line
+            goes through python-can's own parser. Acknowledgements are dropped as in :meth:`_read`.
+            """
+            out: list[can.Message] = []
+            first = self._read(timeout)
+            if first is None:
+                return out
+            lines = [first]
+            buf = self._buffer
+            with error_check("Could not read from serial device"):
+                waiting = self.serialPortOrig.in_waiting
+                if waiting:
+                    buf.extend(self.serialPortOrig.read(waiting))
+            if buf:
+                *complete, rest = bytes(buf).replace(b"\a", b"\a\r").split(b"\r")
+                buf[:] = rest
+                lines += [ln.decode() + "\r" for ln in complete if ln and ln not in (b"z", b"Z")]
+            now = time.time()
+            for line in lines:
+                if line[0] == "t" and len(line) >= 6 and "0" <= line[4] <= "8":
+                    dlc = int(line[4])
+                    data = bytearray.fromhex(line[5 : 5 + 2 * dlc])
+                    if len(data) == dlc:
+                        out.append(
+                            can.Message(
+                                timestamp=now,
+                                arbitration_id=int(line[1:4], 16),
+                                is_extended_id=False,
+                                dlc=dlc,
+                                data=data,
+                            )
+                        )
+                        continue
+                self._queue.put_nowait(line)  # python-can parses it (its receive path reads this queue first)
+                while self._queue.qsize():
+                    msg, _ = slcanBus._recv_internal(self, 0)
+                    if msg is not None:
+                        out.append(msg)
+            return out
+
         def _read(self, timeout: float | None) -> str | None:
             """The next line from the adapter; the adapter's transmit acknowledgements (``z`` / ``Z``) are
             dropped here (python-can would parse each into nothing and call again)."""
             buf = self._buffer
             deadline = serial.Timeout(timeout)
+            port = self.serialPortOrig
+            fd = getattr(port, "fd", None)  # a POSIX port: wait in one select for the time left, not 1 ms polls
             with error_check("Could not read from serial device"):
+                while fd is not None:
+                    while True:
+                        i, j = buf.find(b"\r"), buf.find(b"\a")
+                        end = i if j < 0 else (j if i < 0 else min(i, j))
+                        if end < 0:
+                            break
+                        line = bytes(buf[: end + 1])
+                        del buf[: end + 1]
+                        if line not in (b"z\r", b"Z\r"):
+                            return line.decode()
+                    left = deadline.time_left()
+                    ready, _, _ = select.select([fd], [], [], left)
+                    if ready:
+                        chunk = os.read(fd, 4096)
+                        if not chunk:
+                            raise serial.SerialException("the serial device returned no data (closed?)")
+                        buf.extend(chunk)
+                    elif deadline.expired():
+                        return None
                 while True:
                     while True:
                         i, j = buf.find(b"\r"), buf.find(b"\a")
@@ -343,6 +407,31 @@ def open_bus(config: BusConfig) -> can.BusABC:
         ) from None
 
 
+class FastASCWriter(can.ASCWriter):
+    """python-can's ``.asc`` writer, with classic frames formatted by one f-string.
+
+    The lines are exactly python-can's (``tests/control/can/test_can_transport.py`` compares the two
+    writers' files on seeded random frames); only the general ``str.format`` path per frame is skipped:
+    ~4x less time a frame, which at 250 Hz and ~30 frames a cycle is a tenth of the master's cycle.
+    """
+
+    def on_message_received(self, msg: can.Message) -> None:
+        if not self.header_written or msg.is_fd or msg.is_error_frame or not isinstance(msg.channel, int):
+            super().on_message_received(msg)
+            return
+        if msg.is_remote_frame:
+            dtype, data = f"r {msg.dlc:x}", ""
+        else:
+            dtype, data = f"d {msg.dlc:x}", msg.data.hex(" ").upper()
+        arb = f"{msg.arbitration_id:X}x" if msg.is_extended_id else f"{msg.arbitration_id:X}"
+        t = msg.timestamp
+        if t is None:
+            t = self.last_timestamp
+        if t >= self.started:
+            t -= self.started
+        self.file.write(f"{t: 9.6f} {msg.channel + 1}  {arb:<15} {'Rx' if msg.is_rx else 'Tx':<4} {dtype} {data}\n")
+
+
 class RecordingBus(can.BusABC):
     """A bus wrapper that logs every frame both ways to an ``.asc`` file and records adapter failures.
 
@@ -354,7 +443,7 @@ class RecordingBus(can.BusABC):
         self.inner = inner
         self.channel_info = f"recording({getattr(inner, 'channel_info', '?')})"
         self._lock = threading.Lock()
-        self._writer = can.ASCWriter(str(log_path)) if log_path else None
+        self._writer = FastASCWriter(str(log_path)) if log_path else None
         self.log_path = Path(log_path) if log_path else None
         self.sent = 0
         self.received = 0
@@ -411,6 +500,26 @@ class RecordingBus(can.BusABC):
             m.timestamp = now
             self._log(m, rx=False)
         return now
+
+    def recv_ready(self, timeout: float | None) -> list[can.Message]:
+        """The frames waiting now, after waiting up to ``timeout`` s for the first (several per call where the
+        adapter's bus has ``recv_ready``, as the slcan one does; else one), each logged."""
+        if self.error is not None or self._closed:
+            time.sleep(timeout or 0.0)
+            return []
+        batch = getattr(self.inner, "recv_ready", None)
+        try:
+            if batch is not None:
+                msgs = batch(timeout)
+            else:
+                msg = self.inner.recv(timeout)
+                msgs = [] if msg is None else [msg]
+        except (can.CanError, OSError, ValueError) as e:
+            self._fail("receiving", e)
+            return []
+        for m in msgs:
+            self._log(m, rx=True)
+        return msgs
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if self.error is not None or self._closed:

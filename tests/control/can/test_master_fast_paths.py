@@ -1,0 +1,165 @@
+"""The master's cyclic fast paths against the library code they stand in for.
+
+- :class:`FastASCWriter` writes the very lines python-can's ``ASCWriter`` writes (seeded random frames of
+  every kind: standard / extended, data / remote, DLC 0..8, Rx / Tx, error frames, CAN FD);
+- the slcan bus's ``recv_ready`` (every waiting line in one read, standard data frames parsed directly)
+  gives the frames python-can's own slcan parser gives for the same bytes, acknowledgements and bell
+  (error) replies mixed in, lines split across reads.
+"""
+
+from __future__ import annotations
+
+import os
+import pty
+import random
+import tty
+from pathlib import Path
+
+import can
+import pytest
+
+from kejia_arm.control.can.can_transport import FastASCWriter, _slcan_class
+
+
+def _random_frames(rng: random.Random, n: int) -> list[can.Message]:
+    out = []
+    t = 1_766_000_000.0 + rng.random()
+    for _ in range(n):
+        t += rng.choice([0.0, 1e-6, rng.random() * 1e-3, rng.random() * 0.05])
+        kind = rng.random()
+        ext = rng.random() < 0.2
+        cid = rng.randrange(1 << 29) if ext else rng.randrange(1 << 11)
+        dlc = rng.randrange(9)
+        if kind < 0.03:
+            m = can.Message(timestamp=t, is_error_frame=True, channel=rng.choice([0, 1]))
+        elif kind < 0.06:
+            m = can.Message(
+                timestamp=t,
+                arbitration_id=cid,
+                is_extended_id=ext,
+                is_fd=True,
+                bitrate_switch=rng.random() < 0.5,
+                data=bytes(rng.randrange(256) for _ in range(rng.choice([12, 16, 24, 64]))),
+                channel=1,
+            )
+        elif kind < 0.15:
+            m = can.Message(
+                timestamp=t, arbitration_id=cid, is_extended_id=ext, is_remote_frame=True, dlc=dlc, channel=1
+            )
+        else:
+            m = can.Message(
+                timestamp=t,
+                arbitration_id=cid,
+                is_extended_id=ext,
+                data=bytes(rng.randrange(256) for _ in range(dlc)),
+                channel=rng.choice([0, 1, 3]),
+            )
+        m.is_rx = rng.random() < 0.6
+        out.append(m)
+    return out
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_fast_asc_writer_writes_python_cans_lines(tmp_path: Path, seed: int) -> None:
+    frames = _random_frames(random.Random(seed), 3000)
+    ref, fast = tmp_path / "ref.asc", tmp_path / "fast.asc"
+    w_ref, w_fast = can.ASCWriter(str(ref)), FastASCWriter(str(fast))
+    for m in frames:
+        w_ref.on_message_received(m)
+        w_fast.on_message_received(m)
+    w_ref.stop()
+    w_fast.stop()
+    a, b = ref.read_text().splitlines(), fast.read_text().splitlines()
+    # line 0: the file's creation date (datetime.now(), may differ by a second); everything else is equal
+    assert a[0].startswith("date ") and b[0].startswith("date ")
+    assert len(a) == len(b) == 3000 + 6
+    assert a[1:] == b[1:]
+    # and python-can reads the fast file back to the same frames
+    back = list(can.ASCReader(str(fast)))
+    assert len(back) == 3000
+    for m, r in zip(frames, back, strict=True):
+        assert r.is_error_frame == m.is_error_frame
+        if not m.is_error_frame:
+            assert (r.arbitration_id, r.is_extended_id, r.is_remote_frame) == (
+                m.arbitration_id,
+                m.is_extended_id,
+                m.is_remote_frame,
+            )
+            assert bytes(r.data) == (b"" if m.is_remote_frame else bytes(m.data))
+
+
+def _slcan_line(m: can.Message) -> bytes:
+    if m.is_remote_frame:
+        head = f"R{m.arbitration_id:08X}" if m.is_extended_id else f"r{m.arbitration_id:03X}"
+        return f"{head}{m.dlc}\r".encode()
+    head = f"T{m.arbitration_id:08X}" if m.is_extended_id else f"t{m.arbitration_id:03X}"
+    return f"{head}{m.dlc}{bytes(m.data).hex().upper()}\r".encode()
+
+
+class _Pty:
+    """A pty pair: the bus opens the slave's path; the test writes the adapter's bytes to the master."""
+
+    def __init__(self) -> None:
+        self.master, self.slave = pty.openpty()
+        tty.setraw(self.slave)
+        self.path = os.ttyname(self.slave)
+
+    def close(self) -> None:
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+def _open(path: str, fast: bool) -> can.BusABC:
+    from can.interfaces.slcan import slcanBus
+
+    cls = _slcan_class() if fast else slcanBus
+    return cls(channel=path, bitrate=1_000_000, sleep_after_open=0.0)
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_recv_ready_parses_as_python_can_does(seed: int) -> None:
+    rng = random.Random(seed)
+    frames = [m for m in _random_frames(rng, 1500) if not (m.is_error_frame or m.is_fd)]
+    stream = b""
+    for m in frames:
+        stream += _slcan_line(m)
+        r = rng.random()
+        if r < 0.2:
+            stream += rng.choice([b"z\r", b"Z\r"])  # transmit acknowledgements
+        elif r < 0.23:
+            stream += b"\a"  # the adapter's error reply
+    # python-can's own parser, one frame per recv(), over the same bytes
+    p_ref, p_fast = _Pty(), _Pty()
+    try:
+        ref = _open(p_ref.path, fast=False)
+        fast = _open(p_fast.path, fast=True)
+        for p in (p_ref, p_fast):  # the bus's opening commands: read off and dropped
+            os.read(p.master, 4096)
+        got_ref: list[can.Message] = []
+        got_fast: list[can.Message] = []
+        # the bytes in chunks cut anywhere (a line split across reads), each chunk read before the next
+        i = 0
+        while i < len(stream):
+            j = min(len(stream), i + rng.choice([1, 7, 40, 300, 2000]))
+            chunk = stream[i:j]
+            os.write(p_ref.master, chunk)
+            os.write(p_fast.master, chunk)
+            i = j
+            while (m := ref.recv(0.02)) is not None:
+                got_ref.append(m)
+            while batch := fast.recv_ready(0.02):
+                got_fast.extend(batch)
+        ref.shutdown()
+        fast.shutdown()
+    finally:
+        p_ref.close()
+        p_fast.close()
+    assert len(got_ref) == len(frames)
+
+    def key(m: can.Message) -> tuple[object, ...]:
+        return (m.arbitration_id, m.is_extended_id, m.is_remote_frame, m.dlc, bytes(m.data), m.is_fd)
+
+    assert [key(m) for m in got_fast] == [key(m) for m in got_ref]
