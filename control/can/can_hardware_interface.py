@@ -541,7 +541,8 @@ class CanHardwareInterface(LeafSystem):
                 else:  # freshness by timing: it counts for the cycle whose SYNC went out before it came
                     echo = self._sync_counter if self._window_open else -1
                 self._rx[(n, k)] = (echo, vals, t)
-            self._cv.notify_all()
+            if not self._inline_rx:  # inline, nobody waits on the condition: the loop read the frame itself
+                self._cv.notify_all()
 
     def _on_heartbeat(self, n: int) -> None:
         self._last_hb[n] = time.monotonic()

@@ -408,16 +408,48 @@ def open_bus(config: BusConfig) -> can.BusABC:
 
 
 class FastASCWriter(can.ASCWriter):
-    """python-can's ``.asc`` writer, with classic frames formatted by one f-string.
+    """python-can's ``.asc`` writer, with classic frames formatted by one f-string and, with
+    ``background=True``, written to the file by a thread of its own.
 
-    The lines are exactly python-can's (``tests/control/can/test_can_transport.py`` compares the two
-    writers' files on seeded random frames); only the general ``str.format`` path per frame is skipped:
-    ~4x less time a frame, which at 250 Hz and ~30 frames a cycle is a tenth of the master's cycle.
+    The lines are exactly python-can's (``tests/control/can/test_master_fast_paths.py`` compares the two
+    writers' files on seeded random frames); only the general ``str.format`` path per frame is skipped
+    (~4x less time a frame; at 250 Hz a cycle has ~30 frames). In the background mode the loop only
+    appends the line to a list: a file write that waits for the disk (page-cache write-back) stalls the
+    writer thread, not the real-time loop. :meth:`stop` writes everything still pending, then the end.
     """
+
+    def __init__(self, file: str, channel: int = 1, *, background: bool = False, interval: float = 0.02):
+        super().__init__(file, channel=channel)
+        self._pending: list[str] = []
+        self._pending_lock = threading.Lock()
+        self._io = threading.Lock()  # the file: the writer thread and the slow path below
+        self._done = threading.Event()
+        self._interval = float(interval)
+        self._thread: threading.Thread | None = None
+        if background:
+            self._thread = threading.Thread(target=self._write_loop, name="asc-writer", daemon=True)
+            self._thread.start()
+
+    def _write_loop(self) -> None:
+        try:  # an ordinary thread, whatever policy the process has (SCHED_FIFO is for the loop)
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        except (AttributeError, OSError):
+            pass
+        while not self._done.wait(self._interval):
+            self._flush()
+
+    def _flush(self) -> None:
+        with self._pending_lock:
+            lines, self._pending = self._pending, []
+        if lines:
+            with self._io:
+                self.file.write("".join(lines))
 
     def on_message_received(self, msg: can.Message) -> None:
         if not self.header_written or msg.is_fd or msg.is_error_frame or not isinstance(msg.channel, int):
-            super().on_message_received(msg)
+            self._flush()  # in order: what is pending goes first
+            with self._io:
+                super().on_message_received(msg)
             return
         if msg.is_remote_frame:
             dtype, data = f"r {msg.dlc:x}", ""
@@ -429,7 +461,20 @@ class FastASCWriter(can.ASCWriter):
             t = self.last_timestamp
         if t >= self.started:
             t -= self.started
-        self.file.write(f"{t: 9.6f} {msg.channel + 1}  {arb:<15} {'Rx' if msg.is_rx else 'Tx':<4} {dtype} {data}\n")
+        line = f"{t: 9.6f} {msg.channel + 1}  {arb:<15} {'Rx' if msg.is_rx else 'Tx':<4} {dtype} {data}\n"
+        if self._thread is None:
+            self.file.write(line)
+            return
+        with self._pending_lock:
+            self._pending.append(line)
+
+    def stop(self) -> None:
+        self._done.set()
+        if self._thread is not None:
+            self._thread.join(5.0)
+        self._flush()
+        with self._io:
+            super().stop()
 
 
 class RecordingBus(can.BusABC):
@@ -443,7 +488,7 @@ class RecordingBus(can.BusABC):
         self.inner = inner
         self.channel_info = f"recording({getattr(inner, 'channel_info', '?')})"
         self._lock = threading.Lock()
-        self._writer = FastASCWriter(str(log_path)) if log_path else None
+        self._writer = FastASCWriter(str(log_path), background=True) if log_path else None
         self.log_path = Path(log_path) if log_path else None
         self.sent = 0
         self.received = 0

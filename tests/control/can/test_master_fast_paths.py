@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import pty
 import random
+import time
 import tty
 from pathlib import Path
 
@@ -59,14 +60,17 @@ def _random_frames(rng: random.Random, n: int) -> list[can.Message]:
     return out
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_fast_asc_writer_writes_python_cans_lines(tmp_path: Path, seed: int) -> None:
+@pytest.mark.parametrize(("seed", "background"), [(1, False), (2, True), (3, True)])
+def test_fast_asc_writer_writes_python_cans_lines(tmp_path: Path, seed: int, background: bool) -> None:
     frames = _random_frames(random.Random(seed), 3000)
     ref, fast = tmp_path / "ref.asc", tmp_path / "fast.asc"
-    w_ref, w_fast = can.ASCWriter(str(ref)), FastASCWriter(str(fast))
-    for m in frames:
+    # background: the writer thread writes every 1 ms while frames come, interleaved with the slow path
+    w_ref, w_fast = can.ASCWriter(str(ref)), FastASCWriter(str(fast), background=background, interval=0.001)
+    for k, m in enumerate(frames):
         w_ref.on_message_received(m)
         w_fast.on_message_received(m)
+        if background and k % 500 == 0:
+            time.sleep(0.005)
     w_ref.stop()
     w_fast.stop()
     a, b = ref.read_text().splitlines(), fast.read_text().splitlines()
