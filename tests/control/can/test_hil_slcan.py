@@ -238,15 +238,21 @@ def test_pick_over_can_matches_pure_simulation(tmp_path):
     tolerances: success by the pick's own criteria in both runs, placements within 1 mm of each other, the HIL
     run's largest tracking error within 1 mrad of pure simulation's; no deadline missed; the drives left
     disabled by controlword."""
-    import contextlib
-    import io
+    import subprocess
+    import sys
 
-    from kejia_arm.cli import main
-
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        rc = main(["hil", "--pick", "--lockstep", "--rate", "100", "--log-dir", str(tmp_path), "--json"])
-    data = json.loads(buf.getvalue())
+    # a fresh interpreter: OMPL's random generator is process-wide and seeded once, so inside the suite the
+    # plan (the same for both runs) depended on the tests before it, and with it how marginal the grasp was
+    # (seen: 6.7 vs 3.0 mm placements, both successful, after the other CAN tests; 3.0 vs 3.0 mm alone)
+    proc = subprocess.run(
+        [sys.executable, "-m", "kejia_arm.cli", "hil", "--pick", "--lockstep", "--rate", "100"]
+        + ["--log-dir", str(tmp_path), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=280,
+    )
+    rc = proc.returncode
+    data = json.loads(proc.stdout)
     assert data["rate_hz"] == 100.0 and data["lockstep"] is True
     assert data["fault"] is None, (data["fault"], data["loop"])
     assert data["completed"]
