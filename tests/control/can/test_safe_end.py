@@ -300,6 +300,55 @@ def test_hil_ends_on_a_signal_as_on_ctrl_c(tmp_path, sig):
     assert all(v == "SWITCH ON DISABLED" for v in data["drives_at_end"].values()), data["drives_at_end"]
 
 
+#: the pick over CAN at 25 Hz in lock-step (the settings tests/control/can/test_hil_slcan.py's pick runs with)
+PICK_25 = (
+    "plant.time_step=0.002",
+    "plant.discrete_contact_approximation=tamsi",
+    "can.cycle_hz=25",
+    "can.heartbeat_ms=50",
+    "controller.bandwidth_hz=2",
+    "driver=can",
+)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
+def test_pick_over_can_ends_on_a_signal_with_every_drive_disabled(tmp_path, sig):
+    """``kejia-arm pick`` with ``driver: can`` sent SIGINT or SIGTERM once the drives are enabled (lock-step, so
+    the run is mid-pick whatever the load): the pick stops with ``station_fault`` naming the signal, exit 1 with
+    a one-line reason, the JSON report printed, and the CAN log shows every drive disabled by controlword and
+    confirmed by statusword before NMT."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    sets = [a for o in PICK_25 for a in ("--set", o)]
+    cmd = [sys.executable, "-m", "kejia_arm.cli", "pick", "--quiet", "--json", "--lockstep", *sets]
+    proc = subprocess.Popen(
+        [*cmd, "--log-dir", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
+    try:
+        t_end = time.monotonic() + 150
+        while time.monotonic() < t_end and proc.poll() is None:
+            ev = list(tmp_path.glob("events-*.jsonl"))
+            if ev and "OPERATION ENABLED" in ev[0].read_text():
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.5)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1, (proc.returncode, err[-500:])
+    r = json.loads(out)
+    assert r["status"] == "station_fault" and not r["success"] and f"interrupted by {sig.name}" in r["message"]
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("kejia-arm pick: error: pick failed: station_fault") and sig.name in last, err[-300:]
+    st = r["station"]
+    d = assert_left_disabled(st["can_log"])
+    assert len(d["frames"]) == st["frames_logged"]
+    assert all(v == "SWITCH ON DISABLED" for v in st["drives_at_end"].values()), st["drives_at_end"]
+
+
 def test_the_drives_process_dying_ends_the_run_with_its_cause_and_a_complete_log(tmp_path):
     """The drives process (and with it the emulated adapter) killed mid-run: nothing is left to disable or
     to confirm, and the master says so; the run ends at once, the report names the process's death, and
