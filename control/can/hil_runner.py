@@ -15,9 +15,11 @@ import copy
 import json
 import os
 import queue
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -493,8 +495,11 @@ class CanPickStation:
         sc = copy.deepcopy(self.scenario)
         sc.controller.control_period = 1.0 / float(sc.can.cycle_hz)  # the controller samples at the bus cycle
         if sc.can.interface == "virtual":
-            self.log_dir.mkdir(parents=True, exist_ok=True)
-            path = self.log_dir / f"pick-scenario-{os.getpid()}.yaml"
+            # the scenario the drives process simulates: a file of its own in a temporary folder, removed when the
+            # run ends (it was left in the log folder under the process id, where it could meet a user's file)
+            tmp = Path(tempfile.mkdtemp(prefix="kejia-pick-"))
+            self._stack.callback(shutil.rmtree, tmp, True)
+            path = tmp / "scenario.yaml"
             path.write_text(scenario_yaml(sc))
             extra = ["--pick-scene", "--finger", repr(self.finger0), "--scenario", str(path)]
             self.drives = self._stack.enter_context(

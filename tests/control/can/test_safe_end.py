@@ -347,6 +347,8 @@ def test_pick_over_can_ends_on_a_signal_with_every_drive_disabled(tmp_path, sig)
     d = assert_left_disabled(st["can_log"])
     assert len(d["frames"]) == st["frames_logged"]
     assert all(v == "SWITCH ON DISABLED" for v in st["drives_at_end"].values()), st["drives_at_end"]
+    # the log folder holds this run's two logs and nothing else (the drives' scenario file was a temporary one)
+    assert sorted(p.suffix for p in tmp_path.iterdir()) == [".asc", ".jsonl"], sorted(tmp_path.iterdir())
 
 
 def test_the_drives_process_dying_ends_the_run_with_its_cause_and_a_complete_log(tmp_path):
