@@ -29,6 +29,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSink, ZeroOrderHold
@@ -175,6 +176,19 @@ class ControlledArm:
     controller: InverseDynamicsController
     control_plant: MultibodyPlant
     loggers: dict[str, VectorLogSink]
+    control_period: float = 0.0
+
+    def simulator(self) -> Simulator:
+        """A Simulator of the loop, its one continuous state (the PID integral, 6) integrated by fixed-step
+        RK2 at the control period: exact for an error linear in time over a step, and within 1e-6 rad of
+        Drake's default (error-controlled RK3) on a test move with the integral on. The default took several
+        steps a cycle, each evaluating the diagram (the trajectory player in Python): at 100 Hz over CAN
+        that was a third of the master's CPU per cycle. Every other state of the loop is discrete.
+        """
+        sim = Simulator(self.diagram)
+        if self.control_period > 0:
+            ResetIntegratorFromFlags(sim, "runge_kutta2", self.control_period)
+        return sim
 
     def player_context(self, root_context: Context) -> Context:
         return self.player.GetMyMutableContextFromRoot(root_context)
@@ -275,4 +289,4 @@ def make_controlled_arm(
         v.set_name(f"log_{k}")
     diagram = builder.Build()
     diagram.set_name("controlled_arm")
-    return ControlledArm(diagram, station, player, controller, control_plant, loggers)
+    return ControlledArm(diagram, station, player, controller, control_plant, loggers, c.control_period)

@@ -837,7 +837,6 @@ def run_pick(
     :func:`prepare_pick` for this scenario (e.g. one plan run on both stations; OMPL's random generator is
     process-wide, so a second planning in a process may give another plan), else it is planned here.
     """
-    from pydrake.systems.analysis import Simulator
 
     from kejia_arm.control import ports
     from kejia_arm.errors import ArmError, ScenarioError
@@ -894,7 +893,7 @@ def run_pick(
     try:
         arm = station.build(meshcat)
         d = arm.diagram
-        sim = Simulator(d)
+        sim = arm.simulator()
         ctx = sim.get_mutable_context()
         grip_cmd = d.GetInputPort(ports.GRIPPER_POSITION_COMMANDED)
         grip_cmd.FixValue(ctx, [plan.finger_open])

@@ -306,7 +306,6 @@ def run_reference(
     ``lockstep``: the CAN interface in lock-step (no wall clock; each cycle waits for its answers); the
     drives must run ``--lockstep`` too.
     """
-    from pydrake.systems.analysis import Simulator
 
     from kejia_arm.control.controllers import make_controlled_arm
 
@@ -322,7 +321,7 @@ def run_reference(
     else:
         arm = make_controlled_arm(scenario, q0=q0, scene=scene)
         hw = None
-    sim = Simulator(arm.diagram)
+    sim = arm.simulator()
     ctx = sim.get_mutable_context()
     arm.diagram.GetInputPort("gripper_position_commanded").FixValue(ctx, [gripper_opening])
     arm.diagram.GetInputPort("gripper_force_limit").FixValue(ctx, [gripper_force])

@@ -161,3 +161,39 @@ def test_joint_sensor_quantizes_and_applies_backlash_on_the_torque_side() -> Non
         sensor.GetOutputPort("position").Eval(ctx), quantize(q - np.sign(tau) * b / 2, counts), atol=1e-12
     )
     np.testing.assert_allclose(sensor.GetOutputPort("velocity").Eval(ctx), 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.5])
+def test_the_loops_fixed_step_integrator_tracks_as_drakes_error_controlled_one(fraction: float) -> None:
+    """``ControlledArm.simulator()`` integrates the PID integral (the loop's one continuous state) by fixed-step
+    RK2 at the control period instead of Drake's error-controlled RK3. On a 1 s move of every joint with the
+    integral on (``integral_fraction`` 0.5: ki = 0.5 w^3) and off, the measured joint angles of the two agree
+    within 1e-6 rad at every logged sample, and the integral state within 1e-6 rad s (independent: the
+    default Simulator with its default accuracy)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from kejia_arm.control.scenario import apply_overrides
+
+    sc = apply_overrides(default_scenario(), [f"controller.integral_fraction={fraction}"])
+    q1 = HOME_Q + np.array([0.3, -0.2, -0.1, 0.3, -0.3, 0.2])
+    traj = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        [0.0, 0.5, 1.0], np.column_stack([HOME_Q, 0.5 * (HOME_Q + q1), q1]), np.zeros(6), np.zeros(6)
+    )
+    runs = []
+    for fixed in (True, False):
+        arm = make_controlled_arm(sc)
+        sim = arm.simulator() if fixed else Simulator(arm.diagram)
+        ctx = sim.get_mutable_context()
+        arm.diagram.GetInputPort(ports.GRIPPER_POSITION_COMMANDED).FixValue(ctx, [0.03])
+        arm.diagram.GetInputPort(ports.GRIPPER_FORCE_LIMIT).FixValue(ctx, [5.0])
+        sim.Initialize()
+        arm.play(ctx, traj, 0.0)
+        sim.AdvanceTo(1.3)
+        mq = arm.loggers["measured_q"].FindLog(ctx)
+        runs.append((mq.data().copy(), ctx.get_continuous_state_vector().CopyToVector()))
+    (q_fixed, z_fixed), (q_ref, z_ref) = runs
+    assert q_fixed.shape == q_ref.shape and q_fixed.shape[1] > 100
+    assert np.max(np.abs(q_fixed - q_ref)) < 1e-6
+    np.testing.assert_allclose(z_fixed, z_ref, atol=1e-6)
+    assert np.max(np.abs(q_fixed[:, -1] - q1)) < 5e-3  # and the move was made
