@@ -344,6 +344,11 @@ class CanHardwareInterface(LeafSystem):
         #: is read where it is needed, a TPDO decoded at once, every other frame handed to canopen
         self._inline_rx = False
         self._tpdo_of_cob: dict[int, tuple[int, int]] = {}  # TPDO COB-ID -> (node, TPDO number)
+        #: True while the cycles run (drives started, not closed): a stop signal is then raised here, at a cycle's
+        #: start (``stop_request`` holds its name; see ``hil_runner.stop_signals_as_interrupt``)
+        self.cycling = False
+        self.stop_request: list[str] = []
+        self._stop_raised = False
 
     # ------------------------------------------------------------------ logging
     def _event(
@@ -439,6 +444,7 @@ class CanHardwareInterface(LeafSystem):
             self._read_inline()
             self.network.nmt.state = "OPERATIONAL"
             self._started = True
+            self.cycling = True
             self._event(0, "info", "all nodes configured and started (NMT operational)")
         except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as e:
             self.close()
@@ -626,6 +632,9 @@ class CanHardwareInterface(LeafSystem):
 
     # ------------------------------------------------------------------ the cycle
     def _update(self, context: Any, discrete_state: Any) -> EventStatus:
+        if self.stop_request and not self._stop_raised:  # a stop signal came: end here, before this cycle's I/O
+            self._stop_raised = True
+            raise KeyboardInterrupt(self.stop_request[0])
         x = discrete_state.get_mutable_vector(self._xi).get_mutable_value()
         x[:] = context.get_discrete_state(self._xi).value()
         t_start = self._pace(context.get_time())
@@ -1206,6 +1215,7 @@ class CanHardwareInterface(LeafSystem):
         and the logs (flushed: nothing written is lost)."""
         if self._closed:
             return
+        self.cycling = False
         try:
             self.safe_stop()
         except Exception as e:  # noqa: BLE001 - closing goes on: NMT, the logs' end

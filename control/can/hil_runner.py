@@ -38,19 +38,28 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 @contextlib.contextmanager
-def stop_signals_as_interrupt() -> Iterator[list[str]]:
+def stop_signals_as_interrupt(hw: Any = None) -> Iterator[list[str]]:
     """Within the block SIGINT, SIGTERM and SIGHUP all raise ``KeyboardInterrupt`` in the main thread, once:
     the run's ``finally`` (disable the drives, NMT, flush the CAN log) then runs for each of them alike, and
-    a second signal during that clean-up is ignored. Yields the list the signal's name is put in."""
+    a second signal during that clean-up is ignored. Yields the list the signal's name is put in.
+
+    ``hw`` (a :class:`CanHardwareInterface`): while its cycles run (``hw.cycling``) the signal is not raised
+    where it lands (which could be between a frame's write and its log entry) but handed to the interface
+    (``hw.stop_request``), which raises it at the start of its next cycle, before that cycle's I/O.
+    """
     got: list[str] = []
     if threading.current_thread() is not threading.main_thread():
         yield got
         return
+    if hw is not None:
+        hw.stop_request = got
 
     def handler(signum: int, _frame: Any) -> None:
         if got:
             return  # already stopping: let the clean-up finish
         got.append(signal.Signals(signum).name)
+        if hw is not None and hw.cycling:
+            return  # raised by the interface at its next cycle's start
         raise KeyboardInterrupt(got[0])
 
     old = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
@@ -346,7 +355,7 @@ def run_reference(
             rt = RealtimeSetup().enter()
     # over CAN, SIGTERM and SIGHUP end the run as Ctrl-C does: the drives disabled, NMT, the log flushed
     signals = contextlib.ExitStack()
-    stop_signal = signals.enter_context(stop_signals_as_interrupt()) if is_can else []
+    stop_signal = signals.enter_context(stop_signals_as_interrupt(hw)) if is_can else []
     try:
         if hw is not None:
             sim.set_monitor(hw.monitor)
@@ -516,7 +525,7 @@ class CanPickStation:
         sys.setswitchinterval(0.0005)
         if not self.lockstep:
             self._rt = RealtimeSetup().enter()
-        self._signal = self._stack.enter_context(stop_signals_as_interrupt())
+        self._signal = self._stack.enter_context(stop_signals_as_interrupt(self.hw))
         sim.set_monitor(self.hw.monitor)
         sim.Initialize()
         self._cpu0 = time.process_time()
