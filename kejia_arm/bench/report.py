@@ -305,7 +305,9 @@ def _rows_pick_page(d: dict[str, Any]) -> list[Row]:
         for f in rd["failures"]:
             rows.append((f"failure: seed {f['seed']}", f"`{f['status']}`: {f['message']}".replace("|", "\\|"), ""))
         if rd.get("place_error_max") is not None:
-            rows.append(("largest placement error of the successes", f"{rd['place_error_max'] * 1e3:.2f} mm", "≤ 10 mm"))  # noqa: E501
+            rows.append(
+                ("largest placement error of the successes", f"{rd['place_error_max'] * 1e3:.2f} mm", "≤ 10 mm")
+            )  # noqa: E501
     return rows
 
 
@@ -592,10 +594,16 @@ def render_cartesian_moves(root: Path) -> str:
     return "\n".join(lines)
 
 
-def render_hil_rates(root: Path) -> str:
-    rec = _load(root, "hil")
-    if rec is None:
-        return _missing("hil")
+def render_hil_rates(root: Path, sub: str = "") -> str:
+    """The rate table of ``benchmarks/results/hil[/sub]/bench_hil.json`` (``sub``: e.g. ``load1``, a run beside
+    CPU-bound processes, written with ``--save benchmarks/results/hil/load1``)."""
+    path = root / "benchmarks" / "results" / "hil" / sub / "bench_hil.json"
+    if not path.exists():
+        where = "hil" + (f"/{sub}" if sub else "")
+        return (
+            f"(no results file `benchmarks/results/{where}/bench_hil.json` yet: `kejia-arm bench hil --save` writes it)"
+        )
+    rec = json.loads(path.read_text())
     d = rec["data"]
     lines = [
         "| rate | bus load (worst case) | cycles | missed deadlines | SYNC period on the bus: deviation mean / p99 / "
@@ -650,6 +658,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "planning_suites_run": render_planning_suites_run,
     "planning_suites_totals": render_planning_suites_totals,
     "hil_rates": render_hil_rates,
+    "hil_load1": lambda root: render_hil_rates(root, "load1"),
     "planning_scenes": render_planning_scenes,
     "cartesian_moves": render_cartesian_moves,
     **{f"{a}_figures": _area_table(a) for a in AREAS},
