@@ -431,8 +431,12 @@ class FastASCWriter(can.ASCWriter):
             self._thread.start()
 
     def _write_loop(self) -> None:
-        try:  # an ordinary thread, whatever policy the process has (SCHED_FIFO is for the loop)
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        # under the loop's SCHED_FIFO (inherited) this thread drops to the lowest real-time priority, not to the
+        # normal scheduler: it takes the interpreter lock to hand over its lines, and a holder of the lock that
+        # a CPU-bound normal process keeps off the core would stall the real-time loop behind it
+        try:
+            if os.sched_getscheduler(0) == os.SCHED_FIFO:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(os.sched_get_priority_min(os.SCHED_FIFO)))
         except (AttributeError, OSError):
             pass
         while not self._done.wait(self._interval):
