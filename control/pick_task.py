@@ -72,6 +72,10 @@ SET_DOWN_HEIGHTS = (1.0, 0.04, 0.025)  # 1.0 = task.lift_height
 #: tilt changes (rad, about the tool's clamp axis y_T) tried for the lifted and above-place
 #: poses: lifting straight up at a fixed orientation soon meets joint 2's limit on this arm
 LIFT_TILTS = tuple(math.radians(a) for a in (0, -10, 10, -20, 20, -30, 30, -40, 40))
+#: m the placed object is grown by for the return's collision checks (the estimate's error: its p95 was
+#: 3.8-4.3 mm; with the estimate 6 mm off, a return planned against the exact shape pushed the placed box
+#: 8.5 mm further)
+PLACED_MARGIN = 0.006
 
 
 class PickStatus(StrEnum):
@@ -384,6 +388,24 @@ def _raised_line(
     return None
 
 
+def _inflated(scene: Scene, name: str, margin: float) -> Scene:
+    """The scene with object ``name`` grown by ``margin`` (m) on every side (a box's size, a cylinder's radius
+    and length), where it stands: the return checks against it so that it keeps clear of a placed object that
+    stands off its planned pose by the estimate's error."""
+    from dataclasses import replace
+
+    from kejia_arm.planning.scene import Box, Cylinder
+
+    obj = scene.object(name)
+    shp = obj.shape
+    grown: Box | Cylinder
+    if isinstance(shp, Box):
+        grown = replace(shp, size=tuple(float(x) + 2 * margin for x in shp.size))  # type: ignore[arg-type]
+    else:
+        grown = replace(shp, radius=shp.radius + margin, length=shp.length + 2 * margin)
+    return replace(scene, objects=tuple(replace(o, shape=grown) if o is obj else o for o in scene.objects))
+
+
 def _ompl_transit(
     cm: CollisionModel, q_a: NDArray[np.float64], q_b: NDArray[np.float64], scenario: Scenario
 ) -> tuple[NDArray[np.float64] | None, str]:
@@ -607,7 +629,10 @@ def plan_pick(
         if to_pre is None:
             reject(f"start -> pre-grasp: {src_pre}")
             continue
-        cm_end = _collision_model(scene.with_object_pose(name, X_WO_p), params, finger_position=c.finger_open)
+        placed = scene.with_object_pose(name, X_WO_p)
+        cm_end = _collision_model(_inflated(placed, name, PLACED_MARGIN), params, finger_position=c.finger_open)
+        if cm_end.in_collision(retreat[-1]):  # the retreat ends nearer than the margin: the exact shape
+            cm_end = _collision_model(placed, params, finger_position=c.finger_open)
         home, src_home = _transit(cm_end, retreat[-1], q_start, scenario)
         m = float(obj.mass)
         segs = [

@@ -133,6 +133,49 @@ def _perturbed_pick_pair() -> None:
     np.testing.assert_allclose(est_b, est_a, atol=1e-9)  # the same images give the same estimate
 
 
+def test_the_return_keeps_clear_of_a_box_placed_off_its_estimate() -> None:
+    """table_pick seed 1 with the estimate moved 6 mm along the approach (the box nearer the palm than
+    planned): the box is set down about 6 mm off the target, and the retreat and the return leave it where
+    it was set down (a return planned against the box's exact planned pose pushed it 8.5 mm further: placed
+    14.7 mm off, place_missed). Fresh interpreter: the plans depend on OMPL's process-wide generator."""
+    code = "from tests.control.test_pick_perception import _offset_along_approach; _offset_along_approach()"
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+
+
+def _offset_along_approach() -> None:
+    from kejia_arm.control.pick_task import prepare_pick
+
+    def scenario():  # noqa: ANN202
+        sc = default_scenario()
+        sc.seed, sc.task.placement.randomize = 1, True
+        return sc
+
+    z = np.asarray(prepare_pick(scenario()).plan.candidate.X_WT)[:3, 2]
+    h = np.array([z[0], z[1], 0.0]) / math.hypot(z[0], z[1])
+    r = run_pick(scenario(), estimate_offset=0.006 * h)
+    assert abs(np.asarray(r.grasp["approach_axis_W"]) @ z) > math.cos(math.radians(10)), "another grasp"
+    after = {s["name"]: np.asarray(s["p_WO_after"]) for s in r.segments}
+    assert {"set_down", "retreat", "return"} <= set(after), list(after)
+    moved = np.linalg.norm((after["return"] - after["set_down"])[:2])  # (it drops the 3 mm of PLACE_CLEARANCE)
+    assert moved < 0.0015, f"retreat and return moved the placed box {moved * 1000:.1f} mm"
+    assert r.status == PickStatus.SUCCESS, r.message
+    assert abs(r.place_error - 0.006) < FOLLOW_TOL, r.place_error
+
+
+def test_inflated_object_for_the_return() -> None:
+    from kejia_arm.control.pick_task import _inflated
+    from kejia_arm.planning.scene import load_scene
+
+    scene = load_scene("cluttered_table")
+    g = _inflated(scene, "red_box", 0.006)
+    assert g.object("red_box").shape.size == pytest.approx((0.052, 0.052, 0.092))
+    np.testing.assert_array_equal(g.object("red_box").X_WO, scene.object("red_box").X_WO)
+    assert g.object("blue_can") == scene.object("blue_can")
+    c = _inflated(scene, "blue_can", 0.006).object("blue_can").shape
+    assert (c.radius, c.length) == pytest.approx((0.031, 0.112))
+
+
 def test_shelf_pick_places_inside_the_compartment_and_retreats() -> None:
     """`kejia-arm pick --set scene=shelf_pick` (no_grasp before: 'retreat line blocked: link2 - shelf_right')."""
     r = run_pick(apply_overrides(default_scenario(), ["scene=shelf_pick"]))
