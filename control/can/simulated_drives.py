@@ -147,6 +147,8 @@ class FaultInjectingBus(can.BusABC):
         self._held: list[tuple[int, can.Message]] = []  # (SYNC number it goes out at, frame)
         self.sync_number = 0
         self.faults = [f for f in faults if f.kind in ("loss", "delay", "short_pdo")]
+        #: the COB-IDs a node fault (short_pdo, delay) may act on: only these leave the cyclic path's shortcut
+        self._node_fault_cobs = frozenset(c for f in self.faults if f.node for c in (0x180 + f.node, 0x280 + f.node))
         self._clock = clock  # callable -> drive time (s)
         loss = [f for f in self.faults if f.kind == "loss"]
         self._p = loss[0].value if loss else 0.0
@@ -168,14 +170,21 @@ class FaultInjectingBus(can.BusABC):
             return True
         return False
 
-    def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        if self.gone:
-            return
-        if self._drop():
-            if 0x701 <= msg.arbitration_id <= 0x77F:
-                node = msg.arbitration_id - 0x700
-                self.dropped_heartbeats[node] = self.dropped_heartbeats.get(node, 0) + 1
-            return
+    def rx_lost(self) -> bool:
+        """A frame from the master, on the fast path: lost (random loss, or the drives gone)? The same draw
+        from the same generator as a frame taken through :meth:`recv`."""
+        return self.gone or self._drop()
+
+    def _lost_on_the_way_out(self, cob: int) -> bool:
+        if not self._drop():
+            return False
+        if 0x701 <= cob <= 0x77F:
+            node = cob - 0x700
+            self.dropped_heartbeats[node] = self.dropped_heartbeats.get(node, 0) + 1
+        return True
+
+    def _node_faults(self, msg: can.Message) -> can.Message | None:
+        """The node faults (short_pdo, delay) on an outgoing frame: the frame to send now, or None (held back)."""
         now = self._clock()
         cob = msg.arbitration_id
         for f in self.faults:
@@ -190,17 +199,46 @@ class FaultInjectingBus(can.BusABC):
                 if self.lockstep_period > 0:
                     n_syncs = max(1, int(np.ceil(f.value / 1000.0 / self.lockstep_period - 1e-9)))
                     self._held.append((self.sync_number + n_syncs, msg))
-                    return
+                    return None
                 t = threading.Timer(f.value / 1000.0, self._send_now, args=(msg,))
                 t.daemon = True
                 self._timers.append(t)
                 t.start()
+                return None
+        return msg
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.gone or self._lost_on_the_way_out(msg.arbitration_id):
+            return
+        out = self._node_faults(msg)
+        if out is not None:
+            self._send_now(out)
+
+    def send_frame(self, cob: int, data: bytes) -> None:
+        """The cyclic path: a standard data frame as COB-ID and bytes, with the same faults as :meth:`send`
+        (the same loss draw; a frame a node fault may act on takes :meth:`send`'s way). Written through the
+        inner bus's ``send_frame`` where it has one (the slcan emulator: no ``can.Message`` is built)."""
+        if self.gone or self._lost_on_the_way_out(cob):
+            return
+        if self._node_fault_cobs and cob in self._node_fault_cobs:
+            out = self._node_faults(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+            if out is None:
                 return
-        self._send_now(msg)
+            cob, data = out.arbitration_id, bytes(out.data)
+        raw = getattr(self.inner, "send_frame", None)
+        try:
+            if raw is not None:
+                raw(cob, data)
+            else:
+                self.inner.send(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+        except can.CanError:
+            pass  # the adapter is gone: nothing reaches the master any more
 
     def release_held(self, sync_number: int) -> None:
         """Lock-step: send the delayed frames whose SYNC has come (before that SYNC's own answers)."""
         self.sync_number = sync_number
+        if not self._held:
+            return
         due = [m for k, m in self._held if k <= sync_number]
         self._held = [(k, m) for k, m in self._held if k > sync_number]
         for m in due:
@@ -215,6 +253,9 @@ class FaultInjectingBus(can.BusABC):
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         msg = self.inner.recv(timeout)
         if msg is not None and (self.gone or self._drop()):
+            done = getattr(self.inner, "frame_dispatched", None)
+            if done is not None:
+                done()  # a frame taken off the emulator's queue and dropped: its consumer is done with it
             return None, False
         return msg, False
 
@@ -270,6 +311,7 @@ class ArmSimulation:
         self.effort = np.array(
             [plant.GetJointActuatorByName(f"{j}_actuator", instance).effort_limit() for j in ARM_JOINTS]
         )
+        self.effort_list = self.effort.tolist()  # the same, as Python floats (the drives' per-cycle arithmetic)
         nq = plant.num_positions()
         qi = np.array([j.position_start() for j in joints])
         vi = nq + np.array([j.velocity_start() for j in joints])
@@ -325,21 +367,24 @@ class ArmSimulation:
         kd: np.ndarray,
         target: np.ndarray,
         limit: np.ndarray,
-        brake: np.ndarray | None = None,
-        rate: np.ndarray | None = None,
-        vff: np.ndarray | None = None,
+        brake: Any = None,
+        rate: Any = None,
+        vff: Any = None,
+        state: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         """The inner loops for the next cycle; ``brake`` (8 bools) engages brakes (overrides the axis).
 
         ``rate``: the target moves at this rate from now on (csp interpolation; also the velocity reference),
-        ``vff``: a velocity offset added to the velocity reference."""
+        ``vff``: a velocity offset added to the velocity reference; ``state``: :meth:`positions` if the caller
+        has it already (the plant has not moved since). Arrays or sequences of 8 floats."""
         sp = np.array([ff, kp, kd, target, limit], dtype=float)
         self._rate = np.zeros(8) if rate is None else np.asarray(rate, dtype=float)
         self._vff = np.zeros(8) if vff is None else np.asarray(vff, dtype=float)
+        self._rate_vff = self._rate + self._vff
         self._t_set = self.root.get_time()
         if brake is not None:
             brake = np.asarray(brake, dtype=bool)
-            q, v = self.positions()
+            q, v = self.positions() if state is None else state
             if self.arm_only:
                 # the gripper's position loop has settled: its axis is held like a brake
                 settled = (np.abs(sp[3, 6:] - q[6:]) < 2e-4) & (np.abs(v[6:]) < 1e-3) & (sp[1, 6:] > 0)
@@ -362,14 +407,14 @@ class ArmSimulation:
         self._grip_active = active
         self._sp = sp
 
-    def _effort(self) -> np.ndarray:
+    def _effort(self, state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         ff, kp, kd, target, limit = self._sp
-        q, v = self.positions()
+        q, v = self.positions() if state is None else state
         dt = self.root.get_time() - self._t_set
-        u = np.clip(ff + kp * (target + self._rate * dt - q) + kd * (self._rate + self._vff - v), -limit, limit)
+        u = np.clip(ff + kp * (target + self._rate * dt - q) + kd * (self._rate_vff - v), -limit, limit)
         if self._grip_active:
             w, wd = 0.5 * (q[6] + q[7]), 0.5 * (v[6] + v[7])
-            f = float(np.clip(kp[6] * (self._w_ref - w) - kd[6] * wd, -limit[6], limit[6]))
+            f = min(max(float(kp[6] * (self._w_ref - w) - kd[6] * wd), -limit[6]), limit[6])
             c = -self._k_sym * 0.5 * (q[6] - q[7]) - self._d_sym * 0.5 * (v[6] - v[7])
             u[6], u[7] = f + c, f - c
         return u
@@ -378,15 +423,18 @@ class ArmSimulation:
         """Advance ``dt`` in plant steps, the inner loops evaluated before each step."""
         if self.braked.all() and self.arm_only:
             return  # every axis locked and nothing else in the plant: nothing moves; the plant is not stepped
-        t_end = self.root.get_time() + dt
+        root, u, h = self.root, self._u, self.h
+        t_end = root.get_time() + dt
         pure_ff = not (self._sp[1].any() or self._sp[2].any())
-        while self.root.get_time() < t_end - 1e-9:
+        step = self._grip_speed * h
+        t = root.get_time()
+        while t < t_end - 1e-9:
             if self._grip_active:
-                step = self._grip_speed * self.h
-                self._w_ref += float(np.clip(self._sp[3, 6] - self._w_ref, -step, step))
-            self._u[self._u_index] = self._effort()
-            self._port.FixValue(self.ctx, self._u)
-            self.simulator.AdvanceTo(t_end if pure_ff else min(t_end, self.root.get_time() + self.h))
+                self._w_ref += min(max(float(self._sp[3, 6]) - self._w_ref, -step), step)
+            u[self._u_index] = self._effort()
+            self._port.FixValue(self.ctx, u)
+            self.simulator.AdvanceTo(t_end if pure_ff else min(t_end, t + h))
+            t = root.get_time()
 
     def object_positions(self) -> dict[str, list[float]]:
         """World positions (m) of the scene's free objects (empty for the arm-only plant)."""
@@ -394,9 +442,9 @@ class ArmSimulation:
             n: self.plant.EvalBodyPoseInWorld(self.ctx, b).translation().tolist() for n, b in self.object_bodies.items()
         }
 
-    def applied(self) -> np.ndarray:
-        """The 8 efforts the inner loops apply now (N m, N)."""
-        return self._effort()
+    def applied(self, state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """The 8 efforts the inner loops apply now (N m, N); ``state``: :meth:`positions`, if the caller has it."""
+        return self._effort(state)
 
 
 @dataclass
@@ -407,6 +455,52 @@ class _DriveConfig:
     max_permille: int = 1000
     following_window: int = 50000
     sync_overflow: int = 0  # 0x1019
+
+
+#: what a drive puts in its TPDOs each cycle, by the mapped object's name; the order of the cycle's values tuple
+TX_VALUES = ("Statusword", "Position actual value", "SYNC counter echo", "Velocity actual value", "Torque actual value")
+#: the actual values SDO reads see (index -> (position in SimulatedDrive.actual, bytes, signed))
+ACTUAL_OBJECTS = {0x6041: (0, 2, False), 0x6064: (1, 4, True), 0x606C: (2, 4, True), 0x6077: (3, 2, True)}
+_ACTUAL_NAMES = {"Statusword": 0, "Position actual value": 1, "Velocity actual value": 2, "Torque actual value": 3}
+#: the set-points a drive takes from its RPDO, by the mapped object's name (position in the rx slots tuple)
+RX_VALUES = ("Controlword", "Target torque", "Target position", "Torque offset", "Velocity offset", "Max torque")
+
+
+@dataclass(frozen=True)
+class TpdoPlan:
+    """One TPDO compiled for the cycle: its COB-ID, the struct, and where each mapped value comes from.
+
+    ``select`` picks the packed values from the cycle's tuple ``TX_VALUES + custom``: an index < 5 is one
+    of :data:`TX_VALUES`; ``custom`` lists the other mapped objects (read from the object dictionary
+    each cycle, as the master chose to map them) as (position in the tuple, variable)."""
+
+    cob_id: int
+    fmt: Any  # struct.Struct
+    select: tuple[int, ...]
+    custom: tuple[tuple[int, Any], ...] = ()
+
+    def pack(self, values: tuple[int, ...], node: Any) -> bytes:
+        if self.custom:
+            extra = [0] * (max(i for i, _ in self.custom) + 1 - len(values))
+            vals = list(values) + extra
+            for i, var in self.custom:
+                vals[i] = int(var.od.decode_raw(node.get_data(var.index, var.subindex)))
+            values = tuple(vals)
+        return self.fmt.pack(*[values[i] for i in self.select])
+
+
+def compile_tpdo(lay: PdoLayout, pdo_map: Any) -> TpdoPlan:
+    """A :class:`TpdoPlan` from a compiled layout and its canopen map (for the variables of custom objects)."""
+    select: list[int] = []
+    custom: list[tuple[int, Any]] = []
+    for name in lay.names:
+        if name in TX_VALUES:
+            select.append(TX_VALUES.index(name))
+        else:
+            var = next(v for v in pdo_map.map if v.name == name)
+            select.append(len(TX_VALUES) + len(custom))
+            custom.append((select[-1], var))
+    return TpdoPlan(lay.cob_id, lay.fmt, tuple(select), tuple(custom))
 
 
 @dataclass
@@ -433,6 +527,18 @@ class SimulatedDrive:
     window_s: float = 0.0  # 0x1007 synchronous window (0 = none)
     layouts: dict[int, PdoLayout] = field(default_factory=dict)  # TPDO number -> its compiled map
     rpdo_layouts: dict[int, PdoLayout] = field(default_factory=dict)
+    #: the TPDOs the cycle sends, compiled (in TPDO number order)
+    tpdo_plans: tuple[TpdoPlan, ...] = ()
+    #: the RPDO the cycle takes its set-points from: COB-ID (0: none enabled), its number, and for each of
+    #: RX_VALUES its position in the unpacked tuple (-1: not mapped)
+    rx_cob: int = 0
+    rx_num: int = 0
+    rx_slots: tuple[int, ...] = (-1,) * len(RX_VALUES)
+    #: the data of that RPDO as last received, until the next SYNC takes it (None: nothing since)
+    rx: bytes | None = None
+    #: statusword, position, velocity, torque actual values (0x6041, 0x6064, 0x606C, 0x6077) as last produced;
+    #: SDO reads see these (a read callback), None where none was produced yet (the dictionary's value then)
+    actual: list[int | None] = field(default_factory=lambda: [None, None, None, None])
 
     def position_limits(self) -> tuple[int, int]:
         """0x607D (min, max) position limit, in 0x6064's counts."""
@@ -465,10 +571,68 @@ class SimulatedDrive:
         self.node.rpdo.read(from_od=False)
         self.layouts = {k: compile_layout(self.node.tpdo[k]) for k in self.node.tpdo if self.node.tpdo[k].enabled}
         self.rpdo_layouts = {k: compile_layout(self.node.rpdo[k]) for k in self.node.rpdo if self.node.rpdo[k].enabled}
+        self.tpdo_plans = tuple(compile_tpdo(lay, self.node.tpdo[k]) for k, lay in self.layouts.items())
+        self.compile_rx()
+
+    def compile_rx(self) -> None:
+        """Which RPDO the cycle takes set-points from, its COB-ID and where each of RX_VALUES sits in it."""
+        self.rx_num = 1 if self.node_id in ARM_NODES else RPDO_OF_MODE[MODE_CSP]  # the joints' RPDO1 in cst and csp
+        lay = self.rpdo_layouts.get(self.rx_num)
+        self.rx_cob = lay.cob_id if lay is not None else 0
+        names = lay.names if lay is not None else ()
+        self.rx_slots = tuple(names.index(n) if n in names else -1 for n in RX_VALUES)
+
+    def clear_error_after_reset(self) -> None:
+        """A fault reset clears 0x603F (and the error register 0x1001), as the drive's state machine did."""
+        if self.sm.error_code == 0 and self.node.data_store.get(0x603F, {}).get(0, b"\0\0") != b"\0\0":
+            self.node.set_data(0x603F, 0, b"\0\0")
+            self.node.set_data(0x1001, 0, b"\0")
+
+    def take_setpoints(self) -> None:
+        """Apply the RPDO received since the last SYNC (``rx``): the controlword, then the set-points of the
+        mode, whatever of RX_VALUES the master mapped. One that cannot be read is not processed (EMCY 0x8210)."""
+        data, self.rx = self.rx, None
+        try:
+            if not self.rx_cob or data is None:
+                raise KeyError(self.rx_num)  # no such RPDO enabled
+            rx = self.rpdo_layouts[self.rx_num].unpack(data)
+            cw, tq, tp, t_off, v_off, mt = self.rx_slots
+            if cw < 0:
+                raise KeyError("Controlword")
+            self.sm.apply_controlword(rx[cw])
+            self.clear_error_after_reset()
+            if self.cfg.mode == MODE_CST:
+                if tq < 0:
+                    raise KeyError("Target torque")
+                self.target_permille = rx[tq]
+            else:
+                if tp < 0:
+                    raise KeyError("Target position")
+                self.target_position = rx[tp]
+                self.torque_offset = rx[t_off] if t_off >= 0 else 0
+                self.velocity_offset = rx[v_off] if v_off >= 0 else 0
+                if mt >= 0:
+                    self.max_permille = min(rx[mt], self.cfg.max_permille)
+        except Exception:  # noqa: BLE001 - a malformed RPDO is not processed (CiA 301: EMCY 0x8210)
+            self.node.emcy.send(0x8210, ERR_COMM)
+
+    def read_actual(self, index: int, subindex: int) -> int | None:
+        """LocalNode read callback: the actual values as last produced (None: the dictionary answers)."""
+        spec = ACTUAL_OBJECTS.get(index)
+        if spec is None or subindex:
+            return None
+        return self.actual[spec[0]]
 
 
 class SimulatedDrives:
-    """Nodes 1..7 on one canopen network, stepping :class:`ArmSimulation` on every SYNC."""
+    """Nodes 1..7 on one canopen network, stepping :class:`ArmSimulation` on every SYNC.
+
+    The cyclic frames (each drive's set-point RPDO, SYNC) come either through canopen (``Network.notify``
+    from python-can's Notifier thread: any bus) or, behind the slcan emulator, straight from its reading
+    thread (:meth:`SlcanAdapterBus.fast_path`): the same handlers, the same loss draws. Everything else
+    (NMT, SDO, ...) goes through canopen, whose ``LocalNode`` answers it. TPDOs are packed from the
+    compiled maps and sent as bytes (:meth:`FaultInjectingBus.send_frame`).
+    """
 
     def __init__(
         self,
@@ -485,7 +649,6 @@ class SimulatedDrives:
         lockstep: bool = False,
     ):
         import canopen
-
 
         self.faults = list(faults or [])
         #: per joint, the encoder's count at the joint's zero angle (how the encoder happens to be mounted);
@@ -512,6 +675,9 @@ class SimulatedDrives:
         self.csp_kp, self.csp_kd = inertia * w**2, 2 * 0.8 * inertia * w
         g = scenario.gripper
         self.gripper_kp, self.gripper_kd = g.kp, g.kd
+        #: encoder increments per rad of each joint (0x608F x 0x6091 / 2 pi), as Python floats for the cycle
+        self._cpr_list = [float(c) / (2 * np.pi) for c in self.params.encoder_counts]
+        self._enc_list = [int(e) for e in self.encoder_offset]
         self.drives: dict[int, SimulatedDrive] = {}
         self.eds = eds_path(scenario.can)  # the scenario's EDS: the drives are what it describes
         od = {n: load_object_dictionary(n, self.eds) for n in ALL_NODES}
@@ -522,14 +688,26 @@ class SimulatedDrives:
             self._preset(d)
             self.drives[n] = d
             node.add_write_callback(lambda index, subindex, od, data, d=d: self._on_sdo_write(d, index, data))
+            node.add_read_callback(lambda index, subindex, od, d=d: d.read_actual(index, subindex))
+        self._drive_list = [self.drives[n] for n in ALL_NODES]
         self.network.subscribe(0, self._on_nmt)
         self.network.subscribe(0x80, self._on_sync)
-        self._lock = threading.Lock()
+        #: the cyclic frames: RPDO COB-ID -> the drive it sets; the fast path's COB-IDs (SYNC and those)
+        self._rx_of: dict[int, SimulatedDrive] = {}
+        self._subscribed: set[int] = set()
+        self.cyclic_ids: set[int] = {0x80}
+        if adapter is not None and hasattr(adapter, "fast_path"):
+            # the frames the emulator's queue consumer (the Notifier) is done with: the last listener
+            self.network.listeners.append(_Dispatched(adapter))
+            adapter.fast_path(self.cyclic_ids, self._on_fast)
+        self._lock = threading.RLock()  # the cycle vs the configuration (NMT start, SDO writes acting on it)
         self._fired: set[int] = set()
         self.fired: list[dict[str, Any]] = []
         self.on_event: Any = None
-        self.sync_wall: list[float] = []
-        self.cycle_time: list[float] = []  # wall time of each SYNC's work (s)
+        from kejia_arm.control.can.slcan_emulator import LatencyRecorder
+
+        #: wall time of each SYNC's work, from its handler's start to the answers sent (s; the most recent kept)
+        self.cycle_time = LatencyRecorder()
         self._last_counter = 0
         self._own_counter = 0
         self.sync_length_errors = 0  # drives that saw a SYNC of the wrong length for their 0x1019
@@ -597,27 +775,24 @@ class SimulatedDrives:
     def _on_sdo_write(self, d: SimulatedDrive, index: int, data: bytes) -> None:
         """A controlword written by SDO (bring-up tools do this) acts at once, as on a real drive; the
         statusword that SDO reads then see follows it. Set-points written by SDO are taken as well."""
-        if index == 0x6040:
-            with self._lock:
+        with self._lock:
+            if index == 0x6040:
                 d.sm.tick()
                 d.sm.apply_controlword(int.from_bytes(data[:2], "little"))
                 self._store_actuals(d, {"Statusword": d.sm.statusword()})
                 self._clear_error_after_reset(d)
-        elif index == 0x6060:
-            d.cfg.mode = int.from_bytes(data[:1], "little", signed=True)
-        elif index == 0x607A:
-            d.target_position = int.from_bytes(data[:4], "little", signed=True)
-        elif index == 0x607C and d.node_id in ARM_NODES:  # the position actual value moves with the home offset
-            d.home_offset = int.from_bytes(data[:4], "little", signed=True)
-            q, _ = self.sim.positions()
-            self._store_actuals(d, {"Position actual value": self._counts(d, q[d.node_id - 1])})
+            elif index == 0x6060:
+                d.cfg.mode = int.from_bytes(data[:1], "little", signed=True)
+            elif index == 0x607A:
+                d.target_position = int.from_bytes(data[:4], "little", signed=True)
+            elif index == 0x607C and d.node_id in ARM_NODES:  # the position actual value moves with the home offset
+                d.home_offset = int.from_bytes(data[:4], "little", signed=True)
+                q, _ = self.sim.positions()
+                self._store_actuals(d, {"Position actual value": self._counts(d, q[d.node_id - 1])})
 
     @staticmethod
     def _clear_error_after_reset(d: SimulatedDrive) -> None:
-        """A fault reset clears 0x603F (and the error register 0x1001), as the drive's state machine did."""
-        if d.sm.error_code == 0 and d.node.data_store.get(0x603F, {}).get(0, b"\0\0") != b"\0\0":
-            d.node.set_data(0x603F, 0, b"\0\0")
-            d.node.set_data(0x1001, 0, b"\0")
+        d.clear_error_after_reset()
 
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
         if len(data) < 2:
@@ -625,16 +800,45 @@ class SimulatedDrives:
         cmd, target = data[0], data[1]
         if cmd != 0x01:
             return
-        for n, d in self.drives.items():
-            if target in (0, n):
-                try:
-                    d.load_config()
-                    if self.lockstep:
-                        d.node.nmt.stop_heartbeat()  # produced by the SYNCs instead
-                        self.bus.lockstep_period = d.cfg.period
-                except Exception as e:  # noqa: BLE001 - a misconfigured node reports and stays put
-                    d.node.emcy.send(0x6320, ERR_GENERIC)
-                    print(f"drives: node {n}: bad configuration: {e}", flush=True)
+        with self._lock:
+            for n, d in self.drives.items():
+                if target in (0, n):
+                    try:
+                        d.load_config()
+                        if self.lockstep:
+                            d.node.nmt.stop_heartbeat()  # produced by the SYNCs instead
+                            self.bus.lockstep_period = d.cfg.period
+                    except Exception as e:  # noqa: BLE001 - a misconfigured node reports and stays put
+                        d.node.emcy.send(0x6320, ERR_GENERIC)
+                        print(f"drives: node {n}: bad configuration: {e}", flush=True)
+            self._route_cyclic()
+
+    def _route_cyclic(self) -> None:
+        """The RPDO COB-IDs the drives now take set-points from: for canopen's dispatch and the fast path."""
+        self._rx_of = {d.rx_cob: d for d in self._drive_list if d.rx_cob}
+        for cob in self._rx_of:
+            if cob not in self._subscribed:
+                self._subscribed.add(cob)
+                self.network.subscribe(cob, self._on_rpdo)
+        ids = {0x80, *self._rx_of}
+        self.cyclic_ids.intersection_update(ids)  # changed in place: the emulator holds this set
+        self.cyclic_ids.update(ids)
+
+    # ------------------------------------------------------------------ the cyclic frames
+    def _on_fast(self, can_id: int, data: bytes, timestamp: float) -> None:
+        """A cyclic frame straight from the slcan emulator's reading thread (no queue, no canopen dispatch)."""
+        if self.bus.rx_lost():  # the same loss as a frame through FaultInjectingBus.recv
+            return
+        if can_id == 0x80:
+            self._on_sync(can_id, data, timestamp)
+        else:
+            self._on_rpdo(can_id, data, timestamp)
+
+    def _on_rpdo(self, can_id: int, data: bytes | bytearray, timestamp: float) -> None:
+        """A set-point RPDO: kept until the next SYNC applies it (the latest one counts)."""
+        d = self._rx_of.get(can_id)
+        if d is not None:
+            d.rx = bytes(data)
 
     # ------------------------------------------------------------------ the cycle
     def _due(self, kind: str) -> list[FaultSpec]:
@@ -652,26 +856,25 @@ class SimulatedDrives:
         if self.on_event is not None:
             self.on_event(event)
 
-    def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
+    def _on_sync(self, can_id: int, data: bytes | bytearray, timestamp: float) -> None:
         with self._lock:
+            t0 = time.monotonic()
             self._check_sync_length(len(data))
             if len(data):
                 counter = data[0]
             else:  # no counter on the bus: the drives count SYNCs themselves (their echo is that count)
                 self._own_counter = self._own_counter % 240 + 1
                 counter = self._own_counter
-            t0 = time.monotonic()
-            self.sync_wall.append(t0)
             self._catch_up(counter)
             self._cycle(counter, timestamp)
-            self.cycle_time.append(time.monotonic() - t0)
+            self.cycle_time.add(time.monotonic() - t0)
 
     def _check_sync_length(self, dlc: int) -> None:
         """CiA 301: a drive whose 0x1019 is 0 expects SYNC without data, one with 0x1019 > 1 a counter byte.
         A mismatch is answered with EMCY 0x8240 (unexpected SYNC data length), once per drive, as a strict
         drive does; the SYNC is still processed."""
-        for d in self.drives.values():
-            if d.node.nmt.state != "OPERATIONAL" or d.sync_length_reported:
+        for d in self._drive_list:
+            if d.sync_length_reported or d.node.nmt.state != "OPERATIONAL":
                 continue
             if (dlc == 0) != (d.cfg.sync_overflow <= 1):
                 d.sync_length_reported = True
@@ -698,81 +901,69 @@ class SimulatedDrives:
     def _cycle(self, counter: int, t_sync: float = 0.0) -> None:
         drives = self.drives
         self._t_cycle = self.time
-        for f in self._due("heartbeat_stop"):
-            drives[f.node].node.nmt.stop_heartbeat()
-            drives[f.node].heartbeat_stopped = True
-        for kind in ("emcy", "overcurrent", "following_error"):
-            for f in self._due(kind):
-                self._drive_fault(drives[f.node], int(f.value))
-        for _ in self._due("delay") + self._due("short_pdo") + self._due("loss"):
-            pass  # acted on by FaultInjectingBus; reported here when their time comes
-        if self._due("adapter_close"):
-            if self.adapter is not None:
-                self.adapter.close_adapter()
-            else:
-                self.bus.faults.append(FaultSpec("adapter_close", 0, 0.0))
-                self.bus.gone = True
-            return
+        if self._pending_faults():
+            for f in self._due("heartbeat_stop"):
+                drives[f.node].node.nmt.stop_heartbeat()
+                drives[f.node].heartbeat_stopped = True
+            for kind in ("emcy", "overcurrent", "following_error"):
+                for f in self._due(kind):
+                    self._drive_fault(drives[f.node], int(f.value))
+            for _ in self._due("delay") + self._due("short_pdo") + self._due("loss"):
+                pass  # acted on by FaultInjectingBus; reported here when their time comes
+            if self._due("adapter_close"):
+                if self.adapter is not None:
+                    self.adapter.close_adapter()
+                else:
+                    self.bus.faults.append(FaultSpec("adapter_close", 0, 0.0))
+                    self.bus.gone = True
+                return
+        sim = self.sim
         dt = drives[1].cfg.period
+        cpr, enc = self._cpr_list, self._enc_list
+        effort = sim.effort_list
         locked = [True] * 8
-        csp: dict[int, tuple[float, float, float, float]] = {}  # joint -> (target rad, limit, ff N m, v ff rad/s)
-        cst = np.zeros(6)
-        arm_limit = np.zeros(6)
+        csp: list[tuple[int, float, float, float, float]] = []  # (joint, target rad, limit, ff N m, v ff rad/s)
+        cst = [0.0] * 6
+        arm_limit = [0.0] * 6
         grip: tuple[float, float] | None = None  # (target m, force limit N)
-        for n, d in drives.items():
+        for d in self._drive_list:
+            n = d.node_id
             d.sm.tick()
-            operational = d.node.nmt.state == "OPERATIONAL"
-            rpdo_num = 1 if n in ARM_NODES else RPDO_OF_MODE[MODE_CSP]  # the joints' RPDO1 in cst and csp
-            m = d.node.rpdo[rpdo_num] if operational else None
-            if m is not None and m.is_received:
-                m.is_received = False
-                try:
-                    lay = d.rpdo_layouts[rpdo_num]
-                    rx = dict(zip(lay.names, lay.unpack(m.data), strict=True))  # whatever the master mapped
-                    d.sm.apply_controlword(rx["Controlword"])
-                    self._clear_error_after_reset(d)
-                    if d.cfg.mode == MODE_CST:
-                        d.target_permille = rx["Target torque"]
-                    else:
-                        d.target_position = rx["Target position"]
-                        d.torque_offset = rx.get("Torque offset", 0)
-                        d.velocity_offset = rx.get("Velocity offset", 0)
-                        if "Max torque" in rx:
-                            d.max_permille = min(rx["Max torque"], d.cfg.max_permille)
-                except Exception:  # noqa: BLE001 - a malformed RPDO is not processed (CiA 301: EMCY 0x8210)
-                    d.node.emcy.send(0x8210, ERR_COMM)
+            if d.rx is not None and d.node.nmt.state == "OPERATIONAL":
+                d.take_setpoints()
             # as a real drive: the power state is the controlword's alone; an NMT state change (e.g. to
             # pre-operational) stops the PDOs, not the motor, which keeps its last set-point
             enabled = d.sm.state is DriveState.OPERATION_ENABLED
-            limit = d.max_permille * d.cfg.rated / 1e6
-            if n in ARM_NODES:
+            rated = d.cfg.rated
+            limit = d.max_permille * rated / 1e6
+            if n <= 6:
                 i = n - 1
-                arm_limit[i] = min(limit, self.sim.effort[i])
+                lim = arm_limit[i] = min(limit, effort[i])
                 if enabled:
                     locked[i] = False
                     if d.cfg.mode == MODE_CST:
-                        cst[i] = float(np.clip(d.target_permille * d.cfg.rated / 1e6, -arm_limit[i], arm_limit[i]))
+                        cst[i] = min(max(d.target_permille * rated / 1e6, -lim), lim)
                     else:
                         lo, hi = d.limits_counts  # 0x607D: the drive does not go beyond its limits
                         target = min(max(d.target_position, lo), hi)
-                        t_rad = (target + d.home_offset - self.encoder_offset[i]) / self._cpr(i)
-                        ff_off = float(np.clip(d.torque_offset * d.cfg.rated / 1e6, -arm_limit[i], arm_limit[i]))
-                        csp[i] = (t_rad, arm_limit[i], ff_off, d.velocity_offset / self._cpr(i))
-                if not enabled:
+                        t_rad = (target + d.home_offset - enc[i]) / cpr[i]
+                        ff_off = min(max(d.torque_offset * rated / 1e6, -lim), lim)
+                        csp.append((i, t_rad, lim, ff_off, d.velocity_offset / cpr[i]))
+                else:
                     d.reference = None  # re-enabled: the position loop starts from where the joint is
             elif enabled:
                 locked[6] = locked[7] = False
                 grip = (d.target_position / GRIPPER_COUNTS_PER_M, limit)
-        q_now, _ = self.sim.positions()
-        for i, (target, *_rest) in csp.items():
+        x_now = sim.positions()
+        q_now = x_now[0].tolist()
+        for i, target, *_rest in csp:
             d = drives[i + 1]
-            if abs(target - q_now[i]) * self._cpr(i) > d.cfg.following_window:
+            if abs(target - q_now[i]) * cpr[i] > d.cfg.following_window:
                 self._drive_fault(d, EMCY_FOLLOWING_ERROR)
-        ff, kp, kd, target, limit = (np.zeros(8) for _ in range(5))
-        rate, vff = np.zeros(8), np.zeros(8)
-        ff[:6] = cst
-        limit[:6] = arm_limit
-        for i, (t, lim, tau_off, v_off) in csp.items():
+        ff = cst + [0.0, 0.0]
+        limit = arm_limit + [0.0, 0.0]
+        kp, kd, target, rate, vff = ([0.0] * 8 for _ in range(5))
+        for i, t, lim, tau_off, v_off in csp:
             # the drive's position loop (evaluated every plant step, 1 kHz): a reference interpolated linearly
             # from the last target to this one over the cycle (0x60C2), its slope the velocity reference
             d = drives[i + 1]
@@ -781,99 +972,96 @@ class SimulatedDrives:
             kp[i], kd[i], target[i], limit[i] = self.csp_kp[i], self.csp_kd[i], start, lim
             rate[i], vff[i], ff[i] = (t - start) / dt, v_off, tau_off
         if grip is not None:
-            kp[6:], kd[6:], target[6:], limit[6:] = self.gripper_kp, self.gripper_kd, grip[0], grip[1]
-        self.sim.set_setpoints(ff, kp, kd, target, limit, brake=np.array(locked), rate=rate, vff=vff)
-        self.sim.advance(dt)
-        u = self.sim.applied()
-        for n, d in drives.items():
-            if n in ARM_NODES:
-                d.applied = 0.0 if locked[n - 1] else float(u[n - 1])
+            kp[6] = kp[7] = self.gripper_kp
+            kd[6] = kd[7] = self.gripper_kd
+            target[6] = target[7] = grip[0]
+            limit[6] = limit[7] = grip[1]
+        sim.set_setpoints(ff, kp, kd, target, limit, brake=locked, rate=rate, vff=vff, state=x_now)
+        sim.advance(dt)
+        x = sim.positions()
+        u = sim.applied(x).tolist()
+        qa, va = x[0].tolist(), x[1].tolist()
+        for d in self._drive_list:
+            n = d.node_id
+            if n <= 6:
+                d.applied = 0.0 if locked[n - 1] else u[n - 1]
             else:
-                d.applied = 0.0 if locked[6] else float(np.mean(np.abs(u[6:])))
+                d.applied = 0.0 if locked[6] else (abs(u[6]) + abs(u[7])) / 2
         self.time += dt
         self.syncs += 1
-        if self.sim.object_bodies:
-            self.object_log.append((self.time, self.sim.object_positions()))
-        qa, va = self.sim.positions()
-        q, v, qf = qa[:6], va[:6], qa[6:]
+        if sim.object_bodies:
+            self.object_log.append((self.time, sim.object_positions()))
         window = drives[1].window_s
         if not self.lockstep and window > 0 and t_sync > 0 and time.time() - t_sync > window:
             self.window_expired += 1  # CiA 301: no synchronous PDO after the window; the master sees them missing
             return
-        if self.adapter is not None:
-            self.adapter.cork()
+        adapter = self.adapter
+        if adapter is not None:
+            adapter.cork()
         try:
             if self.lockstep:
                 self.bus.release_held(self.syncs)
                 self._lockstep_heartbeats(dt)
-            self._transmit_tpdos(counter, q, v, qf)
+            self._transmit_tpdos(counter, qa, va)
         finally:
-            if self.adapter is not None:
-                self.adapter.uncork()
+            if adapter is not None:
+                adapter.uncork()
+
+    def _pending_faults(self) -> bool:
+        """Any injected fault not fired yet (the cycle then looks at which are due)."""
+        return len(self._fired) < len(self.faults)
 
     def _lockstep_heartbeats(self, dt: float) -> None:
         """Lock-step: each drive's heartbeat when drive time crosses a multiple of its 0x1017 (before the TPDOs)."""
-        for n, d in self.drives.items():
+        for d in self._drive_list:
             if d.heartbeat_stopped or d.heartbeat_ms <= 0 or d.node.nmt.state != "OPERATIONAL":
                 continue
             hb = d.heartbeat_ms / 1000.0
             if int(self.time / hb + 1e-9) > int((self.time - dt) / hb + 1e-9):
-                try:
-                    self.network.send_message(0x700 + n, bytes([0x05]))
-                except can.CanError:
-                    return
+                self.bus.send_frame(0x700 + d.node_id, b"\x05")
 
-    def _transmit_tpdos(self, counter: int, q: np.ndarray, v: np.ndarray, qf: np.ndarray) -> None:
-        """TPDO1/TPDO2 of every operational node, packed by the layouts read from the (SDO-written) maps."""
-        for n, d in self.drives.items():
+    def _transmit_tpdos(self, counter: int, q: list[float], v: list[float]) -> None:
+        """TPDO1/TPDO2 of every operational node, packed by the plans compiled from the (SDO-written) maps;
+        the actual values kept for SDO reads."""
+        cpr, enc = self._cpr_list, self._enc_list
+        send = self.bus.send_frame
+        for d in self._drive_list:
             if d.node.nmt.state != "OPERATIONAL":
                 continue
-            if n in ARM_NODES:
-                cpr = self._cpr(n - 1)
-                pos, vel = self._counts(d, q[n - 1]), int(round(v[n - 1] * cpr))
+            n = d.node_id
+            if n <= 6:
+                i = n - 1
+                pos = int(round(q[i] * cpr[i])) + enc[i] - d.home_offset
+                vel = int(round(v[i] * cpr[i]))
+                lo, hi = d.limits_counts
+                outside = not lo <= pos <= hi
             else:
-                pos, vel = int(round(float(np.mean(qf)) * GRIPPER_COUNTS_PER_M)), 0
-            permille = int(np.clip(round(d.applied * 1e6 / d.cfg.rated), -32768, 32767))
-            lo, hi = d.limits_counts
-            outside = n in ARM_NODES and not lo <= pos <= hi
-            values = {
-                "Statusword": d.sm.statusword() | (SW_INTERNAL_LIMIT if outside else 0),
-                "Position actual value": pos,
-                "SYNC counter echo": counter,
-                "Velocity actual value": vel,
-                "Torque actual value": permille,
-            }
-            self._store_actuals(d, values)
+                pos, vel, outside = int(round((q[6] + q[7]) / 2 * GRIPPER_COUNTS_PER_M)), 0, False
+            permille = min(max(int(round(d.applied * 1e6 / d.cfg.rated)), -32768), 32767)
+            sw = d.sm.statusword() | (SW_INTERNAL_LIMIT if outside else 0)
+            act = d.actual
+            act[0], act[1], act[2], act[3] = sw, pos, vel, permille
+            values = (sw, pos, counter, vel, permille)
             try:
-                for k, lay in d.layouts.items():
-                    for name in lay.names:
-                        if name not in values:  # an object the master chose to map: its value in the dictionary
-                            var = next(v for v in d.node.tpdo[k].map if v.name == name)
-                            values[name] = int(var.od.decode_raw(d.node.get_data(var.index, var.subindex)))
-                    self.network.send_message(lay.cob_id, lay.pack(*[values[name] for name in lay.names]))
-            except (can.CanError, KeyError):
+                for plan in d.tpdo_plans:
+                    send(plan.cob_id, plan.pack(values, d.node))
+            except KeyError:
                 return
 
     @staticmethod
     def _store_actuals(d: SimulatedDrive, values: dict[str, int]) -> None:
-        """Keep the actual values in the object dictionary too, for SDO reads (0x6041, 0x6064, 0x606C, 0x6077)."""
-        store = d.node.data_store
-        for index, name, size, signed in (
-            (0x6041, "Statusword", 2, False),
-            (0x6064, "Position actual value", 4, True),
-            (0x606C, "Velocity actual value", 4, True),
-            (0x6077, "Torque actual value", 2, True),
-        ):
-            if name in values:
-                store.setdefault(index, {})[0] = int(values[name]).to_bytes(size, "little", signed=signed)
+        """Keep the actual values for SDO reads (0x6041, 0x6064, 0x606C, 0x6077: the read callback answers them)."""
+        for name, value in values.items():
+            d.actual[_ACTUAL_NAMES[name]] = int(value)
 
     def _counts(self, d: SimulatedDrive, q: float) -> int:
         """0x6064 of a joint drive at angle ``q``: its encoder count less the home offset 0x607C."""
-        return int(round(q * self._cpr(d.node_id - 1))) + int(self.encoder_offset[d.node_id - 1]) - d.home_offset
+        i = d.node_id - 1
+        return int(round(float(q) * self._cpr_list[i])) + self._enc_list[i] - d.home_offset
 
     def _cpr(self, i: int) -> float:
         """Encoder increments per rad of joint ``i`` (0x608F x 0x6091 / 2 pi)."""
-        return float(self.params.encoder_counts[i]) / (2 * np.pi)
+        return self._cpr_list[i]
 
     def _drive_fault(self, d: SimulatedDrive, code: int) -> None:
         if d.sm.state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
@@ -889,6 +1077,8 @@ class SimulatedDrives:
             pass
 
     def stop(self) -> None:
+        if self.adapter is not None and hasattr(self.adapter, "fast_path"):
+            self.adapter.fast_path((), None)
         for d in self.drives.values():
             try:
                 d.node.nmt.stop_heartbeat()
@@ -898,3 +1088,13 @@ class SimulatedDrives:
             self.network.disconnect()
         except Exception:  # noqa: BLE001 - the adapter may already be gone
             pass
+
+
+class _Dispatched(can.Listener):
+    """The last listener of the drives' Notifier: tells the slcan emulator a queued frame was dispatched."""
+
+    def __init__(self, adapter: Any) -> None:
+        self._adapter = adapter
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self._adapter.frame_dispatched()

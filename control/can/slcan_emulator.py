@@ -14,19 +14,31 @@ Host -> adapter (ASCII lines ending in CR, the Lawicel command set the python-ca
     tiiildd..   standard frame (also T extended, r/R remote) -> "z" CR (or BELL if closed)
 
 Adapter -> host: every frame from the bus as ``tiiildd..`` CR. Unknown commands answer BELL.
+
+One thread reads the host's bytes and answers them. Frames go to the bus's receive queue (python-can's
+``recv``, i.e. canopen's Notifier thread), except those whose COB-ID a consumer registered with
+:meth:`SlcanAdapterBus.fast_path` (the cyclic PDOs and SYNC of the simulated drives): these are handed
+to the consumer's handler right in the reading thread, in the order of the byte stream. What the
+reading thread and the handler send while one read of the host's bytes is processed (the ``z``
+acknowledgements, a cycle's answers) is written to the pty in one go, directly when nothing is
+waiting in the writer thread's queue and the pty takes it, else through that queue.
 """
 
 from __future__ import annotations
 
+import binascii
 import os
 import pty
 import queue
 import select
+import sys
 import threading
 import time
 import tty
+from collections.abc import Callable, Container
 
 import can
+import numpy as np
 
 from kejia_arm.errors import TransportError
 
@@ -74,6 +86,39 @@ def decode_frame(line: bytes) -> can.Message | None:
     )
 
 
+#: how many answer latencies (SYNC read -> answer written) are kept for the statistics (the most recent)
+LATENCY_SAMPLES = 1 << 17
+
+
+class LatencyRecorder:
+    """Durations in a preallocated ring (no allocation per sample); ``summary`` in ms over what is kept."""
+
+    def __init__(self, size: int = LATENCY_SAMPLES) -> None:
+        self._v = np.zeros(size)
+        self.count = 0
+        self.max = 0.0
+
+    def add(self, seconds: float) -> None:
+        self._v[self.count % self._v.size] = seconds
+        self.count += 1
+        if seconds > self.max:
+            self.max = seconds
+
+    def values(self) -> np.ndarray:
+        return self._v[: min(self.count, self._v.size)].copy()
+
+    def summary(self) -> dict[str, float | int] | None:
+        if not self.count:
+            return None
+        v = self.values()
+        return {
+            "n": self.count,
+            "median_ms": 1e3 * float(np.median(v)),
+            "p99_ms": 1e3 * float(np.percentile(v, 99)),
+            "max_ms": 1e3 * self.max,
+        }
+
+
 class SlcanAdapterBus(can.BusABC):
     """The adapter's side of the pty, as a python-can bus for the drives' canopen network.
 
@@ -84,32 +129,71 @@ class SlcanAdapterBus(can.BusABC):
     def __init__(self, **kwargs: object) -> None:
         self._master, self._slave = pty.openpty()
         tty.setraw(self._slave)
+        # the adapter's end does not block: what the pty does not take now goes to the writer thread
+        os.set_blocking(self._master, False)
         self.tty_path = os.ttyname(self._slave)
         self._wlock = threading.Lock()
         self._out_ready = threading.Condition(self._wlock)
-        self._out = bytearray()
+        self._out = bytearray()  # bytes waiting for the writer thread
+        self._writing = False  # the writer thread holds bytes it took from _out and has not written yet
         self._buf = bytearray()
         self._rx: queue.Queue[can.Message] = queue.Queue()
         self.is_open = False
         self.bitrate: int | None = None
         self.gone = False
-        self._corked: bytearray | None = None
+        self._corked = bytearray()
+        self._cork_depth = 0
         self.frames_from_host = 0
         self.frames_to_host = 0
+        self._heads: dict[tuple[int, int], bytes] = {}  # (COB-ID, length) -> b"tIIIL"
+        # the fast path: COB-IDs handed to a handler in the reading thread (see fast_path)
+        self._fast_ids: Container[int] = ()
+        self._fast_handler: Callable[[int, bytes, float], None] | None = None
+        # frames put on the receive queue / taken off it and dispatched (each counter has one writer):
+        # while the queue's consumer has not finished a frame, later frames queue behind it (order kept)
+        self.frames_queued = 0
+        self.frames_dispatched = 0
+        self._answering = False  # the current read held a fast-path SYNC
+        #: SYNC line read -> the last byte of what was sent while processing it handed to the pty (s)
+        self.answer_latency = LatencyRecorder()
+        self._latency_t0 = 0.0  # read time of a SYNC whose answer is still in the writer's queue (0: none)
         self.channel_info = f"slcan emulator on {self.tty_path}"
         super().__init__(channel=self.tty_path)
         threading.Thread(target=self._writer, name="slcan-emulator-writer", daemon=True).start()
         threading.Thread(target=self._reader, name="slcan-emulator-reader", daemon=True).start()
 
+    # ------------------------------------------------------------------ output
+    def _write_locked(self, data: bytes | bytearray | memoryview) -> bool:
+        """Hand ``data`` to the pty (``_wlock`` held): directly if nothing waits before it and the pty takes
+        it now, the rest (or all) through the writer thread. Returns whether all of it went directly."""
+        if self.gone or not data:
+            return not self.gone
+        if not self._out and not self._writing:
+            try:
+                n = os.write(self._master, data)
+            except BlockingIOError:
+                n = 0
+            except OSError:
+                self.gone = True
+                self._out_ready.notify_all()
+                return False
+            if n == len(data):
+                return True
+            data = memoryview(data)[n:]
+        self._out.extend(data)
+        self._out_ready.notify()
+        return False
+
     def _write(self, data: bytes) -> None:
-        """Queue bytes for the host; a writer thread drains the queue into the pty (the adapter's USB buffer)."""
-        if self.gone:
-            return
+        """Bytes for the host (collected while corked; the writer thread drains what the pty cannot take now)."""
         with self._wlock:
-            self._out.extend(data)
-            self._out_ready.notify()
+            if self._cork_depth:
+                self._corked.extend(data)
+            else:
+                self._write_locked(data)
 
     def _writer(self) -> None:
+        fd = self._master
         while True:
             with self._wlock:
                 while not self._out and not self.gone:
@@ -118,15 +202,68 @@ class SlcanAdapterBus(can.BusABC):
                     return
                 data = bytes(self._out)
                 self._out.clear()
+                self._writing = True
             try:
                 view = memoryview(data)
                 while view:  # a pty takes what fits in its buffer: write the rest too, or a line arrives cut
-                    view = view[os.write(self._master, view) :]  # may block while the host is not reading
-            except OSError:
+                    try:
+                        view = view[os.write(fd, view) :]
+                    except BlockingIOError:  # the host is not reading: wait until it does
+                        select.select([], [fd], [], 0.1)
+                        if self.gone:
+                            return
+            except (OSError, ValueError):
                 self.gone = True
                 return
+            finally:
+                with self._wlock:
+                    self._writing = False
+                    t0, done = self._latency_t0, not self._out
+                    if t0 and done:
+                        self._latency_t0 = 0.0
+            if t0 and done:
+                self.answer_latency.add(time.monotonic() - t0)
 
-    def _handle(self, line: bytes) -> None:
+    # ------------------------------------------------------------------ input
+    def fast_path(self, cob_ids: Container[int], handler: Callable[[int, bytes, float], None] | None) -> None:
+        """Standard data frames with a COB-ID in ``cob_ids`` (a live container: its owner may change it) go to
+        ``handler(cob_id, data, timestamp)`` in the reading thread instead of the receive queue, as long as no
+        queued frame is still being dispatched (then they queue behind it, so the bus order holds)."""
+        self._fast_ids = cob_ids if handler is not None else ()
+        self._fast_handler = handler
+
+    def frame_dispatched(self) -> None:
+        """The receive queue's consumer is done with a frame it took (dispatched or dropped)."""
+        self.frames_dispatched += 1
+
+    def _fast(self, line: bytes, t: float) -> bool:
+        """A cyclic frame of the fast path, handled; False if ``line`` is not one (the general path takes it)."""
+        n = len(line)
+        if n < 5 or line[0] != 0x74 or self.frames_queued != self.frames_dispatched or self._fast_handler is None:
+            return False  # 't' only; not while queued frames wait for their consumer
+        try:
+            cob = int(line[1:4], 16)
+        except ValueError:
+            return False
+        dlc = line[4] - 0x30
+        if cob not in self._fast_ids or not 0 <= dlc <= 8 or n != 5 + 2 * dlc:
+            return False
+        try:
+            data = binascii.unhexlify(line[5:])
+        except (binascii.Error, ValueError):
+            return False
+        self.frames_from_host += 1
+        self._write(b"z\r")  # the reader has corked: the acknowledgement goes out with this read's output
+        sent = self.frames_to_host
+        try:
+            self._fast_handler(cob, data, t)
+        except Exception as e:  # noqa: BLE001 - the reading thread must go on (the Notifier would log it too)
+            print(f"slcan emulator: handler of 0x{cob:03X} failed: {e!r}", file=sys.stderr, flush=True)
+        if cob == 0x080 and self.frames_to_host != sent:
+            self._answering = True  # a SYNC answered: its latency is measured when this read's output is out
+        return True
+
+    def _handle(self, line: bytes, t: float = 0.0) -> None:
         if not line:
             return
         c = line[:1]
@@ -134,11 +271,14 @@ class SlcanAdapterBus(can.BusABC):
             if not self.is_open:
                 self._write(ERROR)
                 return
+            if c == b"t" and self._fast(line, t):
+                return
             msg = decode_frame(line)
             if msg is None:
                 self._write(ERROR)
                 return
             self.frames_from_host += 1
+            self.frames_queued += 1
             self._rx.put(msg)
             self._write(b"z\r" if c in (b"t", b"r") else b"Z\r")
         elif line[:2] in BITRATE_CODES:
@@ -164,29 +304,43 @@ class SlcanAdapterBus(can.BusABC):
             self._write(ERROR)
 
     def _reader(self) -> None:
-        """Read the host's bytes as they come (the adapter's USB endpoint): answer commands, queue frames."""
+        """Read the host's bytes as they come (the adapter's USB endpoint): answer commands, queue frames or
+        hand them to the fast path; what one read brings about is written in one go."""
+        fd = self._master
         while not self.gone:
             try:
-                ready, _, _ = select.select([self._master], [], [], 0.1)
+                ready, _, _ = select.select([fd], [], [], 0.1)
             except (OSError, ValueError):
                 break
             if not ready:
                 continue
             try:
-                chunk = os.read(self._master, 4096)
+                chunk = os.read(fd, 4096)
+            except BlockingIOError:
+                continue
             except OSError:
                 chunk = b""
             if not chunk:
                 time.sleep(0.001)
                 continue
+            t, stamp = time.monotonic(), time.time()  # latency clock; the frames' timestamp (as decode_frame's)
             self._buf.extend(chunk)
-            while True:
-                i = self._buf.find(b"\r")
-                if i < 0:
-                    break
-                line = bytes(self._buf[:i])
-                del self._buf[: i + 1]
-                self._handle(line)
+            if b"\r" not in chunk:
+                continue
+            self.cork()
+            try:
+                while True:
+                    i = self._buf.find(b"\r")
+                    if i < 0:
+                        break
+                    line = bytes(self._buf[:i])
+                    del self._buf[: i + 1]
+                    self._handle(line, stamp)
+            finally:
+                answering, self._answering = self._answering, False
+                direct = self._uncork(latency_t0=t if answering else 0.0)
+            if answering and direct:
+                self.answer_latency.add(time.monotonic() - t)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         try:
@@ -194,26 +348,50 @@ class SlcanAdapterBus(can.BusABC):
         except queue.Empty:
             return None, False
 
+    # ------------------------------------------------------------------ frames to the host
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if self.gone:
             raise can.CanOperationError("slcan emulator: adapter closed")
         if not self.is_open:
             return  # a closed adapter does not forward bus traffic to the host
         self.frames_to_host += 1
-        line = encode_frame(msg) + b"\r"
-        if self._corked is not None:
-            self._corked.extend(line)
-        else:
-            self._write(line)
+        self._write(encode_frame(msg) + b"\r")
+
+    def send_frame(self, cob_id: int, data: bytes) -> None:
+        """A standard data frame given as COB-ID and bytes (no ``can.Message``): the same line as :meth:`send`."""
+        if self.gone:
+            raise can.CanOperationError("slcan emulator: adapter closed")
+        if not self.is_open:
+            return
+        self.frames_to_host += 1
+        key = (cob_id, len(data))
+        head = self._heads.get(key)
+        if head is None:
+            head = self._heads[key] = b"t%03X%d" % key
+        self._write(head + binascii.hexlify(data).upper() + b"\r")
 
     def cork(self) -> None:
-        """Collect the frames sent from now on and write them in one go at :meth:`uncork` (one USB packet)."""
-        self._corked = bytearray()
+        """Collect what is sent from now on and write it in one go at the matching :meth:`uncork` (one USB
+        packet); corks nest (the reader corks each read, a cycle corks its answers)."""
+        with self._wlock:
+            self._cork_depth += 1
 
     def uncork(self) -> None:
-        data, self._corked = self._corked, None
-        if data:
-            self._write(bytes(data))
+        self._uncork()
+
+    def _uncork(self, latency_t0: float = 0.0) -> bool:
+        """Returns whether the collected bytes went to the pty directly (False: some wait in the writer's queue,
+        which then records the latency from ``latency_t0``)."""
+        with self._wlock:
+            self._cork_depth = max(0, self._cork_depth - 1)
+            if self._cork_depth or not self._corked:
+                return True
+            data = bytes(self._corked)
+            self._corked.clear()
+            direct = self._write_locked(data)
+            if not direct and latency_t0 and not self._latency_t0:  # one outstanding at a time: the oldest
+                self._latency_t0 = latency_t0
+            return direct
 
     def close_adapter(self) -> None:
         """Pull the adapter out: close the pty so the host's reads and writes fail."""

@@ -289,8 +289,12 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "delayed": drives.bus.delayed,
         "truncated": drives.bus.truncated,
         "faults_fired": drives.fired,
-        "cycle_ms_mean": 1e3 * float(np.mean(drives.cycle_time)) if drives.cycle_time else None,
-        "cycle_ms_max": 1e3 * float(np.max(drives.cycle_time)) if drives.cycle_time else None,
+        "cycle_ms_mean": 1e3 * float(np.mean(drives.cycle_time.values())) if drives.cycle_time.count else None,
+        "cycle_ms_max": 1e3 * drives.cycle_time.max if drives.cycle_time.count else None,
+        # the SYNC handler's work (s -> ms; median, p99 over the most recent, max over all) and the answer path:
+        # the SYNC line read from the pty -> the last byte of its answers written to it
+        "cycle_ms": drives.cycle_time.summary(),
+        "answer_ms": adapter.answer_latency.summary() if adapter is not None else None,
         "frames_from_host": getattr(adapter, "frames_from_host", None),
         "frames_to_host": getattr(adapter, "frames_to_host", None),
     }

@@ -1,0 +1,325 @@
+"""The simulated drives' cyclic fast path: TPDOs packed straight to bytes, RPDOs decoded from the compiled map,
+the cyclic frames handed over in the slcan emulator's reading thread, and the bus faults on that path.
+
+Each check compares with what canopen itself does (its ``PdoMap`` encoding and decoding) or with the path
+through ``can.Message`` the drives took before, on seeded random data.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import select
+import time
+
+import can
+import canopen
+import numpy as np
+import pytest
+
+from kejia_arm.control.can.canopen_drive import EDS_PATH, load_object_dictionary
+from kejia_arm.control.can.cia402 import MODE_CSP, MODE_CST, DriveStateMachine
+from kejia_arm.control.can.pdo_codec import compile_layout
+from kejia_arm.control.can.simulated_drives import (
+    TX_VALUES,
+    FaultInjectingBus,
+    FaultSpec,
+    SimulatedDrive,
+    SimulatedDrives,
+    compile_tpdo,
+)
+from kejia_arm.control.can.slcan_emulator import LatencyRecorder, SlcanAdapterBus, encode_frame
+
+pytestmark = pytest.mark.timeout(120)
+STANDARD_EDS = EDS_PATH.parent / "cia402_standard_drive.eds"
+#: what a master may map into a TPDO of each EDS (the drives' actual values, and other mappable objects)
+TX_MAPPABLE = {
+    EDS_PATH: list(TX_VALUES) + ["Error code", "Error register", "Modes of operation display"],
+    STANDARD_EDS: [n for n in TX_VALUES if n != "SYNC counter echo"]
+    + ["Error code", "Error register", "Modes of operation display"],
+}
+
+
+def _local_node(node_id: int, eds=EDS_PATH):
+    """A drive's LocalNode on a network without a bus (its maps subscribe there; nothing is sent)."""
+    node = canopen.LocalNode(node_id, load_object_dictionary(node_id, eds))
+    canopen.Network().add_node(node)
+    return node
+
+
+def _random_map(rng: random.Random, names: list[str], od, required: tuple[str, ...] = ()) -> list[str]:
+    """Distinct mappable objects in random order (one at least), at most 8 bytes, with ``required`` among them."""
+    chosen = list(required)
+    size = sum(len(od[n]) for n in chosen) // 8
+    for n in rng.sample(names, len(names)):
+        if n not in chosen and size + len(od[n]) // 8 <= 8 and rng.random() < 0.6:
+            chosen.append(n)
+            size += len(od[n]) // 8
+    if not chosen:
+        chosen.append(names[rng.randrange(len(names))])
+    rng.shuffle(chosen)
+    return chosen
+
+
+def _set_map(pdo_map, names: list[str]) -> None:
+    pdo_map.clear()
+    for n in names:
+        pdo_map.add_variable(n)
+    pdo_map.enabled = True
+
+
+def _random_value(rng: random.Random, var) -> int:
+    bits = var.length
+    if var.od.data_type in canopen.objectdictionary.SIGNED_TYPES:
+        return rng.randrange(-(2 ** (bits - 1)), 2 ** (bits - 1))
+    return rng.randrange(0, 2**bits)
+
+
+@pytest.mark.parametrize("eds", [EDS_PATH, STANDARD_EDS], ids=["kejia", "standard"])
+def test_tpdo_plans_pack_what_canopen_encodes(eds):
+    """The drives' compiled TPDOs (the EDS's own maps and random maps a master may write, with objects the
+    drives read from the dictionary) give byte for byte canopen's PdoMap encoding of the same values."""
+    rng = random.Random(13)
+    node = _local_node(3, eds)
+    node.tpdo.read(from_od=True)
+    od = node.object_dictionary
+    cases = 0
+    for trial in range(1500):
+        k = 1 + trial % 2
+        m = node.tpdo[k]
+        if trial >= 2:  # the first two: the EDS's default maps
+            _set_map(m, _random_map(rng, TX_MAPPABLE[eds], od))
+        plan = compile_tpdo(compile_layout(m), m)
+        values = tuple(
+            rng.randrange(-(2 ** (b - 1)), 2 ** (b - 1)) if signed else rng.randrange(0, 2**b)
+            for b, signed in ((16, False), (32, True), (8, False), (32, True), (16, True))
+        )
+        for var in m.map:
+            if var.name in TX_VALUES:
+                var.raw = values[TX_VALUES.index(var.name)]
+            else:  # an object the drives take from their dictionary: written there, and into canopen's map
+                v = _random_value(rng, var)
+                node.set_data(var.index, var.subindex, var.od.encode_raw(v))
+                var.raw = v
+        assert plan.cob_id == m.cob_id
+        assert plan.pack(values, node) == bytes(m.data), (m.name, [v.name for v in m.map], values)
+        cases += 1
+    assert cases == 1500
+
+
+@pytest.mark.parametrize("mode", [MODE_CST, MODE_CSP])
+def test_rpdo_set_points_are_canopens_decode(mode):
+    """Random RPDO maps and random bytes: the set-points a drive takes from its compiled map equal canopen's
+    decoding of the same frame (and the controlword drives the state machine the same way)."""
+    rng = random.Random(21 + mode)
+    node_id = 2
+    node = _local_node(node_id)
+    node.rpdo.read(from_od=True)
+    d = SimulatedDrive(node_id, node)
+    d.cfg.mode = mode
+    d.cfg.max_permille = 800
+    ref = DriveStateMachine()
+    ref.tick()
+    d.sm.tick()
+    required = ("Controlword", "Target torque") if mode == MODE_CST else ("Controlword", "Target position")
+    optional = ["Max torque"] + ([] if mode == MODE_CST else ["Torque offset", "Velocity offset"])
+    od = node.object_dictionary
+    cws = [0x00, 0x02, 0x06, 0x07, 0x0F, 0x80, 0x8F]
+    max_before = d.max_permille
+    for _ in range(2000):
+        m = node.rpdo[1]
+        _set_map(m, _random_map(rng, optional, od, required))
+        d.rpdo_layouts = {1: compile_layout(m)}
+        d.compile_rx()
+        assert d.rx_cob == m.cob_id
+        size = sum(v.length for v in m.map) // 8
+        data = bytearray(rng.randrange(256) for _ in range(size))
+        data[0:2] = rng.choice(cws).to_bytes(2, "little")  # controlwords that move the state machine
+        m.on_message(m.cob_id, bytes(data), 0.0)  # canopen's decoding of the frame
+        got = {v.name: v.raw for v in m.map}
+        d.rx = bytes(data)
+        d.take_setpoints()
+        ref.apply_controlword(got["Controlword"])
+        assert d.sm.state is ref.state
+        if mode == MODE_CST:
+            assert d.target_permille == got["Target torque"]
+        else:
+            assert d.target_position == got["Target position"]
+            assert d.torque_offset == got.get("Torque offset", 0)
+            assert d.velocity_offset == got.get("Velocity offset", 0)
+        if mode == MODE_CSP and "Max torque" in got:  # csp takes 0x6072 from its RPDO (cst: from SDO only)
+            assert d.max_permille == min(got["Max torque"], 800)
+            max_before = d.max_permille
+        else:
+            assert d.max_permille == max_before
+        assert d.rx is None  # taken: the next SYNC without a new RPDO applies nothing
+
+
+def test_a_short_rpdo_is_not_processed():
+    node = _local_node(4)
+    node.rpdo.read(from_od=True)
+    d = SimulatedDrive(4, node)
+    d.rpdo_layouts = {1: compile_layout(node.rpdo[1])}
+    d.compile_rx()
+    sent: list[tuple[int, int]] = []
+    node.emcy.send = lambda code, reg=0, data=b"": sent.append((code, reg))  # what the drive reports
+    d.target_permille = 17
+    d.rx = b"\x0f\x00\x05"  # one byte short of controlword + target torque
+    d.take_setpoints()
+    assert sent == [(0x8210, 0x10)] and d.target_permille == 17
+
+
+class _Inner(can.BusABC):
+    """A bus that records what is sent, through ``send`` (a can.Message) or ``send_frame`` (bytes)."""
+
+    def __init__(self, rx: list[can.Message] | None = None) -> None:
+        self.sent: list[tuple[int, bytes]] = []
+        self.rx = list(rx or [])
+        super().__init__(channel="record")
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.sent.append((msg.arbitration_id, bytes(msg.data)))
+
+    def send_frame(self, cob_id: int, data: bytes) -> None:
+        self.sent.append((cob_id, bytes(data)))
+
+    def _recv_internal(self, timeout):
+        return (self.rx.pop(0) if self.rx else None), False
+
+
+def test_fast_path_loses_the_frames_the_message_path_loses():
+    """Same seed, same frames: send_frame and rx_lost draw the loss exactly as send and recv do (which frames
+    are lost, the heartbeat tally), so the fast path changes nothing of a loss run's sequence."""
+    rng = np.random.default_rng(3)
+    cobs = [int(c) for c in rng.choice([0x181, 0x281, 0x185, 0x707, 0x703], size=3000)]
+    loss = [FaultSpec("loss", 0, 0.0, 0.2, seed=11)]
+    a, b = FaultInjectingBus(_Inner(), loss, lambda: 1.0), FaultInjectingBus(_Inner(), loss, lambda: 1.0)
+    for i, cob in enumerate(cobs):
+        data = bytes([i & 0xFF, 1, 2])
+        if i % 3 == 2:  # a frame from the master: recv on one bus, the fast path's draw on the other
+            a.inner.rx.append(can.Message(arbitration_id=0x201, data=data, is_extended_id=False))
+            got = a.recv(0)
+            lost = b.rx_lost()
+            assert (got is None) == lost
+        else:
+            a.send(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+            b.send_frame(cob, data)
+    assert a.inner.sent == b.inner.sent and len(a.inner.sent) < 2000  # some frames were lost both ways
+    assert a.dropped == b.dropped > 0 and a.dropped_heartbeats == b.dropped_heartbeats != {}
+
+
+def test_node_faults_on_the_fast_path():
+    """short_pdo cuts the node's next TPDO1 to 3 bytes once; delay (lock-step) holds its TPDOs for the SYNCs
+    the delay spans and sends them when that SYNC comes; other nodes' frames pass untouched."""
+    faults = [FaultSpec("short_pdo", 2, 0.5), FaultSpec("delay", 3, 0.0, 50.0)]
+    t = [0.0]
+    bus = FaultInjectingBus(_Inner(), faults, lambda: t[0])
+    bus.lockstep_period = 0.02
+    tpdo1 = bytes(range(7))
+    bus.send_frame(0x182, tpdo1)  # before the fault's time
+    t[0] = 0.5
+    bus.send_frame(0x182, tpdo1)
+    bus.send_frame(0x182, tpdo1)
+    bus.send_frame(0x282, tpdo1[:6])
+    assert bus.inner.sent == [(0x182, tpdo1), (0x182, tpdo1[:3]), (0x182, tpdo1), (0x282, tpdo1[:6])]
+    assert bus.truncated == 1
+    bus.inner.sent.clear()
+    bus.release_held(10)
+    bus.send_frame(0x183, tpdo1)
+    bus.send_frame(0x185, tpdo1)
+    assert bus.inner.sent == [(0x185, tpdo1)] and bus.delayed == 1
+    bus.release_held(12)
+    assert bus.inner.sent == [(0x185, tpdo1)]
+    bus.release_held(13)  # ceil(50 ms / 20 ms) = 3 SYNCs later
+    assert bus.inner.sent == [(0x185, tpdo1), (0x183, tpdo1)]
+
+
+def _read_lines(fd: int, want, timeout: float = 10.0) -> list[bytes]:
+    """Lines (without CR) the adapter writes, until ``want(lines)`` holds or the time-out."""
+    buf, lines = b"", []
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end and not want(lines):
+        r, _, _ = select.select([fd], [], [], 0.1)
+        if r:
+            buf += os.read(fd, 4096)
+            *done, buf = buf.split(b"\r")
+            lines += done
+    return lines
+
+
+def test_slcan_send_frame_writes_the_line_encode_frame_writes():
+    adapter = SlcanAdapterBus()
+    fd = os.open(adapter.tty_path, os.O_RDWR | os.O_NOCTTY)
+    try:
+        os.write(fd, b"S8\rO\r")
+        assert _read_lines(fd, lambda ls: len(ls) >= 2) == [b"", b""]
+        rng = random.Random(5)
+        expect = []
+        for _ in range(300):
+            cob, data = rng.randrange(0x800), bytes(rng.randrange(256) for _ in range(rng.randrange(9)))
+            adapter.send_frame(cob, data)
+            expect.append(encode_frame(can.Message(arbitration_id=cob, data=data, is_extended_id=False)))
+        assert _read_lines(fd, lambda ls: len(ls) >= 300) == expect
+    finally:
+        adapter.shutdown()
+        os.close(fd)
+
+
+def test_fast_path_answers_sync_and_canopen_still_answers_sdo():
+    """In-process drives behind the emulator, a raw host on the pty: NMT start and a SYNC in one write are
+    taken in bus order (the SYNC waits behind the queued NMT and is answered by the started drives); the next
+    SYNC and RPDOs go the fast path (not queued) and are answered; an SDO upload is still canopen's, and
+    reads the actual values the last TPDOs carried."""
+    from kejia_arm.control.scenario import default_scenario
+    from kejia_arm.system.kinematics.dh import HOME_Q
+
+    adapter = SlcanAdapterBus()
+    drives = SimulatedDrives(adapter, default_scenario(), q0=HOME_Q, adapter=adapter, lockstep=True)
+    fd = os.open(adapter.tty_path, os.O_RDWR | os.O_NOCTTY)
+    try:
+        drives.start()
+        os.write(fd, b"S8\rO\r")
+        _read_lines(fd, lambda ls: len(ls) >= 2 + 7)  # the two CRs and the boot-ups (0x701..0x707)
+        tpdos = lambda ls: [x for x in ls if x[:2] in (b"t1", b"t2") and 0x181 <= int(x[1:4], 16) <= 0x287]  # noqa: E731
+        os.write(fd, b"t00020100\rt0800\r")  # NMT start all nodes, SYNC (no counter: 0x1019 = 0)
+        got = _read_lines(fd, lambda ls: len(tpdos(ls)) >= 14)
+        assert len(tpdos(got)) == 14 and adapter.frames_queued == 2  # the SYNC went behind the NMT, in order
+        assert drives.syncs == 1
+        cst_rpdo = b"".join(b"t20%d40F000000\r" % n for n in range(1, 7))  # controlword 0x0F, torque 0
+        os.write(fd, cst_rpdo + b"t0800\r")
+        got = _read_lines(fd, lambda ls: len(tpdos(ls)) >= 14)
+        assert len(tpdos(got)) == 14 and got.count(b"z") == 7
+        assert adapter.frames_queued == 2 and drives.syncs == 2  # both cyclic writes took the fast path
+        t_end = time.monotonic() + 5.0
+        while adapter.answer_latency.count < 1 and time.monotonic() < t_end:  # recorded just after the write
+            time.sleep(0.001)
+        assert adapter.answer_latency.count == 1  # the fast SYNC's answer path was measured (the queued one not)
+        tpdo1 = bytes.fromhex(next(x for x in got if x[:4] == b"t183")[5:].decode())  # statusword, position, echo
+        pos3 = int.from_bytes(tpdo1[2:6], "little", signed=True)
+        os.write(fd, b"t6038" + b"4064600000000000" + b"\r")  # SDO upload 0x6064 of node 3
+        got = _read_lines(fd, lambda ls: any(x[:4] == b"t583" for x in ls))
+        rsp = bytes.fromhex(next(x for x in got if x[:4] == b"t583")[5:].decode())
+        assert rsp[:4] == bytes([0x43, 0x64, 0x60, 0x00])  # expedited upload of 4 bytes
+        assert int.from_bytes(rsp[4:8], "little", signed=True) == pos3 != 0
+        assert adapter.frames_queued == 3
+        t_end = time.monotonic() + 5.0
+        while adapter.frames_dispatched < 3 and time.monotonic() < t_end:  # canopen's listener is done just after
+            time.sleep(0.001)
+        os.write(fd, b"t0800\r")  # once canopen is done with the SDO request, SYNCs take the fast path again
+        got = _read_lines(fd, lambda ls: len(tpdos(ls)) >= 14)
+        assert len(tpdos(got)) == 14 and drives.syncs == 3
+        assert adapter.frames_dispatched == adapter.frames_queued == 3
+    finally:
+        drives.stop()
+        adapter.shutdown()
+        os.close(fd)
+
+
+def test_latency_recorder_keeps_the_most_recent_and_the_max():
+    r = LatencyRecorder(size=4)
+    assert r.summary() is None
+    for v in (5.0, 1.0, 2.0, 3.0, 4.0, 0.5):
+        r.add(v * 1e-3)
+    assert r.count == 6 and sorted(r.values().tolist()) == [0.0005, 0.002, 0.003, 0.004]
+    s = r.summary()
+    assert s is not None and s["n"] == 6 and s["max_ms"] == pytest.approx(5.0) and s["median_ms"] == pytest.approx(2.5)
