@@ -234,6 +234,33 @@ class FaultInjectingBus(can.BusABC):
         except can.CanError:
             pass  # the adapter is gone: nothing reaches the master any more
 
+    def send_frames(self, frames: list[tuple[int, bytes]]) -> None:
+        """:meth:`send_frame` of each frame in order, the survivors handed to the inner bus together (the
+        emulator writes them as one piece)."""
+        if self.gone:
+            return
+        if self._p > 0 or self._node_fault_cobs:
+            out = []
+            for cob, data in frames:
+                if self._lost_on_the_way_out(cob):
+                    continue
+                if self._node_fault_cobs and cob in self._node_fault_cobs:
+                    msg = self._node_faults(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+                    if msg is None:
+                        continue
+                    cob, data = msg.arbitration_id, bytes(msg.data)
+                out.append((cob, data))
+            frames = out
+        batch = getattr(self.inner, "send_frames", None)
+        try:
+            if batch is not None:
+                batch(frames)
+            else:
+                for cob, data in frames:
+                    self.inner.send(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+        except can.CanError:
+            pass  # the adapter is gone: nothing reaches the master any more
+
     def release_held(self, sync_number: int) -> None:
         """Lock-step: send the delayed frames whose SYNC has come (before that SYNC's own answers)."""
         self.sync_number = sync_number
@@ -406,12 +433,19 @@ class ArmSimulation:
             self._w_ref = float(np.mean(self.positions()[0][6:]))
         self._grip_active = active
         self._sp = sp
+        self._neg_limit = -sp[4]
+        # only feed-forward torques: the efforts do not depend on the state, computed once (the same numbers)
+        self._u_ff = None if (sp[1].any() or sp[2].any()) else np.minimum(np.maximum(sp[0], self._neg_limit), sp[4])
 
     def _effort(self, state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        if self._u_ff is not None:
+            return self._u_ff.copy()
         ff, kp, kd, target, limit = self._sp
         q, v = self.positions() if state is None else state
         dt = self.root.get_time() - self._t_set
-        u = np.clip(ff + kp * (target + self._rate * dt - q) + kd * (self._rate_vff - v), -limit, limit)
+        u = np.minimum(
+            np.maximum(ff + kp * (target + self._rate * dt - q) + kd * (self._rate_vff - v), self._neg_limit), limit
+        )
         if self._grip_active:
             w, wd = 0.5 * (q[6] + q[7]), 0.5 * (v[6] + v[7])
             f = min(max(float(kp[6] * (self._w_ref - w) - kd[6] * wd), -limit[6]), limit[6])
@@ -425,7 +459,7 @@ class ArmSimulation:
             return  # every axis locked and nothing else in the plant: nothing moves; the plant is not stepped
         root, u, h = self.root, self._u, self.h
         t_end = root.get_time() + dt
-        pure_ff = not (self._sp[1].any() or self._sp[2].any())
+        pure_ff = self._u_ff is not None
         step = self._grip_speed * h
         t = root.get_time()
         while t < t_end - 1e-9:
@@ -708,6 +742,8 @@ class SimulatedDrives:
 
         #: wall time of each SYNC's work, from its handler's start to the answers sent (s; the most recent kept)
         self.cycle_time = LatencyRecorder()
+        #: the process's CPU time (all threads) at the first SYNC's start and the latest SYNC's end (s)
+        self.cpu_cycling = [0.0, 0.0]
         self._last_counter = 0
         self._own_counter = 0
         self.sync_length_errors = 0  # drives that saw a SYNC of the wrong length for their 0x1019
@@ -859,6 +895,8 @@ class SimulatedDrives:
     def _on_sync(self, can_id: int, data: bytes | bytearray, timestamp: float) -> None:
         with self._lock:
             t0 = time.monotonic()
+            if not self.cpu_cycling[1]:
+                self.cpu_cycling[0] = time.process_time()
             self._check_sync_length(len(data))
             if len(data):
                 counter = data[0]
@@ -868,6 +906,7 @@ class SimulatedDrives:
             self._catch_up(counter)
             self._cycle(counter, timestamp)
             self.cycle_time.add(time.monotonic() - t0)
+            self.cpu_cycling[1] = time.process_time()
 
     def _check_sync_length(self, dlc: int) -> None:
         """CiA 301: a drive whose 0x1019 is 0 expects SYNC without data, one with 0x1019 > 1 a counter byte.
@@ -926,10 +965,11 @@ class SimulatedDrives:
         cst = [0.0] * 6
         arm_limit = [0.0] * 6
         grip: tuple[float, float] | None = None  # (target m, force limit N)
-        for d in self._drive_list:
+        operational = [d.node.nmt.state == "OPERATIONAL" for d in self._drive_list]
+        for d, up in zip(self._drive_list, operational, strict=True):
             n = d.node_id
             d.sm.tick()
-            if d.rx is not None and d.node.nmt.state == "OPERATIONAL":
+            if up and d.rx is not None:
                 d.take_setpoints()
             # as a real drive: the power state is the controlword's alone; an NMT state change (e.g. to
             # pre-operational) stops the PDOs, not the motor, which keeps its last set-point
@@ -999,10 +1039,12 @@ class SimulatedDrives:
         if adapter is not None:
             adapter.cork()
         try:
+            frames: list[tuple[int, bytes]] = []
             if self.lockstep:
                 self.bus.release_held(self.syncs)
-                self._lockstep_heartbeats(dt)
-            self._transmit_tpdos(counter, qa, va)
+                self._lockstep_heartbeats(dt, frames, operational)
+            self._transmit_tpdos(counter, qa, va, frames, operational)
+            self.bus.send_frames(frames)
         finally:
             if adapter is not None:
                 adapter.uncork()
@@ -1011,22 +1053,25 @@ class SimulatedDrives:
         """Any injected fault not fired yet (the cycle then looks at which are due)."""
         return len(self._fired) < len(self.faults)
 
-    def _lockstep_heartbeats(self, dt: float) -> None:
-        """Lock-step: each drive's heartbeat when drive time crosses a multiple of its 0x1017 (before the TPDOs)."""
-        for d in self._drive_list:
-            if d.heartbeat_stopped or d.heartbeat_ms <= 0 or d.node.nmt.state != "OPERATIONAL":
+    def _lockstep_heartbeats(self, dt: float, frames: list[tuple[int, bytes]], operational: list[bool]) -> None:
+        """Lock-step: each drive's heartbeat when drive time crosses a multiple of its 0x1017 (before the TPDOs),
+        added to ``frames``; ``operational``: the drives' NMT state in this cycle."""
+        for d, up in zip(self._drive_list, operational, strict=True):
+            if d.heartbeat_stopped or d.heartbeat_ms <= 0 or not up:
                 continue
             hb = d.heartbeat_ms / 1000.0
             if int(self.time / hb + 1e-9) > int((self.time - dt) / hb + 1e-9):
-                self.bus.send_frame(0x700 + d.node_id, b"\x05")
+                frames.append((0x700 + d.node_id, b"\x05"))
 
-    def _transmit_tpdos(self, counter: int, q: list[float], v: list[float]) -> None:
-        """TPDO1/TPDO2 of every operational node, packed by the plans compiled from the (SDO-written) maps;
-        the actual values kept for SDO reads."""
+    def _transmit_tpdos(
+        self, counter: int, q: list[float], v: list[float], frames: list[tuple[int, bytes]], operational: list[bool]
+    ) -> None:
+        """TPDO1/TPDO2 of every operational node, packed by the plans compiled from the (SDO-written) maps, added
+        to ``frames``; the actual values kept for SDO reads. ``operational``: the drives' NMT state in this cycle
+        (nothing in the cycle changes it; NMT is handled between cycles)."""
         cpr, enc = self._cpr_list, self._enc_list
-        send = self.bus.send_frame
-        for d in self._drive_list:
-            if d.node.nmt.state != "OPERATIONAL":
+        for d, up in zip(self._drive_list, operational, strict=True):
+            if not up:
                 continue
             n = d.node_id
             if n <= 6:
@@ -1044,7 +1089,7 @@ class SimulatedDrives:
             values = (sw, pos, counter, vel, permille)
             try:
                 for plan in d.tpdo_plans:
-                    send(plan.cob_id, plan.pack(values, d.node))
+                    frames.append((plan.cob_id, plan.pack(values, d.node)))
             except KeyError:
                 return
 

@@ -154,6 +154,7 @@ class SlcanAdapterBus(can.BusABC):
         self.frames_queued = 0
         self.frames_dispatched = 0
         self._answering = False  # the current read held a fast-path SYNC
+        self._acks = 0  # fast-path frames of the current read not acknowledged yet (written together)
         #: SYNC line read -> the last byte of what was sent while processing it handed to the pty (s)
         self.answer_latency = LatencyRecorder()
         self._latency_t0 = 0.0  # read time of a SYNC whose answer is still in the writer's queue (0: none)
@@ -253,7 +254,14 @@ class SlcanAdapterBus(can.BusABC):
         except (binascii.Error, ValueError):
             return False
         self.frames_from_host += 1
-        self._write(b"z\r")  # the reader has corked: the acknowledgement goes out with this read's output
+        self._acks += 1  # acknowledged together, before anything else this read writes
+        if cob != 0x080:
+            try:
+                self._fast_handler(cob, data, t)
+            except Exception as e:  # noqa: BLE001 - the reading thread must go on (the Notifier would log it too)
+                print(f"slcan emulator: handler of 0x{cob:03X} failed: {e!r}", file=sys.stderr, flush=True)
+            return True
+        self._flush_acks()
         sent = self.frames_to_host
         try:
             self._fast_handler(cob, data, t)
@@ -263,15 +271,21 @@ class SlcanAdapterBus(can.BusABC):
             self._answering = True  # a SYNC answered: its latency is measured when this read's output is out
         return True
 
+    def _flush_acks(self) -> None:
+        if self._acks:
+            self._write(b"z\r" * self._acks)
+            self._acks = 0
+
     def _handle(self, line: bytes, t: float = 0.0) -> None:
         if not line:
             return
         c = line[:1]
+        if c == b"t" and self.is_open and self._fast(line, t):
+            return
+        self._flush_acks()
         if c in (b"t", b"T", b"r", b"R"):
             if not self.is_open:
                 self._write(ERROR)
-                return
-            if c == b"t" and self._fast(line, t):
                 return
             msg = decode_frame(line)
             if msg is None:
@@ -327,15 +341,13 @@ class SlcanAdapterBus(can.BusABC):
             self._buf.extend(chunk)
             if b"\r" not in chunk:
                 continue
+            *lines, rest = bytes(self._buf).split(b"\r")
+            self._buf[:] = rest
             self.cork()
             try:
-                while True:
-                    i = self._buf.find(b"\r")
-                    if i < 0:
-                        break
-                    line = bytes(self._buf[:i])
-                    del self._buf[: i + 1]
+                for line in lines:
                     self._handle(line, stamp)
+                self._flush_acks()
             finally:
                 answering, self._answering = self._answering, False
                 direct = self._uncork(latency_t0=t if answering else 0.0)
@@ -369,6 +381,23 @@ class SlcanAdapterBus(can.BusABC):
         if head is None:
             head = self._heads[key] = b"t%03X%d" % key
         self._write(head + binascii.hexlify(data).upper() + b"\r")
+
+    def send_frames(self, frames: list[tuple[int, bytes]]) -> None:
+        """Standard data frames (COB-ID, bytes) in this order, written as one piece (their lines joined)."""
+        if self.gone:
+            raise can.CanOperationError("slcan emulator: adapter closed")
+        if not self.is_open or not frames:
+            return
+        heads, parts = self._heads, []
+        for cob_id, data in frames:
+            key = (cob_id, len(data))
+            head = heads.get(key)
+            if head is None:
+                head = heads[key] = b"t%03X%d" % key
+            parts.append(head + binascii.hexlify(data).upper())
+        parts.append(b"")
+        self.frames_to_host += len(frames)
+        self._write(b"\r".join(parts))
 
     def cork(self) -> None:
         """Collect what is sent from now on and write it in one go at the matching :meth:`uncork` (one USB

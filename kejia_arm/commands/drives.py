@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import queue
 import signal
 import sys
 import threading
@@ -235,7 +236,17 @@ def run(args: argparse.Namespace) -> CommandOutput:
             sys.stdout.write(json.dumps(obj) + "\n")
             sys.stdout.flush()
 
-    drives.on_event = emit
+    # fault reports come from the cycle: queued there, printed by this thread (no JSON or stdout in the cycle)
+    events: queue.SimpleQueue[dict] = queue.SimpleQueue()
+
+    def emit_events() -> None:
+        while True:
+            try:
+                emit(events.get_nowait())
+            except queue.Empty:
+                return
+
+    drives.on_event = events.put
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
@@ -268,9 +279,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
     t0 = time.monotonic()
     cpu0 = time.process_time()
     while not stop.wait(0.05):
+        emit_events()
         if args.duration and time.monotonic() - t0 >= args.duration:
             break
     drives.stop()
+    emit_events()
     if adapter is not None:
         adapter.shutdown()
     cpu = time.process_time() - cpu0  # the loop's CPU time (all threads), set-up excluded
@@ -278,6 +291,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
     data = {
         "cpu_s": cpu,
         "cpu_ms_per_sync": 1e3 * cpu / drives.syncs if drives.syncs else None,
+        # the same from the first SYNC's start to the last one's end: the cyclic phase only (not the bring-up's SDO)
+        "cpu_ms_per_sync_cycling": (
+            1e3 * (drives.cpu_cycling[1] - drives.cpu_cycling[0]) / drives.syncs if drives.syncs else None
+        ),
         "wall_s": time.monotonic() - t0,
         "syncs": drives.syncs,
         "lost_syncs": drives.lost_syncs,
