@@ -354,7 +354,8 @@ class ArmSimulation:
         self.root = self.simulator.get_mutable_context()
         self.ctx = plant.GetMyMutableContextFromRoot(self.root)
         self._port = plant.get_actuation_input_port()
-        self._port.FixValue(self.ctx, self._u)
+        # the actuation is written in place each step; GetMutableData tells Drake that what depends on it is stale
+        self._u_fixed = self._port.FixValue(self.ctx, self._u)
         for j, q in zip(self.arm_joints, q0, strict=True):
             j.set_angle(self.ctx, float(q))
         for j in self.finger_joints:
@@ -377,6 +378,7 @@ class ArmSimulation:
         x = self.plant.GetPositionsAndVelocities(self.ctx)
         self.hold = x[qi].copy()
         self.braked = np.zeros(8, dtype=bool)
+        self._braked_list = [False] * 8  # the same as a list
         self.set_setpoints(
             np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(8), brake=np.ones(8, dtype=bool)
         )
@@ -410,32 +412,37 @@ class ArmSimulation:
         self._rate_vff = self._rate + self._vff
         self._t_set = self.root.get_time()
         if brake is not None:
-            brake = np.asarray(brake, dtype=bool)
             q, v = self.positions() if state is None else state
             if self.arm_only:
-                # the gripper's position loop has settled: its axis is held like a brake
-                settled = (np.abs(sp[3, 6:] - q[6:]) < 2e-4) & (np.abs(v[6:]) < 1e-3) & (sp[1, 6:] > 0)
-                brake = brake.copy()
-                brake[6:] |= settled
-                for k in np.flatnonzero(brake != self.braked):  # exact brakes: Drake joint locking
-                    joint = (self.arm_joints + self.finger_joints)[k]
-                    joint.Lock(self.ctx) if brake[k] else joint.Unlock(self.ctx)
-                sp[:, brake] = 0.0
+                engaged = [bool(b) for b in brake]
+                for k in (6, 7):  # the gripper's position loop has settled: its axis is held like a brake
+                    if not engaged[k] and sp[1, k] > 0 and abs(sp[3, k] - q[k]) < 2e-4 and abs(v[k]) < 1e-3:
+                        engaged[k] = True
+                if engaged != self._braked_list:
+                    for k in range(8):  # exact brakes: Drake joint locking
+                        if engaged[k] != self._braked_list[k]:
+                            joint = (self.arm_joints + self.finger_joints)[k]
+                            joint.Lock(self.ctx) if engaged[k] else joint.Unlock(self.ctx)
+                brake = np.array(engaged)
+                if any(engaged):
+                    sp[:, brake] = 0.0
             else:
+                brake = np.asarray(brake, dtype=bool)
                 newly = brake & ~self.braked
                 self.hold[newly] = q[newly]
                 sp[:, brake] = np.array([np.zeros(8), self.brake_kp, self.brake_kd, self.hold, self.brake_limit])[
                     :, brake
                 ]
             self.braked = brake
-        active = bool(sp[1, 6] > 0 and not self.braked[6:].any())
+            self._braked_list = brake.tolist()
+        active = bool(sp[1, 6] > 0 and not (self._braked_list[6] or self._braked_list[7]))
         if active and not self._grip_active:  # the reference starts where the fingers are
             self._w_ref = float(np.mean(self.positions()[0][6:]))
         self._grip_active = active
         self._sp = sp
         self._neg_limit = -sp[4]
         # only feed-forward torques: the efforts do not depend on the state, computed once (the same numbers)
-        self._u_ff = None if (sp[1].any() or sp[2].any()) else np.minimum(np.maximum(sp[0], self._neg_limit), sp[4])
+        self._u_ff = None if sp[1:3].any() else np.minimum(np.maximum(sp[0], self._neg_limit), sp[4])
 
     def _effort(self, state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         if self._u_ff is not None:
@@ -466,7 +473,7 @@ class ArmSimulation:
             if self._grip_active:
                 self._w_ref += min(max(float(self._sp[3, 6]) - self._w_ref, -step), step)
             u[self._u_index] = self._effort()
-            self._port.FixValue(self.ctx, u)
+            self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(u)
             self.simulator.AdvanceTo(t_end if pure_ff else min(t_end, t + h))
             t = root.get_time()
 
@@ -950,8 +957,8 @@ class SimulatedDrives:
             for _ in self._due("delay") + self._due("short_pdo") + self._due("loss"):
                 pass  # acted on by FaultInjectingBus; reported here when their time comes
             if self._due("adapter_close"):
-                if self.adapter is not None:
-                    self.adapter.close_adapter()
+                if self.adapter is not None:  # no answer to this SYNC; the host fails in its next I/O
+                    getattr(self.adapter, "unplug", self.adapter.close_adapter)()
                 else:
                     self.bus.faults.append(FaultSpec("adapter_close", 0, 0.0))
                     self.bus.gone = True

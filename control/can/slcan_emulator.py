@@ -141,6 +141,7 @@ class SlcanAdapterBus(can.BusABC):
         self.is_open = False
         self.bitrate: int | None = None
         self.gone = False
+        self.unplugged = False  # pulled out: nothing goes to the host any more; the pty closes soon (unplug)
         self._corked = bytearray()
         self._cork_depth = 0
         self.frames_from_host = 0
@@ -167,8 +168,8 @@ class SlcanAdapterBus(can.BusABC):
     def _write_locked(self, data: bytes | bytearray | memoryview) -> bool:
         """Hand ``data`` to the pty (``_wlock`` held): directly if nothing waits before it and the pty takes
         it now, the rest (or all) through the writer thread. Returns whether all of it went directly."""
-        if self.gone or not data:
-            return not self.gone
+        if self.gone or self.unplugged or not data:
+            return not (self.gone or self.unplugged)
         if not self._out and not self._writing:
             try:
                 n = os.write(self._master, data)
@@ -326,6 +327,9 @@ class SlcanAdapterBus(can.BusABC):
                 ready, _, _ = select.select([fd], [], [], 0.1)
             except (OSError, ValueError):
                 break
+            if self.unplugged:  # the host's next write, or 0.1 s without one, finds the adapter gone
+                self.close_adapter()
+                break
             if not ready:
                 continue
             try:
@@ -362,7 +366,7 @@ class SlcanAdapterBus(can.BusABC):
 
     # ------------------------------------------------------------------ frames to the host
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        if self.gone:
+        if self.gone or self.unplugged:
             raise can.CanOperationError("slcan emulator: adapter closed")
         if not self.is_open:
             return  # a closed adapter does not forward bus traffic to the host
@@ -371,7 +375,7 @@ class SlcanAdapterBus(can.BusABC):
 
     def send_frame(self, cob_id: int, data: bytes) -> None:
         """A standard data frame given as COB-ID and bytes (no ``can.Message``): the same line as :meth:`send`."""
-        if self.gone:
+        if self.gone or self.unplugged:
             raise can.CanOperationError("slcan emulator: adapter closed")
         if not self.is_open:
             return
@@ -384,7 +388,7 @@ class SlcanAdapterBus(can.BusABC):
 
     def send_frames(self, frames: list[tuple[int, bytes]]) -> None:
         """Standard data frames (COB-ID, bytes) in this order, written as one piece (their lines joined)."""
-        if self.gone:
+        if self.gone or self.unplugged:
             raise can.CanOperationError("slcan emulator: adapter closed")
         if not self.is_open or not frames:
             return
@@ -421,6 +425,13 @@ class SlcanAdapterBus(can.BusABC):
             if not direct and latency_t0 and not self._latency_t0:  # one outstanding at a time: the oldest
                 self._latency_t0 = latency_t0
             return direct
+
+    def unplug(self) -> None:
+        """Pull the adapter out: from now on nothing reaches the host, and the pty is closed (the host's reads and
+        writes fail) when the host next writes or has written nothing for 0.1 s, whichever comes first. Called
+        from the reading thread while it handles the host's write (a SYNC): the host then fails in its next I/O
+        on the adapter after that write, not in an instant after it."""
+        self.unplugged = True
 
     def close_adapter(self) -> None:
         """Pull the adapter out: close the pty so the host's reads and writes fail."""
