@@ -27,6 +27,7 @@ length), ``adapter_close`` (the slcan adapter goes away).
 
 from __future__ import annotations
 
+import operator
 import random
 import threading
 import time
@@ -520,6 +521,14 @@ class TpdoPlan:
     select: tuple[int, ...]
     custom: tuple[tuple[int, Any], ...] = ()
 
+    def __post_init__(self) -> None:
+        # the packed values as one tuple from the cycle's (itemgetter of one index gives the value itself)
+        pick = operator.itemgetter(*self.select) if self.select else (lambda v: ())
+        if len(self.select) == 1:
+            single = pick
+            pick = lambda v: (single(v),)  # noqa: E731
+        object.__setattr__(self, "_pick", pick)
+
     def pack(self, values: tuple[int, ...], node: Any) -> bytes:
         if self.custom:
             extra = [0] * (max(i for i, _ in self.custom) + 1 - len(values))
@@ -527,7 +536,7 @@ class TpdoPlan:
             for i, var in self.custom:
                 vals[i] = int(var.od.decode_raw(node.get_data(var.index, var.subindex)))
             values = tuple(vals)
-        return self.fmt.pack(*[values[i] for i in self.select])
+        return self.fmt.pack(*self._pick(values))  # type: ignore[attr-defined]
 
 
 def compile_tpdo(lay: PdoLayout, pdo_map: Any) -> TpdoPlan:
@@ -754,6 +763,8 @@ class SimulatedDrives:
         self._last_counter = 0
         self._own_counter = 0
         self.sync_length_errors = 0  # drives that saw a SYNC of the wrong length for their 0x1019
+        self._config_generation = 0  # NMT starts so far (each reads the drives' configuration anew)
+        self._sync_checked: tuple[int, int] | None = None  # (SYNC length, generation) last checked
         self.lost_syncs = 0
         for i, f in enumerate(self.faults):  # bus faults act from their time on; report when they start
             if f.kind in ("loss", "delay", "short_pdo") and f.at == 0.0:
@@ -855,6 +866,7 @@ class SimulatedDrives:
                         d.node.emcy.send(0x6320, ERR_GENERIC)
                         print(f"drives: node {n}: bad configuration: {e}", flush=True)
             self._route_cyclic()
+            self._config_generation += 1
 
     def _route_cyclic(self) -> None:
         """The RPDO COB-IDs the drives now take set-points from: for canopen's dispatch and the fast path."""
@@ -919,6 +931,10 @@ class SimulatedDrives:
         """CiA 301: a drive whose 0x1019 is 0 expects SYNC without data, one with 0x1019 > 1 a counter byte.
         A mismatch is answered with EMCY 0x8240 (unexpected SYNC data length), once per drive, as a strict
         drive does; the SYNC is still processed."""
+        key = (dlc, self._config_generation)
+        if key == self._sync_checked:
+            return  # the same SYNC length as last time, no drive configured since: nothing new to report
+        self._sync_checked = key
         for d in self._drive_list:
             if d.sync_length_reported or d.node.nmt.state != "OPERATIONAL":
                 continue
