@@ -152,7 +152,7 @@ class LoopStats:
     starts: list[float] = field(default_factory=list)  # the loop's wake-ups (monotonic s)
     exchange: list[float] = field(default_factory=list)  # from the wake-up to the end of the cycle's I/O
     answer: list[float] = field(default_factory=list)  # from the SYNC's write to its last answer
-    missed_deadlines: int = 0
+    missed_deadlines: int = 0  # cycles that started more than a period late or lacked answers (once each)
     overruns: int = 0
     missed_frames: int = 0
     late_frames: int = 0
@@ -349,6 +349,7 @@ class CanHardwareInterface(LeafSystem):
         self.cycling = False
         self.stop_request: list[str] = []
         self._stop_raised = False
+        self._overran_now = False  # this cycle started more than a period late
 
     # ------------------------------------------------------------------ logging
     def _event(
@@ -677,6 +678,8 @@ class CanHardwareInterface(LeafSystem):
                 x[X_CODE] = CODE_BUS
             x[X_STATE] = _STATUS_OF_MODE[int(x[X_MODE])]
             self.stats.exchange.append(time.monotonic() - t_start)
+            if self._overran_now:
+                self.stats.missed_deadlines += 1
             return EventStatus.Succeeded()
         got = self._collect(t_start)
         self.stats.exchange.append(time.monotonic() - t_start)
@@ -694,6 +697,7 @@ class CanHardwareInterface(LeafSystem):
         overrun (counted as a missed deadline).
         """
         now = time.monotonic()
+        self._overran_now = False
         if not self.realtime:
             return now
         if self._wall0 is None:
@@ -704,7 +708,7 @@ class CanHardwareInterface(LeafSystem):
             now = time.monotonic()
         elif now - target > self.period:
             self.stats.overruns += 1
-            self.stats.missed_deadlines += 1
+            self._overran_now = True  # a missed deadline: counted once for the cycle, with its answers' verdict
         return now
 
     def _supervise_async(self, cycle: int, x: np.ndarray, now: float) -> None:
@@ -900,7 +904,7 @@ class CanHardwareInterface(LeafSystem):
             self.stats.answer.append(t_last - self._t_sync)
         missing = len(want - set(got))
         self.stats.missed_frames += missing
-        if missing:
+        if missing or self._overran_now:  # one count per cycle, whether it started late or lacked answers
             self.stats.missed_deadlines += 1
         return got
 

@@ -202,8 +202,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
         scene, _name = pick_scene(scenario)
     from kejia_arm.control.can.realtime import RealtimeSetup
 
-    # before any thread starts (they inherit the policy): SCHED_FIFO, memory locked, the collector out
-    rt = RealtimeSetup(fifo=not args.no_realtime, lock=not args.no_realtime).enter()
+    # before any thread starts (they inherit the policy): SCHED_FIFO, memory locked, the collector out. Not in
+    # lock-step: nothing there waits for the clock, and a real-time process would only starve the rest of the
+    # machine (a test suite's other processes among them); the master does the same
+    rt_on = not args.no_realtime and not args.lockstep
+    rt = RealtimeSetup(fifo=rt_on, lock=rt_on).enter()
     adapter = None
     if args.transport == "slcan":
         from kejia_arm.control.can.slcan_emulator import SlcanAdapterBus
