@@ -288,26 +288,37 @@ def _rows_pick(d: dict[str, Any]) -> list[Row]:
             "",
         ),
     ]
-    rd = d.get("random")
-    if rd:
-        rows.append((f"{rd['n']} random placements", f"{rd['success']} / {rd['n']} succeed", "≥ 95 %"))
+    for scene, rd in _random_runs(d):
+        where = f" on {scene}" if scene else ""
+        rows.append((f"{rd['n']} random placements{where}", f"{rd['success']} / {rd['n']} succeed", "≥ 95 %"))
     return rows
+
+
+def _random_runs(d: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """(scene, random-placement results) of a ``bench pick`` run: one per ``--scene`` (``random_by_scene``),
+    or the one run of the scenario's own scene (``random``, scene name "")."""
+    by_scene = d.get("random_by_scene")
+    if by_scene:
+        return list(by_scene.items())
+    return [("", d["random"])] if d.get("random") else []
 
 
 def _rows_pick_page(d: dict[str, Any]) -> list[Row]:
     """Every figure of ``bench pick`` (for docs/pick.md)."""
     rows = _rows_pick(d)[:2]
-    rd = d.get("random")
-    if rd:
-        rows.append((f"random placements (seeds 1–{rd['n']}), end to end", f"{rd['success']} / {rd['n']}", "≥ 95 %"))
+    for scene, rd in _random_runs(d):
+        on = f" on {scene}" if scene else ""
+        rows.append(
+            (f"random placements{on} (seeds 1–{rd['n']}), end to end", f"{rd['success']} / {rd['n']}", "≥ 95 %")
+        )
         ok_planned = round((rd["success_rate_of_planned"] or 0) * rd["planned"])
-        rows.append(("of those planned, succeeded in simulation", f"{ok_planned} / {rd['planned']}", ""))
+        rows.append((f"of those planned{on}, succeeded in simulation", f"{ok_planned} / {rd['planned']}", ""))
         for f in rd["failures"]:
-            rows.append((f"failure: seed {f['seed']}", f"`{f['status']}`: {f['message']}".replace("|", "\\|"), ""))
+            rows.append((f"failure{on}: seed {f['seed']}", f"`{f['status']}`: {f['message']}".replace("|", "\\|"), ""))
         if rd.get("place_error_max") is not None:
             rows.append(
-                ("largest placement error of the successes", f"{rd['place_error_max'] * 1e3:.2f} mm", "≤ 10 mm")
-            )  # noqa: E501
+                (f"largest placement error of the successes{on}", f"{rd['place_error_max'] * 1e3:.2f} mm", "≤ 10 mm")
+            )
     return rows
 
 
