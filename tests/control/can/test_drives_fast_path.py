@@ -279,7 +279,9 @@ def test_fast_path_answers_sync_and_canopen_still_answers_sdo():
     try:
         drives.start()
         os.write(fd, b"S8\rO\r")
-        _read_lines(fd, lambda ls: len(ls) >= 2 + 7)  # the two CRs and the boot-ups (0x701..0x707)
+        # the two CRs (the boot-ups went out at start(), before the host opened the adapter: not forwarded; this
+        # waited 10 s for them)
+        assert _read_lines(fd, lambda ls: len(ls) >= 2) == [b"", b""]
         tpdos = lambda ls: [x for x in ls if x[:2] in (b"t1", b"t2") and 0x181 <= int(x[1:4], 16) <= 0x287]  # noqa: E731
         os.write(fd, b"t00020100\rt0800\r")  # NMT start all nodes, SYNC (no counter: 0x1019 = 0)
         got = _read_lines(fd, lambda ls: len(tpdos(ls)) >= 14)
