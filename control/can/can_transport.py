@@ -347,42 +347,33 @@ def _slcan_class() -> type:
             port = self.serialPortOrig
             fd = getattr(port, "fd", None)  # a POSIX port: wait in one select for the time left, not 1 ms polls
             with error_check("Could not read from serial device"):
-                while fd is not None:
-                    while True:
-                        i, j = buf.find(b"\r"), buf.find(b"\a")
-                        end = i if j < 0 else (j if i < 0 else min(i, j))
-                        if end < 0:
-                            break
-                        line = bytes(buf[: end + 1])
-                        del buf[: end + 1]
-                        if line not in (b"z\r", b"Z\r"):
-                            return line.decode()
-                    left = deadline.time_left()
-                    ready, _, _ = select.select([fd], [], [], left)
-                    if ready:
-                        chunk = os.read(fd, 4096)
-                        if not chunk:
+                while True:
+                    line = _next_line(buf)
+                    if line is not None:
+                        return line
+                    if fd is not None:
+                        ready, _, _ = select.select([fd], [], [], deadline.time_left())
+                        chunk = os.read(fd, 4096) if ready else b""
+                        if ready and not chunk:
                             raise serial.SerialException("the serial device returned no data (closed?)")
+                    else:
+                        chunk = port.read(max(1, port.in_waiting))
+                    if chunk:
                         buf.extend(chunk)
                     elif deadline.expired():
                         return None
-                while True:
-                    while True:
-                        i, j = buf.find(b"\r"), buf.find(b"\a")
-                        end = i if j < 0 else (j if i < 0 else min(i, j))
-                        if end < 0:
-                            break
-                        line = bytes(buf[: end + 1])
-                        del buf[: end + 1]
-                        if line not in (b"z\r", b"Z\r"):
-                            return line.decode()
-                    waiting = self.serialPortOrig.in_waiting
-                    chunk = self.serialPortOrig.read(max(1, waiting))
-                    if chunk:
-                        buf.extend(chunk)
-                        continue
-                    if deadline.expired():
-                        return None
+
+    def _next_line(buf: bytearray) -> str | None:
+        """Take the first complete line (ended by CR or BEL) that is not an acknowledgement out of ``buf``."""
+        while True:
+            i, j = buf.find(b"\r"), buf.find(b"\a")
+            end = i if j < 0 else (j if i < 0 else min(i, j))
+            if end < 0:
+                return None
+            line = bytes(buf[: end + 1])
+            del buf[: end + 1]
+            if line not in (b"z\r", b"Z\r"):
+                return line.decode()
 
     return SlcanBus
 
