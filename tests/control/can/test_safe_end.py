@@ -185,8 +185,10 @@ def test_completion_disables_every_drive_and_sync_counter_matches_0x1019(tmp_pat
     d = assert_left_disabled(hw.can_log)
     assert all(sw_state(d["sw"][n][1]) == "switch on disabled" for n in NODES)
     # the run was really enabled before the end
-    assert any(m.arbitration_id == 0x181 and sw_state(int.from_bytes(bytes(m.data[:2]), "little")) ==
-               "operation enabled" for m in d["frames"])
+    assert any(
+        m.arbitration_id == 0x181 and sw_state(int.from_bytes(bytes(m.data[:2]), "little")) == "operation enabled"
+        for m in d["frames"]
+    )
     # CiA 301 SYNC: 0x1019 written (to 240) on every node before NMT start, then every SYNC carries a counter
     # 1..240 in sequence; the drives (strict: EMCY 0x8240 on a mismatch) saw no wrong length
     assert set(d["od1019"]) == set(NODES) and all(v == 240 for _, v in d["od1019"].values())
@@ -206,7 +208,7 @@ def test_an_earlier_runs_logs_of_the_same_name_are_kept(tmp_path):
     can_log, event_log = hw.can_log, hw.event_log
     assert can_log not in planned and event_log not in planned
     assert can_log.stem.endswith("-2") and event_log.stem.endswith("-2")
-    assert can_log.stem[len("can-"):] == event_log.stem[len("events-"):]  # one run, one stem
+    assert can_log.stem[len("can-") :] == event_log.stem[len("events-") :]  # one run, one stem
     assert_left_disabled(can_log)  # this run's own log is whole
 
 
@@ -261,35 +263,38 @@ def test_strict_drive_refuses_a_sync_counter_it_was_not_told_about():
 # ---------------------------------------------------------------- signals: the real command
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=lambda s: s.name)
-def test_hil_ends_on_a_signal_as_on_ctrl_c(tmp_path, sig):
-    """``kejia-arm hil`` sent SIGINT, SIGTERM or SIGHUP mid-run: the drives are disabled by controlword and
-    confirmed before NMT, the report is printed, every logged frame is in the .asc with its end block."""
+def _signal_once_enabled(
+    cmd: list[str], log_dir: Path, sig: signal.Signals, *, wait_s: float, end_s: float
+) -> tuple[subprocess.Popen, str, str]:
+    """Start ``cmd``, send it ``sig`` 0.5 s after its event log says the drives are OPERATION ENABLED (within
+    ``wait_s``), and return (process, stdout, stderr) once it has ended (killed if not within ``end_s``)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    # 10 Hz: 80 ms deadlines, so that the run is operating when the signal comes even on a busy machine
-    cmd = [sys.executable, "-m", "kejia_arm.cli", "hil", "--rate", "10", "--segment", "20", "--no-sim"]
-    proc = subprocess.Popen(
-        [*cmd, "--log-dir", str(tmp_path), "--json"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
-        t_end = time.monotonic() + 120
+        t_end = time.monotonic() + wait_s
         while time.monotonic() < t_end and proc.poll() is None:
-            ev = list(tmp_path.glob("events-*.jsonl"))
+            ev = list(log_dir.glob("events-*.jsonl"))
             if ev and "OPERATION ENABLED" in ev[0].read_text():
                 break
             time.sleep(0.2)
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.5)
         proc.send_signal(sig)
-        out, err = proc.communicate(timeout=60)
+        out, err = proc.communicate(timeout=end_s)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+    return proc, out, err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=lambda s: s.name)
+def test_hil_ends_on_a_signal_as_on_ctrl_c(tmp_path, sig):
+    """``kejia-arm hil`` sent SIGINT, SIGTERM or SIGHUP mid-run: the drives are disabled by controlword and
+    confirmed before NMT, the report is printed, every logged frame is in the .asc with its end block."""
+    # 10 Hz: 80 ms deadlines, so that the run is operating when the signal comes even on a busy machine
+    cmd = [sys.executable, "-m", "kejia_arm.cli", "hil", "--rate", "10", "--segment", "20", "--no-sim", "--json"]
+    proc, out, err = _signal_once_enabled([*cmd, "--log-dir", str(tmp_path)], tmp_path, sig, wait_s=120, end_s=60)
     assert proc.returncode == 1, (proc.returncode, err[-500:])
     data = json.loads(out)
     assert data["interrupted_by"] == sig.name and sig.name in data["error"]
@@ -317,27 +322,9 @@ def test_pick_over_can_ends_on_a_signal_with_every_drive_disabled(tmp_path, sig)
     the run is mid-pick whatever the load): the pick stops with ``station_fault`` naming the signal, exit 1 with
     a one-line reason, the JSON report printed, and the CAN log shows every drive disabled by controlword and
     confirmed by statusword before NMT."""
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
     sets = [a for o in PICK_25 for a in ("--set", o)]
     cmd = [sys.executable, "-m", "kejia_arm.cli", "pick", "--quiet", "--json", "--lockstep", *sets]
-    proc = subprocess.Popen(
-        [*cmd, "--log-dir", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
-    )
-    try:
-        t_end = time.monotonic() + 150
-        while time.monotonic() < t_end and proc.poll() is None:
-            ev = list(tmp_path.glob("events-*.jsonl"))
-            if ev and "OPERATION ENABLED" in ev[0].read_text():
-                break
-            time.sleep(0.2)
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.5)
-        proc.send_signal(sig)
-        out, err = proc.communicate(timeout=90)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    proc, out, err = _signal_once_enabled([*cmd, "--log-dir", str(tmp_path)], tmp_path, sig, wait_s=150, end_s=90)
     assert proc.returncode == 1, (proc.returncode, err[-500:])
     r = json.loads(out)
     assert r["status"] == "station_fault" and not r["success"] and f"interrupted by {sig.name}" in r["message"]
