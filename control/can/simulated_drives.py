@@ -215,17 +215,27 @@ class FaultInjectingBus(can.BusABC):
         if out is not None:
             self._send_now(out)
 
+    def _survivor(self, cob: int, data: bytes) -> tuple[int, bytes] | None:
+        """A cyclic frame after the bus faults: None if lost or held back, else (COB-ID, bytes) as it goes out."""
+        if self._lost_on_the_way_out(cob):
+            return None
+        if self._node_fault_cobs and cob in self._node_fault_cobs:
+            out = self._node_faults(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+            if out is None:
+                return None
+            return out.arbitration_id, bytes(out.data)
+        return cob, data
+
     def send_frame(self, cob: int, data: bytes) -> None:
         """The cyclic path: a standard data frame as COB-ID and bytes, with the same faults as :meth:`send`
         (the same loss draw; a frame a node fault may act on takes :meth:`send`'s way). Written through the
         inner bus's ``send_frame`` where it has one (the slcan emulator: no ``can.Message`` is built)."""
-        if self.gone or self._lost_on_the_way_out(cob):
+        if self.gone:
             return
-        if self._node_fault_cobs and cob in self._node_fault_cobs:
-            out = self._node_faults(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
-            if out is None:
-                return
-            cob, data = out.arbitration_id, bytes(out.data)
+        frame = self._survivor(cob, data)
+        if frame is None:
+            return
+        cob, data = frame
         raw = getattr(self.inner, "send_frame", None)
         try:
             if raw is not None:
@@ -241,17 +251,7 @@ class FaultInjectingBus(can.BusABC):
         if self.gone:
             return
         if self._p > 0 or self._node_fault_cobs:
-            out = []
-            for cob, data in frames:
-                if self._lost_on_the_way_out(cob):
-                    continue
-                if self._node_fault_cobs and cob in self._node_fault_cobs:
-                    msg = self._node_faults(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
-                    if msg is None:
-                        continue
-                    cob, data = msg.arbitration_id, bytes(msg.data)
-                out.append((cob, data))
-            frames = out
+            frames = [f for f in (self._survivor(cob, data) for cob, data in frames) if f is not None]
         batch = getattr(self.inner, "send_frames", None)
         try:
             if batch is not None:
