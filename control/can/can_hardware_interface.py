@@ -535,8 +535,10 @@ class CanHardwareInterface(LeafSystem):
         )
 
     # ------------------------------------------------------------------ receive callbacks (notifier thread)
-    def _on_tpdo(self, n: int, k: int, data: bytes | bytearray) -> None:
-        t = time.monotonic()
+    def _on_tpdo(self, n: int, k: int, data: bytes | bytearray, t: float | None = None) -> None:
+        """A TPDO of node ``n`` (``t``: when it was read, monotonic s; now if not given)."""
+        if t is None:
+            t = time.monotonic()
         lay = self._tpdo_lay[(n, k)]
         with self._cv:
             if len(data) != lay.size:
@@ -593,21 +595,25 @@ class CanHardwareInterface(LeafSystem):
             if timeout > 0:
                 time.sleep(min(timeout, 0.01))
             return False
-        msgs = bus.recv_ready(max(0.0, timeout))
-        for msg in msgs:
-            if msg.is_error_frame or msg.is_remote_frame:
+        t_wall, items = bus.recv_frames(max(0.0, timeout))
+        t_read = time.monotonic()
+        for it in items:
+            if isinstance(it, tuple):  # a standard data frame, as (COB-ID, data)
+                cob, data = it
+            elif it.is_error_frame or it.is_remote_frame:
                 continue
-            cob = msg.arbitration_id
+            else:
+                cob, data = it.arbitration_id, it.data
             nk = self._tpdo_of_cob.get(cob)
             if nk is not None:
-                self._on_tpdo(nk[0], nk[1], msg.data)
+                self._on_tpdo(nk[0], nk[1], data, t_read)
                 continue
             try:  # heartbeats, EMCY, SDO: canopen's own handling, as its notifier thread would do it
-                self.network.notify(cob, msg.data, msg.timestamp)
+                self.network.notify(cob, data, t_wall)
             except Exception as e:  # noqa: BLE001 - a failing handler is a failure of the receive side
                 if bus.error is None:
                     bus.error = TransportError(f"CAN receive handling failed: {type(e).__name__}: {e}")
-        return bool(msgs)
+        return bool(items)
 
     def _drain(self) -> None:
         """Dispatch everything that has come since the last look (inline reading), without waiting."""
@@ -796,8 +802,6 @@ class CanHardwareInterface(LeafSystem):
         self, cycle: int, mode: int, tau: np.ndarray, grip: float, force: float, x_q: np.ndarray | None = None
     ) -> None:
         """Every node's RPDO, then the SYNC, in one write (one serial write on the slcan path)."""
-        import can
-
         if mode == OPERATING:
             cw_all: int | None = CW_ENABLE_OPERATION
         elif mode == HOLDING:
@@ -807,7 +811,7 @@ class CanHardwareInterface(LeafSystem):
         else:
             cw_all = None  # enabling: one transition per drive and cycle
         live = mode in (ENABLING, OPERATING)
-        msgs = []
+        frames: list[tuple[int, bytes]] = []
         for n in self.nodes_all:
             if cw_all is None:
                 sw = self._statusword.get(n)
@@ -835,22 +839,16 @@ class CanHardwareInterface(LeafSystem):
                     "Max torque": max(0, min(1000, sc.to_permille(force))) if live else 0,
                 }
             # an object the scenario mapped that this master does not drive goes out as 0 (canopen's default)
-            msgs.append(
-                can.Message(
-                    arbitration_id=lay.cob_id,
-                    data=lay.pack(*[values.get(nm, 0) for nm in lay.names]),
-                    is_extended_id=False,
-                )
-            )
+            frames.append((lay.cob_id, lay.pack(*[values.get(nm, 0) for nm in lay.names])))
         self._sync_counter = self._sync_counter % SYNC_COUNTER_OVERFLOW + 1
         sync = bytes([self._sync_counter]) if self.sync_counter else b""  # no counter unless every drive expects one
-        msgs.append(can.Message(arbitration_id=0x80, data=sync, is_extended_id=False))
+        frames.append((0x80, sync))
         with self._cv:
             self._note_late(cycle)
             self._rx.clear()
             self._window_open = False
         assert self.bus is not None
-        self.bus.send_batch(msgs)
+        self.bus.send_frames(frames)
         self._t_sync = time.monotonic()
         self._sync_t[self._sync_counter] = (cycle, self._t_sync)
         with self._cv:

@@ -44,7 +44,7 @@ import select
 import subprocess
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -292,20 +292,38 @@ def _slcan_class() -> type:
             """
             if any(m.is_extended_id or m.is_remote_frame or m.is_fd for m in msgs):
                 raise ValueError("send_batch takes classic standard data frames only")
-            out = "".join(f"t{m.arbitration_id:03X}{m.dlc:d}{bytes(m.data).hex().upper()}\r" for m in msgs)
+            self.send_frames([(m.arbitration_id, bytes(m.data)) for m in msgs])
+
+        def send_frames(self, frames: Sequence[tuple[int, bytes]]) -> None:
+            """:meth:`send_batch` for frames given as (11-bit COB-ID, data) pairs: no ``can.Message`` made."""
+            if not all(0 <= cob <= 0x7FF and len(d) <= 8 for cob, d in frames):
+                raise ValueError("send_frames takes (11-bit identifier, at most 8 data bytes) pairs")
+            out = "".join([f"t{cob:03X}{len(d):d}{d.hex().upper()}\r" for cob, d in frames])
             with error_check("Could not write to serial device"):
                 self.serialPortOrig.write(out.encode())
 
         def recv_ready(self, timeout: float | None) -> list[can.Message]:
-            """Every frame waiting now (after waiting up to ``timeout`` s for the first), parsed in one pass.
+            """Every frame waiting now (after waiting up to ``timeout`` s for the first), as ``can.Message``."""
+            t, items = self.recv_frames(timeout)
+            return [
+                it
+                if isinstance(it, can.Message)
+                else can.Message(timestamp=t, arbitration_id=it[0], is_extended_id=False, dlc=len(it[1]), data=it[1])
+                for it in items
+            ]
 
-            Standard data frames (``tIIIL...``: every cyclic frame here) are parsed directly; any other line
-            goes through python-can's own parser. Acknowledgements are dropped as in :meth:`_read`.
+        def recv_frames(self, timeout: float | None) -> tuple[float, list[tuple[int, bytes] | can.Message]]:
+            """Every frame waiting now (after waiting up to ``timeout`` s for the first), parsed in one pass,
+            with the wall time they were read (``time.time()``, their timestamp).
+
+            Standard data frames (``tIIIL...``: every cyclic frame here) come as (COB-ID, data) pairs, parsed
+            directly; any other line goes through python-can's own parser and comes as its ``can.Message``.
+            Acknowledgements are dropped as in :meth:`_read`. Bus order is kept.
             """
-            out: list[can.Message] = []
+            out: list[tuple[int, bytes] | can.Message] = []
             first = self._read(timeout)
             if first is None:
-                return out
+                return time.time(), out
             lines = [first]
             buf = self._buffer
             with error_check("Could not read from serial device"):
@@ -320,24 +338,19 @@ def _slcan_class() -> type:
             for line in lines:
                 if line[0] == "t" and len(line) >= 6 and "0" <= line[4] <= "8":
                     dlc = int(line[4])
-                    data = bytearray.fromhex(line[5 : 5 + 2 * dlc])
-                    if len(data) == dlc:
-                        out.append(
-                            can.Message(
-                                timestamp=now,
-                                arbitration_id=int(line[1:4], 16),
-                                is_extended_id=False,
-                                dlc=dlc,
-                                data=data,
-                            )
-                        )
+                    try:
+                        data = bytes.fromhex(line[5 : 5 + 2 * dlc])
+                    except ValueError:
+                        data = b""  # not hex: python-can's parser below decides what it is
+                    if len(data) == dlc and len(line) == 6 + 2 * dlc:
+                        out.append((int(line[1:4], 16), data))
                         continue
                 self._queue.put_nowait(line)  # python-can parses it (its receive path reads this queue first)
                 while self._queue.qsize():
                     msg, _ = slcanBus._recv_internal(self, 0)
                     if msg is not None:
                         out.append(msg)
-            return out
+            return now, out
 
         def _read(self, timeout: float | None) -> str | None:
             """The next line from the adapter; the adapter's transmit acknowledgements (``z`` / ``Z``) are
@@ -463,6 +476,28 @@ class FastASCWriter(can.ASCWriter):
         with self._pending_lock:
             self._pending.append(line)
 
+    def log_frames(self, t: float, frames: Sequence[tuple[int, bytes]], rx: bool, channel: int = 1) -> None:
+        """Log classic standard data frames given as (COB-ID, data) pairs, all at wall time ``t``: the same lines
+        :meth:`on_message_received` writes for them, without a ``can.Message`` each."""
+        if not self.header_written:  # the first frame writes the header: python-can's path
+            for cob, d in frames:
+                self.on_message_received(
+                    can.Message(
+                        timestamp=t, arbitration_id=cob, data=d, is_extended_id=False, is_rx=rx, channel=channel
+                    )
+                )
+            return
+        if t >= self.started:
+            t -= self.started
+        head = f"{t: 9.6f} {channel + 1}  "
+        way = "Rx  " if rx else "Tx  "
+        lines = [f"{head}{cob:<15X} {way} d {len(d):x} {d.hex(' ').upper()}\n" for cob, d in frames]
+        if self._thread is None:
+            self.file.write("".join(lines))
+            return
+        with self._pending_lock:
+            self._pending += lines
+
     def stop(self) -> None:
         self._done.set()
         if self._thread is not None:
@@ -540,6 +575,68 @@ class RecordingBus(can.BusABC):
             m.timestamp = now
             self._log(m, rx=False)
         return now
+
+    def send_frames(self, frames: Sequence[tuple[int, bytes]]) -> float:
+        """:meth:`send_batch` for (COB-ID, data) pairs (classic standard data frames), logged the same way; where
+        the adapter's bus takes such pairs (slcan) no ``can.Message`` is made. Returns the write's wall time."""
+        if self.error is not None:
+            raise self.error
+        try:
+            raw = getattr(self.inner, "send_frames", None)
+            if raw is not None:
+                raw(frames)
+            else:
+                msgs = [can.Message(arbitration_id=cob, data=d, is_extended_id=False) for cob, d in frames]
+                batch = getattr(self.inner, "send_batch", None)
+                if batch is not None:
+                    batch(msgs)
+                else:
+                    for m in msgs:
+                        self.inner.send(m)
+        except (can.CanError, OSError, ValueError) as e:
+            raise self._fail("sending", e) from None
+        now = time.time()
+        self._log_frames(now, frames, rx=False)
+        return now
+
+    def recv_frames(self, timeout: float | None) -> tuple[float, list[tuple[int, bytes] | can.Message]]:
+        """The frames waiting now (after waiting up to ``timeout`` s for the first), each logged, with the wall
+        time they were read: standard data frames as (COB-ID, data) pairs where the adapter's bus parses them so
+        (slcan), every other frame as its ``can.Message``; in bus order."""
+        if self.error is not None or self._closed:
+            time.sleep(timeout or 0.0)
+            return time.time(), []
+        raw = getattr(self.inner, "recv_frames", None)
+        try:
+            if raw is not None:
+                t, items = raw(timeout)
+            else:
+                msg = self.inner.recv(timeout)
+                t, items = time.time(), ([] if msg is None else [msg])
+        except (can.CanError, OSError, ValueError) as e:
+            self._fail("receiving", e)
+            return time.time(), []
+        run: list[tuple[int, bytes]] = []  # consecutive pairs, logged together (the log keeps bus order)
+        for it in items:
+            if isinstance(it, can.Message):
+                if run:
+                    self._log_frames(t, run, rx=True)
+                    run = []
+                self._log(it, rx=True)
+            else:
+                run.append(it)
+        if run:
+            self._log_frames(t, run, rx=True)
+        return t, items
+
+    def _log_frames(self, t: float, frames: Sequence[tuple[int, bytes]], rx: bool) -> None:
+        with self._lock:
+            if rx:
+                self.received += len(frames)
+            else:
+                self.sent += len(frames)
+            if self._writer is not None and not self._closed:
+                self._writer.log_frames(t, frames, rx, channel=1)
 
     def recv_ready(self, timeout: float | None) -> list[can.Message]:
         """The frames waiting now, after waiting up to ``timeout`` s for the first (several per call where the

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import pty
 import random
+import select
 import time
 import tty
 from pathlib import Path
@@ -167,3 +168,112 @@ def test_recv_ready_parses_as_python_can_does(seed: int) -> None:
         return (m.arbitration_id, m.is_extended_id, m.is_remote_frame, m.dlc, bytes(m.data), m.is_fd)
 
     assert [key(m) for m in got_fast] == [key(m) for m in got_ref]
+
+
+def _random_pairs(rng: random.Random, n: int) -> list[tuple[int, bytes]]:
+    return [(rng.randrange(1 << 11), bytes(rng.randrange(256) for _ in range(rng.randrange(9)))) for _ in range(n)]
+
+
+@pytest.mark.parametrize(("seed", "background"), [(21, False), (22, True)])
+def test_log_frames_writes_the_lines_of_one_message_each(tmp_path: Path, seed: int, background: bool) -> None:
+    """The batch entry (COB-ID, data pairs at one time) writes what python-can's writer writes for the same
+    frames one ``can.Message`` at a time, the header included when a batch is the file's first entry."""
+    rng = random.Random(seed)
+    ref, fast = tmp_path / "ref.asc", tmp_path / "fast.asc"
+    w_ref, w_fast = can.ASCWriter(str(ref)), FastASCWriter(str(fast), background=background, interval=0.001)
+    t = 1_766_000_000.0 + rng.random()
+    n = 0
+    for _ in range(600):
+        t += rng.choice([0.0, 1e-6, rng.random() * 1e-3, rng.random() * 0.05])
+        pairs = _random_pairs(rng, rng.randrange(1, 16))
+        rx = rng.random() < 0.5
+        for cob, d in pairs:
+            w_ref.on_message_received(
+                can.Message(timestamp=t, arbitration_id=cob, data=d, is_extended_id=False, is_rx=rx, channel=1)
+            )
+        w_fast.log_frames(t, pairs, rx, channel=1)
+        n += len(pairs)
+    w_ref.stop()
+    w_fast.stop()
+    a, b = ref.read_text().splitlines(), fast.read_text().splitlines()
+    assert a[0].startswith("date ") and b[0].startswith("date ")
+    assert len(a) == len(b) == n + 6
+    assert a[1:] == b[1:]
+
+
+def test_send_frames_writes_python_cans_slcan_lines() -> None:
+    """A batch of (COB-ID, data) pairs goes out as the bytes python-can's ``send`` writes for each frame, in
+    order, in one write; a pair that is no classic standard frame is refused before anything is written."""
+    rng = random.Random(31)
+    p_ref, p_fast = _Pty(), _Pty()
+    try:
+        ref = _open(p_ref.path, fast=False)
+        fast = _open(p_fast.path, fast=True)
+        for p in (p_ref, p_fast):
+            os.read(p.master, 4096)
+        for _ in range(200):
+            pairs = _random_pairs(rng, rng.randrange(1, 9))
+            for cob, d in pairs:
+                ref.send(can.Message(arbitration_id=cob, data=d, is_extended_id=False))
+            fast.send_frames(pairs)
+            want = b"".join(_slcan_line(can.Message(arbitration_id=c, data=d, is_extended_id=False)) for c, d in pairs)
+            got_ref = got_fast = b""
+            while len(got_ref) < len(want):
+                got_ref += os.read(p_ref.master, 4096)
+            while len(got_fast) < len(want):
+                got_fast += os.read(p_fast.master, 4096)
+            assert got_fast == got_ref == want
+        for bad in ([(0x800, b"")], [(0x181, bytes(9))], [(0x181, b"\x01"), (-1, b"")]):
+            with pytest.raises(ValueError, match="11-bit identifier"):
+                fast.send_frames(bad)
+        ready, _, _ = select.select([p_fast.master], [], [], 0.05)
+        assert not ready  # nothing of a refused batch went out
+        ref.shutdown()
+        fast.shutdown()
+    finally:
+        p_ref.close()
+        p_fast.close()
+
+
+def test_recording_bus_recv_frames_keeps_bus_order_in_items_and_log(tmp_path: Path) -> None:
+    """Through the recording bus: standard data frames come as pairs and every other frame as its message, in
+    the order of the bytes, and the ``.asc`` log lists them in that order (python-can reads it back)."""
+    from kejia_arm.control.can.can_transport import RecordingBus
+
+    rng = random.Random(41)
+    frames = [m for m in _random_frames(rng, 800) if not (m.is_error_frame or m.is_fd)]
+    stream = b"".join(_slcan_line(m) + (b"z\r" if rng.random() < 0.3 else b"") for m in frames)
+    p = _Pty()
+    log = tmp_path / "bus.asc"
+    try:
+        bus = RecordingBus(_open(p.path, fast=True), log)
+        os.read(p.master, 4096)
+        items: list[object] = []
+        i = 0
+        while i < len(stream):
+            j = min(len(stream), i + rng.choice([5, 60, 700]))
+            os.write(p.master, stream[i:j])
+            i = j
+            while True:
+                _, batch = bus.recv_frames(0.02)
+                if not batch:
+                    break
+                items.extend(batch)
+        assert bus.received == len(frames)
+        bus.shutdown()
+    finally:
+        p.close()
+
+    def key(m: can.Message) -> tuple[object, ...]:
+        return (m.arbitration_id, m.is_extended_id, m.is_remote_frame, bytes(m.data) if not m.is_remote_frame else b"")
+
+    got = [
+        (it[0], False, False, it[1]) if isinstance(it, tuple) else key(it)  # type: ignore[arg-type]
+        for it in items
+    ]
+    assert got == [key(m) for m in frames]
+    assert all(
+        isinstance(it, tuple) == (not m.is_extended_id and not m.is_remote_frame)
+        for it, m in zip(items, frames, strict=True)
+    )
+    assert [key(m) for m in can.ASCReader(str(log))] == [key(m) for m in frames]
