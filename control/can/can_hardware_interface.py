@@ -264,6 +264,7 @@ class CanHardwareInterface(LeafSystem):
         self.gripper_force = float(gripper_force if gripper_force is not None else drives.gripper.force_limit)
         self.arm_nodes = tuple(int(n) for n in settings.node_ids)
         self.nodes_all = self.arm_nodes + (GRIPPER_NODE,)
+        self._joint_of = {n: i for i, n in enumerate(self.arm_nodes)}  # drive -> joint index (not the gripper)
         stamp = time.strftime("%Y%m%d-%H%M%S") + f"-{int(time.time() * 1e3) % 1000:03d}"
         self.log_dir = Path(log_dir)
         self.can_log = self.log_dir / f"can-{stamp}.asc"
@@ -908,6 +909,7 @@ class CanHardwareInterface(LeafSystem):
 
     def _absorb(self, cycle: int, x: np.ndarray, got: dict[tuple[int, int], dict[str, int]]) -> None:
         miss = x[X_MISS]
+        joint_of = self._joint_of
         for j, n in enumerate(self.nodes_all):
             parts = [got.get((n, k)) for k in self.pdo.tpdo]  # this cycle's TPDOs of node n (None: missing)
             vals = {name: v for part in parts if part is not None for name, v in part.items()}
@@ -946,22 +948,21 @@ class CanHardwareInterface(LeafSystem):
                 miss[j] = 0
             if "Statusword" in vals:
                 self._statusword[n] = vals["Statusword"]
-            if "Position actual value" in vals:
-                if n in self.arm_nodes:
-                    x[X_Q.start + self.arm_nodes.index(n)] = sc.from_counts(vals["Position actual value"])
-                else:
+            i = joint_of.get(n)
+            if i is None:  # the gripper
+                if "Position actual value" in vals:
                     x[X_GP] = sc.from_counts(vals["Position actual value"])
-            elif n in self.arm_nodes and x[X_MODE] == OPERATING:  # hold: extrapolate with the last velocity
-                i = self.arm_nodes.index(n)
-                x[X_Q.start + i] += self.period * x[X_V.start + i]
-            if n in self.arm_nodes:
-                i = self.arm_nodes.index(n)
-                if "Velocity actual value" in vals:
-                    x[X_V.start + i] = sc.from_counts(vals["Velocity actual value"])
                 if "Torque actual value" in vals:
-                    x[X_TAU.start + i] = sc.from_permille(vals["Torque actual value"])
-            elif "Torque actual value" in vals:
-                x[X_GF] = sc.from_permille(vals["Torque actual value"])
+                    x[X_GF] = sc.from_permille(vals["Torque actual value"])
+                continue
+            if "Position actual value" in vals:
+                x[X_Q.start + i] = sc.from_counts(vals["Position actual value"])
+            elif x[X_MODE] == OPERATING:  # hold: extrapolate with the last velocity
+                x[X_Q.start + i] += self.period * x[X_V.start + i]
+            if "Velocity actual value" in vals:
+                x[X_V.start + i] = sc.from_counts(vals["Velocity actual value"])
+            if "Torque actual value" in vals:
+                x[X_TAU.start + i] = sc.from_permille(vals["Torque actual value"])
         states = {n: state_of(self._statusword[n]) for n in self.nodes_all if n in self._statusword}
         mode = int(x[X_MODE])
         if mode == ENABLING:
