@@ -69,6 +69,7 @@ def stop_signals_as_interrupt(hw: Any = None) -> Iterator[list[str]]:
         for sig, h in old.items():
             signal.signal(sig, h)
 
+
 #: Scheduling priority (nice value) of the real-time loop and the drives process, where permitted.
 LOOP_NICE = -10
 
@@ -303,6 +304,7 @@ def run_reference(
     probe_body: str | None = None,
     probe_times: Sequence[float] = (),
     lockstep: bool = False,
+    paced: bool = False,
 ) -> RunResult:
     """Run ``traj`` (started at ``t_start``, or once the CAN drives are enabled) through ``scenario``'s station.
 
@@ -313,7 +315,9 @@ def run_reference(
     ``probe_body`` / ``probe_times``: in pure simulation, that body's world position at those times (from
     the trajectory's start) and at its start go to ``RunResult.probes`` (the CAN drives log theirs).
     ``lockstep``: the CAN interface in lock-step (no wall clock; each cycle waits for its answers); the
-    drives must run ``--lockstep`` too.
+    drives must run ``--lockstep`` too. ``paced`` (with ``lockstep``): the lock-step cycles start on the wall
+    clock at the cycle rate, as in real time (each still waits for its answers, no deadline): the same cycles
+    with the loop idle between them, to tell what idling costs apart from what the cycle's code costs.
     """
 
     from kejia_arm.control.controllers import make_controlled_arm
@@ -326,7 +330,7 @@ def run_reference(
         station = make_can_station(scenario, CanRuntime(log_dir=log_dir, limits=limits, lockstep=lockstep))
         arm = make_controlled_arm(scenario, q0=q0, station=station)
         hw = can_interface_of(arm.station)
-        hw.realtime = realtime and not lockstep  # False: no wall-clock pacing
+        hw.realtime = (realtime and not lockstep) or (lockstep and paced)  # False: no wall-clock pacing
     else:
         arm = make_controlled_arm(scenario, q0=q0, scene=scene)
         hw = None
@@ -439,6 +443,7 @@ def run_reference(
         res.stats["sched_fifo"] = fifo
         res.stats["realtime_notes"] = rt_notes
         res.stats["lockstep"] = lockstep
+        res.stats["paced"] = bool(lockstep and paced)
         res.bus_load = hw.bus_load.text()
         res.can_log = str(hw.can_log)
         res.event_log = str(hw.event_log)

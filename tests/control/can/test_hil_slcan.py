@@ -107,6 +107,28 @@ def test_hil_reference_in_lockstep_matches_pure_simulation(tmp_path):
     _log_kept(res)
 
 
+@pytest.mark.timeout(180)
+def test_paced_lockstep_runs_the_same_cycles_on_the_wall_clock(tmp_path):
+    """Lock-step paced at the cycle rate (what ``bench hil`` uses to tell idle cost from code cost): the same
+    tracking, sample for sample, as lock-step run back to back; only the cycles' start times differ. The one
+    time check is a lower bound (the wall clock cannot run the paced cycles faster than their rate)."""
+    traj = reference_trajectory(HOME_Q, duration=1.0)
+    runs = {}
+    for paced in (False, True):
+        with DrivesProcess(q0=HOME_Q, lockstep=True) as dp:
+            sc = hil_scenario(_base(), cycle_hz=RATE, tty=dp.tty, heartbeat_ms=HEARTBEAT_MS)
+            runs[paced] = run_reference(sc, traj, HOME_Q, log_dir=tmp_path / str(paced), lockstep=True, paced=paced)
+    a, b = runs[False], runs[True]
+    for r in (a, b):
+        assert r.fault is None and r.completed, (r.fault, r.stats)
+        assert r.stats["missed_frames"] == 0
+    assert (a.stats["paced"], b.stats["paced"]) == (False, True)
+    assert a.stats["cycles"] == b.stats["cycles"]
+    assert np.array_equal(a.t, b.t) and np.array_equal(a.error, b.error)
+    assert b.stats["period_mean_ms"] >= 1e3 / RATE * 0.999  # started on the wall clock at the rate
+    assert b.wall_s >= (b.stats["cycles"] - 1) / RATE
+
+
 # ---------------------------------------------------------------- the fault matrix (docs/hil.md table)
 
 
