@@ -286,6 +286,87 @@ def pure_scenario(base: Any, *, cycle_hz: float) -> Any:
     return s
 
 
+class CanLoop:
+    """What a run over CAN holds while its cycles run, for both :func:`run_reference` and :class:`CanPickStation`.
+
+    :meth:`enter`: the interpreter lock handed over within 0.5 ms, in real time SCHED_FIFO / memory locked /
+    the collector out (lock-step: none of these), and SIGINT, SIGTERM and SIGHUP deferred to the interface's
+    next cycle. :meth:`wait_enabled` cycles until the drives report OPERATION ENABLED. :meth:`exit` disables
+    every drive first (``hw.close``: controlword, then NMT, the log flushed), then undoes the rest; every
+    ending goes through it. :meth:`stats` gives the loop's figures after that.
+    """
+
+    def __init__(self, hw: Any, lockstep: bool) -> None:
+        self.hw = hw
+        self.lockstep = lockstep
+        self.signal: list[str] = []  # the name of the stop signal that came, if one did
+        self._stack = contextlib.ExitStack()
+        self._rt: RealtimeSetup | None = None
+        self._switch = sys.getswitchinterval()
+        self._cpu0 = time.process_time()
+        self._cpu = 0.0
+        self._fifo = False
+        self._notes: list[str] = []
+
+    def enter(self) -> CanLoop:
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(0.0005)  # a second thread (the log writer, an SDO's reader) gets the lock soon
+        if not self.lockstep:  # inherited by the threads started from here
+            self._rt = RealtimeSetup().enter()
+        self.signal = self._stack.enter_context(stop_signals_as_interrupt(self.hw))
+        self._cpu0 = time.process_time()
+        return self
+
+    def start_cpu(self) -> None:
+        """The loop's CPU time counts from here (the set-up, SDO and EDS parsing, excluded)."""
+        self._cpu0 = time.process_time()
+
+    def wait_enabled(self, sim: Any, ctx: Any, status_port: Any, timeout: float) -> None:
+        """Cycle until the drives are enabled (status 0), a fault, or ``timeout`` s of cycles; the fault is left to
+        the caller (``hw.first_fault``), a time-out is raised as :class:`TransportError`."""
+        t_limit = ctx.get_time() + timeout
+        while status_port.Eval(ctx)[0] != 0 and self.hw.first_fault is None and ctx.get_time() < t_limit:
+            sim.AdvanceTo(ctx.get_time() + self.hw.period)
+        if status_port.Eval(ctx)[0] != 0 and self.hw.first_fault is None:
+            raise TransportError(f"the drives were not enabled within {timeout:g} s")
+
+    def interrupted(self) -> RunInterrupted:
+        name = self.signal[0] if self.signal else "SIGINT"
+        return RunInterrupted(f"interrupted by {name}; the drives were disabled before NMT", signal=name)
+
+    def exit(self) -> None:
+        """``hw.close`` (the drives disabled), then the signal handlers, the real-time set-up, the switch interval."""
+        self._cpu = time.process_time() - self._cpu0
+        try:
+            self.hw.close()
+        finally:
+            try:
+                self._stack.close()
+            finally:
+                if self._rt is not None:
+                    self._fifo, self._notes = self._rt.fifo_active, list(self._rt.notes)
+                    self._rt.exit()
+                    self._rt = None
+                sys.setswitchinterval(self._switch)
+
+    def stats(self) -> dict[str, Any]:
+        """The loop's statistics (after :meth:`exit`: the CAN log is closed, so its SYNC timing can be read)."""
+        from kejia_arm.control.can.bus_timing import sync_timing
+
+        hw = self.hw
+        st: dict[str, Any] = hw.stats.summary(hw.period)
+        cycles = st.get("cycles", 0)
+        st["cpu_ms_per_cycle"] = 1e3 * self._cpu / cycles if cycles else None
+        st["sched_fifo"] = self._fifo
+        st["realtime_notes"] = self._notes
+        st["lockstep"] = self.lockstep
+        try:  # the SYNC period as the log's frame timestamps give it
+            st.update(sync_timing(hw.can_log, hw.period))
+        except (OSError, ValueError) as e:
+            st["sync_timing_error"] = str(e)
+        return st
+
+
 def run_reference(
     scenario: Any,
     traj: Any,
@@ -350,29 +431,17 @@ def run_reference(
     completed = False
     probes: list[list[float]] = []
     t0 = time.monotonic()
-    cpu0 = time.process_time()
-    rt = None
-    if is_can:
-        switch_before = sys.getswitchinterval()
-        sys.setswitchinterval(0.0005)  # the receive thread gets the interpreter lock within 0.5 ms
-        if not lockstep:  # SCHED_FIFO (inherited by the receive thread started in set-up), memory locked, no gc
-            rt = RealtimeSetup().enter()
-    # over CAN, SIGTERM and SIGHUP end the run as Ctrl-C does: the drives disabled, NMT, the log flushed
-    signals = contextlib.ExitStack()
-    stop_signal = signals.enter_context(stop_signals_as_interrupt(hw)) if is_can else []
+    # over CAN: SIGTERM and SIGHUP end the run as Ctrl-C does (the drives disabled, NMT, the log flushed)
+    loop = CanLoop(hw, lockstep).enter() if hw is not None else None
     try:
         if hw is not None:
             sim.set_monitor(hw.monitor)
         sim.Initialize()
-        cpu0 = time.process_time()  # the loop's CPU time from here: the set-up (SDO, EDS parsing) excluded
+        if loop is not None:
+            loop.start_cpu()
         sim.AdvanceTo(t_start)
-        if hw is not None:  # the drives must be enabled before the move starts (brakes released)
-            status = arm.diagram.GetOutputPort("arm_status")
-            t_limit = t_start + enable_timeout
-            while status.Eval(ctx)[0] != 0 and hw.first_fault is None and ctx.get_time() < t_limit:
-                sim.AdvanceTo(ctx.get_time() + hw.period)
-            if status.Eval(ctx)[0] != 0 and hw.first_fault is None:
-                raise TransportError(f"the drives were not enabled within {enable_timeout:g} s")
+        if loop is not None:  # the drives must be enabled before the move starts (brakes released)
+            loop.wait_enabled(sim, ctx, arm.diagram.GetOutputPort("arm_status"), enable_timeout)
             t_start = ctx.get_time()
         if hw is None or hw.first_fault is None:
             t_end = arm.play(ctx, traj, t_start) + settle
@@ -405,24 +474,13 @@ def run_reference(
     except RuntimeError as e:  # a Drake failure inside an event, with our message in it
         fault = TransportError(f"simulation stopped: {str(e).splitlines()[0]}")
     except KeyboardInterrupt:
-        if not is_can:
+        if loop is None:
             raise
-        name = stop_signal[0] if stop_signal else "SIGINT"
-        fault = RunInterrupted(f"interrupted by {name}; the drives were disabled before NMT", signal=name)
+        fault = loop.interrupted()
     finally:
         wall = time.monotonic() - t0
-        cpu_used = time.process_time() - cpu0
-        try:
-            if hw is not None:
-                hw.close()  # disables every drive by controlword first (safe_stop), at every ending
-        finally:
-            signals.close()
-            fifo = rt.fifo_active if rt is not None else False
-            rt_notes = list(rt.notes) if rt is not None else []
-            if rt is not None:
-                rt.exit()
-            if is_can:
-                sys.setswitchinterval(switch_before)
+        if loop is not None:
+            loop.exit()  # disables every drive by controlword first (safe_stop), at every ending
     des = arm.loggers["desired"].FindLog(ctx)
     mq = arm.loggers["measured_q"].FindLog(ctx)
     n = min(des.num_samples(), mq.num_samples())
@@ -437,12 +495,8 @@ def run_reference(
         res.fault = fault or hw.first_fault
         res.fault_cycle = hw.fault_cycle()
         res.safe_cycle = hw.safe_cycle()
-        res.stats = hw.stats.summary(hw.period)
-        cycles = res.stats.get("cycles", 0)
-        res.stats["cpu_ms_per_cycle"] = 1e3 * cpu_used / cycles if cycles else None
-        res.stats["sched_fifo"] = fifo
-        res.stats["realtime_notes"] = rt_notes
-        res.stats["lockstep"] = lockstep
+        assert loop is not None
+        res.stats = loop.stats()
         res.stats["paced"] = bool(lockstep and paced)
         res.bus_load = hw.bus_load.text()
         res.can_log = str(hw.can_log)
@@ -450,12 +504,6 @@ def run_reference(
         res.events = list(hw.events)
         res.stop_states = dict(hw.stop_states)
         res.frames_logged = (hw.bus.sent + hw.bus.received) if hw.bus is not None else 0
-        from kejia_arm.control.can.bus_timing import sync_timing
-
-        try:  # the SYNC period as the log's frame timestamps give it (the log is closed: flushed)
-            res.stats.update(sync_timing(hw.can_log, hw.period))
-        except (OSError, ValueError) as e:
-            res.stats["sync_timing_error"] = str(e)
     else:
         res.fault = fault
     return res
@@ -493,11 +541,8 @@ class CanPickStation:
         self.drives: DrivesProcess | None = None
         self.hw: Any = None
         self.fault: ArmError | None = None
-        self._stack = contextlib.ExitStack()
-        self._rt: RealtimeSetup | None = None
-        self._signal: list[str] = []
-        self._switch = sys.getswitchinterval()
-        self._cpu0 = 0.0
+        self._stack = contextlib.ExitStack()  # the drives process and its scenario file
+        self._loop: CanLoop | None = None
         self.stats: dict[str, Any] = {}
 
     def build(self, meshcat: Any = None) -> Any:
@@ -527,46 +572,29 @@ class CanPickStation:
 
     def start(self, sim: Any, ctx: Any, status_port: Any) -> None:
         """The interface as the simulator's monitor, the loop set up for real time, the drives enabled."""
-        sys.setswitchinterval(0.0005)
-        if not self.lockstep:
-            self._rt = RealtimeSetup().enter()
-        self._signal = self._stack.enter_context(stop_signals_as_interrupt(self.hw))
+        self._loop = CanLoop(self.hw, self.lockstep).enter()
         sim.set_monitor(self.hw.monitor)
         sim.Initialize()
-        self._cpu0 = time.process_time()
-        t_limit = ctx.get_time() + self.enable_timeout
-        while status_port.Eval(ctx)[0] != 0 and self.hw.first_fault is None and ctx.get_time() < t_limit:
-            sim.AdvanceTo(ctx.get_time() + self.hw.period)
+        self._loop.start_cpu()
+        self._loop.wait_enabled(sim, ctx, status_port, self.enable_timeout)
         if self.hw.first_fault is not None:
             raise self.hw.first_fault
-        if status_port.Eval(ctx)[0] != 0:
-            raise TransportError(f"the drives were not enabled within {self.enable_timeout:g} s")
 
     def interrupted(self) -> ArmError:
-        name = self._signal[0] if self._signal else "SIGINT"
-        return RunInterrupted(f"interrupted by {name}; the drives were disabled before NMT", signal=name)
+        return self._loop.interrupted() if self._loop is not None else CanLoop(self.hw, self.lockstep).interrupted()
 
     def close(self) -> dict[str, Any] | None:
         """Disable the drives (controlword, then NMT), stop the drives process; returns the objects' log
         the drives reported (``{"t": [s], "p": {name: [[x, y, z], ...]}}``; None from real drives)."""
-        cpu = time.process_time() - self._cpu0
         try:
-            if self.hw is not None:
+            if self._loop is not None:
+                self._loop.exit()
+            elif self.hw is not None:  # built, never started: nothing was enabled, the bus is closed all the same
                 self.hw.close()
         finally:
-            try:
-                self._stack.close()  # the signal handlers, then the drives process (stdin closed, waited for)
-            finally:
-                if self._rt is not None:
-                    self._rt.exit()
-                sys.setswitchinterval(self._switch)
+            self._stack.close()  # the drives process (stdin closed, waited for), its scenario file
         if self.hw is not None:
-            from kejia_arm.control.can.bus_timing import sync_timing
-
-            self.stats = self.hw.stats.summary(self.hw.period)
-            cycles = self.stats.get("cycles", 0)
-            self.stats["cpu_ms_per_cycle"] = 1e3 * cpu / cycles if cycles else None
-            self.stats["lockstep"] = self.lockstep
+            self.stats = self._loop.stats() if self._loop is not None else {}
             self.stats["can_log"] = str(self.hw.can_log)
             self.stats["event_log"] = str(self.hw.event_log)
             self.stats["bus_load"] = self.hw.bus_load.text()
@@ -574,10 +602,6 @@ class CanPickStation:
             self.stats["frames_logged"] = (self.hw.bus.sent + self.hw.bus.received) if self.hw.bus is not None else 0
             if self.fault is None:
                 self.fault = self.hw.first_fault
-            try:
-                self.stats.update(sync_timing(self.hw.can_log, self.hw.period))
-            except (OSError, ValueError) as e:
-                self.stats["sync_timing_error"] = str(e)
         if self.drives is None:
             return None
         self.stats["drives"] = {k: v for k, v in self.drives.summary.items() if k != "objects"}
