@@ -17,6 +17,18 @@ if SIZE not in ("ci", "full"):
     raise pytest.UsageError(f"KEJIA_TEST_SIZE must be 'ci' or 'full', got {SIZE!r}")
 
 
+#: the pick over CAN at hil --pick's 25 Hz: the scenario fields it sets (2 ms plant step, TAMSI), the sampled-loop
+#: bandwidth rule (25 Hz / 12.5 = 2 Hz)
+PICK_25 = (
+    "plant.time_step=0.002",
+    "plant.discrete_contact_approximation=tamsi",
+    "can.cycle_hz=25",
+    "can.heartbeat_ms=50",
+    "controller.bandwidth_hz=2",
+    "driver=can",
+)
+
+
 def sized(full: int, ci: int) -> int:
     """``full`` cases with KEJIA_TEST_SIZE=full, else ``ci`` (> 0)."""
     assert ci > 0

@@ -39,6 +39,7 @@ from kejia_arm.control.can.hil_runner import (
 from kejia_arm.control.scenario import default_scenario
 from kejia_arm.errors import SafetyFault, TransportError
 from kejia_arm.system.kinematics.dh import HOME_Q
+from tests.conftest import PICK_25
 
 RATE = 50.0
 HEARTBEAT_MS = 50
@@ -290,18 +291,6 @@ def test_pick_over_can_matches_pure_simulation(tmp_path):
     assert rc == 0
     frames = list(can.ASCReader(data["can_log"]))
     assert len(frames) == data["frames_logged"] > 0
-
-
-#: the pick over CAN at hil --pick's 25 Hz: the scenario fields it sets (2 ms plant step, TAMSI), the sampled-loop
-#: bandwidth rule (25 Hz / 12.5 = 2 Hz)
-PICK_25 = (
-    "plant.time_step=0.002",
-    "plant.discrete_contact_approximation=tamsi",
-    "can.cycle_hz=25",
-    "can.heartbeat_ms=50",
-    "controller.bandwidth_hz=2",
-    "driver=can",
-)
 
 
 @pytest.mark.timeout(300)

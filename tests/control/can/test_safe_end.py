@@ -30,6 +30,7 @@ from kejia_arm.control.can.can_hardware_interface import CanRuntime, can_interfa
 from kejia_arm.control.can.simulated_drives import FaultSpec, SimulatedDrives
 from kejia_arm.control.scenario import default_scenario
 from kejia_arm.system.kinematics.dh import HOME_Q
+from tests.conftest import PICK_25
 
 pytestmark = pytest.mark.timeout(180)
 _chan = itertools.count()
@@ -303,17 +304,6 @@ def test_hil_ends_on_a_signal_as_on_ctrl_c(tmp_path, sig):
     d = assert_left_disabled(data["can_log"])
     assert len(d["frames"]) == data["frames_logged"]
     assert all(v == "SWITCH ON DISABLED" for v in data["drives_at_end"].values()), data["drives_at_end"]
-
-
-#: the pick over CAN at 25 Hz in lock-step (the settings tests/control/can/test_hil_slcan.py's pick runs with)
-PICK_25 = (
-    "plant.time_step=0.002",
-    "plant.discrete_contact_approximation=tamsi",
-    "can.cycle_hz=25",
-    "can.heartbeat_ms=50",
-    "controller.bandwidth_hz=2",
-    "driver=can",
-)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
