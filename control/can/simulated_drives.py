@@ -674,6 +674,46 @@ class SimulatedDrive:
         return self.actual[spec[0]]
 
 
+class ThinningLog:
+    """A time series that keeps at most ``max_entries`` samples however long the run: past that, every second
+    kept sample is dropped and from then on every second one is taken (the stride doubles), so the whole run
+    stays covered at a resolution that halves as it grows; the first sample and the latest one are always
+    kept. A pick (tens of seconds at the cycle rate) is logged in full."""
+
+    def __init__(self, max_entries: int = 20_000) -> None:
+        if max_entries < 2:
+            raise ValueError("ThinningLog keeps at least 2 entries")
+        self.max_entries = int(max_entries)
+        self.stride = 1  # the k-th sample appended (from 0) is kept when k is a multiple of it
+        self._kept: list[tuple[float, Any]] = []
+        self._n = 0
+        self._latest: tuple[float, Any] | None = None  # the newest sample, when it is not a kept one
+
+    def append(self, t: float, value: Any) -> None:
+        k = self._n
+        self._n += 1
+        if k % self.stride:
+            self._latest = (t, value)
+            return
+        self._latest = None
+        self._kept.append((t, value))
+        if len(self._kept) > self.max_entries:
+            self._kept = self._kept[::2]  # the multiples of twice the stride
+            self.stride *= 2
+            if k % self.stride:
+                self._latest = (t, value)
+
+    def entries(self) -> list[tuple[float, Any]]:
+        """The kept samples in time order, the latest appended last."""
+        return self._kept + ([self._latest] if self._latest is not None else [])
+
+    def __len__(self) -> int:
+        return len(self._kept) + (self._latest is not None)
+
+    def __bool__(self) -> bool:
+        return bool(self._kept)
+
+
 class SimulatedDrives:
     """Nodes 1..7 on one canopen network, stepping :class:`ArmSimulation` on every SYNC.
 
@@ -715,8 +755,9 @@ class SimulatedDrives:
         self.bus = FaultInjectingBus(bus, self.faults, lambda: self._t_cycle)
         self.network = canopen.Network(self.bus)
         self.sim = ArmSimulation(scenario, np.asarray(q0, dtype=float), finger0, with_scene=with_scene, scene=scene)
-        #: (drive time, {object: [x, y, z]}) after every cycle, when the plant has scene objects
-        self.object_log: list[tuple[float, dict[str, list[float]]]] = []
+        #: (drive time, {object: [x, y, z]}) after every cycle, when the plant has scene objects (thinned past
+        #: 20 000 cycles: a run of hours does not grow without bound)
+        self.object_log = ThinningLog()
         self.params = scenario.drive_params()
         # csp position loop of a joint drive: PD tuned on the reflected rotor inertia J N^2 (what the drive knows
         # of its axis): kp = J w^2, kd = 2 zeta J w, w = 2 pi 25 Hz, zeta = 0.8 (at the 1 kHz plant step: w h = 0.16)
@@ -1053,7 +1094,7 @@ class SimulatedDrives:
         self.time += dt
         self.syncs += 1
         if sim.object_bodies:
-            self.object_log.append((self.time, sim.object_positions()))
+            self.object_log.append(self.time, sim.object_positions())
         window = drives[1].window_s
         if not self.lockstep and window > 0 and t_sync > 0 and time.time() - t_sync > window:
             self.window_expired += 1  # CiA 301: no synchronous PDO after the window; the master sees them missing

@@ -318,12 +318,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "frames_from_host": getattr(adapter, "frames_from_host", None),
         "frames_to_host": getattr(adapter, "frames_to_host", None),
     }
-    if drives.object_log:  # the scene objects' positions after every cycle (drive time, s; m)
-        names = sorted(drives.object_log[0][1])
-        data["objects"] = {
-            "t": [t for t, _ in drives.object_log],
-            "p": {n: [p[n] for _, p in drives.object_log] for n in names},
-        }
+    if drives.object_log:  # the scene objects' positions after every cycle (drive time, s; m; thinned if long)
+        log = drives.object_log.entries()
+        names = sorted(log[0][1])
+        data["objects"] = {"t": [t for t, _ in log], "p": {n: [p[n] for _, p in log] for n in names}}
     text = (
         f"drives: {drives.syncs} SYNC cycles ({drives.time:.3f} s drive time); frames dropped {drives.bus.dropped}, "
         f"delayed {drives.bus.delayed}, truncated {drives.bus.truncated}; faults fired {len(drives.fired)}"
