@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import random
 import select
+import threading
 import time
 
 import can
@@ -265,36 +266,90 @@ def test_slcan_send_frame_writes_the_line_encode_frame_writes():
         os.close(fd)
 
 
-def test_fast_path_answers_sync_and_canopen_still_answers_sdo():
-    """In-process drives behind the emulator, a raw host on the pty: NMT start and a SYNC in one write are
-    taken in bus order (the SYNC waits behind the queued NMT and is answered by the started drives); the next
-    SYNC and RPDOs go the fast path (not queued) and are answered; an SDO upload is still canopen's, and
-    reads the actual values the last TPDOs carried."""
+def _tpdos(lines: list[bytes]) -> list[bytes]:
+    """The drives' TPDO1/TPDO2 lines (0x181..0x187, 0x281..0x287) among what the adapter wrote."""
+    return [x for x in lines if x[:2] in (b"t1", b"t2") and 0x181 <= int(x[1:4], 16) <= 0x287]
+
+
+def _wait_for(cond, timeout: float = 10.0) -> bool:
+    """Poll ``cond()`` until it holds; ``timeout`` only bounds a hang (the tests' verdict is ``cond`` itself)."""
+    t_end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < t_end:
+        time.sleep(0.001)
+    return bool(cond())
+
+
+class _CanopenHold:
+    """Holds the drives' canopen dispatch (python-can's Notifier thread) at one frame until the test lets it go,
+    so a slow canopen is a fixed schedule instead of the scheduler's whim: ``before`` holds it before canopen
+    acts on a frame with COB-ID ``cob``, else after canopen has acted on it (its answers out) but before the
+    emulator is told it is done with it. ``reached`` is set when the Notifier is held, ``release`` lets it on;
+    every frame with that COB-ID is held until ``release`` is set."""
+
+    def __init__(self, drives: SimulatedDrives, cob: int, *, before: bool = True) -> None:
+        self.reached, self.release = threading.Event(), threading.Event()
+        listener = drives.network.listeners[0]  # canopen's MessageListener: network.notify -> the LocalNodes
+        handle = listener.on_message_received
+
+        def held(msg: can.Message) -> None:
+            if before and msg.arbitration_id == cob:
+                self._hold()
+            handle(msg)
+            if not before and msg.arbitration_id == cob:
+                self._hold()
+
+        listener.on_message_received = held  # the Notifier calls the listener, which looks the method up here
+
+    def _hold(self) -> None:
+        if not self.release.is_set():
+            self.reached.set()
+            self.release.wait(60)
+
+
+def _drives_behind_emulator():
+    """In-process lock-step drives behind the emulator and a raw host (its fd) on the pty."""
     from kejia_arm.control.scenario import default_scenario
     from kejia_arm.system.kinematics.dh import HOME_Q
 
     adapter = SlcanAdapterBus()
     drives = SimulatedDrives(adapter, default_scenario(), q0=HOME_Q, adapter=adapter, lockstep=True)
     fd = os.open(adapter.tty_path, os.O_RDWR | os.O_NOCTTY)
+    return adapter, drives, fd
+
+
+def _open_adapter(drives: SimulatedDrives, fd: int) -> None:
+    """Start the drives, then open the adapter from the host (S8, O)."""
+    drives.start()
+    os.write(fd, b"S8\rO\r")
+    # the two CRs (the boot-ups went out at start(), before the host opened the adapter: not forwarded)
+    assert _read_lines(fd, lambda ls: len(ls) >= 2) == [b"", b""]
+
+
+def test_fast_path_answers_sync_and_canopen_still_answers_sdo():
+    """In-process drives behind the emulator, a raw host on the pty: NMT start and a SYNC in one write are
+    taken in bus order (the SYNC waits behind the queued NMT and is answered by the started drives); the next
+    SYNC and RPDOs go the fast path (not queued) once canopen is done with that SYNC, and are answered; an SDO
+    upload is still canopen's, and reads the actual values the last TPDOs carried."""
+    adapter, drives, fd = _drives_behind_emulator()
+    # canopen is held after it answered the queued SYNC, until the host has read those answers: the schedule
+    # where the host is quicker than the Notifier's last step (the fast path is closed until that step)
+    hold = _CanopenHold(drives, 0x080, before=False)
     try:
-        drives.start()
-        os.write(fd, b"S8\rO\r")
-        # the two CRs (the boot-ups went out at start(), before the host opened the adapter: not forwarded; this
-        # waited 10 s for them)
-        assert _read_lines(fd, lambda ls: len(ls) >= 2) == [b"", b""]
-        tpdos = lambda ls: [x for x in ls if x[:2] in (b"t1", b"t2") and 0x181 <= int(x[1:4], 16) <= 0x287]  # noqa: E731
+        _open_adapter(drives, fd)
         os.write(fd, b"t00020100\rt0800\r")  # NMT start all nodes, SYNC (no counter: 0x1019 = 0)
-        got = _read_lines(fd, lambda ls: len(tpdos(ls)) >= 14)
-        assert len(tpdos(got)) == 14 and adapter.frames_queued == 2  # the SYNC went behind the NMT, in order
-        assert drives.syncs == 1
+        got = _read_lines(fd, lambda ls: len(_tpdos(ls)) >= 14)
+        assert len(_tpdos(got)) == 14 and adapter.frames_queued == 2  # the SYNC went behind the NMT, in order
+        assert hold.reached.wait(30) and drives.syncs == 1 and adapter.frames_dispatched == 1  # canopen held
+        hold.release.set()
+        # the host waits for canopen to be done with the queued SYNC (lock-step), else its next frames would
+        # rightly queue behind it
+        assert _wait_for(lambda: adapter.frames_dispatched == adapter.frames_queued == 2)
         cst_rpdo = b"".join(b"t20%d40F000000\r" % n for n in range(1, 7))  # controlword 0x0F, torque 0
         os.write(fd, cst_rpdo + b"t0800\r")
-        got = _read_lines(fd, lambda ls: len(tpdos(ls)) >= 14)
-        assert len(tpdos(got)) == 14 and got.count(b"z") == 7
+        got = _read_lines(fd, lambda ls: len(_tpdos(ls)) >= 14)
+        assert len(_tpdos(got)) == 14 and got.count(b"z") == 7
         assert adapter.frames_queued == 2 and drives.syncs == 2  # both cyclic writes took the fast path
-        t_end = time.monotonic() + 5.0
-        while adapter.answer_latency.count < 1 and time.monotonic() < t_end:  # recorded just after the write
-            time.sleep(0.001)
+        assert _wait_for(lambda: adapter.answer_latency.count >= 1)  # recorded just after the write
         assert adapter.answer_latency.count == 1  # the fast SYNC's answer path was measured (the queued one not)
         tpdo1 = bytes.fromhex(next(x for x in got if x[:4] == b"t183")[5:].decode())  # statusword, position, echo
         pos3 = int.from_bytes(tpdo1[2:6], "little", signed=True)
@@ -304,14 +359,51 @@ def test_fast_path_answers_sync_and_canopen_still_answers_sdo():
         assert rsp[:4] == bytes([0x43, 0x64, 0x60, 0x00])  # expedited upload of 4 bytes
         assert int.from_bytes(rsp[4:8], "little", signed=True) == pos3 != 0
         assert adapter.frames_queued == 3
-        t_end = time.monotonic() + 5.0
-        while adapter.frames_dispatched < 3 and time.monotonic() < t_end:  # canopen's listener is done just after
-            time.sleep(0.001)
+        assert _wait_for(lambda: adapter.frames_dispatched == 3)  # canopen's listener is done just after
         os.write(fd, b"t0800\r")  # once canopen is done with the SDO request, SYNCs take the fast path again
-        got = _read_lines(fd, lambda ls: len(tpdos(ls)) >= 14)
-        assert len(tpdos(got)) == 14 and drives.syncs == 3
+        got = _read_lines(fd, lambda ls: len(_tpdos(ls)) >= 14)
+        assert len(_tpdos(got)) == 14 and drives.syncs == 3
         assert adapter.frames_dispatched == adapter.frames_queued == 3
     finally:
+        hold.release.set()
+        drives.stop()
+        adapter.shutdown()
+        os.close(fd)
+
+
+def test_a_sync_waits_for_the_nmt_command_canopen_is_still_handling():
+    """Bus order between the two paths, with canopen held in an NMT command (a slow canopen, made a fixed
+    schedule) while the SYNC after it on the bus is read: the SYNC is not taken on the fast path by drives still
+    in the old NMT state, it waits behind the command. NMT start + SYNC: answered by the started drives; NMT
+    pre-operational + SYNC: the cycle runs (drive time goes on) but no drive answers it."""
+    adapter, drives, fd = _drives_behind_emulator()
+    hold = _CanopenHold(drives, 0x000)
+    try:
+        _open_adapter(drives, fd)
+        os.write(fd, b"t00020100\rt0800\r")  # NMT start all nodes, SYNC
+        assert hold.reached.wait(30)  # canopen took the NMT start and is held before acting on it
+        # both frames read: their acknowledgements go out when the adapter is done with the read that held them
+        got = _read_lines(fd, lambda ls: ls.count(b"z") >= 2)
+        assert got == [b"z", b"z"] and drives.syncs == 0 and adapter.frames_queued == 2
+        hold.release.set()
+        got = _read_lines(fd, lambda ls: len(_tpdos(ls)) >= 14)
+        assert len(_tpdos(got)) == 14 and drives.syncs == 1
+        assert all(drives.drives[n].node.nmt.state == "OPERATIONAL" for n in drives.drives)
+        assert _wait_for(lambda: adapter.frames_dispatched == adapter.frames_queued == 2)
+
+        hold.reached.clear()
+        hold.release.clear()
+        sent = adapter.frames_to_host
+        os.write(fd, b"t00028000\rt0800\r")  # NMT enter pre-operational (all nodes), SYNC
+        assert hold.reached.wait(30)
+        got = _read_lines(fd, lambda ls: ls.count(b"z") >= 2)
+        assert got == [b"z", b"z"] and drives.syncs == 1 and adapter.frames_queued == 4
+        hold.release.set()
+        assert _wait_for(lambda: adapter.frames_dispatched == adapter.frames_queued == 4)
+        assert drives.syncs == 2 and adapter.frames_to_host == sent  # a cycle, no TPDO (nor heartbeat) answers it
+        assert all(drives.drives[n].node.nmt.state == "PRE-OPERATIONAL" for n in drives.drives)
+    finally:
+        hold.release.set()
         drives.stop()
         adapter.shutdown()
         os.close(fd)
