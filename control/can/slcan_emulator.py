@@ -86,6 +86,9 @@ def decode_frame(line: bytes) -> can.Message | None:
     )
 
 
+#: the longest close_adapter waits for the reader and writer to end (each wakes within 0.1 s when nothing blocks it)
+THREAD_END_S = 1.0
+
 #: how many answer latencies (SYNC read -> answer written) are kept for the statistics (the most recent)
 LATENCY_SAMPLES = 1 << 17
 
@@ -128,6 +131,7 @@ class SlcanAdapterBus(can.BusABC):
 
     def __init__(self, **kwargs: object) -> None:
         self._master, self._slave = pty.openpty()
+        self._closed = False  # the pty's two descriptors closed (once: their numbers are free for reuse after it)
         tty.setraw(self._slave)
         # the adapter's end does not block: what the pty does not take now goes to the writer thread
         os.set_blocking(self._master, False)
@@ -161,8 +165,13 @@ class SlcanAdapterBus(can.BusABC):
         self._latency_t0 = 0.0  # read time of a SYNC whose answer is still in the writer's queue (0: none)
         self.channel_info = f"slcan emulator on {self.tty_path}"
         super().__init__(channel=self.tty_path)
-        threading.Thread(target=self._writer, name="slcan-emulator-writer", daemon=True).start()
-        threading.Thread(target=self._reader, name="slcan-emulator-reader", daemon=True).start()
+        #: the writer and reader threads (close_adapter lets them end before it closes the pty)
+        self.threads = (
+            threading.Thread(target=self._writer, name="slcan-emulator-writer", daemon=True),
+            threading.Thread(target=self._reader, name="slcan-emulator-reader", daemon=True),
+        )
+        for t in self.threads:
+            t.start()
 
     # ------------------------------------------------------------------ output
     def _write_locked(self, data: bytes | bytearray | memoryview) -> bool:
@@ -330,6 +339,8 @@ class SlcanAdapterBus(can.BusABC):
             if self.unplugged:  # the host's next write, or 0.1 s without one, finds the adapter gone
                 self.close_adapter()
                 break
+            if self.gone:  # closed by another thread, which waits for this one to end before it closes the pty
+                break
             if not ready:
                 continue
             try:
@@ -434,18 +445,32 @@ class SlcanAdapterBus(can.BusABC):
         self.unplugged = True
 
     def close_adapter(self) -> None:
-        """Pull the adapter out: close the pty so the host's reads and writes fail."""
+        """Pull the adapter out: close the pty so the host's reads and writes fail.
+
+        The reader and writer know the pty by its descriptor numbers, and the next pty this process opens may
+        get the same numbers: a reader still in ``select`` would then read (and drop) the new adapter's bytes, a
+        writer write into it. So both are let end first (but the caller: the reader closes on unplug), within
+        THREAD_END_S (a handler stuck on a lock the caller holds is not waited for longer); the descriptors are
+        closed once, under the write lock (no write to them is under way)."""
         self.gone = True
         with self._wlock:
             self._out_ready.notify_all()
-        for fd in (self._master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+        me = threading.current_thread()
+        for t in self.threads:
+            if t is not me and t.is_alive():
+                t.join(THREAD_END_S)
+        with self._wlock:
+            if self._closed:
+                return
+            self._closed = True
+            for fd in (self._master, self._slave):
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
 
     def shutdown(self) -> None:
-        if not self.gone:
+        if not self._closed:  # also after an I/O error set ``gone`` without closing the pty
             self.close_adapter()
         super().shutdown()
 

@@ -266,6 +266,30 @@ def test_slcan_send_frame_writes_the_line_encode_frame_writes():
         os.close(fd)
 
 
+def test_closing_the_adapter_ends_its_threads_before_the_pty_closes():
+    """shutdown() returns once the adapter's reader and writer have ended: they use the pty by descriptor number,
+    and the next pty opened in the process may take those numbers (a reader still in select() would read that
+    adapter's bytes and drop them). A second shutdown leaves the new pty alone."""
+    adapter = SlcanAdapterBus()
+    fd = os.open(adapter.tty_path, os.O_RDWR | os.O_NOCTTY)
+    try:
+        os.write(fd, b"S8\rO\r")
+        assert _read_lines(fd, lambda ls: len(ls) >= 2) == [b"", b""]  # the reader is at work
+        adapter.shutdown()
+        assert [t.is_alive() for t in adapter.threads] == [False, False]
+    finally:
+        os.close(fd)
+    other = SlcanAdapterBus()  # likely on the numbers just freed
+    try:
+        adapter.shutdown()
+        fd = os.open(other.tty_path, os.O_RDWR | os.O_NOCTTY)
+        os.write(fd, b"O\rV\r")
+        assert _read_lines(fd, lambda ls: len(ls) >= 2) == [b"", b"V1013"]
+        os.close(fd)
+    finally:
+        other.shutdown()
+
+
 def _tpdos(lines: list[bytes]) -> list[bytes]:
     """The drives' TPDO1/TPDO2 lines (0x181..0x187, 0x281..0x287) among what the adapter wrote."""
     return [x for x in lines if x[:2] in (b"t1", b"t2") and 0x181 <= int(x[1:4], 16) <= 0x287]
