@@ -605,6 +605,10 @@ def render_cartesian_moves(root: Path) -> str:
     return "\n".join(lines)
 
 
+def _steal_cell(v: object) -> str:
+    return f"{v:.2f} %" if isinstance(v, int | float) else "–"
+
+
 def render_hil_rates(root: Path, sub: str = "") -> str:
     """The rate table of ``benchmarks/results/hil[/sub]/bench_hil.json`` (``sub``: e.g. ``load1``, a run beside
     CPU-bound processes, written with ``--save benchmarks/results/hil/load1``)."""
@@ -614,28 +618,38 @@ def render_hil_rates(root: Path, sub: str = "") -> str:
         return (
             f"(no results file `benchmarks/results/{where}/bench_hil.json` yet: `kejia-arm bench hil --save` writes it)"
         )
+    from kejia_arm.bench.host_probe import describe
+
     rec = json.loads(path.read_text())
     d = rec["data"]
+    # the host's steal time per rate: a column only where the record has it (older runs did not measure it)
+    steal = any("host_steal_pct" in r for r in d["rows"])
     lines = [
         "| rate | bus load (worst case) | cycles | missed deadlines | SYNC period on the bus: deviation mean / p99 / "
-        "max (ms) | loop wake-up jitter p99 (ms) | CPU per cycle, master / drives (ms) | result |",
-        "|---|---|---|---|---|---|---|---|",
+        "max (ms) | loop wake-up jitter p99 (ms) | CPU per cycle, master / drives (ms) | "
+        + ("host steal | " if steal else "")
+        + "result |",
+        "|---|---|---|---|---|---|---|---|" + ("---|" if steal else ""),
     ]
     for r in d["rows"]:
+        st = (_steal_cell(r.get("host_steal_pct")) + " | ") if steal else ""
         if "refused" in r:
-            lines.append(f"| {r['rate_hz']:g} Hz | – | – | – | – | – | – | refused: {r['refused']} |")
+            lines.append(f"| {r['rate_hz']:g} Hz | – | – | – | – | – | – | {st}refused: {r['refused']} |")
             continue
         if "error" in r:
             load = _pct(r.get("bus_load"))
-            lines.append(f"| {r['rate_hz']:g} Hz | {load} | – | – | – | – | – | error: {r['error']} |")
+            lines.append(f"| {r['rate_hz']:g} Hz | {load} | – | – | – | – | – | {st}error: {r['error']} |")
             continue
         result = "sustained" if r["sustained"] else ("not sustained" + (f": {r['fault']}" if r.get("fault") else ""))
         cpu = f"{_g(r['master_cpu_ms_per_cycle'])} / {_g(r['drives_cpu_ms_per_sync'])}"
         lines.append(
             f"| {r['rate_hz']:g} Hz | {_pct(r['bus_load'])} | {r['cycles']} | {r['missed_deadlines']} "
             f"| {_g(r['sync_jitter_mean_ms'])} / {_g(r['sync_jitter_p99_ms'])} / {_g(r['sync_jitter_max_ms'])} "
-            f"| {_g(r['wakeup_jitter_p99_ms'])} | {cpu} | {result} |"
+            f"| {_g(r['wakeup_jitter_p99_ms'])} | {cpu} | {st}{result} |"
         )
+    baseline = describe(d.get("host_probe"))
+    if baseline:
+        lines.append("\n" + "\n".join(x.strip() for x in baseline))
     load = d.get("load_processes")
     lines.append(
         f"\n`{rec['command']}` ({rec['date'][:10]}, {_machine(rec['machine'])}, 1-min load average {_load_range(rec)}"

@@ -9,6 +9,10 @@ the master and of the drives process, the SYNC period as the CAN log's frame tim
 (mean, and the deviation from the period: mean, p99, max), and the loop's wake-up jitter. Rates
 over the 70 % bus-load bound are refused, not run. ``--load N`` starts N CPU-bound processes
 (``python3 -c 'while True: pass'``) for the run and stops them after; the output says so.
+Before the rates a host baseline runs for ``--host-probe-duration`` s (``--no-host-probe`` skips it;
+:mod:`kejia_arm.bench.host_probe`): wake-up gaps of a pinned SCHED_FIFO sleeper on every CPU and a
+pty round trip with zero work at the highest rate, against the same deadline; each rate's row
+also has the host's steal time over its run (``host_steal_pct``, from /proc/stat).
 ``--save`` (the bench command's) writes the result with the command, machine and load average to
 ``benchmarks/results/hil/bench_hil.json``.
 """
@@ -30,7 +34,10 @@ MAX_LOAD_PROCESSES = 16
 RANGES: dict[str, tuple[float, float, str]] = {
     "duration": (0.1, 3600, "s"),
     "load": (0, MAX_LOAD_PROCESSES, "CPU-bound processes"),
+    "host_probe_duration": (0.1, 600, "s"),
 }
+
+DEFAULT_PROBE_S = 20.0
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -44,6 +51,18 @@ def configure(p: argparse.ArgumentParser) -> None:
         default=0,
         metavar="N",
         help="start N CPU-bound processes beside the run (stopped after it; default 0)",
+    )
+    p.add_argument(
+        "--no-host-probe",
+        action="store_true",
+        help="skip the host baseline (wake-up gaps and a pty round trip with no HIL work) run before the rates",
+    )
+    p.add_argument(
+        "--host-probe-duration",
+        type=float,
+        default=DEFAULT_PROBE_S,
+        metavar="S",
+        help=f"seconds of the host baseline (default {DEFAULT_PROBE_S:g})",
     )
 
 
@@ -83,21 +102,43 @@ def run(args: argparse.Namespace) -> CommandOutput:
         f"kejia-arm bench hil --rates {args.rates} --duration {args.duration:g} --bitrate {args.bitrate}"
         + (f" --load {args.load}" if args.load else "")
         + (" --keep-going" if args.keep_going else "")
+        + (" --no-host-probe" if args.no_host_probe else "")
+        + (
+            f" --host-probe-duration {args.host_probe_duration:g}"
+            if not args.no_host_probe and args.host_probe_duration != DEFAULT_PROBE_S
+            else ""
+        )
     )
     loadavg_before = os.getloadavg()
     load_procs = _start_load(args.load)
     try:
+        probe = None if args.no_host_probe else _host_probe(args.host_probe_duration, max(rates))
         rows, best = _run_rates(args, rates)
     finally:
         _stop_load(load_procs)
     loadavg_after = os.getloadavg()
-    return _report(args, rows, best, command, machine_info(), loadavg_before, loadavg_after)
+    return _report(args, rows, best, command, machine_info(), loadavg_before, loadavg_after, probe)
+
+
+def _host_probe(duration: float, rate_hz: float) -> dict:
+    """The host baseline (:mod:`kejia_arm.bench.host_probe`); a failure is reported, not raised."""
+    from kejia_arm.bench.host_probe import run_probe
+
+    bar = Progress(1, "host baseline")
+    try:
+        probe = run_probe(duration, rate_hz)
+    except (OSError, RuntimeError, ValueError) as e:
+        probe = {"duration_s": duration, "rate_hz": rate_hz, "error": str(e)}
+    bar.update(1, "done")
+    bar.close()
+    return probe
 
 
 def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict], dict | None]:
     import numpy as np
     from pydrake.trajectories import PiecewisePolynomial
 
+    from kejia_arm.bench.host_probe import read_cpu_ticks, steal_pct
     from kejia_arm.control.can.bus_load import require_within_bound
     from kejia_arm.control.can.canopen_drive import bus_load_of
     from kejia_arm.control.can.hil_runner import DrivesProcess, hil_scenario, run_reference
@@ -124,6 +165,7 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
         amp = np.array([0.2, -0.2, -0.2, 0.2, -0.15, 0.15])
         knots = np.column_stack([HOME_Q + (amp if k % 2 else 0 * amp) for k in range(n_legs + 1)])
         traj = PiecewisePolynomial.CubicHermite(times, knots, np.zeros_like(knots))
+        ticks0 = read_cpu_ticks()
         try:
             with DrivesProcess(q0=HOME_Q) as dp:
                 base = default_scenario()
@@ -137,10 +179,11 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
                     log_dir="out/can/bench",
                 )
         except ArmError as e:
-            row.update(error=str(e))
+            row.update(error=str(e), host_steal_pct=steal_pct(ticks0, read_cpu_ticks()))
             rows.append(row)
             bar.update(1, f"{rate:g} Hz failed")
             continue
+        row["host_steal_pct"] = steal_pct(ticks0, read_cpu_ticks())
         st = res.stats
         row.update({k: v for k, v in st.items() if not isinstance(v, list | dict)})
         row["completed"] = res.completed
@@ -171,6 +214,11 @@ def _ms(v: object, prec: int = 3) -> str:
     return f"{v:.{prec}f}" if isinstance(v, int | float) else "?"
 
 
+def _steal(r: dict) -> str:
+    v = r.get("host_steal_pct")
+    return f"  (host steal {v:.2f} %)" if isinstance(v, int | float) else ""
+
+
 def _report(
     args: argparse.Namespace,
     rows: list[dict],
@@ -179,17 +227,21 @@ def _report(
     machine: dict,
     loadavg_before: tuple[float, float, float],
     loadavg_after: tuple[float, float, float],
+    probe: dict | None = None,
 ) -> CommandOutput:
+    from kejia_arm.bench.host_probe import describe
+
     lines = [
         f"HIL loop over slcan (pty), {args.duration:g} s per rate, {args.bitrate / 1000:g} kbit/s; "
         f"load average {loadavg_before[0]:.2f} before, {loadavg_after[0]:.2f} after"
         + (f"; {args.load} CPU-bound process(es) started beside it by this benchmark" if args.load else ""),
     ]
+    lines += describe(probe)
     for r in rows:
         if "refused" in r:
             lines.append(f"  {r['rate_hz']:6.0f} Hz  refused: {r['refused']}")
         elif "error" in r:
-            lines.append(f"  {r['rate_hz']:6.0f} Hz  error: {r['error']}")
+            lines.append(f"  {r['rate_hz']:6.0f} Hz  error: {r['error']}{_steal(r)}")
         else:
             lines.append(
                 f"  {r['rate_hz']:6.0f} Hz  bus {100 * r['bus_load']:4.1f} %  missed deadlines "
@@ -200,6 +252,7 @@ def _report(
                     if r["sustained"]
                     else "NOT sustained" + (": " + r["fault"] if r["fault"] else "")
                 )
+                + _steal(r)
             )
             lines.append(
                 f"          SYNC period on the bus (CAN log): mean {_ms(r.get('sync_period_mean_ms'))} ms, "
@@ -223,6 +276,7 @@ def _report(
         "duration_s": args.duration,
         "rows": rows,
         "sustained_rate_hz": best["rate_hz"] if best else None,
+        "host_probe": probe,
     }
     measured = [r for r in rows if "refused" not in r and "error" not in r]
     if not measured:  # every rate refused (bus load) or failed: nothing was benchmarked
