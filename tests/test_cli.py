@@ -183,6 +183,8 @@ def test_unwritable_outputs_are_refused_before_the_work(tmp_path: Path, argv: li
         (["bench", "all", "--runs", "1"], "takes no options"),
         (["bench", "hil", "--load", "-1"], "--load: -1 is outside [0, 16]"),
         (["bench", "hil", "--duration", "0"], "--duration: 0 is outside"),
+        (["bench", "hil", "--host-probe-duration", "0"], "--host-probe-duration: 0 is outside [0.1, 600] s"),
+        (["bench", "hil", "--host-probe-duration", "nan"], "--host-probe-duration: nan is outside"),
         (["bench", "trajectory", "--repeats", "0"], "--repeats: 0 is outside"),
         (["bench", "trajectory", "--motions", "0"], "--motions: 0 is outside"),
         (["bench", "trajectory", "--grid", "1"], "--grid: 1 is outside"),
