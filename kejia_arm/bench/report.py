@@ -659,6 +659,52 @@ def render_hil_rates(root: Path, sub: str = "") -> str:
     return "\n".join(lines)
 
 
+def render_hil_cost(root: Path, sub: str = "cost") -> str:
+    """CPU per cycle in real time beside the same move in lock-step, back to back and paced at the rate
+    (``bench hil --lockstep-cost --save benchmarks/results/hil/cost``)."""
+    path = root / "benchmarks" / "results" / "hil" / sub / "bench_hil.json"
+    if not path.exists():
+        return (
+            f"(no results file `benchmarks/results/hil/{sub}/bench_hil.json` yet: "
+            f"`kejia-arm bench hil --lockstep-cost --save benchmarks/results/hil/{sub}` writes it)"
+        )
+    rec = json.loads(path.read_text())
+    lines = [
+        "| rate | real time: CPU per cycle, master / drives (ms) | missed deadlines | lock-step back to back (ms) "
+        "| lock-step paced at the rate (ms) | paced / back to back, master / drives |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rec["data"]["rows"]:
+        c = r.get("lockstep_cost")
+        if c is None or "refused" in r or "error" in r:
+            why = r.get("refused") or r.get("error") or "no lock-step cost measured"
+            lines.append(f"| {r['rate_hz']:g} Hz | – | – | – | – | {why} |")
+            continue
+        rt = f"{_g(r.get('master_cpu_ms_per_cycle'))} / {_g(r.get('drives_cpu_ms_per_sync'))}"
+        if "error" in c:
+            lines.append(f"| {r['rate_hz']:g} Hz | {rt} | {r.get('missed_deadlines')} | – | – | {c['error']} |")
+            continue
+        b, p = c["back_to_back"], c["paced"]
+
+        def ratio(k: str, b: dict = b, p: dict = p) -> str:
+            num, den = p.get(k), b.get(k)
+            return f"{num / den:.2f}" if isinstance(num, int | float) and isinstance(den, int | float) and den else "–"
+
+        lines.append(
+            f"| {r['rate_hz']:g} Hz | {rt} | {r.get('missed_deadlines')} "
+            f"| {_g(b['master_cpu_ms_per_cycle'])} / {_g(b['drives_cpu_ms_per_sync'])} "
+            f"| {_g(p['master_cpu_ms_per_cycle'])} / {_g(p['drives_cpu_ms_per_sync'])} "
+            f"| {ratio('master_cpu_ms_per_cycle')} / {ratio('drives_cpu_ms_per_sync')} |"
+        )
+    load = rec["data"].get("load_processes")
+    lines.append(
+        f"\n`{rec['command']}` ({rec['date'][:10]}, {_machine(rec['machine'])}, 1-min load average {_load_range(rec)}"
+        + (f"; {load} CPU-bound process(es) started by the benchmark" if load else "")
+        + ")"
+    )
+    return "\n".join(lines)
+
+
 def _area_table(area: str, rows: str | None = None) -> Callable[[Path], str]:
     """The rows ``ROWS[rows or area]`` of an area's results, with the command that measured them."""
 
@@ -684,6 +730,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "planning_suites_totals": render_planning_suites_totals,
     "hil_rates": render_hil_rates,
     "hil_load1": lambda root: render_hil_rates(root, "load1"),
+    "hil_cost": render_hil_cost,
     "planning_scenes": render_planning_scenes,
     "cartesian_moves": render_cartesian_moves,
     **{f"{a}_figures": _area_table(a) for a in AREAS},

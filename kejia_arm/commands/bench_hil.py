@@ -64,6 +64,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help=f"seconds of the host baseline (default {DEFAULT_PROBE_S:g})",
     )
+    p.add_argument(
+        "--lockstep-cost",
+        action="store_true",
+        help="also run each rate's move in lock-step, back to back and paced at the rate (up to 10 s each), and "
+        "print both CPU costs per cycle: the same cycles, so the difference is what idling between cycles costs",
+    )
 
 
 def _start_load(n: int) -> list[subprocess.Popen]:
@@ -101,6 +107,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     command = (
         f"kejia-arm bench hil --rates {args.rates} --duration {args.duration:g} --bitrate {args.bitrate}"
         + (f" --load {args.load}" if args.load else "")
+        + (" --lockstep-cost" if args.lockstep_cost else "")
         + (" --keep-going" if args.keep_going else "")
         + (" --no-host-probe" if args.no_host_probe else "")
         + (
@@ -185,6 +192,13 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
             continue
         row["host_steal_pct"] = steal_pct(ticks0, read_cpu_ticks())
         st = res.stats
+        interrupted = isinstance(res.fault, RunInterrupted)
+        if args.lockstep_cost and not interrupted:
+            try:
+                row["lockstep_cost"] = _lockstep_cost(rate, traj, min(args.duration, LOCKSTEP_COST_S))
+            except ArmError as e:
+                row["lockstep_cost"] = {"error": str(e)}
+                interrupted = isinstance(e, RunInterrupted)
         row.update({k: v for k, v in st.items() if not isinstance(v, list | dict)})
         row["completed"] = res.completed
         row["fault"] = str(res.fault) if res.fault else None
@@ -200,7 +214,7 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
         row["sustained"] = sustained
         rows.append(row)
         bar.update(1, f"{rate:g} Hz: {st.get('missed_deadlines')} missed")
-        if isinstance(res.fault, RunInterrupted):  # SIGINT / SIGTERM / SIGHUP end the benchmark, not one rate
+        if interrupted:  # SIGINT / SIGTERM / SIGHUP end the benchmark, not one rate
             break
         if sustained:
             best = row
@@ -208,6 +222,66 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
             break
     bar.close()
     return rows, best
+
+
+#: the longest lock-step run of ``--lockstep-cost`` (s of the move): enough cycles for a stable per-cycle mean
+LOCKSTEP_COST_S = 10.0
+
+
+def _lockstep_cost(rate: float, traj: object, seconds: float) -> dict:
+    """CPU per cycle of both processes with the move run in lock-step, back to back and paced at ``rate``.
+
+    Lock-step cycles are the same cycles whichever way they are started (``run_reference(paced=True)`` only
+    starts them on the wall clock); back to back the loop never idles, paced it idles between cycles as in real
+    time. Neither has SCHED_FIFO (lock-step never asks for it), so the two differ in the idling alone.
+    """
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from kejia_arm.control.can.hil_runner import DrivesProcess, hil_scenario, run_reference
+    from kejia_arm.control.scenario import default_scenario
+    from kejia_arm.errors import RunInterrupted
+    from kejia_arm.system.kinematics.dh import HOME_Q
+
+    assert isinstance(traj, PiecewisePolynomial)
+    t0 = traj.start_time()
+    legs = sum(1 for i in range(traj.get_number_of_segments()) if traj.end_time(i) <= t0 + seconds + 1e-9)
+    part = traj.slice(0, max(1, legs))  # the move's first legs, up to ``seconds``
+    out: dict = {"seconds": float(part.end_time() - part.start_time())}
+    for paced in (False, True):
+        with DrivesProcess(q0=HOME_Q, lockstep=True) as dp:
+            base = default_scenario()
+            base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, rate / 12.5)
+            res = run_reference(
+                hil_scenario(base, cycle_hz=rate, tty=dp.tty, heartbeat_ms=50),
+                part,
+                HOME_Q,
+                settle=0.0,
+                log_dir="out/can/bench",
+                lockstep=True,
+                paced=paced,
+            )
+        if isinstance(res.fault, RunInterrupted):
+            raise res.fault
+        if res.fault is not None:
+            raise ArmError(f"lock-step {'paced' if paced else 'back to back'} at {rate:g} Hz: {res.fault}")
+        out["paced" if paced else "back_to_back"] = {
+            "master_cpu_ms_per_cycle": res.stats.get("cpu_ms_per_cycle"),
+            "drives_cpu_ms_per_sync": dp.summary.get("cpu_ms_per_sync"),
+            "cycles": res.stats.get("cycles"),
+        }
+    return out
+
+
+def _cost_line(c: dict) -> str:
+    if "error" in c:
+        return f"          lock-step cost: {c['error']}"
+    b, p = c["back_to_back"], c["paced"]
+    return (
+        f"          lock-step CPU per cycle, master / drives: back to back {_ms(b['master_cpu_ms_per_cycle'], 2)} / "
+        f"{_ms(b['drives_cpu_ms_per_sync'], 2)} ms, paced at the rate {_ms(p['master_cpu_ms_per_cycle'], 2)} / "
+        f"{_ms(p['drives_cpu_ms_per_sync'], 2)} ms ({c['seconds']:g} s each; the same cycles: the difference "
+        "is what idling between them costs)"
+    )
 
 
 def _ms(v: object, prec: int = 3) -> str:
@@ -261,6 +335,8 @@ def _report(
                 f"{_ms(r.get('wakeup_jitter_mean_ms'))} / p99 {_ms(r.get('wakeup_jitter_p99_ms'))} / max "
                 f"{_ms(r.get('wakeup_jitter_max_ms'))} ms; last answer p99 {_ms(r.get('answer_p99_ms'))} ms"
             )
+            if "lockstep_cost" in r:
+                lines.append(_cost_line(r["lockstep_cost"]))
     lines.append(
         f"highest sustained rate: {best['rate_hz']:g} Hz (SYNC deviation on the bus p99 "
         f"{_ms(best.get('sync_jitter_p99_ms'))} ms, max {_ms(best.get('sync_jitter_max_ms'))} ms)"

@@ -133,6 +133,33 @@ def test_hil_table_renders_every_kind_of_row(tmp_path):
     )
 
 
+def test_hil_cost_table_puts_real_time_beside_both_lockstep_runs(tmp_path):
+    """The lock-step cost table: each rate's real-time CPU, then lock-step back to back and paced, and the ratio
+    of the two computed from the record (2.0 / 1.0 = 2.00); rows without the measurement say why."""
+    cost = {"seconds": 10.0, "back_to_back": {"master_cpu_ms_per_cycle": 1.0, "drives_cpu_ms_per_sync": 0.8},
+            "paced": {"master_cpu_ms_per_cycle": 2.0, "drives_cpu_ms_per_sync": 1.2}}
+    rows = [
+        {"rate_hz": 100.0, "master_cpu_ms_per_cycle": 1.9, "drives_cpu_ms_per_sync": 1.4, "missed_deadlines": 3,
+         "lockstep_cost": cost},
+        {"rate_hz": 250.0, "master_cpu_ms_per_cycle": 1.5, "drives_cpu_ms_per_sync": 1.0, "missed_deadlines": 0,
+         "lockstep_cost": {"error": "lock-step paced at 250 Hz: drive 3 lost"}},
+        {"rate_hz": 500.0, "refused": "bus load 128 % > 70 %"},
+    ]
+    rec = {"area": "hil", "command": "kejia-arm bench hil --lockstep-cost", "date": "2026-12-21T12:00:00+0000",
+           "machine": {"cpus": 2, "cpu_model": "X", "python": "3.11.7", "load_average_1_5_15min": [0.4, 0.3, 0.2]},
+           "load_average_end_1_5_15min": [0.9, 0.5, 0.3], "data": {"rows": rows}}
+    assert "no results file" in report.render_hil_cost(tmp_path)
+    d = tmp_path / "benchmarks" / "results" / "hil" / "cost"
+    d.mkdir(parents=True)
+    (d / "bench_hil.json").write_text(json.dumps(rec))
+    table = report.render_hil_cost(tmp_path).splitlines()
+    row = {ln.split("|")[1].strip(): ln for ln in table if ln.startswith("| ") and "Hz" in ln.split("|")[1]}
+    assert row["100 Hz"] == "| 100 Hz | 1.90 / 1.40 | 3 | 1.00 / 0.800 | 2.00 / 1.20 | 2.00 / 1.50 |"
+    assert "| 1.50 / 1.00 | 0 |" in row["250 Hz"] and "drive 3 lost" in row["250 Hz"]
+    assert "refused: bus load" not in row["500 Hz"] and "bus load 128 %" in row["500 Hz"]
+    assert "`kejia-arm bench hil --lockstep-cost`" in table[-1] and "0.4 → 0.9" in table[-1]
+
+
 def test_a_results_file_without_a_needed_figure_renders_a_row_saying_so(tmp_path):
     root = _copy_checkout(tmp_path)
     p = root / "benchmarks" / "results" / "model" / "bench_model.json"

@@ -130,6 +130,27 @@ def test_paced_lockstep_runs_the_same_cycles_on_the_wall_clock(tmp_path):
     assert b.wall_s >= (b.stats["cycles"] - 1) / RATE
 
 
+@pytest.mark.timeout(180)
+def test_bench_lockstep_cost_runs_the_first_legs_both_ways():
+    """``bench hil --lockstep-cost``'s measurement: the move's first legs up to the stated seconds, in lock-step
+    back to back and paced, the same number of cycles each, both processes' CPU per cycle reported (finite, > 0;
+    their sizes are the benchmark's to measure, not asserted here)."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from kejia_arm.commands.bench_hil import _lockstep_cost
+
+    amp = np.array([0.1, -0.1, -0.1, 0.1, -0.1, 0.1])  # away from the joint limits HOME_Q sits at
+    knots = np.column_stack([HOME_Q + (amp if k % 2 else 0.0 * amp) for k in range(4)])  # three 2 s legs
+    traj = PiecewisePolynomial.CubicHermite(np.array([0.0, 2.0, 4.0, 6.0]), knots, np.zeros_like(knots))
+    c = _lockstep_cost(RATE, traj, 2.5)
+    assert c["seconds"] == 2.0  # one whole leg fits in 2.5 s
+    b, p = c["back_to_back"], c["paced"]
+    assert b["cycles"] == p["cycles"] >= 2.0 * RATE
+    for v in (b["master_cpu_ms_per_cycle"], b["drives_cpu_ms_per_sync"], p["master_cpu_ms_per_cycle"],
+              p["drives_cpu_ms_per_sync"]):
+        assert v is not None and math.isfinite(v) and v > 0
+
+
 # ---------------------------------------------------------------- the fault matrix (docs/hil.md table)
 
 
