@@ -701,7 +701,10 @@ class CanHardwareInterface(LeafSystem):
         The interface paces the loop itself rather than the Simulator's real-time rate: the
         receive thread must run while the loop waits, and a C++ sleep inside ``AdvanceTo``
         would hold the interpreter lock. A cycle that starts more than one period late is an
-        overrun (counted as a missed deadline).
+        overrun (counted as a missed deadline), and the schedule starts again from it: the cycles
+        after it come one period apart, not back to back to catch up (a burst of SYNCs would put
+        several cycles' frames on a bus that has room for one per period, and each would be late
+        again). The simulation's clock then runs behind the wall clock by the stall.
         """
         now = time.monotonic()
         self._overran_now = False
@@ -716,6 +719,7 @@ class CanHardwareInterface(LeafSystem):
         elif now - target > self.period:
             self.stats.overruns += 1
             self._overran_now = True  # a missed deadline: counted once for the cycle, with its answers' verdict
+            self._wall0 += now - target  # the next cycle one period after this one
         return now
 
     def _supervise_async(self, cycle: int, x: np.ndarray, now: float) -> None:

@@ -277,3 +277,62 @@ def test_recording_bus_recv_frames_keeps_bus_order_in_items_and_log(tmp_path: Pa
         for it, m in zip(items, frames, strict=True)
     )
     assert [key(m) for m in can.ASCReader(str(log))] == [key(m) for m in frames]
+
+
+class _FakeClock:
+    """``time.monotonic`` / ``time.sleep`` of the interface's module, on a clock the test moves."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def sleep(self, s: float) -> None:
+        self.now += max(0.0, s)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_pacing_restarts_the_schedule_after_a_stall_instead_of_bursting(monkeypatch, seed: int) -> None:
+    """The loop's pacing on a fake clock (no scheduler involved): cycles start one period apart; a cycle held up
+    by more than a period is one overrun, and the cycles after it start one period apart from it again (no
+    back-to-back catch-up); a hold-up under a period is absorbed by the next sleep and not counted."""
+    import types
+
+    from kejia_arm.control.can import can_hardware_interface as chi
+
+    clock = _FakeClock()
+    monkeypatch.setattr(chi.time, "monotonic", clock.monotonic)
+    monkeypatch.setattr(chi.time, "sleep", clock.sleep)
+    rng = random.Random(seed)
+    period = rng.choice([0.004, 0.01, 0.02])
+    hw = types.SimpleNamespace(realtime=True, _wall0=None, period=period, stats=types.SimpleNamespace(overruns=0))
+    pace = chi.CanHardwareInterface._pace
+    starts: list[float] = []
+    anchor: tuple[int, float] | None = None  # the spec: cycle k is due at anchor time + (k - anchor cycle) x period
+    stalls = 0
+    for k in range(3000):
+        r = rng.random()
+        if r < 0.01:
+            clock.now += rng.uniform(1.0, 6.0) * period  # a stall
+        elif r < 0.05:
+            clock.now += rng.uniform(0.0, 0.5) * period  # a short hold-up
+        arrival = clock.now
+        start = pace(hw, k * period)
+        if anchor is None:
+            anchor = (k, start)
+        due = anchor[1] + (k - anchor[0]) * period
+        late = arrival - due
+        assert hw._overran_now == (late > period)
+        if late > period:
+            stalls += 1
+            assert start == arrival
+            anchor = (k, start)  # the schedule starts again from this cycle
+        else:
+            assert start == pytest.approx(max(arrival, due), abs=1e-9)
+        starts.append(start)
+        clock.now += rng.uniform(0.1, 0.7) * period  # the cycle's work
+    assert hw.stats.overruns == stalls > 0
+    # never a burst: after an overrun the next cycle still waits its full period
+    over = [k for k in range(1, len(starts)) if starts[k] - starts[k - 1] > 2 * period]
+    assert over and all(starts[k + 1] - starts[k] >= period - 1e-9 for k in over if k + 1 < len(starts))
