@@ -3,6 +3,10 @@ friction), the object lifted by the fingers' friction and put down at its target
 
 from __future__ import annotations
 
+import pickle
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -18,8 +22,19 @@ TRACKING_TOL = 3e-3
 
 
 @pytest.fixture(scope="module")
-def default_pick():
-    return run_pick(default_scenario())
+def default_pick(tmp_path_factory):
+    """The default pick as ``kejia-arm pick`` runs it: first thing in a fresh interpreter. OMPL's random generator
+    is process-wide and seeded once, so in the suite's process the plan would depend on every test that planned
+    before this one (a full suite beside two CPU-bound processes once gave a plan tracked to 3.18 mrad)."""
+    out = tmp_path_factory.mktemp("default_pick") / "result.pickle"
+    code = (
+        "import pickle, sys\n"
+        "from kejia_arm.control.pick_task import run_pick\n"
+        "from kejia_arm.control.scenario import default_scenario\n"
+        "open(sys.argv[1], 'wb').write(pickle.dumps(run_pick(default_scenario())))\n"
+    )
+    subprocess.run([sys.executable, "-c", code, str(out)], check=True, timeout=900)
+    return pickle.loads(out.read_bytes())
 
 
 def test_default_pick_succeeds(default_pick) -> None:
