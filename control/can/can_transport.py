@@ -283,19 +283,14 @@ def _slcan_class() -> type:
     from can.interfaces.slcan import error_check, slcanBus
 
     class SlcanBus(slcanBus):  # type: ignore[misc]
-        def send_batch(self, msgs: list[can.Message]) -> None:
-            """Write several standard data frames as one serial write (the lines back to back), no drain.
-
-            python-can's ``send`` writes a frame and then drains the port (``tcdrain``): on a pty
-            that waits until the other side has read it, ~0.3-1 ms a frame. A cycle's RPDOs and its
-            SYNC go out here in one ``write``; the adapter forwards them in order.
-            """
-            if any(m.is_extended_id or m.is_remote_frame or m.is_fd for m in msgs):
-                raise ValueError("send_batch takes classic standard data frames only")
-            self.send_frames([(m.arbitration_id, bytes(m.data)) for m in msgs])
-
         def send_frames(self, frames: Sequence[tuple[int, bytes]]) -> None:
-            """:meth:`send_batch` for frames given as (11-bit COB-ID, data) pairs: no ``can.Message`` made."""
+            """Write standard data frames, given as (11-bit COB-ID, data) pairs, as one serial write (the lines back
+            to back), no drain, no ``can.Message`` made.
+
+            python-can's ``send`` writes a frame and then drains the port (``tcdrain``): on a pty that waits
+            until the other side has read it, ~0.3-1 ms a frame. A cycle's RPDOs and its SYNC go out here in
+            one ``write``; the adapter forwards them in order.
+            """
             if not all(0 <= cob <= 0x7FF and len(d) <= 8 for cob, d in frames):
                 raise ValueError("send_frames takes (11-bit identifier, at most 8 data bytes) pairs")
             out = "".join([f"t{cob:03X}{len(d):d}{d.hex().upper()}\r" for cob, d in frames])
@@ -554,31 +549,12 @@ class RecordingBus(can.BusABC):
             msg.timestamp = time.time()
         self._log(msg, rx=False)
 
-    def send_batch(self, msgs: list[can.Message]) -> float:
-        """Send ``msgs`` in order as one write where the adapter allows it (slcan), else one by one.
+    def send_frames(self, frames: Sequence[tuple[int, bytes]]) -> float:
+        """Send classic standard data frames, given as (COB-ID, data) pairs, in order: as one write where the
+        adapter's bus takes such pairs (slcan; no ``can.Message`` made), else one ``send`` each. Each is logged.
 
         Returns the wall time (``time.time()``) the write completed: the frames' timestamp in the log.
         """
-        if self.error is not None:
-            raise self.error
-        try:
-            batch = getattr(self.inner, "send_batch", None)
-            if batch is not None:
-                batch(msgs)
-            else:
-                for m in msgs:
-                    self.inner.send(m)
-        except (can.CanError, OSError, ValueError) as e:
-            raise self._fail("sending", e) from None
-        now = time.time()
-        for m in msgs:
-            m.timestamp = now
-            self._log(m, rx=False)
-        return now
-
-    def send_frames(self, frames: Sequence[tuple[int, bytes]]) -> float:
-        """:meth:`send_batch` for (COB-ID, data) pairs (classic standard data frames), logged the same way; where
-        the adapter's bus takes such pairs (slcan) no ``can.Message`` is made. Returns the write's wall time."""
         if self.error is not None:
             raise self.error
         try:
@@ -586,13 +562,8 @@ class RecordingBus(can.BusABC):
             if raw is not None:
                 raw(frames)
             else:
-                msgs = [can.Message(arbitration_id=cob, data=d, is_extended_id=False) for cob, d in frames]
-                batch = getattr(self.inner, "send_batch", None)
-                if batch is not None:
-                    batch(msgs)
-                else:
-                    for m in msgs:
-                        self.inner.send(m)
+                for cob, d in frames:
+                    self.inner.send(can.Message(arbitration_id=cob, data=d, is_extended_id=False))
         except (can.CanError, OSError, ValueError) as e:
             raise self._fail("sending", e) from None
         now = time.time()

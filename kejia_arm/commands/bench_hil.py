@@ -23,6 +23,7 @@ import argparse
 import os
 import subprocess
 import sys
+from typing import Any
 
 from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import Progress
@@ -148,8 +149,6 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
     from kejia_arm.bench.host_probe import read_cpu_ticks, steal_pct
     from kejia_arm.control.can.bus_load import require_within_bound
     from kejia_arm.control.can.canopen_drive import bus_load_of
-    from kejia_arm.control.can.hil_runner import DrivesProcess, hil_scenario, run_reference
-    from kejia_arm.control.scenario import default_scenario
     from kejia_arm.errors import RunInterrupted
     from kejia_arm.system.kinematics.dh import HOME_Q
 
@@ -174,17 +173,7 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
         traj = PiecewisePolynomial.CubicHermite(times, knots, np.zeros_like(knots))
         ticks0 = read_cpu_ticks()
         try:
-            with DrivesProcess(q0=HOME_Q) as dp:
-                base = default_scenario()
-                # a sampled controller needs bandwidth well below the rate: at most rate / 12.5 (4 Hz at 50 Hz)
-                base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, rate / 12.5)
-                res = run_reference(
-                    hil_scenario(base, cycle_hz=rate, tty=dp.tty, heartbeat_ms=50),
-                    traj,
-                    HOME_Q,
-                    settle=0.0,
-                    log_dir="out/can/bench",
-                )
+            res, dp = _run_move(rate, traj)
         except ArmError as e:
             row.update(error=str(e), host_steal_pct=steal_pct(ticks0, read_cpu_ticks()))
             rows.append(row)
@@ -224,6 +213,29 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
     return rows, best
 
 
+def _run_move(rate: float, traj: object, *, lockstep: bool = False, paced: bool = False) -> tuple[Any, Any]:
+    """The move through the CAN station at ``rate`` against a fresh drives process; (the run's result, the drives
+    process, whose summary is read after it stopped)."""
+    from kejia_arm.control.can.hil_runner import DrivesProcess, hil_scenario, run_reference
+    from kejia_arm.control.scenario import default_scenario
+    from kejia_arm.system.kinematics.dh import HOME_Q
+
+    with DrivesProcess(q0=HOME_Q, lockstep=lockstep) as dp:
+        base = default_scenario()
+        # a sampled controller needs bandwidth well below the rate: at most rate / 12.5 (4 Hz at 50 Hz)
+        base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, rate / 12.5)
+        res = run_reference(
+            hil_scenario(base, cycle_hz=rate, tty=dp.tty, heartbeat_ms=50),
+            traj,
+            HOME_Q,
+            settle=0.0,
+            log_dir="out/can/bench",
+            lockstep=lockstep,
+            paced=paced,
+        )
+    return res, dp
+
+
 #: the longest lock-step run of ``--lockstep-cost`` (s of the move): enough cycles for a stable per-cycle mean
 LOCKSTEP_COST_S = 10.0
 
@@ -237,10 +249,7 @@ def _lockstep_cost(rate: float, traj: object, seconds: float) -> dict:
     """
     from pydrake.trajectories import PiecewisePolynomial
 
-    from kejia_arm.control.can.hil_runner import DrivesProcess, hil_scenario, run_reference
-    from kejia_arm.control.scenario import default_scenario
     from kejia_arm.errors import RunInterrupted
-    from kejia_arm.system.kinematics.dh import HOME_Q
 
     assert isinstance(traj, PiecewisePolynomial)
     t0 = traj.start_time()
@@ -248,18 +257,7 @@ def _lockstep_cost(rate: float, traj: object, seconds: float) -> dict:
     part = traj.slice(0, max(1, legs))  # the move's first legs, up to ``seconds``
     out: dict = {"seconds": float(part.end_time() - part.start_time())}
     for paced in (False, True):
-        with DrivesProcess(q0=HOME_Q, lockstep=True) as dp:
-            base = default_scenario()
-            base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, rate / 12.5)
-            res = run_reference(
-                hil_scenario(base, cycle_hz=rate, tty=dp.tty, heartbeat_ms=50),
-                part,
-                HOME_Q,
-                settle=0.0,
-                log_dir="out/can/bench",
-                lockstep=True,
-                paced=paced,
-            )
+        res, dp = _run_move(rate, part, lockstep=True, paced=paced)
         if isinstance(res.fault, RunInterrupted):
             raise res.fault
         if res.fault is not None:
