@@ -297,16 +297,6 @@ def _slcan_class() -> type:
             with error_check("Could not write to serial device"):
                 self.serialPortOrig.write(out.encode())
 
-        def recv_ready(self, timeout: float | None) -> list[can.Message]:
-            """Every frame waiting now (after waiting up to ``timeout`` s for the first), as ``can.Message``."""
-            t, items = self.recv_frames(timeout)
-            return [
-                it
-                if isinstance(it, can.Message)
-                else can.Message(timestamp=t, arbitration_id=it[0], is_extended_id=False, dlc=len(it[1]), data=it[1])
-                for it in items
-            ]
-
         def recv_frames(self, timeout: float | None) -> tuple[float, list[tuple[int, bytes] | can.Message]]:
             """Every frame waiting now (after waiting up to ``timeout`` s for the first), parsed in one pass,
             with the wall time they were read (``time.time()``, their timestamp).
@@ -608,26 +598,6 @@ class RecordingBus(can.BusABC):
                 self.sent += len(frames)
             if self._writer is not None and not self._closed:
                 self._writer.log_frames(t, frames, rx, channel=1)
-
-    def recv_ready(self, timeout: float | None) -> list[can.Message]:
-        """The frames waiting now, after waiting up to ``timeout`` s for the first (several per call where the
-        adapter's bus has ``recv_ready``, as the slcan one does; else one), each logged."""
-        if self.error is not None or self._closed:
-            time.sleep(timeout or 0.0)
-            return []
-        batch = getattr(self.inner, "recv_ready", None)
-        try:
-            if batch is not None:
-                msgs = batch(timeout)
-            else:
-                msg = self.inner.recv(timeout)
-                msgs = [] if msg is None else [msg]
-        except (can.CanError, OSError, ValueError) as e:
-            self._fail("receiving", e)
-            return []
-        for m in msgs:
-            self._log(m, rx=True)
-        return msgs
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if self.error is not None or self._closed:

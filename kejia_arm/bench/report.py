@@ -609,6 +609,15 @@ def _steal_cell(v: object) -> str:
     return f"{v:.2f} %" if isinstance(v, int | float) else "–"
 
 
+def _hil_command_line(rec: dict, load: object) -> str:
+    """The line under a HIL table: the command, date, machine, load average and any load the benchmark started."""
+    return (
+        f"\n`{rec['command']}` ({rec['date'][:10]}, {_machine(rec['machine'])}, 1-min load average {_load_range(rec)}"
+        + (f"; {load} CPU-bound process(es) started by the benchmark" if load else "")
+        + ")"
+    )
+
+
 def render_hil_rates(root: Path, sub: str = "") -> str:
     """The rate table of ``benchmarks/results/hil[/sub]/bench_hil.json`` (``sub``: e.g. ``load1``, a run beside
     CPU-bound processes, written with ``--save benchmarks/results/hil/load1``)."""
@@ -651,11 +660,7 @@ def render_hil_rates(root: Path, sub: str = "") -> str:
     if baseline:
         lines.append("\n" + "\n".join(x.strip() for x in baseline))
     load = d.get("load_processes")
-    lines.append(
-        f"\n`{rec['command']}` ({rec['date'][:10]}, {_machine(rec['machine'])}, 1-min load average {_load_range(rec)}"
-        + (f"; {load} CPU-bound process(es) started by the benchmark" if load else "")
-        + ")"
-    )
+    lines.append(_hil_command_line(rec, load))
     return "\n".join(lines)
 
 
@@ -697,11 +702,7 @@ def render_hil_cost(root: Path, sub: str = "cost") -> str:
             f"| {ratio('master_cpu_ms_per_cycle')} / {ratio('drives_cpu_ms_per_sync')} |"
         )
     load = rec["data"].get("load_processes")
-    lines.append(
-        f"\n`{rec['command']}` ({rec['date'][:10]}, {_machine(rec['machine'])}, 1-min load average {_load_range(rec)}"
-        + (f"; {load} CPU-bound process(es) started by the benchmark" if load else "")
-        + ")"
-    )
+    lines.append(_hil_command_line(rec, load))
     return "\n".join(lines)
 
 

@@ -2,7 +2,7 @@
 
 - :class:`FastASCWriter` writes the very lines python-can's ``ASCWriter`` writes (seeded random frames of
   every kind: standard / extended, data / remote, DLC 0..8, Rx / Tx, error frames, CAN FD);
-- the slcan bus's ``recv_ready`` (every waiting line in one read, standard data frames parsed directly)
+- the slcan bus's ``recv_frames`` (every waiting line in one read, standard data frames parsed directly)
   gives the frames python-can's own slcan parser gives for the same bytes, acknowledgements and bell
   (error) replies mixed in, lines split across reads.
 """
@@ -125,7 +125,7 @@ def _open(path: str, fast: bool) -> can.BusABC:
 
 
 @pytest.mark.parametrize("seed", [11, 12])
-def test_recv_ready_parses_as_python_can_does(seed: int) -> None:
+def test_recv_frames_parses_as_python_can_does(seed: int) -> None:
     rng = random.Random(seed)
     frames = [m for m in _random_frames(rng, 1500) if not (m.is_error_frame or m.is_fd)]
     stream = b""
@@ -144,7 +144,7 @@ def test_recv_ready_parses_as_python_can_does(seed: int) -> None:
         for p in (p_ref, p_fast):  # the bus's opening commands: read off and dropped
             os.read(p.master, 4096)
         got_ref: list[can.Message] = []
-        got_fast: list[can.Message] = []
+        got_fast: list[tuple[int, bytes] | can.Message] = []
         # the bytes in chunks cut anywhere (a line split across reads), each chunk read before the next
         i = 0
         while i < len(stream):
@@ -155,7 +155,7 @@ def test_recv_ready_parses_as_python_can_does(seed: int) -> None:
             i = j
             while (m := ref.recv(0.02)) is not None:
                 got_ref.append(m)
-            while batch := fast.recv_ready(0.02):
+            while batch := fast.recv_frames(0.02)[1]:
                 got_fast.extend(batch)
         ref.shutdown()
         fast.shutdown()
@@ -167,7 +167,10 @@ def test_recv_ready_parses_as_python_can_does(seed: int) -> None:
     def key(m: can.Message) -> tuple[object, ...]:
         return (m.arbitration_id, m.is_extended_id, m.is_remote_frame, m.dlc, bytes(m.data), m.is_fd)
 
-    assert [key(m) for m in got_fast] == [key(m) for m in got_ref]
+    def fast_key(it: tuple[int, bytes] | can.Message) -> tuple[object, ...]:  # a pair is a standard data frame
+        return key(it) if isinstance(it, can.Message) else (it[0], False, False, len(it[1]), it[1], False)
+
+    assert [fast_key(it) for it in got_fast] == [key(m) for m in got_ref]
 
 
 def _random_pairs(rng: random.Random, n: int) -> list[tuple[int, bytes]]:
