@@ -39,6 +39,11 @@
 # home_switch         rad [0]: where the joint's home switch changes state (active above
 #                     it); the simulated drives model it there. Chosen a little off the
 #                     home pose, inside each joint's range.
+#
+# drive limits (optional): max_motor_speed, rpm motor side [3000]: the motor's top speed,
+# held in 0x6080 by the simulated drives; the pre-flight check compares every planned joint
+# velocity times gear_ratio with it. The drives also hold 0x607F (max profile velocity) =
+# velocity in counts/s and 0x607D (software limits) = the URDF's limits in counts.
 joints:
   - {name: joint1, gear_ratio: 100, rotor_inertia: 1.0e-5, effort: 28.0, velocity: 2.0, acceleration: 8.0,  jerk: 80.0,  encoder_counts: 1000000, viscous_friction: 0.10,
      homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 0.2}

@@ -65,6 +65,7 @@ from kejia_arm.control.can.cia402 import (
 from kejia_arm.control.can.drive_setup import DriveSetup, configure_drive, refuse_outside_limits
 from kejia_arm.control.can.exchange import PdoExchange
 from kejia_arm.control.can.pdo_codec import PdoLayout, compile_layout
+from kejia_arm.control.can.preflight import master_preflight
 from kejia_arm.control.can.safe_end import pdo_safe_stop, sdo_safe_stop
 from kejia_arm.control.can.supervision import (
     CODE_BUS,
@@ -242,6 +243,8 @@ class CanMaster:
         self.stop_request: list[str] = []
         self._stop_raised = False
         self._overran_now = False  # this cycle started more than a period late
+        self.preflight: Any = None  # TrajectorySamples: checked against the drives' limits before NMT start
+        self.preflight_report: Any = None  # its PreflightReport (control/can/preflight.py)
 
     # ------------------------------------------------------------------ records
     @property
@@ -348,6 +351,7 @@ class CanMaster:
             self.network.nmt.state = "PRE-OPERATIONAL"
             self._configure_all()
             self._read_positions()
+            master_preflight(self)  # self.preflight against the drives' own limits: a refusal starts nothing
             for n in self.nodes_all:
                 node = self.nodes[n]
                 rpdo = self.pdo.arm_rpdo if n in self.arm_nodes else self.pdo.gripper_rpdo

@@ -260,6 +260,7 @@ class RunResult:
     t_start: float = 0.0  # the station time at which the trajectory started (s)
     probes: list[list[float]] = field(default_factory=list)  # see run_reference's probe_body
     stop_states: dict[int, str] = field(default_factory=dict)  # node -> state the safe stop left it in
+    preflight: Any = None  # the master's PreflightReport (None: none was run)
 
     @property
     def max_error(self) -> float:
@@ -398,6 +399,7 @@ def run_reference(
     probe_times: Sequence[float] = (),
     lockstep: bool = False,
     paced: bool = False,
+    preflight: bool = True,
 ) -> RunResult:
     """Run ``traj`` (started at ``t_start``, or once the CAN drives are enabled) through ``scenario``'s station.
 
@@ -411,6 +413,8 @@ def run_reference(
     drives must run ``--lockstep`` too. ``paced`` (with ``lockstep``): the lock-step cycles start on the wall
     clock at the cycle rate, as in real time (each still waits for its answers, no deadline): the same cycles
     with the loop idle between them, to tell what idling costs apart from what the cycle's code costs.
+    ``preflight``: over CAN, ``traj`` (its positions, velocities and inverse-dynamics torques) is checked
+    against the limits the drives hold before any drive is started; a refusal is the run's fault.
     """
 
     is_can = scenario.driver == "can"
@@ -420,6 +424,10 @@ def run_reference(
         arm = make_controlled_arm(scenario, q0=q0, station=station)
         hw = can_interface_of(arm.station)
         hw.realtime = (realtime and not lockstep) or (lockstep and paced)  # False: no wall-clock pacing
+        if preflight:
+            from kejia_arm.control.preflight_samples import preflight_samples
+
+            hw.master.preflight = preflight_samples(traj, urdf=scenario.arm_urdf())
     else:
         arm = make_controlled_arm(scenario, q0=q0, scene=scene)
         hw = None
@@ -506,6 +514,7 @@ def run_reference(
         res.event_log = str(hw.event_log)
         res.events = list(hw.events)
         res.stop_states = dict(hw.stop_states)
+        res.preflight = hw.master.preflight_report
         res.frames_logged = (hw.bus.sent + hw.bus.received) if hw.bus is not None else 0
     else:
         res.fault = fault

@@ -975,6 +975,9 @@ class SimulatedDrives:
             vals[(0x6099, 1)] = int(round(p.homing_switch_speed[i] * cpr))
             vals[(0x6099, 2)] = int(round(p.homing_zero_speed[i] * cpr))
             vals[(0x609A, 0)] = int(round(p.homing_acceleration[i] * cpr))
+            # the drive's own motion limits, from the parameter file: what a master's pre-flight reads
+            vals[(0x607F, 0)] = int(round(p.velocity[i] * cpr))  # max profile velocity, counts/s
+            vals[(0x6080, 0)] = int(round(p.max_motor_speed[i]))  # max motor speed, rpm
             pitch = int(round(p.encoder_counts[i] / p.gear_ratio[i]))  # one index pulse per motor revolution
             d.homing = DriveHoming(cpr, self._enc_list[i], float(p.home_switch[i]), pitch)
         od = node.object_dictionary

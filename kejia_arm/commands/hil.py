@@ -256,6 +256,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "faults_injected": dp.events,
         "interrupted_by": res.fault.signal if interrupted else None,
         "drives_at_end": {str(n): v for n, v in res.stop_states.items()},
+        "preflight": res.preflight.as_dict() if res.preflight is not None else None,
     }
     st = res.stats
     nan = float("nan")
@@ -296,6 +297,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         f"  per joint HIL {fmt_vec(1e3 * res.per_joint_max(), prec=3)} mrad"
         + (f"\n  per joint sim {fmt_vec(1e3 * sim.per_joint_max(), prec=3)} mrad" if sim else ""),
     ]
+    if res.preflight is not None:
+        lines.append(res.preflight.summary())
     if res.fault is not None:
         lines.append(
             f"fault at cycle {res.fault_cycle}: {res.fault}; safe state reported at cycle {res.safe_cycle}; "

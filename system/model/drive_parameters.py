@@ -63,6 +63,11 @@ HOMING_RANGES = {
     "home_offset": (-2 * np.pi, 2 * np.pi),  # rad
     "home_switch": (-2 * np.pi, 2 * np.pi),  # rad
 }
+#: The drive's own limits beyond the joint's, optional in the file: the motor's top speed (rpm, motor side), held
+#: by the simulated drives in 0x6080 and checked by the pre-flight; 3000 rpm where absent (the motor class the
+#: joints' velocity limits are derated from).
+DRIVE_LIMIT_DEFAULTS = {"max_motor_speed": 3000.0}
+DRIVE_LIMIT_RANGES = {"max_motor_speed": (10.0, 100_000.0)}
 #: the homing methods CiA 402 defines (0 = no homing; 15, 16, 31, 32, 36 are reserved)
 HOMING_METHODS = frozenset(
     list(range(-128, 0)) + list(range(1, 15)) + list(range(17, 31)) + [33, 34, 35, 37]
@@ -98,6 +103,7 @@ class DriveParameters:
     homing_acceleration: NDArray[np.float64] = field(default_factory=lambda: np.full(6, 1.0))
     home_offset: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
     home_switch: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
+    max_motor_speed: NDArray[np.float64] = field(default_factory=lambda: np.full(6, 3000.0))  # rpm, motor side
 
     @property
     def reflected_inertia(self) -> NDArray[np.float64]:
@@ -122,12 +128,13 @@ def load_drive_parameters(path: str | Path = DRIVES_FILE) -> DriveParameters:
     joints = data["joints"]
     if len(joints) != 6:
         raise ModelError(f"{path}: 'joints' must list 6 drives, found {len(joints)}")
-    cols: dict[str, list[float]] = {f: [] for f in _FIELDS + HOMING_FIELDS}
+    optional = HOMING_FIELDS + tuple(DRIVE_LIMIT_RANGES)
+    cols: dict[str, list[float]] = {f: [] for f in _FIELDS + optional}
     names = []
     for i, j in enumerate(joints):
         if not isinstance(j, dict):
             raise ModelError(f"{path}: joints[{i}] must be a mapping")
-        unknown = sorted(input_files.field_name(k) for k in j if k not in _FIELDS + HOMING_FIELDS and k != "name")
+        unknown = sorted(input_files.field_name(k) for k in j if k not in _FIELDS + optional and k != "name")
         if unknown:
             raise ModelError(f"{path}: joints[{i}]: unknown field(s) {', '.join(unknown)}")
         names.append(str(j.get("name", f"joint{i + 1}")))
@@ -141,6 +148,8 @@ def load_drive_parameters(path: str | Path = DRIVES_FILE) -> DriveParameters:
         for f in HOMING_FIELDS:
             v = _number(path, f"joints[{i}].{f}", j.get(f, HOMING_DEFAULTS[f]), HOMING_RANGES[f])
             cols[f].append(v)
+        for f, bounds in DRIVE_LIMIT_RANGES.items():
+            cols[f].append(_number(path, f"joints[{i}].{f}", j.get(f, DRIVE_LIMIT_DEFAULTS[f]), bounds))
         _check_homing(path, i, {f: cols[f][-1] for f in _FIELDS + HOMING_FIELDS})
     g = data.get("gripper")
     if not isinstance(g, dict):
