@@ -140,6 +140,9 @@ class PreflightItem:
                 f"{self.where()}: 0x60C2 interpolation period {_num(self.value)} s {verb} the SYNC period "
                 f"{_num(self.limit)} s"
             )
+        if self.object == "bus":
+            verb = "within" if self.ok else "beyond"
+            return f"bus: load {self.value:.1f} {self.unit} is {verb} the bound {self.limit:.0f} %"
         at = f" at t = {self.t:.3f} s" if self.t is not None else ""
         low = self.object == "0x607D.1"
         what = ("lowest " if low else "highest ") + ("sample" if self.joint is not None else "")

@@ -38,9 +38,9 @@ PICK_OVERRIDES = ("plant.time_step=0.002", "plant.discrete_contact_approximation
 
 #: plausible range of each number option (dest -> lowest, highest, unit), held by kejia_arm.cli
 RANGES: dict[str, tuple[float, float, str]] = {
-    'heartbeat_ms': (1, 65535, 'ms (object 0x1017 holds 16 bits)'),
-    'segment': (0.05, 60, 's'),
-    'rate': (1, 2000, 'Hz'),
+    "heartbeat_ms": (1, 65535, "ms (object 0x1017 holds 16 bits)"),
+    "segment": (0.05, 60, "s"),
+    "rate": (1, 2000, "Hz"),
 }
 
 
@@ -464,7 +464,54 @@ def _check(args: argparse.Namespace) -> CommandOutput:
     (log,) = reserve_new_files(log_dir, [f"bring-up-{time.strftime('%Y%m%d-%H%M%S')}.asc"])
     with DrivesProcess(faults=args.fault, extra=extra) as dp:
         report = scan(BusConfig("slcan", dp.tty, args.bitrate), expected=ALL_NODES, walk=True, log_path=log)
-    return bring_up_output(report)
+        out = bring_up_output(report)
+        if report.nodes:  # the reference move against the limits the drives hold, after the master's set-up
+            out = _with_preflight(out, args, dp.tty, log_dir)
+    return out
+
+
+def _with_preflight(out: CommandOutput, args: argparse.Namespace, tty: str, log_dir) -> CommandOutput:  # noqa: ANN001
+    """``hil --check``'s pre-flight: the master's set-up (SDO; NMT start, no drive enabled) with the pre-flight
+    of the reference move at ``--rate``, then its safe end; the report joins the bring-up's."""
+    from kejia_arm.control.can.master import CanMaster
+    from kejia_arm.control.can_station import station_limits
+    from kejia_arm.control.hil.hil_runner import hil_scenario, reference_trajectory
+    from kejia_arm.control.preflight_samples import preflight_samples
+    from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
+    from kejia_arm.errors import SafetyFault
+    from kejia_arm.system.kinematics.dh import HOME_Q
+
+    base = load_scenario(args.scenario) if args.scenario else default_scenario()
+    apply_overrides(base, args.set)
+    base.can.bitrate = args.bitrate
+    sc = hil_scenario(base, cycle_hz=args.rate or REFERENCE_RATE, tty=tty, heartbeat_ms=args.heartbeat_ms)
+    lim = station_limits(sc)
+    master = CanMaster(
+        sc.can,
+        joint_limits=lim.position,
+        drives=sc.drive_params(),
+        velocity_limits=lim.velocity,
+        effort=lim.torque,
+        log_dir=log_dir,
+        realtime=False,
+    )
+    amp = parse_vector(args.amplitude, what="--amplitude", bound=math.pi) if args.amplitude else None
+    master.preflight = preflight_samples(reference_trajectory(HOME_Q, amp, args.segment), urdf=sc.arm_urdf())
+    try:
+        master.connect()
+    except SafetyFault:
+        pass  # the refusal is in the report
+    finally:
+        master.close()
+    rep = master.preflight_report
+    data = dict(out.data)
+    data["preflight"] = rep.as_dict() if rep is not None else None
+    data["preflight_can_log"] = str(master.can_log)
+    text = out.text + "\n" + (rep.text() if rep is not None else "pre-flight: not run (the set-up failed)")
+    text += f"\npre-flight CAN log {master.can_log}"
+    ok = out.ok and rep is not None and rep.ok
+    reasons = [r for r in (out.reason, rep.refusal() if rep is not None else "pre-flight not run") if r]
+    return CommandOutput(data, text, ok=ok, reason="; ".join(reasons) if not ok else "")
 
 
 def _compare_modes(args: argparse.Namespace) -> CommandOutput:

@@ -169,7 +169,7 @@ def test_a_refusal_for_each_checked_object_names_joint_object_value_and_limit(ob
     line = rep.refusal()
     b = rep.binding
     assert line.startswith(f"pre-flight refused: joint 3 (drive 3): {obj} ")
-    (key, limit), = change.items()
+    ((key, limit),) = change.items()
     if obj == "0x60C2":
         assert (b.value, b.limit) == (0.01, PERIOD) and "0.01 s differs from the SYNC period 0.02 s" in line
     else:
@@ -179,7 +179,11 @@ def test_a_refusal_for_each_checked_object_names_joint_object_value_and_limit(ob
 def test_the_bus_load_item_and_objects_the_drive_lacks():
     s, drives = _inside()
     rep = check_trajectory(s, drives, sync_period_s=PERIOD, bus_load=0.8, bus_load_bound=0.7)
-    assert not rep.ok and rep.binding.object == "bus" and "80 % worst case" in rep.refusal()
+    assert (
+        not rep.ok
+        and rep.binding.object == "bus"
+        and "bus: load 80.0 % worst case is beyond the bound 70 %" in rep.refusal()
+    )
     d = drives[0]
     drives[0] = DriveLimits(d.joint, d.node, d.counts_per_rad, d.gear_ratio, d.rated_mNm)  # none of the objects
     rep = check_trajectory(s, drives, sync_period_s=PERIOD)
