@@ -28,11 +28,11 @@ from kejia_arm.errors import InputError, RunInterrupted, ScenarioError
 
 #: plausible range of each number option (dest -> lowest, highest, unit), held by kejia_arm.cli
 RANGES: dict[str, tuple[float, float, str]] = {
-    'duration': (0, 86400, 's'),
-    'finger': (0, 0.04, 'm'),
-    'timeout': (0, 3600, 's'),
-    'period': (0.001, 0.1, 's'),
-    'method': (-128, 37, ''),
+    "duration": (0, 86400, "s"),
+    "finger": (0, 0.04, "m"),
+    "timeout": (0, 3600, "s"),
+    "period": (0.001, 0.1, "s"),
+    "method": (-128, 37, ""),
 }
 
 
@@ -40,12 +40,16 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "action",
         nargs="?",
-        choices=("scan", "home"),
+        choices=("scan", "home", "snapshot", "diff", "restore"),
         help="scan: bring-up diagnostics of the drives on a bus (nodes by NMT/heartbeat/SDO, device type and "
         "identity, EDS compared, error history 0x1003; --walk: each drive through the CiA 402 transitions); "
-        "home: home the joints (CiA 402 mode 6, the drive parameter file's method, speeds, offset); without "
-        "either: run the simulated drives",
+        "home: home the joints (CiA 402 mode 6, the drive parameter file's method, speeds, offset); "
+        "snapshot: every readable object of each node uploaded into a DCF (CiA 306) per node; diff A.dcf [B.dcf]: "
+        "what changed between two snapshots, or from a snapshot to its live drive; restore A.dcf ...: download "
+        "the writable parameters and read each back; without an action: run the simulated drives",
     )
+    p.add_argument("files", nargs="*", metavar="DCF", help="diff, restore: snapshot files (node<N>.dcf)")
+    p.add_argument("--out", help="snapshot: the folder for node<N>.dcf (default out/params; created when missing)")
     p.add_argument("--joints", help="home: the joints to home, e.g. 1-6 or 2,3 (default all six)")
     p.add_argument("--method", type=int, help="home: this CiA 402 homing method for every joint (default the file's)")
     p.add_argument("--period", type=float, default=0.01, help="home: SYNC period while homing, s (default 0.01)")
@@ -264,9 +268,162 @@ def _home(args: argparse.Namespace) -> CommandOutput:
     return CommandOutput(data, "\n".join(lines), ok=ok, reason="; ".join(bad))
 
 
+def _on_drives(args: argparse.Namespace, nodes: tuple[int, ...], work, dcf=None):  # noqa: ANN001, ANN202
+    """Run ``work({node: RemoteNode})`` on the scenario's adapter or (``can.interface: virtual`` without
+    ``--interface``) on the simulated drives, started as ``drives home`` starts them; returns (its result,
+    where, the CAN log)."""
+    import copy
+    import time as _time
+    from pathlib import Path
+
+    from kejia_arm.cli_util import check_output_dir, check_output_path
+    from kejia_arm.control.can.can_transport import bus_config_of, check_adapter
+    from kejia_arm.control.can.canopen_drive import EDS_PATH
+    from kejia_arm.control.can.parameter_snapshot import on_network
+    from kejia_arm.control.hil.hil_runner import DrivesProcess
+    from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
+    from kejia_arm.system.output_files import reserve_new_files
+
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    apply_overrides(scenario, args.set)
+    if args.bitrate not in BITRATES:
+        raise InputError(f"--bitrate {args.bitrate} is not a classic CAN rate ({', '.join(map(str, BITRATES))})")
+    settings = copy.deepcopy(scenario.can)
+    if args.log:
+        check_output_path(args.log, "--log", suffixes=("asc",), force=args.force)
+        log = Path(args.log)
+    else:
+        folder = check_output_dir("out/can", "the CAN log folder")
+        folder.mkdir(parents=True, exist_ok=True)
+        (log,) = reserve_new_files(folder, [f"params-{_time.strftime('%Y%m%d-%H%M%S')}.asc"])
+    kw = {"eds": args.eds or settings.eds or EDS_PATH, "log_path": log, "dcf": dcf}
+    if args.interface is None and settings.interface == "virtual":
+        extra = ["--scenario", str(args.scenario)] if args.scenario else []
+        for o in args.set:
+            extra += ["--set", o]
+        with DrivesProcess(faults=args.fault, extra=extra, lockstep=args.lockstep) as dp:
+            return on_network(BusConfig("slcan", dp.tty, args.bitrate), nodes, work, **kw), "simulated drives", log
+    if args.interface is not None:
+        settings.interface = args.interface
+    if args.channel is not None:
+        settings.channel = args.channel
+    settings.bitrate = args.bitrate
+    config = bus_config_of(settings)
+    check_adapter(config, detect=settings.detect)
+    return on_network(config, nodes, work, **kw), f"{config.transport} {config.channel}", log
+
+
+def _snapshot(args: argparse.Namespace) -> CommandOutput:
+    """``drives snapshot``: node<N>.dcf per node into ``--out``; no existing file replaced without --force."""
+    from pathlib import Path
+
+    from kejia_arm.control.can.canopen_drive import ALL_NODES
+    from kejia_arm.control.can.parameter_snapshot import take_snapshot, write_dcf
+
+    if args.files:
+        raise InputError("snapshot takes no files (it writes node<N>.dcf into --out)")
+    nodes = _node_list(args.nodes) if args.nodes else ALL_NODES
+    out = Path(args.out or "out/params")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} is not a folder")
+    paths = {n: out / f"node{n}.dcf" for n in nodes}
+    existing = [str(p) for p in paths.values() if p.exists()]
+    if existing and not args.force:
+        raise InputError(f"{existing[0]} exists; not overwriting a snapshot (--force replaces it)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--out {out}: cannot create it ({e.strerror or e})") from None
+
+    def work(remote):  # noqa: ANN001, ANN202
+        return {n: take_snapshot(remote[n], source=f"node {n}") for n in nodes}
+
+    snaps, where, log = _on_drives(args, nodes, work)
+    rows, lines = [], [f"parameter snapshot of node(s) {', '.join(map(str, nodes))} on {where}"]
+    for n, s in snaps.items():
+        write_dcf(s, paths[n], bitrate=args.bitrate, force=True)
+        rows.append({"node": n, "file": str(paths[n]), "values": len(s.values), "refused": len(s.refused)})
+        lines.append(f"node {n}: {len(s.values)} objects uploaded, {len(s.refused)} refused -> {paths[n]}")
+        lines += [f"  not uploaded: {s.label(k)}: {why}" for k, why in sorted(s.refused.items())]
+    lines.append(f"CAN log {log}")
+    ok = all(r["values"] for r in rows)
+    data = {"nodes": rows, "can_log": str(log), "ok": ok}
+    return CommandOutput(
+        data,
+        "\n".join(lines),
+        ok=ok,
+        reason="" if ok else "a node answered no upload",
+        files=[str(p) for p in paths.values()],
+    )
+
+
+def _diff(args: argparse.Namespace) -> CommandOutput:
+    """``drives diff A.dcf B.dcf`` (two snapshots) or ``drives diff A.dcf`` (the snapshot against its drive)."""
+    from kejia_arm.control.can.parameter_snapshot import diff_snapshots, read_dcf, take_snapshot
+
+    if len(args.files) not in (1, 2):
+        raise InputError("diff takes one snapshot (against its live drive) or two (against each other)")
+    a = read_dcf(args.files[0])
+    log = None
+    if len(args.files) == 2:
+        b = read_dcf(args.files[1])
+        where = args.files[1]
+    else:
+        b, where, log = _on_drives(args, (a.node,), lambda r: take_snapshot(r[a.node]), dcf={a.node: a.od})
+        where = f"node {a.node} on {where}"
+    changes = diff_snapshots(a, b)
+    lines = [f"{args.files[0]} (node {a.node}) -> {where}: {len(changes)} object(s) differ"]
+    lines += [f"  {c.line()}" for c in changes]
+    if log:
+        lines.append(f"CAN log {log}")
+    data = {
+        "a": args.files[0],
+        "b": where,
+        "node": a.node,
+        "changes": [c.as_dict() for c in changes],
+        "can_log": str(log) if log else None,
+    }
+    return CommandOutput(data, "\n".join(lines))
+
+
+def _restore(args: argparse.Namespace) -> CommandOutput:
+    """``drives restore A.dcf ...``: each snapshot's writable parameters downloaded to its node, read back."""
+    from kejia_arm.control.can.parameter_snapshot import read_dcf, restore_snapshot
+
+    if not args.files:
+        raise InputError("restore needs snapshot files (node<N>.dcf)")
+    snaps = [read_dcf(f) for f in args.files]
+    nodes = tuple(s.node for s in snaps)
+    if len(set(nodes)) != len(nodes):
+        raise InputError(f"two snapshots of one node among {', '.join(args.files)}")
+
+    def work(remote):  # noqa: ANN001, ANN202
+        return [restore_snapshot(remote[s.node], s) for s in snaps]
+
+    reports, where, log = _on_drives(args, nodes, work, dcf={s.node: s.od for s in snaps})
+    lines = [f"restore on {where}"]
+    for f, r in zip(args.files, reports, strict=True):
+        lines.append(
+            f"node {r.node} from {f}: {len(r.written)} written and read back, {len(r.mismatched)} mismatched, "
+            f"{len(r.refused)} read-only differing (not written), {len(r.skipped)} commands / records skipped"
+        )
+        lines += [f"  MISMATCH {m}" for m in r.mismatched] + [f"  refused {m}" for m in r.refused]
+    lines.append(f"CAN log {log}")
+    ok = all(r.ok for r in reports)
+    bad = [f"node {r.node}: {m}" for r in reports for m in r.mismatched]
+    data = {"nodes": [r.as_dict() for r in reports], "ok": ok, "can_log": str(log)}
+    return CommandOutput(data, "\n".join(lines), ok=ok, reason="; ".join(bad[:3]))
+
+
 def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.control.hil.simulated_drives import SimulatedDrives
 
+    if args.action in ("snapshot", "diff", "restore"):
+        if args.walk or args.joints is not None or args.method is not None:
+            raise InputError("--walk, --joints and --method do not apply to snapshot / diff / restore")
+        return {"snapshot": _snapshot, "diff": _diff, "restore": _restore}[args.action](args)
+    if args.files or args.out is not None:
+        raise InputError("snapshot files and --out apply to 'drives snapshot|diff|restore'")
     if args.action == "scan":
         return _scan(args)
     if args.action == "home":
