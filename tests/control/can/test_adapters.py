@@ -110,7 +110,9 @@ def test_pcan_construction_reaches_python_can_with_the_scenario_arguments(monkey
         sim.Initialize()
     can_interface_of(st).close()
     assert looked_up.count("pcan") >= 2, looked_up  # at load (detection) and in can.Bus
-    assert _RecordingBackend.built == [(("PCAN_USBBUS1",), {"bitrate": 500000, "auto_reset": True, "fd": False})]
+    assert _RecordingBackend.built == [
+        (("PCAN_USBBUS1",), {"bitrate": 500000, "auto_reset": True, "fd": False})
+    ]
     msg = str(e.value)
     assert "\n" not in msg and "pcan" in msg and "PCAN_USBBUS1" in msg and "device not found" in msg
 
