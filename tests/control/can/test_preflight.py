@@ -269,8 +269,8 @@ def _log_states(log) -> tuple[list[can.Message], dict[int, int]]:
 
 @pytest.mark.parametrize("node, index, value", [(2, 0x607F, 40_000), (4, 0x6080, 200)])
 def test_a_drive_with_a_tighter_limit_refuses_the_run_and_stays_disabled(tmp_path, node, index, value):
-    """The reference move asks 59 683 counts/s (0.375 rad/s) of every joint; drive 2 is given 0x607F = 40 000
-    counts/s, or drive 4 0x6080 = 200 rpm (0.375 rad/s x 100 = 358 rpm at the motor)."""
+    """The 0.6 s reference move asks up to 0.75 rad/s of joints 1-4 (119 366 counts/s, 716 rpm at the motor);
+    drive 2 is given 0x607F = 40 000 counts/s, or drive 4 0x6080 = 200 rpm."""
     res = _run(tmp_path, [(node, index, value)])
     assert not res.completed
     assert isinstance(res.fault, SafetyFault) and res.fault.code == CODE_PREFLIGHT and res.fault.node == node
