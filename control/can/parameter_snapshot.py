@@ -265,8 +265,10 @@ def restore_snapshot(node: Any, snap: Snapshot) -> RestoreReport:
         raise InputError(f"snapshot of node {snap.node} cannot be restored to node {node.id}")
     rep = RestoreReport(snap.node)
     sw = int(node.sdo[0x6041].raw) if 0x6041 in node.object_dictionary else 0
-    if state_of(sw) in (DriveState.OPERATION_ENABLED, DriveState.QUICK_STOP_ACTIVE):
-        raise InputError(f"node {snap.node} is {state_of(sw).value}; disable it before restoring parameters")
+    state = state_of(sw)
+    if state in (DriveState.OPERATION_ENABLED, DriveState.QUICK_STOP_ACTIVE):
+        assert state is not None
+        raise InputError(f"node {snap.node} is {state.value}; disable it before restoring parameters")
     live = take_snapshot(node)
     todo = []
     for key, value in sorted(snap.values.items()):

@@ -77,8 +77,14 @@ class TrajectorySamples:
             out.append(a)
         if tt.size == 0:
             raise InputError("pre-flight: the trajectory has no samples")
-        for name, a in (("t", tt), ("q", out[0]), ("v", out[1]), ("tau", out[2])):
-            if a is not None and not np.all(np.isfinite(a)):
+        arrays: list[tuple[str, NDArray[np.float64] | None]] = [
+            ("t", tt),
+            ("q", out[0]),
+            ("v", out[1]),
+            ("tau", out[2]),
+        ]
+        for name, arr in arrays:
+            if arr is not None and not np.all(np.isfinite(arr)):
                 raise InputError(f"pre-flight: {name} has a non-finite sample")
         q_, v_ = out[0], out[1]
         assert q_ is not None and v_ is not None
