@@ -246,6 +246,78 @@ def _render_diagram(
     return builder.Build(), plant, sensor
 
 
+def _depth_camera(cam: CameraSettings) -> Any:
+    """The DepthRenderCamera of the settings: the true depth over a wider range than the sensor's (the noise
+    model applies the range), as the station's RgbdSensor renders it."""
+    from pydrake.geometry import ClippingRange, DepthRange, DepthRenderCamera, RenderCameraCore
+    from pydrake.math import RigidTransform
+    from pydrake.systems.sensors import CameraInfo
+
+    K = intrinsics(cam)
+    info = CameraInfo(K.width, K.height, K.fx, K.fy, K.cx, K.cy)
+    near = min(0.05, cam.depth_min * 0.5)
+    core = RenderCameraCore(RENDERER, info, ClippingRange(near, cam.depth_max * 1.5), RigidTransform())
+    return DepthRenderCamera(core, DepthRange(near * 1.01, cam.depth_max * 1.4))
+
+
+class ViewRenderer:
+    """One renderer for depth views at any joint angles and camera pose: a copy of the station's plant and
+    scene graph with a VTK renderer, built once (by ``build_plant``, as :func:`add_camera` takes it) and
+    re-posed for every view. :meth:`depth` is what the station's camera and depth-noise systems give for the
+    same state, pose and time (the same renderer settings, the same noise seeded by ``seed`` and the time)."""
+
+    def __init__(self, build_plant: Callable[[Any], tuple[Any, Any]], cam: CameraSettings, seed: int) -> None:
+        from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
+        from pydrake.systems.framework import DiagramBuilder
+
+        builder = DiagramBuilder()
+        self.plant, self.scene_graph = build_plant(builder)
+        self.scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+        self.diagram = builder.Build()
+        self.root = self.diagram.CreateDefaultContext()
+        self.plant_context = self.plant.GetMyMutableContextFromRoot(self.root)
+        self.sg_context = self.scene_graph.GetMyContextFromRoot(self.root)
+        self.camera = _depth_camera(cam)
+        self.cam = cam
+        self.seed = seed
+        self.K = intrinsics(cam)
+        self.renders = 0
+
+    def set_arm(self, q: Any, finger: float) -> None:
+        """Pose the render copy's arm at joint angles ``q`` (6, rad), each finger at ``finger`` (m)."""
+        from kejia_arm.system.model.drake_model import ARM_JOINTS, FINGER_JOINTS
+
+        inst = self.plant.GetModelInstanceByName("kejia_arm")
+        for j, v in zip(ARM_JOINTS, np.asarray(q, dtype=float).reshape(-1), strict=True):
+            self.plant.GetJointByName(j, inst).set_angle(self.plant_context, float(v))
+        for j in FINGER_JOINTS:
+            self.plant.GetJointByName(j, inst).set_translation(self.plant_context, float(finger))
+
+    def clean_depth(self, X_WC: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The noise-free depth image (h, w) m rendered from ``X_WC`` (camera frame: z optical axis, x right,
+        y down) with the render copy as it is posed."""
+        from pydrake.math import RigidTransform
+
+        query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        img = query.RenderDepthImage(self.camera, self.scene_graph.world_frame_id(), RigidTransform(np.asarray(X_WC)))
+        self.renders += 1
+        return np.array(img.data, dtype=float).reshape(self.K.height, self.K.width)
+
+    def depth(self, X_WC: NDArray[np.float64], t: float = 0.0) -> NDArray[np.float32]:
+        """The depth image (h, w) m the station's camera gives from ``X_WC`` at time ``t`` (s): the clean
+        render with the noise model, seeded as :class:`DepthNoise` seeds it."""
+        cam = self.cam
+        rng = np.random.default_rng([self.seed & 0xFFFFFFFF, int(round(t * 1000))])
+        return noisy_depth(
+            self.clean_depth(X_WC),
+            self.K,
+            rng,
+            scale=cam.noise_scale if cam.depth_noise else 0.0,
+            dropout_angle=math.radians(cam.dropout_angle_deg),
+            depth_range=(cam.depth_min, cam.depth_max),
+        )
+
+
 def _on_demand_camera(plant: Any, build_plant: Callable[[Any], tuple[Any, Any]], cam: CameraSettings, X_WB: Any) -> Any:
     from pydrake.common.value import AbstractValue
     from pydrake.math import RigidTransform

@@ -195,7 +195,8 @@ def text_report(r) -> str:
     if r.unmodelled:
         c = r.unmodelled.get("contacts")
         touched = (
-            c if isinstance(c, str)
+            "not run (the pick stopped before the station started)" if c is None
+            else c if isinstance(c, str)
             else f"{c['robot_contacts']} touched by the robot (deepest {c['robot_deepest_penetration'] * 1000:.1f} mm)"
         )
         lines.append(f"  unmodelled obstacles: {len(r.unmodelled['obstacles'])}, {touched}")

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -70,6 +70,8 @@ class DepthView:
     depth: NDArray[np.float64]
     camera: PinholeCamera
     X_WC: NDArray[np.float64]
+    #: the robot's collision shapes and their poses in W when the view was taken ("" = the build's ``robot``)
+    robot: tuple[tuple[Shape, NDArray[np.float64]], ...] = ()
 
     def __post_init__(self) -> None:
         z = np.asarray(self.depth, dtype=float)
@@ -87,11 +89,14 @@ class DepthView:
 
     def points(self, stride: int = 1) -> NDArray[np.float64]:
         """The valid pixels as points (n, 3) in the world; every ``stride``-th row and column."""
-        K = self.camera
         z = self.depth[::stride, ::stride]
         rows, cols = np.nonzero(np.isfinite(z) & (z > 0))
-        zz = z[rows, cols]
-        rows, cols = rows * stride, cols * stride
+        return self.pixel_points(rows * stride, cols * stride)
+
+    def pixel_points(self, rows: NDArray[np.int64], cols: NDArray[np.int64]) -> NDArray[np.float64]:
+        """The readings of pixels (rows, cols), which must be valid, as points (n, 3) in the world."""
+        K = self.camera
+        zz = self.depth[rows, cols]
         p_C = np.column_stack([(cols + 0.5 - K.cx) / K.fx * zz, (rows + 0.5 - K.cy) / K.fy * zz, zz])
         return p_C @ self.X_WC[:3, :3].T + self.X_WC[:3, 3]
 
@@ -194,16 +199,21 @@ class PerceivedWorld:
     points: NDArray[np.float64]
     removed_robot: int
     removed_replaced: int
-    field: NDArray[np.float64] = field(init=False, repr=False)
 
-    def __post_init__(self) -> None:
-        from scipy.ndimage import distance_transform_edt
+    @property
+    def field(self) -> NDArray[np.float64]:
+        """The distance (m) of each voxel centre to the nearest blocking voxel centre (made at the first use)."""
+        cached = self.__dict__.get("_field")
+        if cached is None:
+            from scipy.ndimage import distance_transform_edt
 
-        blocked = self.blocked
-        if not blocked.any():
-            self.field = np.full(self.grid.shape, np.inf)
-        else:
-            self.field = distance_transform_edt(~blocked, sampling=self.grid.voxel)
+            blocked = self.blocked
+            if not blocked.any():
+                cached = np.full(self.grid.shape, np.inf)
+            else:
+                cached = distance_transform_edt(~blocked, sampling=self.grid.voxel)
+            self.__dict__["_field"] = cached
+        return cached
 
     @property
     def unseen(self) -> NDArray[np.bool_]:
@@ -334,36 +344,33 @@ def voxel_boxes(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.
 
 
 def _carve(
-    view: DepthView, centres: NDArray[np.float64], tol: float, known: NDArray[np.bool_] | None = None
+    view: DepthView, centres: NDArray[np.float64], tol: float, known: Sequence[Sequence[Any]] = ()
 ) -> NDArray[np.bool_]:
     """The voxel centres (m, 3) that ``view`` sees through: each projects onto a valid pixel whose depth
-    is beyond it by more than ``tol``; or, where ``known`` marks the pixel's reading as a known shape's
-    (the robot's or a replaced one's), beyond the centre at all (what lies behind is that shape's)."""
+    is beyond it by more than ``tol``; or, where the pixel's reading lies on one of the ``known`` shapes
+    (within its margin: the robot's or a replaced one's), beyond the centre at all (what lies behind is
+    that shape's). The readings are tested against the shapes only for the centres within ``tol`` in front
+    of them, the only ones the answer depends on."""
     K = view.camera
     R, t = view.X_WC[:3, :3], view.X_WC[:3, 3]
     p = (centres - t) @ R
     z = p[:, 2]
     free = np.zeros(centres.shape[0], dtype=bool)
-    front = z > 1e-6
-    u = np.floor(K.fx * p[front, 0] / z[front] + K.cx).astype(np.int64)
-    v = np.floor(K.fy * p[front, 1] / z[front] + K.cy).astype(np.int64)
+    front = np.flatnonzero(z > 1e-6)
+    zf = z[front]
+    u = np.floor(K.fx * p[front, 0] / zf + K.cx).astype(np.int64)
+    v = np.floor(K.fy * p[front, 1] / zf + K.cy).astype(np.int64)
     ok = (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height)
-    idx = np.flatnonzero(front)[ok]
-    d = view.depth[v[ok], u[ok]]
-    need = np.full(d.shape, tol) if known is None else np.where(known[v[ok], u[ok]], 0.0, tol)
-    free[idx] = np.isfinite(d) & (d > 0) & (d - z[idx] > need)
+    idx, u, v = front[ok], u[ok], v[ok]
+    d = view.depth[v, u]
+    gap = np.where(np.isfinite(d) & (d > 0), d - z[idx], -np.inf)
+    free[idx] = gap > tol
+    close = np.flatnonzero((gap > 0) & (gap <= tol))
+    if known and close.size:
+        pix, inverse = np.unique(v[close] * K.width + u[close], return_inverse=True)
+        on_known = _near_any(view.pixel_points(pix // K.width, pix % K.width), known, 0.0)
+        free[idx[close[on_known[inverse]]]] = True
     return free
-
-
-def _known_pixels(view: DepthView, shapes: Sequence[Sequence[Any]], margin: float) -> NDArray[np.bool_]:
-    """The pixels of ``view`` whose reading lies within ``margin`` of one of the shapes."""
-    z = view.depth
-    rows, cols = np.nonzero(np.isfinite(z) & (z > 0))
-    known = np.zeros(z.shape, dtype=bool)
-    if shapes and rows.size:
-        near = _near_any(view.points(), shapes, margin)
-        known[rows[near], cols[near]] = True
-    return known
 
 
 def _stride(view: DepthView, voxel: float) -> int:
@@ -400,25 +407,33 @@ def build_perceived_world(
         raise InputError(f"depth_tol {depth_tol!r} m is outside [0, 0.2]")
     if not views:
         raise InputError("a perceived world needs at least one depth view")
-    pts = np.concatenate([v.points(_stride(v, grid.voxel)) for v in views])
-    self_near = _near_any(pts, robot, robot_margin)
-    pts = pts[~self_near]
-    rep_near = _near_any(pts, replace, replace_margin)
-    pts = pts[~rep_near]
+    centres = grid.centres().reshape(-1, 3)
+    h = grid.voxel * math.sqrt(3.0) / 2.0
+    seen = np.zeros(centres.shape[0], dtype=bool)
+    kept, n_self, n_rep = [], 0, 0
+    poses: dict[int, Sequence[Any]] = {}
+    for view in views:
+        robot_v: Sequence[Any] = view.robot or robot
+        poses.setdefault(id(robot_v), robot_v)
+        pts = view.points(_stride(view, grid.voxel))
+        self_near = _near_any(pts, robot_v, robot_margin)
+        pts = pts[~self_near]
+        rep_near = _near_any(pts, replace, replace_margin)
+        kept.append(pts[~rep_near])
+        n_self, n_rep = n_self + int(self_near.sum()), n_rep + int(rep_near.sum())
+        known = [*_grown(robot_v, robot_margin, 0.0), *_grown(replace, replace_margin, 0.0)]
+        seen |= _carve(view, centres, depth_tol + h, known)
+    pts = np.concatenate(kept)
     shape3 = grid.shape
     occupied = np.zeros(shape3, dtype=bool)
     ijk, inside = grid.index(pts)
     i = ijk[inside]
     occupied[i[:, 0], i[:, 1], i[:, 2]] = True
-    centres = grid.centres().reshape(-1, 3)
-    h = grid.voxel * math.sqrt(3.0) / 2.0
-    seen = np.zeros(centres.shape[0], dtype=bool)
-    known = [*_grown(robot, robot_margin, 0.0), *_grown(replace, replace_margin, 0.0)]
-    for view in views:
-        seen |= _carve(view, centres, depth_tol + h, _known_pixels(view, known, 0.0))
-    # the voxels at the robot's and the replaced shapes' surfaces, which their own readings cannot clear
-    accounted = _near_any(centres, _grown(robot, robot_margin, h), 0.0)
-    accounted |= _near_any(centres, _grown(replace, replace_margin, h), 0.0)
+    # the voxels at the robot's (at every view's pose: it stood there, so nothing else does) and the replaced
+    # shapes' surfaces, which their own readings cannot clear
+    accounted = _near_any(centres, _grown(replace, replace_margin, h), 0.0)
+    for robot_v in poses.values():
+        accounted |= _near_any(centres, _grown(robot_v, robot_margin, h), 0.0)
     return PerceivedWorld(
         grid,
         occupied,
@@ -426,6 +441,6 @@ def build_perceived_world(
         accounted.reshape(shape3) & ~occupied,
         unseen_occupied,
         pts,
-        int(self_near.sum()),
-        int(rep_near.sum()),
+        n_self,
+        n_rep,
     )
