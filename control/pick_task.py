@@ -44,7 +44,7 @@ from kejia_arm.control.scenario import Scenario
 from kejia_arm.control.station_session import StationSession, Tracking, open_station, tracking
 from kejia_arm.control.world_view import perceived_plan_scene, with_unmodelled
 from kejia_arm.errors import InputError, ScenarioError
-from kejia_arm.planning.grasping.pick_plan import PickPlan, plan_pick, time_segments
+from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, plan_pick, time_segments
 from kejia_arm.planning.grasping.placement import PLACEMENT_DRAWS, draw_placement
 from kejia_arm.planning.world.scene import GraspableObject, Scene
 
@@ -211,6 +211,8 @@ class PreparedPick:
     world: dict[str, Any] = field(default_factory=dict)
     #: the scene the planner was given
     plan_scene: Scene | None = None
+    #: the perceived world, its views and the survey move (``world: perceived`` or ``both``)
+    perceived: Any = None
 
 
 def plan_and_time(
@@ -220,10 +222,12 @@ def plan_and_time(
     scenario: Scenario,
     say: Callable[[str], None] = lambda _m: None,
     avoid_grasps: Sequence[NDArray[np.float64]] = (),
+    lead: Sequence[PickSegment] = (),
 ) -> tuple[PickPlan, PickStatus | None, str, dict[str, float]]:
     """Plan (:func:`~kejia_arm.planning.grasping.pick_plan.plan_pick`) and time
     (:func:`~kejia_arm.planning.grasping.pick_plan.time_segments`) the pick of ``name`` in ``plan_scene`` (the
-    scene as the planner sees it); ``avoid_grasps``: grasps (object in tool, ``X_TO``) not to plan with again.
+    scene as the planner sees it); ``avoid_grasps``: grasps (object in tool, ``X_TO``) not to plan with again;
+    ``lead``: segments played before the pick's (it is planned from the last one's end), timed with it.
     Returns (plan, None or the failure's status, its message, wall times of ``planning`` and ``timing``)."""
     plan_obj = plan_scene.object(name)
     say(f"planning the pick of {name} at {np.round(plan_obj.X_WO[:3, 3], 3).tolist()}")
@@ -233,6 +237,7 @@ def plan_and_time(
     times = {"planning": time.perf_counter() - t0}
     if not plan.ok:
         return plan, PickStatus.NO_GRASP, plan.message, times
+    plan.segments[:0] = list(lead)
     say(f"plan: {plan.message}; timing {len(plan.segments)} segments ({scenario.task.timing})")
     t0 = time.perf_counter()
     ok, msg = time_segments(plan, settings)
@@ -260,6 +265,7 @@ def prepare_pick(
     q_start = np.asarray(scene.q_start if scene.q_start is not None else HOME_Q, dtype=float)
     prep = PreparedPick(scene, name, q_start, PickPlan(False, "not planned", name), unmodelled=unmodelled)
     plan_scene = modelled  # without a camera the planner gets the scene file's pose
+    lead: list[PickSegment] = []  # a survey move before the pick (world: perceived)
     if scenario.camera.enabled:
         sight = _perceive_step(scenario, scene, name, q_start, estimate_offset, meshcat)
         if sightings is not None:
@@ -274,14 +280,17 @@ def prepare_pick(
         say(f"perception: {name} seen at {np.round(sight.planned_X_WO[:3, 3], 4).tolist()} ({sight.estimate.message})")
         plan_scene = modelled.with_object_pose(name, sight.planned_X_WO)
         if scenario.world != "modelled":
-            plan_scene, _, prep.world = perceived_plan_scene(
-                scenario, plan_scene, name, sight, q_start, scenario.gripper.open_width, scene
-            )
-            prep.times["perceived_world"] = prep.world["build_time"]
+            seen = perceived_plan_scene(scenario, plan_scene, name, sight, q_start, scenario.gripper.open_width, scene)
+            plan_scene, prep.world, prep.perceived = seen.scene, seen.summary, seen
+            prep.times["perceived_world"] = prep.world["world_time"]
             say(f"perceived world: {prep.world['boxes']} boxes from {prep.world['points']} points")
+            if seen.survey_path is not None:
+                lead = [PickSegment("survey", seen.survey_path, "joint line (first look's world, FCL-checked)")]
+                say("looked again from a survey pose: the pick is planned from there")
         t0 = time.perf_counter()
     prep.plan_scene = plan_scene
-    plan, status, message, times = plan_and_time(plan_scene, name, q_start, scenario, say)
+    q_plan = lead[0].path[-1] if lead else q_start
+    plan, status, message, times = plan_and_time(plan_scene, name, q_plan, scenario, say, lead=lead)
     prep.plan = plan
     prep.times["planning"] = time.perf_counter() - t0 - times.get("timing", 0.0)  # with the scene's loading
     if "timing" in times:

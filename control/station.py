@@ -208,6 +208,20 @@ def _replace_mode() -> RoleAssign:
     return RoleAssign.kReplace
 
 
+#: the room's floor (z_W = 0, m): seen by the camera (no proximity role: nothing touches it in the simulation)
+FLOOR_SIZE = (6.0, 6.0, 0.02)
+
+
+def _add_floor(plant: MultibodyPlant) -> None:
+    """A floor under the scene, for the camera only: a ray past a table's edge ends on it, as it does in a
+    room, instead of reading nothing."""
+    from pydrake.geometry import Box as DrakeBox
+
+    X = RigidTransform([0.0, 0.0, -FLOOR_SIZE[2] / 2])
+    plant.RegisterVisualGeometry(plant.world_body(), X, DrakeBox(*FLOOR_SIZE), "floor::visual",
+                                 np.array([0.55, 0.55, 0.5, 1.0]))
+
+
 def build_plant(
     builder: DiagramBuilder, scenario: Scenario, scene: Scene | None = None
 ) -> tuple[MultibodyPlant, SceneGraph, ModelInstanceIndex, SceneInfo]:
@@ -228,6 +242,7 @@ def build_plant(
         _add_finger_pads(plant, instance)
     hydro = scenario.plant.contact_model != "point"
     added = add_scene_to_plant(plant, scene, hydroelastic=hydro)
+    _add_floor(plant)
     names = _object_names(plant, scene, added)
     # live output ports: the plant steps in a discrete update, at the same time as the controller's torque hold
     # and the gripper; sampled ports would step it in an unrestricted update, which the simulator runs first,

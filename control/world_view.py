@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,8 @@ from kejia_arm.planning.world.scene import Box, Obstacle, Scene, Shape
 from kejia_arm.planning.world.unmodelled import NAME_PREFIX as UNMODELLED_PREFIX
 from kejia_arm.planning.world.unmodelled import unmodelled_obstacles
 
+#: every how many pixels (rows and columns) the support's extent is read from a view
+SUPPORT_STRIDE = 4
 #: Thickness (m) of the box that stands for the perceived support surface, under its plane.
 SUPPORT_THICKNESS = 0.04
 
@@ -58,6 +61,11 @@ def arm_shapes(scene: Scene, q: NDArray[np.float64], finger_position: float) -> 
     """The arm's collision shapes and their poses in W at ``q``, each finger at ``finger_position`` (m)."""
     cm = CollisionModel(dataclasses.replace(scene, obstacles=(), objects=()))
     cm.set_finger_position(finger_position)
+    return shapes_at(cm, q)
+
+
+def shapes_at(cm: CollisionModel, q: NDArray[np.float64]) -> list[tuple[Shape, NDArray[np.float64]]]:
+    """The arm's collision shapes and their poses in W at ``q`` in the collision model ``cm``."""
     poses = cm.geometry_poses(q)
     out: list[tuple[Shape, NDArray[np.float64]]] = []
     by_link: dict[str, list[Any]] = {}
@@ -83,7 +91,7 @@ def support_box(
     scale = float(np.linalg.norm(plane[:3]))
     n = np.asarray(plane[:3], dtype=float) / scale
     d = float(plane[3]) / scale
-    p = np.concatenate([v.points() for v in views])
+    p = np.concatenate([v.points(SUPPORT_STRIDE) for v in views])
     p = p[np.abs(p @ n + d) <= near]
     if len(p) < 3:
         return None
@@ -124,28 +132,137 @@ def grid_for(scenario: Scenario, scene: Scene, support: tuple[Box, NDArray[np.fl
     )
 
 
-def depth_views(scenario: Scenario, scene: Scene, name: str, sighting: Any, q: NDArray[np.float64]) -> list[DepthView]:
-    """The sighting's depth image, and with a head camera one more from each of ``camera.look_again_from``
-    (the camera moved there, the arm still at ``q``): the space one view cannot see - behind the arm,
-    behind an obstacle - another may."""
-    import copy
+#: seeded random configurations the survey pose is chosen among (besides joint 1 turned from the start)
+SURVEY_SAMPLES = 48
+#: turns (deg) of joint 1 from the start pose tried as survey poses
+SURVEY_TURNS_DEG = (-90.0, -60.0, -30.0, 30.0, 60.0, 90.0)
 
-    from kejia_arm.control.perceive import look
 
+def camera_poses(scenario: Scenario, scene: Scene) -> list[NDArray[np.float64]]:
+    """``X_WC`` of the head camera at ``camera.position`` and at each of ``camera.look_again_from`` (all
+    looking at ``camera.target``, given in the mount frame B)."""
+    from kejia_arm.control.camera import look_at
+
+    X_WB = np.asarray(scene.X_WB, dtype=float)
+    cam = scenario.camera
+    return [X_WB @ look_at(p, cam.target) for p in [cam.position, *cam.look_again_from]]
+
+
+def view_renderer(scenario: Scenario, truth_scene: Scene) -> Any:
+    """One :class:`~kejia_arm.control.camera.ViewRenderer` of the simulated scene ``truth_scene``."""
+    from kejia_arm.control.camera import ViewRenderer
+    from kejia_arm.control.station import build_plant
+
+    return ViewRenderer(lambda b: build_plant(b, scenario, truth_scene)[:2], scenario.camera, scenario.seed)
+
+
+def rendered_views(
+    renderer: Any, scenario: Scenario, poses: list[NDArray[np.float64]], q: NDArray[np.float64],
+    finger: float, robot: tuple[Any, ...], t0: float,
+) -> list[DepthView]:
+    """The depth views from ``poses`` with the arm at ``q`` (the k-th rendered at time ``t0 + k / 30`` s, the
+    noise's seed), each carrying the arm's collision shapes ``robot`` at ``q``."""
     K = intrinsics(scenario.camera)
+    renderer.set_arm(q, finger)
+    return [
+        DepthView(np.asarray(renderer.depth(X, t0 + k / 30.0), dtype=float), K, X, robot) for k, X in enumerate(poses)
+    ]
 
-    def view(images: dict[str, Any]) -> DepthView:
-        return DepthView(np.asarray(images["depth"], dtype=float), K, np.asarray(images["X_WC"], dtype=float))
 
-    views = [view(sighting.images)]
-    if scenario.camera.mount != "head":
-        return views
-    for pos in scenario.camera.look_again_from:
-        sc = copy.deepcopy(scenario)
-        sc.camera.position = [float(x) for x in pos]
-        sc.camera.frames = 1
-        views.append(view(look(sc, scene, name, q).images))
-    return views
+def hidden_by_arm(
+    cm: CollisionModel, q: NDArray[np.float64], points: NDArray[np.float64], eyes: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """Which of ``points`` (n, 3) the arm at ``q`` hides from every one of the cameras at ``eyes`` (k, 3): the
+    segment from the camera to the point passes through the bounding sphere of one of the arm's collision
+    geometries (an over-estimate of the arm's shadow)."""
+    from kejia_arm.planning.world.scene import bounding_radius
+
+    placed = shapes_at(cm, q)
+    C = [np.asarray(X)[:3, 3] for _, X in placed]
+    R = [bounding_radius(shape) for shape, _ in placed]
+    centres, radii = np.asarray(C), np.asarray(R)
+    hidden = np.ones(points.shape[0], dtype=bool)
+    for o in eyes:
+        d = points - o
+        length = np.linalg.norm(d, axis=1)
+        u = d / length[:, None]
+        oc = centres - o  # (s, 3)
+        t = u @ oc.T  # (n, s)
+        perp2 = np.einsum("ij,ij->i", oc, oc)[None, :] - t * t
+        hidden &= np.any((t > 0) & (t < length[:, None]) & (perp2 < radii[None, :] ** 2), axis=1)
+    return hidden
+
+
+def survey_pose(
+    scenario: Scenario, scene: Scene, world: PerceivedWorld, q0: NDArray[np.float64], finger: float,
+    eyes: NDArray[np.float64],
+) -> tuple[NDArray[np.float64] | None, dict[str, Any]]:
+    """The configuration to look again from: among joint 1 turned from ``q0`` (:data:`SURVEY_TURNS_DEG`) and
+    :data:`SURVEY_SAMPLES` seeded in-limit configurations, those reached from ``q0`` by a joint line free in
+    ``scene`` (the first look's world, unseen space blocking), the one that hides the fewest of the world's
+    unseen voxels from every camera (:func:`hidden_by_arm`); None where none hides fewer than ``q0``."""
+    from kejia_arm.planning.grasping.straight_moves import path_free
+
+    cm = CollisionModel(scene)
+    cm.set_finger_position(finger)
+    unseen = world.grid.centres()[world.unseen]
+    base = int(hidden_by_arm(cm, q0, unseen, eyes).sum())
+    lim = cm.params.limits
+    rng = np.random.default_rng([scenario.seed & 0xFFFFFFFF, 7])
+    turns = [q0 + np.radians([d, 0, 0, 0, 0, 0]) for d in SURVEY_TURNS_DEG]
+    samples = list(rng.uniform(lim.lower, lim.upper, size=(SURVEY_SAMPLES, 6)))
+    best, best_n, tried = None, base, 0
+    for q in [*turns, *samples]:
+        if not cm.is_valid(q):
+            continue
+        n = int(hidden_by_arm(cm, q, unseen, eyes).sum())
+        if n >= best_n:
+            continue
+        tried += 1
+        if path_free(cm, np.array([q0, q])):
+            best, best_n = np.asarray(q, dtype=float), n
+    info = {"hidden_unseen_at_start": base, "hidden_unseen_at_survey": best_n, "unseen_before": int(unseen.shape[0]),
+            "q_survey": None if best is None else best.tolist(), "lines_checked": tried}
+    return best, info
+
+
+@dataclass
+class PerceivedPlanScene:
+    """What :func:`perceived_plan_scene` made: the scene to plan in, the world, its summary, and the survey
+    (the joint line from the start to the pose the arm looked again from; None without one)."""
+
+    scene: Scene
+    world: PerceivedWorld
+    summary: dict[str, Any]
+    survey_path: NDArray[np.float64] | None = None
+    views: list[DepthView] = dataclasses.field(default_factory=list)
+
+
+def _world_of(
+    scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView]
+) -> tuple[PerceivedWorld, tuple[Obstacle, ...], bool]:
+    """The perceived world of ``views`` with the target (its estimated pose in ``scene``) and the support
+    replaced; its obstacles (the support box first)."""
+    s = scenario.perceived
+    obj = scene.object(name)
+    # the target's own margin: its reading's noise, no more - an obstacle beside it keeps its points
+    replace: list[tuple[Shape, NDArray[np.float64], float]] = [(obj.shape, obj.X_WO, s.target_margin)]
+    support = support_box(est, views, 0.01)
+    if support is not None:
+        replace.append((support[0], support[1], s.replace_margin))
+    world = build_perceived_world(
+        views,
+        grid_for(scenario, scene, support, obj.X_WO),
+        robot_margin=s.robot_margin,
+        replace=replace,
+        replace_margin=s.replace_margin,
+        depth_tol=s.depth_tol,
+        unseen_occupied=s.unseen_occupied,
+    )
+    seen: tuple[Obstacle, ...] = world.obstacles()
+    if support is not None:
+        seen = (Obstacle("perceived_support", support[0], support[1], (0.5, 0.4, 0.3, 1.0)), *seen)
+    return world, seen, support is not None
 
 
 def perceived_plan_scene(
@@ -156,45 +273,61 @@ def perceived_plan_scene(
     q: NDArray[np.float64],
     finger_position: float,
     truth_scene: Scene,
-) -> tuple[Scene, PerceivedWorld, dict[str, Any]]:
+) -> PerceivedPlanScene:
     """The scene to plan the pick of ``name`` in (see the module docstring): ``scene`` (the modelled one,
     the target at its estimated pose) with its static obstacles replaced (``world: perceived``) or joined
     (``both``) by the perceived world's boxes and the support box; ``truth_scene`` is what the simulated camera
-    renders for the further views. Returns it, the world and a summary."""
+    renders for the further views.
+
+    The views: the sighting's, and one from each ``camera.look_again_from`` (one renderer, the arm at ``q``).
+    With ``perceived.unseen_occupied`` and a head camera the arm then looks again from a survey pose
+    (:func:`survey_pose`: reached by a joint line free in the first world, hiding the fewest unseen voxels),
+    from every camera position, and the world is built from all the views (each filtered with the arm where
+    it stood); the pick is then planned from the survey pose."""
     t0 = time.perf_counter()
-    s = scenario.perceived
-    est = sighting.estimate
-    obj = scene.object(name)
-    views = depth_views(scenario, truth_scene, name, sighting, q)
-    t1 = time.perf_counter()
-    # the target's own margin: its reading's noise, no more - an obstacle beside it keeps its points
-    replace: list[tuple[Shape, NDArray[np.float64], float]] = [(obj.shape, obj.X_WO, s.target_margin)]
-    support = support_box(est, views, 0.01)
-    if support is not None:
-        replace.append((support[0], support[1], s.replace_margin))
-    world = build_perceived_world(
-        views,
-        grid_for(scenario, scene, support, obj.X_WO),
-        robot=arm_shapes(scene, q, finger_position),
-        robot_margin=s.robot_margin,
-        replace=replace,
-        replace_margin=s.replace_margin,
-        depth_tol=s.depth_tol,
-        unseen_occupied=s.unseen_occupied,
-    )
-    boxes = world.obstacles()
-    seen: tuple[Obstacle, ...] = boxes
-    if support is not None:
-        seen = (Obstacle("perceived_support", support[0], support[1], (0.5, 0.4, 0.3, 1.0)), *boxes)
+    K = intrinsics(scenario.camera)
     modelled = tuple(o for o in scene.obstacles if not o.name.startswith(UNMODELLED_PREFIX))
-    obstacles = seen if scenario.world == "perceived" else modelled + seen
+
+    def planning_scene(seen: tuple[Obstacle, ...]) -> Scene:
+        return dataclasses.replace(scene, obstacles=seen if scenario.world == "perceived" else modelled + seen)
+
+    cm = CollisionModel(dataclasses.replace(scene, obstacles=(), objects=()))
+    cm.set_finger_position(finger_position)
+    r0 = tuple(shapes_at(cm, q))
+    views = [DepthView(np.asarray(sighting.images["depth"], dtype=float), K, np.asarray(sighting.images["X_WC"]), r0)]
+    renderer, poses = None, []
+    if scenario.camera.mount == "head":
+        renderer = view_renderer(scenario, truth_scene)
+        poses = camera_poses(scenario, scene)
+        views += rendered_views(renderer, scenario, poses[1:], q, finger_position, r0, 1.0 / 30.0)
+    t_render = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    world, seen, has_support = _world_of(scenario, scene, name, sighting.estimate, views)
+    t_build = time.perf_counter() - t1
+    survey: dict[str, Any] = {}
+    path = None
+    if renderer is not None and scenario.perceived.unseen_occupied and world.unseen.any():
+        eyes = np.array([X[:3, 3] for X in poses])
+        q_s, survey = survey_pose(scenario, planning_scene(seen), world, q, finger_position, eyes)
+        if q_s is not None:
+            t2 = time.perf_counter()
+            r_s = tuple(shapes_at(cm, q_s))
+            views += rendered_views(renderer, scenario, poses, q_s, finger_position, r_s, 1.0)
+            t3 = time.perf_counter()
+            world, seen, has_support = _world_of(scenario, scene, name, sighting.estimate, views)
+            t_render += t3 - t2
+            t_build += time.perf_counter() - t3
+            path = np.array([q, q_s])
     summary = {
         **world.summary(),
         "world": scenario.world,
-        "boxes": len(boxes),
-        "support_box": support is not None,
+        "boxes": len(seen) - int(has_support),
+        "support_box": has_support,
         "views": len(views),
-        "render_time": t1 - t0,
-        "build_time": time.perf_counter() - t1,
+        "survey": survey,
+        "renders": 0 if renderer is None else renderer.renders,
+        "render_time": t_render,
+        "build_time": t_build,
+        "world_time": time.perf_counter() - t0,
     }
-    return dataclasses.replace(scene, obstacles=obstacles), world, summary
+    return PerceivedPlanScene(planning_scene(seen), world, summary, path, views)

@@ -31,6 +31,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="scene of the random placements (repeatable: each in turn; default the scenario's)",
     )
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="override a scenario field")
+    p.add_argument(
+        "--obstacles",
+        metavar="LO-HI",
+        default="",
+        help="per random placement, a seeded number of unmodelled obstacles in LO..HI (e.g. 3-8; default none)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -46,6 +52,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         return apply_overrides(sc, [*args.set, *([f"scene={scene}"] if scene else [])])
 
     scenario()  # a bad --set or --scenario fails here, before any run
+    args.obstacle_range = _obstacle_range(args.obstacles)
 
     runs = []
     data: dict[str, object] = {"runs": args.runs}
@@ -121,6 +128,54 @@ def _default_summary(runs: list, data: dict[str, object], lines: list[str]) -> N
     lines.append("  time per subsystem (median, s): " + ", ".join(f"{k} {v:.2f}" for k, v in per.items()))
 
 
+def _obstacle_range(text: str) -> tuple[int, int] | None:
+    """``LO-HI`` as two ints within 0..12 (the scenario's range of ``unmodelled_obstacles``); "" = None."""
+    if not text:
+        return None
+    try:
+        lo, hi = (int(x) for x in text.split("-"))
+    except ValueError:
+        raise InputError(f"--obstacles: expected LO-HI (e.g. 3-8), got {text[:40]!r}") from None
+    if not 0 <= lo <= hi <= 12:
+        raise InputError(f"--obstacles: need 0 <= LO <= HI <= 12, got {lo}-{hi}")
+    return lo, hi
+
+
+def _contacts(res: list) -> dict[str, object]:
+    """The plant's contacts between the robot (links, fingers, held object) and the unmodelled obstacles."""
+    touched = [
+        r for r in res if isinstance(r.unmodelled.get("contacts"), dict) and r.unmodelled["contacts"]["robot_contacts"]
+    ]
+    return {
+        "runs_with_obstacles": sum(bool(r.unmodelled.get("obstacles")) for r in res),
+        "obstacles": sum(len(r.unmodelled.get("obstacles", [])) for r in res),
+        "runs_with_robot_contact": len(touched),
+        "robot_contact_pairs": sum(int(r.unmodelled["contacts"]["robot_contacts"]) for r in touched),
+        "deepest_penetration": max(
+            (float(r.unmodelled["contacts"]["robot_deepest_penetration"]) for r in touched), default=0.0
+        ),
+        "seeds_with_robot_contact": [r.seed for r in touched],
+    }
+
+
+def _run_with_obstacles(sc, seed: int, bounds: tuple[int, int], run_pick):
+    """The pick of ``sc`` with a seeded number of unmodelled obstacles in ``bounds``; where the generator
+    finds no feasible set of that many, one fewer, down to the lower bound (else the generator's error)."""
+    import numpy as np
+
+    from kejia_arm.errors import ScenarioError
+
+    n = int(np.random.default_rng([seed, 24]).integers(bounds[0], bounds[1] + 1))
+    while True:
+        sc.unmodelled_obstacles = n
+        try:
+            return run_pick(sc)
+        except ScenarioError as e:
+            if "found no set" not in str(e) or n <= bounds[0]:
+                raise
+            n -= 1
+
+
 def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dict, list[str]]:
     """Seeds 1..n on ``scene``: success, failures, and the perception errors where the camera is on."""
 
@@ -133,7 +188,10 @@ def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dic
         sc = scenario(scene)
         sc.seed = seed
         sc.task.placement.randomize = True
-        r = run_pick(sc)
+        if args.obstacle_range is None:
+            r = run_pick(sc)
+        else:
+            r = _run_with_obstacles(sc, seed, args.obstacle_range, run_pick)
         res.append(r)
         bar.update(info=f"{sum(x.success for x in res)} ok")
     bar.close()
@@ -155,6 +213,8 @@ def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dic
         "success_rate_of_planned": (sum(r.success for r in planned) / len(planned)) if planned else None,
         "failures_by_status": by_status,
         "failures": fails,
+        "world": scenario(scene).world,
+        "unmodelled": _contacts(res),
         "place_error_max": max((r.place_error for r in res if r.success), default=None),
         "place_error_median": float(np.median([r.place_error for r in res if r.success]))
         if any(r.success for r in res)
@@ -166,6 +226,13 @@ def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dic
         f" ({100 * sum(r.success for r in res) / args.n:.0f} %); {len(planned)} planned, of which"
         f" {sum(r.success for r in planned)} succeeded"
     ]
+    u = rd["unmodelled"]
+    if u["obstacles"]:  # type: ignore[index]
+        lines.append(
+            f"  world {rd['world']}: {u['obstacles']} unmodelled obstacles; the robot touched one in"  # type: ignore[index]
+            f" {u['runs_with_robot_contact']} runs ({u['robot_contact_pairs']} pairs, deepest"  # type: ignore[index]
+            f" {float(u['deepest_penetration']) * 1000:.1f} mm)"  # type: ignore[index]
+        )
     if pe:
         e_p = np.array([p["position_error_mm"] for p in pe])
         e_y = np.array([p["yaw_error_deg"] for p in pe if p["yaw_error_deg"] is not None])

@@ -373,14 +373,17 @@ def _carve(
     return free
 
 
-def _stride(view: DepthView, voxel: float) -> int:
-    """Every how many pixels a view is read: the farthest reading's pixel spacing stays within half a
-    voxel, so every obstacle a voxel wide still leaves points in its voxels."""
+def _stride(view: DepthView, grid: GridSpec) -> int:
+    """Every how many pixels a view is read: the pixel spacing at the farthest reading inside the grid's
+    reach (no farther than the grid's farthest corner) stays within half a voxel, so every obstacle a voxel
+    wide still leaves points in its voxels."""
     z = view.depth[np.isfinite(view.depth) & (view.depth > 0)]
     if z.size == 0:
         return 1
-    spacing = float(z.max()) / min(view.camera.fx, view.camera.fy)
-    return max(1, int(0.5 * voxel / spacing))
+    corners = np.array(np.meshgrid(*zip(grid.lo, grid.hi, strict=True), indexing="ij")).reshape(3, -1).T
+    reach = float(np.linalg.norm(corners - view.X_WC[:3, 3], axis=1).max())
+    spacing = min(float(z.max()), reach) / min(view.camera.fx, view.camera.fy)
+    return max(1, int(0.5 * grid.voxel / spacing))
 
 
 def build_perceived_world(
@@ -415,7 +418,7 @@ def build_perceived_world(
     for view in views:
         robot_v: Sequence[Any] = view.robot or robot
         poses.setdefault(id(robot_v), robot_v)
-        pts = view.points(_stride(view, grid.voxel))
+        pts = view.points(_stride(view, grid))
         self_near = _near_any(pts, robot_v, robot_margin)
         pts = pts[~self_near]
         rep_near = _near_any(pts, replace, replace_margin)

@@ -78,7 +78,7 @@ def test_self_filter_at_seeded_arm_poses_against_the_renderers_labels() -> None:
         view = DepthView(depth, K, X_WC)
         grid = GridSpec((-0.3, -0.7, 0.2), (0.9, 0.7, 1.3), 0.04)
         w = build_perceived_world([view], grid, robot=shapes, robot_margin=margin)
-        stride = _stride(view, grid.voxel)  # the world reads every stride-th pixel
+        stride = _stride(view, grid)  # the world reads every stride-th pixel
         pts = view.points(stride)
         kept = np.zeros(len(pts), dtype=bool)
         from scipy.spatial import cKDTree
@@ -119,7 +119,8 @@ def test_the_planners_scene_in_each_world(mode: str) -> None:
     sight = look(sc, sim_scene, "red_box", q)
     assert sight.estimate.ok
     known = scene.with_object_pose("red_box", sight.estimate.X_WO)
-    plan_scene, world, summary = perceived_plan_scene(sc, known, "red_box", sight, q, sc.gripper.open_width, sim_scene)
+    seen = perceived_plan_scene(sc, known, "red_box", sight, q, sc.gripper.open_width, sim_scene)
+    plan_scene, world, summary = seen.scene, seen.world, seen.summary
     names = {o.name for o in plan_scene.obstacles}
     assert not any(n.startswith("unmodelled_") for n in names)
     assert ("table_top" in names) == (mode == "both")
@@ -138,3 +139,86 @@ def test_the_planners_scene_in_each_world(mode: str) -> None:
 def test_a_perceived_world_needs_the_camera() -> None:
     with pytest.raises(ScenarioError, match="needs the camera"):
         _scenario("world=perceived", "camera.enabled=false")
+
+
+def test_the_view_renderer_gives_the_station_cameras_image() -> None:
+    """One renderer re-posed for a view gives, pixel for pixel, what the station's camera and noise give for
+    the same arm angles, camera pose and time (t = 0)."""
+    from kejia_arm.control.world_view import camera_poses, view_renderer
+
+    sc = _scenario()
+    scene = load_scene("table_pick")
+    q = np.asarray(scene.q_start) + np.radians([20.0, -10.0, 15.0, 0.0, 5.0, 0.0])
+    depth, _, X_WC, _ = _render(sc, scene, q, sc.gripper.open_width)
+    r = view_renderer(sc, scene)
+    r.set_arm(q, sc.gripper.open_width)
+    assert np.allclose(camera_poses(sc, scene)[0], X_WC, atol=1e-12)
+    np.testing.assert_array_equal(r.depth(X_WC, 0.0), depth)
+
+
+def _prepared(seed: int):
+    from kejia_arm.control.pick_task import prepare_pick
+
+    sc = _scenario("world=perceived", "unmodelled_obstacles=5", f"seed={seed}", "task.placement.randomize=true")
+    return sc, prepare_pick(sc)
+
+
+def test_the_default_plans_where_the_folded_arm_hid_the_table() -> None:
+    """table_pick seed 2, 5 unmodelled obstacles, unseen space blocking (the default): with the first look
+    alone (and no floor in the camera's view) the pick found no plan, 19 pre-grasps meeting blocking voxels
+    near the arm's base (measured before the survey was built); the arm now looks again from a
+    survey pose it reaches through space the first look saw free, and the pick is planned from there,
+    checked against what the camera saw (no modelled obstacle in the planner's scene)."""
+    from kejia_arm.planning.grasping.straight_moves import path_free
+    from kejia_arm.planning.world.perceived import shape_distance
+
+    sc, prep = _prepared(2)
+    assert sc.perceived.unseen_occupied
+    assert prep.status is None, prep.message
+    seen = prep.perceived
+    survey = prep.world["survey"]
+    assert seen.survey_path is not None and survey["hidden_unseen_at_survey"] < survey["hidden_unseen_at_start"]
+    assert prep.plan.segments[0].name == "survey"
+    np.testing.assert_allclose(prep.plan.segments[1].path[0], seen.survey_path[-1], atol=1e-9)
+    assert not any(o.name.startswith(("unmodelled_", "table")) for o in prep.plan_scene.obstacles)
+    # the world holds the views of both poses, and no kept point lies on the arm at either pose
+    assert len({id(v.robot) for v in seen.views}) == 2
+    for v in seen.views:
+        for shape, X in v.robot:
+            assert shape_distance(seen.world.points, shape, X).min() > 0.5 * sc.perceived.robot_margin
+    # the survey move itself is free in the final world too (the arm only went where a camera saw free space)
+    cm = CollisionModel(prep.plan_scene)
+    cm.set_finger_position(sc.gripper.open_width)
+    assert path_free(cm, seen.survey_path)
+
+
+def test_the_held_object_is_attached_and_its_points_are_gone() -> None:
+    """After the grasp the planner carries the target: none of the world's kept points lies within the
+    target's margin of its estimated shape, and the collision model with the object attached reports a
+    perceived box that the held object (not the arm) reaches into."""
+    from kejia_arm.planning.world.perceived import shape_distance
+    from kejia_arm.planning.world.scene import Box, Obstacle, pose
+
+    sc, prep = _prepared(2)
+    assert prep.status is None, prep.message
+    obj = prep.plan_scene.object(prep.object_name)
+    d = shape_distance(prep.perceived.world.points, obj.shape, obj.X_WO)
+    assert d.min() > sc.perceived.target_margin
+    lift = next(s for s in prep.plan.segments if s.name == "lift")
+    cand = prep.plan.candidate
+    assert cand is not None
+    X_TO = np.linalg.inv(cand.X_WT) @ obj.X_WO
+    q = lift.path[-1]
+    # a 1 cm box of perceived space where the held object's centre is at the end of the lift
+    import dataclasses
+
+    from kejia_arm.system.kinematics.dh import fk
+
+    X_WO = np.asarray(prep.plan_scene.X_WB) @ fk(sc.arm_params(), q) @ X_TO
+    probe = Obstacle("perceived_probe", Box((0.01, 0.01, 0.01)), pose(X_WO[:3, 3]))
+    scene2 = dataclasses.replace(prep.plan_scene, obstacles=(*prep.plan_scene.obstacles, probe))
+    held = CollisionModel(scene2)
+    held.attach(prep.object_name, X_TO)
+    assert any(b == "perceived_probe" for _, b in held.check(q).pairs)
+    bare = CollisionModel(scene2)  # without the object attached nothing of the robot meets the probe
+    assert not any(b == "perceived_probe" for _, b in bare.check(q).pairs)
