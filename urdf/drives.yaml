@@ -44,19 +44,37 @@
 # held in 0x6080 by the simulated drives; the pre-flight check compares every planned joint
 # velocity times gear_ratio with it. The drives also hold 0x607F (max profile velocity) =
 # velocity in counts/s and 0x607D (software limits) = the URDF's limits in counts.
+#
+# stopping (each field optional; the safe end of every CAN run uses them):
+# quick_stop_option       0x605A [6]: 6 = slow down on the quick-stop ramp and stay in
+#                         QUICK STOP ACTIVE (holding); 2 = the same, then SWITCH ON DISABLED by
+#                         itself (1 / 5 as 2 / 6: these drives have one ramp, 0x6085)
+# quick_stop_deceleration 0x6085, rad/s^2 [2 x acceleration]: twice the planning acceleration,
+#                         well inside what the effort gives (joint 2: 28 N m on ~0.2 kg m^2)
+# brake                   a spring-applied holding brake: {engage_delay_ms: T}, the time from its
+#                         coil losing power to holding (catalogue order for brakes of these motor
+#                         sizes: 20..60 ms); left out = no brake (the joint is free unpowered).
+#                         Joint 1 turns about the vertical: gravity does not load it, but it
+#                         gets one as well (held against a push, and a locked joint is cheap to simulate)
 joints:
   - {name: joint1, gear_ratio: 100, rotor_inertia: 1.0e-5, effort: 28.0, velocity: 2.0, acceleration: 8.0,  jerk: 80.0,  encoder_counts: 1000000, viscous_friction: 0.10,
-     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 0.2}
+     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 0.2,
+     quick_stop_option: 6, quick_stop_deceleration: 16.0, brake: {engage_delay_ms: 50}}
   - {name: joint2, gear_ratio: 100, rotor_inertia: 1.0e-5, effort: 28.0, velocity: 2.0, acceleration: 8.0,  jerk: 80.0,  encoder_counts: 1000000, viscous_friction: 0.10,
-     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 1.4}
+     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 1.4,
+     quick_stop_option: 6, quick_stop_deceleration: 16.0, brake: {engage_delay_ms: 50}}
   - {name: joint3, gear_ratio: 100, rotor_inertia: 1.0e-5, effort: 28.0, velocity: 2.0, acceleration: 8.0,  jerk: 80.0,  encoder_counts: 1000000, viscous_friction: 0.10,
-     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: -1.75}
+     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: -1.75,
+     quick_stop_option: 6, quick_stop_deceleration: 16.0, brake: {engage_delay_ms: 50}}
   - {name: joint4, gear_ratio: 100, rotor_inertia: 3.0e-6, effort: 11.0, velocity: 3.0, acceleration: 12.0, jerk: 120.0, encoder_counts: 1000000, viscous_friction: 0.05,
-     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 3.3}
+     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 3.3,
+     quick_stop_option: 6, quick_stop_deceleration: 24.0, brake: {engage_delay_ms: 30}}
   - {name: joint5, gear_ratio: 100, rotor_inertia: 3.0e-6, effort: 11.0, velocity: 3.0, acceleration: 12.0, jerk: 120.0, encoder_counts: 1000000, viscous_friction: 0.05,
-     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 1.7}
+     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 1.7,
+     quick_stop_option: 6, quick_stop_deceleration: 24.0, brake: {engage_delay_ms: 30}}
   - {name: joint6, gear_ratio: 100, rotor_inertia: 3.0e-6, effort: 11.0, velocity: 3.0, acceleration: 12.0, jerk: 120.0, encoder_counts: 1000000, viscous_friction: 0.05,
-     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 0.15}
+     homing_method: 37, homing_switch_speed: 0.1, homing_zero_speed: 0.02, homing_acceleration: 1.0, home_offset: 0.0, home_switch: 0.15,
+     quick_stop_option: 6, quick_stop_deceleration: 24.0, brake: {engage_delay_ms: 30}}
 gripper:
   # two-finger parallel gripper, each finger prismatic along the tool's y axis
   stroke: 0.04          # m per finger (opening 0 .. 80 mm)

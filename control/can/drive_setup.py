@@ -50,6 +50,9 @@ class DriveSetup:
     q_hi: np.ndarray
     plan: PdoPlan
     channel: str
+    #: per joint the quick-stop option code 0x605A and deceleration 0x6085 (rad/s^2); None: left as the drive has them
+    quick_stop_option: np.ndarray | None = None
+    quick_stop_deceleration: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -109,6 +112,7 @@ def configure_drive(n: int, node: Any, setup: DriveSetup, answered: set[int]) ->
         if 0x607D in od:  # the drive's own position limits: the URDF's, in its counts
             node.sdo[0x607D][1].raw = int(math.floor(setup.q_lo[i] * scaling.counts_per_unit))
             node.sdo[0x607D][2].raw = int(math.ceil(setup.q_hi[i] * scaling.counts_per_unit))
+        configure_stop(n, node, setup, i, scaling)
     else:
         scaling = AxisScaling(GRIPPER_COUNTS_PER_M, float(rated))
     plan = setup.plan
@@ -120,6 +124,31 @@ def configure_drive(n: int, node: Any, setup: DriveSetup, answered: set[int]) ->
     node.tpdo.save()
     node.rpdo.save()
     return ConfiguredDrive(scaling, mode, rated, counter)
+
+
+def configure_stop(n: int, node: Any, setup: DriveSetup, i: int, scaling: AxisScaling) -> None:
+    """Joint ``i``'s quick stop (0x605A option code, 0x6085 deceleration in counts/s^2), each written and read back,
+    where the EDS has it; and the brake output 0x60FE sub 1 bit 0 handed to the master (mask sub 2 bit 0) and
+    cleared: the brake opens with the power stage and closes when either goes. A read-back that differs (a drive
+    that clipped or refused the value) is a :class:`TransportError` naming the object."""
+    od = node.object_dictionary
+    wanted: list[tuple[int, int, int, str]] = []
+    if setup.quick_stop_option is not None and 0x605A in od:
+        wanted.append((0x605A, 0, int(setup.quick_stop_option[i]), "quick stop option code"))
+    if setup.quick_stop_deceleration is not None and 0x6085 in od:
+        decel = int(round(float(setup.quick_stop_deceleration[i]) * scaling.counts_per_unit))
+        wanted.append((0x6085, 0, decel, "quick stop deceleration"))
+    if 0x60FE in od:
+        wanted += [(0x60FE, 2, 1, "digital outputs bit mask"), (0x60FE, 1, 0, "digital outputs")]
+    for index, sub, value, name in wanted:
+        var = node.sdo[index][sub] if sub else node.sdo[index]
+        var.raw = value
+        back = int(var.raw)
+        if back != value:
+            raise TransportError(
+                f"node {n}: 0x{index:04X}{f' sub {sub}' if sub else ''} ({name}) reads back {back} "
+                f"after {value} was written"
+            )
 
 
 def refuse_outside_limits(

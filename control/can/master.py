@@ -53,7 +53,6 @@ from kejia_arm.control.can.canopen_drive import (
     resolve_pdo_plan,
 )
 from kejia_arm.control.can.cia402 import (
-    CW_DISABLE_VOLTAGE,
     CW_ENABLE_OPERATION,
     CW_QUICK_STOP,
     MODE_CSP,
@@ -66,7 +65,7 @@ from kejia_arm.control.can.drive_setup import DriveSetup, configure_drive, refus
 from kejia_arm.control.can.exchange import PdoExchange
 from kejia_arm.control.can.pdo_codec import PdoLayout, compile_layout
 from kejia_arm.control.can.preflight import master_preflight
-from kejia_arm.control.can.safe_end import pdo_safe_stop, sdo_safe_stop
+from kejia_arm.control.can.safe_end import pdo_stop_result, sdo_safe_stop, stop_plan
 from kejia_arm.control.can.supervision import (
     CODE_BUS,
     CODE_HEARTBEAT,
@@ -194,6 +193,7 @@ class CanMaster:
         self.effort = np.asarray(effort if effort is not None else drives.effort, dtype=float)
         self.gripper_stroke = float(gripper_stroke if gripper_stroke is not None else drives.gripper.stroke)
         self.gripper_force = float(gripper_force if gripper_force is not None else drives.gripper.force_limit)
+        self.drive_params = drives  # the quick stop and the brakes of the safe end (safe_end.StopPlan)
         self.arm_nodes = tuple(int(n) for n in settings.node_ids)
         self.nodes_all = self.arm_nodes + (GRIPPER_NODE,)
         self._joint_of = {n: i for i, n in enumerate(self.arm_nodes)}  # drive -> joint index (not the gripper)
@@ -234,6 +234,7 @@ class CanMaster:
         self._event_file: Any = None
         self._closed = False
         self._wall0: float | None = None
+        self._t_last = 0.0
         self._rpdo_lay: dict[int, PdoLayout] = {}
         self._want = {(n, k) for n in self.nodes_all for k in self.pdo.tpdo}
         self._miss_since: dict[int, tuple[int, int]] = {}  # node -> (cycle, SYNC counter) its misses began
@@ -383,6 +384,8 @@ class CanMaster:
             q_hi=self.q_hi,
             plan=self.pdo,
             channel=self.bus_config.channel,
+            quick_stop_option=getattr(self.drive_params, "quick_stop_option", None),
+            quick_stop_deceleration=getattr(self.drive_params, "quick_stop_deceleration", None),
         )
         counters = set()
         for n in self.nodes_all:
@@ -425,6 +428,7 @@ class CanMaster:
             self._stop_raised = True
             raise KeyboardInterrupt(self.stop_request[0])
         x = self.x
+        self._t_last = t  # the station time of the last cycle (the safe end's cycles follow it)
         t_start = self._pace(t)
         self.stats.starts.append(t_start)
         cycle = int(x[X_CYCLE]) + 1
@@ -545,10 +549,10 @@ class CanMaster:
         """Every node's RPDO, then the SYNC, in one write (one serial write on the slcan path)."""
         if mode == OPERATING:
             cw_all: int | None = CW_ENABLE_OPERATION
-        elif mode == HOLDING:
+        elif mode in (HOLDING, FAULT):
+            # a fault too: the healthy drives ramp to rest (quick stop); the safe end removes their power once at
+            # rest and braked (safe_end.py); a faulted drive's own fault reaction has removed its power
             cw_all = CW_QUICK_STOP
-        elif mode == FAULT:
-            cw_all = CW_DISABLE_VOLTAGE
         else:
             cw_all = None  # enabling: one transition per drive and cycle
         live = mode in (ENABLING, OPERATING)
@@ -723,7 +727,7 @@ class CanMaster:
         Called by :meth:`close` at every ending (completion, fault, interruption, an exception), before NMT
         (see :mod:`kejia_arm.control.can.safe_end`); a drive that does not answer within
         ``enable_timeout_cycles`` per transition is reported unconfirmed. Returns {node: final state name}
-        and logs a ``safe_stop`` event. Not real-time: each cycle waits for its answers (or ``period`` + 50 ms).
+        and logs a ``safe_stop`` event. Each cycle on the run's schedule, waiting for its answers as the run did.
         """
         result: dict[int, str] = {}
         if self.network is None or self.bus is None or not self.nodes:
@@ -744,23 +748,10 @@ class CanMaster:
             )
             self.stop_states = result
             return result
-        result, confirmed, cycle = pdo_safe_stop(
-            self.ex,
-            self.nodes,
-            self.arm_nodes,
-            self._statusword,
-            max_cycles=3 * self.limits.enable_timeout_cycles,
-            period=self.period,
-            cycle=cycle,
-        )
-        ok = confirmed >= set(self.nodes_all)
-        self._event(
-            cycle,
-            "safe_stop",
-            ("all drives disabled by controlword: " if ok else "drives NOT all confirmed disabled: ")
-            + ", ".join(f"{n}: {v}" for n, v in result.items()),
-            confirmed=sorted(confirmed),
-        )
+        wait = self.limits.lockstep_timeout_s if self.lockstep else self.limits.deadline_fraction * self.period
+        plan = stop_plan(self.arm_nodes, self.drive_params, self.v_max, self.period)
+        # the stop's cycles continue the run's schedule: the k-th one is due k periods after the last cycle
+        result = pdo_stop_result(self, plan, wait, lambda k: self._pace(self._t_last + k * self.period))
         self.stop_states = result
         return result
 

@@ -5,7 +5,8 @@ the event is seen):
 
 ================================  =================  ===========================================
 event                             seen in cycle      reaction (quick stop = HOLDING, status 1;
-                                                     disable = FAULT, status 2)
+                                                     disable = FAULT, status 2: the
+                                                     others quick-stopped, then the safe end)
 ================================  =================  ===========================================
 TPDO missing / late (one cycle)   n (its deadline)   hold: the last value is kept (the position
                                                      extrapolated with the last velocity), counted

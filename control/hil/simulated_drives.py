@@ -7,9 +7,11 @@ produces heartbeats when 0x1017 is written, sends EMCY, and exchanges the PDOs o
 1. apply the controlwords and set-points received since the last SYNC (CiA 402 state machine),
 2. step the Drake plant by one cycle period (0x60C2) with the resulting torques:
    saturated at the drive's max torque (0x6072 per mille of 0x6076) and the joint's effort
-   limit; a drive that is not OPERATION ENABLED holds its joint with the brake (the joint is
-   locked in the plant), QUICK STOP ACTIVE also brakes. The power state follows the controlword
-   only: a drive taken out of NMT OPERATIONAL stays enabled with its last set-point, as a real one does,
+   limit; QUICK STOP ACTIVE runs the quick-stop ramp (0x605A / 0x6085) and a joint's holding
+   brake closes its engage delay after its coil loses power (the joint is then locked in the plant;
+   unpowered and unbraked it moves under gravity; :mod:`kejia_arm.control.hil.simulated_stop`).
+   The power state follows the controlword only: a drive taken out of NMT OPERATIONAL stays
+   enabled with its last set-point, as a real one does,
 3. answer with TPDO1/TPDO2: statusword, encoder position (increments, rounded: the encoder
    resolution of 0x608F x 0x6091), velocity (increments/s), applied torque (per mille) and the
    SYNC counter they answer.
@@ -61,6 +63,7 @@ from kejia_arm.control.hil.simulated_homing import (
     DriveHoming,
     HomingSettings,
 )
+from kejia_arm.control.hil.simulated_stop import OPTIONS_TO_DISABLED, STOP_OPTIONS, DriveStop
 from kejia_arm.errors import InputError
 
 FAULT_KINDS = (
@@ -642,6 +645,8 @@ class SimulatedDrive:
     homing_bit4: bool = False
     #: the error history 0x1003: EMCY error codes, the newest first
     error_history: list[int] = field(default_factory=list)
+    #: the quick-stop ramp and the holding brake (joint drives; None for the gripper's axis)
+    stop: DriveStop | None = None
 
     def position_limits(self) -> tuple[int, int]:
         """0x607D (min, max) position limit, in 0x6064's counts."""
@@ -980,6 +985,11 @@ class SimulatedDrives:
             vals[(0x6080, 0)] = int(round(p.max_motor_speed[i]))  # max motor speed, rpm
             pitch = int(round(p.encoder_counts[i] / p.gear_ratio[i]))  # one index pulse per motor revolution
             d.homing = DriveHoming(cpr, self._enc_list[i], float(p.home_switch[i]), pitch)
+            # the quick stop and the brake as the parameter file gives them (the master writes 0x605A / 0x6085 again)
+            vals[(0x605A, 0)] = int(p.quick_stop_option[i])
+            vals[(0x6085, 0)] = int(round(p.quick_stop_deceleration[i] * cpr))
+            delay = float(p.brake_engage_delay[i])
+            d.stop = DriveStop(delay if np.isfinite(delay) else None)
         od = node.object_dictionary
         for (idx, sub), v in vals.items():
             if idx not in od:
@@ -1044,6 +1054,11 @@ class SimulatedDrives:
                 self.period = d.cfg.period
             elif index == 0x6098 and signed() not in SUPPORTED_METHODS:
                 raise SdoAbortedError(ABORT_VALUE_RANGE)
+            elif index == 0x605A and signed() not in STOP_OPTIONS:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+            elif index == 0x60FE and subindex in (1, 2) and d.stop is not None:
+                value = int.from_bytes(data, "little")
+                d.stop.outputs, d.stop.mask = (value, d.stop.mask) if subindex == 1 else (d.stop.outputs, value)
             elif index == 0x1003 and subindex == 0:
                 if any(data):
                     raise SdoAbortedError(ABORT_VALUE_RANGE)  # CiA 301: only 0 may be written (it clears)
@@ -1231,7 +1246,13 @@ class SimulatedDrives:
                 lim = arm_limit[i] = min(limit, effort[i])
                 if d.homing is not None:
                     self._homing_edge(d, enabled, q_now[i])
-                if enabled:
+                held = self._stop_step(d)
+                if d.sm.state is DriveState.QUICK_STOP_ACTIVE and not held:  # the ramp, on the position loop
+                    assert d.stop is not None
+                    decel = d.od(0x6085) / cpr[i] if 0x6085 in d.node.object_dictionary else 0.0
+                    homing.append((i, *d.stop.ramp(dt, decel, q_now[i], float(x_now[1][i])), lim))
+                    locked[i], d.reference = False, None
+                elif enabled and not held:
                     locked[i] = False
                     if d.cfg.mode == MODE_CST:
                         cst[i] = min(max(d.target_permille * rated / 1e6, -lim), lim)
@@ -1245,6 +1266,7 @@ class SimulatedDrives:
                         csp.append((i, t_rad, lim, ff_off, d.velocity_offset / cpr[i]))
                 else:
                     d.reference = None  # re-enabled: the position loop starts from where the joint is
+                    locked[i] = held  # unpowered: held by the brake once closed, else free under gravity
             elif enabled:
                 locked[6] = locked[7] = False
                 grip = (d.target_position / GRIPPER_COUNTS_PER_M, limit)
@@ -1302,6 +1324,22 @@ class SimulatedDrives:
         finally:
             if adapter is not None:
                 adapter.uncork()
+
+    def _stop_step(self, d: SimulatedDrive) -> bool:
+        """Joint drive ``d``'s brake coil and quick stop at this cycle's start; True when its brake holds the joint.
+
+        A ramp that came to rest ends QUICK STOP ACTIVE by itself for option codes 1 / 2 (SWITCH ON DISABLED)."""
+        st = d.stop
+        if st is None:
+            return d.sm.state is not DriveState.OPERATION_ENABLED
+        if d.sm.state is DriveState.QUICK_STOP_ACTIVE:
+            if st.at_rest and d.od(0x605A) in OPTIONS_TO_DISABLED:
+                d.sm.state = DriveState.SWITCH_ON_DISABLED
+                st.end_ramp()
+        else:
+            st.end_ramp()
+        st.update_coil(d.sm.power_stage_on, self.time)
+        return st.brake_closed(self.time)
 
     def _homing_edge(self, d: SimulatedDrive, enabled: bool, q: float) -> None:
         """Controlword bit 4, sampled once a cycle: its rising edge while enabled in homing mode starts the

@@ -1,4 +1,4 @@
-"""The drive parameter file (``urdf/drives.yaml``): gear ratios, rotor inertias, limits and homing."""
+"""The drive parameter file (``urdf/drives.yaml``): gear ratios, rotor inertias, limits, homing, quick stop, brakes."""
 
 from __future__ import annotations
 
@@ -69,9 +69,17 @@ HOMING_RANGES = {
 DRIVE_LIMIT_DEFAULTS = {"max_motor_speed": 3000.0}
 DRIVE_LIMIT_RANGES = {"max_motor_speed": (10.0, 100_000.0)}
 #: the homing methods CiA 402 defines (0 = no homing; 15, 16, 31, 32, 36 are reserved)
-HOMING_METHODS = frozenset(
-    list(range(-128, 0)) + list(range(1, 15)) + list(range(17, 31)) + [33, 34, 35, 37]
-)
+HOMING_METHODS = frozenset(list(range(-128, 0)) + list(range(1, 15)) + list(range(17, 31)) + [33, 34, 35, 37])
+#: The quick stop per joint, optional (defaults below): the option code 0x605A (CiA 402: 1 / 2 slow down and go
+#: to SWITCH ON DISABLED by itself, 5 / 6 slow down and stay in QUICK STOP ACTIVE, holding) and the quick-stop
+#: deceleration 0x6085 (rad/s^2, written in counts/s^2), at least the joint's planning acceleration.
+STOP_FIELDS = ("quick_stop_option", "quick_stop_deceleration")
+STOP_DEFAULTS = {"quick_stop_option": 6.0}  # the deceleration's default: twice the joint's acceleration limit
+QUICK_STOP_OPTIONS = frozenset({1, 2, 5, 6})
+STOP_RANGES = {"quick_stop_option": (1.0, 6.0), "quick_stop_deceleration": (0.01, 1e4)}
+#: A holding brake, optional per joint (``brake: {engage_delay_ms: 40}``): the time from its coil losing power
+#: to the brake holding (a spring-applied brake's engage time; datasheets give 10..200 ms).
+BRAKE_RANGES = {"engage_delay_ms": (1.0, 1000.0)}
 GRIPPER_RANGES = {"stroke": (1e-3, 0.2), "force_limit": (0.1, 1000.0), "velocity": (1e-3, 2.0)}
 _TOP = ("joints", "gripper")
 
@@ -104,11 +112,20 @@ class DriveParameters:
     home_offset: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
     home_switch: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
     max_motor_speed: NDArray[np.float64] = field(default_factory=lambda: np.full(6, 3000.0))  # rpm, motor side
+    quick_stop_option: NDArray[np.int64] = field(default_factory=lambda: np.full(6, 6, dtype=np.int64))
+    quick_stop_deceleration: NDArray[np.float64] = field(default_factory=lambda: np.full(6, 20.0))
+    #: per joint the holding brake's engage delay (s); NaN where the file declares no brake
+    brake_engage_delay: NDArray[np.float64] = field(default_factory=lambda: np.full(6, np.nan))
 
     @property
     def reflected_inertia(self) -> NDArray[np.float64]:
         """Rotor inertia seen at the joint, ``J_rotor * N^2`` (the seed's I_act)."""
         return self.rotor_inertia * self.gear_ratio**2
+
+    @property
+    def has_brake(self) -> NDArray[np.bool_]:
+        """Per joint: the file declares a holding brake."""
+        return np.isfinite(self.brake_engage_delay)
 
     @property
     def encoder_resolution(self) -> NDArray[np.float64]:
@@ -129,12 +146,14 @@ def load_drive_parameters(path: str | Path = DRIVES_FILE) -> DriveParameters:
     if len(joints) != 6:
         raise ModelError(f"{path}: 'joints' must list 6 drives, found {len(joints)}")
     optional = HOMING_FIELDS + tuple(DRIVE_LIMIT_RANGES)
-    cols: dict[str, list[float]] = {f: [] for f in _FIELDS + optional}
+    cols: dict[str, list[float]] = {f: [] for f in _FIELDS + optional + STOP_FIELDS}
+    brakes: list[float] = []
     names = []
     for i, j in enumerate(joints):
         if not isinstance(j, dict):
             raise ModelError(f"{path}: joints[{i}] must be a mapping")
-        unknown = sorted(input_files.field_name(k) for k in j if k not in _FIELDS + optional and k != "name")
+        known = _FIELDS + optional + STOP_FIELDS + ("name", "brake")
+        unknown = sorted(input_files.field_name(k) for k in j if k not in known)
         if unknown:
             raise ModelError(f"{path}: joints[{i}]: unknown field(s) {', '.join(unknown)}")
         names.append(str(j.get("name", f"joint{i + 1}")))
@@ -151,6 +170,13 @@ def load_drive_parameters(path: str | Path = DRIVES_FILE) -> DriveParameters:
         for f, bounds in DRIVE_LIMIT_RANGES.items():
             cols[f].append(_number(path, f"joints[{i}].{f}", j.get(f, DRIVE_LIMIT_DEFAULTS[f]), bounds))
         _check_homing(path, i, {f: cols[f][-1] for f in _FIELDS + HOMING_FIELDS})
+        for f in STOP_FIELDS:
+            default = STOP_DEFAULTS.get(f, 2.0 * cols["acceleration"][-1])
+            cols[f].append(_number(path, f"joints[{i}].{f}", j.get(f, default), STOP_RANGES[f]))
+        _check_stop(
+            path, i, cols["quick_stop_option"][-1], cols["quick_stop_deceleration"][-1], cols["acceleration"][-1]
+        )
+        brakes.append(_brake(path, i, j.get("brake")))
     g = data.get("gripper")
     if not isinstance(g, dict):
         raise ModelError(f"{path}: 'gripper' needs numeric stroke, force_limit, velocity")
@@ -163,7 +189,36 @@ def load_drive_parameters(path: str | Path = DRIVES_FILE) -> DriveParameters:
     grip = GripperParameters(*(_number(path, f"gripper.{k}", g[k], r) for k, r in GRIPPER_RANGES.items()))
     arrays = {f: np.array(v) for f, v in cols.items()}
     arrays["homing_method"] = arrays["homing_method"].astype(np.int64)
-    return DriveParameters(tuple(names), **arrays, gripper=grip)
+    arrays["quick_stop_option"] = arrays["quick_stop_option"].astype(np.int64)
+    return DriveParameters(tuple(names), **arrays, gripper=grip, brake_engage_delay=np.array(brakes))
+
+
+def _check_stop(path: Path, i: int, option: float, decel: float, acceleration: float) -> None:
+    """A joint's quick-stop option code (one the drives' ramp implements) and a deceleration no gentler than the
+    joint's planning acceleration (a quick stop slower than a normal stop would lengthen every stop)."""
+    where = f"{path}: joints[{i}]"
+    if option != round(option) or int(option) not in QUICK_STOP_OPTIONS:
+        raise ModelError(f"{where}.quick_stop_option = {option:g} is not one of 1, 2, 5, 6 (0x605A: ramp, then stop)")
+    if decel < acceleration:
+        raise ModelError(
+            f"{where}.quick_stop_deceleration = {decel:g} rad/s^2 is below the joint's acceleration limit "
+            f"{acceleration:g}"
+        )
+
+
+def _brake(path: Path, i: int, value: object) -> float:
+    """A joint's ``brake`` entry: None (no brake) or ``{engage_delay_ms: ...}``; the engage delay in s (NaN: none)."""
+    if value is None:
+        return float("nan")
+    where = f"{path}: joints[{i}].brake"
+    if not isinstance(value, dict) or "engage_delay_ms" not in value:
+        raise ModelError(f"{where} must be a mapping with engage_delay_ms (or left out: no brake)")
+    unknown = sorted(input_files.field_name(k) for k in value if k not in BRAKE_RANGES)
+    if unknown:
+        raise ModelError(f"{where}: unknown field(s) {', '.join(unknown)}")
+    return 1e-3 * _number(
+        path, f"joints[{i}].brake.engage_delay_ms", value["engage_delay_ms"], BRAKE_RANGES["engage_delay_ms"]
+    )
 
 
 def _check_homing(path: Path, i: int, j: dict[str, float]) -> None:
