@@ -69,7 +69,9 @@ HOMING_RANGES = {
 DRIVE_LIMIT_DEFAULTS = {"max_motor_speed": 3000.0}
 DRIVE_LIMIT_RANGES = {"max_motor_speed": (10.0, 100_000.0)}
 #: the homing methods CiA 402 defines (0 = no homing; 15, 16, 31, 32, 36 are reserved)
-HOMING_METHODS = frozenset(list(range(-128, 0)) + list(range(1, 15)) + list(range(17, 31)) + [33, 34, 35, 37])
+HOMING_METHODS = frozenset(
+    list(range(-128, 0)) + list(range(1, 15)) + list(range(17, 31)) + [33, 34, 35, 37]
+)
 #: The quick stop per joint, optional (defaults below): the option code 0x605A (CiA 402: 1 / 2 slow down and go
 #: to SWITCH ON DISABLED by itself, 5 / 6 slow down and stay in QUICK STOP ACTIVE, holding) and the quick-stop
 #: deceleration 0x6085 (rad/s^2, written in counts/s^2), at least the joint's planning acceleration.
