@@ -211,3 +211,24 @@ def test_without_a_brake_a_gravity_loaded_joint_falls_once_its_power_goes(tmp_pa
     q_later = drives.sim.positions()[0][:6]
     assert abs(q_later[1] - q_end[1]) > 0.01
     np.testing.assert_allclose(np.delete(q_later, 1), np.delete(q_end, 1), atol=1e-9)
+
+
+def test_option_code_2_leaves_quick_stop_active_by_itself_and_the_safe_end_takes_that_as_the_end_of_the_ramp(tmp_path):
+    """0x605A = 2 on joint 1 (turning about the vertical: no gravity load): after its ramp the drive goes to SWITCH ON
+    DISABLED by itself, while still told quick stop; the safe end sends it no brake command (its power is already
+    gone) and disable voltage only after; option 6 on the others: they hold in QUICK STOP ACTIVE until told."""
+    p, _ = _file(tmp_path, lambda data: data["joints"][0].update(quick_stop_option=2))
+    res, _drives = _run(tmp_path, p, fault_at=0.18 + DURATION / 3)
+    d = _decode(res.can_log)
+    syncs = d["syncs"]
+    assert_left_disabled(res.can_log)
+    k_f = next(k for k, n, _ in d["emcy"] if n == 7)
+    k_qs, k_off = _ends(syncs, 1, k_f)
+    k_left = next(k for k in range(k_qs, len(syncs)) if sw_state(syncs[k]["sw"][1]) == "switch on disabled")
+    assert k_left < k_off  # left quick stop active before any disable voltage was sent to it
+    assert all(syncs[k]["cw"][1] & 0x87 == 0x02 for k in range(k_qs, k_left + 1))
+    assert all(abs(syncs[k]["v"][1]) < REST for k in range(k_left, k_off))  # at rest when it left
+    assert 1 not in d["brake_cmd"] and set(d["brake_cmd"]) == {2, 3, 4, 5, 6}
+    for n in (2, 3, 4, 5, 6):  # option 6: quick stop active until the safe end's disable voltage
+        _, k_off_n = _ends(syncs, n, k_f)
+        assert sw_state(syncs[k_off_n - 1]["sw"][n]) == "quick stop active"
