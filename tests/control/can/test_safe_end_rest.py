@@ -72,19 +72,18 @@ def _run(tmp_path, drives_file, fault_at):
 
 
 def _decode(log):
-    """Per SYNC k (in log order): the positions (rad) and velocities (rad/s) each joint answered it with, its
-    statusword, and the controlword each node was sent before it; the EMCYs, the SDO brake commands and answers."""
+    """Per SYNC k (in log order): the positions (rad) and velocities (rad/s) each joint answered it with (the TPDOs
+    echoing its counter), its statusword, and the controlword each node was sent before it; the EMCYs, the SDO brake
+    commands and their answers (by the SYNC they came after)."""
     frames = list(can.ASCReader(str(log)))
     syncs: list[dict] = []
-    cur: dict | None = None
     out = {"syncs": syncs, "emcy": [], "brake_cmd": {}, "brake_ok": {}, "frames": frames, "nmt_pre": None}
     pending_cw: dict[int, int] = {}
     for i, m in enumerate(frames):
         cid, d = m.arbitration_id, bytes(m.data)
         if cid == 0x80 and not m.is_rx:
-            cur = {"i": i, "counter": d[0] if d else None, "cw": dict(pending_cw), "q": {}, "v": {}, "sw": {}}
+            syncs.append({"i": i, "counter": d[0] if d else None, "cw": dict(pending_cw), "q": {}, "v": {}, "sw": {}})
             pending_cw.clear()
-            syncs.append(cur)
         elif cid == 0 and not m.is_rx and d[:1] == b"\x80":
             out["nmt_pre"] = i
         elif 0x201 <= cid <= 0x206 and not m.is_rx or cid == 0x307 and not m.is_rx:
@@ -95,13 +94,18 @@ def _decode(log):
             out["brake_cmd"].setdefault(cid - 0x600, len(syncs) - 1)
         elif 0x581 <= cid <= 0x586 and m.is_rx and d[:4] == b"\x60\xfe\x60\x01" and cid - 0x580 in out["brake_cmd"]:
             out["brake_ok"].setdefault(cid - 0x580, len(syncs) - 1)  # the answer to the brake command
-        elif cur is not None and m.is_rx and 0x181 <= cid <= 0x187 and len(d) == 7:
-            n = cid - 0x180
-            cur["sw"][n] = int.from_bytes(d[:2], "little")
-            if n in ARM:
-                cur["q"][n] = int.from_bytes(d[2:6], "little", signed=True) / CPR
-        elif cur is not None and m.is_rx and 0x281 <= cid <= 0x286 and len(d) == 7:
-            cur["v"][cid - 0x280] = int.from_bytes(d[:4], "little", signed=True) / CPR
+        elif m.is_rx and (0x181 <= cid <= 0x187 or 0x281 <= cid <= 0x286) and len(d) == 7:
+            # an answer counts for the SYNC whose counter it echoes (its last byte), wherever it lands in the log
+            k = next((k for k in range(len(syncs) - 1, -1, -1) if syncs[k]["counter"] == d[6]), None)
+            if k is None:
+                continue
+            n = cid & 0x7F
+            if cid < 0x200:
+                syncs[k]["sw"][n] = int.from_bytes(d[:2], "little")
+                if n in ARM:
+                    syncs[k]["q"][n] = int.from_bytes(d[2:6], "little", signed=True) / CPR
+            else:
+                syncs[k]["v"][n] = int.from_bytes(d[:4], "little", signed=True) / CPR
     return out
 
 

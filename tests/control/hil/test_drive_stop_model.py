@@ -97,4 +97,5 @@ def test_quick_stop_and_brake_fields_default(tmp_path):
     np.testing.assert_array_equal(params.quick_stop_deceleration, [2 * j["acceleration"] for j in raw["joints"]])
     assert not params.has_brake.any()
     packaged = load_drive_parameters()
-    np.testing.assert_array_equal(packaged.brake_engage_delay, [j["brake"]["engage_delay_ms"] / 1e3 for j in raw["joints"]])
+    delays = [j["brake"]["engage_delay_ms"] / 1e3 for j in raw["joints"]]
+    np.testing.assert_array_equal(packaged.brake_engage_delay, delays)
