@@ -316,7 +316,9 @@ def _absorb(
                     n,
                 )
             # timed out: a brake closes on the moving joint once the power goes
-            j.phase = "brake" if rest and n in plan.brake_delay else "off"
+            # (a drive whose EDS has no 0x60FE cannot be told: its brake closes as the power goes)
+            braked = n in plan.brake_delay and 0x60FE in m.nodes[n].object_dictionary
+            j.phase = "brake" if rest and braked else "off"
             if rest:
                 m._event(cycle, "stop", f"drive {n}: at rest after {j.cycles} cycles", n)
     elif j.phase == "off" and s not in ENABLED_STATES and s is not None:

@@ -1249,7 +1249,8 @@ class SimulatedDrives:
                 held = self._stop_step(d)
                 if d.sm.state is DriveState.QUICK_STOP_ACTIVE and not held:  # the ramp, on the position loop
                     assert d.stop is not None
-                    decel = d.od(0x6085) / cpr[i] if 0x6085 in d.node.object_dictionary else 0.0
+                    od = d.node.object_dictionary  # without 0x6085: the parameter file's deceleration
+                    decel = d.od(0x6085) / cpr[i] if 0x6085 in od else float(self.params.quick_stop_deceleration[i])
                     homing.append((i, *d.stop.ramp(dt, decel, q_now[i], float(x_now[1][i])), lim))
                     locked[i], d.reference = False, None
                 elif enabled and not held:
