@@ -2,10 +2,12 @@
 
 :func:`configure_drive` checks that the node is a CiA 402 drive (device type 0x1000) and writes its
 heartbeat 0x1017, the SYNC counter overflow 0x1019 (where the EDS has it), the cycle 0x1006 / 0x60C2,
-the synchronous window 0x1007, the mode 0x6060, the max torque 0x6072, the home offset 0x607C and the
-software position limits 0x607D (the URDF's, in its counts), reads its scaling (0x6076, 0x608F,
-0x6091), and writes the PDO maps. :func:`refuse_outside_limits` refuses to enable anything while a
-joint is outside its limits.
+the synchronous window 0x1007, the mode 0x6060 and the home offset 0x607C, reads its scaling (0x6076,
+0x608F, 0x6091), and writes the PDO maps. The max torque 0x6072 and the software position limits 0x607D
+are the drive's own, as it was commissioned: :func:`tighten_limits` reads them and writes the planner's
+value (the joint's effort; the URDF's limits in the drive's counts) only where that is tighter, so the set-up
+never loosens a limit a drive holds (see its doc). :func:`refuse_outside_limits` refuses to enable anything
+while a joint is outside its limits.
 """
 
 from __future__ import annotations
@@ -63,6 +65,12 @@ class ConfiguredDrive:
     mode: int
     rated: int
     sync_counter: bool
+    #: what :func:`tighten_limits` did, e.g. ``"0x6072 300 kept (the planner's 1000 is looser)"`` (empty: not a joint)
+    limits: tuple[str, ...] = ()
+
+    def note(self) -> str:
+        """The limits' outcome for the set-up's event line ("" for the gripper)."""
+        return ("; " + ", ".join(self.limits)) if self.limits else ""
 
 
 def configure_drive(n: int, node: Any, setup: DriveSetup, answered: set[int]) -> ConfiguredDrive:
@@ -103,18 +111,23 @@ def configure_drive(n: int, node: Any, setup: DriveSetup, answered: set[int]) ->
             rated,
         )
         i = setup.arm_nodes.index(n)
-        node.sdo["Max torque"].raw = min(1000, int(setup.effort[i] * 1e6 / rated))
         od = node.object_dictionary
         if 0x607C in od:  # the encoder count at the joint's zero: 0x6064 is counted from it
             node.sdo[0x607C].raw = int(setup.home_offset[i])
         elif setup.home_offset[i]:
             raise TransportError(f"node {n}: the scenario sets a home offset, but its EDS has no 0x607C")
-        if 0x607D in od:  # the drive's own position limits: the URDF's, in its counts
-            node.sdo[0x607D][1].raw = int(math.floor(setup.q_lo[i] * scaling.counts_per_unit))
-            node.sdo[0x607D][2].raw = int(math.ceil(setup.q_hi[i] * scaling.counts_per_unit))
+        limits = tighten_limits(
+            node,
+            max_torque=min(1000, int(setup.effort[i] * 1e6 / rated)),
+            position=(
+                int(math.floor(setup.q_lo[i] * scaling.counts_per_unit)),
+                int(math.ceil(setup.q_hi[i] * scaling.counts_per_unit)),
+            ),
+        )
         configure_stop(n, node, setup, i, scaling)
     else:
         scaling = AxisScaling(GRIPPER_COUNTS_PER_M, float(rated))
+        limits = ()
     plan = setup.plan
     node.tpdo.read()
     node.rpdo.read()
@@ -123,7 +136,38 @@ def configure_drive(n: int, node: Any, setup: DriveSetup, answered: set[int]) ->
     configure_pdo_maps(node.rpdo, {**plan.arm_rpdo, **plan.gripper_rpdo}, set(rpdo))
     node.tpdo.save()
     node.rpdo.save()
-    return ConfiguredDrive(scaling, mode, rated, counter)
+    return ConfiguredDrive(scaling, mode, rated, counter, limits)
+
+
+def tighten_limits(node: Any, *, max_torque: int, position: tuple[int, int]) -> tuple[str, ...]:
+    """The planner's limits written to a joint drive only where they are tighter than what it holds.
+
+    ``max_torque``: 0x6072 per mille of 0x6076 (the joint's effort); ``position``: 0x607D (min, max) in the
+    drive's counts (the URDF's limits). Each value the drive holds is read first; the planner's is written only
+    where it is tighter (a lower 0x6072, a higher minimum, a lower maximum), so a drive commissioned tighter keeps
+    its value and the pre-flight check afterwards reads what the drive really enforces. A fresh drive (its EDS's
+    defaults: 1000 per mille, the whole 32-bit range) gets the planner's values. A 0x607D of 0 / 0, which several
+    drives ship with to mean no software limits, counts as no limits. An object the EDS lacks is left alone.
+    Returns one phrase per object for the event log, e.g. ``0x607D.2 120000 kept (the planner's 2827434 is looser)``.
+    """
+    od, out = node.object_dictionary, []
+
+    def one(label: str, entry: Any, planner: int, tighter: Callable[[int, int], bool], unset: bool = False) -> None:
+        held = int(entry.raw)
+        if unset or tighter(planner, held):
+            entry.raw = planner
+            out.append(f"{label} {planner} written" + ("" if unset else f" (held {held})"))
+        else:
+            out.append(f"{label} {held} kept (the planner's {planner} is " + ("the same)" if held == planner else "looser)"))
+
+    if 0x6072 in od:
+        one("0x6072", node.sdo[0x6072], int(max_torque), lambda p, h: p < h)
+    if 0x607D in od:
+        lo, hi = node.sdo[0x607D][1], node.sdo[0x607D][2]
+        unset = int(lo.raw) == 0 and int(hi.raw) == 0
+        one("0x607D.1", lo, int(position[0]), lambda p, h: p > h, unset)
+        one("0x607D.2", hi, int(position[1]), lambda p, h: p < h, unset)
+    return tuple(out)
 
 
 def configure_stop(n: int, node: Any, setup: DriveSetup, i: int, scaling: AxisScaling) -> None:

@@ -397,7 +397,7 @@ class CanMaster:
                 0,
                 "info",
                 f"node {n} configured: mode {done.mode}, rated {done.rated} m, "
-                f"{done.scaling.counts_per_unit:.1f} counts/unit",
+                f"{done.scaling.counts_per_unit:.1f} counts/unit{done.note()}",
             )
         # a SYNC counter only if every drive was told to expect it; otherwise SYNC has no data (DLC 0)
         self.ex.with_counter = set(self.nodes_all) <= counters

@@ -220,8 +220,8 @@ def _scenario():
 
 
 def _run(tmp_path, sdo_writes=()):
-    """The reference move through the in-process drives; ``sdo_writes`` (node, index, value) are written by
-    a separate canopen master before the run, as a commissioning tool would."""
+    """The reference move through the in-process drives; ``sdo_writes`` (node, index, sub or None, value) are
+    written by a separate canopen master before the run, as a commissioning tool would."""
     import canopen
 
     from kejia_arm.control.can.canopen_drive import load_object_dictionary
@@ -238,10 +238,13 @@ def _run(tmp_path, sdo_writes=()):
             net = canopen.Network()
             net.connect(interface="virtual", channel=sc.can.channel)
             try:
-                for n, index, value in sdo_writes:
-                    node = net.add_node(n, load_object_dictionary(n))
-                    node.sdo[index].raw = value
-                    assert int(node.sdo[index].raw) == value
+                nodes = {}
+                for n, index, sub, value in sdo_writes:
+                    if n not in nodes:
+                        nodes[n] = net.add_node(n, load_object_dictionary(n))
+                    entry = nodes[n].sdo[index] if sub is None else nodes[n].sdo[index][sub]
+                    entry.raw = value
+                    assert int(entry.raw) == value
             finally:
                 net.disconnect()
         return run_reference(
@@ -267,19 +270,41 @@ def _log_states(log) -> tuple[list[can.Message], dict[int, int]]:
     return frames, last
 
 
-@pytest.mark.parametrize("node, index, value", [(2, 0x607F, 40_000), (4, 0x6080, 200)])
-def test_a_drive_with_a_tighter_limit_refuses_the_run_and_stays_disabled(tmp_path, node, index, value):
-    """The 0.6 s reference move asks up to 0.75 rad/s of joints 1-4 (119 366 counts/s, 716 rpm at the motor);
-    drive 2 is given 0x607F = 40 000 counts/s, or drive 4 0x6080 = 200 rpm."""
-    res = _run(tmp_path, [(node, index, value)])
+def _sdo_downloads(frames) -> dict[tuple[int, int, int], list[int]]:
+    """(node, index, sub) -> the values of the expedited SDO downloads the log shows requested of it
+    (CiA 301: command byte 001x nnes, n unused bytes of the 4; signed 32-bit for 0x607D)."""
+    out: dict[tuple[int, int, int], list[int]] = {}
+    for m in frames:
+        d = bytes(m.data)
+        if not (0x601 <= m.arbitration_id <= 0x67F and len(d) == 8 and d[0] & 0xE3 == 0x23):
+            continue
+        index, sub, size = int.from_bytes(d[1:3], "little"), d[3], 4 - ((d[0] >> 2) & 3)
+        value = int.from_bytes(d[4 : 4 + size], "little", signed=index == 0x607D)
+        out.setdefault((m.arbitration_id - 0x600, index, sub), []).append(value)
+    return out
+
+
+# the 0.6 s reference move asks up to 0.75 rad/s of joints 1-4 (119 366 counts/s, 716 rpm at the motor), up to
+# 134 per mille of drive 3's 0x6076 (7 at its start), and takes joint 1 from 0 to 47 746 counts
+@pytest.mark.parametrize(
+    "node, index, sub, value",
+    [(2, 0x607F, None, 40_000), (4, 0x6080, None, 200), (3, 0x6072, None, 80), (1, 0x607D, 2, 30_000)],
+)
+def test_a_drive_with_a_tighter_limit_refuses_the_run_and_stays_disabled(tmp_path, node, index, sub, value):
+    """Drive 2 given 0x607F = 40 000 counts/s, drive 4 0x6080 = 200 rpm, drive 3 0x6072 = 80 per mille or
+    drive 1 0x607D.2 = 30 000 counts by a commissioning tool: the master's set-up keeps the drive's value (the
+    log shows no download of that object to it), the pre-flight refuses naming it, nothing is started."""
+    res = _run(tmp_path, [(node, index, sub, value)])
+    obj = f"0x{index:04X}" + (f".{sub}" if sub else "")
     assert not res.completed
     assert isinstance(res.fault, SafetyFault) and res.fault.code == CODE_PREFLIGHT and res.fault.node == node
     msg = str(res.fault)
-    assert msg.startswith(f"pre-flight refused: joint {node} (drive {node}): 0x{index:04X} ")
+    assert msg.startswith(f"pre-flight refused: joint {node} (drive {node}): {obj} ")
     assert f"the limit {value} " in msg and "\n" not in msg
     b = res.preflight.binding
-    assert (b.joint, b.object, b.limit) == (node, f"0x{index:04X}", value) and b.value > value
+    assert (b.joint, b.object, b.limit) == (node, obj, value) and b.value > value
     frames, last = _log_states(res.can_log)
+    assert (node, index, sub or 0) not in _sdo_downloads(frames)  # the set-up did not overwrite it
     assert not [m for m in frames if m.arbitration_id == 0 and bytes(m.data)[:1] == b"\x01"]  # no NMT start
     assert not [m for m in frames if 0x201 <= m.arbitration_id <= 0x37F]  # no RPDO: no controlword sent
     assert sorted(last) == [1, 2, 3, 4, 5, 6, 7]
@@ -301,3 +326,33 @@ def test_a_normal_run_passes_the_preflight(tmp_path):
         if 0x601 <= m.arbitration_id <= 0x67F and bytes(m.data)[0] == 0x40 and bytes(m.data)[1:3] == b"\x7f\x60"
     ]
     assert len(reads) == 6 and max(reads) < nmt_start
+
+
+def test_the_setup_never_loosens_a_drive_limit(tmp_path):
+    """Drives commissioned with limits tighter than the planner's (but looser than the reference move needs):
+    drive 2 0x6072 = 900 per mille, drive 6 0x607D = -20 000 .. 40 000 counts; drive 5 ships 0x607D = 0 / 0 (no
+    limits). The set-up writes nothing to drives 2 and 6's objects, writes the URDF's limits (floor / ceil of
+    the limit x counts per rad) to drive 5 and to the fresh drives, and the pre-flight reads what they hold."""
+    from kejia_arm.control.can_station import station_limits
+
+    writes = [(2, 0x6072, None, 900), (6, 0x607D, 1, -20_000), (6, 0x607D, 2, 40_000)]
+    writes += [(5, 0x607D, 1, 0), (5, 0x607D, 2, 0)]
+    res = _run(tmp_path, writes)
+    assert res.fault is None and res.completed, res.fault
+    frames, _ = _log_states(res.can_log)
+    down = _sdo_downloads(frames)
+    lim = station_limits(_scenario())
+    cpr = 1e6 / (2 * math.pi)  # urdf/drives.yaml: 10^6 counts per joint revolution
+    for j in range(1, 7):
+        lo, hi = math.floor(lim.lower[j - 1] * cpr), math.ceil(lim.upper[j - 1] * cpr)
+        if j == 6:
+            assert (6, 0x607D, 1) not in down and (6, 0x607D, 2) not in down
+        else:
+            assert down[(j, 0x607D, 1)] == [lo] and down[(j, 0x607D, 2)] == [hi], j
+        # the planner's 0x6072 is 1000 per mille (the effort is 0x6076): the same as a fresh drive holds
+        assert (j, 0x6072, 0) not in down, j
+    held = {d.joint: d for d in res.preflight.limits}
+    assert held[2].max_torque == 900 and (held[6].position_min, held[6].position_max) == (-20_000, 40_000)
+    assert held[5].position_min == math.floor(lim.lower[4] * cpr) and held[1].max_torque == 1000
+    kept = [e["message"] for e in res.events if e["kind"] == "info" and e["message"].startswith("node 6 configured")]
+    assert kept and "0x607D.1 -20000 kept" in kept[0] and "0x607D.2 40000 kept" in kept[0]
