@@ -342,7 +342,7 @@ def play_plan(
             played.gripper = s.gripper_before
         traj = s.timed()
         say(f"{s.name}: {traj.duration:.2f} s ({s.source})")
-        session.play(traj, t.settle_time)
+        session.play(traj, t.settle_time, name=s.name, payload_kg=s.payload_kg)
         played.checkpoints[s.name] = session.now
         if s.name == "lift":
             played.grip_force, played.grip_opening = session.gripper_measured()

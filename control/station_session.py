@@ -9,7 +9,8 @@ implement it: :class:`SimulatedPickStation` (the Drake station with contact) and
 simulated drives process behind the slcan emulator). :func:`open_station` chooses by ``scenario.driver``.
 
 :class:`StationSession` plays motions on one: used as a context manager around the run, it opens the station
-(:meth:`~StationSession.open`), commands the gripper, plays timed trajectories and waits, stops the run at the
+(:meth:`~StationSession.open`), commands the gripper, plays timed trajectories (each checked by the station
+first: over CAN, the pre-flight against the drives' limits) and waits, stops the run at the
 first fault (the station leaving operation, a Drake failure inside an event, an interruption over CAN), closes
 the station at every ending and keeps the fault; :meth:`~StationSession.finish` then stops the Meshcat recording.
 :func:`tracking` measures how the run followed its trajectories (desired − measured joint angles as the
@@ -64,6 +65,10 @@ class PickStation(Protocol):
         """The fault an interruption (Ctrl-C, a stop signal) ends the run with; raises where it ends the process."""
         ...
 
+    def preflight(self, trajectory: Any, name: str, payload_kg: float) -> None:
+        """Check a segment before it is played (over CAN: against the drives' limits); a refusal raises."""
+        ...
+
     def close(self) -> dict[str, Any] | None:
         """End the run safely; the log of the simulated truth (``{"t", "p", "t_q", "q"}``) or None."""
         ...
@@ -93,6 +98,9 @@ class SimulatedPickStation:
 
     def interrupted(self) -> Exception:
         raise KeyboardInterrupt
+
+    def preflight(self, trajectory: Any, name: str, payload_kg: float) -> None:
+        """No drives hold limits here: nothing to check (the timing kept the trajectory in the arm's limits)."""
 
     def close(self) -> dict[str, Any] | None:
         from kejia_arm.control.station import truth_log
@@ -179,10 +187,12 @@ class StationSession:
         self._grip_cmd.FixValue(self.ctx, [opening])
         self.advance(self.now + dwell)
 
-    def play(self, trajectory: TimedTrajectory, settle: float) -> None:
-        """Play ``trajectory`` from now, then hold its end for ``settle`` (s)."""
+    def play(self, trajectory: TimedTrajectory, settle: float, *, name: str = "", payload_kg: float = 0.0) -> None:
+        """Play ``trajectory`` (segment ``name``, carrying ``payload_kg``) from now, then hold its end for
+        ``settle`` (s); the station checks it first (over CAN: the pre-flight against the drives' limits)."""
         assert self.arm is not None, "StationSession.open first"
         pp = trajectory.to_piecewise_polynomial()
+        self.station.preflight(pp, name, payload_kg)
         t_seg = self.now
         t_end = self.arm.play(self.ctx, pp, t_seg - pp.start_time())
         self.advance(t_end + settle)

@@ -169,9 +169,13 @@ def _num(x: float | None) -> str:
 
 @dataclass
 class PreflightReport:
+    """One check's outcome: an item per joint and object, the samples checked, and the drives' ``limits`` it was
+    checked against (as read by SDO; a later trajectory can be checked against them without reading again)."""
+
     items: list[PreflightItem] = field(default_factory=list)
     samples: int = 0
     torques_checked: bool = False
+    limits: list[DriveLimits] = field(default_factory=list)
 
     @property
     def failed(self) -> list[PreflightItem]:
@@ -187,12 +191,14 @@ class PreflightReport:
         bad = self.failed
         return max(bad, key=lambda i: i.excess) if bad else None
 
-    def refusal(self) -> str:
+    def refusal(self, what: str = "") -> str:
+        """One line naming the binding item ("" when none is exceeded); ``what`` names the trajectory, e.g.
+        ``" segment transport"`` gives ``pre-flight refused segment transport: joint ...``."""
         b = self.binding
         if b is None:
             return ""
         more = len(self.failed) - 1
-        return f"pre-flight refused: {b.line()}" + (f"; {more} more limit(s) exceeded" if more else "")
+        return f"pre-flight refused{what}: {b.line()}" + (f"; {more} more limit(s) exceeded" if more else "")
 
     @property
     def closest(self) -> PreflightItem | None:
@@ -226,6 +232,7 @@ class PreflightReport:
             "binding": None if b is None else {**asdict(b), "name": b.name},
             "refusal": self.refusal() or None,
             "items": [{**asdict(i), "name": i.name} for i in self.items],
+            "limits": [asdict(d) for d in self.limits],
         }
 
 
@@ -252,7 +259,7 @@ def check_trajectory(
     if not (np.isfinite(sync_period_s) and sync_period_s > 0):
         raise InputError(f"pre-flight: the SYNC period must be a positive number of s, got {sync_period_s}")
     s = samples
-    rep = PreflightReport(samples=int(s.t.size), torques_checked=s.tau is not None)
+    rep = PreflightReport(samples=int(s.t.size), torques_checked=s.tau is not None, limits=list(drives))
     for d in drives:
         if not 1 <= d.joint <= 6:
             raise InputError(f"pre-flight: joint {d.joint} does not exist (joints 1..6)")
@@ -383,7 +390,8 @@ def preflight_over_sdo(
 def master_preflight(master: Any) -> PreflightReport | None:
     """The pre-flight of a :class:`~kejia_arm.control.can.master.CanMaster` during its set-up: its
     ``preflight`` samples (nothing to do when None) against its joint drives (read by SDO), its SYNC period
-    and its bus load; the report goes to its ``preflight_report`` and its event log. A refusal is a
+    and its bus load; the report goes to its ``preflight_report`` (its ``limits``: what the drives held, for
+    later trajectories of the run, checked without SDO while the PDOs cycle) and its event log. A refusal is a
     :class:`~kejia_arm.errors.SafetyFault` naming the binding limit (code :data:`CODE_PREFLIGHT`), raised
     before any drive is started."""
     from kejia_arm.errors import SafetyFault

@@ -42,6 +42,7 @@ from kejia_arm.control.can_station import CanRuntime, can_interface_of, make_can
 from kejia_arm.control.controllers import make_controlled_arm
 from kejia_arm.control.hil.simulated_drives import SimulatedDrives
 from kejia_arm.control.scenario import default_scenario
+from kejia_arm.control.segment_preflight import hold_samples, segment_preflight_of
 from kejia_arm.control.station import station_plant
 from kejia_arm.errors import ArmError, InputError, RunInterrupted, TransportError
 from kejia_arm.system.kinematics.dh import HOME_Q
@@ -556,6 +557,7 @@ class CanPickStation:
         self._stack = contextlib.ExitStack()  # the drives process and its scenario file
         self._loop: CanLoop | None = None
         self.stats: dict[str, Any] = {}
+        self.segment_check: Any = None  # SegmentPreflight (control/segment_preflight.py), once started
 
     def build(self, meshcat: Any = None) -> Any:
         """Start the drives process if there is no adapter, then the CAN station under the controller."""
@@ -577,6 +579,8 @@ class CanPickStation:
         arm = make_controlled_arm(sc, q0=self.q0, station=make_can_station(sc, runtime))
         self.hw = can_interface_of(arm.station)
         self.hw.realtime = not self.lockstep
+        # the set-up reads the drives' limits (and checks the hold at q0 with them) before NMT start
+        self.hw.master.preflight = hold_samples(self.q0, urdf=self.scenario.arm_urdf())
         return arm
 
     def start(self, sim: Any, ctx: Any, status_port: Any) -> None:
@@ -588,6 +592,11 @@ class CanPickStation:
         self._loop.wait_enabled(sim, ctx, status_port, self.enable_timeout)
         if self.hw.first_fault is not None:
             raise self.hw.first_fault
+        self.segment_check = segment_preflight_of(self.hw, self.scenario.arm_urdf())
+
+    def preflight(self, trajectory: Any, name: str, payload_kg: float) -> None:
+        """Each segment against the limits the drives held at the set-up (no SDO while the PDOs cycle)."""
+        self.segment_check.check(trajectory, name, payload_kg)
 
     def interrupted(self) -> ArmError:
         return self._loop.interrupted() if self._loop is not None else CanLoop(self.hw, self.lockstep).interrupted()
@@ -609,6 +618,8 @@ class CanPickStation:
             self.stats["bus_load"] = self.hw.bus_load.text()
             self.stats["drives_at_end"] = {str(n): v for n, v in self.hw.stop_states.items()}
             self.stats["frames_logged"] = (self.hw.bus.sent + self.hw.bus.received) if self.hw.bus is not None else 0
+            if self.segment_check is not None:
+                self.stats["preflight"] = self.segment_check.as_dict()
             if self.fault is None:
                 self.fault = self.hw.first_fault
         if self.drives is None:

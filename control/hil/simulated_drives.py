@@ -983,6 +983,7 @@ class SimulatedDrives:
             # the drive's own motion limits, from the parameter file: what a master's pre-flight reads
             vals[(0x607F, 0)] = int(round(p.velocity[i] * cpr))  # max profile velocity, counts/s
             vals[(0x6080, 0)] = int(round(p.max_motor_speed[i]))  # max motor speed, rpm
+            vals[(0x6072, 0)] = int(round(1000 * p.drive_max_torque[i] / p.effort[i]))  # max torque, per mille
             pitch = int(round(p.encoder_counts[i] / p.gear_ratio[i]))  # one index pulse per motor revolution
             d.homing = DriveHoming(cpr, self._enc_list[i], float(p.home_switch[i]), pitch)
             # the quick stop and the brake as the parameter file gives them (the master writes 0x605A / 0x6085 again)

@@ -65,9 +65,13 @@ HOMING_RANGES = {
 }
 #: The drive's own limits beyond the joint's, optional in the file: the motor's top speed (rpm, motor side), held
 #: by the simulated drives in 0x6080 and checked by the pre-flight; 3000 rpm where absent (the motor class the
-#: joints' velocity limits are derated from).
+#: joints' velocity limits are derated from). ``max_torque`` (N m at the joint): what the drive was commissioned
+#: to give at most, held by the simulated drives in 0x6072 (per mille of 0x6076, the effort); the effort where
+#: absent. Neither is a planning limit: the planner and the controller keep the joint's ``velocity`` and
+#: ``effort``, and the pre-flight check finds a trajectory that asks more than the drive holds.
 DRIVE_LIMIT_DEFAULTS = {"max_motor_speed": 3000.0}
 DRIVE_LIMIT_RANGES = {"max_motor_speed": (10.0, 100_000.0)}
+MAX_TORQUE_RANGE = (1e-3, 10_000.0)  # N m; at most 65.535 x the effort (0x6072 is an UNSIGNED16 per mille)
 #: the homing methods CiA 402 defines (0 = no homing; 15, 16, 31, 32, 36 are reserved)
 HOMING_METHODS = frozenset(
     list(range(-128, 0)) + list(range(1, 15)) + list(range(17, 31)) + [33, 34, 35, 37]
@@ -118,6 +122,12 @@ class DriveParameters:
     quick_stop_deceleration: NDArray[np.float64] = field(default_factory=lambda: np.full(6, 20.0))
     #: per joint the holding brake's engage delay (s); NaN where the file declares no brake
     brake_engage_delay: NDArray[np.float64] = field(default_factory=lambda: np.full(6, np.nan))
+    max_torque: NDArray[np.float64] | None = None  # N m at the joint, the drive's 0x6072; None: the effort
+
+    @property
+    def drive_max_torque(self) -> NDArray[np.float64]:
+        """The torque each drive gives at most (N m at the joint): ``max_torque``, or the effort where not given."""
+        return self.effort.copy() if self.max_torque is None else self.max_torque
 
     @property
     def reflected_inertia(self) -> NDArray[np.float64]:
@@ -151,10 +161,11 @@ def load_drive_parameters(path: str | Path = DRIVES_FILE) -> DriveParameters:
     cols: dict[str, list[float]] = {f: [] for f in _FIELDS + optional + STOP_FIELDS}
     brakes: list[float] = []
     names = []
+    given: dict[int, float] = {}  # joint index -> max_torque, where the file gives one
     for i, j in enumerate(joints):
         if not isinstance(j, dict):
             raise ModelError(f"{path}: joints[{i}] must be a mapping")
-        known = _FIELDS + optional + STOP_FIELDS + ("name", "brake")
+        known = _FIELDS + optional + STOP_FIELDS + ("name", "brake", "max_torque")
         unknown = sorted(input_files.field_name(k) for k in j if k not in known)
         if unknown:
             raise ModelError(f"{path}: joints[{i}]: unknown field(s) {', '.join(unknown)}")
@@ -179,6 +190,13 @@ def load_drive_parameters(path: str | Path = DRIVES_FILE) -> DriveParameters:
             path, i, cols["quick_stop_option"][-1], cols["quick_stop_deceleration"][-1], cols["acceleration"][-1]
         )
         brakes.append(_brake(path, i, j.get("brake")))
+        if "max_torque" in j:
+            t = _number(path, f"joints[{i}].max_torque", j["max_torque"], MAX_TORQUE_RANGE)
+            if t > 65.535 * cols["effort"][-1]:
+                raise ModelError(
+                    f"{path}: joints[{i}].max_torque = {t:g} N m is beyond what 0x6072 can hold (65.535 x the effort)"
+                )
+            given[i] = t
     g = data.get("gripper")
     if not isinstance(g, dict):
         raise ModelError(f"{path}: 'gripper' needs numeric stroke, force_limit, velocity")
@@ -192,7 +210,14 @@ def load_drive_parameters(path: str | Path = DRIVES_FILE) -> DriveParameters:
     arrays = {f: np.array(v) for f, v in cols.items()}
     arrays["homing_method"] = arrays["homing_method"].astype(np.int64)
     arrays["quick_stop_option"] = arrays["quick_stop_option"].astype(np.int64)
-    return DriveParameters(tuple(names), **arrays, gripper=grip, brake_engage_delay=np.array(brakes))
+    max_torque = None
+    if given:
+        max_torque = arrays["effort"].copy()
+        for i, t in given.items():
+            max_torque[i] = t
+    return DriveParameters(
+        tuple(names), **arrays, gripper=grip, brake_engage_delay=np.array(brakes), max_torque=max_torque
+    )
 
 
 def _check_stop(path: Path, i: int, option: float, decel: float, acceleration: float) -> None:
