@@ -76,7 +76,8 @@ class SegmentPreflight:
         raises :class:`SafetyFault` with the binding item (nothing of the segment is to be played)."""
         if not self.limits:
             raise InputError("pre-flight: no drive limits were read at the set-up")
-        samples = preflight_samples(trajectory, urdf=self.urdf, dt=min(self.dt, self.sync_period_s), payload_kg=payload_kg)
+        dt = min(self.dt, self.sync_period_s)  # never coarser than the cycle it is sent at
+        samples = preflight_samples(trajectory, urdf=self.urdf, dt=dt, payload_kg=payload_kg)
         rep = check_trajectory(
             samples,
             self.limits,
@@ -104,10 +105,15 @@ class SegmentPreflight:
 
     def text(self) -> str:
         """One line: how many segments were checked, and the refusal or that none was refused."""
-        n = len(self.checked)
-        if self.refusal:
-            return f"pre-flight: {n} segment(s) checked; {self.refusal}"
-        return f"pre-flight: {n} segment(s) checked against the drives' limits, none refused"
+        return segments_line(self.as_dict())
+
+
+def segments_line(checked: dict[str, Any]) -> str:
+    """The one line of :meth:`SegmentPreflight.text` from its :meth:`~SegmentPreflight.as_dict`."""
+    n = checked["segments_checked"]
+    if checked["refused"]:
+        return f"pre-flight: {n} segment(s) checked; {checked['refused']}"
+    return f"pre-flight: {n} segment(s) checked against the drives' limits, none refused"
 
 
 def segment_preflight_of(hw: Any, urdf: Any = None) -> SegmentPreflight:

@@ -42,8 +42,10 @@
 #
 # drive limits (optional): max_motor_speed, rpm motor side [3000]: the motor's top speed,
 # held in 0x6080 by the simulated drives; the pre-flight check compares every planned joint
-# velocity times gear_ratio with it. The drives also hold 0x607F (max profile velocity) =
-# velocity in counts/s and 0x607D (software limits) = the URDF's limits in counts.
+# velocity times gear_ratio with it. max_torque, N m at the joint [effort]: what the drive was
+# commissioned to give at most, held in 0x6072 (per mille of the effort). Neither limits the
+# planner. The drives also hold 0x607F (max profile velocity) = velocity in counts/s; 0x607D
+# (software limits) is the master's to tighten to the URDF's limits in counts.
 #
 # stopping (each field optional; the safe end of every CAN run uses them):
 # quick_stop_option       0x605A [6]: 6 = slow down on the quick-stop ramp and stay in

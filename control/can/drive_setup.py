@@ -158,7 +158,8 @@ def tighten_limits(node: Any, *, max_torque: int, position: tuple[int, int]) -> 
             entry.raw = planner
             out.append(f"{label} {planner} written" + ("" if unset else f" (held {held})"))
         else:
-            out.append(f"{label} {held} kept (the planner's {planner} is " + ("the same)" if held == planner else "looser)"))
+            same = "the same" if held == planner else "looser"
+            out.append(f"{label} {held} kept (the planner's {planner} is {same})")
 
     if 0x6072 in od:
         one("0x6072", node.sdo[0x6072], int(max_torque), lambda p, h: p < h)

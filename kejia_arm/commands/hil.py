@@ -387,7 +387,10 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
         "load_average": list(la),
         "completed": hil.status.value not in ("station_fault",),
         "fault": hil.message if hil.status.value == "station_fault" else None,
-        "loop": {k: v for k, v in st.items() if k not in ("drives", "drives_at_end", "can_log", "event_log")},
+        "loop": {
+            k: v for k, v in st.items() if k not in ("drives", "drives_at_end", "can_log", "event_log", "preflight")
+        },
+        "preflight": st.get("preflight"),
         "drives": st.get("drives", {}),
         "drives_at_end": st.get("drives_at_end", {}),
         "can_log": st.get("can_log"),
@@ -422,6 +425,10 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
             + (f"{1e3 * tm:15.3f}" if tm is not None else f"{'-':>15}")
         )
     lines.append(f"pick of {hil.object_name} over CAN: {hil.message}")
+    if st.get("preflight"):
+        from kejia_arm.control.segment_preflight import segments_line
+
+        lines.append(segments_line(st["preflight"]))
     if sim is not None:
         lines.append(f"pick of {sim.object_name} in pure simulation: {sim.message}")
     if st.get("drives_at_end"):

@@ -224,6 +224,10 @@ def text_report(r) -> str:
             + (f"{cpu:.2f} ms" if cpu is not None else "?")
             + f" a cycle; CAN log {st.get('can_log')}"
         )
+        if st.get("preflight"):
+            from kejia_arm.control.segment_preflight import segments_line
+
+            lines.append("  " + segments_line(st["preflight"]))
     tp = r.time_per_subsystem
     lines.append(
         f"  simulated {r.sim_time:.2f} s in {r.wall_time:.2f} s wall"

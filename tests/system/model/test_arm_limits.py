@@ -109,3 +109,30 @@ def test_the_qp_takes_its_rates_from_the_arm_limits() -> None:
     np.testing.assert_array_equal(box.acceleration, lim.acceleration)
     slow = JointBoxLimits.from_params(params, lim.scaled(velocity=0.5))
     np.testing.assert_array_equal(slow.velocity, 0.5 * lim.velocity)
+
+
+@pytest.mark.parametrize(
+    "value, needle",
+    [(-1.0, "outside the plausible range"), ("a lot", "is not a number"), (2000.0, "beyond what 0x6072 can hold")],
+)
+def test_a_drive_max_torque_is_range_checked(tmp_path: Path, value, needle: str) -> None:
+    """``max_torque`` (N m, the drive's 0x6072): optional, the effort where absent, refused in one line when it
+    is not a positive number or more than 0x6072 (UNSIGNED16 per mille of the effort) can hold."""
+    import yaml
+
+    from kejia_arm.system.model.drive_parameters import DRIVES_FILE
+
+    d = load_drive_parameters()
+    assert d.max_torque is None and np.array_equal(d.drive_max_torque, d.effort)
+    raw = yaml.safe_load(Path(DRIVES_FILE).read_text())
+    raw["joints"][3]["max_torque"] = 5.5
+    ok = tmp_path / "ok.yaml"
+    ok.write_text(yaml.safe_dump(raw))
+    got = load_drive_parameters(ok).drive_max_torque
+    assert got[3] == 5.5 and np.array_equal(np.delete(got, 3), np.delete(d.effort, 3))
+    raw["joints"][3]["max_torque"] = value  # joint 4's effort is 11 N m: at most 720.9 N m
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ModelError, match=needle) as e:
+        load_drive_parameters(bad)
+    assert "\n" not in str(e.value) and "joints[3].max_torque" in str(e.value)
