@@ -297,6 +297,13 @@ def prepare_pick(
         prep.times["timing"] = times["timing"]
     prep.status, prep.message = status, message
     prep.wall = time.perf_counter() - wall0
+    if meshcat is not None:  # what the planner was given, and its plan (drawn before the recording starts)
+        from kejia_arm.control.perceived_display import show_perceived_in_meshcat, show_plan_in_meshcat
+
+        if prep.perceived is not None:
+            show_perceived_in_meshcat(meshcat, prep.perceived.world)
+        if plan.ok:
+            show_plan_in_meshcat(meshcat, plan.segments, scenario.pick_plan_settings().params, plan_scene.X_WB)
     return prep
 
 
@@ -536,6 +543,7 @@ def run_pick(
     log_dir: str = "out/can",
     drive_faults: Sequence[str] = (),
     prepared: PreparedPick | None = None,
+    prepared_out: list[PreparedPick] | None = None,
 ) -> PickResult:
     """Perceive, plan, time and run one pick of ``scenario`` on its station; see the module docstring.
 
@@ -550,6 +558,7 @@ def run_pick(
     station's log, or the log the simulated drives process reports. ``prepared``: the plan of
     :func:`prepare_pick` for this scenario (e.g. one plan run on both stations; OMPL's random generator is
     process-wide, so a second planning in a process may give another plan), else it is planned here.
+    ``prepared_out``: a list the :class:`PreparedPick` is appended to (its perceived world, for pictures).
     """
     _check_driver(scenario, meshcat)
     say = progress or (lambda _m: None)
@@ -561,6 +570,8 @@ def run_pick(
             scenario, progress=say, meshcat=meshcat, estimate_offset=estimate_offset, sightings=sightings
         )
     )
+    if prepared_out is not None:
+        prepared_out.append(prep)
     base = _start_fields(scenario, prep)
     times = dict(prep.times)
     if prep.status is not None:

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from kejia_arm.bench import perceived_world
 from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import Progress
 from kejia_arm.errors import InputError
@@ -151,6 +152,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     'timeout': (0.001, 600, 's'),
     'repeats': (1, 1000, 'runs'),
     'configs': (1, 10000000, 'configurations'),
+    **perceived_world.RANGES,
 }
 
 
@@ -165,6 +167,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kernel", choices=("on", "off", "only"), default="on",
                    help="the collision kernel's figures: with the rest (on), not (off), alone (only)")
     p.add_argument("--kernel-scene", default="cluttered_table", help="scene of the kernel's check costs")
+    perceived_world.configure(p)
 
 
 def run(args: argparse.Namespace) -> CommandOutput:
@@ -176,7 +179,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         raise InputError(f"--timeout must be a positive number of seconds, got {args.timeout}")
     planner = planner_name(args.planner)
-    scenes = [] if args.kernel == "only" else (args.scenes or list(BUILTIN_SCENES))
+    perceived_world.check_options(args)
+    only_perceived = args.perceived == "only"
+    scenes = [] if args.kernel == "only" or only_perceived else (args.scenes or list(BUILTIN_SCENES))
     import os
 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -230,13 +235,16 @@ def run(args: argparse.Namespace) -> CommandOutput:
         )
     if scenes:
         lines.append("goals: >= 20,000 validity checks/s; median planning time <= 50 ms on table_pick")
-    if args.kernel != "off":
+    if args.kernel != "off" and not only_perceived:
         from kejia_arm.bench.collision_kernel import kernel_report
 
         kd, kl = kernel_report(args.kernel_scene, n=min(args.configs, 4096), repeats=args.repeats,
                                problems=min(args.problems, 20), timeout=args.timeout)
         data["kernel"] = kd
         lines += kl
+    if args.perceived != "off":
+        data["perceived"], pl = perceived_world.perceived_report(args)
+        lines += pl
     return CommandOutput(data, "\n".join(lines))
 
 

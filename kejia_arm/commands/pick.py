@@ -19,6 +19,10 @@ from kejia_arm.plotting import figure, save_figure
 
 #: the files ``--plot-dir`` writes
 PLOT_FILES = ("pick_tracking.png", "pick_torques.png")
+#: ... and with ``camera.enabled``
+CAMERA_PLOT_FILES = ("pick_camera.png", "pick_cloud.png")
+#: ... and with ``world: perceived`` or ``both``
+PERCEIVED_PLOT_FILES = ("pick_perceived_cloud.png", "pick_perceived_cells.png")
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -165,6 +169,62 @@ def perception_plots(sight, obj, plot_dir: str) -> list[str]:
     return files
 
 
+def perceived_plots(prep, params, plot_dir: str) -> list[str]:
+    """The perceived world the pick was planned in: its kept points coloured by view, and its occupied and
+    unseen blocking cells, each from above and from the side, with the tool's planned path; returns the files."""
+    import numpy as np
+
+    from kejia_arm.control.perceived_display import PATH_COLORS, point_colors, tool_paths, unseen_blocking
+
+    world = prep.perceived.world
+    paths = tool_paths(prep.plan.segments, params, prep.plan_scene.X_WB) if prep.plan.ok else []
+    g = world.grid
+    views = world.point_view if world.point_view is not None else np.zeros(len(world.points), dtype=int)
+    colors = point_colors(world)
+    fig, ax = figure(1, 2, figsize=(13, 5.2))
+    inside = g.index(world.points)[1]  # drawn: the kept points inside the grid, at most ~40,000 of them
+    step = max(1, int(inside.sum()) // 40_000)
+    for k in np.unique(views):
+        sel = np.flatnonzero((views == k) & inside)[::step]
+        p, c = world.points[sel], colors[sel]
+        ax[0].scatter(p[:, 0], p[:, 1], s=0.5, c=c, label=f"view {k + 1}: {int(((views == k) & inside).sum())} points")
+        ax[1].scatter(p[:, 0], p[:, 2], s=0.5, c=c)
+    views_note = (f"{int(inside.sum())} of the {len(world.points)} points kept from {len(np.unique(views))} views "
+                  "lie in the grid")
+    ax[0].set_title(f"perceived world, top view: {views_note}", fontsize=9)
+    ax[0].legend(fontsize=7, markerscale=12, loc="upper right")
+    ax[1].set_title("side view (x-z)", fontsize=9)
+    for a, ylab, j in ((ax[0], "y (m)", 1), (ax[1], "z (m)", 2)):
+        a.set_xlabel("x (m)")
+        a.set_ylabel(ylab)
+        a.set_xlim(g.lo[0], g.hi[0])
+        a.set_ylim(g.lo[j], g.hi[j])
+        a.set_aspect("equal")
+    files = [save_figure(fig, Path(plot_dir) / PERCEIVED_PLOT_FILES[0])]
+
+    from matplotlib.colors import ListedColormap
+
+    occ, uns = world.occupied, unseen_blocking(world)
+    cmap = ListedColormap(["white", "0.72", "tab:orange"])
+    fig, ax = figure(1, 2, figsize=(13, 5.2))
+    for a, axis, (i, j) in ((ax[0], 2, (0, 1)), (ax[1], 1, (0, 2))):
+        cat = np.where(occ.any(axis=axis), 2, np.where(uns.any(axis=axis), 1, 0))
+        a.imshow(cat.T, origin="lower", cmap=cmap, vmin=0, vmax=2, interpolation="nearest",
+                 extent=(g.lo[i], g.hi[i], g.lo[j], g.hi[j]))
+        for k, (name, p) in enumerate(paths):
+            a.plot(p[:, i], p[:, j], color=PATH_COLORS[k % len(PATH_COLORS)], lw=1.2, label=name)
+        a.set_xlabel("x (m)")
+        a.set_ylabel("y (m)" if j == 1 else "z (m)")
+    ax[0].set_title(
+        f"cells, top view: orange occupied ({int(occ.sum())}), grey unseen and blocking ({int(uns.sum())}); "
+        f"{g.voxel * 100:g} cm voxels", fontsize=9)
+    ax[1].set_title("side view (x-z); lines: the tool's planned path" if paths else "side view (x-z); no plan", fontsize=9)
+    if paths:
+        ax[0].legend(fontsize=7, loc="upper right")
+    files.append(save_figure(fig, Path(plot_dir) / PERCEIVED_PLOT_FILES[1]))
+    return files
+
+
 def text_report(r) -> str:
     lines = [
         f"pick {r.object_name}: {'SUCCESS' if r.success else 'FAILED (' + r.status.value + ')'} - {r.message}",
@@ -249,7 +309,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
         check_output_path(args.record, "--record", suffixes=(".html", ".htm"), force=args.force)
     if args.plot_dir:
         check_output_dir(args.plot_dir, "--plot-dir")
-        for name in PLOT_FILES:  # the files --plot-dir writes: refused before the run if they exist
+        names = PLOT_FILES + (CAMERA_PLOT_FILES if sc.camera.enabled else ()) + (
+            PERCEIVED_PLOT_FILES if sc.world != "modelled" else ()
+        )
+        for name in names:  # the files --plot-dir writes: refused before the run if they exist
             check_output_path(Path(args.plot_dir) / name, "--plot-dir", force=args.force, create_folder=True)
     meshcat = None
     files: list[str] = []
@@ -273,8 +336,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
     elif args.lockstep:
         raise InputError("--lockstep applies to driver: can (the scenario's driver is simulated)")
     sightings: list = []
+    prepared: list = []
     r = run_pick(
-        sc, meshcat=meshcat, progress=say, sightings=sightings, lockstep=args.lockstep, log_dir=args.log_dir
+        sc, meshcat=meshcat, progress=say, sightings=sightings, lockstep=args.lockstep, log_dir=args.log_dir,
+        prepared_out=prepared,
     )
     if args.record and meshcat is not None:
         from kejia_arm.control.recording import save_recording
@@ -286,6 +351,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
             from kejia_arm.control.pick_task import pick_scene
 
             files += perception_plots(sightings[0], pick_scene(sc)[0].object(r.object_name), args.plot_dir)
+        if prepared and prepared[0].perceived is not None:
+            files += perceived_plots(prepared[0], sc.pick_plan_settings().params, args.plot_dir)
     if args.meshcat and not args.record and sys.stdin.isatty():
         input(f"pick: the recording is in Meshcat at {meshcat.web_url()} - press Enter to quit ")
     data = r.as_dict()

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Shape, Sphere, bounding_radius, pose
+from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Shape, Sphere, bounding_radius
 
 #: Largest grid built (voxels): 1.6 m x 1.6 m x 1.2 m at 1 cm.
 MAX_VOXELS = 3_200_000
@@ -168,17 +168,26 @@ def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], marg
     own_margin)`` for a shape with a margin of its own (exact distances, computed only for the points
     inside each shape's bounding sphere plus the margin)."""
     near = np.zeros(points.shape[0], dtype=bool)
+    spheres = []
     for entry in shapes:
         shape, X = entry[0], entry[1]
         m = float(entry[2]) if len(entry) > 2 else margin
-        Xa = np.asarray(X, dtype=float)
         reach = bounding_radius(shape) + m
         if isinstance(shape, Mesh):
             reach += float(np.linalg.norm(shape.vertices.max(axis=0) + shape.vertices.min(axis=0)) / 2)
-        d2 = np.einsum("ij,ij->i", points - Xa[:3, 3], points - Xa[:3, 3])
-        cand = np.flatnonzero((d2 <= reach * reach) & ~near)
+        spheres.append((shape, np.asarray(X, dtype=float), m, reach))
+    if not spheres:
+        return near
+    # only the points in the box around every shape's reach sphere can be near one (a point set is cut once)
+    c = np.array([X[:3, 3] for _, X, _, _ in spheres])
+    r = np.array([reach for *_, reach in spheres])[:, None]
+    sub = np.flatnonzero(np.all((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0)), axis=1))
+    pts = points[sub]
+    for shape, Xa, m, reach in spheres:
+        d2 = np.einsum("ij,ij->i", pts - Xa[:3, 3], pts - Xa[:3, 3])
+        cand = np.flatnonzero((d2 <= reach * reach) & ~near[sub])
         if cand.size:
-            near[cand[shape_distance(points[cand], shape, Xa) <= m]] = True
+            near[sub[cand[shape_distance(pts[cand], shape, Xa) <= m]]] = True
     return near
 
 
@@ -199,6 +208,8 @@ class PerceivedWorld:
     points: NDArray[np.float64]
     removed_robot: int
     removed_replaced: int
+    #: the index (into the build's views) of the view each kept point came from, (n,); None if not known
+    point_view: NDArray[np.int64] | None = None
 
     @property
     def field(self) -> NDArray[np.float64]:
@@ -273,11 +284,12 @@ class PerceivedWorld:
         lo, hi = self.boxes()
         g0 = np.asarray(self.grid.lo, dtype=float)
         out = []
-        for k, (a, b) in enumerate(zip(lo, hi, strict=True)):
-            size = (b - a) * self.grid.voxel
-            centre = g0 + (a + b) * (self.grid.voxel / 2)
-            out.append(Obstacle(f"{prefix}_{k}", Box((float(size[0]), float(size[1]), float(size[2]))), pose(centre),
-                                PERCEIVED_COLOR))
+        sizes = (hi - lo) * self.grid.voxel
+        centres = g0 + (lo + hi) * (self.grid.voxel / 2)
+        for k, (size, centre) in enumerate(zip(sizes.tolist(), centres, strict=True)):
+            X = np.eye(4)  # axis-aligned: a translation only
+            X[:3, 3] = centre
+            out.append(Obstacle(f"{prefix}_{k}", Box((size[0], size[1], size[2])), X, PERCEIVED_COLOR))
         return tuple(out)
 
     def summary(self) -> dict[str, object]:
@@ -446,4 +458,5 @@ def build_perceived_world(
         pts,
         n_self,
         n_rep,
+        np.concatenate([np.full(len(k), i, dtype=np.int64) for i, k in enumerate(kept)]),
     )
