@@ -114,7 +114,8 @@ def show_perceived_in_meshcat(meshcat: Any, world: PerceivedWorld, prefix: str =
     if world.points.shape[0]:
         meshcat.SetObject(f"{prefix}/cloud", _cloud(world.points, point_colors(world)), point_size=0.004)
         set_paths.append(f"{prefix}/cloud")
-    for name, mask, rgba in (("occupied", world.occupied, OCCUPIED_RGBA), ("unseen", unseen_blocking(world), UNSEEN_RGBA)):
+    layers = (("occupied", world.occupied, OCCUPIED_RGBA), ("unseen", unseen_blocking(world), UNSEEN_RGBA))
+    for name, mask, rgba in layers:
         if not mask.any():
             continue
         verts, faces = cell_mesh(world, mask)

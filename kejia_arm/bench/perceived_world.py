@@ -72,7 +72,9 @@ def _scenes(text: str) -> list[str]:
     names = [x.strip() for x in text.split(",") if x.strip()]
     bad = [n for n in names if n not in BUILTIN_SCENES]
     if not names or bad:
-        raise InputError(f"--perceived-scenes: unknown scene(s) {bad or text!r} (built in: {', '.join(BUILTIN_SCENES)})")
+        raise InputError(
+            f"--perceived-scenes: unknown scene(s) {bad or text!r} (built in: {', '.join(BUILTIN_SCENES)})"
+        )
     return names
 
 
@@ -98,26 +100,45 @@ def _check_costs(modelled: Any, perceived: Any, repeats: int, n: int, seed: int)
     Q = lim.lower + (lim.upper - lim.lower) * np.random.default_rng(seed).random((n, 6))
     verdict = {k: m.in_collision_batch(Q) for k, m in models.items()}
     free = Q[~verdict["modelled"] & ~verdict["perceived"]]
-    runs: dict[str, dict[str, list[float]]] = {k: {"single": [], "batch64": [], "single_free": []} for k in models}
+    runs: dict[str, dict[str, list[float]]] = {
+        k: {"single": [], "batch64": [], "single_free": [], "kernel_only": []} for k in models
+    }
+    clock = time.perf_counter
     for _ in range(repeats):
         for k, m in models.items():
-            dt, _v = _timed(lambda m=m: [m.in_collision(q) for q in Q])
-            runs[k]["single"].append(dt / len(Q))
-            dt, _v = _timed(lambda m=m: [m.in_collision_batch(Q[i : i + 64]) for i in range(0, len(Q), 64)])
-            runs[k]["batch64"].append(dt / len(Q))
+            t = clock()
+            m.kernel_verdicts(Q)  # the compiled kernel alone, without FCL
+            runs[k]["kernel_only"].append((clock() - t) / len(Q))
+            t = clock()
+            for q in Q:
+                m.in_collision(q)
+            runs[k]["single"].append((clock() - t) / len(Q))
+            t = clock()
+            for i in range(0, len(Q), 64):
+                m.in_collision_batch(Q[i : i + 64])
+            runs[k]["batch64"].append((clock() - t) / len(Q))
             if len(free):
-                dt, _v = _timed(lambda m=m: [m.in_collision(q) for q in free])
-                runs[k]["single_free"].append(dt / len(free))
-    med = {k: {f: float(np.median(v)) if v else None for f, v in r.items()} for k, r in runs.items()}
-    ratio = {
-        f: (med["perceived"][f] / med["modelled"][f]) if med["modelled"][f] and med["perceived"][f] else None
-        for f in ("single", "batch64", "single_free")
+                t = clock()
+                for q in free:
+                    m.in_collision(q)
+                runs[k]["single_free"].append((clock() - t) / len(free))
+    med: dict[str, dict[str, float | None]] = {
+        k: {f: float(np.median(v)) if v else None for f, v in r.items()} for k, r in runs.items()
     }
+    ratio = {}
+    for f in ("single", "batch64", "single_free", "kernel_only"):
+        a, b = med["modelled"][f], med["perceived"][f]
+        ratio[f] = b / a if a and b else None
+    left_open = {k: m.kernel_verdicts(Q) == 2 for k, m in models.items()}
     return {
         "configs": int(len(Q)),
         "free_in_both": int(len(free)),
         "colliding": {k: float(v.mean()) for k, v in verdict.items()},
         "environment_objects": {k: len(m.environment_names) for k, m in models.items()},
+        # the configurations the kernel leaves to FCL (a pair its spheres and boxes could not decide)
+        "left_to_fcl": {k: float(v.mean()) for k, v in left_open.items()},
+        "left_to_fcl_free": {k: float(v[~verdict["modelled"] & ~verdict["perceived"]].mean()) if len(free) else None
+                             for k, v in left_open.items()},
         "s_per_config": med,
         "ratio_perceived_over_modelled": ratio,
     }
@@ -141,21 +162,26 @@ def _one_view(sc: Any, truth: Any, plan_scene: Any, name: str, sight: Any, q0: A
     X = camera_poses(sc, plan_scene)[0]
     parts: dict[str, list[float]] = {"render": [], "noise": [], "build": [], "collision_model": []}
     world = None
+    clock = time.perf_counter
     for k in range(repeats):
-        dt, clean = _timed(lambda: renderer.clean_depth(X))
-        parts["render"].append(dt)
+        t = clock()
+        clean = renderer.clean_depth(X)
+        parts["render"].append(clock() - t)
         rng = np.random.default_rng([sc.seed & 0xFFFFFFFF, k])
-        dt, depth = _timed(lambda: noisy_depth(
+        t = clock()
+        depth = noisy_depth(
             clean, K, rng, scale=cam.noise_scale if cam.depth_noise else 0.0,
-            dropout_angle=math.radians(cam.dropout_angle_deg), depth_range=(cam.depth_min, cam.depth_max)))
-        parts["noise"].append(dt)
+            dropout_angle=math.radians(cam.dropout_angle_deg), depth_range=(cam.depth_min, cam.depth_max),
+        )
+        parts["noise"].append(clock() - t)
         view = DepthView(np.asarray(depth, dtype=float), K, X, robot)
-        dt, built = _timed(lambda: _world_of(sc, plan_scene, name, sight.estimate, [view]))
-        parts["build"].append(dt)
-        world, seen, _support = built
+        t = clock()
+        world, seen, _support = _world_of(sc, plan_scene, name, sight.estimate, [view])
+        parts["build"].append(clock() - t)
         scene = dataclasses.replace(plan_scene, obstacles=seen)
-        dt, _cm = _timed(lambda: CollisionModel(scene))
-        parts["collision_model"].append(dt)
+        t = clock()
+        CollisionModel(scene)
+        parts["collision_model"].append(clock() - t)
     med = {f"{k}_s": float(np.median(v)) for k, v in parts.items()}
     assert world is not None
     return {

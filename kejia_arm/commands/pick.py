@@ -218,7 +218,7 @@ def perceived_plots(prep, params, plot_dir: str) -> list[str]:
     ax[0].set_title(
         f"cells, top view: orange occupied ({int(occ.sum())}), grey unseen and blocking ({int(uns.sum())}); "
         f"{g.voxel * 100:g} cm voxels", fontsize=9)
-    ax[1].set_title("side view (x-z); lines: the tool's planned path" if paths else "side view (x-z); no plan", fontsize=9)
+    ax[1].set_title("side view (x-z); " + ("lines: the tool's planned path" if paths else "no plan"), fontsize=9)
     if paths:
         ax[0].legend(fontsize=7, loc="upper right")
     files.append(save_figure(fig, Path(plot_dir) / PERCEIVED_PLOT_FILES[1]))

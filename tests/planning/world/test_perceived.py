@@ -279,3 +279,17 @@ def test_the_worlds_obstacles_are_its_blocking_voxels() -> None:
     for o in obs:
         inside += shape_distance(centres, o.shape, o.X_WG) < 0
     np.testing.assert_array_equal(inside, w.blocked.reshape(-1).astype(int))
+
+
+def test_each_kept_point_knows_its_view() -> None:
+    """Two views of a block: the points labelled with view k are exactly the points a world of view k alone
+    keeps (same filters), in the same order."""
+    block = (Box((0.1, 0.1, 0.2)), pose([0.5, 0.1, 0.6]))
+    eyes = [EYE, look_at(np.array([1.3, 0.3, 1.3]), [0.5, 0.0, 0.5])]
+    views = [DepthView(render(CAM, X, [TABLE, block]), CAM, X) for X in eyes]
+    both = build_perceived_world(views, GRID, replace=[TABLE])
+    assert both.point_view is not None and both.point_view.shape == (both.points.shape[0],)
+    for k, v in enumerate(views):
+        alone = build_perceived_world([v], GRID, replace=[TABLE])
+        np.testing.assert_array_equal(both.points[both.point_view == k], alone.points)
+        assert alone.points.shape[0] > 50  # each view sees the block
