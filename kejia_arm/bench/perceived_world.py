@@ -101,7 +101,7 @@ def _check_costs(modelled: Any, perceived: Any, repeats: int, n: int, seed: int)
     verdict = {k: m.in_collision_batch(Q) for k, m in models.items()}
     free = Q[~verdict["modelled"] & ~verdict["perceived"]]
     runs: dict[str, dict[str, list[float]]] = {
-        k: {"single": [], "batch64": [], "single_free": [], "kernel_only": []} for k in models
+        k: {"single": [], "batch64": [], "single_free": [], "kernel_only": [], "single_cpu": []} for k in models
     }
     clock = time.perf_counter
     for _ in range(repeats):
@@ -109,10 +109,11 @@ def _check_costs(modelled: Any, perceived: Any, repeats: int, n: int, seed: int)
             t = clock()
             m.kernel_verdicts(Q)  # the compiled kernel alone, without FCL
             runs[k]["kernel_only"].append((clock() - t) / len(Q))
-            t = clock()
+            t, c = clock(), time.process_time()
             for q in Q:
                 m.in_collision(q)
             runs[k]["single"].append((clock() - t) / len(Q))
+            runs[k]["single_cpu"].append((time.process_time() - c) / len(Q))
             t = clock()
             for i in range(0, len(Q), 64):
                 m.in_collision_batch(Q[i : i + 64])
@@ -126,7 +127,7 @@ def _check_costs(modelled: Any, perceived: Any, repeats: int, n: int, seed: int)
         k: {f: float(np.median(v)) if v else None for f, v in r.items()} for k, r in runs.items()
     }
     ratio = {}
-    for f in ("single", "batch64", "single_free", "kernel_only"):
+    for f in ("single", "single_cpu", "batch64", "single_free", "kernel_only"):
         a, b = med["modelled"][f], med["perceived"][f]
         ratio[f] = b / a if a and b else None
     left_open = {k: m.kernel_verdicts(Q) == 2 for k, m in models.items()}
@@ -160,7 +161,9 @@ def _one_view(sc: Any, truth: Any, plan_scene: Any, name: str, sight: Any, q0: A
     cm0.set_finger_position(finger)
     robot = tuple(shapes_at(cm0, q0))
     X = camera_poses(sc, plan_scene)[0]
-    parts: dict[str, list[float]] = {"render": [], "noise": [], "build": [], "collision_model": []}
+    parts: dict[str, list[float]] = {
+        "render": [], "noise": [], "build": [], "collision_model": [], "build_cpu": [], "collision_model_cpu": []
+    }
     world = None
     clock = time.perf_counter
     for k in range(repeats):
@@ -175,18 +178,21 @@ def _one_view(sc: Any, truth: Any, plan_scene: Any, name: str, sight: Any, q0: A
         )
         parts["noise"].append(clock() - t)
         view = DepthView(np.asarray(depth, dtype=float), K, X, robot)
-        t = clock()
+        t, c = clock(), time.process_time()
         world, seen, _support = _world_of(sc, plan_scene, name, sight.estimate, [view])
         parts["build"].append(clock() - t)
+        parts["build_cpu"].append(time.process_time() - c)
         scene = dataclasses.replace(plan_scene, obstacles=seen)
-        t = clock()
+        t, c = clock(), time.process_time()
         CollisionModel(scene)
         parts["collision_model"].append(clock() - t)
+        parts["collision_model_cpu"].append(time.process_time() - c)
     med = {f"{k}_s": float(np.median(v)) for k, v in parts.items()}
     assert world is not None
     return {
         **med,
         "view_to_world_s": med["build_s"] + med["collision_model_s"],
+        "view_to_world_cpu_s": med["build_cpu_s"] + med["collision_model_cpu_s"],
         "renderer_construction_s": t_make,
         "points_kept": int(world.points.shape[0]),
         "boxes": int(world.boxes()[0].shape[0]),
@@ -255,7 +261,7 @@ def perceived_report(args: argparse.Namespace) -> tuple[dict[str, Any], list[str
         f"{args.perceived_seed}; medians of {args.repeats} runs, load average {load0:.1f} -> {load1:.1f})",
         f"{'scene':<16} {'voxel':>5} {'points':>8} {'in grid':>7} {'boxes':>5}  {'check us: modelled':>18} "
         f"{'perceived':>9} {'ratio':>5} {'free ratio':>10}  {'one view ms: render':>19} {'noise':>6} {'build':>6} "
-        f"{'model':>6}",
+        f"{'model':>6} {'(cpu)':>6}",
     ]
     for r in rows:
         if r["status"] != "ok":
@@ -268,8 +274,55 @@ def perceived_report(args: argparse.Namespace) -> tuple[dict[str, Any], list[str
             f"{s['modelled']['single'] * 1e6:>18.1f} {s['perceived']['single'] * 1e6:>9.1f} {q['single']:>5.2f} "
             f"{q['single_free'] if q['single_free'] is not None else math.nan:>10.2f}  "
             f"{o['render_s'] * 1e3:>19.1f} {o['noise_s'] * 1e3:>6.1f} {o['build_s'] * 1e3:>6.1f} "
-            f"{o['collision_model_s'] * 1e3:>6.1f}"
+            f"{o['collision_model_s'] * 1e3:>6.1f} {o['view_to_world_cpu_s'] * 1e3:>6.1f}"
         )
     lines.append("goals: a check within 2x of the modelled scene's; one view into the collision world <= 50 ms "
                  "(build + collision model; render and noise are the simulated camera's)")
     return data, lines
+
+
+def render_table(rec: dict[str, Any] | None) -> str:
+    """The generated table of docs/planning.md (region ``planning_perceived``) from the saved planning results."""
+    command = "kejia-arm bench planning --perceived on --save"
+    data = None if rec is None else rec.get("data", {}).get("perceived")
+    if data is None:
+        return f"(not in the saved planning results yet: `{command}` measures it)"
+
+    def fig(v: float) -> str:
+        return f"{v:,.0f}" if abs(v) >= 100 else f"{v:.3g}"
+
+    def us(x: float | None) -> str:
+        return "–" if x is None else fig(x * 1e6)
+
+    def ms(x: float | None) -> str:
+        return "–" if x is None else fig(x * 1e3)
+
+    def times(x: float | None) -> str:
+        return "–" if x is None else f"{x:.2f}×"
+
+    lines = [
+        "| scene | voxel | points kept (in the grid) | boxes | one check, µs wall: modelled / perceived (ratio; CPU) "
+        "| free in both: ratio | kernel alone: ratio | one view, ms: render / noise / build / collision model "
+        "| view → world: wall (CPU) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in data["problems"]:
+        if r["status"] != "ok":
+            lines.append(f"| {r['scene']} | {r['voxel'] * 100:g} cm | {r['status']} | | | | | | |")
+            continue
+        w, c, v = r["world"], r["check"], r["one_view"]
+        s, q = c["s_per_config"], c["ratio_perceived_over_modelled"]
+        lines.append(
+            f"| {r['scene']} | {r['voxel'] * 100:g} cm | {w['points_kept']:,} ({w['points_in_grid']:,}) | {w['boxes']} "
+            f"| {us(s['modelled']['single'])} / {us(s['perceived']['single'])} ({times(q['single'])}; "
+            f"{times(q.get('single_cpu'))}) "
+            f"| {times(q.get('single_free'))} | {times(q.get('kernel_only'))} "
+            f"| {ms(v['render_s'])} / {ms(v['noise_s'])} / {ms(v['build_s'])} / {ms(v['collision_model_s'])} "
+            f"| {ms(v['view_to_world_s'])} ({ms(v.get('view_to_world_cpu_s'))}) ms |"
+        )
+    load = data.get("load_average_1min", [None, None])
+    lines.append(
+        f"\n`{rec['command'] if rec else command}` ({rec['date'][:10] if rec else ''}; 1-min load average "
+        f"{load[0]:.1f} → {load[1]:.1f} during this part; {data['configs']} configurations per run)"
+    )
+    return "\n".join(lines)

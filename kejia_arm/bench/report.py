@@ -29,6 +29,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from kejia_arm.bench.perceived_world import render_table as _perceived_table
+
 REGION = re.compile(r"(<!-- generated: ([a-z0-9_]+) -->\n)(.*?)(<!-- end generated -->)", re.DOTALL)
 SUITES_DIR = Path("benchmarks/results/planning_suites_all")
 AREAS = ("model", "trajectory", "planning", "cartesian", "pick", "hil")
@@ -733,6 +735,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "hil_load1": lambda root: render_hil_rates(root, "load1"),
     "hil_cost": render_hil_cost,
     "planning_scenes": render_planning_scenes,
+    "planning_perceived": lambda root: _perceived_table(_load(root, "planning")),
     "cartesian_moves": render_cartesian_moves,
     **{f"{a}_figures": _area_table(a) for a in AREAS},
     "pick_figures": _area_table("pick", "pick_page"),

@@ -21,12 +21,12 @@ def test_the_perceived_costs_are_reported(capsys) -> None:
     w, c, v = row["world"], row["check"], row["one_view"]
     assert w["points_kept"] >= w["points_in_grid"] > 0 and w["blocking_voxels"] > 0 and w["boxes"] > 0
     assert c["environment_objects"]["perceived"] > c["environment_objects"]["modelled"]
-    for field in ("single", "batch64", "single_free", "kernel_only"):
+    for field in ("single", "single_cpu", "batch64", "single_free", "kernel_only"):
         m, p = c["s_per_config"]["modelled"][field], c["s_per_config"]["perceived"][field]
         assert m > 0 and p > 0
         assert c["ratio_perceived_over_modelled"][field] == pytest.approx(p / m, rel=1e-12)
     assert 0 < c["free_in_both"] <= c["configs"]
-    for part in ("render_s", "noise_s", "build_s", "collision_model_s", "renderer_construction_s"):
+    for part in ("render_s", "noise_s", "build_s", "build_cpu_s", "collision_model_s", "renderer_construction_s"):
         assert v[part] > 0
     assert v["view_to_world_s"] == pytest.approx(v["build_s"] + v["collision_model_s"], rel=1e-12)
     from kejia_arm.control.camera import intrinsics
