@@ -11,8 +11,9 @@
    ``min_points``: ``NOT_SEEN`` (occluded, outside the view, or out of the depth range).
 2. **Support plane.** Among the cloud's points around the seed and between one object
    height below its lowest point and just above it, a RANSAC fit of near-horizontal planes
-   (normal within ``PLANE_MAX_TILT`` of world z; inliers within ``PLANE_THRESHOLD``),
-   refined by a least-squares (SVD) fit to its inliers. None: ``NO_SUPPORT``.
+   (normal within ``PLANE_MAX_TILT`` of world z; inliers within ``PLANE_THRESHOLD``; the
+   hypotheses scored on an evenly strided subset of the points), refined by a least-squares
+   (SVD) fit to its inliers among all. None: ``NO_SUPPORT``.
 3. **Segmentation.** The points above the plane (by more than ``PLANE_THRESHOLD``) near the
    seed are clustered (neighbours within ``CLUSTER_RADIUS``, connected components of the
    neighbour graph); the cluster that holds most of the colour-matched points is the object;
@@ -20,9 +21,11 @@
 4. **Shape fit.** The object stands on the plane (its z axis along the plane normal, its
    base on the plane, as every scene and random placement has it): the unknowns are its
    position on the plane and, for a box, its yaw. They minimise the robust (soft-L1,
-   scale 2 mm) sum of the points' signed distances to the model's *surface*
-   (``scipy.optimize.least_squares``), from several starts (yaws over one symmetry period;
-   the centre a half-width behind the visible points' centroid, seen from the camera).
+   scale 2 mm) sum of the points' signed distances to the model's *surface*, from several
+   starts (yaws over one symmetry period; the centre a half-width behind the visible points'
+   centroid, seen from the camera), all solved at once by a batched Levenberg-Marquardt
+   (:mod:`~kejia_arm.planning.perception.robust_fit`): the starts on a subset of 300 points
+   and 600 rays, the best two refined on all.
    A second set of residuals keeps the model out of the space the camera saw through: for
    every point seen within ``FREE_SPACE_MARGIN`` of the object (the support around it, the
    object itself, anything else), the length of its camera ray that runs inside the model
@@ -47,7 +50,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from kejia_arm.planning.perception.point_cloud import PointCloud
+from kejia_arm.planning.perception.point_cloud import PointCloud, radius_clusters
+from kejia_arm.planning.perception.robust_fit import soft_l1_levenberg_marquardt
 from kejia_arm.planning.world.scene import Box, Cylinder
 
 COLOR_TOLERANCE = 0.08  # chromaticity distance
@@ -55,6 +59,7 @@ CLUSTER_RADIUS = 0.008  # m
 PLANE_THRESHOLD = 0.006  # m
 PLANE_MAX_TILT = math.radians(10.0)
 RANSAC_ITERATIONS = 200
+RANSAC_SCORE_POINTS = 3000  # points a plane hypothesis is scored on
 FIT_SCALE = 0.002  # m, soft-L1 scale of the surface fit
 INLIER_DISTANCE = 0.005  # m
 MIN_INLIER_FRACTION = 0.7
@@ -64,6 +69,7 @@ FREE_SPACE_MARGIN = 0.05  # m around it whose camera rays the model must not blo
 #: lies behind it half the time, and a one-sided penalty would push the model away from the camera
 FREE_SPACE_TOLERANCE = 0.008
 MAX_FREE_SPACE_POINTS = 4000
+REFINED_STARTS = 2  # the best starts on the coarse subsets refined on all points
 
 
 class PerceptionStatus(StrEnum):
@@ -101,17 +107,9 @@ def chromaticity(rgb: ArrayLike) -> NDArray[np.float64]:
 
 
 def clusters(points: NDArray[np.float64], radius: float) -> NDArray[np.int64]:
-    """Connected components of the graph joining points closer than ``radius``: a label per point."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    n = len(points)
-    if n == 0:
-        return np.zeros(0, dtype=np.int64)
-    pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    return connected_components(g, directed=False)[1].astype(np.int64)
+    """Connected components of the graph joining points closer than ``radius``: a label per point
+    (:func:`~kejia_arm.planning.perception.point_cloud.radius_clusters`)."""
+    return radius_clusters(points, radius)
 
 
 def fit_plane_lsq(points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -132,18 +130,25 @@ def ransac_horizontal_plane(
     if n < 3:
         return None, best_in
     cos_max = math.cos(max_tilt)
-    for _ in range(iterations):
-        a, b, c = points[rng.choice(n, 3, replace=False)]
-        nrm = np.cross(b - a, c - a)
-        ln = np.linalg.norm(nrm)
-        if ln < 1e-12:
-            continue
-        nrm /= ln
-        if abs(nrm[2]) < cos_max:
-            continue
-        inl = np.abs((points - a) @ nrm) < threshold
-        if inl.sum() > best_in.sum():
-            best, best_in = nrm, inl
+    # the samples drawn one by one (the random stream of a sample-at-a-time RANSAC), scored all at once
+    tri = points[np.array([rng.choice(n, 3, replace=False) for _ in range(iterations)])]  # (iterations, 3, 3)
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ln = np.linalg.norm(nrm, axis=1)
+    ok = ln >= 1e-12
+    nrm[ok] /= ln[ok, None]
+    ok &= np.abs(nrm[:, 2]) >= cos_max
+    # the hypotheses are scored on an evenly strided subset (at most RANSAC_SCORE_POINTS): the count of a
+    # plane's inliers among them estimates its count among all to ~2 % (binomial); the best is refit on all
+    sub = points[:: max(1, -(-n // RANSAC_SCORE_POINTS))]
+    counts = np.full(iterations, -1)
+    for k in range(0, iterations, 50):  # (len(sub), 50) distances at a time
+        sl = slice(k, k + 50)
+        dist = sub @ nrm[sl].T - np.einsum("ij,ij->i", tri[sl, 0], nrm[sl])
+        counts[sl] = np.where(ok[sl], np.count_nonzero(np.abs(dist) < threshold, axis=0), -1)
+    if counts.max() > 0:  # the first of the best, as a loop keeping strict improvements finds it
+        k = int(np.argmax(counts))
+        best = nrm[k]
+        best_in = np.abs((points - tri[k, 0]) @ best) < threshold
     if best is None or best_in.sum() < 3:
         return None, best_in
     plane = fit_plane_lsq(points[best_in])
@@ -326,7 +331,8 @@ class _ShapeFit:
     """Step 4's problem in the plane frame P: a shape standing on the plane at (x, y) (and yaw,
     for a box), the object's points ``p_all`` and the camera rays ``d_all`` (from ``cam_P``) to the
     points seen around the object. The residuals use ``p`` and ``d``: all of them, or the subsets
-    ``coarse`` (point rows, ray rows) on which the starts are compared."""
+    ``coarse`` (point rows, ray rows) on which the starts are compared. Every function of the
+    parameters takes a batch of them, (S, k), and returns a row per parameter vector."""
 
     back: float  #: how far behind the visible points' centroid the starts put the centre (m)
     yaws: list[float]  #: the starts' yaws
@@ -340,32 +346,42 @@ class _ShapeFit:
         coarse: tuple[NDArray[np.int64], NDArray[np.int64]],
     ) -> None:
         self.half_h, self.cam_P, self.p_all, self.d_all, self.coarse = half_h, cam_P, p_all, d_all, coarse
-        self.p, self.d = p_all, d_all
+        self.use_all()
 
     def use_coarse(self) -> None:
         self.p, self.d = self.p_all[self.coarse[0]], self.d_all[self.coarse[1]]
+        self.d_len = np.linalg.norm(self.d, axis=1)  # a turn of the model's frame keeps the rays' lengths
 
     def use_all(self) -> None:
         self.p, self.d = self.p_all, self.d_all
+        self.d_len = np.linalg.norm(self.d, axis=1)
 
     def start(self, xy: NDArray[np.float64], yaw0: float) -> NDArray[np.float64]:
         """The parameters of a start with the centre at ``xy`` (and yaw ``yaw0``, for a box)."""
         raise NotImplementedError
 
     def sd(self, params: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Signed distances of the points to the model's surface."""
+        """(S, n): signed distances of the points to the model's surface."""
         raise NotImplementedError
 
     def blocked(self, params: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Length of each camera ray inside the model."""
+        """(S, m): length of each camera ray inside the model."""
         raise NotImplementedError
 
     def residuals(self, params: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.r_[self.sd(params), np.maximum(self.blocked(params) - FREE_SPACE_TOLERANCE, 0.0)]
+        return np.concatenate([self.sd(params), np.maximum(self.blocked(params) - FREE_SPACE_TOLERANCE, 0.0)], axis=1)
+
+
+def _slab(o: Any, d: Any, half: float) -> tuple[Any, Any]:
+    """(t_in, t_out) of the rays o + t d (arrays of one coordinate, broadcast) inside |coordinate| <= half."""
+    d = np.where(np.abs(d) < 1e-12, 1e-12, d)
+    ta, tb = (-half - o) / d, (half - o) / d
+    return np.minimum(ta, tb), np.maximum(ta, tb)
 
 
 class _BoxFit(_ShapeFit):
-    """Parameters (x, y, yaw)."""
+    """Parameters (x, y, yaw). The batched functions work coordinate by coordinate ((S, n) arrays):
+    reductions over a last axis of 3 cost numpy more than the arithmetic."""
 
     def __init__(
         self,
@@ -382,23 +398,37 @@ class _BoxFit(_ShapeFit):
         self.back = float(min(self.half[0], self.half[1]))
         self.yaws = [period * k / 6 for k in range(6)]
 
-    def _to_object(self, v: NDArray[np.float64], x: float, y: float, yaw: float, offset: bool) -> NDArray[np.float64]:
-        c, s = math.cos(yaw), math.sin(yaw)
-        d = v - [x, y, self.half_h] if offset else v
-        return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]])
-
     def start(self, xy: NDArray[np.float64], yaw0: float) -> NDArray[np.float64]:
         return np.r_[xy, [yaw0]]
 
     def sd(self, params: NDArray[np.float64]) -> NDArray[np.float64]:
-        x, y, yaw = params
-        return box_signed_distance(self._to_object(self.p, x, y, yaw, True), self.half)
+        x, y, yaw = params[:, 0:1], params[:, 1:2], params[:, 2:3]
+        c, s = np.cos(yaw), np.sin(yaw)
+        dx, dy = self.p[None, :, 0] - x, self.p[None, :, 1] - y
+        hx, hy, hz = self.half
+        qx = np.abs(c * dx + s * dy) - hx
+        qy = np.abs(-s * dx + c * dy) - hy
+        qz = np.broadcast_to(np.abs(self.p[None, :, 2] - self.half_h) - hz, qx.shape)
+        px, py, pz = np.maximum(qx, 0.0), np.maximum(qy, 0.0), np.maximum(qz, 0.0)
+        return np.sqrt(px * px + py * py + pz * pz) + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0.0)
 
     def blocked(self, params: NDArray[np.float64]) -> NDArray[np.float64]:
-        x, y, yaw = params
-        o = self._to_object(self.cam_P[None, :], x, y, yaw, True)
-        o = np.repeat(o, len(self.d), axis=0)
-        return box_ray_penetration(o, self._to_object(self.d, x, y, yaw, False), self.half)
+        x, y, yaw = params[:, 0:1], params[:, 1:2], params[:, 2:3]
+        c, s = np.cos(yaw), np.sin(yaw)
+        ox, oy = self.cam_P[0] - x, self.cam_P[1] - y  # (S, 1)
+        dx, dy = self.d[None, :, 0], self.d[None, :, 1]
+        hx, hy, hz = self.half
+        ax, bx = _slab(c * ox + s * oy, c * dx + s * dy, hx)
+        ay, by = _slab(-s * ox + c * oy, -s * dx + c * dy, hy)
+        az, bz = self._z_slab
+        t0 = np.maximum(np.maximum(np.maximum(ax, ay), az), 0.0)
+        t1 = np.minimum(np.minimum(np.minimum(bx, by), bz), 1.0)
+        return np.maximum(t1 - t0, 0.0) * self.d_len
+
+    @property
+    def _z_slab(self) -> tuple[Any, Any]:
+        """The rays' interval inside the box's height: the model only moves on the plane."""
+        return _slab(self.cam_P[2] - self.half_h, self.d[:, 2], float(self.half[2]))
 
 
 class _CylinderFit(_ShapeFit):
@@ -422,14 +452,27 @@ class _CylinderFit(_ShapeFit):
         return np.r_[xy, []]
 
     def sd(self, params: NDArray[np.float64]) -> NDArray[np.float64]:
-        x, y = params
-        d = self.p - [x, y, self.half_h]
-        return cylinder_signed_distance(d, self.radius, self.half_h)
+        dx = self.p[None, :, 0] - params[:, 0:1]
+        dy = self.p[None, :, 1] - params[:, 1:2]
+        qr = np.sqrt(dx * dx + dy * dy) - self.radius
+        qz = np.broadcast_to(np.abs(self.p[None, :, 2] - self.half_h) - self.half_h, qr.shape)
+        outside = np.sqrt(np.maximum(qr, 0.0) ** 2 + np.maximum(qz, 0.0) ** 2)
+        return outside + np.minimum(np.maximum(qr, qz), 0.0)
 
     def blocked(self, params: NDArray[np.float64]) -> NDArray[np.float64]:
-        x, y = params
-        o = np.repeat((self.cam_P - [x, y, self.half_h])[None, :], len(self.d), axis=0)
-        return cylinder_ray_penetration(o, self.d, self.radius, self.half_h)
+        ox = (self.cam_P[0] - params[:, 0:1])  # (S, 1)
+        oy = (self.cam_P[1] - params[:, 1:2])
+        dx, dy, dz = self.d[None, :, 0], self.d[None, :, 1], self.d[:, 2]
+        a = np.maximum(dx * dx + dy * dy, 1e-18)
+        b = 2 * (ox * dx + oy * dy)
+        c = ox * ox + oy * oy - self.radius**2
+        disc = b * b - 4 * a * c
+        root = np.sqrt(np.maximum(disc, 0.0))
+        r0, r1 = (-b - root) / (2 * a), (-b + root) / (2 * a)
+        z0, z1 = _clip_slab(np.full(len(dz), self.cam_P[2] - self.half_h), dz, -self.half_h, self.half_h)
+        t0 = np.maximum(np.maximum(r0, z0), 0.0)
+        t1 = np.minimum(np.minimum(r1, z1), 1.0)
+        return np.where(disc > 0, np.maximum(t1 - t0, 0.0), 0.0) * self.d_len
 
 
 def _shape_fit(
@@ -466,28 +509,22 @@ def _shape_fit(
 
 def _best_fit(fit: _ShapeFit) -> NDArray[np.float64]:
     """The parameters of the best of the multi-start robust fits: every start on the coarse
-    subsets, the best two refined on all points and rays."""
-    from scipy.optimize import least_squares
-
+    subsets, the best two refined on all points and rays (each stage one batched
+    Levenberg-Marquardt run, :func:`~kejia_arm.planning.perception.robust_fit.soft_l1_levenberg_marquardt`)."""
     centroid = fit.p_all[:, :2].mean(axis=0)
     away = centroid - fit.cam_P[:2]
     away = away / max(float(np.linalg.norm(away)), 1e-9)
-    starts = []
+    shifts = (0.5 * fit.back, fit.back)
+    starts = np.array([fit.start(centroid + shift * away, yaw0) for shift in shifts for yaw0 in fit.yaws])
     fit.use_coarse()
-    for shift in (0.5 * fit.back, fit.back):
-        for yaw0 in fit.yaws:
-            res = least_squares(
-                fit.residuals, fit.start(centroid + shift * away, yaw0), loss="soft_l1", f_scale=FIT_SCALE, x_scale=0.01
-            )
-            starts.append((res.cost, res.x))
-    starts.sort(key=lambda c: c[0])
+    # the starts only need ranking: to 1e-4 of the position (20 um), at most 40 iterations
+    coarse = soft_l1_levenberg_marquardt(
+        fit.residuals, starts, FIT_SCALE, x_scale=0.01, xtol=1e-4, ftol=1e-6, max_iterations=40
+    )
     fit.use_all()
-    best: Any = None
-    for _cost, x0 in starts[:2]:
-        res = least_squares(fit.residuals, x0, loss="soft_l1", f_scale=FIT_SCALE, x_scale=0.01)
-        if best is None or res.cost < best.cost:
-            best = res
-    x: NDArray[np.float64] = best.x
+    best = coarse.x[np.argsort(coarse.cost, kind="stable")[:REFINED_STARTS]]
+    refined = soft_l1_levenberg_marquardt(fit.residuals, best, FIT_SCALE, x_scale=0.01)
+    x: NDArray[np.float64] = refined.x[int(np.argmin(refined.cost))]
     return x
 
 
@@ -533,7 +570,7 @@ def estimate_object_pose(
     period = yaw_period(shape)
     fit = _shape_fit(P, pts, X_WP, shape, period, height, p_WC, found, r_xy, rng)
     x = _best_fit(fit)
-    r = fit.sd(x)
+    r = fit.sd(x[None, :])[0]
     frac = float(np.mean(np.abs(r) < INLIER_DISTANCE))
     rms = float(np.sqrt(np.mean(r**2)))
     yaw = wrap_yaw(float(x[2]), period) if isinstance(shape, Box) else 0.0
