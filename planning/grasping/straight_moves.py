@@ -54,6 +54,25 @@ def ik_near(params: DHParameters, X_BT: NDArray[np.float64], q_near: NDArray[np.
     return r.solutions[0] if r.solutions.shape[0] else None
 
 
+def tool_line(X_a: NDArray[np.float64], X_b: NDArray[np.float64], s: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """Poses (4x4) at the fractions ``s`` of the straight line X_a -> X_b: the position interpolated
+    linearly, the orientation by slerp along the shorter arc (Eigen's, through pydrake:
+    scipy.spatial.transform would import all of scipy.spatial into the pick); ``X_b`` itself at s = 1."""
+    from pydrake.math import RotationMatrix
+
+    quat_a, quat_b = RotationMatrix(X_a[:3, :3]).ToQuaternion(), RotationMatrix(X_b[:3, :3]).ToQuaternion()
+    out = []
+    for f in np.asarray(s, dtype=float):
+        if f == 1.0:
+            out.append(np.array(X_b, dtype=float))
+            continue
+        X = np.eye(4)
+        X[:3, :3] = RotationMatrix(quat_a.slerp(float(f), quat_b)).matrix()
+        X[:3, 3] = (1 - f) * X_a[:3, 3] + f * X_b[:3, 3]
+        out.append(X)
+    return out
+
+
 def straight_line(
     params: DHParameters,
     X_BW: NDArray[np.float64],
@@ -63,16 +82,8 @@ def straight_line(
 ) -> NDArray[np.float64] | None:
     """IK waypoints on the straight tool line X_a → X_b (world poses, orientation slerped), starting at
     ``q_a`` and branch-continuous from it; None where a waypoint has no IK or jumps to another branch."""
-    from scipy.spatial.transform import Rotation, Slerp
-
-    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([X_a[:3, :3], X_b[:3, :3]])))
     qs = [q_a]
-    for s in np.linspace(0, 1, STRAIGHT_WAYPOINTS)[1:]:
-        X = np.eye(4)
-        X[:3, :3] = slerp([s]).as_matrix()[0]
-        X[:3, 3] = (1 - s) * X_a[:3, 3] + s * X_b[:3, 3]
-        if s == 1.0:
-            X = X_b
+    for X in tool_line(X_a, X_b, np.linspace(0, 1, STRAIGHT_WAYPOINTS)[1:]):
         q = ik_near(params, X_BW @ X, qs[-1])
         if q is None or np.abs(q - qs[-1]).max() > MAX_WAYPOINT_JUMP:
             return None
