@@ -8,7 +8,8 @@ distance from the centre, m) and a force limit ``F_max`` (N per finger). Per fin
 
 where ``w_ref`` follows ``w_cmd`` at the finger speed limit (``urdf/drives.yaml``
 gripper.velocity): at each control tick ``w_ref += clip(clip(w_cmd, 0, 0.04) − w_ref, ±speed·period)``,
-a discrete affine system with saturations (Drake primitives, no Python call a tick). When the
+a discrete affine system with saturations. The law itself is Drake primitives too (gains and
+saturations; the clip at the force limit written with two ramps), so no Python runs at a plant step. When the
 fingers close on an object narrower than the command, the position error is large and each
 finger presses with ``F_max``: the grip force is set by the force limit, as in a
 current-limited servo gripper.
@@ -24,8 +25,7 @@ during transport slides it sideways in the hand.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
-from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, MatrixGain, Multiplexer, Saturation
 
 from kejia_arm.errors import InputError
@@ -35,40 +35,37 @@ K_SYM = 5000.0
 D_SYM = 22.0
 
 
-class GripperLaw(LeafSystem):
-    """The force law. Inputs: ``finger_state`` (4: w_left, w_right, ẇ_left, ẇ_right), ``reference``
-    (1, m: w_ref), ``force_limit`` (1, N). Outputs: ``finger_force`` (2, N), ``opening`` (1, m: the mean
-    finger opening), ``grip_force`` (1, N: the mean squeezing force of the fingers, positive when
-    closing). ``kp`` N/m, ``kd`` N s/m, ``force_limit_max`` N (the hard cap, whatever the input asks)."""
-
-    def __init__(self, kp: float, kd: float, force_limit_max: float) -> None:
-        super().__init__()
-        self._kp, self._kd, self._f_cap = float(kp), float(kd), float(force_limit_max)
-        self.state_in = self.DeclareVectorInputPort("finger_state", 4)
-        self.ref_in = self.DeclareVectorInputPort("reference", 1)
-        self.limit_in = self.DeclareVectorInputPort("force_limit", 1)
-        self.DeclareVectorOutputPort("finger_force", 2, self._calc_force)
-        self.DeclareVectorOutputPort("opening", 1, self._calc_opening)
-        self.DeclareVectorOutputPort("grip_force", 1, self._calc_grip)
-
-    # (scalar min/max rather than np.clip: this runs at every plant step, np.clip on a scalar costs ~5 us)
-    def _force(self, context: Context) -> NDArray[np.float64]:
-        x0, x1, x2, x3 = self.state_in.Eval(context).tolist()
-        w_ref = float(self.ref_in.Eval(context)[0])
-        f_max = min(max(float(self.limit_in.Eval(context)[0]), 0.0), self._f_cap)
-        w, wd = 0.5 * (x0 + x1), 0.5 * (x2 + x3)
-        f = min(max(self._kp * (w_ref - w) - self._kd * wd, -f_max), f_max)
-        f_sym = -K_SYM * 0.5 * (x0 - x1) - D_SYM * 0.5 * (x2 - x3)
-        return np.array([f + f_sym, f - f_sym])
-
-    def _calc_force(self, context: Context, out: BasicVector) -> None:
-        out.SetFromVector(self._force(context))
-
-    def _calc_opening(self, context: Context, out: BasicVector) -> None:
-        out.SetAtIndex(0, float(np.mean(self.state_in.Eval(context)[:2])))
-
-    def _calc_grip(self, context: Context, out: BasicVector) -> None:
-        out.SetAtIndex(0, float(-np.mean(self._force(context))))  # the coupling cancels in the mean
+def _add_force_law(b: DiagramBuilder, ref: AffineSystem, kp: float, kd: float, cap: float) -> None:
+    """The force law of the module docstring in primitives, its inputs ``finger_state`` and ``force_limit`` and
+    outputs exported. With s = (x (4), w_ref, F) and F the force limit clipped to [0, cap]: u = kp (w_ref - w) -
+    kd w' is linear in s, and clip(u, -F, F) = u - relu(u - F) + relu(-u - F) for F >= 0 (relu a saturation
+    at [0, inf)), so every output is a matrix times (s, relu(u - F), relu(-u - F))."""
+    limit = b.AddNamedSystem("force_limit_range", Saturation([0.0], [cap]))
+    s = b.AddNamedSystem("law_inputs", Multiplexer([4, 1, 1]))
+    u = np.array([-kp / 2, -kp / 2, -kd / 2, -kd / 2, kp, 0.0])
+    F = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+    excess = b.AddNamedSystem("force_excess", MatrixGain(np.vstack([u - F, -u - F])))
+    relu = b.AddNamedSystem("force_excess_positive", Saturation([0.0, 0.0], [np.inf, np.inf]))
+    all_in = b.AddNamedSystem("law_terms", Multiplexer([6, 2]))
+    f = np.r_[u, -1.0, 1.0]  # the clipped force on (s, relu(u - F), relu(-u - F))
+    f_sym = np.r_[-K_SYM / 2, K_SYM / 2, -D_SYM / 2, D_SYM / 2, 0.0, 0.0, 0.0, 0.0]
+    outputs = {
+        "finger_force": np.vstack([f + f_sym, f - f_sym]),
+        "opening": np.array([[0.5, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]),
+        "grip_force": -f[None, :],  # the mean of the finger forces: the coupling cancels
+    }
+    b.Connect(ref.get_output_port(), s.get_input_port(1))
+    b.Connect(limit.get_output_port(), s.get_input_port(2))
+    b.Connect(s.get_output_port(), excess.get_input_port())
+    b.Connect(excess.get_output_port(), relu.get_input_port())
+    b.Connect(s.get_output_port(), all_in.get_input_port(0))
+    b.Connect(relu.get_output_port(), all_in.get_input_port(1))
+    for name, M in outputs.items():
+        gain = b.AddNamedSystem(name, MatrixGain(M))
+        b.Connect(all_in.get_output_port(), gain.get_input_port())
+        b.ExportOutput(gain.get_output_port(), name)
+    b.ExportInput(s.get_input_port(0), "finger_state")
+    b.ExportInput(limit.get_input_port(), "force_limit")
 
 
 def make_gripper_controller(
@@ -76,9 +73,10 @@ def make_gripper_controller(
 ) -> Diagram:
     """The gripper controller, a Diagram. Inputs: ``finger_state`` (4: w_left, w_right, ẇ_left, ẇ_right),
     ``position_commanded`` (1, m), ``force_limit`` (1, N). Outputs: ``finger_force`` (2, N), ``opening``
-    (1, m), ``grip_force`` (1, N), as :class:`GripperLaw` computes them from the reference ``w_ref``,
-    which starts at ``w0`` (m) and moves towards the command by at most ``speed`` (m/s) · ``period`` (s)
-    a tick. ``kp`` N/m, ``kd`` N s/m, ``force_limit_max`` N."""
+    (1, m: the mean finger opening), ``grip_force`` (1, N: the mean squeezing force of the fingers, positive
+    when closing), by the module's law from the reference ``w_ref``, which starts at ``w0`` (m) and moves
+    towards the command by at most ``speed`` (m/s) · ``period`` (s) a tick. ``kp`` N/m, ``kd`` N s/m,
+    ``force_limit_max`` N (the hard cap on the force limit, whatever the input asks)."""
     if not (kp > 0 and kd >= 0 and force_limit_max > 0 and speed > 0 and period > 0):
         raise InputError("gripper controller: kp, force limit, speed and period must be positive, kd >= 0")
     step = float(speed) * float(period)
@@ -93,18 +91,13 @@ def make_gripper_controller(
         "reference", AffineSystem(one, one, np.zeros(1), one, zero, np.zeros(1), float(period))
     )
     ref.configure_default_state(np.array([float(w0)]))
-    law = b.AddNamedSystem("law", GripperLaw(kp, kd, force_limit_max))
     b.Connect(command.get_output_port(), pair.get_input_port(0))
     b.Connect(ref.get_output_port(), pair.get_input_port(1))
     b.Connect(pair.get_output_port(), error.get_input_port())
     b.Connect(error.get_output_port(), slew.get_input_port())
     b.Connect(slew.get_output_port(), ref.get_input_port())
-    b.Connect(ref.get_output_port(), law.ref_in)
-    b.ExportInput(law.state_in, "finger_state")
+    _add_force_law(b, ref, float(kp), float(kd), float(force_limit_max))
     b.ExportInput(command.get_input_port(), "position_commanded")
-    b.ExportInput(law.limit_in, "force_limit")
-    for name in ("finger_force", "opening", "grip_force"):
-        b.ExportOutput(law.GetOutputPort(name), name)
     diagram = b.Build()
     diagram.set_name("gripper_controller")
     return diagram
