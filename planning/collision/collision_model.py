@@ -70,8 +70,10 @@ from kejia_arm.planning.collision.kernel_checks import DENSE_CARTESIAN_STEP as D
 from kejia_arm.planning.collision.kernel_checks import DENSE_JOINT_STEP as DENSE_JOINT_STEP
 from kejia_arm.planning.collision.kernel_checks import EDGE_STEP as EDGE_STEP
 from kejia_arm.planning.collision.kernel_checks import KernelChecks
+from kejia_arm.planning.collision.kernel_pack import arm_reach
 from kejia_arm.planning.collision.numpy_culling import NumpyCulling
 from kejia_arm.planning.collision.sphere_fit import SphereFit, fit_spheres
+from kejia_arm.planning.world.broad_phase import obstacles_near
 from kejia_arm.planning.world.scene import Mesh, Scene, Shape, pose
 from kejia_arm.system.kinematics import _kinematics
 from kejia_arm.system.kinematics.dh import N_JOINTS, DHParameters, check_q, fk_frames, nominal
@@ -104,6 +106,23 @@ def _arm_template(urdf: str | Path) -> _Template:
         )
         if key is not None:
             _TEMPLATES[key] = hit
+    return hit
+
+
+_OBJECT_SPHERES: dict[Shape, tuple[tuple[NDArray[np.float64], NDArray[np.float64]], SphereFit]] = {}
+
+
+def _object_spheres(shape: Shape) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64]], SphereFit]:
+    """An attachable object's bounding spheres and sphere fit, made once per shape (read-only, shared between
+    models: a plan builds its own model, and the same object is held in many plans). A mesh, whose equality
+    leaves its vertices out, is fitted every time."""
+    hit = None if isinstance(shape, Mesh) else _OBJECT_SPHERES.get(shape)
+    if hit is None:
+        hit = (bounding_spheres(shape), fit_spheres(shape, excess=False))
+        if not isinstance(shape, Mesh):
+            if len(_OBJECT_SPHERES) > 256:
+                _OBJECT_SPHERES.clear()
+            _OBJECT_SPHERES[shape] = hit
     return hit
 
 
@@ -153,6 +172,9 @@ class _Env:
 #: object resting on its support (grasp_planning.OVERLAP_TOL); the fingers closed to where they
 #: stop on the object overlap it by ~1e-17 m.
 TOUCH_TOLERANCE = 0.001
+#: The broad phase leaves out obstacles this much (m) beyond the bare arm's reach: an attached object may
+#: stick out this far past the arm before they come back (a held object of the scenes sticks out < 0.15 m).
+FAR_MARGIN = 0.25
 
 
 class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
@@ -198,12 +220,43 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         self._touch: set[tuple[str, str]] = set()
         self._env: list[_Env] = []
         self._env_manager: fcl.DynamicAABBTreeCollisionManager | None = None
+        self._far: list[int] = []  # scene obstacles left out: beyond the arm's reach (see _add_scene)
+        self.far_radius = float("inf")
         if scene is not None:
-            for ob in scene.obstacles:
-                self._add_env(ob.name, ob.shape, ob.X_WG)
-            for o in scene.objects:
-                self._add_env(o.name, o.shape, o.X_WO)
+            self._add_scene(scene)
         self.set_finger_position(finger_position)
+
+    def _add_scene(self, scene: Scene) -> None:
+        """The scene's objects, and its obstacles that some point of the arm could reach: the broad phase.
+
+        An obstacle whose bounding sphere lies farther than :attr:`far_radius` from B's origin (the
+        bare arm's reach at any finger travel, from its spheres, plus :data:`FAR_MARGIN`) is left out of
+        the environment: no verdict can change, since no point of the arm comes that far. It comes back
+        (:meth:`_restore_far`) if a state reaches farther (an attached object sticking out beyond the
+        margin; checked after each change of state), if a touch names it, and for :meth:`distances`,
+        which measures every obstacle."""
+        self._finger = FINGER_STROKE  # the bound holds for any travel: a finger moves at most the stroke
+        self._place_geometries()
+        self.far_radius = arm_reach(self) + FINGER_STROKE + FAR_MARGIN
+        self._finger = -1.0
+        near = obstacles_near(scene, self.X_WB[:3, 3], self.far_radius)
+        far = np.ones(len(scene.obstacles), dtype=bool)
+        far[near] = False
+        self._far = np.flatnonzero(far).tolist()
+        for i in near:
+            ob = scene.obstacles[i]
+            self._add_env(ob.name, ob.shape, ob.X_WG)
+        for o in scene.objects:
+            self._add_env(o.name, o.shape, o.X_WO)
+
+    def _restore_far(self) -> None:
+        """Put the obstacles the broad phase left out back into the environment (after the others)."""
+        if not self._far or self.scene is None:
+            return
+        far, self._far = self._far, []
+        for i in far:
+            ob = self.scene.obstacles[i]
+            self._add_env(ob.name, ob.shape, ob.X_WG)
 
     # ---- construction helpers
     def _parent_of(self, link: str) -> int:
@@ -278,6 +331,8 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         Cached by the model's state (finger travel, allowed touches, which object is attached,
         the environment); the attached object's pose only moves its own spheres, which are
         re-placed after a cache hit."""
+        if self._far and self._touch and not {n for _, n in self._touch} <= {e.name for e in self._env}:
+            self._restore_far()  # a touch names an obstacle left out
         att = None if self._attached is None else self._attached[0]
         key = (self._finger, frozenset(self._touch), att, tuple(e.uid for e in self._env))
         cache = self.__dict__.setdefault("_rebuild_cache", {})
@@ -289,6 +344,7 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
                 cache.clear()
             cache[key] = ({k: self.__dict__[k] for k in self._CACHED}, self._g_X_PG[: self._n_robot_geoms])
             self._set_kernel(key)
+            self._check_reach()
             return
         self.__dict__.update(hit[0])
         self._g_X_PG = list(hit[1]) + self._g_X_LG[self._n_robot_geoms :]
@@ -302,6 +358,13 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
             self._c_h = self._c_h.copy()
             self._c_h[:3, sel] = self._s_centre[sel].T
         self._set_kernel(key)
+        self._check_reach()
+
+    def _check_reach(self) -> None:
+        """The obstacles left out come back if this state's arm reaches past the broad phase's radius."""
+        if self._far and self.kernel_summary["reach_m"] > self.far_radius:
+            self._restore_far()
+            self._rebuild()
 
 
     def _structure(self) -> dict[str, object]:
@@ -365,8 +428,8 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         _STRUCTURES[key] = st
         return st
 
-    def _rebuild_now(self) -> None:
-        n = len(self._g_link)
+    def _place_geometries(self) -> None:
+        """Each arm geometry's pose in the frame it hangs from (the fingers' at the current travel)."""
         for i in range(self._n_robot_geoms):
             link = self._g_link[i]
             if link in FINGER_LINKS or i not in self.__dict__.setdefault("_fixed_X_PG", {}):
@@ -376,6 +439,10 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
             else:
                 X = self._fixed_X_PG[i]
             self._g_X_PG[i] = X
+
+    def _rebuild_now(self) -> None:
+        n = len(self._g_link)
+        self._place_geometries()
         self.__dict__.update(self._structure())
         # bounding-sphere centres in the parent frames (homogeneous, (4, S))
         self._s_centre = np.concatenate(
@@ -484,7 +551,7 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         parts = self.__dict__.setdefault("_attach_parts", {})
         if object_name not in parts:  # the FCL object and spheres of an object, made once
             fobj = fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform())
-            parts[object_name] = (fobj, bounding_spheres(obj.shape), fit_spheres(obj.shape, excess=False))
+            parts[object_name] = (fobj, *_object_spheres(obj.shape))
         fobj, spheres, fit = parts[object_name]
         idx = self._add_arm_geometry(object_name, obj.shape, self.params.tool @ X_TO, spheres, fobj, fit)
         self._attached = (object_name, idx)
@@ -531,13 +598,16 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         self._rebuild()
 
     def remove_environment_object(self, name: str) -> None:
+        self._restore_far()  # the name may be one left out
         self._env = [e for e in self._env if e.name != name]
         self._env_manager = None
         self._rebuild()
 
     @property
     def environment_names(self) -> list[str]:
-        return [e.name for e in self._env]
+        """Every object and obstacle of the environment (those the broad phase left out last)."""
+        far = [] if self.scene is None else [self.scene.obstacles[i].name for i in self._far]
+        return [e.name for e in self._env] + far
 
     @property
     def self_pairs(self) -> list[tuple[str, str]]:

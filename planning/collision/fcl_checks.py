@@ -163,6 +163,48 @@ class FclChecks:
             out.append((self._g_link[g], name, depth))
         return sorted(out, key=lambda x: -x[2])
 
+    def deepest_touch(self, Q: ArrayLike, tolerance: float) -> tuple[int, tuple[str, str, float]] | None:
+        """The first row of Q (N, 6) where an allowed touch overlaps by more than ``tolerance`` (m), and
+        that row's deepest touch (link, other, depth); None if no row has one. The same as asking
+        :meth:`touch_penetrations` row by row (tested), with the pairs listed once for all rows: most
+        rows cost a few kernel calls (pairs it finds apart are 0 without FCL)."""
+        rows = np.ascontiguousarray(check_q(Q).reshape(-1, N_JOINTS))
+        kern = self._kern
+        # (geometry, the other's environment index or geometry, self pair?, other's FCL object, name), in
+        # touch_penetrations' order
+        pairs: list[tuple[int, int, bool, fcl.CollisionObject, str]] = []
+        for g, k in zip(*np.nonzero(~self._g_env_pairs), strict=True):
+            e = self._env[int(k)]
+            pairs.append((int(g), int(k), False, e.obj, e.name))
+        if self._attached is not None:
+            obj, a = self._attached
+            for g, link in enumerate(self._g_link):
+                if g != a and self._allowed(link, obj):
+                    pairs.append((g, a, True, self._g_obj[a], obj))
+        if not pairs:
+            return None
+        req = fcl.CollisionRequest(num_max_contacts=16, enable_contact=True)
+        for i in range(rows.shape[0]):
+            qq = rows[i]
+            near = [p for p in pairs if not kern.apart(qq, p[0], p[1], p[2])]
+            if not near:
+                continue
+            F = self.frames_single(qq)
+            for g in {p[0] for p in near} | {p[1] for p in near if p[2]}:
+                X = self.X_WB @ (F[self._g_parent[g] + 1] @ self._g_X_PG[g])
+                self._g_obj[g].setRotation(X[:3, :3])
+                self._g_obj[g].setTranslation(X[:3, 3])
+            best: tuple[str, str, float] | None = None
+            for g, _, _, other, name in near:
+                res = fcl.CollisionResult()
+                if fcl.collide(self._g_obj[g], other, req, res) > 0:
+                    depth = max((float(c.penetration_depth) for c in res.contacts), default=0.0)
+                    if depth > tolerance and (best is None or depth > best[2]):
+                        best = (self._g_link[g], name, depth)
+            if best is not None:
+                return i, best
+        return None
+
     def distances(
         self, q: ArrayLike, *, max_distance: float = math.inf, include_self: bool = True
     ) -> list[DistancePair]:
@@ -172,6 +214,9 @@ class FclChecks:
         ACM, and allowed touches, are left out.
         """
         qq = check_q(q).reshape(N_JOINTS)
+        if self._far:  # every obstacle is measured: those the broad phase left out come back
+            self._restore_far()
+            self._rebuild()
         self._place_all(qq)
         best: dict[tuple[str, str], DistancePair] = {}
 

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from kejia_arm.errors import ModelError
 from kejia_arm.planning.collision import _sphere_kernel
+from kejia_arm.planning.collision.bounding_spheres import CULL_MARGIN
 from kejia_arm.planning.collision.sphere_fit import SphereFit
 
 if TYPE_CHECKING:
@@ -220,6 +221,12 @@ def _arm_tables(model: CollisionModel, fits: list[SphereFit], margin: float) -> 
         _ARM_TABLES.clear()
     _ARM_TABLES[key] = (out, list(fits))  # the fits kept: their ids in the key stay theirs
     return out
+
+
+def arm_reach(model: CollisionModel) -> float:
+    """A bound (m) on the distance from B's origin of any point of the model's geometries as they are placed
+    now (their outer spheres'), in any configuration."""
+    return float(_arm_tables(model, model._g_fit, CULL_MARGIN)[6])
 
 
 def pack_kernel(model: CollisionModel, fits: list[SphereFit], margin: float) -> tuple[object, dict[str, float]]:

@@ -72,7 +72,8 @@ from kejia_arm.planning.motion.ompl_planner import (
     path_length,
     planner_name,
 )
-from kejia_arm.planning.world.scene import GraspableObject, Scene, invert
+from kejia_arm.planning.world.broad_phase import obstacles_near
+from kejia_arm.planning.world.scene import GraspableObject, Obstacle, Scene, bounding_radius, invert
 from kejia_arm.system.kinematics.dh import N_JOINTS, DHParameters, nominal
 from kejia_arm.system.kinematics.numeric_ik import ik_batch_any
 from kejia_arm.system.model.frames import FINGER_LINKS
@@ -194,6 +195,13 @@ def cartesian_path(
     return np.array(out)
 
 
+def _near_object(scene: Scene, obj: GraspableObject) -> list[Obstacle]:
+    """The obstacles that could come within OVERLAP_TOL of the object (the scene's broad phase): the others'
+    bounding spheres are farther than that from the object's."""
+    near = obstacles_near(scene, obj.X_WO[:3, 3], bounding_radius(obj.shape) + OVERLAP_TOL)
+    return [scene.obstacles[i] for i in near]
+
+
 def _supports(scene: Scene, name: str) -> list[str]:
     """Obstacles the object touches or nearly touches (within OVERLAP_TOL): what it stands on."""
     import fcl
@@ -201,7 +209,7 @@ def _supports(scene: Scene, name: str) -> list[str]:
     obj = scene.object(name)
     o = fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform(obj.X_WO[:3, :3], obj.X_WO[:3, 3]))
     out = []
-    for ob in scene.obstacles:
+    for ob in _near_object(scene, obj):
         e = fcl.CollisionObject(fcl_geometry(ob.shape), fcl.Transform(ob.X_WG[:3, :3], ob.X_WG[:3, 3]))
         d = fcl.distance(o, e, fcl.DistanceRequest(enable_signed_distance=True), fcl.DistanceResult())
         if d <= OVERLAP_TOL:
@@ -216,7 +224,7 @@ def object_overlaps(scene: Scene, name: str) -> list[tuple[str, float]]:
     obj = scene.object(name)
     o = fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform(obj.X_WO[:3, :3], obj.X_WO[:3, 3]))
     out = []
-    for ob in scene.obstacles:
+    for ob in _near_object(scene, obj):
         e = fcl.CollisionObject(fcl_geometry(ob.shape), fcl.Transform(ob.X_WG[:3, :3], ob.X_WG[:3, 3]))
         req = fcl.CollisionRequest()
         if fcl.collide(o, e, req, fcl.CollisionResult()) > 0:
@@ -289,12 +297,11 @@ def _prepare_cheap(
 def touch_excess(model: CollisionModel, Q: NDArray[np.float64]) -> str:
     """'' if every allowed touch of the model's state stays within TOUCH_TOLERANCE at the rows of Q,
     else what overlaps what and by how much (the deepest, at the first row where one is too deep)."""
-    for q in np.atleast_2d(Q):
-        pens = model.touch_penetrations(q)
-        if pens and pens[0][2] > TOUCH_TOLERANCE:
-            a, b, d = pens[0]
-            return f"{a} {d * 1000:.1f} mm inside {b} (allowed touch, tolerance {TOUCH_TOLERANCE * 1000:.1f} mm)"
-    return ""
+    hit = model.deepest_touch(Q, TOUCH_TOLERANCE)
+    if hit is None:
+        return ""
+    a, b, d = hit[1]
+    return f"{a} {d * 1000:.1f} mm inside {b} (allowed touch, tolerance {TOUCH_TOLERANCE * 1000:.1f} mm)"
 
 
 def _prepare_paths(model: CollisionModel, planner: JointSpacePlanner, p: _Prepared, supports: list[str]) -> str:

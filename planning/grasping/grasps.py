@@ -134,10 +134,27 @@ def _tool_pose(
     return X
 
 
+#: grasp_poses' results by object shape, pose and family (a plan asks for the same object's poses twice)
+_POSES: dict[tuple[object, ...], list[tuple[str, float, NDArray[np.float64]]]] = {}
+
+
 def grasp_poses(
     obj: GraspableObject, *, yaw_step_deg: float = 15.0, tilts_deg: tuple[float, ...] = TILTS_DEG
 ) -> list[tuple[str, float, NDArray[np.float64]]]:
-    """Candidate tool poses ``X_WT`` at the grasp: (kind, tilt, pose)."""
+    """Candidate tool poses ``X_WT`` at the grasp: (kind, tilt, pose); each call gets its own arrays."""
+    key = (obj.shape, np.asarray(obj.X_WO, dtype=float).tobytes(), float(yaw_step_deg), tuple(tilts_deg))
+    hit = _POSES.get(key)
+    if hit is None:
+        hit = _grasp_poses(obj, yaw_step_deg, tuple(tilts_deg))
+        if len(_POSES) > 64:
+            _POSES.clear()
+        _POSES[key] = hit
+    return [(k, t, X.copy()) for k, t, X in hit]
+
+
+def _grasp_poses(
+    obj: GraspableObject, yaw_step_deg: float, tilts_deg: tuple[float, ...]
+) -> list[tuple[str, float, NDArray[np.float64]]]:
     X = obj.X_WO
     R = X[:3, :3]
     p = X[:3, 3]
@@ -268,13 +285,22 @@ def closed_travel(obj: GraspableObject, X_WT: NDArray[np.float64]) -> float:
     return max(_support(obj, y, p), _support(obj, -y, p))
 
 
+def closed_travels(obj: GraspableObject, X_WT: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`closed_travel` of many grasps at once: tool poses (n, 4, 4) -> (n,) m."""
+    X = np.asarray(X_WT, dtype=float).reshape(-1, 4, 4)
+    y = X[:, :3, 1]
+    p = X[:, :3, 3]
+    return np.maximum(_support_many(obj, y, p), _support_many(obj, -y, p))
+
+
 def open_travel(obj: GraspableObject, poses: list[tuple[str, float, NDArray[np.float64]]] | None = None) -> float:
     """Per-finger travel (m) on the approach, the same for every grasp of the object (the free-space
     path and the pre-grasp checks use one opening): ``OPEN_CLEARANCE`` beyond the widest closed
     travel among its grasps that fit the stroke, at most the stroke."""
     poses = grasp_poses(obj) if poses is None else poses
-    closed = [c for c in (closed_travel(obj, X) for _, _, X in poses) if c <= FINGER_STROKE]
-    widest = max(closed) if closed else obj.width / 2.0
+    closed = closed_travels(obj, np.stack([X for _, _, X in poses])) if poses else np.zeros(0)
+    closed = closed[closed <= FINGER_STROKE]
+    widest = float(closed.max()) if closed.size else obj.width / 2.0
     return min(FINGER_STROKE, widest + OPEN_CLEARANCE)
 
 
@@ -350,43 +376,41 @@ def grasp_candidates(
     X_WT = np.stack([p[2] for p in poses])
     br = ik_batch_any(params, X_BW @ X_WT, q_ref)
     counts["poses_with_ik"] = int((br.count > 0).sum())
-    closed = [closed_travel(obj, X) for X in X_WT]
+    closed = closed_travels(obj, X_WT).tolist()
     f_open = open_travel(obj, poses)
     lim = params.limits
     rng_j = lim.upper - lim.lower
     rows, sols = np.nonzero(np.arange(br.solutions.shape[1])[None, :] < br.count[:, None])
     if rows.size == 0:
         return [], counts
+    fits = np.asarray(closed)[rows] <= FINGER_STROKE  # a grasp whose closed travel exceeds the stroke is dropped
+    rows, sols = rows[fits], sols[fits]
+    if rows.size == 0:
+        return [], counts
     Qg = br.solutions[rows, sols]
+    # per IK branch, made once for all pre-grasps (the same operations, row by row, as one at a time)
+    margins = np.min(np.minimum(Qg - lim.lower, lim.upper - Qg) / rng_j, axis=1).tolist()
+    base_cost: list[float] = []
+    for k, i in enumerate(rows.tolist()):
+        m = margins[k]
+        base_cost.append(float(np.linalg.norm(Qg[k] - q_ref)) + 2.0 * max(0.0, 0.1 - m) / 0.1 + 0.3 * poses[i][1])
+    X_TO: dict[int, NDArray[np.float64]] = {}
     out: list[GraspCandidate] = []
     for pre_name in pre_grasps:
         X_WT_pre = pre_grasp_poses(X_WT[rows], pre_name, approach_distance)
         pre = ik_batch_any(params, X_BW @ X_WT_pre, Qg)
-        for k, (i, b) in enumerate(zip(rows, sols, strict=False)):
-            f_closed = closed[i]
-            if pre.count[k] == 0 or f_closed > FINGER_STROKE:
-                continue
-            qg = Qg[k]
-            qp = pre.solutions[k, 0]
+        extra = PRE_GRASP_COST[pre_name]
+        for k in np.flatnonzero(pre.count[: rows.size] > 0).tolist():
+            i = int(rows[k])
             kind, tilt, _ = poses[i]
-            margin = float(np.min(np.minimum(qg - lim.lower, lim.upper - qg) / rng_j))
-            cost = float(np.linalg.norm(qg - q_ref)) + 2.0 * max(0.0, 0.1 - margin) / 0.1 + 0.3 * tilt
-            cost += PRE_GRASP_COST[pre_name]
+            if i not in X_TO:
+                X_TO[i] = invert(X_WT[i]) @ obj.X_WO
+            cost = base_cost[k]
+            cost += extra
             out.append(
                 GraspCandidate(
-                    obj.name,
-                    kind,
-                    tilt,
-                    X_WT[i],
-                    X_WT_pre[k],
-                    invert(X_WT[i]) @ obj.X_WO,
-                    qg,
-                    qp,
-                    f_open,
-                    f_closed,
-                    cost,
-                    int(b),
-                    pre_grasp=pre_name,
+                    obj.name, kind, tilt, X_WT[i], X_WT_pre[k], X_TO[i], Qg[k], pre.solutions[k, 0], f_open,
+                    closed[i], cost, int(sols[k]), pre_grasp=pre_name,
                 )
             )
     out.sort(key=lambda c: c.cost)

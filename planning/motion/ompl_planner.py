@@ -336,15 +336,17 @@ class JointSpacePlanner:
         if len(P) < 2:
             return (False, 0) if not inl.all() or model.in_collision(P[0]) else (True, -1)
         ends = [P[i].tolist() for i in range(len(P))]
-        counts = [model.edge_state_count(ends[i], ends[i + 1], dense=True) - 1 for i in range(len(P) - 1)]
-        start = np.concatenate([[0], np.cumsum(counts)])  # index of waypoint i among the samples
+
+        def start(i: int) -> int:  # index of waypoint i among the samples (asked only when a check fails)
+            return sum(model.edge_state_count(ends[k], ends[k + 1], dense=True) - 1 for k in range(i))
+
         if not inl.all():  # the bounds are a box: between waypoints inside it, every sample is
-            return False, int(start[int(np.argmin(inl))])
+            return False, start(int(np.argmin(inl)))
         for i in range(len(P) - 1):
             if model.edge_in_collision(ends[i], ends[i + 1], dense=True):
                 D = model.edge_states(P[i], P[i + 1], dense=True)
                 hit = model.in_collision_batch(D, stop_at_first=True)
-                return False, int(start[i]) + int(np.argmax(hit))
+                return False, start(i) + int(np.argmax(hit))
         return True, -1
 
     def coarse_check(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:

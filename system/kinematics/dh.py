@@ -214,7 +214,7 @@ class DHParameters:
         Any base and tool transform is allowed: with a spherical wrist the wrist point
         follows from the target pose whatever the tool offset is.
         """
-        alpha_ok = np.allclose(self.alpha, np.array([0, -90, 0, -90, -90, -90]) * DEG, atol=0, rtol=0)
+        alpha_ok = np.array_equal(self.alpha, _NOMINAL_ALPHA)  # exactly (what allclose with no tolerance asked)
         a_ok = self.a[0] == 0 and self.a[1] == 0 and np.all(self.a[3:] == 0)
         d_ok = self.d[1] == 0 and self.d[2] == 0 and self.d[4] == 0 and self.d[5] == 0
         return bool(
@@ -226,6 +226,9 @@ class DHParameters:
             and not np.any(self.beta)
             and not np.any(self.theta_offset)
         )
+
+
+_NOMINAL_ALPHA = np.array([0, -90, 0, -90, -90, -90]) * DEG
 
 
 def nominal(limits: JointLimits | None = None) -> DHParameters:
