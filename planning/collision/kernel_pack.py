@@ -83,9 +83,26 @@ def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArra
     """Rows (E, 16), boxes (E, 8) and distance from B's origin (E,) of every environment object, in one pass of
     array operations (each object's shape data made once and kept on it)."""
     envs = model._env
-    E = len(envs)
-    if E == 0:
+    if not envs:
         return np.zeros((0, 16)), np.zeros((0, 8)), np.zeros(0)
+    # kept per environment object of the model: a state change that only takes one out (an attached
+    # object) restacks the others' rows
+    made: dict[int, tuple[NDArray[np.float64], NDArray[np.float64], float]] = model.__dict__.setdefault("_env_rows", {})
+    new = [e for e in envs if e.uid not in made]
+    if new:
+        rows, boxes, dist = _new_obstacle_tables(model, new)
+        for k, e in enumerate(new):
+            made[e.uid] = (rows[k], boxes[k], float(dist[k]))
+        if len(new) == len(envs):
+            return rows, boxes, dist
+    got = [made[e.uid] for e in envs]
+    return np.stack([g[0] for g in got]), np.stack([g[1] for g in got]), np.array([g[2] for g in got])
+
+
+def _new_obstacle_tables(
+    model: CollisionModel, envs: list[Any]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    E = len(envs)
     X_WG = np.stack([e.X_WG for e in envs])
     off = np.stack([e.off for e in envs])
     kind = np.array([e.kind for e in envs])

@@ -134,22 +134,33 @@ def _tool_pose(
     return X
 
 
-#: grasp_poses' results by object shape, pose and family (a plan asks for the same object's poses twice)
-_POSES: dict[tuple[object, ...], list[tuple[str, float, NDArray[np.float64]]]] = {}
+_Poses = tuple[list[tuple[str, float]], NDArray[np.float64]]
+#: grasp poses by object shape, pose and family (a plan asks for the same object's poses twice): (kind, tilt)
+#: of each and the poses stacked (n, 4, 4), read-only
+_POSES: dict[tuple[object, ...], _Poses] = {}
 
 
 def grasp_poses(
     obj: GraspableObject, *, yaw_step_deg: float = 15.0, tilts_deg: tuple[float, ...] = TILTS_DEG
 ) -> list[tuple[str, float, NDArray[np.float64]]]:
     """Candidate tool poses ``X_WT`` at the grasp: (kind, tilt, pose); each call gets its own arrays."""
+    kinds, X = _pose_stack(obj, yaw_step_deg, tilts_deg)
+    return [(k, t, X[i].copy()) for i, (k, t) in enumerate(kinds)]
+
+
+def _pose_stack(obj: GraspableObject, yaw_step_deg: float = 15.0, tilts_deg: tuple[float, ...] = TILTS_DEG) -> _Poses:
+    """:func:`grasp_poses` as (kind, tilt) per pose and the poses (n, 4, 4), made once per object pose (read-only)."""
     key = (obj.shape, np.asarray(obj.X_WO, dtype=float).tobytes(), float(yaw_step_deg), tuple(tilts_deg))
     hit = _POSES.get(key)
     if hit is None:
-        hit = _grasp_poses(obj, yaw_step_deg, tuple(tilts_deg))
+        made = _grasp_poses(obj, yaw_step_deg, tuple(tilts_deg))
+        X = np.stack([p[2] for p in made]) if made else np.zeros((0, 4, 4))
+        X.flags.writeable = False
+        hit = ([(k, t) for k, t, _ in made], X)
         if len(_POSES) > 64:
             _POSES.clear()
         _POSES[key] = hit
-    return [(k, t, X.copy()) for k, t, X in hit]
+    return hit
 
 
 def _grasp_poses(
@@ -297,8 +308,12 @@ def open_travel(obj: GraspableObject, poses: list[tuple[str, float, NDArray[np.f
     """Per-finger travel (m) on the approach, the same for every grasp of the object (the free-space
     path and the pre-grasp checks use one opening): ``OPEN_CLEARANCE`` beyond the widest closed
     travel among its grasps that fit the stroke, at most the stroke."""
-    poses = grasp_poses(obj) if poses is None else poses
-    closed = closed_travels(obj, np.stack([X for _, _, X in poses])) if poses else np.zeros(0)
+    X = _pose_stack(obj)[1] if poses is None else np.stack([X for _, _, X in poses]) if poses else np.zeros((0, 4, 4))
+    return _open_of(obj, closed_travels(obj, X))
+
+
+def _open_of(obj: GraspableObject, closed: NDArray[np.float64]) -> float:
+    """:func:`open_travel` from the closed travels of the object's grasps."""
     closed = closed[closed <= FINGER_STROKE]
     widest = float(closed.max()) if closed.size else obj.width / 2.0
     return min(FINGER_STROKE, widest + OPEN_CLEARANCE)
@@ -368,16 +383,17 @@ def grasp_candidates(
     bad = [p for p in pre_grasps if p not in PRE_GRASPS]
     if bad or not pre_grasps:
         raise InputError(f"pre_grasps must name some of {list(PRE_GRASPS)}, got {list(pre_grasps)}")
-    poses = grasp_poses(obj, yaw_step_deg=yaw_step_deg, tilts_deg=tilts_deg)
+    poses, X_WT = _pose_stack(obj, yaw_step_deg, tilts_deg)
     counts = {"poses": len(poses), "poses_with_ik": 0, "candidates": 0}
     if not poses:
         return [], counts
     X_BW = invert(scene.X_WB)
-    X_WT = np.stack([p[2] for p in poses])
+    X_WT = X_WT.copy()  # the candidates' own
     br = ik_batch_any(params, X_BW @ X_WT, q_ref)
     counts["poses_with_ik"] = int((br.count > 0).sum())
-    closed = closed_travels(obj, X_WT).tolist()
-    f_open = open_travel(obj, poses)
+    closed_a = closed_travels(obj, X_WT)
+    closed = closed_a.tolist()
+    f_open = _open_of(obj, closed_a)
     lim = params.limits
     rng_j = lim.upper - lim.lower
     rows, sols = np.nonzero(np.arange(br.solutions.shape[1])[None, :] < br.count[:, None])
@@ -402,7 +418,7 @@ def grasp_candidates(
         extra = PRE_GRASP_COST[pre_name]
         for k in np.flatnonzero(pre.count[: rows.size] > 0).tolist():
             i = int(rows[k])
-            kind, tilt, _ = poses[i]
+            kind, tilt = poses[i]
             if i not in X_TO:
                 X_TO[i] = invert(X_WT[i]) @ obj.X_WO
             cost = base_cost[k]

@@ -12,6 +12,8 @@ obstacle's frame origin with :func:`~kejia_arm.planning.world.scene.bounding_rad
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -32,15 +34,18 @@ def obstacle_spheres(scene: Scene) -> tuple[NDArray[np.float64], NDArray[np.floa
     if hit is not None and hit[0] is obs:
         return hit[1], hit[2]
     E = len(obs)
-    centres = np.array([o.X_WG[:3, 3] for o in obs], dtype=float).reshape(E, 3)
-    radii = np.empty(E)
+    if E == 0:
+        return np.zeros((0, 3)), np.zeros(0)
+    # the few array calls that take a thousand obstacles in a fraction of a millisecond
+    centres = np.concatenate([o.X_WG for o in obs], dtype=float).reshape(E, 4, 4)[:, :3, 3].copy()
     shapes = [o.shape for o in obs]
-    boxes = [i for i, s in enumerate(shapes) if type(s) is Box]
-    if boxes:
-        radii[boxes] = np.linalg.norm(np.array([shapes[i].size for i in boxes], dtype=float), axis=1) / 2  # type: ignore[union-attr]
-    if len(boxes) < E:
-        rest = np.setdiff1d(np.arange(E), boxes)
-        radii[rest] = [bounding_radius(shapes[i]) for i in rest.tolist()]
+    is_box = np.fromiter((type(s) is Box for s in shapes), bool, count=E)
+    radii = np.empty(E)
+    if is_box.all():
+        sizes = np.fromiter(itertools.chain.from_iterable([s.size for s in shapes]), float, count=3 * E)  # type: ignore[union-attr]
+        radii[:] = np.linalg.norm(sizes.reshape(E, 3), axis=1) / 2
+    else:
+        radii[:] = [bounding_radius(s) for s in shapes]
     radii += SLACK
     if len(_SPHERES) >= _KEEP:
         _SPHERES.pop(next(iter(_SPHERES)))
