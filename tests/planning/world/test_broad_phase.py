@@ -1,0 +1,160 @@
+"""The scene's broad phase: its spheres contain the obstacles, and no obstacle near a ball is missed (FCL's
+distances the reference); the collision model leaves out only what the arm cannot reach and takes it back
+when a state reaches farther."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import fcl
+import numpy as np
+
+from kejia_arm.planning.collision.collision_model import CollisionModel
+from kejia_arm.planning.collision.fcl_geometry import fcl_geometry
+from kejia_arm.planning.world.broad_phase import obstacle_spheres, obstacles_near
+from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Scene, Sphere, load_scene, pose
+from kejia_arm.system.kinematics.dh import fk
+
+
+def _cube_mesh(scale: float) -> Mesh:
+    from pathlib import Path
+
+    V = scale * np.array([[x, y, z] for x in (-1, 2) for y in (-1, 1) for z in (0, 1.5)], dtype=float)
+    return Mesh(Path("cube.obj"), 1.0, V)
+
+
+def _random_obstacles(rng: np.random.Generator, k: int, spread: float) -> tuple[Obstacle, ...]:
+    out = []
+    for i in range(k):
+        kind = i % 4
+        shape = (
+            Box(tuple(rng.uniform(0.01, 0.3, 3))),
+            Cylinder(float(rng.uniform(0.01, 0.2)), float(rng.uniform(0.01, 0.5))),
+            Sphere(float(rng.uniform(0.01, 0.2))),
+            _cube_mesh(float(rng.uniform(0.02, 0.1))),
+        )[kind]
+        out.append(Obstacle(f"o{i}", shape, pose(rng.uniform(-spread, spread, 3), rng.uniform(-np.pi, np.pi, 3))))
+    return tuple(out)
+
+
+def _surface_points(ob: Obstacle, rng: np.random.Generator, n: int = 200) -> np.ndarray:
+    """Points of the shape's surface in W (a box's and a mesh's corners among them)."""
+    s = ob.shape
+    if isinstance(s, Box):
+        h = np.asarray(s.size) / 2
+        P = rng.uniform(-1, 1, (n, 3))
+        P[np.arange(n), rng.integers(0, 3, n)] = rng.choice([-1.0, 1.0], n)
+        P = np.vstack([P, [[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]]) * h
+    elif isinstance(s, Cylinder):
+        a = rng.uniform(0, 2 * np.pi, n)
+        P = np.column_stack([s.radius * np.cos(a), s.radius * np.sin(a), rng.choice([-1, 1], n) * s.length / 2])
+    elif isinstance(s, Sphere):
+        u = rng.normal(size=(n, 3))
+        P = s.radius * u / np.linalg.norm(u, axis=1, keepdims=True)
+    else:
+        P = s.vertices
+    return P @ ob.X_WG[:3, :3].T + ob.X_WG[:3, 3]
+
+
+def _scene_with(obstacles: tuple[Obstacle, ...], base: Scene | None = None) -> Scene:
+    base = base or load_scene("table_pick")
+    return dataclasses.replace(base, obstacles=tuple(base.obstacles) + obstacles)
+
+
+def test_spheres_contain_every_obstacle() -> None:
+    rng = np.random.default_rng(3)
+    scene = _scene_with(_random_obstacles(rng, 80, 1.0))
+    C, R = obstacle_spheres(scene)
+    assert C.shape == (len(scene.obstacles), 3)
+    for ob, c, r in zip(scene.obstacles, C, R, strict=True):
+        d = np.linalg.norm(_surface_points(ob, rng) - c, axis=1)
+        assert d.max() <= r, ob.name
+        assert r - d.max() < max(0.5 * r, 1e-6) or isinstance(ob.shape, Cylinder)  # not uselessly loose
+
+
+def test_nothing_near_a_ball_is_missed() -> None:
+    """Every obstacle FCL finds within ``radius`` of a point is among obstacles_near; seeded points and radii."""
+    rng = np.random.default_rng(4)
+    scene = _scene_with(_random_obstacles(rng, 60, 0.8), load_scene("cluttered_table"))
+    objs = [fcl.CollisionObject(fcl_geometry(o.shape), fcl.Transform(o.X_WG[:3, :3], o.X_WG[:3, 3]))
+            for o in scene.obstacles]
+    hits = 0
+    for _ in range(150):
+        p = rng.uniform(-1.0, 1.0, 3)
+        radius = float(rng.uniform(0.0, 0.4))
+        point = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform(np.eye(3), p))
+        near = set(obstacles_near(scene, p, radius))
+        for i, o in enumerate(objs):
+            d = fcl.distance(point, o, fcl.DistanceRequest(enable_signed_distance=True), fcl.DistanceResult())
+            if d <= radius:
+                assert i in near, (scene.obstacles[i].name, d, radius)
+                hits += 1
+    assert hits > 100
+
+
+def _ring(scene: Scene, k: int, radius: float, prefix: str) -> tuple[Obstacle, ...]:
+    X_WB = scene.X_WB
+    out = []
+    for i, t in enumerate(np.linspace(0, 2 * np.pi, k, endpoint=False)):
+        p = (X_WB @ np.array([radius * math.cos(t), radius * math.sin(t), 0.0, 1.0]))[:3]
+        out.append(Obstacle(f"{prefix}_{i}", Box((0.05, 0.05, 0.05)), pose(p)))
+    return tuple(out)
+
+
+def test_model_leaves_out_only_what_the_arm_cannot_reach() -> None:
+    base = load_scene("table_pick")
+    r = CollisionModel(base).far_radius
+    # the bound holds: no geometry of the arm, at any finger travel, in random configurations, is farther
+    rng = np.random.default_rng(6)
+    model = CollisionModel(base)
+    lim = model.params.limits
+    far_pts = 0.0
+    for s in (0.0, 0.02, 0.04):
+        model.set_finger_position(s)
+        for q in lim.lower + (lim.upper - lim.lower) * rng.random((200, 6)):
+            for Xs in model.geometry_poses(q).values():
+                for X in Xs:
+                    far_pts = max(far_pts, float(np.linalg.norm(X[:3, 3] - base.X_WB[:3, 3])))
+    assert far_pts < r
+    beyond, inside = _ring(base, 40, r + 0.06, "beyond"), _ring(base, 12, r - 0.1, "inside")
+    scene = _scene_with(beyond + inside, base)
+    m = CollisionModel(scene)
+    assert len(m._far) == 40
+    kept = {e.name for e in m._env}
+    assert all(o.name in kept for o in inside) and not any(o.name in kept for o in beyond)
+    assert sorted(m.environment_names) == sorted([o.name for o in scene.obstacles] + [o.name for o in scene.objects])
+    # the kernel's verdicts equal FCL's over every obstacle (a model with all of them back)
+    full = CollisionModel(scene)
+    full._restore_far()
+    full._rebuild()
+    assert not full._far and len(full._env) == len(m._env) + 40
+    Q = lim.lower + (lim.upper - lim.lower) * rng.random((2000, 6))
+    got = m.in_collision_batch(Q)
+    assert got.tolist() == [full.in_collision_fcl(q) for q in Q]
+    assert 0 < got.sum() < len(Q)
+    # distances measure every obstacle, those left out included
+    d_full = {(p.link, p.other): p.distance for p in full.distances(Q[0])}
+    d_m = {(p.link, p.other): p.distance for p in m.distances(Q[0])}
+    assert d_m == d_full and any(k[1].startswith("beyond_") for k in d_m)
+
+
+def test_an_attached_object_reaching_past_the_radius_brings_them_back() -> None:
+    """An object held 2.5 m out along the tool's z axis: the obstacle where it then is, far beyond the arm's
+    reach, is back in the environment and the configuration collides (FCL over every obstacle agrees)."""
+    base = load_scene("table_pick")
+    model0 = CollisionModel(base)
+    q = np.radians([10.0, 60.0, -150.0, 180.0, 110.0, 0.0])
+    X_TO = pose((0.0, 0.0, 2.5))
+    X_WO = base.X_WB @ fk(model0.params, q) @ X_TO
+    assert np.linalg.norm(X_WO[:3, 3] - base.X_WB[:3, 3]) > model0.far_radius + 0.2
+    scene = _scene_with((Obstacle("far_target", Box((0.3, 0.3, 0.3)), X_WO),), base)
+    m = CollisionModel(scene)
+    assert m._far == [len(scene.obstacles) - 1]
+    name = scene.objects[0].name
+    m.attach(name, X_TO)
+    assert not m._far and "far_target" in {e.name for e in m._env}
+    assert m.in_collision(q) and m.in_collision_fcl(q)
+    assert ("far_target" in {b for _, b in m.check(q).pairs})
+    m.detach()
+    assert not m.in_collision(q)
