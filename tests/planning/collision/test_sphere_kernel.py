@@ -292,7 +292,11 @@ def test_far_obstacles_are_dropped(rng: np.random.Generator) -> None:
         return CollisionModel(dataclasses.replace(scene, obstacles=scene.obstacles + far))
 
     base, m10, m1000 = CollisionModel(scene), with_far(10), with_far(1000)
-    assert m1000.kernel_summary["obstacles"] == len(scene.obstacles) + len(scene.objects) + 1000
+    # the model's broad phase leaves them out before the kernel is packed (tests/planning/world/test_broad_phase.py)
+    assert len(m1000._far) == 1000 and len(m10._far) == 10
+    assert m1000.kernel_summary["obstacles"] == base.kernel_summary["obstacles"] == len(scene.obstacles) + len(
+        scene.objects
+    ) - len(base._far)
     assert m1000.kernel_summary["obstacles_in_reach"] == m10.kernel_summary["obstacles_in_reach"]
     assert m10.kernel_summary["obstacles_in_reach"] == base.kernel_summary["obstacles_in_reach"]
     Q = _random_q(base, rng, 2000)
