@@ -48,7 +48,9 @@ TOPPRA_CONSTRAINTS = ("position", "velocity", "acceleration", "torque")
 def _toppra():  # noqa: ANN202
     import logging
 
-    import toppra
+    from kejia_arm.planning.trajectory.toppra_import import import_toppra
+
+    toppra = import_toppra()  # without its plotting and spline imports, which this timing never uses
 
     logging.getLogger("toppra").setLevel(logging.ERROR)
     return toppra

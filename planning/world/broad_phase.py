@@ -42,7 +42,11 @@ def obstacle_spheres(scene: Scene) -> tuple[NDArray[np.float64], NDArray[np.floa
     is_box = np.fromiter((type(s) is Box for s in shapes), bool, count=E)
     radii = np.empty(E)
     if is_box.all():
-        sizes = np.fromiter(itertools.chain.from_iterable([s.size for s in shapes]), float, count=3 * E)  # type: ignore[union-attr]
+        sizes = np.fromiter(
+            itertools.chain.from_iterable([s.size for s in shapes]),  # type: ignore[union-attr]
+            np.float64,
+            count=3 * E,
+        )
         radii[:] = np.linalg.norm(sizes.reshape(E, 3), axis=1) / 2
     else:
         radii[:] = [bounding_radius(s) for s in shapes]

@@ -23,7 +23,6 @@ from kejia_arm.planning.grasping.grasp_planning import (
     _supports,
     cartesian_path,
     object_overlaps,
-    plan_grasp,
 )
 from kejia_arm.planning.grasping.grasps import (
     OPEN_CLEARANCE,
@@ -47,8 +46,8 @@ from kejia_arm.planning.world.scene import (
     sample_placement,
 )
 from kejia_arm.system.kinematics.dh import nominal
-from kejia_arm.system.model.frames import FINGER_LINKS
 from kejia_arm.system.kinematics.numeric_ik import ik_batch_any
+from kejia_arm.system.model.frames import FINGER_LINKS
 
 #: placements per scene (objects in turn)
 PLACEMENTS = 8
