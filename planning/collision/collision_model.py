@@ -169,7 +169,7 @@ class _Env:
 # ------------------------------------------------------------------ the model
 #: Deepest overlap (m) an allowed touch may have: fingers on the object they grasp, a held object in
 #: the gripper or on the surface it is lifted from. The same as the scene's tolerance for an
-#: object resting on its support (grasp_planning.OVERLAP_TOL); the fingers closed to where they
+#: object resting on its support (object_contacts.OVERLAP_TOL); the fingers closed to where they
 #: stop on the object overlap it by ~1e-17 m.
 TOUCH_TOLERANCE = 0.001
 #: The broad phase leaves out obstacles this much (m) beyond the bare arm's reach: an attached object may

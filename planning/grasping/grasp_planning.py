@@ -57,7 +57,6 @@ from numpy.typing import ArrayLike, NDArray
 from kejia_arm.errors import ArmError, InputError
 from kejia_arm.planning.collision.arm_geometry import FINGER_STROKE
 from kejia_arm.planning.collision.collision_model import TOUCH_TOLERANCE, CollisionModel
-from kejia_arm.planning.collision.fcl_geometry import fcl_geometry
 from kejia_arm.planning.grasping.grasps import (
     APPROACH_DISTANCE,
     LIFT_HEIGHT,
@@ -65,6 +64,9 @@ from kejia_arm.planning.grasping.grasps import (
     grasp_candidates,
     open_travel,
 )
+from kejia_arm.planning.grasping.object_contacts import OVERLAP_TOL as OVERLAP_TOL
+from kejia_arm.planning.grasping.object_contacts import object_overlaps
+from kejia_arm.planning.grasping.object_contacts import object_supports as _supports
 from kejia_arm.planning.motion.ompl_planner import (
     JointPlanResult,
     JointPlanStatus,
@@ -72,8 +74,7 @@ from kejia_arm.planning.motion.ompl_planner import (
     path_length,
     planner_name,
 )
-from kejia_arm.planning.world.broad_phase import obstacles_near
-from kejia_arm.planning.world.scene import GraspableObject, Obstacle, Scene, bounding_radius, invert
+from kejia_arm.planning.world.scene import GraspableObject, Scene, invert
 from kejia_arm.system.kinematics.dh import N_JOINTS, DHParameters, nominal
 from kejia_arm.system.kinematics.numeric_ik import ik_batch_any
 from kejia_arm.system.model.frames import FINGER_LINKS
@@ -84,8 +85,6 @@ MAX_GOALS = 3
 #: Share of the timeout after which no further candidates are checked once one is ready.
 CANDIDATE_BUDGET = 0.3
 SUPPORT_RELEASE = 0.003
-#: An object overlapping an obstacle by more than this (m) makes the problem infeasible.
-OVERLAP_TOL = 0.001
 
 
 class PlanStatus(str, Enum):
@@ -193,45 +192,6 @@ def cartesian_path(
         prev = S[k]
         out.append(prev)
     return np.array(out)
-
-
-def _near_object(scene: Scene, obj: GraspableObject) -> list[Obstacle]:
-    """The obstacles that could come within OVERLAP_TOL of the object (the scene's broad phase): the others'
-    bounding spheres are farther than that from the object's."""
-    near = obstacles_near(scene, obj.X_WO[:3, 3], bounding_radius(obj.shape) + OVERLAP_TOL)
-    return [scene.obstacles[i] for i in near]
-
-
-def _supports(scene: Scene, name: str) -> list[str]:
-    """Obstacles the object touches or nearly touches (within OVERLAP_TOL): what it stands on."""
-    import fcl
-
-    obj = scene.object(name)
-    o = fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform(obj.X_WO[:3, :3], obj.X_WO[:3, 3]))
-    out = []
-    for ob in _near_object(scene, obj):
-        e = fcl.CollisionObject(fcl_geometry(ob.shape), fcl.Transform(ob.X_WG[:3, :3], ob.X_WG[:3, 3]))
-        d = fcl.distance(o, e, fcl.DistanceRequest(enable_signed_distance=True), fcl.DistanceResult())
-        if d <= OVERLAP_TOL:
-            out.append((ob.name, d))
-    return [n for n, _ in out]
-
-
-def object_overlaps(scene: Scene, name: str) -> list[tuple[str, float]]:
-    """Obstacles the object penetrates by more than OVERLAP_TOL: (name, signed distance m)."""
-    import fcl
-
-    obj = scene.object(name)
-    o = fcl.CollisionObject(fcl_geometry(obj.shape), fcl.Transform(obj.X_WO[:3, :3], obj.X_WO[:3, 3]))
-    out = []
-    for ob in _near_object(scene, obj):
-        e = fcl.CollisionObject(fcl_geometry(ob.shape), fcl.Transform(ob.X_WG[:3, :3], ob.X_WG[:3, 3]))
-        req = fcl.CollisionRequest()
-        if fcl.collide(o, e, req, fcl.CollisionResult()) > 0:
-            d = fcl.distance(o, e, fcl.DistanceRequest(enable_signed_distance=True), fcl.DistanceResult())
-            if d < -OVERLAP_TOL:
-                out.append((ob.name, float(d)))
-    return out
 
 
 @dataclass

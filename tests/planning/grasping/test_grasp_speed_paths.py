@@ -18,12 +18,7 @@ import pytest
 from kejia_arm.planning.collision.arm_geometry import FINGER_STROKE
 from kejia_arm.planning.collision.collision_model import TOUCH_TOLERANCE, CollisionModel
 from kejia_arm.planning.collision.fcl_geometry import fcl_geometry
-from kejia_arm.planning.grasping.grasp_planning import (
-    OVERLAP_TOL,
-    _supports,
-    cartesian_path,
-    object_overlaps,
-)
+from kejia_arm.planning.grasping.grasp_planning import cartesian_path
 from kejia_arm.planning.grasping.grasps import (
     OPEN_CLEARANCE,
     PRE_GRASP_COST,
@@ -34,6 +29,8 @@ from kejia_arm.planning.grasping.grasps import (
     open_travel,
     pre_grasp_poses,
 )
+from kejia_arm.planning.grasping.object_contacts import OVERLAP_TOL, object_overlaps
+from kejia_arm.planning.grasping.object_contacts import object_supports as _supports
 from kejia_arm.planning.world.scene import (
     BUILTIN_SCENES,
     Box,
