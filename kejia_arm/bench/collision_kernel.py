@@ -219,24 +219,83 @@ def _with_far_boxes(scene: Any, k: int) -> Any:
     return dataclasses.replace(scene, obstacles=tuple(scene.obstacles) + tuple(far))
 
 
-def grasp_planning(*, problems: int = 10, timeout: float = 1.0) -> dict[str, Any]:
-    """plan_grasp on seeded random table_pick problems: median total time (ms), as is and with 10 and
-    1,000 far boxes added; success counts."""
+def grasp_planning(*, problems: int = 10, timeout: float = 1.0, repeats: int = 3) -> dict[str, Any]:
+    """plan_grasp on seeded random table_pick problems: median total time (ms, wall and CPU) over ``repeats``
+    passes, as is and with 10 and 1,000 far boxes added (each problem's scenes made before its clock starts;
+    the three planned in turn, 10 and 1,000 in alternating order, so that the machine's drifts fall on both);
+    success counts (of the first pass)."""
     from kejia_arm.bench.planning import random_problems
     from kejia_arm.planning.grasping.grasp_planning import plan_grasp
 
     probs = list(random_problems("table_pick", problems, timeout=timeout))
-    out: dict[str, Any] = {}
-    for label, extra in (("table_pick", 0), ("far_10", 10), ("far_1000", 1000)):
-        times, ok = [], 0
-        for p in probs:
-            scene = _with_far_boxes(p.scene, extra) if extra else p.scene
-            t = time.perf_counter()
-            res = plan_grasp(scene, p.object_name, p.q_start, planner=p.planner, timeout=p.timeout, seed=p.seed)
-            times.append((time.perf_counter() - t) * 1e3)
-            ok += res.status.value == "success"
-        out[label] = {"problems": len(probs), "success": ok, "total_ms_median": float(np.median(times))}
+    labels = {"table_pick": 0, "far_10": 10, "far_1000": 1000}
+    wall: dict[str, list[float]] = {k: [] for k in labels}
+    cpu: dict[str, list[float]] = {k: [] for k in labels}
+    ok = dict.fromkeys(labels, 0)
+    for rep in range(repeats):
+        for i, p in enumerate(probs):
+            order = ["table_pick", "far_10", "far_1000"] if (i + rep) % 2 == 0 else ["table_pick", "far_1000", "far_10"]
+            scenes = {k: _with_far_boxes(p.scene, n) if n else p.scene for k, n in labels.items()}
+            for label in order:
+                t, c = time.perf_counter(), time.process_time()
+                res = plan_grasp(scenes[label], p.object_name, p.q_start, planner=p.planner, timeout=p.timeout,
+                                 seed=p.seed)
+                wall[label].append((time.perf_counter() - t) * 1e3)
+                cpu[label].append((time.process_time() - c) * 1e3)
+                ok[label] += rep == 0 and res.status.value == "success"
+    out: dict[str, Any] = {
+        k: {"problems": len(probs), "success": ok[k], "total_ms_median": float(np.median(wall[k])),
+            "cpu_ms_median": float(np.median(cpu[k])), "runs": len(wall[k])}
+        for k in labels
+    }
     out["far_1000_over_far_10"] = out["far_1000"]["total_ms_median"] / out["far_10"]["total_ms_median"]
+    out["far_1000_over_far_10_cpu"] = out["far_1000"]["cpu_ms_median"] / out["far_10"]["cpu_ms_median"]
+    return out
+
+
+#: Iteration budgets of :func:`budget_sweep` (the seeded planner's PLANNER_ITERATIONS revisited).
+BUDGETS = (250, 500, 1000, 2000, 4000)
+
+
+def budget_sweep(*, problems: int = 20, timeout: float = 10.0, seed: int = 0) -> dict[str, Any]:
+    """The seeded planner's iteration budget: RRTConnect on every feasible problem of the stored suites at each
+    of :data:`BUDGETS` (solved, median plan() time, the iterations the searches used); and the iterations the
+    seeded ``plan_grasp`` of ``problems`` random problems of each built-in scene used at the default budget.
+    ``timeout`` is only the safety net (reported if it fired). OMPL takes its seed once per process, so the
+    budgets' runs continue one random sequence: a budget that binds shows as unsolved problems."""
+    from kejia_arm.bench.benchmark_suites import SUITES, load_suite
+    from kejia_arm.bench.planning import random_problems
+    from kejia_arm.planning.collision.collision_model import CollisionModel
+    from kejia_arm.planning.grasping.grasp_planning import plan_grasp
+    from kejia_arm.planning.motion.ompl_planner import PLANNER_ITERATIONS, JointSpacePlanner
+    from kejia_arm.planning.world.scene import BUILTIN_SCENES
+
+    probs = [p for name in SUITES for p in load_suite(name).problems if len(p.goals)]
+    out: dict[str, Any] = {"default": PLANNER_ITERATIONS, "suite_problems": len(probs), "budgets": {}}
+    for budget in BUDGETS:
+        ms, used, solved, fired = [], [], 0, 0
+        for p in probs:
+            jp = JointSpacePlanner(CollisionModel(p.build_scene(), finger_position=p.finger_open), seed=seed,
+                                   iterations=budget)
+            t = time.perf_counter()
+            r = jp.plan(p.q_start, p.goals, timeout)
+            ms.append((time.perf_counter() - t) * 1e3)
+            used.append(r.iterations)
+            solved += r.ok
+            fired += bool(r.time_limit_hit)
+        out["budgets"][str(budget)] = {"solved": solved, "plan_ms_median": float(np.median(ms)),
+                                       "iterations_max": int(max(used)), "time_limit_hit": fired}
+    grasp_used, planned, tried = [], 0, 0
+    for name in BUILTIN_SCENES:
+        for p in random_problems(name, problems, seed=seed + 1):
+            r = plan_grasp(p.scene, p.object_name, p.q_start, timeout=timeout, seed=p.seed)
+            tried += 1
+            planned += r.ok
+            grasp_used.append(int(r.stats.get("planner_iterations", 0)))
+    u = np.array(grasp_used)
+    out["grasp"] = {"problems": tried, "planned": planned, "iterations_median": float(np.median(u)),
+                    "iterations_p99": float(np.percentile(u, 99)), "iterations_max": int(u.max()),
+                    "searched": int((u > 0).sum())}
     return out
 
 
@@ -260,7 +319,8 @@ def kernel_report(
     """The three parts above, and their lines of text."""
     c = check_costs(scene_name, n=n, repeats=repeats)
     s = suite_planning(timeout=timeout)
-    g = grasp_planning(problems=problems, timeout=timeout)
+    g = grasp_planning(problems=problems, timeout=timeout, repeats=repeats)
+    b = budget_sweep(problems=problems)
     fits = sphere_fits()
     lines = [
         f"collision kernel on {scene_name} ({c['configs']} configurations, {c['edges']} free edges of "
@@ -291,13 +351,27 @@ def kernel_report(
         f"with 1,000 (ratio {s['far_1000_over_far_10']:.2f})"
     )
     lines.append(
-        f"plan_grasp on table_pick: median {g['table_pick']['total_ms_median']:.1f} ms "
-        f"({g['table_pick']['success']}/{g['table_pick']['problems']} planned); with 10 far boxes "
-        f"{g['far_10']['total_ms_median']:.1f} ms, with 1,000 {g['far_1000']['total_ms_median']:.1f} ms "
-        f"(ratio {g['far_1000_over_far_10']:.2f})"
+        f"plan_grasp on table_pick: median {g['table_pick']['total_ms_median']:.2f} ms (CPU "
+        f"{g['table_pick']['cpu_ms_median']:.2f}; {g['table_pick']['success']}/{g['table_pick']['problems']} planned, "
+        f"{g['table_pick']['runs']} runs); with 10 far boxes {g['far_10']['total_ms_median']:.2f} ms, with 1,000 "
+        f"{g['far_1000']['total_ms_median']:.2f} ms (ratio {g['far_1000_over_far_10']:.2f}, CPU "
+        f"{g['far_1000_over_far_10_cpu']:.2f})"
+    )
+    lines.append(
+        f"iteration budget of a seeded plan (default {b['default']}), RRTConnect on the {b['suite_problems']} feasible "
+        "suite problems: " + "; ".join(
+            f"{k}: {v['solved']} solved, median {v['plan_ms_median']:.2f} ms, most used {v['iterations_max']}"
+            for k, v in b["budgets"].items()
+        )
+    )
+    bg = b["grasp"]
+    lines.append(
+        f"  seeded plan_grasp, {bg['problems']} random problems of the built-in scenes ({bg['planned']} planned, "
+        f"{bg['searched']} needed OMPL): iterations used median {bg['iterations_median']:g}, p99 "
+        f"{bg['iterations_p99']:g}, most {bg['iterations_max']}"
     )
     lines.append(
         "targets (issue 23): <= 0.6 us a state along an edge, <= 3 us one configuration, RRTConnect median "
         "<= 1 ms per suite, plan_grasp on table_pick <= 5 ms median, 1,000 far obstacles within 1.2x of 10"
     )
-    return {"checks": c, "suites": s, "grasp": g, "sphere_fits": fits}, lines
+    return {"checks": c, "suites": s, "grasp": g, "budgets": b, "sphere_fits": fits}, lines

@@ -345,6 +345,10 @@ def _rows_planning(d: dict[str, Any]) -> list[Row]:
                 "≤ 50 ms" if name == "table_pick" else "",
             )
         )
+    if "kernel" in d:
+        from kejia_arm.bench.kernel_tables import kernel_rows
+
+        rows += kernel_rows(d["kernel"], _g)
     return rows
 
 
@@ -708,6 +712,16 @@ def render_hil_cost(root: Path, sub: str = "cost") -> str:
     return "\n".join(lines)
 
 
+def _render_kernel(root: Path) -> str:
+    from kejia_arm.bench.kernel_tables import render_collision_kernel
+
+    rec = _load(root, "planning")
+    run = "" if rec is None else (
+        f"`{rec['command']}` ({rec['date'][:10]}, {_machine(rec['machine'])}, 1-min load average {_load_range(rec)})"
+    )
+    return render_collision_kernel(rec, _g, run)
+
+
 def _area_table(area: str, rows: str | None = None) -> Callable[[Path], str]:
     """The rows ``ROWS[rows or area]`` of an area's results, with the command that measured them."""
 
@@ -736,6 +750,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "hil_cost": render_hil_cost,
     "planning_scenes": render_planning_scenes,
     "planning_perceived": lambda root: _perceived_table(_load(root, "planning")),
+    "collision_kernel": lambda root: _render_kernel(root),
     "cartesian_moves": render_cartesian_moves,
     **{f"{a}_figures": _area_table(a) for a in AREAS},
     "pick_figures": _area_table("pick", "pick_page"),

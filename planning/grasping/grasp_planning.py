@@ -350,6 +350,7 @@ def _plan_to_checked_goal(
         "simplify_time": 0.0,
         "dense_check_time": 0.0,
         "planner_attempts": 0,
+        "planner_iterations": 0,
         "raw_states": 0,
     }
     jr: Any = None
@@ -369,6 +370,7 @@ def _plan_to_checked_goal(
         totals["simplify_time"] += jr.simplify_time
         totals["dense_check_time"] += jr.dense_check_time
         totals["planner_attempts"] += jr.attempts
+        totals["planner_iterations"] += jr.iterations
         totals["raw_states"] = jr.raw_states
         if jr.time_limit_hit:
             totals["time_limit_hit"] = True
