@@ -287,11 +287,11 @@ def budget_sweep(*, problems: int = 20, timeout: float = 10.0, seed: int = 0) ->
                                        "iterations_max": int(max(used)), "time_limit_hit": fired}
     grasp_used, planned, tried = [], 0, 0
     for name in BUILTIN_SCENES:
-        for p in random_problems(name, problems, seed=seed + 1):
-            r = plan_grasp(p.scene, p.object_name, p.q_start, timeout=timeout, seed=p.seed)
+        for gp in random_problems(name, problems, seed=seed + 1):
+            gr = plan_grasp(gp.scene, gp.object_name, gp.q_start, timeout=timeout, seed=gp.seed)
             tried += 1
-            planned += r.ok
-            grasp_used.append(int(r.stats.get("planner_iterations", 0)))
+            planned += gr.ok
+            grasp_used.append(int(gr.stats.get("planner_iterations", 0)))
     u = np.array(grasp_used)
     out["grasp"] = {"problems": tried, "planned": planned, "iterations_median": float(np.median(u)),
                     "iterations_p99": float(np.percentile(u, 99)), "iterations_max": int(u.max()),

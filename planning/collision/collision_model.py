@@ -51,6 +51,7 @@ the links other than the gripper, and is no longer part of the environment).
 from __future__ import annotations
 
 import itertools
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -87,10 +88,20 @@ _Template = tuple[ArmGeometry, list[tuple[NDArray[np.float64], NDArray[np.float6
 _TEMPLATES: dict[tuple[str, int, int], _Template] = {}
 
 
+_TEMPLATE_FCL: dict[int, tuple[ArmGeometry, list[fcl.CollisionGeometry]]] = {}  # by id of the (kept) template
+_FIXED_X_PG: dict[int, tuple[ArmGeometry, dict[int, NDArray[np.float64]]]] = {}  # the same, non-finger frames
+_RESOLVED: dict[str, Path] = {}  # an absolute URDF path as given -> resolved (the file is still stat-ed each time)
+
+
 def _arm_template(urdf: str | Path) -> _Template:
     """The URDF's collision geometry, each primitive's bounding spheres (the numpy culling) and its
     sphere fit (the compiled filter), made once per file version (a model is built per planning problem)."""
-    path = Path(urdf).resolve()
+    given = os.fspath(urdf)
+    path = _RESOLVED.get(given)
+    if path is None:
+        path = Path(given).resolve()
+        if os.path.isabs(given):  # a relative path depends on the working folder: resolved every time
+            _RESOLVED[given] = path
     try:
         st = path.stat()
         key = (str(path), st.st_mtime_ns, st.st_size)
@@ -213,8 +224,12 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         self._g_obj: list[fcl.CollisionObject] = []
         self._g_spheres: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
         self._g_fit: list[SphereFit] = []
-        for lg, sph, fit in zip(self.geometry.geometries, spheres, fits, strict=True):
-            self._add_arm_geometry(lg.link, lg.shape, lg.X_LG, sph, fit=fit)
+        geoms = _TEMPLATE_FCL.get(id(self.geometry))
+        if geoms is None:  # FCL's geometries of the arm, shared by the models (each has its own objects)
+            geoms = (self.geometry, [fcl_geometry(g.shape) for g in self.geometry.geometries])
+            _TEMPLATE_FCL[id(self.geometry)] = geoms
+        for lg, sph, fit, gm in zip(self.geometry.geometries, spheres, fits, geoms[1], strict=True):
+            self._add_arm_geometry(lg.link, lg.shape, lg.X_LG, sph, fcl.CollisionObject(gm, fcl.Transform()), fit)
         self._n_robot_geoms = len(self._g_link)
         self._attached: tuple[str, int] | None = None  # (object name, geometry index)
         self._touch: set[tuple[str, str]] = set()
@@ -295,7 +310,9 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         if link == GRIPPER_BASE:
             return g.X_6G
         if link in FINGER_LINKS:
-            return g.X_6G @ g.X_GF[link] @ pose(self._finger * g.finger_axis[link])
+            T = np.eye(4)  # pose(travel * axis): a translation
+            T[:3, 3] = self._finger * np.asarray(g.finger_axis[link], dtype=float)
+            return g.X_6G @ g.X_GF[link] @ T
         return np.eye(4)
 
     _self_pairs: list[tuple[int, int]]  # geometry pairs checked for self-collision (set by _structure)
@@ -430,14 +447,15 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
 
     def _place_geometries(self) -> None:
         """Each arm geometry's pose in the frame it hangs from (the fingers' at the current travel)."""
+        fixed = _FIXED_X_PG.setdefault(id(self.geometry), (self.geometry, {}))[1]  # read-only, shared
         for i in range(self._n_robot_geoms):
             link = self._g_link[i]
-            if link in FINGER_LINKS or i not in self.__dict__.setdefault("_fixed_X_PG", {}):
+            if link in FINGER_LINKS or i not in fixed:
                 X = self._link_frame_in_parent(link) @ self._g_X_LG[i]
                 if link not in FINGER_LINKS:
-                    self._fixed_X_PG[i] = X
+                    fixed[i] = X
             else:
-                X = self._fixed_X_PG[i]
+                X = fixed[i]
             self._g_X_PG[i] = X
 
     def _rebuild_now(self) -> None:

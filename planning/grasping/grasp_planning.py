@@ -542,14 +542,14 @@ def plan_grasp(
         )
     except ArmError as e:
         return done(PlanStatus.INVALID_INPUT, str(e))
+    f_open = open_travel(obj)  # every candidate approaches with this opening
     if model is None:
-        model = CollisionModel(scene, params)
+        model = CollisionModel(scene, params, finger_position=f_open)
     model_ref.append(model)
     stats["_checks0"] = model.checks
     model.allow_touch(None)
     if model.attached:
         model.detach()
-    f_open = open_travel(obj)  # every candidate approaches with this opening
     model.set_finger_position(f_open)
     jp = JointSpacePlanner(model, planner=pname, seed=seed)
     # ---- start

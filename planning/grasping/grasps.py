@@ -406,10 +406,13 @@ def grasp_candidates(
     Qg = br.solutions[rows, sols]
     # per IK branch, made once for all pre-grasps (the same operations, row by row, as one at a time)
     margins = np.min(np.minimum(Qg - lim.lower, lim.upper - Qg) / rng_j, axis=1).tolist()
+    D = Qg - q_ref
     base_cost: list[float] = []
     for k, i in enumerate(rows.tolist()):
         m = margins[k]
-        base_cost.append(float(np.linalg.norm(Qg[k] - q_ref)) + 2.0 * max(0.0, 0.1 - m) / 0.1 + 0.3 * poses[i][1])
+        d = D[k]
+        # |d|_2 as np.linalg.norm takes it (the square root of d.d), without its per-call overhead
+        base_cost.append(math.sqrt(float(d.dot(d))) + 2.0 * max(0.0, 0.1 - m) / 0.1 + 0.3 * poses[i][1])
     X_TO: dict[int, NDArray[np.float64]] = {}
     out: list[GraspCandidate] = []
     for pre_name in pre_grasps:
