@@ -45,6 +45,7 @@ class BenchConfig:
     plot: bool = False
     quiet: bool = False
     watchdog_grace: float = WATCHDOG_GRACE  # s beyond 2 x timeout before a run counts as hung
+    seed: int | None = None  # every run seeded from it and its key, each in a process of its own (repeatable)
 
     def identity(self) -> dict[str, Any]:
         d = {
@@ -56,7 +57,10 @@ class BenchConfig:
             # None = all three methods; [] (--timing none) is no timing: the two must not match
             "timing": list(TIMING_METHODS) if self.timing is None else list(self.timing),
         }
-        return {k: d[k] for k in _IDENTITY}
+        out = {k: d[k] for k in _IDENTITY}
+        if self.seed is not None:  # only when given: a run.json of an unseeded run has no seed
+            out["seed"] = int(self.seed)
+        return out
 
     def validate(self) -> None:
         self.suites = parse_suite_names(",".join(self.suites))
@@ -79,6 +83,8 @@ class BenchConfig:
             raise InputError(f"--executor must be one of {', '.join(EXECUTORS)}, got {self.executor!r}")
         if not (math.isfinite(self.watchdog_grace) and self.watchdog_grace > 0):
             raise InputError(f"--watchdog must be a positive number of seconds, got {self.watchdog_grace}")
+        if self.seed is not None and not (isinstance(self.seed, int) and 0 <= self.seed < 2**32 - 1):
+            raise InputError(f"--seed must be an integer in [0, {2**32 - 2}], got {self.seed}")
         if self.workers is not None and not (isinstance(self.workers, int) and self.workers >= 1):
             raise InputError(f"--workers must be a positive integer, got {self.workers}")
 
@@ -127,6 +133,7 @@ def reproduce_command(cfg: BenchConfig) -> str:
         f"--executor {cfg.executor}",
         f"--workers {cfg.workers or os.cpu_count()}",
         f"--watchdog {cfg.watchdog_grace:g}",
+        f"--seed {cfg.seed}" if cfg.seed is not None else "",
         f"--out {cfg.out}",
     ]
     return " ".join(p for p in parts if p)

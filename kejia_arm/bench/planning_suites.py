@@ -44,6 +44,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", action="store_true", help="write plots/*.png")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed every run (from this and the run's key) and end it by the planner's iteration budget, each in "
+        "a process of its own: the same results whatever worker runs it (PRM excepted)",
+    )
+    p.add_argument(
         "--watchdog",
         type=float,
         default=WATCHDOG_GRACE,
@@ -68,6 +75,7 @@ def config_from_args(a: argparse.Namespace) -> BenchConfig:
         plot=a.plot,
         quiet=a.quiet,
         watchdog_grace=a.watchdog,
+        seed=a.seed,
     )
 
 

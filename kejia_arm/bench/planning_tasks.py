@@ -6,9 +6,11 @@ files :func:`collect_hangs` turns into ``error`` records."""
 from __future__ import annotations
 
 import faulthandler
+import hashlib
 import os
 import socket
 import time
+import zlib
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -20,6 +22,11 @@ from kejia_arm.bench.planning_config import TIMING_METHODS, WATCHDOG_GRACE, Benc
 
 def task_key(suite: str, problem: str, planner: str, run: int) -> str:
     return f"{suite}/{problem}/{planner}/{run}"
+
+
+def task_seed(seed: int, key: str) -> int:
+    """The seed of one run: the configuration's seed and the run's key, mixed (the same on every machine)."""
+    return (zlib.crc32(key.encode()) ^ (int(seed) * 2654435761)) % (2**32 - 1)
 
 
 def make_tasks(cfg: BenchConfig) -> list[dict[str, Any]]:
@@ -45,6 +52,8 @@ def make_tasks(cfg: BenchConfig) -> list[dict[str, Any]]:
                             "timing": list(cfg.timing if cfg.timing is not None else TIMING_METHODS),
                         }
                     )
+                    if cfg.seed is not None:
+                        tasks[-1]["seed"] = task_seed(cfg.seed, tasks[-1]["key"])
     return tasks
 
 
@@ -87,6 +96,12 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     while the run is going. Trajectory timing (which may be slow, but does not block) is not guarded.
     """
     _warm_up(task.get("timing", TIMING_METHODS))  # imports and model loading are not part of any run's watchdog time
+    if task.get("seed") is not None and hasattr(os, "fork"):
+        return _run_forked(task)
+    return _run_watched(task)
+
+
+def _run_watched(task: dict[str, Any]) -> dict[str, Any]:
     wd = task.get("watchdog_dir")
     if not wd:
         return _run_task(task, None)
@@ -98,6 +113,55 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         finally:
             fh.close()
             hf.unlink(missing_ok=True)
+
+
+def _run_forked(task: dict[str, Any]) -> dict[str, Any]:
+    """A seeded run in a child process forked for it: OMPL's generator takes a seed once per process, so a
+    fresh one starts from this run's seed whichever worker runs it and whatever ran there before. The
+    problem and its collision model are made here first (the child shares them); the child sends its
+    record back through a pipe. A child that ends without one hung (the watchdog's marker holds its
+    traceback) or died; either becomes an ``error`` record."""
+    import pickle
+
+    from kejia_arm.planning.motion import ompl_planner
+
+    _problem_and_model(task["suite_ref"], task["problem"])
+    repeatable = not ompl_planner.random_numbers_drawn()  # in this process: a child would inherit the sequence
+    rfd, wfd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: report, then leave without running the parent's exit handlers
+        code = 1
+        try:
+            os.close(rfd)
+            rec = _run_watched(task)
+            rec["repeatable"] = repeatable
+            with os.fdopen(wfd, "wb") as f:
+                f.write(pickle.dumps(rec))
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(wfd)
+    with os.fdopen(rfd, "rb") as f:
+        data = f.read()
+    _, status = os.waitpid(pid, 0)
+    if data:
+        return pickle.loads(data)  # noqa: S301 - our own child's record
+    rec: dict[str, Any] = {k: task[k] for k in ("key", "suite", "problem", "planner", "run", "timeout")}
+    rec.update(planned=True, solved=False, status="error", worker=f"{socket.gethostname()}:{pid}")
+    wd = task.get("watchdog_dir")
+    marker = Path(wd) / f"{pid}.{task['key'].replace('/', '~')}.hang" if wd else None  # the child's _hang_file
+    text = marker.read_text(errors="replace") if marker is not None and marker.exists() else ""
+    if marker is not None:
+        marker.unlink(missing_ok=True)
+    if text.strip():
+        tb = " | ".join(ln.strip() for ln in text.splitlines() if ln.strip().startswith("File"))[:400]
+        grace = task.get("watchdog_grace", WATCHDOG_GRACE)
+        rec.update(hung=True, wall_time=watchdog_seconds(task["timeout"], grace),
+                   message=f"hung: no result within {watchdog_seconds(task['timeout'], grace):.0f} s, the watchdog "
+                   f"ended the run's process ({tb})")
+    else:
+        rec["message"] = f"the run's process ended without a result (wait status {status})"
+    return rec
 
 
 _WARM = False
@@ -190,7 +254,7 @@ def _run_task(task: dict[str, Any], watch: tuple[Any, float] | None) -> dict[str
         if len(prob.goals) == 0:
             rec.update(status="goal_invalid", message=f"known infeasible, not planned: {prob.reason}")
         else:
-            planner = JointSpacePlanner(model, planner=task["planner"])
+            planner = JointSpacePlanner(model, planner=task["planner"], seed=task.get("seed"))
             if watch is not None:
                 faulthandler.dump_traceback_later(watch[1], exit=True, file=watch[0])
             try:
@@ -211,8 +275,11 @@ def _run_task(task: dict[str, Any], watch: tuple[Any, float] | None) -> dict[str
                 attempts=res.attempts,
                 raw_states=res.raw_states,
             )
+            if task.get("seed") is not None:
+                rec.update(seed=task["seed"], iterations=res.iterations, time_limit_hit=res.time_limit_hit)
             if res.ok:
-                rec.update(path_length=path_length(res.path), waypoints=int(len(res.path)), goal_index=res.goal_index)
+                rec.update(path_length=path_length(res.path), waypoints=int(len(res.path)), goal_index=res.goal_index,
+                           path_sha1=hashlib.sha1(np.ascontiguousarray(res.path).tobytes()).hexdigest()[:16])
                 rec["timing"] = _time_all(res.path, task["timing"])
     except Exception as e:  # noqa: BLE001 - a crash in one run is a recorded outcome, not the end of the benchmark
         rec.update(status="error", message=f"{type(e).__name__}: {e}", solved=False)

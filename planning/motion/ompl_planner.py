@@ -75,6 +75,13 @@ PLANNER_ITERATIONS = 2_000
 
 _OMPL_QUIET = False
 _SEEDED = False
+_DRAWN = False  # a planner of this process was set up: OMPL's generator may have started
+
+
+def random_numbers_drawn() -> bool:
+    """True once a planner of this process was set up: OMPL's generator may have started, and a seed given
+    from then on (here or in a child forked from here) no longer takes effect."""
+    return _DRAWN
 
 
 def planner_name(name: str) -> str:
@@ -460,7 +467,8 @@ class JointSpacePlanner:
         """OMPL set up for one plan: the process seeded (the first seed only), the start, the goal states
         (one ``GoalState`` each for PRM with several goals), the planner and the objective."""
         ob, og, ou = _ompl()
-        global _SEEDED
+        global _SEEDED, _DRAWN
+        _DRAWN = True
         if self.seed is not None and not _SEEDED:
             # OMPL takes a seed only before its first random number (once per process): later
             # seeds would only print an error, so the first one is used for the whole process

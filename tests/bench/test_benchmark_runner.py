@@ -451,3 +451,32 @@ def test_a_refused_run_leaves_no_run_json(tmp_path, monkeypatch):
     with pytest.raises(InputError, match="no tasks"):
         run_benchmark(_small_cfg(fresh))
     assert not fresh.exists()  # the folder this run created is gone, lock file and all
+
+
+def test_seeded_runs_repeat_whichever_worker_runs_them(tmp_path):
+    """With --seed every run has a seed of its own (from the seed and its key) and runs in a process forked for
+    it: the same records (status, path digest, iterations, collision checks) from a pool of two workers as
+    from the serial executor, the tasks in whatever order the workers take them; runs 0 and 1 of a problem are
+    seeded differently. Each invocation is a fresh process (a process that planned before cannot seed OMPL)."""
+    keys = ("status", "solved", "path_sha1", "iterations", "collision_checks", "raw_states", "attempts", "seed")
+    outs = {}
+    for name, ex in (("pool", ["--executor", "process", "--workers", "2"]), ("serial", ["--executor", "serial"])):
+        out = tmp_path / name
+        argv = [PY, "-m", "kejia_arm.cli", "bench", "planning", "--suite", "cage,clutter", "--problems", "3",
+                "--planners", "RRTConnect,RRTstar", "--runs", "2", "--timeout", "20", "--timing", "none",
+                "--seed", "11", "--quiet", "--out", str(out), *ex]
+        done = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        outs[name] = {r["key"]: r for r in _records(out)}
+    pool, serial = outs["pool"], outs["serial"]
+    assert pool.keys() == serial.keys() and len(pool) == 2 * 3 * 2 * 2
+    planned = [k for k, r in pool.items() if r["planned"]]
+    assert len(planned) >= 8
+    for k in pool:
+        assert pool[k].get("repeatable") is True
+        assert not pool[k].get("time_limit_hit")  # the safety net never fired: nothing left to the clock
+        assert {f: pool[k].get(f) for f in keys} == {f: serial[k].get(f) for f in keys}, k
+    # a problem's two runs are two different seeds, and (here) two different searches
+    pairs = [(pool[k], pool[k[:-1] + "1"]) for k in planned if k.endswith("/0")]
+    assert all(a["seed"] != b["seed"] for a, b in pairs)
+    assert any(a["collision_checks"] != b["collision_checks"] for a, b in pairs)
