@@ -53,7 +53,7 @@ def make_tasks(cfg: BenchConfig) -> list[dict[str, Any]]:
                         }
                     )
                     if cfg.seed is not None:
-                        tasks[-1]["seed"] = task_seed(cfg.seed, tasks[-1]["key"])
+                        tasks[-1]["seed"] = task_seed(cfg.seed, task_key(suite.name, p.id, pl, r))
     return tasks
 
 
@@ -133,10 +133,10 @@ def _run_forked(task: dict[str, Any]) -> dict[str, Any]:
         code = 1
         try:
             os.close(rfd)
-            rec = _run_watched(task)
-            rec["repeatable"] = repeatable
+            made = _run_watched(task)
+            made["repeatable"] = repeatable
             with os.fdopen(wfd, "wb") as f:
-                f.write(pickle.dumps(rec))
+                f.write(pickle.dumps(made))
             code = 0
         finally:
             os._exit(code)
