@@ -130,20 +130,26 @@ def check_costs(scene_name: str, *, n: int = 2000, repeats: int = 5, seed: int =
         "state_drake": (lambda: [checker.CheckEdgeCollisionFree(a, b) for a, b in Ed], n_drake),
     }
     avx2 = _sphere_kernel.avx2()
-    runs: dict[str, list[float]] = {k: [] for k in [*jobs, "config_kernel_scalar", "state_kernel_scalar"]}
+    names = [*jobs, "config_kernel_scalar", "state_kernel_scalar"]
+    runs: dict[str, list[float]] = {k: [] for k in names}
+    cpu: dict[str, list[float]] = {k: [] for k in names}  # process CPU time: less at the mercy of the load
+
+    def timed(key: str, fn: Callable[[], object], count: int) -> None:
+        t, c = time.perf_counter(), time.process_time()
+        fn()
+        runs[key].append((time.perf_counter() - t) / count)
+        cpu[key].append((time.process_time() - c) / count)
+
     for _ in range(repeats):
         for key, (fn, count) in jobs.items():
-            t = time.perf_counter()
-            fn()
-            runs[key].append((time.perf_counter() - t) / count)
+            timed(key, fn, count)
         _sphere_kernel.set_avx2(False)
         for key in ("config_kernel", "state_kernel"):
             fn, count = jobs[key]
-            t = time.perf_counter()
-            fn()
-            runs[key + "_scalar"].append((time.perf_counter() - t) / count)
+            timed(key + "_scalar", fn, count)
         _sphere_kernel.set_avx2(avx2)
     out: dict[str, Any] = {k: _median_us(v) for k, v in runs.items()}
+    out.update({f"{k}_cpu": _median_us(v) for k, v in cpu.items()})
     codes = model.kernel_verdicts(Q)
     out.update(
         scene=scene_name,
@@ -326,15 +332,16 @@ def kernel_report(
         f"collision kernel on {scene_name} ({c['configs']} configurations, {c['edges']} free edges of "
         f"{c['states_per_edge']:.1f} states; AVX2 {'on' if c['avx2'] else 'off'}; medians of {repeats} runs; "
         f"spheres leave {c['fcl_asked_share'] * 100:.1f} % of configurations to FCL)",
-        f"{'us':<22} {'kernel':>8} {'scalar':>8} {'numpy':>8} {'FCL':>8} {'Drake':>8}  numpy/kernel  Drake/kernel",
+        f"{'us':<28} {'kernel':>8} {'scalar':>8} {'numpy':>8} {'FCL':>8} {'Drake':>8}  numpy/kernel  Drake/kernel",
     ]
     for what, key in (("one configuration", "config"), ("a state along an edge", "state")):
-        k = c[f"{key}_kernel"]
-        lines.append(
-            f"{what:<22} {k:>8.2f} {c[f'{key}_kernel_scalar']:>8.2f} {c[f'{key}_numpy']:>8.2f} "
-            f"{c[f'{key}_fcl']:>8.2f} {c[f'{key}_drake']:>8.2f}  {c[f'{key}_numpy'] / k:>11.1f}x "
-            f"{c[f'{key}_drake'] / k:>12.1f}x"
-        )
+        for clock, sfx in (("wall", ""), ("CPU", "_cpu")):
+            k = c[f"{key}_kernel{sfx}"]
+            lines.append(
+                f"{what + ', ' + clock:<28} {k:>8.2f} {c[f'{key}_kernel_scalar{sfx}']:>8.2f} "
+                f"{c[f'{key}_numpy{sfx}']:>8.2f} {c[f'{key}_fcl{sfx}']:>8.2f} {c[f'{key}_drake{sfx}']:>8.2f}  "
+                f"{c[f'{key}_numpy{sfx}'] / k:>11.1f}x {c[f'{key}_drake{sfx}'] / k:>12.1f}x"
+            )
     lines.append(
         "sphere fit, outer spheres / inner / excess volume over the shape's: "
         + ", ".join(f"{f['link']} {f['shape']} {f['outer']}/{f['inner']}/{f['excess_ratio']:.2f}" for f in fits)
@@ -368,7 +375,7 @@ def kernel_report(
     lines.append(
         f"  seeded plan_grasp, {bg['problems']} random problems of the built-in scenes ({bg['planned']} planned, "
         f"{bg['searched']} needed OMPL): iterations used median {bg['iterations_median']:g}, p99 "
-        f"{bg['iterations_p99']:g}, most {bg['iterations_max']}"
+        f"{bg['iterations_p99']:.0f}, most {bg['iterations_max']}"
     )
     lines.append(
         "targets (issue 23): <= 0.6 us a state along an edge, <= 3 us one configuration, RRTConnect median "

@@ -20,11 +20,11 @@ def kernel_rows(k: dict[str, Any], g: Callable[[float | None], str]) -> list[Row
     tried = sum(v["problems"] for v in suites.values())
     rows: list[Row] = [
         (
-            f"collision kernel on {c['scene']}, one configuration / a state along an edge (µs; numpy path, FCL alone, "
-            "Drake's `SceneGraphCollisionChecker`)",
-            f"{g(c['config_kernel'])} / {g(c['state_kernel'])} (numpy {g(c['config_numpy'])} / "
-            f"{g(c['state_numpy'])}, FCL {g(c['config_fcl'])} / {g(c['state_fcl'])}, Drake {g(c['config_drake'])} / "
-            f"{g(c['state_drake'])})",
+            f"collision kernel on {c['scene']}, one configuration / a state along an edge, µs wall (CPU); numpy path, "
+            "FCL alone, Drake's `SceneGraphCollisionChecker` (wall)",
+            f"{g(c['config_kernel'])} / {g(c['state_kernel'])} ({g(c.get('config_kernel_cpu'))} / "
+            f"{g(c.get('state_kernel_cpu'))}); numpy {g(c['config_numpy'])} / {g(c['state_numpy'])}, FCL "
+            f"{g(c['config_fcl'])} / {g(c['state_fcl'])}, Drake {g(c['config_drake'])} / {g(c['state_drake'])}",
             "≤ 3 / ≤ 0.6 µs",
         ),
         (
@@ -54,7 +54,7 @@ def kernel_rows(k: dict[str, Any], g: Callable[[float | None], str]) -> list[Row
                 f"seeded planner's iteration budget (default {b['default']}): suite problems solved at each budget "
                 f"(of {b['suite_problems']}); iterations a seeded `plan_grasp` used",
                 f"{sweep}; {b['grasp']['problems']} problems: median {b['grasp']['iterations_median']:g}, "
-                f"p99 {b['grasp']['iterations_p99']:g}, most {b['grasp']['iterations_max']}",
+                f"p99 {b['grasp']['iterations_p99']:.0f}, most {b['grasp']['iterations_max']}",
                 "",
             )
         )
@@ -72,13 +72,17 @@ def render_collision_kernel(rec: dict[str, Any] | None, g: Callable[[float | Non
         f"{c['states_per_edge']:.1f} states at 1°; AVX2 {'on' if c['avx2'] else 'off'}; the spheres leave "
         f"{100 * c['fcl_asked_share']:.2f} % of the configurations to FCL), µs, medians of interleaved runs:",
         "",
-        "| | kernel | kernel, scalar lanes | numpy path | FCL alone | Drake `SceneGraphCollisionChecker` |",
+        "| wall (CPU) | kernel | kernel, scalar lanes | numpy path | FCL alone | Drake `SceneGraphCollisionChecker` |",
         "|---|---|---|---|---|---|",
     ]
+
+    def both(k: str) -> str:
+        return f"{g(c[k])} ({g(c.get(k + '_cpu'))})"
+
     for what, key in (("one configuration", "config"), ("a state along an edge", "state")):
         lines.append(
-            f"| {what} | {g(c[key + '_kernel'])} | {g(c[key + '_kernel_scalar'])} | {g(c[key + '_numpy'])} "
-            f"| {g(c[key + '_fcl'])} | {g(c[key + '_drake'])} |"
+            f"| {what} | {both(key + '_kernel')} | {both(key + '_kernel_scalar')} | {both(key + '_numpy')} "
+            f"| {both(key + '_fcl')} | {both(key + '_drake')} |"
         )
     s = k["suites"]
     lines += ["", "| suite (RRTConnect, seeded) | solved | OMPL planning, median | `plan()` call, median |",
@@ -114,7 +118,8 @@ def render_collision_kernel(rec: dict[str, Any] | None, g: Callable[[float | Non
         lines.append(
             f"\nSeeded `plan_grasp` on {bg['problems']} random problems of the built-in scenes at the default budget: "
             f"{bg['planned']} planned, {bg['searched']} needed OMPL; iterations used median "
-            f"{bg['iterations_median']:g}, p99 {bg['iterations_p99']:g}, most {bg['iterations_max']}."
+            f"{bg['iterations_median']:g}, p99 {bg['iterations_p99']:.0f}, most {bg['iterations_max']}"
+            + (" (a search that used the whole budget)." if bg["iterations_max"] >= b["default"] else ".")
         )
     lines.append("\n" + run_line)
     return "\n".join(lines)
