@@ -181,6 +181,9 @@ def _warm_up(methods: Iterable[str]) -> None:
         default_dynamics()
         import kejia_arm.planning.trajectory.ruckig_timing  # noqa: F401
         import kejia_arm.planning.trajectory.toppra_timing  # noqa: F401
+        from kejia_arm.planning.trajectory.toppra_import import import_toppra
+
+        import_toppra()  # here, not in each forked run
     _WARM = True
 
 
