@@ -321,6 +321,9 @@ def _slcan_class() -> type:
                 lines += [ln.decode() + "\r" for ln in complete if ln and ln not in (b"z", b"Z")]
             now = time.time()
             for line in lines:
+                if line[0] == "F" and len(line) == 4:  # the adapter's status flags, reported unasked
+                    out.append(status_error_frame(int(line[1:3], 16), now))
+                    continue
                 if line[0] == "t" and len(line) >= 6 and "0" <= line[4] <= "8":
                     dlc = int(line[4])
                     try:
@@ -374,6 +377,17 @@ def _slcan_class() -> type:
                 return line.decode()
 
     return SlcanBus
+
+
+#: SocketCAN's error classes (``linux/can/error.h``), as python-can gives them in an error frame's identifier
+CAN_ERR_CRTL, CAN_ERR_BUSOFF, CAN_ERR_BUSERROR = 0x004, 0x040, 0x080
+
+
+def status_error_frame(flags: int, t: float) -> can.Message:
+    """An slcan adapter's status flags (Lawicel ``F``: bit 7 bus error, bit 5 error passive, bit 2 error
+    warning) as an error frame of SocketCAN's classes, with the flags byte as its data."""
+    cls = (CAN_ERR_BUSERROR if flags & 0x80 else 0) | (CAN_ERR_CRTL if flags & 0x24 else 0)
+    return can.Message(timestamp=t, arbitration_id=cls, is_error_frame=True, data=bytes([flags & 0xFF]))
 
 
 def open_bus(config: BusConfig) -> can.BusABC:

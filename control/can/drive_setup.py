@@ -220,3 +220,11 @@ def refuse_outside_limits(
             )
             log(err)
             raise err
+
+
+def joint_bounds(limits: Any) -> list[tuple[float, float]]:
+    """(lower, upper) per joint from a JointLimits object or a (6, 2) array."""
+    if hasattr(limits, "lower") and hasattr(limits, "upper"):
+        return list(zip(np.asarray(limits.lower, dtype=float), np.asarray(limits.upper, dtype=float), strict=True))
+    arr = np.asarray(limits, dtype=float).reshape(6, 2)
+    return [(float(a), float(b)) for a, b in arr]

@@ -52,6 +52,8 @@ class PdoExchange:
         self.rx: dict[TpdoKey, tuple[int, dict[str, int], float]] = {}  # key -> (SYNC it counts for, values, t)
         self.bad_length: list[tuple[int, int, int]] = []
         self.emcy: list[tuple[int, int, int]] = []
+        #: error frames received (their identifiers: the error classes) since the supervision last looked
+        self.error_frames: list[int] = []
         self.last_hb: dict[int, float] = {}  # node -> monotonic time of its last heartbeat
         self.last_hb_cycle: dict[int, int] = {}  # node -> the cycle its last heartbeat came in
         self.cycle_now = 0
@@ -154,7 +156,10 @@ class PdoExchange:
         for it in items:
             if isinstance(it, tuple):  # a standard data frame, as (COB-ID, data)
                 cob, data = it
-            elif it.is_error_frame or it.is_remote_frame:
+            elif it.is_error_frame:  # the adapter reports a bus error: the master's supervision takes it
+                self.error_frames.append(int(it.arbitration_id))
+                continue
+            elif it.is_remote_frame:
                 continue
             else:
                 cob, data = it.arbitration_id, it.data

@@ -4,28 +4,25 @@ It knows nothing of Drake: give it the scenario's ``CanSettings`` and the joint 
 :meth:`CanMaster.start` once, then :meth:`CanMaster.cycle` once per SYNC cycle with the cycle's
 :class:`Setpoints`, and :meth:`CanMaster.close` at every ending of a run.
 
-* :meth:`CanMaster.connect` - open the bus (:mod:`kejia_arm.control.can.can_transport`), refuse a cycle
-  whose worst-case bus load is over the bound (already when the master is made), check and configure
-  every node by SDO (:mod:`kejia_arm.control.can.drive_setup`), read its position, refuse to enable
-  anything while a joint is outside its limits, write the PDO maps, NMT start;
-* :meth:`CanMaster.cycle` - wait for the cycle's wall-clock time (real time) or not at all (lock-step),
-  send every node's RPDO (controlword + set-point) and the SYNC (with a counter byte where every drive's
-  0x1019 was written to 240, else DLC 0, as CiA 301 asks), wait until the deadline for the TPDOs that
-  answer it (:mod:`kejia_arm.control.can.exchange`), decode them and supervise
+* :meth:`CanMaster.connect` - open the bus (:mod:`kejia_arm.control.can.can_transport`; a cycle over the
+  bus-load bound is refused when the master is made), configure every node by SDO
+  (:mod:`kejia_arm.control.can.drive_setup`), refuse to enable anything while a joint is outside its
+  limits, write the PDO maps, NMT start;
+* :meth:`CanMaster.cycle` - pace (real time) or not (lock-step), send every node's RPDO and the SYNC (with
+  a counter byte where every drive's 0x1019 was written to 240, else DLC 0, as CiA 301 asks), wait for
+  the TPDOs that answer it (:mod:`kejia_arm.control.can.exchange`), decode and supervise them
   (:mod:`kejia_arm.control.can.supervision`); returns the cycle's :class:`Measurements`;
-* :meth:`CanMaster.close` - every drive taken out of OPERATION ENABLED by controlword (quick stop, then
-  disable voltage) and confirmed by statusword (:meth:`CanMaster.safe_stop`,
-  :mod:`kejia_arm.control.can.safe_end`), *then* NMT pre-operational: NMT alone leaves a drive enabled.
+* :meth:`CanMaster.close` - every drive taken out of OPERATION ENABLED by controlword and confirmed by
+  statusword (:mod:`kejia_arm.control.can.safe_end`), *then* NMT pre-operational.
 
-The CiA 402 state machine is driven one transition per cycle (switch on disabled -> ready to switch on
--> switched on -> operation enabled) with a timeout. The faults are kept in :attr:`CanMaster.faults`
-and the event log; :meth:`CanMaster.end_reason` says when a run should end once the drives report the
-safe state (or after ``safe_state_cycles`` if they cannot, e.g. when the bus is gone). Every frame is
-logged to an ``.asc`` file; supervision events go to a JSON-lines file next to it.
+The CiA 402 state machine is driven one transition per cycle with a timeout. The faults are kept in
+:attr:`CanMaster.faults` and the event log; :meth:`CanMaster.end_reason` says when a run should end once
+the drives report the safe state (or after ``safe_state_cycles``), unless a recovery
+(:meth:`CanMaster.reset_after_fault`) takes the run on. Every frame is logged to an ``.asc`` file,
+supervision events to a JSON-lines file next to it.
 
-State vector of the master (one vector, :attr:`CanMaster.x`): q (6, rad), v (6, rad/s), tau (6, N m),
-gripper opening (m), grip force (N), status state, status code, supervisor mode, cycle count,
-consecutive misses (7).
+State vector (:attr:`CanMaster.x`): q (6, rad), v (6, rad/s), tau (6, N m), gripper opening (m), grip
+force (N), status state, status code, supervisor mode, cycle count, consecutive misses (7).
 """
 
 from __future__ import annotations
@@ -53,7 +50,9 @@ from kejia_arm.control.can.canopen_drive import (
     resolve_pdo_plan,
 )
 from kejia_arm.control.can.cia402 import (
+    CW_DISABLE_VOLTAGE,
     CW_ENABLE_OPERATION,
+    CW_FAULT_RESET,
     CW_QUICK_STOP,
     MODE_CSP,
     MODE_CST,
@@ -61,7 +60,7 @@ from kejia_arm.control.can.cia402 import (
     next_controlword,
     state_of,
 )
-from kejia_arm.control.can.drive_setup import DriveSetup, configure_drive, refuse_outside_limits
+from kejia_arm.control.can.drive_setup import DriveSetup, configure_drive, joint_bounds, refuse_outside_limits
 from kejia_arm.control.can.exchange import PdoExchange
 from kejia_arm.control.can.pdo_codec import PdoLayout, compile_layout
 from kejia_arm.control.can.preflight import master_preflight
@@ -77,6 +76,7 @@ from kejia_arm.control.can.supervision import (
     STATUS_OF_MODE,
     LoopStats,
     SupervisionLimits,
+    bus_error_fault,
     command_fault,
     emcy_fault,
     enable_timeout_fault,
@@ -186,7 +186,7 @@ class CanMaster:
         self.home_offset = np.zeros(6, dtype=np.int64)
         if getattr(settings, "home_offset", None):
             self.home_offset = np.asarray(settings.home_offset, dtype=np.int64)
-        bounds = _bounds(joint_limits)
+        bounds = joint_bounds(joint_limits)
         self.q_lo = np.array([lo for lo, _ in bounds])
         self.q_hi = np.array([hi for _, hi in bounds])
         self.v_max = np.asarray(velocity_limits if velocity_limits is not None else drives.velocity, dtype=float)
@@ -246,6 +246,9 @@ class CanMaster:
         self._overran_now = False  # this cycle started more than a period late
         self.preflight: Any = None  # TrajectorySamples: checked against the drives' limits before NMT start
         self.preflight_report: Any = None  # its PreflightReport (control/can/preflight.py)
+        #: a recovery (:mod:`kejia_arm.control.can.recovery`) is deciding: :meth:`end_reason` does not end the run
+        self.awaiting_recovery = False
+        self.reset_steps: list[int] = []  # controlwords to every drive before enabling again (a recovery)
 
     # ------------------------------------------------------------------ records
     @property
@@ -305,12 +308,27 @@ class CanMaster:
     def end_reason(self) -> str | None:
         """Once a fault's safe state is reached (or cannot be confirmed within ``safe_state_cycles``): the
         fault's text, the run should end; else None."""
-        if self._fault_cycle is None:
+        if self._fault_cycle is None or self.awaiting_recovery:
             return None
         cycle = int(self.x[X_CYCLE])
         if self._safe_cycle is not None or cycle - self._fault_cycle >= self.limits.safe_state_cycles:
             return str(self.faults[0])
         return None
+
+    def reset_after_fault(self) -> list[ArmError]:
+        """For a recovery (:mod:`kejia_arm.control.can.recovery`): the faults are forgotten (and returned), and
+        from the next cycle every drive gets disable voltage, then the fault reset edge (0x80), then the
+        transitions to OPERATION ENABLED one a cycle, its set-point holding where the joint is measured."""
+        faults, self.faults = list(self.faults), []
+        self._fault_cycle = self._safe_cycle = None
+        self.awaiting_recovery = False
+        self.reset_steps = [CW_DISABLE_VOLTAGE, CW_FAULT_RESET]
+        self._enable_since, self._vd_last = 0, None
+        self._miss_since.clear()
+        x = self.x
+        x[X_MODE], x[X_CODE], x[X_MISS], x[X_STATE] = ENABLING, 0.0, 0.0, ports.STATE_HOLDING
+        self._event(int(x[X_CYCLE]), "recovery", "fault reset (0x80 edge), enabling at the measured position")
+        return faults
 
     # ------------------------------------------------------------------ set-up
     def start(self) -> Measurements:
@@ -493,13 +511,11 @@ class CanMaster:
     def _pace(self, t: float) -> float:
         """Wait until this cycle's wall-clock time; returns the cycle's start time.
 
-        The master paces the loop itself rather than the Simulator's real-time rate: the receive thread
-        must run while the loop waits, and a C++ sleep inside ``AdvanceTo`` would hold the interpreter
-        lock. A cycle that starts more than one period late is an overrun (counted as a missed
-        deadline), and the schedule starts again from it: the cycles after it come one period apart,
-        not back to back to catch up (a burst of SYNCs would put several cycles' frames on a bus that
-        has room for one per period, and each would be late again). The station's clock then runs
-        behind the wall clock by the stall.
+        The master paces the loop itself (a C++ sleep inside ``AdvanceTo`` would hold the interpreter lock).
+        A cycle more than one period late is an overrun (a missed deadline) and the schedule restarts from
+        it: the next cycles come a period apart, not back to back (a burst of SYNCs would put several
+        cycles' frames on a bus with room for one, each late again); the station's clock then runs behind
+        the wall clock by the stall.
         """
         now = time.monotonic()
         self._overran_now = False
@@ -539,6 +555,10 @@ class CanMaster:
                 self._event(cycle, "emcy", f"drive {n}: error reset", n, code)
                 continue
             self._raise_fault(cycle, emcy_fault(n, code, reg), FAULT, x)
+        if self.ex.error_frames:  # the adapter reported a bus error: one fault until a recovery forgets it
+            classes, self.ex.error_frames = self.ex.error_frames, []
+            if not any(getattr(f, "code", None) == CODE_BUS for f in self.faults):
+                self._raise_fault(cycle, bus_error_fault(classes), FAULT, x)
         for n, k, length in bad_len:
             fault = pdo_length_fault(n, k, length, self.nodes[n].tpdo[k].length // 8)
             self._raise_fault(cycle, fault, HOLDING, x)
@@ -547,8 +567,10 @@ class CanMaster:
         self, cycle: int, mode: int, tau: np.ndarray, grip: float, force: float, x_q: np.ndarray | None = None
     ) -> None:
         """Every node's RPDO, then the SYNC, in one write (one serial write on the slcan path)."""
-        if mode == OPERATING:
-            cw_all: int | None = CW_ENABLE_OPERATION
+        if mode == ENABLING and self.reset_steps:  # a recovery: disable voltage, then the fault reset edge
+            cw_all: int | None = self.reset_steps.pop(0)
+        elif mode == OPERATING:
+            cw_all = CW_ENABLE_OPERATION
         elif mode in (HOLDING, FAULT):
             # a fault too: the healthy drives ramp to rest (quick stop); the safe end removes their power once at
             # rest and braked (safe_end.py); a faulted drive's own fault reaction has removed its power
@@ -713,12 +735,8 @@ class CanMaster:
         if safe:
             states = {n: state_of(v[1]) for n, v in latest.items() if v}
             self._safe_cycle = cycle
-            self._event(
-                cycle,
-                "safe",
-                "all drives report a safe state: "
-                + ", ".join(f"{n}: {s.value}" for n, s in states.items() if s is not None),
-            )
+            named = ", ".join(f"{n}: {s.value}" for n, s in states.items() if s is not None)
+            self._event(cycle, "safe", "all drives report a safe state: " + named)
 
     # ------------------------------------------------------------------ the end
     def safe_stop(self) -> dict[int, str]:
@@ -741,11 +759,8 @@ class CanMaster:
         if not self._started:  # no PDOs yet: read each statusword by SDO, and disable by SDO what is enabled
             with self.ex.notifier_for_sdo():
                 result = sdo_safe_stop(self.nodes, self._answered)
-            self._event(
-                cycle,
-                "safe_stop",
-                "drives never started; read by SDO: " + ", ".join(f"{n}: {v}" for n, v in result.items()),
-            )
+            read = ", ".join(f"{n}: {v}" for n, v in result.items())
+            self._event(cycle, "safe_stop", "drives never started; read by SDO: " + read)
             self.stop_states = result
             return result
         wait = self.limits.lockstep_timeout_s if self.lockstep else self.limits.deadline_fraction * self.period
@@ -782,10 +797,3 @@ class CanMaster:
             self._event_file.close()
             self._event_file = None
 
-
-def _bounds(limits: Any) -> list[tuple[float, float]]:
-    """(lower, upper) per joint from a JointLimits object or a (6, 2) array."""
-    if hasattr(limits, "lower") and hasattr(limits, "upper"):
-        return list(zip(np.asarray(limits.lower, dtype=float), np.asarray(limits.upper, dtype=float), strict=True))
-    arr = np.asarray(limits, dtype=float).reshape(6, 2)
-    return [(float(a), float(b)) for a, b in arr]

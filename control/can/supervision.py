@@ -17,7 +17,8 @@ heartbeat lost                    n = consumer time  quick stop, SafetyFault 0x8
                                   (3 x 0x1017)
 EMCY (error code != 0)            n = next cycle     disable all drives, SafetyFault(EMCY code)
 a drive leaves OPERATION ENABLED  n                  disable all drives, SafetyFault(0x603F code)
-bus error / adapter gone          n                  disable (nothing can be sent), TransportError
+bus error reported (error frame)  n                  disable all drives, SafetyFault 0x8100
+adapter gone                      n                  disable (nothing can be sent), TransportError
 out-of-range command              n (before send)    quick stop, never sent, SafetyFault 0x6320
 out-of-range measurement          n                  quick stop, SafetyFault 0x8611 (position)
                                                      or 0x8400 (velocity)
@@ -184,6 +185,14 @@ def emcy_fault(n: int, code: int, register: int) -> SafetyFault:
         f"drive {n} sent EMCY 0x{code:04X} (error register 0x{register:02X}): {emcy_text(code)}; all drives disabled",
         node=n,
         code=code,
+    )
+
+
+def bus_error_fault(classes: list[int]) -> SafetyFault:
+    """The adapter reported a bus error (error frames of these SocketCAN error classes)."""
+    what = ", ".join(sorted({f"0x{c:03X}" for c in classes}))
+    return SafetyFault(
+        f"the CAN adapter reported a bus error (error frame class {what}); all drives disabled", code=CODE_BUS
     )
 
 

@@ -40,6 +40,7 @@ from kejia_arm.control.can.realtime import RealtimeSetup
 from kejia_arm.control.can.supervision import SupervisionLimits
 from kejia_arm.control.can_station import CanRuntime, can_interface_of, make_can_station
 from kejia_arm.control.controllers import make_controlled_arm
+from kejia_arm.control.hil.fault_recovery import RunRecovery
 from kejia_arm.control.hil.simulated_drives import SimulatedDrives
 from kejia_arm.control.scenario import default_scenario
 from kejia_arm.control.segment_preflight import hold_samples, segment_preflight_of
@@ -262,6 +263,10 @@ class RunResult:
     probes: list[list[float]] = field(default_factory=list)  # see run_reference's probe_body
     stop_states: dict[int, str] = field(default_factory=dict)  # node -> state the safe stop left it in
     preflight: Any = None  # the master's PreflightReport (None: none was run)
+    #: with a recovery policy: each fault and what came of it (``fault_recovery.RecoveryRecord``), and why the
+    #: run ended instead of recovering (None: it did not end on a fault)
+    recoveries: list[Any] = field(default_factory=list)
+    recovery_ended: str | None = None
 
     @property
     def max_error(self) -> float:
@@ -401,6 +406,7 @@ def run_reference(
     lockstep: bool = False,
     paced: bool = False,
     preflight: bool = True,
+    recovery: Any = None,
 ) -> RunResult:
     """Run ``traj`` (started at ``t_start``, or once the CAN drives are enabled) through ``scenario``'s station.
 
@@ -416,6 +422,9 @@ def run_reference(
     with the loop idle between them, to tell what idling costs apart from what the cycle's code costs.
     ``preflight``: over CAN, ``traj`` (its positions, velocities and inverse-dynamics torques) is checked
     against the limits the drives hold before any drive is started; a refusal is the run's fault.
+    ``recovery`` (a :class:`~kejia_arm.control.can.recovery.RecoveryPolicy`, CAN only): a fault during the
+    motion is reported, acknowledged, reset, and the rest of the motion re-planned from the measured position
+    (:mod:`kejia_arm.control.hil.fault_recovery`), until the policy's window ends the run.
     """
 
     is_can = scenario.driver == "can"
@@ -443,6 +452,7 @@ def run_reference(
             plant.GetJointByName(name).set_translation(pctx, float(gripper_opening))
     fault: ArmError | None = None
     completed = False
+    rec: RunRecovery | None = None
     probes: list[list[float]] = []
     t0 = time.monotonic()
     # over CAN: SIGTERM and SIGHUP end the run as Ctrl-C does (the drives disabled, NMT, the log flushed)
@@ -480,6 +490,10 @@ def run_reference(
                     probes.append(probe())
             if hw is None or hw.first_fault is None:
                 sim.AdvanceTo(t_end)
+            if recovery is not None and hw is not None:
+                rec = RunRecovery(recovery, arm=arm, sim=sim, ctx=ctx, loop=loop, hw=hw, traj=traj, t_start=t_start,
+                                  scenario=scenario, settle=settle, enable_timeout=enable_timeout)
+                t_end = _recover_and_finish(rec, hw, sim, t_end)
             completed = ctx.get_time() >= t_end - 1e-9 and (hw is None or hw.first_fault is None)
     except ArmError as e:
         fault = e
@@ -503,6 +517,8 @@ def run_reference(
     res.t_start = t_start
     res.probes = probes
     res.status = np.asarray(arm.diagram.GetOutputPort(ports.ARM_STATUS).Eval(ctx), dtype=float)
+    if rec is not None:
+        res.recoveries, res.recovery_ended = list(rec.records), rec.ended
     if hw is not None:
         res.fault = fault or hw.first_fault
         res.fault_cycle = hw.fault_cycle()
@@ -520,6 +536,19 @@ def run_reference(
     else:
         res.fault = fault
     return res
+
+
+def _recover_and_finish(rec: RunRecovery, hw: Any, sim: Any, t_end: float) -> float:
+    """While the station stops on a fault: recover and play the rest (:meth:`RunRecovery.attempt`); returns
+    the station time the run now ends at."""
+    while hw.first_fault is not None:
+        t_new = rec.attempt()
+        if t_new is None:
+            break
+        t_end = t_new
+        if hw.first_fault is None:
+            sim.AdvanceTo(t_end)
+    return t_end
 
 
 class CanPickStation:

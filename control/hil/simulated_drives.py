@@ -22,9 +22,11 @@ dynamics over CAN as in pure simulation. Simulated time advances only on SYNC.
 
 Faults are injected on request (:func:`parse_fault`), at a drive-time ``at`` (s):
 ``overcurrent`` / ``emcy`` (the drive faults and sends EMCY), ``following_error`` (CSP),
-``heartbeat_stop``; and on the bus (:class:`FaultInjectingBus`): ``loss`` (random frame loss,
-both directions), ``delay`` (a node's TPDOs arrive late), ``short_pdo`` (a TPDO of the wrong
-length), ``adapter_close`` (the slcan adapter goes away).
+``heartbeat_stop`` (for good, or for ``ms`` and then produced again); and on the bus
+(:class:`FaultInjectingBus`): ``loss`` (random frame loss, both directions), ``delay`` (a node's TPDOs
+arrive late), ``short_pdo`` (a TPDO of the wrong length), ``bus_error`` (the adapter reports a bus error
+and nothing the drives send gets through for ``ms``, then the bus works again), ``adapter_close`` (the
+slcan adapter goes away).
 
 Size: the module stays one file of about 1,200 lines, past the layout's 800: the SYNC handler steps the
 drives' state machines, the plant and the injected faults on shared per-cycle state, and a split
@@ -75,6 +77,7 @@ FAULT_KINDS = (
     "overcurrent",
     "following_error",
     "adapter_close",
+    "bus_error",
 )
 EMCY_OVERCURRENT = 0x2310
 EMCY_FOLLOWING_ERROR = 0x8611
@@ -92,13 +95,17 @@ ABORT_VALUE_RANGE, ABORT_NO_DATA = 0x06090030, 0x08000024
 ERROR_HISTORY_LENGTH = 8
 #: manufacturer object: 1 once a homing has set the home position since power-up
 HOMED_INDEX = 0x2011
+#: a bus error as the adapter reports it: the slcan status flags' bus error bit (Lawicel ``F``), and on
+#: python-can's virtual bus an error frame of SocketCAN's bus-error class
+STATUS_BUS_ERROR, CAN_ERR_BUSERROR = 0x80, 0x080
 
 
 @dataclass(frozen=True)
 class FaultSpec:
     """One injected fault: ``kind``, the node it hits (0 = all / the bus), drive time ``at`` (s) and a value.
 
-    ``value``: loss probability (loss), delay in ms (delay), EMCY code (emcy).
+    ``value``: loss probability (loss), delay in ms (delay), EMCY code (emcy), how long in ms (heartbeat_stop:
+    0 = for good; bus_error).
     """
 
     kind: str
@@ -139,6 +146,8 @@ def parse_fault(text: str) -> FaultSpec:
             "emcy": float(int(kw.get("code", "0x1000"), 0)),
             "overcurrent": float(EMCY_OVERCURRENT),
             "following_error": float(EMCY_FOLLOWING_ERROR),
+            "heartbeat_stop": float(kw.get("ms", "0")),
+            "bus_error": float(kw.get("ms", "100")),
         }.get(kind, 0.0)
     except ValueError as e:
         raise InputError(f"fault {text!r}: {e}") from None
@@ -151,8 +160,10 @@ def parse_fault(text: str) -> FaultSpec:
         raise InputError(f"fault {text!r}: p must be in [0, 1]")
     if not 0 <= at <= FAULT_MAX_AT:
         raise InputError(f"fault {text!r}: at must be a time in [0, {FAULT_MAX_AT:g}] s")
-    if kind == "delay" and not 0 < value <= FAULT_MAX_DELAY_MS:
-        raise InputError(f"fault {text!r}: ms must be a delay in (0, {FAULT_MAX_DELAY_MS:g}] ms")
+    if kind in ("delay", "bus_error") and not 0 < value <= FAULT_MAX_DELAY_MS:
+        raise InputError(f"fault {text!r}: ms must be a time in (0, {FAULT_MAX_DELAY_MS:g}] ms")
+    if kind == "heartbeat_stop" and not 0 <= value <= FAULT_MAX_DELAY_MS:
+        raise InputError(f"fault {text!r}: ms must be 0 (for good) or a time in (0, {FAULT_MAX_DELAY_MS:g}] ms")
     if kind == "emcy" and not 0 < value <= 0xFFFF:
         raise InputError(f"fault {text!r}: code must be an EMCY error code in 0x0001..0xFFFF")
     if not 0 <= seed < 2**32:
@@ -184,6 +195,9 @@ class FaultInjectingBus(can.BusABC):
         self.truncated = 0
         self._timers: list[threading.Timer] = []
         self.gone = False  # adapter_close without an slcan adapter: the drives fall silent
+        #: bus_error: until this drive time (s) nothing the drives send gets through (the bus is in error)
+        self.silent_until = -1.0
+        self.silenced = 0  # frames lost to a bus error
         self.channel_info = f"faults({getattr(inner, 'channel_info', '?')})"
         super().__init__(channel=getattr(inner, "channel", None))
 
@@ -198,7 +212,29 @@ class FaultInjectingBus(can.BusABC):
         from the same generator as a frame taken through :meth:`recv`."""
         return self.gone or self._drop()
 
+    def bus_error(self, until: float) -> None:
+        """The bus goes into error until drive time ``until`` (s): the adapter reports it to the host (an error
+        frame; behind the slcan emulator its status flags line, bus error bit 7), and nothing the drives send
+        gets through meanwhile (see :meth:`_silent`)."""
+        self.silent_until = until
+        report = getattr(self.inner, "report_status", None)
+        try:
+            if report is not None:
+                report(STATUS_BUS_ERROR)
+            else:  # python-can's virtual bus carries the error frame itself (SocketCAN's bus-error class)
+                self.inner.send(can.Message(arbitration_id=CAN_ERR_BUSERROR, is_error_frame=True, data=b""))
+        except can.CanError:
+            pass
+
+    def _silent(self) -> bool:
+        if self._clock() < self.silent_until - 1e-9:
+            self.silenced += 1
+            return True
+        return False
+
     def _lost_on_the_way_out(self, cob: int) -> bool:
+        if self.silent_until >= 0 and self._silent():
+            return True
         if not self._drop():
             return False
         if 0x701 <= cob <= 0x77F:
@@ -272,7 +308,7 @@ class FaultInjectingBus(can.BusABC):
         emulator writes them as one piece)."""
         if self.gone:
             return
-        if self._p > 0 or self._node_fault_cobs:
+        if self._p > 0 or self._node_fault_cobs or self.silent_until >= 0:
             frames = [f for f in (self._survivor(cob, data) for cob, data in frames) if f is not None]
         batch = getattr(self.inner, "send_frames", None)
         try:
@@ -620,6 +656,7 @@ class SimulatedDrive:
     applied: float = 0.0
     last_rpdo_seen: int = 0
     heartbeat_stopped: bool = False
+    heartbeat_resume_at: float = 0.0  # heartbeat_stop with ms: the drive time it is produced again (0: never)
     sync_length_reported: bool = False
     home_offset: int = 0  # 0x607C
     torque_offset: int = 0  # 0x60B2, per mille
@@ -938,6 +975,7 @@ class SimulatedDrives:
         self._config_generation = 0  # NMT starts so far (each reads the drives' configuration anew)
         self._sync_checked: tuple[int, int] | None = None  # (SYNC length, generation) last checked
         self.lost_syncs = 0
+        self._hb_resume: list[SimulatedDrive] = []  # heartbeat_stop with ms: the drives to produce it again
         for i, f in enumerate(self.faults):  # bus faults act from their time on; report when they start
             if f.kind in ("loss", "delay", "short_pdo") and f.at == 0.0:
                 self._fired.add(i)
@@ -1205,6 +1243,11 @@ class SimulatedDrives:
             for f in self._due("heartbeat_stop"):
                 drives[f.node].node.nmt.stop_heartbeat()
                 drives[f.node].heartbeat_stopped = True
+                if f.value > 0:
+                    drives[f.node].heartbeat_resume_at = self.time + f.value / 1000.0
+                    self._hb_resume.append(drives[f.node])
+            for f in self._due("bus_error"):
+                self.bus.bus_error(self.time + f.value / 1000.0)
             for kind in ("emcy", "overcurrent", "following_error"):
                 for f in self._due(kind):
                     self._drive_fault(drives[f.node], int(f.value))
@@ -1217,6 +1260,8 @@ class SimulatedDrives:
                     self.bus.faults.append(FaultSpec("adapter_close", 0, 0.0))
                     self.bus.gone = True
                 return
+        if self._hb_resume:
+            self._resume_heartbeats()
         sim = self.sim
         dt = self.period
         cpr, enc = self._cpr_list, self._enc_list
@@ -1361,6 +1406,15 @@ class SimulatedDrives:
         elif hm.engaged:  # not enabled in homing mode: a search stops, and holding starts afresh later
             hm.interrupt()
         d.homing_bit4 = bit4
+
+    def _resume_heartbeats(self) -> None:
+        """heartbeat_stop with ms: the drives whose time has come produce their heartbeat again."""
+        for d in [d for d in self._hb_resume if self.time >= d.heartbeat_resume_at - 1e-9]:
+            self._hb_resume.remove(d)
+            d.heartbeat_stopped = False
+            self._report({"fault": "heartbeat_resumed", "node": d.node_id, "sync": self.syncs + 1, "drive_time": self.time})
+            if not self.lockstep and d.heartbeat_ms > 0:
+                d.node.nmt.start_heartbeat(d.heartbeat_ms)
 
     def _pending_faults(self) -> bool:
         """Any injected fault not fired yet (the cycle then looks at which are due)."""

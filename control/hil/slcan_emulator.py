@@ -414,6 +414,14 @@ class SlcanAdapterBus(can.BusABC):
         self.frames_to_host += len(frames)
         self._write(b"\r".join(parts))
 
+    def report_status(self, flags: int) -> None:
+        """Report the adapter's status flags to the host unasked: ``F`` and the flags byte in hex, the answer
+        Lawicel's ``F`` command gives (bit 7 bus error, bit 5 error passive, bit 2 error warning). python-can's
+        own slcan parser ignores such a line; the project's reader (``can_transport``) makes it an error frame."""
+        if self.gone or self.unplugged or not self.is_open:
+            return
+        self._write(b"F%02X\r" % (flags & 0xFF))
+
     def cork(self) -> None:
         """Collect what is sent from now on and write it in one go at the matching :meth:`uncork` (one USB
         packet); corks nest (the reader corks each read, a cycle corks its answers)."""
