@@ -93,9 +93,14 @@ class CanSettings:
     ``cycle_hz`` is the SYNC / PDO cycle rate, ``node_ids`` the CANopen node ids of joints 1..6, ``eds``
     the drive's EDS file ("" = the one in the repository), ``mode`` the CiA 402 mode (``cst`` torque or
     ``csp`` position), ``heartbeat_ms`` the producer heartbeat time the interface configures and supervises.
-    ``home_offset``: per joint the encoder count (0x607C, written to each drive) at the joint's zero angle;
-    empty = all 0. ``rpdo_cst`` (the joints' RPDO1 in cst), ``rpdo_csp_ff`` (the joints' RPDO1 in csp: target
-    position 0x607A + torque offset 0x60B2), ``rpdo_csp`` (the gripper's RPDO2), ``tpdo1``, ``tpdo2``:
+    ``home_offset``: no longer read (refused when given): the home offset 0x607C has one source, the drive
+    parameter file's ``home_offset`` (rad per joint), converted to counts once. ``require_homed``: enable no
+    drive while a joint's drive does not report homed (0x2011); ``home_before_run``: first home (each joint's
+    method from the drive parameter file) ``home_joints`` (empty = those not homed). A run that recovers from
+    faults ends on the ``recovery_max_faults``-th fault within ``recovery_window_s`` s of station time, or when
+    a cause has not cleared within ``recovery_wait_s`` s. ``rpdo_cst`` (the joints' RPDO1 in cst),
+    ``rpdo_csp_ff`` (the joints' RPDO1 in csp: target position 0x607A + torque offset 0x60B2), ``rpdo_csp``
+    (the gripper's RPDO2), ``tpdo1``, ``tpdo2``:
     the objects mapped, by EDS name or index ("Statusword", "0x6041", "0x607D.1"); empty = the default maps
     (``kejia_arm.control.can.canopen_drive``; without the SYNC echo where the EDS has no 0x2010).
     ``freshness``: how a TPDO is known to answer this cycle's SYNC: ``echo`` (0x2010 in both TPDOs),
@@ -118,6 +123,12 @@ class CanSettings:
     heartbeat_ms: int = 100
     timeout_s: float = 2.0
     home_offset: list[int] = field(default_factory=list)
+    require_homed: bool = True
+    home_before_run: bool = False
+    home_joints: list[int] = field(default_factory=list)
+    recovery_window_s: float = 30.0
+    recovery_max_faults: int = 2
+    recovery_wait_s: float = 5.0
     rpdo_cst: list[str] = field(default_factory=list)
     rpdo_csp: list[str] = field(default_factory=list)
     rpdo_csp_ff: list[str] = field(default_factory=list)
@@ -554,8 +565,14 @@ class Scenario:
         self._check_can_adapter(bad)
         if self.driver == "can":
             self._check_can_pdo(bad)
-        if cs.home_offset and (len(cs.home_offset) != 6 or any(abs(v) >= 2**31 for v in cs.home_offset)):
-            bad("can.home_offset", f"needs 6 encoder counts (INTEGER32) or none, got {cs.home_offset}")
+        if cs.home_offset:
+            bad("can.home_offset", "is no longer read: the home offset 0x607C is home_offset (rad) per joint in the "
+                "drive parameter file (drive_parameters, default urdf/drives.yaml)")
+        if any(j not in range(1, 7) for j in cs.home_joints) or len(set(cs.home_joints)) != len(cs.home_joints):
+            bad("can.home_joints", f"needs distinct joints 1..6 (empty = the unhomed ones), got {cs.home_joints}")
+        for name, hi in (("recovery_window_s", 86_400), ("recovery_max_faults", 100), ("recovery_wait_s", 600)):
+            if not (math.isfinite(v := getattr(cs, name)) and 0 < v <= hi):
+                bad(f"can.{name}", f"must be in (0, {hi}], got {v}")
         if len(cs.node_ids) != 6 or any(not 1 <= n <= 127 for n in cs.node_ids):
             bad("can.node_ids", f"needs 6 CANopen node ids in 1..127, got {cs.node_ids}")
         if cs.mode not in ("cst", "csp"):

@@ -13,6 +13,12 @@ its state, its position and 0x603F. Whatever happens, every drive that was touch
 
 ``lockstep``: the next cycle follows the last one's reads at once (the simulated drives in lock-step); else
 cycles are paced at ``period_s`` of wall time.
+
+Before a run (the master's set-up): :func:`home_before_run` homes the scenario's ``can.home_joints`` (or the
+joints not homed) on the master's own nodes, and :func:`refuse_unhomed` enables nothing while a joint's drive
+does not report homed (0x2011), unless ``can.require_homed`` is false. The home offset 0x607C has one source,
+the drive parameter file's ``home_offset`` (rad), converted to counts by :func:`home_offset_counts` for the
+homing and the run's start-up alike.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ from kejia_arm.control.can.cia402 import (
     state_of,
 )
 from kejia_arm.control.can.error_history import emcy_name
-from kejia_arm.errors import InputError
+from kejia_arm.errors import InputError, SafetyFault
 
 MODE_HOMING = 6
 CW_HOMING_START = 0x10
@@ -84,6 +90,7 @@ def homing_plan(
     if method is not None and method not in HOMING_METHODS:
         raise InputError(f"--method {method} is not a CiA 402 homing method (1-14, 17-30, 33-35, 37)")
     out = []
+    offsets = home_offset_counts(params)
     for j in joints:
         if not 1 <= j <= 6:
             raise InputError(f"joint {j} does not exist (joints 1..6)")
@@ -97,7 +104,7 @@ def homing_plan(
                 int(round(params.homing_switch_speed[i] * cpr)),
                 int(round(params.homing_zero_speed[i] * cpr)),
                 int(round(params.homing_acceleration[i] * cpr)),
-                int(round(params.home_offset[i] * cpr)),
+                int(offsets[i]),
             )
         )
     return out
@@ -142,8 +149,10 @@ def home_joints(
     timeout_s: float = 60.0,
     lockstep: bool = False,
     sdo_timeout: float = 1.0,
+    nodes: dict[int, Any] | None = None,
 ) -> list[HomingResult]:
-    """Home the joints of ``plans`` on a connected canopen ``network`` (see the module doc)."""
+    """Home the joints of ``plans`` on a connected canopen ``network`` (see the module doc); ``nodes``: the
+    network's own ``RemoteNode`` of each (a master's), else one is added per joint."""
     import canopen
 
     for name, v, (lo, hi) in (("period", period_s, PERIOD_RANGE), ("timeout", timeout_s, TIMEOUT_RANGE)):
@@ -151,6 +160,9 @@ def home_joints(
             raise InputError(f"homing {name} must be within {lo:g}..{hi:g} s, got {v}")
     joints = []
     for p in plans:
+        if nodes is not None:
+            joints.append(_Joint(p, nodes[p.node]))
+            continue
         node = canopen.RemoteNode(p.node, load_object_dictionary(p.node, eds))
         node.sdo.RESPONSE_TIMEOUT = sdo_timeout
         network.add_node(node)
@@ -366,3 +378,52 @@ def home_over_bus(
         except Exception:  # noqa: BLE001 - closing must not fail on a dead bus
             pass
         bus.shutdown()
+
+
+def home_offset_counts(params: Any) -> np.ndarray:
+    """0x607C per joint in the drive's counts: the drive parameter file's ``home_offset`` (rad) x its encoder
+    counts per rad, rounded; the one conversion the homing and the run's start-up both use."""
+    cpr = np.asarray(params.encoder_counts, dtype=float) / (2 * np.pi)
+    return np.array([int(round(float(h) * c)) for h, c in zip(params.home_offset, cpr, strict=True)], dtype=np.int64)
+
+
+def homed_flags(nodes: dict[int, Any], arm_nodes: tuple[int, ...]) -> dict[int, bool | None]:
+    """Each joint drive's homed flag 0x2011 read by SDO (None where its dictionary has no such object)."""
+    return {n: bool(nodes[n].sdo[HOMED_INDEX].raw) if HOMED_INDEX in nodes[n].object_dictionary else None
+            for n in arm_nodes}
+
+
+def home_before_run(
+    network: Any, nodes: dict[int, Any], arm_nodes: tuple[int, ...], params: Any, joints: list[int], **kw: Any
+) -> list[HomingResult]:
+    """Home ``joints`` (1..6; empty = every joint whose drive does not report homed) on the master's ``nodes``
+    before its set-up; a joint that does not home is a :class:`SafetyFault` naming it and why. ``kw`` go to
+    :func:`home_joints` (period, lock-step, time-out)."""
+    import dataclasses
+
+    flags = homed_flags(nodes, arm_nodes)
+    todo = tuple(joints) or tuple(j for j, n in enumerate(arm_nodes, 1) if flags[n] is not True)
+    if not todo:
+        return []
+    plans = [dataclasses.replace(p, node=arm_nodes[p.joint - 1]) for p in homing_plan(params, todo)]
+    results = home_joints(network, plans, nodes=nodes, **kw)
+    failed = [r for r in results if not r.ok]
+    if failed:
+        what = "; ".join(f"joint {r.joint}: {r.outcome}: {r.message}" for r in failed)
+        raise SafetyFault(f"homing before the run failed: {what}; not enabling any drive", node=failed[0].node)
+    return results
+
+
+def refuse_unhomed(nodes: dict[int, Any], arm_nodes: tuple[int, ...]) -> None:
+    """Enable nothing while a joint's drive does not report homed: a one-line :class:`SafetyFault` naming the
+    joints (a drive without 0x2011 cannot tell, and counts as not homed)."""
+    flags = homed_flags(nodes, arm_nodes)
+    bad = [(j, n, f) for j, (n, f) in enumerate(flags.items(), 1) if f is not True]
+    if not bad:
+        return
+    names = ", ".join(f"{j} (drive {n}: " + ("0x2011 = 0" if f is False else "no 0x2011") + ")" for j, n, f in bad)
+    raise SafetyFault(
+        f"joint{'s' if len(bad) > 1 else ''} {names} not homed; not enabling any drive: home them (kejia-arm drives "
+        "home, or can.home_before_run: true) or allow it (can.require_homed: false; hil --allow-unhomed)",
+        node=bad[0][1],
+    )

@@ -62,6 +62,7 @@ from kejia_arm.control.can.cia402 import (
 )
 from kejia_arm.control.can.drive_setup import DriveSetup, configure_drive, joint_bounds, refuse_outside_limits
 from kejia_arm.control.can.exchange import PdoExchange
+from kejia_arm.control.can.homing import home_before_run, home_offset_counts, refuse_unhomed
 from kejia_arm.control.can.pdo_codec import PdoLayout, compile_layout
 from kejia_arm.control.can.preflight import master_preflight
 from kejia_arm.control.can.safe_end import pdo_stop_result, sdo_safe_stop, stop_plan
@@ -183,9 +184,8 @@ class CanMaster:
             self.bus_config = bus_config_of(settings)
         except InputError as e:
             raise ScenarioError(f"field 'can.interface': {e}") from None
-        self.home_offset = np.zeros(6, dtype=np.int64)
-        if getattr(settings, "home_offset", None):
-            self.home_offset = np.asarray(settings.home_offset, dtype=np.int64)
+        self.home_offset = home_offset_counts(drives)  # 0x607C: the drive parameter file's home_offset (rad)
+        self.homing: list[Any] = []  # the homing before the run (can.home_before_run), joint by joint
         bounds = joint_bounds(joint_limits)
         self.q_lo = np.array([lo for lo, _ in bounds])
         self.q_hi = np.array([hi for _, hi in bounds])
@@ -368,7 +368,13 @@ class CanMaster:
         )
         try:
             self.network.nmt.state = "PRE-OPERATIONAL"
+            if getattr(self.settings, "home_before_run", False):  # its SYNCs are the drives', not cycles of the run
+                self.homing = home_before_run(self.network, self.nodes, self.arm_nodes, self.drive_params,
+                                              list(self.settings.home_joints), eds=self.eds, period_s=self.period,
+                                              lockstep=self.lockstep, sdo_timeout=self.limits.sdo_timeout)
             self._configure_all()
+            if getattr(self.settings, "require_homed", True):
+                refuse_unhomed(self.nodes, self.arm_nodes)
             self._read_positions()
             master_preflight(self)  # self.preflight against the drives' own limits: a refusal starts nothing
             for n in self.nodes_all:
@@ -637,14 +643,9 @@ class CanMaster:
                     k_missing = [k for k, part in zip(self.pdo.tpdo, parts, strict=True) if part is None]
                     self.ex.late_info.pop(n, None)
                     self._miss_since[n] = (cycle, counter)
-                    self._event(
-                        cycle,
-                        "missed",
-                        f"drive {n}: TPDO{k_missing[0]} answering SYNC {counter} not in "
-                        + ("by the lock-step time-out" if self.lockstep else "by the deadline")
-                        + "; last value held",
-                        n,
-                    )
+                    by = "by the lock-step time-out" if self.lockstep else "by the deadline"
+                    msg = f"drive {n}: TPDO{k_missing[0]} answering SYNC {counter} not in {by}; last value held"
+                    self._event(cycle, "missed", msg, n)
                 if miss[j] >= self._missed_bound and x[X_MODE] == OPERATING:  # enabling: its timeout rules
                     c0, s0 = self._miss_since[n]
                     seen = self.ex.late_info.get(n)

@@ -197,7 +197,8 @@ def read_fault_report(master: Any, fault: ArmError, t: float) -> FaultReport:
     sw = dict(master._statusword)
     states = {n: state_of(sw[n]) for n in master.nodes_all if n in sw}
     faulted = [n for n, st in states.items() if st is not None and st.value.startswith("FAULT")]
-    nodes = sorted(set(([node] if node in master.nodes_all else []) + faulted)) or list(master.nodes_all)
+    named: list[int] = [int(node)] if node is not None and node in master.nodes_all else []
+    nodes = sorted(set(named + faulted)) or list(master.nodes_all)
     drives = []
     with master.ex.notifier_for_sdo():
         for n in nodes:
@@ -212,7 +213,7 @@ def read_fault_report(master: Any, fault: ArmError, t: float) -> FaultReport:
                 hist = read_error_history(sdo)
             except (canopen.SdoCommunicationError, canopen.SdoAbortedError, KeyError) as e:
                 why = f"SDO: {e}"
-            drives.append(DriveReport(n, st.value if st else "no statusword", code, reg, hist, why))
+            drives.append(DriveReport(int(n), st.value if st else "no statusword", code, reg, hist, why))
     report = FaultReport(str(fault), node, getattr(fault, "code", None), t, master.fault_cycle(), drives)
     master._event(int(master.ex.cycle_now), "fault_report", report.text(), node, getattr(fault, "code", None))
     return report

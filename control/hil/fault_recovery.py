@@ -80,7 +80,7 @@ def replan_rest(traj: Any, tau: float, q_now: NDArray[np.float64], limits: Any) 
     if len(path) < 2:
         return None, ""
     res = time_path(path, "434", limits)
-    if not res.ok:
+    if not res.ok or res.trajectory is None:
         return None, f"re-planning the rest of the motion failed: {res.status.value}: {res.message}"
     pp: PiecewisePolynomial = res.trajectory.to_piecewise_polynomial()
     left = float(traj.end_time()) - max(float(tau), float(traj.start_time()))

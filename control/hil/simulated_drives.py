@@ -900,10 +900,14 @@ class SimulatedDrives:
         with_scene: bool = False,
         scene: Any = None,
         lockstep: bool = False,
+        homed: bool = True,
     ):
         import canopen
 
         self.faults = list(faults or [])
+        #: the joints power up with their home position set (0x2011 = 1, the home at encoder count 0), as drives
+        #: whose multi-turn absolute encoders keep it do; False: as incremental ones, unhomed until a homing
+        self.homed_at_power_up = bool(homed)
         #: per joint, the encoder's count at the joint's zero angle (how the encoder happens to be mounted);
         #: 0x6064 = encoder count - home offset 0x607C, so a master that writes the matching 0x607C reads angles
         self.encoder_offset = np.zeros(6, dtype=np.int64) if encoder_offset is None else np.asarray(encoder_offset)
@@ -1029,6 +1033,7 @@ class SimulatedDrives:
             vals[(0x6085, 0)] = int(round(p.quick_stop_deceleration[i] * cpr))
             delay = float(p.brake_engage_delay[i])
             d.stop = DriveStop(delay if np.isfinite(delay) else None)
+            d.homing.homed = self.homed_at_power_up
         od = node.object_dictionary
         for (idx, sub), v in vals.items():
             if idx not in od:
@@ -1412,7 +1417,8 @@ class SimulatedDrives:
         for d in [d for d in self._hb_resume if self.time >= d.heartbeat_resume_at - 1e-9]:
             self._hb_resume.remove(d)
             d.heartbeat_stopped = False
-            self._report({"fault": "heartbeat_resumed", "node": d.node_id, "sync": self.syncs + 1, "drive_time": self.time})
+            event = {"fault": "heartbeat_resumed", "node": d.node_id, "sync": self.syncs + 1, "drive_time": self.time}
+            self._report(event)
             if not self.lockstep and d.heartbeat_ms > 0:
                 d.node.nmt.start_heartbeat(d.heartbeat_ms)
 

@@ -116,6 +116,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         "SYNCs, no synchronous window; nothing depends on the wall clock",
     )
     p.add_argument(
+        "--unhomed",
+        action="store_true",
+        help="the joints power up without a home position (0x2011 = 0, as drives with incremental encoders): a run "
+        "that requires homed joints refuses them until they are homed (default: homed, as with absolute encoders)",
+    )
+    p.add_argument(
         "--no-realtime",
         action="store_true",
         help="do not ask for SCHED_FIFO and locked memory (by default asked for; a printed note where refused)",
@@ -232,7 +238,8 @@ def _home(args: argparse.Namespace) -> CommandOutput:
     with stop_signals_as_interrupt() as got:  # SIGTERM / SIGHUP end it as Ctrl-C does: the drives disabled first
         try:
             if simulated:
-                extra = ["--scenario", str(args.scenario)] if args.scenario else []
+                # the simulated drives power up unhomed here, as incremental encoders do: the homing sets them
+                extra = ["--unhomed"] + (["--scenario", str(args.scenario)] if args.scenario else [])
                 for o in args.set:
                     extra += ["--set", o]
                 with DrivesProcess(faults=args.fault, extra=extra, lockstep=args.lockstep) as dp:
@@ -493,6 +500,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
             with_scene=args.with_scene,
             scene=scene,
             lockstep=args.lockstep,
+            homed=not args.unhomed,
         )
     except BaseException:
         bus.shutdown()  # the bus is ours until the drives own it

@@ -1,4 +1,5 @@
-"""Start-up of a real arm: the position read before enabling, the home offset 0x607C from the scenario, the
+"""Start-up of a real arm: the position read before enabling, the home offset 0x607C from the drive parameter
+file (rad there, written in counts; the scenario's old ``can.home_offset`` in counts is refused), the
 software position limits 0x607D from the URDF, and no drive enabled while a joint is outside its limits.
 
 What the master wrote is read from the CAN log (SDO expedited downloads), the expected values computed
@@ -64,7 +65,13 @@ def _station(tmp_path, encoder_offset, home_offset):
     s.can.interface = "virtual"
     s.can.channel = f"start{next(_chan)}-{time.monotonic_ns()}"
     s.can.cycle_hz = 10.0
-    s.can.home_offset = list(home_offset)
+    if home_offset:  # the one source of 0x607C: the drive parameter file's home_offset, in rad
+        data = yaml.safe_load((URDF_DIR / "drives.yaml").read_text())
+        for j, c, cpr in zip(data["joints"], home_offset, _cpr(), strict=True):
+            j["home_offset"] = float(float(c) / cpr)
+        path = tmp_path / "drives_offset.yaml"
+        path.write_text(yaml.safe_dump(data))
+        s.drive_parameters = str(path)
     s.validate()
     drives = SimulatedDrives(
         can.Bus(interface="virtual", channel=s.can.channel), s, q0=HOME_Q, encoder_offset=encoder_offset
@@ -101,6 +108,17 @@ def test_home_offset_and_software_limits_are_written_before_the_start(tmp_path):
         assert w[(0x607D, 1)][1] == math.floor(lim[i, 0] * cpr[i])
         assert w[(0x607D, 2)][1] == math.ceil(lim[i, 1] * cpr[i])
         assert max(k for k, _ in w.values()) < nmt_start
+
+
+def test_the_scenarios_old_home_offset_in_counts_is_refused_naming_the_one_source():
+    from kejia_arm.errors import ScenarioError
+
+    s = copy.deepcopy(default_scenario())
+    s.can.home_offset = [0, 0, 0, 0, 0, 1]
+    with pytest.raises(ScenarioError) as e:
+        s.validate()
+    msg = str(e.value)
+    assert "can.home_offset" in msg and "home_offset (rad)" in msg and "drives.yaml" in msg and "\n" not in msg
 
 
 def test_no_drive_is_enabled_with_a_joint_outside_its_limits(tmp_path):

@@ -83,7 +83,8 @@ def rig():
     from kejia_arm.system.kinematics.dh import HOME_Q
 
     adapter = SlcanAdapterBus()
-    drives = SimulatedDrives(adapter, default_scenario(), q0=HOME_Q, adapter=adapter, lockstep=True)
+    # unhomed at power-up (incremental encoders): the homing test sees 0x2011 go from 0 to 1
+    drives = SimulatedDrives(adapter, default_scenario(), q0=HOME_Q, adapter=adapter, lockstep=True, homed=False)
     drives.start()
     bus = can.Bus(interface="slcan", channel=adapter.tty_path, bitrate=1_000_000)
     network = canopen.Network(bus)
