@@ -123,6 +123,18 @@ class RecoveryPolicy:
             raise InputError(f"recovery wait must be in (0, 600] s, got {self.wait_s}")
 
 
+def policy_of(settings: Any, acknowledge: Acknowledge | None = auto_acknowledge, **kw: Any) -> RecoveryPolicy:
+    """The :class:`RecoveryPolicy` of a scenario's ``can`` settings (``recovery_window_s``, ``recovery_max_faults``,
+    ``recovery_wait_s``) with this ``acknowledge``; ``kw``: further fields (``declined_reason``)."""
+    return RecoveryPolicy(
+        acknowledge,
+        window_s=float(settings.recovery_window_s),
+        max_faults=int(settings.recovery_max_faults),
+        wait_s=float(settings.recovery_wait_s),
+        **kw,
+    )
+
+
 class FaultWindow:
     """The station times (s) of the faults of one run; :meth:`admit` says whether one more may be recovered."""
 

@@ -147,6 +147,10 @@ class RunRecovery:
         if why is not None:
             self._end(rec, why)
             return None
+        if self.policy.acknowledge is None:  # nobody can be asked: report what the drives say, and end as ever
+            rec.report = read_fault_report(m, fault, t_fault).as_dict()
+            self._end(rec, self.policy.declined_reason)
+            return None
         still = wait_for_cause_cleared(m, self._step, self.policy.wait_s)
         if still is not None:
             self._end(rec, f"the fault's cause did not clear within {self.policy.wait_s:g} s: {still}")

@@ -114,6 +114,18 @@ def configure(p: argparse.ArgumentParser) -> None:
         "drives count heartbeats and delays in SYNCs; same protocol and supervision, verdicts independent of load",
     )
     p.add_argument(
+        "--auto-recover",
+        action="store_true",
+        help="after a drive or bus fault: report it, reset the fault and go on from where the arm is, without asking "
+        "(on a terminal the run asks; otherwise, without this, a fault ends the run); a fault that repeats within "
+        "can.recovery_window_s still ends it",
+    )
+    p.add_argument(
+        "--allow-unhomed",
+        action="store_true",
+        help="run even if a joint's drive does not report homed (sets can.require_homed: false)",
+    )
+    p.add_argument(
         "--pick",
         action="store_true",
         help="run the pick task (planned as kejia-arm pick plans it) instead of the reference move: the drives "
@@ -174,6 +186,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
     else:  # a controller sampled at the CAN rate needs its bandwidth well below it (4 Hz at 50 Hz)
         base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, args.rate / 12.5)
     base.can.bitrate = args.bitrate
+    if args.allow_unhomed:
+        base.can.require_homed = False
     amp = parse_vector(args.amplitude, what="--amplitude", bound=math.pi) if args.amplitude else None
     overrides = list(PICK_OVERRIDES) if args.pick else []
     if args.seed is not None:
@@ -196,6 +210,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     for o in overrides:
         drives_args += ["--set", o]
     run_kw: dict = {}
+    recovery = recovery_policy(base, auto=args.auto_recover, bar=bar)
     bar.update(0, "starting the drives process")
     with DrivesProcess(q0=q0, faults=args.fault, extra=drives_args, lockstep=args.lockstep) as dp:
         bar.update(
@@ -204,7 +219,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
             + ("in lock-step" if args.lockstep else "in real time"),
         )
         sc = hil_scenario(base, cycle_hz=args.rate, tty=dp.tty, heartbeat_ms=args.heartbeat_ms)
-        res = run_reference(sc, traj, q0, log_dir=args.log_dir, lockstep=args.lockstep, **run_kw)
+        res = run_reference(sc, traj, q0, log_dir=args.log_dir, lockstep=args.lockstep, recovery=recovery, **run_kw)
     sim = None
     interrupted = isinstance(res.fault, RunInterrupted)
     if not args.no_sim and not interrupted:  # a signal ends the command, not only the HIL part
@@ -213,11 +228,14 @@ def run(args: argparse.Namespace) -> CommandOutput:
     bar.close()
     ok = res.completed and res.fault is None
     reason = "" if ok else f"HIL run stopped: {res.fault}"
+    if res.recovery_ended and not ok:
+        reason += f"; not recovered: {res.recovery_ended}"
+    recovered = [r for r in res.recoveries if r.outcome == "recovered"]
     died = _drives_death(dp.proc.returncode)
     if died and not ok:  # the bus error is what the master saw; the cause is the drives process ending
         reason = f"HIL run stopped: the drives process {died} during the run (the master saw: {res.fault})"
     excess = None
-    if sim is not None and ok:
+    if sim is not None and ok and not recovered:  # a recovered run stopped on the way: no like-for-like comparison
         excess = res.max_error - sim.max_error
         if excess > args.tolerance:
             ok, reason = (
@@ -257,6 +275,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "interrupted_by": res.fault.signal if interrupted else None,
         "drives_at_end": {str(n): v for n, v in res.stop_states.items()},
         "preflight": res.preflight.as_dict() if res.preflight is not None else None,
+        "recoveries": [r.__dict__ for r in res.recoveries],
+        "recovery_ended": res.recovery_ended,
     }
     st = res.stats
     nan = float("nan")
@@ -304,6 +324,18 @@ def run(args: argparse.Namespace) -> CommandOutput:
             f"fault at cycle {res.fault_cycle}: {res.fault}; safe state reported at cycle {res.safe_cycle}; "
             f"arm_status {res.status.tolist() if res.status is not None else None}"
         )
+    for r in res.recoveries:
+        lines.append(
+            f"fault at t = {r.t_fault:.3f} s: {r.fault}; "
+            + (
+                f"recovered: enabled again at t = {r.t_enabled:.3f} s, the rest re-planned from the measured position "
+                f"({r.replanned_s:.2f} s, first set-point {1e3 * (r.first_setpoint_error or 0.0):.3f} mrad from it)"
+                if r.outcome == "recovered"
+                else f"not recovered: {r.outcome}"
+            )
+        )
+    if recovered and sim is not None:
+        lines.append("(the tracking errors include the stop and the re-planned motion: not compared with pure simulation)")
     if res.stop_states:
         lines.append("drives at the end: " + ", ".join(f"{n}: {v}" for n, v in res.stop_states.items()))
     lines.append(f"CAN log {res.can_log} ({res.frames_logged} frames), events {res.event_log}")
@@ -320,6 +352,31 @@ def run(args: argparse.Namespace) -> CommandOutput:
         ax.legend()
         files.append(save_figure(fig, args.plot))
     return CommandOutput(data, "\n".join(lines), ok=ok, reason=reason, files=files)
+
+
+def recovery_policy(base, *, auto: bool, bar=None):
+    """The run's recovery: acknowledged without asking (``--auto-recover``), asked on the terminal when stdin and
+    stderr are one, else none can be given (a fault ends the run, saying why)."""
+    import sys
+
+    from kejia_arm.control.can.recovery import auto_acknowledge, policy_of
+
+    if auto:
+        return policy_of(base.can, auto_acknowledge)
+    if sys.stdin.isatty() and sys.stderr.isatty():
+
+        def ask(report) -> bool:
+            if bar is not None:
+                bar.close()
+            print(report.text(), file=sys.stderr)
+            try:
+                answer = input("reset the fault and go on from where the arm is? [y/N] ")
+            except EOFError:
+                return False
+            return answer.strip().lower() in ("y", "yes")
+
+        return policy_of(base.can, ask, declined_reason="the fault was not acknowledged at the prompt")
+    return policy_of(base.can, None, declined_reason="stdin is not a terminal to ask and --auto-recover was not given")
 
 
 def _pick_row(r) -> dict:
