@@ -85,6 +85,7 @@ def test_a_full_run_with_a_standard_objects_only_drive(tmp_path):
     base = copy.deepcopy(default_scenario())
     base.controller.bandwidth_hz = 4.0
     base.can.eds = STANDARD
+    base.can.require_homed = False  # a standard drive has no homed flag (0x2011): the run cannot tell, and is told
     channel = f"standard-{time.monotonic_ns()}"
     sc = hil_scenario(base, cycle_hz=50.0, transport="virtual", channel=channel, heartbeat_ms=100)
     drives = SimulatedDrives(can.Bus(interface="virtual", channel=channel), sc, q0=HOME_Q)
