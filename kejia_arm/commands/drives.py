@@ -85,7 +85,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="KIND[:k=v,...]",
         help=f"inject a fault ({', '.join(FAULT_KINDS)}), e.g. loss:p=0.01, delay:node=3,ms=8,at=1, "
-        "emcy:node=5,code=0x4310,at=1, heartbeat_stop:node=2,at=1, adapter_close:at=1 (repeatable)",
+        "emcy:node=5,code=0x4310,at=1, heartbeat_stop:node=2,at=1[,ms=300], bus_error:at=1,ms=100, adapter_close:at=1 "
+        "(repeatable)",
     )
     p.add_argument("--q0", nargs=6, metavar="Q", help="initial joint angles (rad; default the home pose)")
     p.add_argument("--finger", type=float, default=0.035, help="initial finger opening (m, default 0.035)")
