@@ -335,7 +335,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
             )
         )
     if recovered and sim is not None:
-        lines.append("(the tracking errors include the stop and the re-planned motion: not compared with pure simulation)")
+        lines.append("(the tracking errors include the stop and the re-planned motion: not compared with pure "
+                     "simulation)")
     if res.stop_states:
         lines.append("drives at the end: " + ", ".join(f"{n}: {v}" for n, v in res.stop_states.items()))
     lines.append(f"CAN log {res.can_log} ({res.frames_logged} frames), events {res.event_log}")
