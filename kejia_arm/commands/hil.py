@@ -370,10 +370,8 @@ def recovery_policy(base, *, auto: bool, bar=None):
             if bar is not None:
                 bar.close()
             print(report.text(), file=sys.stderr)
-            try:
-                answer = input("reset the fault and go on from where the arm is? [y/N] ")
-            except EOFError:
-                return False
+            print("reset the fault and go on from where the arm is? [y/N] ", end="", file=sys.stderr, flush=True)
+            answer = sys.stdin.readline()  # "" at the end of input: no
             return answer.strip().lower() in ("y", "yes")
 
         return policy_of(base.can, ask, declined_reason="the fault was not acknowledged at the prompt")

@@ -266,3 +266,38 @@ def test_fault_window_counts_faults_within_its_span():
     for bad in ({"window_s": 0.0}, {"max_faults": 0}, {"wait_s": float("nan")}):
         with pytest.raises(InputError):
             RecoveryPolicy(**bad)
+
+
+@pytest.mark.parametrize("answer, ok", [(b"y\n", True), (b"n\n", False)])
+def test_hil_on_a_terminal_asks_and_follows_the_answer(tmp_path, answer, ok):
+    """stdin and stderr on a pseudo-terminal: the report and the question appear there, and the answer decides
+    (no wall-clock wait: the test reads the terminal until the question is there, then answers)."""
+    import pty
+    import select
+
+    master_fd, slave_fd = pty.openpty()
+    cmd = [sys.executable, "-m", "kejia_arm.cli", "hil", "--lockstep", "--no-sim", "--json", "--log-dir", str(tmp_path),
+           "--fault", f"emcy:node=5,code=0x4310,at={T_FAULT}"]
+    p = subprocess.Popen(cmd, stdin=slave_fd, stderr=slave_fd, stdout=subprocess.PIPE, text=True,
+                         env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    os.close(slave_fd)
+    seen = b""
+    try:
+        while b"[y/N]" not in seen:
+            ready, _, _ = select.select([master_fd], [], [], 120)
+            assert ready, seen[-2000:]
+            seen += os.read(master_fd, 4096)
+        os.write(master_fd, answer)
+        out, _ = p.communicate(timeout=150)
+    finally:
+        if p.poll() is None:
+            p.kill()
+        os.close(master_fd)
+    text = seen.decode(errors="replace")
+    assert "drive 5: FAULT; 0x603F 0x4310" in text and "error history 0x1003 1: 0x4310" in text
+    data = json.loads(out)
+    assert data["ok"] is ok and p.returncode == (0 if ok else 1)
+    assert [r["outcome"] for r in data["recoveries"]] == (
+        ["recovered"] if ok else ["the fault was not acknowledged at the prompt"]
+    )
+    assert_left_disabled(data["can_log"])
