@@ -12,7 +12,8 @@ When the station stops on a fault (the drives in their safe state, as always), :
    that position (CSP: target position = the measured one);
 5. re-plans the rest of the motion from where the arm is: the remaining via points of the trajectory being
    played, timed by :func:`~kejia_arm.planning.trajectory.timing.time_path` (4-3-4 under the arm's limits),
-   and no faster than the original would have taken for them.
+   and no faster than the original would have taken for them; where the run had a pre-flight, the re-planned
+   motion passes it too (the drives' limits read by SDO while they were disabled), else the run ends.
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ class RecoveryRecord:
     q_resume: list[float] = field(default_factory=list)  # the measured position the re-plan started from (rad)
     first_setpoint_error: float | None = None  # |first new set-point - measured position|, max over joints (rad)
     replanned_s: float | None = None  # duration of the re-planned rest of the motion (s)
+    preflight_ok: bool | None = None  # the re-planned motion against the drives' limits (None: not checked)
 
 
 def remaining_path(traj: Any, tau: float, q_now: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -114,6 +116,8 @@ class RunRecovery:
         self.arm, self.sim, self.ctx, self.loop, self.hw = arm, sim, ctx, loop, hw
         self.traj, self.t_play = traj, float(t_start)
         self.limits = station_limits(scenario)
+        self.urdf = scenario.arm_urdf()
+        self._drive_limits: list[Any] | None = None  # read by SDO at the first fault, where a pre-flight ran
         self.settle, self.enable_timeout = float(settle), float(enable_timeout)
         self.window = FaultWindow(policy.window_s, policy.max_faults)
         self.records: list[RecoveryRecord] = []
@@ -129,6 +133,24 @@ class RunRecovery:
         rec.outcome = self.ended = why
         self.hw.master.awaiting_recovery = False  # the run ends as without recovery: the fault is its result
         self.hw.master._event(int(self.hw.master.ex.cycle_now), "recovery", f"not recovered: {why}")
+
+    def _preflight(self, rec: RecoveryRecord, pp: Any) -> str:
+        """The re-planned motion against the drives' limits; '' when it passes, else the refusal."""
+        from kejia_arm.control.can.preflight import check_trajectory
+        from kejia_arm.control.preflight_samples import preflight_samples
+
+        m = self.hw.master
+        assert self._drive_limits is not None
+        rep = check_trajectory(
+            preflight_samples(pp, urdf=self.urdf),
+            self._drive_limits,
+            sync_period_s=m.period,
+            bus_load=m.bus_load.load,
+            bus_load_bound=m.bus_load.bound,
+        )
+        rec.preflight_ok = rep.ok
+        m._event(int(m.ex.cycle_now), "preflight", "re-planned motion: " + rep.text(), ok=rep.ok)
+        return "" if rep.ok else f"the re-planned motion fails the pre-flight: {rep.refusal()}"
 
     def attempt(self) -> float | None:
         """After the station stopped on a fault: recover, re-plan and start the rest of the motion; returns the
@@ -157,6 +179,14 @@ class RunRecovery:
             return None
         report = read_fault_report(m, fault, t_fault)
         rec.report = report.as_dict()
+        if m.preflight is not None and self._drive_limits is None:  # while the drives are disabled
+            from kejia_arm.control.can.preflight import read_drive_limits
+
+            with m.ex.notifier_for_sdo():
+                self._drive_limits = [
+                    read_drive_limits(m.nodes[n], j + 1, m.scaling[n].counts_per_unit, m.scaling[n].rated)
+                    for j, n in enumerate(m.arm_nodes)
+                ]
         ack = self.policy.acknowledge
         if ack is None or not ack(report):
             self._end(rec, self.policy.declined_reason)
@@ -183,6 +213,8 @@ class RunRecovery:
         tau = rec.t_fault - self.t_play
         pp, why = replan_rest(self.traj, tau, q, self.limits)
         now = self.ctx.get_time()
+        if not why and pp is not None and self._drive_limits is not None:
+            why = self._preflight(rec, pp)
         if why:
             self._end(rec, why)
             return None

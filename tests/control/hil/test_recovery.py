@@ -102,6 +102,7 @@ def _check_recovery(res, csp: bool, fault_index, *, old_far: bool = True) -> dic
     at the reported position -> the motion resumed from there -> the goal; every drive disabled at the end."""
     assert res.fault is None and res.completed, (res.fault, res.recovery_ended, [r.outcome for r in res.recoveries])
     assert [r.outcome for r in res.recoveries] == ["recovered"]
+    assert res.recoveries[0].preflight_ok is True  # the re-planned motion passed the drives' own limits
     d = _decode(res.can_log, csp)
     cpr = _cpr()
     for n in JOINTS:
