@@ -167,6 +167,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--tolerance must be a finite number >= 0 rad, got {args.tolerance}")
     if args.seed is not None and not args.pick:
         raise InputError("--seed applies to --pick (the reference move has nothing random)")
+    if args.auto_recover and (args.pick or args.check or args.compare_modes):
+        raise InputError("--auto-recover applies to the reference move (--pick, --check and --compare-modes do not "
+                         "recover from a fault)")
     from kejia_arm.control.hil.simulated_drives import parse_fault
 
     for f in args.fault:  # the drives process would refuse it; say so before starting it
