@@ -188,16 +188,58 @@ def cause_cleared(master: Any) -> str | None:
 
 
 def wait_for_cause_cleared(master: Any, step: Callable[[], None], wait_s: float) -> str | None:
-    """Cycle (``step``: one cycle of the station) until :func:`cause_cleared` or ``wait_s`` s of cycles; returns
-    what is still awaited then (None: cleared)."""
+    """Cycle (``step``: one cycle of the station) until :func:`cause_cleared` and every joint at rest (|velocity|
+    below the safe end's ``REST_VELOCITY`` for its ``REST_TIME``: the quick-stop ramps are over), or ``wait_s`` s of
+    cycles; returns what is still awaited then (None: cleared)."""
+    from kejia_arm.control.can.safe_end import REST_TIME, REST_VELOCITY
+
     master.awaiting_recovery = True
-    why = cause_cleared(master)
+    rest_cycles = max(3, math.ceil(REST_TIME / master.period - 1e-9))
+    still = 0
+
+    def check() -> str | None:
+        nonlocal still
+        moving = [n for i, n in enumerate(master.arm_nodes) if abs(master.x[6 + i]) >= REST_VELOCITY]
+        still = 0 if moving else still + 1
+        why = cause_cleared(master)
+        if why is None and still < rest_cycles:
+            why = "joint " + ", ".join(str(master.arm_nodes.index(n) + 1) for n in moving) + " still moving" if moving \
+                else "the joints coming to rest"
+        return why
+
+    why = check()
     for _ in range(max(1, math.ceil(wait_s / master.period))):
         if why is None:
             break
         step()
-        why = cause_cleared(master)
+        why = check()
     return why
+
+
+def close_brakes(master: Any, step: Callable[[], None]) -> list[int]:
+    """Before a reset removes the power: each joint whose drive parameter file declares a holding brake gets it
+    closed (0x60FE sub 1 bit 0 by SDO, the drive still holding the joint in QUICK STOP ACTIVE), and its engage
+    delay is waited in cycles, as the safe end does; returns those nodes."""
+    from kejia_arm.control.can.safe_end import SET_BRAKE, stop_plan
+
+    plan = stop_plan(master.arm_nodes, master.drive_params, master.v_max, master.period)
+    nodes = [n for n in plan.brake_delay if 0x60FE in master.nodes[n].object_dictionary]
+    if not nodes:
+        return []
+    with master.ex.notifier_for_sdo():
+        for n in nodes:
+            master.nodes[n].sdo[0x60FE][1].raw = SET_BRAKE
+    for _ in range(math.ceil(max(plan.brake_delay[n] for n in nodes) / master.period - 1e-9) + 1):
+        step()
+    return nodes
+
+
+def release_brakes(master: Any, nodes: list[int]) -> None:
+    """After the reset's disable voltage (the drives unpowered, the brakes holding): the set-brake request
+    cleared, so that enabling opens the brake again."""
+    with master.ex.notifier_for_sdo():
+        for n in nodes:
+            master.nodes[n].sdo[0x60FE][1].raw = 0
 
 
 def read_fault_report(master: Any, fault: ArmError, t: float) -> FaultReport:

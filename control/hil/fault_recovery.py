@@ -7,9 +7,10 @@ When the station stops on a fault (the drives in their safe state, as always), :
 2. cycles until its cause has cleared (heartbeats back, every drive answering), at most ``wait_s``;
 3. reads the fault report (state, 0x603F, 0x1001, 0x1003 of the drives concerned) and asks the policy's
    ``acknowledge``;
-4. holds the trajectory player at the **measured** position, clears the controller's integral, and has the
-   master reset the fault (disable voltage, controlword 0x80 edge) and enable again, the set-points holding
-   that position (CSP: target position = the measured one);
+4. holds the trajectory player at the **measured** position, clears the controller's integral, closes the
+   holding brakes (as the safe end does: the joints at rest, the drives still holding them) and has the
+   master reset the fault (disable voltage, controlword 0x80 edge, the brake request cleared) and enable
+   again, the set-points holding that position (CSP: target position = the measured one);
 5. re-plans the rest of the motion from where the arm is: the remaining via points of the trajectory being
    played, timed by :func:`~kejia_arm.planning.trajectory.timing.time_path` (4-3-4 under the arm's limits),
    and no faster than the original would have taken for them; where the run had a pre-flight, the re-planned
@@ -28,7 +29,9 @@ from kejia_arm.control import ports
 from kejia_arm.control.can.recovery import (
     FaultWindow,
     RecoveryPolicy,
+    close_brakes,
     read_fault_report,
+    release_brakes,
     unrecoverable,
     wait_for_cause_cleared,
 )
@@ -196,7 +199,10 @@ class RunRecovery:
         self.arm.hold(self.ctx, q)
         ctrl = self.arm.controller.GetMyMutableContextFromRoot(self.ctx)
         ctrl.get_mutable_continuous_state_vector().SetZero()  # the PID integral wound up while stopped
+        braked = close_brakes(m, self._step)  # the power goes only once the brakes hold, as at the safe end
         m.reset_after_fault()
+        self._step()  # disable voltage sent and applied: unpowered, braked
+        release_brakes(m, braked)
         self.loop.wait_enabled(
             self.sim, self.ctx, self.arm.diagram.GetOutputPort(ports.ARM_STATUS), self.enable_timeout
         )
