@@ -78,6 +78,8 @@ class JointHoming:
     zero_speed: int
     acceleration: int
     home_offset: int
+    #: the joint's holding brake engage delay (s; None: no brake): closed before the power goes at the end
+    brake_delay: float | None = None
 
 
 def homing_plan(
@@ -91,6 +93,7 @@ def homing_plan(
         raise InputError(f"--method {method} is not a CiA 402 homing method (1-14, 17-30, 33-35, 37)")
     out = []
     offsets = home_offset_counts(params)
+    delays = np.asarray(getattr(params, "brake_engage_delay", np.full(6, np.nan)), dtype=float)
     for j in joints:
         if not 1 <= j <= 6:
             raise InputError(f"joint {j} does not exist (joints 1..6)")
@@ -105,6 +108,7 @@ def homing_plan(
                 int(round(params.homing_zero_speed[i] * cpr)),
                 int(round(params.homing_acceleration[i] * cpr)),
                 int(offsets[i]),
+                float(delays[i]) if np.isfinite(delays[i]) else None,
             )
         )
     return out
@@ -327,17 +331,28 @@ def _watch(j: _Joint, clock: _Cycles, timeout_s: float) -> None:
 
 
 def _disable(j: _Joint, clock: _Cycles) -> None:
-    """Bit 4 off and disable voltage, confirmed by the statusword; then the position and the homed flag."""
+    """Bit 4 off; where the joint has a holding brake, the brake closed (0x60FE) and its engage delay waited while
+    the drive still holds; disable voltage, confirmed by the statusword; the brake request cleared (the brake
+    stays closed while unpowered); then the position and the homed flag."""
     import canopen
 
     try:
-        j.node.sdo[0x6040].raw = CW_ENABLE_OPERATION if j.result.state == DriveState.OPERATION_ENABLED.value else 0
+        enabled = j.result.state == DriveState.OPERATION_ENABLED.value
+        j.node.sdo[0x6040].raw = CW_ENABLE_OPERATION if enabled else 0
+        brake = j.plan.brake_delay is not None and 0x60FE in j.node.object_dictionary
+        if brake:
+            j.node.sdo[0x60FE][2].raw = 1  # bit 0 (the brake) handed to the master
+            j.node.sdo[0x60FE][1].raw = 1  # set brake
+            for _ in range(int(np.ceil((j.plan.brake_delay or 0.0) / clock.period - 1e-9)) + 1 if enabled else 0):
+                clock.tick()
         j.node.sdo[0x6040].raw = CW_DISABLE_VOLTAGE
         for _ in range(TRANSITION_CYCLES):
             sw = int(j.node.sdo[0x6041].raw)
             if state_of(sw) in (DriveState.SWITCH_ON_DISABLED, DriveState.FAULT):
                 break
             clock.tick()
+        if brake:
+            j.node.sdo[0x60FE][1].raw = 0
         j.result.position = int(j.node.sdo[0x6064].raw)
         if HOMED_INDEX in j.node.object_dictionary:
             j.result.homed = bool(j.node.sdo[HOMED_INDEX].raw)
