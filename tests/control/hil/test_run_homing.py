@@ -125,3 +125,26 @@ def test_homing_before_the_run_then_the_run(tmp_path):
 def test_require_homed_false_runs_unhomed_joints(tmp_path):
     res = _run(_scenario(tmp_path, require_homed=False), tmp_path)
     assert res.fault is None and res.completed
+
+
+def test_drives_that_cannot_report_homed_are_refused_unless_allowed(tmp_path):
+    """Drives with only CiA 301 / 402 objects (no 0x2011) cannot say they are homed: refused, naming it."""
+    import time
+
+    from kejia_arm.control.can.supervision import SupervisionLimits
+    from kejia_arm.control.hil.simulated_drives import SimulatedDrives
+
+    base = _scenario(tmp_path)
+    base.can.eds = "cia402_standard_drive.eds"
+    channel = f"unhomed-standard-{time.monotonic_ns()}"
+    sc = hil_scenario(base, cycle_hz=RATE, transport="virtual", channel=channel, heartbeat_ms=100)
+    drives = SimulatedDrives(can.Bus(interface="virtual", channel=channel), sc, q0=HOME_Q)
+    drives.start()
+    try:
+        res = run_reference(sc, reference_trajectory(HOME_Q, duration=0.5), HOME_Q, realtime=False,
+                            limits=SupervisionLimits(deadline_fraction=25.0), log_dir=tmp_path)
+    finally:
+        drives.stop()
+    assert isinstance(res.fault, SafetyFault) and "1 (drive 1: no 0x2011)" in str(res.fault)
+    log = _log(res.can_log)
+    assert log["nmt_start"] is None and not any(log["rpdo_cw"].values())
