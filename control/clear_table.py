@@ -65,6 +65,7 @@ from kejia_arm.control.station_session import StationSession, open_station
 from kejia_arm.errors import ScenarioError
 from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, time_segments
 from kejia_arm.planning.grasping.placement import footprint_radius
+from kejia_arm.planning.grasping.task_order import order_score
 from kejia_arm.planning.grasping.task_scenes import Bin, bin_targets, find_bin, generate_scene, in_bin, upright
 from kejia_arm.planning.world.scene import GraspableObject, Scene, shape_half_height
 
@@ -312,58 +313,14 @@ def still_there(cloud: Any, obj: GraspableObject, X_WO: NDArray[np.float64]) -> 
 
 
 # ------------------------------------------------------------------ ordering
-def order_score(
-    model: Scene, name: str, params: Any, q_ref: NDArray[np.float64], into_bin: bool = False
-) -> tuple[float, str]:
-    """How good a next pick ``name`` is in ``model`` (higher first), or -inf with why it cannot be picked now.
-
-    ``free / 20 + min(clearance, 5 cm) / 5 cm`` (+ ``footprint radius / 5 cm`` into a bin): ``free`` the grasp
-    candidates (at most 20 counted) whose grasp and pre-grasp configurations are free of collision among everything
-    seen (reachability, and what blocks what), ``clearance`` the gap between its footprint circle and the nearest
-    other object's (room for the fingers); into a bin the larger objects go first, while the bin has room. An object
-    none of whose grasps is free with the backed-off pre-grasp scores 10 less (tried after the others: the plan
-    tries the other pre-grasps too)."""
-    from kejia_arm.planning.collision.collision_model import CollisionModel
-    from kejia_arm.planning.grasping.grasps import grasp_candidates
-
-    obj = model.object(name)
-    cands, counts = grasp_candidates(model, name, params=params, q_ref=q_ref)
-    if not cands:
-        return -math.inf, f"unreachable: no grasp has an in-limit IK solution ({counts})"
-    free = 0
-    models: dict[float, CollisionModel] = {}
-    for c in cands:
-        cm = models.get(c.finger_open)
-        if cm is None:
-            cm = models[c.finger_open] = CollisionModel(model, params, finger_position=c.finger_open)
-        cm.allow_touch(None)
-        if cm.in_collision(c.q_pre):
-            continue
-        cm.allow_touch(name)
-        if not cm.in_collision(c.q_grasp):
-            free += 1
-            if free >= 20:
-                break
-    blocked = free == 0  # with the backed-off pre-grasp; the plan tries three more per grasp: tried last
-    r = footprint_radius(obj.shape)
-    gaps = [
-        float(np.linalg.norm(o.X_WO[:2, 3] - obj.X_WO[:2, 3])) - r - footprint_radius(o.shape)
-        for o in model.objects
-        if o.name != name
-    ]
-    clearance = min(gaps) if gaps else 0.05
-    score = free / 20 + min(max(clearance, 0.0), 0.05) / 0.05 + (r / 0.05 if into_bin else 0.0)
-    if blocked:
-        return score - 10.0, f"blocked: none of {len(cands)} grasps is free with its backed-off pre-grasp"
-    return score, f"{free} free grasps, clearance {clearance * 1000:.0f} mm"
-
-
 def order_objects(run: TaskRun) -> ObjectRecord | None:
     """The next object (:func:`order_score`, highest first) among those not done and not deferred since the last
     object left; one that cannot be picked now (out of reach, blocked, not seen) is deferred with its reason. None
     when nothing is left to try now."""
     model = run.model()
     best: tuple[float, ObjectRecord] | None = None
+    waiting = [r.name for r in run.records.values() if not r.done and r.estimate is not None]
+    cands: dict[str, Any] = {}  # each object's grasp candidates, shared by the scores
     for rec in run.records.values():
         if rec.done or rec.deferred_at == run.left:
             continue
@@ -378,7 +335,9 @@ def order_objects(run: TaskRun) -> ObjectRecord | None:
         if not upright(rec.estimate):
             _finish(run, rec, Stop("skip", "not upright (knocked over?): the grasp planner takes standing objects"))
             continue
-        score, why = order_score(model, rec.name, run.scenario.arm_params(), run.q, run.bin is not None)
+        score, why = order_score(
+            model, rec.name, run.scenario.arm_params(), run.q, run.bin is not None, waiting, cands
+        )
         if score == -math.inf:  # tried again once another object has left (a new estimate, more room)
             rec.deferred_at, rec.reason = run.left, why
             continue

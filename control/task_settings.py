@@ -31,7 +31,7 @@ class ClearTableSettings:
     ``lift_height`` (m): the task's lift, tried before ``task.lift_height``: the carried object passes over the
     others, up to 0.10 m tall, on its way (with 0.06 m a carried can knocked a box over). ``attempts``: grasps
     tried per object (a missed grasp, a dropped object count one each). ``lying``: the
-    first generated object is a box lying on its side (it has one free grasp at best: docs/task.md).
+    first generated object is a box lying on its side (on by default; docs/task.md).
     ``grasp_opening_tolerance`` (m): a finger that closed
     further than this past the grasp's expected travel closed on nothing. ``stages``: the stages run for each
     object, a list of the names of :data:`CLEAR_STAGES` in that order (a stage left out is not run).
@@ -41,7 +41,7 @@ class ClearTableSettings:
     place: str = ""
     lift_height: float = 0.09
     attempts: int = 3
-    lying: bool = False
+    lying: bool = True
     grasp_opening_tolerance: float = 0.006
     stages: list[str] = field(default_factory=lambda: list(CLEAR_STAGES))
 

@@ -611,6 +611,43 @@ def render_cartesian_moves(root: Path) -> str:
     return "\n".join(lines)
 
 
+def _task_reasons(rd: dict[str, Any]) -> str:
+    """What the objects not placed were, by the first words of their reasons, most first."""
+    counts: dict[str, int] = {}
+    for f in rd["not_placed"]:
+        key = f"{f['status']}: {f['reason'].split(':')[0].split('(')[0].strip()}"
+        counts[key] = counts.get(key, 0) + 1
+    return "; ".join(f"{k} × {n}" for n, k in sorted(((n, k) for k, n in counts.items()), key=lambda x: -x[0])) or "–"
+
+
+def render_task_objects(root: Path) -> str:
+    """``bench task`` per scene (docs/task.md): objects placed, what the others were, placement, real-time factor."""
+    rec = _load(root, "task")
+    if rec is None:
+        return _missing("task")
+    d = rec["data"]
+    lines = [
+        "| scene | scenes (not generated) | objects placed | skipped / failed | below the supports (unreported) "
+        "| placement error of the placed, median / max | real-time factor, end to end / simulation alone "
+        "(median) | not placed, by reason |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, rd in d["by_scene"].items():
+        err = (rd["placement_error_median"], rd["placement_error_max"])
+        lines.append(
+            f"| {name} | {rd['scenes']} ({len(rd['not_generated'])}) | {rd['placed']} / {rd['objects']} "
+            f"({_pct(rd['placed_rate'])}) | {rd['skipped']} / {rd['failed']} | {rd['left_off']} ({rd['unreported']}) "
+            f"| {_g(None if err[0] is None else 1000 * err[0], 2)} / {_g(None if err[1] is None else 1000 * err[1], 2)}"
+            f" mm | {_g(rd['real_time_factor_median'], 2)} / {_g(rd['simulation_real_time_factor_median'], 2)} "
+            f"| {_task_reasons(rd)} |"
+        )
+    lines.append(f"| all | | **{d['placed']} / {d['objects']} ({_pct(d['placed_rate'])})** | | | | | |")
+    lines.append(
+        f"\n`{rec['command']}` ({rec['date'][:10]}, {_machine(rec['machine'])}, 1-min load average {_load_range(rec)})"
+    )
+    return "\n".join(lines)
+
+
 def _steal_cell(v: object) -> str:
     return f"{v:.2f} %" if isinstance(v, int | float) else "–"
 
@@ -752,6 +789,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "planning_perceived": lambda root: _perceived_table(_load(root, "planning")),
     "collision_kernel": lambda root: _render_kernel(root),
     "cartesian_moves": render_cartesian_moves,
+    "task_objects": render_task_objects,
     **{f"{a}_figures": _area_table(a) for a in AREAS},
     "pick_figures": _area_table("pick", "pick_page"),
     "model_figures": _area_table("model", "model_page"),

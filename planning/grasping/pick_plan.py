@@ -45,7 +45,7 @@ from kejia_arm.errors import PlanningError
 from kejia_arm.planning.collision.collision_model import CollisionModel
 from kejia_arm.planning.grasping.grasp_planning import plan_grasp
 from kejia_arm.planning.grasping.grasps import PRE_GRASPS, GraspCandidate, grasp_candidates
-from kejia_arm.planning.grasping.placement import PLACED_MARGIN, inflated, set_down
+from kejia_arm.planning.grasping.placement import PLACED_MARGIN, inflated, set_downs
 from kejia_arm.planning.grasping.straight_moves import (
     dense_path,
     path_free,
@@ -68,6 +68,8 @@ RETREATS = ((1.0, RETREAT_UP), (1.0, 0.03), (0.5, 0.01), (0.5, 0.04), (0.3, 0.02
 STRAIGHT_UP_RETREATS = (0.03, 0.05)
 #: grasp candidates :func:`plan_pick` tries at most (after plan_grasp's grasp)
 MAX_CANDIDATES = 40
+#: set-downs (turns of the object about z_W at its target) tried per grasp for one with a retreat
+SET_DOWNS_TRIED = 6
 
 
 @dataclass(frozen=True)
@@ -322,9 +324,34 @@ def _return_home(
     return transit(cm_end, q_from, pick.q_start, pick.settings)
 
 
+def _set_down_and_retreat(
+    pick: _Pick, c: GraspCandidate, q_lift_end: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | str:
+    """(set-down, the object's place pose, the tool's place pose, retreat) of the first set-down, of at most
+    :data:`SET_DOWNS_TRIED`, that has a retreat, or why none: beside a wall one turn of the object about z_W leaves
+    the opened fingers against it and another does not. ``pick.cm`` carries the object before and after."""
+    cm, name, X_TO = pick.cm, pick.name, np.asarray(c.X_TO)
+    d_back = float(np.linalg.norm(np.asarray(c.X_WT)[:3, 3] - np.asarray(c.X_WT_pre)[:3, 3]))
+    why = "no collision-free set-down line with IK from above the target"
+    downs = set_downs(pick.params, pick.X_BW, cm, pick.obj, X_TO, q_lift_end, pick.settings.lift_height)
+    for k, (down, X_WO_p, X_WT_place) in enumerate(downs):
+        cm.detach(X_WO_p)
+        cm.set_finger_position(c.finger_open)
+        cm.allow_touch(None)  # the opened fingers must leave the placed object without touching it
+        retreat, why_ret = _retreat(pick, X_WT_place, down[-1], d_back)
+        cm.set_finger_position(c.finger_closed)
+        cm.attach(name, X_TO)
+        if retreat is not None:
+            return down, X_WO_p, X_WT_place, retreat
+        why = f"retreat line {why_ret}"
+        if k + 1 >= SET_DOWNS_TRIED:
+            break
+    return why
+
+
 def _plan_trial(pick: _Pick, trial: _Trial) -> tuple[list[PickSegment] | None, str]:
     """The segments of the pick with the trial's grasp and a note for the message, or (None, why not)."""
-    c, cm, name, params, X_BW = trial.grasp, pick.cm, pick.name, pick.params, pick.X_BW
+    c, cm, name, params = trial.grasp, pick.cm, pick.name, pick.params
     X_TO = np.asarray(c.X_TO)
     cm.detach()
     cm.allow_touch(None)
@@ -339,19 +366,13 @@ def _plan_trial(pick: _Pick, trial: _Trial) -> tuple[list[PickSegment] | None, s
     q_lift_end = lift_path[-1]
     if cm.in_collision(q_lift_end) or (ext_path is not None and not path_free(cm, ext_path)):
         return None, "lifted pose in collision"
-    down, X_WO_p, X_WT_place = set_down(params, X_BW, cm, pick.obj, X_TO, q_lift_end, pick.settings.lift_height)
-    if down is None or X_WO_p is None or X_WT_place is None:
-        return None, "no collision-free set-down line with IK from above the target"
-    transport, src_transport = transit(cm, q_lift_end, down[0], pick.settings)
+    placed = _set_down_and_retreat(pick, c, q_lift_end)
+    if isinstance(placed, str):
+        return None, placed
+    down, X_WO_p, _X_WT_place, retreat = placed
+    transport, src_transport = transit(cm, q_lift_end, down[0], pick.settings)  # cm carries the object
     if transport is None:
         return None, f"transport: {src_transport}"
-    cm.detach(X_WO_p)
-    cm.set_finger_position(c.finger_open)
-    cm.allow_touch(None)  # the opened fingers must leave the placed object without touching it
-    d_back = float(np.linalg.norm(np.asarray(c.X_WT)[:3, 3] - np.asarray(c.X_WT_pre)[:3, 3]))
-    retreat, why_ret = _retreat(pick, X_WT_place, down[-1], d_back)
-    if retreat is None:
-        return None, f"retreat line {why_ret}"
     cm.allow_touch(None)
     cm.detach()
     cm.set_finger_position(c.finger_open)

@@ -18,7 +18,7 @@ Frames: W world, B the arm's mount, T tool, O object. Lengths m, angles rad unle
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -140,7 +140,7 @@ def arm_free_at_place(cm: CollisionModel, name: str, q: NDArray[np.float64]) -> 
     return all(name in pair for pair in cm.check(q).pairs)
 
 
-def set_down(
+def set_downs(
     params: DHParameters,
     X_BW: NDArray[np.float64],
     cm: CollisionModel,
@@ -149,13 +149,15 @@ def set_down(
     q_lift_end: NDArray[np.float64],
     up: float,
     yaws_deg: Sequence[float] = PLACE_YAWS_DEG,
-) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None, NDArray[np.float64] | None]:
-    """The set-down of ``obj`` held at ``X_TO`` (``cm`` has it attached): (joint path from above the place
-    pose down to it, the object's place pose, the tool's place pose), or (None, None, None).
+) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]]:
+    """The set-downs of ``obj`` held at ``X_TO`` (``cm`` has it attached while each is checked), one per place
+    pose that has one: (joint path from above the place pose down to it, the object's place pose, the tool's place
+    pose).
 
     The poses of :func:`place_poses` in turn, each from the heights :data:`SET_DOWN_HEIGHTS` (``up``, the
     lift height, for 1.0); the path must be free and at its last configuration only the carried object
-    may touch something (:func:`arm_free_at_place`)."""
+    may touch something (:func:`arm_free_at_place`). A caller that changes ``cm`` between two set-downs
+    attaches the object again before asking for the next."""
     name = obj.name
     for X_WO_p in place_poses(obj, yaws_deg):
         X_WT_place = X_WO_p @ invert(X_TO)
@@ -171,8 +173,22 @@ def set_down(
                 valid=lambda p: path_free(cm, p[:-1]) and arm_free_at_place(cm, name, p[-1]),
             )
             if down is not None:
-                return down, X_WO_p, X_WT_place
-    return None, None, None
+                yield down, X_WO_p, X_WT_place
+                break
+
+
+def set_down(
+    params: DHParameters,
+    X_BW: NDArray[np.float64],
+    cm: CollisionModel,
+    obj: GraspableObject,
+    X_TO: NDArray[np.float64],
+    q_lift_end: NDArray[np.float64],
+    up: float,
+    yaws_deg: Sequence[float] = PLACE_YAWS_DEG,
+) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None, NDArray[np.float64] | None]:
+    """The first of :func:`set_downs`, or (None, None, None)."""
+    return next(set_downs(params, X_BW, cm, obj, X_TO, q_lift_end, up, yaws_deg), (None, None, None))
 
 
 def inflated(scene: Scene, name: str, margin: float) -> Scene:

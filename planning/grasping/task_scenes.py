@@ -13,10 +13,14 @@
   counted: graspable alone was not enough, two objects 7 cm apart blocked each other's every grasp). Without
   a bin each object also gets a place target drawn the same way, free of every start and every other target.
 
-A box "lying on its side" (``lying``, off by default) is generated with its long edge horizontal: the pose
-estimator fits shapes that stand on their support (x, y and yaw on the plane), and a box lying on a face is, to it
-and to the grasp planner, a box whose size is given in that lying frame (z_O up). A lying cylinder is not
-generated: the estimator has no model of a cylinder with a horizontal axis.
+A box "lying on its side" (``lying``, on by default: the first object) is the 4.5 x 3.5 x 6 cm box of the standing
+ones laid flat on its 6 x 4.5 cm face (3.5 cm high): the pose estimator fits shapes that stand on their support (x,
+y and yaw on the plane), and a box lying on a face is, to it and to the grasp planner, a box whose size is given in
+that lying frame (z_O up). The fingers close across either of its sides with 1 cm to spare on the approach. Tried
+and dropped: a 9 x 5 x 5 cm box (clamped across its 5 cm only) had no free grasp in 80 % of 30 random poses alone on
+table_bin (this one: 37 %); the 5 x 4 x 7 cm box on a 7 x 4 side (5 cm high) was tipped onto its 4 cm face by the
+arm's moves near it; on its 7 x 5 face it was clamped across 7 cm with 5 mm to spare and pushed away by the opened
+fingers. A lying cylinder is not generated: the estimator has no model of a cylinder with a horizontal axis.
 
 Frames: W world, O object. Lengths m, angles rad.
 """
@@ -57,8 +61,9 @@ BIN_OBJECT_GAP = 0.01
 PLACE_REACH = (0.12, 0.28)
 #: m at least between the spots :func:`bin_targets` returns
 BIN_TARGET_SPREAD = 0.03
-#: m between the grid points of :func:`bin_targets`
-BIN_GRID = 0.02
+#: m between the grid points of :func:`bin_targets` (filled one after another with six objects drawn as the
+#: generator draws them, a 2 cm grid held all six in 68 % of 200 sets, a 1 cm grid in 96 %)
+BIN_GRID = 0.01
 #: the radial band (m from joint 1's axis, in the mount's xy) where objects are drawn: the scenes' reach (a
 #: narrower band, 0.13-0.25 m, left no room for 5 or 6 objects on table_bin for 3 of 10 seeds)
 REACH_BAND = (0.13, 0.27)
@@ -71,9 +76,8 @@ GAP = 0.01
 DRAWS = 300
 #: scenes :func:`generate_scene` draws at most, each from the start
 SCENE_TRIES = 10
-#: free grasps each standing generated object needs among the others (and at its target): with one or two, an
-#: estimate a few mm or degrees off left none (out of reach, or blocked by a neighbour). The lying box has at most
-#: one anywhere on the tables (0 in 76 %, 1 in 24 % of 50 random poses on table_bin), so it needs one.
+#: free grasps each generated object needs among the others (and at its target): with one or two, an estimate a
+#: few mm or degrees off left none (out of reach, or blocked by a neighbour)
 MIN_FREE_GRASPS = 4
 #: fewest and most objects :func:`generate_scene` makes
 COUNT_RANGE = (1, 6)
@@ -92,7 +96,7 @@ SHAPES: tuple[tuple[str, tuple[float, ...], float, bool], ...] = (
     ("box", (0.04, 0.04, 0.08), 0.10, False),
     ("box", (0.045, 0.035, 0.06), 0.08, False),
     ("box", (0.05, 0.04, 0.07), 0.12, False),
-    ("box", (0.09, 0.05, 0.05), 0.12, True),  # a 9 x 5 x 5 cm box lying on a long face
+    ("box", (0.06, 0.045, 0.035), 0.08, True),  # the 4.5 x 3.5 x 6 cm box lying on its 6 x 4.5 face
     ("cylinder", (0.025, 0.10), 0.15, False),
     ("cylinder", (0.02, 0.08), 0.10, False),
     ("cylinder", (0.03, 0.07), 0.14, False),
@@ -318,11 +322,6 @@ def free_grasps(scene: Scene, params: DHParameters, cands: list[Any], stop_at: i
     return n
 
 
-def _needs(obj: GraspableObject) -> int:
-    """Free grasps a generated object needs: :data:`MIN_FREE_GRASPS`, one for the lying box (it has no more)."""
-    return 1 if obj.name.endswith("_lying") else MIN_FREE_GRASPS
-
-
 def _draw_objects(
     scene: Scene,
     n: int,
@@ -343,10 +342,10 @@ def _draw_objects(
             if X is None:
                 continue
             obj = replace(obj, X_WO=X, X_WO_place=X)
-            if not graspable_among(scene, obj, tuple(objects), params, _needs(obj)):
+            if not graspable_among(scene, obj, tuple(objects), params, MIN_FREE_GRASPS):
                 continue
             if not all(  # none drawn before is blocked by it
-                graspable_among(scene, o, tuple(p for p in (*objects, obj) if p is not o), params, _needs(o))
+                graspable_among(scene, o, tuple(p for p in (*objects, obj) if p is not o), params, MIN_FREE_GRASPS)
                 for o in objects
             ):
                 continue
@@ -354,7 +353,7 @@ def _draw_objects(
                 Xp = _draw_pose(
                     scene, obj.shape, supports, taken + [(X[:2, 3], footprint_radius(obj.shape))], rng, avoid
                 )
-                if Xp is None or not graspable_among(scene, replace(obj, X_WO=Xp), (), params, _needs(obj)):
+                if Xp is None or not graspable_among(scene, replace(obj, X_WO=Xp), (), params, MIN_FREE_GRASPS):
                     continue
                 obj = replace(obj, X_WO_place=Xp)
                 taken.append((Xp[:2, 3], footprint_radius(obj.shape)))
@@ -366,8 +365,40 @@ def _draw_objects(
     return objects
 
 
+def order_exists(scene: Scene, params: DHParameters) -> bool:
+    """Whether the objects of ``scene`` can be moved to their targets (``X_WO_place``) one at a time in some order,
+    each, when its turn comes, with a free grasp at its start and one at its target among the others (those moved
+    at their targets, the rest at their starts). A search over the sets of objects moved (at most 2^6)."""
+    objs = list(scene.objects)
+    dead: set[frozenset[int]] = set()
+
+    def placed(moved: frozenset[int]) -> tuple[GraspableObject, ...]:
+        return tuple(replace(o, X_WO=o.X_WO_place) if i in moved else o for i, o in enumerate(objs))
+
+    def search(moved: frozenset[int]) -> bool:
+        if len(moved) == len(objs):
+            return True
+        if moved in dead:
+            return False
+        now = placed(moved)
+        for i in range(len(objs)):
+            if i in moved:
+                continue
+            then = placed(moved | {i})
+            if (
+                graspable_among(scene, now[i], now[:i] + now[i + 1 :], params)
+                and graspable_among(scene, then[i], then[:i] + then[i + 1 :], params)
+                and search(moved | {i})
+            ):
+                return True
+        dead.add(moved)
+        return False
+
+    return search(frozenset())
+
+
 def generate_scene(
-    scene: Scene, n: int, seed: int, params: DHParameters, *, lying: bool = False, targets: bool | None = None
+    scene: Scene, n: int, seed: int, params: DHParameters, *, lying: bool = True, targets: bool | None = None
 ) -> Scene:
     """``scene`` with its objects replaced by ``n`` generated ones (see the module docstring), drawn with ``seed``.
 
@@ -386,8 +417,9 @@ def generate_scene(
     objects: list[GraspableObject] | None = None
     for _ in range(SCENE_TRIES):  # a scene whose k-th object found no room is drawn again from the start
         objects = _draw_objects(scene, n, rng, params, supports, avoid, lying, with_targets)
-        if objects is not None:
+        if objects is not None and (not with_targets or order_exists(replace(scene, objects=tuple(objects)), params)):
             break
+        objects = None
     if objects is None:
         raise InputError(
             f"{scene.source}: no {n} objects fit in reach, clear of each other and graspable among each other "

@@ -11,11 +11,11 @@ robot:
 tables:
   - {name: table, top_center: [0.30, 0.0, 0.32], size: [0.50, 0.80], thickness: 0.03}
 obstacles:
-  - {name: bin_floor, kind: box, size: [0.15, 0.24, 0.006], X_W: {xyz: [0.165, -0.14, 0.323]}, color: [0.5, 0.5, 0.52, 1.0]}
-  - {name: bin_wall_near, kind: box, size: [0.01, 0.26, 0.041], X_W: {xyz: [0.085, -0.14, 0.3405]}, color: [0.5, 0.5, 0.52, 1.0]}
-  - {name: bin_wall_far, kind: box, size: [0.01, 0.26, 0.041], X_W: {xyz: [0.245, -0.14, 0.3405]}, color: [0.5, 0.5, 0.52, 1.0]}
-  - {name: bin_wall_left, kind: box, size: [0.15, 0.01, 0.041], X_W: {xyz: [0.165, -0.015, 0.3405]}, color: [0.5, 0.5, 0.52, 1.0]}
-  - {name: bin_wall_right, kind: box, size: [0.15, 0.01, 0.041], X_W: {xyz: [0.165, -0.265, 0.3405]}, color: [0.5, 0.5, 0.52, 1.0]}
+  - {name: bin_floor, kind: box, size: [0.22, 0.28, 0.006], X_W: {xyz: [0.17, -0.16, 0.323]}, color: [0.5, 0.5, 0.52, 1.0]}
+  - {name: bin_wall_near, kind: box, size: [0.01, 0.30, 0.041], X_W: {xyz: [0.055, -0.16, 0.3405]}, color: [0.5, 0.5, 0.52, 1.0]}
+  - {name: bin_wall_far, kind: box, size: [0.01, 0.30, 0.041], X_W: {xyz: [0.285, -0.16, 0.3405]}, color: [0.5, 0.5, 0.52, 1.0]}
+  - {name: bin_wall_left, kind: box, size: [0.22, 0.01, 0.041], X_W: {xyz: [0.17, -0.015, 0.3405]}, color: [0.5, 0.5, 0.52, 1.0]}
+  - {name: bin_wall_right, kind: box, size: [0.22, 0.01, 0.041], X_W: {xyz: [0.17, -0.305, 0.3405]}, color: [0.5, 0.5, 0.52, 1.0]}
 objects:
   - name: red_box
     kind: box

@@ -20,6 +20,7 @@ from kejia_arm.planning.grasping.task_scenes import (
     graspable_alone,
     graspable_among,
     in_bin,
+    order_exists,
 )
 from kejia_arm.planning.perception.object_pose import COLOR_TOLERANCE, chromaticity
 from kejia_arm.planning.world.scene import Box, load_scene, pose
@@ -29,7 +30,7 @@ from kejia_arm.system.kinematics.dh import nominal
 def test_the_bin_scene_has_a_bin_and_the_tables_do_not() -> None:
     b = find_bin(load_scene("table_bin"))
     assert b is not None
-    assert b.half == pytest.approx((0.075, 0.12)) and b.floor_z == pytest.approx(0.326)
+    assert b.half == pytest.approx((0.11, 0.14)) and b.floor_z == pytest.approx(0.326)
     assert b.wall_height == pytest.approx(0.035)
     assert find_bin(load_scene("cluttered_table")) is None
 
@@ -40,12 +41,12 @@ def test_in_bin_needs_the_footprint_inside_the_walls_upright_on_the_floor() -> N
     assert b is not None
     box = scene.object("red_box")
     z = b.floor_z + 0.04
-    assert in_bin(b, box, pose((0.165, -0.14, z)))[0]
-    ok, why = in_bin(b, box, pose((0.165 + 0.075 - 0.01, -0.14, z)))  # 1 cm from the far wall, 2 cm wide
+    assert in_bin(b, box, pose((0.17, -0.16, z)))[0]
+    ok, why = in_bin(b, box, pose((0.17 + 0.11 - 0.01, -0.16, z)))  # 1 cm from the far wall, 2 cm wide
     assert not ok and "beyond the bin's inner walls" in why
-    ok, why = in_bin(b, box, pose((0.165, -0.14, z + 0.02)))
+    ok, why = in_bin(b, box, pose((0.17, -0.16, z + 0.02)))
     assert not ok and "off the bin's floor" in why
-    ok, why = in_bin(b, box, pose((0.165, -0.14, b.floor_z + 0.02), (math.pi / 2, 0, 0)))
+    ok, why = in_bin(b, box, pose((0.17, -0.16, b.floor_z + 0.02), (math.pi / 2, 0, 0)))
     assert not ok and "not upright" in why
 
 
@@ -84,12 +85,13 @@ def test_generated_objects_are_apart_distinct_and_each_graspable_among_the_other
     assert n < 4 or kinds == {"box", "cylinder"}
     for i, a in enumerate(g.objects):
         others = tuple(o for o in g.objects if o is not a)
-        assert graspable_among(g, a, others, nominal(), 1 if a in lying_boxes else MIN_FREE_GRASPS)
+        assert graspable_among(g, a, others, nominal(), MIN_FREE_GRASPS)
         for b in g.objects[i + 1 :]:
             gap = np.linalg.norm(a.X_WO[:2, 3] - b.X_WO[:2, 3]) - footprint_radius(a.shape) - footprint_radius(b.shape)
             assert gap > 0
             assert np.linalg.norm(chromaticity(a.color) - chromaticity(b.color)) > 2 * COLOR_TOLERANCE
-    if find_bin(base) is None:  # each object has its own target, free of every start
+    if find_bin(base) is None:  # each object has its own target, free of every start, and some order moves all
+        assert order_exists(g, nominal())
         for a in g.objects:
             assert graspable_alone(g, replace(a, X_WO=a.X_WO_place), nominal())
             for b in g.objects:
