@@ -71,8 +71,10 @@ from kejia_arm.planning.world.scene import GraspableObject, Scene, shape_half_he
 
 #: m an estimate may differ from the last one before the object counts as moved (about the estimate's p95)
 MOVED = 0.008
-#: m from its target the camera must see a placed object (the estimate's error and the placement's)
-SEEN_PLACED = 0.02
+#: m from its target within which the camera must see a placed object; farther, it is picked again from where it
+#: stands and placed again (the judge's tolerance is 1 cm; the estimate's p95 error is about MOVED: the lying box
+#: was set down 14-15 mm off and seen 13-14 mm off, accepted at the 2 cm this was)
+SEEN_PLACED = 0.008
 #: colour points within the object's old footprint, low above its support, that mean it is still there
 STILL_THERE_POINTS = 30
 #: m below which an object's centre has left its support (off the table, on the floor)

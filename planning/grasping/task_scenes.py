@@ -64,9 +64,10 @@ BIN_TARGET_SPREAD = 0.03
 #: m between the grid points of :func:`bin_targets` (filled one after another with six objects drawn as the
 #: generator draws them, a 2 cm grid held all six in 68 % of 200 sets, a 1 cm grid in 96 %)
 BIN_GRID = 0.01
-#: the radial band (m from joint 1's axis, in the mount's xy) where objects are drawn: the scenes' reach (a
-#: narrower band, 0.13-0.25 m, left no room for 5 or 6 objects on table_bin for 3 of 10 seeds)
-REACH_BAND = (0.13, 0.27)
+#: the radial band (m from joint 1's axis, in the mount's xy) where objects are drawn; each must still have
+#: MIN_FREE_GRASPS there, so the band only has to hold the scenes' reach (with 0.13-0.27 m six objects found no
+#: scene beside the bin for seeds 2-7 of table_bin; with this band seeds 3, 7 and 11 each found one)
+REACH_BAND = (0.10, 0.32)
 #: directions (rad about z_W from x_W, at the mount) objects are drawn in: where the head camera sees the
 #: supports past the arm at its start pose (objects drawn further to the right, y < 0, were not seen)
 VIEW_ANGLES = (math.radians(-40.0), math.radians(70.0))

@@ -169,3 +169,30 @@ def test_a_results_file_without_a_needed_figure_renders_a_row_saying_so(tmp_path
     p.write_text(json.dumps(rec))
     row = next(ln for ln in report.render_headline(root).splitlines() if ln.startswith("| model |"))
     assert "lacks 'ik_single_us'" in row and rec["command"] in row
+
+
+def test_task_table_counts_are_the_committed_runs():
+    """bench task's table per scene: placed / objects, skipped / failed and the reasons, recounted from the
+    per-object statuses of every run in the committed results file."""
+    rec = json.loads((ROOT / "benchmarks" / "results" / "task" / "bench_task.json").read_text())
+    rows = {r[0]: r for r in _table_rows((ROOT / "docs" / "task.md").read_text(), "task_objects")}
+    total = placed_all = 0
+    for name, rd in rec["data"]["by_scene"].items():
+        objs = [o for run in rd["runs"] for o in run["objects"]]
+        placed = sum(o["status"] == "placed" for o in objs)
+        skipped = sum(o["status"] == "skipped" for o in objs)
+        failed = sum(o["status"] == "failed" for o in objs)
+        assert placed + skipped + failed == len(objs)
+        row = rows[name]
+        assert row[1] == f"{len(rd['runs'])} ({len(rd['not_generated'])})"
+        assert row[2].startswith(f"{placed} / {len(objs)} (")
+        assert row[3] == f"{skipped} / {failed}"
+        by_reason = Counter(o["status"] for o in objs if o["status"] != "placed")
+        listed = Counter()
+        for part in row[7].split("; "):
+            if part != "–":
+                key, n = part.rsplit(" × ", 1)
+                listed[key.split(":")[0]] += int(n)
+        assert listed == by_reason
+        total, placed_all = total + len(objs), placed_all + placed
+    assert rows["all"][2].startswith(f"**{placed_all} / {total} (")

@@ -67,7 +67,7 @@ def test_bin_targets_keep_off_the_walls_and_what_is_in_the_bin() -> None:
 
 @pytest.mark.parametrize(
     ("scene_name", "n", "seed", "lying"),
-    [("table_bin", 6, 7, False), ("table_bin", 4, 2, True), ("cluttered_table", 3, 1, False)],
+    [("table_bin", 6, 3, True), ("table_bin", 4, 2, False), ("cluttered_table", 3, 1, True)],
 )
 def test_generated_objects_are_apart_distinct_and_each_graspable_among_the_others(
     scene_name: str, n: int, seed: int, lying: bool
