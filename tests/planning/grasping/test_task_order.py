@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
 
-from kejia_arm.planning.grasping.grasps import grasp_candidates
+from kejia_arm.planning.grasping.grasps import PRE_GRASPS, grasp_candidates
 from kejia_arm.planning.grasping.task_order import blocked_by_placing, order_score, target_free
 from kejia_arm.planning.grasping.task_scenes import free_grasps, order_exists
 from kejia_arm.planning.world.scene import Scene, load_scene, pose
 from kejia_arm.system.kinematics.dh import nominal
 
-#: m between the box's and the can's footprint circles when one is set beside the other: 1 cm, where the box
-#: has no free grasp (checked in each test)
+#: m between the box's and the can's centres when one is set beside the other: their footprint circles 1 cm apart,
+#: where the box has no free grasp (checked in each test)
 BESIDE = 0.028 + 0.025 + 0.01
 P_BOX, P_CAN = (0.20, 0.02), (0.20, 0.16)
+#: the box's target beside the can's start (to the can's front right, 45 deg)
+BOX_BY_CAN = (P_CAN[0] + BESIDE * math.sqrt(0.5), P_CAN[1] - BESIDE * math.sqrt(0.5))
 
 
 def _scene(box_target: tuple[float, float], can_target: tuple[float, float]) -> Scene:
@@ -33,16 +36,16 @@ def _scene(box_target: tuple[float, float], can_target: tuple[float, float]) -> 
 
 
 def _free(scene: Scene, name: str, X: np.ndarray | None = None) -> int:
-    """Free grasps of ``name`` in ``scene`` (moved to ``X`` if given), counted to 100."""
+    """Free grasps of ``name`` in ``scene`` (moved to ``X`` if given), with every pre-grasp, counted to 100."""
     if X is not None:
         scene = replace(scene, objects=tuple(replace(o, X_WO=X) if o.name == name else o for o in scene.objects))
-    cands = grasp_candidates(scene, name, params=nominal(), q_ref=scene.q_start)[0]
+    cands = grasp_candidates(scene, name, params=nominal(), q_ref=scene.q_start, pre_grasps=PRE_GRASPS)[0]
     return free_grasps(scene, nominal(), cands, 100)
 
 
 def test_a_target_beside_a_neighbour_waits_for_it_and_the_neighbour_goes_first() -> None:
-    # the box's target 1 cm beside the can's start; the can's target far from both
-    s = _scene((P_CAN[0], P_CAN[1] - BESIDE), (0.14, -0.10))
+    # the box's target beside the can's start; the can's target far from both
+    s = _scene(BOX_BY_CAN, (0.14, -0.10))
     box, can = s.object("red_box"), s.object("blue_can")
     q = np.asarray(s.q_start)
     assert _free(s, "red_box") > 0 and _free(s, "blue_can") > 0  # both graspable where they stand
@@ -73,7 +76,7 @@ def test_placing_an_object_beside_another_blocks_it() -> None:
 
 
 def test_two_targets_each_beside_the_others_start_have_no_order() -> None:
-    s = _scene((P_CAN[0], P_CAN[1] - BESIDE), (P_BOX[0], P_BOX[1] + BESIDE))
+    s = _scene(BOX_BY_CAN, (P_BOX[0], P_BOX[1] + BESIDE))
     assert _free(s, "red_box", s.object("red_box").X_WO_place) == 0  # the box cannot go first
     can_first = replace(
         s, objects=tuple(replace(o, X_WO=o.X_WO_place) if o.name == "blue_can" else o for o in s.objects)

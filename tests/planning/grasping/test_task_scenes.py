@@ -82,7 +82,8 @@ def test_generated_objects_are_apart_distinct_and_each_graspable_among_the_other
     ]
     assert len(lying_boxes) == (1 if lying else 0)
     kinds = {o.shape.kind for o in g.objects}
-    assert n < 4 or kinds == {"box", "cylinder"}
+    assert kinds <= {"box", "cylinder"}  # drawn at random from both (not every scene has both)
+    assert not lying or g.objects[0] in lying_boxes
     for i, a in enumerate(g.objects):
         others = tuple(o for o in g.objects if o is not a)
         assert graspable_among(g, a, others, nominal(), MIN_FREE_GRASPS)
