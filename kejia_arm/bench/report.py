@@ -612,10 +612,11 @@ def render_cartesian_moves(root: Path) -> str:
 
 
 def _task_reasons(rd: dict[str, Any]) -> str:
-    """What the objects not placed were, by the first words of their reasons, most first."""
+    """What the objects not placed were, by the first words of their reasons (numbers as N), most first."""
     counts: dict[str, int] = {}
     for f in rd["not_placed"]:
-        key = f"{f['status']}: {f['reason'].split(':')[0].split('(')[0].strip()}"
+        words = re.sub(r"\d+(\.\d+)?", "N", f["reason"].split(":")[0].split("(")[0]).strip()
+        key = f"{f['status']}: {words}"
         counts[key] = counts.get(key, 0) + 1
     return "; ".join(f"{k} × {n}" for n, k in sorted(((n, k) for k, n in counts.items()), key=lambda x: -x[0])) or "–"
 
