@@ -4,8 +4,8 @@
 
 * **reachability and room**: the grasp candidates, with every pre-grasp the plan tries, whose grasp and pre-grasp
   configurations are in limits and free of collision among everything seen
-  (:func:`~kejia_arm.planning.grasping.task_scenes.free_grasps`, at most :data:`FREE_COUNTED` counted), and the gap between the object's footprint circle and the nearest other object's
-  (room for the fingers);
+  (:func:`~kejia_arm.planning.grasping.task_scenes.free_grasps`, at most :data:`FREE_COUNTED` counted), and the
+  gap between the object's footprint circle and the nearest other object's (room for the fingers);
 * **into a bin**, the larger objects first, while the bin has room;
 * **what blocks what**, at place targets on the tables (no bin): an object whose target, with the others where they
   stand now, leaves it no free grasp (:func:`target_free`: its set-down and release would meet a neighbour) waits
