@@ -41,7 +41,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any
@@ -153,6 +153,8 @@ class TaskResult:
     unreported: list[str] = field(default_factory=list)  # of those, the ones the task did not report
     fault: str = ""
     seed: int = 0
+    driver: str = "simulated"
+    station: dict[str, Any] = field(default_factory=dict)  # over CAN: the station's statistics, logs, drives' ends
 
     def count(self, status: str) -> int:
         """How many objects ended with ``status`` (an :class:`ObjectStatus` or its value)."""
@@ -163,7 +165,7 @@ class TaskResult:
         return not self.fault and all(r.status == ObjectStatus.PLACED for r in self.objects)
 
     def as_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "scene": self.scene,
             "place": self.place,
             "seed": self.seed,
@@ -181,6 +183,9 @@ class TaskResult:
             "times": self.times,
             "ok": self.ok,
         }
+        if self.driver != "simulated":
+            out |= {"driver": self.driver, "station": self.station}
+        return out
 
 
 Hook = Callable[["TaskRun", "ObjectRecord | None"], None]
@@ -222,10 +227,9 @@ class TaskRun:
         return replace(self.scene, objects=tuple(objs))
 
     def plant_pose(self, name: str) -> NDArray[np.float64]:
-        """The simulated object's pose (for the judge and for injected faults; the stages do not read it)."""
-        plant, pc = self._plant()
-        body = plant.GetBodyByName(name)
-        return np.asarray(plant.EvalBodyPoseInWorld(pc, body).GetAsMatrix4())
+        """The simulated object's pose (for the judge and for injected faults; the stages do not read it), as the
+        station reports it (:meth:`~kejia_arm.control.station_session.PickStation.object_poses`)."""
+        return self.session.station.object_poses(self.session.ctx)[name]
 
     def move_object(self, name: str, X_WO: NDArray[np.float64]) -> None:
         """Put the simulated object at ``X_WO``, at rest (fault injection: a nudge, a grasp made to miss)."""
@@ -259,7 +263,6 @@ def look_all(run: TaskRun, names: list[str]) -> dict[str, Any]:
     off: the simulated poses). Each record gets the estimate, and a note where it moved by more than
     :data:`MOVED`; returns the estimates by name (``PoseEstimate``) and the frame's cloud under ``"_cloud"``."""
     from kejia_arm.control.camera import intrinsics
-    from kejia_arm.control.perceive import camera_images
     from kejia_arm.planning.perception.object_pose import estimate_object_pose
     from kejia_arm.planning.perception.point_cloud import depth_to_cloud
 
@@ -271,8 +274,7 @@ def look_all(run: TaskRun, names: list[str]) -> dict[str, Any]:
         for n in names:
             _update(run, run.records[n], run.plant_pose(n), "ok (camera off: simulated pose)")
         return out
-    d = run.session.arm.diagram  # type: ignore[union-attr]
-    rgb, depth, X_WC = camera_images(d, run.session.ctx.Clone())
+    rgb, depth, X_WC = run.session.station.camera_images(run.session.ctx)
     cloud = depth_to_cloud(depth, intrinsics(sc.camera), X_WC, rgb)
     out["_cloud"] = cloud
     for n in names:
@@ -623,7 +625,7 @@ def unseen_at_start(scenario: Scenario, scene: Scene) -> list[str]:
     from kejia_arm.planning.perception.point_cloud import depth_to_cloud
     from kejia_arm.system.model.drake_model import ARM_JOINTS, FINGER_JOINTS
 
-    st = make_station(scenario, scene=scene)
+    st = make_station(replace(scenario, driver="simulated"), scene=scene)  # the camera's view, whatever the driver
     ctx = st.CreateDefaultContext()
     plant = station_plant(st)
     assert plant is not None
@@ -658,21 +660,44 @@ def run_task(
     meshcat: Meshcat | None = None,
     progress: Callable[[str], None] | None = None,
     hooks: Mapping[str, Hook] | None = None,
+    lockstep: bool = False,
+    log_dir: str = "out/can",
+    drive_faults: Sequence[str] = (),
 ) -> TaskResult:
     """Run the clear-the-table task of ``scenario`` (on ``scene`` if given, else :func:`task_scene`) on its
-    simulated station; see the module docstring. ``hooks``: functions called after the stage of that name
-    (``look`` and ``order`` included) with the run and the object (fault injection in the tests)."""
+    station; see the module docstring. ``hooks``: functions called after the stage of that name
+    (``look`` and ``order`` included) with the run and the object (fault injection in the tests).
+
+    ``driver: can`` runs the same stages on the CAN station with the simulated drives process simulating the
+    task's scene (``lockstep``, ``log_dir`` and ``drive_faults`` apply to it; the camera renders the drives'
+    world beside the bus: :mod:`kejia_arm.control.hil.drives_world`); the result's ``station`` holds its
+    statistics, logs and the drives' end states."""
     from kejia_arm.system.kinematics.dh import HOME_Q
 
-    if scenario.driver != "simulated":
-        raise ScenarioError(f"{scenario.source}: field 'driver': the task runs on the simulated station only")
+    if scenario.driver not in ("simulated", "can"):
+        raise ScenarioError(f"{scenario.source}: field 'driver': unknown driver {scenario.driver!r}")
+    if scenario.driver == "can" and scenario.can.interface != "virtual":
+        raise ScenarioError(
+            f"{scenario.source}: field 'can.interface': the task over CAN needs the simulated drives "
+            "(can.interface: virtual): nothing reports the objects real drives move"
+        )
     say = progress or (lambda _m: None)
     wall0 = time.perf_counter()
     scene = scene if scene is not None else task_scene(scenario)
     mode, b = place_mode(scenario, scene)
     q_start = np.asarray(scene.q_start if scene.q_start is not None else HOME_Q, dtype=float)
     records = {o.name: ObjectRecord(o.name) for o in scene.objects}
-    station = open_station(scenario, scene, q_start, scenario.gripper.open_width)
+    station = open_station(
+        scenario,
+        scene,
+        q_start,
+        scenario.gripper.open_width,
+        lockstep=lockstep,
+        log_dir=log_dir,
+        faults=drive_faults,
+        progress=say,
+        drives_scene="task",
+    )
     session = StationSession(station, meshcat)
     run = TaskRun(scenario, scene, session, q_start, b, records, say, hooks or {}, q=q_start.copy())
     run.lifts = (scenario.task.clear.lift_height, scenario.task.lift_height)
@@ -693,7 +718,9 @@ def run_task(
                 _finish(run, rec, Stop("skip", rec.reason or "never tried"))
         finals = {n: run.plant_pose(n) for n in records}
     session.finish()
-    result = TaskResult(scene.name, mode, list(records.values()), seed=scenario.seed)
+    result = TaskResult(scene.name, mode, list(records.values()), seed=scenario.seed, driver=scenario.driver)
+    if scenario.driver == "can":
+        result.station = dict(station.stats)
     result.times = {**session.times, **run.times}
     if "simulation" in result.times:  # the session's time less what the stages spent looking and planning
         result.times["session"] = result.times["simulation"]

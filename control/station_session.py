@@ -73,6 +73,15 @@ class PickStation(Protocol):
         """End the run safely; the log of the simulated truth (``{"t", "p", "t_q", "q"}``) or None."""
         ...
 
+    def camera_images(self, ctx: Any) -> tuple[NDArray[Any], NDArray[np.float32], NDArray[np.float64]]:
+        """One frame of the station's camera of the world as it is now (``ctx``: the running diagram's root
+        context, not changed): (rgb (h, w, 3) uint8, depth (h, w) m, X_WC 4x4)."""
+        ...
+
+    def object_poses(self, ctx: Any) -> dict[str, NDArray[np.float64]]:
+        """Every simulated object's pose X_WO (4x4) now, by name: the truth (the judge's, and injected faults')."""
+        ...
+
 
 class SimulatedPickStation:
     """The simulated station: the fingers start at ``finger0``, the truth is the log the station kept of its
@@ -107,6 +116,26 @@ class SimulatedPickStation:
 
         return truth_log(self.arm.station, self.ctx) if self.arm is not None and self.ctx is not None else None
 
+    def camera_images(self, ctx: Any) -> tuple[NDArray[Any], NDArray[np.float32], NDArray[np.float64]]:
+        """The station's own camera ports, evaluated on a copy of ``ctx``."""
+        from kejia_arm.control.perceive import camera_images
+
+        assert self.arm is not None, "the station is not built"
+        return camera_images(self.arm.diagram, ctx.Clone())
+
+    def object_poses(self, ctx: Any) -> dict[str, NDArray[np.float64]]:
+        """The poses of the station plant's free bodies in ``ctx`` (the scene's objects)."""
+        from kejia_arm.control.station import station_plant
+
+        assert self.arm is not None, "the station is not built"
+        plant = station_plant(self.arm.station)
+        assert plant is not None
+        pc = plant.GetMyContextFromRoot(ctx)
+        return {
+            o.name: np.asarray(plant.EvalBodyPoseInWorld(pc, plant.GetBodyByName(o.name)).GetAsMatrix4())
+            for o in self.scene.objects
+        }
+
 
 def open_station(
     scenario: Scenario,
@@ -118,15 +147,19 @@ def open_station(
     log_dir: str = "out/can",
     faults: Sequence[str] = (),
     progress: Callable[[str], None] | None = None,
+    drives_scene: str = "pick",
 ) -> PickStation:
     """The station of ``scenario.driver`` with the arm at ``q0`` (rad) and the fingers at ``finger0`` (m):
     the simulated one on ``scene``, or the CAN station (``lockstep``, ``log_dir`` and ``faults``, the simulated
-    drives' injected faults, apply to it)."""
+    drives' injected faults, apply to it; ``drives_scene``: the scene the drives process simulates, ``pick`` or
+    ``task``, which must be ``scene``: :class:`~kejia_arm.control.hil.drives_world.DrivesWorld`)."""
     if scenario.driver != "can":
         return SimulatedPickStation(scenario, scene, q0, finger0)
     from kejia_arm.control.hil.hil_runner import CanPickStation
 
-    station = CanPickStation(scenario, q0, finger0, lockstep=lockstep, log_dir=log_dir, faults=faults)
+    station = CanPickStation(
+        scenario, q0, finger0, lockstep=lockstep, log_dir=log_dir, faults=faults, scene=scene, drives_scene=drives_scene
+    )
     if progress is not None:
         progress("starting the CAN station" + (" in lock-step" if lockstep else " in real time"))
     return station

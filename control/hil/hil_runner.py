@@ -572,7 +572,12 @@ class CanPickStation:
         log_dir: str | Path = "out/can",
         faults: Sequence[str] = (),
         enable_timeout: float = 2.0,
+        scene: Any = None,
+        drives_scene: str = "pick",
     ) -> None:
+        from kejia_arm.control.hil.drives_world import DrivesWorld
+
+        self.world = DrivesWorld(scenario, scene, drives_scene)  # the camera beside the bus, the objects' poses
         self.scenario = scenario
         self.q0 = np.asarray(q0, dtype=float)
         self.finger0 = float(finger0)
@@ -599,8 +604,8 @@ class CanPickStation:
             self._stack.callback(shutil.rmtree, tmp, True)
             path = tmp / "scenario.yaml"
             path.write_text(scenario_yaml(sc))
-            extra = ["--pick-scene", "--finger", repr(self.finger0), "--scenario", str(path)]
-            self.drives = self._stack.enter_context(
+            extra = [self.world.drives_flag(), "--finger", repr(self.finger0), "--scenario", str(path)]
+            self.drives = self.world.drives = self._stack.enter_context(
                 DrivesProcess(q0=self.q0, faults=self.faults, extra=extra, lockstep=self.lockstep)
             )
             sc = hil_scenario(sc, cycle_hz=sc.can.cycle_hz, tty=self.drives.tty, heartbeat_ms=sc.can.heartbeat_ms)
@@ -629,6 +634,14 @@ class CanPickStation:
 
     def interrupted(self) -> ArmError:
         return self._loop.interrupted() if self._loop is not None else CanLoop(self.hw, self.lockstep).interrupted()
+
+    def camera_images(self, ctx: Any) -> Any:
+        """The camera beside the bus: the drives' world rendered on the host (:class:`DrivesWorld`)."""
+        return self.world.camera_images(ctx.get_time())
+
+    def object_poses(self, ctx: Any) -> dict[str, NDArray[np.float64]]:
+        """The objects' poses the drives process reports now (:class:`DrivesWorld`)."""
+        return self.world.object_poses()
 
     def close(self) -> dict[str, Any] | None:
         """Disable the drives (controlword, then NMT), stop the drives process; returns the objects' log

@@ -542,6 +542,13 @@ class ArmSimulation:
             n: self.plant.EvalBodyPoseInWorld(self.ctx, b).translation().tolist() for n, b in self.object_bodies.items()
         }
 
+    def object_poses(self) -> dict[str, list[float]]:
+        """World poses X_WO of the scene's free objects, each a 4x4 matrix row by row (16 floats)."""
+        return {
+            n: self.plant.EvalBodyPoseInWorld(self.ctx, b).GetAsMatrix4().ravel().tolist()
+            for n, b in self.object_bodies.items()
+        }
+
     def applied(self, state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """The 8 efforts the inner loops apply now (N m, N); ``state``: :meth:`positions`, if the caller has it."""
         return self._effort(state)
@@ -1493,6 +1500,14 @@ class SimulatedDrives:
             d.emcy(code, reg)
         except can.CanError:
             pass
+
+    def world_state(self) -> dict[str, Any]:
+        """The plant as it stands between two cycles (the cycle's lock held): drive time (s), SYNCs so far, the
+        8 axes' true positions (joints 1..6 rad, fingers m) and every scene object's pose (4x4 row by row) - what
+        a camera beside the bus sees (:mod:`kejia_arm.control.hil.drives_world`)."""
+        with self._lock:
+            q, _ = self.sim.positions()
+            return {"drive_time": self.time, "syncs": self.syncs, "q": q.tolist(), "objects": self.sim.object_poses()}
 
     def stop(self) -> None:
         if self.adapter is not None and hasattr(self.adapter, "fast_path"):

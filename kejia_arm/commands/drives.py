@@ -5,7 +5,10 @@ serial CAN adapter on it and prints one JSON line ``{"ready": true, "tty": "/dev
 on stdout; a controller then opens that path with python-can's ``slcan`` interface. With
 ``--transport virtual`` / ``socketcan`` it joins ``--channel`` directly. Faults fire at drive
 time ``at`` (SYNCs x cycle period) and are reported as JSON lines ``{"fault": ...}``.
-The process ends when its stdin closes, on SIGTERM/SIGINT, or after ``--duration`` s.
+The process ends when its stdin closes, on SIGTERM/SIGINT, or after ``--duration`` s. Its stdin is also a
+control pipe: a line ``{"world_state": k}`` is answered with one line ``{"world_state": k, "drive_time": s,
+"syncs": n, "q": [8 axes], "objects": {name: [16 floats of X_WO]}}``, the plant between two cycles (what a camera
+beside the bus sees: :mod:`kejia_arm.control.hil.drives_world`).
 """
 
 from __future__ import annotations
@@ -101,6 +104,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="simulate the scene of the scenario's pick (its object at the seeded placement of kejia-arm pick); "
         "implies --with-scene",
+    )
+    p.add_argument(
+        "--task-scene",
+        action="store_true",
+        help="simulate the scene of the scenario's clear-the-table task (task.clear.objects generated with the "
+        "seed, as kejia-arm task generates them); implies --with-scene",
     )
     p.add_argument(
         "--set",
@@ -469,10 +478,16 @@ def run(args: argparse.Namespace) -> CommandOutput:
         )
     apply_overrides(scenario, args.set)  # before the bus opens: a refused input leaves nothing open
     scene = None
+    if args.pick_scene and args.task_scene:
+        raise InputError("--pick-scene and --task-scene: one scene at a time")
     if args.pick_scene:
         from kejia_arm.control.pick_task import pick_scene
 
         scene, _name = pick_scene(scenario)
+    if args.task_scene:
+        from kejia_arm.control.clear_table import task_scene
+
+        scene = task_scene(scenario)
     from kejia_arm.control.can.realtime import RealtimeSetup
 
     # before any thread starts (they inherit the policy): SCHED_FIFO, memory locked, the collector out. Not in
@@ -529,9 +544,16 @@ def run(args: argparse.Namespace) -> CommandOutput:
         signal.signal(sig, lambda *_: stop.set())
 
     def watch_stdin() -> None:
+        # the control pipe: a line {"world_state": k} is answered on stdout with the plant between two cycles
+        # (the camera beside the bus: kejia_arm.control.hil.drives_world); other lines are ignored; EOF stops
         try:
-            while sys.stdin.read(1024):
-                pass
+            for line in sys.stdin:
+                try:
+                    req = json.loads(line)
+                except json.JSONDecodeError:
+                    continue
+                if isinstance(req, dict) and "world_state" in req:
+                    emit({"world_state": req["world_state"], **drives.world_state()})
         except (OSError, ValueError):
             pass
         stop.set()

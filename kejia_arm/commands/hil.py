@@ -132,7 +132,17 @@ def configure(p: argparse.ArgumentParser) -> None:
         "simulate the scene with its objects, and the pick is judged on the object they moved",
     )
     p.add_argument(
-        "--seed", type=int, default=None, help="with --pick: random placement of the object drawn with this seed"
+        "--task",
+        action="store_true",
+        help="run the clear-the-table task (kejia-arm task's stages) on the CAN station: the drives simulate the "
+        "task's scene, the camera renders their world beside the bus between picks",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="with --pick: random placement of the object drawn with this seed; with --task: the task's objects "
+        "generated with it (as kejia-arm task --seed)",
     )
     p.add_argument(
         "--set",
@@ -155,8 +165,10 @@ def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
     from kejia_arm.system.kinematics.dh import HOME_Q
 
+    if args.pick and args.task:
+        raise InputError("--pick and --task: one run at a time")
     if args.rate is None:
-        args.rate = PICK_RATE if args.pick else REFERENCE_RATE
+        args.rate = PICK_RATE if args.pick or args.task else REFERENCE_RATE
     if not (args.rate > 0 and np.isfinite(args.rate)):
         raise InputError("--rate must be a positive number of Hz")
     if not args.segment > 0:
@@ -165,11 +177,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--heartbeat-ms must be a positive number of ms, got {args.heartbeat_ms}")
     if not (args.tolerance >= 0 and np.isfinite(args.tolerance)):
         raise InputError(f"--tolerance must be a finite number >= 0 rad, got {args.tolerance}")
-    if args.seed is not None and not args.pick:
-        raise InputError("--seed applies to --pick (the reference move has nothing random)")
-    if args.auto_recover and (args.pick or args.check or args.compare_modes):
-        raise InputError("--auto-recover applies to the reference move (--pick, --check and --compare-modes do not "
-                         "recover from a fault)")
+    if args.seed is not None and not (args.pick or args.task):
+        raise InputError("--seed applies to --pick and --task (the reference move has nothing random)")
+    if args.auto_recover and (args.pick or args.task or args.check or args.compare_modes):
+        raise InputError("--auto-recover applies to the reference move (--pick, --task, --check and --compare-modes "
+                         "do not recover from a fault)")
     from kejia_arm.control.hil.simulated_drives import parse_fault
 
     for f in args.fault:  # the drives process would refuse it; say so before starting it
@@ -192,13 +204,15 @@ def run(args: argparse.Namespace) -> CommandOutput:
     if args.allow_unhomed:
         base.can.require_homed = False
     amp = parse_vector(args.amplitude, what="--amplitude", bound=math.pi) if args.amplitude else None
-    overrides = list(PICK_OVERRIDES) if args.pick else []
+    overrides = list(PICK_OVERRIDES) if args.pick or args.task else []
     if args.seed is not None:
-        if args.seed < 0:
-            raise InputError(f"--seed must be >= 0, got {args.seed}")
-        overrides += [f"seed={args.seed}", "task.placement.randomize=true"]
+        if not 0 <= args.seed < 2**32:
+            raise InputError(f"--seed must be in 0..2^32-1, got {args.seed}")
+        overrides += [f"seed={args.seed}"] + (["task.placement.randomize=true"] if args.pick else [])
     overrides += args.set
     apply_overrides(base, overrides)
+    if args.task and args.seed is not None and base.task.clear.objects == 0:
+        base.task.clear.objects = 3 + args.seed % 4  # as kejia-arm task --seed
     # refuse an over-loaded bus before starting anything
     from kejia_arm.control.can.bus_load import require_within_bound
     from kejia_arm.control.can.canopen_drive import bus_load_of
@@ -206,6 +220,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
     load = require_within_bound(bus_load_of(args.rate, args.bitrate, heartbeat_ms=args.heartbeat_ms))
     if args.pick:
         return _pick(args, base, load)
+    if args.task:
+        return _task(args, base, load)
     bar = Progress(None, "hil")
     q0 = HOME_Q
     traj = reference_trajectory(q0, amp, args.segment)
@@ -507,6 +523,74 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
         ax.legend()
         files.append(save_figure(fig, args.plot))
     return CommandOutput(data, "\n".join(lines), ok=ok, reason=reason, files=files)
+
+
+def _task(args: argparse.Namespace, base, load) -> CommandOutput:
+    """``hil --task``: ``run_task`` (the stages of ``kejia-arm task``) on the CAN station, the drives process
+    behind the slcan emulator simulating the task's scene; the report of ``kejia-arm task`` and the CAN run's."""
+    import copy
+    import os
+
+    from kejia_arm.commands.task import refuse_input, text_report
+    from kejia_arm.control.clear_table import place_mode, run_task, task_scene
+    from kejia_arm.errors import ArmError
+
+    for flag in ("plot", "amplitude"):
+        if getattr(args, flag, None):
+            raise InputError(f"--{flag} does not apply to --task")
+    sc = copy.deepcopy(base)
+    sc.driver = "can"
+    sc.can.interface, sc.can.channel = "virtual", "kejia0"  # no adapter: the station starts the drives process
+    sc.can.cycle_hz = float(args.rate)
+    sc.can.heartbeat_ms = int(args.heartbeat_ms)
+    try:
+        scene = task_scene(base)  # the drives process draws the same scene from the same scenario
+        place_mode(sc, scene)
+    except ArmError as e:
+        refuse_input("hil", e, args.json)
+    bar = Progress(None, "hil")
+    r = run_task(sc, scene=scene, progress=lambda m: bar.update(0, f"task: {m}"), lockstep=args.lockstep, log_dir=args.log_dir, drive_faults=args.fault)
+    bar.close()
+    st = r.station
+    la = os.getloadavg()
+    data = r.as_dict()
+    data |= {
+        "scenario": base.source,
+        "rate_hz": args.rate,
+        "lockstep": args.lockstep,
+        "bitrate": args.bitrate,
+        "bus_load": load.load,
+        "load_average": list(la),
+        "loop": {k: v for k, v in st.items() if k not in ("drives", "drives_at_end", "can_log", "event_log")},
+        "drives": st.get("drives", {}),
+        "drives_at_end": st.get("drives_at_end", {}),
+        "can_log": st.get("can_log"),
+        "event_log": st.get("event_log"),
+        "frames_logged": st.get("frames_logged", 0),
+    }
+    bad = [o for o in r.objects if o.status != "placed"]
+    reason = "; ".join(f"{o.name}: {o.status}: {o.reason}" for o in bad) or r.fault
+    died = _drives_death(st.get("drives_exit_status"))
+    if died and r.fault:
+        reason = f"the drives process {died} during the run ({r.fault})"
+    cpu, drives_cpu = st.get("cpu_ms_per_cycle"), st.get("drives", {}).get("cpu_ms_per_sync")
+    lines = [
+        text_report(r),
+        f"over CAN at {args.rate:g} Hz, "
+        + ("lock-step" if args.lockstep else "real time")
+        + f" (load average {la[0]:.2f}): {st.get('cycles', 0)} cycles, missed deadlines "
+        f"{st.get('missed_deadlines', 0)}; CPU per cycle: master "
+        + (f"{cpu:.2f} ms" if cpu is not None else "?")
+        + ", drives "
+        + (f"{drives_cpu:.2f} ms" if drives_cpu is not None else "?"),
+    ]
+    if st.get("drives_at_end"):
+        lines.append("drives at the end: " + ", ".join(f"{n}: {v}" for n, v in st["drives_at_end"].items()))
+    lines.append(f"CAN log {st.get('can_log')}, events {st.get('event_log')}")
+    files = [f for f in (st.get("can_log"), st.get("event_log")) if f]
+    return CommandOutput(
+        data, "\n".join(lines), ok=r.ok, reason=f"task over CAN not complete: {reason}" if reason else "", files=files
+    )
 
 
 def _check(args: argparse.Namespace) -> CommandOutput:
