@@ -41,7 +41,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any
@@ -153,7 +153,6 @@ class TaskResult:
     unreported: list[str] = field(default_factory=list)  # of those, the ones the task did not report
     fault: str = ""
     seed: int = 0
-    driver: str = "simulated"
     station: dict[str, Any] = field(default_factory=dict)  # over CAN: the station's statistics, logs, drives' ends
 
     def count(self, status: str) -> int:
@@ -165,7 +164,7 @@ class TaskResult:
         return not self.fault and all(r.status == ObjectStatus.PLACED for r in self.objects)
 
     def as_dict(self) -> dict[str, Any]:
-        out = {
+        return {
             "scene": self.scene,
             "place": self.place,
             "seed": self.seed,
@@ -182,10 +181,8 @@ class TaskResult:
             "real_time_factor": self.sim_time / self.wall_time if self.wall_time > 0 else None,
             "times": self.times,
             "ok": self.ok,
+            **({"station": self.station} if self.station else {}),
         }
-        if self.driver != "simulated":
-            out |= {"driver": self.driver, "station": self.station}
-        return out
 
 
 Hook = Callable[["TaskRun", "ObjectRecord | None"], None]
@@ -227,8 +224,7 @@ class TaskRun:
         return replace(self.scene, objects=tuple(objs))
 
     def plant_pose(self, name: str) -> NDArray[np.float64]:
-        """The simulated object's pose (for the judge and for injected faults; the stages do not read it), as the
-        station reports it (:meth:`~kejia_arm.control.station_session.PickStation.object_poses`)."""
+        """The simulated object's pose as the station reports it (for the judge and for injected faults)."""
         return self.session.station.object_poses(self.session.ctx)[name]
 
     def move_object(self, name: str, X_WO: NDArray[np.float64]) -> None:
@@ -660,27 +656,14 @@ def run_task(
     meshcat: Meshcat | None = None,
     progress: Callable[[str], None] | None = None,
     hooks: Mapping[str, Hook] | None = None,
-    lockstep: bool = False,
-    log_dir: str = "out/can",
-    drive_faults: Sequence[str] = (),
+    **can: Any,
 ) -> TaskResult:
     """Run the clear-the-table task of ``scenario`` (on ``scene`` if given, else :func:`task_scene`) on its
-    station; see the module docstring. ``hooks``: functions called after the stage of that name
-    (``look`` and ``order`` included) with the run and the object (fault injection in the tests).
-
-    ``driver: can`` runs the same stages on the CAN station with the simulated drives process simulating the
-    task's scene (``lockstep``, ``log_dir`` and ``drive_faults`` apply to it; the camera renders the drives'
-    world beside the bus: :mod:`kejia_arm.control.hil.drives_world`); the result's ``station`` holds its
-    statistics, logs and the drives' end states."""
+    station (``driver``; ``can``: ``lockstep``, ``log_dir``, ``faults`` of :func:`open_station`, the CAN
+    station's statistics in the result's ``station``); see the module docstring. ``hooks``: functions called
+    after the stage of that name (``look`` and ``order`` included) with the run and the object (fault injection)."""
     from kejia_arm.system.kinematics.dh import HOME_Q
 
-    if scenario.driver not in ("simulated", "can"):
-        raise ScenarioError(f"{scenario.source}: field 'driver': unknown driver {scenario.driver!r}")
-    if scenario.driver == "can" and scenario.can.interface != "virtual":
-        raise ScenarioError(
-            f"{scenario.source}: field 'can.interface': the task over CAN needs the simulated drives "
-            "(can.interface: virtual): nothing reports the objects real drives move"
-        )
     say = progress or (lambda _m: None)
     wall0 = time.perf_counter()
     scene = scene if scene is not None else task_scene(scenario)
@@ -688,15 +671,7 @@ def run_task(
     q_start = np.asarray(scene.q_start if scene.q_start is not None else HOME_Q, dtype=float)
     records = {o.name: ObjectRecord(o.name) for o in scene.objects}
     station = open_station(
-        scenario,
-        scene,
-        q_start,
-        scenario.gripper.open_width,
-        lockstep=lockstep,
-        log_dir=log_dir,
-        faults=drive_faults,
-        progress=say,
-        drives_scene="task",
+        scenario, scene, q_start, scenario.gripper.open_width, progress=say, drives_scene="task", **can
     )
     session = StationSession(station, meshcat)
     run = TaskRun(scenario, scene, session, q_start, b, records, say, hooks or {}, q=q_start.copy())
@@ -718,9 +693,7 @@ def run_task(
                 _finish(run, rec, Stop("skip", rec.reason or "never tried"))
         finals = {n: run.plant_pose(n) for n in records}
     session.finish()
-    result = TaskResult(scene.name, mode, list(records.values()), seed=scenario.seed, driver=scenario.driver)
-    if scenario.driver == "can":
-        result.station = dict(station.stats)
+    result = TaskResult(scene.name, mode, list(records.values()), seed=scenario.seed, station=dict(station.stats))
     result.times = {**session.times, **run.times}
     if "simulation" in result.times:  # the session's time less what the stages spent looking and planning
         result.times["session"] = result.times["simulation"]
@@ -729,6 +702,9 @@ def run_task(
     result.wall_time = time.perf_counter() - wall0
     if session.fault is not None:
         result.fault = str(session.fault)
+        for rec in (r for r in records.values() if not r.done):  # what the stop left unfinished says so
+            rec.status = ObjectStatus.FAILED if rec.attempts else ObjectStatus.SKIPPED
+            rec.reason = f"the station stopped: {result.fault}"
     if session.started and finals:
         judge_task(run, result, finals, session.log)
     return result

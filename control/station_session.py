@@ -155,6 +155,13 @@ def open_station(
     ``task``, which must be ``scene``: :class:`~kejia_arm.control.hil.drives_world.DrivesWorld`)."""
     if scenario.driver != "can":
         return SimulatedPickStation(scenario, scene, q0, finger0)
+    if drives_scene == "task" and scenario.can.interface != "virtual":
+        from kejia_arm.errors import ScenarioError
+
+        raise ScenarioError(
+            f"{scenario.source}: field 'can.interface': the task over CAN needs the simulated drives (virtual): "
+            "its camera and its judge see the world they simulate, and nothing reports what real drives move"
+        )
     from kejia_arm.control.hil.hil_runner import CanPickStation
 
     station = CanPickStation(

@@ -7,8 +7,10 @@ pipe: a line ``{"world_state": k}`` on the process's stdin is answered on its st
 drive time, the 8 axes' true positions and every object's pose
 (:meth:`~kejia_arm.control.hil.simulated_drives.SimulatedDrives.world_state`, read with the drives' cycle lock
 held). The host then renders its camera in a copy of the simulated station of its own (``make_station`` on the
-same scenario and scene, built once, never simulated), posed at that state: the same camera, depth noise (seeded
-by the host's time, as on the simulated station) and pose estimates as the simulated station's for the same world.
+same scenario and scene, built once, never simulated), posed at that state: the same camera, depth noise and pose estimates as the simulated station's for the same world.
+The noise is seeded by the time since the run started (the station in operation, the drives enabled), as on the
+simulated station, whose run starts at 0: the same look of the same task draws the same noise on both stations,
+however long the drives took to enable.
 
 In lock-step the request is served between two cycles: the host asks only after its simulator returned, when every
 SYNC it sent has been answered, and the drives step their plant only on SYNC, so the answer is the state after the
@@ -92,6 +94,7 @@ class DrivesWorld:
         self.scenario, self.scene, self.kind = scenario, scene, kind
         self.drives: Any = None
         self.requests = 0
+        self.t0 = 0.0  # s: the host's time at which the run started (the station's, once the drives are enabled)
         self._camera: tuple[Any, Any, Any] | None = None  # (station copy, its root context, its plant)
         self._checked = False
 
@@ -101,7 +104,9 @@ class DrivesWorld:
     def state(self) -> dict[str, Any]:
         """The drives' world now (:func:`request_world_state`), checked against the scene the first time."""
         if self.drives is None:
-            raise ScenarioError("nothing reports the world of real drives: the camera and the judge need the simulated ones")
+            raise ScenarioError(
+                "nothing reports the world of real drives: the camera and the judge need the simulated ones"
+            )
         st = request_world_state(self.drives)
         self.requests += 1
         if not self._checked:
@@ -115,7 +120,8 @@ class DrivesWorld:
         theirs = {n: np.asarray(v, dtype=float).reshape(4, 4)[:3, 3] for n, v in st["objects"].items()}
         if set(mine) != set(theirs):
             raise ScenarioError(
-                f"the drives process simulates other objects ({sorted(theirs)}) than the station's scene ({sorted(mine)})"
+                f"the drives process simulates other objects ({sorted(theirs)}) than the station's scene "
+                f"({sorted(mine)})"
             )
         far = {n: float(np.linalg.norm(mine[n] - theirs[n])) for n in mine}
         worst = max(far, key=lambda n: far[n], default="")
@@ -131,7 +137,8 @@ class DrivesWorld:
 
     def camera_images(self, t: float) -> tuple[NDArray[Any], NDArray[np.float32], NDArray[np.float64]]:
         """(rgb, depth m, X_WC) of the camera in the host's copy of the station, posed at the drives' world now;
-        ``t``: the host's time (s), which seeds the depth noise as the simulated station's time does."""
+        ``t``: the time since the run started (s; :attr:`t0` on the host's clock), which seeds the depth noise as
+        the simulated station's time (from 0) does."""
         from kejia_arm.control.perceive import camera_images
 
         st = self.state()

@@ -624,6 +624,7 @@ class CanPickStation:
         sim.Initialize()
         self._loop.start_cpu()
         self._loop.wait_enabled(sim, ctx, status_port, self.enable_timeout)
+        self.world.t0 = ctx.get_time()  # the camera's clock starts with the run, as the simulated station's at 0
         if self.hw.first_fault is not None:
             raise self.hw.first_fault
         self.segment_check = segment_preflight_of(self.hw, self.scenario.arm_urdf())
@@ -637,7 +638,7 @@ class CanPickStation:
 
     def camera_images(self, ctx: Any) -> Any:
         """The camera beside the bus: the drives' world rendered on the host (:class:`DrivesWorld`)."""
-        return self.world.camera_images(ctx.get_time())
+        return self.world.camera_images(ctx.get_time() - self.world.t0)
 
     def object_poses(self, ctx: Any) -> dict[str, NDArray[np.float64]]:
         """The objects' poses the drives process reports now (:class:`DrivesWorld`)."""
@@ -660,6 +661,7 @@ class CanPickStation:
             self.stats["bus_load"] = self.hw.bus_load.text()
             self.stats["drives_at_end"] = {str(n): v for n, v in self.hw.stop_states.items()}
             self.stats["frames_logged"] = (self.hw.bus.sent + self.hw.bus.received) if self.hw.bus is not None else 0
+            self.stats["world_requests"] = self.world.requests  # the camera's and the judge's, between cycles
             if self.segment_check is not None:
                 self.stats["preflight"] = self.segment_check.as_dict()
             if self.fault is None:

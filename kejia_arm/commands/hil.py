@@ -549,7 +549,14 @@ def _task(args: argparse.Namespace, base, load) -> CommandOutput:
     except ArmError as e:
         refuse_input("hil", e, args.json)
     bar = Progress(None, "hil")
-    r = run_task(sc, scene=scene, progress=lambda m: bar.update(0, f"task: {m}"), lockstep=args.lockstep, log_dir=args.log_dir, drive_faults=args.fault)
+    r = run_task(
+        sc,
+        scene=scene,
+        progress=lambda m: bar.update(0, f"task: {m}"),
+        lockstep=args.lockstep,
+        log_dir=args.log_dir,
+        faults=args.fault,
+    )
     bar.close()
     st = r.station
     la = os.getloadavg()

@@ -44,7 +44,9 @@ def load(args: argparse.Namespace) -> Any:
         if sc.task.clear.objects == 0:
             sc.task.clear.objects = 3 + args.seed % 4
     if sc.driver != "simulated":
-        raise InputError("kejia-arm task runs on the simulated station (driver: simulated); over CAN: kejia-arm hil --task")
+        raise InputError(
+            "kejia-arm task runs on the simulated station (driver: simulated); over CAN: kejia-arm hil --task"
+        )
     return sc
 
 
