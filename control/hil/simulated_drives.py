@@ -82,6 +82,7 @@ FAULT_KINDS = (
 EMCY_OVERCURRENT = 0x2310
 EMCY_FOLLOWING_ERROR = 0x8611
 EMCY_SYNC_LENGTH = 0x8240  # CiA 301: unexpected SYNC data length
+EMCY_PLANT = 0x6100  # CiA 301: internal software (here: the simulated plant could not be stepped)
 #: Bandwidth of the simulated drives' own position loop in csp (Hz).
 CSP_LOOP_HZ = 25.0
 SW_INTERNAL_LIMIT = 1 << 11  # statusword: internal limit active (here: outside the software limits 0x607D)
@@ -926,6 +927,7 @@ class SimulatedDrives:
         #: synchronous window; the drives' clock is then the SYNC count alone
         self.lockstep = bool(lockstep)
         self.window_expired = 0  # cycles whose answers were not sent: their work ended after the 0x1007 window
+        self.plant_failure: str | None = None  # why the plant could not be stepped (it is not stepped again)
         self.bus = FaultInjectingBus(bus, self.faults, lambda: self._t_cycle)
         self.network = canopen.Network(self.bus)
         self.sim = ArmSimulation(scenario, np.asarray(q0, dtype=float), finger0, with_scene=with_scene, scene=scene)
@@ -1352,7 +1354,11 @@ class SimulatedDrives:
             target[6] = target[7] = grip[0]
             limit[6] = limit[7] = grip[1]
         sim.set_setpoints(ff, kp, kd, target, limit, brake=locked, rate=rate, vff=vff, state=x_now)
-        sim.advance(dt)
+        if self.plant_failure is None:
+            try:
+                sim.advance(dt)
+            except RuntimeError as e:  # e.g. the contact solver did not converge: the drives fault, and answer on
+                self._plant_failed(str(e).splitlines()[0] if str(e) else type(e).__name__)
         x = sim.positions()
         u = sim.applied(x).tolist()
         qa, va = x[0].tolist(), x[1].tolist()
@@ -1500,6 +1506,15 @@ class SimulatedDrives:
             d.emcy(code, reg)
         except can.CanError:
             pass
+
+    def _plant_failed(self, why: str) -> None:
+        """The plant could not be stepped (its simulator is unusable from here): every drive faults with EMCY
+        0x6100 and goes on answering from the state the plant was left in, so that a master sees a drive fault
+        and can disable and confirm every drive, as it would with drives whose axis failed."""
+        self.plant_failure = why
+        self._report({"fault": "plant", "node": 0, "sync": self.syncs + 1, "drive_time": self.time, "why": why[:300]})
+        for d in self._drive_list:
+            self._drive_fault(d, EMCY_PLANT)
 
     def world_state(self) -> dict[str, Any]:
         """The plant as it stands between two cycles (the cycle's lock held): drive time (s), SYNCs so far, the

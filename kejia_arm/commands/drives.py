@@ -605,6 +605,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         "delayed": drives.bus.delayed,
         "truncated": drives.bus.truncated,
         "faults_fired": drives.fired,
+        "plant_failure": drives.plant_failure,
         "cycle_ms_mean": 1e3 * float(np.mean(drives.cycle_time.values())) if drives.cycle_time.count else None,
         "cycle_ms_max": 1e3 * drives.cycle_time.max if drives.cycle_time.count else None,
         # the SYNC handler's work (s -> ms; median, p99 over the most recent, max over all) and the answer path:

@@ -591,6 +591,8 @@ def _task(args: argparse.Namespace, base, load) -> CommandOutput:
         + ", drives "
         + (f"{drives_cpu:.2f} ms" if drives_cpu is not None else "?"),
     ]
+    if st.get("drives", {}).get("plant_failure"):
+        lines.append(f"the drives' plant could not be stepped (the drives faulted): {st['drives']['plant_failure']}")
     if st.get("drives_at_end"):
         lines.append("drives at the end: " + ", ".join(f"{n}: {v}" for n, v in st["drives_at_end"].items()))
     lines.append(f"CAN log {st.get('can_log')}, events {st.get('event_log')}")
