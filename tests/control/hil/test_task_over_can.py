@@ -179,3 +179,40 @@ def test_task_over_can_ends_on_sigterm_with_every_drive_disabled(tmp_path: Path)
     d = assert_left_disabled(data["can_log"])
     assert len(d["frames"]) == data["frames_logged"]
     assert all(v == "SWITCH ON DISABLED" for v in data["drives_at_end"].values()), data["drives_at_end"]
+
+
+def test_a_plant_that_cannot_be_stepped_faults_every_drive_and_the_run_ends_disabled(tmp_path):
+    """The drives' plant failing mid-move (its contact solver diverged, as it did once in a task over CAN; here
+    injected: the plant's step raises from 0.5 s of drive time on): every drive faults with EMCY 0x6100 and
+    answers on from where the plant was left, so the master stops on the drive fault and the CAN log shows every
+    drive out of operation (FAULT, confirmed by statusword) before NMT - not drives that fell silent enabled."""
+    import os
+
+    import can as pycan
+
+    from kejia_arm.control.hil.hil_runner import hil_scenario, reference_trajectory, run_reference
+    from kejia_arm.control.hil.simulated_drives import EMCY_PLANT, SimulatedDrives
+    from kejia_arm.system.kinematics.dh import HOME_Q
+
+    channel = f"plant-failure-{os.getpid()}"
+    sc = hil_scenario(default_scenario(), cycle_hz=50, transport="virtual", channel=channel, heartbeat_ms=100)
+    drives = SimulatedDrives(pycan.Bus(interface="virtual", channel=channel), sc, q0=HOME_Q, lockstep=True)
+    step = drives.sim.advance
+
+    def failing_step(dt: float) -> None:
+        if drives.time >= 0.5:
+            raise RuntimeError("the discrete update solver failed to converge (injected)\nsecond line")
+        step(dt)
+
+    drives.sim.advance = failing_step
+    drives.start()
+    try:
+        res = run_reference(sc, reference_trajectory(HOME_Q, duration=1.0), HOME_Q, log_dir=tmp_path, lockstep=True)
+    finally:
+        drives.stop()
+    assert drives.plant_failure == "the discrete update solver failed to converge (injected)"
+    assert [e["fault"] for e in drives.fired] == ["plant"]
+    assert not res.completed and res.fault is not None and f"0x{EMCY_PLANT:04X}" in str(res.fault), res.fault
+    assert res.stop_states and all(v == "FAULT" for v in res.stop_states.values()), res.stop_states
+    d = assert_left_disabled(res.can_log)
+    assert len(d["frames"]) == res.frames_logged
