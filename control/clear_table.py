@@ -32,6 +32,8 @@ in the bin (:func:`~kejia_arm.planning.grasping.task_scenes.in_bin`) or within
 :data:`~kejia_arm.control.pick_task.LIFT_SUCCESS` (:func:`~kejia_arm.control.pick_task.judge_pick`), and every
 object that ended below its support (off the table, on the floor) is listed, with whether the task reported it.
 
+Frames and the judge's poses come from the station (``camera_images``, ``object_poses`` of
+:class:`~kejia_arm.control.station_session.PickStation`): the task runs alike over CAN (``kejia-arm hil --task``).
 The single-object pick (:func:`~kejia_arm.control.pick_task.run_pick`) shares the planning, playing and judging
 steps; ``task.clear.objects: 0`` with a one-object scene is the one-object case of this task.
 """

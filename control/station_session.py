@@ -3,7 +3,9 @@
 :class:`PickStation` is what a task needs of a station: build the closed-loop diagram
 (:func:`~kejia_arm.control.controllers.make_controlled_arm` on it), start it (over CAN: until the drives are
 enabled), say what an interruption means, and close it, returning the log of what the simulation moved (the
-objects' positions and the true joint angles) and keeping its first fault and its statistics. Two stations
+objects' positions and the true joint angles) and keeping its first fault and its statistics; mid-run, a frame of
+its camera (``camera_images``) and the objects' true poses (``object_poses``) for the task that looks again
+between picks (over CAN: the drives' world, :mod:`kejia_arm.control.hil.drives_world`). Two stations
 implement it: :class:`SimulatedPickStation` (the Drake station with contact) and
 :class:`~kejia_arm.control.hil.hil_runner.CanPickStation` (the CAN station; with no adapter named it starts the
 simulated drives process behind the slcan emulator). :func:`open_station` chooses by ``scenario.driver``.

@@ -6,11 +6,11 @@ the arm, the gripper and the scene's objects with contact), so the host asks tha
 pipe: a line ``{"world_state": k}`` on the process's stdin is answered on its stdout by one JSON line with the
 drive time, the 8 axes' true positions and every object's pose
 (:meth:`~kejia_arm.control.hil.simulated_drives.SimulatedDrives.world_state`, read with the drives' cycle lock
-held). The host then renders its camera in a copy of the simulated station of its own (``make_station`` on the
-same scenario and scene, built once, never simulated), posed at that state: the same camera, depth noise and pose estimates as the simulated station's for the same world.
-The noise is seeded by the time since the run started (the station in operation, the drives enabled), as on the
-simulated station, whose run starts at 0: the same look of the same task draws the same noise on both stations,
-however long the drives took to enable.
+held). The host then renders its camera in a copy of the simulated station of its own (``make_station`` on the same
+scenario and scene, built once, never simulated), posed at that state: the same camera, depth noise and pose
+estimates as the simulated station's for the same world. The noise is seeded by the time since the run started (the
+station in operation, the drives enabled), as on the simulated station, whose run starts at 0: the same look of the
+same task draws the same noise on both stations, however long the drives took to enable.
 
 In lock-step the request is served between two cycles: the host asks only after its simulator returned, when every
 SYNC it sent has been answered, and the drives step their plant only on SYNC, so the answer is the state after the

@@ -12,6 +12,11 @@ instead of the reference move, then the same in pure simulation. The drives proc
 the pick's scene (``--pick-scene``: the same seeded placement), logs the objects' positions every
 cycle, and the pick is judged on the object the drives moved, with the pick task's criteria
 (lifted >= 5 cm, placed within 1 cm).
+
+``--task``: the clear-the-table task (``run_task``, the stages of ``kejia-arm task``) on the CAN station; the drives
+process simulates the task's scene (``--task-scene``) and the camera renders the world it reports between cycles
+(:mod:`kejia_arm.control.hil.drives_world`). The output is ``kejia-arm task``'s with the CAN run's statistics,
+logs and the drives' end states.
 """
 
 from __future__ import annotations

@@ -42,9 +42,9 @@ SIMULATED_AS_HIL = (
     "controller.bandwidth_hz=2",
     "controller.control_period=0.04",
 )
-#: m two runs' placement errors of one object may differ. Measured with seed 1 (3 objects): 0.11 and 1.36 mm; the
-#: camera's noise is drawn at other times over CAN (the task starts once the drives are enabled), and the estimate's
-#: error carries into where an object is set down (docs/hil.md lists seeds 1-5)
+#: m two runs' placement errors of one object may differ. Measured with seed 1 (3 objects): 0.11 and 0.06 mm (seed
+#: 3: up to 1.96 mm); the drives' plant is not the simulated station's (the gripper law, the torque applied at the
+#: SYNC, one cycle ahead), and a grasp that sits differently sets the object down elsewhere (docs/hil.md, seeds 1-5)
 PLACEMENT_AGREEMENT = 0.004
 
 
