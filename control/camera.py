@@ -35,6 +35,7 @@ evaluating the port twice at the same time gives the same image.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -77,11 +78,13 @@ def look_at(position: Any, target: Any) -> NDArray[np.float64]:
 # ------------------------------------------------------------------ the noise model
 def axial_sigma(z: NDArray[np.float64], theta: NDArray[np.float64]) -> NDArray[np.float64]:
     """Nguyen et al. 2012's axial standard deviation (m) at range z (m) and incidence theta (rad)."""
-    s = 0.0012 + 0.0019 * (z - 0.4) ** 2
-    big = theta > math.radians(60)
-    th = np.minimum(theta, math.radians(89.0))
-    extra = 0.0001 / np.sqrt(np.maximum(z, 1e-3)) * th**2 / (math.pi / 2 - th) ** 2
-    return np.where(big, s + extra, s)
+    z, theta = np.broadcast_arrays(np.asarray(z, dtype=float), np.asarray(theta, dtype=float))
+    s = np.array(0.0012 + 0.0019 * (z - 0.4) ** 2)
+    big = theta > math.radians(60)  # the incidence term, only where it applies (a few pixels of an image)
+    if big.any():
+        th = np.minimum(theta[big], math.radians(89.0))
+        s[big] += 0.0001 / np.sqrt(np.maximum(z[big], 1e-3)) * th**2 / (math.pi / 2 - th) ** 2
+    return s
 
 
 def lateral_sigma_px(theta: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -91,34 +94,59 @@ def lateral_sigma_px(theta: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def incidence_angles(depth: NDArray[np.float64], K: Intrinsics) -> NDArray[np.float64]:
-    """Angle (rad) between each pixel's ray and its surface normal (pi/2 where undefined).
+    """Angle (rad) between each pixel's ray and its surface normal (pi/2 where undefined: the image's border, a
+    pixel without a reading or with a neighbour without one).
 
-    The normal is the cross product of the central differences of the back-projected points along
-    the image's rows and columns, computed per coordinate (whole images, no (h, w, 3) stacks)."""
+    The normal is the cross product of the central differences, along the image's rows and columns, of the
+    back-projected points ``p = z (a, b, 1)`` (``a = (u + 1/2 - cx) / fx``, ``b = (v + 1/2 - cy) / fy``). Written
+    out with ``S_u = (z[u+1] + z[u-1]) / fx``, ``S_v = (z[v+1] + z[v-1]) / fy`` and the depth differences
+    ``dz_u = z[u+1] - z[u-1]``, ``dz_v = z[v+1] - z[v-1]``, that normal is ``n = (-dz_u S_v, -dz_v S_u,
+    a dz_u S_v + b dz_v S_u + S_u S_v)`` and ``n . (a, b, 1) = S_u S_v``, so the cosine is
+    ``S_u S_v / (|n| |(a, b, 1)|)``: a dozen whole-image operations instead of the products' differences."""
     h, w = depth.shape
+    theta = np.full((h, w), math.pi / 2)
+    if h < 3 or w < 3:
+        return theta
     z = np.where(np.isfinite(depth) & (depth > 0), depth, np.nan)
-    x = ((np.arange(w) + 0.5 - K.cx) / K.fx)[None, :] * z
-    y = ((np.arange(h) + 0.5 - K.cy) / K.fy)[:, None] * z
-
-    def across_columns(a: NDArray[np.float64]) -> NDArray[np.float64]:
-        d = np.full_like(a, np.nan)
-        d[:, 1:-1] = a[:, 2:] - a[:, :-2]
-        return d
-
-    def across_rows(a: NDArray[np.float64]) -> NDArray[np.float64]:
-        d = np.full_like(a, np.nan)
-        d[1:-1] = a[2:] - a[:-2]
-        return d
-
-    ax, ay, az = across_columns(x), across_columns(y), across_columns(z)
-    bx, by, bz = across_rows(x), across_rows(y), across_rows(z)
-    nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-    norm_n = np.sqrt((nx * nx + ny * ny) + nz * nz)
-    norm_p = np.sqrt((x * x + y * y) + z * z)
+    left, right, up, down = z[1:-1, :-2], z[1:-1, 2:], z[:-2, 1:-1], z[2:, 1:-1]
+    s_u = (right + left) * (1.0 / K.fx)
+    s_v = (down + up) * (1.0 / K.fy)
+    p = (right - left) * s_v
+    q = (down - up) * s_u
+    r = s_u * s_v
+    a = ((np.arange(1, w - 1) + 0.5 - K.cx) / K.fx)[None, :]
+    b = ((np.arange(1, h - 1) + 0.5 - K.cy) / K.fy)[:, None]
+    nz = a * p + b * q + r
+    ray = np.sqrt(a * a + (b * b + 1.0))
     with np.errstate(invalid="ignore", divide="ignore"):
-        c = np.abs((nx * x + ny * y) + nz * z) / (norm_n * norm_p)
-    theta = np.arccos(np.clip(c, 0.0, 1.0))
-    return np.where(np.isfinite(theta), theta, math.pi / 2)
+        c = np.abs(r) / (np.sqrt(p * p + q * q + nz * nz) * ray)
+    inner = np.arccos(np.minimum(c, 1.0))  # nan where a neighbour has no reading, or the normal is 0
+    inner[np.isnan(inner) | np.isnan(z[1:-1, 1:-1])] = math.pi / 2
+    theta[1:-1, 1:-1] = inner
+    return theta
+
+
+#: bits of the uniform integers :func:`standard_normals` draws
+QUANTILE_BITS = 16
+
+
+@functools.cache
+def normal_quantiles() -> NDArray[np.float32]:
+    """The standard normal's quantiles at the centres of 2^16 equal-probability bins (float32, made once): a
+    uniform 16-bit integer k gives the normal deviate ``normal_quantiles()[k]``, whose distribution function is
+    Phi's to within 2^-16 (the tails end at +-4.32 sigma)."""
+    from statistics import NormalDist
+
+    n = 1 << QUANTILE_BITS
+    inv = NormalDist().inv_cdf
+    upper = np.array([inv((k + 0.5) / n) for k in range(n // 2, n)])
+    return np.concatenate([-upper[::-1], upper]).astype(np.float32)
+
+
+def standard_normals(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.float32]:
+    """Independent standard normal deviates of ``shape``: uniform 16-bit integers of ``rng`` looked up in
+    :func:`normal_quantiles` (a sixth of the time of drawing normal floats)."""
+    return normal_quantiles()[rng.integers(0, 1 << QUANTILE_BITS, size=shape, dtype=np.uint16)]
 
 
 def noisy_depth(
@@ -130,22 +158,24 @@ def noisy_depth(
     dropout_angle: float = math.radians(78.0),
     depth_range: tuple[float, float] = (0.5, 4.5),
 ) -> NDArray[np.float32]:
-    """The depth image (m; 0 = no reading) the modelled sensor returns for the noise-free ``depth``."""
+    """The depth image (m; 0 = no reading) the modelled sensor returns for the noise-free ``depth``.
+
+    The deviates are :func:`standard_normals` (the lateral offsets of rows and columns, then the axial noise);
+    a pixel reads its displaced neighbour through one flat index (``take``)."""
     depth = np.asarray(depth, dtype=float)
     h, w = depth.shape
     theta = incidence_angles(depth, K)
-    valid = np.isfinite(depth) & (depth >= depth_range[0]) & (depth <= depth_range[1]) & (theta <= dropout_angle)
+    valid = (depth >= depth_range[0]) & (depth <= depth_range[1]) & (theta <= dropout_angle)  # False for nan
     if scale > 0:
+        g = standard_normals(rng, (3, h, w))
         s_l = scale * lateral_sigma_px(theta)
-        du = np.rint(rng.standard_normal((h, w)) * s_l).astype(int)
-        dv = np.rint(rng.standard_normal((h, w)) * s_l).astype(int)
-        vs, us = np.clip(np.arange(h)[:, None] + dv, 0, h - 1), np.clip(np.arange(w)[None, :] + du, 0, w - 1)
-        z = depth[vs, us]
-        valid = valid & valid[vs, us]
-        th = theta[vs, us]
-        n = rng.standard_normal((h, w))
+        rows = np.clip(np.arange(h)[:, None] + np.rint(g[1] * s_l).astype(np.intp), 0, h - 1)
+        cols = np.clip(np.arange(w)[None, :] + np.rint(g[0] * s_l).astype(np.intp), 0, w - 1)
+        idx = rows * w + cols
+        z = depth.take(idx)
+        valid = valid.take(idx) & valid
         zv = np.where(valid, z, 1.0)  # no arithmetic on the pixels without a reading (inf, nan)
-        z = zv + scale * axial_sigma(zv, th) * n
+        z = zv + scale * axial_sigma(zv, theta.take(idx)) * g[2]
     else:
         z = depth
     return np.where(valid, z, 0.0).astype(np.float32)
@@ -215,41 +245,27 @@ def _render_diagram(
 ) -> tuple[Any, Any, Any]:
     """(diagram, its plant, its RgbdSensor): a copy of the station's plant and scene graph made by
     ``build_plant`` (given a DiagramBuilder), the renderer and the sensor at ``X_PC`` in its parent frame."""
-    from pydrake.geometry import (
-        ClippingRange,
-        ColorRenderCamera,
-        DepthRange,
-        DepthRenderCamera,
-        MakeRenderEngineVtk,
-        RenderCameraCore,
-        RenderEngineVtkParams,
-    )
-    from pydrake.math import RigidTransform
+    from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.sensors import CameraInfo, RgbdSensor
+    from pydrake.systems.sensors import RgbdSensor
 
     builder = DiagramBuilder()
     plant, scene_graph = build_plant(builder)
-    K = intrinsics(cam)
     scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    info = CameraInfo(K.width, K.height, K.fx, K.fy, K.cx, K.cy)
-    near = min(0.05, cam.depth_min * 0.5)
-    core = RenderCameraCore(RENDERER, info, ClippingRange(near, cam.depth_max * 1.5), RigidTransform())
-    # the sensor renders the true depth over a wider range; the noise system applies the range
-    depth_cam = DepthRenderCamera(core, DepthRange(near * 1.01, cam.depth_max * 1.4))
+    color_cam, depth_cam = _render_cameras(cam)
     if cam.mount == "head":
         parent = scene_graph.world_frame_id()
     else:
         parent = plant.GetBodyFrameIdOrThrow(plant.GetBodyByName(WRIST_BODY).index())
-    sensor = builder.AddNamedSystem("sensor", RgbdSensor(parent, X_PC, ColorRenderCamera(core), depth_cam))
+    sensor = builder.AddNamedSystem("sensor", RgbdSensor(parent, X_PC, color_cam, depth_cam))
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
     return builder.Build(), plant, sensor
 
 
-def _depth_camera(cam: CameraSettings) -> Any:
-    """The DepthRenderCamera of the settings: the true depth over a wider range than the sensor's (the noise
-    model applies the range), as the station's RgbdSensor renders it."""
-    from pydrake.geometry import ClippingRange, DepthRange, DepthRenderCamera, RenderCameraCore
+def _render_cameras(cam: CameraSettings) -> tuple[Any, Any]:
+    """(ColorRenderCamera, DepthRenderCamera) of the settings, as the station's RgbdSensor renders them: the
+    true depth over a wider range than the sensor's (the noise model applies the range)."""
+    from pydrake.geometry import ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, RenderCameraCore
     from pydrake.math import RigidTransform
     from pydrake.systems.sensors import CameraInfo
 
@@ -257,7 +273,7 @@ def _depth_camera(cam: CameraSettings) -> Any:
     info = CameraInfo(K.width, K.height, K.fx, K.fy, K.cx, K.cy)
     near = min(0.05, cam.depth_min * 0.5)
     core = RenderCameraCore(RENDERER, info, ClippingRange(near, cam.depth_max * 1.5), RigidTransform())
-    return DepthRenderCamera(core, DepthRange(near * 1.01, cam.depth_max * 1.4))
+    return ColorRenderCamera(core), DepthRenderCamera(core, DepthRange(near * 1.01, cam.depth_max * 1.4))
 
 
 class ViewRenderer:
@@ -277,7 +293,7 @@ class ViewRenderer:
         self.root = self.diagram.CreateDefaultContext()
         self.plant_context = self.plant.GetMyMutableContextFromRoot(self.root)
         self.sg_context = self.scene_graph.GetMyContextFromRoot(self.root)
-        self.camera = _depth_camera(cam)
+        self.color_camera, self.camera = _render_cameras(cam)
         self.cam = cam
         self.seed = seed
         self.K = intrinsics(cam)
@@ -302,6 +318,28 @@ class ViewRenderer:
         img = query.RenderDepthImage(self.camera, self.scene_graph.world_frame_id(), RigidTransform(np.asarray(X_WC)))
         self.renders += 1
         return np.array(img.data, dtype=float).reshape(self.K.height, self.K.width)
+
+    def color(self, X_WC: NDArray[np.float64]) -> NDArray[np.uint8]:
+        """The colour image (h, w, 3) rendered from ``X_WC`` with the render copy as it is posed."""
+        from pydrake.math import RigidTransform
+
+        query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        cam = self.color_camera
+        img = query.RenderColorImage(cam, self.scene_graph.world_frame_id(), RigidTransform(np.asarray(X_WC)))
+        self.renders += 1
+        return np.array(img.data)[:, :, :3]
+
+    def camera_pose(self, cam: CameraSettings, X_WB: Any) -> NDArray[np.float64]:
+        """``X_WC`` (4x4) of a camera of settings ``cam`` with the render copy as it is posed: a head camera's
+        from its position and target in the mount frame (``X_WB``, 4x4 or RigidTransform), a wrist camera's
+        from the pose of :data:`WRIST_BODY` - the station camera's ``body_pose_in_world``."""
+        from pydrake.math import RigidTransform
+
+        X_PC = _camera_pose(cam, RigidTransform(X_WB))
+        if cam.mount == "head":
+            return np.asarray(X_PC.GetAsMatrix4())
+        body = self.plant.GetBodyByName(WRIST_BODY)
+        return np.asarray((self.plant.EvalBodyPoseInWorld(self.plant_context, body) @ X_PC).GetAsMatrix4())
 
     def depth(self, X_WC: NDArray[np.float64], t: float = 0.0) -> NDArray[np.float32]:
         """The depth image (h, w) m the station's camera gives from ``X_WC`` at time ``t`` (s): the clean

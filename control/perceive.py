@@ -1,12 +1,13 @@
-"""Perception as a step of the pick: the station's camera ports -> the object's estimated pose.
+"""Perception as a step of the pick: the station's camera -> the object's estimated pose.
 
 :func:`perceive` reads ``camera_rgb_image``, ``camera_depth_image`` and ``camera_pose``
-from a diagram that exports them (the station, or a diagram around it), back-projects the
+from a diagram that exports them (the station, or a diagram around it); :func:`perceive_rendered`
+takes the same images from a :class:`~kejia_arm.control.camera.ViewRenderer` (the pick's
+:func:`look`: no station is built to take a picture). Either back-projects the
 depth into the world and runs
 :func:`~kejia_arm.planning.perception.object_pose.estimate_object_pose` against the object's
 model (its shape, size and colour from the scene file; not its pose). :func:`pose_error`
-compares an estimate with a true pose (the simulator's), with the box's symmetry.
-"""
+compares an estimate with a true pose (the simulator's), with the box's symmetry."""
 
 from __future__ import annotations
 
@@ -47,15 +48,43 @@ def perceive(
     Returns (estimate, the fused cloud, the first frame's images: ``rgb``, ``depth``, ``X_WC``)."""
     if not diagram.HasOutputPort(ports.CAMERA_DEPTH_IMAGE):
         raise ValueError("the station has no camera (scenario camera.enabled: false)")
-    n = scenario.camera.frames if frames is None else int(frames)
-    K = intrinsics(scenario.camera)
     ctx = context.Clone()
     t0 = context.get_time()
+
+    def frame(k: int) -> tuple[NDArray[Any], NDArray[np.float32], NDArray[np.float64]]:
+        ctx.SetTime(t0 + k * FRAME_PERIOD)
+        return camera_images(diagram, ctx)
+
+    return _fused_estimate(frame, scenario, obj, frames)
+
+
+def perceive_rendered(
+    renderer: Any, scenario: Scenario, obj: Any, X_WB: Any, *, t0: float = 0.0, frames: int | None = None
+) -> tuple[PoseEstimate, PointCloud, dict[str, Any]]:
+    """:func:`perceive` with a :class:`~kejia_arm.control.camera.ViewRenderer` (its arm posed) in place of a
+    station: the camera of ``scenario.camera`` (its pose from ``X_WB``, the arm mount's pose) gives the colour
+    image once and the noisy depth at ``t0 + k FRAME_PERIOD`` - the images the station's camera ports give for
+    that state at that time, without building a station to take them."""
+    X_WC = renderer.camera_pose(scenario.camera, X_WB)
+    rgb = renderer.color(X_WC)
+
+    def frame(k: int) -> tuple[NDArray[Any], NDArray[np.float32], NDArray[np.float64]]:
+        return rgb, renderer.depth(X_WC, t0 + k * FRAME_PERIOD), X_WC
+
+    return _fused_estimate(frame, scenario, obj, frames)
+
+
+def _fused_estimate(
+    frame: Any, scenario: Scenario, obj: Any, frames: int | None
+) -> tuple[PoseEstimate, PointCloud, dict[str, Any]]:
+    """The estimate from ``frames`` (default ``camera.frames``) views ``frame(k)`` = (rgb, depth, X_WC)
+    back-projected and fused into one cloud; returns it, the cloud and the first frame's images."""
+    n = scenario.camera.frames if frames is None else int(frames)
+    K = intrinsics(scenario.camera)
     clouds = []
     first: dict[str, Any] = {}
     for k in range(n):
-        ctx.SetTime(t0 + k * FRAME_PERIOD)
-        rgb, depth, X_WC = camera_images(diagram, ctx)
+        rgb, depth, X_WC = frame(k)
         if k == 0:
             first = {"rgb": rgb, "depth": depth, "X_WC": X_WC}
         clouds.append(depth_to_cloud(depth, K, X_WC, rgb))
@@ -115,31 +144,33 @@ class Sighting:
         }
 
 
-def look(scenario: Scenario, scene: Any, name: str, q_start: Any) -> Sighting:
-    """Build the station on ``scene`` (the simulator's truth), put the arm at ``q_start`` with the
-    fingers open, and estimate object ``name``'s pose from the camera (:func:`perceive`).
+def scene_renderer(scenario: Scenario, scene: Any) -> Any:
+    """A :class:`~kejia_arm.control.camera.ViewRenderer` of the simulated ``scene`` (the station's plant and
+    scene graph, as the station's camera renders them)."""
+    from kejia_arm.control.camera import ViewRenderer
+    from kejia_arm.control.station import build_plant
+
+    return ViewRenderer(lambda b: build_plant(b, scenario, scene)[:2], scenario.camera, scenario.seed)
+
+
+def look(scenario: Scenario, scene: Any, name: str, q_start: Any, *, renderer: Any = None) -> Sighting:
+    """Put the arm of ``scene`` (the simulator's truth) at ``q_start`` with the fingers open, and estimate
+    object ``name``'s pose from the camera at time 0: :func:`perceive_rendered`, on ``renderer`` (a
+    :func:`scene_renderer` of ``scene``; made here if not given) - the images the station's camera gives in
+    that state.
 
     The scene's pose of the object is used only by the simulator (where it stands) and to
     state the estimate's error; the estimator gets the images, the camera pose and the
     object's shape and colour."""
     import time
 
-    from kejia_arm.control.station import make_station, station_plant
-    from kejia_arm.system.model.drake_model import ARM_JOINTS, FINGER_JOINTS
+    from kejia_arm.control.station import arm_mount
 
     t0 = time.perf_counter()
-    st = make_station(scenario, scene=scene)
-    ctx = st.CreateDefaultContext()
-    plant = station_plant(st)
-    assert plant is not None  # a simulated station (make_station with a scene)
-    pc = plant.GetMyMutableContextFromRoot(ctx)
-    inst = plant.GetModelInstanceByName("kejia_arm")
-    for j, q in zip(ARM_JOINTS, np.asarray(q_start, dtype=float), strict=True):
-        plant.GetJointByName(j, inst).set_angle(pc, float(q))
-    for j in FINGER_JOINTS:
-        plant.GetJointByName(j, inst).set_translation(pc, float(scenario.gripper.open_width))
+    r = scene_renderer(scenario, scene) if renderer is None else renderer
+    r.set_arm(q_start, float(scenario.gripper.open_width))
     obj = scene.object(name)
-    est, cloud, images = perceive(st, ctx, scenario, obj)
+    est, cloud, images = perceive_rendered(r, scenario, obj, arm_mount(scene))
     e_p, e_y = pose_error(est, obj.X_WO)
     return Sighting(est, e_p, e_y, images, cloud, time.perf_counter() - t0)
 
@@ -156,7 +187,8 @@ def look_around(scenario: Scenario, scene: Any, name: str, q_start: Any) -> Sigh
     import time
 
     t0 = time.perf_counter()
-    first = look(scenario, scene, name, q_start)
+    renderer = scene_renderer(scenario, scene)  # one render copy for every view: only the camera moves
+    first = look(scenario, scene, name, q_start, renderer=renderer)
     tried = [_view_note(0, scenario.camera.position, first)]
     if first.estimate.ok or scenario.camera.mount != "head":
         first.views = tried
@@ -164,7 +196,7 @@ def look_around(scenario: Scenario, scene: Any, name: str, q_start: Any) -> Sigh
     for k, pos in enumerate(scenario.camera.look_again_from, start=1):
         sc = copy.deepcopy(scenario)
         sc.camera.position = [float(x) for x in pos]
-        s = look(sc, scene, name, q_start)
+        s = look(sc, scene, name, q_start, renderer=renderer)
         tried.append(_view_note(k, pos, s))
         if s.estimate.ok:
             s.view, s.views, s.wall_time = k, tried, time.perf_counter() - t0

@@ -107,3 +107,36 @@ def test_a_cylinder_has_no_yaw_error_and_its_summary_is_plain_json() -> None:
     summary = s.summary()
     assert summary["yaw_error_deg"] is None and summary["position_error_mm"] < NOISY_POSITION_TOL * 1000
     json.dumps(summary, allow_nan=False)
+
+
+@pytest.mark.parametrize("sets", [[], ["camera.frames=3"], ["camera.mount=wrist"]], ids=["head", "frames3", "wrist"])
+def test_look_sees_what_the_stations_camera_ports_give(sets: list[str]) -> None:
+    """:func:`look` renders with one re-posed render copy instead of building a station: its images, its
+    fused cloud and its estimate are those of :func:`perceive` on the station's camera ports (the arm at
+    seeded angles, the fingers open), pixel for pixel and to the last bit; a wrist camera's pose is the
+    station's ``camera_pose`` to 1e-12."""
+    from kejia_arm.control.perceive import perceive
+    from kejia_arm.control.station import make_station, station_plant
+    from kejia_arm.system.model.drake_model import ARM_JOINTS, FINGER_JOINTS
+
+    sc = apply_overrides(default_scenario(), sets)
+    scene, name = pick_scene(sc)
+    q = np.asarray(scene.q_start) + np.random.default_rng(len(sets) + 2).uniform(-0.15, 0.15, 6)
+    st = make_station(sc, scene=scene)
+    ctx = st.CreateDefaultContext()
+    plant = station_plant(st)
+    pc = plant.GetMyMutableContextFromRoot(ctx)
+    inst = plant.GetModelInstanceByName("kejia_arm")
+    for j, v in zip(ARM_JOINTS, q, strict=True):
+        plant.GetJointByName(j, inst).set_angle(pc, float(v))
+    for j in FINGER_JOINTS:
+        plant.GetJointByName(j, inst).set_translation(pc, float(sc.gripper.open_width))
+    est, cloud, images = perceive(st, ctx, sc, scene.object(name))
+    s = look(sc, scene, name, q)
+    np.testing.assert_allclose(s.images["X_WC"], images["X_WC"], rtol=0, atol=1e-12)
+    assert np.array_equal(s.images["rgb"], images["rgb"]) and np.array_equal(s.images["depth"], images["depth"])
+    assert np.mean(images["depth"] > 0) > 0.01  # the camera sees something (the wrist camera: 3 % in reach)
+    assert np.array_equal(s.cloud.points, cloud.points)
+    assert s.estimate.status == est.status
+    if est.X_WO is not None:
+        assert np.array_equal(s.estimate.X_WO, est.X_WO)
