@@ -51,6 +51,38 @@ from kejia_arm.planning.world.scene import GraspableObject, Scene
 LIFT_SUCCESS = 0.05  # m
 PLACE_TOLERANCE = 0.01  # m
 
+#: the modules a simulated pick imports as it runs (the station and its controllers, the camera's perception,
+#: the planner's OMPL, the timing of the segments): :func:`import_pick_modules` imports them before the pick's timers start
+PICK_MODULES = (
+    "kejia_arm.control.station",
+    "kejia_arm.control.controllers",
+    "kejia_arm.control.perceive",
+    "kejia_arm.planning.perception.object_pose",
+    "kejia_arm.planning.trajectory.timing",
+    "kejia_arm.planning.trajectory._trajectory",
+    "kejia_arm.planning.collision.allowed_collisions",
+    "kejia_arm.system.model.arm_limits",
+    "kejia_arm.system.dynamics.drake_dynamics",
+    "kejia_arm.system.model.urdf_cache",
+    "ompl.base",  # what planning.motion.ompl_planner imports when it first plans
+    "ompl.geometric",
+    "ompl.util",
+    "pydrake.multibody.parsing",
+    "pydrake.systems.sensors",
+    "statistics",  # the camera's table of normal quantiles
+)
+
+
+def import_pick_modules() -> None:
+    """Import :data:`PICK_MODULES` (a no-op once they are): the pick's reported times and real-time factor then
+    measure the pick, not Python's loading and compiling of the modules it needs. Called by :func:`run_pick` and
+    :func:`prepare_pick` before their clocks start, so that no command that imports this module and runs no
+    pick pays for them."""
+    import importlib
+
+    for name in PICK_MODULES:
+        importlib.import_module(name)
+
 
 class PickStatus(StrEnum):
     """Outcome of one pick."""
@@ -259,6 +291,7 @@ def prepare_pick(
     from kejia_arm.system.kinematics.dh import HOME_Q
 
     say = progress or (lambda _m: None)
+    import_pick_modules()
     wall0 = t0 = time.perf_counter()
     modelled, name = pick_scene(scenario)
     scene, unmodelled = with_unmodelled(scenario, modelled, name)  # what the simulator holds
@@ -562,6 +595,7 @@ def run_pick(
     """
     _check_driver(scenario, meshcat)
     say = progress or (lambda _m: None)
+    import_pick_modules()
     wall0 = time.perf_counter()
     prep = (
         prepared

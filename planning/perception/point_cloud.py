@@ -61,8 +61,12 @@ def depth_to_cloud(depth: ArrayLike, K: Intrinsics, X_WC: ArrayLike, rgb: ArrayL
     X = np.asarray(X_WC, dtype=float)
     rows, cols = np.nonzero(np.isfinite(z) & (z > 0))
     zz = z[rows, cols]
-    p_C = np.column_stack([(cols + 0.5 - K.cx) / K.fx * zz, (rows + 0.5 - K.cy) / K.fy * zz, zz])
-    p_W = p_C @ X[:3, :3].T + X[:3, 3]
+    x, y = (cols + 0.5 - K.cx) / K.fx * zz, (rows + 0.5 - K.cy) / K.fy * zz
+    # the rotation written out, coordinate by coordinate: a BLAS product of (n, 3) by (3, 3) starts
+    # OpenBLAS's threads, whose spinning cost several times the product on a busy machine
+    p_W = np.empty((len(zz), 3))
+    for i in range(3):
+        p_W[:, i] = X[i, 0] * x + X[i, 1] * y + X[i, 2] * zz + X[i, 3]
     colors = None
     if rgb is not None:
         img = np.asarray(rgb)
