@@ -52,7 +52,8 @@ LIFT_SUCCESS = 0.05  # m
 PLACE_TOLERANCE = 0.01  # m
 
 #: the modules a simulated pick imports as it runs (the station and its controllers, the camera's perception,
-#: the planner's OMPL, the timing of the segments): :func:`import_pick_modules` imports them before the pick's timers start
+#: the planner's OMPL, the timing of the segments): :func:`import_pick_modules` imports them before the pick's
+#: timers start
 PICK_MODULES = (
     "kejia_arm.control.station",
     "kejia_arm.control.controllers",
