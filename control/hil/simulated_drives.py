@@ -28,7 +28,7 @@ arrive late), ``short_pdo`` (a TPDO of the wrong length), ``bus_error`` (the ada
 and nothing the drives send gets through for ``ms``, then the bus works again), ``adapter_close`` (the
 slcan adapter goes away).
 
-Size: the module stays one file of about 1,200 lines, past the layout's 800: the SYNC handler steps the
+Size: the module stays one file of about 1,500 lines, past the layout's 800: the SYNC handler steps the
 drives' state machines, the plant and the injected faults on shared per-cycle state, and a split
 would put that state behind an interface on the drives' fast path.
 """
