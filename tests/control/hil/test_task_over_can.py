@@ -44,8 +44,9 @@ SIMULATED_AS_HIL = (
 )
 #: m two runs' placement errors of one object may differ. Measured with seed 3 (3 objects): 2.0, 0.9 and 0.7 mm
 #: after the depth noise's cheaper draw (before it: 0.13, 0.01, 1.96 mm); seed 1 no longer agrees with that draw
-#: (over CAN a placed cylinder was pushed 38 mm while the next object was set down); the drives' plant is not the simulated station's (the gripper law, the torque applied at the
-#: SYNC, one cycle ahead), and a grasp that sits differently sets the object down elsewhere (docs/hil.md, seeds 1-5)
+#: (over CAN a placed cylinder was pushed 38 mm while the next object was set down); the drives' plant is not
+#: the simulated station's (the gripper law, the torque applied at the SYNC, one cycle ahead), and a grasp that
+#: sits differently sets the object down elsewhere (docs/hil.md, seeds 1-5)
 PLACEMENT_AGREEMENT = 0.004
 
 
