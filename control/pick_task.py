@@ -578,6 +578,7 @@ def run_pick(
     drive_faults: Sequence[str] = (),
     prepared: PreparedPick | None = None,
     prepared_out: list[PreparedPick] | None = None,
+    recovery: Any = None,
 ) -> PickResult:
     """Perceive, plan, time and run one pick of ``scenario`` on its station; see the module docstring.
 
@@ -593,6 +594,8 @@ def run_pick(
     :func:`prepare_pick` for this scenario (e.g. one plan run on both stations; OMPL's random generator is
     process-wide, so a second planning in a process may give another plan), else it is planned here.
     ``prepared_out``: a list the :class:`PreparedPick` is appended to (its perceived world, for pictures).
+    ``recovery`` (a :class:`~kejia_arm.control.can.recovery.RecoveryPolicy`, ``driver: can`` only): a fault is
+    reset and the pick resumed from the measured position (:mod:`kejia_arm.control.hil.pick_recovery`).
     """
     _check_driver(scenario, meshcat)
     say = progress or (lambda _m: None)
@@ -623,6 +626,10 @@ def run_pick(
         progress=say,
     )
     session = StationSession(station, meshcat)
+    if recovery is not None and scenario.driver == "can":
+        from kejia_arm.control.hil.pick_recovery import recover_hook
+
+        session.recover = recover_hook(recovery, station, plan, prep.plan_scene or prep.scene, scenario)
     played = PlayedPlan()
     with session:
         session.open(prep.q_start, plan.finger_open, scenario.gripper.force_limit)

@@ -191,6 +191,12 @@ class StationSession:
         self._status: Any = None
         self._grip_cmd: Any = None
         self._t0 = time.perf_counter()
+        #: over CAN with a recovery policy (control/hil/pick_recovery.py): called as ``recover(session, t_end)``
+        #: when the station stops on a fault; returns the sim time to advance to now, or None (the fault ends it)
+        self.recover: Callable[[StationSession, float], float | None] | None = None
+        #: what the arm is playing: (trajectory, sim time of its time 0, segment name, payload kg); from
+        #: :meth:`open` the start pose held (name "")
+        self.motion: tuple[Any, float, str, float] | None = None
 
     # -------------------------------------------------------------- the run
     def open(self, q_start: NDArray[np.float64], finger_open: float, force_limit: float) -> None:
@@ -205,6 +211,10 @@ class StationSession:
         d.GetInputPort(ports.GRIPPER_FORCE_LIMIT).FixValue(ctx, [force_limit])
         self._status = d.GetOutputPort(ports.ARM_STATUS)
         arm.hold(ctx, q_start)
+        from pydrake.trajectories import PiecewisePolynomial
+
+        q = np.asarray(q_start, dtype=float).reshape(6, 1)
+        self.motion = (PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.hstack([q, q])), 0.0, "", 0.0)
         if self.meshcat is not None:
             self.meshcat.StartRecording(set_visualizations_while_recording=False)
         self.times["build"] = time.perf_counter() - self._t0
@@ -213,14 +223,27 @@ class StationSession:
         self.t_start = ctx.get_time()
 
     @property
+    def simulator(self) -> Any:
+        """The run's Drake simulator (after :meth:`open`)."""
+        return self._sim
+
+    @property
     def now(self) -> float:
         """The sim time (s)."""
         return float(self.ctx.get_time())
 
     def advance(self, t_end: float) -> None:
-        """Simulate to ``t_end`` (s); a station that left operation raises RuntimeError (a fault of the run)."""
+        """Simulate to ``t_end`` (s); a station that left operation raises RuntimeError (a fault of the run),
+        unless :attr:`recover` brings it back (then the wait goes on to the time it gives)."""
         self._sim.AdvanceTo(t_end)
         st = self._status.Eval(self.ctx)
+        while st[0] != ports.STATE_OPERATING and self.recover is not None:
+            t_next = self.recover(self, t_end)
+            if t_next is None:
+                break
+            t_end = t_next
+            self._sim.AdvanceTo(t_end)
+            st = self._status.Eval(self.ctx)
         if st[0] != ports.STATE_OPERATING:
             raise RuntimeError(f"the station left operation: arm_status [{st[0]:g}, {int(st[1]):#06x}]")
 
@@ -236,6 +259,7 @@ class StationSession:
         pp = trajectory.to_piecewise_polynomial()
         self.station.preflight(pp, name, payload_kg)
         t_seg = self.now
+        self.motion = (pp, t_seg - pp.start_time(), name, payload_kg)
         t_end = self.arm.play(self.ctx, pp, t_seg - pp.start_time())
         self.advance(t_end + settle)
 

@@ -58,6 +58,8 @@ class RecoveryRecord:
     first_setpoint_error: float | None = None  # |first new set-point - measured position|, max over joints (rad)
     replanned_s: float | None = None  # duration of the re-planned rest of the motion (s)
     preflight_ok: bool | None = None  # the re-planned motion against the drives' limits (None: not checked)
+    #: what the task's own resume adds (the pick: the segment interrupted, how the arm got back onto its path)
+    detail: dict[str, Any] = field(default_factory=dict)
 
 
 def remaining_path(traj: Any, tau: float, q_now: NDArray[np.float64]) -> NDArray[np.float64]:

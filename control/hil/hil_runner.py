@@ -592,6 +592,8 @@ class CanPickStation:
         self._loop: CanLoop | None = None
         self.stats: dict[str, Any] = {}
         self.segment_check: Any = None  # SegmentPreflight (control/segment_preflight.py), once started
+        #: a recovering run's faults (fault_recovery.RecoveryRecord), kept by control/hil/pick_recovery.py
+        self.recoveries: list[Any] = []
 
     def build(self, meshcat: Any = None) -> Any:
         """Start the drives process if there is no adapter, then the CAN station under the controller."""
@@ -633,6 +635,11 @@ class CanPickStation:
         """Each segment against the limits the drives held at the set-up (no SDO while the PDOs cycle)."""
         self.segment_check.check(trajectory, name, payload_kg)
 
+    @property
+    def loop(self) -> CanLoop | None:
+        """The loop the station's cycles run in, once started (a recovery cycles it)."""
+        return self._loop
+
     def interrupted(self) -> ArmError:
         return self._loop.interrupted() if self._loop is not None else CanLoop(self.hw, self.lockstep).interrupted()
 
@@ -664,6 +671,8 @@ class CanPickStation:
             self.stats["world_requests"] = self.world.requests  # the camera's and the judge's, between cycles
             if self.segment_check is not None:
                 self.stats["preflight"] = self.segment_check.as_dict()
+            if self.recoveries:
+                self.stats["recoveries"] = [dict(r.__dict__) for r in self.recoveries]
             if self.fault is None:
                 self.fault = self.hw.first_fault
         if self.drives is None:
