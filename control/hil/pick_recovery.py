@@ -7,9 +7,11 @@ acknowledged, the brakes close, the fault is reset (0x80 edge) and the drives ar
 **measured** position. What differs is how the task goes on (:meth:`PickRecovery._resume`): the pick's
 supervisor was playing one named segment (or waiting after one, e.g. for the gripper), so
 
-1. the rest of that segment is taken from its planned path: the point of the path's polyline nearest where the
-   trajectory was at the fault (the rejoin point, on the leg the trajectory was on), then the path's via points
-   after it up to the segment's end (:func:`resume_path`);
+1. the rest of that segment is taken from its planned path: the point of the path's polyline (through the via
+   points the timed trajectory passes) nearest the measured position, on the leg the trajectory was on at the
+   fault or a later one (the rejoin point: the quick stop ramps the joints past where the trajectory was, and
+   the arm does not go back for it), then the path's via points after it up to the segment's end
+   (:func:`resume_path`);
 2. the straight joint line from the measured position to the rejoin point is checked with the pick's collision
    model as it was for that segment (:func:`segment_model`: fingers open before the grasp and touching allowed in
    the approach; the object attached to the closed fingers while it is carried; placed after the set-down); if it
@@ -42,22 +44,27 @@ JOIN_MERGE = 1e-3
 SAME_POINT = 1e-6
 
 
-def rejoin_point(knots: NDArray[np.float64], knot_times: NDArray[np.float64], traj: Any, tau: float) -> tuple[
-    NDArray[np.float64], int
-]:
-    """Where the interrupted motion rejoins its path: the point of the leg the trajectory was on at ``tau``
-    (between the via points before and after it) nearest the trajectory's position then; and the index of the
-    first via point after it."""
+def rejoin_point(knots: NDArray[np.float64], knot_times: NDArray[np.float64], tau: float, q_now: NDArray[
+    np.float64
+]) -> tuple[NDArray[np.float64], int]:
+    """Where the interrupted motion rejoins its path: the point nearest ``q_now`` (Euclidean, in joint space) on the
+    legs of the polyline through ``knots`` from the one the trajectory was on at ``tau``
+    (``knot_times``: when it passed each knot) to the end - never behind the fault: the quick stop ramps past
+    where the trajectory was; and the index of the first knot after that point."""
     k = int(np.searchsorted(knot_times, tau, side="right"))
     if k >= len(knots):
         return knots[-1].copy(), len(knots)
-    if k == 0:
-        return knots[0].copy(), 1
-    a, b = knots[k - 1], knots[k]
-    q_tau = np.asarray(traj.value(tau), dtype=float).ravel()
-    d = b - a
-    s = float(np.clip(np.dot(q_tau - a, d) / max(float(np.dot(d, d)), 1e-18), 0.0, 1.0))
-    return a + s * d, k
+    best: tuple[float, NDArray[np.float64], int] | None = None
+    for j in range(max(k, 1), len(knots)):
+        a, b = knots[j - 1], knots[j]
+        d = b - a
+        s = float(np.clip(np.dot(q_now - a, d) / max(float(np.dot(d, d)), 1e-18), 0.0, 1.0))
+        p = a + s * d
+        dist = float(np.linalg.norm(q_now - p))
+        if best is None or dist < best[0] - 1e-12:
+            best = (dist, p, j)
+    assert best is not None
+    return best[1], best[2]
 
 
 def resume_path(q_now: NDArray[np.float64], join: NDArray[np.float64], rest: NDArray[np.float64]) -> NDArray[
@@ -134,14 +141,29 @@ class PickRecovery(RunRecovery):
         self.traj, self.t_play = pp, t0
         self._motion = (name, payload)
         motion_end = t0 + pp.end_time() - pp.start_time()
-        t_new: float | None = self.ctx.get_time()
+        if self.hw.first_fault is None:  # stopped without a fault of the master's: nothing to recover from
+            return None
+        t_new: float = self.ctx.get_time()
         while self.hw.first_fault is not None:
-            t_new = self.attempt()  # a new fault while enabling: attempted again (the window counts it)
-            if t_new is None:
+            got = self.attempt()  # a new fault while enabling: attempted again (the window counts it)
+            self.records[-1].detail = {**self._where(self.records[-1]), **self.records[-1].detail}
+            if got is None:
                 return None
+            t_new = got
         rec = self.records[-1]
         after = max(0.0, t_end - max(rec.t_fault, motion_end))  # the settle or dwell left at the fault
-        return float(t_new) + after
+        return t_new + after
+
+    def _where(self, rec: RecoveryRecord) -> dict[str, Any]:
+        """Where the pick was at the fault: the segment (or the start pose held), how far into it, the object held."""
+        name, payload = self._motion
+        t0, t1 = self.traj.start_time(), self.traj.end_time()
+        tau = min(max(rec.t_fault - self.t_play, t0), t1)
+        return {
+            "segment": name or "(hold at the start)",
+            "fraction": float((tau - t0) / max(t1 - t0, 1e-12)),
+            "object_held": payload > 0,
+        }
 
     def _end(self, rec: RecoveryRecord, why: str) -> None:
         super()._end(rec, why)
@@ -166,20 +188,14 @@ class PickRecovery(RunRecovery):
             tt = self._resumed[1] if self.traj is self._resumed[0] else seg.timed()
             knot_t = np.asarray(tt.knot_times, dtype=float)
             knots = np.array([np.asarray(self.traj.value(t), dtype=float).ravel() for t in knot_t])
-            join, k = rejoin_point(knots, knot_t, self.traj, tau)
+            join, k = rejoin_point(knots, knot_t, tau, q)
             rest = knots[k:]
         else:  # before the first segment: the start pose held
             join, rest = np.asarray(self.traj.value(self.traj.end_time()), dtype=float).ravel(), np.zeros((0, 6))
         path = resume_path(q, join, rest)
         cm = segment_model(self.plan, self.plan_scene, name if seg is not None else self.plan.segments[0].name,
                            self.settings.params)
-        rec.detail = {
-            "segment": name or "(hold at the start)",
-            "fraction": float((tau - self.traj.start_time()) / max(self.traj.end_time() - self.traj.start_time(),
-                                                                    1e-12)),
-            "object_held": payload > 0,
-            "rejoin_distance": float(np.max(np.abs(join - q))),
-        }
+        rec.detail = {**self._where(rec), "rejoin_distance": float(np.max(np.abs(join - q)))}
         if len(path) < 2:
             rec.outcome, rec.first_setpoint_error, rec.replanned_s = "recovered", 0.0, 0.0
             rec.detail["way_back"] = "already on the path's end"

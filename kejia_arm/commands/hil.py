@@ -184,9 +184,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--tolerance must be a finite number >= 0 rad, got {args.tolerance}")
     if args.seed is not None and not (args.pick or args.task):
         raise InputError("--seed applies to --pick and --task (the reference move has nothing random)")
-    if args.auto_recover and (args.pick or args.task or args.check or args.compare_modes):
-        raise InputError("--auto-recover applies to the reference move (--pick, --task, --check and --compare-modes "
-                         "do not recover from a fault)")
+    if args.auto_recover and (args.task or args.check or args.compare_modes):
+        raise InputError("--auto-recover applies to the reference move and --pick (--task, --check and "
+                         "--compare-modes do not recover from a fault)")
     from kejia_arm.control.hil.simulated_drives import parse_fault
 
     for f in args.fault:  # the drives process would refuse it; say so before starting it
@@ -436,8 +436,12 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
     bar.update(0, "planning the pick")
     prep = prepare_pick(base)  # one plan for both stations (OMPL's random generator is process-wide)
     bar.update(0, "the pick over CAN " + ("in lock-step" if args.lockstep else "in real time"))
-    hil = run_pick(sc, lockstep=args.lockstep, log_dir=args.log_dir, drive_faults=args.fault, prepared=prep)
+    recovery = recovery_policy(base, auto=args.auto_recover, bar=bar)
+    hil = run_pick(sc, lockstep=args.lockstep, log_dir=args.log_dir, drive_faults=args.fault, prepared=prep,
+                   recovery=recovery)
     st = hil.station
+    recoveries = st.get("recoveries", [])
+    recovered = [r for r in recoveries if r["outcome"] == "recovered"]
     interrupted = "interrupted by" in hil.message
     sim = None
     if not args.no_sim and not interrupted:
@@ -451,7 +455,7 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
     if died and not ok:
         reason = f"pick over CAN failed: the drives process {died} during the run ({hil.message})"
     excess = None
-    if ok and m is not None and h["tracking_max"] is not None and m["tracking_max"] is not None:
+    if ok and m is not None and not recovered and h["tracking_max"] is not None and m["tracking_max"] is not None:
         excess = h["tracking_max"] - m["tracking_max"]
         if excess > args.tolerance:
             ok = False
@@ -468,8 +472,11 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
         "completed": hil.status.value not in ("station_fault",),
         "fault": hil.message if hil.status.value == "station_fault" else None,
         "loop": {
-            k: v for k, v in st.items() if k not in ("drives", "drives_at_end", "can_log", "event_log", "preflight")
+            k: v
+            for k, v in st.items()
+            if k not in ("drives", "drives_at_end", "can_log", "event_log", "preflight", "recoveries")
         },
+        "recoveries": recoveries,
         "preflight": st.get("preflight"),
         "drives": st.get("drives", {}),
         "drives_at_end": st.get("drives_at_end", {}),
@@ -509,6 +516,11 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
         from kejia_arm.control.segment_preflight import segments_line
 
         lines.append(segments_line(st["preflight"]))
+    from kejia_arm.commands.pick import recovery_lines
+
+    lines += recovery_lines(recoveries)
+    if recovered and sim is not None:
+        lines.append("(the tracking errors include the stop and the resumed motion: not compared with pure simulation)")
     if sim is not None:
         lines.append(f"pick of {sim.object_name} in pure simulation: {sim.message}")
     if st.get("drives_at_end"):

@@ -65,6 +65,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--log-dir", default="out/can", help="driver: can: where the CAN log and the event log go (default out/can)"
     )
+    p.add_argument(
+        "--auto-recover",
+        action="store_true",
+        help="driver: can: after a drive or bus fault, report it, reset it and resume the pick from where the arm "
+        "is, without asking (on a terminal the run asks; otherwise, without this, a fault ends the pick); a fault "
+        "that repeats within can.recovery_window_s still ends it",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -225,6 +232,28 @@ def perceived_plots(prep, params, plot_dir: str) -> list[str]:
     return files
 
 
+def recovery_lines(recoveries: list[dict]) -> list[str]:
+    """One line per fault of a recovering pick over CAN (``PickResult.station["recoveries"]``)."""
+    out = []
+    for r in recoveries:
+        d = r.get("detail") or {}
+        where = (
+            f" in {d['segment']} ({100 * d['fraction']:.0f} %" + (", object held)" if d.get("object_held") else ")")
+            if d.get("segment")
+            else ""
+        )
+        head = f"fault at t = {r['t_fault']:.3f} s{where}: {r['fault']}; "
+        if r["outcome"] != "recovered":
+            out.append(head + f"not recovered: {r['outcome']}")
+            continue
+        out.append(
+            head + f"recovered: enabled again at t = {r['t_enabled']:.3f} s at the measured position, "
+            f"{1e3 * d.get('rejoin_distance', 0.0):.1f} mrad off the path, back by {d.get('way_back', '?')}; "
+            f"{r['replanned_s']:.2f} s re-timed to the segment's end"
+        )
+    return out
+
+
 def text_report(r) -> str:
     lines = [
         f"pick {r.object_name}: {'SUCCESS' if r.success else 'FAILED (' + r.status.value + ')'} - {r.message}",
@@ -288,6 +317,7 @@ def text_report(r) -> str:
             from kejia_arm.control.segment_preflight import segments_line
 
             lines.append("  " + segments_line(st["preflight"]))
+        lines += ["  " + ln for ln in recovery_lines(st.get("recoveries", []))]
     tp = r.time_per_subsystem
     lines.append(
         f"  simulated {r.sim_time:.2f} s in {r.wall_time:.2f} s wall"
@@ -333,13 +363,19 @@ def run(args: argparse.Namespace) -> CommandOutput:
         if meshcat is not None:
             raise InputError("--meshcat/--record: the CAN station has no geometry to draw (driver: can)")
         check_output_dir(args.log_dir, "--log-dir")
-    elif args.lockstep:
-        raise InputError("--lockstep applies to driver: can (the scenario's driver is simulated)")
+    elif args.lockstep or args.auto_recover:
+        opt = "--lockstep" if args.lockstep else "--auto-recover"
+        raise InputError(f"{opt} applies to driver: can (the scenario's driver is simulated)")
+    recovery = None
+    if sc.driver == "can":
+        from kejia_arm.commands.hil import recovery_policy
+
+        recovery = recovery_policy(sc, auto=args.auto_recover)
     sightings: list = []
     prepared: list = []
     r = run_pick(
         sc, meshcat=meshcat, progress=say, sightings=sightings, lockstep=args.lockstep, log_dir=args.log_dir,
-        prepared_out=prepared,
+        prepared_out=prepared, recovery=recovery,
     )
     if args.record and meshcat is not None:
         from kejia_arm.control.recording import save_recording

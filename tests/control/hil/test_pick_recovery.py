@@ -1,0 +1,212 @@
+"""The pick over CAN recovering from a fault without a restart, judged from the ``.asc`` CAN log and on the object
+the simulated drives moved.
+
+``run_pick`` on the CAN station (the ``kejia-arm drives`` process behind the slcan emulator simulating the scene
+with contact, lock-step, 25 Hz: nothing depends on the wall clock or the scheduler) with an EMCY injected by the
+drives at a drive time inside a chosen segment. The drive time of the fault is the segment's middle in the plan's
+schedule (gripper waits, segment durations and settle times, from where the station starts: :data:`T_ENABLED`,
+the station time the drives are enabled in lock-step at 25 Hz); the run's own record then says which segment the
+fault interrupted and how far into it, and the test asserts that.
+
+The log is decoded with the controlword values and PDO layouts written out by hand (``test_recovery._decode``).
+Stated bounds: while enabling, every target equals the position the drive last reported to within 1 count (CSP);
+the first target of the resumed motion is within :data:`RESUME_TOL` of the reported position, while the old
+set-point (where the interrupted segment's trajectory was when the drives were enabled again) is more than ten
+times that away; the object ends within the pick's 1 cm of its target, judged on the drives' simulated object.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from kejia_arm.control.can.recovery import auto_acknowledge, policy_of
+from kejia_arm.control.pick_task import PLACE_TOLERANCE, PickStatus, prepare_pick, run_pick
+from kejia_arm.control.scenario import apply_overrides, default_scenario
+from tests.conftest import PICK_25
+from tests.control.can.test_safe_end import assert_left_disabled
+from tests.control.hil.test_recovery import (
+    CW_DISABLE,
+    CW_ENABLE,
+    CW_QUICK_STOP,
+    CW_RESET,
+    CW_SHUTDOWN,
+    CW_SWITCH_ON,
+    ENABLE_COUNT_TOL,
+    JOINTS,
+    _collapsed,
+    _cpr,
+    _decode,
+)
+
+pytestmark = pytest.mark.timeout(300)
+#: the station time (s) the drives are enabled at in lock-step at 25 Hz: the pick's schedule starts there
+T_ENABLED = 0.2
+#: rad: one 40 ms cycle of a motion that starts from rest (the 4-3-4 starts with zero velocity and acceleration);
+#: a jump to the old set-point would be more than ten times this
+RESUME_TOL = 2e-3
+GRIPPER_RPDO = 0x307  # the gripper's RPDO2 (node 7, CSP): controlword, target position, max torque
+
+
+def _scenario(*sets: str):
+    return apply_overrides(default_scenario(), [*PICK_25, *sets])
+
+
+def _schedule(sc, prep) -> dict[str, tuple[float, float]]:
+    """Each segment's (start, end) in station time, as the pick supervisor plays them without a fault."""
+    t, out = T_ENABLED, {}
+    for s in prep.plan.segments:
+        t += {"close": sc.task.grasp_time, "open": 0.5 * sc.task.grasp_time}.get(s.gripper_before, 0.0)
+        d = s.timed().duration
+        out[s.name] = (t, t + d)
+        t += d + sc.task.settle_time
+    return out
+
+
+def _middle(sched, name: str) -> float:
+    a, b = sched[name]
+    return round(0.5 * (a + b), 2)
+
+
+def _run(tmp_path, faults, *sets: str):
+    sc = _scenario(*sets)
+    prep = prepare_pick(sc)
+    assert prep.status is None, prep.message
+    sched = _schedule(sc, prep)
+    res = run_pick(sc, lockstep=True, log_dir=str(tmp_path), prepared=prep,
+                   drive_faults=[f.format(**{k: _middle(sched, k) for k in sched}) for f in faults],
+                   recovery=policy_of(sc.can, auto_acknowledge))
+    return res, prep
+
+
+def _gripper_targets(log: str) -> list[tuple[int, int, int]]:
+    """(log index, controlword, target position counts) of every gripper RPDO sent."""
+    import can
+
+    out = []
+    for i, m in enumerate(can.ASCReader(log)):
+        d = bytes(m.data)
+        if not m.is_rx and m.arbitration_id == GRIPPER_RPDO and len(d) >= 6:
+            out.append((i, int.from_bytes(d[:2], "little"), int.from_bytes(d[2:6], "little", signed=True)))
+    return out
+
+
+def _check_controlwords(d, fault_index: int) -> dict[int, tuple[int, int]]:
+    """Per joint: after the fault, quick stop and/or disable, the 0x80 edge, 0x06, 0x07, 0x0F, and after that
+    only the safe end; returns (log index of the 0x80, of the 0x0F) per joint."""
+    at = {}
+    for n in JOINTS:
+        runs = _collapsed(d["sent"][n])
+        cws = [cw for _, cw, _ in runs]
+        react = cws.index(CW_ENABLE) + 1
+        assert runs[react][0] > fault_index, (n, runs[react], fault_index)
+        k = cws.index(CW_RESET, react)
+        assert cws[react:k] in ([CW_DISABLE], [CW_QUICK_STOP, CW_DISABLE]), (n, cws)
+        assert cws[k : k + 4] == [CW_RESET, CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE], (n, cws)
+        assert cws[k + 4 :] == [CW_QUICK_STOP, CW_DISABLE], (n, cws)
+        at[n] = (runs[k][0], runs[k + 3][0])
+    return at
+
+
+def test_an_emcy_half_way_through_the_transport_is_recovered_and_the_object_still_placed(tmp_path):
+    """CSP (the targets are in the log): drive 5's EMCY half-way through the transport, the object in the
+    fingers; the pick resumes from the measured position and places the object within 1 cm."""
+    res, prep = _run(tmp_path, ["emcy:node=5,code=0x4310,at={transport}"], "can.mode=csp")
+    assert res.success, res.message
+    assert res.place_error <= PLACE_TOLERANCE and res.lift_height >= 0.05
+    (rec,) = res.station["recoveries"]
+    assert rec["outcome"] == "recovered" and rec["preflight_ok"] is True
+    det = rec["detail"]
+    assert det["segment"] == "transport" and det["object_held"] and 0.25 < det["fraction"] < 0.75, det
+    log = res.station["can_log"]
+    d = _decode(log, True)
+    emcy = [e for e in d["emcy"] if e[1] == 5]
+    assert emcy, d["emcy"]
+    at = _check_controlwords(d, emcy[0][0])
+    cpr = _cpr()
+    for n in JOINTS:
+        i_reset, i_enable = at[n]
+        for i, cw, target in d["sent"][n]:  # enabling: the target is the position the drive reported
+            if i_reset < i <= i_enable and cw in (CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE):
+                reported = max((p for p in d["pos"][n] if p[0] < i), key=lambda p: p[0])[1]
+                assert abs(target - reported) <= ENABLE_COUNT_TOL, (n, cw, target, reported)
+        moved = [(i, t) for i, cw, t in d["sent"][n] if i > i_enable and cw == CW_ENABLE]
+        for i, target in moved:  # the first target of the resumed motion that leaves the reported position
+            reported = max((p for p in d["pos"][n] if p[0] < i), key=lambda p: p[0])[1]
+            if abs(target - reported) > ENABLE_COUNT_TOL:
+                assert abs(target - reported) / cpr[n - 1] <= RESUME_TOL, (n, target, reported)
+                break
+        else:
+            raise AssertionError(f"joint {n}: the motion did not resume")
+    # the old set-point: the transport's trajectory where it would have been when the drives were enabled again
+    seg = {s.name: s for s in prep.plan.segments}["transport"]
+    pp = seg.timed().to_piecewise_polynomial()
+    t_seg = _schedule(_scenario("can.mode=csp"), prep)["transport"][0]
+    old = np.asarray(pp.value(min(rec["t_enabled"] - t_seg, pp.end_time()))).ravel()
+    assert np.max(np.abs(old - np.array(rec["q_enable"]))) > 10 * RESUME_TOL
+    # the gripper's command held through the recovery: every target sent from the fault to the end of the
+    # re-enabling is the one sent just before the fault (the closed fingers' command)
+    grip = _gripper_targets(log)
+    before = [t for i, _cw, t in grip if i < emcy[0][0]][-1]
+    last_enable = max(e for _r, e in at.values())
+    assert {t for i, _cw, t in grip if emcy[0][0] <= i <= last_enable} == {before}
+    assert_left_disabled(log)
+
+
+def test_an_emcy_during_the_approach_is_recovered_before_the_grasp(tmp_path):
+    """CST (the default): drive 5's EMCY half-way through the approach, the fingers open beside the object."""
+    res, _prep = _run(tmp_path, ["emcy:node=5,code=0x4310,at={approach}"])
+    assert res.success, res.message
+    (rec,) = res.station["recoveries"]
+    det = rec["detail"]
+    assert rec["outcome"] == "recovered" and det["segment"] == "approach" and not det["object_held"], rec
+    assert 0.25 < det["fraction"] < 0.75, det
+    assert rec["first_setpoint_error"] is not None and rec["first_setpoint_error"] <= 1e-12
+    d = _decode(res.station["can_log"], False)
+    _check_controlwords(d, [e for e in d["emcy"] if e[1] == 5][0][0])
+    assert_left_disabled(res.station["can_log"])
+
+
+def test_a_fault_repeating_within_the_window_ends_the_pick_with_every_drive_disabled(tmp_path):
+    """A second EMCY 1 s after the first, within the 30 s window: one fault reset in the log, the pick ends as a
+    station fault saying why it was not recovered, every drive disabled (read from the log)."""
+    res, prep = _run(tmp_path, ["emcy:node=5,code=0x4310,at={transport}", "emcy:node=5,code=0x4310,at={set_down}"])
+    assert res.status is PickStatus.STATION_FAULT, res.message
+    assert "not recovered: 2 faults within 30 s" in res.message and "\n" not in res.message
+    outcomes = [r["outcome"] for r in res.station["recoveries"]]
+    assert outcomes[0] == "recovered" and outcomes[1].startswith("2 faults within 30 s"), outcomes
+    d = _decode(res.station["can_log"], False)
+    for n in JOINTS:
+        assert [cw for _, cw, _ in _collapsed(d["sent"][n])].count(CW_RESET) == 1, n
+    assert math.isnan(res.place_error)
+    assert_left_disabled(res.station["can_log"])
+
+
+def test_hil_pick_auto_recover_reports_the_recovery(tmp_path):
+    """``kejia-arm hil --pick --lockstep --no-sim --auto-recover`` with an EMCY during the transport: exit 0, the
+    recovery in ``--json``; without ``--auto-recover`` (stdin not a terminal) the same fault ends it in one line."""
+    sc = _scenario()
+    prep = prepare_pick(sc)
+    at = _middle(_schedule(sc, prep), "transport")
+    cmd = [sys.executable, "-m", "kejia_arm.cli", "hil", "--pick", "--lockstep", "--no-sim", "--json", "--log-dir",
+           str(tmp_path), "--fault", f"emcy:node=5,code=0x4310,at={at}"]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.run(cmd + ["--auto-recover"], stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                       timeout=280, env=env)
+    assert p.returncode == 0, p.stderr[-2000:]
+    data = json.loads(p.stdout)
+    assert data["ok"] is True and data["pick"]["hil"]["success"]
+    assert [r["outcome"] for r in data["recoveries"]] == ["recovered"]
+    assert data["recoveries"][0]["detail"]["segment"] == "transport"
+    assert_left_disabled(data["can_log"])
+    p2 = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=280, env=env)
+    assert p2.returncode == 1, p2.stderr[-2000:]
+    err = [ln for ln in p2.stderr.splitlines() if "error:" in ln]
+    assert len(err) == 1 and "not recovered: stdin is not a terminal" in err[0], p2.stderr[-2000:]
+    assert_left_disabled(json.loads(p2.stdout)["can_log"])
