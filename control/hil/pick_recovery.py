@@ -84,6 +84,33 @@ def resume_path(q_now: NDArray[np.float64], join: NDArray[np.float64], rest: NDA
     return np.array(out)
 
 
+def way_back(cm: Any, q: NDArray[np.float64], target: NDArray[np.float64], settings: Any) -> tuple[
+    NDArray[np.float64] | None, str
+]:
+    """The joint path from the measured ``q`` to the rejoin point ``target`` in the collision model ``cm``, and
+    how it was found: the straight joint line where it is free (checked densely, as the planner checks); the line
+    too where it only leaves a contact the arm is already in at ``q`` (its colliding points form its first stretch
+    and collide in no pair that ``q`` does not: the lift's first steps, the carried object still on its support,
+    as the planner accepted for the lift itself); else the pick's transit planner (the joint line, else OMPL with
+    the pick's settings); (None, why) when that fails too."""
+    from kejia_arm.planning.grasping.pick_plan import transit
+    from kejia_arm.planning.grasping.straight_moves import dense_path
+
+    line = np.array([np.asarray(q, dtype=float), np.asarray(target, dtype=float)])
+    D = dense_path(line)
+    hit = np.asarray(cm.in_collision_batch(D), dtype=bool)
+    if not hit.any():
+        return line, "straight joint line (FCL-checked)"
+    if hit[0] and not hit[-1]:
+        first_free = int(np.argmin(hit))
+        at_q = set(cm.check(line[0]).pairs)
+        if not hit[first_free:].any() and all(set(cm.check(p).pairs) <= at_q for p in D[1:first_free]):
+            touching = ", ".join(f"{a}-{b}" for a, b in sorted(at_q))
+            return line, f"straight joint line (FCL-checked; leaving the contact it was in: {touching})"
+    found, how = transit(cm, line[0], line[1], settings)
+    return (None, how) if found is None else (np.asarray(found, dtype=float), how)
+
+
 def segment_model(plan: Any, scene: Any, name: str, params: Any) -> Any:
     """The pick's collision model as the planner had it for segment ``name`` of ``plan`` in ``scene`` (the scene
     the planner was given): before the lift the fingers open (touching the object allowed in the approach); from
@@ -174,8 +201,7 @@ class PickRecovery(RunRecovery):
 
     def _resume(self, rec: RecoveryRecord) -> float | None:
         """The interrupted segment's rest from the measured position (see the module doc), checked and played."""
-        from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, time_segments, transit
-        from kejia_arm.planning.grasping.straight_moves import path_free
+        from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, time_segments
 
         name, payload = self._motion
         q = self._measured()
@@ -200,19 +226,10 @@ class PickRecovery(RunRecovery):
             rec.outcome, rec.first_setpoint_error, rec.replanned_s = "recovered", 0.0, 0.0
             rec.detail["way_back"] = "already on the path's end"
             return self.ctx.get_time()
-        first_leg = path[:2]
-        if path_free(cm, first_leg):
-            way, how = first_leg, "straight joint line (FCL-checked)"
-        elif cm.in_collision(q) and cm.in_collision(path[1]):
-            # the planned path itself is in contact there (the lift's first step with the object still on its
-            # support): the line back is accepted as the plan's own leg was
-            way, how = first_leg, "straight joint line (in contact where the planned path is)"
-        else:
-            found, how = transit(cm, q, path[1], self.settings)
-            if found is None:
-                self._end(rec, f"no collision-free way back onto the {name} path: {how}")
-                return None
-            way = np.asarray(found, dtype=float)
+        way, how = way_back(cm, q, path[1], self.settings)
+        if way is None:
+            self._end(rec, f"no collision-free way back onto the {name or 'start'} path: {how}")
+            return None
         full = np.vstack([way, path[2:]])
         rec.detail["way_back"] = how
         piece = PickSegment(name or "hold", full, how, payload)

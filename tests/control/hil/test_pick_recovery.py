@@ -210,3 +210,87 @@ def test_hil_pick_auto_recover_reports_the_recovery(tmp_path):
     err = [ln for ln in p2.stderr.splitlines() if "error:" in ln]
     assert len(err) == 1 and "not recovered: stdin is not a terminal" in err[0], p2.stderr[-2000:]
     assert_left_disabled(json.loads(p2.stdout)["can_log"])
+
+
+# ---------------------------------------------------------------- the way back onto the path, without the drives
+@pytest.fixture(scope="module")
+def planned():
+    sc = _scenario()
+    prep = prepare_pick(sc)
+    assert prep.status is None, prep.message
+    return sc, prep
+
+
+def _dense_free(cm, path: np.ndarray, step: float = 0.002) -> bool:
+    """Every point at most ``step`` rad apart (per joint) along ``path`` free in ``cm`` (a finer check than the
+    planner's own 0.5 degrees)."""
+    pts = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        n = max(1, int(math.ceil(np.abs(b - a).max() / step)))
+        pts.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    return not bool(np.any(cm.in_collision_batch(np.concatenate(pts))))
+
+
+def test_the_way_back_is_the_line_where_free_else_planned_around(planned):
+    from kejia_arm.control.hil.pick_recovery import segment_model, way_back
+
+    sc, prep = planned
+    settings = sc.pick_plan_settings()
+    segs = {s.name: s for s in prep.plan.segments}
+    # the transport (object attached): the line from a point off the path back onto it is free
+    cm = segment_model(prep.plan, prep.plan_scene, "transport", settings.params)
+    a, b = segs["transport"].path[0], segs["transport"].path[-1]
+    off = 0.5 * (a + b) + np.array([0.02, -0.02, 0.02, 0.0, 0.02, 0.0])
+    path, how = way_back(cm, off, 0.5 * (a + b), settings)
+    assert how.startswith("straight joint line (FCL") and path is not None and len(path) == 2
+    assert _dense_free(cm, path)
+    # the return's two ends: the straight line between them hits the placed object (the planner needed OMPL),
+    # so the way back is OMPL's, free on a denser check and from q to the target exactly
+    cm = segment_model(prep.plan, prep.plan_scene, "return", settings.params)
+    a, b = segs["return"].path[0], segs["return"].path[-1]
+    assert not _dense_free(cm, np.array([a, b]))
+    path, how = way_back(cm, a, b, settings)
+    assert path is not None and "OMPL" in how, how
+    assert np.allclose(path[0], a) and np.allclose(path[-1], b) and _dense_free(cm, path)
+
+
+def test_the_lift_s_first_steps_in_contact_keep_the_planned_leg(planned):
+    """At the lift's start the attached object still stands on the table (in collision in the carried model, as the
+    plan had it): the line from there up the lift's first leg only leaves that contact, and is kept; a line that
+    enters a new contact from there is not (it goes to the planner, which cannot start in collision)."""
+    from kejia_arm.control.hil.pick_recovery import segment_model, way_back
+
+    sc, prep = planned
+    settings = sc.pick_plan_settings()
+    lift = {s.name: s for s in prep.plan.segments}["lift"].path
+    cm = segment_model(prep.plan, prep.plan_scene, "lift", settings.params)
+    q, target = lift[0], lift[0] + 0.3 * (lift[1] - lift[0])
+    assert cm.in_collision(q) and not cm.in_collision(target)
+    path, how = way_back(cm, q, target, settings)
+    assert path is not None and len(path) == 2 and "leaving the contact it was in" in how, how
+    down = lift[0] - 0.3 * (lift[1] - lift[0])  # pressing the object further into the table
+    path, how = way_back(cm, q, down, settings)
+    assert path is None and how, how
+
+
+def test_the_rejoin_point_is_the_nearest_on_the_path_from_the_fault_s_leg(rng):
+    """Seeded random polylines: the rejoin point lies on a leg at or after the one the fault was on, and no point of
+    those legs (sampled every 1/2000 of a leg) is nearer the measured position than it by more than 1e-9 rad."""
+    from kejia_arm.control.hil.pick_recovery import rejoin_point
+
+    for _ in range(200):
+        n = int(rng.integers(2, 7))
+        knots = rng.uniform(-1, 1, size=(n, 6))
+        times = np.cumsum(rng.uniform(0.1, 1.0, size=n)) - 0.1
+        tau = float(rng.uniform(times[0], times[-1]))
+        q = rng.uniform(-1, 1, size=6)
+        p, k = rejoin_point(knots, times, tau, q)
+        first = max(int(np.searchsorted(times, tau, side="right")), 1)
+        s = np.linspace(0, 1, 2001)[:, None]
+        legs = [knots[j - 1] + s * (knots[j] - knots[j - 1]) for j in range(first, n)]
+        dist = min(float(np.min(np.linalg.norm(L - q, axis=1))) for L in legs)
+        assert np.linalg.norm(p - q) <= dist + 1e-9
+        assert first <= k < n + 1
+        a, b = knots[k - 1], knots[k]
+        lam = np.dot(p - a, b - a) / np.dot(b - a, b - a)
+        assert -1e-12 <= lam <= 1 + 1e-12 and np.allclose(a + lam * (b - a), p, atol=1e-12)
