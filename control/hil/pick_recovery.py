@@ -40,6 +40,8 @@ from kejia_arm.errors import ArmError, SafetyFault
 #: A rejoin point closer than this (rad, max-norm) to the measured position is dropped: the line goes to the
 #: next via point (the polyline's own leg, within this of the planned path).
 JOIN_MERGE = 1e-3
+#: A way back that stays in the contact the arm is in (no other) is accepted up to this long (rad, max-norm)
+CONTACT_LINE = 5e-3
 #: Via points closer than this (rad, max-norm) to the one before are dropped from the resumed path.
 SAME_POINT = 1e-6
 
@@ -91,8 +93,9 @@ def way_back(cm: Any, q: NDArray[np.float64], target: NDArray[np.float64], setti
     how it was found: the straight joint line where it is free (checked densely, as the planner checks); the line
     too where it only leaves a contact the arm is already in at ``q`` (its colliding points form its first stretch
     and collide in no pair that ``q`` does not: the lift's first steps, the carried object still on its support,
-    as the planner accepted for the lift itself); else the pick's transit planner (the joint line, else OMPL with
-    the pick's settings); (None, why) when that fails too."""
+    as the planner accepted for the lift itself), or stays in that contact over at most :data:`CONTACT_LINE`;
+    else the pick's transit planner (the joint line, else OMPL with the pick's settings); (None, why) when that
+    fails too."""
     from kejia_arm.planning.grasping.pick_plan import transit
     from kejia_arm.planning.grasping.straight_moves import dense_path
 
@@ -101,12 +104,15 @@ def way_back(cm: Any, q: NDArray[np.float64], target: NDArray[np.float64], setti
     hit = np.asarray(cm.in_collision_batch(D), dtype=bool)
     if not hit.any():
         return line, "straight joint line (FCL-checked)"
-    if hit[0] and not hit[-1]:
-        first_free = int(np.argmin(hit))
+    if hit[0]:
+        first_free = len(hit) if hit.all() else int(np.argmin(hit))
         at_q = set(cm.check(line[0]).pairs)
-        if not hit[first_free:].any() and all(set(cm.check(p).pairs) <= at_q for p in D[1:first_free]):
+        short = float(np.max(np.abs(line[1] - line[0]))) <= CONTACT_LINE
+        if (first_free < len(hit) or short) and not hit[first_free:].any() and all(
+            set(cm.check(p).pairs) <= at_q for p in D[1:first_free]
+        ):
             touching = ", ".join(f"{a}-{b}" for a, b in sorted(at_q))
-            return line, f"straight joint line (FCL-checked; leaving the contact it was in: {touching})"
+            return line, f"straight joint line (FCL-checked; no contact but the one it was in: {touching})"
     found, how = transit(cm, line[0], line[1], settings)
     return (None, how) if found is None else (np.asarray(found, dtype=float), how)
 

@@ -79,8 +79,9 @@ def _run(tmp_path, faults, *sets: str):
     prep = prepare_pick(sc)
     assert prep.status is None, prep.message
     sched = _schedule(sc, prep)
+    at = {k: _middle(sched, k) for k in sched} | {f"{k}_start": round(a, 2) for k, (a, _b) in sched.items()}
     res = run_pick(sc, lockstep=True, log_dir=str(tmp_path), prepared=prep,
-                   drive_faults=[f.format(**{k: _middle(sched, k) for k in sched}) for f in faults],
+                   drive_faults=[f.format(**at) for f in faults],
                    recovery=policy_of(sc.can, auto_acknowledge))
     return res, prep
 
@@ -173,6 +174,18 @@ def test_an_emcy_during_the_approach_is_recovered_before_the_grasp(tmp_path):
     assert_left_disabled(res.station["can_log"])
 
 
+def test_an_emcy_as_the_lift_starts_recovers_with_the_object_still_on_the_table(tmp_path):
+    """CSP: the EMCY as the lift starts (the object, attached in the carried model, still touching the table): the
+    way back keeps to that contact only, and the pick goes on to place the object."""
+    res, _prep = _run(tmp_path, ["emcy:node=5,code=0x4310,at={lift_start}"], "can.mode=csp")
+    assert res.success, res.message
+    (rec,) = res.station["recoveries"]
+    det = rec["detail"]
+    assert rec["outcome"] == "recovered" and det["segment"] == "lift" and det["fraction"] < 0.25, rec
+    assert "no contact but the one it was in" in det["way_back"], det
+    assert_left_disabled(res.station["can_log"])
+
+
 def test_a_fault_repeating_within_the_window_ends_the_pick_with_every_drive_disabled(tmp_path):
     """A second EMCY 1 s after the first, within the 30 s window: one fault reset in the log, the pick ends as a
     station fault saying why it was not recovered, every drive disabled (read from the log)."""
@@ -257,8 +270,8 @@ def test_the_way_back_is_the_line_where_free_else_planned_around(planned):
 def test_the_lift_s_first_steps_in_contact_keep_the_planned_leg(planned):
     """At the lift's start the attached object still stands on the table (in collision in the carried model, as the
     plan had it): the line from there up the lift's first leg only leaves that contact, and is kept; a line that
-    enters a new contact from there is not (it goes to the planner, which cannot start in collision)."""
-    from kejia_arm.control.hil.pick_recovery import segment_model, way_back
+    stays in it over more than CONTACT_LINE is not (it goes to the planner, which cannot start in collision)."""
+    from kejia_arm.control.hil.pick_recovery import CONTACT_LINE, segment_model, way_back
 
     sc, prep = planned
     settings = sc.pick_plan_settings()
@@ -267,10 +280,15 @@ def test_the_lift_s_first_steps_in_contact_keep_the_planned_leg(planned):
     q, target = lift[0], lift[0] + 0.3 * (lift[1] - lift[0])
     assert cm.in_collision(q) and not cm.in_collision(target)
     path, how = way_back(cm, q, target, settings)
-    assert path is not None and len(path) == 2 and "leaving the contact it was in" in how, how
-    down = lift[0] - 0.3 * (lift[1] - lift[0])  # pressing the object further into the table
+    assert path is not None and len(path) == 2 and "no contact but the one it was in" in how, how
+    leg = (lift[1] - lift[0]) / np.abs(lift[1] - lift[0]).max()  # the lift's first leg, 1 rad on its largest joint
+    down = q - 0.02 * leg  # 20 mrad the other way: pressing the object into the table
+    assert cm.in_collision(down)
     path, how = way_back(cm, q, down, settings)
     assert path is None and how, how
+    nudge = q - 0.5 * CONTACT_LINE * leg  # within CONTACT_LINE, the same contact only: kept
+    path, how = way_back(cm, q, nudge, settings)
+    assert path is not None and "no contact but the one it was in" in how, how
 
 
 def test_the_rejoin_point_is_the_nearest_on_the_path_from_the_fault_s_leg(rng):
