@@ -194,7 +194,7 @@ class PickRecovery(RunRecovery):
         tau = min(max(rec.t_fault - self.t_play, t0), t1)
         return {
             "segment": name or "(hold at the start)",
-            "fraction": float((tau - t0) / max(t1 - t0, 1e-12)),
+            "fraction": float((tau - t0) / max(t1 - t0, 1e-12)) if name else None,
             "object_held": payload > 0,
         }
 

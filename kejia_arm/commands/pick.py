@@ -237,11 +237,9 @@ def recovery_lines(recoveries: list[dict]) -> list[str]:
     out = []
     for r in recoveries:
         d = r.get("detail") or {}
-        where = (
-            f" in {d['segment']} ({100 * d['fraction']:.0f} %" + (", object held)" if d.get("object_held") else ")")
-            if d.get("segment")
-            else ""
-        )
+        where = f" in {d['segment']}" if d.get("segment") else ""
+        if d.get("fraction") is not None:
+            where += f" ({100 * d['fraction']:.0f} %" + (", object held)" if d.get("object_held") else ")")
         head = f"fault at t = {r['t_fault']:.3f} s{where}: {r['fault']}; "
         if r["outcome"] != "recovered":
             out.append(head + f"not recovered: {r['outcome']}")
