@@ -268,20 +268,26 @@ def test_the_way_back_is_the_line_where_free_else_planned_around(planned):
 
 
 def test_the_lift_s_first_steps_in_contact_keep_the_planned_leg(planned):
-    """At the lift's start the attached object still stands on the table (in collision in the carried model, as the
-    plan had it): the line from there up the lift's first leg only leaves that contact, and is kept; a line that
-    stays in it over more than CONTACT_LINE is not (it goes to the planner, which cannot start in collision)."""
+    """At the lift's start the attached object stands on the table: in the carried model it is in contact there, or
+    just above (the plan's pose of the box is the camera's estimate). From the first pose down the lift's first leg
+    where the box touches the table: the line up the leg only leaves that contact, and is kept; a line that stays
+    in it over more than CONTACT_LINE is not (it goes to the planner, which cannot start in collision); one within
+    CONTACT_LINE is kept."""
     from kejia_arm.control.hil.pick_recovery import CONTACT_LINE, segment_model, way_back
 
     sc, prep = planned
     settings = sc.pick_plan_settings()
     lift = {s.name: s for s in prep.plan.segments}["lift"].path
     cm = segment_model(prep.plan, prep.plan_scene, "lift", settings.params)
-    q, target = lift[0], lift[0] + 0.3 * (lift[1] - lift[0])
-    assert cm.in_collision(q) and not cm.in_collision(target)
+    leg = (lift[1] - lift[0]) / np.abs(lift[1] - lift[0]).max()  # the lift's first leg, 1 rad on its largest joint
+    depth = next(d for d in np.arange(0.0, 0.02, 0.0005) if cm.in_collision(lift[0] - d * leg))
+    q = lift[0] - depth * leg
+    pairs = cm.check(q).pairs
+    assert pairs and all(prep.object_name in p for p in pairs), pairs  # the box on the table, nothing else
+    target = lift[0] + 0.3 * (lift[1] - lift[0])
+    assert not cm.in_collision(target)
     path, how = way_back(cm, q, target, settings)
     assert path is not None and len(path) == 2 and "no contact but the one it was in" in how, how
-    leg = (lift[1] - lift[0]) / np.abs(lift[1] - lift[0]).max()  # the lift's first leg, 1 rad on its largest joint
     down = q - 0.02 * leg  # 20 mrad the other way: pressing the object into the table
     assert cm.in_collision(down)
     path, how = way_back(cm, q, down, settings)
