@@ -309,6 +309,11 @@ class ViewRenderer:
         for j in FINGER_JOINTS:
             self.plant.GetJointByName(j, inst).set_translation(self.plant_context, float(finger))
 
+    def set_positions(self, q_all: Any) -> None:
+        """Pose the whole render copy (arm, fingers and free objects) at a plant's generalized positions: the
+        simulated station's, whose plant is built by the same function."""
+        self.plant.SetPositions(self.plant_context, np.asarray(q_all, dtype=float))
+
     def clean_depth(self, X_WC: NDArray[np.float64]) -> NDArray[np.float64]:
         """The noise-free depth image (h, w) m rendered from ``X_WC`` (camera frame: z optical axis, x right,
         y down) with the render copy as it is posed."""

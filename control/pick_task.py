@@ -400,6 +400,64 @@ def play_plan(
     played.checkpoints["end"] = session.now
 
 
+#: the segments played after the look that follows the place (``perceived.look_after_place``)
+AFTER_PLACE = ("retreat", "return")
+
+
+def play_with_look_after_place(
+    session: StationSession, prep: PreparedPick, scenario: Scenario, played: PlayedPlan,
+    say: Callable[[str], None] = lambda _m: None,
+) -> None:
+    """Play ``prep``'s plan up to the set-down, open the fingers, look again
+    (:func:`~kejia_arm.control.world_view.look_after_place`: the placed object where the camera now sees it,
+    the world rebuilt), plan the retreat and the return in that world
+    (:func:`~kejia_arm.planning.grasping.pick_plan.plan_after_place`) and play them. Where that look or plan
+    fails, the retreat and return planned before the run are played; ``prep.world["after_place"]`` says which."""
+    from kejia_arm.control import ports
+    from kejia_arm.control.world_view import look_after_place
+    from kejia_arm.planning.grasping.pick_plan import plan_after_place
+
+    plan = prep.plan
+    play_plan(session, plan, scenario, played, say, only=[s.name for s in plan.segments if s.name not in AFTER_PLACE])
+    down = next((s for s in plan.segments if s.name == "set_down"), None)
+    c = plan.candidate
+    if down is None or c is None:
+        play_plan(session, plan, scenario, played, say, only=AFTER_PLACE)
+        return
+    open_gripper(session, scenario, plan)
+    played.gripper = "open"
+    if session.arm is None:
+        raise ScenarioError("the station session was not opened")
+    port = session.arm.diagram.GetOutputPort(ports.ARM_POSITION_MEASURED)
+    q_meas: NDArray[np.float64] = np.array(port.Eval(session.ctx), dtype=np.float64)
+    t0 = time.perf_counter()
+    scene, X_placed, info = look_after_place(scenario, prep.perceived, prep.object_name, session, q_meas,
+                                            plan.finger_open)
+    note = info.get("why", "")
+    if scene is not None and X_placed is not None:
+        d_back = float(np.linalg.norm(np.asarray(c.X_WT)[:3, 3] - np.asarray(c.X_WT_pre)[:3, 3]))
+        settings = scenario.pick_plan_settings()
+        segs, note = plan_after_place(scene, prep.object_name, X_placed, down.path[-1], prep.q_start,
+                                      plan.finger_open, d_back, settings)
+        if segs is not None:
+            fresh = PickPlan(True, "", prep.object_name, c, segs)
+            ok, msg = time_segments(fresh, settings)
+            if ok:
+                plan.segments = [s for s in plan.segments if s.name not in AFTER_PLACE] + segs
+                info["replanned"] = [s.name for s in segs]
+            else:
+                note = msg
+    info["planning_time"] = time.perf_counter() - t0
+    if "replanned" not in info:
+        info["replanned"] = []
+        info["why"] = note or "no plan"
+        say(f"after the place: {info['why']}; the retreat planned before is played")
+    else:
+        say(f"after the place: looked again, {' and '.join(info['replanned'])} planned in the updated world")
+    prep.world["after_place"] = info
+    play_plan(session, plan, scenario, played, say, only=AFTER_PLACE)
+
+
 def close_gripper(session: StationSession, scenario: Scenario, plan: PickPlan) -> None:
     """Close the fingers with the gripper's force limit and wait ``task.grasp_time``."""
     session.command_gripper(scenario.gripper.closed_width, scenario.task.grasp_time)
@@ -633,7 +691,10 @@ def run_pick(
     played = PlayedPlan()
     with session:
         session.open(prep.q_start, plan.finger_open, scenario.gripper.force_limit)
-        play_plan(session, plan, scenario, played, say)
+        if prep.perceived is not None and scenario.perceived.look_after_place and scenario.driver == "simulated":
+            play_with_look_after_place(session, prep, scenario, played, say)
+        else:
+            play_plan(session, plan, scenario, played, say)
     session.finish()
     times.update(session.times)
     if not session.started:

@@ -62,6 +62,7 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float, str]] = {
     "task.lift_height": (0.05, 1.0, "m"),
     "unmodelled_obstacles": (0, 12, ""),
     "perceived.voxel": (0.005, 0.05, "m"),
+    "perceived.fine_voxel": (0, 0.05, "m"),
     "perceived.robot_margin": (0, 0.1, "m"),
     "perceived.replace_margin": (0, 0.1, "m"),
     "perceived.target_margin": (0, 0.1, "m"),
@@ -296,16 +297,20 @@ class PerceivedSettings:
     used by the pick's planner with ``world: perceived`` (instead of the scene file's obstacles) or
     ``world: both`` (beside them).
 
-    ``voxel`` (m): the grid's edge. The grid spans ``reach`` (m) around the arm's mount in x and y and
+    ``voxel`` (m): the grid's edge; ``fine_voxel`` (m; 0 = none): the edge of the finer grids round the object
+    and its place target, where the fingers pass a few cm from things (a 2 cm voxel rounds an obstacle's face
+    out by up to 2 cm). The grid spans ``reach`` (m) around the arm's mount in x and y and
     from 5 cm below the support surface to ``height`` (m) above it. ``robot_margin`` (m): points this
     close to the arm's collision geometry at the measured joint angles are the arm's own and removed;
     ``replace_margin`` (m): the same for the support surface, and ``target_margin`` (m) for the
     target's estimated shape, which the planner gets as shapes. ``depth_tol`` (m): how far beyond a
     voxel a reading must lie for the ray to have passed through it. ``unseen_occupied``: space inside
-    the grid that no view saw blocks.
+    the grid that no view saw blocks. ``look_after_place``: with the object set down and the fingers open,
+    look again and plan the retreat and the return in the updated world (the object where it was seen).
     """
 
     voxel: float = 0.02
+    fine_voxel: float = 0.01
     robot_margin: float = 0.02
     replace_margin: float = 0.015
     target_margin: float = 0.012
@@ -313,6 +318,7 @@ class PerceivedSettings:
     reach: float = 0.9
     height: float = 0.3
     unseen_occupied: bool = True
+    look_after_place: bool = True
 
 
 @dataclass

@@ -205,7 +205,7 @@ def survey_pose(
 
     cm = CollisionModel(scene)
     cm.set_finger_position(finger)
-    unseen = world.grid.centres()[world.unseen]
+    unseen = world.unseen_centres()
     base = int(hidden_by_arm(cm, q0, unseen, eyes).sum())
     lim = cm.params.limits
     rng = np.random.default_rng([scenario.seed & 0xFFFFFFFF, 7])
@@ -226,6 +226,52 @@ def survey_pose(
     return best, info
 
 
+#: rounds of next-best views (each up to ``view_planning.NBV_VIEWS`` further views, the world rebuilt after it)
+NBV_ROUNDS = 2
+
+
+def _look_where_unseen(
+    scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
+    current: tuple[PerceivedWorld, tuple[Obstacle, ...], bool], renderer: Any, cm: CollisionModel,
+    q: NDArray[np.float64], finger: float,
+) -> tuple[PerceivedWorld, tuple[Obstacle, ...], bool, tuple[list[dict[str, Any]], float]]:
+    """Further views where the pick's region is still unseen (:func:`~kejia_arm.control.view_planning.next_views`,
+    the arm at ``q``), :data:`NBV_ROUNDS` rounds, the world rebuilt from every view after each; ``views`` is
+    extended. Returns the world, its obstacles, whether it has a support box, and (each round's choice, the
+    render time)."""
+    from kejia_arm.control.camera import look_at
+    from kejia_arm.control.view_planning import next_views, pick_region
+    from kejia_arm.planning.world.scene import bounding_radius
+
+    obj = scene.object(name)
+    K = intrinsics(scenario.camera)
+    placed = shapes_at(cm, q)
+    spheres = (np.array([np.asarray(X)[:3, 3] for _, X in placed]), np.array([bounding_radius(s) for s, _ in placed]))
+    robot = tuple(placed)
+    looks = [np.asarray(obj.X_WO)[:3, 3], np.asarray(obj.X_WO_place)[:3, 3]]
+    rounds: list[dict[str, Any]] = []
+    t_render = 0.0
+    world_seen = current
+    for _ in range(NBV_ROUNDS):
+        w = world_seen[0]
+        region = pick_region(w, np.asarray(scene.X_WB)[:3, 3], looks[0], looks[1])
+        floor_z = float(w.grid.lo[2]) + 0.1
+        chosen, info = next_views(w, region, looks, K, (scenario.camera.depth_min, scenario.camera.depth_max),
+                                  spheres, floor_z)
+        rounds.append(info)
+        if not chosen:
+            break
+        t0 = time.perf_counter()
+        renderer.set_arm(q, finger)
+        for k, (eye, look) in enumerate(chosen):
+            X = look_at(eye, look)
+            depth = np.asarray(renderer.depth(X, 2.0 + len(views) / 30.0 + k), dtype=float)
+            views.append(DepthView(depth, K, X, robot))
+        t_render += time.perf_counter() - t0
+        world_seen = _world_of(scenario, scene, name, est, views)
+    return world_seen[0], world_seen[1], world_seen[2], (rounds, t_render)
+
+
 @dataclass
 class PerceivedPlanScene:
     """What :func:`perceived_plan_scene` made: the scene to plan in, the world, its summary, and the survey
@@ -236,30 +282,78 @@ class PerceivedPlanScene:
     summary: dict[str, Any]
     survey_path: NDArray[np.float64] | None = None
     views: list[DepthView] = dataclasses.field(default_factory=list)
+    #: for a look after the place: the renderer of the simulated scene, the head camera's poses, the sighting's
+    #: estimate (its support plane), the scene the perceived obstacles were added to
+    renderer: Any = None
+    poses: list[NDArray[np.float64]] = dataclasses.field(default_factory=list)
+    estimate: Any = None
+    base_scene: Scene | None = None
+
+
+#: half-extent (m, horizontal) of the finer grids round the object and its place target; their height (m) above
+#: the coarse grid's floor
+FINE_HALF, FINE_HEIGHT = 0.11, 0.22
+
+
+def fine_boxes(
+    grid: GridSpec, centres: list[NDArray[np.float64]]
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """The boxes (lo, hi in W, m; whole voxels of ``grid``) of the finer grids: :data:`FINE_HALF` round each of
+    ``centres`` horizontally, from the grid's floor up :data:`FINE_HEIGHT`; boxes that overlap are merged into
+    their bounding box."""
+    boxes = []
+    for c in centres:
+        lo = np.array([c[0] - FINE_HALF, c[1] - FINE_HALF, grid.lo[2]])
+        hi = np.array([c[0] + FINE_HALF, c[1] + FINE_HALF, grid.lo[2] + FINE_HEIGHT])
+        boxes.append((lo, hi))
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                (a0, a1), (b0, b1) = boxes[i], boxes[j]
+                if np.all(a0 <= b1) and np.all(b0 <= a1):
+                    boxes[i] = (np.minimum(a0, b0), np.maximum(a1, b1))
+                    del boxes[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    out = []
+    for lo, hi in boxes:
+        a = grid.aligned(lo, hi)
+        if a is not None:
+            out.append(a)
+    return out
 
 
 def _world_of(
-    scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView]
+    scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
+    was_at: tuple[NDArray[np.float64], ...] = (),
 ) -> tuple[PerceivedWorld, tuple[Obstacle, ...], bool]:
-    """The perceived world of ``views`` with the target (its estimated pose in ``scene``) and the support
-    replaced; its obstacles (the support box first)."""
+    """The perceived world of ``views`` with the target (its estimated pose in ``scene``, and each of the poses
+    ``was_at`` it stood at in earlier views) and the support replaced; its obstacles (the support box first)."""
     s = scenario.perceived
     obj = scene.object(name)
     # the target's own margin: its reading's noise, no more - an obstacle beside it keeps its points
-    replace: list[tuple[Shape, NDArray[np.float64], float]] = [(obj.shape, obj.X_WO, s.target_margin)]
+    replace: list[tuple[Shape, NDArray[np.float64], float]] = [
+        (obj.shape, X, s.target_margin) for X in (obj.X_WO, *was_at)
+    ]
     support = support_box(est, views, 0.01)
     if support is not None:
         replace.append((support[0], support[1], s.replace_margin))
-    world = build_perceived_world(
-        views,
-        grid_for(scenario, scene, support, obj.X_WO),
-        robot_margin=s.robot_margin,
-        replace=replace,
-        replace_margin=s.replace_margin,
-        depth_tol=s.depth_tol,
-        unseen_occupied=s.unseen_occupied,
-    )
+    kw: dict[str, Any] = dict(robot_margin=s.robot_margin, replace=replace, replace_margin=s.replace_margin,
+                              depth_tol=s.depth_tol, unseen_occupied=s.unseen_occupied)
+    world = build_perceived_world(views, grid_for(scenario, scene, support, obj.X_WO), **kw)
+    fine: list[PerceivedWorld] = []
+    if s.fine_voxel > 0:
+        for lo, hi in fine_boxes(world.grid, [obj.X_WO[:3, 3], obj.X_WO_place[:3, 3], *[X[:3, 3] for X in was_at]]):
+            world.hand_over(lo, hi)
+            fine.append(build_perceived_world(views, GridSpec(tuple(lo), tuple(hi), s.fine_voxel), **kw))
+    world.fine = fine
     seen: tuple[Obstacle, ...] = world.obstacles()
+    for k, f in enumerate(fine):
+        seen += f.obstacles(f"perceived_fine{k}")
     if support is not None:
         seen = (Obstacle("perceived_support", support[0], support[1], (0.5, 0.4, 0.3, 1.0)), *seen)
     return world, seen, support is not None
@@ -318,8 +412,19 @@ def perceived_plan_scene(
             t_render += t3 - t2
             t_build += time.perf_counter() - t3
             path = np.array([q, q_s])
+    q_now = path[-1] if path is not None else q
+    nbv: list[dict[str, Any]] = []
+    if renderer is not None and scenario.perceived.unseen_occupied:
+        t2 = time.perf_counter()
+        world, seen, has_support, more = _look_where_unseen(
+            scenario, scene, name, sighting.estimate, views, (world, seen, has_support), renderer, cm, q_now,
+            finger_position)
+        nbv, t_more = more
+        t_render += t_more
+        t_build += time.perf_counter() - t2 - t_more
     summary = {
         **world.summary(),
+        "next_views": nbv,
         "world": scenario.world,
         "boxes": len(seen) - int(has_support),
         "support_box": has_support,
@@ -330,4 +435,67 @@ def perceived_plan_scene(
         "build_time": t_build,
         "world_time": time.perf_counter() - t0,
     }
-    return PerceivedPlanScene(planning_scene(seen), world, summary, path, views)
+    return PerceivedPlanScene(planning_scene(seen), world, summary, path, views, renderer, poses, sighting.estimate,
+                              scene)
+
+
+def station_positions(session: Any) -> NDArray[np.float64]:
+    """The simulated station's plant positions (arm, fingers, free objects) at the session's time."""
+    plant = session.arm.station.GetSubsystemByName("plant")
+    return np.asarray(plant.GetPositions(plant.GetMyContextFromRoot(session.ctx)), dtype=float)
+
+
+def look_after_place(
+    scenario: Scenario, seen: PerceivedPlanScene, name: str, session: Any, q: NDArray[np.float64], finger: float,
+) -> tuple[Scene | None, NDArray[np.float64] | None, dict[str, Any]]:
+    """Look again with the object set down and the fingers open, the arm at ``q`` (measured): the station's
+    camera estimates where the object now stands (:func:`~kejia_arm.control.perceive.perceive`) and every head
+    camera position renders the simulation's state; the world is rebuilt from every view so far (the object
+    replaced at its new estimate and where it stood before). Returns the scene to plan the retreat and return in
+    (None without an estimate), the placed object's estimated pose, and a summary."""
+    from kejia_arm.control.perceive import perceive
+
+    t0 = time.perf_counter()
+    base = seen.base_scene
+    obj = base.object(name) if base is not None else None
+    if seen.renderer is None or base is None or obj is None:
+        return None, None, {"looked": False, "why": "no head camera"}
+    from kejia_arm.planning.perception.object_pose import estimate_object_pose
+    from kejia_arm.planning.perception.point_cloud import depth_to_cloud
+
+    est, _cloud, first = perceive(session.arm.diagram, session.ctx, scenario, obj)
+    cm = CollisionModel(dataclasses.replace(base, obstacles=(), objects=()))
+    cm.set_finger_position(finger)
+    robot = tuple(shapes_at(cm, q))
+    K = intrinsics(scenario.camera)
+    t_sim = float(session.now)
+    views = [*seen.views, DepthView(np.asarray(first["depth"], dtype=float), K, np.asarray(first["X_WC"]), robot)]
+    seen.renderer.set_positions(station_positions(session))
+    # every head camera position, and every further view the first look took, from the simulation's state now
+    eyes: list[NDArray[np.float64]] = []
+    for v in seen.views:
+        if not any(np.allclose(v.X_WC, e) for e in [np.asarray(first["X_WC"]), *eyes]):
+            eyes.append(v.X_WC)
+    tried = [est]
+    for k, X in enumerate(eyes):
+        depth = np.asarray(seen.renderer.depth(X, t_sim + (k + 1) / 30.0), dtype=float)
+        views.append(DepthView(depth, K, X, robot))
+        if est.X_WO is None:
+            rgb = seen.renderer.color(X)
+            est = estimate_object_pose(depth_to_cloud(depth, K, X, rgb), obj.shape, obj.color, X[:3, 3],
+                                       seed=scenario.seed)
+            tried.append(est)
+    t1 = time.perf_counter()
+    if est.X_WO is None:
+        return None, None, {"looked": True, "views_tried": len(tried), "why": f"placed object not seen: {est.message}"}
+    X_placed = np.asarray(est.X_WO, dtype=float)
+    scene = base.with_object_pose(name, X_placed)
+    world, boxes, _ = _world_of(scenario, scene, name, seen.estimate, views, was_at=(np.asarray(obj.X_WO),))
+    modelled = tuple(o for o in scene.obstacles if not o.name.startswith(UNMODELLED_PREFIX))
+    plan_scene = dataclasses.replace(scene, obstacles=boxes if scenario.world == "perceived" else modelled + boxes)
+    seen.views = views
+    info = {"looked": True, "views": len(views), "estimated_from_view": len(tried) - 1,
+            "X_WO_placed_estimated": np.round(X_placed, 6).tolist(),
+            "unseen": int(world.unseen.sum()), "boxes": len(boxes), "render_time": t1 - t0,
+            "build_time": time.perf_counter() - t1}
+    return plan_scene, X_placed, info

@@ -449,6 +449,29 @@ def plan_pick(
     )
 
 
+def plan_after_place(
+    scene: Scene, name: str, X_WO_placed: NDArray[np.float64], q_place: NDArray[np.float64],
+    q_home: NDArray[np.float64], finger_open: float, d_back: float, settings: PickPlanSettings,
+) -> tuple[list[PickSegment] | None, str]:
+    """The retreat (gripper opened first) and the return to ``q_home`` from the set-down's end ``q_place``, planned
+    again in ``scene`` with the placed object at ``X_WO_placed`` (where a look after the place saw it), as
+    :func:`plan_pick` plans them (``d_back``: the grasp's approach distance, m). (segments, "") or (None, why)."""
+    params = settings.params
+    placed = scene.with_object_pose(name, X_WO_placed)
+    cm = CollisionModel(placed, params, finger_position=finger_open)
+    pick = _Pick(placed, name, placed.object(name), np.asarray(q_home, dtype=float), settings,
+                 invert(np.asarray(scene.X_WB)), cm)
+    X_WT_place = np.asarray(scene.X_WB) @ fk(params, np.asarray(q_place, dtype=float))
+    retreat, why = _retreat(pick, X_WT_place, np.asarray(q_place, dtype=float), d_back)
+    if retreat is None:
+        return None, f"retreat line {why}"
+    home, src_home = _return_home(pick, finger_open, X_WO_placed, retreat[-1])
+    segs = [PickSegment("retreat", retreat, "straight line (IK), planned after the place", 0.0, "open")]
+    if home is not None:
+        segs.append(PickSegment("return", home, src_home, 0.0))
+    return segs, "" if home is not None else f"no return to the start ({src_home})"
+
+
 def time_segments(plan: PickPlan, settings: PickPlanSettings) -> tuple[bool, str]:
     """Time every segment of ``plan`` in place with ``time_path_in_limits`` (``time_path``, re-timed through more
     points of the same path where the curve left a joint limit between via points); returns (ok, message of

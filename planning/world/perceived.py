@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from dataclasses import field as dc_field
 from typing import Any, Protocol
 
 import numpy as np
@@ -125,6 +126,15 @@ class GridSpec:
         n = np.ceil((np.asarray(self.hi) - np.asarray(self.lo)) / self.voxel - 1e-9).astype(int)
         return (int(n[0]), int(n[1]), int(n[2]))
 
+    def aligned(self, lo: ArrayLike, hi: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """The box ``lo``-``hi`` (W, m) grown to whole voxels of this grid and cut to it; None if nothing is left."""
+        g0, v, n = np.asarray(self.lo, dtype=float), self.voxel, np.asarray(self.shape)
+        a = np.clip(np.floor((np.asarray(lo, dtype=float) - g0) / v), 0, n)
+        b = np.clip(np.ceil((np.asarray(hi, dtype=float) - g0) / v), 0, n)
+        if np.any(b <= a):
+            return None
+        return g0 + a * v, g0 + b * v
+
     def centres(self) -> NDArray[np.float64]:
         """Every voxel centre (nx, ny, nz, 3) in the world."""
         axes = [self.lo[i] + self.voxel * (np.arange(n) + 0.5) for i, n in enumerate(self.shape)]
@@ -210,6 +220,8 @@ class PerceivedWorld:
     removed_replaced: int
     #: the index (into the build's views) of the view each kept point came from, (n,); None if not known
     point_view: NDArray[np.int64] | None = None
+    #: finer worlds over boxes of this grid that were handed over to them (:meth:`hand_over`)
+    fine: list[PerceivedWorld] = dc_field(default_factory=list)
 
     @property
     def field(self) -> NDArray[np.float64]:
@@ -268,10 +280,39 @@ class PerceivedWorld:
             self.__dict__["_lookup_cache"] = cached
         return cached
 
+    def hand_over(self, lo: ArrayLike, hi: ArrayLike) -> int:
+        """Leave the voxels whose centres lie in the box ``lo``-``hi`` (W, m) to a finer world built over it: they
+        become accounted here (neither occupied nor unseen). The box should be whole voxels of this grid
+        (:meth:`GridSpec.aligned`), so that no voxel reaches out of it. Returns how many voxels were handed over."""
+        c = self.grid.centres()
+        inside = np.all((c >= np.asarray(lo, dtype=float)) & (c <= np.asarray(hi, dtype=float)), axis=-1)
+        self.occupied &= ~inside
+        self.seen_free &= ~inside
+        self.accounted |= inside
+        for key in ("_field", "_lookup_cache"):
+            self.__dict__.pop(key, None)
+        return int(inside.sum())
+
     def blocked_centres(self) -> NDArray[np.float64]:
         """The centres (n, 3) of the blocking voxels, for drawing."""
         i = np.argwhere(self.blocked)
         return np.asarray(self.grid.lo) + self.grid.voxel * (i + 0.5)
+
+    def unseen_centres(self) -> NDArray[np.float64]:
+        """The centres (n, 3) of the unseen voxels, the finer worlds' included."""
+        i = np.argwhere(self.unseen)
+        own = np.asarray(self.grid.lo) + self.grid.voxel * (i + 0.5)
+        return np.concatenate([own, *[f.unseen_centres() for f in self.fine]])
+
+    def occupied_at(self, p: ArrayLike) -> NDArray[np.bool_]:
+        """Whether points p (..., 3) in W fall in an occupied voxel, of this grid or of a finer one."""
+        c = np.asarray(p, dtype=float)
+        ijk, inside = self.grid.index(c)
+        ijk = np.clip(ijk, 0, np.asarray(self.grid.shape) - 1)
+        out = inside & self.occupied[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
+        for f in self.fine:
+            out |= f.occupied_at(c)
+        return out
 
     def boxes(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """The blocking voxels as disjoint axis-aligned boxes of whole voxels: (lo, hi) index corners
@@ -293,7 +334,7 @@ class PerceivedWorld:
         return tuple(out)
 
     def summary(self) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "voxel": self.grid.voxel,
             "shape": list(self.grid.shape),
             "points": int(self.points.shape[0]),
@@ -304,6 +345,9 @@ class PerceivedWorld:
             "removed_robot_points": self.removed_robot,
             "removed_replaced_points": self.removed_replaced,
         }
+        if self.fine:
+            out["fine"] = [{k: f.summary()[k] for k in ("voxel", "shape", "occupied", "unseen")} for f in self.fine]
+        return out
 
 
 def _runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:

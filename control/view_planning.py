@@ -1,0 +1,148 @@
+"""Where to look next: camera positions chosen to see the unseen space the pick needs (next-best views).
+
+The first views (the head camera at ``camera.position`` and at each of ``camera.look_again_from``) leave space
+unseen: behind unmodelled obstacles, under a shelf's top board, beside the arm. With unseen space blocking (the
+default), a pre-grasp or a set-down that reaches into it has no plan. :func:`next_views` chooses, greedily, up
+to :data:`NBV_VIEWS` further camera positions from a fixed family around the object and its place target
+(:func:`candidate_eyes`), each the one that sees the most of the still unseen voxels of the pick's region
+(:func:`pick_region`), judged in the world built so far: a voxel counts as seen from an eye when it lies in the
+camera's frustum and range and the straight ray to it crosses no occupied voxel and none of the arm's bounding
+spheres (unseen voxels on the way are taken as passable: optimistic, the rendering then tells). Nothing here
+reads the simulated scene: the choice is made from the perceived world, the arm's model and the camera's
+intrinsics.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kejia_arm.planning.world.perceived import PerceivedWorld
+
+#: distance (m) of the candidate camera positions from the point they look at (the object or its place target)
+NBV_RANGE = 0.75
+#: elevations (deg above the horizontal) of the candidate camera positions
+NBV_ELEVATIONS_DEG = (12.0, 35.0, 60.0)
+#: azimuth step (deg) of the candidate camera positions round the vertical
+NBV_AZIMUTH_STEP_DEG = 30.0
+#: most further views a look takes
+NBV_VIEWS = 3
+#: a further view is taken only where it would see at least this many unseen voxels of the pick's region
+NBV_MIN_GAIN = 6
+#: the pick's region: voxels within this horizontal distance (m) of the lines base-object, object-target, base-target
+NBV_REGION = 0.2
+
+
+def _segment_distance(p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Distance of points p (n, 2) to the segment a-b (2,)."""
+    ab = b - a
+    L2 = float(ab @ ab)
+    t = np.zeros(p.shape[0]) if L2 < 1e-12 else np.clip((p - a) @ ab / L2, 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
+def pick_region(world: PerceivedWorld, p_base: Any, p_object: Any, p_target: Any) -> NDArray[np.bool_]:
+    """The voxels (grid-shaped mask) the pick's motions pass near: within :data:`NBV_REGION` (horizontally) of
+    the lines between the arm's base, the object and its place target."""
+    c = world.grid.centres()[..., :2].reshape(-1, 2)
+    pts = [np.asarray(x, dtype=float)[:2] for x in (p_base, p_object, p_target)]
+    d = np.minimum.reduce([_segment_distance(c, pts[i], pts[j]) for i, j in ((0, 1), (1, 2), (0, 2))])
+    return (d <= NBV_REGION).reshape(world.grid.shape)
+
+
+def candidate_eyes(
+    looks: list[NDArray[np.float64]], floor_z: float
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """(camera position, the point it looks at) in W: round each of ``looks`` at :data:`NBV_RANGE`, at every
+    :data:`NBV_AZIMUTH_STEP_DEG` and each of :data:`NBV_ELEVATIONS_DEG`, above ``floor_z`` (m)."""
+    out = []
+    for look in looks:
+        for el in NBV_ELEVATIONS_DEG:
+            for az in np.arange(0.0, 360.0, NBV_AZIMUTH_STEP_DEG):
+                e, a = math.radians(el), math.radians(float(az))
+                eye = look + NBV_RANGE * np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+                if eye[2] > floor_z:
+                    out.append((eye, np.asarray(look, dtype=float)))
+    return out
+
+
+def visible_from(
+    world: PerceivedWorld, eye: NDArray[np.float64], look: NDArray[np.float64], points: NDArray[np.float64],
+    camera: Any, depth_range: tuple[float, float], spheres: tuple[NDArray[np.float64], NDArray[np.float64]],
+) -> NDArray[np.bool_]:
+    """Which of ``points`` (n, 3) a camera at ``eye`` looking at ``look`` would see: in its frustum
+    (``camera``: width, height, fx, fy) and ``depth_range`` (m), the ray to the point free of occupied voxels
+    (sampled every half voxel up to one voxel short of the point) and of the spheres (centres (s, 3), radii (s,))."""
+    from kejia_arm.control.camera import look_at
+
+    X = look_at(eye, look)
+    p_C = (points - eye) @ X[:3, :3]
+    z = p_C[:, 2]
+    ok = (z >= depth_range[0]) & (z <= depth_range[1])
+    zz = np.maximum(z, 1e-6)
+    ok &= np.abs(p_C[:, 0] / zz) * camera.fx <= camera.width / 2
+    ok &= np.abs(p_C[:, 1] / zz) * camera.fy <= camera.height / 2
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return ok
+    d = points[idx] - eye
+    length = np.linalg.norm(d, axis=1)
+    u = d / length[:, None]
+    # the arm's spheres
+    centres, radii = spheres
+    if centres.size:
+        oc = centres - eye
+        t = u @ oc.T
+        perp2 = np.einsum("ij,ij->i", oc, oc)[None, :] - t * t
+        ok[idx[np.any((t > 0) & (t < length[:, None]) & (perp2 < radii[None, :] ** 2), axis=1)]] = False
+    step = min([world.grid.voxel, *[f.grid.voxel for f in world.fine]]) / 2
+    ts = np.arange(step, float(length.max()), step)
+    for k0 in range(0, ts.size, 16):
+        tt = ts[k0 : k0 + 16]
+        s = eye + u[:, None, :] * tt[None, :, None]  # (m, k, 3)
+        before = tt[None, :] < (length[:, None] - 2 * step)
+        hit = before & world.occupied_at(s)
+        ok[idx[hit.any(axis=1)]] = False
+    return ok
+
+
+def next_views(
+    world: PerceivedWorld, region: NDArray[np.bool_], looks: list[NDArray[np.float64]], camera: Any,
+    depth_range: tuple[float, float], spheres: tuple[NDArray[np.float64], NDArray[np.float64]], floor_z: float,
+    n: int = NBV_VIEWS,
+) -> tuple[list[tuple[NDArray[np.float64], NDArray[np.float64]]], dict[str, Any]]:
+    """Up to ``n`` camera positions (and the points they look at) that see the most of the unseen voxels in
+    ``region`` and in the world's finer grids (``PerceivedWorld.fine``), chosen greedily (each for the voxels
+    the ones before it leave); see the module docstring.
+    Positions inside a blocking voxel are skipped. Returns the views and what was chosen from what."""
+    target = np.argwhere(world.unseen & region)
+    pts = np.concatenate([np.asarray(world.grid.lo) + world.grid.voxel * (target + 0.5),
+                          *[f.unseen_centres() for f in world.fine]])
+    info: dict[str, Any] = {"unseen_in_region": int(pts.shape[0]), "gains": []}
+    if pts.shape[0] == 0:
+        return [], info
+    cands = []
+    for eye, look in candidate_eyes(looks, floor_z):
+        ijk, inside = world.grid.index(eye[None, :])
+        if inside[0] and world.blocked[tuple(ijk[0])]:
+            continue
+        cands.append((eye, look, visible_from(world, eye, look, pts, camera, depth_range, spheres)))
+    info["candidates"] = len(cands)
+    left = np.ones(pts.shape[0], dtype=bool)
+    chosen = []
+    for _ in range(n):
+        if not cands:
+            break
+        gains = [int((v & left).sum()) for _, _, v in cands]
+        k = int(np.argmax(gains))
+        if gains[k] < NBV_MIN_GAIN:
+            break
+        eye, look, v = cands.pop(k)
+        chosen.append((eye, look))
+        info["gains"].append(gains[k])
+        left &= ~v
+    info["eyes"] = [np.round(e, 3).tolist() for e, _ in chosen]
+    return chosen, info
