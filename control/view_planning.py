@@ -6,8 +6,9 @@ default), a pre-grasp or a set-down that reaches into it has no plan. :func:`nex
 to :data:`NBV_VIEWS` further camera positions from a fixed family around the object and its place target
 (:func:`candidate_eyes`), each the one that sees the most of the still unseen voxels of the pick's region
 (:func:`pick_region`), judged in the world built so far: a voxel counts as seen from an eye when it lies in the
-camera's frustum and range and the straight ray to it crosses no occupied voxel and none of the arm's bounding
-spheres (unseen voxels on the way are taken as passable: optimistic, the rendering then tells). Nothing here
+camera's frustum and range and the straight ray to it crosses no occupied voxel, none of the arm's bounding
+spheres and at most :data:`NBV_UNSEEN_DEPTH` of unseen space (a little unseen space on the way is taken as
+passable: optimistic, the rendering then tells; much of it is likely solid). Nothing here
 reads the simulated scene: the choice is made from the perceived world, the arm's model and the camera's
 intrinsics.
 """
@@ -32,6 +33,9 @@ NBV_AZIMUTH_STEP_DEG = 30.0
 NBV_VIEWS = 3
 #: a further view is taken only where it would see at least this many unseen voxels of the pick's region
 NBV_MIN_GAIN = 6
+#: a ray that crosses more unseen space than this (m) before its voxel is taken as blocked (a wall nobody saw the
+#: face of, the inside of a table)
+NBV_UNSEEN_DEPTH = 0.08
 #: the pick's region: voxels within this horizontal distance (m) of the lines base-object, object-target, base-target
 NBV_REGION = 0.2
 
@@ -100,12 +104,15 @@ def visible_from(
         ok[idx[np.any((t > 0) & (t < length[:, None]) & (perp2 < radii[None, :] ** 2), axis=1)]] = False
     step = min([world.grid.voxel, *[f.grid.voxel for f in world.fine]]) / 2
     ts = np.arange(step, float(length.max()), step)
+    unseen_run = np.zeros(idx.size)
     for k0 in range(0, ts.size, 16):
         tt = ts[k0 : k0 + 16]
         s = eye + u[:, None, :] * tt[None, :, None]  # (m, k, 3)
         before = tt[None, :] < (length[:, None] - 2 * step)
         hit = before & world.occupied_at(s)
         ok[idx[hit.any(axis=1)]] = False
+        unseen_run += (before & world.unseen_at(s)).sum(axis=1) * step
+    ok[idx[unseen_run > NBV_UNSEEN_DEPTH]] = False
     return ok
 
 

@@ -193,23 +193,31 @@ def hidden_by_arm(
     return hidden
 
 
+#: (joint 2, joint 3) changes (deg) from the start tried as survey poses, each with joint 1 as it is and turned by
+#: each of :data:`SURVEY_TURNS_DEG`: the arm raised or drawn back out of the cameras' way
+SURVEY_REACH_DEG = ((15.0, 0.0), (30.0, 0.0), (15.0, 30.0), (30.0, 30.0), (30.0, -30.0), (-15.0, 0.0), (-30.0, 0.0),
+                    (0.0, -30.0), (0.0, 30.0), (-30.0, 30.0), (-15.0, 15.0), (-15.0, -15.0))
+
+
 def survey_pose(
     scenario: Scenario, scene: Scene, world: PerceivedWorld, q0: NDArray[np.float64], finger: float,
-    eyes: NDArray[np.float64],
+    eyes: NDArray[np.float64], unseen: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64] | None, dict[str, Any]]:
-    """The configuration to look again from: among joint 1 turned from ``q0`` (:data:`SURVEY_TURNS_DEG`) and
-    :data:`SURVEY_SAMPLES` seeded in-limit configurations, those reached from ``q0`` by a joint line free in
-    ``scene`` (the first look's world, unseen space blocking), the one that hides the fewest of the world's
-    unseen voxels from every camera (:func:`hidden_by_arm`); None where none hides fewer than ``q0``."""
+    """The configuration to look again from: among joint 1 turned from ``q0`` (:data:`SURVEY_TURNS_DEG`), the arm
+    raised or drawn back (:data:`SURVEY_REACH_DEG`, with each turn) and :data:`SURVEY_SAMPLES` seeded in-limit
+    configurations, those reached from ``q0`` by a joint line free in ``scene`` (the first look's world, unseen
+    space blocking), the one that hides the fewest of the ``unseen`` points (default: every unseen voxel of the
+    world) from every camera (:func:`hidden_by_arm`); None where none hides fewer than ``q0``."""
     from kejia_arm.planning.grasping.straight_moves import path_free
 
     cm = CollisionModel(scene)
     cm.set_finger_position(finger)
-    unseen = world.unseen_centres()
+    unseen = world.unseen_centres() if unseen is None else unseen
     base = int(hidden_by_arm(cm, q0, unseen, eyes).sum())
     lim = cm.params.limits
     rng = np.random.default_rng([scenario.seed & 0xFFFFFFFF, 7])
     turns = [q0 + np.radians([d, 0, 0, 0, 0, 0]) for d in SURVEY_TURNS_DEG]
+    turns += [q0 + np.radians([d, a, b, 0, 0, 0]) for a, b in SURVEY_REACH_DEG for d in (0.0, *SURVEY_TURNS_DEG)]
     samples = list(rng.uniform(lim.lower, lim.upper, size=(SURVEY_SAMPLES, 6)))
     best, best_n, tried = None, base, 0
     for q in [*turns, *samples]:
@@ -232,22 +240,20 @@ NBV_ROUNDS = 2
 
 def _look_where_unseen(
     scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
-    current: tuple[PerceivedWorld, tuple[Obstacle, ...], bool], renderer: Any, cm: CollisionModel,
-    q: NDArray[np.float64], finger: float,
+    current: tuple[PerceivedWorld, tuple[Obstacle, ...], bool], renderer: Any,
+    robot: tuple[tuple[Shape, NDArray[np.float64]], ...], q: NDArray[np.float64], finger: float,
 ) -> tuple[PerceivedWorld, tuple[Obstacle, ...], bool, tuple[list[dict[str, Any]], float]]:
     """Further views where the pick's region is still unseen (:func:`~kejia_arm.control.view_planning.next_views`,
-    the arm at ``q``), :data:`NBV_ROUNDS` rounds, the world rebuilt from every view after each; ``views`` is
-    extended. Returns the world, its obstacles, whether it has a support box, and (each round's choice, the
-    render time)."""
+    the arm at ``q``, its shapes ``robot``), :data:`NBV_ROUNDS` rounds, the world rebuilt from every view after
+    each; ``views`` is extended. Returns the world, its obstacles, whether it has a support box, and (each
+    round's choice, the render time)."""
     from kejia_arm.control.camera import look_at
     from kejia_arm.control.view_planning import next_views, pick_region
     from kejia_arm.planning.world.scene import bounding_radius
 
     obj = scene.object(name)
     K = intrinsics(scenario.camera)
-    placed = shapes_at(cm, q)
-    spheres = (np.array([np.asarray(X)[:3, 3] for _, X in placed]), np.array([bounding_radius(s) for s, _ in placed]))
-    robot = tuple(placed)
+    spheres = (np.array([np.asarray(X)[:3, 3] for _, X in robot]), np.array([bounding_radius(s) for s, _ in robot]))
     looks = [np.asarray(obj.X_WO)[:3, 3], np.asarray(obj.X_WO_place)[:3, 3]]
     rounds: list[dict[str, Any]] = []
     t_render = 0.0
@@ -401,8 +407,15 @@ def perceived_plan_scene(
     survey: dict[str, Any] = {}
     path = None
     if renderer is not None and scenario.perceived.unseen_occupied and world.unseen.any():
+        from kejia_arm.control.view_planning import pick_region
+
         eyes = np.array([X[:3, 3] for X in poses])
-        q_s, survey = survey_pose(scenario, planning_scene(seen), world, q, finger_position, eyes)
+        obj = scene.object(name)
+        region = pick_region(world, np.asarray(scene.X_WB)[:3, 3], obj.X_WO[:3, 3], obj.X_WO_place[:3, 3])
+        cells = np.argwhere(world.unseen & region)
+        unseen = np.concatenate([np.asarray(world.grid.lo) + world.grid.voxel * (cells + 0.5),
+                                 *[f.unseen_centres() for f in world.fine]])
+        q_s, survey = survey_pose(scenario, planning_scene(seen), world, q, finger_position, eyes, unseen)
         if q_s is not None:
             t2 = time.perf_counter()
             r_s = tuple(shapes_at(cm, q_s))
@@ -413,11 +426,12 @@ def perceived_plan_scene(
             t_build += time.perf_counter() - t3
             path = np.array([q, q_s])
     q_now = path[-1] if path is not None else q
+    r_now = views[-1].robot if path is not None else r0
     nbv: list[dict[str, Any]] = []
     if renderer is not None and scenario.perceived.unseen_occupied:
         t2 = time.perf_counter()
         world, seen, has_support, more = _look_where_unseen(
-            scenario, scene, name, sighting.estimate, views, (world, seen, has_support), renderer, cm, q_now,
+            scenario, scene, name, sighting.estimate, views, (world, seen, has_support), renderer, r_now, q_now,
             finger_position)
         nbv, t_more = more
         t_render += t_more

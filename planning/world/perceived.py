@@ -304,6 +304,16 @@ class PerceivedWorld:
         own = np.asarray(self.grid.lo) + self.grid.voxel * (i + 0.5)
         return np.concatenate([own, *[f.unseen_centres() for f in self.fine]])
 
+    def unseen_at(self, p: ArrayLike) -> NDArray[np.bool_]:
+        """Whether points p (..., 3) in W fall in an unseen voxel (of this grid, or of a finer one where it has one)."""
+        c = np.asarray(p, dtype=float)
+        ijk, inside = self.grid.index(c)
+        ijk = np.clip(ijk, 0, np.asarray(self.grid.shape) - 1)
+        out = inside & self.unseen[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
+        for f in self.fine:
+            out |= f.unseen_at(c)
+        return out
+
     def occupied_at(self, p: ArrayLike) -> NDArray[np.bool_]:
         """Whether points p (..., 3) in W fall in an occupied voxel, of this grid or of a finer one."""
         c = np.asarray(p, dtype=float)

@@ -1,0 +1,105 @@
+"""Next-best views and the finer grids of the perceived world, on analytic scenes rendered by the independent
+ray caster of ``tests/planning/world/test_perceived.py``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kejia_arm.control.view_planning import NBV_RANGE, candidate_eyes, next_views, pick_region, visible_from
+from kejia_arm.planning.world.perceived import DepthView, GridSpec, build_perceived_world, shape_distance
+from kejia_arm.planning.world.scene import Box, pose
+from tests.planning.world.test_perceived import Cam, look_at, render
+
+TABLE = (Box((1.0, 1.0, 0.04)), pose([0.5, 0.0, 0.48]))  # top face at z = 0.50
+WALL = (Box((0.04, 0.5, 0.3)), pose([0.42, 0.0, 0.65]))  # a tall wall in front of the object
+FLOOR = (Box((20.0, 20.0, 0.1)), pose([0.0, 0.0, -0.05]))  # past the table's edge a ray reads the floor
+OBJECT = np.array([0.55, 0.0, 0.54])
+CAM = Cam(width=160, height=120, fx=130.0, fy=130.0, cx=80.0, cy=60.0)
+NO_ARM = (np.zeros((0, 3)), np.zeros(0))
+
+
+def _world(views, voxel: float = 0.02):
+    return build_perceived_world(views, GridSpec((0.1, -0.4, 0.46), (0.9, 0.4, 0.9), voxel))
+
+
+def _view(eye, target=OBJECT) -> DepthView:
+    X = look_at(np.asarray(eye, dtype=float), target)
+    return DepthView(render(CAM, X, [FLOOR, TABLE, WALL]), CAM, X)
+
+
+def test_the_chosen_view_sees_what_the_first_one_could_not() -> None:
+    """A camera low in front of a wall leaves the space behind it unseen; the next view is chosen from the world
+    alone (no scene geometry), and rendering it (the independent ray caster) makes that space seen."""
+    first = _view([-0.1, 0.0, 0.7])
+    w = _world([first])
+    region = pick_region(w, [0.1, 0.0, 0.0], OBJECT, OBJECT + [0.1, 0.0, 0.0])
+    before = int((w.unseen & region).sum())
+    assert before > 50
+    chosen, info = next_views(w, region, [OBJECT], CAM, (0.2, 3.0), NO_ARM, floor_z=0.55, n=1)
+    assert len(chosen) == 1 and info["gains"][0] > 0
+    eye, look = chosen[0]
+    assert abs(np.linalg.norm(eye - look) - NBV_RANGE) < 1e-9
+    w2 = _world([first, _view(eye, look)])
+    after = int((w2.unseen & region).sum())
+    # at least half of what the choice predicted is seen (the prediction takes a little unseen space as passable)
+    assert before - after >= 0.5 * info["gains"][0], (before, after, info["gains"])
+    # the first camera's own position, offered alone, sees nothing of it (the wall is in the way)
+    pts = w.grid.centres()[w.unseen & region]
+    assert visible_from(w, np.array([-0.1, 0.0, 0.7]), OBJECT, pts, CAM, (0.2, 3.0), NO_ARM).sum() < 0.1 * before
+
+
+def test_a_ray_through_an_occupied_voxel_the_arm_or_deep_unseen_space_does_not_count() -> None:
+    w = _world([_view([-0.4, 0.0, 1.0])])
+    deep = np.array([0.6, 0.0, 0.6])  # in the wall's shadow, ~15 cm under its upper edge (z ~0.756 at x = 0.6)
+    shallow = np.array([0.6, 0.0, 0.73])  # in the shadow too, ~3 cm under that edge
+    assert w.unseen_at(deep[None])[0] and w.unseen_at(shallow[None])[0]
+    eye = np.array([-0.2, 0.0, 0.62])  # level with the wall's middle: the ray crosses the wall's occupied voxels
+    assert not visible_from(w, eye, deep, deep[None], CAM, (0.2, 3.0), NO_ARM)[0]
+    above = np.array([0.75, 0.0, 1.35])
+    assert visible_from(w, above, shallow, shallow[None], CAM, (0.2, 3.0), NO_ARM)[0]
+    assert not visible_from(w, above, deep, deep[None], CAM, (0.2, 3.0), NO_ARM)[0]  # more than NBV_UNSEEN_DEPTH
+    ball = (np.array([(above + shallow) / 2]), np.array([0.05]))
+    assert not visible_from(w, above, shallow, shallow[None], CAM, (0.2, 3.0), ball)[0]
+
+
+def test_candidate_eyes_stand_round_the_looks_above_the_floor() -> None:
+    eyes = candidate_eyes([OBJECT], floor_z=0.6)
+    assert eyes
+    for eye, look in eyes:
+        assert abs(np.linalg.norm(eye - look) - NBV_RANGE) < 1e-9 and eye[2] > 0.6
+
+
+def test_a_finer_grid_takes_over_its_box_and_rounds_less() -> None:
+    """Handed over to a 1 cm grid, the block's box keeps every point blocked and the blocking space reaches at
+    most a 1 cm voxel's diagonal beyond the block's true surface (2 cm ones reach up to twice as far)."""
+    block = (Box((0.06, 0.06, 0.1)), pose([0.55, 0.013, 0.55]))
+    X = look_at(np.array([0.5, -0.6, 1.2]), OBJECT)
+    view = DepthView(render(CAM, X, [FLOOR, TABLE, block]), CAM, X)
+    coarse = build_perceived_world([view], GridSpec((0.1, -0.4, 0.46), (0.9, 0.4, 0.9), 0.02), unseen_occupied=False)
+    box = coarse.grid.aligned([0.45, -0.1, 0.46], [0.65, 0.1, 0.7])
+    assert box is not None
+    lo, hi = box
+    # whole voxels of the coarse grid
+    np.testing.assert_allclose(((lo - coarse.grid.lo) / 0.02) % 1.0, 0.0, atol=1e-9)
+    reach_coarse = _reach(coarse, block)
+    handed = coarse.hand_over(lo, hi)
+    assert handed > 0 and not coarse.occupied[np.all(
+        (coarse.grid.centres() >= lo) & (coarse.grid.centres() <= hi), axis=-1)].any()
+    fine = build_perceived_world([view], GridSpec(tuple(lo), tuple(hi), 0.01), unseen_occupied=False)
+    coarse.fine = [fine]
+    reach_fine = _reach(fine, block)
+    assert reach_fine <= 0.01 * np.sqrt(3) + 1e-9 < reach_coarse
+    # every kept point near the block is blocked in the finer world
+    near = fine.points[shape_distance(fine.points, *block) < 0.002]
+    assert near.size and coarse.occupied_at(near).all()
+
+
+def _reach(world, block) -> float:
+    """How far (m) the blocking voxels' cubes reach beyond the block's surface (the farthest cube corner)."""
+    c = world.blocked_centres()
+    c = c[c[:, 2] > 0.53]  # above the table top's voxels
+    h = world.grid.voxel / 2
+    corners = np.concatenate([c + h * np.array([sx, sy, sz]) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    d = shape_distance(corners, *block)
+    near = d < 0.05  # the block's cubes, not the table's
+    return float(d[near].max())
