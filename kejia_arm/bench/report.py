@@ -778,6 +778,8 @@ def _area_table(area: str, rows: str | None = None) -> Callable[[Path], str]:
     return render
 
 
+from kejia_arm.bench.pick_report import render_pick_unmodelled  # noqa: E402  (the pick's obstacle table)
+
 RENDERERS: dict[str, Callable[[Path], str]] = {
     "headline": render_headline,
     "planning_suites": render_planning_suites,
@@ -796,6 +798,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "model_figures": _area_table("model", "model_page"),
     "trajectory_figures": _area_table("trajectory", "trajectory_page"),
     "dynamics_figures": _area_table("model", "dynamics"),
+    "pick_unmodelled": render_pick_unmodelled,
 }
 
 

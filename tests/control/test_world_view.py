@@ -222,3 +222,28 @@ def test_the_held_object_is_attached_and_its_points_are_gone() -> None:
     assert any(b == "perceived_probe" for _, b in held.check(q).pairs)
     bare = CollisionModel(scene2)  # without the object attached nothing of the robot meets the probe
     assert not any(b == "perceived_probe" for _, b in bare.check(q).pairs)
+
+
+def test_after_the_place_the_camera_looks_again_and_the_retreat_is_planned_there() -> None:
+    """table_pick seed 10, 4 unmodelled obstacles, ``world: perceived``: with the box set down and the fingers
+    open the camera looks again (the station's camera, then each further position rendering the simulation's
+    state), sees the box where it now stands, and the retreat and the return are planned in that world and
+    played from where the set-down ended."""
+    from kejia_arm.control.pick_task import run_pick
+
+    sc = _scenario("world=perceived", "unmodelled_obstacles=4", "seed=10", "task.placement.randomize=true")
+    assert sc.perceived.look_after_place
+    r = run_pick(sc)
+    assert r.success, r.message
+    after = r.world["after_place"]
+    assert after["looked"] and after["replanned"] == ["retreat", "return"], after
+    assert after["views"] > r.world["views"]  # the views of the first look, and those after the place
+    # seen where the simulation put it (within the estimate's 6 mm p95 class; the retreat leaves it standing)
+    X = np.asarray(after["X_WO_placed_estimated"])
+    assert np.linalg.norm(X[:3, 3] - np.asarray(r.p_WO_final)) < 0.006
+    names = [s["name"] for s in r.segments]
+    assert names[-3:] == ["set_down", "retreat", "return"]
+    down, ret = r.segments[-3], r.segments[-2]
+    assert "after the place" in ret["source"]
+    np.testing.assert_allclose(ret["path"][0], down["path"][-1], atol=1e-9)
+    assert r.unmodelled["contacts"]["robot_contacts"] == 0
