@@ -107,7 +107,8 @@ def _cloud(points: NDArray[np.float64], colors: NDArray[np.float64]) -> Any:
 
 def show_perceived_in_meshcat(meshcat: Any, world: PerceivedWorld, prefix: str = WORLD_PATH) -> list[str]:
     """Draw the perceived world: ``prefix/cloud`` (the kept points, coloured by view), ``prefix/occupied`` and
-    ``prefix/unseen`` (the unseen cells that block; only where there are some). Returns the paths set."""
+    ``prefix/unseen`` (the unseen cells that block; only where there are some), and each finer world's under
+    ``prefix/fineK``. Returns the paths set."""
     from pydrake.geometry import Rgba
 
     set_paths = []
@@ -123,6 +124,8 @@ def show_perceived_in_meshcat(meshcat: Any, world: PerceivedWorld, prefix: str =
             f"{prefix}/{name}", np.asfortranarray(verts.T), np.asfortranarray(faces.T), Rgba(*rgba)
         )
         set_paths.append(f"{prefix}/{name}")
+    for k, fine in enumerate(world.fine):  # the finer grids round the object and its target, each on its own
+        set_paths += show_perceived_in_meshcat(meshcat, fine, f"{prefix}/fine{k}")
     return set_paths
 
 

@@ -1,7 +1,7 @@
 """The generated table of the pick among unmodelled obstacles (docs/pick.md, region ``pick_unmodelled``).
 
 Rendered from the results files of ``kejia-arm bench pick --obstacles 3-8 --set world=W --scene S --save
-benchmarks/results/pick_unmodelled/W_S`` (W = ``perceived`` or ``modelled``). Where the modelled run has more
+benchmarks/results/pick_unmodelled/W_S`` (world W = ``perceived`` or ``modelled``, scene S). Where the modelled run has more
 placements than the perceived one, a second modelled row counts the same seeds as the perceived run from its
 per-seed failures and contact seeds, so the two worlds are compared on the same placements.
 """
@@ -75,5 +75,5 @@ def render_pick_unmodelled(root: Path) -> str:
     lines.append("")
     lines += runs
     if missing:
-        lines.append(f"- not measured yet: {', '.join(missing)} (`benchmarks/results/pick_unmodelled/W_S/`)")
+        lines.append(f"- not measured yet: {', '.join(missing)} (under `benchmarks/results/pick_unmodelled/`)")
     return "\n".join(lines)
