@@ -293,20 +293,14 @@ class TaskSettings:
 
 @dataclass
 class PerceivedSettings:
-    """The collision world built from the camera's depth (:mod:`kejia_arm.planning.world.perceived`),
-    used by the pick's planner with ``world: perceived`` (instead of the scene file's obstacles) or
-    ``world: both`` (beside them).
+    """The collision world from the camera's depth (:mod:`kejia_arm.planning.world.perceived`) of ``world: perceived``.
 
-    ``voxel`` (m): the grid's edge; ``fine_voxel`` (m; 0 = none): the edge of the finer grids round the object
-    and its place target, where the fingers pass a few cm from things (a 2 cm voxel rounds an obstacle's face
-    out by up to 2 cm). The grid spans ``reach`` (m) around the arm's mount in x and y and
-    from 5 cm below the support surface to ``height`` (m) above it. ``robot_margin`` (m): points this
-    close to the arm's collision geometry at the measured joint angles are the arm's own and removed;
-    ``replace_margin`` (m): the same for the support surface, and ``target_margin`` (m) for the
-    target's estimated shape, which the planner gets as shapes. ``depth_tol`` (m): how far beyond a
-    voxel a reading must lie for the ray to have passed through it. ``unseen_occupied``: space inside
-    the grid that no view saw blocks. ``look_after_place``: with the object set down and the fingers open,
-    look again and plan the retreat and the return in the updated world (the object where it was seen).
+    ``voxel`` (m): the grid's edge (``fine_voxel``, 0 = none: the finer grids' round the object and its target).
+    The grid spans ``reach`` (m) round the arm's mount in x and y, from 5 cm below the support to ``height`` (m)
+    above it. Points within ``robot_margin`` (m) of the arm's collision geometry (measured joint angles), within
+    ``replace_margin`` of the support's and ``target_margin`` of the target's estimated shape are removed (the
+    planner gets those as shapes). ``depth_tol`` (m): how far beyond a voxel a reading must lie for the ray to
+    have passed it. ``unseen_occupied``: unseen space blocks. ``look_after_place``: look again after the place.
     """
 
     voxel: float = 0.02

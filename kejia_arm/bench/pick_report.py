@@ -1,9 +1,9 @@
 """The generated table of the pick among unmodelled obstacles (docs/pick.md, region ``pick_unmodelled``).
 
 Rendered from the results files of ``kejia-arm bench pick --obstacles 3-8 --set world=W --scene S --save
-benchmarks/results/pick_unmodelled/W_S`` (world W = ``perceived`` or ``modelled``, scene S). Where the modelled run has more
-placements than the perceived one, a second modelled row counts the same seeds as the perceived run from its
-per-seed failures and contact seeds, so the two worlds are compared on the same placements.
+benchmarks/results/pick_unmodelled/W_S`` (world W = ``perceived`` or ``modelled``, scene S). Where the modelled
+run has more placements than the perceived one, a second modelled row counts the same seeds as the perceived
+run from its per-seed failures and contact seeds, so the two worlds are compared on the same placements.
 """
 
 from __future__ import annotations
