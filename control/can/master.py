@@ -443,17 +443,16 @@ class CanMaster:
 
     # ------------------------------------------------------------------ the cycle
     def cycle(self, t: float, setpoints: Setpoints) -> Measurements:
-        """One SYNC cycle at station time ``t`` (s): pace, supervise, send ``setpoints``, read the answers.
-
-        A stop signal handed over in :attr:`stop_request` is raised here as ``KeyboardInterrupt``, at the
-        cycle's start, before its I/O.
-        """
+        """One SYNC cycle at station time ``t`` (s): pace, supervise, send ``setpoints``, read the answers. A stop
+        signal handed over in :attr:`stop_request` is raised here as ``KeyboardInterrupt``, before the I/O."""
         if self.stop_request and not self._stop_raised:  # a stop signal came: end here, before this cycle's I/O
             self._stop_raised = True
             raise KeyboardInterrupt(self.stop_request[0])
-        x = self.x
+        x, tr = self.x, self.stats.trace  # tr: per-cycle stamps (cycle_trace.py; a no-op unless traced)
+        tr.next_cycle(), tr.mark(0)
         self._t_last = t  # the station time of the last cycle (the safe end's cycles follow it)
         t_start = self._pace(t)
+        tr.mark(1), tr.rusage(0)
         self.stats.starts.append(t_start)
         cycle = int(x[X_CYCLE]) + 1
         x[X_CYCLE] = cycle
@@ -490,6 +489,7 @@ class CanMaster:
         if self.bus is not None and self.bus.error is None:
             try:
                 self._send(cycle, mode, tau, grip, force, x[X_Q].copy())
+                tr.mark(2)
             except (TransportError, Exception) as e:  # noqa: BLE001 - any send failure is a bus failure
                 err = e if isinstance(e, TransportError) else TransportError(f"CAN send failed: {e}")
                 if self.bus is not None and self.bus.error is None:
@@ -505,24 +505,23 @@ class CanMaster:
             if self._overran_now:
                 self.stats.missed_deadlines += 1
             return self.measurements()
+        missed0 = self.stats.missed_deadlines
         got = self._collect()
+        tr.mark(3)
         self.stats.exchange.append(time.monotonic() - t_start)
         self._supervise_frames(cycle, x)  # an EMCY that came with this cycle's answers is named first
         self._absorb(cycle, x, got)
         self._supervise_state(cycle, x)
         self._check_safe_state(cycle, got)
         x[X_STATE] = STATUS_OF_MODE[int(x[X_MODE])]
+        tr.flag((self.stats.missed_deadlines > missed0) + 2 * self._overran_now)  # 1: answers late, 2: overrun
+        tr.mark(4), tr.rusage(1)
         return self.measurements()
 
     def _pace(self, t: float) -> float:
-        """Wait until this cycle's wall-clock time; returns the cycle's start time.
-
-        The master paces the loop itself (a C++ sleep inside ``AdvanceTo`` would hold the interpreter lock).
-        A cycle more than one period late is an overrun (a missed deadline) and the schedule restarts from
-        it: the next cycles come a period apart, not back to back (a burst of SYNCs would put several
-        cycles' frames on a bus with room for one, each late again); the station's clock then runs behind
-        the wall clock by the stall.
-        """
+        """Wait until this cycle's wall-clock time (here: a C++ sleep in ``AdvanceTo`` would hold the interpreter
+        lock); returns the cycle's start time. A cycle more than a period late is an overrun (a missed deadline),
+        and the schedule restarts from it (no burst of SYNCs to catch up; the station's clock falls behind)."""
         now = time.monotonic()
         self._overran_now = False
         if not self.realtime:

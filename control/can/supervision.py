@@ -35,12 +35,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from canopen.emcy import EmcyError
 
 from kejia_arm.control import ports
 from kejia_arm.control.can.canopen_drive import GRIPPER_NODE
+from kejia_arm.control.can.cycle_trace import NO_TRACE
 from kejia_arm.errors import SafetyFault
 
 ENABLING, OPERATING, HOLDING, FAULT = 0, 1, 2, 3
@@ -95,6 +97,8 @@ class LoopStats:
     overruns: int = 0
     missed_frames: int = 0
     late_frames: int = 0
+    #: per-cycle stamps (a :class:`~kejia_arm.control.can.cycle_trace.CycleTrace` when ``bench hil --trace-misses``)
+    trace: Any = NO_TRACE
 
     def summary(self, period: float) -> dict[str, float]:
         s = np.asarray(self.starts)

@@ -407,6 +407,7 @@ def run_reference(
     paced: bool = False,
     preflight: bool = True,
     recovery: Any = None,
+    trace: Any = None,
 ) -> RunResult:
     """Run ``traj`` (started at ``t_start``, or once the CAN drives are enabled) through ``scenario``'s station.
 
@@ -424,7 +425,8 @@ def run_reference(
     against the limits the drives hold before any drive is started; a refusal is the run's fault.
     ``recovery`` (a :class:`~kejia_arm.control.can.recovery.RecoveryPolicy`, CAN only): a fault during the
     motion is reported, acknowledged, reset, and the rest of the motion re-planned from the measured position
-    (:mod:`kejia_arm.control.hil.fault_recovery`), until the policy's window ends the run.
+    (:mod:`kejia_arm.control.hil.fault_recovery`), until the policy's window ends the run. ``trace``: a
+    :class:`~kejia_arm.control.can.cycle_trace.CycleTrace` the master stamps every cycle into (CAN only).
     """
 
     is_can = scenario.driver == "can"
@@ -434,6 +436,8 @@ def run_reference(
         arm = make_controlled_arm(scenario, q0=q0, station=station)
         hw = can_interface_of(arm.station)
         hw.realtime = (realtime and not lockstep) or (lockstep and paced)  # False: no wall-clock pacing
+        if trace is not None:
+            hw.master.stats.trace = trace
         if preflight:
             from kejia_arm.control.preflight_samples import preflight_samples
 

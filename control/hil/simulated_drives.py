@@ -57,6 +57,7 @@ from kejia_arm.control.can.canopen_drive import (
     period_from_entries,
 )
 from kejia_arm.control.can.cia402 import MODE_CSP, MODE_CST, DriveState, DriveStateMachine
+from kejia_arm.control.can.cycle_trace import NO_TRACE
 from kejia_arm.control.can.pdo_codec import PdoLayout, compile_layout
 from kejia_arm.control.hil.simulated_homing import (
     CW_HOMING_START,
@@ -980,6 +981,7 @@ class SimulatedDrives:
 
         #: wall time of each SYNC's work, from its handler's start to the answers sent (s; the most recent kept)
         self.cycle_time = LatencyRecorder()
+        self.trace: Any = NO_TRACE  # a CycleTrace (drives --trace FILE): the stamps of every SYNC's handling
         #: the process's CPU time (all threads) at the first SYNC's start and the latest SYNC's end (s)
         self.cpu_cycling = [0.0, 0.0]
         self._last_counter = 0
@@ -1202,6 +1204,10 @@ class SimulatedDrives:
             self.on_event(event)
 
     def _on_sync(self, can_id: int, data: bytes | bytearray, timestamp: float) -> None:
+        tr = self.trace  # per-SYNC stamps (control/can/cycle_trace.py; a no-op unless traced)
+        tr.next_cycle(), tr.mark(0), tr.rusage(0)
+        tr.extra(int(timestamp * 1e9))  # when the adapter read the SYNC's line (wall clock, ns)
+        expired = self.window_expired
         with self._lock:
             t0 = time.monotonic()
             if not self.cpu_cycling[1]:
@@ -1216,6 +1222,8 @@ class SimulatedDrives:
             self._cycle(counter, timestamp)
             self.cycle_time.add(time.monotonic() - t0)
             self.cpu_cycling[1] = time.process_time()
+        tr.flag(self.window_expired - expired)  # 1: the answers were not sent (the window had passed)
+        tr.mark(3), tr.rusage(1)
 
     def _check_sync_length(self, dlc: int) -> None:
         """CiA 301: a drive whose 0x1019 is 0 expects SYNC without data, one with 0x1019 > 1 a counter byte.
@@ -1354,11 +1362,13 @@ class SimulatedDrives:
             target[6] = target[7] = grip[0]
             limit[6] = limit[7] = grip[1]
         sim.set_setpoints(ff, kp, kd, target, limit, brake=locked, rate=rate, vff=vff, state=x_now)
+        self.trace.mark(1)
         if self.plant_failure is None:
             try:
                 sim.advance(dt)
             except RuntimeError as e:  # e.g. the contact solver did not converge: the drives fault, and answer on
                 self._plant_failed(str(e).splitlines()[0] if str(e) else type(e).__name__)
+        self.trace.mark(2)
         x = sim.positions()
         u = sim.applied(x).tolist()
         qa, va = x[0].tolist(), x[1].tolist()

@@ -66,6 +66,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         help=f"seconds of the host baseline (default {DEFAULT_PROBE_S:g})",
     )
     p.add_argument(
+        "--trace-misses",
+        metavar="FILE.json",
+        help="stamp every cycle on both sides of the link and write, per rate, where the time of each missed "
+        "deadline (and of the slowest cycles) went to FILE.json (a new file; kejia_arm.bench.miss_trace)",
+    )
+    p.add_argument(
         "--lockstep-cost",
         action="store_true",
         help="also run each rate's move in lock-step, back to back and paced at the rate (up to 10 s each), and "
@@ -103,6 +109,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError("--rates: at most 20 rates, each once")
     if not 0 <= args.load <= MAX_LOAD_PROCESSES:
         raise InputError(f"--load must be 0..{MAX_LOAD_PROCESSES} CPU-bound processes, got {args.load}")
+    if args.trace_misses and os.path.exists(args.trace_misses):
+        raise InputError(f"--trace-misses: {args.trace_misses} exists (not overwritten; give a new file)")
     from kejia_arm.commands.bench import machine_info
 
     command = (
@@ -111,6 +119,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         + (" --lockstep-cost" if args.lockstep_cost else "")
         + (" --keep-going" if args.keep_going else "")
         + (" --no-host-probe" if args.no_host_probe else "")
+        + (f" --trace-misses {args.trace_misses}" if args.trace_misses else "")
         + (
             f" --host-probe-duration {args.host_probe_duration:g}"
             if not args.no_host_probe and args.host_probe_duration != DEFAULT_PROBE_S
@@ -125,6 +134,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
     finally:
         _stop_load(load_procs)
     loadavg_after = os.getloadavg()
+    if args.trace_misses:
+        _write_traces(args.trace_misses, rows, command, machine_info(), loadavg_before, loadavg_after)
     return _report(args, rows, best, command, machine_info(), loadavg_before, loadavg_after, probe)
 
 
@@ -173,7 +184,7 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
         traj = PiecewisePolynomial.CubicHermite(times, knots, np.zeros_like(knots))
         ticks0 = read_cpu_ticks()
         try:
-            res, dp = _run_move(rate, traj)
+            res, dp = _run_move(rate, traj, trace_s=args.duration if args.trace_misses else None)
         except ArmError as e:
             row.update(error=str(e), host_steal_pct=steal_pct(ticks0, read_cpu_ticks()))
             rows.append(row)
@@ -199,6 +210,11 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
         row["drives_sched_fifo"] = dp.ready.get("sched_fifo")
         row["can_log"] = res.can_log
         row["max_tracking_error_mrad"] = 1e3 * res.max_error
+        if getattr(res, "miss_trace", None) is not None:
+            from kejia_arm.bench.miss_trace import summary_lines
+
+            row["miss_trace"] = res.miss_trace  # to the --trace-misses file (taken out of the row there)
+            row["trace_text"] = summary_lines(rate, res.miss_trace)
         sustained = res.completed and res.fault is None and st.get("missed_deadlines", 1) == 0
         row["sustained"] = sustained
         rows.append(row)
@@ -213,14 +229,45 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
     return rows, best
 
 
-def _run_move(rate: float, traj: object, *, lockstep: bool = False, paced: bool = False) -> tuple[Any, Any]:
+def _run_move(
+    rate: float, traj: object, *, lockstep: bool = False, paced: bool = False, trace_s: float | None = None
+) -> tuple[Any, Any]:
     """The move through the CAN station at ``rate`` against a fresh drives process; (the run's result, the drives
-    process, whose summary is read after it stopped)."""
+    process, whose summary is read after it stopped). ``trace_s``: the run's length, its cycles stamped on both
+    sides (``res.miss_trace``: :func:`kejia_arm.bench.miss_trace.analyse` of them)."""
+    import tempfile
+
+    from kejia_arm.control.can.cycle_trace import MASTER_MARKS, CycleTrace, load_trace
+    from kejia_arm.control.can.supervision import SupervisionLimits
+
+    tmp = tempfile.TemporaryDirectory(prefix="kejia-trace-") if trace_s is not None else None
+    trace = CycleTrace(MASTER_MARKS, int(rate * (trace_s + 30.0))).hook_gc() if trace_s is not None else None
+    extra = ["--trace", os.path.join(tmp.name, "drives.npz")] if tmp is not None else None
+    try:
+        res, dp = _run_move_with(rate, traj, lockstep, paced, trace, extra)
+        if trace is not None and tmp is not None:
+            trace.unhook_gc()
+            from kejia_arm.bench.miss_trace import analyse
+
+            path = os.path.join(tmp.name, "drives.npz")
+            drives = load_trace(path) if os.path.exists(path) else None
+            res.miss_trace = analyse(trace.arrays(), drives, 1.0 / rate, SupervisionLimits().deadline_fraction)
+    finally:
+        if trace is not None:
+            trace.unhook_gc()
+        if tmp is not None:
+            tmp.cleanup()
+    return res, dp
+
+
+def _run_move_with(
+    rate: float, traj: object, lockstep: bool, paced: bool, trace: Any, extra: list[str] | None
+) -> tuple[Any, Any]:
     from kejia_arm.control.hil.hil_runner import DrivesProcess, hil_scenario, run_reference
     from kejia_arm.control.scenario import default_scenario
     from kejia_arm.system.kinematics.dh import HOME_Q
 
-    with DrivesProcess(q0=HOME_Q, lockstep=lockstep) as dp:
+    with DrivesProcess(q0=HOME_Q, lockstep=lockstep, extra=extra) as dp:
         base = default_scenario()
         # a sampled controller needs bandwidth well below the rate: at most rate / 12.5 (4 Hz at 50 Hz)
         base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, rate / 12.5)
@@ -232,8 +279,23 @@ def _run_move(rate: float, traj: object, *, lockstep: bool = False, paced: bool 
             log_dir="out/can/bench",
             lockstep=lockstep,
             paced=paced,
+            trace=trace,
         )
     return res, dp
+
+
+def _write_traces(path: str, rows: list[dict], command: str, machine: dict, before: Any, after: Any) -> None:
+    """The per-rate miss breakdowns (taken out of the rows) to ``path``, as JSON."""
+    import json
+
+    traces = [
+        {"rate_hz": r["rate_hz"], "host_steal_pct": r.get("host_steal_pct"), **r.pop("miss_trace")}
+        for r in rows
+        if "miss_trace" in r
+    ]
+    doc = {"command": command, "machine": machine, "loadavg_before": list(before), "loadavg_after": list(after)}
+    with open(path, "x") as f:
+        json.dump({**doc, "rates": traces}, f, indent=1)
 
 
 #: the longest lock-step run of ``--lockstep-cost`` (s of the move): enough cycles for a stable per-cycle mean
@@ -335,6 +397,7 @@ def _report(
             )
             if "lockstep_cost" in r:
                 lines.append(_cost_line(r["lockstep_cost"]))
+            lines += r.get("trace_text", [])
     lines.append(
         f"highest sustained rate: {best['rate_hz']:g} Hz (SYNC deviation on the bus p99 "
         f"{_ms(best.get('sync_jitter_p99_ms'))} ms, max {_ms(best.get('sync_jitter_max_ms'))} ms)"

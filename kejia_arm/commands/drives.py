@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import queue
 import signal
 import sys
@@ -37,6 +38,8 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "period": (0.001, 0.1, "s"),
     "method": (-128, 37, ""),
 }
+#: SYNCs a ``--trace`` has room for (400 s at 250 Hz; the stamps of later ones are not kept)
+TRACE_SYNCS = 100_000
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -130,6 +133,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="the joints power up without a home position (0x2011 = 0, as drives with incremental encoders): a run "
         "that requires homed joints refuses them until they are homed (default: homed, as with absolute encoders)",
+    )
+    p.add_argument(
+        "--trace",
+        metavar="FILE.npz",
+        help="stamp every SYNC's handling (pty read, handler, plant step, answers; CPU, page faults, context "
+        "switches, the collector's runs) and write them to FILE.npz at the end (bench hil --trace-misses reads it)",
     )
     p.add_argument(
         "--no-realtime",
@@ -490,6 +499,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         scene = task_scene(scenario)
     from kejia_arm.control.can.realtime import RealtimeSetup
 
+    if args.trace and os.path.exists(args.trace):
+        raise InputError(f"--trace: {args.trace} exists (not overwritten; give a new file)")
     # before any thread starts (they inherit the policy): SCHED_FIFO, memory locked, the collector out. Not in
     # lock-step: nothing there waits for the clock, and a real-time process would only starve the rest of the
     # machine (a test suite's other processes among them); the master does the same
@@ -521,6 +532,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
     except BaseException:
         bus.shutdown()  # the bus is ours until the drives own it
         raise
+    trace = None
+    if args.trace:
+        from kejia_arm.control.can.cycle_trace import DRIVES_MARKS, CycleTrace
+
+        trace = drives.trace = CycleTrace(DRIVES_MARKS, TRACE_SYNCS).hook_gc()
     out_lock = threading.Lock()
 
     def emit(obj: dict) -> None:
@@ -586,6 +602,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
     if adapter is not None:
         adapter.shutdown()
     cpu = time.process_time() - cpu0  # the loop's CPU time (all threads), set-up excluded
+    if trace is not None:
+        trace.unhook_gc()
+        trace.save(args.trace)
     rt.exit()
     data = {
         "cpu_s": cpu,
