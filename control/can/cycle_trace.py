@@ -31,6 +31,8 @@ DRIVES_MARKS = ("begin", "plant", "stepped", "done")
 #: the getrusage fields kept at a mark: faults of the process, context switches of the stamping thread
 RUSAGE_FIELDS = ("minflt", "majflt", "nvcsw", "nivcsw")
 MAX_GC_RUNS = 10_000
+#: the arrays a saved trace holds
+ARRAYS = ("t_ns", "cpu_ns", "rusage", "flags", "extra_ns", "gc_cycle", "gc_generation", "gc_t_ns")
 
 
 class NoTrace:
@@ -47,6 +49,19 @@ class NoTrace:
 
     def flag(self, value: int) -> None:
         pass
+
+    def extra(self, ns: int) -> None:
+        pass
+
+    def begin(self) -> None:
+        """The next cycle, and its first mark."""
+        self.next_cycle()
+        self.mark(0)
+
+    def stamp(self, k: int, slot: int) -> None:
+        """Mark ``k`` and the ``getrusage`` counters into ``slot``."""
+        self.mark(k)
+        self.rusage(slot)
 
 
 NO_TRACE = NoTrace()
@@ -162,7 +177,7 @@ class CycleTrace(NoTrace):
         np.savez(
             path,
             marks=np.array(a["marks"]),
-            **{key: a[key] for key in ("t_ns", "cpu_ns", "rusage", "flags", "extra_ns", "gc_cycle", "gc_generation", "gc_t_ns")},
+            **{key: a[key] for key in ARRAYS},
             meta=np.array([a["gc_runs"], int(a["gc_enabled"]), a["dropped"], a["wall_offset_ns"]], dtype=np.int64),
         )
 

@@ -449,10 +449,10 @@ class CanMaster:
             self._stop_raised = True
             raise KeyboardInterrupt(self.stop_request[0])
         x, tr = self.x, self.stats.trace  # tr: per-cycle stamps (cycle_trace.py; a no-op unless traced)
-        tr.next_cycle(), tr.mark(0)
+        tr.begin()
         self._t_last = t  # the station time of the last cycle (the safe end's cycles follow it)
         t_start = self._pace(t)
-        tr.mark(1), tr.rusage(0)
+        tr.stamp(1, 0)
         self.stats.starts.append(t_start)
         cycle = int(x[X_CYCLE]) + 1
         x[X_CYCLE] = cycle
@@ -515,7 +515,7 @@ class CanMaster:
         self._check_safe_state(cycle, got)
         x[X_STATE] = STATUS_OF_MODE[int(x[X_MODE])]
         tr.flag((self.stats.missed_deadlines > missed0) + 2 * self._overran_now)  # 1: answers late, 2: overrun
-        tr.mark(4), tr.rusage(1)
+        tr.stamp(4, 1)
         return self.measurements()
 
     def _pace(self, t: float) -> float:

@@ -1205,7 +1205,8 @@ class SimulatedDrives:
 
     def _on_sync(self, can_id: int, data: bytes | bytearray, timestamp: float) -> None:
         tr = self.trace  # per-SYNC stamps (control/can/cycle_trace.py; a no-op unless traced)
-        tr.next_cycle(), tr.mark(0), tr.rusage(0)
+        tr.begin()
+        tr.rusage(0)
         tr.extra(int(timestamp * 1e9))  # when the adapter read the SYNC's line (wall clock, ns)
         expired = self.window_expired
         with self._lock:
@@ -1223,7 +1224,7 @@ class SimulatedDrives:
             self.cycle_time.add(time.monotonic() - t0)
             self.cpu_cycling[1] = time.process_time()
         tr.flag(self.window_expired - expired)  # 1: the answers were not sent (the window had passed)
-        tr.mark(3), tr.rusage(1)
+        tr.stamp(3, 1)
 
     def _check_sync_length(self, dlc: int) -> None:
         """CiA 301: a drive whose 0x1019 is 0 expects SYNC without data, one with 0x1019 > 1 a counter byte.

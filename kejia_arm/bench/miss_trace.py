@@ -165,7 +165,11 @@ def analyse(m: dict[str, Any], d: dict[str, Any] | None, period_s: float, deadli
         "median_ms": {p: round(v * 1e-6, 4) for p, v in med.items()},
         "p99_ms": {
             **{p: round(float(np.percentile(mw[p], 99)) * 1e-6, 4) for p in MASTER_PHASES if n},
-            **{p: round(float(np.nanpercentile(dw[p], 99)) * 1e-6, 4) for p in DRIVES_PHASES if np.isfinite(dw[p]).any()},
+            **{
+                p: round(float(np.nanpercentile(dw[p], 99)) * 1e-6, 4)
+                for p in DRIVES_PHASES
+                if np.isfinite(dw[p]).any()
+            },
         },
         "collector": {"master": _collector(m, n), "drives": _collector(d, len(d["t_ns"])) if d is not None else None},
         "matched_syncs": int((j >= 0).sum()),

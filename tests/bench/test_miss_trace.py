@@ -17,7 +17,7 @@ import pytest
 
 from kejia_arm.bench import miss_trace as mt
 from kejia_arm.cli import main
-from kejia_arm.control.can.cycle_trace import DRIVES_MARKS, MASTER_MARKS, CycleTrace, load_trace
+from kejia_arm.control.can.cycle_trace import MASTER_MARKS, NO_TRACE, CycleTrace, load_trace
 
 SUM_TOL_MS = 1e-3
 
@@ -50,6 +50,9 @@ def test_a_trace_stamps_in_order_counts_the_collector_and_survives_a_save(tmp_pa
     assert b["marks"] == list(MASTER_MARKS) and b["gc_runs"] == 4 and b["wall_offset_ns"] == tr.wall_offset_ns
     with pytest.raises(ValueError):
         CycleTrace(MASTER_MARKS, 0)
+    # the stand-in of an untraced run answers every stamping call the loops make
+    stamping = ("next_cycle", "mark", "rusage", "flag", "extra", "begin", "stamp")
+    assert all(name in type(NO_TRACE).__dict__ and callable(getattr(NO_TRACE, name)) for name in stamping)
 
 
 def _synthetic(seed: int, n: int = 200, offset: int = 3) -> tuple[dict, dict, dict]:
@@ -96,7 +99,8 @@ def _synthetic(seed: int, n: int = 200, offset: int = 3) -> tuple[dict, dict, di
 
     def common(tn: np.ndarray, fl: np.ndarray, extra: np.ndarray, gc_cycle: list[int]) -> dict:
         return {"t_ns": tn, "cpu_ns": tn // 2, "rusage": np.zeros((len(tn), 2, 4), np.int64), "flags": fl,
-                "extra_ns": extra, "gc_cycle": np.array(gc_cycle, np.int64), "gc_generation": np.array([0] * len(gc_cycle)),
+                "extra_ns": extra, "gc_cycle": np.array(gc_cycle, np.int64),
+                "gc_generation": np.array([0] * len(gc_cycle)),
                 "gc_t_ns": gc_t[: len(gc_cycle)], "gc_runs": len(gc_cycle), "gc_enabled": False, "dropped": 0,
                 "wall_offset_ns": 0}
 
