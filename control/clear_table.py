@@ -124,6 +124,7 @@ class ObjectRecord:
     done: bool = False
     lift_height: float = math.nan
     p_final: list[float] = field(default_factory=list)
+    seen_at_end: str = ""  # what the final look found amiss ("" where it was left, or not looked)
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -137,6 +138,7 @@ class ObjectRecord:
             "lift_height": self.lift_height if math.isfinite(self.lift_height) else None,
             "p_final": self.p_final,
             "target": None if self.target is None else np.round(self.target[:3, 3], 5).tolist(),
+            "seen_at_end": self.seen_at_end,
             "notes": self.notes,
         }
 
@@ -643,6 +645,50 @@ def unseen_at_start(scenario: Scenario, scene: Scene) -> list[str]:
     ]
 
 
+def final_look(run: TaskRun) -> None:
+    """A last frame once every object is done: each object looked for where the task left it. A placed object
+    not seen in the bin or within :data:`~kejia_arm.control.pick_task.PLACE_TOLERANCE` of its target (moved by
+    the arm while it handled others, knocked over, knocked off) is ``failed`` with what was seen; one not
+    seen at all is ``failed`` as lost, unless it was never seen after its place (``unconfirmed`` already says
+    so). An object not placed that is gone from, or moved off, its last estimate keeps its status, its reason
+    extended. What was found is ``seen_at_end``: the task reported it."""
+    last = {n: (r.estimate if r.estimate is not None else r.target) for n, r in run.records.items()}
+    for r in run.records.values():
+        r.estimate = None
+    look_all(run, list(run.records))
+    for rec in run.records.values():
+        X, prev, obj = rec.estimate, last[rec.name], run.scene.object(rec.name)
+        if rec.status == ObjectStatus.PLACED and rec.target is not None:
+            if X is None:
+                if rec.task_says.startswith("unconfirmed"):
+                    continue
+                found = f"not seen at the end where it was placed ({rec.seen_status}): knocked off, or hidden"
+            elif run.bin is not None:
+                ok, where = in_bin(run.bin, obj, X)
+                found = "" if ok else f"seen at the end out of place: {where}"
+            else:
+                err = float(np.linalg.norm(X[:3, 3] - rec.target[:3, 3]))
+                found = "" if err <= PLACE_TOLERANCE else f"seen at the end {err * 1000:.0f} mm from its target"
+            if found:
+                rec.status, rec.reason = ObjectStatus.FAILED, found
+                rec.task_says = f"{rec.task_says}; then fail: {found}"
+        elif prev is not None:
+            moved = math.inf if X is None else float(np.linalg.norm(X[:3, 3] - prev[:3, 3]))
+            found = (
+                "" if moved <= MOVED
+                else "not seen at the end" if X is None
+                else f"seen at the end {moved * 1000:.0f} mm from where it was last seen"
+            )
+            if found:
+                rec.reason = f"{rec.reason}; {found}"
+        else:
+            found = ""
+        if found:
+            rec.seen_at_end = found
+            rec.notes.append(found)
+            run.say(f"{rec.name}: {found}")
+
+
 def place_mode(scenario: Scenario, scene: Scene) -> tuple[str, Bin | None]:
     b = find_bin(scene)
     mode = scenario.task.clear.place or ("bin" if b is not None else "target")
@@ -693,6 +739,8 @@ def run_task(
         for rec in records.values():
             if not rec.done:
                 _finish(run, rec, Stop("skip", rec.reason or "never tried"))
+        final_look(run)
+        run.hook("final_look", None)
         finals = {n: run.plant_pose(n) for n in records}
     session.finish()
     result = TaskResult(scene.name, mode, list(records.values()), seed=scenario.seed, station=dict(station.stats))
@@ -723,7 +771,8 @@ def judge_task(
         rec.p_final = np.round(X[:3, 3], 5).tolist()
         if X[2, 3] < obj.X_WO[2, 3] - OFF_SUPPORT:
             result.left_off.append(rec.name)
-            if not rec.task_says.startswith(("unconfirmed", "fail: dropped", "skip: not seen", "skip: seen")):
+            said = rec.task_says.startswith(("unconfirmed", "fail: dropped", "skip: not seen", "skip: seen"))
+            if not (said or rec.seen_at_end):
                 result.unreported.append(rec.name)
         if rec.played is not None and log and log.get("p"):
             cp = rec.played.checkpoints

@@ -138,3 +138,41 @@ def test_task_stages_in_a_scenario_are_checked() -> None:
         load_scenario(text="task:\n  clear:\n    stages: [look_again]\n")
     sc = load_scenario(text="task:\n  clear:\n    stages: [look_again, plan, approach, grasp, lift, transport]\n")
     assert sc.task.clear.stages[-1] == "transport"
+
+
+def _knock_off_after_the_last(run: ct.TaskRun, rec: ct.ObjectRecord | None) -> None:
+    """Once every object is done (``order`` found none): red_box onto the floor beside the table, and blue_can back to where it stood at the start (on the table, in view, 1 cm or more from its
+    target)."""
+    if rec is not None or not all(r.status == ct.ObjectStatus.PLACED for r in run.records.values()):
+        return
+    X = run.plant_pose("red_box").copy()
+    X[:3, 3] = (0.30, 0.75, 0.04)  # the table spans y -0.40..0.40 with its top at z 0.32: this is the floor
+    run.move_object("red_box", X)
+    run.move_object("blue_can", run.scene.object("blue_can").X_WO)
+
+
+@pytest.fixture(scope="module")
+def knocked() -> dict[str, Any]:
+    sc = default_scenario()
+    sc.scene = "table_pick"
+    scene = load_scene("table_pick")
+    result = ct.run_task(sc, scene=scene, hooks={"order": _knock_off_after_the_last})
+    return {"result": result, "by_name": {r.name: r for r in result.objects}, "scene": scene}
+
+
+def test_an_object_knocked_off_after_its_place_is_reported_by_the_final_look(knocked: dict[str, Any]) -> None:
+    r, red = knocked["result"], knocked["by_name"]["red_box"]
+    # seen on the floor, 0.9 m from its target (or, hidden there, not seen where the camera had seen it placed)
+    assert red.seen_at_end.startswith(("seen at the end", "not seen at the end where it was placed")), red.notes
+    assert red.task_says.endswith("then fail: " + red.seen_at_end) and red.reason == red.seen_at_end
+    assert red.status == ct.ObjectStatus.FAILED
+    assert "red_box" in r.left_off and r.unreported == [], (r.left_off, r.unreported)
+
+
+def test_an_object_moved_after_its_place_is_reported_where_it_was_seen(knocked: dict[str, Any]) -> None:
+    blue, start = knocked["by_name"]["blue_can"], knocked["scene"].object("blue_can")
+    moved = float(np.linalg.norm(start.X_WO[:3, 3] - start.X_WO_place[:3, 3]))
+    assert blue.seen_at_end.startswith("seen at the end"), blue.notes
+    seen_mm = float(blue.seen_at_end.split()[4])
+    assert abs(seen_mm - moved * 1000) <= 8.0, (seen_mm, moved)  # the estimate's error, about MOVED
+    assert blue.status == ct.ObjectStatus.FAILED and "blue_can" not in knocked["result"].left_off
