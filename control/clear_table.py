@@ -66,7 +66,7 @@ from kejia_arm.control.scenario import Scenario
 from kejia_arm.control.station_session import StationSession, open_station
 from kejia_arm.errors import ScenarioError
 from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, time_segments
-from kejia_arm.planning.grasping.placement import footprint_radius
+from kejia_arm.planning.grasping.placement import footprint_radius, inflated
 from kejia_arm.planning.grasping.task_order import order_score
 from kejia_arm.planning.grasping.task_scenes import Bin, bin_targets, find_bin, generate_scene, in_bin, upright
 from kejia_arm.planning.world.scene import GraspableObject, Scene, shape_half_height
@@ -83,6 +83,9 @@ STILL_THERE_POINTS = 30
 OFF_SUPPORT = 0.05
 #: bin targets planned at most per attempt
 BIN_TARGETS_TRIED = 6
+#: m every other object is grown by in the plan's collision checks (tried first, then not grown): a carried cylinder
+#: turning upright in its set-down swept within 4 mm of a neighbour in the bin standing 4 mm off its plan: tipped both
+NEIGHBOUR_MARGIN = 0.006
 
 
 class ObjectStatus(StrEnum):
@@ -386,25 +389,28 @@ def stage_plan(run: TaskRun, rec: ObjectRecord) -> Stop | None:
     if not targets:
         return Stop("defer", "no free spot left in the bin")
     why = ""
-    for lift in dict.fromkeys(run.lifts):  # the task's lift, then the pick's where the higher lift has no plan
+    for margin, lift in ((m, h) for m in (NEIGHBOUR_MARGIN, 0.0) for h in dict.fromkeys(run.lifts)):
         sc = copy.deepcopy(run.scenario)
         sc.task.lift_height = lift
         for X_target in targets:
-            scene = replace(
-                model,
-                objects=tuple(replace(o, X_WO_place=X_target) if o.name == rec.name else o for o in model.objects),
-            )
+            scene = _grown(model, rec.name, margin, X_target)
             plan, status, message, _ = plan_and_time(scene, rec.name, run.q, sc, run.say, rec.avoid)
             if status is None:
                 run.plan, run.played, run.played_names = plan, PlayedPlan(), []
                 rec.target = np.array(X_target)
-                if lift != run.lifts[0]:
-                    rec.notes.append(f"lifted {lift * 100:.0f} cm: no plan with the task's {run.lifts[0] * 100:.0f} cm")
+                if (margin, lift) != (NEIGHBOUR_MARGIN, run.lifts[0]):
+                    rec.notes.append(f"planned with a {lift * 100:.0f} cm lift, others grown {margin * 1000:.0f} mm")
                 run.times["planning"] = run.times.get("planning", 0.0) + time.perf_counter() - t0
                 return None
             why = f"{status.value}: {message}"
     run.times["planning"] = run.times.get("planning", 0.0) + time.perf_counter() - t0
     return Stop("defer", why)
+
+
+def _grown(model: Scene, name: str, margin: float, X_target: NDArray[np.float64]) -> Scene:
+    """``model`` with object ``name`` to be placed at ``X_target`` and every other object grown by ``margin``."""
+    grown = {o.name: inflated(model, o.name, margin).object(o.name) for o in model.objects if o.name != name}
+    return replace(model, objects=tuple(grown.get(o.name, replace(o, X_WO_place=X_target)) for o in model.objects))
 
 
 def _play(run: TaskRun, names: tuple[str, ...]) -> None:
@@ -646,12 +652,10 @@ def unseen_at_start(scenario: Scenario, scene: Scene) -> list[str]:
 
 
 def final_look(run: TaskRun) -> None:
-    """A last frame once every object is done: each object looked for where the task left it. A placed object
-    not seen in the bin or within :data:`~kejia_arm.control.pick_task.PLACE_TOLERANCE` of its target (moved by
-    the arm while it handled others, knocked over, knocked off) is ``failed`` with what was seen; one not
-    seen at all is ``failed`` as lost, unless it was never seen after its place (``unconfirmed`` already says
-    so). An object not placed that is gone from, or moved off, its last estimate keeps its status, its reason
-    extended. What was found is ``seen_at_end``: the task reported it."""
+    """A last frame once every object is done. A placed object seen out of the bin, or off its target by more than
+    ``PLACE_TOLERANCE``, or not seen (unless never seen since its place: ``unconfirmed``) is ``failed``; one not
+    placed and gone from (or moved off) its last estimate keeps its status, its reason extended. What was found is
+    ``seen_at_end`` (reported by the task)."""
     last = {n: (r.estimate if r.estimate is not None else r.target) for n, r in run.records.items()}
     for r in run.records.values():
         r.estimate = None

@@ -141,8 +141,8 @@ def test_task_stages_in_a_scenario_are_checked() -> None:
 
 
 def _knock_off_after_the_last(run: ct.TaskRun, rec: ct.ObjectRecord | None) -> None:
-    """Once every object is done (``order`` found none): red_box onto the floor beside the table, and blue_can back to where it stood at the start (on the table, in view, 1 cm or more from its
-    target)."""
+    """Once every object is done (``order`` found none): red_box onto the floor beside the table, and blue_can back
+    to where it stood at the start (on the table, in view, 1 cm or more from its target)."""
     if rec is not None or not all(r.status == ct.ObjectStatus.PLACED for r in run.records.values()):
         return
     X = run.plant_pose("red_box").copy()
