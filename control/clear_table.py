@@ -66,7 +66,7 @@ from kejia_arm.control.scenario import Scenario
 from kejia_arm.control.station_session import StationSession, open_station
 from kejia_arm.errors import ScenarioError
 from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, time_segments
-from kejia_arm.planning.grasping.placement import footprint_radius, inflated
+from kejia_arm.planning.grasping.placement import footprint_radius, others_grown
 from kejia_arm.planning.grasping.task_order import order_score
 from kejia_arm.planning.grasping.task_scenes import Bin, bin_targets, find_bin, generate_scene, in_bin, upright
 from kejia_arm.planning.world.scene import GraspableObject, Scene, shape_half_height
@@ -393,7 +393,7 @@ def stage_plan(run: TaskRun, rec: ObjectRecord) -> Stop | None:
         sc = copy.deepcopy(run.scenario)
         sc.task.lift_height = lift
         for X_target in targets:
-            scene = _grown(model, rec.name, margin, X_target)
+            scene = others_grown(model, rec.name, margin, X_target)
             plan, status, message, _ = plan_and_time(scene, rec.name, run.q, sc, run.say, rec.avoid)
             if status is None:
                 run.plan, run.played, run.played_names = plan, PlayedPlan(), []
@@ -405,12 +405,6 @@ def stage_plan(run: TaskRun, rec: ObjectRecord) -> Stop | None:
             why = f"{status.value}: {message}"
     run.times["planning"] = run.times.get("planning", 0.0) + time.perf_counter() - t0
     return Stop("defer", why)
-
-
-def _grown(model: Scene, name: str, margin: float, X_target: NDArray[np.float64]) -> Scene:
-    """``model`` with object ``name`` to be placed at ``X_target`` and every other object grown by ``margin``."""
-    grown = {o.name: inflated(model, o.name, margin).object(o.name) for o in model.objects if o.name != name}
-    return replace(model, objects=tuple(grown.get(o.name, replace(o, X_WO_place=X_target)) for o in model.objects))
 
 
 def _play(run: TaskRun, names: tuple[str, ...]) -> None:

@@ -10,7 +10,8 @@
   (success is judged on the centre's position, so a turned object on the target is placed).
 * :func:`set_down` finds the straight move that lowers the carried object onto one of them, its
   tool pose :data:`PLACE_CLEARANCE` above the support so that the object is set down, not pushed in.
-* :func:`inflated` grows a placed object by a margin, for the checks of the moves that leave it.
+* :func:`inflated` grows a placed object by a margin, for the checks of the moves that leave it;
+  :func:`others_grown` grows every object but the one picked, for the task's plans.
 
 Frames: W world, B the arm's mount, T tool, O object. Lengths m, angles rad unless named ``_deg``.
 """
@@ -202,3 +203,11 @@ def inflated(scene: Scene, name: str, margin: float) -> Scene:
     else:
         grown = replace(shp, radius=shp.radius + margin, length=shp.length + 2 * margin)
     return replace(scene, objects=tuple(replace(o, shape=grown) if o is obj else o for o in scene.objects))
+
+
+def others_grown(scene: Scene, name: str, margin: float, X_place: NDArray[np.float64]) -> Scene:
+    """``scene`` with object ``name`` to be placed at ``X_place`` and every other object grown by ``margin`` (m, as
+    :func:`inflated` grows one): the other objects with a margin for every collision check of a pick's plan."""
+    grown = {o.name: inflated(scene, o.name, margin).object(o.name) for o in scene.objects if o.name != name}
+    objs = tuple(grown.get(o.name, replace(o, X_WO_place=np.asarray(X_place))) for o in scene.objects)
+    return replace(scene, objects=objs)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from kejia_arm.planning.grasping.placement import PLACE_YAWS_DEG, footprint_radius, inflated, place_poses
+from kejia_arm.planning.grasping.placement import PLACE_YAWS_DEG, footprint_radius, inflated, others_grown, place_poses
 from kejia_arm.planning.world.scene import load_scene
 
 
@@ -19,6 +19,22 @@ def test_inflated_object_for_the_return() -> None:
     assert g.object("blue_can") == scene.object("blue_can")
     c = inflated(scene, "blue_can", 0.006).object("blue_can").shape
     assert (c.radius, c.length) == pytest.approx((0.031, 0.112))
+
+
+def test_others_grown_for_the_task_plan() -> None:
+    """Every object but the one picked grown on every side, each where it stood; the picked one kept, its target
+    replaced; the margin 0 leaves the scene as it was."""
+    scene = load_scene("table_pick")
+    X_place = scene.object("red_box").X_WO_place.copy()
+    X_place[:2, 3] += (0.01, -0.02)
+    g = others_grown(scene, "red_box", 0.006, X_place)
+    red, can, can0 = g.object("red_box"), g.object("blue_can"), scene.object("blue_can")
+    assert red.shape == scene.object("red_box").shape
+    np.testing.assert_array_equal(red.X_WO_place, X_place)
+    assert (can.shape.radius - can0.shape.radius, can.shape.length - can0.shape.length) == pytest.approx((0.006, 0.012))
+    np.testing.assert_array_equal(can.X_WO, can0.X_WO)
+    assert [o.name for o in g.objects] == [o.name for o in scene.objects]
+    assert others_grown(scene, "red_box", 0.0, X_place).object("blue_can").shape == can0.shape
 
 
 def test_place_poses_turn_about_the_vertical_and_keep_the_centre() -> None:
