@@ -20,6 +20,10 @@ from kejia_arm.cli import main
 from kejia_arm.control.can.cycle_trace import MASTER_MARKS, NO_TRACE, CycleTrace, load_trace
 
 SUM_TOL_MS = 1e-3
+#: ms a phase's thread CPU time may exceed its wall time: a mark reads the wall clock, then the thread's CPU clock
+#: (a system call, not the vDSO), so the two readings of a mark are microseconds apart and a phase's two
+#: differences can disagree by that much - more on a busy host (1.1 µs over 1e-3 ms was seen beside two CPU hogs)
+CPU_TOL_MS = 0.05
 
 
 def test_a_trace_stamps_in_order_counts_the_collector_and_survives_a_save(tmp_path):
@@ -137,7 +141,8 @@ def test_a_short_real_time_run_writes_a_well_formed_trace(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     doc = json.loads(out.read_text())
     (r,) = doc["rates"]
-    assert r["rate_hz"] == 50.0 and r["cycles"] > 40 and r["matched_syncs"] == r["cycles"]
+    # a 1 s run at 50 Hz: ~50 cycles, fewer where overruns restart the schedule on a very busy host
+    assert r["rate_hz"] == 50.0 and r["cycles"] >= 10 and r["matched_syncs"] == r["cycles"]
     assert r["collector"]["drives"]["runs_in_cycles"] == 0  # the drives' collector is off while they cycle
     assert len(r["misses"]) == r["missed"] and len(r["slowest"]) == mt.SLOWEST
     for rec in r["misses"] + r["slowest"]:
@@ -150,6 +155,6 @@ def test_a_short_real_time_run_writes_a_well_formed_trace(tmp_path, capsys):
         # the drives' phases, stamped in the other process, add up to the master's wait for the answers
         assert sum(rec["drives_ms"].values()) == pytest.approx(rec["master_ms"]["wait"], abs=SUM_TOL_MS)
         for p, cpu in rec["drives_cpu_ms"].items():  # one thread's CPU within its wall time
-            assert 0 <= cpu <= rec["drives_ms"][p] + SUM_TOL_MS, p
+            assert 0 <= cpu <= rec["drives_ms"][p] + CPU_TOL_MS, p
     again = main(["bench", "hil", "--rates", "50", "--duration", "1", "--no-host-probe", "--trace-misses", str(out)])
     assert again == 1 and "exists (not overwritten" in capsys.readouterr().err
