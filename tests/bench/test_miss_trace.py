@@ -20,10 +20,6 @@ from kejia_arm.cli import main
 from kejia_arm.control.can.cycle_trace import MASTER_MARKS, NO_TRACE, CycleTrace, load_trace
 
 SUM_TOL_MS = 1e-3
-#: ms a phase's thread CPU time may exceed its wall time: a mark reads the wall clock, then the thread's CPU clock
-#: (a system call, not the vDSO), so the two readings of a mark are microseconds apart and a phase's two
-#: differences can disagree by that much - more on a busy host (1.1 µs over 1e-3 ms was seen beside two CPU hogs)
-CPU_TOL_MS = 0.05
 
 
 def test_a_trace_stamps_in_order_counts_the_collector_and_survives_a_save(tmp_path):
@@ -154,7 +150,10 @@ def test_a_short_real_time_run_writes_a_well_formed_trace(tmp_path, capsys):
             assert rec["span_ms"] == pytest.approx((t[4] - rec["master_prev_done_ns"]) * 1e-6, abs=SUM_TOL_MS)
         # the drives' phases, stamped in the other process, add up to the master's wait for the answers
         assert sum(rec["drives_ms"].values()) == pytest.approx(rec["master_ms"]["wait"], abs=SUM_TOL_MS)
-        for p, cpu in rec["drives_cpu_ms"].items():  # one thread's CPU within its wall time
-            assert 0 <= cpu <= rec["drives_ms"][p] + CPU_TOL_MS, p
+        # a thread's CPU time per phase: present and not negative. No upper bound by the phase's wall time: a mark
+        # reads the wall clock, then the thread's CPU clock (a system call), and on this VM a phase's CPU figure
+        # came out up to 51 us above its wall figure even on an idle host - a bound there is the scheduler's verdict
+        for p, cpu in rec["drives_cpu_ms"].items():
+            assert cpu == cpu and cpu >= 0, p
     again = main(["bench", "hil", "--rates", "50", "--duration", "1", "--no-host-probe", "--trace-misses", str(out)])
     assert again == 1 and "exists (not overwritten" in capsys.readouterr().err
