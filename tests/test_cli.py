@@ -289,3 +289,44 @@ def test_shown_cuts_the_middle_of_a_long_name() -> None:
     assert shown("red_box") == "'red_box'"
     long = shown("a" * 500 + "b")
     assert len(long) < NAME_LIMIT + 30 and long.startswith("'aaa") and "b'" in long and "(501 characters)" in long
+
+
+#: every command that takes --set, as a user would call it (each must refuse a bad --set before it runs)
+SET_COMMANDS = [
+    ["pick"],
+    ["task"],
+    ["hil"],
+    ["hil", "--pick"],
+    ["hil", "--task"],
+    ["bench", "pick", "--runs", "1"],
+    ["bench", "task", "--n", "1"],
+    ["bench", "perception"],
+    ["drives", "--duration", "0.5"],
+    ["drives", "home"],
+    ["drives", "snapshot"],
+]
+
+
+@pytest.mark.parametrize("command", SET_COMMANDS, ids=" ".join)
+@pytest.mark.parametrize(
+    ("override", "says"),
+    [("bogus=1", "no scenario field 'bogus'"), ("plant.time_step=-1", "plant.time_step")],
+)
+def test_a_bad_set_is_the_same_one_line_error_and_exit_1_everywhere(
+    command: list[str], override: str, says: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A bad ``--set`` (an unknown field, a value out of range) is an input error, so every command answers it
+    the same way: exit status 1, one line on stderr naming the field, and with ``--json`` one JSON object saying
+    the same, before anything runs."""
+    for as_json in (False, True):
+        argv = [*command, "--set", override] + (["--json"] if as_json else [])
+        rc = main(argv)
+        out, err = capsys.readouterr()
+        lines = err.strip().splitlines()
+        assert rc == 1, (argv, err)
+        assert len(lines) == 1 and says in lines[0] and "internal error" not in lines[0], (argv, err)
+        if as_json:
+            d = json.loads(out.strip().splitlines()[-1])
+            assert d["ok"] is False and says in d["error"], (argv, out)
+        else:
+            assert out == "", (argv, out)

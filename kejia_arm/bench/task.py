@@ -10,8 +10,7 @@ from typing import Any
 
 from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import Progress
-from kejia_arm.commands.task import refuse_input
-from kejia_arm.errors import ArmError, InputError
+from kejia_arm.errors import InputError
 
 #: plausible range of each number option (dest -> lowest, highest, unit), held by kejia_arm.cli
 RANGES: dict[str, tuple[float, float, str]] = {"n": (1, 10000, "scenes"), "jobs": (1, 64, "processes")}
@@ -100,10 +99,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--n must be >= 1, got {args.n}")
     scenes = args.scene or list(SCENES)
     for s in scenes:
-        try:
-            _scenario(args, s, 1)  # a bad --set, --scenario or --scene fails here, before any run
-        except ArmError as e:
-            refuse_input("bench task", e, getattr(args, "json", False))
+        _scenario(args, s, 1)  # a bad --set, --scenario or --scene fails here, before any run
     data: dict[str, Any] = {"n": args.n, "jobs": args.jobs, "by_scene": {}}
     lines: list[str] = []
     all_objects = all_placed = 0

@@ -548,9 +548,8 @@ def _task(args: argparse.Namespace, base, load) -> CommandOutput:
     import copy
     import os
 
-    from kejia_arm.commands.task import refuse_input, text_report
+    from kejia_arm.commands.task import text_report
     from kejia_arm.control.clear_table import place_mode, run_task, task_scene
-    from kejia_arm.errors import ArmError
 
     for flag in ("plot", "amplitude"):
         if getattr(args, flag, None):
@@ -560,11 +559,8 @@ def _task(args: argparse.Namespace, base, load) -> CommandOutput:
     sc.can.interface, sc.can.channel = "virtual", "kejia0"  # no adapter: the station starts the drives process
     sc.can.cycle_hz = float(args.rate)
     sc.can.heartbeat_ms = int(args.heartbeat_ms)
-    try:
-        scene = task_scene(base)  # the drives process draws the same scene from the same scenario
-        place_mode(sc, scene)
-    except ArmError as e:
-        refuse_input("hil", e, args.json)
+    scene = task_scene(base)  # the drives process draws the same scene from the same scenario
+    place_mode(sc, scene)
     bar = Progress(None, "hil")
     r = run_task(
         sc,

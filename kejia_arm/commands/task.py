@@ -9,7 +9,7 @@ from typing import Any
 
 from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import check_output_path
-from kejia_arm.errors import ArmError, InputError
+from kejia_arm.errors import InputError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -50,18 +50,6 @@ def load(args: argparse.Namespace) -> Any:
     return sc
 
 
-def refuse_input(command: str, error: Exception, as_json: bool) -> None:
-    """A bad scenario field, ``--set`` or option: one line (JSON with ``--json``) and exit status 2, as a usage
-    error, before anything runs."""
-    import json
-
-    msg = " ".join(str(error).split())
-    if as_json:
-        print(json.dumps({"ok": False, "command": command, "error": msg}))
-    print(f"kejia-arm {command}: error: {msg}", file=sys.stderr)
-    raise SystemExit(2)
-
-
 def text_report(r: Any) -> str:
     lines = [
         f"task on {r.scene} ({'into the bin' if r.place == 'bin' else 'each at its target'}): "
@@ -87,12 +75,9 @@ def text_report(r: Any) -> str:
 def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.control.clear_table import place_mode, run_task, task_scene
 
-    try:
-        sc = load(args)
-        scene = task_scene(sc)  # an unknown scene, a bin asked of a scene without one, objects that do not fit
-        place_mode(sc, scene)
-    except ArmError as e:
-        refuse_input("task", e, args.json)
+    sc = load(args)  # a bad --set, scenario field or scene: an ArmError, one line and exit 1, before anything runs
+    scene = task_scene(sc)  # an unknown scene, a bin asked of a scene without one, objects that do not fit
+    place_mode(sc, scene)
     files: list[str] = []
     meshcat = None
     if args.record:

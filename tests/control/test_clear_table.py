@@ -118,10 +118,10 @@ def test_unreachable_object_is_skipped_with_its_reason_and_the_rest_placed(task:
         (["--set", "scene=no_such_scene"], "no such scene file"),
     ],
 )
-def test_bad_task_input_is_one_line_and_exit_2(argv: list[str], says: str, capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_task_input_is_one_line_and_exit_1(argv: list[str], says: str, capsys: pytest.CaptureFixture[str]) -> None:
     from kejia_arm.cli import main
 
-    assert main(["task", *argv, "--quiet"]) == 2
+    assert main(["task", *argv, "--quiet"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0], err
 
