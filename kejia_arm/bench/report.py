@@ -852,9 +852,11 @@ def main(argv: list[str] | None = None) -> int:
         "from benchmarks/results/.",
     )
     ap.add_argument("--write", action="store_true", help="rewrite the stale regions")
-    ap.add_argument("--root", default=".", help="the checkout (default: the current directory)")
+    ap.add_argument("--root", help="the checkout (default: the one this package runs from, else the current folder)")
     a = ap.parse_args(argv)
-    root = Path(a.root).resolve()
+    from kejia_arm.bench.results import checkout_root
+
+    root = Path(a.root).resolve() if a.root else (checkout_root() or Path.cwd())
     if a.write:
         done = write_all(root)
         print("\n".join(f"rewrote {x}" for x in done) or "every generated region is up to date")

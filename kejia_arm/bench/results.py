@@ -21,14 +21,35 @@ from typing import Any
 
 from kejia_arm.system.output_files import write_file
 
-#: Where ``--save`` writes by default, relative to the current directory (the checkout).
+#: Where ``--save`` writes by default, inside the checkout the package runs from (see :func:`checkout_root`).
 RESULTS_DIR = Path("benchmarks/results")
 
 
+def checkout_root() -> Path | None:
+    """The source checkout this package runs from (an editable install: ``kejia_arm/`` beside the project's
+    ``pyproject.toml`` and ``benchmarks/results/``), or None for an installed copy. The generated tables of
+    the README and ``docs/`` are rendered from that checkout's results, wherever the command is run from."""
+    root = Path(__file__).resolve().parents[2]
+    if (root / "pyproject.toml").is_file() and (root / RESULTS_DIR).is_dir():
+        return root
+    return None
+
+
 def result_path(area: str, directory: str | Path | None = None) -> Path:
-    """The results file of an area: ``DIR/bench_<area>.json`` (DIR default ``benchmarks/results/<area>``)."""
-    d = Path(directory) if directory else RESULTS_DIR / area
-    return d / f"bench_{area}.json"
+    """The results file of an area: ``DIR/bench_<area>.json``. Without DIR: the checkout's
+    ``benchmarks/results/<area>`` (from any working folder); an installed copy has no checkout to write
+    into, so DIR must be given (an :class:`~kejia_arm.errors.InputError` says so)."""
+    if directory:
+        return Path(directory) / f"bench_{area}.json"
+    root = checkout_root()
+    if root is None:
+        from kejia_arm.errors import InputError
+
+        raise InputError(
+            "--save: this kejia-arm is not run from a source checkout, so there is no benchmarks/results/ to "
+            "write into; give the folder (--save DIR)"
+        )
+    return root / RESULTS_DIR / area / f"bench_{area}.json"
 
 
 def _load_average() -> list[float] | None:

@@ -84,7 +84,8 @@ def _parse_all_options(rest: list[str]) -> argparse.Namespace:
     p.add_argument(
         "--save",
         action="store_true",
-        help="also write each area's result to benchmarks/results/AREA/bench_AREA.json (as 'bench AREA --save')",
+        help="also write each area's result to the checkout's benchmarks/results/AREA/bench_AREA.json "
+        "(as 'bench AREA --save')",
     )
     ns, unknown = p.parse_known_args(rest)
     if unknown:
@@ -139,8 +140,9 @@ def run(args: argparse.Namespace) -> CommandOutput:
                 nargs="?",
                 const="",
                 help=f"also write the result, with the command, date, machine and load average, to "
-                f"DIR/bench_{area}.json (default DIR: benchmarks/results/{area}); the tables of README.md "
-                "and docs/ are generated from these files (python -m kejia_arm.bench.report --write)",
+                f"DIR/bench_{area}.json (default DIR: the checkout's benchmarks/results/{area}, from any folder); the "
+                "tables of README.md and docs/ are generated from these files "
+                "(python -m kejia_arm.bench.report --write)",
             )
         sub.add_argument("--force", action="store_true", help="replace output files that already exist")
         mod.configure(sub)
@@ -153,16 +155,15 @@ def run(args: argparse.Namespace) -> CommandOutput:
         save = getattr(sub_args, "save", None)
         if args.area == "all" and opts.save:
             save = ""
-        recorder = None
+        recorder = saved = None
         if save is not None:
-            from kejia_arm.bench.results import ResultRecorder
+            from kejia_arm.bench.results import ResultRecorder, result_path
 
+            saved = result_path(area, save or None)  # before the run: an installed copy without DIR is refused now
             recorder = ResultRecorder(area, _without_save(area_argv))
         out = mod.run(sub_args)
-        if recorder is not None:
-            from kejia_arm.bench.results import result_path
-
-            files.append(str(recorder.write(result_path(area, save or None), out.data, ok=out.ok, reason=out.reason)))
+        if recorder is not None and saved is not None:
+            files.append(str(recorder.write(saved, out.data, ok=out.ok, reason=out.reason)))
         if not out.ok:  # an area's failure (e.g. an interrupted planning suite) is the command's failure
             failures.append(f"{area}: {out.reason}" if args.area == "all" else out.reason)
         reports[area] = out.data

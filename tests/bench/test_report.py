@@ -196,3 +196,23 @@ def test_task_table_counts_are_the_committed_runs():
         assert listed == by_reason
         total, placed_all = total + len(objs), placed_all + placed
     assert rows["all"][2].startswith(f"**{placed_all} / {total} (")
+
+
+def test_save_default_is_the_checkout_from_any_folder(tmp_path, monkeypatch, capsys):
+    """``--save`` without DIR writes where the report generator reads, the checkout's benchmarks/results/,
+    whatever the working folder; an installed copy (no checkout) is refused before the benchmark runs."""
+    from kejia_arm.bench import results
+
+    monkeypatch.chdir(tmp_path)
+    assert results.result_path("pick") == ROOT / "benchmarks" / "results" / "pick" / "bench_pick.json"
+    assert results.result_path("pick", tmp_path / "mine") == tmp_path / "mine" / "bench_pick.json"
+    assert report.main([]) == 0  # from tmp_path, the checkout's regions are found (and are up to date)
+    assert "up to date" in capsys.readouterr().out
+
+    monkeypatch.setattr(results, "checkout_root", lambda: None)
+    ran = []
+    monkeypatch.setattr("kejia_arm.bench.model.run", lambda args: ran.append(args))
+    assert main(["bench", "model", "--n", "10", "--runs", "1", "--save"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--save DIR" in err[0] and not ran, err
+    assert not (tmp_path / "benchmarks").exists()
