@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from kejia_arm.control.can_settings import CanSettings
 from kejia_arm.control.task_settings import ClearTableSettings
 from kejia_arm.errors import ArmError, ScenarioError
 from kejia_arm.paths import ARM_URDF, URDF_DIR
@@ -78,64 +79,6 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float, str]] = {
     "task.clear.attempts": (1, 10, "attempts"),
     "task.clear.grasp_opening_tolerance": (0.001, 0.03, "m"),
 }
-
-
-@dataclass
-class CanSettings:
-    """The CAN transport of ``driver: can`` (read by ``kejia_arm.control.can.master``).
-
-    ``interface`` is any python-can interface name (``pcan``, ``kvaser``, ``ixxat``, ``gs_usb``,
-    ``socketcan``, ``slcan``, ``vector``, ``virtual``, ``udp_multicast``, ...; "" = the one python-can's
-    configuration names: ``config_file`` or python-can's usual files and ``CAN_*`` variables, section
-    ``config_context``), ``channel`` its channel (``can0``, ``PCAN_USBBUS1``, ``/dev/ttyACM0``, a virtual
-    channel name), ``bitrate`` in bit/s (for socketcan: checked against the link's), ``options`` further
-    python-can keyword arguments (values read as python-can reads its configuration file: ``"1"`` -> 1,
-    ``"true"`` -> True), ``detect``: refuse at load an adapter python-can cannot find on this machine.
-    ``cycle_hz`` is the SYNC / PDO cycle rate, ``node_ids`` the CANopen node ids of joints 1..6, ``eds``
-    the drive's EDS file ("" = the one in the repository), ``mode`` the CiA 402 mode (``cst`` torque or
-    ``csp`` position), ``heartbeat_ms`` the producer heartbeat time the interface configures and supervises.
-    ``home_offset``: no longer read (refused when given): the home offset 0x607C has one source, the drive
-    parameter file's ``home_offset`` (rad per joint), converted to counts once. ``require_homed``: enable no
-    drive while a joint's drive does not report homed (0x2011); ``home_before_run``: first home (each joint's
-    method from the drive parameter file) ``home_joints`` (empty = those not homed). A run that recovers from
-    faults ends on the ``recovery_max_faults``-th fault within ``recovery_window_s`` s of station time, or when
-    a cause has not cleared within ``recovery_wait_s`` s. ``rpdo_cst`` (the joints' RPDO1 in cst),
-    ``rpdo_csp_ff`` (the joints' RPDO1 in csp: target position 0x607A + torque offset 0x60B2), ``rpdo_csp``
-    (the gripper's RPDO2), ``tpdo1``, ``tpdo2``:
-    the objects mapped, by EDS name or index ("Statusword", "0x6041", "0x607D.1"); empty = the default maps
-    (``kejia_arm.control.can.canopen_drive``; without the SYNC echo where the EDS has no 0x2010).
-    ``freshness``: how a TPDO is known to answer this cycle's SYNC: ``echo`` (0x2010 in both TPDOs),
-    ``timing`` (received after the SYNC, before the deadline), ``auto`` (echo where mapped).
-    The adapter, the PDO maps (against the EDS) and the bus load (against its bound) are checked when the
-    scenario loads (``driver: can``), before anything is opened.
-    """
-
-    interface: str = "virtual"
-    channel: str = "kejia0"
-    bitrate: int = 1_000_000
-    options: dict[str, str] = field(default_factory=dict)
-    config_file: str = ""
-    config_context: str = ""
-    detect: bool = True
-    cycle_hz: float = 250.0
-    node_ids: list[int] = field(default_factory=lambda: [1, 2, 3, 4, 5, 6])
-    eds: str = ""
-    mode: str = "cst"
-    heartbeat_ms: int = 100
-    timeout_s: float = 2.0
-    home_offset: list[int] = field(default_factory=list)
-    require_homed: bool = True
-    home_before_run: bool = False
-    home_joints: list[int] = field(default_factory=list)
-    recovery_window_s: float = 30.0
-    recovery_max_faults: int = 2
-    recovery_wait_s: float = 5.0
-    rpdo_cst: list[str] = field(default_factory=list)
-    rpdo_csp: list[str] = field(default_factory=list)
-    rpdo_csp_ff: list[str] = field(default_factory=list)
-    tpdo1: list[str] = field(default_factory=list)
-    tpdo2: list[str] = field(default_factory=list)
-    freshness: str = "auto"
 
 
 @dataclass
@@ -410,6 +353,10 @@ class Scenario:
     def _check_can_adapter(self, bad: Any) -> None:
         """The CAN adapter: a python-can name and options, resolved from python-can's configuration where
         ``can.interface`` is empty, and (``driver: can``) present on this machine. Nothing is opened."""
+        c = self.can
+        default = (c.interface, c.config_file, c.config_context, c.options) == ("virtual", "", "", {})
+        if self.driver != "can" and default:
+            return  # the default adapter, unused by a simulated station: python-can is not even imported
         from kejia_arm.control.can.can_transport import bus_config_of, check_adapter
         from kejia_arm.errors import InputError, TransportError
 

@@ -32,7 +32,7 @@ simulated drives process reports its objects (``kejia-arm drives --pick-scene``)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -69,7 +69,6 @@ from pydrake.systems.primitives import (
 )
 
 from kejia_arm.control import ports
-from kejia_arm.control.can_station import CanRuntime, make_can_station
 from kejia_arm.control.gripper import make_gripper_controller
 from kejia_arm.control.joint_sensor import make_joint_sensor
 from kejia_arm.control.scenario import Scenario
@@ -79,6 +78,9 @@ from kejia_arm.planning.world.scene import Scene, load_scene
 from kejia_arm.planning.world.unmodelled import NAME_PREFIX as UNMODELLED_PREFIX
 from kejia_arm.system.model.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
 from kejia_arm.system.model.frames import FINGER_LINKS
+
+if TYPE_CHECKING:  # the CAN stack (python-can, canopen) is imported only when a CAN station is made
+    from kejia_arm.control.can_station import CanRuntime
 
 #: point-contact stiffness (N/m) and Hunt-Crossley dissipation (s/m) of the arm's own
 #: collision geometry (finger pads): a stiff rubber-on-aluminium pad, 1e5 N/m, so a 20 N
@@ -291,6 +293,8 @@ def make_station(
     drives' fingers are wherever the drives report them.
     """
     if scenario.driver == "can":
+        from kejia_arm.control.can_station import make_can_station
+
         station: Diagram = make_can_station(scenario, can_runtime)
         return station
     if scenario.driver != "simulated":

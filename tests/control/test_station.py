@@ -197,3 +197,23 @@ def test_the_loops_fixed_step_integrator_tracks_as_drakes_error_controlled_one(f
     assert np.max(np.abs(q_fixed - q_ref)) < 1e-6
     np.testing.assert_allclose(z_fixed, z_ref, atol=1e-6)
     assert np.max(np.abs(q_fixed[:, -1] - q1)) < 5e-3  # and the move was made
+
+
+def test_a_simulated_station_does_not_load_the_can_stack():
+    """The simulated pick's scenario, validation and station need neither python-can nor canopen (their
+    import alone is ~0.1-0.2 s of every pick); a CAN scenario still loads python-can to check its adapter."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from kejia_arm.control.scenario import default_scenario, load_scenario\n"
+        "from kejia_arm.control.station import make_station\n"
+        "make_station(default_scenario())\n"
+        "print(sorted(m for m in ('can', 'canopen') if m in sys.modules))\n"
+        "load_scenario(text='driver: can\\ncan:\\n  interface: virtual\\n')\n"
+        "print('can' in sys.modules)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[:2] == ["[]", "True"], r.stdout
