@@ -304,6 +304,7 @@ SET_COMMANDS = [
     ["drives", "--duration", "0.5"],
     ["drives", "home"],
     ["drives", "snapshot"],
+    ["drives", "scan"],
 ]
 
 

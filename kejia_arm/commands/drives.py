@@ -28,7 +28,7 @@ from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import parse_vector
 from kejia_arm.control.can.can_transport import BITRATES, TRANSPORTS, BusConfig, open_bus
 from kejia_arm.control.hil.simulated_drives import FAULT_KINDS, parse_fault
-from kejia_arm.errors import InputError, RunInterrupted, ScenarioError
+from kejia_arm.errors import InputError, RunInterrupted
 
 #: plausible range of each number option (dest -> lowest, highest, unit), held by kejia_arm.cli
 RANGES: dict[str, tuple[float, float, str]] = {
@@ -179,16 +179,27 @@ def bring_up_output(report) -> CommandOutput:  # noqa: ANN001 - a bring_up.ScanR
     return CommandOutput(report.as_dict(), report.text(), ok=report.ok, reason="; ".join(problems))
 
 
-def _scan(args: argparse.Namespace) -> CommandOutput:
-    import copy
-
-    from kejia_arm.control.can.bring_up import scan
-    from kejia_arm.control.can.can_transport import bus_config_of, check_adapter
-    from kejia_arm.control.can.canopen_drive import EDS_PATH, GRIPPER_NODE
-    from kejia_arm.control.scenario import default_scenario, load_scenario
+def _scenario_of(args: argparse.Namespace):  # noqa: ANN202 - a control.scenario.Scenario
+    """The scenario of ``--scenario`` (else the default) with ``--set`` applied."""
+    from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
 
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
-    settings = copy.deepcopy(scenario.can)
+    return apply_overrides(scenario, args.set)
+
+
+def _check_bitrate(bitrate: int) -> None:
+    if bitrate not in BITRATES:
+        raise InputError(f"--bitrate {bitrate} is not a classic CAN rate ({', '.join(map(str, BITRATES))})")
+
+
+def _adapter(args: argparse.Namespace, can_settings) -> BusConfig:  # noqa: ANN001 - a scenario's CanSettings
+    """The bus of the scenario's ``can`` settings with ``--interface``, ``--channel`` and ``--bitrate`` applied,
+    checked as present on this machine (nothing is opened)."""
+    import copy
+
+    from kejia_arm.control.can.can_transport import bus_config_of, check_adapter
+
+    settings = copy.deepcopy(can_settings)
     if args.interface is not None:
         settings.interface = args.interface
     if args.channel is not None:
@@ -196,6 +207,40 @@ def _scan(args: argparse.Namespace) -> CommandOutput:
     settings.bitrate = args.bitrate
     config = bus_config_of(settings)
     check_adapter(config, detect=settings.detect)
+    return config
+
+
+def _can_log(args: argparse.Namespace, prefix: str):  # noqa: ANN202 - a Path
+    """``--log`` (refused if it exists, unless --force), else a new ``out/can/<prefix>-<time>.asc``."""
+    import time as _time
+    from pathlib import Path
+
+    from kejia_arm.cli_util import check_output_dir, check_output_path
+    from kejia_arm.system.output_files import reserve_new_files
+
+    if args.log:
+        check_output_path(args.log, "--log", suffixes=("asc",), force=args.force)
+        return Path(args.log)
+    folder = check_output_dir("out/can", "the CAN log folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    (log,) = reserve_new_files(folder, [f"{prefix}-{_time.strftime('%Y%m%d-%H%M%S')}.asc"])
+    return log
+
+
+def _drives_process_args(args: argparse.Namespace, *extra: str) -> list[str]:
+    """The simulated drives' command line for this command's ``--scenario`` and ``--set``."""
+    out = list(extra) + (["--scenario", str(args.scenario)] if args.scenario else [])
+    for o in args.set:
+        out += ["--set", o]
+    return out
+
+
+def _scan(args: argparse.Namespace) -> CommandOutput:
+    from kejia_arm.control.can.bring_up import scan
+    from kejia_arm.control.can.canopen_drive import EDS_PATH, GRIPPER_NODE
+
+    settings = _scenario_of(args).can
+    config = _adapter(args, settings)
     if args.timeout is None:
         args.timeout = 1.0
     if not (np.isfinite(args.timeout) and 0 < args.timeout <= 60):
@@ -217,21 +262,12 @@ def _joint_list(text: str) -> tuple[int, ...]:
 def _home(args: argparse.Namespace) -> CommandOutput:
     """``drives home``: CiA 402 homing of the chosen joints, on the scenario's adapter or (``can.interface:
     virtual`` without ``--interface``) on the simulated drives, started behind their slcan adapter."""
-    import copy
-    import time as _time
-    from pathlib import Path
-
-    from kejia_arm.cli_util import check_output_dir, check_output_path
-    from kejia_arm.control.can.can_transport import bus_config_of, check_adapter
     from kejia_arm.control.can.canopen_drive import EDS_PATH
     from kejia_arm.control.can.homing import home_over_bus, homing_plan
-    from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
-    from kejia_arm.system.output_files import reserve_new_files
 
     if args.walk or args.nodes is not None:
         raise InputError("--walk and --nodes apply to 'drives scan'")
-    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
-    apply_overrides(scenario, args.set)
+    scenario = _scenario_of(args)
     joints = _joint_list(args.joints) if args.joints else (1, 2, 3, 4, 5, 6)
     plans = homing_plan(scenario.drive_params(), joints, args.method)
     timeout = 60.0 if args.timeout is None else args.timeout
@@ -239,17 +275,10 @@ def _home(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--timeout must be in [0.01, 3600] s, got {timeout}")
     if not (np.isfinite(args.period) and 0.001 <= args.period <= 0.1):
         raise InputError(f"--period must be in [0.001, 0.1] s, got {args.period}")
-    if args.bitrate not in BITRATES:
-        raise InputError(f"--bitrate {args.bitrate} is not a classic CAN rate ({', '.join(map(str, BITRATES))})")
-    settings = copy.deepcopy(scenario.can)
+    _check_bitrate(args.bitrate)
+    settings = scenario.can
     simulated = args.interface is None and settings.interface == "virtual"
-    if args.log:
-        check_output_path(args.log, "--log", suffixes=("asc",), force=args.force)
-        log = Path(args.log)
-    else:
-        folder = check_output_dir("out/can", "the CAN log folder")
-        folder.mkdir(parents=True, exist_ok=True)
-        (log,) = reserve_new_files(folder, [f"homing-{_time.strftime('%Y%m%d-%H%M%S')}.asc"])
+    log = _can_log(args, "homing")
     eds = args.eds or settings.eds or EDS_PATH
     kw = {"eds": eds, "log_path": log, "period_s": args.period, "timeout_s": timeout, "lockstep": args.lockstep}
     from kejia_arm.control.hil.hil_runner import DrivesProcess, stop_signals_as_interrupt
@@ -258,20 +287,12 @@ def _home(args: argparse.Namespace) -> CommandOutput:
         try:
             if simulated:
                 # the simulated drives power up unhomed here, as incremental encoders do: the homing sets them
-                extra = ["--unhomed"] + (["--scenario", str(args.scenario)] if args.scenario else [])
-                for o in args.set:
-                    extra += ["--set", o]
+                extra = _drives_process_args(args, "--unhomed")
                 with DrivesProcess(faults=args.fault, extra=extra, lockstep=args.lockstep) as dp:
                     results = home_over_bus(BusConfig("slcan", dp.tty, args.bitrate), plans, **kw)
                 where = "simulated drives" + (" (lock-step)" if args.lockstep else "")
             else:
-                if args.interface is not None:
-                    settings.interface = args.interface
-                if args.channel is not None:
-                    settings.channel = args.channel
-                settings.bitrate = args.bitrate
-                config = bus_config_of(settings)
-                check_adapter(config, detect=settings.detect)
+                config = _adapter(args, settings)
                 results = home_over_bus(config, plans, **kw)
                 where = f"{config.transport} {config.channel}"
         except KeyboardInterrupt:
@@ -298,44 +319,18 @@ def _on_drives(args: argparse.Namespace, nodes: tuple[int, ...], work, dcf=None)
     """Run ``work({node: RemoteNode})`` on the scenario's adapter or (``can.interface: virtual`` without
     ``--interface``) on the simulated drives, started as ``drives home`` starts them; returns (its result,
     where, the CAN log)."""
-    import copy
-    import time as _time
-    from pathlib import Path
-
-    from kejia_arm.cli_util import check_output_dir, check_output_path
-    from kejia_arm.control.can.can_transport import bus_config_of, check_adapter
     from kejia_arm.control.can.canopen_drive import EDS_PATH
     from kejia_arm.control.can.parameter_snapshot import on_network
     from kejia_arm.control.hil.hil_runner import DrivesProcess
-    from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
-    from kejia_arm.system.output_files import reserve_new_files
 
-    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
-    apply_overrides(scenario, args.set)
-    if args.bitrate not in BITRATES:
-        raise InputError(f"--bitrate {args.bitrate} is not a classic CAN rate ({', '.join(map(str, BITRATES))})")
-    settings = copy.deepcopy(scenario.can)
-    if args.log:
-        check_output_path(args.log, "--log", suffixes=("asc",), force=args.force)
-        log = Path(args.log)
-    else:
-        folder = check_output_dir("out/can", "the CAN log folder")
-        folder.mkdir(parents=True, exist_ok=True)
-        (log,) = reserve_new_files(folder, [f"params-{_time.strftime('%Y%m%d-%H%M%S')}.asc"])
+    settings = _scenario_of(args).can
+    _check_bitrate(args.bitrate)
+    log = _can_log(args, "params")
     kw = {"eds": args.eds or settings.eds or EDS_PATH, "log_path": log, "dcf": dcf}
     if args.interface is None and settings.interface == "virtual":
-        extra = ["--scenario", str(args.scenario)] if args.scenario else []
-        for o in args.set:
-            extra += ["--set", o]
-        with DrivesProcess(faults=args.fault, extra=extra, lockstep=args.lockstep) as dp:
+        with DrivesProcess(faults=args.fault, extra=_drives_process_args(args), lockstep=args.lockstep) as dp:
             return on_network(BusConfig("slcan", dp.tty, args.bitrate), nodes, work, **kw), "simulated drives", log
-    if args.interface is not None:
-        settings.interface = args.interface
-    if args.channel is not None:
-        settings.channel = args.channel
-    settings.bitrate = args.bitrate
-    config = bus_config_of(settings)
-    check_adapter(config, detect=settings.detect)
+    config = _adapter(args, settings)
     return on_network(config, nodes, work, **kw), f"{config.transport} {config.channel}", log
 
 
@@ -469,12 +464,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--duration must be a finite number >= 0 s, got {args.duration}")
     if not (np.isfinite(args.finger) and 0.0 <= args.finger <= 0.04):
         raise InputError(f"--finger must be in [0, 0.04] m, got {args.finger}")
-    if args.bitrate not in BITRATES:
-        raise InputError(f"--bitrate {args.bitrate} is not a classic CAN rate ({', '.join(map(str, BITRATES))})")
-    try:
-        scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
-    except ScenarioError:
-        raise
+    _check_bitrate(args.bitrate)
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     q0 = parse_vector(args.q0, what="--q0") if args.q0 else HOME_Q
     from kejia_arm.system.kinematics.dh import seed_limits
 
