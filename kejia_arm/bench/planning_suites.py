@@ -48,7 +48,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="seed every run (from this and the run's key) and end it by the planner's iteration budget, each in "
-        "a process of its own: the same results whatever worker runs it (PRM excepted)",
+        "a process of its own: the same results whatever worker runs it",
     )
     p.add_argument(
         "--watchdog",

@@ -29,7 +29,9 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--scene", default="table_pick", help="built-in scene name or a scene YAML file (default table_pick)"
     )
     p.add_argument("--object", dest="object_name", help="object to grasp (default: the scene's default object)")
-    p.add_argument("--planner", default="RRTConnect", help="RRTConnect (default), RRTstar, BITstar, PRM, KPIECE1")
+    p.add_argument(
+        "--planner", default="RRTConnect", help="RRTConnect (default), RRTstar, BITstar, PRM, PRMstar, KPIECE1"
+    )
     p.add_argument("--timeout", type=float, default=1.0, help="planning time limit, s (default 1)")
     p.add_argument(
         "--seed",

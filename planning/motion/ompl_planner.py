@@ -16,11 +16,11 @@
   (OMPL evaluates it once per planner iteration), summed over the calls of one :meth:`plan`, so
   that the same seed and the same calls in a fresh process give the same path. Its ``timeout``
   is then only a safety net; a plan it stopped says so (``time_limit_hit``). Without a seed, the
-  planner stops at the timeout as before. PRM checks for solutions in a second thread, which
-  would wait for the interpreter lock to evaluate a Python termination condition while the
-  planner holds it: PRM keeps the timed termination and does not repeat exactly, even seeded.
-* Planners by name: RRTConnect (default), RRTstar, BITstar, PRM, KPIECE1 (``RRT*``,
-  ``BIT*``, ``KPIECE`` accepted). Planning stops at the first exact solution (or at the
+  planner stops at the timeout as before. PRM and PRMstar are driven from the calling thread
+  (:mod:`kejia_arm.planning.motion.prm_drive`): OMPL's roadmap grown by a counted condition, and the
+  query answered by PRM's own graph search with its solution thread idle, so that they repeat too.
+* Planners by name: RRTConnect (default), RRTstar, BITstar, PRM, PRMstar, KPIECE1 (``RRT*``,
+  ``BIT*``, ``PRM*``, ``KPIECE`` accepted). Planning stops at the first exact solution (or at the
   timeout); ``optimize=True`` lets the asymptotically optimal planners use the whole time.
 * The solution is shortened with OMPL's ``PathSimplifier`` (``reduceVertices`` and
   ``ropeShortcutPath``, with OMPL's default effort; on the grasp problems they shorten the
@@ -54,7 +54,7 @@ MOTION_RESOLUTION = math.radians(1.0)
 #: Open ends of the joint ranges are moved inward by this much (rad).
 OPEN_END_EPS = 1e-6
 #: Planner names and their aliases.
-PLANNERS = ("RRTConnect", "RRTstar", "BITstar", "PRM", "KPIECE1")
+PLANNERS = ("RRTConnect", "RRTstar", "BITstar", "PRM", "PRMstar", "KPIECE1")
 _ALIASES = {
     "rrtconnect": "RRTConnect",
     "rrt*": "RRTstar",
@@ -62,6 +62,8 @@ _ALIASES = {
     "bit*": "BITstar",
     "bitstar": "BITstar",
     "prm": "PRM",
+    "prm*": "PRMstar",
+    "prmstar": "PRMstar",
     "kpiece": "KPIECE1",
     "kpiece1": "KPIECE1",
 }
@@ -89,7 +91,7 @@ def planner_name(name: str) -> str:
     key = str(name).strip().lower()
     if key not in _ALIASES:
         raise InputError(
-            f"unknown planner {shown(name)}; choose one of {', '.join(PLANNERS)} (aliases RRT*, BIT*, KPIECE)"
+            f"unknown planner {shown(name)}; choose one of {', '.join(PLANNERS)} (aliases RRT*, BIT*, PRM*, KPIECE)"
         )
     return _ALIASES[key]
 
@@ -240,8 +242,8 @@ def _no_path_reason(budget: _IterationBudget | None, timeout: float) -> str:
 @dataclass
 class _Problem:
     """One plan's OMPL objects: the set-up, its state space, space information and motion validator, the start, the
-    goal (all goal states, or the first of ``single_goals`` for PRM with several goals), the goal
-    states, and the goals as the caller gave them with the indices of the valid ones."""
+    goal (all goal states), the goal states, the goals as the caller gave them with the indices of the valid
+    ones, and the planner."""
 
     ss: Any
     space: Any
@@ -250,9 +252,9 @@ class _Problem:
     start: Any
     goal: Any
     goal_states: list[Any]
-    single_goals: list[Any]
     G: NDArray[np.float64]
     valid_goals: list[int]
+    planner: Any = None
 
 
 class JointSpacePlanner:
@@ -287,9 +289,8 @@ class JointSpacePlanner:
 
     @property
     def deterministic(self) -> bool:
-        """Seeded (and not PRM, see the module docstring): planning ends by the iteration budget, the
-        timeout is a safety net."""
-        return self.seed is not None and not self.planner.startswith("PRM")
+        """Seeded: planning ends by the iteration budget, the timeout is a safety net (module docstring)."""
+        return self.seed is not None
 
     # ---- validity
     def state_valid(self, q: NDArray[np.float64]) -> bool:
@@ -464,8 +465,8 @@ class JointSpacePlanner:
         return None
 
     def _ompl_problem(self, qs: NDArray[np.float64], G: NDArray[np.float64], valid_goals: list[int]) -> _Problem:
-        """OMPL set up for one plan: the process seeded (the first seed only), the start, the goal states
-        (one ``GoalState`` each for PRM with several goals), the planner and the objective."""
+        """OMPL set up for one plan: the process seeded (the first seed only), the start, the goal states, the
+        planner and the objective."""
         ob, og, ou = _ompl()
         global _SEEDED, _DRAWN
         _DRAWN = True
@@ -487,18 +488,6 @@ class JointSpacePlanner:
                 g[j] = float(G[i, j])
             goal.addState(g)
             goal_states.append(g)
-        # PRM checks for solutions in a second thread, which samples further goal states through
-        # the Python validity checker; OMPL's solve() keeps the GIL, so with more than one goal
-        # state that thread waits for the GIL forever and solve() never returns (seen with OMPL
-        # 2.0.1). PRM is therefore given one goal state per attempt, cycling through the goals.
-        single_goals = []
-        if self.planner.startswith("PRM") and len(goal_states) > 1:
-            for g in goal_states:
-                sg = ob.GoalState(si)
-                sg.setThreshold(GOAL_THRESHOLD)
-                sg.setState(g)
-                single_goals.append(sg)
-            goal = single_goals[0]
         ss.setStartState(start)
         ss.setGoal(goal)
         planner = getattr(og, self.planner)(si)
@@ -515,7 +504,7 @@ class JointSpacePlanner:
             ss.setup()
         except Exception as e:  # pragma: no cover - OMPL setup errors are programming errors
             raise PlanningError(f"OMPL setup failed: {e}") from None
-        return _Problem(ss, space, si, mv, start, goal, goal_states, single_goals, G, valid_goals)
+        return _Problem(ss, space, si, mv, start, goal, goal_states, G, valid_goals, planner)
 
     def _search(self, pb: _Problem, t0: float, timeout: float, checks0: int) -> JointPlanResult:
         """OMPL's attempts until a solution passes the dense re-check, or the budget (seeded) or the
@@ -539,23 +528,16 @@ class JointSpacePlanner:
             attempts += 1
             ts = time.perf_counter()
             left *= 1.0 - RESERVE_FRACTION  # leave time for simplification and the dense check
-            if pb.single_goals:
-                k = (attempts - 1) % len(pb.single_goals)
-                if attempts > 1:
-                    ss.clear()
-                    ss.setStartState(pb.start)
-                    goal = pb.single_goals[k]
-                    ss.setGoal(goal)
-                # share what is left between the goals not yet tried in this round
-                left /= max(1, len(pb.single_goals) - k)
-            stop = budget.condition(ob) if budget is not None else ob.timedPlannerTerminationCondition(left)
-            if self.optimize:
-                ptc = stop
+            if pb.planner is not None and self.planner.startswith("PRM"):
+                code = self._prm_solve(pb, budget, ts + left)
             else:
-                ptc = ob.plannerOrTerminationCondition(stop, ob.exactSolnPlannerTerminationCondition(pdef))
-            status = ss.solve(ptc)
+                stop = budget.condition(ob) if budget is not None else ob.timedPlannerTerminationCondition(left)
+                if self.optimize:
+                    ptc = stop
+                else:
+                    ptc = ob.plannerOrTerminationCondition(stop, ob.exactSolnPlannerTerminationCondition(pdef))
+                code = ss.solve(ptc).getStatus()
             plan_time += time.perf_counter() - ts
-            code = status.getStatus()
             exact = code == ob.PlannerStatus.EXACT_SOLUTION
             if not exact and code == ob.PlannerStatus.APPROXIMATE_SOLUTION:
                 exact = self._close_approximate(ss, pb.goal_states, pb.mv)
@@ -607,6 +589,19 @@ class JointSpacePlanner:
             iterations=budget.used if budget is not None else 0,
             time_limit_hit=budget is not None and budget.time_limit_hit,
         )
+
+    def _prm_solve(self, pb: _Problem, budget: _IterationBudget | None, deadline: float) -> Any:
+        """PRM's attempt (:func:`prm_drive.drive`): EXACT_SOLUTION when its path reaches a goal milestone, else
+        TIMEOUT; ends by the budget (seeded) or at ``deadline`` (perf_counter s)."""
+        from kejia_arm.planning.motion import prm_drive
+
+        ob, _, _ = _ompl()
+        if budget is not None:
+            stop, exhausted = budget.stop, (lambda: budget.exhausted)
+        else:
+            stop = exhausted = lambda: time.perf_counter() > deadline
+        ok = prm_drive.drive(ob, pb.ss, pb.planner, pb.goal_states, N_JOINTS, stop, exhausted, optimize=self.optimize)
+        return ob.PlannerStatus.EXACT_SOLUTION if ok else ob.PlannerStatus.TIMEOUT
 
     def _close_approximate(self, ss: Any, goal_states: list[Any], mv: Any) -> bool:
         """An approximate solution ending within GOAL_THRESHOLD of a goal is closed by one checked segment."""

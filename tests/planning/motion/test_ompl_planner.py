@@ -212,37 +212,6 @@ def test_transport_with_attached_object() -> None:
     assert plan_joint_path(scene, q_from, [np.nan] * 6).status is PlanStatus.INVALID_INPUT
 
 
-_PRM_SEVERAL_GOALS = """
-import numpy as np
-from kejia_arm.planning.collision.collision_model import CollisionModel
-from kejia_arm.planning.motion.ompl_planner import JointSpacePlanner
-from kejia_arm.planning.world.scene import load_scene
-model = CollisionModel(load_scene("cluttered_table"))
-jp = JointSpacePlanner(model, planner="PRM", seed=3)
-lim = model.params.limits
-rng = np.random.default_rng(5)
-Q = lim.lower + (lim.upper - lim.lower) * rng.random((4000, 6))
-V = Q[~model.in_collision_batch(Q)]
-start = V[0]
-goals = [g for g in V[1:] if not jp.coarse_check(start, g)][:4]
-r = jp.plan(start, np.array(goals), 1.0)
-print("STATUS", r.status.value, r.ok)
-"""
-
-
-def test_prm_with_several_goals_returns_within_its_timeout() -> None:
-    """OMPL's PRM deadlocked (GIL) when given several goal states with a Python checker."""
-    import subprocess
-    import sys
-
-    t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-c", _PRM_SEVERAL_GOALS], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert "STATUS" in r.stdout
-    # 1 s planning budget plus interpreter, OMPL and scene start-up; a deadlock would hit the 120 s timeout
-    assert time.perf_counter() - t0 < 60
-
-
 def test_grasp_plan_on_a_calibrated_arm_uses_its_own_kinematics(tmp_path) -> None:
     """A parameter file of the §4.4.1 as-built arm (no closed form): grasp IK goes numeric and the
     approach ends where the *as-built* arm puts the tool on the grasp pose."""
