@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from kejia_arm.cli import main
 
 
@@ -74,24 +76,25 @@ def test_bench_planning_refuses_a_zero_timeout(capsys) -> None:
 _PLANNED_START = ["1.559", "0.382", "-2.738", "1.801", "1.317", "0.276"]
 
 
-def _plan_in_fresh_process(seed: int) -> dict:
+def _plan_in_fresh_process(seed: int, planner: str = "RRTConnect") -> dict:
     import subprocess
     import sys
 
     argv = ["plan", "--scene", "shelf_pick", "--object", "green_box", "--start", *_PLANNED_START]
-    argv += ["--seed", str(seed), "--time", "none", "--json"]
+    argv += ["--seed", str(seed), "--time", "none", "--json", "--planner", planner]
     code = "import sys\nfrom kejia_arm.cli import main\nsys.exit(main(sys.argv[1:]))\n"
     r = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     return json.loads(r.stdout)
 
 
-def test_same_seed_same_plan_in_fresh_processes() -> None:
+@pytest.mark.parametrize("planner", ["RRTConnect", "PRM"])
+def test_same_seed_same_plan_in_fresh_processes(planner: str) -> None:
     """OMPL is seeded before its first planner and stops by an iteration budget: two fresh processes, the
-    same waypoints."""
+    same waypoints (PRM too: driven from the calling thread, planning/motion/prm_drive.py)."""
     import numpy as np
 
-    a, b = _plan_in_fresh_process(3), _plan_in_fresh_process(3)
+    a, b = _plan_in_fresh_process(3, planner), _plan_in_fresh_process(3, planner)
     assert a["ok"] and b["ok"]
     assert a["stats"]["planner_attempts"] >= 1, "the free segment must come from OMPL, not the straight move"
     assert a["stats"]["time_limit_hit"] is False and b["stats"]["time_limit_hit"] is False
