@@ -155,6 +155,21 @@ class GraspPlanResult:
         return d
 
 
+_NOMINAL_ARM: list[DHParameters] = []
+
+
+def _nominal_arm() -> DHParameters:
+    """The nominal arm's parameters, made once per process (making them costs about 0.3 ms, a twentieth of a
+    grasp plan): the same values as :func:`nominal`, with its arrays read-only so that no caller can change
+    the shared copy."""
+    if not _NOMINAL_ARM:
+        arm = nominal()
+        for name in ("alpha", "a", "d", "theta_offset", "beta", "base", "tool"):
+            getattr(arm, name).setflags(write=False)
+        _NOMINAL_ARM.append(arm)
+    return _NOMINAL_ARM[0]
+
+
 def cartesian_path(
     params: DHParameters,
     X_BT_from: NDArray[np.float64],
@@ -306,7 +321,7 @@ def feasible_grasps(
     """Candidates whose grasp, pre-grasp, approach and lift pass every check (no free-space planning):
     [(candidate, approach path, lift path)], and the rejection counts. A problem is *feasible* if this
     is non-empty."""
-    params = params or nominal()
+    params = params or _nominal_arm()
     model = model or CollisionModel(scene, params)
     cands, _ = grasp_candidates(scene, object_name, params=params, q_ref=q_ref)
     jp = JointSpacePlanner(model)
@@ -407,7 +422,7 @@ def _grasp_input(
     qs = np.asarray(scene.q_start if q_start is None else q_start, dtype=float).reshape(-1)
     if qs.size != N_JOINTS or not np.all(np.isfinite(qs)):
         raise InputError(f"q_start must be 6 finite joint angles, got {np.asarray(q_start).tolist()}")
-    params = params or nominal()
+    params = params or _nominal_arm()
     viol = params.limits.violations(qs)
     if viol:
         raise InputError("q_start is out of the joint limits: " + "; ".join(viol))
@@ -709,7 +724,7 @@ def plan_joint_path(
                 raise InputError(f"{nm} must be 6 finite joint angles")
         if not isinstance(timeout, (int, float)) or not (timeout > 0) or not math.isfinite(timeout):
             raise InputError(f"timeout must be a positive number of seconds, got {timeout!r}")
-        params = params or nominal()
+        params = params or _nominal_arm()
         for nm, q in (("q_start", qs), ("q_goal", qg)):
             v = params.limits.violations(q)
             if v:
