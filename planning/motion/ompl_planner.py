@@ -173,6 +173,11 @@ class _IterationBudget:
         return ob.PlannerTerminationCondition(self.stop)
 
 
+def _path_array(path: Any) -> NDArray[np.float64]:
+    """An OMPL geometric path's states as a (k, 6) array."""
+    return np.array([[s[j] for j in range(N_JOINTS)] for s in path.getStates()])
+
+
 def path_length(path: ArrayLike) -> float:
     """Sum of joint-space Euclidean segment lengths (rad)."""
     P = np.asarray(path, dtype=float)
@@ -193,12 +198,16 @@ class BatchMotionValidator:
                 super().__init__(si_)
                 self.valid = 0
                 self.invalid = 0
+                #: segments (both ends' 12 values, either direction) that failed the dense re-check
+                self.rejected: set[tuple[float, ...]] = set()
 
             def checkMotion(self, s1: Any, s2: Any, *rest: Any) -> bool:  # noqa: N802 (OMPL's name)
                 va = [s1[0], s1[1], s1[2], s1[3], s1[4], s1[5]]
                 vb = [s2[0], s2[1], s2[2], s2[3], s2[4], s2[5]]
                 # the segment lies in the (convex) bounds if its ends do
                 ok = all(lo <= x <= hi and lo <= y <= hi for x, y, (lo, hi) in zip(va, vb, bounds, strict=True))
+                if ok and self.rejected and tuple(va + vb) in self.rejected:
+                    ok = False
                 if ok:
                     ok = not edge(va, vb, step=step)
                 if ok:
@@ -544,6 +553,8 @@ class JointSpacePlanner:
             if not exact:
                 continue
             raw = ss.getSolutionPath().getStateCount()
+            prm = self.planner.startswith("PRM")
+            raw_path = _path_array(ss.getSolutionPath()) if prm else None
             ts = time.perf_counter()
             left = timeout - (time.perf_counter() - t0)
             simplify = left > 2e-3 if budget is None else not budget.time_limit_hit
@@ -553,7 +564,7 @@ class JointSpacePlanner:
                 ps.reduceVertices(sol)
                 ps.ropeShortcutPath(sol)
             simp_time += time.perf_counter() - ts
-            P = np.array([[s[j] for j in range(N_JOINTS)] for s in ss.getSolutionPath().getStates()])
+            P = _path_array(ss.getSolutionPath())
             ts = time.perf_counter()
             ok, _ = self.dense_check(P)
             dense_time += time.perf_counter() - ts
@@ -574,6 +585,11 @@ class JointSpacePlanner:
                     budget.used if budget is not None else 0,
                     budget is not None and budget.time_limit_hit,
                 )
+            if raw_path is not None:
+                # PRM would find the same edges (and the simplifier the same shortcut) again in any roadmap
+                # through the same start and goals: the motion validator refuses from now on the segment that
+                # failed and every edge of the raw path that fails the dense re-check
+                self._reject_segments(pb.mv, P, raw_path)
             ss.clear()  # the dense check found a collision between motion-validator samples: plan again
             ss.setStartState(pb.start)
             ss.setGoal(goal)
@@ -589,6 +605,15 @@ class JointSpacePlanner:
             iterations=budget.used if budget is not None else 0,
             time_limit_hit=budget is not None and budget.time_limit_hit,
         )
+
+    def _reject_segments(self, mv: Any, P: NDArray[np.float64], raw: NDArray[np.float64]) -> None:
+        """Add to the motion validator's refused segments the first segment of P, and every segment of ``raw``,
+        that fails the dense re-check (both directions)."""
+        bad = [raw[i : i + 2] for i in range(len(raw) - 1) if not self.dense_check(raw[i : i + 2])[0]]
+        bad += [P[i : i + 2] for i in range(len(P) - 1) if not self.dense_check(P[i : i + 2])[0]][:1]
+        for seg in bad:
+            a, b = seg[0].tolist(), seg[1].tolist()
+            mv.rejected.update({tuple(a + b), tuple(b + a)})
 
     def _prm_solve(self, pb: _Problem, budget: _IterationBudget | None, deadline: float) -> Any:
         """PRM's attempt (:func:`prm_drive.drive`): EXACT_SOLUTION when its path reaches a goal milestone, else

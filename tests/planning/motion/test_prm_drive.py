@@ -181,3 +181,18 @@ def test_drive_needs_no_thread_of_its_own() -> None:
     model.edge_in_collision = traced  # type: ignore[method-assign]
     r = JointSpacePlanner(model, planner="PRMstar", seed=2).plan(p.q_start, p.goals, 60.0)
     assert r.ok and seen == {threading.get_ident()}
+
+
+def test_prm_does_not_return_to_a_segment_the_dense_check_refused() -> None:
+    """cluttered_table problem 13 (bench planning's random problems): PRM's first answer runs along the
+    straight start-goal edge, which passes the motion validator's 1 deg steps but not the dense re-check.
+    A new roadmap through the same start and goals would find that edge again (this plan used to repeat it
+    until the timeout, with no iteration spent): the validator now refuses it, and the second attempt plans."""
+    from kejia_arm.bench.planning import random_problems
+    from kejia_arm.planning.grasping.grasp_planning import plan_grasp
+
+    p = list(random_problems("cluttered_table", 13, planner="PRM"))[-1]
+    r = plan_grasp(p.scene, p.object_name, p.q_start, planner="PRM", timeout=60.0, seed=p.seed)
+    assert r.ok, r.message
+    assert r.stats["planner_attempts"] >= 2 and r.stats["planner_iterations"] > 0
+    assert not r.stats.get("time_limit_hit")
