@@ -104,9 +104,13 @@ class JointTrajectoryPlayer(LeafSystem):
     update at each control tick t_k (k·period) sets them to the trajectory at the next tick t_{k+1}, and
     :meth:`set_trajectory` to the trajectory at the first tick not yet processed. So at every tick the
     outputs are exactly the trajectory at that tick, which is what the controller's torque hold and the
-    loggers read there; between ticks they hold the next tick's values. :meth:`set_trajectory` samples
-    the trajectory at all its ticks at once (abstract state :class:`_Samples`); a tick's update copies
-    one row.
+    loggers read there; between ticks they hold the next tick's values.
+
+    The trajectory, its start and its ticks are abstract state (:class:`_TickSamples`). It is sampled
+    block by block (:data:`_BLOCK` ticks at a time), when a tick's update first needs a tick of the next
+    block: :meth:`set_trajectory` costs one block whatever the move's length, and so does the one update
+    in :data:`_BLOCK` that samples the next. The block is a memo of a pure function of that state (the
+    same numbers as sampling every tick at once), so a cloned Context that shares it sees the same values.
     """
 
     def __init__(self, q0: NDArray[np.float64], period: float) -> None:
@@ -115,58 +119,81 @@ class JointTrajectoryPlayer(LeafSystem):
         super().__init__()
         self._period = float(period)
         q0 = np.asarray(q0, dtype=float).reshape(6)
-        self._traj_index = self.DeclareAbstractState(AbstractValue.Make(self._samples(0.0, _hold(q0), 0)))
+        self._traj_index = self.DeclareAbstractState(AbstractValue.Make(_TickSamples(0.0, _hold(q0), 0, self._period)))
         self._state_index = self.DeclareDiscreteState(np.concatenate([q0, _ZERO6]))
         self._accel_index = self.DeclareDiscreteState(_ZERO6.copy())
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self.DeclareStateOutputPort("desired_state", self._state_index)
         self.DeclareStateOutputPort("desired_acceleration", self._accel_index)
 
-    def _samples(self, t0: float, traj: PiecewisePolynomial, k_first: int) -> _Samples:
-        """``traj`` started at ``t0`` sampled at the ticks from ``k_first`` to the first one past its end."""
-        start, end = traj.start_time(), traj.end_time()
-        k_last = max(k_first, math.ceil((t0 + end) / self._period)) + 1
-        tau = np.arange(k_first, k_last + 1) * self._period - t0
-        clamped = np.minimum(np.maximum(tau, start), end)
-        inside = (start < tau) & (tau < end)
-        q = traj.vector_values(clamped)
-        v = np.where(inside, traj.derivative(1).vector_values(clamped), 0.0)
-        a = np.where(inside, traj.derivative(2).vector_values(clamped), 0.0)
-        return _Samples(k_first, np.ascontiguousarray(np.vstack([q, v]).T), np.ascontiguousarray(a.T))
-
     def _tick(self, t: float) -> int:
         """The index of the control tick at or just after ``t`` (s)."""
         return max(0, math.ceil(t / self._period - 1e-9))
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        s: _Samples = context.get_abstract_state(self._traj_index).get_value()
-        # the event runs at a tick, k·period; the sample for the next one, k + 1 (the last: past the end, held)
-        i = min(max(round(context.get_time() / self._period) + 1 - s.k_first, 0), len(s.state) - 1)
-        discrete_state.get_mutable_vector(self._state_index).SetFromVector(s.state[i])
-        discrete_state.get_mutable_vector(self._accel_index).SetFromVector(s.accel[i])
+        s: _TickSamples = context.get_abstract_state(self._traj_index).get_value()
+        # the event runs at a tick, k·period; the sample for the next one, k + 1
+        state, accel = s.at(round(context.get_time() / self._period) + 1)
+        discrete_state.get_mutable_vector(self._state_index).SetFromVector(state)
+        discrete_state.get_mutable_vector(self._accel_index).SetFromVector(accel)
 
     def set_trajectory(self, context: Context, t0: float, traj: PiecewisePolynomial) -> None:
         """Play ``traj`` (rows = 6 joints) starting at sim time ``t0``."""
         if traj.rows() != 6 or traj.cols() != 1:
             raise InputError(f"trajectory must be 6x1-valued, got {traj.rows()}x{traj.cols()}")
-        s = self._samples(float(t0), traj, self._tick(context.get_time()))
+        s = _TickSamples(float(t0), traj, self._tick(context.get_time()), self._period)
         context.get_mutable_abstract_state(self._traj_index).set_value(s)
-        context.get_mutable_discrete_state(self._state_index).SetFromVector(s.state[0])
-        context.get_mutable_discrete_state(self._accel_index).SetFromVector(s.accel[0])
+        state, accel = s.at(s.k_first)
+        context.get_mutable_discrete_state(self._state_index).SetFromVector(state)
+        context.get_mutable_discrete_state(self._accel_index).SetFromVector(accel)
 
     def hold(self, context: Context, q: NDArray[np.float64]) -> None:
         """Hold the configuration ``q`` (6, rad)."""
         self.set_trajectory(context, 0.0, _hold(np.asarray(q, dtype=float).reshape(6)))
 
 
-@dataclass(frozen=True)
-class _Samples:
-    """A trajectory at the control ticks ``k_first``, ``k_first + 1``, …: ``state`` (N, 12: q, q̇) and
-    ``accel`` (N, 6: q̈), the last row past its end (held there, zero velocity and acceleration)."""
+_BLOCK = 64
+"""Control ticks sampled at a time by :class:`_TickSamples` (0.256 s at 250 Hz)."""
 
-    k_first: int
-    state: NDArray[np.float64]
-    accel: NDArray[np.float64]
+
+class _TickSamples:
+    """A trajectory started at ``t0``, played from the control tick ``k_first`` to ``k_last``, the first
+    tick a period or more past its end (held there: zero velocity and acceleration); a tick outside that
+    range reads the nearest end's sample.
+
+    :meth:`at` returns tick k's ``state`` (12: q, q̇) and ``accel`` (6: q̈) from the block of samples
+    that holds k, sampling a new block from k when it does not.
+    """
+
+    __slots__ = ("_accel", "_block_k", "_d1", "_d2", "_state", "k_first", "k_last", "period", "t0", "traj")
+
+    def __init__(self, t0: float, traj: PiecewisePolynomial, k_first: int, period: float) -> None:
+        self.t0, self.traj, self.k_first, self.period = t0, traj, k_first, period
+        self.k_last = max(k_first, math.ceil((t0 + traj.end_time()) / period)) + 1
+        self._d1 = traj.derivative(1)
+        self._d2 = traj.derivative(2)
+        self._block_k = k_first
+        self._state, self._accel = self._sample(k_first)
+
+    def _sample(self, k0: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The samples at the ticks ``k0`` … (at most :data:`_BLOCK` of them, none past ``k_last``)."""
+        start, end = self.traj.start_time(), self.traj.end_time()
+        tau = np.arange(k0, min(k0 + _BLOCK, self.k_last + 1)) * self.period - self.t0
+        clamped = np.minimum(np.maximum(tau, start), end)
+        inside = (start < tau) & (tau < end)
+        q = self.traj.vector_values(clamped)
+        v = np.where(inside, self._d1.vector_values(clamped), 0.0)
+        a = np.where(inside, self._d2.vector_values(clamped), 0.0)
+        return np.ascontiguousarray(np.vstack([q, v]).T), np.ascontiguousarray(a.T)
+
+    def at(self, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Tick ``k``'s (state, accel) rows."""
+        k = min(max(k, self.k_first), self.k_last)
+        i = k - self._block_k
+        if not 0 <= i < len(self._state):
+            self._block_k, i = k, 0
+            self._state, self._accel = self._sample(k)
+        return self._state[i], self._accel[i]
 
 
 def _hold(q: NDArray[np.float64]) -> PiecewisePolynomial:
