@@ -24,9 +24,20 @@ def _frames(log_path: str | Path) -> list[Any]:
     return list(can.ASCReader(str(log_path)))
 
 
-def sync_timing(log_path: str | Path, period: float, frames: list[Any] | None = None) -> dict[str, float]:
+def sync_timing(
+    log_path: str | Path,
+    period: float,
+    frames: list[Any] | None = None,
+    *,
+    bound: float | None = None,
+    safe_end_from: int | None = None,
+) -> dict[str, float]:
     """SYNC period statistics from the log (ms): ``sync_period_mean_ms`` and the deviation from ``period``
-    (``sync_jitter_mean_ms`` / ``_p99_ms`` / ``_max_ms``), over ``syncs_logged`` SYNC frames."""
+    (``sync_jitter_mean_ms`` / ``_p99_ms`` / ``_max_ms``), over ``syncs_logged`` SYNC frames.
+
+    ``bound`` (s): also how many intervals deviate by more (``sync_outside_bound``, of ``sync_intervals``).
+    ``safe_end_from``: the index of the safe end's first SYNC (in log order): the same for the intervals
+    that end on one of its SYNCs (``safe_end_*``)."""
     frames = _frames(log_path) if frames is None else frames
     t = np.array([m.timestamp for m in frames if m.arbitration_id == SYNC_COB_ID and not m.is_rx], dtype=float)
     out: dict[str, float] = {"syncs_logged": int(t.size)}
@@ -42,6 +53,18 @@ def sync_timing(log_path: str | Path, period: float, frames: list[Any] | None = 
             "sync_jitter_max_ms": 1e3 * float(dev.max()),
         }
     )
+    if bound is not None:
+        out.update({"sync_bound_ms": 1e3 * bound, "sync_intervals": int(d.size), "sync_outside_bound": int((dev > bound).sum())})
+        if safe_end_from is not None and 1 <= safe_end_from < t.size:
+            tail = dev[safe_end_from - 1 :]  # interval i ends on SYNC i + 1
+            out.update(
+                {
+                    "safe_end_intervals": int(tail.size),
+                    "safe_end_outside_bound": int((tail > bound).sum()),
+                    "safe_end_interval_min_ms": 1e3 * float(d[safe_end_from - 1 :].min()),
+                    "safe_end_interval_max_ms": 1e3 * float(d[safe_end_from - 1 :].max()),
+                }
+            )
     return out
 
 

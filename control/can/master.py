@@ -66,6 +66,7 @@ from kejia_arm.control.can.homing import home_before_run, home_offset_counts, re
 from kejia_arm.control.can.pdo_codec import PdoLayout, compile_layout
 from kejia_arm.control.can.preflight import master_preflight
 from kejia_arm.control.can.safe_end import pdo_stop_result, sdo_safe_stop, stop_plan
+from kejia_arm.control.can.sync_schedule import SyncSchedule
 from kejia_arm.control.can.supervision import (
     CODE_BUS,
     CODE_HEARTBEAT,
@@ -233,7 +234,7 @@ class CanMaster:
         self._enable_since = 0
         self._event_file: Any = None
         self._closed = False
-        self._wall0: float | None = None
+        self.schedule = SyncSchedule(self.period)  # every SYNC's due time; the wall-clock pacing
         self._t_last = 0.0
         self._rpdo_lay: dict[int, PdoLayout] = {}
         self._want = {(n, k) for n in self.nodes_all for k in self.pdo.tpdo}
@@ -519,23 +520,10 @@ class CanMaster:
         return self.measurements()
 
     def _pace(self, t: float) -> float:
-        """Wait until this cycle's wall-clock time (here: a C++ sleep in ``AdvanceTo`` would hold the interpreter
-        lock); returns the cycle's start time. A cycle more than a period late is an overrun (a missed deadline),
-        and the schedule restarts from it (no burst of SYNCs to catch up; the station's clock falls behind)."""
-        now = time.monotonic()
-        self._overran_now = False
-        if not self.realtime:
-            return now
-        if self._wall0 is None:
-            self._wall0 = now - t
-        target = self._wall0 + t
-        if target > now:
-            time.sleep(target - now)
-            now = time.monotonic()
-        elif now - target > self.period:
-            self.stats.overruns += 1
-            self._overran_now = True  # a missed deadline: counted once for the cycle, with its answers' verdict
-            self._wall0 += now - target  # the next cycle one period after this one
+        """Wait until this cycle's SYNC is due (:class:`SyncSchedule`; a C++ sleep in ``AdvanceTo`` would hold the
+        interpreter lock); returns the cycle's start time. More than a period late is an overrun (a missed deadline)."""
+        now, self._overran_now = self.schedule.pace(t, self.realtime)
+        self.stats.overruns += self._overran_now  # counted once for the cycle, with its answers' verdict
         return now
 
     def _supervise_async(self, cycle: int, x: np.ndarray, now: float) -> None:
@@ -766,6 +754,7 @@ class CanMaster:
         wait = self.limits.lockstep_timeout_s if self.lockstep else self.limits.deadline_fraction * self.period
         plan = stop_plan(self.arm_nodes, self.drive_params, self.v_max, self.period)
         # the stop's cycles continue the run's schedule: the k-th one is due k periods after the last cycle
+        self.schedule.mark_safe_end()
         result = pdo_stop_result(self, plan, wait, lambda k: self._pace(self._t_last + k * self.period))
         self.stop_states = result
         return result

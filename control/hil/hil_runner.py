@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from kejia_arm.control import ports
 from kejia_arm.control.can.bus_timing import sync_timing
+from kejia_arm.control.can.sync_schedule import jitter_bound
 from kejia_arm.control.can.canopen_drive import bus_load_of, eds_path, resolve_pdo_plan
 from kejia_arm.control.can.realtime import RealtimeSetup
 from kejia_arm.control.can.supervision import SupervisionLimits
@@ -267,6 +268,9 @@ class RunResult:
     #: run ended instead of recovering (None: it did not end on a fault)
     recoveries: list[Any] = field(default_factory=list)
     recovery_ended: str | None = None
+    #: over CAN: every SYNC's due time (station s) in order, and the index of the safe end's first (sync_schedule.py)
+    sync_due: NDArray[np.float64] | None = None
+    safe_end_from: int | None = None
 
     @property
     def max_error(self) -> float:
@@ -380,7 +384,9 @@ class CanLoop:
         st["realtime_notes"] = self._notes
         st["lockstep"] = self.lockstep
         try:  # the SYNC period as the log's frame timestamps give it
-            st.update(sync_timing(hw.can_log, hw.period))
+            sched = hw.master.schedule
+            bound = jitter_bound(hw.period, hw.master.limits.deadline_fraction)
+            st.update(sync_timing(hw.can_log, hw.period, bound=bound, safe_end_from=sched.safe_end_from))
         except (OSError, ValueError) as e:
             st["sync_timing_error"] = str(e)
         return st
@@ -530,6 +536,8 @@ def run_reference(
         assert loop is not None
         res.stats = loop.stats()
         res.stats["paced"] = bool(lockstep and paced)
+        res.sync_due = np.asarray(hw.master.schedule.due)
+        res.safe_end_from = hw.master.schedule.safe_end_from
         res.bus_load = hw.bus_load.text()
         res.can_log = str(hw.can_log)
         res.event_log = str(hw.event_log)

@@ -344,6 +344,20 @@ def _cost_line(c: dict) -> str:
     )
 
 
+def _bound_line(r: dict) -> str:
+    """The SYNC intervals of the log against the jitter bound (sync_schedule.jitter_bound), the safe end's apart."""
+    text = (
+        f"          SYNC intervals beyond period ± {_ms(r.get('sync_bound_ms'))} ms: {r['sync_outside_bound']} of "
+        f"{r.get('sync_intervals')}"
+    )
+    if "safe_end_intervals" in r:
+        text += (
+            f"; the safe end's: {r['safe_end_outside_bound']} of {r['safe_end_intervals']} "
+            f"({_ms(r.get('safe_end_interval_min_ms'))}–{_ms(r.get('safe_end_interval_max_ms'))} ms)"
+        )
+    return text
+
+
 def _ms(v: object, prec: int = 3) -> str:
     return f"{v:.{prec}f}" if isinstance(v, int | float) else "?"
 
@@ -395,6 +409,8 @@ def _report(
                 f"{_ms(r.get('wakeup_jitter_mean_ms'))} / p99 {_ms(r.get('wakeup_jitter_p99_ms'))} / max "
                 f"{_ms(r.get('wakeup_jitter_max_ms'))} ms; last answer p99 {_ms(r.get('answer_p99_ms'))} ms"
             )
+            if "sync_outside_bound" in r:
+                lines.append(_bound_line(r))
             if "lockstep_cost" in r:
                 lines.append(_cost_line(r["lockstep_cost"]))
             lines += r.get("trace_text", [])

@@ -303,13 +303,16 @@ def test_pacing_restarts_the_schedule_after_a_stall_instead_of_bursting(monkeypa
     import types
 
     from kejia_arm.control.can import master as cm
+    from kejia_arm.control.can import sync_schedule
 
     clock = _FakeClock()
-    monkeypatch.setattr(cm.time, "monotonic", clock.monotonic)
-    monkeypatch.setattr(cm.time, "sleep", clock.sleep)
+    monkeypatch.setattr(sync_schedule.time, "monotonic", clock.monotonic)
+    monkeypatch.setattr(sync_schedule.time, "sleep", clock.sleep)
     rng = random.Random(seed)
     period = rng.choice([0.004, 0.01, 0.02])
-    hw = types.SimpleNamespace(realtime=True, _wall0=None, period=period, stats=types.SimpleNamespace(overruns=0))
+    hw = types.SimpleNamespace(
+        realtime=True, schedule=sync_schedule.SyncSchedule(period), stats=types.SimpleNamespace(overruns=0)
+    )
     pace = cm.CanMaster._pace
     starts: list[float] = []
     anchor: tuple[int, float] | None = None  # the spec: cycle k is due at anchor time + (k - anchor cycle) x period
@@ -336,6 +339,7 @@ def test_pacing_restarts_the_schedule_after_a_stall_instead_of_bursting(monkeypa
         starts.append(start)
         clock.now += rng.uniform(0.1, 0.7) * period  # the cycle's work
     assert hw.stats.overruns == stalls > 0
+    assert list(hw.schedule.due) == [k * period for k in range(3000)]  # each cycle's due time noted, in order
     # never a burst: after an overrun the next cycle still waits its full period
     over = [k for k in range(1, len(starts)) if starts[k] - starts[k - 1] > 2 * period]
     assert over and all(starts[k + 1] - starts[k] >= period - 1e-9 for k in over if k + 1 < len(starts))
