@@ -184,8 +184,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--tolerance must be a finite number >= 0 rad, got {args.tolerance}")
     if args.seed is not None and not (args.pick or args.task):
         raise InputError("--seed applies to --pick and --task (the reference move has nothing random)")
-    if args.auto_recover and (args.task or args.check or args.compare_modes):
-        raise InputError("--auto-recover applies to the reference move and --pick (--task, --check and "
+    if args.auto_recover and (args.check or args.compare_modes):
+        raise InputError("--auto-recover applies to the reference move, --pick and --task (--check and "
                          "--compare-modes do not recover from a fault)")
     from kejia_arm.control.hil.simulated_drives import parse_fault
 
@@ -562,10 +562,14 @@ def _task(args: argparse.Namespace, base, load) -> CommandOutput:
     scene = task_scene(base)  # the drives process draws the same scene from the same scenario
     place_mode(sc, scene)
     bar = Progress(None, "hil")
+    from kejia_arm.control.hil.task_recovery import task_recovery_hooks
+
+    recovery = recovery_policy(base, auto=args.auto_recover, bar=bar)
     r = run_task(
         sc,
         scene=scene,
         progress=lambda m: bar.update(0, f"task: {m}"),
+        hooks=task_recovery_hooks(recovery, sc) if recovery is not None else None,
         lockstep=args.lockstep,
         log_dir=args.log_dir,
         faults=args.fault,
@@ -581,7 +585,10 @@ def _task(args: argparse.Namespace, base, load) -> CommandOutput:
         "bitrate": args.bitrate,
         "bus_load": load.load,
         "load_average": list(la),
-        "loop": {k: v for k, v in st.items() if k not in ("drives", "drives_at_end", "can_log", "event_log")},
+        "loop": {
+            k: v for k, v in st.items() if k not in ("drives", "drives_at_end", "can_log", "event_log", "recoveries")
+        },
+        "recoveries": st.get("recoveries", []),
         "drives": st.get("drives", {}),
         "drives_at_end": st.get("drives_at_end", {}),
         "can_log": st.get("can_log"),
@@ -604,6 +611,9 @@ def _task(args: argparse.Namespace, base, load) -> CommandOutput:
         + ", drives "
         + (f"{drives_cpu:.2f} ms" if drives_cpu is not None else "?"),
     ]
+    from kejia_arm.commands.pick import recovery_lines
+
+    lines += recovery_lines(st.get("recoveries", []))
     if st.get("drives", {}).get("plant_failure"):
         lines.append(f"the drives' plant could not be stepped (the drives faulted): {st['drives']['plant_failure']}")
     if st.get("drives_at_end"):
