@@ -54,7 +54,9 @@ def sync_timing(
         }
     )
     if bound is not None:
-        out.update({"sync_bound_ms": 1e3 * bound, "sync_intervals": int(d.size), "sync_outside_bound": int((dev > bound).sum())})
+        out["sync_bound_ms"] = 1e3 * bound
+        out["sync_intervals"] = int(d.size)
+        out["sync_outside_bound"] = int((dev > bound).sum())
         if safe_end_from is not None and 1 <= safe_end_from < t.size:
             tail = dev[safe_end_from - 1 :]  # interval i ends on SYNC i + 1
             out.update(

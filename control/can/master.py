@@ -66,7 +66,6 @@ from kejia_arm.control.can.homing import home_before_run, home_offset_counts, re
 from kejia_arm.control.can.pdo_codec import PdoLayout, compile_layout
 from kejia_arm.control.can.preflight import master_preflight
 from kejia_arm.control.can.safe_end import pdo_stop_result, sdo_safe_stop, stop_plan
-from kejia_arm.control.can.sync_schedule import SyncSchedule
 from kejia_arm.control.can.supervision import (
     CODE_BUS,
     CODE_HEARTBEAT,
@@ -89,6 +88,7 @@ from kejia_arm.control.can.supervision import (
     position_fault,
     velocity_fault,
 )
+from kejia_arm.control.can.sync_schedule import SyncSchedule
 from kejia_arm.errors import ArmError, InputError, ModelError, SafetyFault, ScenarioError, TransportError
 from kejia_arm.system.output_files import reserve_new_files
 

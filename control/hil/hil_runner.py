@@ -35,10 +35,10 @@ from numpy.typing import NDArray
 
 from kejia_arm.control import ports
 from kejia_arm.control.can.bus_timing import sync_timing
-from kejia_arm.control.can.sync_schedule import jitter_bound
 from kejia_arm.control.can.canopen_drive import bus_load_of, eds_path, resolve_pdo_plan
 from kejia_arm.control.can.realtime import RealtimeSetup
 from kejia_arm.control.can.supervision import SupervisionLimits
+from kejia_arm.control.can.sync_schedule import jitter_bound
 from kejia_arm.control.can_station import CanRuntime, can_interface_of, make_can_station
 from kejia_arm.control.controllers import make_controlled_arm
 from kejia_arm.control.hil.fault_recovery import RunRecovery
