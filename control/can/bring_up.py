@@ -28,6 +28,7 @@ Nothing here runs in the control loop: the station does not use this module.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from dataclasses import asdict, dataclass, field
@@ -36,7 +37,7 @@ from typing import Any
 
 import can
 
-from kejia_arm.control.can.can_transport import BusConfig, RecordingBus, open_bus
+from kejia_arm.control.can.can_transport import BusConfig, recorded_network
 from kejia_arm.control.can.canopen_drive import EDS_PATH, load_object_dictionary
 from kejia_arm.control.can.cia402 import (
     CW_DISABLE_VOLTAGE,
@@ -238,19 +239,9 @@ def scan(
             raise InputError(f"{name} must be within 0..60 s, got {v}")
     eds = Path(eds)
     load_object_dictionary(1, eds)  # refuse an unreadable EDS before opening anything
-    own = network is None
-    bus: RecordingBus | None = None
-    if own:
-        inner = open_bus(config)
-        try:
-            if log_path:
-                Path(log_path).parent.mkdir(parents=True, exist_ok=True)
-            bus = RecordingBus(inner, log_path)
-        except OSError as e:
-            inner.shutdown()
-            raise InputError(f"cannot write the CAN log {log_path}: {e.strerror or e}") from None
-        network = canopen.Network(bus)
-        network.connect()
+    stack = contextlib.ExitStack()
+    if network is None:
+        network = stack.enter_context(recorded_network(config, log_path, make_log_folder=True))
     hb = _Heartbeats()
     network.notifier.add_listener(hb)
     try:
@@ -289,13 +280,7 @@ def scan(
             network.notifier.remove_listener(hb)
         except (ValueError, AttributeError):
             pass
-        if own:
-            try:
-                network.disconnect()
-            except Exception:  # noqa: BLE001 - closing must not fail on a dead bus
-                pass
-            if bus is not None:
-                bus.shutdown()
+        stack.close()  # an own bus: the network disconnected, the bus shut down
 
 
 def _identify(node: Any, od: Any, hb: _Heartbeats, sdo_timeout: float) -> NodeReport:

@@ -638,3 +638,34 @@ class RecordingBus(can.BusABC):
         except (can.CanError, OSError, ValueError):
             pass
         super().shutdown()
+
+
+@contextlib.contextmanager
+def recorded_network(
+    config: BusConfig, log_path: str | Path | None = None, *, make_log_folder: bool = False
+) -> Iterator[Any]:
+    """``config``'s bus opened, every frame on it logged to ``log_path`` (``.asc``; None: not logged) by a
+    :class:`RecordingBus`, and a connected canopen ``Network`` on that: what a short session on the bus (a scan,
+    a homing, a parameter snapshot) works with. On leaving, the network is disconnected and the bus shut down
+    (the log flushed), whatever happened. A log that cannot be written is a one-line :class:`InputError`, the bus
+    closed again; ``make_log_folder``: the log's folder is made first where it is missing."""
+    import canopen
+
+    inner = open_bus(config)
+    try:
+        if make_log_folder and log_path:
+            Path(log_path).parent.mkdir(parents=True, exist_ok=True)
+        bus = RecordingBus(inner, log_path)
+    except OSError as e:
+        inner.shutdown()
+        raise InputError(f"cannot write the CAN log {log_path}: {e.strerror or e}") from None
+    network = canopen.Network(bus)
+    network.connect()
+    try:
+        yield network
+    finally:
+        try:
+            network.disconnect()
+        except Exception:  # noqa: BLE001 - closing must not fail on a dead bus
+            pass
+        bus.shutdown()

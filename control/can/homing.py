@@ -372,27 +372,11 @@ def home_over_bus(
 ) -> list[HomingResult]:
     """Open ``config`` (a :class:`~kejia_arm.control.can.can_transport.BusConfig`), log the CAN traffic to
     ``log_path`` (``.asc``) and run :func:`home_joints` on it."""
-    import canopen
-
-    from kejia_arm.control.can.can_transport import RecordingBus, open_bus
+    from kejia_arm.control.can.can_transport import recorded_network
 
     load_object_dictionary(1, eds)  # refuse an unreadable EDS before opening anything
-    inner = open_bus(config)
-    try:
-        bus = RecordingBus(inner, log_path)
-    except OSError as e:
-        inner.shutdown()
-        raise InputError(f"cannot write the CAN log {log_path}: {e.strerror or e}") from None
-    network = canopen.Network(bus)
-    network.connect()
-    try:
+    with recorded_network(config, log_path) as network:
         return home_joints(network, plans, eds=eds, **kw)
-    finally:
-        try:
-            network.disconnect()
-        except Exception:  # noqa: BLE001 - closing must not fail on a dead bus
-            pass
-        bus.shutdown()
 
 
 def home_offset_counts(params: Any) -> np.ndarray:

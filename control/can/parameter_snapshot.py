@@ -329,18 +329,10 @@ def on_network(
     return ``work({node: RemoteNode})``; the bus is closed whatever happens."""
     import canopen
 
-    from kejia_arm.control.can.can_transport import RecordingBus, open_bus
+    from kejia_arm.control.can.can_transport import recorded_network
     from kejia_arm.control.can.canopen_drive import EDS_PATH, load_object_dictionary
 
-    inner = open_bus(config)
-    try:
-        bus = RecordingBus(inner, log_path)
-    except OSError as e:
-        inner.shutdown()
-        raise InputError(f"cannot write the CAN log {log_path}: {e.strerror or e}") from None
-    network = canopen.Network(bus)
-    network.connect()
-    try:
+    with recorded_network(config, log_path) as network:
         remote = {}
         for n in nodes:
             od = (dcf or {}).get(n) or load_object_dictionary(n, eds or EDS_PATH)
@@ -350,9 +342,3 @@ def on_network(
             network.add_node(node)
             remote[n] = node
         return work(remote)
-    finally:
-        try:
-            network.disconnect()
-        except Exception:  # noqa: BLE001 - closing must not fail on a dead bus
-            pass
-        bus.shutdown()
