@@ -35,10 +35,10 @@ module of its concern, mixed into :class:`CollisionModel`:
 
 This module holds the model's geometry lists, its state (finger travel, allowed touches, attached
 object, environment) and the per-state constants. The culling works in the mount frame B (the FK's
-frame; the obstacles are moved into B once). Per-state constants (sphere centres in their link
-frames, pair lists, the kernel's tables; the numpy path's obstacle tables when that path is used)
-are computed when the finger travel, the allowed touches, the attached object or the environment
-change, and cached by that state.
+frame; the obstacles are moved into B once). Per-state constants (geometry poses in their link
+frames, pair lists, the kernel's tables; the numpy path's sphere and obstacle tables when that path
+is used) are computed when the finger travel, the allowed touches, the attached object or the
+environment change, and cached by that state.
 
 Self-collision uses the allowed-collision matrix of :mod:`kejia_arm.planning.collision.allowed_collisions`
 (adjacent links and pairs never seen colliding in a sample). The environment is the
@@ -84,6 +84,7 @@ _SHAPE1 = (6,)
 _EYE4 = np.eye(4)
 
 _STRUCTURES: dict[tuple[object, ...], dict[str, object]] = {}
+_SELF_PAIRS: dict[tuple[object, ...], list[tuple[int, int]]] = {}
 _Template = tuple[ArmGeometry, list[tuple[NDArray[np.float64], NDArray[np.float64]]], list[SphereFit]]
 _TEMPLATES: dict[tuple[str, int, int], _Template] = {}
 
@@ -315,65 +316,33 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
             return g.X_6G @ g.X_GF[link] @ T
         return np.eye(4)
 
-    _self_pairs: list[tuple[int, int]]  # geometry pairs checked for self-collision (set by _structure)
+    _self_pairs: list[tuple[int, int]]  # geometry pairs checked for self-collision (set by _rebuild_now)
     _g_env_pairs: NDArray[np.bool_]  # (geometry, environment object) pairs checked (set by _rebuild_now)
 
-    _CACHED = (
-        "_s_centre",
-        "_s_radius",
-        "_s_r2",
-        "_s_geom",
-        "_s_parent",
-        "_g_env_pairs",
-        "_g_env_all",
-        "_self_pairs",
-        "_g_parent_idx",
-        "_g_starts",
-        "_c_h",
-        "_c_parents",
-        "_p_a",
-        "_p_b",
-        "_p_thr2",
-        "_p_starts",
-        "_p_ga",
-        "_p_gb",
-        "_p_pair",
-        "_p_M",
-        "_c_take4",
-    )
-
     def _rebuild(self) -> None:
-        """Recompute the per-geometry constants (fixed frames, bounding spheres, pair lists).
+        """The per-state constants of the verdicts: each arm geometry's pose in its parent frame (the
+        fingers' at the current travel), the self-collision pairs, the (geometry, environment object)
+        pairs checked (allowed touches left out), and the kernel's tables for the state.
 
-        Cached by the model's state (finger travel, allowed touches, which object is attached,
-        the environment); the attached object's pose only moves its own spheres, which are
-        re-placed after a cache hit."""
+        Cached by the model's state (finger travel, allowed touches, which object is attached, the
+        environment; the kernel's tables also by the attached object's pose). The numpy path's sphere
+        and obstacle tables are made from them when that path is first used in a state
+        (:meth:`_sphere_tables`)."""
         if self._far and self._touch and not {n for _, n in self._touch} <= {e.name for e in self._env}:
             self._restore_far()  # a touch names an obstacle left out
         att = None if self._attached is None else self._attached[0]
         key = (self._finger, frozenset(self._touch), att, tuple(e.uid for e in self._env))
         cache = self.__dict__.setdefault("_rebuild_cache", {})
         hit = cache.get(key)
-        self._numpy_ready = False  # the numpy path's obstacle tables, made when that path is used
+        self._numpy_ready = False  # the numpy path's tables, made when that path is used
         if hit is None:
             self._rebuild_now()
             if len(cache) > 256:
                 cache.clear()
-            cache[key] = ({k: self.__dict__[k] for k in self._CACHED}, self._g_X_PG[: self._n_robot_geoms])
-            self._set_kernel(key)
-            self._check_reach()
-            return
-        self.__dict__.update(hit[0])
-        self._g_X_PG = list(hit[1]) + self._g_X_LG[self._n_robot_geoms :]
-        if self._attached is not None:
-            g = self._attached[1]
-            sel = self._s_geom == g
-            c, _ = self._g_spheres[g]
-            X = self._g_X_PG[g]
-            self._s_centre = self._s_centre.copy()
-            self._s_centre[sel] = c @ X[:3, :3].T + X[:3, 3]
-            self._c_h = self._c_h.copy()
-            self._c_h[:3, sel] = self._s_centre[sel].T
+            cache[key] = (self._self_pairs, self._g_env_pairs, self._g_X_PG[: self._n_robot_geoms])
+        else:
+            self._self_pairs, self._g_env_pairs, robot = hit
+            self._g_X_PG = list(robot) + self._g_X_LG[self._n_robot_geoms :]
         self._set_kernel(key)
         self._check_reach()
 
@@ -383,10 +352,29 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
             self._restore_far()
             self._rebuild()
 
+    def _pairs(self) -> list[tuple[int, int]]:
+        """The self-collision geometry pairs (different links, not allowed by the ACM or by holding an
+        object), shared between models with the same geometries, attached object and ACM."""
+        att = None if self._attached is None else self._attached[0]
+        key = (tuple(self._g_link), att, self.acm)
+        pairs = _SELF_PAIRS.get(key)
+        if pairs is None:
+            n = len(self._g_link)
+            links = self._g_link
+            pairs = [
+                (i, j)
+                for i in range(n)
+                for j in range(i + 1, n)
+                if links[i] != links[j] and not self._allowed(links[i], links[j])
+            ]
+            if len(_SELF_PAIRS) > 64:
+                _SELF_PAIRS.clear()
+            _SELF_PAIRS[key] = pairs
+        return pairs
 
     def _structure(self) -> dict[str, object]:
-        """The constants that depend only on which geometries there are (the arm's, and an attached
-        object's) and on the ACM: sphere radii and owners, the self-collision pairs and their sphere
+        """The numpy path's constants that depend only on which geometries there are (the arm's, and an
+        attached object's) and on the ACM: sphere radii and owners, the self-collision pairs' sphere
         pairs. Shared between models (read-only arrays)."""
         att = None if self._attached is None else self._attached[0]
         counts = [len(r) for _, r in self._g_spheres]
@@ -406,12 +394,7 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         for f in np.unique(s_parent).tolist():
             ix = np.nonzero(s_parent == f)[0]
             parents.append((f, slice(int(ix[0]), int(ix[-1]) + 1) if ix[-1] - ix[0] + 1 == ix.size else ix))
-        self_pairs = [
-            (i, j)
-            for i in range(n)
-            for j in range(i + 1, n)
-            if self._g_link[i] != self._g_link[j] and not self._allowed(self._g_link[i], self._g_link[j])
-        ]
+        self_pairs = self._pairs()
         pa = [np.repeat(spheres_of[a], counts[b]) for a, b in self_pairs]
         pb = [np.tile(spheres_of[b], counts[a]) for a, b in self_pairs]
         p_a = np.concatenate(pa) if pa else np.zeros(0, dtype=int)
@@ -430,7 +413,6 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
             "_g_starts": starts,
             "_c_parents": parents,
             "_c_take4": ((s_parent[:, None] * 4 + np.arange(4)[None, :]) * S + np.arange(S)[:, None]).ravel(),
-            "_self_pairs": self_pairs,
             "_p_a": p_a,
             "_p_b": p_b,
             "_p_thr2": (radius[p_a] + radius[p_b]) ** 2,
@@ -444,6 +426,16 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
             _STRUCTURES.clear()
         _STRUCTURES[key] = st
         return st
+
+    def _sphere_tables(self) -> None:
+        """The numpy path's sphere constants of the current state (:meth:`_structure`, and the bounding
+        spheres' centres in their parent frames, homogeneous (4, S)); made by that path's first use in a
+        state (:meth:`NumpyCulling._numpy_tables`)."""
+        self.__dict__.update(self._structure())
+        self._s_centre = np.concatenate(
+            [c @ X[:3, :3].T + X[:3, 3] for (c, _), X in zip(self._g_spheres, self._g_X_PG, strict=True)]
+        )
+        self._c_h = np.vstack([self._s_centre.T, np.ones(self._s_radius.shape[0])])
 
     def _place_geometries(self) -> None:
         """Each arm geometry's pose in the frame it hangs from (the fingers' at the current travel)."""
@@ -461,13 +453,7 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
     def _rebuild_now(self) -> None:
         n = len(self._g_link)
         self._place_geometries()
-        self.__dict__.update(self._structure())
-        # bounding-sphere centres in the parent frames (homogeneous, (4, S))
-        self._s_centre = np.concatenate(
-            [c @ X[:3, :3].T + X[:3, 3] for (c, _), X in zip(self._g_spheres, self._g_X_PG, strict=True)]
-        )
-        S = self._s_radius.shape[0]
-        self._c_h = np.vstack([self._s_centre.T, np.ones(S)])
+        self._self_pairs = self._pairs()
         # environment pairs to check
         E = len(self._env)
         self._g_env_pairs = np.ones((n, E), dtype=bool)
@@ -477,8 +463,6 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
                 for lk, en in self._touch:
                     if lk == self._g_link[i] and en in env_index:
                         self._g_env_pairs[i, env_index[en]] = False
-        self._g_env_all = self._g_env_pairs.all(axis=1).tolist()
-
 
     def _allowed(self, a: str, b: str) -> bool:
         if self._attached is not None:
@@ -497,7 +481,7 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         """Each finger's travel s in [0, 0.04] m (opening between the fingers = 2 s)."""
         if not (0.0 <= s <= FINGER_STROKE + 1e-12):
             raise InputError(f"finger position must lie in [0, {FINGER_STROKE}] m, got {s}")
-        if float(s) == self._finger and hasattr(self, "_s_centre"):
+        if float(s) == self._finger and "_kern" in self.__dict__:
             return
         self._finger = float(s)
         self._rebuild()

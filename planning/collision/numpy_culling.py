@@ -41,10 +41,12 @@ class NumpyCulling:
     """The collision model's numpy culling (see the module docstring); mixed into ``CollisionModel``."""
 
     def _numpy_tables(self) -> None:
-        """The obstacle tables of the numpy culling (:meth:`in_collision_numpy`, :meth:`_candidate_arrays`)."""
+        """The sphere and obstacle tables of the numpy culling (:meth:`in_collision_numpy`,
+        :meth:`_candidate_arrays`, :meth:`_centres`), made on the path's first use in a model state."""
         if self.__dict__.get("_numpy_ready"):
             return
         self._numpy_ready = True
+        self._sphere_tables()  # type: ignore[attr-defined]
         S = self._s_radius.shape[0]
         E = len(self._env)
         s_env = self._g_env_pairs[self._s_geom]  # (S, E)
@@ -94,6 +96,7 @@ class NumpyCulling:
 
     def _centres(self, F: NDArray[np.float64]) -> NDArray[np.float64]:
         """Bounding-sphere centres in B (n, S, 3) for frames F (n, 8, 4, 4): one product per parent frame."""
+        self._numpy_tables()
         n = F.shape[0]
         C = np.empty((n, self._s_radius.shape[0], 3))
         for f, sel in self._c_parents:
