@@ -79,23 +79,38 @@ def _sphere_bounds(
     return float(reach_each.max()) if reach_each.size else 0.0, rho
 
 
+#: Obstacle rows by what they are made from (kind, mesh flag, half sizes, centre offset, pose in W, the mount's
+#: pose): shared between models, so that a model of a scene whose obstacles another model has packed (a plan's
+#: models of one scene, a scene planned in again) packs only its new ones.
+_ROWS: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
+_ROWS_KEPT = 4096
+
+
+def _row_key(e: Any, mount: bytes) -> bytes:
+    return b"".join((bytes((e.kind, e.mesh)), e.half.tobytes(), e.off.tobytes(), e.X_WG.tobytes(), mount))
+
+
 def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Rows (E, 16), boxes (E, 8) and distance from B's origin (E,) of every environment object, in one pass of
-    array operations (each object's shape data made once and kept on it)."""
+    """Rows (E, 16), boxes (E, 8) and distance from B's origin (E,) of every environment object, the new ones in
+    one pass of array operations (each row kept by what it is made from, :data:`_ROWS`)."""
     envs = model._env
     if not envs:
         return np.zeros((0, 16)), np.zeros((0, 8)), np.zeros(0)
-    # kept per environment object of the model: a state change that only takes one out (an attached
-    # object) restacks the others' rows
-    made: dict[int, tuple[NDArray[np.float64], NDArray[np.float64], float]] = model.__dict__.setdefault("_env_rows", {})
-    new = [e for e in envs if e.uid not in made]
+    mount = model.X_WB.tobytes()
+    keys = [_row_key(e, mount) for e in envs]
+    new = [k for k, key in enumerate(keys) if key not in _ROWS]
     if new:
-        rows, boxes, dist = _new_obstacle_tables(model, new)
-        for k, e in enumerate(new):
-            made[e.uid] = (rows[k], boxes[k], float(dist[k]))
+        rows, boxes, dist = _new_obstacle_tables(model, [envs[k] for k in new])
+        if len(_ROWS) + len(new) > _ROWS_KEPT:
+            _ROWS.clear()
+        made = {keys[k]: (rows[j], boxes[j], float(dist[j])) for j, k in enumerate(new)}
         if len(new) == len(envs):
+            _ROWS.update(made)
             return rows, boxes, dist
-    got = [made[e.uid] for e in envs]
+        got = [made.get(key) or _ROWS[key] for key in keys]
+        _ROWS.update(made)
+    else:
+        got = [_ROWS[key] for key in keys]
     return np.stack([g[0] for g in got]), np.stack([g[1] for g in got]), np.array([g[2] for g in got])
 
 
@@ -266,8 +281,11 @@ def pack_kernel(model: CollisionModel, fits: list[SphereFit], margin: float) -> 
     rows, boxes, dist = hit
     ids = np.flatnonzero(dist <= reach).astype(np.int64)
     obstacles, oboxes = np.ascontiguousarray(rows[ids]), np.ascontiguousarray(boxes[ids])
-    bits = np.left_shift(np.int64(1), np.arange(G, dtype=np.int64))
-    skip = (~model._g_env_pairs[:, ids]).astype(np.int64).T @ bits if ids.size else np.zeros(0, dtype=np.int64)
+    if model._touch and ids.size:  # the geometries each obstacle is not checked against, as a bit mask
+        bits = np.left_shift(np.int64(1), np.arange(G, dtype=np.int64))
+        skip = (~model._g_env_pairs[:, ids]).astype(np.int64).T @ bits
+    else:
+        skip = np.zeros(ids.size, dtype=np.int64)
     obstacle_ids = np.ascontiguousarray(np.column_stack([ids, skip]).reshape(-1, 2))
     pairs = np.ascontiguousarray(np.array(model._self_pairs, dtype=np.int64).reshape(-1, 2))
     kern = _sphere_kernel.Model(fk, O, I, coarse, geoms, obstacles, obstacle_ids, pairs, E, rho, gboxes, oboxes)
