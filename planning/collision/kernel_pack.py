@@ -162,6 +162,8 @@ _Rows = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], Sph
 _GEOMETRY_ROWS: dict[tuple[object, ...], _Rows] = {}
 _COARSE: dict[tuple[object, ...], NDArray[np.float64]] = {}
 _SCENES: dict[tuple[object, ...], tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = {}
+_IN_REACH: dict[tuple[object, ...], tuple[NDArray[Any], ...]] = {}
+_PAIRS: dict[int, tuple[list[tuple[int, int]], NDArray[np.int64]]] = {}
 
 
 
@@ -279,15 +281,29 @@ def pack_kernel(model: CollisionModel, fits: list[SphereFit], margin: float) -> 
             _SCENES.clear()
         hit = _SCENES[env_key] = _obstacle_tables(model)
     rows, boxes, dist = hit
-    ids = np.flatnonzero(dist <= reach).astype(np.int64)
-    obstacles, oboxes = np.ascontiguousarray(rows[ids]), np.ascontiguousarray(boxes[ids])
+    within = _IN_REACH.get((env_key, reach))
+    if within is None:  # the obstacles in reach, by the environment and the arm's reach (most states share both)
+        ids = np.flatnonzero(dist <= reach).astype(np.int64)
+        if len(_IN_REACH) > 256:
+            _IN_REACH.clear()
+        within = _IN_REACH[(env_key, reach)] = (
+            ids, np.ascontiguousarray(rows[ids]), np.ascontiguousarray(boxes[ids]), np.zeros(ids.size, np.int64)
+        )
+    ids, obstacles, oboxes, no_skip = within
     if model._touch and ids.size:  # the geometries each obstacle is not checked against, as a bit mask
         bits = np.left_shift(np.int64(1), np.arange(G, dtype=np.int64))
         skip = (~model._g_env_pairs[:, ids]).astype(np.int64).T @ bits
     else:
-        skip = np.zeros(ids.size, dtype=np.int64)
+        skip = no_skip
     obstacle_ids = np.ascontiguousarray(np.column_stack([ids, skip]).reshape(-1, 2))
-    pairs = np.ascontiguousarray(np.array(model._self_pairs, dtype=np.int64).reshape(-1, 2))
+    made = _PAIRS.get(id(model._self_pairs))
+    if made is None or made[0] is not model._self_pairs:  # one array per self-pair list (the lists are shared)
+        if len(_PAIRS) > 64:
+            _PAIRS.clear()
+        made = _PAIRS[id(model._self_pairs)] = (
+            model._self_pairs, np.ascontiguousarray(np.array(model._self_pairs, dtype=np.int64).reshape(-1, 2))
+        )
+    pairs = made[1]
     kern = _sphere_kernel.Model(fk, O, I, coarse, geoms, obstacles, obstacle_ids, pairs, E, rho, gboxes, oboxes)
     summary = {
         "outer_spheres": float(len(O)),
