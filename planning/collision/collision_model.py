@@ -90,7 +90,7 @@ _TEMPLATES: dict[tuple[str, int, int], _Template] = {}
 
 
 _TEMPLATE_FCL: dict[int, tuple[ArmGeometry, list[fcl.CollisionGeometry]]] = {}  # by id of the (kept) template
-_FIXED_X_PG: dict[int, tuple[ArmGeometry, dict[int, NDArray[np.float64]]]] = {}  # the same, non-finger frames
+_FIXED_X_PG: dict[int, tuple[ArmGeometry, dict[object, NDArray[np.float64]]]] = {}  # the same: frames, fingers' by travel
 _RESOLVED: dict[str, Path] = {}  # an absolute URDF path as given -> resolved (the file is still stat-ed each time)
 
 
@@ -442,12 +442,13 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         fixed = _FIXED_X_PG.setdefault(id(self.geometry), (self.geometry, {}))[1]  # read-only, shared
         for i in range(self._n_robot_geoms):
             link = self._g_link[i]
-            if link in FINGER_LINKS or i not in fixed:
+            key: int | tuple[int, float] = (i, self._finger) if link in FINGER_LINKS else i  # a finger's by travel
+            X = fixed.get(key)
+            if X is None:
                 X = self._link_frame_in_parent(link) @ self._g_X_LG[i]
-                if link not in FINGER_LINKS:
-                    fixed[i] = X
-            else:
-                X = fixed[i]
+                if len(fixed) > 4096:
+                    fixed.clear()
+                fixed[key] = X
             self._g_X_PG[i] = X
 
     def _rebuild_now(self) -> None:
