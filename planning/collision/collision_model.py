@@ -90,7 +90,7 @@ _TEMPLATES: dict[tuple[str, int, int], _Template] = {}
 
 
 _TEMPLATE_FCL: dict[int, tuple[ArmGeometry, list[fcl.CollisionGeometry]]] = {}  # by id of the (kept) template
-_FIXED_X_PG: dict[int, tuple[ArmGeometry, dict[object, NDArray[np.float64]]]] = {}  # the same: frames, fingers' by travel
+_FIXED_X_PG: dict[int, tuple[ArmGeometry, dict[object, NDArray[np.float64]]]] = {}  # frames (fingers' by travel)
 _RESOLVED: dict[str, Path] = {}  # an absolute URDF path as given -> resolved (the file is still stat-ed each time)
 
 
