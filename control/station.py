@@ -73,8 +73,8 @@ from kejia_arm.control.gripper import make_gripper_controller
 from kejia_arm.control.joint_sensor import make_joint_sensor
 from kejia_arm.control.scenario import Scenario
 from kejia_arm.errors import ScenarioError
-from kejia_arm.planning.world.drake_scene import add_scene_to_plant
-from kejia_arm.planning.world.scene import Scene, load_scene
+from kejia_arm.planning.world.drake_scene import add_scene_to_plant, proximity_properties
+from kejia_arm.planning.world.scene import Box, Cylinder, Scene, load_scene
 from kejia_arm.planning.world.unmodelled import NAME_PREFIX as UNMODELLED_PREFIX
 from kejia_arm.system.model.drake_model import ARM_JOINTS, FINGER_JOINTS, add_arm
 from kejia_arm.system.model.frames import FINGER_LINKS
@@ -194,16 +194,67 @@ def _add_finger_pads(plant: MultibodyPlant, instance: ModelInstanceIndex) -> Non
                 )
 
 
-def _filter_arm_self_collision(plant: MultibodyPlant, scene_graph: SceneGraph, instance: ModelInstanceIndex) -> None:
-    """No contact between the arm's own links (the planner keeps paths free of self-collision).
+#: contact spheres of the free objects (point contact): radius (m), how far each stands out of the object's faces
+#: (m), and how many sit on each rim of a cylinder
+CONTACT_SPHERE_RADIUS = 0.002
+CONTACT_SPHERE_PROTRUSION = 0.0005
+RIM_SPHERES = 8
+
+
+def contact_sphere_centres(shape: Box | Cylinder) -> NDArray[np.float64]:
+    """The centres (rows, m, in the object's frame) of the small spheres an object rests on (point contact).
+
+    Drake's point contact between two boxes (or a cylinder's flat end and a box) gives one point, the deepest
+    vertex, and it moves from corner to corner from step to step: a box resting on a face rocks on one corner a
+    step, while the other corners sink unopposed (a lying box sank into its 3 cm table top and fell through it).
+    A sphere at every corner of a box, and :data:`RIM_SPHERES` round each rim of a cylinder, each standing
+    :data:`CONTACT_SPHERE_PROTRUSION` out of the faces, give a resting face three or more contact points at once.
+    """
+    r, p = CONTACT_SPHERE_RADIUS, CONTACT_SPHERE_PROTRUSION
+    if isinstance(shape, Box):
+        h = np.asarray(shape.size, dtype=float) / 2 - (r - p)
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+        return signs * h
+    a = np.linspace(0.0, 2 * np.pi, RIM_SPHERES, endpoint=False)
+    rho, z = shape.radius - (r - p), shape.length / 2 - (r - p)
+    ring = np.column_stack([rho * np.cos(a), rho * np.sin(a)])
+    return np.vstack([np.column_stack([ring, np.full(len(a), s * z)]) for s in (-1.0, 1.0)])
+
+
+def _add_object_contact_spheres(plant: MultibodyPlant, scene: Scene) -> list[Any]:
+    """The spheres of :func:`contact_sphere_centres` on every free object (point contact), with the object's
+    contact material; returns their geometry ids (the arm is kept from touching them: it grasps the faces)."""
+    ids = []
+    for obj in getattr(scene, "objects", None) or []:
+        if not plant.HasBodyNamed(obj.name) or not isinstance(obj.shape, Box | Cylinder):
+            continue
+        body = plant.GetBodyByName(obj.name)
+        props = proximity_properties(obj.friction, hydroelastic=False, rigid=False)
+        for k, c in enumerate(contact_sphere_centres(obj.shape)):
+            ids.append(
+                plant.RegisterCollisionGeometry(
+                    body, RigidTransform(c), Sphere(CONTACT_SPHERE_RADIUS), f"{obj.name}::contact{k}", props
+                )
+            )
+    return ids
+
+
+def _filter_arm_self_collision(
+    plant: MultibodyPlant, scene_graph: SceneGraph, instance: ModelInstanceIndex, object_spheres: list[Any]
+) -> None:
+    """No contact between the arm's own links (the planner keeps paths free of self-collision), nor between
+    the arm and the objects' contact spheres.
 
     The URDF's primitive collision shapes of neighbouring links overlap in folded poses
     (e.g. link2/link4 at the home pose); contact between them would fight the controller.
-    The fingers still touch the scene and the objects.
+    The fingers still touch the scene and the objects' own shapes.
     """
     bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
     ids = [g for b in bodies for g in plant.GetCollisionGeometriesForBody(b)]
-    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+    declaration = CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids))
+    if object_spheres:
+        declaration.ExcludeBetween(GeometrySet(ids), GeometrySet(object_spheres))
+    scene_graph.collision_filter_manager().Apply(declaration)
 
 
 def _replace_mode() -> RoleAssign:
@@ -244,6 +295,7 @@ def build_plant(
         _add_finger_pads(plant, instance)
     hydro = scenario.plant.contact_model != "point"
     added = add_scene_to_plant(plant, scene, hydroelastic=hydro)
+    spheres = [] if hydro else _add_object_contact_spheres(plant, scene)
     _add_floor(plant)
     names = _object_names(plant, scene, added)
     # live output ports: the plant steps in a discrete update, at the same time as the controller's torque hold
@@ -252,7 +304,7 @@ def build_plant(
     plant.SetUseSampledOutputPorts(False)
     plant.Finalize()
     _set_friction(plant, scene_graph, scenario.plant.friction, hydroelastic=hydro)
-    _filter_arm_self_collision(plant, scene_graph, instance)
+    _filter_arm_self_collision(plant, scene_graph, instance, spheres)
     return plant, scene_graph, instance, SceneInfo(scene, X_WB, names)
 
 
