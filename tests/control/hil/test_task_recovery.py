@@ -4,7 +4,9 @@ Seed 3, 3 objects, 25 Hz lock-step (nothing depends on the wall clock), each run
 random generator is process-wide: the same plans, so the same schedule). Drive 5 sends an EMCY at drive time
 :data:`T_TRANSPORT`, half-way through the first object's transport in that schedule (its segment's pre-flight and
 the next's were logged at cycles 133 and 175 of a fault-free run: 5.3-7.0 s); the run's own record says which
-segment the fault interrupted, and the test asserts it. The recovery is read from the ``.asc`` with the decoder of
+segment the fault interrupted, and the test asserts it. Since the objects rest on contact spheres
+(control/station.py) the schedule has moved: at 6.0 s the fault came at 0.91 of the transport, at 5.4 s at 0.47
+(the transport about 4.7-6.1 s). The recovery is read from the ``.asc`` with the decoder of
 ``test_recovery`` (controlwords and positions written out by hand): after the EMCY, quick stop and / or disable,
 one 0x80 edge, 0x06, 0x07, 0x0F, then the task's cycles, and at the end only the safe end's quick stop and disable
 voltage; the drives report SWITCH ON DISABLED at the end. A second EMCY within ``can.recovery_window_s`` ends the
@@ -36,7 +38,7 @@ from tests.control.hil.test_recovery import (
 pytestmark = pytest.mark.timeout(400)
 SEED, OBJECTS = 3, 3
 #: s of drive time: half-way through the first object's transport (see the module doc)
-T_TRANSPORT = 6.0
+T_TRANSPORT = 5.4
 EMCY = "emcy:node=5,code=0x4310,at={}"
 
 
