@@ -244,6 +244,8 @@ class PerceivedSettings:
     ``replace_margin`` of the support's and ``target_margin`` of the target's estimated shape are removed (the
     planner gets those as shapes). ``depth_tol`` (m): how far beyond a voxel a reading must lie for the ray to
     have passed it. ``unseen_occupied``: unseen space blocks. ``look_after_place``: look again after the place.
+    ``survey_walk``: where no survey pose is one free joint line away, walk there in short steps, each free in
+    the world seen so far, looking again after each (:func:`kejia_arm.control.world_view.survey_walk`).
     """
 
     voxel: float = 0.02
@@ -256,6 +258,7 @@ class PerceivedSettings:
     height: float = 0.3
     unseen_occupied: bool = True
     look_after_place: bool = True
+    survey_walk: bool = True
 
 
 @dataclass

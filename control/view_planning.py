@@ -153,3 +153,24 @@ def next_views(
         left &= ~v
     info["eyes"] = [np.round(e, 3).tolist() for e, _ in chosen]
     return chosen, info
+
+
+def rays_through_spheres(
+    spheres: tuple[NDArray[np.float64], NDArray[np.float64]], points: NDArray[np.float64], eyes: NDArray[np.float64]
+) -> int:
+    """How many of the rays from each of ``eyes`` (k, 3) to each of ``points`` (n, 3) pass through one of the
+    ``spheres`` (centres (s, 3), radii (s,)): how much the arm they bound stands in the way of those views."""
+    centres, radii = spheres
+    if centres.size == 0 or points.size == 0:
+        return 0
+    count = 0
+    r2 = radii[None, :] ** 2
+    for o in eyes:
+        d = points - o
+        length = np.linalg.norm(d, axis=1)
+        u = d / np.maximum(length, 1e-12)[:, None]
+        oc = centres - o
+        t = u @ oc.T
+        perp2 = np.einsum("ij,ij->i", oc, oc)[None, :] - t * t
+        count += int(np.any((t > 0) & (t < length[:, None]) & (perp2 < r2), axis=1).sum())
+    return count

@@ -199,6 +199,16 @@ SURVEY_REACH_DEG = ((15.0, 0.0), (30.0, 0.0), (15.0, 30.0), (30.0, 30.0), (30.0,
                     (0.0, -30.0), (0.0, 30.0), (-30.0, 30.0), (-15.0, 15.0), (-15.0, -15.0))
 
 
+def survey_candidates(scenario: Scenario, cm: CollisionModel, q0: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """The survey poses tried from the start ``q0``: joint 1 turned (:data:`SURVEY_TURNS_DEG`), the arm raised or
+    drawn back (:data:`SURVEY_REACH_DEG`, with each turn), and :data:`SURVEY_SAMPLES` seeded in-limit configurations."""
+    lim = cm.params.limits
+    rng = np.random.default_rng([scenario.seed & 0xFFFFFFFF, 7])
+    turns = [q0 + np.radians([d, 0, 0, 0, 0, 0]) for d in SURVEY_TURNS_DEG]
+    turns += [q0 + np.radians([d, a, b, 0, 0, 0]) for a, b in SURVEY_REACH_DEG for d in (0.0, *SURVEY_TURNS_DEG)]
+    return [*turns, *rng.uniform(lim.lower, lim.upper, size=(SURVEY_SAMPLES, 6))]
+
+
 def survey_pose(
     scenario: Scenario, scene: Scene, world: PerceivedWorld, q0: NDArray[np.float64], finger: float,
     eyes: NDArray[np.float64], unseen: NDArray[np.float64] | None = None,
@@ -214,13 +224,8 @@ def survey_pose(
     cm.set_finger_position(finger)
     unseen = world.unseen_centres() if unseen is None else unseen
     base = int(hidden_by_arm(cm, q0, unseen, eyes).sum())
-    lim = cm.params.limits
-    rng = np.random.default_rng([scenario.seed & 0xFFFFFFFF, 7])
-    turns = [q0 + np.radians([d, 0, 0, 0, 0, 0]) for d in SURVEY_TURNS_DEG]
-    turns += [q0 + np.radians([d, a, b, 0, 0, 0]) for a, b in SURVEY_REACH_DEG for d in (0.0, *SURVEY_TURNS_DEG)]
-    samples = list(rng.uniform(lim.lower, lim.upper, size=(SURVEY_SAMPLES, 6)))
     best, best_n, tried = None, base, 0
-    for q in [*turns, *samples]:
+    for q in survey_candidates(scenario, cm, q0):
         if not cm.is_valid(q):
             continue
         n = int(hidden_by_arm(cm, q, unseen, eyes).sum())
@@ -232,6 +237,57 @@ def survey_pose(
     info = {"hidden_unseen_at_start": base, "hidden_unseen_at_survey": best_n, "unseen_before": int(unseen.shape[0]),
             "q_survey": None if best is None else best.tolist(), "lines_checked": tried}
     return best, info
+
+
+#: most steps of the survey walk (:func:`survey_walk`)
+SURVEY_STEPS = 4
+#: the joint steps of the survey walk from where the arm stands: each of these joints (0-based) by +-SURVEY_STEP_DEG
+SURVEY_STEP_JOINTS, SURVEY_STEP_DEG = (0, 1, 2, 4), 10.0
+#: at most this many unseen points (every k-th) judge a step of the survey walk
+SURVEY_POINTS = 1500
+#: at most this many joint lines checked a step of the survey walk
+SURVEY_LINES = 60
+
+
+def arm_spheres(cm: CollisionModel, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The bounding spheres (centres (s, 3), radii (s,)) of the arm's collision geometries at ``q`` in ``cm``."""
+    from kejia_arm.planning.world.scene import bounding_radius
+
+    placed = shapes_at(cm, q)
+    return np.array([np.asarray(X)[:3, 3] for _, X in placed]), np.array([bounding_radius(sh) for sh, _ in placed])
+
+
+def survey_step(
+    scenario: Scenario, scene: Scene, q: NDArray[np.float64], q0: NDArray[np.float64], finger: float,
+    points: NDArray[np.float64], eyes: NDArray[np.float64],
+) -> tuple[NDArray[np.float64] | None, dict[str, Any]]:
+    """One step of the survey walk from ``q``: among the survey poses of the start ``q0``
+    (:func:`survey_candidates`) and the joint steps from ``q`` (:data:`SURVEY_STEP_JOINTS` by
+    +-:data:`SURVEY_STEP_DEG`), those collision-free whose bounding spheres stand in fewer of the rays from
+    ``eyes`` to ``points`` than at ``q`` (:func:`~kejia_arm.control.view_planning.rays_through_spheres`), the one in
+    fewest that a joint line from ``q`` reaches free in ``scene`` (the world seen so far, unseen space blocking:
+    the arm moves only through space seen free or where it stands itself). None where none does."""
+    from kejia_arm.control.view_planning import rays_through_spheres
+    from kejia_arm.planning.grasping.straight_moves import path_free
+
+    cm = CollisionModel(scene)
+    cm.set_finger_position(finger)
+    base = rays_through_spheres(arm_spheres(cm, q), points, eyes)
+    steps = [q + np.radians(sign * SURVEY_STEP_DEG) * np.eye(6)[j] for j in SURVEY_STEP_JOINTS for sign in (1, -1)]
+    scored = []
+    for c in [*survey_candidates(scenario, cm, q0), *steps]:
+        if cm.is_valid(c):
+            n = rays_through_spheres(arm_spheres(cm, c), points, eyes)
+            if n < base:
+                scored.append((n, len(scored), np.asarray(c, dtype=float)))
+    scored.sort(key=lambda x: (x[0], x[1]))
+    info: dict[str, Any] = {"rays_blocked": base, "better": len(scored), "lines_checked": 0}
+    for n, _, c in scored[:SURVEY_LINES]:
+        info["lines_checked"] += 1
+        if path_free(cm, np.array([q, c])):
+            info["rays_blocked_after"] = n
+            return c, info
+    return None, info
 
 
 #: rounds of next-best views (each up to ``view_planning.NBV_VIEWS`` further views, the world rebuilt after it)
@@ -276,6 +332,51 @@ def _look_where_unseen(
         t_render += time.perf_counter() - t0
         world_seen = _world_of(scenario, scene, name, est, views)
     return world_seen[0], world_seen[1], world_seen[2], (rounds, t_render)
+
+
+def survey_walk(
+    scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
+    current: tuple[PerceivedWorld, tuple[Obstacle, ...], bool], renderer: Any, poses: list[NDArray[np.float64]],
+    q: NDArray[np.float64], finger: float,
+) -> tuple[tuple[PerceivedWorld, tuple[Obstacle, ...], bool], list[NDArray[np.float64]], dict[str, Any]]:
+    """Where no survey pose is reached by one joint line free in the first world: up to :data:`SURVEY_STEPS` steps
+    (:func:`survey_step`), each a joint line free in the world seen so far, the arm then looking again from every
+    head camera position (``poses``) and the world rebuilt from every view (``views`` is extended; each view is
+    filtered with the arm where it stood, and the space the arm stood in counts as accounted). A step is judged by
+    the rays, from the head cameras and the next-best views' candidate positions, to the unseen voxels of the
+    pick's region that the arm stands in. Returns the world (world, obstacles, support box), the poses walked
+    through (``q`` first) and a summary."""
+    from kejia_arm.control.view_planning import candidate_eyes, pick_region
+
+    modelled = tuple(o for o in scene.obstacles if not o.name.startswith(UNMODELLED_PREFIX))
+    obj = scene.object(name)
+    looks = [np.asarray(obj.X_WO)[:3, 3], np.asarray(obj.X_WO_place)[:3, 3]]
+    cm = CollisionModel(dataclasses.replace(scene, obstacles=(), objects=()))
+    cm.set_finger_position(finger)
+    walked, steps, t_render, t_build = [np.asarray(q, dtype=float)], [], 0.0, 0.0
+    for k in range(SURVEY_STEPS):
+        w, seen = current[0], current[1]
+        region = pick_region(w, np.asarray(scene.X_WB)[:3, 3], looks[0], looks[1])
+        cells = np.argwhere(w.unseen & region)
+        pts = np.concatenate([np.asarray(w.grid.lo) + w.grid.voxel * (cells + 0.5), *[f.unseen_centres() for f in w.fine]])
+        if pts.shape[0] == 0:
+            break
+        pts = pts[:: max(1, -(-pts.shape[0] // SURVEY_POINTS))]
+        eyes = np.array([X[:3, 3] for X in poses] + [e for e, _ in candidate_eyes(looks, float(w.grid.lo[2]) + 0.1)])
+        in_world = dataclasses.replace(scene, obstacles=seen if scenario.world == "perceived" else modelled + seen)
+        q_next, info = survey_step(scenario, in_world, walked[-1], walked[0], finger, pts, eyes)
+        steps.append(info)
+        if q_next is None:
+            break
+        t0 = time.perf_counter()
+        views += rendered_views(renderer, scenario, poses, q_next, finger, tuple(shapes_at(cm, q_next)), 1.0 + 0.25 * (k + 1))
+        t1 = time.perf_counter()
+        current = _world_of(scenario, scene, name, est, views)
+        t_render, t_build = t_render + t1 - t0, t_build + time.perf_counter() - t1
+        walked.append(q_next)
+    info_all = {"steps": steps, "q_walked": [np.round(x, 6).tolist() for x in walked[1:]],
+                "render_time": t_render, "build_time": t_build}
+    return current, walked, info_all
 
 
 @dataclass
@@ -416,7 +517,15 @@ def perceived_plan_scene(
         unseen = np.concatenate([np.asarray(world.grid.lo) + world.grid.voxel * (cells + 0.5),
                                  *[f.unseen_centres() for f in world.fine]])
         q_s, survey = survey_pose(scenario, planning_scene(seen), world, q, finger_position, eyes, unseen)
-        if q_s is not None:
+        if q_s is None and scenario.perceived.survey_walk:
+            (world, seen, has_support), walked, survey["walk"] = survey_walk(
+                scenario, scene, name, sighting.estimate, views, (world, seen, has_support), renderer, poses, q,
+                finger_position)
+            t_render += survey["walk"]["render_time"]
+            t_build += survey["walk"]["build_time"]
+            if len(walked) > 1:
+                path = np.array(walked)
+        elif q_s is not None:
             t2 = time.perf_counter()
             r_s = tuple(shapes_at(cm, q_s))
             views += rendered_views(renderer, scenario, poses, q_s, finger_position, r_s, 1.0)
