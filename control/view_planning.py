@@ -158,7 +158,7 @@ def next_views(
 def rays_through_spheres(
     spheres: tuple[NDArray[np.float64], NDArray[np.float64]], points: NDArray[np.float64], eyes: NDArray[np.float64]
 ) -> int:
-    """How many of the rays from each of ``eyes`` (k, 3) to each of ``points`` (n, 3) pass through one of the
+    """How many of the segments from each of ``eyes`` (k, 3) to each of ``points`` (n, 3) meet one of the
     ``spheres`` (centres (s, 3), radii (s,)): how much the arm they bound stands in the way of those views."""
     centres, radii = spheres
     if centres.size == 0 or points.size == 0:
@@ -170,7 +170,7 @@ def rays_through_spheres(
         length = np.linalg.norm(d, axis=1)
         u = d / np.maximum(length, 1e-12)[:, None]
         oc = centres - o
-        t = u @ oc.T
-        perp2 = np.einsum("ij,ij->i", oc, oc)[None, :] - t * t
-        count += int(np.any((t > 0) & (t < length[:, None]) & (perp2 < r2), axis=1).sum())
+        t = np.clip(u @ oc.T, 0.0, length[:, None])  # the segment's point nearest each centre
+        d2 = np.einsum("ij,ij->i", oc, oc)[None, :] - 2.0 * t * (u @ oc.T) + t * t
+        count += int(np.any(d2 < r2, axis=1).sum())
     return count

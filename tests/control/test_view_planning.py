@@ -103,3 +103,28 @@ def _reach(world, block) -> float:
     d = shape_distance(corners, *block)
     near = d < 0.05  # the block's cubes, not the table's
     return float(d[near].max())
+
+
+def test_rays_through_spheres_against_points_sampled_along_each_ray() -> None:
+    """Seeded random eyes, points and spheres: the count equals the rays on which some sample, every 0.5 mm
+    between the eye and the point, lies inside a sphere (rays that only graze a sphere by less than the sampling's
+    reach are left out of the comparison)."""
+    from kejia_arm.control.view_planning import rays_through_spheres
+
+    rng = np.random.default_rng(24)
+    for _ in range(5):
+        eyes = rng.uniform(-1.0, 1.0, size=(3, 3)) + [0.0, 0.0, 1.5]
+        points = rng.uniform(-0.5, 0.5, size=(200, 3))
+        centres = rng.uniform(-0.4, 0.4, size=(4, 3)) + [0.0, 0.0, 0.6]
+        radii = rng.uniform(0.03, 0.15, size=4)
+        want, ambiguous = 0, 0
+        for o in eyes:
+            for p in points:
+                s = o + np.linspace(0.0, 1.0, int(np.linalg.norm(p - o) / 5e-4) + 2)[:, None] * (p - o)
+                d = np.linalg.norm(s[:, None, :] - centres[None], axis=2) - radii[None]
+                inside = bool((d < 0).any())
+                ambiguous += bool(abs(d.min()) < 1e-6 + 5e-4) and not inside
+                want += inside
+        got = rays_through_spheres((centres, radii), points, eyes)
+        assert want <= got <= want + ambiguous, (got, want, ambiguous)
+        assert got > 0
