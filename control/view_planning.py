@@ -155,22 +155,31 @@ def next_views(
     return chosen, info
 
 
+class RayBundle:
+    """The segments from each of ``eyes`` (k, 3) to each of ``points`` (n, 3), made once to be tested against many
+    sets of spheres (:meth:`blocked`)."""
+
+    def __init__(self, points: NDArray[np.float64], eyes: NDArray[np.float64]):
+        d = np.asarray(points, dtype=float)[None, :, :] - np.asarray(eyes, dtype=float)[:, None, :]  # (k, n, 3)
+        self.eyes = np.asarray(eyes, dtype=float)
+        self.length = np.linalg.norm(d, axis=2)
+        self.u = d / np.maximum(self.length, 1e-12)[:, :, None]
+
+    def blocked(self, spheres: tuple[NDArray[np.float64], NDArray[np.float64]]) -> int:
+        """How many of the segments meet one of the ``spheres`` (centres (s, 3), radii (s,))."""
+        centres, radii = spheres
+        if centres.size == 0 or self.length.size == 0:
+            return 0
+        oc = np.asarray(centres, dtype=float)[None, :, :] - self.eyes[:, None, :]  # (k, s, 3)
+        proj = np.einsum("knj,ksj->kns", self.u, oc)
+        t = np.clip(proj, 0.0, self.length[:, :, None])  # the segment's point nearest each centre
+        d2 = np.einsum("ksj,ksj->ks", oc, oc)[:, None, :] - 2.0 * t * proj + t * t
+        return int(np.any(d2 < np.asarray(radii, dtype=float)[None, None, :] ** 2, axis=2).sum())
+
+
 def rays_through_spheres(
     spheres: tuple[NDArray[np.float64], NDArray[np.float64]], points: NDArray[np.float64], eyes: NDArray[np.float64]
 ) -> int:
     """How many of the segments from each of ``eyes`` (k, 3) to each of ``points`` (n, 3) meet one of the
     ``spheres`` (centres (s, 3), radii (s,)): how much the arm they bound stands in the way of those views."""
-    centres, radii = spheres
-    if centres.size == 0 or points.size == 0:
-        return 0
-    count = 0
-    r2 = radii[None, :] ** 2
-    for o in eyes:
-        d = points - o
-        length = np.linalg.norm(d, axis=1)
-        u = d / np.maximum(length, 1e-12)[:, None]
-        oc = centres - o
-        t = np.clip(u @ oc.T, 0.0, length[:, None])  # the segment's point nearest each centre
-        d2 = np.einsum("ij,ij->i", oc, oc)[None, :] - 2.0 * t * (u @ oc.T) + t * t
-        count += int(np.any(d2 < r2, axis=1).sum())
-    return count
+    return RayBundle(points, eyes).blocked(spheres)

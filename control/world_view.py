@@ -244,7 +244,7 @@ SURVEY_STEPS = 4
 #: the joint steps of the survey walk from where the arm stands: each of these joints (0-based) by +-SURVEY_STEP_DEG
 SURVEY_STEP_JOINTS, SURVEY_STEP_DEG = (0, 1, 2, 4), 10.0
 #: at most this many unseen points (every k-th) judge a step of the survey walk
-SURVEY_POINTS = 1500
+SURVEY_POINTS = 500
 #: at most this many joint lines checked a step of the survey walk
 SURVEY_LINES = 60
 
@@ -267,17 +267,18 @@ def survey_step(
     ``eyes`` to ``points`` than at ``q`` (:func:`~kejia_arm.control.view_planning.rays_through_spheres`), the one in
     fewest that a joint line from ``q`` reaches free in ``scene`` (the world seen so far, unseen space blocking:
     the arm moves only through space seen free or where it stands itself). None where none does."""
-    from kejia_arm.control.view_planning import rays_through_spheres
+    from kejia_arm.control.view_planning import RayBundle
     from kejia_arm.planning.grasping.straight_moves import path_free
 
     cm = CollisionModel(scene)
     cm.set_finger_position(finger)
-    base = rays_through_spheres(arm_spheres(cm, q), points, eyes)
+    rays = RayBundle(points, eyes)
+    base = rays.blocked(arm_spheres(cm, q))
     steps = [q + np.radians(sign * SURVEY_STEP_DEG) * np.eye(6)[j] for j in SURVEY_STEP_JOINTS for sign in (1, -1)]
     scored = []
     for c in [*survey_candidates(scenario, cm, q0), *steps]:
         if cm.is_valid(c):
-            n = rays_through_spheres(arm_spheres(cm, c), points, eyes)
+            n = rays.blocked(arm_spheres(cm, c))
             if n < base:
                 scored.append((n, len(scored), np.asarray(c, dtype=float)))
     scored.sort(key=lambda x: (x[0], x[1]))
