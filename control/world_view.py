@@ -275,7 +275,7 @@ def survey_step(
     rays = RayBundle(points, eyes)
     base = rays.blocked(arm_spheres(cm, q))
     steps = [q + np.radians(sign * SURVEY_STEP_DEG) * np.eye(6)[j] for j in SURVEY_STEP_JOINTS for sign in (1, -1)]
-    scored = []
+    scored: list[tuple[int, int, NDArray[np.float64]]] = []
     for c in [*survey_candidates(scenario, cm, q0), *steps]:
         if cm.is_valid(c):
             n = rays.blocked(arm_spheres(cm, c))
@@ -359,7 +359,8 @@ def survey_walk(
         w, seen = current[0], current[1]
         region = pick_region(w, np.asarray(scene.X_WB)[:3, 3], looks[0], looks[1])
         cells = np.argwhere(w.unseen & region)
-        pts = np.concatenate([np.asarray(w.grid.lo) + w.grid.voxel * (cells + 0.5), *[f.unseen_centres() for f in w.fine]])
+        pts = np.concatenate([np.asarray(w.grid.lo) + w.grid.voxel * (cells + 0.5),
+                              *[f.unseen_centres() for f in w.fine]])
         if pts.shape[0] == 0:
             break
         pts = pts[:: max(1, -(-pts.shape[0] // SURVEY_POINTS))]
@@ -370,7 +371,8 @@ def survey_walk(
         if q_next is None:
             break
         t0 = time.perf_counter()
-        views += rendered_views(renderer, scenario, poses, q_next, finger, tuple(shapes_at(cm, q_next)), 1.0 + 0.25 * (k + 1))
+        r_next = tuple(shapes_at(cm, q_next))
+        views += rendered_views(renderer, scenario, poses, q_next, finger, r_next, 1.0 + 0.25 * (k + 1))
         t1 = time.perf_counter()
         current = _world_of(scenario, scene, name, est, views)
         t_render, t_build = t_render + t1 - t0, t_build + time.perf_counter() - t1

@@ -37,7 +37,8 @@ def test_on_the_shelf_the_arm_walks_out_only_through_space_seen_free_or_its_own(
     cm = CollisionModel(prep.plan_scene)
     cm.set_finger_position(sc.gripper.open_width)
     for k in range(len(walked) - 1):
-        world, _, _ = _world_of(sc, seen.base_scene, prep.object_name, seen.estimate, seen.views[: first + per_step * k])
+        before = seen.views[: first + per_step * k]  # the views taken before the leg
+        world, _, _ = _world_of(sc, seen.base_scene, prep.object_name, seen.estimate, before)
         grids = [world, *world.fine]
         centres = [w.blocked_centres() for w in grids]
         assert sum(len(c) for c in centres) > 100  # the unseen space blocks
