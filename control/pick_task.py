@@ -318,12 +318,17 @@ def prepare_pick(
             plan_scene, prep.world, prep.perceived = seen.scene, seen.summary, seen
             prep.times["perceived_world"] = prep.world["world_time"]
             say(f"perceived world: {prep.world['boxes']} boxes from {prep.world['points']} points")
-            if seen.survey_path is not None:
-                lead = [PickSegment("survey", seen.survey_path, "joint line (first look's world, FCL-checked)")]
+            if seen.survey_path is not None:  # one segment a leg: the arm stops at each pose and looks again
+                P = seen.survey_path
+                lead = [
+                    PickSegment("survey" if k == 0 else f"survey_{k + 1}", P[k : k + 2],
+                                "joint line (the world seen before it, FCL-checked)")
+                    for k in range(len(P) - 1)
+                ]
                 say("looked again from a survey pose: the pick is planned from there")
         t0 = time.perf_counter()
     prep.plan_scene = plan_scene
-    q_plan = lead[0].path[-1] if lead else q_start
+    q_plan = lead[-1].path[-1] if lead else q_start
     plan, status, message, times = plan_and_time(plan_scene, name, q_plan, scenario, say, lead=lead)
     prep.plan = plan
     prep.times["planning"] = time.perf_counter() - t0 - times.get("timing", 0.0)  # with the scene's loading

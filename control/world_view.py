@@ -240,9 +240,10 @@ def survey_pose(
 
 
 #: most steps of the survey walk (:func:`survey_walk`)
-SURVEY_STEPS = 4
-#: the joint steps of the survey walk from where the arm stands: each of these joints (0-based) by +-SURVEY_STEP_DEG
-SURVEY_STEP_JOINTS, SURVEY_STEP_DEG = (0, 1, 2, 4), 10.0
+SURVEY_STEPS = 6
+#: the joint steps of the survey walk from where the arm stands: each of these joints (0-based) by +- each of
+#: SURVEY_STEP_DEG
+SURVEY_STEP_JOINTS, SURVEY_STEP_DEG = (0, 1, 2, 4), (10.0, 20.0, 30.0)
 #: at most this many unseen points (every k-th) judge a step of the survey walk
 SURVEY_POINTS = 500
 #: at most this many joint lines checked a step of the survey walk
@@ -262,7 +263,7 @@ def survey_step(
     points: NDArray[np.float64], eyes: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64] | None, dict[str, Any]]:
     """One step of the survey walk from ``q``: among the survey poses of the start ``q0``
-    (:func:`survey_candidates`) and the joint steps from ``q`` (:data:`SURVEY_STEP_JOINTS` by
+    (:func:`survey_candidates`) and the joint steps from ``q`` (:data:`SURVEY_STEP_JOINTS` by each of
     +-:data:`SURVEY_STEP_DEG`), those collision-free whose bounding spheres stand in fewer of the rays from
     ``eyes`` to ``points`` than at ``q`` (:func:`~kejia_arm.control.view_planning.rays_through_spheres`), the one in
     fewest that a joint line from ``q`` reaches free in ``scene`` (the world seen so far, unseen space blocking:
@@ -274,7 +275,8 @@ def survey_step(
     cm.set_finger_position(finger)
     rays = RayBundle(points, eyes)
     base = rays.blocked(arm_spheres(cm, q))
-    steps = [q + np.radians(sign * SURVEY_STEP_DEG) * np.eye(6)[j] for j in SURVEY_STEP_JOINTS for sign in (1, -1)]
+    steps = [q + np.radians(sign * a) * np.eye(6)[j] for j in SURVEY_STEP_JOINTS for a in SURVEY_STEP_DEG
+             for sign in (1, -1)]
     scored: list[tuple[int, int, NDArray[np.float64]]] = []
     for c in [*survey_candidates(scenario, cm, q0), *steps]:
         if cm.is_valid(c):
@@ -372,7 +374,7 @@ def survey_walk(
             break
         t0 = time.perf_counter()
         r_next = tuple(shapes_at(cm, q_next))
-        views += rendered_views(renderer, scenario, poses, q_next, finger, r_next, 1.0 + 0.25 * (k + 1))
+        views += rendered_views(renderer, scenario, poses, q_next, finger, r_next, 1.0 + 0.15 * (k + 1))
         t1 = time.perf_counter()
         current = _world_of(scenario, scene, name, est, views)
         t_render, t_build = t_render + t1 - t0, t_build + time.perf_counter() - t1

@@ -29,9 +29,11 @@ def test_on_the_shelf_the_arm_walks_out_only_through_space_seen_free_or_its_own(
     assert survey["q_survey"] is None  # no survey pose a single free line away in the first world
     walked = seen.survey_path
     assert walked is not None and len(walked) >= 3 and len(survey["walk"]["q_walked"]) == len(walked) - 1
-    assert prep.plan.segments[0].name == "survey"
-    np.testing.assert_allclose(prep.plan.segments[0].path, walked, atol=1e-12)
-    np.testing.assert_allclose(prep.plan.segments[1].path[0], walked[-1], atol=1e-9)
+    legs = prep.plan.segments[: len(walked) - 1]  # one segment a leg, timed to stop where the arm looks again
+    assert [s.name for s in legs] == ["survey", *[f"survey_{k}" for k in range(2, len(walked))]]
+    for k, s in enumerate(legs):
+        np.testing.assert_allclose(s.path, walked[k : k + 2], atol=1e-12)
+    np.testing.assert_allclose(prep.plan.segments[len(walked) - 1].path[0], walked[-1], atol=1e-9)
     first = 1 + len(sc.camera.look_again_from)  # the sighting's view and the other head camera positions
     per_step = len(seen.poses)
     cm = CollisionModel(prep.plan_scene)
