@@ -36,6 +36,8 @@ NBV_MIN_GAIN = 6
 #: a ray that crosses more unseen space than this (m) before its voxel is taken as blocked (a wall nobody saw the
 #: face of, the inside of a table)
 NBV_UNSEEN_DEPTH = 0.08
+#: at most this many of the unseen voxels (every k-th) judge the candidate views; a gain counts k voxels for each
+NBV_POINTS = 2000
 #: the pick's region: voxels within this horizontal distance (m) of the lines base-object, object-target, base-target
 NBV_REGION = 0.2
 
@@ -131,6 +133,8 @@ def next_views(
     info: dict[str, Any] = {"unseen_in_region": int(pts.shape[0]), "gains": []}
     if pts.shape[0] == 0:
         return [], info
+    stride = max(1, -(-pts.shape[0] // NBV_POINTS))  # every stride-th voxel judges the views; gains scaled back
+    pts = pts[::stride]
     cands = []
     for eye, look in candidate_eyes(looks, floor_z):
         ijk, inside = world.grid.index(eye[None, :])
@@ -143,7 +147,7 @@ def next_views(
     for _ in range(n):
         if not cands:
             break
-        gains = [int((v & left).sum()) for _, _, v in cands]
+        gains = [stride * int((v & left).sum()) for _, _, v in cands]
         k = int(np.argmax(gains))
         if gains[k] < NBV_MIN_GAIN:
             break
