@@ -242,11 +242,8 @@ class PerceivedSettings:
     The grid spans ``reach`` (m) round the arm's mount in x and y, from 5 cm below the support to ``height`` (m)
     above it. Points within ``robot_margin`` (m) of the arm's collision geometry (measured joint angles), within
     ``replace_margin`` of the support's and ``target_margin`` of the target's estimated shape are removed (the
-    planner gets those as shapes). ``depth_tol`` (m): how far beyond a voxel a reading must lie for the ray to
-    have passed it. ``unseen_occupied``: unseen space blocks. ``look_after_place``: look again after the place.
-    ``survey_walk``: where no survey pose is one free joint line away, walk there in short steps, each free in
-    the world seen so far, looking again after each (:func:`kejia_arm.control.world_view.survey_walk`).
-    """
+    planner gets those as shapes). ``depth_tol`` (m): how far beyond a voxel a reading must lie for the ray to have
+    passed it. ``unseen_occupied``: unseen space blocks. ``look_after_place``, ``survey_walk``: docs/pick.md."""
 
     voxel: float = 0.02
     fine_voxel: float = 0.01
