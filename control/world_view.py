@@ -110,10 +110,45 @@ def support_box(
     return Box((float(hi[0] - lo[0]), float(hi[1] - lo[1]), SUPPORT_THICKNESS)), X
 
 
-def grid_for(scenario: Scenario, scene: Scene, support: tuple[Box, NDArray[np.float64]] | None, X_WO: Any) -> GridSpec:
+#: most height (m) above the support the grid grows to, to hold what stands on the support (:func:`standing_height`)
+GRID_MAX_HEIGHT = 0.6
+#: every how many pixels the views are read for :func:`standing_height`; how far (m) above the highest such point
+#: the grid reaches
+STANDING_STRIDE, STANDING_MARGIN = 8, 0.06
+
+
+def standing_height(views: list[DepthView], support: tuple[Box, NDArray[np.float64]], margin: float) -> float:
+    """How high (m) above the support box's top the highest reading over its footprint (5 cm wider each side)
+    stands, leaving out the readings within ``margin`` of the arm's collision shapes of their view: a shelf's walls
+    and top board, which a grid of ``perceived.height`` would leave out (and the planner would not see). 0 if none."""
+    from kejia_arm.planning.world.perceived import shape_distance
+
+    box, X = support
+    half = np.asarray(box.size, dtype=float) / 2
+    best = 0.0
+    for v in views:
+        p = v.points(STANDING_STRIDE)
+        local = (p - X[:3, 3]) @ X[:3, :3]
+        over = np.all(np.abs(local[:, :2]) <= half[:2] + 0.05, axis=1) & (local[:, 2] > half[2])
+        p, h = p[over], local[over, 2] - half[2]
+        for shape, X_G in v.robot:
+            if len(p):
+                keep = shape_distance(p, shape, X_G) > margin
+                p, h = p[keep], h[keep]
+        if len(h):
+            best = max(best, float(h.max()))
+    return best
+
+
+def grid_for(
+    scenario: Scenario, scene: Scene, support: tuple[Box, NDArray[np.float64]] | None, X_WO: Any,
+    views: list[DepthView] | None = None,
+) -> GridSpec:
     """The perceived world's grid, the workspace of the pick: over the support surface's extent (its box's
-    bounds in W, 5 cm wider each side) from 5 cm under its top to ``perceived.height`` above it; without a
-    support, ``perceived.reach`` around the object. Space outside the grid is not the perceived world's."""
+    bounds in W, 5 cm wider each side) from 5 cm under its top to ``perceived.height`` above it, or higher where
+    ``views`` show something standing on the support higher than that (:func:`standing_height`, up to
+    :data:`GRID_MAX_HEIGHT`); without a support, ``perceived.reach`` around the object. Space outside the grid is
+    not the perceived world's."""
     s = scenario.perceived
     if support is not None:
         box, X = support
@@ -121,6 +156,11 @@ def grid_for(scenario: Scenario, scene: Scene, support: tuple[Box, NDArray[np.fl
         lo, hi = X[:3, 3] - half, X[:3, 3] + half
         top = float(hi[2])
         lo_xy, hi_xy = lo[:2] - 0.05, hi[:2] + 0.05
+        if views:
+            stand = standing_height(views, support, s.robot_margin + 0.01)
+            height = max(s.height, min(stand + STANDING_MARGIN, GRID_MAX_HEIGHT))
+            return GridSpec((float(lo_xy[0]), float(lo_xy[1]), top - 0.05),
+                            (float(hi_xy[0]), float(hi_xy[1]), top + height), s.voxel)
     else:
         c = np.asarray(X_WO, dtype=float)[:3, 3]
         top = float(c[2]) - 0.05
@@ -321,7 +361,11 @@ def _look_where_unseen(
         w = world_seen[0]
         region = pick_region(w, np.asarray(scene.X_WB)[:3, 3], looks[0], looks[1])
         floor_z = float(w.grid.lo[2]) + 0.1
-        chosen, info = next_views(w, region, looks, K, (scenario.camera.depth_min, scenario.camera.depth_max),
+        # the cameras also look at the middle of what is still unseen (a shelf's space under its top board lies
+        # out of the field of view of a camera looking at the object from the front)
+        left = w.grid.centres()[w.unseen & region]
+        aims = [*looks, left.mean(axis=0)] if len(left) else looks
+        chosen, info = next_views(w, region, aims, K, (scenario.camera.depth_min, scenario.camera.depth_max),
                                   spheres, floor_z)
         rounds.append(info)
         if not chosen:
@@ -456,7 +500,7 @@ def _world_of(
         replace.append((support[0], support[1], s.replace_margin))
     kw: dict[str, Any] = dict(robot_margin=s.robot_margin, replace=replace, replace_margin=s.replace_margin,
                               depth_tol=s.depth_tol, unseen_occupied=s.unseen_occupied)
-    world = build_perceived_world(views, grid_for(scenario, scene, support, obj.X_WO), **kw)
+    world = build_perceived_world(views, grid_for(scenario, scene, support, obj.X_WO, views), **kw)
     fine: list[PerceivedWorld] = []
     if s.fine_voxel > 0:
         for lo, hi in fine_boxes(world.grid, [obj.X_WO[:3, 3], obj.X_WO_place[:3, 3], *[X[:3, 3] for X in was_at]]):
