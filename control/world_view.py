@@ -288,6 +288,8 @@ SURVEY_STEP_JOINTS, SURVEY_STEP_DEG = (0, 1, 2, 4), (10.0, 20.0, 30.0)
 SURVEY_POINTS = 500
 #: at most this many joint lines checked a step of the survey walk
 SURVEY_LINES = 60
+#: how much (m) the support box is grown each side in its plane for the survey walk's checks
+SURVEY_SUPPORT_GROWTH = 0.05
 
 
 def arm_spheres(cm: CollisionModel, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -318,8 +320,12 @@ def survey_step(
     steps = [q + np.radians(sign * a) * np.eye(6)[j] for j in SURVEY_STEP_JOINTS for a in SURVEY_STEP_DEG
              for sign in (1, -1)]
     scored: list[tuple[int, int, NDArray[np.float64]]] = []
+    sup = [o for o in scene.obstacles if o.name == "perceived_support" and isinstance(o.shape, Box)]
+    top = max((float(o.X_WG[2, 3]) + o.shape.size[2] / 2 for o in sup), default=-np.inf)  # type: ignore[union-attr]
     for c in [*survey_candidates(scenario, cm, q0), *steps]:
-        if cm.is_valid(c):
+        # no pose with a geometry's centre under the support's top: a shelf's board or a table may reach further
+        # than the support box seen so far
+        if cm.is_valid(c) and arm_spheres(cm, c)[0][:, 2].min() >= top:
             n = rays.blocked(arm_spheres(cm, c))
             if n < base:
                 scored.append((n, len(scored), np.asarray(c, dtype=float)))
@@ -411,6 +417,10 @@ def survey_walk(
             break
         pts = pts[:: max(1, -(-pts.shape[0] // SURVEY_POINTS))]
         eyes = np.array([X[:3, 3] for X in poses] + [e for e, _ in candidate_eyes(looks, float(w.grid.lo[2]) + 0.1)])
+        # the support box grown in its plane: the next look may see more of the support and widen its box
+        seen = tuple(dataclasses.replace(o, shape=Box((o.shape.size[0] + 2 * SURVEY_SUPPORT_GROWTH,
+                                                       o.shape.size[1] + 2 * SURVEY_SUPPORT_GROWTH, o.shape.size[2])))
+                     if o.name == "perceived_support" and isinstance(o.shape, Box) else o for o in seen)
         in_world = dataclasses.replace(scene, obstacles=seen if scenario.world == "perceived" else modelled + seen)
         q_next, info = survey_step(scenario, in_world, walked[-1], walked[0], finger, pts, eyes)
         steps.append(info)
