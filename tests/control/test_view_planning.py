@@ -128,3 +128,28 @@ def test_rays_through_spheres_against_points_sampled_along_each_ray() -> None:
         got = rays_through_spheres((centres, radii), points, eyes)
         assert want <= got <= want + ambiguous, (got, want, ambiguous)
         assert got > 0
+
+
+def test_the_grid_grows_over_what_stands_on_the_support_and_not_over_the_arm() -> None:
+    """A board (the support) with a post standing 0.35 m on it, rendered by the independent ray caster: the
+    highest reading over the board's footprint stands the post's height over the board's top (within a pixel's
+    reach); an arm box that reaches higher, given as the view's robot, is left out; the grid then grows past
+    ``perceived.height`` to 6 cm over the post."""
+    from kejia_arm.control.scenario import load_scenario
+    from kejia_arm.control.world_view import STANDING_MARGIN, grid_for, standing_height
+    from kejia_arm.planning.world.scene import load_scene
+
+    board = (Box((0.4, 0.4, 0.04)), pose([0.5, 0.0, 0.48]))  # top at z = 0.50
+    post = (Box((0.04, 0.04, 0.35)), pose([0.5, 0.1, 0.675]))  # top at z = 0.85
+    arm = (Box((0.06, 0.06, 0.5)), pose([0.4, -0.1, 0.9]))  # up to z = 1.15, over the footprint too
+    X = look_at(np.array([-0.3, 0.0, 1.4]), np.array([0.5, 0.0, 0.6]))
+    cam = Cam(width=320, height=240, fx=260.0, fy=260.0, cx=160.0, cy=120.0)
+    depth = render(cam, X, [FLOOR, board, post, arm])
+    with_arm = DepthView(depth, cam, X, (arm,))
+    support = (board[0], board[1])
+    h = standing_height([with_arm], support, 0.03)
+    assert abs(h - 0.35) < 0.01, h
+    assert standing_height([DepthView(depth, cam, X)], support, 0.03) > 0.6  # the arm's readings, when not left out
+    sc = load_scenario()
+    grid = grid_for(sc, load_scene("table_pick"), support, np.eye(4), [with_arm])
+    assert abs(grid.hi[2] - (0.50 + h + STANDING_MARGIN)) < 1e-9 and h + STANDING_MARGIN > sc.perceived.height
