@@ -101,14 +101,14 @@ def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArra
     new = [k for k, key in enumerate(keys) if key not in _ROWS]
     if new:
         rows, boxes, dist = _new_obstacle_tables(model, [envs[k] for k in new])
+        made = {keys[k]: (rows[j], boxes[j], float(dist[j])) for j, k in enumerate(new)}
+        # the kept rows are read before the store is cleared (cleared first, the old rows were gone: a KeyError)
+        got = [made.get(key) or _ROWS[key] for key in keys] if len(new) < len(envs) else None
         if len(_ROWS) + len(new) > _ROWS_KEPT:
             _ROWS.clear()
-        made = {keys[k]: (rows[j], boxes[j], float(dist[j])) for j, k in enumerate(new)}
-        if len(new) == len(envs):
-            _ROWS.update(made)
-            return rows, boxes, dist
-        got = [made.get(key) or _ROWS[key] for key in keys]
         _ROWS.update(made)
+        if got is None:
+            return rows, boxes, dist
     else:
         got = [_ROWS[key] for key in keys]
     return np.stack([g[0] for g in got]), np.stack([g[1] for g in got]), np.array([g[2] for g in got])
