@@ -93,9 +93,12 @@ def test_meshcat_holds_the_cloud_the_cells_and_the_path(perceived_pick) -> None:
     for k, s in enumerate(prep.plan.segments):
         assert meshcat.HasPath(f"{PLAN_PATH}/{k:02d}_{s.name}"), s.name
     assert not meshcat.HasPath(f"{PLAN_PATH}/{len(prep.plan.segments):02d}_none")
-    # the cloud is coloured by view: one colour per view that kept points
+    # the cloud is coloured by view: one colour per view that kept points (the palette repeats after its length)
+    from kejia_arm.control.perceived_display import VIEW_COLORS
+
     views = np.unique(w.point_view)
-    assert len(views) == len(prep.perceived.views) and len(np.unique(point_colors(w), axis=0)) == len(views)
+    colours = len(np.unique(point_colors(w), axis=0))
+    assert len(views) == len(prep.perceived.views) and colours == min(len(views), len(VIEW_COLORS))
 
 
 def _decoded(path: Path) -> np.ndarray:
