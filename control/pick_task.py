@@ -46,6 +46,7 @@ from kejia_arm.control.world_view import perceived_plan_scene, with_unmodelled
 from kejia_arm.errors import InputError, ScenarioError
 from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, plan_pick, time_segments
 from kejia_arm.planning.grasping.placement import PLACEMENT_DRAWS, draw_placement
+from kejia_arm.planning.world.perceived import grown_perceived
 from kejia_arm.planning.world.scene import GraspableObject, Scene
 
 LIFT_SUCCESS = 0.05  # m
@@ -248,6 +249,10 @@ class PreparedPick:
     perceived: Any = None
 
 
+#: clearances (m) to the perceived world's boxes a pick's plan is first asked to keep, in turn, before none
+PERCEIVED_CLEARANCES = (0.006,)
+
+
 def plan_and_time(
     plan_scene: Scene,
     name: str,
@@ -266,7 +271,17 @@ def plan_and_time(
     say(f"planning the pick of {name} at {np.round(plan_obj.X_WO[:3, 3], 3).tolist()}")
     settings = scenario.pick_plan_settings()
     t0 = time.perf_counter()
-    plan = plan_pick(plan_scene, name, q_start, settings, avoid_grasps=avoid_grasps)
+    plan = None
+    if scenario.world != "modelled" and any(o.name.startswith("perceived_") for o in plan_scene.obstacles):
+        # a plan that keeps a clearance to what the camera saw first, so that its noise does not become a touch
+        for margin in PERCEIVED_CLEARANCES:
+            grown = plan_pick(grown_perceived(plan_scene, margin), name, q_start, settings, avoid_grasps=avoid_grasps)
+            if grown.ok:
+                grown.message += f" (clear of the perceived world by {margin * 1000:.0f} mm)"
+                plan = grown
+                break
+    if plan is None:
+        plan = plan_pick(plan_scene, name, q_start, settings, avoid_grasps=avoid_grasps)
     times = {"planning": time.perf_counter() - t0}
     if not plan.ok:
         return plan, PickStatus.NO_GRASP, plan.message, times

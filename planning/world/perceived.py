@@ -28,6 +28,7 @@ grid is clear: the perceived world says nothing there (the modelled scene still 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -38,10 +39,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
-from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Shape, Sphere, bounding_radius
+from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Scene, Shape, Sphere, bounding_radius
 
 #: Largest grid built (voxels): 1.6 m x 1.6 m x 1.2 m at 1 cm.
 MAX_VOXELS = 3_200_000
+#: What a box cut to its points adds to the pixel spacing (m): :meth:`PerceivedWorld.obstacles`.
+POINT_MARGIN_EXTRA = 0.001
+#: Grids of voxels this size or smaller (m) are read at a quarter of a voxel's spacing (:func:`_stride`).
+FINE_STRIDE_VOXEL = 0.01
+#: Readings farther apart than this (m) are not averaged by :func:`smooth_depth` (about three times the
+#: simulated sensor's axial noise at 0.75 m, ~1.4 mm).
+SMOOTH_GATE = 0.005
 #: Colour of the perceived obstacles in pictures and recordings.
 PERCEIVED_COLOR = (0.9, 0.6, 0.1, 0.5)
 
@@ -222,6 +230,8 @@ class PerceivedWorld:
     point_view: NDArray[np.int64] | None = None
     #: finer worlds over boxes of this grid that were handed over to them (:meth:`hand_over`)
     fine: list[PerceivedWorld] = dc_field(default_factory=list)
+    #: the spacing (m) of the pixels read round each kept point (stride x its depth / focal length), (n,); None = 0
+    point_spacing: NDArray[np.float64] | None = None
 
     @property
     def field(self) -> NDArray[np.float64]:
@@ -329,18 +339,76 @@ class PerceivedWorld:
         (n, 3) each, ``hi`` exclusive. Their union is exactly the blocking voxels (see :func:`voxel_boxes`)."""
         return voxel_boxes(self.blocked)
 
-    def obstacles(self, prefix: str = "perceived") -> tuple[Obstacle, ...]:
-        """The blocking voxels as box obstacles of a scene (``{prefix}_0``, ...), for a planner that knows
-        boxes: each is exactly a block of whole voxels, so nothing the grid blocks is left out."""
-        lo, hi = self.boxes()
+    def obstacles(
+        self, prefix: str = "perceived", *, whole_cells: bool = False, point_margin: float | None = None
+    ) -> tuple[Obstacle, ...]:
+        """The blocking voxels as box obstacles of a scene (``{prefix}_0``, ...), for a planner that knows boxes.
+
+        With ``whole_cells``, each box is a block of whole blocking voxels (:meth:`boxes`). Otherwise (the
+        default) the occupied and the unseen voxels are decomposed apart (:func:`voxel_boxes`): an unseen block
+        stays whole, and an occupied block is cut to the bounding box of the kept points it holds, grown by
+        a margin and clipped to the block, so an obstacle's face is blocked from its outermost reading plus the
+        margin, not from the voxel's far side. The margin (m) is ``point_margin`` if given, else the largest
+        spacing of the pixels read round the block's points (:attr:`point_spacing`: a surface's edge may lie up
+        to that beyond its last reading) plus :data:`POINT_MARGIN_EXTRA`; the readings' own noise scatters them
+        to both sides of the surface, so their bounding box already holds the surface they sampled. Every kept
+        point that lies in an occupied voxel is inside its block's box."""
+        if whole_cells:
+            lo, hi = self.boxes()
+            return self._box_obstacles(prefix, *self._metric(lo, hi))
+        if point_margin is not None and not (math.isfinite(point_margin) and 0.0 < point_margin <= 0.05):
+            raise InputError(f"point_margin {point_margin!r} m is outside (0, 0.05]")
+        olo, ohi = voxel_boxes(self.occupied)
+        out = self._box_obstacles(prefix, *self._cut_to_points(olo, ohi, point_margin)) if olo.shape[0] else ()
+        if self.unseen_occupied:
+            out += self._box_obstacles(f"{prefix}_unseen", *self._metric(*voxel_boxes(self.unseen)))
+        return out
+
+
+    def _metric(self, lo: NDArray[np.int64], hi: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Index corners -> corners in W (m)."""
         g0 = np.asarray(self.grid.lo, dtype=float)
+        return g0 + lo * self.grid.voxel, g0 + hi * self.grid.voxel
+
+    def _cut_to_points(
+        self, lo: NDArray[np.int64], hi: NDArray[np.int64], margin: float | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Occupied blocks (index corners) cut to the points they hold, grown by ``margin`` (None: each block's
+        own, see :meth:`obstacles`) and clipped to the block; corners in W (m)."""
+        label = np.full(self.grid.shape, -1, dtype=np.int64)
+        for k, (a, b) in enumerate(zip(lo, hi, strict=True)):
+            label[a[0] : b[0], a[1] : b[1], a[2] : b[2]] = k
+        ijk, inside = self.grid.index(self.points)
+        i = ijk[inside]
+        k = label[i[:, 0], i[:, 1], i[:, 2]]
+        held = k >= 0
+        pts, k = self.points[inside][held], k[held]
+        n = lo.shape[0]
+        p_lo = np.full((n, 3), np.inf)
+        p_hi = np.full((n, 3), -np.inf)
+        np.minimum.at(p_lo, k, pts)
+        np.maximum.at(p_hi, k, pts)
+        if margin is None:
+            m = np.zeros(n)
+            if self.point_spacing is not None:
+                np.maximum.at(m, k, self.point_spacing[inside][held])
+            grow = (m + POINT_MARGIN_EXTRA)[:, None]
+        else:
+            grow = np.full((n, 1), margin)
+        b_lo, b_hi = self._metric(lo, hi)
+        # an occupied block holds at least one point (it is occupied because one fell in it)
+        assert np.all(np.isfinite(p_lo))
+        return np.maximum(p_lo - grow, b_lo), np.minimum(p_hi + grow, b_hi)
+
+    @staticmethod
+    def _box_obstacles(prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[Obstacle, ...]:
         out = []
-        sizes = (hi - lo) * self.grid.voxel
-        centres = g0 + (lo + hi) * (self.grid.voxel / 2)
-        for k, (size, centre) in enumerate(zip(sizes.tolist(), centres, strict=True)):
+        for k, (a, b) in enumerate(zip(lo, hi, strict=True)):
             X = np.eye(4)  # axis-aligned: a translation only
-            X[:3, 3] = centre
-            out.append(Obstacle(f"{prefix}_{k}", Box((size[0], size[1], size[2])), X, PERCEIVED_COLOR))
+            X[:3, 3] = (a + b) / 2
+            size = b - a
+            out.append(Obstacle(f"{prefix}_{k}", Box((float(size[0]), float(size[1]), float(size[2]))), X,
+                                PERCEIVED_COLOR))
         return tuple(out)
 
     def summary(self) -> dict[str, object]:
@@ -358,6 +426,21 @@ class PerceivedWorld:
         if self.fine:
             out["fine"] = [{k: f.summary()[k] for k in ("voxel", "shape", "occupied", "unseen")} for f in self.fine]
         return out
+
+
+def grown_perceived(scene: Scene, margin: float) -> Scene:
+    """``scene`` with each perceived box obstacle (``perceived_*``, the support box ``perceived_support`` left as
+    it is: the target stands on it) grown by ``margin`` (m) on every side: a plan free there keeps at least
+    ``margin`` from everything the camera saw (and did not see)."""
+    if not (math.isfinite(margin) and 0.0 <= margin <= 0.05):
+        raise InputError(f"margin {margin!r} m is outside [0, 0.05]")
+
+    def grow(o: Obstacle) -> Obstacle:
+        if not o.name.startswith("perceived_") or o.name == "perceived_support" or not isinstance(o.shape, Box):
+            return o
+        return dataclasses.replace(o, shape=Box(tuple(float(x) + 2 * margin for x in o.shape.size)))  # type: ignore[arg-type]
+
+    return dataclasses.replace(scene, obstacles=tuple(grow(o) for o in scene.obstacles))
 
 
 def _runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
@@ -439,17 +522,53 @@ def _carve(
     return free
 
 
+def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]:
+    """Each valid reading (finite, > 0) replaced by the mean of the valid readings of its 3 x 3 neighbourhood
+    that lie within ``gate`` (m) of it: the axial noise of a surface's readings falls about threefold, and a
+    reading is never averaged with one across a depth step larger than ``gate`` (an edge stays where it was
+    read, its points moved along their rays by less than ``gate``). Pixels without a reading stay without."""
+    z = np.asarray(depth, dtype=float)
+    ok = np.isfinite(z) & (z > 0)
+    zz = np.where(ok, z, 0.0)
+    h, w = z.shape
+    pad = np.zeros((h + 2, w + 2))
+    pad[1:-1, 1:-1] = zz
+    okp = np.zeros((h + 2, w + 2), dtype=bool)
+    okp[1:-1, 1:-1] = ok
+    total = np.zeros((h, w))
+    count = np.zeros((h, w))
+    for dr in range(3):
+        for dc in range(3):
+            n = pad[dr : dr + h, dc : dc + w]
+            use = okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)
+            total += np.where(use, n, 0.0)
+            count += use
+    return np.where(ok, total / np.maximum(count, 1.0), z)
+
+
+def _smoothed(view: DepthView, gate: float) -> DepthView:
+    """The view with :func:`smooth_depth` applied (made once per view and gate)."""
+    key = ("_smoothed", gate)
+    cached = view.__dict__.get(key)
+    if cached is None:
+        cached = DepthView(smooth_depth(view.depth, gate), view.camera, view.X_WC, view.robot)
+        view.__dict__[key] = cached
+    return cached
+
+
 def _stride(view: DepthView, grid: GridSpec) -> int:
     """Every how many pixels a view is read: the pixel spacing at the farthest reading inside the grid's
     reach (no farther than the grid's farthest corner) stays within half a voxel, so every obstacle a voxel
-    wide still leaves points in its voxels."""
+    wide still leaves points in its voxels; within a quarter of a voxel for the fine grids (at most
+    :data:`FINE_STRIDE_VOXEL`), whose boxes are cut to their points with the spacing as margin."""
     z = view.depth[np.isfinite(view.depth) & (view.depth > 0)]
     if z.size == 0:
         return 1
     corners = np.array(np.meshgrid(*zip(grid.lo, grid.hi, strict=True), indexing="ij")).reshape(3, -1).T
     reach = float(np.linalg.norm(corners - view.X_WC[:3, 3], axis=1).max())
     spacing = min(float(z.max()), reach) / min(view.camera.fx, view.camera.fy)
-    return max(1, int(0.5 * grid.voxel / spacing))
+    share = 0.25 if grid.voxel <= FINE_STRIDE_VOXEL else 0.5
+    return max(1, int(share * grid.voxel / spacing))
 
 
 def build_perceived_world(
@@ -462,13 +581,15 @@ def build_perceived_world(
     replace_margin: float = 0.01,
     depth_tol: float = 0.01,
     unseen_occupied: bool = True,
+    smooth_gate: float = SMOOTH_GATE,
 ) -> PerceivedWorld:
     """The collision world that ``views`` show (see the module docstring for each step).
 
     ``robot``: the robot's collision shapes and their poses in W at the joint angles measured with
     the views; ``replace``: shapes (and poses, and optionally a margin of their own instead of
     ``replace_margin``) whose points are removed because the planner models them itself. Margins and
-    ``depth_tol`` in m."""
+    ``depth_tol`` in m. ``smooth_gate`` (m; 0 = off): each view's depth is first smoothed
+    (:func:`smooth_depth`) with that gate."""
     for name, v, hi in (("robot_margin", robot_margin, 0.2), ("replace_margin", replace_margin, 0.2)):
         if not (math.isfinite(v) and 0.0 <= v <= hi):
             raise InputError(f"{name} {v!r} m is outside [0, {hi}]")
@@ -476,19 +597,28 @@ def build_perceived_world(
         raise InputError(f"depth_tol {depth_tol!r} m is outside [0, 0.2]")
     if not views:
         raise InputError("a perceived world needs at least one depth view")
+    if not (math.isfinite(smooth_gate) and 0.0 <= smooth_gate <= 0.05):
+        raise InputError(f"smooth_gate {smooth_gate!r} m is outside [0, 0.05]")
+    if smooth_gate > 0:
+        views = [_smoothed(v, smooth_gate) for v in views]
     centres = grid.centres().reshape(-1, 3)
     h = grid.voxel * math.sqrt(3.0) / 2.0
     seen = np.zeros(centres.shape[0], dtype=bool)
     kept, n_self, n_rep = [], 0, 0
+    spacing: list[NDArray[np.float64]] = []
     poses: dict[int, Sequence[Any]] = {}
     for view in views:
         robot_v: Sequence[Any] = view.robot or robot
         poses.setdefault(id(robot_v), robot_v)
-        pts = view.points(_stride(view, grid))
+        stride = _stride(view, grid)
+        pts = view.points(stride)
+        # a point's depth along the optical axis, times the stride over the focal length: the spacing round it
+        step = ((pts - view.X_WC[:3, 3]) @ view.X_WC[:3, 2]) * (stride / min(view.camera.fx, view.camera.fy))
         self_near = _near_any(pts, robot_v, robot_margin)
-        pts = pts[~self_near]
+        pts, step = pts[~self_near], step[~self_near]
         rep_near = _near_any(pts, replace, replace_margin)
         kept.append(pts[~rep_near])
+        spacing.append(step[~rep_near])
         n_self, n_rep = n_self + int(self_near.sum()), n_rep + int(rep_near.sum())
         known = [*_grown(robot_v, robot_margin, 0.0), *_grown(replace, replace_margin, 0.0)]
         seen |= _carve(view, centres, depth_tol + h, known)
@@ -513,4 +643,5 @@ def build_perceived_world(
         n_self,
         n_rep,
         np.concatenate([np.full(len(k), i, dtype=np.int64) for i, k in enumerate(kept)]),
+        point_spacing=np.concatenate(spacing),
     )

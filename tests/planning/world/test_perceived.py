@@ -293,3 +293,120 @@ def test_each_kept_point_knows_its_view() -> None:
         alone = build_perceived_world([v], GRID, replace=[TABLE])
         np.testing.assert_array_equal(both.points[both.point_view == k], alone.points)
         assert alone.points.shape[0] > 50  # each view sees the block
+
+
+HIRES = Cam(320, 240, 400.0, 400.0, 160.0, 120.0)  # ~2.5 mm a pixel at 1 m: every pixel read at 1 cm
+
+
+def _inside_any(points: np.ndarray, obstacles) -> np.ndarray:
+    inside = np.zeros(points.shape[0], dtype=bool)
+    for o in obstacles:
+        inside |= shape_distance(points, o.shape, o.X_WG) <= 1e-12
+    return inside
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_cut_boxes_hold_every_kept_point_and_only_blocking_space(seed: int) -> None:
+    """Seeded scenes of rotated shapes, seen with Gaussian depth noise from two cameras: with the boxes cut to
+    their points (the default), every kept point in the grid lies inside an occupied box, every unseen voxel
+    centre inside an unseen box, and every box lies inside the blocking voxels (points drawn in the boxes
+    fall in blocking voxels); the cut occupied boxes block less than the whole cells."""
+    rng = np.random.default_rng(100 + seed)
+    shapes = [TABLE]
+    for _ in range(4):
+        c = [rng.uniform(0.25, 0.75), rng.uniform(-0.25, 0.25), 0.5 + rng.uniform(0.03, 0.1)]
+        s = Box(tuple(rng.uniform(0.03, 0.1, 3))) if rng.random() < 0.5 else Cylinder(rng.uniform(0.02, 0.05), 0.12)
+        shapes.append((s, pose(c, rng.uniform(-math.pi, math.pi, 3))))
+    eyes = [EYE, look_at(np.array([1.3, 0.3, 1.3]), [0.5, 0.0, 0.5])]
+    views = []
+    for X in eyes:
+        z = render(HIRES, X, shapes)
+        z = np.where(z > 0, z + rng.normal(0.0, 0.002, z.shape), 0.0)
+        views.append(DepthView(z, HIRES, X))
+    grid = GridSpec((0.2, -0.3, 0.5), (0.8, 0.3, 0.7), 0.01)
+    w = build_perceived_world(views, grid, replace=[TABLE])
+    cut = w.obstacles()
+    occ = [o for o in cut if "unseen" not in o.name]
+    uns = [o for o in cut if "unseen" in o.name]
+    assert occ and uns
+    ijk, in_grid = grid.index(w.points)
+    pts = w.points[in_grid]
+    assert pts.shape[0] > 200 and np.all(_inside_any(pts, occ)), "a kept point is outside every occupied box"
+    i = np.argwhere(w.unseen)
+    centres = np.asarray(grid.lo) + grid.voxel * (i + 0.5)
+    assert np.all(_inside_any(centres, uns))
+    for o in cut:  # uniform samples in each box lie in blocking voxels
+        half = np.asarray(o.shape.size) / 2
+        s = o.X_WG[:3, 3] + rng.uniform(-1.0, 1.0, (50, 3)) * (half * (1 - 1e-9))
+        ijk, inside = grid.index(s)
+        assert np.all(inside) and np.all(w.blocked[ijk[:, 0], ijk[:, 1], ijk[:, 2]]), o.name
+    vol = sum(float(np.prod(o.shape.size)) for o in occ)
+    assert vol < 0.9 * w.occupied.sum() * grid.voxel**3
+
+
+def test_a_cut_box_face_lies_within_its_margin_of_the_true_face() -> None:
+    """A noise-free axis-aligned block seen from above: the cut boxes' top lies at most the margin (the pixel
+    spacing at the reading plus ``POINT_MARGIN_EXTRA``) above the block's true top face and not below it, where
+    whole cells reach up to a voxel above it."""
+    from kejia_arm.planning.world.perceived import POINT_MARGIN_EXTRA
+
+    top = 0.6234  # not on a voxel boundary: a whole cell rounds it up by 6.6 mm
+    block = (Box((0.1, 0.1, top - 0.5)), pose([0.5, 0.05, (top + 0.5) / 2]))
+    view = DepthView(render(HIRES, EYE, [TABLE, block]), HIRES, EYE)
+    grid = GridSpec((0.2, -0.3, 0.5), (0.8, 0.3, 0.7), 0.01)
+    w = build_perceived_world([view], grid, replace=[TABLE], smooth_gate=0.0)
+    assert w.point_spacing is not None
+    margin = float(w.point_spacing.max()) + POINT_MARGIN_EXTRA
+    assert margin < 0.005  # every pixel read (stride 1), ~2.7 mm a pixel at the block's far side
+    tops = [o.X_WG[2, 3] + o.shape.size[2] / 2 for o in w.obstacles() if "unseen" not in o.name]
+    assert top - 1e-9 <= max(tops) <= top + margin + 1e-9
+    whole_top = grid.lo[2] + grid.voxel * (np.argwhere(w.occupied)[:, 2].max() + 1)
+    assert whole_top == pytest.approx(0.63, abs=1e-9)  # the occupied cells' top: 6.6 mm above the face
+
+
+def test_smooth_depth_matches_a_direct_loop_and_lowers_the_noise() -> None:
+    from kejia_arm.planning.world.perceived import smooth_depth
+
+    rng = np.random.default_rng(5)
+    z = rng.uniform(0.6, 0.62, (17, 23))
+    z[rng.random(z.shape) < 0.1] = 0.0
+    z[3:9, 4:12] += 0.05  # a step larger than the gate
+    gate = 0.005
+    out = smooth_depth(z, gate)
+    ref = np.array(z)
+    for r in range(z.shape[0]):
+        for c in range(z.shape[1]):
+            if z[r, c] <= 0:
+                continue
+            nb = z[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2].ravel()
+            nb = nb[(nb > 0) & (np.abs(nb - z[r, c]) <= gate)]
+            ref[r, c] = nb.mean()
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12)
+    assert np.all(np.abs(out - z) <= gate) and np.array_equal(out > 0, z > 0)
+    # a plane with sigma 1.5 mm: the smoothed readings' spread falls between 2.5 and 3.3 times
+    plane = 0.75 + rng.normal(0.0, 0.0015, (200, 200))
+    ratio = plane[1:-1, 1:-1].std() / smooth_depth(plane, gate)[1:-1, 1:-1].std()
+    assert 2.5 < ratio < 3.3
+
+
+def test_grown_perceived_grows_only_the_perceived_boxes() -> None:
+    import dataclasses
+
+    from kejia_arm.planning.world.perceived import grown_perceived
+    from kejia_arm.planning.world.scene import Obstacle, load_scene
+
+    view = DepthView(render(CAM, EYE, [TABLE, (Box((0.1, 0.1, 0.2)), pose([0.5, 0.1, 0.6]))]), CAM, EYE)
+    w = build_perceived_world([view], GRID)
+    base = load_scene("table_pick")
+    support = Obstacle("perceived_support", Box((0.5, 0.5, 0.1)), pose([0.5, 0.0, 0.45]))
+    scene = dataclasses.replace(base, obstacles=(*base.obstacles, support, *w.obstacles()))
+    g = grown_perceived(scene, 0.006)
+    assert len(g.obstacles) == len(scene.obstacles)
+    for a, b in zip(scene.obstacles, g.obstacles, strict=True):
+        np.testing.assert_array_equal(a.X_WG, b.X_WG)
+        if a.name.startswith("perceived_") and a.name != "perceived_support":
+            np.testing.assert_allclose(np.asarray(b.shape.size) - np.asarray(a.shape.size), 0.012, atol=1e-12)
+        else:
+            assert a.shape == b.shape
+    with pytest.raises(InputError, match="margin"):
+        grown_perceived(scene, -0.001)
