@@ -376,8 +376,8 @@ class PerceivedWorld:
         """Occupied blocks (index corners) cut to the points they hold, grown by ``margin`` (None: each block's
         own, see :meth:`obstacles`) and clipped to the block; corners in W (m)."""
         label = np.full(self.grid.shape, -1, dtype=np.int64)
-        for k, (a, b) in enumerate(zip(lo, hi, strict=True)):
-            label[a[0] : b[0], a[1] : b[1], a[2] : b[2]] = k
+        for j, (a, b) in enumerate(zip(lo, hi, strict=True)):
+            label[a[0] : b[0], a[1] : b[1], a[2] : b[2]] = j
         ijk, inside = self.grid.index(self.points)
         i = ijk[inside]
         k = label[i[:, 0], i[:, 1], i[:, 2]]
@@ -548,7 +548,7 @@ def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]
 
 def _smoothed(view: DepthView, gate: float) -> DepthView:
     """The view with :func:`smooth_depth` applied (made once per view and gate)."""
-    key = ("_smoothed", gate)
+    key = f"_smoothed_{gate!r}"
     cached = view.__dict__.get(key)
     if cached is None:
         cached = DepthView(smooth_depth(view.depth, gate), view.camera, view.X_WC, view.robot)
