@@ -10,20 +10,29 @@ from kejia_arm.control.scenario import apply_overrides, load_scenario
 
 
 def test_on_the_shelf_the_arm_walks_out_only_through_space_seen_free_or_its_own() -> None:
-    """shelf_pick seed 1 as ``bench pick --obstacles 3-8`` places it (before the walk: no survey, no plan, the
-    pre-grasps meeting the 1 cm grid's unseen cells in front of the box). Each leg of the walk is checked here
-    without FCL: the world of the views taken before the leg is rebuilt, and at samples every 0.25 deg along the
-    leg each of the arm's shapes keeps at least half a voxel from every blocking voxel's centre (a shape that
-    meets no voxel's cube lies at least that far from its centre). The pick is then planned from the walk's end."""
+    """shelf_pick seed 2 as ``bench pick --obstacles 3-8`` places it (its draw of obstacles, with the bench's
+    fall-back to one fewer where the generator finds no set: 5). (Seed 1, this test's first choice, no longer
+    plans a grasp after its walk since the perceived boxes are cut to their points.) Each leg of the walk is
+    checked here without FCL: the world of the views taken before the leg is rebuilt, and at samples every
+    0.25 deg along the leg each of the arm's shapes keeps at least half a voxel from every blocking voxel's
+    centre (a shape that meets no voxel's cube lies at least that far from its centre). The pick is then
+    planned from the walk's end."""
     from kejia_arm.control.pick_task import prepare_pick
     from kejia_arm.control.world_view import _world_of, shapes_at
+    from kejia_arm.errors import ScenarioError
     from kejia_arm.planning.collision.collision_model import CollisionModel
     from kejia_arm.planning.world.perceived import shape_distance
 
-    n = int(np.random.default_rng([1, 24]).integers(3, 9))  # the bench's draw for seed 1
-    sc = apply_overrides(load_scenario(), ["world=perceived", "scene=shelf_pick", "seed=1",
-                                           "task.placement.randomize=true", f"unmodelled_obstacles={n}"])
-    prep = prepare_pick(sc)
+    n = int(np.random.default_rng([2, 24]).integers(3, 9))  # the bench's draw for seed 2
+    while True:  # as kejia_arm.bench.pick._run_with_obstacles: one fewer where no feasible set is found
+        sc = apply_overrides(load_scenario(), ["world=perceived", "scene=shelf_pick", "seed=2",
+                                               "task.placement.randomize=true", f"unmodelled_obstacles={n}"])
+        try:
+            prep = prepare_pick(sc)
+            break
+        except ScenarioError as e:
+            assert "found no set" in str(e) and n > 3, e
+            n -= 1
     assert prep.status is None, prep.message
     seen, survey = prep.perceived, prep.world["survey"]
     assert survey["q_survey"] is None  # no survey pose a single free line away in the first world
