@@ -26,10 +26,19 @@ def test_every_area_has_an_example():
 
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize(("title", "code"), examples(), ids=[t.split(":")[0] for t, _ in examples()])
-def test_example_runs(title, code, capsys):
+def test_example_runs(title, code, tmp_path):
+    """Each example runs as a user runs it: a script of its own, in a fresh interpreter, from another folder.
+    (In the test process an example would start from whatever the tests before it left: OMPL takes its seed
+    once a process, so a seeded plan there depends on the tests that ran first.)"""
+    import subprocess
+    import sys
+
     assert 'if __name__ == "__main__":\n    main()' in code, f"{title}: no main() entry point"
     assert "assert" in code, f"{title}: the example checks nothing"
-    exec(compile(code, f"docs/api.md: {title}", "exec"), {"__name__": "__main__"})
+    script = tmp_path / "example.py"
+    script.write_text(code)
+    r = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=1800)
+    assert r.returncode == 0, f"docs/api.md: {title}: exit {r.returncode}\n{r.stdout[-2000:]}\n{r.stderr[-4000:]}"
 
 
 def test_readme_python_blocks_run(capsys):
