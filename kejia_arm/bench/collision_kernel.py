@@ -18,11 +18,14 @@
   of the outer union (over the shape's volume);
 * ``grasp``: ``plan_grasp`` on seeded random table_pick problems: median total time; and the same
   problems with 10 and with 1,000 boxes out of the arm's reach added to the scene.
+* the far boxes' figures (suites and grasp, :func:`far_scaling`) are the exception to "one process": each count
+  runs in fresh interpreters making the same calls, so that both make the same OMPL searches.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import time
 from collections.abc import Callable
@@ -165,9 +168,10 @@ def check_costs(scene_name: str, *, n: int = 2000, repeats: int = 5, seed: int =
     return out
 
 
-def suite_planning(*, timeout: float = 1.0, seed: int = 0) -> dict[str, Any]:
+def suite_planning(*, timeout: float = 1.0, seed: int = 0, rounds: int = 2) -> dict[str, Any]:
     """RRTConnect on every feasible problem of each stored suite (seeded): median OMPL planning time and
-    median plan() time in ms, and the success count."""
+    median plan() time in ms, and the success count; and with far boxes added (:func:`far_scaling`, ``rounds``
+    rounds)."""
     from kejia_arm.bench.benchmark_suites import SUITES, load_suite
     from kejia_arm.planning.collision.collision_model import CollisionModel
     from kejia_arm.planning.motion.ompl_planner import JointSpacePlanner
@@ -196,21 +200,7 @@ def suite_planning(*, timeout: float = 1.0, seed: int = 0) -> dict[str, Any]:
         }
     meds = [v["planning_ms_median"] for v in out.values() if v["planning_ms_median"] is not None]
     out["all_planning_ms_median_of_suites"] = float(np.median(meds)) if meds else None
-    # the planner alone with far boxes: every feasible problem of every suite, 10 and 1,000 boxes added, twice
-    # each in the order 10, 1,000, 1,000, 10 (a problem's first plan in a process costs more)
-    far: dict[str, list[float]] = {"far_10": [], "far_1000": []}
-    for name in SUITES:
-        for p in load_suite(name).problems:
-            if len(p.goals) == 0:
-                continue
-            for label, k in (("far_10", 10), ("far_1000", 1000), ("far_1000", 1000), ("far_10", 10)):  # balanced order
-                model = CollisionModel(_with_far_boxes(p.build_scene(), k), finger_position=p.finger_open)
-                jp = JointSpacePlanner(model, seed=seed)
-                t = time.perf_counter()
-                jp.plan(p.q_start, p.goals, timeout)
-                far[label].append((time.perf_counter() - t) * 1e3)
-    out["far_plan_call_ms_median"] = {k: float(np.median(v)) for k, v in far.items()}
-    out["far_1000_over_far_10"] = out["far_plan_call_ms_median"]["far_1000"] / out["far_plan_call_ms_median"]["far_10"]
+    out.update(far_scaling("suites", rounds=rounds, timeout=timeout, seed=seed))
     return out
 
 
@@ -227,36 +217,128 @@ def _with_far_boxes(scene: Any, k: int) -> Any:
 
 def grasp_planning(*, problems: int = 10, timeout: float = 1.0, repeats: int = 3) -> dict[str, Any]:
     """plan_grasp on seeded random table_pick problems: median total time (ms, wall and CPU) over ``repeats``
-    passes, as is and with 10 and 1,000 far boxes added (each problem's scenes made before its clock starts;
-    the three planned in turn, 10 and 1,000 in alternating order, so that the machine's drifts fall on both);
-    success counts (of the first pass)."""
+    passes (each problem's scene made before its clock starts) and the success count (of the first pass); and
+    the same problems with 10 and with 1,000 far boxes added (:func:`far_scaling`, ``repeats`` rounds)."""
     from kejia_arm.bench.planning import random_problems
     from kejia_arm.planning.grasping.grasp_planning import plan_grasp
 
     probs = list(random_problems("table_pick", problems, timeout=timeout))
-    labels = {"table_pick": 0, "far_10": 10, "far_1000": 1000}
-    wall: dict[str, list[float]] = {k: [] for k in labels}
-    cpu: dict[str, list[float]] = {k: [] for k in labels}
-    ok = dict.fromkeys(labels, 0)
+    wall: list[float] = []
+    cpu: list[float] = []
+    ok = 0
     for rep in range(repeats):
-        for i, p in enumerate(probs):
-            order = ["table_pick", "far_10", "far_1000"] if (i + rep) % 2 == 0 else ["table_pick", "far_1000", "far_10"]
-            scenes = {k: _with_far_boxes(p.scene, n) if n else p.scene for k, n in labels.items()}
-            for label in order:
-                t, c = time.perf_counter(), time.process_time()
-                res = plan_grasp(scenes[label], p.object_name, p.q_start, planner=p.planner, timeout=p.timeout,
-                                 seed=p.seed)
-                wall[label].append((time.perf_counter() - t) * 1e3)
-                cpu[label].append((time.process_time() - c) * 1e3)
-                ok[label] += rep == 0 and res.status.value == "success"
+        for p in probs:
+            t, c = time.perf_counter(), time.process_time()
+            res = plan_grasp(p.scene, p.object_name, p.q_start, planner=p.planner, timeout=p.timeout, seed=p.seed)
+            wall.append((time.perf_counter() - t) * 1e3)
+            cpu.append((time.process_time() - c) * 1e3)
+            ok += rep == 0 and res.status.value == "success"
     out: dict[str, Any] = {
-        k: {"problems": len(probs), "success": ok[k], "total_ms_median": float(np.median(wall[k])),
-            "cpu_ms_median": float(np.median(cpu[k])), "runs": len(wall[k])}
-        for k in labels
+        "table_pick": {"problems": len(probs), "success": ok, "total_ms_median": float(np.median(wall)),
+                       "cpu_ms_median": float(np.median(cpu)), "runs": len(wall)},
     }
-    out["far_1000_over_far_10"] = out["far_1000"]["total_ms_median"] / out["far_10"]["total_ms_median"]
-    out["far_1000_over_far_10_cpu"] = out["far_1000"]["cpu_ms_median"] / out["far_10"]["cpu_ms_median"]
+    far = far_scaling("grasp", rounds=repeats, timeout=timeout, problems=problems)
+    for label in ("far_10", "far_1000"):
+        out[label] = {"problems": len(probs), "success": far["far_success"][label],
+                      "total_ms_median": far["far_plan_call_ms_median"][label],
+                      "cpu_ms_median": far["far_cpu_ms_median"][label], "runs": far["far_runs"]}
+    out["far_1000_over_far_10"] = far["far_1000_over_far_10"]
+    out["far_1000_over_far_10_cpu"] = far["far_1000_over_far_10_cpu"]
+    out["far_median_of_ratios"] = far["far_median_of_ratios"]
+    out["far_same_paths"] = far["far_same_paths"]
     return out
+
+
+#: Far-box counts of the scaling figure.
+FAR_COUNTS = (10, 1000)
+
+
+def _far_child(argv: list[str]) -> None:
+    """One child of :func:`far_scaling`: ``what`` (suites | grasp), the far-box count, the timeout, the seed and
+    the problem count; prints one JSON line: per problem the wall and CPU ms of the call, whether it planned and a
+    digest of the path (to 1e-12 rad)."""
+    import json
+
+    from kejia_arm.planning.collision.collision_model import CollisionModel
+    from kejia_arm.planning.motion.ompl_planner import JointSpacePlanner
+
+    what, k, timeout, seed, problems = argv[0], int(argv[1]), float(argv[2]), int(argv[3]), int(argv[4])
+    rows = []
+    if what == "suites":
+        from kejia_arm.bench.benchmark_suites import SUITES, load_suite
+
+        for name in SUITES:
+            for sp in load_suite(name).problems:
+                if len(sp.goals):
+                    model = CollisionModel(_with_far_boxes(sp.build_scene(), k), finger_position=sp.finger_open)
+                    jp = JointSpacePlanner(model, seed=seed)
+                    t, c = time.perf_counter(), time.process_time()
+                    r = jp.plan(sp.q_start, sp.goals, timeout)
+                    rows.append(_far_row(t, c, r.ok, r.path if r.ok else None))
+    else:
+        from kejia_arm.bench.planning import random_problems
+        from kejia_arm.planning.grasping.grasp_planning import plan_grasp
+
+        for gp in random_problems("table_pick", problems, timeout=timeout):
+            scene = _with_far_boxes(gp.scene, k)
+            t, c = time.perf_counter(), time.process_time()
+            g = plan_grasp(scene, gp.object_name, gp.q_start, planner=gp.planner, timeout=gp.timeout, seed=gp.seed)
+            rows.append(_far_row(t, c, g.ok, g.path if g.ok else None))
+    print(json.dumps(rows))
+
+
+def _far_row(t: float, c: float, ok: bool, path: Any) -> list[Any]:
+    wall, cpu = (time.perf_counter() - t) * 1e3, (time.process_time() - c) * 1e3
+    digest = "-" if path is None else hashlib.sha1(np.round(np.asarray(path, float), 12).tobytes()).hexdigest()
+    return [wall, cpu, bool(ok), digest]
+
+
+def far_scaling(
+    what: str, *, rounds: int = 2, timeout: float = 1.0, seed: int = 0, problems: int = 10
+) -> dict[str, Any]:
+    """The cost of far obstacles, like for like: ``what`` = ``suites`` (``plan()`` with RRTConnect on every
+    feasible stored-suite problem) or ``grasp`` (``plan_grasp`` on ``problems`` random table_pick problems), with
+    :data:`FAR_COUNTS` boxes out of reach added.
+
+    OMPL takes its seed once per process, so two plans of one process are two different searches; here each count
+    runs in a fresh interpreter of its own, which makes the same calls in the same order (the far boxes change no
+    verdict, so both draw the same random numbers and search alike: ``far_same_paths`` says whether every path
+    agreed to 1e-12 rad). ``rounds`` pairs of children, in alternating order (10 then 1,000, then 1,000 then 10);
+    per problem the median over the rounds, then the median over the problems; ``far_1000_over_far_10`` is the
+    ratio of those medians, ``far_median_of_ratios`` the median of the per-problem ratios."""
+    import json
+    import subprocess
+    import sys
+
+    rounds = max(1, int(rounds))
+    lo, hi = FAR_COUNTS
+    runs: dict[int, list[list[Any]]] = {lo: [], hi: []}
+    code = "import sys; from kejia_arm.bench.collision_kernel import _far_child; _far_child(sys.argv[1:])"
+    for r in range(rounds):
+        for k in ((lo, hi) if r % 2 == 0 else (hi, lo)):
+            proc = subprocess.run(
+                [sys.executable, "-c", code, what, str(k), repr(float(timeout)), str(int(seed)), str(int(problems))],
+                capture_output=True, text=True, check=False,
+            )
+            if proc.returncode != 0:
+                tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+                raise RuntimeError(f"far-obstacle child ({what}, {k} boxes) failed: {tail}")
+            runs[k].append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    wall = {k: np.median(np.array([[row[0] for row in run] for run in v]), axis=0) for k, v in runs.items()}
+    cpu = {k: np.median(np.array([[row[1] for row in run] for run in v]), axis=0) for k, v in runs.items()}
+    digests = {tuple(row[3] for row in run) for v in runs.values() for run in v}
+    lab = {lo: f"far_{lo}", hi: f"far_{hi}"}
+    return {
+        "far_plan_call_ms_median": {lab[k]: float(np.median(v)) for k, v in wall.items()},
+        "far_cpu_ms_median": {lab[k]: float(np.median(v)) for k, v in cpu.items()},
+        "far_1000_over_far_10": float(np.median(wall[hi]) / np.median(wall[lo])),
+        "far_1000_over_far_10_cpu": float(np.median(cpu[hi]) / np.median(cpu[lo])),
+        "far_median_of_ratios": float(np.median(wall[hi] / wall[lo])),
+        "far_same_paths": len(digests) == 1,
+        "far_success": {lab[k]: int(sum(row[2] for row in v[0])) for k, v in runs.items()},
+        "far_problems": int(len(wall[lo])),
+        "far_runs": rounds,
+    }
 
 
 #: Iteration budgets of :func:`budget_sweep` (the seeded planner's PLANNER_ITERATIONS revisited).
@@ -324,7 +406,7 @@ def kernel_report(
 ) -> tuple[dict[str, Any], list[str]]:
     """The three parts above, and their lines of text."""
     c = check_costs(scene_name, n=n, repeats=repeats)
-    s = suite_planning(timeout=timeout)
+    s = suite_planning(timeout=timeout, rounds=repeats)
     g = grasp_planning(problems=problems, timeout=timeout, repeats=repeats)
     b = budget_sweep(problems=problems)
     fits = sphere_fits()
@@ -355,14 +437,16 @@ def kernel_report(
     fm = s["far_plan_call_ms_median"]
     lines.append(
         f"  plan() with far boxes added, all suites: median {fm['far_10']:.2f} ms with 10, {fm['far_1000']:.2f} ms "
-        f"with 1,000 (ratio {s['far_1000_over_far_10']:.2f})"
+        f"with 1,000 (ratio {s['far_1000_over_far_10']:.2f}, median of the per-problem ratios "
+        f"{s['far_median_of_ratios']:.2f}; each count in fresh processes, {s['far_runs']} rounds, same paths: "
+        f"{'yes' if s['far_same_paths'] else 'NO'})"
     )
     lines.append(
         f"plan_grasp on table_pick: median {g['table_pick']['total_ms_median']:.2f} ms (CPU "
         f"{g['table_pick']['cpu_ms_median']:.2f}; {g['table_pick']['success']}/{g['table_pick']['problems']} planned, "
         f"{g['table_pick']['runs']} runs); with 10 far boxes {g['far_10']['total_ms_median']:.2f} ms, with 1,000 "
         f"{g['far_1000']['total_ms_median']:.2f} ms (ratio {g['far_1000_over_far_10']:.2f}, CPU "
-        f"{g['far_1000_over_far_10_cpu']:.2f})"
+        f"{g['far_1000_over_far_10_cpu']:.2f}; same paths: {'yes' if g['far_same_paths'] else 'NO'})"
     )
     lines.append(
         f"iteration budget of a seeded plan (default {b['default']}), RRTConnect on the {b['suite_problems']} feasible "

@@ -93,6 +93,7 @@ def render_collision_kernel(rec: dict[str, Any] | None, g: Callable[[float | Non
                          f"| {g(v['plan_call_ms_median'])} ms |")
     fm = s["far_plan_call_ms_median"]
     gr = k["grasp"]
+    same = "in every problem" if s.get("far_same_paths") and gr.get("far_same_paths") else "NOT in every problem"
     lines += [
         "",
         "| `plan_grasp` on table_pick | median wall | median CPU | planned |",
@@ -106,7 +107,11 @@ def render_collision_kernel(rec: dict[str, Any] | None, g: Callable[[float | Non
     lines.append(
         f"\n`plan()` on every feasible suite problem with 10 / 1,000 boxes out of reach: median {g(fm['far_10'])} / "
         f"{g(fm['far_1000'])} ms (ratio {s['far_1000_over_far_10']:.2f}); `plan_grasp`: ratio "
-        f"{gr['far_1000_over_far_10']:.2f} (CPU {gr.get('far_1000_over_far_10_cpu', float('nan')):.2f})."
+        f"{gr['far_1000_over_far_10']:.2f} (CPU {gr.get('far_1000_over_far_10_cpu', float('nan')):.2f})"
+        + ("" if "far_same_paths" not in s else
+           f"; each count planned in fresh processes making the same calls ({s['far_runs']} rounds), so both "
+           f"searched alike: same paths {same}")
+        + "."
     )
     b = k.get("budgets")
     if b:

@@ -5,9 +5,10 @@ A planning call asks "which obstacles could touch this?" several times (the coll
 arm's reach, the grasp planner for the object's neighbourhood): :func:`obstacle_spheres` makes the
 spheres once per obstacle tuple (kept while the tuple is among the last few asked about; a scene moved
 by ``Scene.with_object_pose`` shares its obstacles), so that obstacles far away cost one array
-comparison per call instead of a Python loop with geometry per obstacle. Each sphere is centred on the
-obstacle's frame origin with :func:`~kejia_arm.planning.world.scene.bounding_radius` (widened by
-:data:`SLACK`): an obstacle whose sphere is farther than ``r`` from a point has no point within ``r`` of it.
+comparison per call instead of a Python loop with geometry per obstacle. Each sphere is the obstacle's
+``bound``, made when the obstacle is: centred on its frame origin with
+:func:`~kejia_arm.planning.world.scene.bounding_radius` (widened here by :data:`SLACK`): an obstacle
+whose sphere is farther than ``r`` from a point has no point within ``r`` of it.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import itertools
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from kejia_arm.planning.world.scene import Box, Obstacle, Scene, bounding_radius
+from kejia_arm.planning.world.scene import Obstacle, Scene
 
 #: Added to every bounding radius (m), so that rounding in the vectorised norms cannot make a sphere
 #: smaller than its shape.
@@ -36,20 +37,10 @@ def obstacle_spheres(scene: Scene) -> tuple[NDArray[np.float64], NDArray[np.floa
     E = len(obs)
     if E == 0:
         return np.zeros((0, 3)), np.zeros(0)
-    # the few array calls that take a thousand obstacles in a fraction of a millisecond
-    centres = np.concatenate([o.X_WG for o in obs], dtype=float).reshape(E, 4, 4)[:, :3, 3].copy()
-    shapes = [o.shape for o in obs]
-    is_box = np.fromiter((type(s) is Box for s in shapes), bool, count=E)
-    radii = np.empty(E)
-    if is_box.all():
-        sizes = np.fromiter(
-            itertools.chain.from_iterable([s.size for s in shapes]),  # type: ignore[union-attr]
-            np.float64,
-            count=3 * E,
-        )
-        radii[:] = np.linalg.norm(sizes.reshape(E, 3), axis=1) / 2
-    else:
-        radii[:] = [bounding_radius(s) for s in shapes]
+    # each obstacle's bound is made with it (Obstacle.bound): one pass that reads four numbers an obstacle
+    rows = np.fromiter(itertools.chain.from_iterable([o.bound for o in obs]), np.float64, count=4 * E).reshape(E, 4)
+    centres = rows[:, :3].copy()
+    radii = rows[:, 3].copy()
     radii += SLACK
     if len(_SPHERES) >= _KEEP:
         _SPHERES.pop(next(iter(_SPHERES)))

@@ -145,6 +145,15 @@ class Obstacle:
     shape: Shape
     X_WG: NDArray[np.float64]
     color: tuple[float, float, float, float] = (0.6, 0.5, 0.4, 1.0)
+    #: the frame origin in W and the radius about it of a sphere containing the shape (m): the broad phase's
+    #: bound, made with the obstacle, so that a scene of many obstacles is not walked through in geometry
+    #: at every plan (:func:`~kejia_arm.planning.world.broad_phase.obstacle_spheres`)
+    bound: tuple[float, float, float, float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        X, shape = self.X_WG, self.shape
+        r = math.hypot(*shape.size) / 2 if type(shape) is Box else bounding_radius(shape)
+        object.__setattr__(self, "bound", (float(X[0][3]), float(X[1][3]), float(X[2][3]), float(r)))
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,11 @@ def test_bench_planning_runs(capsys) -> None:
     assert kernel["checks"]["config_kernel"] > 0 and kernel["checks"]["state_drake"] > 0
     assert {"table_pick", "cage"} <= set(kernel["suites"]) and kernel["suites"]["far_1000_over_far_10"] > 0
     assert kernel["grasp"]["far_1000"]["problems"] == 2
+    # far boxes change no verdict, so the fresh processes of both counts searched alike and found the same paths
+    assert kernel["suites"]["far_same_paths"] and kernel["grasp"]["far_same_paths"]
+    assert kernel["suites"]["far_problems"] == kernel["suites"]["cage"]["problems"] + sum(
+        v["problems"] for k, v in kernel["suites"].items() if isinstance(v, dict) and "solved" in v and k != "cage"
+    )
 
 
 def test_bench_planning_refuses_a_zero_timeout(capsys) -> None:

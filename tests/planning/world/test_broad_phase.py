@@ -73,6 +73,19 @@ def test_spheres_contain_every_obstacle() -> None:
         assert r - d.max() < max(0.5 * r, 1e-6) or isinstance(ob.shape, Cylinder)  # not uselessly loose
 
 
+def test_an_obstacle_moved_or_reshaped_by_replace_has_its_own_bound() -> None:
+    # the bound is made with the obstacle: dataclasses.replace makes it anew, equality ignores it
+    rng = np.random.default_rng(8)
+    for ob in _random_obstacles(rng, 40, 1.0):
+        moved = dataclasses.replace(ob, X_WG=pose(rng.uniform(-1, 1, 3), rng.uniform(-np.pi, np.pi, 3)))
+        C, R = obstacle_spheres(_scene_with((moved,)))
+        d = np.linalg.norm(_surface_points(moved, rng) - C[-1], axis=1)
+        assert np.allclose(C[-1], moved.X_WG[:3, 3], atol=0) and d.max() <= R[-1]
+        grown = dataclasses.replace(ob, shape=Sphere(1.5))
+        assert grown.bound[3] == 1.5 and grown.bound[:3] == ob.bound[:3]
+        assert dataclasses.replace(ob) == ob
+
+
 def test_nothing_near_a_ball_is_missed() -> None:
     """Every obstacle FCL finds within ``radius`` of a point is among obstacles_near; seeded points and radii."""
     rng = np.random.default_rng(4)
