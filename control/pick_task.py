@@ -709,13 +709,20 @@ def run_pick(
 
         session.recover = recover_hook(recovery, station, plan, prep.plan_scene or prep.scene, scenario)
     played = PlayedPlan()
+    again: dict[str, Any] = {}
     with session:
         session.open(prep.q_start, plan.finger_open, scenario.gripper.force_limit)
         if prep.perceived is not None and scenario.perceived.look_after_place and scenario.driver == "simulated":
             play_with_look_after_place(session, prep, scenario, played, say)
+        elif session.recover is not None:  # over CAN, recovering: the place looked at after a stop with it held
+            from kejia_arm.control.hil.pick_recovery import play_checking_the_place
+
+            again = play_checking_the_place(session, prep, scenario, played, say)
         else:
             play_plan(session, plan, scenario, played, say)
     session.finish()
+    if again and scenario.driver == "can":
+        station.stats["placed_again"] = again
     times.update(session.times)
     if not session.started:
         return PickResult(

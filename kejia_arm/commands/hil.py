@@ -595,8 +595,9 @@ def _task(args: argparse.Namespace, base, load) -> CommandOutput:
         "event_log": st.get("event_log"),
         "frames_logged": st.get("frames_logged", 0),
     }
-    bad = [o for o in r.objects if o.status != "placed"]
-    reason = "; ".join(f"{o.name}: {o.status}: {o.reason}" for o in bad) or r.fault
+    from kejia_arm.commands.task import objects_reason
+
+    reason = objects_reason(r.objects) or r.fault
     died = _drives_death(st.get("drives_exit_status"))
     if died and r.fault:
         reason = f"the drives process {died} during the run ({r.fault})"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from typing import Any
 
 from kejia_arm.cli import CommandOutput
@@ -93,8 +94,25 @@ def run(args: argparse.Namespace) -> CommandOutput:
         files.append(save_recording(meshcat, args.record, force=args.force))
     data = r.as_dict()
     data["scenario"] = sc.source
-    bad = [o for o in r.objects if o.status != "placed"]
-    reason = "; ".join(f"{o.name}: {o.status}: {o.reason}" for o in bad) or r.fault
+    reason = objects_reason(r.objects) or r.fault
     return CommandOutput(
         data, text_report(r), ok=r.ok, reason=f"task not complete: {reason}" if reason else "", files=files
     )
+
+
+def objects_reason(objects: Sequence[Any]) -> str:
+    """Why the objects of a task that were not placed were not, each reason said once with the objects it
+    concerns (a stop of the station ends every object still to do with the same one), in the objects' order:
+    ``a, b: failed: the station stopped ...``; where they ended in different states, each object's in brackets."""
+    groups: dict[str, list[Any]] = {}
+    for o in objects:
+        if o.status != "placed":
+            groups.setdefault(o.reason, []).append(o)
+    parts = []
+    for why, objs in groups.items():
+        states = {o.status for o in objs}
+        if len(states) == 1:
+            parts.append(f"{', '.join(o.name for o in objs)}: {objs[0].status}: {why}")
+        else:
+            parts.append(f"{', '.join(f'{o.name} ({o.status})' for o in objs)}: {why}")
+    return "; ".join(parts)

@@ -225,6 +225,72 @@ def test_hil_pick_auto_recover_reports_the_recovery(tmp_path):
     assert_left_disabled(json.loads(p2.stdout)["can_log"])
 
 
+# ---------------------------------------------------------------- the place after a stop with the object held
+#: plans of the recovered pick (the scenario's seed: OMPL's and, with the placement drawn, the object's start) with
+#: an EMCY at a segment's middle (CST), each run in a fresh interpreter: OMPL takes one seed per process, so a plan
+#: made after other tests' draws would be another. Without the look after the place (measured 2026-12-24): the
+#: default plan with the shoulder's EMCY 11.7 mm off (the box turned 9 degrees in the fingers), seed 5's drawn
+#: placement 27.0 mm (18 degrees), seed 6's 0.67 mm (seen within PLACE_AGAIN: not placed again)
+#: (seed, sets, segment, EMCY node, placed again): the last says which way the test goes after the look, so that
+#: a change of the plans that no longer gives the bad cases shows
+PLANS = [
+    (0, (), "transport", 2, True),
+    (5, ("task.placement.randomize=true",), "transport", 2, True),
+    (6, ("task.placement.randomize=true",), "transport", 2, False),
+]
+#: m: the camera's look at the placed object against the drives' object (its position after the retreat)
+SEEN_TOL = 3e-3
+
+
+def _recovered_pick(seed: int, sets: list[str], segment: str, node: int, log_dir: str) -> dict:
+    """In the child interpreter: plan, then run the pick over CAN with drive ``node``'s EMCY at ``segment``'s middle."""
+    sc = _scenario(f"seed={seed}", *sets)
+    prep = prepare_pick(sc)
+    assert prep.status is None, prep.message
+    at = _middle(_schedule(sc, prep), segment)
+    res = run_pick(sc, lockstep=True, log_dir=log_dir, prepared=prep,
+                   drive_faults=[f"emcy:node={node},code=0x4310,at={at}"], recovery=policy_of(sc.can, auto_acknowledge))
+    return {"status": res.status.value, "message": res.message, "place_error": res.place_error,
+            "lift_height": res.lift_height, "target": res.p_WO_target, "segments": res.segments,
+            "recoveries": res.station.get("recoveries", []), "placed_again": res.station.get("placed_again", {}),
+            "can_log": res.station.get("can_log")}
+
+
+@pytest.mark.parametrize(("seed", "sets", "segment", "node", "expect_again"), PLANS)
+def test_the_recovered_pick_places_within_1_cm_whatever_the_plan(tmp_path, seed, sets, segment, node, expect_again):
+    """The shoulder's EMCY while the box is carried (its brake locks the falling joint: the box turns in the fingers):
+    after the retreat the camera looks at the placed box (its estimate within SEEN_TOL of the drives' box); where it
+    is more than PLACE_AGAIN off, it is picked again from there and placed; either way it ends within 1 cm of its
+    target, judged on the drives' object; the log shows the one fault reset and every drive disabled at the end."""
+    from kejia_arm.control.hil.pick_recovery import PLACE_AGAIN
+
+    code = ("import json, sys; from tests.control.hil.test_pick_recovery import _recovered_pick; "
+            "print('RESULT ' + json.dumps(_recovered_pick(*json.loads(sys.argv[1])), default=str))")
+    args = json.dumps([seed, list(sets), segment, node, str(tmp_path)])
+    p = subprocess.run([sys.executable, "-c", code, args], capture_output=True, text=True, timeout=280,
+                       cwd=os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))))
+    assert p.returncode == 0, p.stderr[-2000:]
+    r = json.loads(next(ln for ln in p.stdout.splitlines() if ln.startswith("RESULT "))[7:])
+    assert r["status"] == "success" and r["place_error"] <= PLACE_TOLERANCE and r["lift_height"] >= 0.05, r["message"]
+    first = r["recoveries"][0]
+    assert [x["outcome"] for x in r["recoveries"]] == ["recovered"], r["recoveries"]
+    assert first["detail"]["segment"] == segment and first["detail"]["object_held"], first["detail"]
+    again = r["placed_again"]
+    p_after = np.array(next(s for s in r["segments"] if s["name"] == "retreat")["p_WO_after"])
+    off_true = float(np.linalg.norm(p_after - np.array(r["target"])))
+    assert abs(again["seen_off_target"] - off_true) <= SEEN_TOL, (again, off_true)
+    assert again["placed_again"] is (again["seen_off_target"] > PLACE_AGAIN) is expect_again, again
+    if again["placed_again"]:  # the second pick was played to its set-down and retreat, after the plan's return
+        names = [s["name"] for s in r["segments"]]
+        assert names.index("return") < names.index("again_set_down") < names.index("again_retreat"), names
+    log = r["can_log"]
+    d = _decode(log, False)
+    emcy = [e for e in d["emcy"] if e[1] == node]
+    assert emcy, d["emcy"]
+    _check_controlwords(d, emcy[0][0])
+    assert_left_disabled(log)
+
+
 # ---------------------------------------------------------------- the way back onto the path, without the drives
 @pytest.fixture(scope="module")
 def planned():
