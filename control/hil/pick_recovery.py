@@ -28,7 +28,6 @@ voltage included), so a held object stays held.
 from __future__ import annotations
 
 import copy
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -45,9 +44,6 @@ JOIN_MERGE = 1e-3
 CONTACT_LINE = 5e-3
 #: Via points closer than this (rad, max-norm) to the one before are dropped from the resumed path.
 SAME_POINT = 1e-6
-#: m: after a fault with the object held, the placed object seen farther than this from its target is placed
-#: again (:func:`place_again`): half the pick's 1 cm, leaving the other half to the camera's error
-PLACE_AGAIN = 0.005
 
 
 def rejoin_point(knots: NDArray[np.float64], knot_times: NDArray[np.float64], tau: float, q_now: NDArray[
@@ -272,10 +268,12 @@ class PickRecovery(RunRecovery):
 class RecoverHook:
     """The station session's ``recover`` for a pick of ``plan`` on the CAN ``station``: its :class:`PickRecovery`
     is made at the first fault (the session's diagram and simulator exist by then) and kept for the run;
-    :meth:`use` points it at another plan (the pick played again after the place: :func:`place_again`)."""
+    :meth:`use` points it at another plan (the pick played again after the place:
+    :func:`~kejia_arm.control.pick_task.place_again`)."""
 
     def __init__(self, policy: RecoveryPolicy, station: Any, plan: Any, plan_scene: Any, scenario: Any) -> None:
-        self.policy, self.station, self.plan, self.plan_scene, self.scenario = policy, station, plan, plan_scene, scenario
+        self.policy, self.station, self.scenario = policy, station, scenario
+        self.plan, self.plan_scene = plan, plan_scene
         self.recovery: PickRecovery | None = None
 
     def use(self, plan: Any, plan_scene: Any) -> None:
@@ -299,105 +297,3 @@ def recover_hook(policy: RecoveryPolicy, station: Any, plan: Any, plan_scene: An
 def held_through_a_fault(records: list[RecoveryRecord]) -> bool:
     """Whether a recovered fault of the run stopped the arm while the fingers held the object."""
     return any(r.outcome == "recovered" and r.detail.get("object_held") for r in records)
-
-
-def play_checking_the_place(session: Any, prep: Any, scenario: Any, played: Any, say: Any = lambda _m: None) -> dict[
-    str, Any
-]:
-    """Play ``prep``'s plan on a recovering CAN session; where a fault stopped the arm with the object in the
-    fingers (and was recovered), look at the placed object before the return and place it again where it is off.
-
-    The quick stop, the faulted drive's brake and the ramps may turn or shift the object in the fingers, and the
-    rest of the plan sets it down with the grasp it planned: the place is then off by what the object moved in
-    the fingers (the shoulder's own EMCY: 9 degrees, 10-12 mm). So after the retreat (the fingers open above the
-    placed object, out of the camera's way in most plans; at the plan's end pose the arm may hide the place from
-    the head camera: where the first look saw too little, it looks again there) the camera looks at it (one frame, the object's model fitted as the task's looks are; the box in the fingers,
-    tilted, is not measurable so: the estimator fits a box standing upright); where the estimate is more than
-    :data:`PLACE_AGAIN` from the target, the object is picked from where the camera saw it and placed again after
-    the plan's return (:func:`place_again`); a fault during that is recovered as in the first pick. Returns what
-    was done (``station["placed_again"]``; empty when no fault stopped the arm with the object held)."""
-    from kejia_arm.control.pick_task import play_plan
-
-    plan = prep.plan
-    # the drives' world asked for once while the objects stand where the scene has them: the first answer is
-    # checked against the scene (DrivesWorld), which the look after the place could not be
-    session.station.object_poses(session.ctx)
-    last = [s.name for s in plan.segments if s.name == "return"]
-    play_plan(session, plan, scenario, played, say, only=[s.name for s in plan.segments if s.name not in last])
-    info: dict[str, Any] = {}
-    X_seen = None
-    held = held_through_a_fault(session.station.recoveries)
-    if held:
-        X_seen, info = look_at_the_place(session, prep, scenario)
-    play_plan(session, plan, scenario, played, say, only=last)
-    if held and "seen_off_target" not in info and scenario.camera.enabled:  # hidden by the arm: from the end pose
-        X_seen, again = look_at_the_place(session, prep, scenario)
-        info = {**again, "first_look": f"after the retreat: {info.get('estimate', '')}"}
-    if X_seen is not None:
-        place_again(session, prep, scenario, played, X_seen, info, say)
-    return info
-
-
-def look_at_the_place(session: Any, prep: Any, scenario: Any) -> tuple[NDArray[np.float64] | None, dict[str, Any]]:
-    """One camera frame of the placed object, its model fitted (as the task's looks are); returns its pose where
-    that is more than :data:`PLACE_AGAIN` from the target (else None) and what was seen."""
-    from kejia_arm.control.camera import intrinsics
-    from kejia_arm.planning.perception.object_pose import estimate_object_pose
-    from kejia_arm.planning.perception.point_cloud import depth_to_cloud
-
-    obj = prep.scene.object(prep.object_name)
-    info: dict[str, Any] = {"looked_at": session.now, "placed_again": False}
-    if not scenario.camera.enabled:
-        info["why"] = "no camera to look at the placed object (camera.enabled: false)"
-        return None, info
-    rgb, depth, X_WC = session.station.camera_images(session.ctx)
-    est = estimate_object_pose(depth_to_cloud(depth, intrinsics(scenario.camera), X_WC, rgb), obj.shape, obj.color,
-                               X_WC[:3, 3], seed=scenario.seed)
-    info["estimate"] = f"{est.status.value}: {est.message}"
-    if not est.ok or est.X_WO is None:
-        info["why"] = "the camera did not see the placed object well enough"
-        return None, info
-    X_seen = np.array(est.X_WO, dtype=float)
-    off = float(np.linalg.norm(X_seen[:3, 3] - np.asarray(obj.X_WO_place)[:3, 3]))
-    info["seen_off_target"] = off
-    return (X_seen if off > PLACE_AGAIN else None), info
-
-
-def place_again(session: Any, prep: Any, scenario: Any, played: Any, X_seen: NDArray[np.float64], info: dict[
-    str, Any
-], say: Any = lambda _m: None) -> None:
-    """The pick of the object from ``X_seen`` (where the camera saw it) to its target's position, as it lies (the
-    seen orientation kept: the pick is judged on the position, and turning the object back to the target's yaw can
-    take the wrist to its limits), planned from where the plan's last segment ended (the set-point the arm holds),
-    in the plan's scene with the object moved, and played on the session (see :func:`play_checking_the_place`);
-    ``info`` gets what was done."""
-    from kejia_arm.control import ports
-    from kejia_arm.control.pick_task import PlayedPlan, plan_and_time, play_plan
-
-    name = prep.object_name
-    base = prep.plan_scene or prep.scene
-    X_to = X_seen.copy()
-    X_to[:3, 3] = np.asarray(base.object(name).X_WO_place)[:3, 3]
-    scene = replace(base, objects=tuple(
-        replace(o, X_WO=X_seen.copy(), X_WO_place=X_to) if o.name == name else o for o in base.objects
-    ))
-    played_last = [sg for sg in prep.plan.segments if sg.name == (played.segments[-1]["name"] if played.segments else "")]
-    q = np.asarray(played_last[-1].path[-1], dtype=float) if played_last else np.array(
-        session.arm.diagram.GetOutputPort(ports.ARM_POSITION_MEASURED).Eval(session.ctx), dtype=float)
-    say(f"the placed {name} was seen {info['seen_off_target'] * 1000:.1f} mm from its target: picked and placed again")
-    plan, status, message, _times = plan_and_time(scene, name, q, scenario, say)
-    if status is not None:
-        info["why"] = f"no plan to place it again: {message}"
-        return
-    if isinstance(session.recover, RecoverHook):
-        session.recover.use(plan, scene)
-    again = PlayedPlan()  # the fingers opened again to the new grasp's approach width before its first segment
-    info["placed_again"] = True
-    info["plan"] = plan.message
-    play_plan(session, plan, scenario, again, say)
-    for k, t in again.checkpoints.items():
-        if k not in ("start", "end"):
-            played.checkpoints[f"again_{k}"] = t
-    played.checkpoints["end"] = again.checkpoints["end"]
-    played.segments += [{**seg, "name": f"again_{seg['name']}"} for seg in again.segments]
-    played.gripper = again.gripper

@@ -474,9 +474,10 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
         "loop": {
             k: v
             for k, v in st.items()
-            if k not in ("drives", "drives_at_end", "can_log", "event_log", "preflight", "recoveries")
+            if k not in ("drives", "drives_at_end", "can_log", "event_log", "preflight", "recoveries", "placed_again")
         },
         "recoveries": recoveries,
+        "placed_again": st.get("placed_again", {}),
         "preflight": st.get("preflight"),
         "drives": st.get("drives", {}),
         "drives_at_end": st.get("drives_at_end", {}),
@@ -516,9 +517,9 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
         from kejia_arm.control.segment_preflight import segments_line
 
         lines.append(segments_line(st["preflight"]))
-    from kejia_arm.commands.pick import recovery_lines
+    from kejia_arm.commands.pick import placed_again_lines, recovery_lines
 
-    lines += recovery_lines(recoveries)
+    lines += recovery_lines(recoveries) + placed_again_lines(st.get("placed_again"))
     if recovered and sim is not None:
         lines.append("(the tracking errors include the stop and the resumed motion: not compared with pure simulation)")
     if sim is not None:

@@ -252,6 +252,18 @@ def recovery_lines(recoveries: list[dict]) -> list[str]:
     return out
 
 
+def placed_again_lines(info: dict | None) -> list[str]:
+    """The look at the placed object after a recovered stop with it held (``PickResult.station["placed_again"]``)."""
+    if not info:
+        return []
+    if "seen_off_target" not in info:
+        return [f"after the place: not looked at ({info.get('why', '?')})"]
+    head = f"after the place: the camera saw the object {info['seen_off_target'] * 1000:.1f} mm from its target"
+    if info.get("placed_again"):
+        return [head + "; picked and placed again"]
+    return [head + (f"; left there ({info['why']})" if info.get("why") else "; left there")]
+
+
 def text_report(r) -> str:
     lines = [
         f"pick {r.object_name}: {'SUCCESS' if r.success else 'FAILED (' + r.status.value + ')'} - {r.message}",
@@ -315,7 +327,8 @@ def text_report(r) -> str:
             from kejia_arm.control.segment_preflight import segments_line
 
             lines.append("  " + segments_line(st["preflight"]))
-        lines += ["  " + ln for ln in recovery_lines(st.get("recoveries", []))]
+        done = recovery_lines(st.get("recoveries", [])) + placed_again_lines(st.get("placed_again"))
+        lines += ["  " + ln for ln in done]
     tp = r.time_per_subsystem
     lines.append(
         f"  simulated {r.sim_time:.2f} s in {r.wall_time:.2f} s wall"

@@ -262,7 +262,7 @@ def test_the_recovered_pick_places_within_1_cm_whatever_the_plan(tmp_path, seed,
     after the retreat the camera looks at the placed box (its estimate within SEEN_TOL of the drives' box); where it
     is more than PLACE_AGAIN off, it is picked again from there and placed; either way it ends within 1 cm of its
     target, judged on the drives' object; the log shows the one fault reset and every drive disabled at the end."""
-    from kejia_arm.control.hil.pick_recovery import PLACE_AGAIN
+    from kejia_arm.control.pick_task import PLACE_AGAIN
 
     code = ("import json, sys; from tests.control.hil.test_pick_recovery import _recovered_pick; "
             "print('RESULT ' + json.dumps(_recovered_pick(*json.loads(sys.argv[1])), default=str))")

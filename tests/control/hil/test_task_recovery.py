@@ -101,6 +101,10 @@ def test_a_fault_repeating_within_the_window_ends_the_task_safely(tmp_path):
     assert "not recovered: 2 faults within 30 s" in out["fault"], out["fault"]
     last = err.strip().splitlines()[-1]
     assert last.startswith("kejia-arm hil: error: task over CAN not complete") and "2 faults within" in last, last
+    # the stop's reason said once, naming every object it left not placed
+    left = [o for o in out["objects"] if o["status"] != "placed"]
+    assert left and all(o["name"] in last for o in left), (left, last)
+    assert last.count("2 faults within 30 s") == 1, last
     outcomes = [r["outcome"] for r in out["recoveries"]]
     assert outcomes[0] == "recovered" and outcomes[1].startswith("2 faults within 30 s"), outcomes
     assert any("the station stopped" in o["reason"] for o in out["objects"]), out["objects"]
