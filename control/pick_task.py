@@ -547,7 +547,7 @@ PLACE_AGAIN = 0.005
 
 def play_checking_the_place(
     session: StationSession, prep: PreparedPick, scenario: Scenario, played: PlayedPlan,
-    say: Callable[[str], None] = lambda _m: None,
+    say: Callable[[str], None] = lambda _m: None, info: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Play ``prep``'s plan on a recovering CAN session; where a fault stopped the arm with the object in the
     fingers (and was recovered), look at the placed object before the return and place it again where it is off.
@@ -560,8 +560,9 @@ def play_checking_the_place(
     frame, the object's model fitted as the task's looks are; the box in the fingers, tilted, is not measurable
     so: the estimator fits a box standing upright); where the estimate is more than :data:`PLACE_AGAIN` from the
     target, the object is picked from where the camera saw it and placed again after the plan's return
-    (:func:`place_again`); a fault during that is recovered as in the first pick. Returns what was done
-    (``station["placed_again"]``; empty when no fault stopped the arm with the object held)."""
+    (:func:`place_again`); a fault during that is recovered as in the first pick. What was done goes into
+    ``info`` as it happens (kept where a fault ends the run; ``station["placed_again"]``; empty when no fault
+    stopped the arm with the object held), which is returned."""
     from kejia_arm.control.hil.pick_recovery import held_through_a_fault
 
     plan = prep.plan
@@ -570,15 +571,18 @@ def play_checking_the_place(
     session.station.object_poses(session.ctx)
     last = [s.name for s in plan.segments if s.name == "return"]
     play_plan(session, plan, scenario, played, say, only=[s.name for s in plan.segments if s.name not in last])
-    info: dict[str, Any] = {}
+    info = {} if info is None else info
     X_seen = None
     held = held_through_a_fault(getattr(session.station, "recoveries", []))
     if held:
-        X_seen, info = look_at_the_place(session, prep, scenario)
+        X_seen, seen = look_at_the_place(session, prep, scenario)
+        info.update(seen)
     play_plan(session, plan, scenario, played, say, only=last)
     if held and "seen_off_target" not in info and scenario.camera.enabled:  # hidden by the arm: from the end pose
-        X_seen, again = look_at_the_place(session, prep, scenario)
-        info = {**again, "first_look": f"after the retreat: {info.get('estimate', '')}"}
+        first = f"after the retreat: {info.get('estimate', '')}"
+        X_seen, seen = look_at_the_place(session, prep, scenario)
+        info.clear()
+        info.update(seen, first_look=first)
     if X_seen is not None:
         place_again(session, prep, scenario, played, X_seen, info, say)
     return info
@@ -833,7 +837,7 @@ def run_pick(
         if prep.perceived is not None and scenario.perceived.look_after_place and scenario.driver == "simulated":
             play_with_look_after_place(session, prep, scenario, played, say)
         elif session.recover is not None:  # over CAN, recovering: the place looked at after a stop with it held
-            again = play_checking_the_place(session, prep, scenario, played, say)
+            play_checking_the_place(session, prep, scenario, played, say, again)
         else:
             play_plan(session, plan, scenario, played, say)
     session.finish()
