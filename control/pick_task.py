@@ -568,17 +568,23 @@ def play_checking_the_place(
     plan = prep.plan
     # the drives' world asked for once while the objects stand where the scene has them: the first answer is
     # checked against the scene (DrivesWorld), which the look after the place could not be
-    session.station.object_poses(session.ctx)
+    try:
+        session.station.object_poses(session.ctx)
+        unseen = ""
+    except ScenarioError as e:  # real drives: nothing reports their world, and the camera renders it
+        unseen = str(e)
     last = [s.name for s in plan.segments if s.name == "return"]
     play_plan(session, plan, scenario, played, say, only=[s.name for s in plan.segments if s.name not in last])
     info = {} if info is None else info
     X_seen = None
     held = held_through_a_fault(getattr(session.station, "recoveries", []))
-    if held:
+    if held and unseen:
+        info.update(placed_again=False, why=f"not looked at: {unseen}")
+    elif held:
         X_seen, seen = look_at_the_place(session, prep, scenario)
         info.update(seen)
     play_plan(session, plan, scenario, played, say, only=last)
-    if held and "seen_off_target" not in info and scenario.camera.enabled:  # hidden by the arm: from the end pose
+    if held and not unseen and "seen_off_target" not in info and scenario.camera.enabled:  # hidden: from the end
         first = f"after the retreat: {info.get('estimate', '')}"
         X_seen, seen = look_at_the_place(session, prep, scenario)
         info.clear()
