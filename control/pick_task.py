@@ -543,6 +543,8 @@ def judge_run(
 #: m: after a fault with the object held, the placed object seen farther than this from its target is placed
 #: again (:func:`place_again`): half the pick's 1 cm, leaving the other half to the camera's error
 PLACE_AGAIN = 0.005
+#: how many further grasps the second pick tries where its plan has no return to the start
+PLACE_AGAIN_RETURN_TRIES = 2
 
 
 def play_checking_the_place(
@@ -628,8 +630,9 @@ def place_again(
     """The pick of the object from ``X_seen`` (where the camera saw it) to its target's position, as it lies (the
     seen orientation kept: the pick is judged on the position, and turning the object back to the target's yaw can
     take the wrist to its limits), planned from where the plan's last segment ended (the set-point the arm holds),
-    in the plan's scene with the object moved, and played on the session (see :func:`play_checking_the_place`);
-    ``info`` gets what was done."""
+    in the plan's scene with the object moved (where that plan has no way back to the start, the next grasp's that
+    has one, at most :data:`PLACE_AGAIN_RETURN_TRIES` more), and played on the session (see
+    :func:`play_checking_the_place`); ``info`` gets what was done."""
     from kejia_arm.control import ports
     from kejia_arm.control.hil.pick_recovery import RecoverHook
 
@@ -653,6 +656,18 @@ def place_again(
     if status is not None:
         info["why"] = f"no plan to place it again: {message}"
         return
+    avoid: list[NDArray[np.float64]] = []
+    tried = plan
+    while "return" not in [sg.name for sg in plan.segments] and len(avoid) < PLACE_AGAIN_RETURN_TRIES:
+        # a plan that cannot bring the arm back to where it starts: the next grasp's, where it can
+        assert tried.candidate is not None
+        avoid.append(np.asarray(tried.candidate.X_TO))
+        tried, st2, _m, _t = plan_and_time(scene, name, q, scenario, say, avoid_grasps=avoid)
+        if st2 is not None:
+            break
+        if "return" in [sg.name for sg in tried.segments]:
+            plan = tried
+            info["grasps_without_return"] = len(avoid)
     if isinstance(session.recover, RecoverHook):
         session.recover.use(plan, scene)
     again = PlayedPlan()  # the fingers opened again to the new grasp's approach width before its first segment

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from kejia_arm.control.can.recovery import auto_acknowledge, policy_of
-from kejia_arm.control.pick_task import PLACE_TOLERANCE, PickStatus, prepare_pick, run_pick
+from kejia_arm.control.pick_task import PLACE_AGAIN, PLACE_TOLERANCE, PickStatus, prepare_pick, run_pick
 from kejia_arm.control.scenario import apply_overrides, default_scenario
 from tests.conftest import PICK_25
 from tests.control.can.test_safe_end import assert_left_disabled
@@ -51,6 +51,9 @@ T_ENABLED = 0.2
 #: rad: one 40 ms cycle of a motion that starts from rest (the 4-3-4 starts with zero velocity and acceleration);
 #: a jump to the old set-point would be more than ten times this
 RESUME_TOL = 2e-3
+#: m: the camera's offset of the placed object from its target against the drives' object's (after the retreat);
+#: measured within 3.1 mm over 12 plans
+SEEN_TOL = 4e-3
 GRIPPER_RPDO = 0x307  # the gripper's RPDO2 (node 7, CSP): controlword, target position, max torque
 
 
@@ -123,6 +126,13 @@ def test_an_emcy_half_way_through_the_transport_is_recovered_and_the_object_stil
     assert res.place_error <= PLACE_TOLERANCE and res.lift_height >= 0.05
     (rec,) = res.station["recoveries"]
     assert rec["outcome"] == "recovered" and rec["preflight_ok"] is True
+    # the box was held at the stop: the camera looked at the place after the retreat, saw it within PLACE_AGAIN
+    # (as the drives' box is) and left it
+    looked = res.station["placed_again"]
+    p_after = next(s for s in res.segments if s["name"] == "retreat")["p_WO_after"]
+    off_true = float(np.linalg.norm(np.array(p_after) - np.array(res.p_WO_target)))
+    assert abs(looked["seen_off_target"] - off_true) <= SEEN_TOL, (looked, off_true)
+    assert looked["placed_again"] is False and looked["seen_off_target"] <= PLACE_AGAIN, looked
     det = rec["detail"]
     assert det["segment"] == "transport" and det["object_held"] and 0.25 < det["fraction"] < 0.75, det
     log = res.station["can_log"]
@@ -230,17 +240,16 @@ def test_hil_pick_auto_recover_reports_the_recovery(tmp_path):
 #: an EMCY at a segment's middle (CST), each run in a fresh interpreter: OMPL takes one seed per process, so a plan
 #: made after other tests' draws would be another. Without the look after the place (measured 2026-12-24): the
 #: default plan with the shoulder's EMCY 11.7 mm off (the box turned 9 degrees in the fingers), seed 5's drawn
-#: placement 27.0 mm (18 degrees), seed 6's 0.67 mm (seen within PLACE_AGAIN: not placed again)
+#: placement 27.0 mm (18 degrees), the default plan in CSP 10.5 mm (its second pick's first plan, with no return to
+#: the start, stopped the drives' plant: the next grasp's is played)
 #: (seed, sets, segment, EMCY node, placed again): the last says which way the test goes after the look, so that
-#: a change of the plans that no longer gives the bad cases shows
+#: a change of the plans that no longer gives the bad cases shows (a look that leaves the place as it is: drive 5's
+#: EMCY in the first test)
 PLANS = [
     (0, (), "transport", 2, True),
+    (0, ("can.mode=csp",), "transport", 2, True),
     (5, ("task.placement.randomize=true",), "transport", 2, True),
-    (6, ("task.placement.randomize=true",), "transport", 2, False),
 ]
-#: m: the camera's offset of the placed object from its target against the drives' object's (after the retreat);
-#: measured within 3.1 mm over 12 plans
-SEEN_TOL = 4e-3
 
 
 def _recovered_pick(seed: int, sets: list[str], segment: str, node: int, log_dir: str) -> dict:
@@ -263,8 +272,6 @@ def test_the_recovered_pick_places_within_1_cm_whatever_the_plan(tmp_path, seed,
     after the retreat the camera looks at the placed box (its estimate within SEEN_TOL of the drives' box); where it
     is more than PLACE_AGAIN off, it is picked again from there and placed; either way it ends within 1 cm of its
     target, judged on the drives' object; the log shows the one fault reset and every drive disabled at the end."""
-    from kejia_arm.control.pick_task import PLACE_AGAIN
-
     code = ("import json, sys; from tests.control.hil.test_pick_recovery import _recovered_pick; "
             "print('RESULT ' + json.dumps(_recovered_pick(*json.loads(sys.argv[1])), default=str))")
     args = json.dumps([seed, list(sets), segment, node, str(tmp_path)])
@@ -285,7 +292,7 @@ def test_the_recovered_pick_places_within_1_cm_whatever_the_plan(tmp_path, seed,
         names = [s["name"] for s in r["segments"]]
         assert names.index("return") < names.index("again_set_down") < names.index("again_retreat"), names
     log = r["can_log"]
-    d = _decode(log, False)
+    d = _decode(log, "can.mode=csp" in sets)
     emcy = [e for e in d["emcy"] if e[1] == node]
     assert emcy, d["emcy"]
     _check_controlwords(d, emcy[0][0])
