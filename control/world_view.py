@@ -515,7 +515,9 @@ def _world_of(
     if s.fine_voxel > 0:
         for lo, hi in fine_boxes(world.grid, [obj.X_WO[:3, 3], obj.X_WO_place[:3, 3], *[X[:3, 3] for X in was_at]]):
             world.hand_over(lo, hi)
-            fine.append(build_perceived_world(views, GridSpec(tuple(lo), tuple(hi), s.fine_voxel), **kw))
+            # only the points inside a finer grid make its voxels (the coarse world keeps the rest)
+            fine.append(build_perceived_world(views, GridSpec(tuple(lo), tuple(hi), s.fine_voxel), outside_points=False,
+                                              **kw))
     world.fine = fine
     seen: tuple[Obstacle, ...] = world.obstacles()
     for k, f in enumerate(fine):

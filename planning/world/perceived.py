@@ -492,14 +492,174 @@ def voxel_boxes(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.
     return lo, hi
 
 
+class _Readings:
+    """One view's depth as the build reads it, made only where it is read: which pixels hold a reading (the raw
+    image's; smoothing keeps them), and the depth at a pixel - :func:`smooth_depth`'s value at it, computed the
+    first time it is asked for by the same operations in the same order (so the same number as the whole image's
+    smoothing), or the raw reading without smoothing (``gate`` 0). Kept with the view (one per gate): the grids
+    of a build and the later builds from the same views share it."""
+
+    def __init__(self, view: DepthView, gate: float) -> None:
+        self.view, self.gate = view, gate
+        z = view.depth
+        self.valid = np.isfinite(z) & (z > 0)
+        self._z = z
+        self._raw_max = float(z[self.valid].max()) if self.valid.any() else None
+        if gate > 0:
+            self._out = np.empty(z.shape)
+            self._done = np.zeros(z.shape, dtype=bool)
+
+    @classmethod
+    def of(cls, view: DepthView, gate: float) -> _Readings:
+        key = f"_readings_{gate!r}"
+        got = view.__dict__.get(key)
+        if got is None:
+            got = view.__dict__[key] = cls(view, gate)
+        return got
+
+    def depth_at(self, rows: NDArray[np.int64], cols: NDArray[np.int64]) -> NDArray[np.float64]:
+        """The (smoothed) depth at pixels (rows, cols), each inside the image."""
+        if self.gate <= 0:
+            return self._z[rows, cols]
+        todo = ~self._done[rows, cols]
+        if todo.any():
+            r, c = rows[todo], cols[todo]
+            self._out[r, c] = self._smooth_pixels(r, c)
+            self._done[r, c] = True
+        return self._out[rows, cols]
+
+    def _sums(self, own: Any, own_ok: Any, neighbour: Any) -> NDArray[np.float64]:
+        """smooth_depth's mean for pixels whose own depth (0 without a reading) and validity are ``own``,
+        ``own_ok``; ``neighbour(dr, dc)`` gives the (depth, has a reading) of each one's neighbour at that offset
+        (0, False outside the image). The sums in smooth_depth's order."""
+        total = np.zeros(own.shape)
+        count = np.zeros(own.shape)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                n, n_ok = neighbour(dr, dc)
+                use = n_ok & (np.abs(n - own) <= self.gate)
+                total += np.where(use, n, 0.0)
+                count += use
+        return total / np.maximum(count, 1.0)
+
+    def _smooth_pixels(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.float64]:
+        z, ok, (h, w) = self._z.ravel(), self.valid.ravel(), self._z.shape
+        at = r * w + c
+        own_ok = ok[at]
+        own = np.where(own_ok, z[at], 0.0)
+
+        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+            q = at + (dr * w + dc)
+            n_ok = np.take(ok, q, mode="clip") & (r + dr >= 0) & (r + dr < h) & (c + dc >= 0) & (c + dc < w)
+            return np.where(n_ok, np.take(z, q, mode="clip"), 0.0), n_ok
+
+        return np.where(own_ok, self._sums(own, own_ok, neighbour), z[at])
+
+    def smooth_lattice(self, stride: int, window: tuple[int, int, int, int] | None = None) -> None:
+        """Smooth every ``stride``-th row and column (of the ``window``, as :meth:`lattice`) at once, by slices."""
+        if self.gate <= 0:
+            return
+        h, w = self._z.shape
+        r0, r1, c0, c1 = window if window is not None else (0, h - 1, 0, w - 1)
+        a, b = -(-r0 // stride) * stride, -(-c0 // stride) * stride  # the first lattice row and column
+        if a > r1 or b > c1 or self._done[a : r1 + 1 : stride, b : c1 + 1 : stride].all():
+            return
+        ra, ca = (r1 - a) // stride * stride + a, (c1 - b) // stride * stride + b  # the last ones
+        # the rows a-1 .. ra+1 and columns b-1 .. ca+1, nothing (0, no reading) outside the image
+        pad = np.zeros((ra - a + 3, ca - b + 3))
+        okp = np.zeros(pad.shape, dtype=bool)
+        top, bottom, left, right = max(a - 1, 0), min(ra + 2, h), max(b - 1, 0), min(ca + 2, w)
+        sub = (slice(top - a + 1, bottom - a + 1), slice(left - b + 1, right - b + 1))
+        okp[sub] = self.valid[top:bottom, left:right]
+        pad[sub] = np.where(okp[sub], self._z[top:bottom, left:right], 0.0)
+        nr, nc = (ra - a) // stride + 1, (ca - b) // stride + 1
+
+        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+            rs, cs = 1 + dr, 1 + dc
+            cut = (slice(rs, rs + (nr - 1) * stride + 1, stride), slice(cs, cs + (nc - 1) * stride + 1, stride))
+            return pad[cut], okp[cut]
+
+        own, own_ok = neighbour(0, 0)
+        lat = (slice(a, ra + 1, stride), slice(b, ca + 1, stride))
+        self._out[lat] = np.where(own_ok, self._sums(own, own_ok, neighbour), self._z[lat])
+        self._done[lat] = True
+
+    def farthest(self, cap: float) -> float | None:
+        """The farthest (smoothed) reading, or ``cap`` if that is nearer (None without a reading). A smoothed
+        reading is a mean of raw ones within the gate of it, so the farthest lies within the gate under the raw
+        farthest: where that is still beyond ``cap`` by two gates, no pixel needs smoothing to know it."""
+        raw = self._raw_max
+        if raw is None:
+            return None
+        if self.gate <= 0 or raw - 2.0 * self.gate >= cap:
+            return min(raw, cap)
+        self.smooth_lattice(1)
+        return min(float(self._out[self.valid].max()), cap)
+
+    def lattice(
+        self, stride: int, window: tuple[int, int, int, int] | None = None
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+        """The pixels with a reading on every ``stride``-th row and column (row-major, as
+        :meth:`DepthView.points`), only those in ``window`` (first row, last row, first column, last column)
+        if given, and their (smoothed) depths."""
+        self.smooth_lattice(stride, window)
+        if window is None:
+            rows, cols = np.nonzero(self.valid[::stride, ::stride])
+            rows, cols = rows * stride, cols * stride
+        else:
+            r0, r1, c0, c1 = window
+            a, b = -(-r0 // stride), -(-c0 // stride)  # the first lattice row and column in the window
+            rows, cols = np.nonzero(self.valid[a * stride : r1 + 1 : stride, b * stride : c1 + 1 : stride])
+            rows, cols = (rows + a) * stride, (cols + b) * stride
+        return rows, cols, self.depth_at(rows, cols)
+
+    def pixel_points(
+        self, rows: NDArray[np.int64], cols: NDArray[np.int64], zz: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
+        """The points (n, 3) in W of pixels (rows, cols) with a reading, at depths ``zz`` (default: read here);
+        the arithmetic of :meth:`DepthView.pixel_points`."""
+        K, X = self.view.camera, self.view.X_WC
+        zz = self.depth_at(rows, cols) if zz is None else zz
+        p_C = np.column_stack([(cols + 0.5 - K.cx) / K.fx * zz, (rows + 0.5 - K.cy) / K.fy * zz, zz])
+        return p_C @ X[:3, :3].T + X[:3, 3]
+
+
+def _window(view: DepthView, grid: GridSpec) -> tuple[tuple[int, int, int, int], float, float] | None:
+    """Where a reading inside the grid's box can lie in ``view``: the pixel window (first row, last row, first
+    column, last column) holding the box's image and the range of depths (m) of its corners, each widened (two
+    pixels, 1 mm plus a millionth); None where a corner is not in front of the camera (the image of the box is then
+    not the hull of its corners'). The box is the voxels' (``lo`` + shape x voxel, which may reach past ``hi``). A
+    point inside the box projects inside the hull of the corners' images and lies between the nearest and the
+    farthest corner's depth, so a pixel outside the window, or whose reading is outside that range, gives no point
+    inside the grid."""
+    K = view.camera
+    lo = np.asarray(grid.lo, dtype=float)
+    top = np.maximum(np.asarray(grid.hi, dtype=float), lo + np.asarray(grid.shape) * grid.voxel)
+    corners = np.array(np.meshgrid(*zip(lo, top, strict=True), indexing="ij")).reshape(3, -1).T
+    p = (corners - view.X_WC[:3, 3]) @ view.X_WC[:3, :3]
+    z = p[:, 2]
+    if np.any(z <= 1e-3):
+        return None
+    u, v = K.fx * p[:, 0] / z + K.cx, K.fy * p[:, 1] / z + K.cy
+    c0, c1 = max(0, math.floor(u.min()) - 2), min(K.width - 1, math.ceil(u.max()) + 2)
+    r0, r1 = max(0, math.floor(v.min()) - 2), min(K.height - 1, math.ceil(v.max()) + 2)
+    if c1 < c0 or r1 < r0:
+        return (0, -1, 0, -1), 0.0, 0.0
+    slack = 1e-3 + 1e-6 * float(z.max())
+    return (r0, r1, c0, c1), float(z.min()) - slack, float(z.max()) + slack
+
+
 def _carve(
-    view: DepthView, centres: NDArray[np.float64], tol: float, known: Sequence[Sequence[Any]] = ()
+    view: DepthView, centres: NDArray[np.float64], tol: float, known: Sequence[Sequence[Any]] = (),
+    readings: _Readings | None = None,
 ) -> NDArray[np.bool_]:
     """The voxel centres (m, 3) that ``view`` sees through: each projects onto a valid pixel whose depth
     is beyond it by more than ``tol``; or, where the pixel's reading lies on one of the ``known`` shapes
     (within its margin: the robot's or a replaced one's), beyond the centre at all (what lies behind is
     that shape's). The readings are tested against the shapes only for the centres within ``tol`` in front
-    of them, the only ones the answer depends on."""
+    of them, the only ones the answer depends on. ``readings``: the view's depth as the build reads it
+    (default: the view's own)."""
+    rd = readings if readings is not None else _Readings(view, 0.0)
     K = view.camera
     R, t = view.X_WC[:3, :3], view.X_WC[:3, 3]
     p = (centres - t) @ R
@@ -511,13 +671,13 @@ def _carve(
     v = np.floor(K.fy * p[front, 1] / zf + K.cy).astype(np.int64)
     ok = (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height)
     idx, u, v = front[ok], u[ok], v[ok]
-    d = view.depth[v, u]
-    gap = np.where(np.isfinite(d) & (d > 0), d - z[idx], -np.inf)
+    d = rd.depth_at(v, u)
+    gap = np.where(rd.valid[v, u], d - z[idx], -np.inf)
     free[idx] = gap > tol
     close = np.flatnonzero((gap > 0) & (gap <= tol))
     if known and close.size:
         pix, inverse = np.unique(v[close] * K.width + u[close], return_inverse=True)
-        on_known = _near_any(view.pixel_points(pix // K.width, pix % K.width), known, 0.0)
+        on_known = _near_any(rd.pixel_points(pix // K.width, pix % K.width), known, 0.0)
         free[idx[close[on_known[inverse]]]] = True
     return free
 
@@ -526,7 +686,8 @@ def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]
     """Each valid reading (finite, > 0) replaced by the mean of the valid readings of its 3 x 3 neighbourhood
     that lie within ``gate`` (m) of it: the axial noise of a surface's readings falls about threefold, and a
     reading is never averaged with one across a depth step larger than ``gate`` (an edge stays where it was
-    read, its points moved along their rays by less than ``gate``). Pixels without a reading stay without."""
+    read, its points moved along their rays by less than ``gate``). Pixels without a reading stay without.
+    (The build smooths only the pixels it reads, by the same sums: :class:`_Readings`.)"""
     z = np.asarray(depth, dtype=float)
     ok = np.isfinite(z) & (z > 0)
     zz = np.where(ok, z, 0.0)
@@ -546,27 +707,18 @@ def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]
     return np.where(ok, total / np.maximum(count, 1.0), z)
 
 
-def _smoothed(view: DepthView, gate: float) -> DepthView:
-    """The view with :func:`smooth_depth` applied (made once per view and gate)."""
-    key = f"_smoothed_{gate!r}"
-    cached = view.__dict__.get(key)
-    if cached is None:
-        cached = DepthView(smooth_depth(view.depth, gate), view.camera, view.X_WC, view.robot)
-        view.__dict__[key] = cached
-    return cached
-
-
-def _stride(view: DepthView, grid: GridSpec) -> int:
+def _stride(view: DepthView, grid: GridSpec, readings: _Readings | None = None) -> int:
     """Every how many pixels a view is read: the pixel spacing at the farthest reading inside the grid's
     reach (no farther than the grid's farthest corner) stays within half a voxel, so every obstacle a voxel
     wide still leaves points in its voxels; within a quarter of a voxel for the fine grids (at most
-    :data:`FINE_STRIDE_VOXEL`), whose boxes are cut to their points with the spacing as margin."""
-    z = view.depth[np.isfinite(view.depth) & (view.depth > 0)]
-    if z.size == 0:
-        return 1
+    :data:`FINE_STRIDE_VOXEL`), whose boxes are cut to their points with the spacing as margin. ``readings``:
+    the view's depth as the build reads it (default: the view's own)."""
     corners = np.array(np.meshgrid(*zip(grid.lo, grid.hi, strict=True), indexing="ij")).reshape(3, -1).T
     reach = float(np.linalg.norm(corners - view.X_WC[:3, 3], axis=1).max())
-    spacing = min(float(z.max()), reach) / min(view.camera.fx, view.camera.fy)
+    far = (readings if readings is not None else _Readings(view, 0.0)).farthest(reach)
+    if far is None:
+        return 1
+    spacing = far / min(view.camera.fx, view.camera.fy)
     share = 0.25 if grid.voxel <= FINE_STRIDE_VOXEL else 0.5
     return max(1, int(share * grid.voxel / spacing))
 
@@ -582,6 +734,7 @@ def build_perceived_world(
     depth_tol: float = 0.01,
     unseen_occupied: bool = True,
     smooth_gate: float = SMOOTH_GATE,
+    outside_points: bool = True,
 ) -> PerceivedWorld:
     """The collision world that ``views`` show (see the module docstring for each step).
 
@@ -589,7 +742,9 @@ def build_perceived_world(
     the views; ``replace``: shapes (and poses, and optionally a margin of their own instead of
     ``replace_margin``) whose points are removed because the planner models them itself. Margins and
     ``depth_tol`` in m. ``smooth_gate`` (m; 0 = off): each view's depth is first smoothed
-    (:func:`smooth_depth`) with that gate."""
+    (:func:`smooth_depth`) with that gate (only where it is read). ``outside_points``: keep the points that fall
+    outside the grid too (they make no voxel); False keeps, filters and counts only those inside it, which leaves
+    the voxels, and so the obstacles, as they are, and spares the readings outside the grid's image."""
     for name, v, hi in (("robot_margin", robot_margin, 0.2), ("replace_margin", replace_margin, 0.2)):
         if not (math.isfinite(v) and 0.0 <= v <= hi):
             raise InputError(f"{name} {v!r} m is outside [0, {hi}]")
@@ -599,8 +754,6 @@ def build_perceived_world(
         raise InputError("a perceived world needs at least one depth view")
     if not (math.isfinite(smooth_gate) and 0.0 <= smooth_gate <= 0.05):
         raise InputError(f"smooth_gate {smooth_gate!r} m is outside [0, 0.05]")
-    if smooth_gate > 0:
-        views = [_smoothed(v, smooth_gate) for v in views]
     centres = grid.centres().reshape(-1, 3)
     h = grid.voxel * math.sqrt(3.0) / 2.0
     seen = np.zeros(centres.shape[0], dtype=bool)
@@ -608,10 +761,18 @@ def build_perceived_world(
     spacing: list[NDArray[np.float64]] = []
     poses: dict[int, Sequence[Any]] = {}
     for view in views:
+        rd = _Readings.of(view, smooth_gate)
         robot_v: Sequence[Any] = view.robot or robot
         poses.setdefault(id(robot_v), robot_v)
-        stride = _stride(view, grid)
-        pts = view.points(stride)
+        stride = _stride(view, grid, rd)
+        window = None if outside_points else _window(view, grid)
+        rows, cols, zz = rd.lattice(stride, None if window is None else window[0])
+        if window is not None:
+            near = (zz >= window[1]) & (zz <= window[2])
+            rows, cols, zz = rows[near], cols[near], zz[near]
+        pts = rd.pixel_points(rows, cols, zz)
+        if not outside_points:
+            pts = pts[grid.index(pts)[1]]
         # a point's depth along the optical axis, times the stride over the focal length: the spacing round it
         step = ((pts - view.X_WC[:3, 3]) @ view.X_WC[:3, 2]) * (stride / min(view.camera.fx, view.camera.fy))
         self_near = _near_any(pts, robot_v, robot_margin)
@@ -621,7 +782,7 @@ def build_perceived_world(
         spacing.append(step[~rep_near])
         n_self, n_rep = n_self + int(self_near.sum()), n_rep + int(rep_near.sum())
         known = [*_grown(robot_v, robot_margin, 0.0), *_grown(replace, replace_margin, 0.0)]
-        seen |= _carve(view, centres, depth_tol + h, known)
+        seen |= _carve(view, centres, depth_tol + h, known, rd)
     pts = np.concatenate(kept)
     shape3 = grid.shape
     occupied = np.zeros(shape3, dtype=bool)
