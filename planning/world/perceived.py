@@ -402,14 +402,10 @@ class PerceivedWorld:
 
     @staticmethod
     def _box_obstacles(prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[Obstacle, ...]:
-        out = []
-        for k, (a, b) in enumerate(zip(lo, hi, strict=True)):
-            X = np.eye(4)  # axis-aligned: a translation only
-            X[:3, 3] = (a + b) / 2
-            size = b - a
-            out.append(Obstacle(f"{prefix}_{k}", Box((float(size[0]), float(size[1]), float(size[2]))), X,
-                                PERCEIVED_COLOR))
-        return tuple(out)
+        X = np.tile(np.eye(4), (lo.shape[0], 1, 1))  # axis-aligned: a translation only
+        X[:, :3, 3] = (lo + hi) / 2
+        return tuple(Obstacle(f"{prefix}_{k}", Box((a, b, c)), X[k], PERCEIVED_COLOR)
+                     for k, (a, b, c) in enumerate((hi - lo).tolist()))
 
     def summary(self) -> dict[str, object]:
         out: dict[str, object] = {

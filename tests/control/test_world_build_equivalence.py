@@ -109,6 +109,28 @@ def _ref_build(views: Sequence[DepthView], grid: GridSpec, *, robot=(), robot_ma
                           point_spacing=np.concatenate(spacing))
 
 
+def _ref_boxes(prefix: str, lo: np.ndarray, hi: np.ndarray) -> tuple[Obstacle, ...]:
+    out = []
+    for k, (a, b) in enumerate(zip(lo, hi, strict=True)):
+        X = np.eye(4)
+        X[:3, 3] = (a + b) / 2
+        size = b - a
+        out.append(Obstacle(f"{prefix}_{k}", Box((float(size[0]), float(size[1]), float(size[2]))), X,
+                            P.PERCEIVED_COLOR))
+    return tuple(out)
+
+
+def _ref_obstacles(w: PerceivedWorld, prefix: str = "perceived", whole_cells: bool = False) -> tuple[Obstacle, ...]:
+    """PerceivedWorld.obstacles as it was: one box obstacle made at a time."""
+    if whole_cells:
+        return _ref_boxes(prefix, *w._metric(*w.boxes()))
+    olo, ohi = P.voxel_boxes(w.occupied)
+    out = _ref_boxes(prefix, *w._cut_to_points(olo, ohi, None)) if olo.shape[0] else ()
+    if w.unseen_occupied:
+        out += _ref_boxes(f"{prefix}_unseen", *w._metric(*P.voxel_boxes(w.unseen)))
+    return out
+
+
 def _ref_world_of(sc, scene, name, est, views):
     """control.world_view._world_of with the reference build (the finer grids' points outside them kept)."""
     s = sc.perceived
@@ -125,9 +147,9 @@ def _ref_world_of(sc, scene, name, est, views):
         world.hand_over(lo, hi)
         fine.append(_ref_build(views, GridSpec(tuple(lo), tuple(hi), s.fine_voxel), **kw))
     world.fine = fine
-    seen = world.obstacles()
+    seen = _ref_obstacles(world)
     for k, f in enumerate(fine):
-        seen += f.obstacles(f"perceived_fine{k}")
+        seen += _ref_obstacles(f, f"perceived_fine{k}")
     if support is not None:
         seen = (Obstacle("perceived_support", support[0], support[1], (0.5, 0.4, 0.3, 1.0)), *seen)
     return world, seen
@@ -157,8 +179,9 @@ def _same_world(new: PerceivedWorld, ref: PerceivedWorld, inside_only: bool) -> 
 def _same_obstacles(a: tuple[Obstacle, ...], b: tuple[Obstacle, ...]) -> None:
     assert [o.name for o in a] == [o.name for o in b]
     for x, y in zip(a, b, strict=True):
-        assert x.shape == y.shape, x.name  # Box sizes compared as floats, exactly
+        assert x.shape == y.shape and x.color == y.color, x.name  # Box sizes compared as floats, exactly
         np.testing.assert_array_equal(x.X_WG, y.X_WG, err_msg=x.name)
+        assert x.X_WG.shape == (4, 4) and x.X_WG.dtype == np.float64
 
 
 # ---------------------------------------------------------------- the pick's own views
@@ -277,7 +300,7 @@ def test_random_views_and_grids_give_the_whole_image_builds_world() -> None:
         _same_world(full, ref, inside_only=False)
         _same_world(cut, ref, inside_only=True)
         for w in (full, cut):
-            _same_obstacles(w.obstacles(), ref.obstacles())
-            _same_obstacles(w.obstacles(whole_cells=True), ref.obstacles(whole_cells=True))
+            _same_obstacles(w.obstacles(), _ref_obstacles(ref))
+            _same_obstacles(w.obstacles(whole_cells=True), _ref_obstacles(ref, whole_cells=True))
         windowed += int(any(P._window(v, grid) is not None for v in views))
     assert windowed > cases // 2  # most cases read a window of the image
