@@ -24,7 +24,9 @@
  * Order of the tests: each link's coarse sphere (containing its outer spheres) against an
  * obstacle first, the link's spheres only where it is near; obstacles beyond the arm's reach
  * are dropped by the packer, and above GRID_MIN_OBSTACLES a uniform grid over the obstacles'
- * bounds gives each link only those near its coarse sphere (the broad phase). Configurations are taken four at a time ("lanes"); the lane code
+ * bounds gives each link only those near its coarse sphere (the broad phase: cells twice the median
+ * obstacle's largest edge, 0.04 to 0.15 m; a link hanging from the mount frame, whose ball never
+ * moves, has its candidates looked up once, when the grid is made). Configurations are taken four at a time ("lanes"); the lane code
  * is compiled twice, for AVX2 and for plain scalar code, from the same source (the file
  * includes itself), with the same arithmetic (no contraction into FMA: -ffp-contract=off),
  * so both give the same bits and the same verdicts. The AVX2 copy is chosen at run time when
@@ -58,6 +60,7 @@
 #define GRID_MIN_OBSTACLES 24
 #define GRID_MAX_CELLS 48 /* per axis */
 #define GRID_MIN_CELL 0.15 /* m: about a link's coarse ball */
+#define GRID_SMALL_CELL 0.04 /* m: the smallest cell, for scenes of many small obstacles (a perceived world's boxes) */
 
 enum { V_FREE = 0, V_HIT = 1, V_UNSURE = 2, V_SKIPPED = 3 };
 
@@ -114,6 +117,8 @@ typedef struct {
     double glo[3], gcell;
     int *gstart, *gitems; /* cell c holds gitems[gstart[c] .. gstart[c + 1]) */
     int *stamp, stamp_now, *cand;
+    /* per link whose coarse ball hangs from B (it never moves): the grid's candidates, found once (NULL: none) */
+    int **fixed_cand, *fixed_n;
 } Model;
 
 /* Placed sphere centres of one block of W configurations, lanes innermost. */
@@ -888,7 +893,11 @@ static SK_ATTR int SK(block_test)(Model *m, Block *b, int nl, int stop_any, int 
         const Link *L = &m->link[k];
         const double *cc = b->cc + 3 * W * k;
         int nc = m->E;
-        if (m->grid_on) {
+        const int *cand = m->cand;
+        if (m->grid_on && m->fixed_cand && m->fixed_cand[k]) {
+            cand = m->fixed_cand[k];
+            nc = m->fixed_n[k];
+        } else if (m->grid_on) {
             double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
             const double r = m->coarse[k].r;
             for (int l = 0; l < W; l++) {
@@ -903,7 +912,7 @@ static SK_ATTR int SK(block_test)(Model *m, Block *b, int nl, int stop_any, int 
             nc = grid_query(m, lo, hi);
         }
         for (int ci = 0; ci < nc && active; ci++) {
-            const Obstacle *o = &m->obs[m->grid_on ? m->cand[ci] : ci];
+            const Obstacle *o = &m->obs[m->grid_on ? cand[ci] : ci];
             if ((L->gbits & ~o->skip) == 0)
                 continue;
             int near = SK(near_obstacle)(o, cc, cc + W, cc + 2 * W, m->coarse[k].r2, 0) & active;
@@ -1096,6 +1105,12 @@ static int get_i64(PyObject *o, Py_buffer *v, Py_ssize_t row, const char *what)
     return 0;
 }
 
+static int cmp_double(const void *a, const void *b)
+{
+    const double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
 /* The grid over the obstacles' bounds in B (each obstacle's box: sum_i e_i |u_i| per axis), made when
  * there are at least GRID_MIN_OBSTACLES. */
 static int grid_build(Model *m)
@@ -1122,7 +1137,26 @@ static int grid_build(Model *m)
     double ext = 0.0;
     for (int r = 0; r < 3; r++)
         ext = hi[r] - lo[r] > ext ? hi[r] - lo[r] : ext;
-    m->gcell = ext / GRID_MAX_CELLS > GRID_MIN_CELL ? ext / GRID_MAX_CELLS : GRID_MIN_CELL;
+    /* the cell: twice the median obstacle's largest box edge, within GRID_SMALL_CELL .. GRID_MIN_CELL (small
+     * obstacles in big cells make each query test many that are far; small cells make it visit many cells),
+     * and no more than GRID_MAX_CELLS per axis */
+    double *edge = malloc(sizeof(double) * (size_t)m->E);
+    if (!edge) {
+        free(box);
+        PyErr_NoMemory();
+        return -1;
+    }
+    for (int e = 0; e < m->E; e++) {
+        double big = 0.0;
+        for (int r = 0; r < 3; r++)
+            big = box[6 * e + 3 + r] - box[6 * e + r] > big ? box[6 * e + 3 + r] - box[6 * e + r] : big;
+        edge[e] = big;
+    }
+    qsort(edge, (size_t)m->E, sizeof(double), cmp_double);
+    double cell = 2.0 * edge[m->E / 2];
+    free(edge);
+    cell = cell < GRID_SMALL_CELL ? GRID_SMALL_CELL : (cell > GRID_MIN_CELL ? GRID_MIN_CELL : cell);
+    m->gcell = ext / GRID_MAX_CELLS > cell ? ext / GRID_MAX_CELLS : cell;
     size_t cells = 1;
     for (int r = 0; r < 3; r++) {
         m->glo[r] = lo[r];
@@ -1174,11 +1208,41 @@ static int grid_build(Model *m)
     free(box);
     m->stamp_now = 0;
     m->grid_on = 1;
+    /* the links that hang from B: their coarse ball's candidates are the same in every configuration */
+    m->fixed_cand = calloc((size_t)m->K + 1, sizeof(int *));
+    m->fixed_n = calloc((size_t)m->K + 1, sizeof(int));
+    if (!m->fixed_cand || !m->fixed_n) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    for (int k = 0; k < m->K; k++) {
+        const Ball *c = &m->coarse[k];
+        if (c->frame != 0)
+            continue;
+        double lo[3], hi[3];
+        for (int i = 0; i < 3; i++) { /* the lane code's bounds of the placed centre (B: the identity frame) */
+            lo[i] = c->c[i] - c->r;
+            hi[i] = c->c[i] + c->r;
+        }
+        const int n = grid_query(m, lo, hi);
+        m->fixed_cand[k] = malloc(sizeof(int) * (size_t)(n + 1));
+        if (!m->fixed_cand[k]) {
+            PyErr_NoMemory();
+            return -1;
+        }
+        memcpy(m->fixed_cand[k], m->cand, sizeof(int) * (size_t)n);
+        m->fixed_n[k] = n;
+    }
     return 0;
 }
 
 static void model_dealloc(Model *m)
 {
+    if (m->fixed_cand)
+        for (int k = 0; k < m->K; k++)
+            free(m->fixed_cand[k]);
+    free(m->fixed_cand);
+    free(m->fixed_n);
     free(m->gstart);
     free(m->gitems);
     free(m->stamp);

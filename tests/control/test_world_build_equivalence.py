@@ -304,3 +304,36 @@ def test_random_views_and_grids_give_the_whole_image_builds_world() -> None:
             _same_obstacles(w.obstacles(whole_cells=True), _ref_obstacles(ref, whole_cells=True))
         windowed += int(any(P._window(v, grid) is not None for v in views))
     assert windowed > cases // 2  # most cases read a window of the image
+
+
+# ---------------------------------------------------------------- the checks against a perceived world
+
+
+@pytest.mark.parametrize("scene_name,seed", [("shelf_pick", 2), ("cluttered_table", 3)])
+def test_the_kernels_verdicts_in_the_picks_world_are_fcls(scene_name: str, seed: int) -> None:
+    """The kernel's grid over a perceived world's hundreds of small boxes (its cell from their size; the links that
+    hang from the mount looked up once): on seeded uniform and near-contact configurations, the model's verdicts,
+    one at a time and in batches, are plain FCL's, and both lane codes agree."""
+    from kejia_arm.planning.collision import _sphere_kernel
+    from kejia_arm.planning.collision.collision_model import CollisionModel
+    from tests.planning.collision.test_collision import _near_contact, _random_q
+    from tests.planning.collision.test_sphere_kernel import _lanes
+
+    sc, scene, name, est, views = _pick_views(scene_name, seed)
+    _world, seen, _ = _world_of(sc, scene, name, est, views)
+    model = CollisionModel(dataclasses.replace(scene, obstacles=seen))
+    assert model.kernel_summary["obstacles_in_reach"] > 200  # the grid's (above 24)
+    rng = np.random.default_rng(seed)
+    Q = _random_q(model, rng, sized(3000, 600))
+    ref = np.array([model.in_collision_fcl(q) for q in Q])
+    B = _near_contact(model, rng, Q[:200], ref[:200], sized(150, 30))
+    Q = np.concatenate([Q, B])
+    ref = np.concatenate([ref, [model.in_collision_fcl(q) for q in B]])
+    assert 0.2 < ref.mean() < 0.9
+    assert np.array_equal(model.in_collision_batch(Q), ref)
+    assert np.array_equal(np.array([model.in_collision(q) for q in Q]), ref)
+    if _sphere_kernel.avx2():
+        with _lanes(False):
+            scalar = model.kernel_verdicts(Q)
+        with _lanes(True):
+            assert np.array_equal(model.kernel_verdicts(Q), scalar)
