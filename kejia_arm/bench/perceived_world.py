@@ -18,7 +18,8 @@ the object from :func:`~kejia_arm.control.perceive.look_around`), for each voxel
   voxel grid, filters, carving, box decomposition: the pick's ``_world_of``) and the collision model made from
   the resulting scene; medians over the runs.
 
-The world's size is reported with it: points kept (in the grid and in all), voxels, blocking voxels, boxes.
+The world's size is reported with it: points kept (in the grid and in all), voxels, blocking voxels, boxes (the box
+obstacles the planner is given, the support box not counted; the one view's too).
 """
 
 from __future__ import annotations
@@ -179,7 +180,7 @@ def _one_view(sc: Any, truth: Any, plan_scene: Any, name: str, sight: Any, q0: A
         parts["noise"].append(clock() - t)
         view = DepthView(np.asarray(depth, dtype=float), K, X, robot)
         t, c = clock(), time.process_time()
-        world, seen, _support = _world_of(sc, plan_scene, name, sight.estimate, [view])
+        world, seen, has_support = _world_of(sc, plan_scene, name, sight.estimate, [view])
         parts["build"].append(clock() - t)
         parts["build_cpu"].append(time.process_time() - c)
         scene = dataclasses.replace(plan_scene, obstacles=seen)
@@ -195,7 +196,9 @@ def _one_view(sc: Any, truth: Any, plan_scene: Any, name: str, sight: Any, q0: A
         "view_to_world_cpu_s": med["build_cpu_s"] + med["collision_model_cpu_s"],
         "renderer_construction_s": t_make,
         "points_kept": int(world.points.shape[0]),
-        "boxes": int(world.boxes()[0].shape[0]),
+        # the box obstacles the pick would plan against from this view (the coarse and the finer grids', cut to
+        # their points), the support box not counted: as the world's "boxes"
+        "boxes": len(seen) - int(has_support),
         "pixels": int(K.width * K.height),
     }
 

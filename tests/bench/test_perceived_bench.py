@@ -34,6 +34,7 @@ def test_the_perceived_costs_are_reported(capsys) -> None:
 
     K = intrinsics(load_scenario().camera)
     assert v["pixels"] == K.width * K.height and 0 < v["points_kept"] <= v["pixels"]
+    assert isinstance(v["boxes"], int) and v["boxes"] > 0  # the one view's obstacles (the support box left out)
 
 
 @pytest.mark.parametrize(
