@@ -26,7 +26,8 @@
  * are dropped by the packer, and above GRID_MIN_OBSTACLES a uniform grid over the obstacles'
  * bounds gives each link only those near its coarse sphere (the broad phase: cells twice the median
  * obstacle's largest edge, 0.04 to 0.15 m; a link hanging from the mount frame, whose ball never
- * moves, has its candidates looked up once, when the grid is made). Configurations are taken four at a time ("lanes"); the lane code
+ * moves, has its candidates looked up once, when the grid is made, and cut to those its ball is near
+ * at their first use). Configurations are taken four at a time ("lanes"); the lane code
  * is compiled twice, for AVX2 and for plain scalar code, from the same source (the file
  * includes itself), with the same arithmetic (no contraction into FMA: -ffp-contract=off),
  * so both give the same bits and the same verdicts. The AVX2 copy is chosen at run time when
@@ -117,8 +118,10 @@ typedef struct {
     double glo[3], gcell;
     int *gstart, *gitems; /* cell c holds gitems[gstart[c] .. gstart[c + 1]) */
     int *stamp, stamp_now, *cand;
-    /* per link whose coarse ball hangs from B (it never moves): the grid's candidates, found once (NULL: none) */
+    /* per link whose coarse ball hangs from B (it never moves): the grid's candidates, found once (NULL: none),
+     * cut at their first use to those the ball is near (the same in every lane and every configuration) */
     int **fixed_cand, *fixed_n;
+    unsigned char *fixed_cut;
 } Model;
 
 /* Placed sphere centres of one block of W configurations, lanes innermost. */
@@ -895,6 +898,16 @@ static SK_ATTR int SK(block_test)(Model *m, Block *b, int nl, int stop_any, int 
         int nc = m->E;
         const int *cand = m->cand;
         if (m->grid_on && m->fixed_cand && m->fixed_cand[k]) {
+            if (!m->fixed_cut[k]) { /* keep the candidates the (unmoving) ball is near */
+                int n = 0;
+                for (int ci = 0; ci < m->fixed_n[k]; ci++) {
+                    const Obstacle *o = &m->obs[m->fixed_cand[k][ci]];
+                    if (SK(near_obstacle)(o, cc, cc + W, cc + 2 * W, m->coarse[k].r2, 0))
+                        m->fixed_cand[k][n++] = m->fixed_cand[k][ci];
+                }
+                m->fixed_n[k] = n;
+                m->fixed_cut[k] = 1;
+            }
             cand = m->fixed_cand[k];
             nc = m->fixed_n[k];
         } else if (m->grid_on) {
@@ -1211,7 +1224,8 @@ static int grid_build(Model *m)
     /* the links that hang from B: their coarse ball's candidates are the same in every configuration */
     m->fixed_cand = calloc((size_t)m->K + 1, sizeof(int *));
     m->fixed_n = calloc((size_t)m->K + 1, sizeof(int));
-    if (!m->fixed_cand || !m->fixed_n) {
+    m->fixed_cut = calloc((size_t)m->K + 1, 1);
+    if (!m->fixed_cand || !m->fixed_n || !m->fixed_cut) {
         PyErr_NoMemory();
         return -1;
     }
@@ -1243,6 +1257,7 @@ static void model_dealloc(Model *m)
             free(m->fixed_cand[k]);
     free(m->fixed_cand);
     free(m->fixed_n);
+    free(m->fixed_cut);
     free(m->gstart);
     free(m->gitems);
     free(m->stamp);
