@@ -29,6 +29,7 @@ grid is clear: the perceived world says nothing there (the modelled scene still 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -52,6 +53,12 @@ FINE_STRIDE_VOXEL = 0.01
 SMOOTH_GATE = 0.005
 #: Colour of the perceived obstacles in pictures and recordings.
 PERCEIVED_COLOR = (0.9, 0.6, 0.1, 0.5)
+
+
+def _all3(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``np.all(mask, axis=-1)`` of a mask whose last axis has 3 entries, as two ``&`` (numpy's reduction over so
+    short an axis costs several times more)."""
+    return mask[..., 0] & mask[..., 1] & mask[..., 2]
 
 
 class PinholeCamera(Protocol):
@@ -129,7 +136,7 @@ class GridSpec:
         if int(np.prod(self.shape)) > MAX_VOXELS:
             raise InputError(f"the grid would have {int(np.prod(self.shape))} voxels (at most {MAX_VOXELS})")
 
-    @property
+    @functools.cached_property
     def shape(self) -> tuple[int, int, int]:
         n = np.ceil((np.asarray(self.hi) - np.asarray(self.lo)) / self.voxel - 1e-9).astype(int)
         return (int(n[0]), int(n[1]), int(n[2]))
@@ -151,7 +158,7 @@ class GridSpec:
     def index(self, p: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
         """The voxel index (..., 3) of points p (..., 3), and whether it lies in the grid."""
         ijk = np.floor((p - np.asarray(self.lo)) / self.voxel).astype(np.int64)
-        inside = np.all((ijk >= 0) & (ijk < np.asarray(self.shape)), axis=-1)
+        inside = _all3((ijk >= 0) & (ijk < np.asarray(self.shape)))
         return ijk, inside
 
 
@@ -199,7 +206,7 @@ def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], marg
     # only the points in the box around every shape's reach sphere can be near one (a point set is cut once)
     c = np.array([X[:3, 3] for _, X, _, _ in spheres])
     r = np.array([reach for *_, reach in spheres])[:, None]
-    sub = np.flatnonzero(np.all((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0)), axis=1))
+    sub = np.flatnonzero(_all3((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0))))
     pts = points[sub]
     for shape, Xa, m, reach in spheres:
         d2 = np.einsum("ij,ij->i", pts - Xa[:3, 3], pts - Xa[:3, 3])
@@ -268,8 +275,8 @@ class PerceivedWorld:
         f, lo, top = self._lookup()
         u = (c - lo) / self.grid.voxel
         ijk = np.floor(u)
-        inside = np.all((ijk >= 0) & (ijk <= top), axis=-1)
-        i = np.clip(ijk, 0, top).astype(np.int64)
+        inside = _all3((ijk >= 0) & (ijk <= top))
+        i = np.minimum(np.maximum(ijk, 0), top).astype(np.int64)
         off = np.linalg.norm(u - ijk - 0.5, axis=-1) * self.grid.voxel
         d = f[i[..., 0], i[..., 1], i[..., 2]]
         return np.where(inside, np.where(d >= 0, d - off, d), np.inf)
@@ -295,7 +302,7 @@ class PerceivedWorld:
         become accounted here (neither occupied nor unseen). The box should be whole voxels of this grid
         (:meth:`GridSpec.aligned`), so that no voxel reaches out of it. Returns how many voxels were handed over."""
         c = self.grid.centres()
-        inside = np.all((c >= np.asarray(lo, dtype=float)) & (c <= np.asarray(hi, dtype=float)), axis=-1)
+        inside = _all3((c >= np.asarray(lo, dtype=float)) & (c <= np.asarray(hi, dtype=float)))
         self.occupied &= ~inside
         self.seen_free &= ~inside
         self.accounted |= inside
@@ -318,7 +325,7 @@ class PerceivedWorld:
         """Whether points p (..., 3) in W fall in an unseen voxel (of this grid, or of a finer one where it has one)."""
         c = np.asarray(p, dtype=float)
         ijk, inside = self.grid.index(c)
-        ijk = np.clip(ijk, 0, np.asarray(self.grid.shape) - 1)
+        ijk = np.minimum(np.maximum(ijk, 0), np.asarray(self.grid.shape) - 1)
         out = inside & self.unseen[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
         for f in self.fine:
             out |= f.unseen_at(c)
@@ -328,7 +335,7 @@ class PerceivedWorld:
         """Whether points p (..., 3) in W fall in an occupied voxel, of this grid or of a finer one."""
         c = np.asarray(p, dtype=float)
         ijk, inside = self.grid.index(c)
-        ijk = np.clip(ijk, 0, np.asarray(self.grid.shape) - 1)
+        ijk = np.minimum(np.maximum(ijk, 0), np.asarray(self.grid.shape) - 1)
         out = inside & self.occupied[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
         for f in self.fine:
             out |= f.occupied_at(c)
