@@ -345,6 +345,22 @@ def prepare_pick(
     prep.plan_scene = plan_scene
     q_plan = lead[-1].path[-1] if lead else q_start
     plan, status, message, times = plan_and_time(plan_scene, name, q_plan, scenario, say, lead=lead)
+    if status is PickStatus.NO_GRASP and prep.perceived is not None:
+        # no plan in the world seen so far: look where the refused grasps ran into unseen space, then plan again
+        from kejia_arm.control.world_view import REFUSAL_LOOKS, look_where_refused
+
+        for _ in range(REFUSAL_LOOKS):
+            looked = look_where_refused(scenario, prep.perceived, name, q_plan, scenario.gripper.open_width,
+                                        scenario.pick_plan_settings().params)
+            if not looked or not looked.get("views_added"):
+                break
+            say(f"looked where the refused grasps met unseen space ({looked['views_added']} views): planning again")
+            plan_scene, prep.world = prep.perceived.scene, prep.perceived.summary
+            plan, status, message, times_again = plan_and_time(plan_scene, name, q_plan, scenario, say, lead=lead)
+            times = {k: times.get(k, 0.0) + v for k, v in times_again.items()}
+            if status is not PickStatus.NO_GRASP:
+                break
+        prep.plan_scene = plan_scene
     prep.plan = plan
     prep.times["planning"] = time.perf_counter() - t0 - times.get("timing", 0.0)  # with the scene's loading
     if "timing" in times:

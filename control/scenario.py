@@ -68,6 +68,8 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float, str]] = {
     "perceived.replace_margin": (0, 0.1, "m"),
     "perceived.target_margin": (0, 0.1, "m"),
     "perceived.depth_tol": (0, 0.1, "m"),
+    "perceived.fine_depth_tol": (0, 0.1, "m"),
+    "perceived.unseen_split": (1, 4, "sub-cells an edge"),
     "perceived.reach": (0.2, 1.5, "m"),
     "perceived.height": (0.1, 1.5, "m"),
     "task.planning_timeout": (0.001, 600, "s"),
@@ -243,7 +245,9 @@ class PerceivedSettings:
     above it. Points within ``robot_margin`` (m) of the arm's collision geometry (measured joint angles), within
     ``replace_margin`` of the support's and ``target_margin`` of the target's estimated shape are removed (the
     planner gets those as shapes). ``depth_tol`` (m): how far beyond a voxel a reading must lie for the ray to have
-    passed it. ``unseen_occupied``: unseen space blocks. ``look_after_place``, ``survey_walk``: docs/pick.md."""
+    passed it. ``unseen_occupied``: unseen space blocks. ``unseen_split``: the finer grids' unseen voxels are parted in
+    that many sub-cells an edge and carved again with ``fine_depth_tol`` (m) in place of ``depth_tol`` (1 = off;
+    :func:`~kejia_arm.planning.world.perceived.refine_unseen`). ``look_after_place``, ``survey_walk``: docs/pick.md."""
 
     voxel: float = 0.02
     fine_voxel: float = 0.01
@@ -251,6 +255,8 @@ class PerceivedSettings:
     replace_margin: float = 0.015
     target_margin: float = 0.012
     depth_tol: float = 0.01
+    fine_depth_tol: float = 0.004
+    unseen_split: int = 2
     reach: float = 0.9
     height: float = 0.3
     unseen_occupied: bool = True

@@ -122,14 +122,18 @@ def next_views(
     world: PerceivedWorld, region: NDArray[np.bool_], looks: list[NDArray[np.float64]], camera: Any,
     depth_range: tuple[float, float], spheres: tuple[NDArray[np.float64], NDArray[np.float64]], floor_z: float,
     n: int = NBV_VIEWS,
+    points: NDArray[np.float64] | None = None,
 ) -> tuple[list[tuple[NDArray[np.float64], NDArray[np.float64]]], dict[str, Any]]:
     """Up to ``n`` camera positions (and the points they look at) that see the most of the unseen voxels in
-    ``region`` and in the world's finer grids (``PerceivedWorld.fine``), chosen greedily (each for the voxels
-    the ones before it leave); see the module docstring.
-    Positions inside a blocking voxel are skipped. Returns the views and what was chosen from what."""
-    target = np.argwhere(world.unseen & region)
-    pts = np.concatenate([np.asarray(world.grid.lo) + world.grid.voxel * (target + 0.5),
-                          *[f.unseen_centres() for f in world.fine]])
+    ``region`` and in the world's finer grids (``PerceivedWorld.fine``), or of the given unseen voxel centres
+    ``points`` (m, 3) instead, chosen greedily (each for the voxels the ones before it leave); see the module
+    docstring. Positions inside a blocking voxel are skipped. Returns the views and what was chosen from what."""
+    if points is None:
+        target = np.argwhere(world.unseen & region)
+        pts = np.concatenate([np.asarray(world.grid.lo) + world.grid.voxel * (target + 0.5),
+                              *[f.unseen_centres() for f in world.fine]])
+    else:
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
     info: dict[str, Any] = {"unseen_in_region": int(pts.shape[0]), "gains": []}
     if pts.shape[0] == 0:
         return [], info

@@ -26,7 +26,13 @@ from kejia_arm.control.scenario import Scenario
 from kejia_arm.errors import ScenarioError
 from kejia_arm.planning.collision.arm_geometry import load_arm_geometry
 from kejia_arm.planning.collision.collision_model import CollisionModel
-from kejia_arm.planning.world.perceived import DepthView, GridSpec, PerceivedWorld, build_perceived_world
+from kejia_arm.planning.world.perceived import (
+    DepthView,
+    GridSpec,
+    PerceivedWorld,
+    build_perceived_world,
+    refine_unseen,
+)
 from kejia_arm.planning.world.scene import Box, Obstacle, Scene, Shape
 from kejia_arm.planning.world.unmodelled import NAME_PREFIX as UNMODELLED_PREFIX
 from kejia_arm.planning.world.unmodelled import unmodelled_obstacles
@@ -505,6 +511,9 @@ def _world_of(
     replace: list[tuple[Shape, NDArray[np.float64], float]] = [
         (obj.shape, X, s.target_margin) for X in (obj.X_WO, *was_at)
     ]
+    # the scene's other objects: the planner is given each at its pose, so their readings add only a box that
+    # stands out of the known shape by the readings' spread (the same margin as the target's)
+    replace += [(o.shape, o.X_WO, s.target_margin) for o in scene.objects if o.name != name]
     support = support_box(est, views, 0.01)
     if support is not None:
         replace.append((support[0], support[1], s.replace_margin))
@@ -516,8 +525,10 @@ def _world_of(
         for lo, hi in fine_boxes(world.grid, [obj.X_WO[:3, 3], obj.X_WO_place[:3, 3], *[X[:3, 3] for X in was_at]]):
             world.hand_over(lo, hi)
             # only the points inside a finer grid make its voxels (the coarse world keeps the rest)
-            fine.append(build_perceived_world(views, GridSpec(tuple(lo), tuple(hi), s.fine_voxel), outside_points=False,
-                                              **kw))
+            f = build_perceived_world(views, GridSpec(tuple(lo), tuple(hi), s.fine_voxel), outside_points=False, **kw)
+            if s.unseen_occupied and s.unseen_split > 1:
+                refine_unseen(f, views, s.fine_depth_tol, s.unseen_split)
+            fine.append(f)
     world.fine = fine
     seen: tuple[Obstacle, ...] = world.obstacles()
     for k, f in enumerate(fine):
@@ -621,6 +632,114 @@ def perceived_plan_scene(
     }
     return PerceivedPlanScene(planning_scene(seen), world, summary, path, views, renderer, poses, sighting.estimate,
                               scene)
+
+
+#: most refused grasp candidates whose colliding pairs are looked up for :func:`refused_unseen`
+REFUSED_CANDIDATES = 60
+
+
+def refused_unseen(
+    scene: Scene, name: str, world: PerceivedWorld, q: NDArray[np.float64], params: Any = None,
+) -> tuple[NDArray[np.float64], dict[str, Any]]:
+    """The unseen voxel centres (n, 3; of the coarse and the finer grids) that the pick's refused grasps run into:
+    the grasp candidates of ``name`` from ``q`` in ``scene`` (the perceived plan scene) whose pre-grasp, grasp or
+    straight approach collides, each configuration's colliding pairs (FCL), and the unseen boxes among them. The
+    candidates blocked by unseen boxes alone decide (they would be free were those cells seen free); where there
+    are none, every candidate's unseen boxes. Returns the points and a summary."""
+    from kejia_arm.planning.grasping.grasps import PRE_GRASPS, grasp_candidates
+    from kejia_arm.planning.grasping.straight_moves import dense_path, straight_line
+
+    cands, _ = grasp_candidates(scene, name, params=params, q_ref=q, pre_grasps=PRE_GRASPS)
+    cm = CollisionModel(scene, params) if params is not None else CollisionModel(scene)
+    boxes = {o.name: o for o in scene.obstacles}
+    only_unseen: set[str] = set()
+    any_unseen: set[str] = set()
+    n_refused = n_only = 0
+    for c in cands[:REFUSED_CANDIDATES]:
+        cm.set_finger_position(c.finger_open)
+        rows: list[tuple[NDArray[np.float64], str | None]] = [(c.q_pre, None), (c.q_grasp, name)]
+        line = straight_line(cm.params, scene.X_BW, np.asarray(c.X_WT_pre), np.asarray(c.X_WT), c.q_pre)
+        if line is not None:
+            rows += [(p, name) for p in dense_path(line)[1:-1]]
+        hit: set[str] = set()
+        for qq, touch in rows:
+            cm.allow_touch(touch)
+            if cm.in_collision(qq):
+                hit |= {other for _, other in cm.check(qq).pairs}
+            cm.allow_touch(None)
+            if hit and touch is None:
+                break  # a pre-grasp that collides: the candidate is refused there
+        if not hit:
+            continue
+        n_refused += 1
+        unseen = {h for h in hit if "_unseen" in h and h in boxes}
+        any_unseen |= unseen
+        if unseen and unseen == hit:
+            only_unseen |= unseen
+            n_only += 1
+    use = only_unseen or any_unseen
+    pts = np.concatenate([world.unseen_centres()])
+    inside = np.zeros(pts.shape[0], dtype=bool)
+    for b in use:
+        o = boxes[b]
+        half = np.asarray(o.shape.size, dtype=float) / 2 + 1e-9  # type: ignore[union-attr]
+        inside |= np.all(np.abs(pts - np.asarray(o.X_WG)[:3, 3]) <= half, axis=1)
+    info = {"candidates": len(cands), "refused": n_refused, "blocked_by_unseen_only": n_only,
+            "unseen_boxes": len(use), "unseen_voxels": int(inside.sum())}
+    return pts[inside], info
+
+
+#: rounds of :func:`look_where_refused` a pick takes at most (each: look, rebuild, plan again)
+REFUSAL_LOOKS = 2
+
+
+def look_where_refused(
+    scenario: Scenario, seen: PerceivedPlanScene, name: str, q: NDArray[np.float64], finger: float,
+    params: Any = None,
+) -> dict[str, Any] | None:
+    """Where the pick found no plan: further views (:func:`~kejia_arm.control.view_planning.next_views`, the arm at
+    ``q``) chosen to see the unseen voxels the refused grasps run into (:func:`refused_unseen`), the world rebuilt
+    from every view and ``seen`` updated (its scene, world, views, summary). Returns what was done, or None where
+    there is nothing to look at (no head camera, no unseen voxel in the refused grasps' way, no view that sees one);
+    the unseen space that stays unseen still blocks."""
+    from kejia_arm.control.camera import look_at
+    from kejia_arm.control.view_planning import next_views
+    from kejia_arm.planning.world.scene import bounding_radius
+
+    if seen.renderer is None or seen.base_scene is None or not scenario.perceived.unseen_occupied:
+        return None
+    t0 = time.perf_counter()
+    pts, info = refused_unseen(seen.scene, name, seen.world, q, params)
+    if pts.shape[0] == 0:
+        return None
+    K = intrinsics(scenario.camera)
+    cm = CollisionModel(dataclasses.replace(seen.base_scene, obstacles=(), objects=()))
+    cm.set_finger_position(finger)
+    robot = tuple(shapes_at(cm, q))
+    spheres = (np.array([np.asarray(X)[:3, 3] for _, X in robot]), np.array([bounding_radius(s) for s, _ in robot]))
+    obj = seen.base_scene.object(name)
+    aims = [pts.mean(axis=0), np.asarray(obj.X_WO)[:3, 3]]
+    chosen, nbv = next_views(seen.world, np.zeros(seen.world.grid.shape, dtype=bool), aims, K,
+                             (scenario.camera.depth_min, scenario.camera.depth_max), spheres,
+                             float(seen.world.grid.lo[2]) + 0.1, points=pts)
+    info["next_views"] = nbv
+    if not chosen:
+        return info
+    seen.renderer.set_arm(q, finger)
+    for k, (eye, look) in enumerate(chosen):
+        X = look_at(eye, look)
+        depth = np.asarray(seen.renderer.depth(X, 3.0 + len(seen.views) / 30.0 + k), dtype=float)
+        seen.views.append(DepthView(depth, K, X, robot))
+    world, boxes, has_support = _world_of(scenario, seen.base_scene, name, seen.estimate, seen.views)
+    modelled = tuple(o for o in seen.base_scene.obstacles if not o.name.startswith(UNMODELLED_PREFIX))
+    seen.scene = dataclasses.replace(seen.scene, obstacles=boxes if scenario.world == "perceived" else modelled + boxes)
+    seen.world = world
+    info["views_added"] = len(chosen)
+    info["time"] = time.perf_counter() - t0
+    seen.summary = {**seen.summary, **world.summary(), "boxes": len(boxes) - int(has_support),
+                    "views": len(seen.views)}
+    seen.summary.setdefault("refusal_looks", []).append(info)
+    return info
 
 
 def station_positions(session: Any) -> NDArray[np.float64]:

@@ -46,6 +46,9 @@ from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Scene,
 MAX_VOXELS = 3_200_000
 #: What a box cut to its points adds to the pixel spacing (m): :meth:`PerceivedWorld.obstacles`.
 POINT_MARGIN_EXTRA = 0.001
+#: The width (in voxels) of the columns an occupied block is cut in before its boxes are cut to their points
+#: (:meth:`PerceivedWorld.obstacles`).
+PIECE_SHARE = 0.5
 #: Grids of voxels this size or smaller (m) are read at a quarter of a voxel's spacing (:func:`_stride`).
 FINE_STRIDE_VOXEL = 0.01
 #: Readings farther apart than this (m) are not averaged by :func:`smooth_depth` (about three times the
@@ -239,6 +242,9 @@ class PerceivedWorld:
     fine: list[PerceivedWorld] = dc_field(default_factory=list)
     #: the spacing (m) of the pixels read round each kept point (stride x its depth / focal length), (n,); None = 0
     point_spacing: NDArray[np.float64] | None = None
+    #: the unseen voxels parted in sub-cells (:func:`refine_unseen`): (split, which sub-cells stay unseen, a mask
+    #: of the grid's shape times split); None = whole voxels
+    unseen_cells: tuple[int, NDArray[np.bool_]] | None = None
 
     @property
     def field(self) -> NDArray[np.float64]:
@@ -347,7 +353,8 @@ class PerceivedWorld:
         return voxel_boxes(self.blocked)
 
     def obstacles(
-        self, prefix: str = "perceived", *, whole_cells: bool = False, point_margin: float | None = None
+        self, prefix: str = "perceived", *, whole_cells: bool = False, point_margin: float | None = None,
+        piece_share: float = PIECE_SHARE,
     ) -> tuple[Obstacle, ...]:
         """The blocking voxels as box obstacles of a scene (``{prefix}_0``, ...), for a planner that knows boxes.
 
@@ -358,17 +365,29 @@ class PerceivedWorld:
         margin, not from the voxel's far side. The margin (m) is ``point_margin`` if given, else the largest
         spacing of the pixels read round the block's points (:attr:`point_spacing`: a surface's edge may lie up
         to that beyond its last reading) plus :data:`POINT_MARGIN_EXTRA`; the readings' own noise scatters them
-        to both sides of the surface, so their bounding box already holds the surface they sampled. Every kept
-        point that lies in an occupied voxel is inside its block's box."""
+        to both sides of the surface, so their bounding box already holds the surface they sampled. With
+        ``piece_share`` > 0 a block is cut in columns ``piece_share`` voxels wide first (:meth:`_cut_to_points`;
+        0: one box a block). Every kept point that lies in an occupied voxel is inside one of its block's boxes,
+        with the margin round it (within the block)."""
         if whole_cells:
             lo, hi = self.boxes()
             return self._box_obstacles(prefix, *self._metric(lo, hi))
         if point_margin is not None and not (math.isfinite(point_margin) and 0.0 < point_margin <= 0.05):
             raise InputError(f"point_margin {point_margin!r} m is outside (0, 0.05]")
         olo, ohi = voxel_boxes(self.occupied)
-        out = self._box_obstacles(prefix, *self._cut_to_points(olo, ohi, point_margin)) if olo.shape[0] else ()
+        if not (math.isfinite(piece_share) and 0.0 <= piece_share <= 1.0):
+            raise InputError(f"piece_share {piece_share!r} is outside [0, 1]")
+        piece = piece_share * self.grid.voxel if piece_share > 0 else None
+        out = self._box_obstacles(prefix, *self._cut_to_points(olo, ohi, point_margin, piece)) if olo.shape[0] else ()
         if self.unseen_occupied:
-            out += self._box_obstacles(f"{prefix}_unseen", *self._metric(*voxel_boxes(self.unseen)))
+            if self.unseen_cells is None:
+                out += self._box_obstacles(f"{prefix}_unseen", *self._metric(*voxel_boxes(self.unseen)))
+            else:
+                split, sub = self.unseen_cells
+                sub = sub & np.repeat(np.repeat(np.repeat(self.unseen, split, 0), split, 1), split, 2)
+                ulo, uhi = voxel_boxes(sub)
+                g0, v = np.asarray(self.grid.lo, dtype=float), self.grid.voxel / split
+                out += self._box_obstacles(f"{prefix}_unseen", g0 + ulo * v, g0 + uhi * v)
         return out
 
 
@@ -378,10 +397,17 @@ class PerceivedWorld:
         return g0 + lo * self.grid.voxel, g0 + hi * self.grid.voxel
 
     def _cut_to_points(
-        self, lo: NDArray[np.int64], hi: NDArray[np.int64], margin: float | None
+        self, lo: NDArray[np.int64], hi: NDArray[np.int64], margin: float | None, piece: float | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Occupied blocks (index corners) cut to the points they hold, grown by ``margin`` (None: each block's
-        own, see :meth:`obstacles`) and clipped to the block; corners in W (m)."""
+        """Occupied blocks (index corners) cut to the points they hold, grown by ``margin`` (None: each box's
+        own, see :meth:`obstacles`) and clipped to the block; corners in W (m).
+
+        With ``piece`` (m), a block's points are first parted into columns of ``piece`` x ``piece`` (horizontally,
+        on a lattice from the grid's corner; the block's whole height), each cut to its own points and clipped to
+        its column grown by the margin (and to the block): a curved or turned face then gets a staircase of boxes
+        that follows it, where one box over the block would stand out of it by up to the block's width at its
+        corners. Neighbouring columns of a row are merged again where their merged box is no more than
+        :data:`PIECE_MERGE` times their two boxes' volume."""
         label = np.full(self.grid.shape, -1, dtype=np.int64)
         for j, (a, b) in enumerate(zip(lo, hi, strict=True)):
             label[a[0] : b[0], a[1] : b[1], a[2] : b[2]] = j
@@ -390,22 +416,39 @@ class PerceivedWorld:
         k = label[i[:, 0], i[:, 1], i[:, 2]]
         held = k >= 0
         pts, k = self.points[inside][held], k[held]
-        n = lo.shape[0]
+        spacing = self.point_spacing[inside][held] if self.point_spacing is not None else np.zeros(k.size)
+        b_lo, b_hi = self._metric(lo, hi)
+        # an occupied block holds at least one point (it is occupied because one fell in it)
+        assert np.all(np.bincount(k, minlength=lo.shape[0]) > 0)
+        if piece is None:
+            key, col = k, np.zeros((k.size, 2), dtype=np.int64)
+        else:
+            col = np.floor((pts[:, :2] - np.asarray(self.grid.lo[:2])) / piece).astype(np.int64)
+            span = int(np.max(np.asarray(self.grid.shape[:2])) * self.grid.voxel / piece) + 2
+            key = (k * span + col[:, 1]) * span + col[:, 0]
+        uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
+        n = uniq.size
         p_lo = np.full((n, 3), np.inf)
         p_hi = np.full((n, 3), -np.inf)
-        np.minimum.at(p_lo, k, pts)
-        np.maximum.at(p_hi, k, pts)
+        np.minimum.at(p_lo, inv, pts)
+        np.maximum.at(p_hi, inv, pts)
         if margin is None:
             m = np.zeros(n)
-            if self.point_spacing is not None:
-                np.maximum.at(m, k, self.point_spacing[inside][held])
+            np.maximum.at(m, inv, spacing)
             grow = (m + POINT_MARGIN_EXTRA)[:, None]
         else:
             grow = np.full((n, 1), margin)
-        b_lo, b_hi = self._metric(lo, hi)
-        # an occupied block holds at least one point (it is occupied because one fell in it)
-        assert np.all(np.isfinite(p_lo))
-        return np.maximum(p_lo - grow, b_lo), np.minimum(p_hi + grow, b_hi)
+        blk = k[first]
+        c_lo, c_hi = b_lo[blk].copy(), b_hi[blk].copy()
+        if piece is not None:
+            g0 = np.asarray(self.grid.lo[:2], dtype=float)
+            cc = col[first]
+            c_lo[:, :2] = np.maximum(c_lo[:, :2], g0 + cc * piece - grow)
+            c_hi[:, :2] = np.minimum(c_hi[:, :2], g0 + (cc + 1) * piece + grow)
+        out_lo, out_hi = np.maximum(p_lo - grow, c_lo), np.minimum(p_hi + grow, c_hi)
+        if piece is None or n < 2:
+            return out_lo, out_hi
+        return _merge_rows(out_lo, out_hi, blk, col[first])
 
     @staticmethod
     def _box_obstacles(prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[Obstacle, ...]:
@@ -444,6 +487,106 @@ def grown_perceived(scene: Scene, margin: float) -> Scene:
         return dataclasses.replace(o, shape=Box(tuple(float(x) + 2 * margin for x in o.shape.size)))  # type: ignore[arg-type]
 
     return dataclasses.replace(scene, obstacles=tuple(grow(o) for o in scene.obstacles))
+
+
+#: neighbouring column boxes of a block (:meth:`PerceivedWorld.obstacles`) are merged where their merged box's
+#: volume is at most this many times their two volumes
+PIECE_MERGE = 1.15
+
+
+def _merge_rows(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], block: NDArray[np.int64], col: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Boxes (lo, hi (n, 3)) of the columns ``col`` (n, 2) of blocks ``block`` (n,), sorted by block, then column
+    y, then x (as :func:`numpy.unique` of their keys leaves them): each run of neighbours along x in a block's row
+    merged while the merged box is at most :data:`PIECE_MERGE` times the volume of the boxes it replaces."""
+    out_lo, out_hi = [], []
+    cur_lo, cur_hi, vol = lo[0].copy(), hi[0].copy(), float(np.prod(hi[0] - lo[0]))
+    for j in range(1, lo.shape[0]):
+        same_row = block[j] == block[j - 1] and col[j, 1] == col[j - 1, 1] and col[j, 0] == col[j - 1, 0] + 1
+        if same_row:
+            m_lo, m_hi = np.minimum(cur_lo, lo[j]), np.maximum(cur_hi, hi[j])
+            v_j = float(np.prod(hi[j] - lo[j]))
+            if float(np.prod(m_hi - m_lo)) <= PIECE_MERGE * (vol + v_j):
+                cur_lo, cur_hi, vol = m_lo, m_hi, vol + v_j
+                continue
+        out_lo.append(cur_lo)
+        out_hi.append(cur_hi)
+        cur_lo, cur_hi, vol = lo[j].copy(), hi[j].copy(), float(np.prod(hi[j] - lo[j]))
+    out_lo.append(cur_lo)
+    out_hi.append(cur_hi)
+    return np.array(out_lo), np.array(out_hi)
+
+
+#: most pixels (each side) of the neighbourhood :func:`refine_unseen` reads round a sub-cell's pixel
+REFINE_MAX_RADIUS = 12
+
+
+def _carve_footprint(view: DepthView, centres: NDArray[np.float64], half: float, tol: float) -> NDArray[np.bool_]:
+    """Which ``centres`` (n, 3) of cells with bounding spheres of radius ``half`` (m) ``view`` sees through: every
+    pixel whose centre lies within the sphere's image (a disk round the centre's projection, one pixel wider for the
+    rounding to pixels) holds a reading beyond the centre by more than ``tol`` plus ``half`` (a pixel without a
+    reading counts as none beyond). Unlike a voxel's test by its centre's pixel alone, a cell at the silhouette of a
+    surface that its centre's pixel ray just misses is not seen through. Cells whose image is wider than
+    :data:`REFINE_MAX_RADIUS` pixels are not tested (not seen through)."""
+    from scipy.ndimage import minimum_filter
+
+    K = view.camera
+    R, t = view.X_WC[:3, :3], view.X_WC[:3, 3]
+    p = (centres - t) @ R
+    z = p[:, 2]
+    out = np.zeros(centres.shape[0], dtype=bool)
+    front = np.flatnonzero(z > 2 * half)
+    if front.size == 0:
+        return out
+    zf = z[front]
+    u = K.fx * p[front, 0] / zf + K.cx
+    v = K.fy * p[front, 1] / zf + K.cy
+    radius = np.ceil(half * max(K.fx, K.fy) / (zf - half)).astype(np.int64) + 1
+    iu, iv = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
+    ok = (radius <= REFINE_MAX_RADIUS) & (iu - radius >= 0) & (iu + radius < K.width) & (iv - radius >= 0)
+    ok &= iv + radius < K.height
+    d = np.where(np.isfinite(view.depth) & (view.depth > 0), view.depth, 0.0)
+    for r in np.unique(radius[ok]):
+        sel = np.flatnonzero(ok & (radius == r))
+        yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+        least = minimum_filter(d, footprint=(xx * xx + yy * yy) <= r * r, mode="constant", cval=0.0)
+        out[front[sel]] = least[iv[sel], iu[sel]] - zf[sel] > tol + half
+    return out
+
+
+def refine_unseen(
+    world: PerceivedWorld, views: Sequence[DepthView], depth_tol: float, split: int = 2,
+    smooth_gate: float = SMOOTH_GATE,
+) -> int:
+    """Part each unseen voxel of ``world`` in ``split`` x ``split`` x ``split`` sub-cells and carve them with the
+    views (:func:`_carve_footprint`: a sub-cell is seen through when, in some view, every reading round its image
+    lies beyond it by more than ``depth_tol`` - the readings smoothed with ``smooth_gate`` as the build smooths
+    them). The world's unseen box obstacles (:meth:`PerceivedWorld.obstacles`) are then the sub-cells left unseen:
+    a voxel that the readings end just behind is blocked only in its part near them, not whole. The voxels
+    themselves stay unseen (the distance field, the view planning). Returns how many sub-cells were carved."""
+    if not (math.isfinite(depth_tol) and 0.0 <= depth_tol <= 0.2):
+        raise InputError(f"depth_tol {depth_tol!r} m is outside [0, 0.2]")
+    if split < 2 or not world.unseen.any():
+        return 0
+    cells = np.argwhere(world.unseen)
+    v = world.grid.voxel / split
+    offs = (np.stack(np.meshgrid(*[np.arange(split)] * 3, indexing="ij"), axis=-1).reshape(-1, 3) + 0.5) * v
+    flat = (np.asarray(world.grid.lo) + cells[:, None, :] * world.grid.voxel + offs[None, :, :]).reshape(-1, 3)
+    seen = np.zeros(flat.shape[0], dtype=bool)
+    h = v * math.sqrt(3.0) / 2.0
+    for view in views:
+        left = np.flatnonzero(~seen)
+        if left.size == 0:
+            break
+        seen[left] = _carve_footprint(_smoothed(view, smooth_gate) if smooth_gate > 0 else view, flat[left], h,
+                                      depth_tol)
+    mask = np.zeros(tuple(np.asarray(world.grid.shape) * split), dtype=bool)
+    idx = (cells[:, None, :] * split + np.floor(offs / v).astype(np.int64)[None, :, :]).reshape(-1, 3)
+    keep = ~seen
+    mask[idx[keep, 0], idx[keep, 1], idx[keep, 2]] = True
+    world.unseen_cells = (split, mask)
+    return int(seen.sum())
 
 
 def _runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:

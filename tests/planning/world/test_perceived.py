@@ -273,12 +273,13 @@ def test_the_worlds_obstacles_are_its_blocking_voxels() -> None:
     w = build_perceived_world([view], GRID)
     obs = w.obstacles()
     assert obs and all(o.name.startswith("perceived_") for o in obs)
-    # every blocking voxel centre is inside exactly one obstacle box, and every free one in none
+    # every blocking voxel centre is inside an obstacle box (a block's column boxes overlap by their margin), and
+    # every free one in none
     centres = GRID.centres().reshape(-1, 3)
     inside = np.zeros(len(centres), dtype=int)
     for o in obs:
         inside += shape_distance(centres, o.shape, o.X_WG) < 0
-    np.testing.assert_array_equal(inside, w.blocked.reshape(-1).astype(int))
+    np.testing.assert_array_equal(inside > 0, w.blocked.reshape(-1))
 
 
 def test_each_kept_point_knows_its_view() -> None:
@@ -340,8 +341,11 @@ def test_cut_boxes_hold_every_kept_point_and_only_blocking_space(seed: int) -> N
         s = o.X_WG[:3, 3] + rng.uniform(-1.0, 1.0, (50, 3)) * (half * (1 - 1e-9))
         ijk, inside = grid.index(s)
         assert np.all(inside) and np.all(w.blocked[ijk[:, 0], ijk[:, 1], ijk[:, 2]]), o.name
-    vol = sum(float(np.prod(o.shape.size)) for o in occ)
-    assert vol < 0.9 * w.occupied.sum() * grid.voxel**3
+    # the space the occupied boxes block (their union, sampled uniformly in the occupied voxels) is less than the
+    # whole cells
+    cells = np.argwhere(w.occupied)
+    s = np.asarray(grid.lo) + grid.voxel * (cells[rng.integers(0, len(cells), 20000)] + rng.uniform(0, 1, (20000, 3)))
+    assert _inside_any(s, occ).mean() < 0.9
 
 
 def test_a_cut_box_face_lies_within_its_margin_of_the_true_face() -> None:
