@@ -46,7 +46,7 @@ from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Scene,
 MAX_VOXELS = 3_200_000
 #: What a box cut to its points adds to the pixel spacing (m): :meth:`PerceivedWorld.obstacles`.
 POINT_MARGIN_EXTRA = 0.001
-#: The width (in voxels) of the columns an occupied block is cut in before its boxes are cut to their points
+#: The edge (in voxels) of the pieces an occupied block is cut in before their boxes are cut to their points
 #: (:meth:`PerceivedWorld.obstacles`).
 PIECE_SHARE = 0.5
 #: Grids of voxels this size or smaller (m) are read at a quarter of a voxel's spacing (:func:`_stride`).
@@ -366,7 +366,7 @@ class PerceivedWorld:
         spacing of the pixels read round the block's points (:attr:`point_spacing`: a surface's edge may lie up
         to that beyond its last reading) plus :data:`POINT_MARGIN_EXTRA`; the readings' own noise scatters them
         to both sides of the surface, so their bounding box already holds the surface they sampled. With
-        ``piece_share`` > 0 a block is cut in columns ``piece_share`` voxels wide first (:meth:`_cut_to_points`;
+        ``piece_share`` > 0 a block is cut in cubes ``piece_share`` voxels wide first (:meth:`_cut_to_points`;
         0: one box a block). Every kept point that lies in an occupied voxel is inside one of its block's boxes,
         with the margin round it (within the block)."""
         if whole_cells:
@@ -402,12 +402,12 @@ class PerceivedWorld:
         """Occupied blocks (index corners) cut to the points they hold, grown by ``margin`` (None: each box's
         own, see :meth:`obstacles`) and clipped to the block; corners in W (m).
 
-        With ``piece`` (m), a block's points are first parted into columns of ``piece`` x ``piece`` (horizontally,
-        on a lattice from the grid's corner; the block's whole height), each cut to its own points and clipped to
-        its column grown by the margin (and to the block): a curved or turned face then gets a staircase of boxes
-        that follows it, where one box over the block would stand out of it by up to the block's width at its
-        corners. Neighbouring columns of a row are merged again where their merged box is no more than
-        :data:`PIECE_MERGE` times their two boxes' volume."""
+        With ``piece`` (m), a block's points are first parted into cubes of edge ``piece`` (on a lattice from the
+        grid's corner), each cut to its own points and clipped to its cube grown by the margin (and to the block):
+        a curved, turned or sloping face then gets a staircase of boxes that follows it, where one box over the
+        block would stand out of it by up to the block's width at its corners. The pieces are merged again up each
+        column, then along x the runs of equal height, wherever the merged box is no more than
+        :data:`PIECE_MERGE` times the volume of the boxes it replaces."""
         label = np.full(self.grid.shape, -1, dtype=np.int64)
         for j, (a, b) in enumerate(zip(lo, hi, strict=True)):
             label[a[0] : b[0], a[1] : b[1], a[2] : b[2]] = j
@@ -421,11 +421,11 @@ class PerceivedWorld:
         # an occupied block holds at least one point (it is occupied because one fell in it)
         assert np.all(np.bincount(k, minlength=lo.shape[0]) > 0)
         if piece is None:
-            key, col = k, np.zeros((k.size, 2), dtype=np.int64)
+            key, col = k, np.zeros((k.size, 3), dtype=np.int64)
         else:
-            col = np.floor((pts[:, :2] - np.asarray(self.grid.lo[:2])) / piece).astype(np.int64)
-            span = int(np.max(np.asarray(self.grid.shape[:2])) * self.grid.voxel / piece) + 2
-            key = (k * span + col[:, 1]) * span + col[:, 0]
+            col = np.floor((pts - np.asarray(self.grid.lo)) / piece).astype(np.int64)
+            span = int(np.max(np.asarray(self.grid.shape)) * self.grid.voxel / piece) + 2
+            key = ((k * span + col[:, 1]) * span + col[:, 0]) * span + col[:, 2]
         uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
         n = uniq.size
         p_lo = np.full((n, 3), np.inf)
@@ -441,14 +441,21 @@ class PerceivedWorld:
         blk = k[first]
         c_lo, c_hi = b_lo[blk].copy(), b_hi[blk].copy()
         if piece is not None:
-            g0 = np.asarray(self.grid.lo[:2], dtype=float)
+            g0 = np.asarray(self.grid.lo, dtype=float)
             cc = col[first]
-            c_lo[:, :2] = np.maximum(c_lo[:, :2], g0 + cc * piece - grow)
-            c_hi[:, :2] = np.minimum(c_hi[:, :2], g0 + (cc + 1) * piece + grow)
+            c_lo = np.maximum(c_lo, g0 + cc * piece - grow)
+            c_hi = np.minimum(c_hi, g0 + (cc + 1) * piece + grow)
         out_lo, out_hi = np.maximum(p_lo - grow, c_lo), np.minimum(p_hi + grow, c_hi)
         if piece is None or n < 2:
             return out_lo, out_hi
-        return _merge_rows(out_lo, out_hi, blk, col[first])
+        # sorted by block, column y, x, z: merge up each column, then along x the runs of equal z-extent
+        cc = col[first]
+        lo1, hi1, head, tail = _merge_runs(out_lo, out_hi, np.column_stack([blk, cc[:, 1], cc[:, 0]]), cc[:, 2])
+        z0, z1 = cc[head, 2], cc[tail, 2]
+        order = np.lexsort((cc[head, 0], z1, z0, cc[head, 1], blk[head]))
+        groups = np.column_stack([blk[head], cc[head, 1], z0, z1])[order]
+        lo2, hi2, _, _ = _merge_runs(lo1[order], hi1[order], groups, cc[head, 0][order])
+        return lo2, hi2
 
     @staticmethod
     def _box_obstacles(prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[Obstacle, ...]:
@@ -489,22 +496,21 @@ def grown_perceived(scene: Scene, margin: float) -> Scene:
     return dataclasses.replace(scene, obstacles=tuple(grow(o) for o in scene.obstacles))
 
 
-#: neighbouring column boxes of a block (:meth:`PerceivedWorld.obstacles`) are merged where their merged box's
-#: volume is at most this many times their two volumes
+#: neighbouring piece boxes of a block (:meth:`PerceivedWorld._cut_to_points`) are merged where their merged box's
+#: volume is at most this many times the volume of the boxes it replaces
 PIECE_MERGE = 1.15
 
 
-def _merge_rows(
-    lo: NDArray[np.float64], hi: NDArray[np.float64], block: NDArray[np.int64], col: NDArray[np.int64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Boxes (lo, hi (n, 3)) of the columns ``col`` (n, 2) of blocks ``block`` (n,), sorted by block, then column
-    y, then x (as :func:`numpy.unique` of their keys leaves them): each run of neighbours along x in a block's row
-    merged while the merged box is at most :data:`PIECE_MERGE` times the volume of the boxes it replaces."""
-    out_lo, out_hi = [], []
-    cur_lo, cur_hi, vol = lo[0].copy(), hi[0].copy(), float(np.prod(hi[0] - lo[0]))
+def _merge_runs(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], group: NDArray[np.int64], step: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """Boxes (lo, hi (n, 3)) sorted by ``group`` (n, g) and then ``step`` (n,): each run of consecutive boxes of one
+    group whose steps follow one another merged while the merged box is at most :data:`PIECE_MERGE` times the
+    volume of the boxes it replaces. Returns the merged boxes and, for each, the index of its first and last box."""
+    out_lo, out_hi, heads, tails = [], [], [], []
+    cur_lo, cur_hi, vol, head = lo[0].copy(), hi[0].copy(), float(np.prod(hi[0] - lo[0])), 0
     for j in range(1, lo.shape[0]):
-        same_row = block[j] == block[j - 1] and col[j, 1] == col[j - 1, 1] and col[j, 0] == col[j - 1, 0] + 1
-        if same_row:
+        if step[j] == step[j - 1] + 1 and np.array_equal(group[j], group[j - 1]):
             m_lo, m_hi = np.minimum(cur_lo, lo[j]), np.maximum(cur_hi, hi[j])
             v_j = float(np.prod(hi[j] - lo[j]))
             if float(np.prod(m_hi - m_lo)) <= PIECE_MERGE * (vol + v_j):
@@ -512,10 +518,14 @@ def _merge_rows(
                 continue
         out_lo.append(cur_lo)
         out_hi.append(cur_hi)
-        cur_lo, cur_hi, vol = lo[j].copy(), hi[j].copy(), float(np.prod(hi[j] - lo[j]))
+        heads.append(head)
+        tails.append(j - 1)
+        cur_lo, cur_hi, vol, head = lo[j].copy(), hi[j].copy(), float(np.prod(hi[j] - lo[j])), j
     out_lo.append(cur_lo)
     out_hi.append(cur_hi)
-    return np.array(out_lo), np.array(out_hi)
+    heads.append(head)
+    tails.append(lo.shape[0] - 1)
+    return np.array(out_lo), np.array(out_hi), np.array(heads, dtype=np.int64), np.array(tails, dtype=np.int64)
 
 
 #: most pixels (each side) of the neighbourhood :func:`refine_unseen` reads round a sub-cell's pixel
