@@ -5,8 +5,9 @@ told about (``unmodelled_obstacles``).
 :func:`perceived_plan_scene` builds the perceived world
 (:func:`~kejia_arm.planning.world.perceived.build_perceived_world`) from the sighting's depth image,
 with the arm's own collision geometry at the joint angles it was seen at filtered out, and the target
-(at its estimated pose) and the support surface (the estimated plane, as a box under the plane's
-points) replaced by shapes the planner knows. The blocking voxels become box obstacles
+(at its estimated pose), the scene's other objects (at their poses) and the support surface (the estimated
+plane, as a box under the plane's points) replaced by shapes the planner knows. Where the pick then finds no
+plan, :func:`look_where_refused` looks at the unseen cells its refused grasps met and the world is rebuilt. The blocking voxels become box obstacles
 (:meth:`~kejia_arm.planning.world.perceived.PerceivedWorld.obstacles`), so every check of the
 planner - OMPL's, the straight moves', the dense re-checks - sees them as it sees a scene's.
 """
@@ -504,7 +505,9 @@ def _world_of(
     was_at: tuple[NDArray[np.float64], ...] = (),
 ) -> tuple[PerceivedWorld, tuple[Obstacle, ...], bool]:
     """The perceived world of ``views`` with the target (its estimated pose in ``scene``, and each of the poses
-    ``was_at`` it stood at in earlier views) and the support replaced; its obstacles (the support box first)."""
+    ``was_at`` it stood at in earlier views), the scene's other objects and the support replaced, the finer grids'
+    unseen voxels carved again in sub-cells (:func:`~kejia_arm.planning.world.perceived.refine_unseen`); its
+    obstacles (the support box first)."""
     s = scenario.perceived
     obj = scene.object(name)
     # the target's own margin: its reading's noise, no more - an obstacle beside it keeps its points

@@ -16,7 +16,8 @@ and a distance field over it, which the planner checks the arm's spheres against
    replaced shape's geometry are free: that space is accounted for (with the margins, plus the
    voxel's half-diagonal); and a ray that ends on such a shape clears every voxel centre in front of
    the reading, with no tolerance (what lies behind it is the shape's). Every other voxel is
-   *unseen*; with ``unseen_occupied`` (the default) it blocks like an occupied one.
+   *unseen*; with ``unseen_occupied`` (the default) it blocks like an occupied one. :func:`refine_unseen`
+   parts the unseen voxels in sub-cells carved again (the box obstacles then block only those left unseen).
 4. **Distance field**: the Euclidean distance of each voxel centre to the nearest blocking voxel
    centre (:func:`scipy.ndimage.distance_transform_edt`).
 

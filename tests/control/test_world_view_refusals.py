@@ -1,0 +1,77 @@
+"""The perceived pick where it used to refuse (issue #24): the scene's other objects replaced in the perceived world
+(a seeded placement every grasp of which their readings refused now plans and runs without touching an unmodelled
+obstacle), and the unseen cells the refused grasps meet (:func:`~kejia_arm.control.world_view.refused_unseen`),
+which a look is aimed at, while a refusal by cells that something occupies gives nothing to look at."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from kejia_arm.control.scenario import apply_overrides, load_scenario
+from kejia_arm.planning.world.perceived import GridSpec, PerceivedWorld, shape_distance
+from kejia_arm.planning.world.scene import Box, Obstacle
+
+
+def test_the_other_objects_readings_no_longer_refuse_the_pick() -> None:
+    """table_pick seed 5 with the bench's obstacles (``bench pick --obstacles 3-8 --set world=perceived``): in the
+    committed benchmark every grasp candidate was refused (30 pre-grasps in collision) by boxes of 1-5 readings
+    1.8-4 mm off the blue can, an object the planner is given; the can's readings are now replaced like the target's.
+    No kept point lies within ``perceived.target_margin`` of the can, the pick plans and places, and the plant
+    reports no contact of the robot with any unmodelled obstacle."""
+    from kejia_arm.bench.pick import _run_with_obstacles
+    from kejia_arm.control.pick_task import PickStatus, run_pick
+
+    sc = apply_overrides(load_scenario(), ["world=perceived", "seed=5", "task.placement.randomize=true"])
+    out: list = []
+    r = _run_with_obstacles(sc, 5, (3, 8), lambda s: run_pick(s, prepared_out=out))
+    assert r.status is PickStatus.SUCCESS, r.message
+    assert r.unmodelled["obstacles"] and r.unmodelled["contacts"]["robot_contacts"] == 0
+    prep = out[-1]
+    can = prep.scene.object("blue_can")
+    w = prep.perceived.world
+    pts = np.concatenate([w.points, *[f.points for f in w.fine]])
+    assert shape_distance(pts, can.shape, can.X_WO).min() > sc.perceived.target_margin
+
+
+def _blocked_pick(kind: str):
+    """table_pick's scene with one perceived box round the object (15 cm each side, 20 cm over its top) named as
+    ``kind`` ("unseen" or "occupied") and a world whose unseen voxels are those with centres in that box."""
+    from kejia_arm.control.pick_task import pick_scene
+
+    sc = load_scenario()
+    scene, name = pick_scene(sc)
+    obj = scene.object(name)
+    c = np.asarray(obj.X_WO)[:3, 3]
+    size = np.array([0.3, 0.3, 0.24])
+    X = np.eye(4)
+    X[:3, 3] = c + [0.0, 0.0, 0.08]
+    box = Obstacle("perceived_unseen_0" if kind == "unseen" else "perceived_0", Box(tuple(size)), X)
+    scene = dataclasses.replace(scene, obstacles=(*scene.obstacles, box))
+    grid = GridSpec(tuple(c - [0.3, 0.3, 0.1]), tuple(c + [0.3, 0.3, 0.4]), 0.02)
+    centres = grid.centres()
+    inside = np.all(np.abs(centres - X[:3, 3]) <= size / 2, axis=-1)
+    none = np.zeros(grid.shape, dtype=bool)
+    world = PerceivedWorld(grid, none.copy(), ~inside, none.copy(), True, np.zeros((0, 3)), 0, 0)
+    return sc, scene, name, world, centres[inside]
+
+
+def test_the_refused_grasps_unseen_cells_are_found_and_occupied_ones_give_nothing_to_look_at() -> None:
+    """Every grasp candidate's pre-grasp lies in the box round the object. Named unseen, the box refuses every
+    candidate and nothing else does: the points to look at are exactly the world's unseen voxel centres in it
+    (computed here from the grid). Named occupied (something the camera saw stands there), the same candidates are
+    refused and there is no unseen cell to look at: the refusal stands."""
+    from kejia_arm.control.world_view import refused_unseen
+
+    sc, scene, name, world, expected = _blocked_pick("unseen")
+    q = np.asarray(scene.q_start, dtype=float)
+    params = sc.pick_plan_settings().params
+    pts, info = refused_unseen(scene, name, world, q, params)
+    assert info["refused"] == min(info["candidates"], 60) > 0
+    assert info["blocked_by_unseen_only"] == info["refused"] and info["unseen_boxes"] == 1
+    key = lambda p: {tuple(np.round(x, 6)) for x in p}  # noqa: E731
+    assert len(expected) > 100 and key(pts) == key(expected)
+    sc, scene, name, world, _ = _blocked_pick("occupied")
+    pts, info2 = refused_unseen(scene, name, world, q, params)
+    assert info2["refused"] == info["refused"] and info2["unseen_boxes"] == 0 and pts.shape == (0, 3)
