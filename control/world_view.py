@@ -7,9 +7,9 @@ told about (``unmodelled_obstacles``).
 with the arm's own collision geometry at the joint angles it was seen at filtered out, and the target
 (at its estimated pose), the scene's other objects (at their poses) and the support surface (the estimated
 plane, as a box under the plane's points) replaced by shapes the planner knows. Where the pick then finds no
-plan, :func:`look_where_refused` looks at the unseen cells its refused grasps met and the world is rebuilt. The blocking voxels become box obstacles
-(:meth:`~kejia_arm.planning.world.perceived.PerceivedWorld.obstacles`), so every check of the
-planner - OMPL's, the straight moves', the dense re-checks - sees them as it sees a scene's.
+plan, :func:`look_where_refused` looks at the unseen cells its refused grasps met and the world is rebuilt.
+The blocking voxels become box obstacles (:meth:`~kejia_arm.planning.world.perceived.PerceivedWorld.obstacles`),
+so every check of the planner - OMPL's, the straight moves', the dense re-checks - sees them as it sees a scene's.
 """
 
 from __future__ import annotations
