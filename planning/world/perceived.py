@@ -839,6 +839,19 @@ def _carve(
     return free
 
 
+def _smoothed(view: DepthView, gate: float) -> DepthView:
+    """The view with its whole image smoothed as the build smooths the pixels it reads (:class:`_Readings`, the
+    same sums), for the tests that look at every pixel round a cell (:func:`refine_unseen`); made once per view
+    and gate."""
+    key = f"_smoothed_{gate!r}"
+    got = view.__dict__.get(key)
+    if got is None:
+        rd = _Readings.of(view, gate)
+        rd.smooth_lattice(1)
+        got = view.__dict__[key] = DepthView(rd._out if gate > 0 else view.depth, view.camera, view.X_WC, view.robot)
+    return got
+
+
 def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]:
     """Each valid reading (finite, > 0) replaced by the mean of the valid readings of its 3 x 3 neighbourhood
     that lie within ``gate`` (m) of it: the axial noise of a surface's readings falls about threefold, and a

@@ -125,9 +125,17 @@ def _ref_obstacles(w: PerceivedWorld, prefix: str = "perceived", whole_cells: bo
     if whole_cells:
         return _ref_boxes(prefix, *w._metric(*w.boxes()))
     olo, ohi = P.voxel_boxes(w.occupied)
-    out = _ref_boxes(prefix, *w._cut_to_points(olo, ohi, None)) if olo.shape[0] else ()
+    piece = P.PIECE_SHARE * w.grid.voxel
+    out = _ref_boxes(prefix, *w._cut_to_points(olo, ohi, None, piece)) if olo.shape[0] else ()
     if w.unseen_occupied:
-        out += _ref_boxes(f"{prefix}_unseen", *w._metric(*P.voxel_boxes(w.unseen)))
+        if w.unseen_cells is None:
+            out += _ref_boxes(f"{prefix}_unseen", *w._metric(*P.voxel_boxes(w.unseen)))
+        else:  # the sub-cells refine_unseen left unseen, of the voxels still unseen
+            split, sub = w.unseen_cells
+            sub = sub & np.repeat(np.repeat(np.repeat(w.unseen, split, 0), split, 1), split, 2)
+            ulo, uhi = P.voxel_boxes(sub)
+            g0, v = np.asarray(w.grid.lo, dtype=float), w.grid.voxel / split
+            out += _ref_boxes(f"{prefix}_unseen", g0 + ulo * v, g0 + uhi * v)
     return out
 
 
@@ -136,6 +144,7 @@ def _ref_world_of(sc, scene, name, est, views):
     s = sc.perceived
     obj = scene.object(name)
     replace: list[Any] = [(obj.shape, obj.X_WO, s.target_margin)]
+    replace += [(o.shape, o.X_WO, s.target_margin) for o in scene.objects if o.name != name]
     support = support_box(est, views, 0.01)
     if support is not None:
         replace.append((support[0], support[1], s.replace_margin))
@@ -145,7 +154,10 @@ def _ref_world_of(sc, scene, name, est, views):
     fine = []
     for lo, hi in fine_boxes(world.grid, [obj.X_WO[:3, 3], obj.X_WO_place[:3, 3]]):
         world.hand_over(lo, hi)
-        fine.append(_ref_build(views, GridSpec(tuple(lo), tuple(hi), s.fine_voxel), **kw))
+        f = _ref_build(views, GridSpec(tuple(lo), tuple(hi), s.fine_voxel), **kw)
+        if s.unseen_occupied and s.unseen_split > 1:
+            P.refine_unseen(f, views, s.fine_depth_tol, s.unseen_split)
+        fine.append(f)
     world.fine = fine
     seen = _ref_obstacles(world)
     for k, f in enumerate(fine):
