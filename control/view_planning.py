@@ -60,18 +60,21 @@ def pick_region(world: PerceivedWorld, p_base: Any, p_object: Any, p_target: Any
 
 
 def candidate_eyes(
-    looks: list[NDArray[np.float64]], floor_z: float
+    looks: list[NDArray[np.float64]], floor_z: float, elevations_deg: tuple[float, ...] = NBV_ELEVATIONS_DEG,
+    ranges: tuple[float, ...] = (NBV_RANGE,),
 ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
-    """(camera position, the point it looks at) in W: round each of ``looks`` at :data:`NBV_RANGE`, at every
-    :data:`NBV_AZIMUTH_STEP_DEG` and each of :data:`NBV_ELEVATIONS_DEG`, above ``floor_z`` (m)."""
+    """(camera position, the point it looks at) in W: round each of ``looks`` at each of ``ranges`` (m; default
+    :data:`NBV_RANGE`), at every :data:`NBV_AZIMUTH_STEP_DEG` and each of ``elevations_deg`` (default
+    :data:`NBV_ELEVATIONS_DEG`; negative: below the point, looking up), above ``floor_z`` (m)."""
     out = []
     for look in looks:
-        for el in NBV_ELEVATIONS_DEG:
-            for az in np.arange(0.0, 360.0, NBV_AZIMUTH_STEP_DEG):
-                e, a = math.radians(el), math.radians(float(az))
-                eye = look + NBV_RANGE * np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
-                if eye[2] > floor_z:
-                    out.append((eye, np.asarray(look, dtype=float)))
+        for r in ranges:
+            for el in elevations_deg:
+                for az in np.arange(0.0, 360.0, NBV_AZIMUTH_STEP_DEG):
+                    e, a = math.radians(el), math.radians(float(az))
+                    eye = look + r * np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+                    if eye[2] > floor_z:
+                        out.append((eye, np.asarray(look, dtype=float)))
     return out
 
 
@@ -121,26 +124,27 @@ def visible_from(
 def next_views(
     world: PerceivedWorld, region: NDArray[np.bool_], looks: list[NDArray[np.float64]], camera: Any,
     depth_range: tuple[float, float], spheres: tuple[NDArray[np.float64], NDArray[np.float64]], floor_z: float,
-    n: int = NBV_VIEWS,
-    points: NDArray[np.float64] | None = None,
+    n: int = NBV_VIEWS, targets: NDArray[np.float64] | None = None,
+    eyes: list[tuple[NDArray[np.float64], NDArray[np.float64]]] | None = None,
 ) -> tuple[list[tuple[NDArray[np.float64], NDArray[np.float64]]], dict[str, Any]]:
     """Up to ``n`` camera positions (and the points they look at) that see the most of the unseen voxels in
-    ``region`` and in the world's finer grids (``PerceivedWorld.fine``), or of the given unseen voxel centres
-    ``points`` (m, 3) instead, chosen greedily (each for the voxels the ones before it leave); see the module
-    docstring. Positions inside a blocking voxel are skipped. Returns the views and what was chosen from what."""
-    if points is None:
+    ``region`` and in the world's finer grids (``PerceivedWorld.fine``), or of the points ``targets`` (n, 3)
+    where given, chosen greedily (each for the voxels the ones before it leave); see the module docstring.
+    The positions are ``eyes`` where given, else :func:`candidate_eyes` round ``looks`` above ``floor_z``.
+    Positions inside a blocking voxel are skipped. Returns the views and what was chosen from what."""
+    if targets is None:
         target = np.argwhere(world.unseen & region)
         pts = np.concatenate([np.asarray(world.grid.lo) + world.grid.voxel * (target + 0.5),
                               *[f.unseen_centres() for f in world.fine]])
     else:
-        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        pts = np.asarray(targets, dtype=float).reshape(-1, 3)
     info: dict[str, Any] = {"unseen_in_region": int(pts.shape[0]), "gains": []}
     if pts.shape[0] == 0:
         return [], info
     stride = max(1, -(-pts.shape[0] // NBV_POINTS))  # every stride-th voxel judges the views; gains scaled back
     pts = pts[::stride]
     cands = []
-    for eye, look in candidate_eyes(looks, floor_z):
+    for eye, look in candidate_eyes(looks, floor_z) if eyes is None else eyes:
         ijk, inside = world.grid.index(eye[None, :])
         if inside[0] and world.blocked[tuple(ijk[0])]:
             continue

@@ -33,8 +33,9 @@ from kejia_arm.planning.world.perceived import (
     PerceivedWorld,
     build_perceived_world,
     refine_unseen,
+    shape_distance,
 )
-from kejia_arm.planning.world.scene import Box, Obstacle, Scene, Shape
+from kejia_arm.planning.world.scene import Box, Obstacle, Scene, Shape, bounding_radius
 from kejia_arm.planning.world.unmodelled import NAME_PREFIX as UNMODELLED_PREFIX
 from kejia_arm.planning.world.unmodelled import unmodelled_obstacles
 
@@ -348,6 +349,50 @@ def survey_step(
 
 #: rounds of next-best views (each up to ``view_planning.NBV_VIEWS`` further views, the world rebuilt after it)
 NBV_ROUNDS = 2
+#: rounds of views at the approach corridor (:func:`corridor_unseen`) after the next-best views' rounds
+CORRIDOR_ROUNDS = 2
+#: how many of the grasp candidates (cheapest first) make the approach corridor; the joint-space samples taken
+#: along each one's approach, pre-grasp to grasp, both included
+CORRIDOR_CANDIDATES, CORRIDOR_SAMPLES = 40, 4
+#: an unseen voxel is in the corridor when one of the arm's shapes comes within its half-diagonal plus this (m)
+CORRIDOR_MARGIN = 0.01
+#: the camera positions tried at the corridor: round the middle of its unseen voxels at these elevations (deg;
+#: negative = below it, looking up: under a shelf's board) and distances (m)
+CORRIDOR_ELEVATIONS_DEG, CORRIDOR_RANGES = (-35.0, -20.0, -5.0, 10.0, 25.0), (0.7, 0.9)
+#: a corridor round is taken only where at least this many of the corridor's voxels are unseen
+CORRIDOR_MIN = 1
+
+
+def corridor_unseen(
+    scene: Scene, name: str, world: PerceivedWorld, q_ref: NDArray[np.float64], finger: float, params: Any = None,
+) -> NDArray[np.float64]:
+    """The approach corridor's unseen voxels: the centres (n, 3; coarse and finer grids) of the unseen voxels of
+    ``world`` that one of the arm's collision shapes (fingers at ``finger``) comes within the voxel's
+    half-diagonal plus :data:`CORRIDOR_MARGIN` of, at the pre-grasp, at the grasp or at the joint-space samples
+    between them (:data:`CORRIDOR_SAMPLES`) of the first :data:`CORRIDOR_CANDIDATES` grasp candidates of
+    ``name`` (ranked from ``q_ref``). These are the voxels that, unseen and so blocking, refuse those grasps."""
+    from kejia_arm.planning.grasping.grasps import grasp_candidates
+    from kejia_arm.planning.grasping.pick_plan import PRE_GRASPS
+
+    grids = [world, *world.fine]
+    unseen = [(g.grid.centres()[g.unseen], g.half_diagonal + CORRIDOR_MARGIN) for g in grids]
+    unseen = [(c, r) for c, r in unseen if len(c)]
+    if not unseen:
+        return np.zeros((0, 3))
+    cands, _ = grasp_candidates(scene, name, params=params, q_ref=q_ref, pre_grasps=PRE_GRASPS)
+    cm = CollisionModel(dataclasses.replace(scene, obstacles=(), objects=()), params)
+    cm.set_finger_position(finger)
+    hit = [np.zeros(len(c), dtype=bool) for c, _ in unseen]
+    for c in cands[:CORRIDOR_CANDIDATES]:
+        for s in np.linspace(0.0, 1.0, CORRIDOR_SAMPLES):
+            q = (1.0 - s) * np.asarray(c.q_pre) + s * np.asarray(c.q_grasp)
+            for shape, X in shapes_at(cm, q):
+                reach = bounding_radius(shape)
+                for k, (P, r) in enumerate(unseen):
+                    near = np.flatnonzero(~hit[k] & (np.linalg.norm(P - X[:3, 3], axis=1) <= reach + r))
+                    if near.size:
+                        hit[k][near[shape_distance(P[near], shape, X) <= r]] = True
+    return np.concatenate([P[h] for (P, _), h in zip(unseen, hit, strict=True)])
 
 
 def _look_where_unseen(
@@ -360,8 +405,7 @@ def _look_where_unseen(
     each; ``views`` is extended. Returns the world, its obstacles, whether it has a support box, and (each
     round's choice, the render time)."""
     from kejia_arm.control.camera import look_at
-    from kejia_arm.control.view_planning import next_views, pick_region
-    from kejia_arm.planning.world.scene import bounding_radius
+    from kejia_arm.control.view_planning import candidate_eyes, next_views, pick_region
 
     obj = scene.object(name)
     K = intrinsics(scenario.camera)
@@ -388,6 +432,31 @@ def _look_where_unseen(
         for k, (eye, look) in enumerate(chosen):
             X = look_at(eye, look)
             depth = np.asarray(renderer.depth(X, 2.0 + len(views) / 30.0 + k), dtype=float)
+            views.append(DepthView(depth, K, X, robot))
+        t_render += time.perf_counter() - t0
+        world_seen = _world_of(scenario, scene, name, est, views)
+    # then the approach corridor: the unseen voxels the grasp candidates' approaches reach into, looked at from
+    # round their middle, from below and level as well (a shelf's space under its top board)
+    params = scenario.pick_plan_settings().params
+    for _ in range(CORRIDOR_ROUNDS):
+        w = world_seen[0]
+        pts = corridor_unseen(scene, name, w, q, finger, params)
+        info = {"corridor_unseen": int(pts.shape[0])}
+        if pts.shape[0] < CORRIDOR_MIN:
+            rounds.append(info)
+            break
+        eyes = candidate_eyes([pts.mean(axis=0)], float(w.grid.lo[2]), CORRIDOR_ELEVATIONS_DEG, CORRIDOR_RANGES)
+        chosen, more = next_views(w, np.zeros(w.grid.shape, dtype=bool), [], K,
+                                  (scenario.camera.depth_min, scenario.camera.depth_max), spheres, floor_z,
+                                  targets=pts, eyes=eyes)
+        rounds.append({**info, **more})
+        if not chosen:
+            break
+        t0 = time.perf_counter()
+        renderer.set_arm(q, finger)
+        for k, (eye, look) in enumerate(chosen):
+            X = look_at(eye, look)
+            depth = np.asarray(renderer.depth(X, 3.0 + len(views) / 30.0 + k), dtype=float)
             views.append(DepthView(depth, K, X, robot))
         t_render += time.perf_counter() - t0
         world_seen = _world_of(scenario, scene, name, est, views)
@@ -724,7 +793,7 @@ def look_where_refused(
     aims = [pts.mean(axis=0), np.asarray(obj.X_WO)[:3, 3]]
     chosen, nbv = next_views(seen.world, np.zeros(seen.world.grid.shape, dtype=bool), aims, K,
                              (scenario.camera.depth_min, scenario.camera.depth_max), spheres,
-                             float(seen.world.grid.lo[2]) + 0.1, points=pts)
+                             float(seen.world.grid.lo[2]) + 0.1, targets=pts)
     info["next_views"] = nbv
     if not chosen:
         return info

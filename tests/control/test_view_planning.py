@@ -153,3 +153,54 @@ def test_the_grid_grows_over_what_stands_on_the_support_and_not_over_the_arm() -
     sc = load_scenario()
     grid = grid_for(sc, load_scene("table_pick"), support, np.eye(4), [with_arm])
     assert abs(grid.hi[2] - (0.50 + h + STANDING_MARGIN)) < 1e-9 and h + STANDING_MARGIN > sc.perceived.height
+
+
+def test_candidate_eyes_at_given_elevations_and_ranges() -> None:
+    """Eyes below the point looked at (negative elevations) and at each range: the distance and the elevation
+    of each eye as asked, every azimuth step once per (range, elevation)."""
+    look = np.array([0.2, 0.0, 0.7])
+    els, ranges = (-30.0, 0.0, 20.0), (0.6, 0.9)
+    eyes = candidate_eyes([look], floor_z=-1.0, elevations_deg=els, ranges=ranges)
+    per = int(round(360.0 / 30.0))
+    assert len(eyes) == per * len(els) * len(ranges)
+    d = [e - lk for e, lk in eyes]
+    got = {(round(float(np.linalg.norm(v)), 9), round(float(np.degrees(np.arcsin(v[2] / np.linalg.norm(v)))), 6))
+           for v in d}
+    assert got == {(r, el) for r in ranges for el in els}
+    # a floor above the lowest eyes drops them
+    assert len(candidate_eyes([look], floor_z=look[2] - 0.1, elevations_deg=els, ranges=ranges)) == per * 2 * 2
+
+
+# a shelf compartment open toward -x (bottom board's top at z = 0.50, top board's underside at 0.80)
+SHELF = [
+    (Box((0.30, 0.60, 0.02)), pose([0.45, 0.0, 0.49])),  # bottom
+    (Box((0.30, 0.60, 0.02)), pose([0.45, 0.0, 0.81])),  # top
+    (Box((0.02, 0.60, 0.34)), pose([0.61, 0.0, 0.65])),  # back
+]
+
+
+def test_views_at_given_targets_see_under_a_shelfs_board() -> None:
+    """A camera high above the shelf leaves the space under its top board unseen. Given those voxels as the
+    targets and eyes round their middle, below and level with it as well as above, the chosen view (rendered by
+    the independent ray caster) sees most of them; the default family round the object (12-60 deg above it)
+    sees fewer of them than the chosen one."""
+    first_eye = np.array([-0.2, 0.0, 1.5])
+    first = DepthView(render(CAM, look_at(first_eye, OBJECT), [FLOOR, *SHELF]), CAM, look_at(first_eye, OBJECT))
+    grid = GridSpec((0.30, -0.2, 0.46), (0.62, 0.2, 0.86), 0.02)
+    w = build_perceived_world([first], grid)
+    c = w.grid.centres()
+    under = w.unseen & (c[..., 2] > 0.70) & (c[..., 2] < 0.78) & (c[..., 0] < 0.56)
+    targets = c[under]
+    assert len(targets) > 50
+    eyes = candidate_eyes([targets.mean(axis=0)], 0.0, (-35.0, -20.0, -5.0, 10.0, 25.0), (0.7, 0.9))
+    none = np.zeros(w.grid.shape, dtype=bool)
+    chosen, info = next_views(w, none, [], CAM, (0.2, 3.0), NO_ARM, 0.0, n=1, targets=targets, eyes=eyes)
+    assert len(chosen) == 1
+    eye, look = chosen[0]
+    assert eye[2] < 0.80  # under the top board's level
+    X = look_at(eye, look)
+    w2 = build_perceived_world([first, DepthView(render(CAM, X, [FLOOR, *SHELF]), CAM, X)], grid)
+    still = int(w2.unseen_at(targets).sum())
+    assert still <= 0.3 * len(targets), (still, len(targets))
+    _, default = next_views(w, none, [OBJECT], CAM, (0.2, 3.0), NO_ARM, 0.0, n=1, targets=targets)
+    assert max(default["gains"], default=0) < info["gains"][0]
