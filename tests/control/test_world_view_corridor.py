@@ -66,10 +66,11 @@ def test_the_corridor_holds_every_unseen_voxel_the_candidates_approaches_meet() 
 
 def test_a_shelf_pick_the_corridor_views_plan_touches_no_unmodelled_obstacle() -> None:
     """shelf_pick seed 3 as ``bench pick --obstacles 3-8`` places it (its draw of obstacles, with the bench's
-    fall-back to one fewer). The next-best views and the survey walk left unseen voxels under the top board and beside the box that every candidate's
-    approach met: the pick planned in the world of the views before the corridor's has no plan (no_grasp).
-    With the corridor's views the pick plans, runs, places the box, and the robot touches no unmodelled
-    obstacle (the plant's contacts). Unseen space still blocks: the planner's scene holds unseen boxes."""
+    fall-back to one fewer). The next-best views and the survey walk left unseen voxels under the top board and
+    beside the box that every candidate's approach met: the pick planned in the world of the views before the
+    corridor's has no plan (no_grasp). With the corridor's views the pick plans, runs, places the box, and the
+    robot touches no unmodelled obstacle (the plant's contacts). Unseen space still blocks: the planner's scene
+    holds unseen boxes."""
     from kejia_arm.control.pick_task import PickStatus, plan_and_time, prepare_pick, run_pick
     from kejia_arm.control.world_view import _world_of
     from kejia_arm.errors import ScenarioError
