@@ -107,16 +107,35 @@ def visible_from(
         t = u @ oc.T
         perp2 = np.einsum("ij,ij->i", oc, oc)[None, :] - t * t
         ok[idx[np.any((t > 0) & (t < length[:, None]) & (perp2 < radii[None, :] ** 2), axis=1)]] = False
-    step = min([world.grid.voxel, *[f.grid.voxel for f in world.fine]]) / 2
+    grids = [world, *world.fine]
+    step = min(g.grid.voxel for g in grids) / 2
     ts = np.arange(step, float(length.max()), step)
+    # only the samples where a grid is say anything (outside every grid a sample is neither occupied nor unseen):
+    # the stretch of the rays inside the coarse grid's box, which holds the finer grids
+    lo = np.asarray(world.grid.lo, dtype=float)
+    hi = lo + world.grid.voxel * np.asarray(world.grid.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (lo - eye) / u, (hi - eye) / u
+    t_in = np.nanmax(np.minimum(ta, tb), axis=1)
+    t_out = np.nanmin(np.maximum(ta, tb), axis=1)
+    inside_any = np.flatnonzero((ts >= float(t_in.min()) - step) & (ts <= float(t_out.max()) + step))
+    # each grid's occupied and unseen voxels, read once for all the samples
+    masks = [(g.grid, g.occupied, g.unseen) for g in grids]
     unseen_run = np.zeros(idx.size)
-    for k0 in range(0, ts.size, 16):
+    first, last = (int(inside_any[0]) // 16 * 16, int(inside_any[-1]) + 1) if inside_any.size else (0, 0)
+    for k0 in range(first, last, 16):  # the same chunks of 16 samples as from the first one
         tt = ts[k0 : k0 + 16]
-        s = eye + u[:, None, :] * tt[None, :, None]  # (m, k, 3)
+        smp = eye + u[:, None, :] * tt[None, :, None]  # (m, k, 3)
         before = tt[None, :] < (length[:, None] - 2 * step)
-        hit = before & world.occupied_at(s)
-        ok[idx[hit.any(axis=1)]] = False
-        unseen_run += (before & world.unseen_at(s)).sum(axis=1) * step
+        occ = np.zeros(before.shape, dtype=bool)
+        uns = np.zeros(before.shape, dtype=bool)
+        for grid, occupied, unseen in masks:
+            ijk, inside = grid.index(smp)
+            i, j, k = (np.clip(ijk[..., a], 0, grid.shape[a] - 1) for a in range(3))
+            occ |= inside & occupied[i, j, k]
+            uns |= inside & unseen[i, j, k]
+        ok[idx[(before & occ).any(axis=1)]] = False
+        unseen_run += (before & uns).sum(axis=1) * step
     ok[idx[unseen_run > NBV_UNSEEN_DEPTH]] = False
     return ok
 

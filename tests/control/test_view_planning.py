@@ -204,3 +204,63 @@ def test_views_at_given_targets_see_under_a_shelfs_board() -> None:
     assert still <= 0.3 * len(targets), (still, len(targets))
     _, default = next_views(w, none, [OBJECT], CAM, (0.2, 3.0), NO_ARM, 0.0, n=1, targets=targets)
     assert max(default["gains"], default=0) < info["gains"][0]
+
+
+def _visible_reference(w, eye, look, points, camera, depth_range, spheres):
+    """visible_from's answer computed plainly: every half-voxel sample of each ray from the eye, read through the
+    world's own ``occupied_at`` and ``unseen_at``, one ray at a time."""
+    from kejia_arm.control.view_planning import NBV_UNSEEN_DEPTH
+
+    X = look_at(eye, look)
+    step = min([w.grid.voxel, *[f.grid.voxel for f in w.fine]]) / 2
+    out = np.zeros(len(points), dtype=bool)
+    for n, p in enumerate(points):
+        p_C = (p - eye) @ X[:3, :3]
+        z = p_C[2]
+        if not (depth_range[0] <= z <= depth_range[1]):
+            continue
+        if abs(p_C[0] / z) * camera.fx > camera.width / 2 or abs(p_C[1] / z) * camera.fy > camera.height / 2:
+            continue
+        d = p - eye
+        length = float(np.linalg.norm(d))
+        u = d / length
+        if any(np.dot(c - eye, u) > 0 and np.dot(c - eye, u) < length
+               and np.dot(c - eye, c - eye) - np.dot(c - eye, u) ** 2 < r * r for c, r in zip(*spheres, strict=True)):
+            continue
+        ts = np.arange(step, length - 2 * step, step)
+        ts = ts[ts < length - 2 * step]
+        s = eye + ts[:, None] * u
+        if w.occupied_at(s).any() or w.unseen_at(s).sum() * step > NBV_UNSEEN_DEPTH + 1e-12:
+            continue
+        out[n] = True
+    return out
+
+
+def test_visible_from_against_a_plain_ray_march_with_a_finer_grid() -> None:
+    """A shelf seen from above and from the side, a 1 cm grid handed part of the 2 cm one: for seeded eyes round
+    the box (inside and outside the grid's reach, with two arm spheres in the way) and seeded points, visible_from
+    (its samples only where the grid is, each grid read once per chunk) agrees with the plain reference on every
+    point."""
+    views = []
+    for e in ([-0.2, 0.0, 1.5], [0.3, 0.6, 1.2], [-0.4, -0.3, 0.6]):
+        X = look_at(np.array(e), OBJECT)
+        views.append(DepthView(render(CAM, X, [FLOOR, *SHELF, WALL]), CAM, X))
+    grid = GridSpec((0.30, -0.2, 0.46), (0.62, 0.2, 0.86), 0.02)
+    w = build_perceived_world(views, grid)
+    lo, hi = grid.aligned([0.4, -0.1, 0.46], [0.55, 0.1, 0.7])
+    w.hand_over(lo, hi)
+    w.fine = [build_perceived_world(views, GridSpec(tuple(lo), tuple(hi), 0.01))]
+    rng = np.random.default_rng(24)
+    pts = w.unseen_centres()
+    pts = np.concatenate([pts[rng.choice(len(pts), 150, replace=False)], w.grid.centres().reshape(-1, 3)[
+        rng.choice(int(np.prod(w.grid.shape)), 150, replace=False)]])
+    spheres = (np.array([[0.0, 0.0, 0.9], [0.2, 0.1, 0.7]]), np.array([0.08, 0.05]))
+    eyes = candidate_eyes([OBJECT], 0.0, (-35.0, 12.0, 60.0), (0.3, 0.75))
+    agree = seen = 0
+    for k in rng.choice(len(eyes), 10, replace=False):
+        eye, look = eyes[k]
+        got = visible_from(w, eye, look, pts, CAM, (0.2, 3.0), spheres)
+        want = _visible_reference(w, eye, look, pts, CAM, (0.2, 3.0), spheres)
+        agree += int((got == want).sum())
+        seen += int(want.sum())
+    assert agree == 10 * len(pts) and seen > 100, (agree, seen)
