@@ -88,19 +88,28 @@ def shapes_at(cm: CollisionModel, q: NDArray[np.float64]) -> list[tuple[Shape, N
 
 
 def support_box(
-    estimate: Any, views: list[DepthView], margin: float, near: float = 0.01
+    estimate: Any, views: list[DepthView], margin: float, near: float = 0.01, robot_margin: float = 0.02,
 ) -> tuple[Box, NDArray[np.float64]] | None:
     """A box standing for the support surface: its top on the estimated plane, its extent the bounds (in
     the plane, plus ``margin``) of every view's points within ``near`` of the plane (the 0.5th to 99.5th
-    percentile: a stray reading does not stretch it), :data:`SUPPORT_THICKNESS` thick; None without a plane."""
+    percentile: a stray reading does not stretch it), :data:`SUPPORT_THICKNESS` thick; None without a plane.
+    A view's points within ``robot_margin`` of the arm's collision shapes of that view (``DepthView.robot``) are
+    left out: the fingers held level with the plane in front of a shelf are not its board."""
     plane = getattr(estimate, "plane", None)
     if plane is None:
         return None
     scale = float(np.linalg.norm(plane[:3]))
     n = np.asarray(plane[:3], dtype=float) / scale
     d = float(plane[3]) / scale
-    p = np.concatenate([v.points(SUPPORT_STRIDE) for v in views])
-    p = p[np.abs(p @ n + d) <= near]
+    kept = []
+    for view in views:
+        q = view.points(SUPPORT_STRIDE)
+        q = q[np.abs(q @ n + d) <= near]
+        for shape, X_G in view.robot:
+            if len(q):
+                q = q[shape_distance(q, shape, X_G) > robot_margin]
+        kept.append(q)
+    p = np.concatenate(kept)
     if len(p) < 3:
         return None
     ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -265,7 +274,8 @@ def survey_pose(
     raised or drawn back (:data:`SURVEY_REACH_DEG`, with each turn) and :data:`SURVEY_SAMPLES` seeded in-limit
     configurations, those reached from ``q0`` by a joint line free in ``scene`` (the first look's world, unseen
     space blocking), the one that hides the fewest of the ``unseen`` points (default: every unseen voxel of the
-    world) from every camera (:func:`hidden_by_arm`); None where none hides fewer than ``q0``."""
+    world) from every camera (:func:`hidden_by_arm`); None where none hides fewer than ``q0``. A pose with one of
+    the arm's geometries' centres under the top of ``scene``'s support box is not taken (as in :func:`survey_step`)."""
     from kejia_arm.planning.grasping.straight_moves import path_free
 
     cm = CollisionModel(scene)
@@ -273,8 +283,10 @@ def survey_pose(
     unseen = world.unseen_centres() if unseen is None else unseen
     base = int(hidden_by_arm(cm, q0, unseen, eyes).sum())
     best, best_n, tried = None, base, 0
+    top = support_top(scene)
     for q in survey_candidates(scenario, cm, q0):
-        if not cm.is_valid(q):
+        # as a step of the walk: no pose with a geometry's centre under the support's top
+        if not cm.is_valid(q) or arm_spheres(cm, q)[0][:, 2].min() < top:
             continue
         n = int(hidden_by_arm(cm, q, unseen, eyes).sum())
         if n >= best_n:
@@ -298,6 +310,20 @@ SURVEY_POINTS = 500
 SURVEY_LINES = 60
 #: how much (m) the support box is grown each side in its plane for the survey walk's checks
 SURVEY_SUPPORT_GROWTH = 0.05
+
+
+def grown_support(obstacles: tuple[Obstacle, ...]) -> tuple[Obstacle, ...]:
+    """``obstacles`` with the support box (``perceived_support``) grown by :data:`SURVEY_SUPPORT_GROWTH` each side in
+    its plane, for the checks of a survey move: a later look may see more of the support and widen its box."""
+    g = 2 * SURVEY_SUPPORT_GROWTH
+    return tuple(dataclasses.replace(o, shape=Box((o.shape.size[0] + g, o.shape.size[1] + g, o.shape.size[2])))
+                 if o.name == "perceived_support" and isinstance(o.shape, Box) else o for o in obstacles)
+
+
+def support_top(scene: Scene) -> float:
+    """The height (m, W) of the top of the scene's support box (``perceived_support``); -inf without one."""
+    sup = [o for o in scene.obstacles if o.name == "perceived_support" and isinstance(o.shape, Box)]
+    return max((float(o.X_WG[2, 3]) + o.shape.size[2] / 2 for o in sup), default=-np.inf)  # type: ignore[union-attr]
 
 
 def arm_spheres(cm: CollisionModel, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -328,8 +354,7 @@ def survey_step(
     steps = [q + np.radians(sign * a) * np.eye(6)[j] for j in SURVEY_STEP_JOINTS for a in SURVEY_STEP_DEG
              for sign in (1, -1)]
     scored: list[tuple[int, int, NDArray[np.float64]]] = []
-    sup = [o for o in scene.obstacles if o.name == "perceived_support" and isinstance(o.shape, Box)]
-    top = max((float(o.X_WG[2, 3]) + o.shape.size[2] / 2 for o in sup), default=-np.inf)  # type: ignore[union-attr]
+    top = support_top(scene)
     for c in [*survey_candidates(scenario, cm, q0), *steps]:
         # no pose with a geometry's centre under the support's top: a shelf's board or a table may reach further
         # than the support box seen so far
@@ -494,9 +519,7 @@ def survey_walk(
         pts = pts[:: max(1, -(-pts.shape[0] // SURVEY_POINTS))]
         eyes = np.array([X[:3, 3] for X in poses] + [e for e, _ in candidate_eyes(looks, float(w.grid.lo[2]) + 0.1)])
         # the support box grown in its plane: the next look may see more of the support and widen its box
-        seen = tuple(dataclasses.replace(o, shape=Box((o.shape.size[0] + 2 * SURVEY_SUPPORT_GROWTH,
-                                                       o.shape.size[1] + 2 * SURVEY_SUPPORT_GROWTH, o.shape.size[2])))
-                     if o.name == "perceived_support" and isinstance(o.shape, Box) else o for o in seen)
+        seen = grown_support(seen)
         in_world = dataclasses.replace(scene, obstacles=seen if scenario.world == "perceived" else modelled + seen)
         q_next, info = survey_step(scenario, in_world, walked[-1], walked[0], finger, pts, eyes)
         steps.append(info)
@@ -586,7 +609,7 @@ def _world_of(
     # the scene's other objects: the planner is given each at its pose, so their readings add only a box that
     # stands out of the known shape by the readings' spread (the same margin as the target's)
     replace += [(o.shape, o.X_WO, s.target_margin) for o in scene.objects if o.name != name]
-    support = support_box(est, views, 0.01)
+    support = support_box(est, views, 0.01, robot_margin=s.robot_margin)
     if support is not None:
         replace.append((support[0], support[1], s.replace_margin))
     kw: dict[str, Any] = dict(robot_margin=s.robot_margin, replace=replace, replace_margin=s.replace_margin,
@@ -660,7 +683,9 @@ def perceived_plan_scene(
         cells = np.argwhere(world.unseen & region)
         unseen = np.concatenate([np.asarray(world.grid.lo) + world.grid.voxel * (cells + 0.5),
                                  *[f.unseen_centres() for f in world.fine]])
-        q_s, survey = survey_pose(scenario, planning_scene(seen), world, q, finger_position, eyes, unseen)
+        # checked with the support box grown (:func:`grown_support`), as the walk's steps are
+        q_s, survey = survey_pose(scenario, planning_scene(grown_support(seen)), world, q, finger_position, eyes,
+                                  unseen)
         if q_s is None and scenario.perceived.survey_walk:
             (world, seen, has_support), walked, survey["walk"] = survey_walk(
                 scenario, scene, name, sighting.estimate, views, (world, seen, has_support), renderer, poses, q,

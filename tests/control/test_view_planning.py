@@ -264,3 +264,27 @@ def test_visible_from_against_a_plain_ray_march_with_a_finer_grid() -> None:
         agree += int((got == want).sum())
         seen += int(want.sum())
     assert agree == 10 * len(pts) and seen > 100, (agree, seen)
+
+
+def test_the_support_box_leaves_out_the_arm_held_level_with_it() -> None:
+    """A table (top at z = 0.50, front edge at x = 0.0) and a box (the fingers, seen as one) standing on nothing
+    10 cm in front of it, its top level with the table's: counted as support, the box's readings stretch the
+    support box out to it; as the arm's shape of the view, they are left out and the support box's front stays at
+    the table's edge (within the margin and a pixel's spacing)."""
+    from types import SimpleNamespace
+
+    from kejia_arm.control.world_view import support_box
+
+    finger = (Box((0.06, 0.4, 0.06)), pose([-0.10, 0.0, 0.47]))
+    eye = np.array([-0.6, 0.0, 1.2])
+    X = look_at(eye, [0.3, 0.0, 0.5])
+    depth = render(CAM, X, [FLOOR, TABLE, finger])
+    est = SimpleNamespace(plane=np.array([0.0, 0.0, 1.0, -0.50]))
+
+    def front(views) -> float:
+        box, X_B = support_box(est, views, 0.01)
+        return float(X_B[0, 3] - box.size[0] / 2)
+
+    assert front([DepthView(depth, CAM, X)]) < -0.06  # the finger box's top read as support
+    got = front([DepthView(depth, CAM, X, (finger,))])
+    assert -0.02 < got <= 0.0, got
