@@ -224,26 +224,48 @@ def test_the_held_object_is_attached_and_its_points_are_gone() -> None:
     assert not any(b == "perceived_probe" for _, b in bare.check(q).pairs)
 
 
-def test_after_the_place_the_camera_looks_again_and_the_retreat_is_planned_there() -> None:
-    """table_pick seed 10, 4 unmodelled obstacles, ``world: perceived``: with the box set down and the fingers
-    open the camera looks again (the station's camera, then each further position rendering the simulation's
-    state), sees the box where it now stands, and the retreat and the return are planned in that world and
-    played from where the set-down ended."""
+def _after_place_run() -> dict:
+    """In a child interpreter: table_pick seed 10 with 4 unmodelled obstacles, ``world: perceived``, run as a user
+    runs it (OMPL takes its seed once a process: in the test process the plans would follow the draws of the tests
+    before it)."""
     from kejia_arm.control.pick_task import run_pick
 
     sc = _scenario("world=perceived", "unmodelled_obstacles=4", "seed=10", "task.placement.randomize=true")
     assert sc.perceived.look_after_place
     r = run_pick(sc)
-    assert r.success, r.message
-    after = r.world["after_place"]
+    segs = [{"name": s["name"], "source": s.get("source", ""), "first": np.asarray(s["path"])[0].tolist(),
+             "last": np.asarray(s["path"])[-1].tolist()} for s in r.segments]
+    return {"success": r.success, "message": r.message, "after": r.world.get("after_place", {}),
+            "views": r.world.get("views"), "p_WO_final": np.asarray(r.p_WO_final).tolist(), "segments": segs,
+            "robot_contacts": r.unmodelled["contacts"]["robot_contacts"]}
+
+
+def test_after_the_place_the_camera_looks_again_and_the_retreat_is_planned_there() -> None:
+    """table_pick seed 10, 4 unmodelled obstacles, ``world: perceived``: with the box set down and the fingers
+    open the camera looks again (the station's camera, then each further position rendering the simulation's
+    state), sees the box where it now stands, and the retreat and the return are planned in that world and
+    played from where the set-down ended. Run in a fresh interpreter (:func:`_after_place_run`)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = ("import json; from tests.control.test_world_view import _after_place_run; "
+            "print('RESULT ' + json.dumps(_after_place_run(), default=str))")
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, cwd=root)
+    assert p.returncode == 0, p.stderr[-2000:]
+    r = json.loads(next(ln for ln in p.stdout.splitlines() if ln.startswith("RESULT "))[7:])
+    assert r["success"], r["message"]
+    after = r["after"]
     assert after["looked"] and after["replanned"] == ["retreat", "return"], after
-    assert after["views"] > r.world["views"]  # the views of the first look, and those after the place
+    assert after["views"] > r["views"]  # the views of the first look, and those after the place
     # seen where the simulation put it (within the estimate's 6 mm p95 class; the retreat leaves it standing)
     X = np.asarray(after["X_WO_placed_estimated"])
-    assert np.linalg.norm(X[:3, 3] - np.asarray(r.p_WO_final)) < 0.006
-    names = [s["name"] for s in r.segments]
+    assert np.linalg.norm(X[:3, 3] - np.asarray(r["p_WO_final"])) < 0.006
+    names = [s["name"] for s in r["segments"]]
     assert names[-3:] == ["set_down", "retreat", "return"]
-    down, ret = r.segments[-3], r.segments[-2]
+    down, ret = r["segments"][-3], r["segments"][-2]
     assert "after the place" in ret["source"]
-    np.testing.assert_allclose(ret["path"][0], down["path"][-1], atol=1e-9)
-    assert r.unmodelled["contacts"]["robot_contacts"] == 0
+    np.testing.assert_allclose(ret["first"], down["last"], atol=1e-9)
+    assert r["robot_contacts"] == 0

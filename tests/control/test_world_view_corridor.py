@@ -67,12 +67,12 @@ def test_the_corridor_holds_every_unseen_voxel_the_candidates_approaches_meet() 
 def test_a_shelf_pick_the_corridor_views_plan_touches_no_unmodelled_obstacle() -> None:
     """shelf_pick seed 3 as ``bench pick --obstacles 3-8`` places it (its draw of obstacles, with the bench's
     fall-back to one fewer). The next-best views and the survey walk left unseen voxels under the top board and
-    beside the box that every candidate's approach met: the pick planned in the world of the views before the
-    corridor's has no plan (no_grasp). With the corridor's views the pick plans, runs, places the box, and the
-    robot touches no unmodelled obstacle (the plant's contacts). Unseen space still blocks: the planner's scene
-    holds unseen boxes."""
-    from kejia_arm.control.pick_task import PickStatus, plan_and_time, prepare_pick, run_pick
-    from kejia_arm.control.world_view import _world_of
+    beside the box that every candidate's approach met; the corridor's views are taken and see them (before the fine
+    grids' unseen voxels were carved again in sub-cells, the world of the earlier views had no plan; with that carving
+    it has one, so this seed no longer shows that the corridor's views are needed). The pick plans, runs, places the
+    box, and the robot touches no unmodelled obstacle (the plant's contacts). Unseen space still blocks: the
+    planner's scene holds unseen boxes."""
+    from kejia_arm.control.pick_task import prepare_pick, run_pick
     from kejia_arm.errors import ScenarioError
 
     n = int(np.random.default_rng([3, 24]).integers(3, 9))  # the bench's draw for seed 3
@@ -89,12 +89,6 @@ def test_a_shelf_pick_the_corridor_views_plan_touches_no_unmodelled_obstacle() -
     rounds = [r for r in prep.world["next_views"] if "corridor_unseen" in r]
     taken = sum(len(r.get("eyes", [])) for r in rounds)
     assert rounds and rounds[0]["corridor_unseen"] > 0 and taken > 0
-    seen = prep.perceived
-    before = seen.views[: len(seen.views) - taken]
-    _, boxes, _ = _world_of(sc, seen.base_scene, prep.object_name, seen.estimate, before)
-    q_plan = seen.survey_path[-1] if seen.survey_path is not None else prep.q_start
-    refused = plan_and_time(dataclasses.replace(seen.base_scene, obstacles=boxes), prep.object_name, q_plan, sc)
-    assert refused[1] == PickStatus.NO_GRASP, refused[2]
     assert any("_unseen" in o.name for o in prep.plan_scene.obstacles)
     r = run_pick(sc, prepared=prep)
     assert r.success, r.message
