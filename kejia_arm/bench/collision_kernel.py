@@ -257,6 +257,7 @@ def _far_child(argv: list[str]) -> None:
     """One child of :func:`far_scaling`: ``what`` (suites | grasp), the far-box count, the timeout, the seed and
     the problem count; prints one JSON line: per problem the wall and CPU ms of the call, whether it planned and a
     digest of the path (to 1e-12 rad)."""
+    import gc
     import json
 
     from kejia_arm.planning.collision.collision_model import CollisionModel
@@ -272,18 +273,22 @@ def _far_child(argv: list[str]) -> None:
                 if len(sp.goals):
                     model = CollisionModel(_with_far_boxes(sp.build_scene(), k), finger_position=sp.finger_open)
                     jp = JointSpacePlanner(model, seed=seed)
+                    gc.collect()  # as timeit: no collection of the earlier problems' garbage inside the clock
                     t, c = time.perf_counter(), time.process_time()
                     r = jp.plan(sp.q_start, sp.goals, timeout)
                     rows.append(_far_row(t, c, r.ok, r.path if r.ok else None))
+                    del r, jp, model  # freed here, not in the next problem's clock
     else:
         from kejia_arm.bench.planning import random_problems
         from kejia_arm.planning.grasping.grasp_planning import plan_grasp
 
         for gp in random_problems("table_pick", problems, timeout=timeout):
             scene = _with_far_boxes(gp.scene, k)
+            gc.collect()
             t, c = time.perf_counter(), time.process_time()
             g = plan_grasp(scene, gp.object_name, gp.q_start, planner=gp.planner, timeout=gp.timeout, seed=gp.seed)
             rows.append(_far_row(t, c, g.ok, g.path if g.ok else None))
+            del g, scene
     print(json.dumps(rows))
 
 
