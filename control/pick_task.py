@@ -25,6 +25,10 @@ station session):
    (after the retreat and the return) its centre is within :data:`PLACE_TOLERANCE` of the place target. A
    failed run says which phase failed and why.
 5. :func:`~kejia_arm.control.station_session.tracking` and the :class:`PickResult` (:func:`pick_result`).
+
+Size: the module is past the layout's 800 lines (about 900) since this session's additions (the look after a
+recovered stop and the second pick, the refusal look); they belong with the pick's steps they call, and moving
+them to a module of their own (e.g. ``control/place_check.py``) is the next step, not done here.
 """
 
 from __future__ import annotations

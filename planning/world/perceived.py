@@ -25,6 +25,10 @@ The query is conservative: the distance function to the blocking voxels' cubes i
 for a point ``c`` in the voxel of centre ``v``, ``dist(c) >= field(v) - |c - v| - h`` with ``h`` the
 voxel's half-diagonal; a sphere is clear when that bound is at least its radius. A point outside the
 grid is clear: the perceived world says nothing there (the modelled scene still may).
+
+Size: the module is past the layout's 800 lines (about 980): the build, its readings (:class:`_Readings`),
+the box decomposition and the unseen-cell refinement share the grid and the views' state; moving the readings
+and the refinement to modules of their own is the next step, not done here.
 """
 
 from __future__ import annotations
