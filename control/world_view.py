@@ -433,7 +433,6 @@ def _look_where_unseen(
     the arm at ``q``, its shapes ``robot``), :data:`NBV_ROUNDS` rounds, the world rebuilt from every view after
     each; ``views`` is extended. Returns the world, its obstacles, whether it has a support box, and (each
     round's choice, the render time)."""
-    from kejia_arm.control.camera import look_at
     from kejia_arm.control.view_planning import candidate_eyes, next_views, pick_region
 
     obj = scene.object(name)
@@ -456,13 +455,7 @@ def _look_where_unseen(
         rounds.append(info)
         if not chosen:
             break
-        t0 = time.perf_counter()
-        renderer.set_arm(q, finger)
-        for k, (eye, look) in enumerate(chosen):
-            X = look_at(eye, look)
-            depth = np.asarray(renderer.depth(X, 2.0 + len(views) / 30.0 + k), dtype=float)
-            views.append(DepthView(depth, K, X, robot))
-        t_render += time.perf_counter() - t0
+        t_render += _render_chosen(renderer, q, finger, chosen, K, robot, views, 2.0)
         world_seen = _world_of(scenario, scene, name, est, views)
     # then the approach corridor: the unseen voxels the grasp candidates' approaches reach into, looked at from
     # round their middle, from below and level as well (a shelf's space under its top board)
@@ -481,15 +474,26 @@ def _look_where_unseen(
         rounds.append({**info, **more})
         if not chosen:
             break
-        t0 = time.perf_counter()
-        renderer.set_arm(q, finger)
-        for k, (eye, look) in enumerate(chosen):
-            X = look_at(eye, look)
-            depth = np.asarray(renderer.depth(X, 3.0 + len(views) / 30.0 + k), dtype=float)
-            views.append(DepthView(depth, K, X, robot))
-        t_render += time.perf_counter() - t0
+        t_render += _render_chosen(renderer, q, finger, chosen, K, robot, views, 3.0)
         world_seen = _world_of(scenario, scene, name, est, views)
     return world_seen[0], world_seen[1], world_seen[2], (rounds, t_render)
+
+
+def _render_chosen(
+    renderer: Any, q: NDArray[np.float64], finger: float, chosen: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    K: Any, robot: tuple[Any, ...], views: list[DepthView], t0_s: float,
+) -> float:
+    """The views ``chosen`` (eye, look-at point) rendered with the arm at ``q`` and appended to ``views`` (each at
+    simulated time ``t0_s`` + one thirtieth of a second per view before it + its rank); returns the wall time."""
+    from kejia_arm.control.camera import look_at
+
+    t0 = time.perf_counter()
+    renderer.set_arm(q, finger)
+    for k, (eye, look) in enumerate(chosen):
+        X = look_at(eye, look)
+        depth = np.asarray(renderer.depth(X, t0_s + len(views) / 30.0 + k), dtype=float)
+        views.append(DepthView(depth, K, X, robot))
+    return time.perf_counter() - t0
 
 
 def survey_walk(
@@ -803,7 +807,6 @@ def look_where_refused(
     from every view and ``seen`` updated (its scene, world, views, summary). Returns what was done, or None where
     there is nothing to look at (no head camera, no unseen voxel in the refused grasps' way, no view that sees one);
     the unseen space that stays unseen still blocks."""
-    from kejia_arm.control.camera import look_at
     from kejia_arm.control.view_planning import next_views
     from kejia_arm.planning.world.scene import bounding_radius
 
@@ -826,11 +829,7 @@ def look_where_refused(
     info["next_views"] = nbv
     if not chosen:
         return info
-    seen.renderer.set_arm(q, finger)
-    for k, (eye, look) in enumerate(chosen):
-        X = look_at(eye, look)
-        depth = np.asarray(seen.renderer.depth(X, 3.0 + len(seen.views) / 30.0 + k), dtype=float)
-        seen.views.append(DepthView(depth, K, X, robot))
+    _render_chosen(seen.renderer, q, finger, chosen, K, robot, seen.views, 3.0)
     world, boxes, has_support = _world_of(scenario, seen.base_scene, name, seen.estimate, seen.views)
     modelled = tuple(o for o in seen.base_scene.obstacles if not o.name.startswith(UNMODELLED_PREFIX))
     seen.scene = dataclasses.replace(seen.scene, obstacles=boxes if scenario.world == "perceived" else modelled + boxes)
