@@ -22,6 +22,12 @@ RANGES: dict[str, tuple[float, float, str]] = {
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=int, default=5, help="runs of the default pick for the medians (default 5; 0 = none)")
     p.add_argument("--n", type=int, default=0, help="seeded random placements to run (seeds 1..N; default 0)")
+    p.add_argument(
+        "--seeds",
+        metavar="LIST",
+        default="",
+        help="the random placements' seeds instead of 1..N, e.g. 1,5,20-24 (to re-run chosen placements)",
+    )
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (default urdf/scenario_default.yaml)")
     p.add_argument(
         "--scene",
@@ -44,8 +50,11 @@ def run(args: argparse.Namespace) -> CommandOutput:
     from kejia_arm.control.pick_task import PickStatus, run_pick
     from kejia_arm.control.scenario import apply_overrides, default_scenario, load_scenario
 
+    args.seed_list = _seed_list(args.seeds, args.n)
+    if args.seed_list:
+        args.n = len(args.seed_list)
     if args.runs < 0 or args.n < 0 or (args.runs == 0 and args.n == 0):
-        raise InputError("--runs and --n must be >= 0, and one of them > 0")
+        raise InputError("--runs and --n (or --seeds) must be >= 0, and one of them > 0")
 
     def scenario(scene: str | None = None):
         sc = load_scenario(args.scenario) if args.scenario else default_scenario()
@@ -176,6 +185,30 @@ def _run_with_obstacles(sc, seed: int, bounds: tuple[int, int], run_pick):
             n -= 1
 
 
+def _seed_list(text: str, n: int) -> list[int]:
+    """``--seeds`` as a list: comma-separated seeds and LO-HI ranges, each seed once, in the order given."""
+    if not text.strip():
+        return []
+    if n:
+        raise InputError("give --n or --seeds, not both")
+    out: list[int] = []
+    for part in text.split(","):
+        lo_s, _, hi_s = part.strip().partition("-")
+        try:
+            lo, hi = int(lo_s), int(hi_s or lo_s)
+        except ValueError:
+            raise InputError(f"--seeds: {part.strip()!r} is not a seed or a LO-HI range of seeds") from None
+        if not 1 <= lo <= hi <= 100000:
+            raise InputError(f"--seeds: {part.strip()!r} is outside 1..100000 or not LO <= HI")
+        out.extend(s for s in range(lo, hi + 1) if s not in out)
+    return out
+
+
+def _seeds_text(args: argparse.Namespace) -> str:
+    seeds = getattr(args, "seed_list", None)
+    return f"seeds {args.seeds}" if seeds else f"seeds 1..{args.n}"
+
+
 def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dict, list[str]]:
     """Seeds 1..n on ``scene``: success, failures, and the perception errors where the camera is on."""
 
@@ -184,7 +217,7 @@ def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dic
     res = []
     name = scene or scenario().scene
     bar = Progress(args.n, f"bench pick: random placements ({name})", quiet=args.quiet)
-    for seed in range(1, args.n + 1):
+    for seed in args.seed_list or range(1, args.n + 1):
         sc = scenario(scene)
         sc.seed = seed
         sc.task.placement.randomize = True
@@ -207,6 +240,7 @@ def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dic
     rd: dict[str, object] = {
         "scene": name,
         "n": args.n,
+        "seeds": list(args.seed_list) if getattr(args, "seed_list", None) else None,
         "success": sum(r.success for r in res),
         "success_rate": sum(r.success for r in res) / args.n,
         "planned": len(planned),
@@ -222,7 +256,7 @@ def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dic
     }
     pe = [r.perception for r in res if r.perception and r.perception["X_WO_estimated"] is not None]
     lines = [
-        f"random placements on {name} (seeds 1..{args.n}): {rd['success']}/{args.n} succeeded"
+        f"random placements on {name} ({_seeds_text(args)}): {rd['success']}/{args.n} succeeded"
         f" ({100 * sum(r.success for r in res) / args.n:.0f} %); {len(planned)} planned, of which"
         f" {sum(r.success for r in planned)} succeeded"
     ]
