@@ -1,6 +1,6 @@
 """Setting up the thread that keeps the bus cycle, as ros2_control's realtime tools do.
 
-Three steps, each allowed to fail with a printed note instead of an error (a laptop without
+Four steps, each allowed to fail with a printed note instead of an error (a laptop without
 the privilege still runs, only with worse timing):
 
 * :func:`configure_sched_fifo` - the calling thread (and the threads it starts afterwards: they
@@ -8,9 +8,15 @@ the privilege still runs, only with worse timing):
 * :func:`lock_memory` - ``mlockall(MCL_CURRENT | MCL_FUTURE)`` through libc, so no page of the
   process is paged out under the loop;
 * :func:`collector_out_of_the_loop` - everything allocated so far frozen (``gc.freeze``: never
-  scanned again) and the cyclic collector disabled for the run.
+  scanned again) and the cyclic collector disabled for the run;
+* :func:`hold_cpu_latency` - a PM QoS request through ``/dev/cpu_dma_latency`` (as ``cyclictest``
+  makes by default): no CPU enters an idle state whose exit takes longer than the bound (0 us: an
+  idle CPU polls instead of halting), for as long as the request's file stays open. On a virtual
+  machine a halted virtual CPU is woken through the host, which is where the HIL's wake-up tail came
+  from (docs/hil.md).
 
-:class:`RealtimeSetup` does the three and undoes what can be undone (policy, collector) at the end.
+:class:`RealtimeSetup` does the four and undoes what can be undone (policy, collector, the latency
+request) at the end.
 """
 
 from __future__ import annotations
@@ -56,6 +62,27 @@ def unlock_memory() -> None:
         ctypes.CDLL(name).munlockall()
 
 
+#: where Linux takes PM QoS CPU latency requests (a 32-bit bound in us, held while the file is open)
+CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
+
+
+def hold_cpu_latency(bound_us: int = 0, device: str = CPU_LATENCY_DEVICE) -> tuple[int | None, str | None]:
+    """Ask that no CPU take longer than ``bound_us`` to leave an idle state; returns (the open file
+    descriptor that holds the request - close it to drop the request, or None; why not, or None)."""
+    if not 0 <= int(bound_us) < 2**31:
+        raise ValueError(f"cpu latency bound {bound_us} us is outside 0 .. 2^31 - 1")
+    try:
+        fd = os.open(device, os.O_WRONLY)
+    except OSError as e:
+        return None, f"{device} not writable ({e.strerror or e}); CPUs may halt between cycles"
+    try:
+        os.write(fd, int(bound_us).to_bytes(4, sys.byteorder, signed=True))
+    except OSError as e:
+        os.close(fd)
+        return None, f"{device} refused the request ({e.strerror or e}); CPUs may halt between cycles"
+    return fd, None
+
+
 def collector_out_of_the_loop() -> bool:
     """Collect once, freeze what exists, disable the collector; returns whether it was enabled."""
     was = gc.isenabled()
@@ -67,15 +94,19 @@ def collector_out_of_the_loop() -> bool:
 
 @dataclass
 class RealtimeSetup:
-    """The three steps for this thread; ``notes`` holds what the OS refused (printed once, to stderr)."""
+    """The four steps for this thread; ``notes`` holds what the OS refused (printed once, to stderr).
+    ``cpu_latency_us``: the PM QoS bound held while set up (None: no request)."""
 
     priority: int = LOOP_PRIORITY
     fifo: bool = True
     lock: bool = True
+    cpu_latency_us: int | None = 0
+    latency_device: str = CPU_LATENCY_DEVICE
     notes: list[str] = field(default_factory=list)
     _policy: tuple[int, int] | None = None
     _gc_was: bool = True
     _locked: bool = False
+    _latency_fd: int | None = None
 
     def enter(self) -> RealtimeSetup:
         self._gc_was = collector_out_of_the_loop()
@@ -92,6 +123,10 @@ class RealtimeSetup:
             note = configure_sched_fifo(self.priority)
             if note:
                 self._policy = None
+                self.notes.append(note)
+        if self.cpu_latency_us is not None and self._latency_fd is None:
+            self._latency_fd, note = hold_cpu_latency(self.cpu_latency_us, self.latency_device)
+            if note:
                 self.notes.append(note)
         for note in self.notes:
             print(f"note: {note}", file=sys.stderr, flush=True)
@@ -113,6 +148,9 @@ class RealtimeSetup:
         if self._locked:
             unlock_memory()
             self._locked = False
+        if self._latency_fd is not None:
+            os.close(self._latency_fd)  # the request ends with its file
+            self._latency_fd = None
         gc.unfreeze()
         if self._gc_was:
             gc.enable()
@@ -120,6 +158,10 @@ class RealtimeSetup:
     @property
     def fifo_active(self) -> bool:
         return self._policy is not None
+
+    @property
+    def cpu_latency_held(self) -> bool:
+        return self._latency_fd is not None
 
     def __enter__(self) -> RealtimeSetup:
         return self.enter()

@@ -331,6 +331,7 @@ class CanLoop:
         self._cpu0 = time.process_time()
         self._cpu = 0.0
         self._fifo = False
+        self._latency_held = False
         self._notes: list[str] = []
 
     def enter(self) -> CanLoop:
@@ -370,6 +371,7 @@ class CanLoop:
             finally:
                 if self._rt is not None:
                     self._fifo, self._notes = self._rt.fifo_active, list(self._rt.notes)
+                    self._latency_held = self._rt.cpu_latency_held
                     self._rt.exit()
                     self._rt = None
                 sys.setswitchinterval(self._switch)
@@ -381,6 +383,7 @@ class CanLoop:
         cycles = st.get("cycles", 0)
         st["cpu_ms_per_cycle"] = 1e3 * self._cpu / cycles if cycles else None
         st["sched_fifo"] = self._fifo
+        st["cpu_latency_held"] = self._latency_held
         st["realtime_notes"] = self._notes
         st["lockstep"] = self.lockstep
         try:  # the SYNC period as the log's frame timestamps give it

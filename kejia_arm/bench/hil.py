@@ -208,6 +208,7 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
         row["drives_sync_work_ms_max"] = dp.summary.get("cycle_ms_max")
         row["drives_window_expired"] = dp.summary.get("window_expired")
         row["drives_sched_fifo"] = dp.ready.get("sched_fifo")
+        row["drives_cpu_latency_held"] = dp.ready.get("cpu_latency_held")
         row["can_log"] = res.can_log
         row["max_tracking_error_mrad"] = 1e3 * res.max_error
         if getattr(res, "miss_trace", None) is not None:
@@ -364,7 +365,11 @@ def _ms(v: object, prec: int = 3) -> str:
 
 def _steal(r: dict) -> str:
     v = r.get("host_steal_pct")
-    return f"  (host steal {v:.2f} %)" if isinstance(v, int | float) else ""
+    out = f"  (host steal {v:.2f} %)" if isinstance(v, int | float) else ""
+    held = [r.get("cpu_latency_held"), r.get("drives_cpu_latency_held")]
+    if any(h is False for h in held):  # a record from before the request existed has neither key
+        out += "  (no CPU latency request: idle CPUs may halt between cycles)"
+    return out
 
 
 def _report(

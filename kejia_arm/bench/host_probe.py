@@ -181,9 +181,10 @@ def _gaps_main(a: argparse.Namespace) -> dict:
         t = now()
         wakes[n] = t
         n += 1
+    held = rt.cpu_latency_held
     rt.exit()
     out = gap_stats(wakes[:n], int(a.sleep_us * 1000), int(a.window_ms * 1e6))
-    out.update(cpu=a.cpu, pinned=pinned, sched_fifo=fifo, notes=notes)
+    out.update(cpu=a.cpu, pinned=pinned, sched_fifo=fifo, cpu_latency_held=held, notes=notes)
     return out
 
 
@@ -295,6 +296,7 @@ def _roundtrip_main(a: argparse.Namespace) -> dict:
         end = now() + 200_000_000  # late answers of the last cycles, for the largest round trip
         while got < n and now() < end:
             take(end - now())
+        held = rt.cpu_latency_held
         rt.exit()
     finally:
         os.close(slave)
@@ -311,6 +313,7 @@ def _roundtrip_main(a: argparse.Namespace) -> dict:
         rate_hz=a.rate,
         window_ms=window / 1e6,
         sched_fifo=fifo,
+        cpu_latency_held=held,
         echo_sched_fifo=bool(echo.get("sched_fifo")),
         notes=notes + [f"echo: {x}" for x in echo.get("notes", [])],
     )
@@ -416,6 +419,7 @@ def describe(probe: dict | None) -> list[str]:
             f"{rt.get('cycles', '?')} deadlines ({win} ms), round trip p99 {_num(rt.get('rtt_p99_ms'))} ms, "
             f"max {_num(rt.get('max_rtt_ms'))} ms"
             + ("" if rt.get("sched_fifo") and rt.get("echo_sched_fifo") else " (not both under SCHED_FIFO)")
+            + (" (no CPU latency request)" if rt.get("cpu_latency_held") is False else "")
         )
     if "wakeups" in wk:
         cpus = wk.get("per_cpu") or []

@@ -496,7 +496,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     # lock-step: nothing there waits for the clock, and a real-time process would only starve the rest of the
     # machine (a test suite's other processes among them); the master does the same
     rt_on = not args.no_realtime and not args.lockstep
-    rt = RealtimeSetup(fifo=rt_on, lock=rt_on).enter()
+    rt = RealtimeSetup(fifo=rt_on, lock=rt_on, cpu_latency_us=0 if rt_on else None).enter()
     adapter = None
     if args.transport == "slcan":
         from kejia_arm.control.hil.slcan_emulator import SlcanAdapterBus
@@ -579,6 +579,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
             "faults": [f.__dict__ for f in faults],
             "lockstep": args.lockstep,
             "sched_fifo": rt.fifo_active,
+            "cpu_latency_held": rt.cpu_latency_held,
             "realtime_notes": rt.notes,
         }
     )
