@@ -28,6 +28,8 @@ import os
 import sys
 from dataclasses import dataclass, field
 
+from kejia_arm.errors import InputError
+
 #: SCHED_FIFO priority of the loop threads (ros2_control's default for its control thread is 50).
 LOOP_PRIORITY = 50
 MCL_CURRENT, MCL_FUTURE = 1, 2
@@ -64,6 +66,23 @@ def unlock_memory() -> None:
 
 #: where Linux takes PM QoS CPU latency requests (a 32-bit bound in us, held while the file is open)
 CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
+#: the environment variable that sets the bound of every process's request (inherited by the drives and the
+#: probe's children): an integer in us, or ``off`` for no request; unset: 0
+CPU_LATENCY_ENV = "KEJIA_CPU_LATENCY_US"
+
+
+def cpu_latency_from_env(environ: dict[str, str] | None = None) -> int | None:
+    """The bound ``KEJIA_CPU_LATENCY_US`` asks for (None: ``off``); a value that is neither is an error."""
+    text = (os.environ if environ is None else environ).get(CPU_LATENCY_ENV, "0").strip().lower()
+    if text in ("off", "none", "no"):
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise InputError(f"{CPU_LATENCY_ENV}={text!r}: give a bound in us (0 .. 2^31 - 1) or 'off'") from None
+    if not 0 <= value < 2**31:
+        raise InputError(f"{CPU_LATENCY_ENV}={value}: outside 0 .. 2^31 - 1 us")
+    return value
 
 
 def hold_cpu_latency(bound_us: int = 0, device: str = CPU_LATENCY_DEVICE) -> tuple[int | None, str | None]:
@@ -95,12 +114,12 @@ def collector_out_of_the_loop() -> bool:
 @dataclass
 class RealtimeSetup:
     """The four steps for this thread; ``notes`` holds what the OS refused (printed once, to stderr).
-    ``cpu_latency_us``: the PM QoS bound held while set up (None: no request)."""
+    ``cpu_latency_us``: the PM QoS bound held while set up (None: no request; default from ``KEJIA_CPU_LATENCY_US``)."""
 
     priority: int = LOOP_PRIORITY
     fifo: bool = True
     lock: bool = True
-    cpu_latency_us: int | None = 0
+    cpu_latency_us: int | None = field(default_factory=lambda: cpu_latency_from_env())
     latency_device: str = CPU_LATENCY_DEVICE
     notes: list[str] = field(default_factory=list)
     _policy: tuple[int, int] | None = None

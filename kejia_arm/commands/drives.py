@@ -488,7 +488,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         from kejia_arm.control.clear_table import task_scene
 
         scene = task_scene(scenario)
-    from kejia_arm.control.can.realtime import RealtimeSetup
+    from kejia_arm.control.can.realtime import RealtimeSetup, cpu_latency_from_env
 
     if args.trace and os.path.exists(args.trace):
         raise InputError(f"--trace: {args.trace} exists (not overwritten; give a new file)")
@@ -496,7 +496,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     # lock-step: nothing there waits for the clock, and a real-time process would only starve the rest of the
     # machine (a test suite's other processes among them); the master does the same
     rt_on = not args.no_realtime and not args.lockstep
-    rt = RealtimeSetup(fifo=rt_on, lock=rt_on, cpu_latency_us=0 if rt_on else None).enter()
+    rt = RealtimeSetup(fifo=rt_on, lock=rt_on, cpu_latency_us=cpu_latency_from_env() if rt_on else None).enter()
     adapter = None
     if args.transport == "slcan":
         from kejia_arm.control.hil.slcan_emulator import SlcanAdapterBus

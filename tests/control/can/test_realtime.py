@@ -59,3 +59,14 @@ def test_no_request_when_none_is_asked(tmp_path: Path) -> None:
     with RealtimeSetup(fifo=False, lock=False, cpu_latency_us=None, latency_device=str(dev)) as rt:
         assert not rt.cpu_latency_held
     assert dev.read_bytes() == b""
+
+
+def test_the_bound_from_the_environment() -> None:
+    from kejia_arm.control.can.realtime import cpu_latency_from_env
+
+    assert cpu_latency_from_env({}) == 0
+    assert cpu_latency_from_env({"KEJIA_CPU_LATENCY_US": " 25 "}) == 25
+    assert cpu_latency_from_env({"KEJIA_CPU_LATENCY_US": "off"}) is None
+    for bad in ("-3", "fast", "1e3", str(2**31)):
+        with pytest.raises(ValueError, match="KEJIA_CPU_LATENCY_US"):
+            cpu_latency_from_env({"KEJIA_CPU_LATENCY_US": bad})
