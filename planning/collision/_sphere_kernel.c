@@ -83,6 +83,8 @@ typedef struct {
 typedef struct {
     int g0, g1; /* its geometries [g0, g1) */
     uint64_t gbits;
+    int frame;              /* the frame its spheres hang from (-1: not all from one) */
+    double bc[3], bh[3];    /* a box in that frame containing its outer spheres: centre, half sizes */
 } Link;
 
 typedef struct {
@@ -898,11 +900,28 @@ static SK_ATTR int SK(block_test)(Model *m, Block *b, int nl, int stop_any, int 
         int nc = m->E;
         const int *cand = m->cand;
         if (m->grid_on && m->fixed_cand && m->fixed_cand[k]) {
-            if (!m->fixed_cut[k]) { /* keep the candidates the (unmoving) ball is near */
+            if (!m->fixed_cut[k]) {
+                /* keep the candidates that one of the (unmoving) link's outer spheres is near, through the tests
+                 * below (the ball, a geometry's ball, its spheres): those are the same in every configuration,
+                 * and an obstacle no outer sphere is near is never looked at past them */
                 int n = 0;
+                SK(place_link)(m, b, k);
                 for (int ci = 0; ci < m->fixed_n[k]; ci++) {
                     const Obstacle *o = &m->obs[m->fixed_cand[k][ci]];
-                    if (SK(near_obstacle)(o, cc, cc + W, cc + 2 * W, m->coarse[k].r2, 0))
+                    int keep = 0;
+                    if ((L->gbits & ~o->skip) != 0 && SK(near_obstacle)(o, cc, cc + W, cc + 2 * W, m->coarse[k].r2, 0))
+                        for (int g = L->g0; g < L->g1 && !keep; g++) {
+                            if ((o->skip >> g) & 1)
+                                continue;
+                            const double *gc = b->gc + 3 * W * g;
+                            if (!SK(near_obstacle)(o, gc, gc + W, gc + 2 * W, m->gball[g].r2, 0))
+                                continue;
+                            for (int s = m->geom[g].s0; s < m->geom[g].s1 && !keep; s++) {
+                                const double *c = b->oc + 3 * W * s;
+                                keep = SK(near_obstacle)(o, c, c + W, c + 2 * W, m->outer[s].r2, 0) != 0;
+                            }
+                        }
+                    if (keep)
                         m->fixed_cand[k][n++] = m->fixed_cand[k][ci];
                 }
                 m->fixed_n[k] = n;
@@ -917,9 +936,22 @@ static SK_ATTR int SK(block_test)(Model *m, Block *b, int nl, int stop_any, int 
                 if (!((active >> l) & 1))
                     continue;
                 for (int i = 0; i < 3; i++) {
+                    /* the coarse ball's bounds cut to those of the link's box (placed by its frame, its half sizes
+                     * through |R|, widened for the rounding): both hold every outer sphere, so every obstacle one of
+                     * them comes near is still found */
                     const double v = cc[i * W + l];
-                    lo[i] = v - r < lo[i] ? v - r : lo[i];
-                    hi[i] = v + r > hi[i] ? v + r : hi[i];
+                    double a = v - r, z = v + r;
+                    if (L->frame >= 0) {
+                        const double(*F)[W] = b->F[L->frame];
+                        const double c = F[4 * i][l] * L->bc[0] + F[4 * i + 1][l] * L->bc[1] +
+                                         F[4 * i + 2][l] * L->bc[2] + F[4 * i + 3][l];
+                        const double h = (fabs(F[4 * i][l]) * L->bh[0] + fabs(F[4 * i + 1][l]) * L->bh[1] +
+                                          fabs(F[4 * i + 2][l]) * L->bh[2]) * (1.0 + 1e-9) + 1e-9;
+                        a = c - h > a ? c - h : a;
+                        z = c + h < z ? c + h : z;
+                    }
+                    lo[i] = a < lo[i] ? a : lo[i];
+                    hi[i] = z > hi[i] ? z : hi[i];
                 }
             }
             nc = grid_query(m, lo, hi);
@@ -1436,6 +1468,24 @@ static PyObject *model_new(PyTypeObject *type, PyObject *args, PyObject *kw)
             PyErr_SetString(PyExc_ValueError, "_sphere_kernel: a link without geometry");
             goto fail;
         }
+    for (int k = 0; k < m->K; k++) { /* the box of the link's outer spheres in their frame (the grid's query) */
+        Link *L = &m->link[k];
+        double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+        L->frame = m->outer[m->geom[L->g0].s0].frame;
+        for (int s = m->geom[L->g0].s0; s < m->geom[L->g1 - 1].s1; s++) {
+            if (m->outer[s].frame != L->frame)
+                L->frame = -1;
+            for (int i = 0; i < 3; i++) {
+                const double a = m->outer[s].c[i] - m->outer[s].r, z = m->outer[s].c[i] + m->outer[s].r;
+                lo[i] = a < lo[i] ? a : lo[i];
+                hi[i] = z > hi[i] ? z : hi[i];
+            }
+        }
+        for (int i = 0; i < 3; i++) {
+            L->bc[i] = 0.5 * (lo[i] + hi[i]);
+            L->bh[i] = (0.5 * (hi[i] - lo[i])) * (1.0 + 1e-9) + 1e-9;
+        }
+    }
     for (int i = 0; i < m->S + m->T + m->K; i++) {
         const Ball *s = i < m->S ? &m->outer[i] : (i < m->S + m->T ? &m->inner[i - m->S] : &m->coarse[i - m->S - m->T]);
         if (s->frame < 0 || s->frame >= NF) {
