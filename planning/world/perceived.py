@@ -396,6 +396,14 @@ class PerceivedWorld:
         return out
 
 
+    def _point_index(self) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """``grid.index`` of the kept points (made once; the build hands over the one it made)."""
+        got = self.__dict__.get("_point_index_cache")
+        if got is None or got[0] is not self.points:
+            got = (self.points, *self.grid.index(self.points))
+            self.__dict__["_point_index_cache"] = got
+        return got[1], got[2]
+
     def _metric(self, lo: NDArray[np.int64], hi: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Index corners -> corners in W (m)."""
         g0 = np.asarray(self.grid.lo, dtype=float)
@@ -416,7 +424,7 @@ class PerceivedWorld:
         label = np.full(self.grid.shape, -1, dtype=np.int64)
         for j, (a, b) in enumerate(zip(lo, hi, strict=True)):
             label[a[0] : b[0], a[1] : b[1], a[2] : b[2]] = j
-        ijk, inside = self.grid.index(self.points)
+        ijk, inside = self._point_index()
         i = ijk[inside]
         k = label[i[:, 0], i[:, 1], i[:, 2]]
         held = k >= 0
@@ -431,15 +439,16 @@ class PerceivedWorld:
             col = np.floor((pts - np.asarray(self.grid.lo)) / piece).astype(np.int64)
             span = int(np.max(np.asarray(self.grid.shape)) * self.grid.voxel / piece) + 2
             key = ((k * span + col[:, 1]) * span + col[:, 0]) * span + col[:, 2]
-        uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
-        n = uniq.size
-        p_lo = np.full((n, 3), np.inf)
-        p_hi = np.full((n, 3), -np.inf)
-        np.minimum.at(p_lo, inv, pts)
-        np.maximum.at(p_hi, inv, pts)
+        # the points sorted by key (stably: each key's first point first), then each key's run reduced at once
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        starts = np.flatnonzero(np.concatenate([[True], ks[1:] != ks[:-1]]))
+        first = order[starts]
+        n = starts.size
+        p_lo = np.minimum.reduceat(pts[order], starts, axis=0)
+        p_hi = np.maximum.reduceat(pts[order], starts, axis=0)
         if margin is None:
-            m = np.zeros(n)
-            np.maximum.at(m, inv, spacing)
+            m = np.maximum(np.maximum.reduceat(spacing[order], starts), 0.0)
             grow = (m + POINT_MARGIN_EXTRA)[:, None]
         else:
             grow = np.full((n, 1), margin)
@@ -511,25 +520,35 @@ def _merge_runs(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
     """Boxes (lo, hi (n, 3)) sorted by ``group`` (n, g) and then ``step`` (n,): each run of consecutive boxes of one
     group whose steps follow one another merged while the merged box is at most :data:`PIECE_MERGE` times the
-    volume of the boxes it replaces. Returns the merged boxes and, for each, the index of its first and last box."""
+    volume of the boxes it replaces. Returns the merged boxes and, for each, the index of its first and last box.
+    (The run is walked over Python floats, with the arrays' operations in their order: a volume is
+    ``(x1 - x0) * (y1 - y0) * (z1 - z0)``.)"""
+    n = lo.shape[0]
+    follows = np.zeros(n, dtype=bool)
+    if n > 1:
+        follows[1:] = (step[1:] == step[:-1] + 1) & np.all(group[1:] == group[:-1], axis=1)
+    los, his, after = lo.tolist(), hi.tolist(), follows.tolist()
     out_lo, out_hi, heads, tails = [], [], [], []
-    cur_lo, cur_hi, vol, head = lo[0].copy(), hi[0].copy(), float(np.prod(hi[0] - lo[0])), 0
-    for j in range(1, lo.shape[0]):
-        if step[j] == step[j - 1] + 1 and np.array_equal(group[j], group[j - 1]):
-            m_lo, m_hi = np.minimum(cur_lo, lo[j]), np.maximum(cur_hi, hi[j])
-            v_j = float(np.prod(hi[j] - lo[j]))
-            if float(np.prod(m_hi - m_lo)) <= PIECE_MERGE * (vol + v_j):
-                cur_lo, cur_hi, vol = m_lo, m_hi, vol + v_j
+    (a0, a1, a2), (b0, b1, b2) = los[0], his[0]
+    vol, head = (b0 - a0) * (b1 - a1) * (b2 - a2), 0
+    for j in range(1, n):
+        (c0, c1, c2), (d0, d1, d2) = los[j], his[j]
+        v_j = (d0 - c0) * (d1 - c1) * (d2 - c2)
+        if after[j]:
+            m0, m1, m2 = min(a0, c0), min(a1, c1), min(a2, c2)
+            n0, n1, n2 = max(b0, d0), max(b1, d1), max(b2, d2)
+            if (n0 - m0) * (n1 - m1) * (n2 - m2) <= PIECE_MERGE * (vol + v_j):
+                a0, a1, a2, b0, b1, b2, vol = m0, m1, m2, n0, n1, n2, vol + v_j
                 continue
-        out_lo.append(cur_lo)
-        out_hi.append(cur_hi)
+        out_lo.append((a0, a1, a2))
+        out_hi.append((b0, b1, b2))
         heads.append(head)
         tails.append(j - 1)
-        cur_lo, cur_hi, vol, head = lo[j].copy(), hi[j].copy(), float(np.prod(hi[j] - lo[j])), j
-    out_lo.append(cur_lo)
-    out_hi.append(cur_hi)
+        a0, a1, a2, b0, b1, b2, vol, head = c0, c1, c2, d0, d1, d2, v_j, j
+    out_lo.append((a0, a1, a2))
+    out_hi.append((b0, b1, b2))
     heads.append(head)
-    tails.append(lo.shape[0] - 1)
+    tails.append(n - 1)
     return np.array(out_lo), np.array(out_hi), np.array(heads, dtype=np.int64), np.array(tails, dtype=np.int64)
 
 
@@ -537,14 +556,20 @@ def _merge_runs(
 REFINE_MAX_RADIUS = 12
 
 
-def _carve_footprint(view: DepthView, centres: NDArray[np.float64], half: float, tol: float) -> NDArray[np.bool_]:
+def _carve_footprint(
+    view: DepthView, centres: NDArray[np.float64], half: float, tol: float, readings: _Readings | None = None
+) -> NDArray[np.bool_]:
     """Which ``centres`` (n, 3) of cells with bounding spheres of radius ``half`` (m) ``view`` sees through: every
     pixel whose centre lies within the sphere's image (a disk round the centre's projection, one pixel wider for the
     rounding to pixels) holds a reading beyond the centre by more than ``tol`` plus ``half`` (a pixel without a
     reading counts as none beyond). Unlike a voxel's test by its centre's pixel alone, a cell at the silhouette of a
     surface that its centre's pixel ray just misses is not seen through. Cells whose image is wider than
-    :data:`REFINE_MAX_RADIUS` pixels are not tested (not seen through)."""
+    :data:`REFINE_MAX_RADIUS` pixels are not tested (not seen through). ``readings``: the view's depth as the build
+    reads it (default: the view's own). Only the part of the image the tested disks cover is read (smoothed, and
+    filtered): a disk inside the image meets no pixel outside that part, so each minimum is the whole image's."""
     from scipy.ndimage import minimum_filter
+
+    rd = readings if readings is not None else _Readings(view, 0.0)
 
     K = view.camera
     R, t = view.X_WC[:3, :3], view.X_WC[:3, 3]
@@ -561,12 +586,19 @@ def _carve_footprint(view: DepthView, centres: NDArray[np.float64], half: float,
     iu, iv = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
     ok = (radius <= REFINE_MAX_RADIUS) & (iu - radius >= 0) & (iu + radius < K.width) & (iv - radius >= 0)
     ok &= iv + radius < K.height
-    d = np.where(np.isfinite(view.depth) & (view.depth > 0), view.depth, 0.0)
+    if not ok.any():
+        return out
+    # the window of the image every tested disk lies in (first row, last row, first column, last column)
+    r0, r1 = int((iv - radius)[ok].min()), int((iv + radius)[ok].max())
+    c0, c1 = int((iu - radius)[ok].min()), int((iu + radius)[ok].max())
+    rd.smooth_lattice(1, (r0, r1, c0, c1))
+    part = (slice(r0, r1 + 1), slice(c0, c1 + 1))
+    d = np.where(rd.valid[part], rd._out[part] if rd.gate > 0 else rd._z[part], 0.0)
     for r in np.unique(radius[ok]):
         sel = np.flatnonzero(ok & (radius == r))
         yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
         least = minimum_filter(d, footprint=(xx * xx + yy * yy) <= r * r, mode="constant", cval=0.0)
-        out[front[sel]] = least[iv[sel], iu[sel]] - zf[sel] > tol + half
+        out[front[sel]] = least[iv[sel] - r0, iu[sel] - c0] - zf[sel] > tol + half
     return out
 
 
@@ -594,8 +626,7 @@ def refine_unseen(
         left = np.flatnonzero(~seen)
         if left.size == 0:
             break
-        seen[left] = _carve_footprint(_smoothed(view, smooth_gate) if smooth_gate > 0 else view, flat[left], h,
-                                      depth_tol)
+        seen[left] = _carve_footprint(view, flat[left], h, depth_tol, _Readings.of(view, smooth_gate))
     mask = np.zeros(tuple(np.asarray(world.grid.shape) * split), dtype=bool)
     idx = (cells[:, None, :] * split + np.floor(offs / v).astype(np.int64)[None, :, :]).reshape(-1, 3)
     keep = ~seen
@@ -843,19 +874,6 @@ def _carve(
     return free
 
 
-def _smoothed(view: DepthView, gate: float) -> DepthView:
-    """The view with its whole image smoothed as the build smooths the pixels it reads (:class:`_Readings`, the
-    same sums), for the tests that look at every pixel round a cell (:func:`refine_unseen`); made once per view
-    and gate."""
-    key = f"_smoothed_{gate!r}"
-    got = view.__dict__.get(key)
-    if got is None:
-        rd = _Readings.of(view, gate)
-        rd.smooth_lattice(1)
-        got = view.__dict__[key] = DepthView(rd._out if gate > 0 else view.depth, view.camera, view.X_WC, view.robot)
-    return got
-
-
 def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]:
     """Each valid reading (finite, > 0) replaced by the mean of the valid readings of its 3 x 3 neighbourhood
     that lie within ``gate`` (m) of it: the axial noise of a surface's readings falls about threefold, and a
@@ -961,6 +979,7 @@ def build_perceived_world(
     shape3 = grid.shape
     occupied = np.zeros(shape3, dtype=bool)
     ijk, inside = grid.index(pts)
+    index = (pts, ijk, inside)
     i = ijk[inside]
     occupied[i[:, 0], i[:, 1], i[:, 2]] = True
     # the voxels at the robot's (at every view's pose: it stood there, so nothing else does) and the replaced
@@ -968,7 +987,7 @@ def build_perceived_world(
     accounted = _near_any(centres, _grown(replace, replace_margin, h), 0.0)
     for robot_v in poses.values():
         accounted |= _near_any(centres, _grown(robot_v, robot_margin, h), 0.0)
-    return PerceivedWorld(
+    world = PerceivedWorld(
         grid,
         occupied,
         seen.reshape(shape3) & ~occupied,
@@ -980,3 +999,5 @@ def build_perceived_world(
         np.concatenate([np.full(len(k), i, dtype=np.int64) for i, k in enumerate(kept)]),
         point_spacing=np.concatenate(spacing),
     )
+    world.__dict__["_point_index_cache"] = index
+    return world
