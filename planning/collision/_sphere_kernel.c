@@ -77,6 +77,7 @@ typedef struct {
     double R[9], t[3];        /* its box in the frame it hangs from (rotation row-major, centre) */
     double eo[3], ei[3];      /* half sizes of a box containing it, and of one inside it (0: none) */
     double cap, caph;         /* cap > 0: inside the capsule of radius cap about its z axis, |z| <= caph */
+    double sc[3], sh[3];      /* a box in that frame containing its outer spheres: centre, half sizes (widened) */
 } Geom;
 /* each geometry also has a ball around its outer spheres (Model.gball), tested before them */
 
@@ -94,6 +95,7 @@ typedef struct {
     double c[3];    /* the obstacle frame's origin in B (its axes in B are the rows of R) */
     double eo[3], ei[3];
     double cap, caph; /* as Geom's */
+    double blo[3], bhi[3]; /* bounds in B of its containing box (eo), widened for the rounding */
     uint64_t skip;  /* geometries not checked against it (allowed touches) */
 } Obstacle;
 
@@ -119,6 +121,7 @@ typedef struct {
     int grid_on, gn[3];
     double glo[3], gcell;
     int *gstart, *gitems; /* cell c holds gitems[gstart[c] .. gstart[c + 1]) */
+    float *gbound;        /* per cell: bounds (lo xyz, hi xyz, rounded outwards) of its obstacles' bounds within it */
     int *stamp, stamp_now, *cand;
     /* per link whose coarse ball hangs from B (it never moves): the grid's candidates, found once (NULL: none),
      * cut at their first use to those the ball is near (the same in every lane and every configuration) */
@@ -134,6 +137,9 @@ typedef struct {
     double *cc;   /* K x 3 x W */
     double *gc;   /* G x 3 x W */
     unsigned char *link_placed, *inner_placed;
+    /* per geometry whose box bounds were placed (gbox_placed): the bounds in B of its outer spheres' box, per lane */
+    double glo[MAX_GEOMS + 1][3][W], ghi[MAX_GEOMS + 1][3][W];
+    unsigned char gbox_placed[MAX_GEOMS + 1];
 } Block;
 
 static int use_avx2 = 0;
@@ -564,6 +570,11 @@ static int grid_query(Model *m, const double *lo, const double *hi)
         for (int y = a[1]; y <= z[1]; y++)
             for (int w = a[2]; w <= z[2]; w++) {
                 const int c = (x * m->gn[1] + y) * m->gn[2] + w;
+                if (m->gstart[c] == m->gstart[c + 1])
+                    continue;
+                const float *cb = m->gbound + 6 * c;
+                if (cb[0] > hi[0] || cb[1] > hi[1] || cb[2] > hi[2] || cb[3] < lo[0] || cb[4] < lo[1] || cb[5] < lo[2])
+                    continue;
                 for (int i = m->gstart[c]; i < m->gstart[c + 1]; i++) {
                     const int e = m->gitems[i];
                     if (m->stamp[e] != m->stamp_now) {
@@ -868,6 +879,40 @@ static inline SK_ATTR void SK(place_link)(const Model *m, Block *b, int k)
     b->link_placed[k] = 1;
 }
 
+/* The bounds in B, lane by lane, of a box (centre c, half sizes h in the frame F) through |R|, widened. */
+static inline SK_ATTR void SK(frame_bounds)(const double (*F)[W], const double *c, const double *h, double (*lo)[W],
+                                             double (*hi)[W])
+{
+    for (int i = 0; i < 3; i++) {
+        const V r0 = V_LOAD(F[4 * i]), r1 = V_LOAD(F[4 * i + 1]), r2 = V_LOAD(F[4 * i + 2]);
+        const V x = V_ADD(V_ADD(V_ADD(V_MUL(r0, V_SET(c[0])), V_MUL(r1, V_SET(c[1]))), V_MUL(r2, V_SET(c[2]))),
+                          V_LOAD(F[4 * i + 3]));
+        const V e0 = V_ADD(V_ADD(V_MUL(V_ABS(r0), V_SET(h[0])), V_MUL(V_ABS(r1), V_SET(h[1]))),
+                           V_MUL(V_ABS(r2), V_SET(h[2])));
+        const V e = V_ADD(V_MUL(e0, V_SET(1.0 + 1e-9)), V_SET(1e-9));
+        V_STORE(lo[i], V_SUB(x, e));
+        V_STORE(hi[i], V_ADD(x, e));
+    }
+}
+
+/* Lanes of `mask` where the bounds lo, hi (per lane) meet the obstacle's. */
+static inline SK_ATTR int SK(bounds_meet)(const Obstacle *o, const double (*lo)[W], const double (*hi)[W], int mask)
+{
+    for (int i = 0; i < 3 && mask; i++)
+        mask &= V_LE(V_LOAD(lo[i]), V_SET(o->bhi[i])) & V_LE(V_SET(o->blo[i]), V_LOAD(hi[i]));
+    return mask;
+}
+
+/* Lanes of `mask` where geometry g's outer spheres' box may meet the obstacle (its bounds placed once a block). */
+static inline SK_ATTR int SK(geom_meets)(const Model *m, Block *b, int g, const Obstacle *o, int mask)
+{
+    if (!b->gbox_placed[g]) {
+        SK(frame_bounds)(b->F[m->outer[m->geom[g].s0].frame], m->geom[g].sc, m->geom[g].sh, b->glo[g], b->ghi[g]);
+        b->gbox_placed[g] = 1;
+    }
+    return SK(bounds_meet)(o, (const double(*)[W])b->glo[g], (const double(*)[W])b->ghi[g], mask);
+}
+
 static inline SK_ATTR void SK(place_inner)(const Model *m, Block *b, int g)
 {
     if (b->inner_placed[g])
@@ -889,6 +934,7 @@ static SK_ATTR int SK(block_test)(Model *m, Block *b, int nl, int stop_any, int 
     int active = all, hit = 0, unsure = 0;
     memset(b->link_placed, 0, (size_t)m->K);
     memset(b->inner_placed, 0, (size_t)m->G);
+    memset(b->gbox_placed, 0, (size_t)m->G);
     for (int k = 0; k < m->K; k++)
         SK(place)(b, &m->coarse[k], b->cc + 3 * W * k);
     for (int g = 0; g < m->G; g++)
@@ -899,6 +945,8 @@ static SK_ATTR int SK(block_test)(Model *m, Block *b, int nl, int stop_any, int 
         const double *cc = b->cc + 3 * W * k;
         int nc = m->E;
         const int *cand = m->cand;
+        double qlo[3][W], qhi[3][W]; /* per lane: the bounds of the link's outer spheres (grid_on, a moving link) */
+        int bounded = 0;
         if (m->grid_on && m->fixed_cand && m->fixed_cand[k]) {
             if (!m->fixed_cut[k]) {
                 /* keep the candidates that one of the (unmoving) link's outer spheres is near, through the tests
@@ -932,35 +980,34 @@ static SK_ATTR int SK(block_test)(Model *m, Block *b, int nl, int stop_any, int 
         } else if (m->grid_on) {
             double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
             const double r = m->coarse[k].r;
-            for (int l = 0; l < W; l++) {
-                if (!((active >> l) & 1))
-                    continue;
+            /* per lane, the coarse ball's bounds cut to those of the link's box (placed by its frame): both hold
+             * every outer sphere, so every obstacle one of them comes near meets them, and the grid finds it */
+            if (L->frame >= 0)
+                SK(frame_bounds)(b->F[L->frame], L->bc, L->bh, qlo, qhi);
+            for (int l = 0; l < W; l++)
                 for (int i = 0; i < 3; i++) {
-                    /* the coarse ball's bounds cut to those of the link's box (placed by its frame, its half sizes
-                     * through |R|, widened for the rounding): both hold every outer sphere, so every obstacle one of
-                     * them comes near is still found */
                     const double v = cc[i * W + l];
-                    double a = v - r, z = v + r;
-                    if (L->frame >= 0) {
-                        const double(*F)[W] = b->F[L->frame];
-                        const double c = F[4 * i][l] * L->bc[0] + F[4 * i + 1][l] * L->bc[1] +
-                                         F[4 * i + 2][l] * L->bc[2] + F[4 * i + 3][l];
-                        const double h = (fabs(F[4 * i][l]) * L->bh[0] + fabs(F[4 * i + 1][l]) * L->bh[1] +
-                                          fabs(F[4 * i + 2][l]) * L->bh[2]) * (1.0 + 1e-9) + 1e-9;
-                        a = c - h > a ? c - h : a;
-                        z = c + h < z ? c + h : z;
+                    const double a = v - r, z = v + r;
+                    qlo[i][l] = L->frame < 0 || a > qlo[i][l] ? a : qlo[i][l];
+                    qhi[i][l] = L->frame < 0 || z < qhi[i][l] ? z : qhi[i][l];
+                    if ((active >> l) & 1) {
+                        lo[i] = qlo[i][l] < lo[i] ? qlo[i][l] : lo[i];
+                        hi[i] = qhi[i][l] > hi[i] ? qhi[i][l] : hi[i];
                     }
-                    lo[i] = a < lo[i] ? a : lo[i];
-                    hi[i] = z > hi[i] ? z : hi[i];
                 }
-            }
+            bounded = 1;
             nc = grid_query(m, lo, hi);
         }
         for (int ci = 0; ci < nc && active; ci++) {
             const Obstacle *o = &m->obs[m->grid_on ? cand[ci] : ci];
             if ((L->gbits & ~o->skip) == 0)
                 continue;
-            int near = SK(near_obstacle)(o, cc, cc + W, cc + 2 * W, m->coarse[k].r2, 0) & active;
+            /* the lanes where the obstacle meets the bounds of the link's spheres (no other lane has one near it) */
+            const int lanes = bounded ? SK(bounds_meet)(o, (const double(*)[W])qlo, (const double(*)[W])qhi, active)
+                                      : active;
+            if (!lanes)
+                continue;
+            int near = SK(near_obstacle)(o, cc, cc + W, cc + 2 * W, m->coarse[k].r2, 0) & lanes;
             if (!near)
                 continue;
             for (int g = L->g0; g < L->g1; g++) {
@@ -968,7 +1015,9 @@ static SK_ATTR int SK(block_test)(Model *m, Block *b, int nl, int stop_any, int 
                     continue;
                 const Geom *G = &m->geom[g];
                 const double *gc = b->gc + 3 * W * g;
-                const int ng = SK(near_obstacle)(o, gc, gc + W, gc + 2 * W, m->gball[g].r2, 0) & near;
+                int ng = SK(near_obstacle)(o, gc, gc + W, gc + 2 * W, m->gball[g].r2, 0) & near;
+                if (ng) /* and where its box of outer spheres meets it (no other lane has one of them near it) */
+                    ng = SK(geom_meets)(m, b, g, o, ng);
                 if (!ng)
                     continue;
                 SK(place_link)(m, b, k);
@@ -1250,6 +1299,40 @@ static int grid_build(Model *m)
     for (size_t c = cells; c > 0; c--) /* the fill moved each start to the next cell's */
         m->gstart[c] = m->gstart[c - 1];
     m->gstart[0] = 0;
+    /* each cell's bounds: the union of its obstacles' bounds, cut to the cell (widened by 1e-9 m; the end cells
+     * reach out without end): a point of an obstacle that lies in the cell, by the floor of the grid's index, lies
+     * inside them, so a box that misses them meets none of the cell's obstacles there */
+    m->gbound = malloc(sizeof(float) * 6 * (cells + 1));
+    if (!m->gbound) {
+        free(box);
+        PyErr_NoMemory();
+        return -1;
+    }
+    for (int x = 0; x < m->gn[0]; x++)
+        for (int y = 0; y < m->gn[1]; y++)
+            for (int w = 0; w < m->gn[2]; w++) {
+                const size_t c = ((size_t)x * (size_t)m->gn[1] + (size_t)y) * (size_t)m->gn[2] + (size_t)w;
+                const int at[3] = {x, y, w};
+                double blo[3] = {INFINITY, INFINITY, INFINITY}, bhi[3] = {-INFINITY, -INFINITY, -INFINITY};
+                for (int i = m->gstart[c]; i < m->gstart[c + 1]; i++)
+                    for (int r = 0; r < 3; r++) {
+                        const int e = m->gitems[i];
+                        blo[r] = box[6 * e + r] < blo[r] ? box[6 * e + r] : blo[r];
+                        bhi[r] = box[6 * e + 3 + r] > bhi[r] ? box[6 * e + 3 + r] : bhi[r];
+                    }
+                for (int r = 0; r < 3; r++) {
+                    const double c0 = at[r] == 0 ? -INFINITY : m->glo[r] + at[r] * m->gcell - 1e-9;
+                    const double c1 = at[r] == m->gn[r] - 1 ? INFINITY : m->glo[r] + (at[r] + 1) * m->gcell + 1e-9;
+                    const double a = blo[r] > c0 ? blo[r] : c0, z = bhi[r] < c1 ? bhi[r] : c1;
+                    float fa = (float)a, fz = (float)z;
+                    if ((double)fa > a)
+                        fa = nextafterf(fa, -INFINITY);
+                    if ((double)fz < z)
+                        fz = nextafterf(fz, INFINITY);
+                    m->gbound[6 * c + r] = fa;
+                    m->gbound[6 * c + 3 + r] = fz;
+                }
+            }
     free(box);
     m->stamp_now = 0;
     m->grid_on = 1;
@@ -1291,6 +1374,7 @@ static void model_dealloc(Model *m)
     free(m->fixed_n);
     free(m->fixed_cut);
     free(m->gstart);
+    free(m->gbound);
     free(m->gitems);
     free(m->stamp);
     free(m->cand);
@@ -1447,6 +1531,10 @@ static PyObject *model_new(PyTypeObject *type, PyObject *args, PyObject *kw)
             }
         Ball *gb = &m->gball[g];
         gb->frame = m->outer[G->s0].frame;
+        for (int i = 0; i < 3; i++) {
+            m->geom[g].sc[i] = 0.5 * (lo[i] + hi[i]);
+            m->geom[g].sh[i] = (0.5 * (hi[i] - lo[i])) * (1.0 + 1e-9) + 1e-9;
+        }
         double r = 0.0;
         for (int i = 0; i < 3; i++)
             gb->c[i] = 0.5 * (lo[i] + hi[i]);
@@ -1510,6 +1598,11 @@ static PyObject *model_new(PyTypeObject *type, PyObject *args, PyObject *kw)
         memcpy(ob->ei, ebx + 3, 3 * sizeof(double));
         for (int r = 0; r < 3; r++) /* origin = -R^T p */
             ob->c[r] = -(ob->R[r] * ob->p[0] + ob->R[3 + r] * ob->p[1] + ob->R[6 + r] * ob->p[2]);
+        for (int r = 0; r < 3; r++) { /* the bounds in B of its containing box, as the grid's */
+            const double h = ob->eo[0] * fabs(ob->R[r]) + ob->eo[1] * fabs(ob->R[3 + r]) + ob->eo[2] * fabs(ob->R[6 + r]);
+            ob->blo[r] = ob->c[r] - h * (1.0 + 1e-12) - 1e-9;
+            ob->bhi[r] = ob->c[r] + h * (1.0 + 1e-12) + 1e-9;
+        }
         ob->skip = (uint64_t)oi[2 * e + 1];
         if (ob->kind < 0 || ob->kind > 3) {
             PyErr_SetString(PyExc_ValueError, "_sphere_kernel: unknown obstacle kind");
