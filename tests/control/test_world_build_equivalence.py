@@ -321,11 +321,13 @@ def test_random_views_and_grids_give_the_whole_image_builds_world() -> None:
 # ---------------------------------------------------------------- the checks against a perceived world
 
 
-@pytest.mark.parametrize("scene_name,seed", [("shelf_pick", 2), ("cluttered_table", 3)])
+@pytest.mark.parametrize("scene_name,seed", [("shelf_pick", 2), ("cluttered_table", 3), ("table_pick", 2)])
 def test_the_kernels_verdicts_in_the_picks_world_are_fcls(scene_name: str, seed: int) -> None:
-    """The kernel's grid over a perceived world's hundreds of small boxes (its cell from their size; the links that
-    hang from the mount looked up once): on seeded uniform and near-contact configurations, the model's verdicts,
-    one at a time and in batches, are plain FCL's, and both lane codes agree."""
+    """The kernel's grid over a perceived world's hundreds of small boxes (its cell from their size; a moving link's
+    query bounded by its spheres' box, each candidate and each geometry's spheres tried only where their bounds meet;
+    the links that hang from the mount looked up once): on seeded uniform and near-contact configurations, the model's
+    verdicts, one at a time and in batches, are plain FCL's, the kernel's own calls (free, colliding) never contradict
+    FCL, and both lane codes agree."""
     from kejia_arm.planning.collision import _sphere_kernel
     from kejia_arm.planning.collision.collision_model import CollisionModel
     from tests.planning.collision.test_collision import _near_contact, _random_q
@@ -344,6 +346,8 @@ def test_the_kernels_verdicts_in_the_picks_world_are_fcls(scene_name: str, seed:
     assert 0.2 < ref.mean() < 0.9
     assert np.array_equal(model.in_collision_batch(Q), ref)
     assert np.array_equal(np.array([model.in_collision(q) for q in Q]), ref)
+    kv = model.kernel_verdicts(Q)
+    assert not ref[kv == 0].any() and ref[kv == 1].all()
     if _sphere_kernel.avx2():
         with _lanes(False):
             scalar = model.kernel_verdicts(Q)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from kejia_arm.errors import InputError
+from kejia_arm.planning.world import perceived as P
 from kejia_arm.planning.world.perceived import (
     DepthView,
     GridSpec,
@@ -150,3 +151,88 @@ def test_refine_unseen_checks_its_input() -> None:
         refine_unseen(w, views, -0.001, 2)
     with pytest.raises(InputError, match="piece_share"):
         w.obstacles(piece_share=2.0)
+
+
+def _merge_runs_reference(lo, hi, group, step):
+    """_merge_runs as a plain loop over the boxes (the rule of its docstring, each volume by np.prod)."""
+    boxes, heads, tails = [], [], []
+    cur, head = [lo[0].copy(), hi[0].copy(), float(np.prod(hi[0] - lo[0]))], 0
+    for j in range(1, lo.shape[0]):
+        if step[j] == step[j - 1] + 1 and np.array_equal(group[j], group[j - 1]):
+            m_lo, m_hi = np.minimum(cur[0], lo[j]), np.maximum(cur[1], hi[j])
+            v = float(np.prod(hi[j] - lo[j]))
+            if float(np.prod(m_hi - m_lo)) <= P.PIECE_MERGE * (cur[2] + v):
+                cur = [m_lo, m_hi, cur[2] + v]
+                continue
+        boxes.append(cur)
+        heads.append(head)
+        tails.append(j - 1)
+        cur, head = [lo[j].copy(), hi[j].copy(), float(np.prod(hi[j] - lo[j]))], j
+    boxes.append(cur)
+    heads.append(head)
+    tails.append(lo.shape[0] - 1)
+    return np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes]), np.array(heads), np.array(tails)
+
+
+def test_merged_runs_are_the_plain_loops_and_hold_every_box() -> None:
+    """Seeded sorted boxes in groups, with gaps in their steps and sizes that do and do not merge: the merged boxes,
+    heads and tails are the plain loop's, the runs part the boxes in order, each merged box is the bounding box of its
+    run's boxes (so holds each of them whole: no blocked space is lost) and adds at most PIECE_MERGE of their volume."""
+    rng = np.random.default_rng(51)
+    merged = 0
+    for _ in range(200):
+        n = int(rng.integers(1, 120))
+        group = rng.integers(0, 3, (n, 2))
+        step = np.cumsum(rng.choice([1, 1, 1, 2], n))
+        order = np.lexsort((step, group[:, 1], group[:, 0]))
+        group, step = group[order], step[order]
+        # pieces of a column: 1 cm steps along z over a square a group, each cut by a random amount (some runs
+        # stay within the merge's volume, some do not)
+        jitter = rng.choice([0.0002, 0.001, 0.004])
+        base = np.column_stack([group * 0.05, step * 0.01]).astype(float)
+        lo = base + rng.uniform(0.0, jitter, (n, 3))
+        hi = base + 0.01 - rng.uniform(0.0, jitter, (n, 3))
+        got = P._merge_runs(lo, hi, group, step)
+        for a, b in zip(got, _merge_runs_reference(lo, hi, group, step), strict=True):
+            np.testing.assert_array_equal(a, b)
+        m_lo, m_hi, heads, tails = got
+        np.testing.assert_array_equal(heads[1:], tails[:-1] + 1)
+        assert heads[0] == 0 and tails[-1] == n - 1
+        for k, (h, t) in enumerate(zip(heads, tails, strict=True)):
+            np.testing.assert_array_equal(m_lo[k], lo[h : t + 1].min(axis=0))
+            np.testing.assert_array_equal(m_hi[k], hi[h : t + 1].max(axis=0))
+            assert np.prod(m_hi[k] - m_lo[k]) <= P.PIECE_MERGE * np.prod(hi[h : t + 1] - lo[h : t + 1], axis=1).sum() * (
+                1 + 1e-12)
+        merged += int(np.sum(tails > heads))
+    assert merged > 200  # runs did merge
+
+
+@pytest.mark.parametrize("gate", [0.0, P.SMOOTH_GATE])
+def test_footprint_carving_reads_only_its_window_of_the_whole_smoothed_image(gate: float) -> None:
+    """_carve_footprint reads (and smooths) only the part of the image its disks cover: on seeded cells over the
+    grid, with and without smoothing, its answers are those of the same test on the whole image smoothed at once
+    (smooth_depth) and filtered whole."""
+    shapes, views, rng = _scene(1)
+    for view in views:
+        centres = rng.uniform(GRID.lo, GRID.hi, (3000, 3))
+        half = 0.005 * math.sqrt(3.0)
+        fresh = DepthView(view.depth, view.camera, view.X_WC)
+        got = P._carve_footprint(fresh, centres, half, 0.004, P._Readings.of(fresh, gate))
+        # the whole image's test
+        z = P.smooth_depth(view.depth, gate) if gate > 0 else view.depth
+        d = np.where(np.isfinite(z) & (z > 0), z, 0.0)
+        K = view.camera
+        p = (centres - view.X_WC[:3, 3]) @ view.X_WC[:3, :3]
+        want = np.zeros(len(centres), dtype=bool)
+        for i, (x, y, zc) in enumerate(p):
+            if zc <= 2 * half:
+                continue
+            r = math.ceil(half * max(K.fx, K.fy) / (zc - half)) + 1
+            u, v = math.floor(K.fx * x / zc + K.cx), math.floor(K.fy * y / zc + K.cy)
+            if r > P.REFINE_MAX_RADIUS or u - r < 0 or u + r >= K.width or v - r < 0 or v + r >= K.height:
+                continue
+            yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+            disk = (xx * xx + yy * yy) <= r * r
+            want[i] = d[v - r : v + r + 1, u - r : u + r + 1][disk].min() - zc > 0.004 + half
+        np.testing.assert_array_equal(got, want)
+        assert 0 < want.sum() < len(want)
