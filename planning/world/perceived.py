@@ -216,9 +216,17 @@ def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], marg
     r = np.array([reach for *_, reach in spheres])[:, None]
     sub = np.flatnonzero(_all3((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0))))
     pts = points[sub]
+    # the points sorted by x once: each shape's distances are computed only in the slab of x its reach sphere spans
+    # (widened, so that every point the sphere's test would pass lies in it)
+    order = np.argsort(pts[:, 0], kind="stable")
+    xs = pts[order, 0]
     for shape, Xa, m, reach in spheres:
-        d2 = np.einsum("ij,ij->i", pts - Xa[:3, 3], pts - Xa[:3, 3])
-        cand = np.flatnonzero((d2 <= reach * reach) & ~near[sub])
+        slack = 1e-9 * (reach + abs(float(Xa[0, 3]))) + 1e-12
+        a, b = np.searchsorted(xs, [Xa[0, 3] - reach - slack, Xa[0, 3] + reach + slack], side="left")
+        rows = order[a:b]
+        q = pts[rows] - Xa[:3, 3]
+        d2 = np.einsum("ij,ij->i", q, q)
+        cand = rows[(d2 <= reach * reach) & ~near[sub[rows]]]
         if cand.size:
             near[sub[cand[shape_distance(pts[cand], shape, Xa) <= m]]] = True
     return near
