@@ -26,9 +26,9 @@ for a point ``c`` in the voxel of centre ``v``, ``dist(c) >= field(v) - |c - v| 
 voxel's half-diagonal; a sphere is clear when that bound is at least its radius. A point outside the
 grid is clear: the perceived world says nothing there (the modelled scene still may).
 
-Size: the module is past the layout's 800 lines (about 980): the build, its readings (:class:`_Readings`),
-the box decomposition and the unseen-cell refinement share the grid and the views' state; moving the readings
-and the refinement to modules of their own is the next step, not done here.
+The depth readings (:class:`~kejia_arm.planning.world.depth_readings._Readings`, :func:`smooth_depth`) and the
+unseen voxels' refinement (:func:`~kejia_arm.planning.world.unseen_refine.refine_unseen`) have modules of their own;
+the names are imported here too.
 """
 
 from __future__ import annotations
@@ -45,7 +45,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
+from kejia_arm.planning.world.depth_readings import SMOOTH_GATE as SMOOTH_GATE
+from kejia_arm.planning.world.depth_readings import _Readings
+from kejia_arm.planning.world.depth_readings import smooth_depth as smooth_depth
 from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Scene, Shape, Sphere, bounding_radius
+from kejia_arm.planning.world.unseen_refine import REFINE_MAX_RADIUS as REFINE_MAX_RADIUS
+from kejia_arm.planning.world.unseen_refine import _carve_footprint as _carve_footprint
+from kejia_arm.planning.world.unseen_refine import refine_unseen as refine_unseen
 
 #: Largest grid built (voxels): 1.6 m x 1.6 m x 1.2 m at 1 cm.
 MAX_VOXELS = 3_200_000
@@ -56,9 +62,6 @@ POINT_MARGIN_EXTRA = 0.001
 PIECE_SHARE = 0.5
 #: Grids of voxels this size or smaller (m) are read at a quarter of a voxel's spacing (:func:`_stride`).
 FINE_STRIDE_VOXEL = 0.01
-#: Readings farther apart than this (m) are not averaged by :func:`smooth_depth` (about three times the
-#: simulated sensor's axial noise at 0.75 m, ~1.4 mm).
-SMOOTH_GATE = 0.005
 #: Colour of the perceived obstacles in pictures and recordings.
 PERCEIVED_COLOR = (0.9, 0.6, 0.1, 0.5)
 
@@ -560,89 +563,6 @@ def _merge_runs(
     return np.array(out_lo), np.array(out_hi), np.array(heads, dtype=np.int64), np.array(tails, dtype=np.int64)
 
 
-#: most pixels (each side) of the neighbourhood :func:`refine_unseen` reads round a sub-cell's pixel
-REFINE_MAX_RADIUS = 12
-
-
-def _carve_footprint(
-    view: DepthView, centres: NDArray[np.float64], half: float, tol: float, readings: _Readings | None = None
-) -> NDArray[np.bool_]:
-    """Which ``centres`` (n, 3) of cells with bounding spheres of radius ``half`` (m) ``view`` sees through: every
-    pixel whose centre lies within the sphere's image (a disk round the centre's projection, one pixel wider for the
-    rounding to pixels) holds a reading beyond the centre by more than ``tol`` plus ``half`` (a pixel without a
-    reading counts as none beyond). Unlike a voxel's test by its centre's pixel alone, a cell at the silhouette of a
-    surface that its centre's pixel ray just misses is not seen through. Cells whose image is wider than
-    :data:`REFINE_MAX_RADIUS` pixels are not tested (not seen through). ``readings``: the view's depth as the build
-    reads it (default: the view's own). Only the part of the image the tested disks cover is read (smoothed, and
-    filtered): a disk inside the image meets no pixel outside that part, so each minimum is the whole image's."""
-    from scipy.ndimage import minimum_filter
-
-    rd = readings if readings is not None else _Readings(view, 0.0)
-
-    K = view.camera
-    R, t = view.X_WC[:3, :3], view.X_WC[:3, 3]
-    p = (centres - t) @ R
-    z = p[:, 2]
-    out = np.zeros(centres.shape[0], dtype=bool)
-    front = np.flatnonzero(z > 2 * half)
-    if front.size == 0:
-        return out
-    zf = z[front]
-    u = K.fx * p[front, 0] / zf + K.cx
-    v = K.fy * p[front, 1] / zf + K.cy
-    radius = np.ceil(half * max(K.fx, K.fy) / (zf - half)).astype(np.int64) + 1
-    iu, iv = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
-    ok = (radius <= REFINE_MAX_RADIUS) & (iu - radius >= 0) & (iu + radius < K.width) & (iv - radius >= 0)
-    ok &= iv + radius < K.height
-    if not ok.any():
-        return out
-    # the window of the image every tested disk lies in (first row, last row, first column, last column)
-    r0, r1 = int((iv - radius)[ok].min()), int((iv + radius)[ok].max())
-    c0, c1 = int((iu - radius)[ok].min()), int((iu + radius)[ok].max())
-    rd.smooth_lattice(1, (r0, r1, c0, c1))
-    part = (slice(r0, r1 + 1), slice(c0, c1 + 1))
-    d = np.where(rd.valid[part], rd._out[part] if rd.gate > 0 else rd._z[part], 0.0)
-    for r in np.unique(radius[ok]):
-        sel = np.flatnonzero(ok & (radius == r))
-        yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-        least = minimum_filter(d, footprint=(xx * xx + yy * yy) <= r * r, mode="constant", cval=0.0)
-        out[front[sel]] = least[iv[sel] - r0, iu[sel] - c0] - zf[sel] > tol + half
-    return out
-
-
-def refine_unseen(
-    world: PerceivedWorld, views: Sequence[DepthView], depth_tol: float, split: int = 2,
-    smooth_gate: float = SMOOTH_GATE,
-) -> int:
-    """Part each unseen voxel of ``world`` in ``split`` x ``split`` x ``split`` sub-cells and carve them with the
-    views (:func:`_carve_footprint`: a sub-cell is seen through when, in some view, every reading round its image
-    lies beyond it by more than ``depth_tol`` - the readings smoothed with ``smooth_gate`` as the build smooths
-    them). The world's unseen box obstacles (:meth:`PerceivedWorld.obstacles`) are then the sub-cells left unseen:
-    a voxel that the readings end just behind is blocked only in its part near them, not whole. The voxels
-    themselves stay unseen (the distance field, the view planning). Returns how many sub-cells were carved."""
-    if not (math.isfinite(depth_tol) and 0.0 <= depth_tol <= 0.2):
-        raise InputError(f"depth_tol {depth_tol!r} m is outside [0, 0.2]")
-    if split < 2 or not world.unseen.any():
-        return 0
-    cells = np.argwhere(world.unseen)
-    v = world.grid.voxel / split
-    offs = (np.stack(np.meshgrid(*[np.arange(split)] * 3, indexing="ij"), axis=-1).reshape(-1, 3) + 0.5) * v
-    flat = (np.asarray(world.grid.lo) + cells[:, None, :] * world.grid.voxel + offs[None, :, :]).reshape(-1, 3)
-    seen = np.zeros(flat.shape[0], dtype=bool)
-    h = v * math.sqrt(3.0) / 2.0
-    for view in views:
-        left = np.flatnonzero(~seen)
-        if left.size == 0:
-            break
-        seen[left] = _carve_footprint(view, flat[left], h, depth_tol, _Readings.of(view, smooth_gate))
-    mask = np.zeros(tuple(np.asarray(world.grid.shape) * split), dtype=bool)
-    idx = (cells[:, None, :] * split + np.floor(offs / v).astype(np.int64)[None, :, :]).reshape(-1, 3)
-    keep = ~seen
-    mask[idx[keep, 0], idx[keep, 1], idx[keep, 2]] = True
-    world.unseen_cells = (split, mask)
-    return int(seen.sum())
-
-
 def _runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """Maximal runs of True along the last axis of a 2-D mask: (row, start, stop) each (n,)."""
     padded = np.zeros((mask.shape[0], mask.shape[1] + 2), dtype=np.int8)
@@ -690,138 +610,6 @@ def voxel_boxes(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.
     lo = np.column_stack([x0[new], y0[new], z0]).astype(np.int64)
     hi = np.column_stack([x1[new], y1[new], z1]).astype(np.int64)
     return lo, hi
-
-
-class _Readings:
-    """One view's depth as the build reads it, made only where it is read: which pixels hold a reading (the raw
-    image's; smoothing keeps them), and the depth at a pixel - :func:`smooth_depth`'s value at it, computed the
-    first time it is asked for by the same operations in the same order (so the same number as the whole image's
-    smoothing), or the raw reading without smoothing (``gate`` 0). Kept with the view (one per gate): the grids
-    of a build and the later builds from the same views share it."""
-
-    def __init__(self, view: DepthView, gate: float) -> None:
-        self.view, self.gate = view, gate
-        z = view.depth
-        self.valid = np.isfinite(z) & (z > 0)
-        self._z = z
-        self._raw_max = float(z[self.valid].max()) if self.valid.any() else None
-        if gate > 0:
-            self._out = np.empty(z.shape)
-            self._done = np.zeros(z.shape, dtype=bool)
-
-    @classmethod
-    def of(cls, view: DepthView, gate: float) -> _Readings:
-        key = f"_readings_{gate!r}"
-        got = view.__dict__.get(key)
-        if got is None:
-            got = view.__dict__[key] = cls(view, gate)
-        return got
-
-    def depth_at(self, rows: NDArray[np.int64], cols: NDArray[np.int64]) -> NDArray[np.float64]:
-        """The (smoothed) depth at pixels (rows, cols), each inside the image."""
-        if self.gate <= 0:
-            return self._z[rows, cols]
-        todo = ~self._done[rows, cols]
-        if todo.any():
-            r, c = rows[todo], cols[todo]
-            self._out[r, c] = self._smooth_pixels(r, c)
-            self._done[r, c] = True
-        return self._out[rows, cols]
-
-    def _sums(self, own: Any, own_ok: Any, neighbour: Any) -> NDArray[np.float64]:
-        """smooth_depth's mean for pixels whose own depth (0 without a reading) and validity are ``own``,
-        ``own_ok``; ``neighbour(dr, dc)`` gives the (depth, has a reading) of each one's neighbour at that offset
-        (0, False outside the image). The sums in smooth_depth's order."""
-        total = np.zeros(own.shape)
-        count = np.zeros(own.shape)
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                n, n_ok = neighbour(dr, dc)
-                use = n_ok & (np.abs(n - own) <= self.gate)
-                total += np.where(use, n, 0.0)
-                count += use
-        return total / np.maximum(count, 1.0)
-
-    def _smooth_pixels(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.float64]:
-        z, ok, (h, w) = self._z.ravel(), self.valid.ravel(), self._z.shape
-        at = r * w + c
-        own_ok = ok[at]
-        own = np.where(own_ok, z[at], 0.0)
-
-        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-            q = at + (dr * w + dc)
-            n_ok = np.take(ok, q, mode="clip") & (r + dr >= 0) & (r + dr < h) & (c + dc >= 0) & (c + dc < w)
-            return np.where(n_ok, np.take(z, q, mode="clip"), 0.0), n_ok
-
-        return np.where(own_ok, self._sums(own, own_ok, neighbour), z[at])
-
-    def smooth_lattice(self, stride: int, window: tuple[int, int, int, int] | None = None) -> None:
-        """Smooth every ``stride``-th row and column (of the ``window``, as :meth:`lattice`) at once, by slices."""
-        if self.gate <= 0:
-            return
-        h, w = self._z.shape
-        r0, r1, c0, c1 = window if window is not None else (0, h - 1, 0, w - 1)
-        a, b = -(-r0 // stride) * stride, -(-c0 // stride) * stride  # the first lattice row and column
-        if a > r1 or b > c1 or self._done[a : r1 + 1 : stride, b : c1 + 1 : stride].all():
-            return
-        ra, ca = (r1 - a) // stride * stride + a, (c1 - b) // stride * stride + b  # the last ones
-        # the rows a-1 .. ra+1 and columns b-1 .. ca+1, nothing (0, no reading) outside the image
-        pad = np.zeros((ra - a + 3, ca - b + 3))
-        okp = np.zeros(pad.shape, dtype=bool)
-        top, bottom, left, right = max(a - 1, 0), min(ra + 2, h), max(b - 1, 0), min(ca + 2, w)
-        sub = (slice(top - a + 1, bottom - a + 1), slice(left - b + 1, right - b + 1))
-        okp[sub] = self.valid[top:bottom, left:right]
-        pad[sub] = np.where(okp[sub], self._z[top:bottom, left:right], 0.0)
-        nr, nc = (ra - a) // stride + 1, (ca - b) // stride + 1
-
-        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-            rs, cs = 1 + dr, 1 + dc
-            cut = (slice(rs, rs + (nr - 1) * stride + 1, stride), slice(cs, cs + (nc - 1) * stride + 1, stride))
-            return pad[cut], okp[cut]
-
-        own, own_ok = neighbour(0, 0)
-        lat = (slice(a, ra + 1, stride), slice(b, ca + 1, stride))
-        self._out[lat] = np.where(own_ok, self._sums(own, own_ok, neighbour), self._z[lat])
-        self._done[lat] = True
-
-    def farthest(self, cap: float) -> float | None:
-        """The farthest (smoothed) reading, or ``cap`` if that is nearer (None without a reading). A smoothed
-        reading is a mean of raw ones within the gate of it, so the farthest lies within the gate under the raw
-        farthest: where that is still beyond ``cap`` by two gates, no pixel needs smoothing to know it."""
-        raw = self._raw_max
-        if raw is None:
-            return None
-        if self.gate <= 0 or raw - 2.0 * self.gate >= cap:
-            return min(raw, cap)
-        self.smooth_lattice(1)
-        return min(float(self._out[self.valid].max()), cap)
-
-    def lattice(
-        self, stride: int, window: tuple[int, int, int, int] | None = None
-    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
-        """The pixels with a reading on every ``stride``-th row and column (row-major, as
-        :meth:`DepthView.points`), only those in ``window`` (first row, last row, first column, last column)
-        if given, and their (smoothed) depths."""
-        self.smooth_lattice(stride, window)
-        if window is None:
-            rows, cols = np.nonzero(self.valid[::stride, ::stride])
-            rows, cols = rows * stride, cols * stride
-        else:
-            r0, r1, c0, c1 = window
-            a, b = -(-r0 // stride), -(-c0 // stride)  # the first lattice row and column in the window
-            rows, cols = np.nonzero(self.valid[a * stride : r1 + 1 : stride, b * stride : c1 + 1 : stride])
-            rows, cols = (rows + a) * stride, (cols + b) * stride
-        return rows, cols, self.depth_at(rows, cols)
-
-    def pixel_points(
-        self, rows: NDArray[np.int64], cols: NDArray[np.int64], zz: NDArray[np.float64] | None = None
-    ) -> NDArray[np.float64]:
-        """The points (n, 3) in W of pixels (rows, cols) with a reading, at depths ``zz`` (default: read here);
-        the arithmetic of :meth:`DepthView.pixel_points`."""
-        K, X = self.view.camera, self.view.X_WC
-        zz = self.depth_at(rows, cols) if zz is None else zz
-        p_C = np.column_stack([(cols + 0.5 - K.cx) / K.fx * zz, (rows + 0.5 - K.cy) / K.fy * zz, zz])
-        return p_C @ X[:3, :3].T + X[:3, 3]
 
 
 def _window(view: DepthView, grid: GridSpec) -> tuple[tuple[int, int, int, int], float, float] | None:
@@ -880,31 +668,6 @@ def _carve(
         on_known = _near_any(rd.pixel_points(pix // K.width, pix % K.width), known, 0.0)
         free[idx[close[on_known[inverse]]]] = True
     return free
-
-
-def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]:
-    """Each valid reading (finite, > 0) replaced by the mean of the valid readings of its 3 x 3 neighbourhood
-    that lie within ``gate`` (m) of it: the axial noise of a surface's readings falls about threefold, and a
-    reading is never averaged with one across a depth step larger than ``gate`` (an edge stays where it was
-    read, its points moved along their rays by less than ``gate``). Pixels without a reading stay without.
-    (The build smooths only the pixels it reads, by the same sums: :class:`_Readings`.)"""
-    z = np.asarray(depth, dtype=float)
-    ok = np.isfinite(z) & (z > 0)
-    zz = np.where(ok, z, 0.0)
-    h, w = z.shape
-    pad = np.zeros((h + 2, w + 2))
-    pad[1:-1, 1:-1] = zz
-    okp = np.zeros((h + 2, w + 2), dtype=bool)
-    okp[1:-1, 1:-1] = ok
-    total = np.zeros((h, w))
-    count = np.zeros((h, w))
-    for dr in range(3):
-        for dc in range(3):
-            n = pad[dr : dr + h, dc : dc + w]
-            use = okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)
-            total += np.where(use, n, 0.0)
-            count += use
-    return np.where(ok, total / np.maximum(count, 1.0), z)
 
 
 def _stride(view: DepthView, grid: GridSpec, readings: _Readings | None = None) -> int:

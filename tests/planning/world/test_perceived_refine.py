@@ -201,8 +201,8 @@ def test_merged_runs_are_the_plain_loops_and_hold_every_box() -> None:
         for k, (h, t) in enumerate(zip(heads, tails, strict=True)):
             np.testing.assert_array_equal(m_lo[k], lo[h : t + 1].min(axis=0))
             np.testing.assert_array_equal(m_hi[k], hi[h : t + 1].max(axis=0))
-            assert np.prod(m_hi[k] - m_lo[k]) <= P.PIECE_MERGE * np.prod(hi[h : t + 1] - lo[h : t + 1], axis=1).sum() * (
-                1 + 1e-12)
+            parts = np.prod(hi[h : t + 1] - lo[h : t + 1], axis=1).sum()
+            assert np.prod(m_hi[k] - m_lo[k]) <= P.PIECE_MERGE * parts * (1 + 1e-12)
         merged += int(np.sum(tails > heads))
     assert merged > 200  # runs did merge
 

@@ -1,0 +1,174 @@
+"""A depth view's readings as the perceived world's build reads them (:mod:`kejia_arm.planning.world.perceived`):
+:func:`smooth_depth`, the edge-keeping 3 x 3 smoothing of a depth image, and :class:`_Readings`, the same smoothing
+made only at the pixels a build reads (kept with the view, shared by the builds and grids that read it)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from kejia_arm.planning.world.perceived import DepthView
+
+#: Readings farther apart than this (m) are not averaged by :func:`smooth_depth` (about three times the
+#: simulated sensor's axial noise at 0.75 m, ~1.4 mm).
+SMOOTH_GATE = 0.005
+
+
+def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]:
+    """Each valid reading (finite, > 0) replaced by the mean of the valid readings of its 3 x 3 neighbourhood
+    that lie within ``gate`` (m) of it: the axial noise of a surface's readings falls about threefold, and a
+    reading is never averaged with one across a depth step larger than ``gate`` (an edge stays where it was
+    read, its points moved along their rays by less than ``gate``). Pixels without a reading stay without.
+    (The build smooths only the pixels it reads, by the same sums: :class:`_Readings`.)"""
+    z = np.asarray(depth, dtype=float)
+    ok = np.isfinite(z) & (z > 0)
+    zz = np.where(ok, z, 0.0)
+    h, w = z.shape
+    pad = np.zeros((h + 2, w + 2))
+    pad[1:-1, 1:-1] = zz
+    okp = np.zeros((h + 2, w + 2), dtype=bool)
+    okp[1:-1, 1:-1] = ok
+    total = np.zeros((h, w))
+    count = np.zeros((h, w))
+    for dr in range(3):
+        for dc in range(3):
+            n = pad[dr : dr + h, dc : dc + w]
+            use = okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)
+            total += np.where(use, n, 0.0)
+            count += use
+    return np.where(ok, total / np.maximum(count, 1.0), z)
+
+
+class _Readings:
+    """One view's depth as the build reads it, made only where it is read: which pixels hold a reading (the raw
+    image's; smoothing keeps them), and the depth at a pixel - :func:`smooth_depth`'s value at it, computed the
+    first time it is asked for by the same operations in the same order (so the same number as the whole image's
+    smoothing), or the raw reading without smoothing (``gate`` 0). Kept with the view (one per gate): the grids
+    of a build and the later builds from the same views share it."""
+
+    def __init__(self, view: DepthView, gate: float) -> None:
+        self.view, self.gate = view, gate
+        z = view.depth
+        self.valid = np.isfinite(z) & (z > 0)
+        self._z = z
+        self._raw_max = float(z[self.valid].max()) if self.valid.any() else None
+        if gate > 0:
+            self._out = np.empty(z.shape)
+            self._done = np.zeros(z.shape, dtype=bool)
+
+    @classmethod
+    def of(cls, view: DepthView, gate: float) -> _Readings:
+        key = f"_readings_{gate!r}"
+        got = view.__dict__.get(key)
+        if got is None:
+            got = view.__dict__[key] = cls(view, gate)
+        return got
+
+    def depth_at(self, rows: NDArray[np.int64], cols: NDArray[np.int64]) -> NDArray[np.float64]:
+        """The (smoothed) depth at pixels (rows, cols), each inside the image."""
+        if self.gate <= 0:
+            return self._z[rows, cols]
+        todo = ~self._done[rows, cols]
+        if todo.any():
+            r, c = rows[todo], cols[todo]
+            self._out[r, c] = self._smooth_pixels(r, c)
+            self._done[r, c] = True
+        return self._out[rows, cols]
+
+    def _sums(self, own: Any, own_ok: Any, neighbour: Any) -> NDArray[np.float64]:
+        """smooth_depth's mean for pixels whose own depth (0 without a reading) and validity are ``own``,
+        ``own_ok``; ``neighbour(dr, dc)`` gives the (depth, has a reading) of each one's neighbour at that offset
+        (0, False outside the image). The sums in smooth_depth's order."""
+        total = np.zeros(own.shape)
+        count = np.zeros(own.shape)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                n, n_ok = neighbour(dr, dc)
+                use = n_ok & (np.abs(n - own) <= self.gate)
+                total += np.where(use, n, 0.0)
+                count += use
+        return total / np.maximum(count, 1.0)
+
+    def _smooth_pixels(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.float64]:
+        z, ok, (h, w) = self._z.ravel(), self.valid.ravel(), self._z.shape
+        at = r * w + c
+        own_ok = ok[at]
+        own = np.where(own_ok, z[at], 0.0)
+
+        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+            q = at + (dr * w + dc)
+            n_ok = np.take(ok, q, mode="clip") & (r + dr >= 0) & (r + dr < h) & (c + dc >= 0) & (c + dc < w)
+            return np.where(n_ok, np.take(z, q, mode="clip"), 0.0), n_ok
+
+        return np.where(own_ok, self._sums(own, own_ok, neighbour), z[at])
+
+    def smooth_lattice(self, stride: int, window: tuple[int, int, int, int] | None = None) -> None:
+        """Smooth every ``stride``-th row and column (of the ``window``, as :meth:`lattice`) at once, by slices."""
+        if self.gate <= 0:
+            return
+        h, w = self._z.shape
+        r0, r1, c0, c1 = window if window is not None else (0, h - 1, 0, w - 1)
+        a, b = -(-r0 // stride) * stride, -(-c0 // stride) * stride  # the first lattice row and column
+        if a > r1 or b > c1 or self._done[a : r1 + 1 : stride, b : c1 + 1 : stride].all():
+            return
+        ra, ca = (r1 - a) // stride * stride + a, (c1 - b) // stride * stride + b  # the last ones
+        # the rows a-1 .. ra+1 and columns b-1 .. ca+1, nothing (0, no reading) outside the image
+        pad = np.zeros((ra - a + 3, ca - b + 3))
+        okp = np.zeros(pad.shape, dtype=bool)
+        top, bottom, left, right = max(a - 1, 0), min(ra + 2, h), max(b - 1, 0), min(ca + 2, w)
+        sub = (slice(top - a + 1, bottom - a + 1), slice(left - b + 1, right - b + 1))
+        okp[sub] = self.valid[top:bottom, left:right]
+        pad[sub] = np.where(okp[sub], self._z[top:bottom, left:right], 0.0)
+        nr, nc = (ra - a) // stride + 1, (ca - b) // stride + 1
+
+        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+            rs, cs = 1 + dr, 1 + dc
+            cut = (slice(rs, rs + (nr - 1) * stride + 1, stride), slice(cs, cs + (nc - 1) * stride + 1, stride))
+            return pad[cut], okp[cut]
+
+        own, own_ok = neighbour(0, 0)
+        lat = (slice(a, ra + 1, stride), slice(b, ca + 1, stride))
+        self._out[lat] = np.where(own_ok, self._sums(own, own_ok, neighbour), self._z[lat])
+        self._done[lat] = True
+
+    def farthest(self, cap: float) -> float | None:
+        """The farthest (smoothed) reading, or ``cap`` if that is nearer (None without a reading). A smoothed
+        reading is a mean of raw ones within the gate of it, so the farthest lies within the gate under the raw
+        farthest: where that is still beyond ``cap`` by two gates, no pixel needs smoothing to know it."""
+        raw = self._raw_max
+        if raw is None:
+            return None
+        if self.gate <= 0 or raw - 2.0 * self.gate >= cap:
+            return min(raw, cap)
+        self.smooth_lattice(1)
+        return min(float(self._out[self.valid].max()), cap)
+
+    def lattice(
+        self, stride: int, window: tuple[int, int, int, int] | None = None
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+        """The pixels with a reading on every ``stride``-th row and column (row-major, as
+        :meth:`DepthView.points`), only those in ``window`` (first row, last row, first column, last column)
+        if given, and their (smoothed) depths."""
+        self.smooth_lattice(stride, window)
+        if window is None:
+            rows, cols = np.nonzero(self.valid[::stride, ::stride])
+            rows, cols = rows * stride, cols * stride
+        else:
+            r0, r1, c0, c1 = window
+            a, b = -(-r0 // stride), -(-c0 // stride)  # the first lattice row and column in the window
+            rows, cols = np.nonzero(self.valid[a * stride : r1 + 1 : stride, b * stride : c1 + 1 : stride])
+            rows, cols = (rows + a) * stride, (cols + b) * stride
+        return rows, cols, self.depth_at(rows, cols)
+
+    def pixel_points(
+        self, rows: NDArray[np.int64], cols: NDArray[np.int64], zz: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
+        """The points (n, 3) in W of pixels (rows, cols) with a reading, at depths ``zz`` (default: read here);
+        the arithmetic of :meth:`DepthView.pixel_points`."""
+        K, X = self.view.camera, self.view.X_WC
+        zz = self.depth_at(rows, cols) if zz is None else zz
+        p_C = np.column_stack([(cols + 0.5 - K.cx) / K.fx * zz, (rows + 0.5 - K.cy) / K.fy * zz, zz])
+        return p_C @ X[:3, :3].T + X[:3, 3]
