@@ -26,9 +26,9 @@ for a point ``c`` in the voxel of centre ``v``, ``dist(c) >= field(v) - |c - v| 
 voxel's half-diagonal; a sphere is clear when that bound is at least its radius. A point outside the
 grid is clear: the perceived world says nothing there (the modelled scene still may).
 
-Size: the module is past the layout's 800 lines (about 980): the build, its readings (:class:`_Readings`),
-the box decomposition and the unseen-cell refinement share the grid and the views' state; moving the readings
-and the refinement to modules of their own is the next step, not done here.
+The depth readings (:class:`~kejia_arm.planning.world.depth_readings._Readings`, :func:`smooth_depth`) and the
+unseen voxels' refinement (:func:`~kejia_arm.planning.world.unseen_refine.refine_unseen`) have modules of their own;
+the names are imported here too.
 """
 
 from __future__ import annotations
@@ -45,7 +45,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
+from kejia_arm.planning.world.depth_readings import SMOOTH_GATE as SMOOTH_GATE
+from kejia_arm.planning.world.depth_readings import _Readings
+from kejia_arm.planning.world.depth_readings import smooth_depth as smooth_depth
 from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Scene, Shape, Sphere, bounding_radius
+from kejia_arm.planning.world.unseen_refine import REFINE_MAX_RADIUS as REFINE_MAX_RADIUS
+from kejia_arm.planning.world.unseen_refine import _carve_footprint as _carve_footprint
+from kejia_arm.planning.world.unseen_refine import refine_unseen as refine_unseen
 
 #: Largest grid built (voxels): 1.6 m x 1.6 m x 1.2 m at 1 cm.
 MAX_VOXELS = 3_200_000
@@ -56,9 +62,6 @@ POINT_MARGIN_EXTRA = 0.001
 PIECE_SHARE = 0.5
 #: Grids of voxels this size or smaller (m) are read at a quarter of a voxel's spacing (:func:`_stride`).
 FINE_STRIDE_VOXEL = 0.01
-#: Readings farther apart than this (m) are not averaged by :func:`smooth_depth` (about three times the
-#: simulated sensor's axial noise at 0.75 m, ~1.4 mm).
-SMOOTH_GATE = 0.005
 #: Colour of the perceived obstacles in pictures and recordings.
 PERCEIVED_COLOR = (0.9, 0.6, 0.1, 0.5)
 
@@ -216,9 +219,17 @@ def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], marg
     r = np.array([reach for *_, reach in spheres])[:, None]
     sub = np.flatnonzero(_all3((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0))))
     pts = points[sub]
+    # the points sorted by x once: each shape's distances are computed only in the slab of x its reach sphere spans
+    # (widened, so that every point the sphere's test would pass lies in it)
+    order = np.argsort(pts[:, 0], kind="stable")
+    xs = pts[order, 0]
     for shape, Xa, m, reach in spheres:
-        d2 = np.einsum("ij,ij->i", pts - Xa[:3, 3], pts - Xa[:3, 3])
-        cand = np.flatnonzero((d2 <= reach * reach) & ~near[sub])
+        slack = 1e-9 * (reach + abs(float(Xa[0, 3]))) + 1e-12
+        a, b = np.searchsorted(xs, [Xa[0, 3] - reach - slack, Xa[0, 3] + reach + slack], side="left")
+        rows = order[a:b]
+        q = pts[rows] - Xa[:3, 3]
+        d2 = np.einsum("ij,ij->i", q, q)
+        cand = rows[(d2 <= reach * reach) & ~near[sub[rows]]]
         if cand.size:
             near[sub[cand[shape_distance(pts[cand], shape, Xa) <= m]]] = True
     return near
@@ -396,6 +407,14 @@ class PerceivedWorld:
         return out
 
 
+    def _point_index(self) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """``grid.index`` of the kept points (made once; the build hands over the one it made)."""
+        got = self.__dict__.get("_point_index_cache")
+        if got is None or got[0] is not self.points:
+            got = (self.points, *self.grid.index(self.points))
+            self.__dict__["_point_index_cache"] = got
+        return got[1], got[2]
+
     def _metric(self, lo: NDArray[np.int64], hi: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Index corners -> corners in W (m)."""
         g0 = np.asarray(self.grid.lo, dtype=float)
@@ -416,7 +435,7 @@ class PerceivedWorld:
         label = np.full(self.grid.shape, -1, dtype=np.int64)
         for j, (a, b) in enumerate(zip(lo, hi, strict=True)):
             label[a[0] : b[0], a[1] : b[1], a[2] : b[2]] = j
-        ijk, inside = self.grid.index(self.points)
+        ijk, inside = self._point_index()
         i = ijk[inside]
         k = label[i[:, 0], i[:, 1], i[:, 2]]
         held = k >= 0
@@ -431,15 +450,16 @@ class PerceivedWorld:
             col = np.floor((pts - np.asarray(self.grid.lo)) / piece).astype(np.int64)
             span = int(np.max(np.asarray(self.grid.shape)) * self.grid.voxel / piece) + 2
             key = ((k * span + col[:, 1]) * span + col[:, 0]) * span + col[:, 2]
-        uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
-        n = uniq.size
-        p_lo = np.full((n, 3), np.inf)
-        p_hi = np.full((n, 3), -np.inf)
-        np.minimum.at(p_lo, inv, pts)
-        np.maximum.at(p_hi, inv, pts)
+        # the points sorted by key (stably: each key's first point first), then each key's run reduced at once
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        starts = np.flatnonzero(np.concatenate([[True], ks[1:] != ks[:-1]]))
+        first = order[starts]
+        n = starts.size
+        p_lo = np.minimum.reduceat(pts[order], starts, axis=0)
+        p_hi = np.maximum.reduceat(pts[order], starts, axis=0)
         if margin is None:
-            m = np.zeros(n)
-            np.maximum.at(m, inv, spacing)
+            m = np.maximum(np.maximum.reduceat(spacing[order], starts), 0.0)
             grow = (m + POINT_MARGIN_EXTRA)[:, None]
         else:
             grow = np.full((n, 1), margin)
@@ -511,97 +531,36 @@ def _merge_runs(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
     """Boxes (lo, hi (n, 3)) sorted by ``group`` (n, g) and then ``step`` (n,): each run of consecutive boxes of one
     group whose steps follow one another merged while the merged box is at most :data:`PIECE_MERGE` times the
-    volume of the boxes it replaces. Returns the merged boxes and, for each, the index of its first and last box."""
+    volume of the boxes it replaces. Returns the merged boxes and, for each, the index of its first and last box.
+    (The run is walked over Python floats, with the arrays' operations in their order: a volume is
+    ``(x1 - x0) * (y1 - y0) * (z1 - z0)``.)"""
+    n = lo.shape[0]
+    follows = np.zeros(n, dtype=bool)
+    if n > 1:
+        follows[1:] = (step[1:] == step[:-1] + 1) & np.all(group[1:] == group[:-1], axis=1)
+    los, his, after = lo.tolist(), hi.tolist(), follows.tolist()
     out_lo, out_hi, heads, tails = [], [], [], []
-    cur_lo, cur_hi, vol, head = lo[0].copy(), hi[0].copy(), float(np.prod(hi[0] - lo[0])), 0
-    for j in range(1, lo.shape[0]):
-        if step[j] == step[j - 1] + 1 and np.array_equal(group[j], group[j - 1]):
-            m_lo, m_hi = np.minimum(cur_lo, lo[j]), np.maximum(cur_hi, hi[j])
-            v_j = float(np.prod(hi[j] - lo[j]))
-            if float(np.prod(m_hi - m_lo)) <= PIECE_MERGE * (vol + v_j):
-                cur_lo, cur_hi, vol = m_lo, m_hi, vol + v_j
+    (a0, a1, a2), (b0, b1, b2) = los[0], his[0]
+    vol, head = (b0 - a0) * (b1 - a1) * (b2 - a2), 0
+    for j in range(1, n):
+        (c0, c1, c2), (d0, d1, d2) = los[j], his[j]
+        v_j = (d0 - c0) * (d1 - c1) * (d2 - c2)
+        if after[j]:
+            m0, m1, m2 = min(a0, c0), min(a1, c1), min(a2, c2)
+            n0, n1, n2 = max(b0, d0), max(b1, d1), max(b2, d2)
+            if (n0 - m0) * (n1 - m1) * (n2 - m2) <= PIECE_MERGE * (vol + v_j):
+                a0, a1, a2, b0, b1, b2, vol = m0, m1, m2, n0, n1, n2, vol + v_j
                 continue
-        out_lo.append(cur_lo)
-        out_hi.append(cur_hi)
+        out_lo.append((a0, a1, a2))
+        out_hi.append((b0, b1, b2))
         heads.append(head)
         tails.append(j - 1)
-        cur_lo, cur_hi, vol, head = lo[j].copy(), hi[j].copy(), float(np.prod(hi[j] - lo[j])), j
-    out_lo.append(cur_lo)
-    out_hi.append(cur_hi)
+        a0, a1, a2, b0, b1, b2, vol, head = c0, c1, c2, d0, d1, d2, v_j, j
+    out_lo.append((a0, a1, a2))
+    out_hi.append((b0, b1, b2))
     heads.append(head)
-    tails.append(lo.shape[0] - 1)
+    tails.append(n - 1)
     return np.array(out_lo), np.array(out_hi), np.array(heads, dtype=np.int64), np.array(tails, dtype=np.int64)
-
-
-#: most pixels (each side) of the neighbourhood :func:`refine_unseen` reads round a sub-cell's pixel
-REFINE_MAX_RADIUS = 12
-
-
-def _carve_footprint(view: DepthView, centres: NDArray[np.float64], half: float, tol: float) -> NDArray[np.bool_]:
-    """Which ``centres`` (n, 3) of cells with bounding spheres of radius ``half`` (m) ``view`` sees through: every
-    pixel whose centre lies within the sphere's image (a disk round the centre's projection, one pixel wider for the
-    rounding to pixels) holds a reading beyond the centre by more than ``tol`` plus ``half`` (a pixel without a
-    reading counts as none beyond). Unlike a voxel's test by its centre's pixel alone, a cell at the silhouette of a
-    surface that its centre's pixel ray just misses is not seen through. Cells whose image is wider than
-    :data:`REFINE_MAX_RADIUS` pixels are not tested (not seen through)."""
-    from scipy.ndimage import minimum_filter
-
-    K = view.camera
-    R, t = view.X_WC[:3, :3], view.X_WC[:3, 3]
-    p = (centres - t) @ R
-    z = p[:, 2]
-    out = np.zeros(centres.shape[0], dtype=bool)
-    front = np.flatnonzero(z > 2 * half)
-    if front.size == 0:
-        return out
-    zf = z[front]
-    u = K.fx * p[front, 0] / zf + K.cx
-    v = K.fy * p[front, 1] / zf + K.cy
-    radius = np.ceil(half * max(K.fx, K.fy) / (zf - half)).astype(np.int64) + 1
-    iu, iv = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
-    ok = (radius <= REFINE_MAX_RADIUS) & (iu - radius >= 0) & (iu + radius < K.width) & (iv - radius >= 0)
-    ok &= iv + radius < K.height
-    d = np.where(np.isfinite(view.depth) & (view.depth > 0), view.depth, 0.0)
-    for r in np.unique(radius[ok]):
-        sel = np.flatnonzero(ok & (radius == r))
-        yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-        least = minimum_filter(d, footprint=(xx * xx + yy * yy) <= r * r, mode="constant", cval=0.0)
-        out[front[sel]] = least[iv[sel], iu[sel]] - zf[sel] > tol + half
-    return out
-
-
-def refine_unseen(
-    world: PerceivedWorld, views: Sequence[DepthView], depth_tol: float, split: int = 2,
-    smooth_gate: float = SMOOTH_GATE,
-) -> int:
-    """Part each unseen voxel of ``world`` in ``split`` x ``split`` x ``split`` sub-cells and carve them with the
-    views (:func:`_carve_footprint`: a sub-cell is seen through when, in some view, every reading round its image
-    lies beyond it by more than ``depth_tol`` - the readings smoothed with ``smooth_gate`` as the build smooths
-    them). The world's unseen box obstacles (:meth:`PerceivedWorld.obstacles`) are then the sub-cells left unseen:
-    a voxel that the readings end just behind is blocked only in its part near them, not whole. The voxels
-    themselves stay unseen (the distance field, the view planning). Returns how many sub-cells were carved."""
-    if not (math.isfinite(depth_tol) and 0.0 <= depth_tol <= 0.2):
-        raise InputError(f"depth_tol {depth_tol!r} m is outside [0, 0.2]")
-    if split < 2 or not world.unseen.any():
-        return 0
-    cells = np.argwhere(world.unseen)
-    v = world.grid.voxel / split
-    offs = (np.stack(np.meshgrid(*[np.arange(split)] * 3, indexing="ij"), axis=-1).reshape(-1, 3) + 0.5) * v
-    flat = (np.asarray(world.grid.lo) + cells[:, None, :] * world.grid.voxel + offs[None, :, :]).reshape(-1, 3)
-    seen = np.zeros(flat.shape[0], dtype=bool)
-    h = v * math.sqrt(3.0) / 2.0
-    for view in views:
-        left = np.flatnonzero(~seen)
-        if left.size == 0:
-            break
-        seen[left] = _carve_footprint(_smoothed(view, smooth_gate) if smooth_gate > 0 else view, flat[left], h,
-                                      depth_tol)
-    mask = np.zeros(tuple(np.asarray(world.grid.shape) * split), dtype=bool)
-    idx = (cells[:, None, :] * split + np.floor(offs / v).astype(np.int64)[None, :, :]).reshape(-1, 3)
-    keep = ~seen
-    mask[idx[keep, 0], idx[keep, 1], idx[keep, 2]] = True
-    world.unseen_cells = (split, mask)
-    return int(seen.sum())
 
 
 def _runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
@@ -651,138 +610,6 @@ def voxel_boxes(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.
     lo = np.column_stack([x0[new], y0[new], z0]).astype(np.int64)
     hi = np.column_stack([x1[new], y1[new], z1]).astype(np.int64)
     return lo, hi
-
-
-class _Readings:
-    """One view's depth as the build reads it, made only where it is read: which pixels hold a reading (the raw
-    image's; smoothing keeps them), and the depth at a pixel - :func:`smooth_depth`'s value at it, computed the
-    first time it is asked for by the same operations in the same order (so the same number as the whole image's
-    smoothing), or the raw reading without smoothing (``gate`` 0). Kept with the view (one per gate): the grids
-    of a build and the later builds from the same views share it."""
-
-    def __init__(self, view: DepthView, gate: float) -> None:
-        self.view, self.gate = view, gate
-        z = view.depth
-        self.valid = np.isfinite(z) & (z > 0)
-        self._z = z
-        self._raw_max = float(z[self.valid].max()) if self.valid.any() else None
-        if gate > 0:
-            self._out = np.empty(z.shape)
-            self._done = np.zeros(z.shape, dtype=bool)
-
-    @classmethod
-    def of(cls, view: DepthView, gate: float) -> _Readings:
-        key = f"_readings_{gate!r}"
-        got = view.__dict__.get(key)
-        if got is None:
-            got = view.__dict__[key] = cls(view, gate)
-        return got
-
-    def depth_at(self, rows: NDArray[np.int64], cols: NDArray[np.int64]) -> NDArray[np.float64]:
-        """The (smoothed) depth at pixels (rows, cols), each inside the image."""
-        if self.gate <= 0:
-            return self._z[rows, cols]
-        todo = ~self._done[rows, cols]
-        if todo.any():
-            r, c = rows[todo], cols[todo]
-            self._out[r, c] = self._smooth_pixels(r, c)
-            self._done[r, c] = True
-        return self._out[rows, cols]
-
-    def _sums(self, own: Any, own_ok: Any, neighbour: Any) -> NDArray[np.float64]:
-        """smooth_depth's mean for pixels whose own depth (0 without a reading) and validity are ``own``,
-        ``own_ok``; ``neighbour(dr, dc)`` gives the (depth, has a reading) of each one's neighbour at that offset
-        (0, False outside the image). The sums in smooth_depth's order."""
-        total = np.zeros(own.shape)
-        count = np.zeros(own.shape)
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                n, n_ok = neighbour(dr, dc)
-                use = n_ok & (np.abs(n - own) <= self.gate)
-                total += np.where(use, n, 0.0)
-                count += use
-        return total / np.maximum(count, 1.0)
-
-    def _smooth_pixels(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.float64]:
-        z, ok, (h, w) = self._z.ravel(), self.valid.ravel(), self._z.shape
-        at = r * w + c
-        own_ok = ok[at]
-        own = np.where(own_ok, z[at], 0.0)
-
-        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-            q = at + (dr * w + dc)
-            n_ok = np.take(ok, q, mode="clip") & (r + dr >= 0) & (r + dr < h) & (c + dc >= 0) & (c + dc < w)
-            return np.where(n_ok, np.take(z, q, mode="clip"), 0.0), n_ok
-
-        return np.where(own_ok, self._sums(own, own_ok, neighbour), z[at])
-
-    def smooth_lattice(self, stride: int, window: tuple[int, int, int, int] | None = None) -> None:
-        """Smooth every ``stride``-th row and column (of the ``window``, as :meth:`lattice`) at once, by slices."""
-        if self.gate <= 0:
-            return
-        h, w = self._z.shape
-        r0, r1, c0, c1 = window if window is not None else (0, h - 1, 0, w - 1)
-        a, b = -(-r0 // stride) * stride, -(-c0 // stride) * stride  # the first lattice row and column
-        if a > r1 or b > c1 or self._done[a : r1 + 1 : stride, b : c1 + 1 : stride].all():
-            return
-        ra, ca = (r1 - a) // stride * stride + a, (c1 - b) // stride * stride + b  # the last ones
-        # the rows a-1 .. ra+1 and columns b-1 .. ca+1, nothing (0, no reading) outside the image
-        pad = np.zeros((ra - a + 3, ca - b + 3))
-        okp = np.zeros(pad.shape, dtype=bool)
-        top, bottom, left, right = max(a - 1, 0), min(ra + 2, h), max(b - 1, 0), min(ca + 2, w)
-        sub = (slice(top - a + 1, bottom - a + 1), slice(left - b + 1, right - b + 1))
-        okp[sub] = self.valid[top:bottom, left:right]
-        pad[sub] = np.where(okp[sub], self._z[top:bottom, left:right], 0.0)
-        nr, nc = (ra - a) // stride + 1, (ca - b) // stride + 1
-
-        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-            rs, cs = 1 + dr, 1 + dc
-            cut = (slice(rs, rs + (nr - 1) * stride + 1, stride), slice(cs, cs + (nc - 1) * stride + 1, stride))
-            return pad[cut], okp[cut]
-
-        own, own_ok = neighbour(0, 0)
-        lat = (slice(a, ra + 1, stride), slice(b, ca + 1, stride))
-        self._out[lat] = np.where(own_ok, self._sums(own, own_ok, neighbour), self._z[lat])
-        self._done[lat] = True
-
-    def farthest(self, cap: float) -> float | None:
-        """The farthest (smoothed) reading, or ``cap`` if that is nearer (None without a reading). A smoothed
-        reading is a mean of raw ones within the gate of it, so the farthest lies within the gate under the raw
-        farthest: where that is still beyond ``cap`` by two gates, no pixel needs smoothing to know it."""
-        raw = self._raw_max
-        if raw is None:
-            return None
-        if self.gate <= 0 or raw - 2.0 * self.gate >= cap:
-            return min(raw, cap)
-        self.smooth_lattice(1)
-        return min(float(self._out[self.valid].max()), cap)
-
-    def lattice(
-        self, stride: int, window: tuple[int, int, int, int] | None = None
-    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
-        """The pixels with a reading on every ``stride``-th row and column (row-major, as
-        :meth:`DepthView.points`), only those in ``window`` (first row, last row, first column, last column)
-        if given, and their (smoothed) depths."""
-        self.smooth_lattice(stride, window)
-        if window is None:
-            rows, cols = np.nonzero(self.valid[::stride, ::stride])
-            rows, cols = rows * stride, cols * stride
-        else:
-            r0, r1, c0, c1 = window
-            a, b = -(-r0 // stride), -(-c0 // stride)  # the first lattice row and column in the window
-            rows, cols = np.nonzero(self.valid[a * stride : r1 + 1 : stride, b * stride : c1 + 1 : stride])
-            rows, cols = (rows + a) * stride, (cols + b) * stride
-        return rows, cols, self.depth_at(rows, cols)
-
-    def pixel_points(
-        self, rows: NDArray[np.int64], cols: NDArray[np.int64], zz: NDArray[np.float64] | None = None
-    ) -> NDArray[np.float64]:
-        """The points (n, 3) in W of pixels (rows, cols) with a reading, at depths ``zz`` (default: read here);
-        the arithmetic of :meth:`DepthView.pixel_points`."""
-        K, X = self.view.camera, self.view.X_WC
-        zz = self.depth_at(rows, cols) if zz is None else zz
-        p_C = np.column_stack([(cols + 0.5 - K.cx) / K.fx * zz, (rows + 0.5 - K.cy) / K.fy * zz, zz])
-        return p_C @ X[:3, :3].T + X[:3, 3]
 
 
 def _window(view: DepthView, grid: GridSpec) -> tuple[tuple[int, int, int, int], float, float] | None:
@@ -841,44 +668,6 @@ def _carve(
         on_known = _near_any(rd.pixel_points(pix // K.width, pix % K.width), known, 0.0)
         free[idx[close[on_known[inverse]]]] = True
     return free
-
-
-def _smoothed(view: DepthView, gate: float) -> DepthView:
-    """The view with its whole image smoothed as the build smooths the pixels it reads (:class:`_Readings`, the
-    same sums), for the tests that look at every pixel round a cell (:func:`refine_unseen`); made once per view
-    and gate."""
-    key = f"_smoothed_{gate!r}"
-    got = view.__dict__.get(key)
-    if got is None:
-        rd = _Readings.of(view, gate)
-        rd.smooth_lattice(1)
-        got = view.__dict__[key] = DepthView(rd._out if gate > 0 else view.depth, view.camera, view.X_WC, view.robot)
-    return got
-
-
-def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]:
-    """Each valid reading (finite, > 0) replaced by the mean of the valid readings of its 3 x 3 neighbourhood
-    that lie within ``gate`` (m) of it: the axial noise of a surface's readings falls about threefold, and a
-    reading is never averaged with one across a depth step larger than ``gate`` (an edge stays where it was
-    read, its points moved along their rays by less than ``gate``). Pixels without a reading stay without.
-    (The build smooths only the pixels it reads, by the same sums: :class:`_Readings`.)"""
-    z = np.asarray(depth, dtype=float)
-    ok = np.isfinite(z) & (z > 0)
-    zz = np.where(ok, z, 0.0)
-    h, w = z.shape
-    pad = np.zeros((h + 2, w + 2))
-    pad[1:-1, 1:-1] = zz
-    okp = np.zeros((h + 2, w + 2), dtype=bool)
-    okp[1:-1, 1:-1] = ok
-    total = np.zeros((h, w))
-    count = np.zeros((h, w))
-    for dr in range(3):
-        for dc in range(3):
-            n = pad[dr : dr + h, dc : dc + w]
-            use = okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)
-            total += np.where(use, n, 0.0)
-            count += use
-    return np.where(ok, total / np.maximum(count, 1.0), z)
 
 
 def _stride(view: DepthView, grid: GridSpec, readings: _Readings | None = None) -> int:
@@ -961,6 +750,7 @@ def build_perceived_world(
     shape3 = grid.shape
     occupied = np.zeros(shape3, dtype=bool)
     ijk, inside = grid.index(pts)
+    index = (pts, ijk, inside)
     i = ijk[inside]
     occupied[i[:, 0], i[:, 1], i[:, 2]] = True
     # the voxels at the robot's (at every view's pose: it stood there, so nothing else does) and the replaced
@@ -968,7 +758,7 @@ def build_perceived_world(
     accounted = _near_any(centres, _grown(replace, replace_margin, h), 0.0)
     for robot_v in poses.values():
         accounted |= _near_any(centres, _grown(robot_v, robot_margin, h), 0.0)
-    return PerceivedWorld(
+    world = PerceivedWorld(
         grid,
         occupied,
         seen.reshape(shape3) & ~occupied,
@@ -980,3 +770,5 @@ def build_perceived_world(
         np.concatenate([np.full(len(k), i, dtype=np.int64) for i, k in enumerate(kept)]),
         point_spacing=np.concatenate(spacing),
     )
+    world.__dict__["_point_index_cache"] = index
+    return world
