@@ -48,6 +48,7 @@ from kejia_arm.control.scenario import Scenario
 from kejia_arm.control.station_session import StationSession, Tracking, open_station, tracking
 from kejia_arm.control.world_view import perceived_plan_scene, with_unmodelled
 from kejia_arm.errors import InputError, ScenarioError
+from kejia_arm.planning.grasping.grasps import BETWEEN_TILTS_DEG, TILTS_DEG
 from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, plan_pick, time_segments
 from kejia_arm.planning.grasping.placement import PLACEMENT_DRAWS, draw_placement
 from kejia_arm.planning.world.perceived import grown_perceived
@@ -265,12 +266,14 @@ def plan_and_time(
     say: Callable[[str], None] = lambda _m: None,
     avoid_grasps: Sequence[NDArray[np.float64]] = (),
     lead: Sequence[PickSegment] = (),
+    tilts_deg: tuple[float, ...] = TILTS_DEG,
 ) -> tuple[PickPlan, PickStatus | None, str, dict[str, float]]:
     """Plan (:func:`~kejia_arm.planning.grasping.pick_plan.plan_pick`) and time
     (:func:`~kejia_arm.planning.grasping.pick_plan.time_segments`) the pick of ``name`` in ``plan_scene`` (the
     scene as the planner sees it); ``avoid_grasps``: grasps (object in tool, ``X_TO``) not to plan with again;
-    ``lead``: segments played before the pick's (it is planned from the last one's end), timed with it.
-    Returns (plan, None or the failure's status, its message, wall times of ``planning`` and ``timing``)."""
+    ``lead``: segments played before the pick's (it is planned from the last one's end), timed with it;
+    ``tilts_deg``: the grasp family's tilts (as plan_pick takes them). Returns (plan, None or the failure's
+    status, its message, wall times of ``planning`` and ``timing``)."""
     plan_obj = plan_scene.object(name)
     say(f"planning the pick of {name} at {np.round(plan_obj.X_WO[:3, 3], 3).tolist()}")
     settings = scenario.pick_plan_settings()
@@ -279,13 +282,14 @@ def plan_and_time(
     if scenario.world != "modelled" and any(o.name.startswith("perceived_") for o in plan_scene.obstacles):
         # a plan that keeps a clearance to what the camera saw first, so that its noise does not become a touch
         for margin in PERCEIVED_CLEARANCES:
-            grown = plan_pick(grown_perceived(plan_scene, margin), name, q_start, settings, avoid_grasps=avoid_grasps)
+            grown = plan_pick(grown_perceived(plan_scene, margin), name, q_start, settings, avoid_grasps=avoid_grasps,
+                              tilts_deg=tilts_deg)
             if grown.ok:
                 grown.message += f" (clear of the perceived world by {margin * 1000:.0f} mm)"
                 plan = grown
                 break
     if plan is None:
-        plan = plan_pick(plan_scene, name, q_start, settings, avoid_grasps=avoid_grasps)
+        plan = plan_pick(plan_scene, name, q_start, settings, avoid_grasps=avoid_grasps, tilts_deg=tilts_deg)
     times = {"planning": time.perf_counter() - t0}
     if not plan.ok:
         return plan, PickStatus.NO_GRASP, plan.message, times
@@ -295,6 +299,24 @@ def plan_and_time(
     ok, msg = time_segments(plan, settings)
     times["timing"] = time.perf_counter() - t0
     return plan, (None if ok else PickStatus.TIMING_FAILED), msg, times
+
+
+def _plan_refused_again(
+    scenario: Scenario, prep: PreparedPick, name: str, q_plan: NDArray[np.float64], say: Callable[[str], None],
+    lead: Sequence[PickSegment], plan: PickPlan, status: PickStatus | None, message: str, times: dict[str, float],
+) -> tuple[PickPlan, PickStatus | None, str, dict[str, float]]:
+    """Where every grasp is refused in the perceived world (after the refusal looks): the grasps of the tilts
+    between the usual ones (:data:`~kejia_arm.planning.grasping.grasps.BETWEEN_TILTS_DEG`), planned in the same
+    world seen. Returns (plan, status, message, times): the new plan where it planned, else the first with both
+    refusals in its message."""
+    assert prep.perceived is not None
+    say("no plan with the grasps' usual tilts: planning with the tilts between them")
+    plan2, status2, message2, times2 = plan_and_time(prep.perceived.scene, name, q_plan, scenario, say, lead=lead,
+                                                     tilts_deg=BETWEEN_TILTS_DEG)
+    times = {k: times.get(k, 0.0) + times2.get(k, 0.0) for k in {*times, *times2}}
+    if status2 is not PickStatus.NO_GRASP:
+        return plan2, status2, message2, times
+    return plan, status, f"{message}; with the tilts between them: {message2}", times
 
 
 def prepare_pick(
@@ -364,6 +386,9 @@ def prepare_pick(
             times = {k: times.get(k, 0.0) + v for k, v in times_again.items()}
             if status is not PickStatus.NO_GRASP:
                 break
+        if status is PickStatus.NO_GRASP:
+            plan, status, message, times = _plan_refused_again(scenario, prep, name, q_plan, say, lead,
+                                                               plan, status, message, times)
         prep.plan_scene = plan_scene
     prep.plan = plan
     prep.times["planning"] = time.perf_counter() - t0 - times.get("timing", 0.0)  # with the scene's loading

@@ -31,6 +31,7 @@ from kejia_arm.control.scenario import Scenario
 from kejia_arm.errors import ScenarioError
 from kejia_arm.planning.collision.arm_geometry import load_arm_geometry
 from kejia_arm.planning.collision.collision_model import CollisionModel
+from kejia_arm.planning.grasping.grasps import LIFT_HEIGHT
 from kejia_arm.planning.world.perceived import (
     DepthView,
     GridSpec,
@@ -743,12 +744,36 @@ def perceived_plan_scene(
 REFUSED_CANDIDATES = 60
 
 
+def _lift_hits(cm: CollisionModel, scene: Scene, c: Any, name: str, lift_height: float) -> set[str]:
+    """What the lift of grasp candidate ``c`` runs into, as the pick checks it: the straight lift of
+    ``lift_height`` (m) from the grasp with ``name`` held (fingers closed), its last step checked densely (the
+    first steps leave the support the object stands on); the names of the colliding obstacles, or none where
+    the lift has no IK line (an unseen cell is not what refuses it then). The model is left without the object."""
+    from kejia_arm.planning.grasping.straight_moves import dense_path, raised_line
+
+    line = raised_line(cm.params, scene.X_BW, np.asarray(c.X_WT), lift_height, c.q_grasp, start_fixed=True)
+    hit: set[str] = set()
+    if line is None:
+        return hit
+    cm.allow_touch(None)
+    cm.set_finger_position(c.finger_closed)
+    cm.attach(name, np.asarray(c.X_TO))
+    for qq in dense_path(line[-2:]):
+        if cm.in_collision(qq):
+            hit |= {other for _, other in cm.check(qq).pairs}
+    cm.detach()
+    cm.set_finger_position(c.finger_open)
+    return hit
+
+
 def refused_unseen(
     scene: Scene, name: str, world: PerceivedWorld, q: NDArray[np.float64], params: Any = None,
+    lift_height: float = LIFT_HEIGHT,
 ) -> tuple[NDArray[np.float64], dict[str, Any]]:
     """The unseen voxel centres (n, 3; of the coarse and the finer grids) that the pick's refused grasps run into:
     the grasp candidates of ``name`` from ``q`` in ``scene`` (the perceived plan scene) whose pre-grasp, grasp or
-    straight approach collides, each configuration's colliding pairs (FCL), and the unseen boxes among them. The
+    straight approach collides, or else whose lift of ``lift_height`` (m) with the object held does
+    (:func:`_lift_hits`), each configuration's colliding pairs (FCL), and the unseen boxes among them. The
     candidates blocked by unseen boxes alone decide (they would be free were those cells seen free); where there
     are none, every candidate's unseen boxes. Returns the points and a summary."""
     from kejia_arm.planning.grasping.grasps import PRE_GRASPS, grasp_candidates
@@ -774,6 +799,8 @@ def refused_unseen(
             cm.allow_touch(None)
             if hit and touch is None:
                 break  # a pre-grasp that collides: the candidate is refused there
+        if not hit:
+            hit = _lift_hits(cm, scene, c, name, lift_height)
         if not hit:
             continue
         n_refused += 1
@@ -813,7 +840,7 @@ def look_where_refused(
     if seen.renderer is None or seen.base_scene is None or not scenario.perceived.unseen_occupied:
         return None
     t0 = time.perf_counter()
-    pts, info = refused_unseen(seen.scene, name, seen.world, q, params)
+    pts, info = refused_unseen(seen.scene, name, seen.world, q, params, scenario.pick_plan_settings().lift_height)
     if pts.shape[0] == 0:
         return None
     K = intrinsics(scenario.camera)

@@ -64,6 +64,9 @@ from kejia_arm.system.kinematics.dh import N_JOINTS, DHParameters, nominal
 from kejia_arm.system.kinematics.numeric_ik import ik_batch_any
 
 TILTS_DEG = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+#: the tilts halfway between those of TILTS_DEG: a second family of grasps, tried where the first gave no plan
+#: (in a world seen by a camera, what blocks every grasp of the first family may leave one between them free)
+BETWEEN_TILTS_DEG = (7.5, 22.5, 37.5, 52.5, 67.5, 82.5)
 #: Clearance per finger beyond the object's half width when approaching (m).
 OPEN_CLEARANCE = 0.01
 APPROACH_DISTANCE = 0.04

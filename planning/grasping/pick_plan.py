@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 from kejia_arm.errors import PlanningError
 from kejia_arm.planning.collision.collision_model import CollisionModel
 from kejia_arm.planning.grasping.grasp_planning import plan_grasp
-from kejia_arm.planning.grasping.grasps import PRE_GRASPS, GraspCandidate, grasp_candidates
+from kejia_arm.planning.grasping.grasps import PRE_GRASPS, TILTS_DEG, GraspCandidate, grasp_candidates
 from kejia_arm.planning.grasping.placement import PLACED_MARGIN, inflated, set_downs
 from kejia_arm.planning.grasping.straight_moves import (
     dense_path,
@@ -206,10 +206,12 @@ def _avoided(c: GraspCandidate, avoid: Sequence[NDArray[np.float64]]) -> bool:
 
 
 def _grasp_trials(
-    pick: _Pick, cands: Sequence[GraspCandidate], avoid: Sequence[NDArray[np.float64]] = ()
+    pick: _Pick, cands: Sequence[GraspCandidate], avoid: Sequence[NDArray[np.float64]] = (), with_plan_grasp: bool = True
 ) -> tuple[list[_Trial], str]:
-    """plan_grasp's grasp (where it planned a free-space path, approach and lift), then ``cands``; and a note
-    of plan_grasp's failure to put before the message ("" where it planned)."""
+    """plan_grasp's grasp (where it planned a free-space path, approach and lift; with ``with_plan_grasp``), then
+    ``cands``; and a note of plan_grasp's failure to put before the message ("" where it planned)."""
+    if not with_plan_grasp:
+        return [_Trial(c, {}) for c in cands], ""
     s = pick.settings
     pg = plan_grasp(
         pick.scene,
@@ -411,19 +413,23 @@ def plan_pick(
     *,
     max_candidates: int = MAX_CANDIDATES,
     avoid_grasps: Sequence[NDArray[np.float64]] = (),
+    tilts_deg: tuple[float, ...] = TILTS_DEG,
 ) -> PickPlan:
     """The geometric plan (paths, no timing) of the pick of object ``name`` in ``scene`` from ``q_start``
     (rad); see the module docstring. A failed plan counts why each grasp failed. ``avoid_grasps``: object-in-tool
-    poses ``X_TO`` of grasps not to use (a retry after a missed grasp takes the next candidate)."""
+    poses ``X_TO`` of grasps not to use (a retry after a missed grasp takes the next candidate). ``tilts_deg``:
+    the grasps' tilts below horizontal (:func:`~kejia_arm.planning.grasping.grasps.grasp_candidates`); with other
+    tilts than the default family's, plan_grasp (which plans the default family) is not asked first."""
     params = settings.params
     obj = scene.object(name)
     X_BW = invert(np.asarray(scene.X_WB))
-    cands, counts = grasp_candidates(scene, name, params=params, q_ref=q_start, pre_grasps=PRE_GRASPS)
+    cands, counts = grasp_candidates(scene, name, params=params, q_ref=q_start, pre_grasps=PRE_GRASPS,
+                                     tilts_deg=tilts_deg)
     cands = [c for c in cands if not _avoided(c, avoid_grasps)]
     if not cands:
         return PickPlan(False, f"no grasp of {name} has an in-limit IK solution ({counts})", name)
     pick = _Pick(scene, name, obj, q_start, settings, X_BW, CollisionModel(scene, params))
-    trials, pg_note = _grasp_trials(pick, cands[:max_candidates], avoid_grasps)
+    trials, pg_note = _grasp_trials(pick, cands[:max_candidates], avoid_grasps, tuple(tilts_deg) == TILTS_DEG)
     reasons: dict[str, int] = {}
     for k, trial in enumerate(trials):
         segs, note = _plan_trial(pick, trial)

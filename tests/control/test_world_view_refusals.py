@@ -75,3 +75,59 @@ def test_the_refused_grasps_unseen_cells_are_found_and_occupied_ones_give_nothin
     sc, scene, name, world, _ = _blocked_pick("occupied")
     pts, info2 = refused_unseen(scene, name, world, q, params)
     assert info2["refused"] == info["refused"] and info2["unseen_boxes"] == 0 and pts.shape == (0, 3)
+
+
+def test_an_unseen_cell_over_the_object_refuses_the_lifts_and_is_looked_at() -> None:
+    """table_pick seed 18 (``bench pick --obstacles 3-8 --set world=perceived``) refused every grasp at the lift: one
+    unseen 1 cm cell 2.5 cm over the box's top, which the held box rises through; the refused grasps' unseen cells
+    counted only pre-grasps, grasps and approaches, so there was nothing to look at. Here an unseen box 2-4 cm over
+    the object's top and narrower than it: every candidate whose pre-grasp, grasp and approach are clear is refused
+    at its lift by that box alone, the held object at the lift's end overlaps the box (forward kinematics, box
+    bounds compared here), and the cells to look at are the world's unseen voxels in it."""
+    from kejia_arm.control.pick_task import pick_scene
+    from kejia_arm.control.world_view import _lift_hits, refused_unseen
+    from kejia_arm.planning.collision.collision_model import CollisionModel
+    from kejia_arm.planning.grasping.grasps import LIFT_HEIGHT, PRE_GRASPS, grasp_candidates
+    from kejia_arm.planning.grasping.straight_moves import raised_line
+    from kejia_arm.system.kinematics.dh import fk
+
+    sc = load_scenario()
+    scene, name = pick_scene(sc)
+    obj = scene.object(name)
+    c = np.asarray(obj.X_WO)[:3, 3]
+    top = c[2] + obj.shape.size[2] / 2
+    size = np.array([0.02, 0.02, 0.02])
+    X = np.eye(4)
+    X[:3, 3] = [c[0], c[1], top + 0.03]
+    scene = dataclasses.replace(scene, obstacles=(*scene.obstacles, Obstacle("perceived_unseen_0", Box(tuple(size)), X)))
+    grid = GridSpec(tuple(c - [0.2, 0.2, 0.1]), tuple(c + [0.2, 0.2, 0.3]), 0.01)
+    centres = grid.centres()
+    inside = np.all(np.abs(centres - X[:3, 3]) <= size / 2 + 1e-9, axis=-1)
+    none = np.zeros(grid.shape, dtype=bool)
+    world = PerceivedWorld(grid, none.copy(), ~inside, none.copy(), True, np.zeros((0, 3)), 0, 0)
+    q = np.asarray(scene.q_start, dtype=float)
+    params = sc.pick_plan_settings().params
+    cands, _ = grasp_candidates(scene, name, params=params, q_ref=q, pre_grasps=PRE_GRASPS)
+    cm = CollisionModel(scene, params)
+    clear_to_lift = 0
+    for cand in cands[:60]:
+        cm.set_finger_position(cand.finger_open)
+        if cm.in_collision(cand.q_pre):
+            continue
+        cm.allow_touch(name)
+        grasp_hit = cm.in_collision(cand.q_grasp)
+        cm.allow_touch(None)
+        if grasp_hit:
+            continue
+        line = raised_line(params, scene.X_BW, np.asarray(cand.X_WT), LIFT_HEIGHT, cand.q_grasp, start_fixed=True)
+        if line is None:
+            continue
+        clear_to_lift += 1
+        assert _lift_hits(cm, scene, cand, name, LIFT_HEIGHT) == {"perceived_unseen_0"}, cand.as_dict()
+        X_WO_end = np.asarray(scene.X_WB) @ fk(params, line[-1]) @ np.asarray(cand.X_TO)
+        assert X_WO_end[2, 3] + obj.shape.size[2] / 2 > X[2, 3] - size[2] / 2  # the held box reaches into it
+    assert clear_to_lift > 5
+    pts, info = refused_unseen(scene, name, world, q, params, LIFT_HEIGHT)
+    assert info["unseen_boxes"] == 1 and info["blocked_by_unseen_only"] >= clear_to_lift
+    key = lambda p: {tuple(np.round(x, 6)) for x in p}  # noqa: E731
+    assert len(pts) == 8 and key(pts) == key(centres[inside])
