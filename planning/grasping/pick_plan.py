@@ -206,7 +206,10 @@ def _avoided(c: GraspCandidate, avoid: Sequence[NDArray[np.float64]]) -> bool:
 
 
 def _grasp_trials(
-    pick: _Pick, cands: Sequence[GraspCandidate], avoid: Sequence[NDArray[np.float64]] = (), with_plan_grasp: bool = True
+    pick: _Pick,
+    cands: Sequence[GraspCandidate],
+    avoid: Sequence[NDArray[np.float64]] = (),
+    with_plan_grasp: bool = True,
 ) -> tuple[list[_Trial], str]:
     """plan_grasp's grasp (where it planned a free-space path, approach and lift; with ``with_plan_grasp``), then
     ``cands``; and a note of plan_grasp's failure to put before the message ("" where it planned)."""

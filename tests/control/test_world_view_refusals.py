@@ -99,7 +99,8 @@ def test_an_unseen_cell_over_the_object_refuses_the_lifts_and_is_looked_at() -> 
     size = np.array([0.02, 0.02, 0.02])
     X = np.eye(4)
     X[:3, 3] = [c[0], c[1], top + 0.03]
-    scene = dataclasses.replace(scene, obstacles=(*scene.obstacles, Obstacle("perceived_unseen_0", Box(tuple(size)), X)))
+    unseen = Obstacle("perceived_unseen_0", Box(tuple(size)), X)
+    scene = dataclasses.replace(scene, obstacles=(*scene.obstacles, unseen))
     grid = GridSpec(tuple(c - [0.2, 0.2, 0.1]), tuple(c + [0.2, 0.2, 0.3]), 0.01)
     centres = grid.centres()
     inside = np.all(np.abs(centres - X[:3, 3]) <= size / 2 + 1e-9, axis=-1)
@@ -131,3 +132,30 @@ def test_an_unseen_cell_over_the_object_refuses_the_lifts_and_is_looked_at() -> 
     assert info["unseen_boxes"] == 1 and info["blocked_by_unseen_only"] >= clear_to_lift
     key = lambda p: {tuple(np.round(x, 6)) for x in p}  # noqa: E731
     assert len(pts) == 8 and key(pts) == key(centres[inside])
+
+
+def test_where_every_usual_grasp_is_refused_a_grasp_between_their_tilts_picks() -> None:
+    """table_pick seed 22 with the bench's obstacles (``bench pick --obstacles 3-8 --set world=perceived``): in the
+    world seen (after the refusal looks) no grasp of the usual tilts (:data:`TILTS_DEG`) plans - pre-grasps in
+    collision, lifts and set-downs without a line - and the pick used to end ``no_grasp``. A grasp of the tilts
+    between them plans in that same world, the pick runs and places the box, and the plant reports no contact of
+    the robot with any unmodelled obstacle."""
+    import math
+
+    from kejia_arm.bench.pick import _run_with_obstacles
+    from kejia_arm.control.pick_task import PickStatus, plan_and_time, run_pick
+    from kejia_arm.planning.grasping.grasps import BETWEEN_TILTS_DEG, TILTS_DEG
+
+    sc = apply_overrides(load_scenario(), ["world=perceived", "seed=22", "task.placement.randomize=true"])
+    out: list = []
+    r = _run_with_obstacles(sc, 22, (3, 8), lambda s: run_pick(s, prepared_out=out))
+    assert r.status is PickStatus.SUCCESS, r.message
+    assert r.unmodelled["obstacles"] and r.unmodelled["contacts"]["robot_contacts"] == 0
+    prep = out[-1]
+    assert prep.plan.candidate is not None
+    tilt = math.degrees(prep.plan.candidate.tilt)
+    assert min(abs(tilt - t) for t in BETWEEN_TILTS_DEG) < 1e-6 and min(abs(tilt - t) for t in TILTS_DEG) > 7
+    survey = prep.perceived.survey_path
+    q_plan = prep.q_start if survey is None else survey[-1]
+    _plan, status, message, _t = plan_and_time(prep.plan_scene, prep.object_name, q_plan, sc)
+    assert status is PickStatus.NO_GRASP, message
