@@ -145,12 +145,14 @@ def next_views(
     depth_range: tuple[float, float], spheres: tuple[NDArray[np.float64], NDArray[np.float64]], floor_z: float,
     n: int = NBV_VIEWS, targets: NDArray[np.float64] | None = None,
     eyes: list[tuple[NDArray[np.float64], NDArray[np.float64]]] | None = None,
+    min_gain: int = NBV_MIN_GAIN,
 ) -> tuple[list[tuple[NDArray[np.float64], NDArray[np.float64]]], dict[str, Any]]:
     """Up to ``n`` camera positions (and the points they look at) that see the most of the unseen voxels in
     ``region`` and in the world's finer grids (``PerceivedWorld.fine``), or of the points ``targets`` (n, 3)
     where given, chosen greedily (each for the voxels the ones before it leave); see the module docstring.
     The positions are ``eyes`` where given, else :func:`candidate_eyes` round ``looks`` above ``floor_z``.
-    Positions inside a blocking voxel are skipped. Returns the views and what was chosen from what."""
+    Positions inside a blocking voxel are skipped; a view is taken only where it sees at least ``min_gain`` of
+    them. Returns the views and what was chosen from what."""
     if targets is None:
         target = np.argwhere(world.unseen & region)
         pts = np.concatenate([np.asarray(world.grid.lo) + world.grid.voxel * (target + 0.5),
@@ -176,7 +178,7 @@ def next_views(
             break
         gains = [stride * int((v & left).sum()) for _, _, v in cands]
         k = int(np.argmax(gains))
-        if gains[k] < NBV_MIN_GAIN:
+        if gains[k] < min_gain:
             break
         eye, look, v = cands.pop(k)
         chosen.append((eye, look))

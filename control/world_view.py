@@ -823,6 +823,10 @@ def refused_unseen(
 
 #: rounds of :func:`look_where_refused` a pick takes at most (each: look, rebuild, plan again)
 REFUSAL_LOOKS = 2
+#: the unseen cells a view of :func:`look_where_refused` must see at the least: one - the cells it aims at are
+#: those that refuse the grasps (a single cell over the object refused every lift of table_pick seed 18), where a
+#: survey's views must see enough of a region to be worth their time
+REFUSAL_MIN_GAIN = 1
 
 
 def look_where_refused(
@@ -852,7 +856,7 @@ def look_where_refused(
     aims = [pts.mean(axis=0), np.asarray(obj.X_WO)[:3, 3]]
     chosen, nbv = next_views(seen.world, np.zeros(seen.world.grid.shape, dtype=bool), aims, K,
                              (scenario.camera.depth_min, scenario.camera.depth_max), spheres,
-                             float(seen.world.grid.lo[2]) + 0.1, targets=pts)
+                             float(seen.world.grid.lo[2]) + 0.1, targets=pts, min_gain=REFUSAL_MIN_GAIN)
     info["next_views"] = nbv
     if not chosen:
         return info

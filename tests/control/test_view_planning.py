@@ -288,3 +288,26 @@ def test_the_support_box_leaves_out_the_arm_held_level_with_it() -> None:
     assert front([DepthView(depth, CAM, X)]) < -0.06  # the finger box's top read as support
     got = front([DepthView(depth, CAM, X, (finger,))])
     assert -0.02 < got <= 0.0, got
+
+
+def test_a_single_target_cell_gets_a_view_with_a_least_gain_of_one() -> None:
+    """One unseen voxel behind the wall (what refused every lift of table_pick seed 18 was one cell): with the
+    survey's least gain (``NBV_MIN_GAIN``) no view is taken for it, with ``min_gain=1`` one is, and rendered (the
+    independent ray caster) it sees that voxel."""
+    from kejia_arm.control.view_planning import NBV_MIN_GAIN
+
+    first = _view([0.0, 0.0, 0.75])
+    w = _world([first])
+    c = w.grid.centres()
+    hidden = np.argwhere(w.unseen & (c[..., 2] > 0.52) & (c[..., 2] < 0.6) & (c[..., 0] > 0.5))
+    assert len(hidden) > 0
+    target = c[tuple(hidden[len(hidden) // 2])][None, :]
+    none = np.zeros(w.grid.shape, dtype=bool)
+    assert NBV_MIN_GAIN > 1
+    chosen, info = next_views(w, none, [OBJECT], CAM, (0.2, 3.0), NO_ARM, 0.46, n=1, targets=target)
+    assert chosen == [] and info["gains"] == []
+    chosen, info = next_views(w, none, [OBJECT], CAM, (0.2, 3.0), NO_ARM, 0.46, n=1, targets=target, min_gain=1)
+    assert len(chosen) == 1 and info["gains"] == [1]
+    eye, look = chosen[0]
+    w2 = _world([first, _view(eye, look)])
+    assert not w2.unseen_at(target)[0]
