@@ -31,7 +31,8 @@ NBV_ELEVATIONS_DEG = (12.0, 35.0, 60.0)
 NBV_AZIMUTH_STEP_DEG = 30.0
 #: most further views a look takes
 NBV_VIEWS = 3
-#: a further view is taken only where it would see at least this many unseen voxels of the pick's region
+#: a further view is taken only where it would see at least this many unseen voxels of the pick's region (of given
+#: targets: this many, or all of them where they are fewer)
 NBV_MIN_GAIN = 6
 #: a ray that crosses more unseen space than this (m) before its voxel is taken as blocked (a wall nobody saw the
 #: face of, the inside of a table)
@@ -148,7 +149,8 @@ def next_views(
 ) -> tuple[list[tuple[NDArray[np.float64], NDArray[np.float64]]], dict[str, Any]]:
     """Up to ``n`` camera positions (and the points they look at) that see the most of the unseen voxels in
     ``region`` and in the world's finer grids (``PerceivedWorld.fine``), or of the points ``targets`` (n, 3)
-    where given, chosen greedily (each for the voxels the ones before it leave); see the module docstring.
+    where given, chosen greedily (each for the voxels the ones before it leave), each seeing at least
+    :data:`NBV_MIN_GAIN` of them (of ``targets``: that many or all, the fewer); see the module docstring.
     The positions are ``eyes`` where given, else :func:`candidate_eyes` round ``looks`` above ``floor_z``.
     Positions inside a blocking voxel are skipped. Returns the views and what was chosen from what."""
     if targets is None:
@@ -160,6 +162,9 @@ def next_views(
     info: dict[str, Any] = {"unseen_in_region": int(pts.shape[0]), "gains": []}
     if pts.shape[0] == 0:
         return [], info
+    # given targets (the cells a refusal or the approach corridor met) count however few: one unseen voxel in the
+    # gripper's way refuses a grasp as well as a hundred do
+    min_gain = NBV_MIN_GAIN if targets is None else min(NBV_MIN_GAIN, int(pts.shape[0]))
     stride = max(1, -(-pts.shape[0] // NBV_POINTS))  # every stride-th voxel judges the views; gains scaled back
     pts = pts[::stride]
     cands = []
@@ -176,7 +181,7 @@ def next_views(
             break
         gains = [stride * int((v & left).sum()) for _, _, v in cands]
         k = int(np.argmax(gains))
-        if gains[k] < NBV_MIN_GAIN:
+        if gains[k] < min_gain:
             break
         eye, look, v = cands.pop(k)
         chosen.append((eye, look))

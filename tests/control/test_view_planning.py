@@ -288,3 +288,40 @@ def test_the_support_box_leaves_out_the_arm_held_level_with_it() -> None:
     assert front([DepthView(depth, CAM, X)]) < -0.06  # the finger box's top read as support
     got = front([DepthView(depth, CAM, X, (finger,))])
     assert -0.02 < got <= 0.0, got
+
+
+def test_a_few_given_targets_get_a_view_however_few() -> None:
+    """The wall's shadow of a camera low in front of it: seeded picks of 1-5 of its unseen voxels that some
+    candidate view would see, given as the
+    targets (a refusal met that few), each get a view that sees every one of them (the independent ray caster's
+    rendering then sees them: none left unseen where the choice said it would see it), though fewer than
+    NBV_MIN_GAIN; the same voxels as the region to look at get none (a region's view must gain NBV_MIN_GAIN)."""
+    from kejia_arm.control.view_planning import NBV_MIN_GAIN
+
+    first = _view([-0.1, 0.0, 0.7])
+    w = _world([first])
+    c = w.grid.centres()
+    shadow = w.unseen & (c[..., 0] > 0.46) & (c[..., 0] < 0.7) & (np.abs(c[..., 1]) < 0.15) & (c[..., 2] > 0.55)
+    cells = np.argwhere(shadow)
+    # those some candidate view would see (whether a view is taken for them is what is tested)
+    seeable = np.zeros(len(cells), dtype=bool)
+    for eye, look in candidate_eyes([OBJECT], 0.55):
+        seeable |= visible_from(w, eye, look, c[tuple(cells.T)], CAM, (0.2, 3.0), NO_ARM)
+    cells = cells[seeable]
+    assert len(cells) > 20
+    rng = np.random.default_rng(2024)
+    for k in (1, 2, 5):
+        assert k < NBV_MIN_GAIN
+        pick = cells[rng.choice(len(cells), size=k, replace=False)]
+        targets = c[tuple(pick.T)]
+        chosen, info = next_views(w, np.zeros(w.grid.shape, dtype=bool), [OBJECT], CAM, (0.2, 3.0), NO_ARM,
+                                  floor_z=0.55, n=1, targets=targets)
+        assert len(chosen) == 1 and 1 <= info["gains"][0] <= k
+        eye, look = chosen[0]
+        seen = visible_from(w, eye, look, targets, CAM, (0.2, 3.0), NO_ARM)
+        w2 = _world([first, _view(eye, look)])
+        assert not w2.unseen_at(targets[seen]).any()
+        region = np.zeros(w.grid.shape, dtype=bool)
+        region[tuple(pick.T)] = True
+        none_chosen, as_region = next_views(w, region, [OBJECT], CAM, (0.2, 3.0), NO_ARM, floor_z=0.55, n=1)
+        assert as_region["unseen_in_region"] == k and none_chosen == []
