@@ -2,9 +2,11 @@
 --obstacles LO-HI``, the simulated scene (the scene file's obstacles and the seeded unmodelled ones, all known
 here), every grasp candidate of the object at its true pose (every pre-grasp of :data:`PRE_GRASPS`), and per
 candidate its clearance (FCL's signed distance, m) at the pre-grasp (fingers open) and at the grasp to everything
-but the target (the planner is given the target's shape at its estimated pose, whatever the world). A planner that keeps any clearance to what it perceives can only use the
-candidates whose clearance exceeds it; where the best candidate's is a few millimetres, the pick is refused for
-lack of room, not for what the camera missed.
+but the target (the planner is given the target's shape at its estimated pose, whatever the world). A planner
+that keeps any clearance to what it perceives can only use the candidates whose clearance exceeds it; where the
+best candidate's is a few millimetres, the pick is refused for lack of room, not for what the camera missed.
+A negative clearance says only that the two overlap or touch: FCL's depth between boxes that touch is no guide
+(it gave -64 mm for a finger face on a box face).
 
     .venv/bin/python benchmarks/candidate_clearance.py --scene shelf_pick --seeds 5 6 30
 
