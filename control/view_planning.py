@@ -31,7 +31,8 @@ NBV_ELEVATIONS_DEG = (12.0, 35.0, 60.0)
 NBV_AZIMUTH_STEP_DEG = 30.0
 #: most further views a look takes
 NBV_VIEWS = 3
-#: a further view is taken only where it would see at least this many unseen voxels of the pick's region
+#: a further view is taken only where it would see at least this many unseen voxels of the pick's region (of given
+#: targets: this many, or all of them where they are fewer)
 NBV_MIN_GAIN = 6
 #: a ray that crosses more unseen space than this (m) before its voxel is taken as blocked (a wall nobody saw the
 #: face of, the inside of a table)
@@ -152,7 +153,8 @@ def next_views(
     where given, chosen greedily (each for the voxels the ones before it leave); see the module docstring.
     The positions are ``eyes`` where given, else :func:`candidate_eyes` round ``looks`` above ``floor_z``.
     Positions inside a blocking voxel are skipped; a view is taken only where it sees at least ``min_gain`` of
-    them. Returns the views and what was chosen from what."""
+    them (of given ``targets``: ``min_gain`` or all of them, the fewer). Returns the views and what was chosen
+    from what."""
     if targets is None:
         target = np.argwhere(world.unseen & region)
         pts = np.concatenate([np.asarray(world.grid.lo) + world.grid.voxel * (target + 0.5),
@@ -162,6 +164,10 @@ def next_views(
     info: dict[str, Any] = {"unseen_in_region": int(pts.shape[0]), "gains": []}
     if pts.shape[0] == 0:
         return [], info
+    # given targets (the cells a refusal or the approach corridor met) count however few: one unseen voxel in the
+    # gripper's way refuses a grasp as well as a hundred do
+    if targets is not None:
+        min_gain = min(min_gain, int(pts.shape[0]))
     stride = max(1, -(-pts.shape[0] // NBV_POINTS))  # every stride-th voxel judges the views; gains scaled back
     pts = pts[::stride]
     cands = []
