@@ -192,6 +192,7 @@ def _seed_list(text: str, n: int) -> list[int]:
     if n:
         raise InputError("give --n or --seeds, not both")
     out: list[int] = []
+    have: set[int] = set()
     for part in text.split(","):
         lo_s, _, hi_s = part.strip().partition("-")
         try:
@@ -200,7 +201,10 @@ def _seed_list(text: str, n: int) -> list[int]:
             raise InputError(f"--seeds: {part.strip()!r} is not a seed or a LO-HI range of seeds") from None
         if not 1 <= lo <= hi <= 100000:
             raise InputError(f"--seeds: {part.strip()!r} is outside 1..100000 or not LO <= HI")
-        out.extend(s for s in range(lo, hi + 1) if s not in out)
+        for s in range(lo, hi + 1):
+            if s not in have:
+                have.add(s)
+                out.append(s)
     return out
 
 

@@ -30,9 +30,11 @@ def _by_status(fails: list[dict[str, Any]]) -> str:
 
 
 def _row(scene: str, world: str, r: dict[str, Any], n: int | None = None) -> str:
-    """One table row of a scene's ``random`` result, over seeds 1..n (default all of them)."""
+    """One table row of a scene's ``random`` result, over seeds 1..n (default all of them; a run of chosen seeds,
+    ``bench pick --seeds``, is shown whole, its seeds listed)."""
     u = r["unmodelled"]
-    if n is None or n >= r["n"]:
+    chosen = r.get("seeds")
+    if chosen or n is None or n >= r["n"]:
         n = r["n"]
         fails = r["failures"]
         touched = u["runs_with_robot_contact"]
@@ -45,7 +47,8 @@ def _row(scene: str, world: str, r: dict[str, Any], n: int | None = None) -> str
         label = f"{world} (the same seeds)"
     ok = n - len(fails)
     contact = "0" if touched == 0 else contact
-    return f"| {scene} | {label} | 1–{n} | {ok} / {n} ({100 * ok / n:.0f} %) | {contact} | {_by_status(fails)} |"
+    span = f"1–{n}" if not chosen else (", ".join(map(str, chosen)) if len(chosen) <= 8 else f"{len(chosen)} chosen")
+    return f"| {scene} | {label} | {span} | {ok} / {n} ({100 * ok / n:.0f} %) | {contact} | {_by_status(fails)} |"
 
 
 def render_pick_unmodelled(root: Path) -> str:
@@ -65,8 +68,8 @@ def render_pick_unmodelled(root: Path) -> str:
             r = rec["data"]["random"]
             lines.append(_row(scene, world, r))
             if world == "perceived":
-                n_perceived = r["n"]
-            elif n_perceived is not None and n_perceived < r["n"]:
+                n_perceived = None if r.get("seeds") else r["n"]
+            elif n_perceived is not None and n_perceived < r["n"] and not r.get("seeds"):
                 lines.append(_row(scene, world, r, n_perceived))
             end = rec.get("load_average_end_1_5_15min") or ["?"]
             start = (rec["machine"].get("load_average_1_5_15min") or ["?"])[0]

@@ -45,3 +45,18 @@ def test_the_same_seeds_are_recounted_from_the_longer_run(tmp_path: Path) -> Non
     assert f"| {20 - n_fail} / 20 " in same
     assert (f"| {n_touch} runs |" if n_touch else "| 0 |") in same
     assert "not measured yet" in render_pick_unmodelled(tmp_path)  # the other scenes
+
+
+def test_a_run_of_chosen_seeds_is_shown_whole_and_not_recounted(tmp_path: Path) -> None:
+    """``bench pick --seeds 3,9,40``: the row lists those seeds (not 1-3), and no modelled row is recounted on
+    "seeds 1..3", which were never run."""
+    chosen = _record(3, [9], [])
+    chosen["data"]["random"]["seeds"] = [3, 9, 40]
+    for world, rec in (("perceived", chosen), ("modelled", _record(50, [2, 9], [5]))):
+        d = tmp_path / DIR / f"{world}_table_pick"
+        d.mkdir(parents=True)
+        (d / "bench_pick.json").write_text(json.dumps(rec))
+    rows = [r for r in render_pick_unmodelled(tmp_path).splitlines() if r.startswith("| table_pick")]
+    assert len(rows) == 2
+    assert "| 3, 9, 40 | 2 / 3 (67 %) |" in rows[0]
+    assert "| 1–50 | 48 / 50 " in rows[1]

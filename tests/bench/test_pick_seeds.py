@@ -38,3 +38,8 @@ def test_the_cli_says_why_in_one_line() -> None:
     assert out.returncode in (1, 2), out
     lines = [x for x in out.stderr.splitlines() if x.strip()]
     assert len(lines) == 1 and "--seeds" in lines[0], out.stderr
+
+
+def test_the_widest_range_is_parsed_at_once() -> None:
+    seeds = _seed_list("1-100000,5", 0)
+    assert len(seeds) == 100000 and seeds[0] == 1 and seeds[-1] == 100000
