@@ -72,19 +72,13 @@ def test_a_shelf_pick_the_corridor_views_plan_touches_no_unmodelled_obstacle() -
     it has one, so this seed no longer shows that the corridor's views are needed). The pick plans, runs, places the
     box, and the robot touches no unmodelled obstacle (the plant's contacts). Unseen space still blocks: the
     planner's scene holds unseen boxes."""
+    from kejia_arm.bench.pick import _run_with_obstacles
     from kejia_arm.control.pick_task import prepare_pick, run_pick
-    from kejia_arm.errors import ScenarioError
 
-    n = int(np.random.default_rng([3, 24]).integers(3, 9))  # the bench's draw for seed 3
-    while True:  # as kejia_arm.bench.pick._run_with_obstacles: one fewer where no feasible set is found
-        sc = apply_overrides(load_scenario(), ["world=perceived", "scene=shelf_pick", "seed=3",
-                                               "task.placement.randomize=true", f"unmodelled_obstacles={n}"])
-        try:
-            prep = prepare_pick(sc)
-            break
-        except ScenarioError as e:
-            assert "found no set" in str(e) and n > 3, e
-            n -= 1
+    sc = apply_overrides(load_scenario(), ["world=perceived", "scene=shelf_pick", "seed=3",
+                                           "task.placement.randomize=true"])
+    prep = _run_with_obstacles(sc, 3, (3, 8), prepare_pick)  # the bench's draw of obstacles for seed 3
+    n = sc.unmodelled_obstacles
     assert prep.status is None, prep.message
     rounds = [r for r in prep.world["next_views"] if "corridor_unseen" in r]
     taken = sum(len(r.get("eyes", [])) for r in rounds)

@@ -17,22 +17,15 @@ def test_on_the_shelf_the_arm_walks_out_only_through_space_seen_free_or_its_own(
     0.25 deg along the leg each of the arm's shapes keeps at least half a voxel from every blocking voxel's
     centre (a shape that meets no voxel's cube lies at least that far from its centre). The pick is then
     planned from the walk's end."""
+    from kejia_arm.bench.pick import _run_with_obstacles
     from kejia_arm.control.pick_task import prepare_pick
     from kejia_arm.control.world_view import _world_of, shapes_at
-    from kejia_arm.errors import ScenarioError
     from kejia_arm.planning.collision.collision_model import CollisionModel
     from kejia_arm.planning.world.perceived import shape_distance
 
-    n = int(np.random.default_rng([2, 24]).integers(3, 9))  # the bench's draw for seed 2
-    while True:  # as kejia_arm.bench.pick._run_with_obstacles: one fewer where no feasible set is found
-        sc = apply_overrides(load_scenario(), ["world=perceived", "scene=shelf_pick", "seed=2",
-                                               "task.placement.randomize=true", f"unmodelled_obstacles={n}"])
-        try:
-            prep = prepare_pick(sc)
-            break
-        except ScenarioError as e:
-            assert "found no set" in str(e) and n > 3, e
-            n -= 1
+    sc = apply_overrides(load_scenario(), ["world=perceived", "scene=shelf_pick", "seed=2",
+                                           "task.placement.randomize=true"])
+    prep = _run_with_obstacles(sc, 2, (3, 8), prepare_pick)  # the bench's draw of obstacles for seed 2
     assert prep.status is None, prep.message
     seen, survey = prep.perceived, prep.world["survey"]
     assert survey["q_survey"] is None  # no survey pose a single free line away in the first world
