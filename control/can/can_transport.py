@@ -396,6 +396,10 @@ def open_bus(config: BusConfig) -> can.BusABC:
         if config.transport == "slcan":
             kw = config.bus_kwargs()
             kw.pop("interface")
+            if config.channel.lower().startswith("kejialink://"):
+                from kejia_arm.control.can.protocol_kejialink import register
+
+                register()  # the simulated drives' link (its module doc): pyserial opens it by URL
             return _slcan_class()(**kw)
         if config.transport == "socketcan":
             _check_socketcan_bitrate(config)

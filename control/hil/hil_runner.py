@@ -100,7 +100,8 @@ def _raise_priority() -> None:
 
 
 class DrivesProcess:
-    """``kejia-arm drives`` as a child process; ``tty`` is the slcan adapter's pseudo-terminal."""
+    """``kejia-arm drives`` as a child process; ``tty`` is the slcan adapter's pseudo-terminal, ``channel`` the
+    link the project's masters open."""
 
     def __init__(
         self,
@@ -153,6 +154,9 @@ class DrivesProcess:
         self._reader.start()
         self.ready = self._wait_ready(ready_timeout)
         self.tty = str(self.ready.get("tty", ""))
+        #: what the project's masters open: the adapter's ``kejialink://`` URL (the host's bytes by socket, the
+        #: adapter's by the pty: ``kejia_arm.control.can.protocol_kejialink``), else the pty itself
+        self.channel = str(self.ready.get("channel") or self.tty)
 
     def _read(self) -> None:
         assert self.proc.stdout is not None
@@ -625,7 +629,7 @@ class CanPickStation:
             self.drives = self.world.drives = self._stack.enter_context(
                 DrivesProcess(q0=self.q0, faults=self.faults, extra=extra, lockstep=self.lockstep)
             )
-            sc = hil_scenario(sc, cycle_hz=sc.can.cycle_hz, tty=self.drives.tty, heartbeat_ms=sc.can.heartbeat_ms)
+            sc = hil_scenario(sc, cycle_hz=sc.can.cycle_hz, tty=self.drives.channel, heartbeat_ms=sc.can.heartbeat_ms)
         runtime = CanRuntime(log_dir=self.log_dir, lockstep=self.lockstep)
         arm = make_controlled_arm(sc, q0=self.q0, station=make_can_station(sc, runtime))
         self.hw = can_interface_of(arm.station)

@@ -5,6 +5,13 @@ it plays the adapter: :class:`SlcanAdapterBus` opens a pty pair, publishes the s
 (``/dev/pts/N``), and is the drives' CAN bus. The controller opens that path with
 python-can's ``slcan`` interface exactly as it would open a USB adapter.
 
+It also listens on a Unix stream socket (in a folder of its own under the temporary directory) and
+takes the host's bytes from it as from the pty: :attr:`SlcanAdapterBus.link_url` is the
+``kejialink://`` URL (``kejia_arm.control.can.protocol_kejialink``) whose port reads the pty and
+writes to that socket, so the host's lines reach the adapter inside the host's ``write`` (as a USB
+adapter's do) instead of through the pty's kernel worker; the adapter's lines reach the host through
+the pty either way.
+
 Host -> adapter (ASCII lines ending in CR, the Lawicel command set the python-can client uses)::
 
     S0..S8      set bit rate (10k..1M)     -> CR
@@ -31,7 +38,10 @@ import os
 import pty
 import queue
 import select
+import shutil
+import socket
 import sys
+import tempfile
 import threading
 import time
 import tty
@@ -136,6 +146,17 @@ class SlcanAdapterBus(can.BusABC):
         # the adapter's end does not block: what the pty does not take now goes to the writer thread
         os.set_blocking(self._master, False)
         self.tty_path = os.ttyname(self._slave)
+        # the host's other way in: a Unix stream socket (see the module doc)
+        self._sock_dir = tempfile.mkdtemp(prefix="kejia-link-")
+        self.socket_path = os.path.join(self._sock_dir, "adapter.sock")
+        self._listen = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self._listen.bind(self.socket_path)
+        self._listen.listen(4)
+        self._listen.setblocking(False)
+        self._conns: list[socket.socket] = []  # hosts connected to the socket (read by the reader thread only)
+        #: the host's bytes read from the pty and from the socket (each counter has one writer: the reader)
+        self.bytes_from_pty = 0
+        self.bytes_from_socket = 0
         self._wlock = threading.Lock()
         self._out_ready = threading.Condition(self._wlock)
         self._out = bytearray()  # bytes waiting for the writer thread
@@ -163,7 +184,7 @@ class SlcanAdapterBus(can.BusABC):
         #: SYNC line read -> the last byte of what was sent while processing it handed to the pty (s)
         self.answer_latency = LatencyRecorder()
         self._latency_t0 = 0.0  # read time of a SYNC whose answer is still in the writer's queue (0: none)
-        self.channel_info = f"slcan emulator on {self.tty_path}"
+        self.channel_info = f"slcan emulator on {self.tty_path} (host's bytes also from {self.socket_path})"
         super().__init__(channel=self.tty_path)
         #: the writer and reader threads (close_adapter lets them end before it closes the pty)
         self.threads = (
@@ -328,12 +349,15 @@ class SlcanAdapterBus(can.BusABC):
             self._write(ERROR)
 
     def _reader(self) -> None:
-        """Read the host's bytes as they come (the adapter's USB endpoint): answer commands, queue frames or
-        hand them to the fast path; what one read brings about is written in one go."""
-        fd = self._master
+        """Read the host's bytes as they come (the adapter's USB endpoint), from the pty and from every host
+        connected to the socket: answer commands, queue frames or hand them to the fast path; what one read
+        brings about is written in one go."""
+        fd, listen = self._master, self._listen.fileno()
+        bufs: dict[int, bytearray] = {fd: self._buf}
+        conns: dict[int, socket.socket] = {}
         while not self.gone:
             try:
-                ready, _, _ = select.select([fd], [], [], 0.1)
+                ready, _, _ = select.select([fd, listen, *conns], [], [], 0.1)
             except (OSError, ValueError):
                 break
             if self.unplugged:  # the host's next write, or 0.1 s without one, finds the adapter gone
@@ -341,33 +365,55 @@ class SlcanAdapterBus(can.BusABC):
                 break
             if self.gone:  # closed by another thread, which waits for this one to end before it closes the pty
                 break
-            if not ready:
-                continue
-            try:
-                chunk = os.read(fd, 4096)
-            except BlockingIOError:
-                continue
-            except OSError:
-                chunk = b""
-            if not chunk:
-                time.sleep(0.001)
-                continue
-            t, stamp = time.monotonic(), time.time()  # latency clock; the frames' timestamp (as decode_frame's)
-            self._buf.extend(chunk)
-            if b"\r" not in chunk:
-                continue
-            *lines, rest = bytes(self._buf).split(b"\r")
-            self._buf[:] = rest
-            self.cork()
-            try:
-                for line in lines:
-                    self._handle(line, stamp)
-                self._flush_acks()
-            finally:
-                answering, self._answering = self._answering, False
-                direct = self._uncork(latency_t0=t if answering else 0.0)
-            if answering and direct:
-                self.answer_latency.add(time.monotonic() - t)
+            for r in ready:
+                if r == listen:
+                    try:
+                        conn, _ = self._listen.accept()
+                    except OSError:
+                        continue
+                    conns[conn.fileno()] = conn
+                    bufs[conn.fileno()] = bytearray()
+                    self._conns.append(conn)
+                    continue
+                try:
+                    chunk = os.read(r, 4096)
+                except BlockingIOError:
+                    continue
+                except OSError:
+                    chunk = b""
+                if not chunk:
+                    if r in conns:  # that host closed its port: forget it
+                        conn = conns.pop(r)
+                        del bufs[r]
+                        self._conns.remove(conn)
+                        conn.close()
+                    else:
+                        time.sleep(0.001)
+                    continue
+                if r == fd:
+                    self.bytes_from_pty += len(chunk)
+                else:
+                    self.bytes_from_socket += len(chunk)
+                self._take(bufs[r], chunk)
+
+    def _take(self, buf: bytearray, chunk: bytes) -> None:
+        """The host's bytes ``chunk`` after what ``buf`` holds of one source: its complete lines handled."""
+        t, stamp = time.monotonic(), time.time()  # latency clock; the frames' timestamp (as decode_frame's)
+        buf.extend(chunk)
+        if b"\r" not in chunk:
+            return
+        *lines, rest = bytes(buf).split(b"\r")
+        buf[:] = rest
+        self.cork()
+        try:
+            for line in lines:
+                self._handle(line, stamp)
+            self._flush_acks()
+        finally:
+            answering, self._answering = self._answering, False
+            direct = self._uncork(latency_t0=t if answering else 0.0)
+        if answering and direct:
+            self.answer_latency.add(time.monotonic() - t)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         try:
@@ -445,6 +491,13 @@ class SlcanAdapterBus(can.BusABC):
                 self._latency_t0 = latency_t0
             return direct
 
+    @property
+    def link_url(self) -> str:
+        """The ``kejialink://`` URL a host opens for this adapter (reads the pty, writes to the socket)."""
+        from kejia_arm.control.can.protocol_kejialink import link_url
+
+        return link_url(self.tty_path, self.socket_path)
+
     def unplug(self) -> None:
         """Pull the adapter out: from now on nothing reaches the host, and the pty is closed (the host's reads and
         writes fail) when the host next writes or has written nothing for 0.1 s, whichever comes first. Called
@@ -476,6 +529,10 @@ class SlcanAdapterBus(can.BusABC):
                     os.close(fd)
                 except OSError:
                     pass
+            for sock in (self._listen, *self._conns):
+                sock.close()
+            self._conns.clear()
+            shutil.rmtree(self._sock_dir, ignore_errors=True)
 
     def shutdown(self) -> None:
         if not self._closed:  # also after an I/O error set ``gone`` without closing the pty

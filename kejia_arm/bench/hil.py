@@ -39,6 +39,9 @@ RANGES: dict[str, tuple[float, float, str]] = {
 }
 
 DEFAULT_PROBE_S = 20.0
+#: the links ``--link`` chooses from (:mod:`kejia_arm.control.can.protocol_kejialink`)
+LINKS = ("split", "pty")
+LINK_TEXT = {"split": "the master's bytes by socket, the drives' by pty", "pty": "pty both ways"}
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -64,6 +67,14 @@ def configure(p: argparse.ArgumentParser) -> None:
         default=DEFAULT_PROBE_S,
         metavar="S",
         help=f"seconds of the host baseline (default {DEFAULT_PROBE_S:g})",
+    )
+    p.add_argument(
+        "--link",
+        choices=LINKS,
+        default="split",
+        help="how the master reaches the simulated drives: split (default: the master's bytes by a Unix socket, "
+        "as a USB adapter's write reaches the device; the drives' by the pty) or pty (both ways through the pty, "
+        "each direction through the kernel's tty worker); the host probe's round trip takes the same link",
     )
     p.add_argument(
         "--trace-misses",
@@ -119,6 +130,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
         + (" --lockstep-cost" if args.lockstep_cost else "")
         + (" --keep-going" if args.keep_going else "")
         + (" --no-host-probe" if args.no_host_probe else "")
+        + (f" --link {args.link}" if args.link != "split" else "")
         + (f" --trace-misses {args.trace_misses}" if args.trace_misses else "")
         + (
             f" --host-probe-duration {args.host_probe_duration:g}"
@@ -129,7 +141,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
     loadavg_before = os.getloadavg()
     load_procs = _start_load(args.load)
     try:
-        probe = None if args.no_host_probe else _host_probe(args.host_probe_duration, max(rates))
+        probe = None if args.no_host_probe else _host_probe(args.host_probe_duration, max(rates), args.link)
         rows, best = _run_rates(args, rates)
     finally:
         _stop_load(load_procs)
@@ -139,13 +151,13 @@ def run(args: argparse.Namespace) -> CommandOutput:
     return _report(args, rows, best, command, machine_info(), loadavg_before, loadavg_after, probe)
 
 
-def _host_probe(duration: float, rate_hz: float) -> dict:
+def _host_probe(duration: float, rate_hz: float, link: str = "split") -> dict:
     """The host baseline (:mod:`kejia_arm.bench.host_probe`); a failure is reported, not raised."""
     from kejia_arm.bench.host_probe import run_probe
 
     bar = Progress(1, "host baseline")
     try:
-        probe = run_probe(duration, rate_hz)
+        probe = run_probe(duration, rate_hz, link=link)
     except (OSError, RuntimeError, ValueError) as e:
         probe = {"duration_s": duration, "rate_hz": rate_hz, "error": str(e)}
     bar.update(1, "done")
@@ -184,7 +196,7 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
         traj = PiecewisePolynomial.CubicHermite(times, knots, np.zeros_like(knots))
         ticks0 = read_cpu_ticks()
         try:
-            res, dp = _run_move(rate, traj, trace_s=args.duration if args.trace_misses else None)
+            res, dp = _run_move(rate, traj, trace_s=args.duration if args.trace_misses else None, link=args.link)
         except ArmError as e:
             row.update(error=str(e), host_steal_pct=steal_pct(ticks0, read_cpu_ticks()))
             rows.append(row)
@@ -195,7 +207,7 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
         interrupted = isinstance(res.fault, RunInterrupted)
         if args.lockstep_cost and not interrupted:
             try:
-                row["lockstep_cost"] = _lockstep_cost(rate, traj, min(args.duration, LOCKSTEP_COST_S))
+                row["lockstep_cost"] = _lockstep_cost(rate, traj, min(args.duration, LOCKSTEP_COST_S), args.link)
             except ArmError as e:
                 row["lockstep_cost"] = {"error": str(e)}
                 interrupted = isinstance(e, RunInterrupted)
@@ -231,7 +243,13 @@ def _run_rates(args: argparse.Namespace, rates: list[float]) -> tuple[list[dict]
 
 
 def _run_move(
-    rate: float, traj: object, *, lockstep: bool = False, paced: bool = False, trace_s: float | None = None
+    rate: float,
+    traj: object,
+    *,
+    lockstep: bool = False,
+    paced: bool = False,
+    trace_s: float | None = None,
+    link: str = "split",
 ) -> tuple[Any, Any]:
     """The move through the CAN station at ``rate`` against a fresh drives process; (the run's result, the drives
     process, whose summary is read after it stopped). ``trace_s``: the run's length, its cycles stamped on both
@@ -245,7 +263,7 @@ def _run_move(
     trace = CycleTrace(MASTER_MARKS, int(rate * (trace_s + 30.0))).hook_gc() if trace_s is not None else None
     extra = ["--trace", os.path.join(tmp.name, "drives.npz")] if tmp is not None else None
     try:
-        res, dp = _run_move_with(rate, traj, lockstep, paced, trace, extra)
+        res, dp = _run_move_with(rate, traj, lockstep, paced, trace, extra, link)
         if trace is not None and tmp is not None:
             trace.unhook_gc()
             from kejia_arm.bench.miss_trace import analyse
@@ -262,7 +280,7 @@ def _run_move(
 
 
 def _run_move_with(
-    rate: float, traj: object, lockstep: bool, paced: bool, trace: Any, extra: list[str] | None
+    rate: float, traj: object, lockstep: bool, paced: bool, trace: Any, extra: list[str] | None, link: str
 ) -> tuple[Any, Any]:
     from kejia_arm.control.hil.hil_runner import DrivesProcess, hil_scenario, run_reference
     from kejia_arm.control.scenario import default_scenario
@@ -273,7 +291,7 @@ def _run_move_with(
         # a sampled controller needs bandwidth well below the rate: at most rate / 12.5 (4 Hz at 50 Hz)
         base.controller.bandwidth_hz = min(base.controller.bandwidth_hz, rate / 12.5)
         res = run_reference(
-            hil_scenario(base, cycle_hz=rate, tty=dp.tty, heartbeat_ms=50),
+            hil_scenario(base, cycle_hz=rate, tty=dp.channel if link == "split" else dp.tty, heartbeat_ms=50),
             traj,
             HOME_Q,
             settle=0.0,
@@ -303,7 +321,7 @@ def _write_traces(path: str, rows: list[dict], command: str, machine: dict, befo
 LOCKSTEP_COST_S = 10.0
 
 
-def _lockstep_cost(rate: float, traj: object, seconds: float) -> dict:
+def _lockstep_cost(rate: float, traj: object, seconds: float, link: str = "split") -> dict:
     """CPU per cycle of both processes with the move run in lock-step, back to back and paced at ``rate``.
 
     Lock-step cycles are the same cycles whichever way they are started (``run_reference(paced=True)`` only
@@ -320,7 +338,7 @@ def _lockstep_cost(rate: float, traj: object, seconds: float) -> dict:
     part = traj.slice(0, max(1, legs))  # the move's first legs, up to ``seconds``
     out: dict = {"seconds": float(part.end_time() - part.start_time())}
     for paced in (False, True):
-        res, dp = _run_move(rate, part, lockstep=True, paced=paced)
+        res, dp = _run_move(rate, part, lockstep=True, paced=paced, link=link)
         if isinstance(res.fault, RunInterrupted):
             raise res.fault
         if res.fault is not None:
@@ -385,7 +403,7 @@ def _report(
     from kejia_arm.bench.host_probe import describe
 
     lines = [
-        f"HIL loop over slcan (pty), {args.duration:g} s per rate, {args.bitrate / 1000:g} kbit/s; "
+        f"HIL loop over slcan ({LINK_TEXT[args.link]}), {args.duration:g} s per rate, {args.bitrate / 1000:g} kbit/s; "
         f"load average {loadavg_before[0]:.2f} before, {loadavg_after[0]:.2f} after"
         + (f"; {args.load} CPU-bound process(es) started beside it by this benchmark" if args.load else ""),
     ]
@@ -432,6 +450,7 @@ def _report(
         "loadavg_after": list(loadavg_after),
         "load_processes": args.load,
         "duration_s": args.duration,
+        "link": args.link,
         "rows": rows,
         "sustained_rate_hz": best["rate_hz"] if best else None,
         "host_probe": probe,

@@ -5,8 +5,10 @@ Three measurements, run before the HIL rates (``run_probe``):
 * wake-up gaps: one process per CPU, pinned to it, under SCHED_FIFO at the HIL loop's priority,
   sleeping a short fixed time in a loop; each wake-up's distance from the previous one, less the
   requested sleep, is a gap the loop could not have avoided (``gap_stats``);
-* a pty round trip of the HIL's shape: a parent writes a SYNC-sized slcan line every period, a
-  child behind the pty's other end answers at once with 14 TPDO-sized lines, both SCHED_FIFO; a
+* a round trip of the HIL's shape over the HIL's link: a parent writes a SYNC-sized slcan line every
+  period, a child answers at once with 14 TPDO-sized lines, both SCHED_FIFO. With ``link="split"``
+  (the HIL's default) the SYNC goes by a Unix socket pair and the answers by a pty (as
+  ``kejia_arm.control.can.protocol_kejialink`` does), with ``"pty"`` both ways by the pty; a
   cycle misses as the HIL's does: its answer is not back within 80 % of the period after the write,
   or the cycle started more than a period late (``roundtrip_stats``);
 * steal time: the ``steal`` column of the ``cpu`` line of /proc/stat, before and after, as a share
@@ -24,6 +26,7 @@ import argparse
 import json
 import os
 import select
+import socket
 import subprocess
 import sys
 import time
@@ -208,15 +211,16 @@ SYNC_BYTES = len(sync_line(0))
 
 
 def _echo_main(a: argparse.Namespace) -> dict:
-    """The drives' side: answer every SYNC line read from the pty at once."""
+    """The drives' side: answer every SYNC line read (from ``--rx-fd``, else the pty) at once, on the pty."""
     fd = a.fd
+    rx = fd if a.rx_fd is None else a.rx_fd
     rt, fifo, notes = _realtime(a.priority)
     print(json.dumps({"ready": True}), flush=True)
     buf = bytearray()
     answered = 0
     while True:
         try:
-            chunk = os.read(fd, 4096)
+            chunk = os.read(rx, 4096)
         except OSError:  # EIO: the other end is closed
             break
         if not chunk:
@@ -234,16 +238,21 @@ def _roundtrip_main(a: argparse.Namespace) -> dict:
     """The master's side: a SYNC line every period, its answer awaited until the deadline."""
     master, slave = os.openpty()
     tty.setraw(slave)
+    tx, rx = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM) if a.link == "split" else (None, None)
     child = subprocess.Popen(
         [sys.executable, "-m", "kejia_arm.bench.host_probe", "echo", "--fd", str(master)]
+        + (["--rx-fd", str(rx.fileno())] if rx is not None else [])
         + ["--priority", str(a.priority)],
-        pass_fds=(master,),
+        pass_fds=(master,) + ((rx.fileno(),) if rx is not None else ()),
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     os.close(master)
+    if rx is not None:
+        rx.close()
+    out_fd = tx.fileno() if tx is not None else slave
     try:
         assert child.stdout is not None
         ready = child.stdout.readline()
@@ -285,7 +294,7 @@ def _roundtrip_main(a: argparse.Namespace) -> dict:
                 time.sleep((due - t) / NS)
                 t = now()
             targets[k], starts[k] = due, t
-            os.write(slave, sync_line(k))
+            os.write(out_fd, sync_line(k))
             sent[k] = now()
             deadline = sent[k] + window
             while got <= k:
@@ -300,6 +309,8 @@ def _roundtrip_main(a: argparse.Namespace) -> dict:
         rt.exit()
     finally:
         os.close(slave)
+        if tx is not None:
+            tx.close()
         try:
             out_text, err_text = child.communicate(timeout=10)
         except subprocess.TimeoutExpired:
@@ -311,6 +322,7 @@ def _roundtrip_main(a: argparse.Namespace) -> dict:
     out = roundtrip_stats(targets, starts, sent, answered, period)
     out.update(
         rate_hz=a.rate,
+        link=a.link,
         window_ms=window / 1e6,
         sched_fifo=fifo,
         cpu_latency_held=held,
@@ -345,10 +357,14 @@ def _collect(p: subprocess.Popen, timeout: float, what: str) -> dict:
     return json.loads(lines[-1])
 
 
-def run_probe(duration: float, rate_hz: float, priority: int | None = None, sleep_us: float = 300.0) -> dict:
-    """The baseline: wake-up gaps on every CPU this process may use and the pty round trip at
-    ``rate_hz``, at the same time for ``duration`` s, with the steal time over the window. A part
-    that fails is reported as ``error`` in its place; the rest still stands."""
+def run_probe(
+    duration: float, rate_hz: float, priority: int | None = None, sleep_us: float = 300.0, link: str = "split"
+) -> dict:
+    """The baseline: wake-up gaps on every CPU this process may use and the round trip over ``link``
+    (``split`` or ``pty``, see the module doc) at ``rate_hz``, at the same time for ``duration`` s, with the
+    steal time over the window. A part that fails is reported as ``error`` in its place; the rest still stands."""
+    if link not in ("split", "pty"):
+        raise ValueError(f"link must be 'split' or 'pty', got {link!r}")
     from kejia_arm.control.can.realtime import LOOP_PRIORITY
 
     prio = LOOP_PRIORITY if priority is None else priority
@@ -364,7 +380,7 @@ def run_probe(duration: float, rate_hz: float, priority: int | None = None, slee
         _child(["gaps", "--cpu", str(c), "--sleep-us", f"{sleep_us!r}", "--window-ms", f"{window_ms!r}", *common])
         for c in cpus
     ]
-    rtp = _child(["roundtrip", "--rate", f"{rate_hz!r}", *common])
+    rtp = _child(["roundtrip", "--rate", f"{rate_hz!r}", "--link", link, *common])
     limit = duration + 30.0
     result: dict = {
         "duration_s": duration,
@@ -372,6 +388,7 @@ def run_probe(duration: float, rate_hz: float, priority: int | None = None, slee
         "sleep_ms": sleep_us / 1e3,
         "window_ms": window_ms,
         "rate_hz": rate_hz,
+        "link": link,
     }
     per_cpu = []
     errors = []
@@ -381,7 +398,7 @@ def run_probe(duration: float, rate_hz: float, priority: int | None = None, slee
         except (RuntimeError, ValueError) as e:
             errors.append(str(e))
     try:
-        result["roundtrip"] = _collect(rtp, limit, "pty round trip")
+        result["roundtrip"] = _collect(rtp, limit, f"{link} round trip")
     except (RuntimeError, ValueError) as e:
         result["roundtrip"] = {"error": str(e)}
     result["wall_s"] = time.monotonic() - t0
@@ -411,11 +428,13 @@ def describe(probe: dict | None) -> list[str]:
     wk = probe.get("wakeup") or {}
     win = _num(probe.get("window_ms"), "g")
     parts = []
+    # results saved before the link was a choice went both ways by the pty
+    what = {"split": "socket/pty round trip", "pty": "pty round trip"}.get(str(probe.get("link", "pty")), "round trip")
     if "error" in rt:
-        parts.append(f"pty round trip failed: {rt['error']}")
+        parts.append(f"{what} failed: {rt['error']}")
     elif rt:
         parts.append(
-            f"{_num(rt.get('rate_hz'), 'g')} Hz pty round trip missed {rt.get('missed_deadlines', '?')} / "
+            f"{_num(rt.get('rate_hz'), 'g')} Hz {what} missed {rt.get('missed_deadlines', '?')} / "
             f"{rt.get('cycles', '?')} deadlines ({win} ms), round trip p99 {_num(rt.get('rtt_p99_ms'))} ms, "
             f"max {_num(rt.get('max_rtt_ms'))} ms"
             + ("" if rt.get("sched_fifo") and rt.get("echo_sched_fifo") else " (not both under SCHED_FIFO)")
@@ -455,8 +474,10 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--window-ms", type=float, default=3.2)
     r = sub.add_parser("roundtrip", help="the pty round trip (starts its echo process)")
     r.add_argument("--rate", type=float, default=250.0)
+    r.add_argument("--link", choices=("split", "pty"), default="split")
     e = sub.add_parser("echo", help="the answering end of the round trip (started by roundtrip)")
-    e.add_argument("--fd", type=int, required=True)
+    e.add_argument("--fd", type=int, required=True, help="the pty's end the answers go to (and SYNCs come from)")
+    e.add_argument("--rx-fd", type=int, default=None, help="where the SYNCs come from instead (a socket)")
     for p in (g, r):
         p.add_argument("--duration", type=float, default=1.0)
     for p in (g, r, e):

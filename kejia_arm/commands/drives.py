@@ -289,7 +289,7 @@ def _home(args: argparse.Namespace) -> CommandOutput:
                 # the simulated drives power up unhomed here, as incremental encoders do: the homing sets them
                 extra = _drives_process_args(args, "--unhomed")
                 with DrivesProcess(faults=args.fault, extra=extra, lockstep=args.lockstep) as dp:
-                    results = home_over_bus(BusConfig("slcan", dp.tty, args.bitrate), plans, **kw)
+                    results = home_over_bus(BusConfig("slcan", dp.channel, args.bitrate), plans, **kw)
                 where = "simulated drives" + (" (lock-step)" if args.lockstep else "")
             else:
                 config = _adapter(args, settings)
@@ -329,7 +329,7 @@ def _on_drives(args: argparse.Namespace, nodes: tuple[int, ...], work, dcf=None)
     kw = {"eds": args.eds or settings.eds or EDS_PATH, "log_path": log, "dcf": dcf}
     if args.interface is None and settings.interface == "virtual":
         with DrivesProcess(faults=args.fault, extra=_drives_process_args(args), lockstep=args.lockstep) as dp:
-            return on_network(BusConfig("slcan", dp.tty, args.bitrate), nodes, work, **kw), "simulated drives", log
+            return on_network(BusConfig("slcan", dp.channel, args.bitrate), nodes, work, **kw), "simulated drives", log
     config = _adapter(args, settings)
     return on_network(config, nodes, work, **kw), f"{config.transport} {config.channel}", log
 
@@ -575,6 +575,8 @@ def run(args: argparse.Namespace) -> CommandOutput:
             "ready": True,
             "transport": args.transport,
             "tty": where,
+            # the project's masters open this (kejia_arm.control.can.protocol_kejialink); any slcan master the tty
+            "channel": adapter.link_url if adapter is not None else where,
             "nodes": sorted(drives.drives),
             "faults": [f.__dict__ for f in faults],
             "lockstep": args.lockstep,

@@ -242,7 +242,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
             f"drives on {dp.tty}; running {traj.end_time() - traj.start_time():.1f} s "
             + ("in lock-step" if args.lockstep else "in real time"),
         )
-        sc = hil_scenario(base, cycle_hz=args.rate, tty=dp.tty, heartbeat_ms=args.heartbeat_ms)
+        sc = hil_scenario(base, cycle_hz=args.rate, tty=dp.channel, heartbeat_ms=args.heartbeat_ms)
         res = run_reference(sc, traj, q0, log_dir=args.log_dir, lockstep=args.lockstep, recovery=recovery, **run_kw)
     sim = None
     interrupted = isinstance(res.fault, RunInterrupted)
@@ -647,10 +647,10 @@ def _check(args: argparse.Namespace) -> CommandOutput:
         raise InputError(f"--log-dir {log_dir}: cannot create it ({e.strerror or e})") from None
     (log,) = reserve_new_files(log_dir, [f"bring-up-{time.strftime('%Y%m%d-%H%M%S')}.asc"])
     with DrivesProcess(faults=args.fault, extra=extra) as dp:
-        report = scan(BusConfig("slcan", dp.tty, args.bitrate), expected=ALL_NODES, walk=True, log_path=log)
+        report = scan(BusConfig("slcan", dp.channel, args.bitrate), expected=ALL_NODES, walk=True, log_path=log)
         out = bring_up_output(report)
         if report.nodes:  # the reference move against the limits the drives hold, after the master's set-up
-            out = _with_preflight(out, args, dp.tty, log_dir)
+            out = _with_preflight(out, args, dp.channel, log_dir)
     return out
 
 

@@ -202,9 +202,9 @@ def _cli_run(monkeypatch, capsys, *argv: str) -> tuple[dict, list]:
     """``kejia-arm bench hil ARGV --json`` with the rates and the probe replaced by stand-ins."""
     probes: list = []
 
-    def fake_probe(duration: float, rate_hz: float) -> dict:
-        probes.append((duration, rate_hz))
-        return _probe(duration_s=duration, rate_hz=rate_hz)
+    def fake_probe(duration: float, rate_hz: float, link: str = "?") -> dict:
+        probes.append((duration, rate_hz, link))
+        return _probe(duration_s=duration, rate_hz=rate_hz, link=link)
 
     row = {"rate_hz": 250.0, "bus_load": 0.639, "cycles": 5000, "missed_deadlines": 0, "master_cpu_ms_per_cycle": 1.5,
            "drives_cpu_ms_per_sync": 1.0, "sustained": True, "fault": None, "host_steal_pct": 0.5}
@@ -218,12 +218,30 @@ def _cli_run(monkeypatch, capsys, *argv: str) -> tuple[dict, list]:
 
 def test_the_probe_runs_by_default_and_is_in_the_json(monkeypatch, capsys):
     res, probes = _cli_run(monkeypatch, capsys)
-    assert probes == [(bench_hil.DEFAULT_PROBE_S, 250.0)]
+    assert probes == [(bench_hil.DEFAULT_PROBE_S, 250.0, "split")]
     data = res["benchmarks"]["hil"]
     assert data["host_probe"]["roundtrip"]["missed_deadlines"] == 3
+    assert data["link"] == "split" and "--link" not in data["command"]
     assert data["rows"][0]["host_steal_pct"] == 0.5
     res, probes = _cli_run(monkeypatch, capsys, "--host-probe-duration", "2.5")
-    assert probes == [(2.5, 250.0)] and "--host-probe-duration 2.5" in res["benchmarks"]["hil"]["command"]
+    assert probes == [(2.5, 250.0, "split")] and "--host-probe-duration 2.5" in res["benchmarks"]["hil"]["command"]
+
+
+def test_the_link_choice_reaches_the_probe_and_the_record(monkeypatch, capsys):
+    """``--link pty``: the probe's round trip takes the pty both ways too, and the record says which link ran."""
+    res, probes = _cli_run(monkeypatch, capsys, "--link", "pty")
+    data = res["benchmarks"]["hil"]
+    assert probes == [(bench_hil.DEFAULT_PROBE_S, 250.0, "pty")]
+    assert data["link"] == "pty" and "--link pty" in data["command"]
+    assert "pty round trip missed" in hp.describe(data["host_probe"])[0]
+    assert "socket/pty round trip missed" in hp.describe(_probe(link="split"))[0]
+
+
+def test_an_unknown_link_is_refused():
+    with pytest.raises(ValueError, match="link"):
+        hp.run_probe(1.0, 250.0, link="usb")
+    code = main(["bench", "hil", "--rates", "250", "--link", "usb"])
+    assert code == 2
 
 
 def test_no_host_probe_skips_it(monkeypatch, capsys):
@@ -233,8 +251,8 @@ def test_no_host_probe_skips_it(monkeypatch, capsys):
 
 
 def test_the_text_output_has_the_baseline_and_the_steal(monkeypatch):
-    monkeypatch.setattr(hp, "run_probe", lambda d, r: _probe())
-    args = argparse.Namespace(duration=1.0, bitrate=1_000_000, load=0)
+    monkeypatch.setattr(hp, "run_probe", lambda d, r, link: _probe())
+    args = argparse.Namespace(duration=1.0, bitrate=1_000_000, load=0, link="split")
     row = {"rate_hz": 250.0, "bus_load": 0.639, "cycles": 5000, "missed_deadlines": 0,
            "master_cpu_ms_per_cycle": 1.5, "drives_cpu_ms_per_sync": 1.0, "sustained": True, "fault": None,
            "host_steal_pct": 0.5}
@@ -286,9 +304,11 @@ def test_hil_table_of_an_older_record_is_as_before(tmp_path):
 
 
 # ------------------------------------------------------------------ one short real run (structure only)
-def test_a_short_real_probe_reports_every_field():
-    p = hp.run_probe(0.5, 250.0)
+@pytest.mark.parametrize("link", ["split", "pty"])
+def test_a_short_real_probe_reports_every_field(link):
+    p = hp.run_probe(0.5, 250.0, link=link)
     rt, wk = p["roundtrip"], p["wakeup"]
+    assert p["link"] == rt["link"] == link
     assert "error" not in rt and "error" not in wk, p
     assert rt["cycles"] == 125 and 0 <= rt["missed_deadlines"] <= rt["cycles"]
     for k in ("late_starts", "late_answers", "unanswered"):
@@ -299,5 +319,6 @@ def test_a_short_real_probe_reports_every_field():
     assert wk["gaps_over_window"] <= wk["gaps_over_2ms"] <= wk["gaps_over_1ms"] <= wk["wakeups"]  # 3.2 > 2 > 1 ms
     assert p["host_steal_pct"] is None or (math.isfinite(p["host_steal_pct"]) and p["host_steal_pct"] >= 0)
     assert isinstance(p["notes"], list) and isinstance(rt["sched_fifo"], bool)
-    assert hp.describe(p)[0].startswith("host baseline (no HIL work, 0.5 s): 250 Hz pty round trip missed")
+    what = "socket/pty" if link == "split" else "pty"
+    assert hp.describe(p)[0].startswith(f"host baseline (no HIL work, 0.5 s): 250 Hz {what} round trip missed")
     assert np.isfinite(p["window_ms"]) and p["window_ms"] == pytest.approx(3.2)
