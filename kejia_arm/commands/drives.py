@@ -1,8 +1,10 @@
 """``kejia-arm drives``: the simulated CiA 402 drives as a process, behind an emulated slcan adapter.
 
 With ``--transport slcan`` (default) the process creates a pseudo-terminal, plays a Lawicel
-serial CAN adapter on it and prints one JSON line ``{"ready": true, "tty": "/dev/pts/N", ...}``
-on stdout; a controller then opens that path with python-can's ``slcan`` interface. With
+serial CAN adapter on it and prints one JSON line ``{"ready": true, "tty": "/dev/pts/N", "channel":
+"kejialink:///dev/pts/N?tx=...", ...}`` on stdout; a controller then opens either with python-can's ``slcan``
+interface: the tty (both directions through the pty), or the channel (its writes by the adapter's socket, as a USB
+adapter's reach the device; ``kejia_arm.control.can.protocol_kejialink``), which the project's masters use. With
 ``--transport virtual`` / ``socketcan`` it joins ``--channel`` directly. Faults fire at drive
 time ``at`` (SYNCs x cycle period) and are reported as JSON lines ``{"fault": ...}``.
 The process ends when its stdin closes, on SIGTERM/SIGINT, or after ``--duration`` s. Its stdin is also a
