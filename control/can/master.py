@@ -383,9 +383,10 @@ class CanMaster:
                 rpdo = self.pdo.arm_rpdo if n in self.arm_nodes else self.pdo.gripper_rpdo
                 self._rpdo_lay[n] = compile_layout(node.rpdo[next(iter(rpdo))])
                 self.ex.listen(n, node, {k: compile_layout(node.tpdo[k]) for k in self.pdo.tpdo})
-            self.ex.read_inline()
             self.network.nmt.state = "OPERATIONAL"
             self._started = True
+            self._confirm_started()
+            self.ex.read_inline()
             self.cycling = True
             self._event(0, "info", "all nodes configured and started (NMT operational)")
         except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as e:
@@ -394,6 +395,19 @@ class CanMaster:
         except (TransportError, SafetyFault):
             self.close()
             raise
+
+    def _confirm_started(self) -> None:
+        """Every node's error register (0x1001) read by SDO after the NMT start, before the first SYNC.
+
+        A CANopen device handles the frames it receives in their order, so its answer comes once it has acted on
+        the start; the first cycle then finds every drive OPERATIONAL with its PDOs set up, instead of its set-points
+        and SYNC waiting behind the start's handling (in the simulated drives, the start rebuilds the PDO maps on
+        the adapter's queue, and the cycle's frames queue behind it: the first cycle at 250 Hz came 1.8 ms late).
+        A register that is not 0 is logged (the run still starts: enabling clears or refuses a fault)."""
+        for n in self.nodes_all:
+            reg = int(self.nodes[n].sdo[0x1001].raw)
+            if reg:
+                self._event(0, "info", f"node {n}: error register 0x{reg:02X} after NMT start", n, reg)
 
     def _configure_all(self) -> None:
         setup = DriveSetup(

@@ -140,3 +140,30 @@ def test_no_drive_is_enabled_with_a_joint_outside_its_limits(tmp_path):
     assert not [m for m in frames if m.arbitration_id == 0 and bytes(m.data)[:1] == b"\x01"]  # no NMT start
     assert not [m for m in frames if 0x201 <= m.arbitration_id <= 0x37F]  # no RPDO: no controlword at all
     assert all(v == "SWITCH ON DISABLED" for v in hw.stop_states.values()), hw.stop_states
+
+
+def test_every_node_answers_after_the_start_before_the_first_sync(tmp_path):
+    """After the NMT start and before the first SYNC, each node is asked for its error register (0x1001) by SDO and
+    answers: a drive handles its frames in order, so the cycles begin once every drive has acted on the start."""
+    from kejia_arm.control.can.canopen_drive import ALL_NODES
+
+    s, drives, st, hw, sim = _station(tmp_path, None, None)
+    try:
+        sim.Initialize()
+        sim.AdvanceTo(0.35)  # a few cycles
+    finally:
+        hw.close()
+        drives.stop()
+    frames = list(can.ASCReader(str(hw.can_log)))
+    nmt_start = next(k for k, m in enumerate(frames) if m.arbitration_id == 0 and bytes(m.data) == b"\x01\x00")
+    first_sync = next(k for k, m in enumerate(frames) if m.arbitration_id == 0x80)
+    assert nmt_start < first_sync
+    between = frames[nmt_start + 1 : first_sync]
+    for n in ALL_NODES:
+        ask = [k for k, m in enumerate(between)
+               if m.arbitration_id == 0x600 + n and bytes(m.data)[:4] == b"\x40\x01\x10\x00"]
+        told = [k for k, m in enumerate(between)
+                if m.arbitration_id == 0x580 + n and bytes(m.data)[0] & 0xE0 == 0x40
+                and bytes(m.data)[1:4] == b"\x01\x10\x00"]
+        assert len(ask) == 1 and len(told) == 1 and ask[0] < told[0], (n, ask, told)
+        assert bytes(between[told[0]].data)[4] == 0  # no error registered on a healthy drive
