@@ -363,6 +363,23 @@ def _cost_line(c: dict) -> str:
     )
 
 
+def _compare_with_probe(rows: list[dict], probe: dict | None, duration: float) -> None:
+    """Put ``probe_comparison`` in the row of the probe's rate: its misses against the probe's round trip. Only where
+    the probe ran as long as the rate did and at its rate, without error (the figures are counts over a window)."""
+    rt = (probe or {}).get("roundtrip") or {}
+    if not probe or "error" in rt or "missed_deadlines" not in rt or probe.get("duration_s") != duration:
+        return
+    for r in rows:
+        if r.get("rate_hz") == probe.get("rate_hz") and isinstance(r.get("missed_deadlines"), int):
+            r["probe_comparison"] = {
+                "probe_s": probe["duration_s"],
+                "probe_rate_hz": probe["rate_hz"],
+                "hil_missed": r["missed_deadlines"],
+                "probe_missed": rt["missed_deadlines"],
+                "hil_not_above_probe": r["missed_deadlines"] <= rt["missed_deadlines"],
+            }
+
+
 def _bound_line(r: dict) -> str:
     """The SYNC intervals of the log against the jitter bound (sync_schedule.jitter_bound), the safe end's apart."""
     text = (
@@ -402,6 +419,7 @@ def _report(
 ) -> CommandOutput:
     from kejia_arm.bench.host_probe import describe
 
+    _compare_with_probe(rows, probe, args.duration)
     lines = [
         f"HIL loop over slcan ({LINK_TEXT[args.link]}), {args.duration:g} s per rate, {args.bitrate / 1000:g} kbit/s; "
         f"load average {loadavg_before[0]:.2f} before, {loadavg_after[0]:.2f} after"
@@ -434,6 +452,13 @@ def _report(
             )
             if "sync_outside_bound" in r:
                 lines.append(_bound_line(r))
+            if "probe_comparison" in r:
+                c = r["probe_comparison"]
+                lines.append(
+                    f"          against the host probe ({c['probe_s']:g} s at {c['probe_rate_hz']:g} Hz): HIL missed "
+                    f"{c['hil_missed']}, probe {c['probe_missed']}: "
+                    + ("no more than the probe" if c["hil_not_above_probe"] else "MORE than the probe")
+                )
             if "lockstep_cost" in r:
                 lines.append(_cost_line(r["lockstep_cost"]))
             lines += r.get("trace_text", [])

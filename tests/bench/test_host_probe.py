@@ -322,3 +322,28 @@ def test_a_short_real_probe_reports_every_field(link):
     what = "socket/pty" if link == "split" else "pty"
     assert hp.describe(p)[0].startswith(f"host baseline (no HIL work, 0.5 s): 250 Hz {what} round trip missed")
     assert np.isfinite(p["window_ms"]) and p["window_ms"] == pytest.approx(3.2)
+
+
+def test_the_rate_is_held_against_a_probe_of_its_own_length_only():
+    """The row of the probe's rate says whether the HIL missed no more than the probe, where the probe ran as long;
+    a probe of another length, another rate or one that failed gives no verdict."""
+    args = argparse.Namespace(duration=20.0, bitrate=1_000_000, load=0, link="split")
+
+    def row(missed: int, rate: float = 250.0) -> dict:
+        return {"rate_hz": rate, "bus_load": 0.5, "cycles": 5000, "missed_deadlines": missed,
+                "master_cpu_ms_per_cycle": 1.0, "drives_cpu_ms_per_sync": 1.0, "sustained": missed == 0,
+                "fault": None}
+
+    for hil, probe_missed, held in ((0, 0, True), (3, 3, True), (2, 3, True), (4, 3, False), (1, 0, False)):
+        p = _probe()
+        p["roundtrip"]["missed_deadlines"] = probe_missed
+        rows = [row(hil, 100.0), row(hil)]
+        out = bench_hil._report(args, rows, None, "cmd", {}, (0, 0, 0), (0, 0, 0), p)
+        c = out.data["rows"][1]["probe_comparison"]
+        assert (c["hil_missed"], c["probe_missed"], c["hil_not_above_probe"]) == (hil, probe_missed, held)
+        assert "probe_comparison" not in out.data["rows"][0]  # 100 Hz: not the probe's rate
+        assert ("no more than the probe" if held else "MORE than the probe") in out.text
+    for p in (_probe(duration_s=60.0), _probe(roundtrip={"error": "x"}), None):
+        rows = [row(0)]
+        out = bench_hil._report(args, rows, None, "cmd", {}, (0, 0, 0), (0, 0, 0), p)
+        assert "probe_comparison" not in out.data["rows"][0] and "against the host probe" not in out.text
