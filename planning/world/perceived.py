@@ -532,35 +532,50 @@ def _merge_runs(
     """Boxes (lo, hi (n, 3)) sorted by ``group`` (n, g) and then ``step`` (n,): each run of consecutive boxes of one
     group whose steps follow one another merged while the merged box is at most :data:`PIECE_MERGE` times the
     volume of the boxes it replaces. Returns the merged boxes and, for each, the index of its first and last box.
-    (The run is walked over Python floats, with the arrays' operations in their order: a volume is
-    ``(x1 - x0) * (y1 - y0) * (z1 - z0)``.)"""
+
+    The walk along a chain of boxes that follow one another is sequential (whether a box joins depends on what
+    joined before it), but chains are apart from each other: all chains are walked at once, one box of each per
+    step, in array operations (a volume is ``(x1 - x0) * (y1 - y0) * (z1 - z0)``, the running sum of the parts'
+    volumes added in the chain's order, as a walk box by box would)."""
     n = lo.shape[0]
     follows = np.zeros(n, dtype=bool)
     if n > 1:
         follows[1:] = (step[1:] == step[:-1] + 1) & np.all(group[1:] == group[:-1], axis=1)
-    los, his, after = lo.tolist(), hi.tolist(), follows.tolist()
+    first = np.flatnonzero(~follows)  # each chain's first box (box 0 starts one)
+    length = np.diff(np.append(first, n))
+
+    def volume(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+        return (b[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]) * (b[:, 2] - a[:, 2])
+
+    cur_lo, cur_hi = lo[first].copy(), hi[first].copy()
+    vol, head = volume(cur_lo, cur_hi), first.copy()
     out_lo, out_hi, heads, tails = [], [], [], []
-    (a0, a1, a2), (b0, b1, b2) = los[0], his[0]
-    vol, head = (b0 - a0) * (b1 - a1) * (b2 - a2), 0
-    for j in range(1, n):
-        (c0, c1, c2), (d0, d1, d2) = los[j], his[j]
-        v_j = (d0 - c0) * (d1 - c1) * (d2 - c2)
-        if after[j]:
-            m0, m1, m2 = min(a0, c0), min(a1, c1), min(a2, c2)
-            n0, n1, n2 = max(b0, d0), max(b1, d1), max(b2, d2)
-            if (n0 - m0) * (n1 - m1) * (n2 - m2) <= PIECE_MERGE * (vol + v_j):
-                a0, a1, a2, b0, b1, b2, vol = m0, m1, m2, n0, n1, n2, vol + v_j
-                continue
-        out_lo.append((a0, a1, a2))
-        out_hi.append((b0, b1, b2))
-        heads.append(head)
-        tails.append(j - 1)
-        a0, a1, a2, b0, b1, b2, vol, head = c0, c1, c2, d0, d1, d2, v_j, j
-    out_lo.append((a0, a1, a2))
-    out_hi.append((b0, b1, b2))
+    live = np.flatnonzero(length > 1)  # the chains with a box at offset t
+    t = 1
+    while live.size:
+        j = first[live] + t
+        c, d = lo[j], hi[j]
+        v_j = volume(c, d)
+        m_lo, m_hi = np.minimum(cur_lo[live], c), np.maximum(cur_hi[live], d)
+        ok = volume(m_lo, m_hi) <= PIECE_MERGE * (vol[live] + v_j)
+        joined, left = live[ok], live[~ok]
+        cur_lo[joined], cur_hi[joined], vol[joined] = m_lo[ok], m_hi[ok], vol[joined] + v_j[ok]
+        if left.size:  # the box at t does not join: the merged box so far is done, and a new one starts at t
+            out_lo.append(cur_lo[left].copy())
+            out_hi.append(cur_hi[left].copy())
+            heads.append(head[left].copy())
+            tails.append(j[~ok] - 1)
+            cur_lo[left], cur_hi[left], vol[left], head[left] = c[~ok], d[~ok], v_j[~ok], j[~ok]
+        t += 1
+        live = live[length[live] > t]
+    out_lo.append(cur_lo)
+    out_hi.append(cur_hi)
     heads.append(head)
-    tails.append(n - 1)
-    return np.array(out_lo), np.array(out_hi), np.array(heads, dtype=np.int64), np.array(tails, dtype=np.int64)
+    tails.append(first + length - 1)
+    h = np.concatenate(heads)
+    order = np.argsort(h, kind="stable")
+    return (np.concatenate(out_lo)[order], np.concatenate(out_hi)[order], h[order].astype(np.int64),
+            np.concatenate(tails)[order].astype(np.int64))
 
 
 def _runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
