@@ -75,7 +75,7 @@ from kejia_arm.planning.collision.kernel_pack import arm_reach
 from kejia_arm.planning.collision.numpy_culling import NumpyCulling
 from kejia_arm.planning.collision.sphere_fit import SphereFit, fit_spheres
 from kejia_arm.planning.world.broad_phase import obstacles_near
-from kejia_arm.planning.world.scene import Mesh, Scene, Shape, pose
+from kejia_arm.planning.world.scene import Box, Mesh, Scene, Shape, pose
 from kejia_arm.system.kinematics import _kinematics
 from kejia_arm.system.kinematics.dh import N_JOINTS, DHParameters, check_q, fk_frames, nominal
 from kejia_arm.system.model.frames import BASE_FRAME, FINGER_LINKS, GRIPPER_BASE, GRIPPER_LINKS
@@ -259,9 +259,20 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         far = np.ones(len(scene.obstacles), dtype=bool)
         far[near] = False
         self._far = np.flatnonzero(far).tolist()
-        for i in near:
-            ob = scene.obstacles[i]
-            self._add_env(ob.name, ob.shape, ob.X_WG)
+        obstacles = [scene.obstacles[i] for i in near]
+        boxes = [k for k, ob in enumerate(obstacles) if type(ob.shape) is Box]
+        if len(boxes) > 1:  # many boxes (a perceived world's): their half sizes in one array, not one by one
+            half = np.asarray([obstacles[k].shape.size for k in boxes], dtype=float) / 2
+            half_of = dict(zip(boxes, half, strict=True))
+        else:
+            half_of = {}
+        for k, ob in enumerate(obstacles):
+            h = half_of.get(k)
+            if h is None:
+                self._add_env(ob.name, ob.shape, ob.X_WG)
+            else:  # what _add_env makes of a box (cull_shape: kind 0, half the size, no offset)
+                self._env.append(_Env(ob.name, ob.shape, np.asarray(ob.X_WG, dtype=float), 0, h, np.zeros(3)))
+        self._env_manager = None
         for o in scene.objects:
             self._add_env(o.name, o.shape, o.X_WO)
 

@@ -86,8 +86,18 @@ _ROWS: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
 _ROWS_KEPT = 4096
 
 
-def _row_key(e: Any, mount: bytes) -> bytes:
-    return b"".join((bytes((e.kind, e.mesh)), e.half.tobytes(), e.off.tobytes(), e.X_WG.tobytes(), mount))
+def _row_keys(envs: list[Any], mount: bytes) -> list[bytes]:
+    """Each environment object's key in :data:`_ROWS`: what its row is made from (kind, mesh flag, half sizes,
+    centre offset, pose in W) as the bytes of one float64 row, and the mount's pose; all rows in one array."""
+    E = len(envs)
+    M = np.empty((E, 24))
+    M[:, 0] = [e.kind for e in envs]
+    M[:, 1] = [e.mesh for e in envs]
+    M[:, 2:5] = [e.half for e in envs]
+    M[:, 5:8] = [e.off for e in envs]
+    M[:, 8:24] = np.reshape([e.X_WG for e in envs], (E, 16))
+    raw, w = M.tobytes(), 24 * 8
+    return [raw[k * w : (k + 1) * w] + mount for k in range(E)]
 
 
 def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -96,12 +106,11 @@ def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArra
     envs = model._env
     if not envs:
         return np.zeros((0, 16)), np.zeros((0, 8)), np.zeros(0)
-    mount = model.X_WB.tobytes()
-    keys = [_row_key(e, mount) for e in envs]
+    keys = _row_keys(envs, model.X_WB.tobytes())
     new = [k for k, key in enumerate(keys) if key not in _ROWS]
     if new:
         rows, boxes, dist = _new_obstacle_tables(model, [envs[k] for k in new])
-        made = {keys[k]: (rows[j], boxes[j], float(dist[j])) for j, k in enumerate(new)}
+        made = dict(zip([keys[k] for k in new], zip(list(rows), list(boxes), dist.tolist()), strict=True))
         # the kept rows are read before the store is cleared (cleared first, the old rows were gone: a KeyError)
         got = [made.get(key) or _ROWS[key] for key in keys] if len(new) < len(envs) else None
         if len(_ROWS) + len(new) > _ROWS_KEPT:

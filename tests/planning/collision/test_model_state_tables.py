@@ -24,13 +24,49 @@ def test_cached_obstacle_rows_equal_a_fresh_pass(rng: np.random.Generator) -> No
             obj = scene.objects[i % len(scene.objects)].name
             s = scene.with_object_pose(obj, sample_placement(scene, obj, rng)) if scene.regions else scene
             model = CollisionModel(s)
-            keys = [kernel_pack._row_key(e, model.X_WB.tobytes()) for e in model._env]
+            keys = kernel_pack._row_keys(model._env, model.X_WB.tobytes())
             seen_shared += sum(k in kernel_pack._ROWS for k in keys)
             got = kernel_pack._obstacle_tables(model)
             fresh = kernel_pack._new_obstacle_tables(model, model._env)
             for a, b in zip(got, fresh, strict=True):
                 assert a.dtype == b.dtype and np.array_equal(a, b)
     assert seen_shared > 0  # some rows came from the cache
+
+
+def test_many_boxes_enter_the_environment_as_one_by_one(rng: np.random.Generator) -> None:
+    """A scene of many seeded boxes (turned and not) among cylinders and spheres: the environment the model makes
+    of its boxes in one array is, entry by entry, what adding each obstacle alone makes (kind, half sizes, offset,
+    pose, in order), the row keys tell every different obstacle apart and find a repeated one, and the packed rows
+    equal one fresh pass."""
+    import dataclasses
+
+    from kejia_arm.planning.collision.bounding_spheres import cull_shape
+    from kejia_arm.planning.world.scene import Box, Cylinder, Obstacle, Sphere, pose
+
+    base = load_scene("table_pick")
+    obs = []
+    for k in range(300):
+        X = pose(rng.uniform([0.1, -0.5, 0.0], [0.8, 0.5, 0.6]), rng.uniform(-1, 1, 3) if k % 3 else (0, 0, 0))
+        u = rng.random()
+        shape = Box(tuple(rng.uniform(0.005, 0.1, 3))) if u < 0.8 else (
+            Cylinder(float(rng.uniform(0.01, 0.05)), float(rng.uniform(0.02, 0.2))) if u < 0.9
+            else Sphere(float(rng.uniform(0.01, 0.05))))
+        obs.append(Obstacle(f"o{k}", shape, X))
+    obs.append(dataclasses.replace(obs[0], name="again"))  # the same box twice: one row key
+    model = CollisionModel(dataclasses.replace(base, obstacles=tuple(obs)))
+    envs = [e for e in model._env if e.name in {o.name for o in obs}]
+    kept = [o for o in obs if o.name in {e.name for e in envs}]
+    assert len(envs) == len(kept) > 250
+    for e, o in zip(envs, kept, strict=True):
+        kind, half, off = cull_shape(o.shape)
+        assert (e.name, e.shape, e.kind, e.mesh) == (o.name, o.shape, kind, False)
+        assert np.array_equal(e.half, half) and np.array_equal(e.off, off) and np.array_equal(e.X_WG, o.X_WG)
+    keys = kernel_pack._row_keys(model._env, model.X_WB.tobytes())
+    names = [e.name for e in model._env]
+    assert len(set(keys)) == len(keys) - 1 and keys[names.index("again")] == keys[names.index("o0")]
+    got = kernel_pack._obstacle_tables(model)
+    for a, b in zip(got, kernel_pack._new_obstacle_tables(model, model._env), strict=True):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
 
 
 def _sphere_tables(model: CollisionModel) -> tuple[np.ndarray, ...]:
