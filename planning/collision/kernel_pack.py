@@ -84,6 +84,9 @@ def _sphere_bounds(
 #: models of one scene, a scene planned in again) packs only its new ones.
 _ROWS: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
 _ROWS_KEPT = 4096
+#: above this many environment objects the rows are made in one fresh pass and not kept: looking up and stacking
+#: thousands of kept rows costs as much as making them (a perceived world's boxes, new with each view)
+_ROWS_KEPT_MAX_ENV = 256
 
 
 def _row_keys(envs: list[Any], mount: bytes) -> list[bytes]:
@@ -102,10 +105,13 @@ def _row_keys(envs: list[Any], mount: bytes) -> list[bytes]:
 
 def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Rows (E, 16), boxes (E, 8) and distance from B's origin (E,) of every environment object, the new ones in
-    one pass of array operations (each row kept by what it is made from, :data:`_ROWS`)."""
+    one pass of array operations (each row kept by what it is made from, :data:`_ROWS`; all of them in one pass and
+    none kept above :data:`_ROWS_KEPT_MAX_ENV` objects)."""
     envs = model._env
     if not envs:
         return np.zeros((0, 16)), np.zeros((0, 8)), np.zeros(0)
+    if len(envs) > _ROWS_KEPT_MAX_ENV:
+        return _new_obstacle_tables(model, envs)
     keys = _row_keys(envs, model.X_WB.tobytes())
     new = [k for k, key in enumerate(keys) if key not in _ROWS]
     if new:

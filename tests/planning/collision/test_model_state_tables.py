@@ -33,7 +33,7 @@ def test_cached_obstacle_rows_equal_a_fresh_pass(rng: np.random.Generator) -> No
     assert seen_shared > 0  # some rows came from the cache
 
 
-def test_many_boxes_enter_the_environment_as_one_by_one(rng: np.random.Generator) -> None:
+def test_many_boxes_enter_the_environment_as_one_by_one(rng: np.random.Generator, monkeypatch) -> None:
     """A scene of many seeded boxes (turned and not) among cylinders and spheres: the environment the model makes
     of its boxes in one array is, entry by entry, what adding each obstacle alone makes (kind, half sizes, offset,
     pose, in order), the row keys tell every different obstacle apart and find a repeated one, and the packed rows
@@ -64,9 +64,14 @@ def test_many_boxes_enter_the_environment_as_one_by_one(rng: np.random.Generator
     keys = kernel_pack._row_keys(model._env, model.X_WB.tobytes())
     names = [e.name for e in model._env]
     assert len(set(keys)) == len(keys) - 1 and keys[names.index("again")] == keys[names.index("o0")]
-    got = kernel_pack._obstacle_tables(model)
-    for a, b in zip(got, kernel_pack._new_obstacle_tables(model, model._env), strict=True):
-        assert a.dtype == b.dtype and np.array_equal(a, b)
+    fresh = kernel_pack._new_obstacle_tables(model, model._env)
+    default = kernel_pack._ROWS_KEPT_MAX_ENV
+    for kept_max in (default, 10**6):  # made in one pass; kept row by row (twice: from the store)
+        monkeypatch.setattr(kernel_pack, "_ROWS_KEPT_MAX_ENV", kept_max)
+        for _ in range(2):
+            for a, b in zip(kernel_pack._obstacle_tables(model), fresh, strict=True):
+                assert a.dtype == b.dtype and np.array_equal(a, b)
+    assert len(model._env) > default and all(k in kernel_pack._ROWS for k in keys)
 
 
 def _sphere_tables(model: CollisionModel) -> tuple[np.ndarray, ...]:
