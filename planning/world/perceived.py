@@ -48,7 +48,17 @@ from kejia_arm.errors import InputError
 from kejia_arm.planning.world.depth_readings import SMOOTH_GATE as SMOOTH_GATE
 from kejia_arm.planning.world.depth_readings import _Readings
 from kejia_arm.planning.world.depth_readings import smooth_depth as smooth_depth
-from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, Obstacle, Scene, Shape, Sphere, bounding_radius
+from kejia_arm.planning.world.scene import (
+    Box,
+    Cylinder,
+    Mesh,
+    Obstacle,
+    Scene,
+    Shape,
+    Sphere,
+    axis_aligned_boxes,
+    bounding_radius,
+)
 from kejia_arm.planning.world.unseen_refine import REFINE_MAX_RADIUS as REFINE_MAX_RADIUS
 from kejia_arm.planning.world.unseen_refine import _carve_footprint as _carve_footprint
 from kejia_arm.planning.world.unseen_refine import refine_unseen as refine_unseen
@@ -484,10 +494,7 @@ class PerceivedWorld:
 
     @staticmethod
     def _box_obstacles(prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[Obstacle, ...]:
-        X = np.tile(np.eye(4), (lo.shape[0], 1, 1))  # axis-aligned: a translation only
-        X[:, :3, 3] = (lo + hi) / 2
-        return tuple(Obstacle(f"{prefix}_{k}", Box((a, b, c)), X[k], PERCEIVED_COLOR)
-                     for k, (a, b, c) in enumerate((hi - lo).tolist()))
+        return axis_aligned_boxes(prefix, lo, hi, PERCEIVED_COLOR)
 
     def summary(self) -> dict[str, object]:
         out: dict[str, object] = {

@@ -156,6 +156,29 @@ class Obstacle:
         object.__setattr__(self, "bound", (float(X[0][3]), float(X[1][3]), float(X[2][3]), float(r)))
 
 
+def axis_aligned_boxes(
+    prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64], color: tuple[float, float, float, float]
+) -> tuple[Obstacle, ...]:
+    """Axis-aligned box obstacles ``{prefix}_0``, ... from their corners in W (lo, hi (n, 3)): the obstacles
+    ``Obstacle(name, Box(size), X_WG, color)`` makes (size ``hi - lo``, ``X_WG`` the translation to the centre
+    ``(lo + hi) / 2``, the same bound), made for thousands of boxes (a perceived world's) with their poses in one
+    array and each object filled in directly, without the frozen classes' field-by-field construction."""
+    n = lo.shape[0]
+    X = np.tile(np.eye(4), (n, 1, 1))
+    X[:, :3, 3] = (lo + hi) / 2
+    sizes, centres = (hi - lo).tolist(), X[:, :3, 3].tolist()
+    new, hypot, out = object.__new__, math.hypot, []
+    for k in range(n):
+        a, b, c = sizes[k]
+        shape = new(Box)
+        shape.__dict__.update(size=(a, b, c), kind="box")
+        x, y, z = centres[k]
+        ob = new(Obstacle)
+        ob.__dict__.update(name=f"{prefix}_{k}", shape=shape, X_WG=X[k], color=color, bound=(x, y, z, hypot(a, b, c) / 2))
+        out.append(ob)
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class GraspableObject:
     """A free rigid body that can be picked: a box or an upright-or-not cylinder.

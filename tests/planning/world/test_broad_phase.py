@@ -171,3 +171,31 @@ def test_an_attached_object_reaching_past_the_radius_brings_them_back() -> None:
     assert ("far_target" in {b for _, b in m.check(q).pairs})
     m.detach()
     assert not m.in_collision(q)
+
+
+def test_axis_aligned_boxes_are_the_obstacles_the_constructor_makes() -> None:
+    """Seeded corners (some boxes thin, some across the origin): every obstacle axis_aligned_boxes makes equals
+    Obstacle(name, Box(hi - lo), translation to the centre, colour) - fields, pose bits, bound, the shape's hash -
+    and is frozen like it."""
+    from kejia_arm.planning.world.scene import axis_aligned_boxes
+
+    rng = np.random.default_rng(77)
+    lo = rng.uniform(-0.5, 0.5, (400, 3))
+    hi = lo + rng.choice([1e-4, 0.01, 0.3], (400, 3)) * rng.random((400, 3))
+    color = (0.1, 0.2, 0.3, 1.0)
+    got = axis_aligned_boxes("p", lo, hi, color)
+    assert len(got) == 400
+    for k, o in enumerate(got):
+        X = np.eye(4)
+        X[:3, 3] = (lo[k] + hi[k]) / 2
+        ref = Obstacle(f"p_{k}", Box(tuple((hi[k] - lo[k]).tolist())), X, color)
+        assert (o.name, o.shape, o.color, o.bound) == (ref.name, ref.shape, ref.color, ref.bound)
+        assert hash(o.shape) == hash(ref.shape) and vars(o).keys() == vars(ref).keys()
+        assert np.array_equal(o.X_WG, ref.X_WG) and o.X_WG.dtype == ref.X_WG.dtype
+        assert type(o.shape.size[0]) is float and vars(o.shape) == vars(ref.shape)
+    try:
+        got[0].name = "x"  # type: ignore[misc]
+    except dataclasses.FrozenInstanceError:
+        pass
+    else:
+        raise AssertionError("not frozen")
