@@ -266,12 +266,16 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
             half_of = dict(zip(boxes, half, strict=True))
         else:
             half_of = {}
+        new, zero = object.__new__, np.zeros(3)
         for k, ob in enumerate(obstacles):
             h = half_of.get(k)
             if h is None:
                 self._add_env(ob.name, ob.shape, ob.X_WG)
-            else:  # what _add_env makes of a box (cull_shape: kind 0, half the size, no offset)
-                self._env.append(_Env(ob.name, ob.shape, np.asarray(ob.X_WG, dtype=float), 0, h, np.zeros(3)))
+            else:  # what _add_env makes of a box (cull_shape: kind 0, half the size, no offset), filled in directly
+                e = new(_Env)
+                e.__dict__.update(name=ob.name, shape=ob.shape, X_WG=np.asarray(ob.X_WG, dtype=float), kind=0, half=h,
+                                  off=zero.copy(), mesh=False, uid=next(_ENV_IDS), _geom=None, _obj=None)
+                self._env.append(e)
         self._env_manager = None
         for o in scene.objects:
             self._add_env(o.name, o.shape, o.X_WO)

@@ -61,6 +61,8 @@ def test_many_boxes_enter_the_environment_as_one_by_one(rng: np.random.Generator
         kind, half, off = cull_shape(o.shape)
         assert (e.name, e.shape, e.kind, e.mesh) == (o.name, o.shape, kind, False)
         assert np.array_equal(e.half, half) and np.array_equal(e.off, off) and np.array_equal(e.X_WG, o.X_WG)
+        assert vars(e).keys() == vars(model._env[-1]).keys() and e._geom is None and e._obj is None
+    assert len({e.uid for e in model._env}) == len(model._env)
     keys = kernel_pack._row_keys(model._env, model.X_WB.tobytes())
     names = [e.name for e in model._env]
     assert len(set(keys)) == len(keys) - 1 and keys[names.index("again")] == keys[names.index("o0")]
