@@ -262,7 +262,7 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         obstacles = [scene.obstacles[i] for i in near]
         boxes = [k for k, ob in enumerate(obstacles) if type(ob.shape) is Box]
         if len(boxes) > 1:  # many boxes (a perceived world's): their half sizes in one array, not one by one
-            half = np.asarray([obstacles[k].shape.size for k in boxes], dtype=float) / 2
+            half = np.array([obstacles[k].shape.size for k in boxes], dtype=np.float64) / 2  # type: ignore[union-attr]
             half_of = dict(zip(boxes, half, strict=True))
         else:
             half_of = {}

@@ -116,7 +116,7 @@ def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArra
     new = [k for k, key in enumerate(keys) if key not in _ROWS]
     if new:
         rows, boxes, dist = _new_obstacle_tables(model, [envs[k] for k in new])
-        made = dict(zip([keys[k] for k in new], zip(list(rows), list(boxes), dist.tolist()), strict=True))
+        made = dict(zip([keys[k] for k in new], zip(list(rows), list(boxes), dist.tolist(), strict=True), strict=True))
         # the kept rows are read before the store is cleared (cleared first, the old rows were gone: a KeyError)
         got = [made.get(key) or _ROWS[key] for key in keys] if len(new) < len(envs) else None
         if len(_ROWS) + len(new) > _ROWS_KEPT:

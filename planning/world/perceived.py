@@ -556,7 +556,10 @@ def _merge_runs(
 
     cur_lo, cur_hi = lo[first].copy(), hi[first].copy()
     vol, head = volume(cur_lo, cur_hi), first.copy()
-    out_lo, out_hi, heads, tails = [], [], [], []
+    out_lo: list[NDArray[np.float64]] = []
+    out_hi: list[NDArray[np.float64]] = []
+    heads: list[NDArray[np.int64]] = []
+    tails: list[NDArray[np.int64]] = []
     live = np.flatnonzero(length > 1)  # the chains with a box at offset t
     t = 1
     while live.size:
@@ -571,14 +574,14 @@ def _merge_runs(
             out_lo.append(cur_lo[left].copy())
             out_hi.append(cur_hi[left].copy())
             heads.append(head[left].copy())
-            tails.append(j[~ok] - 1)
+            tails.append((j[~ok] - 1).astype(np.int64))
             cur_lo[left], cur_hi[left], vol[left], head[left] = c[~ok], d[~ok], v_j[~ok], j[~ok]
         t += 1
         live = live[length[live] > t]
     out_lo.append(cur_lo)
     out_hi.append(cur_hi)
     heads.append(head)
-    tails.append(first + length - 1)
+    tails.append((first + length - 1).astype(np.int64))
     h = np.concatenate(heads)
     order = np.argsort(h, kind="stable")
     return (np.concatenate(out_lo)[order], np.concatenate(out_hi)[order], h[order].astype(np.int64),

@@ -174,7 +174,8 @@ def axis_aligned_boxes(
         shape.__dict__.update(size=(a, b, c), kind="box")
         x, y, z = centres[k]
         ob = new(Obstacle)
-        ob.__dict__.update(name=f"{prefix}_{k}", shape=shape, X_WG=X[k], color=color, bound=(x, y, z, hypot(a, b, c) / 2))
+        ob.__dict__.update(name=f"{prefix}_{k}", shape=shape, X_WG=X[k], color=color,
+                           bound=(x, y, z, hypot(a, b, c) / 2))
         out.append(ob)
     return tuple(out)
 
