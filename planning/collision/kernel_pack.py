@@ -84,24 +84,39 @@ def _sphere_bounds(
 #: models of one scene, a scene planned in again) packs only its new ones.
 _ROWS: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
 _ROWS_KEPT = 4096
+#: above this many environment objects the rows are made in one fresh pass and not kept: looking up and stacking
+#: thousands of kept rows costs as much as making them (a perceived world's boxes, new with each view)
+_ROWS_KEPT_MAX_ENV = 256
 
 
-def _row_key(e: Any, mount: bytes) -> bytes:
-    return b"".join((bytes((e.kind, e.mesh)), e.half.tobytes(), e.off.tobytes(), e.X_WG.tobytes(), mount))
+def _row_keys(envs: list[Any], mount: bytes) -> list[bytes]:
+    """Each environment object's key in :data:`_ROWS`: what its row is made from (kind, mesh flag, half sizes,
+    centre offset, pose in W) as the bytes of one float64 row, and the mount's pose; all rows in one array."""
+    E = len(envs)
+    M = np.empty((E, 24))
+    M[:, 0] = [e.kind for e in envs]
+    M[:, 1] = [e.mesh for e in envs]
+    M[:, 2:5] = [e.half for e in envs]
+    M[:, 5:8] = [e.off for e in envs]
+    M[:, 8:24] = np.reshape([e.X_WG for e in envs], (E, 16))
+    raw, w = M.tobytes(), 24 * 8
+    return [raw[k * w : (k + 1) * w] + mount for k in range(E)]
 
 
 def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Rows (E, 16), boxes (E, 8) and distance from B's origin (E,) of every environment object, the new ones in
-    one pass of array operations (each row kept by what it is made from, :data:`_ROWS`)."""
+    one pass of array operations (each row kept by what it is made from, :data:`_ROWS`; all of them in one pass and
+    none kept above :data:`_ROWS_KEPT_MAX_ENV` objects)."""
     envs = model._env
     if not envs:
         return np.zeros((0, 16)), np.zeros((0, 8)), np.zeros(0)
-    mount = model.X_WB.tobytes()
-    keys = [_row_key(e, mount) for e in envs]
+    if len(envs) > _ROWS_KEPT_MAX_ENV:
+        return _new_obstacle_tables(model, envs)
+    keys = _row_keys(envs, model.X_WB.tobytes())
     new = [k for k, key in enumerate(keys) if key not in _ROWS]
     if new:
         rows, boxes, dist = _new_obstacle_tables(model, [envs[k] for k in new])
-        made = {keys[k]: (rows[j], boxes[j], float(dist[j])) for j, k in enumerate(new)}
+        made = dict(zip([keys[k] for k in new], zip(list(rows), list(boxes), dist.tolist(), strict=True), strict=True))
         # the kept rows are read before the store is cleared (cleared first, the old rows were gone: a KeyError)
         got = [made.get(key) or _ROWS[key] for key in keys] if len(new) < len(envs) else None
         if len(_ROWS) + len(new) > _ROWS_KEPT:
