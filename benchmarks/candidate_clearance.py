@@ -30,9 +30,8 @@ LEVELS = (0.005, 0.01, 0.02)
 def truth_scene(scene: str, seed: int, lo: int, hi: int, sets: list[str]) -> tuple[Any, Any, str]:
     """(scenario, the simulated scene, object name) of ``seed`` as ``bench pick --obstacles LO-HI`` draws it:
     the seeded number of obstacles in LO..HI, one fewer where the generator finds no feasible set."""
-    from kejia_arm.control.pick_task import pick_scene
+    from kejia_arm.control.pick_task import pick_scene, with_unmodelled
     from kejia_arm.control.scenario import apply_overrides, default_scenario
-    from kejia_arm.control.world_view import with_unmodelled
     from kejia_arm.errors import ScenarioError
 
     n = int(np.random.default_rng([seed, 24]).integers(lo, hi + 1))

@@ -30,8 +30,8 @@ def _scenario(scene: str, seed: int, n_obst: int, sets: list[str]) -> Any:
 
 def _prepared(scene: str, seed: int, lo: int, hi: int, sets: list[str]) -> tuple[Any, Any, Any, str, Any]:
     """(scenario, truth scene, PerceivedPlanScene, object name, q to plan from) as bench pick builds them."""
-    from kejia_arm.control.pick_task import _perceive_step, pick_scene
-    from kejia_arm.control.world_view import perceived_plan_scene, with_unmodelled
+    from kejia_arm.control.pick_task import _perceive_step, pick_scene, with_unmodelled
+    from kejia_arm.control.world_view import perceived_plan_scene
     from kejia_arm.errors import ScenarioError
 
     n = int(np.random.default_rng([seed, 24]).integers(lo, hi + 1))

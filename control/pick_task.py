@@ -46,13 +46,14 @@ from pydrake.geometry import Meshcat
 
 from kejia_arm.control.scenario import Scenario
 from kejia_arm.control.station_session import StationSession, Tracking, open_station, tracking
-from kejia_arm.control.world_view import perceived_plan_scene, with_unmodelled
+from kejia_arm.control.world_view import perceived_plan_scene
 from kejia_arm.errors import InputError, ScenarioError
 from kejia_arm.planning.grasping.grasps import BETWEEN_TILTS_DEG, TILTS_DEG
 from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, plan_pick, time_segments
 from kejia_arm.planning.grasping.placement import PLACEMENT_DRAWS, draw_placement
 from kejia_arm.planning.world.perceived import grown_perceived
-from kejia_arm.planning.world.scene import GraspableObject, Scene
+from kejia_arm.planning.world.scene import GraspableObject, Obstacle, Scene
+from kejia_arm.planning.world.unmodelled import unmodelled_obstacles
 
 LIFT_SUCCESS = 0.05  # m
 PLACE_TOLERANCE = 0.01  # m
@@ -188,6 +189,76 @@ def pick_scene(scenario: Scenario) -> tuple[Scene, str]:
     return moved, name
 
 
+#: most sets of unmodelled obstacles :func:`with_unmodelled` draws for one pick before it gives up
+SCREEN_MAX_SETS = 8
+
+
+def with_unmodelled(
+    scenario: Scenario, scene: Scene, name: str, screen: dict[str, Any] | None = None,
+) -> tuple[Scene, tuple[Obstacle, ...]]:
+    """The simulated scene: ``scene`` plus ``scenario.unmodelled_obstacles`` seeded obstacles around the
+    pick of ``name`` (none: ``scene`` itself), and the obstacles drawn.
+
+    A set is kept only if the problem stays feasible for a planner that knows it: the pick of ``name`` with the
+    set modelled (the true object pose, no camera, ``world: modelled``) is planned
+    (:func:`~kejia_arm.planning.grasping.pick_plan.plan_pick`, the cheap pre-check), timed, and then played in the
+    simulated plant (:func:`run_pick` on that plan, ``driver: simulated`` whatever the
+    scenario's driver), where it must succeed (lifted, placed within the pick's tolerance) with no contact between
+    the robot (links, fingers, held object) and a drawn obstacle, as the plant's contact results count it (the
+    bench's count). A set that fails any step is drawn again, up to :data:`SCREEN_MAX_SETS` sets, then
+    :class:`~kejia_arm.errors.ScenarioError` ("found no set"). Deterministic in ``scenario.seed`` as the pick is.
+    The played check costs one simulated pick (no camera) per set that plans: measured 1.1-11 s of wall time a set,
+    median 2.5 s, over 100 placements of table_pick, cluttered_table and shelf_pick on a 2-core machine at load 2-4
+    (the plan-only pre-check alone: the planning part of that). ``screen``: a dict that gets the sets tried, why
+    each refused one was refused, and the played checks' count and wall time."""
+    import copy
+
+    from kejia_arm.system.kinematics.dh import HOME_Q
+
+    n = scenario.unmodelled_obstacles
+    if n == 0:
+        return scene, ()
+    q0 = np.asarray(scene.q_start if scene.q_start is not None else HOME_Q, dtype=float)
+    settings = scenario.pick_plan_settings()
+    check = copy.deepcopy(scenario)
+    check.driver, check.camera.enabled, check.world, check.unmodelled_obstacles = "simulated", False, "modelled", 0
+    refused: list[dict[str, Any]] = []
+    tried: list[str] = []
+    timed: list[float] = []
+
+    def feasible(extra: tuple[Obstacle, ...]) -> bool:
+        t0 = time.perf_counter()
+        full = replace(scene, obstacles=scene.obstacles + extra)
+        plan = plan_pick(full, name, q0, settings)
+        why = "" if plan.ok else f"not planned: {plan.message}"
+        if not why:
+            ok, msg = time_segments(plan, settings)
+            why = "" if ok else f"not timed: {msg}"
+        if not why:
+            r = run_pick(check, prepared=PreparedPick(full, name, q0, plan, unmodelled=extra))
+            touched = r.unmodelled.get("contacts")
+            pairs = touched.get("robot_contacts", 0) if isinstance(touched, dict) else None
+            if not r.success:
+                why = f"played: {r.status.value}: {r.message}"
+            elif pairs is None:
+                why = f"played: the contacts were not observed ({touched})"
+            elif pairs:
+                why = f"played: touched a drawn obstacle ({pairs} pairs)"
+            timed.append(time.perf_counter() - t0)
+        tried.append(why)
+        if why:
+            refused.append({"set": len(tried), "why": why})
+        return not why
+
+    try:
+        extra = unmodelled_obstacles(scene, name, n, scenario.seed, accept=feasible, max_sets=SCREEN_MAX_SETS)
+    finally:
+        if screen is not None:
+            screen.update({"sets": len(tried), "refused": refused, "played": len(timed),
+                           "played_time": float(sum(timed))})
+    return replace(scene, obstacles=scene.obstacles + extra), extra
+
+
 # ------------------------------------------------------------------ perceiving and planning
 def _perceive_step(
     scenario: Scenario,
@@ -246,6 +317,9 @@ class PreparedPick:
     perception: dict[str, Any] = field(default_factory=dict)  # the camera step's summary (camera.enabled)
     #: the obstacles the simulated scene holds and the planner is not told about (``unmodelled_obstacles``)
     unmodelled: tuple[Any, ...] = ()
+    #: the unmodelled obstacles' screen: the sets drawn, those refused and why, the played checks' time
+    #: (:func:`with_unmodelled`)
+    screen: dict[str, Any] = field(default_factory=dict)
     #: the perceived world's summary (``world: perceived`` or ``both``)
     world: dict[str, Any] = field(default_factory=dict)
     #: the scene the planner was given
@@ -336,9 +410,11 @@ def prepare_pick(
     import_pick_modules()
     wall0 = t0 = time.perf_counter()
     modelled, name = pick_scene(scenario)
-    scene, unmodelled = with_unmodelled(scenario, modelled, name)  # what the simulator holds
+    screen: dict[str, Any] = {}
+    scene, unmodelled = with_unmodelled(scenario, modelled, name, screen)  # what the simulator holds
     q_start = np.asarray(scene.q_start if scene.q_start is not None else HOME_Q, dtype=float)
-    prep = PreparedPick(scene, name, q_start, PickPlan(False, "not planned", name), unmodelled=unmodelled)
+    prep = PreparedPick(scene, name, q_start, PickPlan(False, "not planned", name), unmodelled=unmodelled,
+                        screen=screen)
     plan_scene = modelled  # without a camera the planner gets the scene file's pose
     lead: list[PickSegment] = []  # a survey move before the pick (world: perceived)
     if scenario.camera.enabled:
@@ -755,6 +831,7 @@ def _start_fields(scenario: Scenario, prep: PreparedPick) -> dict[str, Any]:
                 {"name": o.name, "kind": o.shape.kind, "p_W": np.round(o.X_WG[:3, 3], 4).tolist()}
                 for o in prep.unmodelled
             ],
+            "screen": prep.screen,
         }
     return base
 

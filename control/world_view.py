@@ -1,6 +1,6 @@
 """The scene the pick's planner is given: the scene file's (``world: modelled``), the collision world
-the camera saw (``perceived``), or both; and the simulated scene with obstacles the planner is not
-told about (``unmodelled_obstacles``).
+the camera saw (``perceived``), or both. (The simulated scene with obstacles the planner is not told about,
+``unmodelled_obstacles``, is :func:`~kejia_arm.control.pick_task.with_unmodelled`'s: its screen plays the pick.)
 
 :func:`perceived_plan_scene` builds the perceived world
 (:func:`~kejia_arm.planning.world.perceived.build_perceived_world`) from the sighting's depth image,
@@ -42,32 +42,11 @@ from kejia_arm.planning.world.perceived import (
 )
 from kejia_arm.planning.world.scene import Box, Obstacle, Scene, Shape, bounding_radius
 from kejia_arm.planning.world.unmodelled import NAME_PREFIX as UNMODELLED_PREFIX
-from kejia_arm.planning.world.unmodelled import unmodelled_obstacles
 
 #: every how many pixels (rows and columns) the support's extent is read from a view
 SUPPORT_STRIDE = 4
 #: Thickness (m) of the box that stands for the perceived support surface, under its plane.
 SUPPORT_THICKNESS = 0.04
-
-
-def with_unmodelled(scenario: Scenario, scene: Scene, name: str) -> tuple[Scene, tuple[Obstacle, ...]]:
-    """The simulated scene: ``scene`` plus ``scenario.unmodelled_obstacles`` seeded obstacles around the
-    pick of ``name`` (none: ``scene`` itself). A set is kept only if the pick can be planned with it
-    modelled (the problem stays feasible; the planner of the run is then not told about it)."""
-    from kejia_arm.planning.grasping.pick_plan import plan_pick
-    from kejia_arm.system.kinematics.dh import HOME_Q
-
-    n = scenario.unmodelled_obstacles
-    if n == 0:
-        return scene, ()
-    q0 = np.asarray(scene.q_start if scene.q_start is not None else HOME_Q, dtype=float)
-    settings = scenario.pick_plan_settings()
-
-    def feasible(extra: tuple[Obstacle, ...]) -> bool:
-        return bool(plan_pick(dataclasses.replace(scene, obstacles=scene.obstacles + extra), name, q0, settings).ok)
-
-    extra = unmodelled_obstacles(scene, name, n, scenario.seed, accept=feasible, max_sets=8)
-    return dataclasses.replace(scene, obstacles=scene.obstacles + extra), extra
 
 
 def arm_shapes(scene: Scene, q: NDArray[np.float64], finger_position: float) -> list[tuple[Shape, NDArray[np.float64]]]:

@@ -1,7 +1,7 @@
 """``kejia-arm bench planning --perceived on|only``: the cost of the perceived world beside the modelled scene.
 
 On the pick's own problems (the scenario's seeded placement on each scene, with ``--perceived-obstacles``
-seeded unmodelled obstacles, :func:`~kejia_arm.control.world_view.with_unmodelled`; the camera's estimate of
+seeded unmodelled obstacles, :func:`~kejia_arm.control.pick_task.with_unmodelled`; the camera's estimate of
 the object from :func:`~kejia_arm.control.perceive.look_around`), for each voxel edge of ``--perceived-voxels``:
 
 * **a check**: the planner's scene for ``world: modelled`` (the scene file's obstacles, the target at its
@@ -205,9 +205,9 @@ def _one_view(sc: Any, truth: Any, plan_scene: Any, name: str, sight: Any, q0: A
 
 def _problem(scene_name: str, voxel: float, args: argparse.Namespace) -> dict[str, Any]:
     from kejia_arm.control.perceive import look_around
-    from kejia_arm.control.pick_task import pick_scene
+    from kejia_arm.control.pick_task import pick_scene, with_unmodelled
     from kejia_arm.control.scenario import apply_overrides, load_scenario
-    from kejia_arm.control.world_view import perceived_plan_scene, with_unmodelled
+    from kejia_arm.control.world_view import perceived_plan_scene
 
     sc = apply_overrides(load_scenario(), [
         f"scene={scene_name}", "world=perceived", f"unmodelled_obstacles={args.perceived_obstacles}",

@@ -164,6 +164,15 @@ def _contacts(res: list) -> dict[str, object]:
             (float(r.unmodelled["contacts"]["robot_deepest_penetration"]) for r in touched), default=0.0
         ),
         "seeds_with_robot_contact": [r.seed for r in touched],
+        # the screen of the drawn sets (control.pick_task.with_unmodelled): per seed whose first set was refused,
+        # the sets refused and why; where no set of the drawn count passed, the count was lowered (``fewer``)
+        "screen_redrawn": {
+            str(r.seed): {"refused": r.unmodelled["screen"].get("refused", []), "fewer": r.unmodelled.get("fewer", 0)}
+            for r in res
+            if r.unmodelled.get("screen", {}).get("refused") or r.unmodelled.get("fewer")
+        },
+        "screen_played_time": sum(float(r.unmodelled.get("screen", {}).get("played_time", 0.0)) for r in res),
+        "screen_played": sum(int(r.unmodelled.get("screen", {}).get("played", 0)) for r in res),
     }
 
 
@@ -174,11 +183,14 @@ def _run_with_obstacles(sc, seed: int, bounds: tuple[int, int], run_pick):
 
     from kejia_arm.errors import ScenarioError
 
-    n = int(np.random.default_rng([seed, 24]).integers(bounds[0], bounds[1] + 1))
+    drawn = n = int(np.random.default_rng([seed, 24]).integers(bounds[0], bounds[1] + 1))
     while True:
         sc.unmodelled_obstacles = n
         try:
-            return run_pick(sc)
+            r = run_pick(sc)
+            if n < drawn and isinstance(r.unmodelled, dict):
+                r.unmodelled["fewer"] = drawn - n
+            return r
         except ScenarioError as e:
             if "found no set" not in str(e) or n <= bounds[0]:
                 raise

@@ -9,9 +9,10 @@ import pytest
 
 from kejia_arm.control import ports
 from kejia_arm.control.camera import intrinsics
+from kejia_arm.control.pick_task import with_unmodelled
 from kejia_arm.control.scenario import apply_overrides, load_scenario
 from kejia_arm.control.station import make_station, station_plant
-from kejia_arm.control.world_view import arm_shapes, perceived_plan_scene, with_unmodelled
+from kejia_arm.control.world_view import arm_shapes, perceived_plan_scene
 from kejia_arm.errors import ScenarioError
 from kejia_arm.planning.collision.collision_model import CollisionModel
 from kejia_arm.planning.collision.fcl_geometry import fcl_geometry, fcl_transform
