@@ -26,9 +26,10 @@ station session):
    failed run says which phase failed and why.
 5. :func:`~kejia_arm.control.station_session.tracking` and the :class:`PickResult` (:func:`pick_result`).
 
-Size: the module is past the layout's 800 lines (about 900) since this session's additions (the look after a
-recovered stop and the second pick, the refusal look); they belong with the pick's steps they call, and moving
-them to a module of their own (e.g. ``control/place_check.py``) is the next step, not done here.
+Size: the module is past the layout's 800 lines (about 1,000 with the unmodelled obstacles' screen, 12-25) since
+the additions of 12-24 (the look after a recovered stop and the second pick, the refusal look); they belong with the
+pick's steps they call, and moving them to a module of their own (e.g. ``control/place_check.py``) is the next step,
+not done here.
 """
 
 from __future__ import annotations
@@ -206,7 +207,10 @@ def with_unmodelled(
     scenario's driver), where it must succeed (lifted, placed within the pick's tolerance) with no contact between
     the robot (links, fingers, held object) and a drawn obstacle, as the plant's contact results count it (the
     bench's count). A set that fails any step is drawn again, up to :data:`SCREEN_MAX_SETS` sets, then
-    :class:`~kejia_arm.errors.ScenarioError` ("found no set"). Deterministic in ``scenario.seed`` as the pick is.
+    :class:`~kejia_arm.errors.ScenarioError` ("found no set"). Deterministic in ``scenario.seed`` in a fresh
+    process, as the pick is; within one process OMPL's generator (seeded once per process) carries on from the
+    earlier plans, so a set at the edge of playing cleanly can be kept in one run and redrawn in another
+    (docs/pick.md lists where that happened).
     The played check costs one simulated pick (no camera) per set that plans: measured 1.1-11 s of wall time a set,
     median 2.5 s, over 100 placements of table_pick, cluttered_table and shelf_pick on a 2-core machine at load 2-4
     (the plan-only pre-check alone: the planning part of that). ``screen``: a dict that gets the sets tried, why

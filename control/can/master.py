@@ -397,13 +397,9 @@ class CanMaster:
             raise
 
     def _confirm_started(self) -> None:
-        """Every node's error register (0x1001) read by SDO after the NMT start, before the first SYNC.
-
-        A CANopen device handles the frames it receives in their order, so its answer comes once it has acted on
-        the start; the first cycle then finds every drive OPERATIONAL with its PDOs set up, instead of its set-points
-        and SYNC waiting behind the start's handling (in the simulated drives, the start rebuilds the PDO maps on
-        the adapter's queue, and the cycle's frames queue behind it: the first cycle at 250 Hz came 1.8 ms late).
-        A register that is not 0 is logged (the run still starts: enabling clears or refuses a fault)."""
+        """Every node's error register (0x1001) read by SDO after the NMT start, before the first SYNC: a device acts
+        on its frames in order, so its answer says it has started, and the first cycle's frames do not wait behind
+        the start's handling (1.8 ms at 250 Hz in the simulated drives). A register that is not 0 is logged."""
         for n in self.nodes_all:
             reg = int(self.nodes[n].sdo[0x1001].raw)
             if reg:
