@@ -147,12 +147,27 @@ class SlcanAdapterBus(can.BusABC):
         os.set_blocking(self._master, False)
         self.tty_path = os.ttyname(self._slave)
         # the host's other way in: a Unix stream socket (see the module doc)
-        self._sock_dir = tempfile.mkdtemp(prefix="kejia-link-")
-        self.socket_path = os.path.join(self._sock_dir, "adapter.sock")
-        self._listen = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-        self._listen.bind(self.socket_path)
-        self._listen.listen(4)
-        self._listen.setblocking(False)
+        # (where none can be made - no room, a temporary folder whose path is too long for a socket - the host's
+        # link is the pty both ways: link_url is the tty, and link_note says why)
+        self._listen: socket.socket | None = None
+        self._sock_dir = self.socket_path = self.link_note = ""
+        try:
+            self._sock_dir = tempfile.mkdtemp(prefix="kejia-link-")
+            path = os.path.join(self._sock_dir, "adapter.sock")
+            sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            try:
+                sock.bind(path)
+                sock.listen(4)
+                sock.setblocking(False)
+            except OSError:
+                sock.close()
+                raise
+            self._listen, self.socket_path = sock, path
+        except OSError as e:
+            self.link_note = f"no socket for the host's bytes ({e.strerror or e}): the link is the pty both ways"
+            if self._sock_dir:
+                shutil.rmtree(self._sock_dir, ignore_errors=True)
+            self._sock_dir = ""
         self._conns: list[socket.socket] = []  # hosts connected to the socket (read by the reader thread only)
         #: the host's bytes read from the pty and from the socket (each counter has one writer: the reader)
         self.bytes_from_pty = 0
@@ -184,7 +199,9 @@ class SlcanAdapterBus(can.BusABC):
         #: SYNC line read -> the last byte of what was sent while processing it handed to the pty (s)
         self.answer_latency = LatencyRecorder()
         self._latency_t0 = 0.0  # read time of a SYNC whose answer is still in the writer's queue (0: none)
-        self.channel_info = f"slcan emulator on {self.tty_path} (host's bytes also from {self.socket_path})"
+        self.channel_info = f"slcan emulator on {self.tty_path}" + (
+            f" (host's bytes also from {self.socket_path})" if self.socket_path else ""
+        )
         super().__init__(channel=self.tty_path)
         #: the writer and reader threads (close_adapter lets them end before it closes the pty)
         self.threads = (
@@ -352,12 +369,13 @@ class SlcanAdapterBus(can.BusABC):
         """Read the host's bytes as they come (the adapter's USB endpoint), from the pty and from every host
         connected to the socket: answer commands, queue frames or hand them to the fast path; what one read
         brings about is written in one go."""
-        fd, listen = self._master, self._listen.fileno()
+        fd = self._master
+        listen = self._listen.fileno() if self._listen is not None else -1
         bufs: dict[int, bytearray] = {fd: self._buf}
         conns: dict[int, socket.socket] = {}
         while not self.gone:
             try:
-                ready, _, _ = select.select([fd, listen, *conns], [], [], 0.1)
+                ready, _, _ = select.select([fd, *([listen] if listen >= 0 else []), *conns], [], [], 0.1)
             except (OSError, ValueError):
                 break
             if self.unplugged:  # the host's next write, or 0.1 s without one, finds the adapter gone
@@ -366,7 +384,7 @@ class SlcanAdapterBus(can.BusABC):
             if self.gone:  # closed by another thread, which waits for this one to end before it closes the pty
                 break
             for r in ready:
-                if r == listen:
+                if r == listen and self._listen is not None:
                     try:
                         conn, _ = self._listen.accept()
                     except OSError:
@@ -493,10 +511,11 @@ class SlcanAdapterBus(can.BusABC):
 
     @property
     def link_url(self) -> str:
-        """The ``kejialink://`` URL a host opens for this adapter (reads the pty, writes to the socket)."""
+        """The ``kejialink://`` URL a host opens for this adapter (reads the pty, writes to the socket); the tty's path
+        where the adapter has no socket (:attr:`link_note`)."""
         from kejia_arm.control.can.protocol_kejialink import link_url
 
-        return link_url(self.tty_path, self.socket_path)
+        return link_url(self.tty_path, self.socket_path) if self._listen is not None else self.tty_path
 
     def unplug(self) -> None:
         """Pull the adapter out: from now on nothing reaches the host, and the pty is closed (the host's reads and
@@ -529,10 +548,11 @@ class SlcanAdapterBus(can.BusABC):
                     os.close(fd)
                 except OSError:
                     pass
-            for sock in (self._listen, *self._conns):
+            for sock in ([self._listen] if self._listen is not None else []) + self._conns:
                 sock.close()
             self._conns.clear()
-            shutil.rmtree(self._sock_dir, ignore_errors=True)
+            if self._sock_dir:
+                shutil.rmtree(self._sock_dir, ignore_errors=True)
 
     def shutdown(self) -> None:
         if not self._closed:  # also after an I/O error set ``gone`` without closing the pty

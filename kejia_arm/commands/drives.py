@@ -579,6 +579,7 @@ def run(args: argparse.Namespace) -> CommandOutput:
             "tty": where,
             # the project's masters open this (kejia_arm.control.can.protocol_kejialink); any slcan master the tty
             "channel": adapter.link_url if adapter is not None else where,
+            "link_note": adapter.link_note if adapter is not None else "",  # why the channel is the tty, if it is
             "nodes": sorted(drives.drives),
             "faults": [f.__dict__ for f in faults],
             "lockstep": args.lockstep,

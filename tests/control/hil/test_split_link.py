@@ -125,3 +125,47 @@ def test_missing_socket_is_a_one_line_error(tmp_path) -> None:  # noqa: ANN001
         assert "\n" not in str(e.value)
     finally:
         adapter.shutdown()
+
+
+def test_no_socket_leaves_the_pty_both_ways(monkeypatch) -> None:
+    """Where no socket can be made (here: no room for its folder), the adapter says why and its link is the pty, which
+    still carries frames both ways."""
+    import kejia_arm.control.hil.slcan_emulator as emu
+
+    def no_room(**_kw):  # noqa: ANN003, ANN202
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(emu.tempfile, "mkdtemp", no_room)
+    adapter = SlcanAdapterBus()
+    try:
+        assert adapter.link_url == adapter.tty_path and "No space left" in adapter.link_note
+        host = open_bus(BusConfig("slcan", adapter.link_url, 1_000_000))
+        try:
+            rng = np.random.default_rng(13)
+            out = _frames(rng, 50)
+            for m in out:
+                host.send(m)
+            assert _same(_recv_all(adapter, len(out)), out)
+            back = _frames(rng, 50)
+            for m in back:
+                adapter.send(m)
+            assert _same(_recv_all(host, len(back)), back)
+            assert adapter.bytes_from_pty > 0 and adapter.bytes_from_socket == 0
+        finally:
+            host.shutdown()
+    finally:
+        adapter.shutdown()
+
+
+def test_a_folder_too_deep_for_a_socket_leaves_the_pty(monkeypatch, tmp_path) -> None:  # noqa: ANN001
+    """A temporary folder whose path is too long for a Unix socket (108 bytes on Linux): the pty; the folder gone."""
+    import kejia_arm.control.hil.slcan_emulator as emu
+
+    deep = tmp_path / ("d" * 120)
+    monkeypatch.setattr(emu.tempfile, "mkdtemp", lambda **_kw: (deep.mkdir(), str(deep))[1])
+    adapter = SlcanAdapterBus()
+    try:
+        assert adapter.link_url == adapter.tty_path and adapter.link_note
+        assert not deep.exists()
+    finally:
+        adapter.shutdown()
