@@ -25,6 +25,7 @@ import subprocess
 import sys
 from typing import Any
 
+from kejia_arm.bench.host_probe import LINKS
 from kejia_arm.cli import CommandOutput
 from kejia_arm.cli_util import Progress
 from kejia_arm.errors import ArmError, InputError
@@ -39,8 +40,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
 }
 
 DEFAULT_PROBE_S = 20.0
-#: the links ``--link`` chooses from (:mod:`kejia_arm.control.can.protocol_kejialink`)
-LINKS = ("split", "pty")
+#: how the link ``--link`` chose (:data:`kejia_arm.bench.host_probe.LINKS`) carries each way
 LINK_TEXT = {"split": "the master's bytes by socket, the drives' by pty", "pty": "pty both ways"}
 
 

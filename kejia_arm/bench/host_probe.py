@@ -44,6 +44,9 @@ GAP_THRESHOLDS_NS = (1_000_000, 2_000_000)
 DEADLINE_SHARE = 0.8
 #: the reply the drives send a SYNC: 14 TPDOs (7 nodes x 2)
 REPLY_FRAMES = 14
+#: the links the round trip takes (the HIL's, ``bench hil --link``): the SYNC by a socket and the answers by a pty,
+#: or both by the pty
+LINKS = ("split", "pty")
 
 
 # ------------------------------------------------------------------ accounting (pure)
@@ -363,8 +366,8 @@ def run_probe(
     """The baseline: wake-up gaps on every CPU this process may use and the round trip over ``link``
     (``split`` or ``pty``, see the module doc) at ``rate_hz``, at the same time for ``duration`` s, with the
     steal time over the window. A part that fails is reported as ``error`` in its place; the rest still stands."""
-    if link not in ("split", "pty"):
-        raise ValueError(f"link must be 'split' or 'pty', got {link!r}")
+    if link not in LINKS:
+        raise ValueError(f"link must be one of {', '.join(LINKS)}, got {link!r}")
     from kejia_arm.control.can.realtime import LOOP_PRIORITY
 
     prio = LOOP_PRIORITY if priority is None else priority
@@ -474,7 +477,7 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--window-ms", type=float, default=3.2)
     r = sub.add_parser("roundtrip", help="the pty round trip (starts its echo process)")
     r.add_argument("--rate", type=float, default=250.0)
-    r.add_argument("--link", choices=("split", "pty"), default="split")
+    r.add_argument("--link", choices=LINKS, default="split")
     e = sub.add_parser("echo", help="the answering end of the round trip (started by roundtrip)")
     e.add_argument("--fd", type=int, required=True, help="the pty's end the answers go to (and SYNCs come from)")
     e.add_argument("--rx-fd", type=int, default=None, help="where the SYNCs come from instead (a socket)")

@@ -41,6 +41,18 @@ def _same(a: list[can.Message], b: list[can.Message]) -> bool:
     return [(m.arbitration_id, bytes(m.data)) for m in a] == [(m.arbitration_id, bytes(m.data)) for m in b]
 
 
+def _both_ways(host: can.BusABC, adapter: SlcanAdapterBus, rng: np.random.Generator, n: int) -> None:
+    """``n`` seeded frames from the host to the adapter and ``n`` back, each side receiving them in order, unchanged."""
+    out = _frames(rng, n)
+    for m in out:
+        host.send(m)
+    assert _same(_recv_all(adapter, len(out)), out)
+    back = _frames(rng, n)
+    for m in back:
+        adapter.send(m)
+    assert _same(_recv_all(host, len(back)), back)
+
+
 def test_url_round_trip_and_refusals() -> None:
     rng = np.random.default_rng(7)
     alphabet = np.array(list("abcXYZ019-_./"))
@@ -63,15 +75,7 @@ def test_frames_both_ways(split: bool) -> None:
     adapter = SlcanAdapterBus()
     host = open_bus(BusConfig("slcan", adapter.link_url if split else adapter.tty_path, 1_000_000))
     try:
-        rng = np.random.default_rng(11 if split else 12)
-        out = _frames(rng, 200)
-        for m in out:
-            host.send(m)
-        assert _same(_recv_all(adapter, len(out)), out)
-        back = _frames(rng, 200)
-        for m in back:
-            adapter.send(m)
-        assert _same(_recv_all(host, len(back)), back)
+        _both_ways(host, adapter, np.random.default_rng(11 if split else 12), 200)
         if split:
             assert adapter.bytes_from_socket > 0 and adapter.bytes_from_pty == 0
         else:
@@ -141,15 +145,7 @@ def test_no_socket_leaves_the_pty_both_ways(monkeypatch) -> None:
         assert adapter.link_url == adapter.tty_path and "No space left" in adapter.link_note
         host = open_bus(BusConfig("slcan", adapter.link_url, 1_000_000))
         try:
-            rng = np.random.default_rng(13)
-            out = _frames(rng, 50)
-            for m in out:
-                host.send(m)
-            assert _same(_recv_all(adapter, len(out)), out)
-            back = _frames(rng, 50)
-            for m in back:
-                adapter.send(m)
-            assert _same(_recv_all(host, len(back)), back)
+            _both_ways(host, adapter, np.random.default_rng(13), 50)
             assert adapter.bytes_from_pty > 0 and adapter.bytes_from_socket == 0
         finally:
             host.shutdown()
