@@ -193,8 +193,12 @@ def test_basenode402_homes_every_joint(rig):
             assert home % 10_000 == 0 and (home > q_start * CPR if method == 34 else home < q_start * CPR)
             assert abs(home - q_start * CPR) <= 10_000
         node.state = "SWITCH ON DISABLED"
-        q = float(drives.sim.positions()[0][n - 1])
-        assert abs(node.sdo[0x6064].raw - (round(q * CPR) - home)) <= 2
+        # the SYNCs go on in real time and a disabled joint may still move (the brake closes after its delay):
+        # 0x6064 is the position of the last SYNC before the SDO answer, between the plant's before and after it
+        q0 = round(float(drives.sim.positions()[0][n - 1]) * CPR) - home
+        reported = node.sdo[0x6064].raw
+        q1 = round(float(drives.sim.positions()[0][n - 1]) * CPR) - home
+        assert min(q0, q1) - 2 <= reported <= max(q0, q1) + 2, (q0, reported, q1)
     assert pump.error == ""
 
 
