@@ -305,8 +305,7 @@ def far_scaling(
     feasible stored-suite problem) or ``grasp`` (``plan_grasp`` on ``problems`` random table_pick problems), with
     :data:`FAR_COUNTS` boxes out of reach added.
 
-    OMPL takes its seed once per process, so two plans of one process are two different searches; here each count
-    runs in a fresh interpreter of its own, which makes the same calls in the same order (the far boxes change no
+    Each count runs in a fresh interpreter of its own, which makes the same calls in the same order (the far boxes change no
     verdict, so both draw the same random numbers and search alike: ``far_same_paths`` says whether every path
     agreed to 1e-12 rad). ``rounds`` pairs of children, in alternating order (10 then 1,000, then 1,000 then 10);
     per problem the median over the rounds, then the median over the problems; ``far_1000_over_far_10`` is the
@@ -354,8 +353,9 @@ def budget_sweep(*, problems: int = 20, timeout: float = 10.0, seed: int = 0) ->
     """The seeded planner's iteration budget: RRTConnect on every feasible problem of the stored suites at each
     of :data:`BUDGETS` (solved, median plan() time, the iterations the searches used); and the iterations the
     seeded ``plan_grasp`` of ``problems`` random problems of each built-in scene used at the default budget.
-    ``timeout`` is only the safety net (reported if it fired). OMPL takes its seed once per process, so the
-    budgets' runs continue one random sequence: a budget that binds shows as unsolved problems."""
+    ``timeout`` is only the safety net (reported if it fired). Each plan re-seeds OMPL for itself
+    (``ompl_planner.plan_seed``), so every budget searches each problem from the same start: a budget that binds
+    shows as unsolved problems."""
     from kejia_arm.bench.benchmark_suites import SUITES, load_suite
     from kejia_arm.bench.planning import random_problems
     from kejia_arm.planning.collision.collision_model import CollisionModel

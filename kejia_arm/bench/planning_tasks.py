@@ -116,17 +116,14 @@ def _run_watched(task: dict[str, Any]) -> dict[str, Any]:
 
 
 def _run_forked(task: dict[str, Any]) -> dict[str, Any]:
-    """A seeded run in a child process forked for it: OMPL's generator takes a seed once per process, so a
-    fresh one starts from this run's seed whichever worker runs it and whatever ran there before. The
+    """A seeded run in a child process forked for it, so that a run that hangs or dies takes only its own
+    process (each seeded plan re-seeds OMPL for itself, so the run repeats in any process). The
     problem and its collision model are made here first (the child shares them); the child sends its
     record back through a pipe. A child that ends without one hung (the watchdog's marker holds its
     traceback) or died; either becomes an ``error`` record."""
     import pickle
 
-    from kejia_arm.planning.motion import ompl_planner
-
     _problem_and_model(task["suite_ref"], task["problem"])
-    repeatable = not ompl_planner.random_numbers_drawn()  # in this process: a child would inherit the sequence
     rfd, wfd = os.pipe()
     pid = os.fork()
     if pid == 0:  # the child: report, then leave without running the parent's exit handlers
@@ -134,7 +131,6 @@ def _run_forked(task: dict[str, Any]) -> dict[str, Any]:
         try:
             os.close(rfd)
             made = _run_watched(task)
-            made["repeatable"] = repeatable
             with os.fdopen(wfd, "wb") as f:
                 f.write(pickle.dumps(made))
             code = 0

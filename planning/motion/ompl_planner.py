@@ -9,12 +9,12 @@
   compiled sphere filter (:meth:`CollisionModel.edge_in_collision`: end first, then by halving,
   stopping at the first collision; FCL decides the states the spheres leave open). The validator
   passes OMPL's state values as lists: no numpy in the per-edge path.
-* Seeds: OMPL accepts a seed only before it draws its first random number, so the first
-  planner created with ``seed`` seeds the process; later planners continue its sequence (their
-  own seeds are not applied). A planner with a seed ends by an iteration budget, not by the
+* Seeds: each plan with a ``seed`` re-seeds OMPL's seed generator with :func:`plan_seed` (a hash of
+  the seed, the start and the goals) before it makes its planner, so every generator of that plan
+  starts from the same place whatever the process planned before: the same problem gives the same
+  path in any process, at any point of it. A planner with a seed ends by an iteration budget, not by the
   clock: each planner call stops after ``iterations`` evaluations of its termination condition
-  (OMPL evaluates it once per planner iteration), summed over the calls of one :meth:`plan`, so
-  that the same seed and the same calls in a fresh process give the same path. Its ``timeout``
+  (OMPL evaluates it once per planner iteration), summed over the calls of one :meth:`plan`. Its ``timeout``
   is then only a safety net; a plan it stopped says so (``time_limit_hit``). Without a seed, the
   planner stops at the timeout as before. PRM and PRMstar are driven from the calling thread
   (:mod:`kejia_arm.planning.motion.prm_drive`): OMPL's roadmap grown by a counted condition, and the
@@ -76,14 +76,6 @@ GOAL_THRESHOLD = 0.02
 PLANNER_ITERATIONS = 2_000
 
 _OMPL_QUIET = False
-_SEEDED = False
-_DRAWN = False  # a planner of this process was set up: OMPL's generator may have started
-
-
-def random_numbers_drawn() -> bool:
-    """True once a planner of this process was set up: OMPL's generator may have started, and a seed given
-    from then on (here or in a child forked from here) no longer takes effect."""
-    return _DRAWN
 
 
 def planner_name(name: str) -> str:
@@ -100,6 +92,32 @@ def ompl_seed(seed: int) -> int:
     """The value given to OMPL for ``seed`` (0 .. 2**32 - 1): OMPL refuses 0 (it warns and takes 1), so
     seeds are shifted by one; 2**32 - 1 wraps to 1 (the same as 0)."""
     return int(seed) % (2**32 - 1) + 1
+
+
+def plan_seed(seed: int, q_start: NDArray[np.float64], goals: NDArray[np.float64]) -> int:
+    """The seed OMPL gets for one seeded plan: a hash of the planner's ``seed``, the start and the goals (their
+    float64 bytes), in 1 .. 2**32 - 1. Each plan draws its own stream, the same for the same problem whatever
+    ran before it in the process; two different problems draw different streams."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=8)
+    h.update(int(seed).to_bytes(16, "little", signed=True))
+    h.update(np.ascontiguousarray(q_start, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(goals, dtype=np.float64).tobytes())
+    return ompl_seed(int.from_bytes(h.digest(), "little"))
+
+
+def _reseed(ou: Any, value: int) -> None:
+    """Re-seed OMPL's seed generator: every generator made from here on (the planner's, its samplers', the
+    simplifier's, all made per plan) starts from ``value``. OMPL re-seeds its seed generator whenever
+    ``RNG.setSeed`` is called (measured: a later call gives the same numbers as that seed in a fresh process),
+    but after the first random number it also logs an error that the sequence is no longer deterministic,
+    which holds only for generators made before the call; none of this planner's are, so that log is muted."""
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(value))
+    finally:
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)
 
 
 def _ompl() -> tuple[Any, Any, Any]:
@@ -474,16 +492,11 @@ class JointSpacePlanner:
         return None
 
     def _ompl_problem(self, qs: NDArray[np.float64], G: NDArray[np.float64], valid_goals: list[int]) -> _Problem:
-        """OMPL set up for one plan: the process seeded (the first seed only), the start, the goal states, the
-        planner and the objective."""
+        """OMPL set up for one plan: with a seed, OMPL re-seeded for this plan (:func:`plan_seed`), then the
+        start, the goal states, the planner and the objective."""
         ob, og, ou = _ompl()
-        global _SEEDED, _DRAWN
-        _DRAWN = True
-        if self.seed is not None and not _SEEDED:
-            # OMPL takes a seed only before its first random number (once per process): later
-            # seeds would only print an error, so the first one is used for the whole process
-            ou.RNG.setSeed(ompl_seed(self.seed))
-            _SEEDED = True
+        if self.seed is not None:
+            _reseed(ou, plan_seed(self.seed, qs, G[valid_goals]))
         ss, space, si, mv = self.setup()
         start = space.allocState()
         for j in range(N_JOINTS):

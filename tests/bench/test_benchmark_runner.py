@@ -473,7 +473,6 @@ def test_seeded_runs_repeat_whichever_worker_runs_them(tmp_path):
     planned = [k for k, r in pool.items() if r["planned"]]
     assert len(planned) >= 8
     for k in pool:
-        assert pool[k].get("repeatable") is True
         assert not pool[k].get("time_limit_hit")  # the safety net never fired: nothing left to the clock
         assert {f: pool[k].get(f) for f in keys} == {f: serial[k].get(f) for f in keys}, k
     # a problem's two runs are two different seeds, and (here) two different searches

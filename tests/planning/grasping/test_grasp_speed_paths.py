@@ -235,8 +235,8 @@ print(json.dumps(out))
 
 def test_obstacles_beyond_reach_change_no_plan() -> None:
     """The same plans (status, message, grasp, every waypoint, bit for bit) with 300 obstacles added just beyond
-    the broad phase's radius, every one of which the model left out. Each run in a fresh process: OMPL takes its
-    seed once per process, so two plans in one process draw different numbers."""
+    the broad phase's radius, every one of which the model left out. Each run in a fresh process, so that nothing
+    one run planned (or cached) can reach the other."""
     import json
     import subprocess
     import sys

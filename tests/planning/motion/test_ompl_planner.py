@@ -344,3 +344,48 @@ def test_timeout_on_a_calibrated_arm_says_what_was_checked(tmp_path) -> None:
     r = plan_grasp(scene, scene.default_object, None, timeout=0.05, seed=2, params=params)
     assert r.status is PlanStatus.TIMEOUT, r.message
     assert "()" not in r.message, r.message
+
+
+_PLAN_PAIRS = """
+import json, sys
+import numpy as np
+from kejia_arm.planning.collision.collision_model import CollisionModel
+from kejia_arm.planning.motion.ompl_planner import JointSpacePlanner
+from kejia_arm.planning.world.scene import load_scene
+pairs = json.loads(sys.argv[1])
+model = CollisionModel(load_scene("cluttered_table"))
+out = []
+for name, a, b in pairs:
+    r = JointSpacePlanner(model, planner=name, seed=5).plan(np.array(a), np.array(b), 30.0, skip_direct=(0,))
+    out.append([r.status.value, r.path.tolist() if r.path is not None else None])
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.parametrize("name", ["RRTConnect", "PRM"])
+def test_a_seeded_plan_does_not_depend_on_what_the_process_planned_before(name: str) -> None:
+    """Each seeded plan re-seeds OMPL for itself: a problem planned first in a fresh interpreter, planned again
+    after other problems in another, and planned twice in a row gives the same path bit for bit each time; two
+    different problems still search differently (their paths differ)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    model = CollisionModel(load_scene("cluttered_table"))
+    jp = JointSpacePlanner(model, planner=name, seed=5)
+    pairs = [(a.tolist(), b.tolist()) for a, b in _hard_pairs(model, jp, np.random.default_rng(23), 3)]
+    assert len(pairs) == 3
+    root = Path(__file__).resolve().parents[3]
+
+    def run(order: list[int]) -> list:
+        arg = json.dumps([[name, *pairs[k]] for k in order])
+        done = subprocess.run([sys.executable, "-c", _PLAN_PAIRS, arg], cwd=root, capture_output=True, text=True,
+                              check=True, timeout=600)
+        return json.loads(done.stdout)
+
+    alone = run([0])[0]
+    after = run([1, 2, 0, 0])
+    assert alone[0] == "success", alone[0]
+    assert after[2] == alone and after[3] == alone
+    assert after[0][0] == "success" and after[0][1] != alone[1]
