@@ -305,11 +305,12 @@ def far_scaling(
     feasible stored-suite problem) or ``grasp`` (``plan_grasp`` on ``problems`` random table_pick problems), with
     :data:`FAR_COUNTS` boxes out of reach added.
 
-    Each count runs in a fresh interpreter of its own, which makes the same calls in the same order (the far boxes change no
-    verdict, so both draw the same random numbers and search alike: ``far_same_paths`` says whether every path
-    agreed to 1e-12 rad). ``rounds`` pairs of children, in alternating order (10 then 1,000, then 1,000 then 10);
-    per problem the median over the rounds, then the median over the problems; ``far_1000_over_far_10`` is the
-    ratio of those medians, ``far_median_of_ratios`` the median of the per-problem ratios."""
+    Each count runs in a fresh interpreter of its own, which makes the same calls in the same order (the far
+    boxes change no verdict, so both draw the same random numbers and search alike: ``far_same_paths`` says
+    whether every path agreed to 1e-12 rad). ``rounds`` pairs of children, in alternating order (10 then 1,000,
+    then 1,000 then 10); per problem the median over the rounds, then the median over the problems;
+    ``far_1000_over_far_10`` is the ratio of those medians, ``far_median_of_ratios`` the median of the
+    per-problem ratios."""
     import json
     import subprocess
     import sys
