@@ -54,7 +54,7 @@ from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, plan_pi
 from kejia_arm.planning.grasping.placement import PLACEMENT_DRAWS, draw_placement
 from kejia_arm.planning.world.perceived import grown_perceived
 from kejia_arm.planning.world.scene import GraspableObject, Obstacle, Scene
-from kejia_arm.planning.world.unmodelled import unmodelled_obstacles
+from kejia_arm.planning.world.unmodelled import grown, unmodelled_obstacles
 
 LIFT_SUCCESS = 0.05  # m
 PLACE_TOLERANCE = 0.01  # m
@@ -200,17 +200,16 @@ def with_unmodelled(
     """The simulated scene: ``scene`` plus ``scenario.unmodelled_obstacles`` seeded obstacles around the
     pick of ``name`` (none: ``scene`` itself), and the obstacles drawn.
 
-    A set is kept only if the problem stays feasible for a planner that knows it: the pick of ``name`` with the
-    set modelled (the true object pose, no camera, ``world: modelled``) is planned
-    (:func:`~kejia_arm.planning.grasping.pick_plan.plan_pick`, the cheap pre-check), timed, and then played in the
-    simulated plant (:func:`run_pick` on that plan, ``driver: simulated`` whatever the
-    scenario's driver), where it must succeed (lifted, placed within the pick's tolerance) with no contact between
-    the robot (links, fingers, held object) and a drawn obstacle, as the plant's contact results count it (the
-    bench's count). A set that fails any step is drawn again, up to :data:`SCREEN_MAX_SETS` sets, then
-    :class:`~kejia_arm.errors.ScenarioError` ("found no set"). Deterministic in ``scenario.seed`` in a fresh
-    process, as the pick is; within one process OMPL's generator (seeded once per process) carries on from the
-    earlier plans, so a set at the edge of playing cleanly can be kept in one run and redrawn in another
-    (docs/pick.md lists where that happened).
+    A set is kept only if the problem stays feasible, with room, for a planner that knows it: the pick of ``name``
+    with the set modelled and every drawn obstacle grown by ``scenario.unmodelled_room``
+    (:func:`~kejia_arm.planning.world.unmodelled.grown`; the true object pose, no camera, ``world: modelled``) is
+    planned (:func:`~kejia_arm.planning.grasping.pick_plan.plan_pick`, the cheap pre-check), timed, and then played
+    in the simulated plant among the true (not grown) obstacles (:func:`run_pick` on that plan, ``driver:
+    simulated`` whatever the scenario's driver), where it must succeed (lifted, placed within the pick's tolerance)
+    with no contact between the robot (links, fingers, held object) and a drawn obstacle, as the plant's contact
+    results count it (the bench's count). A set that fails any step is drawn again, up to :data:`SCREEN_MAX_SETS`
+    sets, then :class:`~kejia_arm.errors.ScenarioError` ("found no set"). Deterministic in ``scenario.seed``, in
+    any process: every seeded plan re-seeds OMPL for itself.
     The played check costs one simulated pick (no camera) per set that plans: measured 1.1-11 s of wall time a set,
     median 2.5 s, over 100 placements of table_pick, cluttered_table and shelf_pick on a 2-core machine at load 2-4
     (the plan-only pre-check alone: the planning part of that). ``screen``: a dict that gets the sets tried, why
@@ -230,16 +229,19 @@ def with_unmodelled(
     tried: list[str] = []
     timed: list[float] = []
 
+    room = float(scenario.unmodelled_room)
+
     def feasible(extra: tuple[Obstacle, ...]) -> bool:
         t0 = time.perf_counter()
         full = replace(scene, obstacles=scene.obstacles + extra)
-        plan = plan_pick(full, name, q0, settings)
-        why = "" if plan.ok else f"not planned: {plan.message}"
+        roomy = replace(scene, obstacles=scene.obstacles + tuple(grown(o, room) for o in extra))
+        plan = plan_pick(roomy, name, q0, settings)
+        why = "" if plan.ok else f"not planned{f' with {room * 1000:g} mm of room' if room else ''}: {plan.message}"
         if not why:
             ok, msg = time_segments(plan, settings)
             why = "" if ok else f"not timed: {msg}"
         if not why:
-            r = run_pick(check, prepared=PreparedPick(full, name, q0, plan, unmodelled=extra))
+            r = run_pick(check, prepared=PreparedPick(full, name, q0, plan, unmodelled=extra, plan_scene=roomy))
             touched = r.unmodelled.get("contacts")
             pairs = touched.get("robot_contacts", 0) if isinstance(touched, dict) else None
             if not r.success:
@@ -258,7 +260,7 @@ def with_unmodelled(
         extra = unmodelled_obstacles(scene, name, n, scenario.seed, accept=feasible, max_sets=SCREEN_MAX_SETS)
     finally:
         if screen is not None:
-            screen.update({"sets": len(tried), "refused": refused, "played": len(timed),
+            screen.update({"room": room, "sets": len(tried), "refused": refused, "played": len(timed),
                            "played_time": float(sum(timed))})
     return replace(scene, obstacles=scene.obstacles + extra), extra
 
@@ -938,8 +940,7 @@ def run_pick(
     (:class:`kejia_arm.control.hil.hil_runner.CanPickStation`; ``lockstep``, ``log_dir`` and ``drive_faults``
     apply to it). The run is judged afterwards on the object as the simulation moved it: the simulated
     station's log, or the log the simulated drives process reports. ``prepared``: the plan of
-    :func:`prepare_pick` for this scenario (e.g. one plan run on both stations; OMPL's random generator is
-    process-wide, so a second planning in a process may give another plan), else it is planned here.
+    :func:`prepare_pick` for this scenario (e.g. one plan run on both stations), else it is planned here.
     ``prepared_out``: a list the :class:`PreparedPick` is appended to (its perceived world, for pictures).
     ``recovery`` (a :class:`~kejia_arm.control.can.recovery.RecoveryPolicy`, ``driver: can`` only): a fault is
     reset and the pick resumed from the measured position (:mod:`kejia_arm.control.hil.pick_recovery`).

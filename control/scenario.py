@@ -62,6 +62,7 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float, str]] = {
     "can.timeout_s": (0.001, 60, "s"),
     "task.lift_height": (0.05, 1.0, "m"),
     "unmodelled_obstacles": (0, 12, ""),
+    "unmodelled_room": (0, 0.05, "m"),
     "perceived.voxel": (0.005, 0.05, "m"),
     "perceived.fine_voxel": (0, 0.05, "m"),
     "perceived.robot_margin": (0, 0.1, "m"),
@@ -283,6 +284,9 @@ class Scenario:
     ``unmodelled_obstacles``: that many seeded obstacles
     (:func:`~kejia_arm.planning.world.unmodelled.unmodelled_obstacles`) stand in the simulated scene
     but not in the scene the planner is given; the pick reports the contacts with them.
+    ``unmodelled_room`` (m): the room a set of them must leave; the set is kept only if the pick planned with
+    every drawn obstacle grown by it (:func:`~kejia_arm.planning.world.unmodelled.grown`) plays cleanly among the
+    true ones (:func:`~kejia_arm.control.pick_task.with_unmodelled`); 0 = the true obstacles only.
     """
 
     name: str = "default"
@@ -301,6 +305,7 @@ class Scenario:
     camera: CameraSettings = field(default_factory=CameraSettings)
     world: str = "modelled"
     unmodelled_obstacles: int = 0
+    unmodelled_room: float = 0.01
     perceived: PerceivedSettings = field(default_factory=PerceivedSettings)
     #: where the scenario came from (set by the loader; not a YAML field)
     source: str = "<defaults>"

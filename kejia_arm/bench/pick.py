@@ -264,6 +264,7 @@ def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dic
         "failures_by_status": by_status,
         "failures": fails,
         "world": scenario(scene).world,
+        "unmodelled_room": scenario(scene).unmodelled_room if args.obstacle_range is not None else None,
         "unmodelled": _contacts(res),
         "place_error_max": max((r.place_error for r in res if r.success), default=None),
         "place_error_median": float(np.median([r.place_error for r in res if r.success]))
@@ -281,7 +282,8 @@ def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dic
         lines.append(
             f"  world {rd['world']}: {u['obstacles']} unmodelled obstacles; the robot touched one in"  # type: ignore[index]
             f" {u['runs_with_robot_contact']} runs ({u['robot_contact_pairs']} pairs, deepest"  # type: ignore[index]
-            f" {float(u['deepest_penetration']) * 1000:.1f} mm)"  # type: ignore[index]
+            f" {float(u['deepest_penetration']) * 1000:.1f} mm); each set kept only if the all-knowing pick"
+            f" keeps {float(rd['unmodelled_room'] or 0) * 1000:g} mm from it"  # type: ignore[arg-type]
         )
     if pe:
         e_p = np.array([p["position_error_mm"] for p in pe])

@@ -434,7 +434,7 @@ def _pick(args: argparse.Namespace, base, load) -> CommandOutput:
     sc.can.heartbeat_ms = int(args.heartbeat_ms)
     bar = Progress(None, "hil")
     bar.update(0, "planning the pick")
-    prep = prepare_pick(base)  # one plan for both stations (OMPL's random generator is process-wide)
+    prep = prepare_pick(base)  # one plan for both stations
     bar.update(0, "the pick over CAN " + ("in lock-step" if args.lockstep else "in real time"))
     recovery = recovery_policy(base, auto=args.auto_recover, bar=bar)
     hil = run_pick(sc, lockstep=args.lockstep, log_dir=args.log_dir, drive_faults=args.fault, prepared=prep,

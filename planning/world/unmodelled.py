@@ -9,7 +9,8 @@ the fingers), or closer than ``spacing`` to a modelled obstacle or another drawn
 bounds in the surface's plane for the object and its target, in 3-D for the rest: a shelf's board
 above leaves room under it). A caller that can plan screens the set too: ``accept(obstacles)``
 returning False (the pick is infeasible with them modelled) draws the whole set again. Every draw
-comes from ``numpy.random.default_rng(seed)``: the same seed gives the same obstacles.
+comes from ``numpy.random.default_rng(seed)``: the same seed gives the same obstacles. :func:`grown` makes an
+obstacle larger by a stated room on every side (a screen that asks the all-knowing plan to keep that room).
 """
 
 from __future__ import annotations
@@ -220,3 +221,27 @@ def _draw_one(
             continue
         return Obstacle(f"{NAME_PREFIX}{k}", shape, X, COLOR)
     return None
+
+
+def grown(obstacle: Obstacle, room: float) -> Obstacle:
+    """``obstacle`` grown by ``room`` (m) on every side, for a screen asking a plan to keep that room: a box's
+    size and a cylinder's length by twice ``room`` and its radius by ``room`` (exact: the grown shape holds
+    every point within ``room`` of the old one), a mesh replaced by the box of its vertices in its own frame grown
+    by ``room`` (holds the mesh's offset, with more besides). ``room`` in [0, 0.05]; 0 returns the obstacle."""
+    if not (math.isfinite(room) and 0.0 <= room <= 0.05):
+        raise InputError(f"room {room!r} m is outside [0, 0.05]")
+    if room == 0.0:
+        return obstacle
+    shape = obstacle.shape
+    X = obstacle.X_WG
+    if isinstance(shape, Box):
+        new: Shape = Box(tuple(float(s + 2 * room) for s in shape.size))  # type: ignore[arg-type]
+    elif isinstance(shape, Cylinder):
+        new = Cylinder(float(shape.radius + room), float(shape.length + 2 * room))
+    elif isinstance(shape, Mesh):
+        lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
+        new = Box(tuple(float(v) for v in (hi - lo + 2 * room)))  # type: ignore[arg-type]
+        X = X @ pose(((lo + hi) / 2).tolist())
+    else:
+        raise InputError(f"{obstacle.name}: cannot grow a {type(shape).__name__}")
+    return Obstacle(obstacle.name, new, X, obstacle.color)

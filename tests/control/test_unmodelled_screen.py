@@ -1,11 +1,10 @@
 """The unmodelled obstacles' screen (``control/pick_task.py``: ``with_unmodelled``): a set of drawn obstacles is kept
-only if the pick with the set modelled plans and, played in the simulated plant, places the object with no robot
-contact with a drawn obstacle.
+only if the pick planned with the set modelled and grown by ``unmodelled_room`` plays, in the simulated plant among
+the true obstacles, to a placed object with no robot contact with a drawn obstacle.
 
-Each case runs in a fresh interpreter: the plans (and so what the played pick does) come from OMPL's process-wide
-generator, which takes the scenario's seed only before its first number. Two fresh interpreters that make the same
-calls in the same order plan the same paths, so one interpreter plays the first drawn set as the old plan-only
-screen would have kept it, and another runs the screen from the start.
+Each case runs in a fresh interpreter, so that nothing another case planned can reach it (every seeded plan
+re-seeds OMPL for itself, so the same calls plan the same paths in any interpreter): one interpreter plays the
+first drawn set as the old plan-only screen would have kept it, another runs the screen from the start.
 """
 
 from __future__ import annotations
@@ -22,10 +21,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _scenario(scene: str, seed: int, n: int) -> Any:
+def _scenario(scene: str, seed: int, n: int, room: float = 0.0) -> Any:
     from kejia_arm.control.scenario import apply_overrides, default_scenario
 
-    sc = apply_overrides(default_scenario(), [f"scene={scene}"])
+    sc = apply_overrides(default_scenario(), [f"scene={scene}", f"unmodelled_room={room}"])
     sc.seed = seed
     sc.task.placement.randomize = True
     sc.unmodelled_obstacles = n
@@ -78,12 +77,12 @@ def play_first_set(scene: str, seed: int, n: int) -> None:
     print(json.dumps(out))
 
 
-def screen(scene: str, seed: int, n: int) -> None:
+def screen(scene: str, seed: int, n: int, room: float = 0.0) -> None:
     """Fresh interpreter: the screen from the start; prints the kept set, the screen's log, and the generator's
     own first and second sets."""
     from kejia_arm.control.pick_task import pick_scene, with_unmodelled
 
-    sc = _scenario(scene, seed, n)
+    sc = _scenario(scene, seed, n, room)
     modelled, name = pick_scene(sc)
     info: dict[str, Any] = {}
     sim, extra = with_unmodelled(sc, modelled, name, info)
@@ -99,13 +98,12 @@ def _fresh(call: str) -> dict[str, Any]:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize(("scene", "seed", "n"), [("table_pick", 24, 6), ("cluttered_table", 35, 6)])
+@pytest.mark.parametrize(("scene", "seed", "n"), [("table_pick", 6, 6), ("cluttered_table", 35, 6)])
 def test_a_set_that_plans_but_whose_pick_fails_or_touches_is_drawn_again(scene: str, seed: int, n: int) -> None:
-    """table_pick seed 24 and cluttered_table seed 35 (6 obstacles each, the count bench pick draws for them:
-    table 24's own, cluttered 35's 7 with one fewer, no set of 7 being drawn at all). Their first set plans with it
-    modelled, so the plan-only screen kept it; played, table 24's pick did not lift the box and cluttered 35's
-    touched a drawn obstacle (the plant's contacts). The screen refuses that set for what the plant showed and
-    keeps the generator's second set, whose played pick placed the box untouched."""
+    """table_pick seed 6 and cluttered_table seed 35 (6 obstacles each; no room asked). Their first set plans with
+    it modelled, so the plan-only screen kept it; played, the pick touched a drawn obstacle (the plant's contacts) or
+    failed. The screen refuses that set for what the plant showed and keeps the generator's second set, whose played
+    pick placed the box untouched."""
     old = _fresh(f"play_first_set({scene!r}, {seed}, {n})")
     assert old["planned"], "the old screen would have drawn again: not the case this test is about"
     assert old["status"] != "success" or old["contacts"] > 0, old
@@ -123,17 +121,65 @@ def test_a_set_that_plans_but_whose_pick_fails_or_touches_is_drawn_again(scene: 
 
 
 def test_a_set_whose_pick_plays_cleanly_is_kept_as_drawn() -> None:
-    """table_pick seed 6 (6 obstacles): the first set's pick plans and, played, places the box untouched; the screen
-    keeps that set, the same obstacles the generator draws first and the plan-only screen kept, after one played
-    check; a second fresh interpreter keeps the same set (deterministic in the seed)."""
-    a = _fresh("screen('table_pick', 6, 6)")
+    """table_pick seed 24 (6 obstacles, no room asked): the first set's pick plans and, played, places the box
+    untouched; the screen keeps that set, the same obstacles the generator draws first and the plan-only screen
+    kept, after one played check; a second fresh interpreter keeps the same set (deterministic in the seed)."""
+    a = _fresh("screen('table_pick', 24, 6)")
     assert a["sets"] == 1 and a["refused"] == [] and a["played"] == 1, a
     assert a["kept"] == a["first"] and len(a["kept"]) == 6
-    old = _fresh("play_first_set('table_pick', 6, 6)")
+    old = _fresh("play_first_set('table_pick', 24, 6)")
     assert old["planned"] and old["status"] == "success" and old["contacts"] == 0, old
     assert old["place_error"] is not None and old["place_error"] <= 0.01
-    b = _fresh("screen('table_pick', 6, 6)")
+    b = _fresh("screen('table_pick', 24, 6)")
     assert b["kept"] == a["kept"]
+
+
+def room_kept(scene: str, seed: int, n: int, room: float) -> None:
+    """Fresh interpreter: the screen asking ``room``; then the kept set's pick planned again with the set grown (the
+    screen's plan: the same calls plan the same path) and the least distance (FCL) from the arm and its fingers (open,
+    or closed on the object from the grasp to the release) to the true drawn obstacles over every segment, sampled
+    as the dense check samples it (the held object is left out)."""
+    from dataclasses import replace
+
+    from kejia_arm.control.pick_task import pick_scene, with_unmodelled
+    from kejia_arm.planning.collision.collision_model import CollisionModel
+    from kejia_arm.planning.grasping.pick_plan import plan_pick
+    from kejia_arm.planning.motion.ompl_planner import JointSpacePlanner
+    from kejia_arm.planning.world.unmodelled import grown
+
+    sc = _scenario(scene, seed, n, room)
+    modelled, name = pick_scene(sc)
+    info: dict[str, Any] = {}
+    _, extra = with_unmodelled(sc, modelled, name, info)
+    roomy = replace(modelled, obstacles=modelled.obstacles + tuple(grown(o, room) for o in extra))
+    q0 = np.asarray(modelled.q_start, dtype=float)
+    plan = plan_pick(roomy, name, q0, sc.pick_plan_settings())
+    only = replace(modelled, obstacles=tuple(extra), objects=())
+    cm = CollisionModel(only)
+    jp = JointSpacePlanner(cm)
+    assert plan.candidate is not None
+    fingers, least = plan.finger_open, np.inf
+    for seg in plan.segments:  # the fingers as the plan moves them: closed on the object from "close" to "open"
+        if seg.gripper_before:
+            fingers = plan.candidate.finger_closed if seg.gripper_before == "close" else plan.finger_open
+        cm.set_finger_position(fingers)
+        for q in jp.densify(seg.path):
+            least = min(least, min((p.distance for p in cm.distances(q, include_self=False)), default=np.inf))
+    print(json.dumps({"planned": plan.ok, "least": float(least), "first": _positions(_drawn(scene, seed, n, 1)[3]),
+                      "kept": _positions(extra), **info}))
+
+
+def test_a_set_that_leaves_too_little_room_is_drawn_again_and_the_kept_one_leaves_it() -> None:
+    """table_pick seed 24 (6 obstacles): its first set plays cleanly when no room is asked (above), but with 10 mm
+    asked no grasp's pre-grasp keeps it, so the screen refuses the set for the room and keeps a later one. The kept
+    set's plan keeps the room from the true obstacles: the least FCL distance from the arm and its fingers to any
+    drawn obstacle over the densely sampled segments is at least 10 mm less the 1 mm a point of the arm may move
+    between two samples."""
+    r = _fresh("room_kept('table_pick', 24, 6, 0.01)")
+    assert r["room"] == 0.01 and r["sets"] >= 2, r
+    assert r["refused"][0]["set"] == 1 and r["refused"][0]["why"].startswith("not planned with 10 mm of room"), r
+    assert r["kept"] != r["first"]
+    assert r["planned"] and r["least"] >= 0.01 - 0.001, r["least"]
 
 
 def test_no_screen_without_unmodelled_obstacles() -> None:

@@ -10,7 +10,7 @@ import pytest
 from kejia_arm.errors import InputError, ScenarioError
 from kejia_arm.planning.collision.fcl_geometry import fcl_geometry, fcl_transform
 from kejia_arm.planning.world.scene import Box, Cylinder, Mesh, load_mesh, load_scene
-from kejia_arm.planning.world.unmodelled import MAX_COUNT, support_of, unmodelled_obstacles
+from kejia_arm.planning.world.unmodelled import MAX_COUNT, grown, support_of, unmodelled_obstacles
 
 SCENES = ("table_pick", "cluttered_table", "shelf_pick")
 
@@ -142,3 +142,57 @@ def test_the_shipped_mesh_and_bad_meshes(tmp_path) -> None:
         load_mesh(tmp_path / "missing.obj")
     with pytest.raises(ScenarioError, match="scale"):
         load_mesh("meshes/wedge.obj", scale=0.0)
+
+
+def _inside(shape, X, p) -> np.ndarray:
+    """Which points p (n, 3) lie in a box or an upright cylinder of pose X (exact)."""
+    q = (p - X[:3, 3]) @ X[:3, :3]
+    if isinstance(shape, Box):
+        return np.all(np.abs(q) <= np.asarray(shape.size) / 2 + 1e-12, axis=1)
+    return (np.hypot(q[:, 0], q[:, 1]) <= shape.radius + 1e-12) & (np.abs(q[:, 2]) <= shape.length / 2 + 1e-12)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_grown_obstacle_holds_every_point_within_the_room_of_the_true_one(seed: int) -> None:
+    """Seeded sets on the three scenes (boxes, cylinders, the wedge mesh): 3,000 random points a set around each
+    obstacle; every point the true shape has within the room (FCL's distance to a 0.01 mm ball, less its radius)
+    lies in the grown shape; for boxes and cylinders, the grown shape is no larger than that (its faces' centres
+    are at the room, to 0.01 mm)."""
+    rng = np.random.default_rng(seed)
+    room = 0.01
+    tiny = fcl.Sphere(1e-5)
+    for scene_name in SCENES:
+        sc = load_scene(scene_name)
+        for ob in unmodelled_obstacles(sc, sc.default_object, 5, seed):
+            g = grown(ob, room)
+            assert g.name == ob.name and isinstance(g.shape, (Box, Cylinder))
+            true = _fcl(ob.shape, ob.X_WG)
+            gh = np.asarray(g.shape.size) / 2 if isinstance(g.shape, Box) else (
+                np.array([g.shape.radius, g.shape.radius, g.shape.length / 2]))
+            local = rng.uniform(-1, 1, size=(3000, 3)) * (gh + 0.01)
+            p = local @ g.X_WG[:3, :3].T + g.X_WG[:3, 3]
+            d = np.array([_distance(true, fcl.CollisionObject(tiny, fcl_transform(_at(x)))) + 1e-5 for x in p])
+            near = d <= room - 1e-6
+            assert near.sum() > 300 and (~near).sum() > 300
+            assert np.all(_inside(g.shape, g.X_WG, p[near])), p[near][~_inside(g.shape, g.X_WG, p[near])][:3]
+            if not isinstance(ob.shape, Mesh):
+                n = np.asarray(g.X_WG[:3, :3])
+                for k in range(3):
+                    face = g.X_WG[:3, 3] + n[:, k] * gh[k]
+                    dd = _distance(true, fcl.CollisionObject(tiny, fcl_transform(_at(face)))) + 1e-5
+                    assert abs(dd - room) < 1e-5, (ob.shape, k, dd)
+
+
+def _at(x) -> np.ndarray:
+    X = np.eye(4)
+    X[:3, 3] = x
+    return X
+
+
+def test_grown_refuses_an_implausible_room_and_keeps_a_zero_room() -> None:
+    sc = load_scene("table_pick")
+    ob = unmodelled_obstacles(sc, sc.default_object, 3, 1)[0]
+    assert grown(ob, 0.0) is ob
+    for bad in (-0.001, 0.06, float("nan"), float("inf")):
+        with pytest.raises(InputError, match="room"):
+            grown(ob, bad)
