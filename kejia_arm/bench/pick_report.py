@@ -3,7 +3,9 @@
 Rendered from the results files of ``kejia-arm bench pick --obstacles 3-8 --set world=W --scene S --save
 benchmarks/results/pick_unmodelled/W_S`` (world W = ``perceived`` or ``modelled``, scene S). Where the modelled
 run has more placements than the perceived one, a second modelled row counts the same seeds as the perceived
-run from its per-seed failures and contact seeds, so the two worlds are compared on the same placements.
+run from its per-seed failures and contact seeds, so the two worlds are compared on the same placements. The room
+column is the room the obstacle screen asked of the all-knowing pick (``unmodelled_room``; "none" for a record from
+before that field).
 """
 
 from __future__ import annotations
@@ -48,13 +50,18 @@ def _row(scene: str, world: str, r: dict[str, Any], n: int | None = None) -> str
     ok = n - len(fails)
     contact = "0" if touched == 0 else contact
     span = f"1–{n}" if not chosen else (", ".join(map(str, chosen)) if len(chosen) <= 8 else f"{len(chosen)} chosen")
-    return f"| {scene} | {label} | {span} | {ok} / {n} ({100 * ok / n:.0f} %) | {contact} | {_by_status(fails)} |"
+    room = r.get("unmodelled_room")
+    # a record from before the room existed: its screen asked for none
+    room_s = f"{float(room) * 1000:g} mm" if room is not None else "none"
+    return (f"| {scene} | {label} | {span} | {room_s} | {ok} / {n} ({100 * ok / n:.0f} %) | {contact} |"
+            f" {_by_status(fails)} |")
 
 
 def render_pick_unmodelled(root: Path) -> str:
     lines = [
-        "| scene | world | seeds | success | runs with a robot↔obstacle contact (plant) | failures |",
-        "|---|---|---|---|---|---|",
+        "| scene | world | seeds | room the screen asked | success | runs with a robot↔obstacle contact (plant) |"
+        " failures |",
+        "|---|---|---|---|---|---|---|",
     ]
     runs, missing = [], []
     for scene in SCENES:

@@ -38,7 +38,7 @@ def test_the_same_seeds_are_recounted_from_the_longer_run(tmp_path: Path) -> Non
     rows = [r for r in render_pick_unmodelled(tmp_path).splitlines() if r.startswith("| table_pick")]
     assert len(rows) == 3
     perceived, modelled, same = rows
-    assert "| 19 / 20 (95 %) | 0 |" in perceived
+    assert "| 1–20 | none | 19 / 20 (95 %) | 0 |" in perceived
     assert f"| {50 - len(fails)} / 50 " in modelled and f"{len(touched)} runs (18 pairs" in modelled
     n_fail = sum(s <= 20 for s in fails)
     n_touch = sum(s <= 20 for s in touched)
@@ -52,11 +52,12 @@ def test_a_run_of_chosen_seeds_is_shown_whole_and_not_recounted(tmp_path: Path) 
     "seeds 1..3", which were never run."""
     chosen = _record(3, [9], [])
     chosen["data"]["random"]["seeds"] = [3, 9, 40]
+    chosen["data"]["random"]["unmodelled_room"] = 0.01
     for world, rec in (("perceived", chosen), ("modelled", _record(50, [2, 9], [5]))):
         d = tmp_path / DIR / f"{world}_table_pick"
         d.mkdir(parents=True)
         (d / "bench_pick.json").write_text(json.dumps(rec))
     rows = [r for r in render_pick_unmodelled(tmp_path).splitlines() if r.startswith("| table_pick")]
     assert len(rows) == 2
-    assert "| 3, 9, 40 | 2 / 3 (67 %) |" in rows[0]
-    assert "| 1–50 | 48 / 50 " in rows[1]
+    assert "| 3, 9, 40 | 10 mm | 2 / 3 (67 %) |" in rows[0]
+    assert "| 1–50 | none | 48 / 50 " in rows[1]
