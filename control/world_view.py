@@ -582,13 +582,19 @@ def fine_boxes(
 
 def _world_of(
     scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
-    was_at: tuple[NDArray[np.float64], ...] = (),
+    was_at: tuple[NDArray[np.float64], ...] = (), drop_outliers: bool = True,
 ) -> tuple[PerceivedWorld, tuple[Obstacle, ...], bool]:
-    """The perceived world of ``views`` with the target (its estimated pose in ``scene``, and each of the poses
+    """The perceived world of ``views`` (with ``drop_outliers``, every view's isolated readings that another view
+    saw through removed: :func:`~kejia_arm.control.depth_outliers.drop_seen_through`; only for views of one
+    unchanged scene) with the target (its estimated pose in ``scene``, and each of the poses
     ``was_at`` it stood at in earlier views), the scene's other objects and the support replaced, the finer grids'
     unseen voxels carved again in sub-cells (:func:`~kejia_arm.planning.world.perceived.refine_unseen`); its
     obstacles (the support box first)."""
     s = scenario.perceived
+    if drop_outliers:
+        from kejia_arm.control.depth_outliers import drop_seen_through
+
+        views = drop_seen_through(views, s.depth_tol)[0]
     obj = scene.object(name)
     # the target's own margin: its reading's noise, no more - an obstacle beside it keeps its points
     replace: list[tuple[Shape, NDArray[np.float64], float]] = [
@@ -903,7 +909,8 @@ def look_after_place(
         return None, None, {"looked": True, "views_tried": len(tried), "why": f"placed object not seen: {est.message}"}
     X_placed = np.asarray(est.X_WO, dtype=float)
     scene = base.with_object_pose(name, X_placed)
-    world, boxes, _ = _world_of(scenario, scene, name, seen.estimate, views, was_at=(np.asarray(obj.X_WO),))
+    world, boxes, _ = _world_of(scenario, scene, name, seen.estimate, views, was_at=(np.asarray(obj.X_WO),),
+                            drop_outliers=False)  # the object moved between the views
     modelled = tuple(o for o in scene.obstacles if not o.name.startswith(UNMODELLED_PREFIX))
     plan_scene = dataclasses.replace(scene, obstacles=boxes if scenario.world == "perceived" else modelled + boxes)
     seen.views = views

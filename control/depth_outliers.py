@@ -1,0 +1,102 @@
+"""Readings of one depth view that the other views saw through (issue #24).
+
+The simulated sensor's axial noise grows steeply towards grazing incidence (``control.camera``: about 5 mm of
+standard deviation at 78 deg), where most pixels read nothing; a lone reading there can stand 1-2 cm in front
+of the surface it sampled. The perceived world takes every kept reading as occupied space, so one such
+reading 12 mm over a box's top edge made a box obstacle in the way of every lift of cluttered_table seed 16.
+
+:func:`drop_seen_through` removes a reading only where both hold: it is *isolated* in its own image (none of
+its eight neighbours holds a reading within :data:`ISOLATED_GATE` of it), and another view's rays passed
+through the point it stands for - every pixel of the 3 x 3 window that point projects to in that view reads
+farther than the point by more than the carving tolerance, the rule by which the world's build counts space
+as seen free. A removed reading becomes "no reading": its ray carves nothing, so no space is declared free by
+the removal itself; the point's cell is free only where the other view's rays made it so. All views must show
+the same scene (the arm apart, whose readings the build removes with its margin): a view taken after the
+object moved would see through where it stood before.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kejia_arm.planning.world.perceived import DepthView
+
+#: m within which a neighbouring pixel's reading supports a reading (about three times the sensor's axial
+#: noise at 0.75 m at normal incidence, the smoothing's gate)
+ISOLATED_GATE = 0.005
+
+
+def isolated_readings(depth: NDArray[np.float64], gate: float = ISOLATED_GATE) -> NDArray[np.bool_]:
+    """The valid readings (finite, > 0) none of whose eight neighbours holds a valid reading within ``gate`` (m)."""
+    z = np.asarray(depth, dtype=float)
+    ok = np.isfinite(z) & (z > 0)
+    zz = np.where(ok, z, 0.0)
+    h, w = z.shape
+    pad = np.zeros((h + 2, w + 2))
+    pad[1:-1, 1:-1] = zz
+    okp = np.zeros((h + 2, w + 2), dtype=bool)
+    okp[1:-1, 1:-1] = ok
+    support = np.zeros((h, w), dtype=bool)
+    for dr in range(3):
+        for dc in range(3):
+            if dr == 1 and dc == 1:
+                continue
+            n = pad[dr : dr + h, dc : dc + w]
+            support |= okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)
+    return ok & ~support
+
+
+def seen_through(view: DepthView, points: NDArray[np.float64], tol: float) -> NDArray[np.bool_]:
+    """Whether ``view``'s rays passed through each of ``points`` (n, 3, W): the point projects inside the image,
+    in front of the camera, and all nine pixels of the 3 x 3 window round its pixel hold readings farther than
+    the point (along the optical axis) by more than ``tol`` (m)."""
+    K = view.camera
+    X = np.asarray(view.X_WC, dtype=float)
+    p_C = (np.asarray(points, dtype=float) - X[:3, 3]) @ X[:3, :3]
+    z = p_C[:, 2]
+    out = np.zeros(len(z), dtype=bool)
+    front = z > 1e-6
+    if not front.any():
+        return out
+    zf = np.where(front, z, 1.0)
+    col = np.rint(p_C[:, 0] / zf * K.fx + K.cx - 0.5).astype(np.int64)
+    row = np.rint(p_C[:, 1] / zf * K.fy + K.cy - 0.5).astype(np.int64)
+    h, w = view.depth.shape
+    inside = front & (row >= 1) & (row <= h - 2) & (col >= 1) & (col <= w - 2)
+    k = np.nonzero(inside)[0]
+    ok = np.ones(len(k), dtype=bool)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            d = view.depth[row[k] + dr, col[k] + dc]
+            ok &= np.isfinite(d) & (d > z[k] + tol)
+    out[k] = ok
+    return out
+
+
+def drop_seen_through(views: list[DepthView], tol: float, gate: float = ISOLATED_GATE) -> tuple[list[DepthView], int]:
+    """``views`` with each isolated reading (:func:`isolated_readings`) that another view saw through
+    (:func:`seen_through` with ``tol``, m) made "no reading" (0), and how many were; views with none are
+    returned as they are (the same objects)."""
+    out: list[DepthView] = []
+    n_drop = 0
+    for i, v in enumerate(views):
+        rows, cols = np.nonzero(isolated_readings(v.depth, gate))
+        if rows.size == 0 or len(views) < 2:
+            out.append(v)
+            continue
+        P = v.pixel_points(rows, cols)
+        drop = np.zeros(rows.size, dtype=bool)
+        for j, u in enumerate(views):
+            if j != i:
+                drop |= seen_through(u, P, tol)
+        if not drop.any():
+            out.append(v)
+            continue
+        depth = np.array(v.depth, dtype=float)
+        depth[rows[drop], cols[drop]] = 0.0
+        out.append(dataclasses.replace(v, depth=depth))
+        n_drop += int(drop.sum())
+    return out, n_drop
