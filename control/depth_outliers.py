@@ -79,24 +79,37 @@ def seen_through(view: DepthView, points: NDArray[np.float64], tol: float) -> ND
 def drop_seen_through(views: list[DepthView], tol: float, gate: float = ISOLATED_GATE) -> tuple[list[DepthView], int]:
     """``views`` with each isolated reading (:func:`isolated_readings`) that another view saw through
     (:func:`seen_through` with ``tol``, m) made "no reading" (0), and how many were; views with none are
-    returned as they are (the same objects)."""
+    returned as they are (the same objects).
+
+    What is found is kept with each view (its isolated readings, the verdict of every other view on them, the
+    filtered view itself), so a later build from more views only looks at the new pairs and gets back the same
+    filtered view, whose readings the build keeps with it."""
     out: list[DepthView] = []
     n_drop = 0
     for i, v in enumerate(views):
-        rows, cols = np.nonzero(isolated_readings(v.depth, gate))
-        if rows.size == 0 or len(views) < 2:
-            out.append(v)
-            continue
-        P = v.pixel_points(rows, cols)
+        memo = v.__dict__.get("_seen_through")
+        if memo is None or memo["key"] != (tol, gate):
+            rows, cols = np.nonzero(isolated_readings(v.depth, gate))
+            memo = v.__dict__["_seen_through"] = {"key": (tol, gate), "rows": rows, "cols": cols,
+                                                  "points": v.pixel_points(rows, cols), "by": {}, "out": None}
+        rows, cols = memo["rows"], memo["cols"]
         drop = np.zeros(rows.size, dtype=bool)
-        for j, u in enumerate(views):
-            if j != i:
-                drop |= seen_through(u, P, tol)
+        if rows.size:
+            for j, u in enumerate(views):
+                if j == i:
+                    continue
+                got = memo["by"].get(id(u))
+                if got is None or got[0] is not u:
+                    got = memo["by"][id(u)] = (u, seen_through(u, memo["points"], tol))  # u kept: its id stays its
+                drop |= got[1]
         if not drop.any():
             out.append(v)
             continue
-        depth = np.array(v.depth, dtype=float)
-        depth[rows[drop], cols[drop]] = 0.0
-        out.append(dataclasses.replace(v, depth=depth))
+        last = memo["out"]
+        if last is None or not np.array_equal(last[0], drop):
+            depth = np.array(v.depth, dtype=float)
+            depth[rows[drop], cols[drop]] = 0.0
+            last = memo["out"] = (drop, dataclasses.replace(v, depth=depth))
+        out.append(last[1])
         n_drop += int(drop.sum())
     return out, n_drop

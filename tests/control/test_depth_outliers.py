@@ -113,3 +113,21 @@ def test_a_cluster_of_readings_is_kept_and_one_view_alone_changes_nothing() -> N
     assert drop_seen_through([lone], TOL) == ([lone], 0)
     out, dropped = drop_seen_through([lone, b], TOL)
     assert dropped == 1 and out[0].depth[40, 50] == 0.0
+
+
+def test_a_second_call_gives_back_the_same_filtered_views() -> None:
+    """The build keeps its readings with a view: the filter gives the same filtered view object while what it
+    drops is the same, a new one when a further view drops more."""
+    n, a, b = _two_views()
+    za = a.depth.copy()
+    za[39:42, 49:52] = 0.0
+    za[40, 50] = a.depth[40, 50] - 0.05
+    za[69:72, 79:82] = 0.0
+    za[70, 80] = a.depth[70, 80] - 0.05
+    lone = DepthView(za, K, a.X_WC)
+    first, n1 = drop_seen_through([lone, b], TOL)
+    again, n2 = drop_seen_through([lone, b], TOL)
+    assert n1 == n2 >= 1 and again[0] is first[0] and again[1] is b
+    c = _plane_view([-0.5, 0.0, 0.7], [0.0, 0.0, 0.0], n, 0.0)
+    more, n3 = drop_seen_through([lone, b, c], TOL)
+    assert n3 >= n1 and (more[0] is first[0]) == (n3 == n1)

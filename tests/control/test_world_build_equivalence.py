@@ -140,8 +140,12 @@ def _ref_obstacles(w: PerceivedWorld, prefix: str = "perceived", whole_cells: bo
 
 
 def _ref_world_of(sc, scene, name, est, views):
-    """control.world_view._world_of with the reference build (the finer grids' points outside them kept)."""
+    """control.world_view._world_of with the reference build (the finer grids' points outside them kept), from
+    the views with the readings other views saw through removed as _world_of removes them."""
+    from kejia_arm.control.depth_outliers import drop_seen_through
+
     s = sc.perceived
+    views = drop_seen_through(views, s.depth_tol)[0]
     obj = scene.object(name)
     replace: list[Any] = [(obj.shape, obj.X_WO, s.target_margin)]
     replace += [(o.shape, o.X_WO, s.target_margin) for o in scene.objects if o.name != name]
