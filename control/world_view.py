@@ -751,6 +751,44 @@ def _lift_hits(cm: CollisionModel, scene: Scene, c: Any, name: str, lift_height:
     return hit
 
 
+def _set_down_hits(cm: CollisionModel, scene: Scene, c: Any, name: str, lift_height: float) -> set[str]:
+    """What the set-downs of grasp candidate ``c`` run into, as the pick checks them
+    (:func:`~kejia_arm.planning.grasping.placement.set_downs`): for each place pose with a straight line down
+    from ``lift_height`` (m) over it (IK from the lift's end), the obstacles its path meets with ``name`` held,
+    and those the arm (not the object) touches at its end. Empty where some set-down is free or none has an IK
+    line; else the union over the set-downs. The model is left without the object."""
+    from kejia_arm.planning.grasping.placement import PLACE_CLEARANCE, place_poses
+    from kejia_arm.planning.grasping.straight_moves import dense_path, raised_line
+
+    lift = raised_line(cm.params, scene.X_BW, np.asarray(c.X_WT), lift_height, c.q_grasp, start_fixed=True)
+    if lift is None:
+        return set()
+    X_TO = np.asarray(c.X_TO)
+    cm.allow_touch(None)
+    cm.set_finger_position(c.finger_closed)
+    cm.attach(name, X_TO)
+    hit: set[str] = set()
+    try:
+        for X_WO_p in place_poses(scene.object(name)):
+            X_WT_place = X_WO_p @ np.linalg.inv(X_TO)
+            X_WT_place[2, 3] += PLACE_CLEARANCE
+            down = raised_line(cm.params, scene.X_BW, X_WT_place, lift_height, lift[-1], start_fixed=False)
+            if down is None:
+                continue
+            these: set[str] = set()
+            for qq in dense_path(down)[:-1]:
+                if cm.in_collision(qq):
+                    these |= {other for _, other in cm.check(qq).pairs}
+            these |= {other for link, other in cm.check(down[-1]).pairs if name not in (link, other)}
+            if not these:
+                return set()  # a free set-down: not what refuses this grasp
+            hit |= these
+    finally:
+        cm.detach()
+        cm.set_finger_position(c.finger_open)
+    return hit
+
+
 def refused_unseen(
     scene: Scene, name: str, world: PerceivedWorld, q: NDArray[np.float64], params: Any = None,
     lift_height: float = LIFT_HEIGHT,
@@ -758,7 +796,8 @@ def refused_unseen(
     """The unseen voxel centres (n, 3; of the coarse and the finer grids) that the pick's refused grasps run into:
     the grasp candidates of ``name`` from ``q`` in ``scene`` (the perceived plan scene) whose pre-grasp, grasp or
     straight approach collides, or else whose lift of ``lift_height`` (m) with the object held does
-    (:func:`_lift_hits`), each configuration's colliding pairs (FCL), and the unseen boxes among them. The
+    (:func:`_lift_hits`), or else whose every set-down does (:func:`_set_down_hits`), each configuration's
+    colliding pairs (FCL), and the unseen boxes among them. The
     candidates blocked by unseen boxes alone decide (they would be free were those cells seen free); where there
     are none, every candidate's unseen boxes. Returns the points and a summary."""
     from kejia_arm.planning.grasping.grasps import PRE_GRASPS, grasp_candidates
@@ -786,6 +825,8 @@ def refused_unseen(
                 break  # a pre-grasp that collides: the candidate is refused there
         if not hit:
             hit = _lift_hits(cm, scene, c, name, lift_height)
+        if not hit:  # free up to the lift: its set-downs (table_pick seed 8: unseen cells over the target)
+            hit = _set_down_hits(cm, scene, c, name, lift_height)
         if not hit:
             continue
         n_refused += 1

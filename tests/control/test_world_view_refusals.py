@@ -159,3 +159,63 @@ def test_where_every_usual_grasp_is_refused_a_grasp_between_their_tilts_picks() 
     q_plan = prep.q_start if survey is None else survey[-1]
     _plan, status, message, _t = plan_and_time(prep.plan_scene, prep.object_name, q_plan, sc)
     assert status is PickStatus.NO_GRASP, message
+
+
+def test_an_unseen_cell_over_the_target_refuses_the_set_downs_and_is_looked_at() -> None:
+    """table_pick seed 8: the candidates free up to the lift were refused at the set-down, by unseen cells over the
+    place target (every set-down line with IK met them), which the refusal look did not count. Here an unseen box
+    1-3 cm over the target's top, narrower than the object: each candidate free up to its lift is refused by that
+    box alone at every set-down with an IK line (:func:`_set_down_hits`; for the others no place pose has one, as
+    raised_line says here), the same candidates have a free set-down without the box, and the cells to look at
+    are the world's unseen voxels in the box."""
+    from kejia_arm.control.pick_task import pick_scene
+    from kejia_arm.control.world_view import _lift_hits, _set_down_hits, refused_unseen
+    from kejia_arm.planning.collision.collision_model import CollisionModel
+    from kejia_arm.planning.grasping.grasps import LIFT_HEIGHT, PRE_GRASPS, grasp_candidates
+    from kejia_arm.planning.grasping.placement import PLACE_CLEARANCE, place_poses
+    from kejia_arm.planning.grasping.straight_moves import raised_line
+
+    sc = load_scenario()
+    bare, name = pick_scene(sc)
+    obj = bare.object(name)
+    t = np.asarray(obj.X_WO_place)[:3, 3]
+    size = np.array([0.02, 0.02, 0.02])
+    X = np.eye(4)
+    X[:3, 3] = [t[0], t[1], t[2] + obj.shape.size[2] / 2 + 0.02]
+    scene = dataclasses.replace(bare, obstacles=(*bare.obstacles, Obstacle("perceived_unseen_0", Box(tuple(size)), X)))
+    grid = GridSpec(tuple(t - [0.2, 0.2, 0.1]), tuple(t + [0.2, 0.2, 0.3]), 0.01)
+    centres = grid.centres()
+    inside = np.all(np.abs(centres - X[:3, 3]) <= size / 2 + 1e-9, axis=-1)
+    none = np.zeros(grid.shape, dtype=bool)
+    world = PerceivedWorld(grid, none.copy(), ~inside, none.copy(), True, np.zeros((0, 3)), 0, 0)
+    q = np.asarray(scene.q_start, dtype=float)
+    params = sc.pick_plan_settings().params
+    cands, _ = grasp_candidates(scene, name, params=params, q_ref=q, pre_grasps=PRE_GRASPS)
+    cm, cm_bare = CollisionModel(scene, params), CollisionModel(bare, params)
+    refused = 0
+    for cand in cands[:60]:
+        cm.set_finger_position(cand.finger_open)
+        cm.allow_touch(name)
+        if cm.in_collision(cand.q_pre) or cm.in_collision(cand.q_grasp):
+            cm.allow_touch(None)
+            continue
+        cm.allow_touch(None)
+        lift = raised_line(params, scene.X_BW, np.asarray(cand.X_WT), LIFT_HEIGHT, cand.q_grasp, start_fixed=True)
+        if lift is None or _lift_hits(cm, scene, cand, name, LIFT_HEIGHT):
+            continue
+        hit = _set_down_hits(cm, scene, cand, name, LIFT_HEIGHT)
+        if not hit:
+            X_TO = np.asarray(cand.X_TO)
+            for X_WO_p in place_poses(obj):
+                X_WT = X_WO_p @ np.linalg.inv(X_TO)
+                X_WT[2, 3] += PLACE_CLEARANCE
+                assert raised_line(params, scene.X_BW, X_WT, LIFT_HEIGHT, lift[-1], start_fixed=False) is None
+            continue
+        assert hit == {"perceived_unseen_0"}, cand.as_dict()
+        assert _set_down_hits(cm_bare, bare, cand, name, LIFT_HEIGHT) == set()
+        refused += 1
+    assert refused >= 5
+    pts, info = refused_unseen(scene, name, world, q, params, LIFT_HEIGHT)
+    assert info["unseen_boxes"] == 1 and info["blocked_by_unseen_only"] >= refused
+    key = lambda p: {tuple(np.round(x, 6)) for x in p}  # noqa: E731
+    assert len(pts) == 8 and key(pts) == key(centres[inside])
