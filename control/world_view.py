@@ -798,16 +798,18 @@ def refused_unseen(
     straight approach collides, or else whose lift of ``lift_height`` (m) with the object held does
     (:func:`_lift_hits`), or else whose every set-down does (:func:`_set_down_hits`), each configuration's
     colliding pairs (FCL), and the unseen boxes among them. The
-    candidates blocked by unseen boxes alone decide (they would be free were those cells seen free); where there
-    are none, every candidate's unseen boxes. Returns the points and a summary."""
+    candidates blocked by unseen boxes alone decide (they would be free were those cells seen free), those refused
+    before their set-downs first; where there are none, every candidate's unseen boxes (those refused before their
+    set-downs first). Returns the points and a summary."""
     from kejia_arm.planning.grasping.grasps import PRE_GRASPS, grasp_candidates
     from kejia_arm.planning.grasping.straight_moves import dense_path, straight_line
 
     cands, _ = grasp_candidates(scene, name, params=params, q_ref=q, pre_grasps=PRE_GRASPS)
     cm = CollisionModel(scene, params) if params is not None else CollisionModel(scene)
     boxes = {o.name: o for o in scene.obstacles}
-    only_unseen: set[str] = set()
-    any_unseen: set[str] = set()
+    # by where the candidate is refused: up to its lift (0) or at its set-downs (1)
+    only_unseen: tuple[set[str], set[str]] = (set(), set())
+    any_unseen: tuple[set[str], set[str]] = (set(), set())
     n_refused = n_only = 0
     for c in cands[:REFUSED_CANDIDATES]:
         cm.set_finger_position(c.finger_open)
@@ -825,17 +827,20 @@ def refused_unseen(
                 break  # a pre-grasp that collides: the candidate is refused there
         if not hit:
             hit = _lift_hits(cm, scene, c, name, lift_height)
+        stage = 0
         if not hit:  # free up to the lift: its set-downs (table_pick seed 8: unseen cells over the target)
-            hit = _set_down_hits(cm, scene, c, name, lift_height)
+            hit, stage = _set_down_hits(cm, scene, c, name, lift_height), 1
         if not hit:
             continue
         n_refused += 1
         unseen = {h for h in hit if "_unseen" in h and h in boxes}
-        any_unseen |= unseen
+        any_unseen[stage].update(unseen)
         if unseen and unseen == hit:
-            only_unseen |= unseen
+            only_unseen[stage].update(unseen)
             n_only += 1
-    use = only_unseen or any_unseen
+    # the cells refusing grasps before their set-downs come first: a look at the set-downs' cells alone left
+    # table_pick seed 22 without the view of the lifts' cells that let a grasp plan
+    use = only_unseen[0] or only_unseen[1] or any_unseen[0] or any_unseen[1]
     pts = np.concatenate([world.unseen_centres()])
     inside = np.zeros(pts.shape[0], dtype=bool)
     for b in use:
