@@ -1,5 +1,6 @@
 """Why the pick refuses in the perceived world (issue #24): for a seed of ``bench pick --obstacles LO-HI --set
-world=perceived``, every grasp candidate's pre-grasp (and grasp) that collides in the perceived scene, which
+world=perceived``, every grasp candidate's pre-grasp (and grasp) that collides in the perceived scene (where
+both are free, what its lift or else its set-downs meet, as the refusal look counts them), which
 perceived boxes it hits, what those boxes are (unseen cells, cells seen occupied by a true unmodelled obstacle,
 or cells occupied by something else: the object, the support, the arm), and how far the colliding configuration
 stands from every true surface (the simulated scene, FCL's signed distance).
@@ -88,7 +89,29 @@ def diagnose(scene: str, seed: int, lo: int, hi: int, sets: list[str]) -> dict[s
     true_obst = [o for o in truth.obstacles if o.name.startswith(NAME_PREFIX)]
     by_name = {o.name: o for o in ps.obstacles}
     rows = []
+    from kejia_arm.control.world_view import _lift_hits, _set_down_hits
+
+    lift_h = sc.pick_plan_settings().lift_height
     for c in cands:
+        cm.set_finger_position(c.finger_open)
+        cm.allow_touch(None)
+        pre_free = not cm.in_collision(c.q_pre)
+        cm.allow_touch(name)
+        grasp_free = not cm.in_collision(c.q_grasp)
+        cm.allow_touch(None)
+        if pre_free and grasp_free:
+            # free at pre-grasp and grasp: what its lift, else its set-downs, meet (the refusal look's checks)
+            for what, hit in (("lift", _lift_hits(cm, ps, c, name, lift_h)),
+                              ("set_down", None)):
+                if hit is None:
+                    hit = _set_down_hits(cm, ps, c, name, lift_h)
+                if hit:
+                    rows.append({"cand": c.pre_grasp, "what": what, "true_clearance_mm": None, "true_nearest": None,
+                                 "hits": [{"link": "", "box": b, "kind": "object" if b not in by_name
+                                           else _kind(w, w.fine, by_name[b])} for b in sorted(hit)]})
+                    break
+            continue
+        cm.allow_touch(None)
         for what, q, touch in (("pre", c.q_pre, None), ("grasp", c.q_grasp, name)):
             cm.set_finger_position(c.finger_open)
             cm.allow_touch(touch)
