@@ -582,13 +582,19 @@ def fine_boxes(
 
 def _world_of(
     scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
-    was_at: tuple[NDArray[np.float64], ...] = (),
+    was_at: tuple[NDArray[np.float64], ...] = (), drop_outliers: bool = True,
 ) -> tuple[PerceivedWorld, tuple[Obstacle, ...], bool]:
-    """The perceived world of ``views`` with the target (its estimated pose in ``scene``, and each of the poses
+    """The perceived world of ``views`` (with ``drop_outliers``, every view's isolated readings that another view
+    saw through removed: :func:`~kejia_arm.control.depth_outliers.drop_seen_through`; only for views of one
+    unchanged scene) with the target (its estimated pose in ``scene``, and each of the poses
     ``was_at`` it stood at in earlier views), the scene's other objects and the support replaced, the finer grids'
     unseen voxels carved again in sub-cells (:func:`~kejia_arm.planning.world.perceived.refine_unseen`); its
     obstacles (the support box first)."""
     s = scenario.perceived
+    if drop_outliers:
+        from kejia_arm.control.depth_outliers import drop_seen_through
+
+        views = drop_seen_through(views, s.depth_tol)[0]
     obj = scene.object(name)
     # the target's own margin: its reading's noise, no more - an obstacle beside it keeps its points
     replace: list[tuple[Shape, NDArray[np.float64], float]] = [
@@ -745,6 +751,44 @@ def _lift_hits(cm: CollisionModel, scene: Scene, c: Any, name: str, lift_height:
     return hit
 
 
+def _set_down_hits(cm: CollisionModel, scene: Scene, c: Any, name: str, lift_height: float) -> set[str]:
+    """What the set-downs of grasp candidate ``c`` run into, as the pick checks them
+    (:func:`~kejia_arm.planning.grasping.placement.set_downs`): for each place pose with a straight line down
+    from ``lift_height`` (m) over it (IK from the lift's end), the obstacles its path meets with ``name`` held,
+    and those the arm (not the object) touches at its end. Empty where some set-down is free or none has an IK
+    line; else the union over the set-downs. The model is left without the object."""
+    from kejia_arm.planning.grasping.placement import PLACE_CLEARANCE, place_poses
+    from kejia_arm.planning.grasping.straight_moves import dense_path, raised_line
+
+    lift = raised_line(cm.params, scene.X_BW, np.asarray(c.X_WT), lift_height, c.q_grasp, start_fixed=True)
+    if lift is None:
+        return set()
+    X_TO = np.asarray(c.X_TO)
+    cm.allow_touch(None)
+    cm.set_finger_position(c.finger_closed)
+    cm.attach(name, X_TO)
+    hit: set[str] = set()
+    try:
+        for X_WO_p in place_poses(scene.object(name)):
+            X_WT_place = X_WO_p @ np.linalg.inv(X_TO)
+            X_WT_place[2, 3] += PLACE_CLEARANCE
+            down = raised_line(cm.params, scene.X_BW, X_WT_place, lift_height, lift[-1], start_fixed=False)
+            if down is None:
+                continue
+            these: set[str] = set()
+            for qq in dense_path(down)[:-1]:
+                if cm.in_collision(qq):
+                    these |= {other for _, other in cm.check(qq).pairs}
+            these |= {other for link, other in cm.check(down[-1]).pairs if name not in (link, other)}
+            if not these:
+                return set()  # a free set-down: not what refuses this grasp
+            hit |= these
+    finally:
+        cm.detach()
+        cm.set_finger_position(c.finger_open)
+    return hit
+
+
 def refused_unseen(
     scene: Scene, name: str, world: PerceivedWorld, q: NDArray[np.float64], params: Any = None,
     lift_height: float = LIFT_HEIGHT,
@@ -752,17 +796,20 @@ def refused_unseen(
     """The unseen voxel centres (n, 3; of the coarse and the finer grids) that the pick's refused grasps run into:
     the grasp candidates of ``name`` from ``q`` in ``scene`` (the perceived plan scene) whose pre-grasp, grasp or
     straight approach collides, or else whose lift of ``lift_height`` (m) with the object held does
-    (:func:`_lift_hits`), each configuration's colliding pairs (FCL), and the unseen boxes among them. The
-    candidates blocked by unseen boxes alone decide (they would be free were those cells seen free); where there
-    are none, every candidate's unseen boxes. Returns the points and a summary."""
+    (:func:`_lift_hits`), or else whose every set-down does (:func:`_set_down_hits`), each configuration's
+    colliding pairs (FCL), and the unseen boxes among them. The
+    candidates blocked by unseen boxes alone decide (they would be free were those cells seen free), those refused
+    before their set-downs first; where there are none, every candidate's unseen boxes (those refused before their
+    set-downs first). Returns the points and a summary."""
     from kejia_arm.planning.grasping.grasps import PRE_GRASPS, grasp_candidates
     from kejia_arm.planning.grasping.straight_moves import dense_path, straight_line
 
     cands, _ = grasp_candidates(scene, name, params=params, q_ref=q, pre_grasps=PRE_GRASPS)
     cm = CollisionModel(scene, params) if params is not None else CollisionModel(scene)
     boxes = {o.name: o for o in scene.obstacles}
-    only_unseen: set[str] = set()
-    any_unseen: set[str] = set()
+    # by where the candidate is refused: up to its lift (0) or at its set-downs (1)
+    only_unseen: tuple[set[str], set[str]] = (set(), set())
+    any_unseen: tuple[set[str], set[str]] = (set(), set())
     n_refused = n_only = 0
     for c in cands[:REFUSED_CANDIDATES]:
         cm.set_finger_position(c.finger_open)
@@ -780,15 +827,20 @@ def refused_unseen(
                 break  # a pre-grasp that collides: the candidate is refused there
         if not hit:
             hit = _lift_hits(cm, scene, c, name, lift_height)
+        stage = 0
+        if not hit:  # free up to the lift: its set-downs (table_pick seed 8: unseen cells over the target)
+            hit, stage = _set_down_hits(cm, scene, c, name, lift_height), 1
         if not hit:
             continue
         n_refused += 1
         unseen = {h for h in hit if "_unseen" in h and h in boxes}
-        any_unseen |= unseen
+        any_unseen[stage].update(unseen)
         if unseen and unseen == hit:
-            only_unseen |= unseen
+            only_unseen[stage].update(unseen)
             n_only += 1
-    use = only_unseen or any_unseen
+    # the cells refusing grasps before their set-downs come first: a look at the set-downs' cells alone left
+    # table_pick seed 22 without the view of the lifts' cells that let a grasp plan
+    use = only_unseen[0] or only_unseen[1] or any_unseen[0] or any_unseen[1]
     pts = np.concatenate([world.unseen_centres()])
     inside = np.zeros(pts.shape[0], dtype=bool)
     for b in use:
@@ -903,7 +955,8 @@ def look_after_place(
         return None, None, {"looked": True, "views_tried": len(tried), "why": f"placed object not seen: {est.message}"}
     X_placed = np.asarray(est.X_WO, dtype=float)
     scene = base.with_object_pose(name, X_placed)
-    world, boxes, _ = _world_of(scenario, scene, name, seen.estimate, views, was_at=(np.asarray(obj.X_WO),))
+    world, boxes, _ = _world_of(scenario, scene, name, seen.estimate, views, was_at=(np.asarray(obj.X_WO),),
+                            drop_outliers=False)  # the object moved between the views
     modelled = tuple(o for o in scene.obstacles if not o.name.startswith(UNMODELLED_PREFIX))
     plan_scene = dataclasses.replace(scene, obstacles=boxes if scenario.world == "perceived" else modelled + boxes)
     seen.views = views
