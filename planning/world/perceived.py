@@ -190,10 +190,13 @@ def shape_distance(points: NDArray[np.float64], shape: Shape, X_WG: ArrayLike) -
     its convex hull, so a point near the hull is never reported farther than it is)."""
     X = np.asarray(X_WG, dtype=float)
     p = (points - X[:3, 3]) @ X[:3, :3]
+    # the norms and the largest component by columns: the same operations in the same order as
+    # ``np.linalg.norm(., axis=1)`` and ``.max(axis=1)`` (x*x + y*y, then + z*z; tested bit for bit), several times
+    # faster than numpy's reductions over an axis of two or three entries
     if isinstance(shape, Sphere):
-        return np.linalg.norm(p, axis=1) - shape.radius
+        return np.sqrt(p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1] + p[:, 2] * p[:, 2]) - shape.radius
     if isinstance(shape, Cylinder):
-        radial = np.linalg.norm(p[:, :2], axis=1) - shape.radius
+        radial = np.sqrt(p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1]) - shape.radius
         axial = np.abs(p[:, 2]) - shape.length / 2
         outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
         return outside + np.minimum(np.maximum(radial, axial), 0.0)
@@ -205,8 +208,18 @@ def shape_distance(points: NDArray[np.float64], shape: Shape, X_WG: ArrayLike) -
         half = np.asarray(shape.size, dtype=float) / 2
     else:
         raise InputError(f"unsupported shape {shape!r}")
-    q = np.abs(p) - half
-    return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+    q = np.abs(p, out=p)  # in place: fewer large temporaries, the same numbers
+    q -= half
+    o = np.maximum(q, 0.0)
+    o *= o
+    d = o[:, 0] + o[:, 1]
+    d += o[:, 2]
+    np.sqrt(d, out=d)
+    inner = np.maximum(q[:, 0], q[:, 1])
+    np.maximum(inner, q[:, 2], out=inner)
+    np.minimum(inner, 0.0, out=inner)
+    d += inner
+    return d
 
 
 def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], margin: float) -> NDArray[np.bool_]:

@@ -223,6 +223,43 @@ def test_shape_distance_matches_sampling() -> None:
         np.testing.assert_allclose(np.abs(d), near, atol=3e-3)
 
 
+def _distance_by_reductions(points: np.ndarray, shape, X: np.ndarray) -> np.ndarray:
+    """The signed distance written with numpy's norm and max over the last axis (what shape_distance computed
+    before it worked column by column, in place)."""
+    p = (points - X[:3, 3]) @ X[:3, :3]
+    if isinstance(shape, Sphere):
+        return np.linalg.norm(p, axis=1) - shape.radius
+    if isinstance(shape, Cylinder):
+        radial = np.linalg.norm(p[:, :2], axis=1) - shape.radius
+        axial = np.abs(p[:, 2]) - shape.length / 2
+        return np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0)) + np.minimum(np.maximum(radial, axial), 0.0)
+    q = np.abs(p) - np.asarray(shape.size) / 2
+    return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+
+@pytest.mark.parametrize("seed", range(sized(40, 6)))
+def test_shape_distance_is_the_reductions_bit_for_bit(seed: int) -> None:
+    """Points inside and outside random shapes at random poses, at scales from a millimetre to a metre: the same
+    float64 numbers, not just close ones."""
+    rng = np.random.default_rng(700 + seed)
+    X = pose(rng.uniform(-1, 1, 3), rng.uniform(-math.pi, math.pi, 3))
+    if seed % 4 == 0:
+        X[:3, :3] = np.eye(3)  # axis-aligned: the perceived boxes' and most supports' case
+    scale = 10.0 ** rng.uniform(-3, 0)
+    shapes = (Box(tuple(float(x) for x in rng.uniform(0.1, 1.0, 3) * scale)), Cylinder(0.3 * scale, 0.8 * scale),
+              Sphere(0.4 * scale))
+    p = X[:3, 3] + rng.normal(scale=scale, size=(20000, 3))
+    for shape in shapes:
+        got = shape_distance(p, shape, X)
+        want = _distance_by_reductions(p, shape, X)
+        assert got.dtype == np.float64 and got.shape == (p.shape[0],)
+        assert np.array_equal(got, want), (shape, int(np.sum(got != want)))
+    # the caller's points are left as they were (the box's distance works in place on its own array)
+    q = p.copy()
+    shape_distance(q, shapes[0], X)
+    assert np.array_equal(q, p)
+
+
 @pytest.mark.parametrize(
     ("kw", "needle"),
     [
