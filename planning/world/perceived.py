@@ -240,21 +240,32 @@ def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], marg
     # only the points in the box around every shape's reach sphere can be near one (a point set is cut once)
     c = np.array([X[:3, 3] for _, X, _, _ in spheres])
     r = np.array([reach for *_, reach in spheres])[:, None]
-    sub = np.flatnonzero(_all3((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0))))
-    pts = points[sub]
+    keep = _all3((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0)))
+    whole = bool(keep.all())  # (a shape as large as the support often reaches every point: nothing to cut)
+    sub = None if whole else np.flatnonzero(keep)
+    pts = points if sub is None else points[sub]
     # the points sorted by x once: each shape's distances are computed only in the slab of x its reach sphere spans
-    # (widened, so that every point the sphere's test would pass lies in it)
-    order = np.argsort(pts[:, 0], kind="stable")
-    xs = pts[order, 0]
+    # (widened, so that every point the sphere's test would pass lies in it); points already in that order (a
+    # grid's voxel centres) are read in place, each slab a slice
+    x = pts[:, 0]
+    in_order = x.size < 2 or bool(np.all(x[1:] >= x[:-1]))
+    order = None if in_order else np.argsort(x, kind="stable")
+    xs = x if order is None else x[order]
+    hit = near if sub is None else np.zeros(pts.shape[0], dtype=bool)  # which of pts are near, found so far
     for shape, Xa, m, reach in spheres:
         slack = 1e-9 * (reach + abs(float(Xa[0, 3]))) + 1e-12
         a, b = np.searchsorted(xs, [Xa[0, 3] - reach - slack, Xa[0, 3] + reach + slack], side="left")
-        rows = order[a:b]
-        q = pts[rows] - Xa[:3, 3]
-        d2 = np.einsum("ij,ij->i", q, q)
-        cand = rows[(d2 <= reach * reach) & ~near[sub[rows]]]
-        if cand.size:
-            near[sub[cand[shape_distance(pts[cand], shape, Xa) <= m]]] = True
+        if a >= b:
+            continue
+        slab = pts[a:b] if order is None else pts[order[a:b]]
+        q = slab - Xa[:3, 3]
+        d2 = np.einsum("ij,ij->i", q, q)  # as before (a sum by columns differs from it in the last bit)
+        rows = np.flatnonzero((d2 <= reach * reach) & ~(hit[a:b] if order is None else hit[order[a:b]]))
+        if rows.size:
+            close = rows[shape_distance(slab[rows], shape, Xa) <= m]
+            hit[a + close if order is None else order[a:b][close]] = True
+    if sub is not None:
+        near[sub[hit]] = True
     return near
 
 

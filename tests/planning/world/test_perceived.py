@@ -260,6 +260,38 @@ def test_shape_distance_is_the_reductions_bit_for_bit(seed: int) -> None:
     assert np.array_equal(q, p)
 
 
+@pytest.mark.parametrize("seed", range(sized(40, 8)))
+def test_near_any_is_every_shape_measured_at_every_point(seed: int) -> None:
+    """_near_any (a cut to the shapes' reach, a sort by x or none for points already in order, slabs) against the
+    plain rule: a point is near when some shape's distance to it is within that shape's margin. Points in a grid's
+    order (voxel centres) and shuffled; shapes small and large enough to reach every point."""
+    from kejia_arm.planning.world.perceived import _near_any
+
+    rng = np.random.default_rng(900 + seed)
+    if seed % 2:
+        g = GridSpec((-0.5, -0.4, 0.0), (0.5, 0.4, 0.6), 0.03)
+        p = g.centres().reshape(-1, 3)
+    else:
+        p = rng.uniform(-0.6, 0.6, size=(15000, 3))
+    shapes = []
+    for k in range(int(rng.integers(1, 8))):
+        # the first shape at one of the points, so that some point is near
+        at = p[rng.integers(p.shape[0])] if k == 0 else rng.uniform(-0.5, 0.5, 3)
+        X = pose(at, rng.uniform(-math.pi, math.pi, 3))
+        big = k == 0 and seed % 3 == 0
+        kind = int(rng.integers(3))
+        size = rng.uniform(0.02, 0.2) * (8.0 if big else 1.0)
+        shape = (Box((size, size * 0.7, size * 0.3)) if kind == 0 else Cylinder(size / 2, size) if kind == 1
+                 else Sphere(size / 2))
+        shapes.append((shape, X, float(rng.uniform(0.0, 0.03))) if rng.random() < 0.5 else (shape, X))
+    margin = float(rng.uniform(0.0, 0.03))
+    want = np.zeros(p.shape[0], dtype=bool)
+    for e in shapes:
+        want |= shape_distance(p, e[0], e[1]) <= (e[2] if len(e) > 2 else margin)
+    got = _near_any(p, shapes, margin)
+    assert want.any() and np.array_equal(got, want), int(np.sum(got != want))
+
+
 @pytest.mark.parametrize(
     ("kw", "needle"),
     [
