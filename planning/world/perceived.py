@@ -190,10 +190,13 @@ def shape_distance(points: NDArray[np.float64], shape: Shape, X_WG: ArrayLike) -
     its convex hull, so a point near the hull is never reported farther than it is)."""
     X = np.asarray(X_WG, dtype=float)
     p = (points - X[:3, 3]) @ X[:3, :3]
+    # the norms and the largest component by columns: the same operations in the same order as
+    # ``np.linalg.norm(., axis=1)`` and ``.max(axis=1)`` (x*x + y*y, then + z*z; tested bit for bit), several times
+    # faster than numpy's reductions over an axis of two or three entries
     if isinstance(shape, Sphere):
-        return np.linalg.norm(p, axis=1) - shape.radius
+        return np.sqrt(p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1] + p[:, 2] * p[:, 2]) - shape.radius
     if isinstance(shape, Cylinder):
-        radial = np.linalg.norm(p[:, :2], axis=1) - shape.radius
+        radial = np.sqrt(p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1]) - shape.radius
         axial = np.abs(p[:, 2]) - shape.length / 2
         outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
         return outside + np.minimum(np.maximum(radial, axial), 0.0)
@@ -205,8 +208,18 @@ def shape_distance(points: NDArray[np.float64], shape: Shape, X_WG: ArrayLike) -
         half = np.asarray(shape.size, dtype=float) / 2
     else:
         raise InputError(f"unsupported shape {shape!r}")
-    q = np.abs(p) - half
-    return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+    q = np.abs(p, out=p)  # in place: fewer large temporaries, the same numbers
+    q -= half
+    o = np.maximum(q, 0.0)
+    o *= o
+    d = o[:, 0] + o[:, 1]
+    d += o[:, 2]
+    np.sqrt(d, out=d)
+    inner = np.maximum(q[:, 0], q[:, 1])
+    np.maximum(inner, q[:, 2], out=inner)
+    np.minimum(inner, 0.0, out=inner)
+    d += inner
+    return d
 
 
 def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], margin: float) -> NDArray[np.bool_]:
@@ -227,21 +240,32 @@ def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], marg
     # only the points in the box around every shape's reach sphere can be near one (a point set is cut once)
     c = np.array([X[:3, 3] for _, X, _, _ in spheres])
     r = np.array([reach for *_, reach in spheres])[:, None]
-    sub = np.flatnonzero(_all3((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0))))
-    pts = points[sub]
+    keep = _all3((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0)))
+    whole = bool(keep.all())  # (a shape as large as the support often reaches every point: nothing to cut)
+    sub = None if whole else np.flatnonzero(keep)
+    pts = points if sub is None else points[sub]
     # the points sorted by x once: each shape's distances are computed only in the slab of x its reach sphere spans
-    # (widened, so that every point the sphere's test would pass lies in it)
-    order = np.argsort(pts[:, 0], kind="stable")
-    xs = pts[order, 0]
+    # (widened, so that every point the sphere's test would pass lies in it); points already in that order (a
+    # grid's voxel centres) are read in place, each slab a slice
+    x = pts[:, 0]
+    in_order = x.size < 2 or bool(np.all(x[1:] >= x[:-1]))
+    order = None if in_order else np.argsort(x, kind="stable")
+    xs = x if order is None else x[order]
+    hit = near if sub is None else np.zeros(pts.shape[0], dtype=bool)  # which of pts are near, found so far
     for shape, Xa, m, reach in spheres:
         slack = 1e-9 * (reach + abs(float(Xa[0, 3]))) + 1e-12
         a, b = np.searchsorted(xs, [Xa[0, 3] - reach - slack, Xa[0, 3] + reach + slack], side="left")
-        rows = order[a:b]
-        q = pts[rows] - Xa[:3, 3]
-        d2 = np.einsum("ij,ij->i", q, q)
-        cand = rows[(d2 <= reach * reach) & ~near[sub[rows]]]
-        if cand.size:
-            near[sub[cand[shape_distance(pts[cand], shape, Xa) <= m]]] = True
+        if a >= b:
+            continue
+        slab = pts[a:b] if order is None else pts[order[a:b]]
+        q = slab - Xa[:3, 3]
+        d2 = np.einsum("ij,ij->i", q, q)  # as before (a sum by columns differs from it in the last bit)
+        rows = np.flatnonzero((d2 <= reach * reach) & ~(hit[a:b] if order is None else hit[order[a:b]]))
+        if rows.size:
+            close = rows[shape_distance(slab[rows], shape, Xa) <= m]
+            hit[a + close if order is None else order[a:b][close]] = True
+    if sub is not None:
+        near[sub[hit]] = True
     return near
 
 

@@ -223,6 +223,75 @@ def test_shape_distance_matches_sampling() -> None:
         np.testing.assert_allclose(np.abs(d), near, atol=3e-3)
 
 
+def _distance_by_reductions(points: np.ndarray, shape, X: np.ndarray) -> np.ndarray:
+    """The signed distance written with numpy's norm and max over the last axis (what shape_distance computed
+    before it worked column by column, in place)."""
+    p = (points - X[:3, 3]) @ X[:3, :3]
+    if isinstance(shape, Sphere):
+        return np.linalg.norm(p, axis=1) - shape.radius
+    if isinstance(shape, Cylinder):
+        radial = np.linalg.norm(p[:, :2], axis=1) - shape.radius
+        axial = np.abs(p[:, 2]) - shape.length / 2
+        return np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0)) + np.minimum(np.maximum(radial, axial), 0.0)
+    q = np.abs(p) - np.asarray(shape.size) / 2
+    return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+
+@pytest.mark.parametrize("seed", range(sized(40, 6)))
+def test_shape_distance_is_the_reductions_bit_for_bit(seed: int) -> None:
+    """Points inside and outside random shapes at random poses, at scales from a millimetre to a metre: the same
+    float64 numbers, not just close ones."""
+    rng = np.random.default_rng(700 + seed)
+    X = pose(rng.uniform(-1, 1, 3), rng.uniform(-math.pi, math.pi, 3))
+    if seed % 4 == 0:
+        X[:3, :3] = np.eye(3)  # axis-aligned: the perceived boxes' and most supports' case
+    scale = 10.0 ** rng.uniform(-3, 0)
+    shapes = (Box(tuple(float(x) for x in rng.uniform(0.1, 1.0, 3) * scale)), Cylinder(0.3 * scale, 0.8 * scale),
+              Sphere(0.4 * scale))
+    p = X[:3, 3] + rng.normal(scale=scale, size=(20000, 3))
+    for shape in shapes:
+        got = shape_distance(p, shape, X)
+        want = _distance_by_reductions(p, shape, X)
+        assert got.dtype == np.float64 and got.shape == (p.shape[0],)
+        assert np.array_equal(got, want), (shape, int(np.sum(got != want)))
+    # the caller's points are left as they were (the box's distance works in place on its own array)
+    q = p.copy()
+    shape_distance(q, shapes[0], X)
+    assert np.array_equal(q, p)
+
+
+@pytest.mark.parametrize("seed", range(sized(40, 8)))
+def test_near_any_is_every_shape_measured_at_every_point(seed: int) -> None:
+    """_near_any (a cut to the shapes' reach, a sort by x or none for points already in order, slabs) against the
+    plain rule: a point is near when some shape's distance to it is within that shape's margin. Points in a grid's
+    order (voxel centres) and shuffled; shapes small and large enough to reach every point."""
+    from kejia_arm.planning.world.perceived import _near_any
+
+    rng = np.random.default_rng(900 + seed)
+    if seed % 2:
+        g = GridSpec((-0.5, -0.4, 0.0), (0.5, 0.4, 0.6), 0.03)
+        p = g.centres().reshape(-1, 3)
+    else:
+        p = rng.uniform(-0.6, 0.6, size=(15000, 3))
+    shapes = []
+    for k in range(int(rng.integers(1, 8))):
+        # the first shape at one of the points, so that some point is near
+        at = p[rng.integers(p.shape[0])] if k == 0 else rng.uniform(-0.5, 0.5, 3)
+        X = pose(at, rng.uniform(-math.pi, math.pi, 3))
+        big = k == 0 and seed % 3 == 0
+        kind = int(rng.integers(3))
+        size = rng.uniform(0.02, 0.2) * (8.0 if big else 1.0)
+        shape = (Box((size, size * 0.7, size * 0.3)) if kind == 0 else Cylinder(size / 2, size) if kind == 1
+                 else Sphere(size / 2))
+        shapes.append((shape, X, float(rng.uniform(0.0, 0.03))) if rng.random() < 0.5 else (shape, X))
+    margin = float(rng.uniform(0.0, 0.03))
+    want = np.zeros(p.shape[0], dtype=bool)
+    for e in shapes:
+        want |= shape_distance(p, e[0], e[1]) <= (e[2] if len(e) > 2 else margin)
+    got = _near_any(p, shapes, margin)
+    assert want.any() and np.array_equal(got, want), int(np.sum(got != want))
+
+
 @pytest.mark.parametrize(
     ("kw", "needle"),
     [
