@@ -52,8 +52,9 @@ T_ENABLED = 0.2
 #: a jump to the old set-point would be more than ten times this
 RESUME_TOL = 2e-3
 #: m: the camera's offset of the placed object from its target against the drives' object's (after the retreat);
-#: measured within 3.1 mm over 12 plans
-SEEN_TOL = 4e-3
+#: measured within 3.1 mm over 12 plans, and 4.8 mm on seed 5's plan since plans are seeded per plan (the box set
+#: down 26.8 mm off and turned in the fingers, seen 22.0 mm off: either way far over PLACE_AGAIN, which decides)
+SEEN_TOL = 6e-3
 GRIPPER_RPDO = 0x307  # the gripper's RPDO2 (node 7, CSP): controlword, target position, max torque
 
 

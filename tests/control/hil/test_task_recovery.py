@@ -1,12 +1,13 @@
 """The clear-the-table task over CAN recovering from a fault (``kejia-arm hil --task --lockstep --auto-recover``).
 
-Seed 3, 3 objects, 25 Hz lock-step (nothing depends on the wall clock), each run in a fresh interpreter (OMPL's
-random generator is process-wide: the same plans, so the same schedule). Drive 5 sends an EMCY at drive time
+Seed 3, 3 objects, 25 Hz lock-step (nothing depends on the wall clock), each run in a fresh interpreter (every
+seeded plan re-seeds OMPL for itself: the same plans, so the same schedule). Drive 5 sends an EMCY at drive time
 :data:`T_TRANSPORT`, half-way through the first object's transport in that schedule (its segment's pre-flight and
 the next's were logged at cycles 133 and 175 of a fault-free run: 5.3-7.0 s); the run's own record says which
 segment the fault interrupted, and the test asserts it. Since the objects rest on contact spheres
 (control/station.py) the schedule has moved: at 6.0 s the fault came at 0.91 of the transport, at 5.4 s at 0.47
-(the transport about 4.7-6.1 s). The recovery is read from the ``.asc`` with the decoder of
+(the transport about 4.7-6.1 s); since the plans are seeded per plan, at 5.4 s it came at 0.23 and at 5.8 s at
+0.51 (the transport about 5.1-6.5 s). The recovery is read from the ``.asc`` with the decoder of
 ``test_recovery`` (controlwords and positions written out by hand): after the EMCY, quick stop and / or disable,
 one 0x80 edge, 0x06, 0x07, 0x0F, then the task's cycles, and at the end only the safe end's quick stop and disable
 voltage; the drives report SWITCH ON DISABLED at the end. A second EMCY within ``can.recovery_window_s`` ends the
@@ -38,7 +39,7 @@ from tests.control.hil.test_recovery import (
 pytestmark = pytest.mark.timeout(400)
 SEED, OBJECTS = 3, 3
 #: s of drive time: half-way through the first object's transport (see the module doc)
-T_TRANSPORT = 5.4
+T_TRANSPORT = 5.8
 EMCY = "emcy:node=5,code=0x4310,at={}"
 
 
