@@ -225,9 +225,10 @@ def _draw_one(
 
 def grown(obstacle: Obstacle, room: float) -> Obstacle:
     """``obstacle`` grown by ``room`` (m) on every side, for a screen asking a plan to keep that room: a box's
-    size and a cylinder's length by twice ``room`` and its radius by ``room`` (exact: the grown shape holds
-    every point within ``room`` of the old one), a mesh replaced by the box of its vertices in its own frame grown
-    by ``room`` (holds the mesh's offset, with more besides). ``room`` in [0, 0.05]; 0 returns the obstacle."""
+    size and a cylinder's length by twice ``room`` and its radius by ``room`` (the grown shape holds every point
+    within ``room`` of the old one; its faces stand ``room`` off, its corners and rims a little farther), a mesh
+    replaced by the box of its vertices in its own frame grown by ``room`` (holds the mesh's offset, with more
+    besides). ``room`` in [0, 0.05]; 0 returns the obstacle."""
     if not (math.isfinite(room) and 0.0 <= room <= 0.05):
         raise InputError(f"room {room!r} m is outside [0, 0.05]")
     if room == 0.0:
