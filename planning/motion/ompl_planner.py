@@ -113,11 +113,12 @@ def _reseed(ou: Any, value: int) -> None:
     ``RNG.setSeed`` is called (measured: a later call gives the same numbers as that seed in a fresh process),
     but after the first random number it also logs an error that the sequence is no longer deterministic,
     which holds only for generators made before the call; none of this planner's are, so that log is muted."""
+    level = ou.getLogLevel()
     ou.setLogLevel(ou.LogLevel.LOG_NONE)
     try:
         ou.RNG.setSeed(int(value))
     finally:
-        ou.setLogLevel(ou.LogLevel.LOG_WARN)
+        ou.setLogLevel(level)
 
 
 def _ompl() -> tuple[Any, Any, Any]:
