@@ -35,6 +35,7 @@ from kejia_arm.planning.world.scene import (
     Scene,
     Shape,
     bounding_radius,
+    grown_shape,
     invert,
     sample_placement,
 )
@@ -196,12 +197,7 @@ def inflated(scene: Scene, name: str, margin: float) -> Scene:
     """The scene with object ``name`` grown by ``margin`` (m) on every side (a box's size, a cylinder's radius
     and length), where it stands."""
     obj = scene.object(name)
-    shp = obj.shape
-    grown: Box | Cylinder
-    if isinstance(shp, Box):
-        grown = replace(shp, size=tuple(float(x) + 2 * margin for x in shp.size))  # type: ignore[arg-type]
-    else:
-        grown = replace(shp, radius=shp.radius + margin, length=shp.length + 2 * margin)
+    grown = grown_shape(obj.shape, margin)
     return replace(scene, objects=tuple(replace(o, shape=grown) if o is obj else o for o in scene.objects))
 
 

@@ -63,6 +63,7 @@ from kejia_arm.planning.world.scene import (
     Sphere,
     axis_aligned_boxes,
     bounding_radius,
+    grown_shape,
 )
 from kejia_arm.planning.world.unseen_refine import REFINE_MAX_RADIUS as REFINE_MAX_RADIUS
 from kejia_arm.planning.world.unseen_refine import _carve_footprint as _carve_footprint
@@ -552,7 +553,7 @@ def grown_perceived(scene: Scene, margin: float) -> Scene:
     def grow(o: Obstacle) -> Obstacle:
         if not o.name.startswith("perceived_") or o.name == "perceived_support" or not isinstance(o.shape, Box):
             return o
-        return dataclasses.replace(o, shape=Box(tuple(float(x) + 2 * margin for x in o.shape.size)))  # type: ignore[arg-type]
+        return dataclasses.replace(o, shape=grown_shape(o.shape, margin))
 
     return dataclasses.replace(scene, obstacles=tuple(grow(o) for o in scene.obstacles))
 

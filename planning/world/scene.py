@@ -114,6 +114,14 @@ class Mesh:
 Shape = Box | Cylinder | Sphere | Mesh
 
 
+def grown_shape(shape: Box | Cylinder, margin: float) -> Box | Cylinder:
+    """A box's size grown by twice ``margin`` (m), a cylinder's radius by ``margin`` and its length by twice: the
+    shape holds every point within ``margin`` of the old one (its faces ``margin`` off, corners and rims farther)."""
+    if isinstance(shape, Box):
+        return replace(shape, size=tuple(float(x) + 2 * margin for x in shape.size))  # type: ignore[arg-type]
+    return replace(shape, radius=shape.radius + margin, length=shape.length + 2 * margin)
+
+
 def shape_half_height(shape: Shape) -> float:
     """Half the extent along the shape's own z axis (m)."""
     if isinstance(shape, Box):

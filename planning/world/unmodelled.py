@@ -30,6 +30,7 @@ from kejia_arm.planning.world.scene import (
     Obstacle,
     Scene,
     Shape,
+    grown_shape,
     load_mesh,
     pose,
     shape_half_height,
@@ -235,10 +236,8 @@ def grown(obstacle: Obstacle, room: float) -> Obstacle:
         return obstacle
     shape = obstacle.shape
     X = obstacle.X_WG
-    if isinstance(shape, Box):
-        new: Shape = Box(tuple(float(s + 2 * room) for s in shape.size))  # type: ignore[arg-type]
-    elif isinstance(shape, Cylinder):
-        new = Cylinder(float(shape.radius + room), float(shape.length + 2 * room))
+    if isinstance(shape, (Box, Cylinder)):
+        new: Shape = grown_shape(shape, room)
     elif isinstance(shape, Mesh):
         lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
         new = Box(tuple(float(v) for v in (hi - lo + 2 * room)))  # type: ignore[arg-type]
