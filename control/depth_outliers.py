@@ -22,6 +22,7 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
+from kejia_arm.planning.world.depth_readings import neighbour_readings
 from kejia_arm.planning.world.perceived import DepthView
 
 #: m within which a neighbouring pixel's reading supports a reading (about three times the sensor's axial
@@ -31,21 +32,11 @@ ISOLATED_GATE = 0.005
 
 def isolated_readings(depth: NDArray[np.float64], gate: float = ISOLATED_GATE) -> NDArray[np.bool_]:
     """The valid readings (finite, > 0) none of whose eight neighbours holds a valid reading within ``gate`` (m)."""
-    z = np.asarray(depth, dtype=float)
-    ok = np.isfinite(z) & (z > 0)
-    zz = np.where(ok, z, 0.0)
-    h, w = z.shape
-    pad = np.zeros((h + 2, w + 2))
-    pad[1:-1, 1:-1] = zz
-    okp = np.zeros((h + 2, w + 2), dtype=bool)
-    okp[1:-1, 1:-1] = ok
-    support = np.zeros((h, w), dtype=bool)
-    for dr in range(3):
-        for dc in range(3):
-            if dr == 1 and dc == 1:
-                continue
-            n = pad[dr : dr + h, dc : dc + w]
-            support |= okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)
+    z, ok, window = neighbour_readings(depth, gate)
+    support = np.zeros(z.shape, dtype=bool)
+    for dr, dc, _, use in window:
+        if (dr, dc) != (1, 1):
+            support |= use
     return ok & ~support
 
 

@@ -17,12 +17,12 @@ if TYPE_CHECKING:
 SMOOTH_GATE = 0.005
 
 
-def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]:
-    """Each valid reading (finite, > 0) replaced by the mean of the valid readings of its 3 x 3 neighbourhood
-    that lie within ``gate`` (m) of it: the axial noise of a surface's readings falls about threefold, and a
-    reading is never averaged with one across a depth step larger than ``gate`` (an edge stays where it was
-    read, its points moved along their rays by less than ``gate``). Pixels without a reading stay without.
-    (The build smooths only the pixels it reads, by the same sums: :class:`_Readings`.)"""
+def neighbour_readings(
+    depth: NDArray[np.float64], gate: float
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], list[tuple[int, int, NDArray[np.float64], NDArray[np.bool_]]]]:
+    """The image as floats, which pixels hold a reading (finite, > 0), and for each offset ``(dr, dc)`` of the 3 x 3
+    window (row by row, the centre ``(1, 1)`` included) the neighbour's reading at every pixel (0 past the border
+    and where it has none) and whether it is a reading within ``gate`` (m) of the pixel's own."""
     z = np.asarray(depth, dtype=float)
     ok = np.isfinite(z) & (z > 0)
     zz = np.where(ok, z, 0.0)
@@ -31,14 +31,26 @@ def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]
     pad[1:-1, 1:-1] = zz
     okp = np.zeros((h + 2, w + 2), dtype=bool)
     okp[1:-1, 1:-1] = ok
-    total = np.zeros((h, w))
-    count = np.zeros((h, w))
+    out = []
     for dr in range(3):
         for dc in range(3):
             n = pad[dr : dr + h, dc : dc + w]
-            use = okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)
-            total += np.where(use, n, 0.0)
-            count += use
+            out.append((dr, dc, n, okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)))
+    return z, ok, out
+
+
+def smooth_depth(depth: NDArray[np.float64], gate: float) -> NDArray[np.float64]:
+    """Each valid reading (finite, > 0) replaced by the mean of the valid readings of its 3 x 3 neighbourhood
+    that lie within ``gate`` (m) of it: the axial noise of a surface's readings falls about threefold, and a
+    reading is never averaged with one across a depth step larger than ``gate`` (an edge stays where it was
+    read, its points moved along their rays by less than ``gate``). Pixels without a reading stay without.
+    (The build smooths only the pixels it reads, by the same sums: :class:`_Readings`.)"""
+    z, ok, window = neighbour_readings(depth, gate)
+    total = np.zeros(z.shape)
+    count = np.zeros(z.shape)
+    for _, _, n, use in window:
+        total += np.where(use, n, 0.0)
+        count += use
     return np.where(ok, total / np.maximum(count, 1.0), z)
 
 
