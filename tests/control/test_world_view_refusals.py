@@ -77,6 +77,24 @@ def test_the_refused_grasps_unseen_cells_are_found_and_occupied_ones_give_nothin
     assert info2["refused"] == info["refused"] and info2["unseen_boxes"] == 0 and pts.shape == (0, 3)
 
 
+def _unseen_box(scene, about, centre):  # noqa: ANN001, ANN202
+    """``scene`` with a 2 cm unseen box (``perceived_unseen_0``) at ``centre``, and a 1 cm world about ``about``
+    whose only blocking voxels are those in the box: (scene, world, the box's pose, its size, the voxel centres,
+    which are in the box)."""
+    size = np.array([0.02, 0.02, 0.02])
+    X = np.eye(4)
+    X[:3, 3] = centre
+    unseen = Obstacle("perceived_unseen_0", Box(tuple(size)), X)
+    scene = dataclasses.replace(scene, obstacles=(*scene.obstacles, unseen))
+    about = np.asarray(about, dtype=float)
+    grid = GridSpec(tuple(about - [0.2, 0.2, 0.1]), tuple(about + [0.2, 0.2, 0.3]), 0.01)
+    centres = grid.centres()
+    inside = np.all(np.abs(centres - X[:3, 3]) <= size / 2 + 1e-9, axis=-1)
+    none = np.zeros(grid.shape, dtype=bool)
+    world = PerceivedWorld(grid, none.copy(), ~inside, none.copy(), True, np.zeros((0, 3)), 0, 0)
+    return scene, world, X, size, centres, inside
+
+
 def test_an_unseen_cell_over_the_object_refuses_the_lifts_and_is_looked_at() -> None:
     """table_pick seed 18 (``bench pick --obstacles 3-8 --set world=perceived``) refused every grasp at the lift: one
     unseen 1 cm cell 2.5 cm over the box's top, which the held box rises through; the refused grasps' unseen cells
@@ -96,16 +114,7 @@ def test_an_unseen_cell_over_the_object_refuses_the_lifts_and_is_looked_at() -> 
     obj = scene.object(name)
     c = np.asarray(obj.X_WO)[:3, 3]
     top = c[2] + obj.shape.size[2] / 2
-    size = np.array([0.02, 0.02, 0.02])
-    X = np.eye(4)
-    X[:3, 3] = [c[0], c[1], top + 0.03]
-    unseen = Obstacle("perceived_unseen_0", Box(tuple(size)), X)
-    scene = dataclasses.replace(scene, obstacles=(*scene.obstacles, unseen))
-    grid = GridSpec(tuple(c - [0.2, 0.2, 0.1]), tuple(c + [0.2, 0.2, 0.3]), 0.01)
-    centres = grid.centres()
-    inside = np.all(np.abs(centres - X[:3, 3]) <= size / 2 + 1e-9, axis=-1)
-    none = np.zeros(grid.shape, dtype=bool)
-    world = PerceivedWorld(grid, none.copy(), ~inside, none.copy(), True, np.zeros((0, 3)), 0, 0)
+    scene, world, X, size, centres, inside = _unseen_box(scene, c, [c[0], c[1], top + 0.03])
     q = np.asarray(scene.q_start, dtype=float)
     params = sc.pick_plan_settings().params
     cands, _ = grasp_candidates(scene, name, params=params, q_ref=q, pre_grasps=PRE_GRASPS)
@@ -179,15 +188,7 @@ def test_an_unseen_cell_over_the_target_refuses_the_set_downs_and_is_looked_at()
     bare, name = pick_scene(sc)
     obj = bare.object(name)
     t = np.asarray(obj.X_WO_place)[:3, 3]
-    size = np.array([0.02, 0.02, 0.02])
-    X = np.eye(4)
-    X[:3, 3] = [t[0], t[1], t[2] + obj.shape.size[2] / 2 + 0.02]
-    scene = dataclasses.replace(bare, obstacles=(*bare.obstacles, Obstacle("perceived_unseen_0", Box(tuple(size)), X)))
-    grid = GridSpec(tuple(t - [0.2, 0.2, 0.1]), tuple(t + [0.2, 0.2, 0.3]), 0.01)
-    centres = grid.centres()
-    inside = np.all(np.abs(centres - X[:3, 3]) <= size / 2 + 1e-9, axis=-1)
-    none = np.zeros(grid.shape, dtype=bool)
-    world = PerceivedWorld(grid, none.copy(), ~inside, none.copy(), True, np.zeros((0, 3)), 0, 0)
+    scene, world, X, size, centres, inside = _unseen_box(bare, t, [t[0], t[1], t[2] + obj.shape.size[2] / 2 + 0.02])
     q = np.asarray(scene.q_start, dtype=float)
     params = sc.pick_plan_settings().params
     cands, _ = grasp_candidates(scene, name, params=params, q_ref=q, pre_grasps=PRE_GRASPS)
