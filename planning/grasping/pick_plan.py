@@ -329,6 +329,28 @@ def _return_home(
     return transit(cm_end, q_from, pick.q_start, pick.settings)
 
 
+def _to_pregrasp(
+    pick: _Pick, c: GraspCandidate, given: NDArray[np.float64] | None
+) -> tuple[NDArray[np.float64] | None, str]:
+    """The transit from the start to the pre-grasp, kept clear of the target by PLACED_MARGIN where it can be:
+    the way to the pre-grasp passes beside an object whose pose is an estimate (off by about as much), and the
+    open fingers must not tip it on the way. ``given`` (plan_grasp's path, planned against the exact shape) is
+    kept if it is free of the grown target, else the transit is planned against the grown target; the exact
+    shape is used (``given`` first) where the start or the pre-grasp lies within the margin or no such path is
+    found."""
+    params, s = pick.params, pick.settings
+    cm_grown = CollisionModel(inflated(pick.scene, pick.name, PLACED_MARGIN), params, finger_position=c.finger_open)
+    if not cm_grown.in_collision(pick.q_start) and not cm_grown.in_collision(c.q_pre):
+        if given is not None and path_free(cm_grown, given):
+            return given, "plan_grasp free-space path (OMPL)"
+        path, src = transit(cm_grown, pick.q_start, c.q_pre, s)
+        if path is not None:
+            return path, f"{src}, target grown by {PLACED_MARGIN * 1000:.0f} mm"
+    if given is not None:
+        return given, "plan_grasp free-space path (OMPL)"
+    return transit(CollisionModel(pick.scene, params, finger_position=c.finger_open), pick.q_start, c.q_pre, s)
+
+
 def _set_down_and_retreat(
     pick: _Pick, c: GraspCandidate, q_lift_end: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | str:
@@ -356,7 +378,7 @@ def _set_down_and_retreat(
 
 def _plan_trial(pick: _Pick, trial: _Trial) -> tuple[list[PickSegment] | None, str]:
     """The segments of the pick with the trial's grasp and a note for the message, or (None, why not)."""
-    c, cm, name, params = trial.grasp, pick.cm, pick.name, pick.params
+    c, cm, name = trial.grasp, pick.cm, pick.name
     X_TO = np.asarray(c.X_TO)
     cm.detach()
     cm.allow_touch(None)
@@ -381,12 +403,7 @@ def _plan_trial(pick: _Pick, trial: _Trial) -> tuple[list[PickSegment] | None, s
     cm.allow_touch(None)
     cm.detach()
     cm.set_finger_position(c.finger_open)
-    to_pre: NDArray[np.float64] | None
-    if trial.given:
-        to_pre, src_pre = trial.given["free"], "plan_grasp free-space path (OMPL)"
-    else:
-        cm_start = CollisionModel(pick.scene, params, finger_position=c.finger_open)
-        to_pre, src_pre = transit(cm_start, pick.q_start, c.q_pre, pick.settings)
+    to_pre, src_pre = _to_pregrasp(pick, c, trial.given.get("free"))
     if to_pre is None:
         return None, f"start -> pre-grasp: {src_pre}"
     home, src_home = _return_home(pick, c.finger_open, X_WO_p, retreat[-1])
