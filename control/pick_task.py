@@ -49,6 +49,7 @@ from kejia_arm.control.scenario import Scenario
 from kejia_arm.control.station_session import StationSession, Tracking, open_station, tracking
 from kejia_arm.control.world_view import perceived_plan_scene
 from kejia_arm.errors import InputError, ScenarioError
+from kejia_arm.planning.collision.collision_model import CollisionModel
 from kejia_arm.planning.grasping.grasps import BETWEEN_TILTS_DEG, TILTS_DEG
 from kejia_arm.planning.grasping.pick_plan import PickPlan, PickSegment, plan_pick, time_segments
 from kejia_arm.planning.grasping.placement import PLACEMENT_DRAWS, draw_placement
@@ -449,6 +450,9 @@ def prepare_pick(
                     for k in range(len(P) - 1)
                 ]
                 say("looked again from a survey pose: the pick is planned from there")
+                lead += back_to_free(plan_scene, P, scenario.gripper.open_width)
+                if len(lead) > len(P) - 1:
+                    say("the survey pose is in collision in the world seen from it: back along the survey path")
         t0 = time.perf_counter()
     prep.plan_scene = plan_scene
     q_plan = lead[-1].path[-1] if lead else q_start
@@ -486,6 +490,23 @@ def prepare_pick(
         if plan.ok:
             show_plan_in_meshcat(meshcat, plan.segments, scenario.pick_plan_settings().params, plan_scene.X_WB)
     return prep
+
+
+def back_to_free(scene: Scene, P: NDArray[np.float64], finger_position: float) -> list[PickSegment]:
+    """The legs back along the survey path ``P`` (the poses the arm looked from, in order) to its last pose free in
+    ``scene`` (the world seen from them all), where the pose it ended at is not: a look from close by may show an
+    obstacle nearer the arm than the first world did. The arm has just moved along those legs, so it moves back
+    along them (each leg reversed, "back along the survey path"). Empty where the end is free or no pose is."""
+    cm = CollisionModel(scene)
+    cm.set_finger_position(finger_position)
+    cm.allow_touch(None)
+    if not cm.in_collision(P[-1]):
+        return []
+    free = [k for k in range(len(P) - 1) if not cm.in_collision(P[k])]
+    if not free:
+        return []
+    return [PickSegment(f"survey_back_{j + 1}", P[k + 1 : k - 1 if k > 0 else None : -1], "back along the survey path")
+            for j, k in enumerate(range(len(P) - 2, free[-1] - 1, -1))]
 
 
 # ------------------------------------------------------------------ playing and judging
