@@ -175,14 +175,22 @@ def look(scenario: Scenario, scene: Any, name: str, q_start: Any, *, renderer: A
     return Sighting(est, e_p, e_y, images, cloud, time.perf_counter() - t0)
 
 
+#: An estimate from fewer of the object's points than this is looked at again from the head camera's other
+#: positions. A 4 x 4 cm box seen from above shows only its top face at ~120 points, whose edges (a few pixels
+#: each) leave the yaw loose: on cluttered_table seed 16 (its obstacles as ``bench pick --obstacles 3-8`` draws
+#: them) the first view's 122 points gave a yaw 29 deg off, the other two positions' 747 and 605 points 0 deg.
+LOOK_AGAIN_POINTS = 300
+
+
 def look_around(scenario: Scenario, scene: Any, name: str, q_start: Any) -> Sighting:
     """:func:`look` from the camera's position, then from each of ``camera.look_again_from`` in turn
-    while no view has given an estimate (the head camera moved there, looking at ``camera.target``).
+    (the head camera moved there, looking at ``camera.target``) while no view has given an estimate from
+    :data:`LOOK_AGAIN_POINTS` of the object's points or more.
 
-    Returns the first view's sighting that has an estimate, else the first view's (its status
-    stays ``not_seen`` and its message names how many views saw too little). ``view`` says which
-    view it is (0 = the camera's own position), ``views`` what each tried view found; ``wall_time``
-    is that of all of them."""
+    Returns the first view's sighting that has such an estimate, else the one whose estimate has the most
+    points, else the first view's (its status stays ``not_seen`` and its message names how many views saw
+    too little). ``view`` says which view it is (0 = the camera's own position), ``views`` what each tried
+    view found; ``wall_time`` is that of all of them."""
     import copy
     import time
 
@@ -190,17 +198,23 @@ def look_around(scenario: Scenario, scene: Any, name: str, q_start: Any) -> Sigh
     renderer = scene_renderer(scenario, scene)  # one render copy for every view: only the camera moves
     first = look(scenario, scene, name, q_start, renderer=renderer)
     tried = [_view_note(0, scenario.camera.position, first)]
-    if first.estimate.ok or scenario.camera.mount != "head":
+    if (first.estimate.ok and first.estimate.n_points >= LOOK_AGAIN_POINTS) or scenario.camera.mount != "head":
         first.views = tried
         return first
+    best = first if first.estimate.ok else None
     for k, pos in enumerate(scenario.camera.look_again_from, start=1):
         sc = copy.deepcopy(scenario)
         sc.camera.position = [float(x) for x in pos]
         s = look(sc, scene, name, q_start, renderer=renderer)
+        s.view = k
         tried.append(_view_note(k, pos, s))
-        if s.estimate.ok:
-            s.view, s.views, s.wall_time = k, tried, time.perf_counter() - t0
-            return s
+        if s.estimate.ok and (best is None or s.estimate.n_points > best.estimate.n_points):
+            best = s
+        if s.estimate.ok and s.estimate.n_points >= LOOK_AGAIN_POINTS:
+            break
+    if best is not None:
+        best.views, best.wall_time = tried, time.perf_counter() - t0
+        return best
     first.views, first.wall_time = tried, time.perf_counter() - t0
     if len(tried) > 1:
         first.estimate.message = f"{first.estimate.message}; so from every one of {len(tried)} camera positions"

@@ -661,7 +661,9 @@ def perceived_plan_scene(
     if scenario.camera.mount == "head":
         renderer = view_renderer(scenario, truth_scene)
         poses = camera_poses(scenario, scene)
-        views += rendered_views(renderer, scenario, poses[1:], q, finger_position, r0, 1.0 / 30.0)
+        # every camera position but the sighting's (``view``: the one its estimate came from)
+        others = [X for k, X in enumerate(poses) if k != getattr(sighting, "view", 0)]
+        views += rendered_views(renderer, scenario, others, q, finger_position, r0, 1.0 / 30.0)
     t_render = time.perf_counter() - t0
     t1 = time.perf_counter()
     world, seen, has_support = _world_of(scenario, scene, name, sighting.estimate, views)

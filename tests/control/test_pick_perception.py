@@ -181,3 +181,27 @@ def test_shelf_pick_places_inside_the_compartment_and_retreats() -> None:
 def test_estimate_offset_is_range_checked() -> None:
     with pytest.raises(Exception, match="estimate_offset"):
         run_pick(default_scenario(), estimate_offset=[0.5, 0.0, 0.0])
+
+
+def test_a_view_with_few_of_the_objects_points_is_looked_at_again_from_the_other_positions() -> None:
+    """40 seeded placements (table_pick, cluttered_table; seeds 1-20): the views are tried in order until one
+    estimates the object from LOOK_AGAIN_POINTS points or more, the estimate kept is the one from the most points
+    among the views tried, and it lies within 5 mm and 5 deg of the simulator's pose (the box's symmetry). About a
+    third of these placements show the box's top face only from the first position (96-297 points)."""
+    from kejia_arm.control.perceive import LOOK_AGAIN_POINTS, look_around
+    from kejia_arm.control.pick_task import pick_scene
+
+    looked_again = 0
+    for scene_name in ("table_pick", "cluttered_table"):
+        for seed in range(1, 21):
+            sc = apply_overrides(default_scenario(), [f"scene={scene_name}"])
+            sc.seed, sc.task.placement.randomize = seed, True
+            scene, name = pick_scene(sc)
+            s = look_around(sc, scene, name, scene.q_start)
+            pts = [v["points"] if v["status"] == "ok" else -1 for v in s.views]
+            assert all(p < LOOK_AGAIN_POINTS for p in pts[:-1]), (scene_name, seed, pts)
+            assert len(pts) == 1 + len(sc.camera.look_again_from) or pts[-1] >= LOOK_AGAIN_POINTS
+            assert s.estimate.ok and s.view == int(np.argmax(pts)) and s.estimate.n_points == max(pts)
+            assert s.position_error < 0.005 and math.degrees(s.yaw_error) < 5.0, (scene_name, seed)
+            looked_again += len(pts) > 1
+    assert looked_again >= 8
