@@ -279,11 +279,12 @@ def _random_placements(args, scenario, run_pick, PickStatus, scene) -> tuple[dic
     ]
     u = rd["unmodelled"]
     if u["obstacles"]:  # type: ignore[index]
+        room = float(rd["unmodelled_room"] or 0) * 1000  # type: ignore[arg-type]
+        kept = (f"keeps {room:g} mm from it" if room > 0 else "plays among them without a contact")
         lines.append(
             f"  world {rd['world']}: {u['obstacles']} unmodelled obstacles; the robot touched one in"  # type: ignore[index]
             f" {u['runs_with_robot_contact']} runs ({u['robot_contact_pairs']} pairs, deepest"  # type: ignore[index]
-            f" {float(u['deepest_penetration']) * 1000:.1f} mm); each set kept only if the all-knowing pick"
-            f" keeps {float(rd['unmodelled_room'] or 0) * 1000:g} mm from it"  # type: ignore[arg-type]
+            f" {float(u['deepest_penetration']) * 1000:.1f} mm); each set kept only if the all-knowing pick {kept}"
         )
     if pe:
         e_p = np.array([p["position_error_mm"] for p in pe])
