@@ -339,16 +339,21 @@ def _to_pregrasp(
     shape is used (``given`` first) where the start or the pre-grasp lies within the margin or no such path is
     found."""
     params, s = pick.params, pick.settings
+    mm = f"{PLACED_MARGIN * 1000:.0f} mm"
     cm_grown = CollisionModel(inflated(pick.scene, pick.name, PLACED_MARGIN), params, finger_position=c.finger_open)
     if not cm_grown.in_collision(pick.q_start) and not cm_grown.in_collision(c.q_pre):
         if given is not None and path_free(cm_grown, given):
-            return given, "plan_grasp free-space path (OMPL)"
+            return given, f"plan_grasp free-space path (OMPL), clear of the target grown by {mm}"
         path, src = transit(cm_grown, pick.q_start, c.q_pre, s)
         if path is not None:
-            return path, f"{src}, target grown by {PLACED_MARGIN * 1000:.0f} mm"
+            return path, f"{src}, target grown by {mm}"
+        exact = f"the target's exact shape (no path clear of it grown by {mm})"
+    else:
+        exact = f"the target's exact shape (the start or the pre-grasp within {mm} of it)"
     if given is not None:
-        return given, "plan_grasp free-space path (OMPL)"
-    return transit(CollisionModel(pick.scene, params, finger_position=c.finger_open), pick.q_start, c.q_pre, s)
+        return given, f"plan_grasp free-space path (OMPL), {exact}"
+    path, src = transit(CollisionModel(pick.scene, params, finger_position=c.finger_open), pick.q_start, c.q_pre, s)
+    return path, f"{src}, {exact}" if path is not None else src
 
 
 def _set_down_and_retreat(

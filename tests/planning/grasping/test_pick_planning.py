@@ -150,3 +150,47 @@ def test_an_unknown_pre_grasp_is_refused() -> None:
         grasp_candidates(scene, "red_box", pre_grasps=("sideways",))
     r = plan_grasp(scene, "red_box", pre_grasps=("sideways",))
     assert r.status == PlanStatus.INVALID_INPUT and "pre_grasps" in r.message
+
+
+def test_the_way_to_the_pre_grasp_keeps_clear_of_the_target_by_the_estimate_s_error() -> None:
+    """The pose the pick plans with is an estimate (off by millimetres), so the transit to the pre-grasp is
+    checked against the target grown by PLACED_MARGIN: on 45 seeded placements (15 on each of table_pick,
+    cluttered_table, shelf_pick) every planned ``to_pregrasp`` path is free of the target grown by 0.95 of
+    the margin (the dense check, FCL), unless its source says it fell back to the exact shape (the start or
+    pre-grasp within the margin, or no path found). plan_grasp's own path, which the pick took as it was before,
+    passes closer than that on many of the same placements (the test would fail on it)."""
+    from kejia_arm.planning.grasping.grasp_planning import plan_grasp
+    from kejia_arm.planning.grasping.pick_plan import PickPlanSettings, plan_pick
+    from kejia_arm.planning.grasping.placement import PLACED_MARGIN, draw_placement, inflated
+    from kejia_arm.planning.grasping.straight_moves import path_free
+
+    s = PickPlanSettings()
+    checked = fell_back = grazed_before = 0
+    for scene_name in ("table_pick", "cluttered_table", "shelf_pick"):
+        base = load_scene(scene_name)
+        name = str(base.default_object)
+        for seed in range(15):
+            scene = draw_placement(base, name, np.random.default_rng([seed, 13]), s.params)
+            assert scene is not None
+            q0 = np.asarray(scene.q_start, dtype=float)
+            plan = plan_pick(scene, name, q0, s)
+            if not plan.ok:
+                continue
+            seg = next(x for x in plan.segments if x.name == "to_pregrasp")
+            assert plan.candidate is not None
+            grown = CollisionModel(inflated(scene, name, 0.95 * PLACED_MARGIN), s.params,
+                                   finger_position=plan.candidate.finger_open)
+            if "exact shape" in seg.source:
+                fell_back += 1
+            else:
+                checked += 1
+                assert path_free(grown, seg.path), (scene_name, seed, seg.source)
+            pg = plan_grasp(scene, name, q0, planner=s.planner, timeout=s.planning_timeout, seed=s.seed,
+                            lift_height=s.lift_height, params=s.params)
+            if pg.ok and pg.grasp is not None:
+                free = np.asarray(next(x for x in pg.segments if x.name == "free").path)
+                old = CollisionModel(inflated(scene, name, 0.95 * PLACED_MARGIN), s.params,
+                                     finger_position=pg.grasp.finger_open)
+                grazed_before += not path_free(old, free)
+    assert checked >= 35 and fell_back <= 6
+    assert grazed_before >= 5
