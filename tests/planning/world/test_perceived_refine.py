@@ -236,3 +236,24 @@ def test_footprint_carving_reads_only_its_window_of_the_whole_smoothed_image(gat
             want[i] = d[v - r : v + r + 1, u - r : u + r + 1][disk].min() - zc > 0.004 + half
         np.testing.assert_array_equal(got, want)
         assert 0 < want.sum() < len(want)
+
+
+def test_disk_minimum_is_scipys_footprint_filter_bit_for_bit() -> None:
+    """_disk_minimum (the disk's least value by rows) on seeded images of every shape from one pixel up, with
+    readings and holes (0), and every radius the refinement uses (and past an image's size): exactly
+    ``scipy.ndimage.minimum_filter`` with the disk footprint and a border of zeros."""
+    from scipy.ndimage import minimum_filter
+
+    from kejia_arm.planning.world.unseen_refine import _disk_minimum
+
+    rng = np.random.default_rng(613)
+    for _ in range(400):
+        h, w = (int(x) for x in rng.integers(1, 70, 2))
+        d = rng.uniform(0.2, 2.0, (h, w))
+        d[rng.random((h, w)) < 0.25] = 0.0
+        if rng.random() < 0.3:  # some values below the border's 0 too
+            d -= 0.5
+        r = int(rng.integers(0, P.REFINE_MAX_RADIUS + 3))
+        yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+        want = minimum_filter(d, footprint=(xx * xx + yy * yy) <= r * r, mode="constant", cval=0.0)
+        np.testing.assert_array_equal(_disk_minimum(d, r), want, err_msg=f"{h} x {w}, r {r}")
