@@ -25,17 +25,31 @@ def neighbour_readings(
     and where it has none) and whether it is a reading within ``gate`` (m) of the pixel's own."""
     z = np.asarray(depth, dtype=float)
     ok = np.isfinite(z) & (z > 0)
-    zz = np.where(ok, z, 0.0)
     h, w = z.shape
     pad = np.zeros((h + 2, w + 2))
-    pad[1:-1, 1:-1] = zz
+    np.copyto(pad[1:-1, 1:-1], z, where=ok)  # zz: the readings, 0 where none
     okp = np.zeros((h + 2, w + 2), dtype=bool)
     okp[1:-1, 1:-1] = ok
-    out = []
-    for dr in range(3):
-        for dc in range(3):
-            n = pad[dr : dr + h, dc : dc + w]
-            out.append((dr, dc, n, okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)))
+    # whether two readings lie within the gate is the same seen from either: |a - b| is |b - a| bit for bit, so each
+    # of the four offsets (dr, dc) = (1, 2), (2, 0), (2, 1), (2, 2) gives its opposite too (one difference a pair of
+    # pixels), made in place in one buffer
+    use: dict[tuple[int, int], NDArray[np.bool_]] = {(1, 1): ok & (0.0 <= gate)}
+    buf = np.empty((h + 1, w + 2))
+    close = np.empty((h + 1, w + 2), dtype=bool)
+    for a, b in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        # padded positions q (rows r0.., cols c0..) of both the pixels and their neighbours at -(a, b); each
+        # compared with its neighbour q + (a, b)
+        r0, c0 = 1 - a, min(1, 1 - b)
+        nr, nc = h + 1 - r0, max(w, w - b) + 1 - c0
+        d, c = buf[:nr, :nc], close[:nr, :nc]
+        np.subtract(pad[r0 + a : r0 + a + nr, c0 + b : c0 + b + nc], pad[r0 : r0 + nr, c0 : c0 + nc], out=d)
+        np.abs(d, out=d)
+        np.less_equal(d, gate, out=c)
+        # the pixel p's neighbour at (a, b): q = p + 1; at -(a, b): q = p + 1 - (a, b)
+        use[(1 + a, 1 + b)] = okp[1 + a : 1 + a + h, 1 + b : 1 + b + w] & c[1 - r0 : 1 - r0 + h, 1 - c0 : 1 - c0 + w]
+        use[(1 - a, 1 - b)] = (okp[1 - a : 1 - a + h, 1 - b : 1 - b + w]
+                               & c[1 - a - r0 : 1 - a - r0 + h, 1 - b - c0 : 1 - b - c0 + w])
+    out = [(dr, dc, pad[dr : dr + h, dc : dc + w], use[(dr, dc)]) for dr in range(3) for dc in range(3)]
     return z, ok, out
 
 

@@ -1,0 +1,54 @@
+"""The 3 x 3 neighbour windows of a depth image (:func:`~kejia_arm.planning.world.depth_readings.neighbour_readings`),
+which the smoothing and the lone-reading test read: each pair of neighbours compared once (the gate's test is the
+same seen from either pixel). The reference is the window-by-window version it replaced, kept here."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kejia_arm.planning.world.depth_readings import neighbour_readings
+
+
+def _reference(depth: np.ndarray, gate: float):
+    """Every offset's neighbour and gate test made on its own (the version before the pairs were shared)."""
+    z = np.asarray(depth, dtype=float)
+    ok = np.isfinite(z) & (z > 0)
+    zz = np.where(ok, z, 0.0)
+    h, w = z.shape
+    pad = np.zeros((h + 2, w + 2))
+    pad[1:-1, 1:-1] = zz
+    okp = np.zeros((h + 2, w + 2), dtype=bool)
+    okp[1:-1, 1:-1] = ok
+    out = []
+    for dr in range(3):
+        for dc in range(3):
+            n = pad[dr : dr + h, dc : dc + w]
+            out.append((dr, dc, n, okp[dr : dr + h, dc : dc + w] & (np.abs(n - zz) <= gate)))
+    return z, ok, out
+
+
+def test_neighbour_readings_are_the_window_by_window_ones_bit_for_bit() -> None:
+    """Seeded images of every shape from one pixel (readings rounded so that many pairs lie exactly at the gate;
+    NaN, inf, 0 and negative pixels), gates 0, small, large, negative and NaN: the image, its valid pixels and every
+    offset's neighbour readings and gate test exactly the reference's, in its order."""
+    rng = np.random.default_rng(77)
+    exact = 0
+    for _ in range(600):
+        h, w = (int(x) for x in rng.integers(1, 40, 2))
+        z = np.round(rng.uniform(-0.1, 1.0, (h, w)), int(rng.integers(1, 4)))
+        m = rng.random((h, w))
+        z[m < 0.1] = np.nan
+        z[(m >= 0.1) & (m < 0.15)] = np.inf
+        z[(m >= 0.15) & (m < 0.25)] = 0.0
+        gate = float(rng.choice([0.0, 0.005, 0.01, 0.1, -0.01, np.nan]))
+        got, want = neighbour_readings(z, gate), _reference(z, gate)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+        assert [x[:2] for x in got[2]] == [x[:2] for x in want[2]]
+        for (dr, dc, n, use), (_, _, n_ref, use_ref) in zip(got[2], want[2], strict=True):
+            np.testing.assert_array_equal(n, n_ref, err_msg=f"{h} x {w}, offset {dr, dc}")
+            np.testing.assert_array_equal(use, use_ref, err_msg=f"{h} x {w}, gate {gate}, offset {dr, dc}")
+        # pairs exactly at the gate (rounded readings), where a difference taken the other way round would show
+        zz = np.where(got[1], z, 0.0)
+        exact += int(np.sum(np.abs(np.diff(zz, axis=1)) == gate))
+    assert exact > 100
