@@ -78,6 +78,8 @@ POINT_MARGIN_EXTRA = 0.001
 PIECE_SHARE = 0.5
 #: Grids of voxels this size or smaller (m) are read at a quarter of a voxel's spacing (:func:`_stride`).
 FINE_STRIDE_VOXEL = 0.01
+#: At most this many shapes, :func:`_near_any` finds each one's slab of points by comparing x, not by a sort.
+FEW_SHAPES = 4
 #: Colour of the perceived obstacles in pictures and recordings.
 PERCEIVED_COLOR = (0.9, 0.6, 0.1, 0.5)
 
@@ -250,14 +252,31 @@ def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], marg
     whole = bool(keep.all())  # (a shape as large as the support often reaches every point: nothing to cut)
     sub = None if whole else np.flatnonzero(keep)
     pts = points if sub is None else points[sub]
-    # the points sorted by x once: each shape's distances are computed only in the slab of x its reach sphere spans
-    # (widened, so that every point the sphere's test would pass lies in it); points already in that order (a
-    # grid's voxel centres) are read in place, each slab a slice
+    # each shape's distances are computed only in the slab of x its reach sphere spans (widened, so that every point
+    # the sphere's test would pass lies in it): for many shapes the points are sorted by x once, each slab then a
+    # slice (points already in that order, a grid's voxel centres, are read in place); for a few shapes each slab
+    # is found by comparing x (a sort of many points costs more than a few passes over them). The same points
+    # either way: those with x in [lo, hi) of each slab.
     x = pts[:, 0]
     in_order = x.size < 2 or bool(np.all(x[1:] >= x[:-1]))
+    hit = near if sub is None else np.zeros(pts.shape[0], dtype=bool)  # which of pts are near, found so far
+    if not in_order and len(spheres) <= FEW_SHAPES:
+        for shape, Xa, m, reach in spheres:
+            slack = 1e-9 * (reach + abs(float(Xa[0, 3]))) + 1e-12
+            lo, hi = Xa[0, 3] - reach - slack, Xa[0, 3] + reach + slack
+            cand = np.flatnonzero((x >= lo) & (x < hi) & ~hit)
+            if cand.size == 0:
+                continue
+            q = pts[cand] - Xa[:3, 3]
+            d2 = np.einsum("ij,ij->i", q, q)
+            rows = cand[d2 <= reach * reach]
+            if rows.size:
+                hit[rows[shape_distance(pts[rows], shape, Xa) <= m]] = True
+        if sub is not None:
+            near[sub[hit]] = True
+        return near
     order = None if in_order else np.argsort(x, kind="stable")
     xs = x if order is None else x[order]
-    hit = near if sub is None else np.zeros(pts.shape[0], dtype=bool)  # which of pts are near, found so far
     for shape, Xa, m, reach in spheres:
         slack = 1e-9 * (reach + abs(float(Xa[0, 3]))) + 1e-12
         a, b = np.searchsorted(xs, [Xa[0, 3] - reach - slack, Xa[0, 3] + reach + slack], side="left")
