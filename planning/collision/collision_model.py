@@ -141,8 +141,12 @@ def _object_spheres(shape: Shape) -> tuple[tuple[NDArray[np.float64], NDArray[np
 _ENV_IDS = itertools.count()
 
 
-@dataclass
+@dataclass(slots=True)
 class _Env:
+    """One environment object (an obstacle or a graspable object): its shape and pose in W, its culling shape's kind,
+    half sizes and centre offset, and its FCL objects (made when first asked for). With slots: a perceived world's
+    thousands of boxes make one object each (no instance dict), which the garbage collector then tracks once."""
+
     name: str
     shape: Shape
     X_WG: NDArray[np.float64]
@@ -273,8 +277,8 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
                 self._add_env(ob.name, ob.shape, ob.X_WG)
             else:  # what _add_env makes of a box (cull_shape: kind 0, half the size, no offset), filled in directly
                 e = new(_Env)
-                e.__dict__.update(name=ob.name, shape=ob.shape, X_WG=np.asarray(ob.X_WG, dtype=float), kind=0, half=h,
-                                  off=zero.copy(), mesh=False, uid=next(_ENV_IDS), _geom=None, _obj=None)
+                e.name, e.shape, e.X_WG, e.kind, e.half = ob.name, ob.shape, np.asarray(ob.X_WG, dtype=float), 0, h
+                e.off, e.mesh, e.uid, e._geom, e._obj = zero.copy(), False, next(_ENV_IDS), None, None
                 self._env.append(e)
         self._env_manager = None
         for o in scene.objects:

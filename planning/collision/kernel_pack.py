@@ -133,10 +133,11 @@ def _new_obstacle_tables(
     model: CollisionModel, envs: list[Any]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     E = len(envs)
-    X_WG = np.stack([e.X_WG for e in envs])
-    off = np.stack([e.off for e in envs])
+    # np.array of a list of equal-shaped arrays: np.stack's result, at half its cost for thousands of small ones
+    X_WG = np.array([e.X_WG for e in envs], dtype=np.float64)
+    off = np.array([e.off for e in envs], dtype=np.float64)
     kind = np.array([e.kind for e in envs])
-    half = np.stack([e.half for e in envs])
+    half = np.array([e.half for e in envs], dtype=np.float64)
     mesh = np.array([e.mesh for e in envs])
     R_WC = X_WG[:, :3, :3]
     p_WC = X_WG[:, :3, 3] + np.einsum("eij,ej->ei", R_WC, off)

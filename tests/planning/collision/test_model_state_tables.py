@@ -61,7 +61,10 @@ def test_many_boxes_enter_the_environment_as_one_by_one(rng: np.random.Generator
         kind, half, off = cull_shape(o.shape)
         assert (e.name, e.shape, e.kind, e.mesh) == (o.name, o.shape, kind, False)
         assert np.array_equal(e.half, half) and np.array_equal(e.off, off) and np.array_equal(e.X_WG, o.X_WG)
-        assert vars(e).keys() == vars(model._env[-1]).keys() and e._geom is None and e._obj is None
+        # every field set, as the constructor sets them (a slot left unset would raise here)
+        assert all(hasattr(e, f.name) for f in dataclasses.fields(e))
+        assert isinstance(e.half, np.ndarray) and isinstance(e.off, np.ndarray) and isinstance(e.uid, int)
+        assert e._geom is None and e._obj is None
     assert len({e.uid for e in model._env}) == len(model._env)
     keys = kernel_pack._row_keys(model._env, model.X_WB.tobytes())
     names = [e.name for e in model._env]
