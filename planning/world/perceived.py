@@ -30,10 +30,10 @@ The depth readings (:class:`~kejia_arm.planning.world.depth_readings._Readings`,
 unseen voxels' refinement (:func:`~kejia_arm.planning.world.unseen_refine.refine_unseen`) have modules of their own;
 the names are imported here too.
 
-Size: past the layout's 800 lines (about 820, 12-25) by the exact column-wise distances and the in-order slab reads
-that keep the self-filter's and the accounted-space tests' cost down; the grid, its filters, the carving, the
-distance field and the box decomposition work on the same arrays in one pass. The next part to move out is the
-box decomposition (``obstacles``, ``_merge_runs``) into a module of its own.
+Size: past the layout's 800 lines (about 850 in session 13) by the exact column-wise distances, the in-order slab
+reads and the few-shape slabs that keep the self-filter's and the accounted-space tests' cost down; the grid, its
+filters, the carving, the distance field and the box decomposition work on the same arrays in one pass. The next
+part to move out is the box decomposition (``obstacles``, ``_merge_runs``) into a module of its own.
 """
 
 from __future__ import annotations
