@@ -285,6 +285,18 @@ def test_near_any_is_every_shape_measured_at_every_point(seed: int) -> None:
                  else Sphere(size / 2))
         shapes.append((shape, X, float(rng.uniform(0.0, 0.03))) if rng.random() < 0.5 else (shape, X))
     margin = float(rng.uniform(0.0, 0.03))
+    if seed % 2 == 0:
+        # shuffled points also filling each shape's reach sphere (its shell near the bound most densely), so that the
+        # points at the ends of each shape's slab of x are there to be found
+        from kejia_arm.planning.world.scene import bounding_radius
+
+        extra = []
+        for e in shapes:
+            reach = bounding_radius(e[0]) + (e[2] if len(e) > 2 else margin)
+            u = rng.normal(size=(4000, 3))
+            u /= np.linalg.norm(u, axis=1)[:, None]
+            extra.append(e[1][:3, 3] + u * reach * rng.uniform(0.8, 1.0, (4000, 1)) ** 0.3)
+        p = rng.permutation(np.concatenate([p, *extra]))
     want = np.zeros(p.shape[0], dtype=bool)
     for e in shapes:
         want |= shape_distance(p, e[0], e[1]) <= (e[2] if len(e) > 2 else margin)
