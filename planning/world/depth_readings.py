@@ -124,9 +124,16 @@ class _Readings:
         own_ok = ok[at]
         own = np.where(own_ok, z[at], 0.0)
 
+        # whether the row (column) one before and one after each pixel's lies in the image (its own always does)
+        rows_in = {-1: r >= 1, 0: None, 1: r < h - 1}
+        cols_in = {-1: c >= 1, 0: None, 1: c < w - 1}
+
         def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
             q = at + (dr * w + dc)
-            n_ok = np.take(ok, q, mode="clip") & (r + dr >= 0) & (r + dr < h) & (c + dc >= 0) & (c + dc < w)
+            n_ok = np.take(ok, q, mode="clip")
+            for inside in (rows_in[dr], cols_in[dc]):
+                if inside is not None:
+                    n_ok &= inside
             return np.where(n_ok, np.take(z, q, mode="clip"), 0.0), n_ok
 
         return np.where(own_ok, self._sums(own, own_ok, neighbour), z[at])

@@ -52,3 +52,33 @@ def test_neighbour_readings_are_the_window_by_window_ones_bit_for_bit() -> None:
         zz = np.where(got[1], z, 0.0)
         exact += int(np.sum(np.abs(np.diff(zz, axis=1)) == gate))
     assert exact > 100
+
+
+def test_readings_at_any_pixels_are_the_whole_images_smoothing() -> None:
+    """The build's readings made only where asked (_Readings.depth_at: pixels gathered one by one, the border's among
+    them, and smooth_lattice: every stride-th one by slices) are smooth_depth's of the whole image, bit for bit."""
+    from types import SimpleNamespace
+
+    from kejia_arm.planning.world.depth_readings import _Readings, smooth_depth
+
+    rng = np.random.default_rng(78)
+    for _ in range(150):
+        h, w = (int(x) for x in rng.integers(1, 30, 2))
+        z = np.round(rng.uniform(0.3, 0.32, (h, w)), 3)
+        m = rng.random((h, w))
+        z[m < 0.1] = np.nan
+        z[(m >= 0.1) & (m < 0.2)] = 0.0
+        gate = float(rng.choice([0.002, 0.005, 0.01]))
+        want = smooth_depth(z, gate)
+        view = SimpleNamespace(depth=z)
+        rd = _Readings(view, gate)  # type: ignore[arg-type]
+        rows, cols = np.nonzero(np.ones((h, w), dtype=bool))
+        border = (rows == 0) | (rows == h - 1) | (cols == 0) | (cols == w - 1)
+        some = rng.random(rows.size) < 0.5
+        pick = np.flatnonzero(border | some)
+        np.testing.assert_array_equal(rd.depth_at(rows[pick], cols[pick]), want[rows[pick], cols[pick]])
+        rd2 = _Readings(view, gate)  # type: ignore[arg-type]
+        stride = int(rng.integers(1, 4))
+        lr, lc, lz = rd2.lattice(stride)
+        np.testing.assert_array_equal(lz, want[lr, lc])
+        np.testing.assert_array_equal(rd2.depth_at(rows, cols), want.ravel())
