@@ -248,7 +248,9 @@ class PerceivedSettings:
     planner gets those as shapes). ``depth_tol`` (m): how far beyond a voxel a reading must lie for the ray to have
     passed it. ``unseen_occupied``: unseen space blocks. ``unseen_split``: the finer grids' unseen voxels are parted in
     that many sub-cells an edge and carved again with ``fine_depth_tol`` (m) in place of ``depth_tol`` (1 = off;
-    :func:`~kejia_arm.planning.world.perceived.refine_unseen`). ``look_after_place``, ``survey_walk``: docs/pick.md."""
+    :func:`~kejia_arm.planning.world.perceived.refine_unseen`). ``look_after_place``, ``survey_walk``: docs/pick.md.
+    ``fit_planes``: large flat surfaces besides the support (a shelf's boards and walls) are each modelled as one
+    thin box and replaced as the support is (:mod:`kejia_arm.planning.world.planes`); false: they stay voxels."""
 
     voxel: float = 0.02
     fine_voxel: float = 0.01
@@ -263,6 +265,7 @@ class PerceivedSettings:
     unseen_occupied: bool = True
     look_after_place: bool = True
     survey_walk: bool = True
+    fit_planes: bool = True
 
 
 @dataclass

@@ -40,6 +40,7 @@ from kejia_arm.planning.world.perceived import (
     refine_unseen,
     shape_distance,
 )
+from kejia_arm.planning.world.planes import THIN_CELL, Board, accounted_shape, find_boards, thin_points
 from kejia_arm.planning.world.scene import Box, Obstacle, Scene, Shape, bounding_radius
 from kejia_arm.planning.world.unmodelled import NAME_PREFIX as UNMODELLED_PREFIX
 
@@ -580,6 +581,56 @@ def fine_boxes(
     return out
 
 
+#: every how many pixels the views are read for the boards (:func:`board_boxes`)
+BOARD_STRIDE = 8
+#: how near (m) the support plane, or the target's and the other objects' shapes, a point is left out of the boards'
+BOARD_CLEAR = 0.02
+#: colour of the board boxes in pictures
+BOARD_COLOR = (0.5, 0.4, 0.3, 0.8)
+
+
+def board_boxes(
+    views: list[DepthView], grid: GridSpec, estimate: Any, replace: list[tuple[Shape, NDArray[np.float64], float]],
+    robot_margin: float,
+) -> list[Board]:
+    """The large flat surfaces the views show inside ``grid`` (5 cm wider each side), besides the support:
+    :func:`~kejia_arm.planning.world.planes.find_boards` on every view's points (every :data:`BOARD_STRIDE`-th
+    pixel, one a :data:`~kejia_arm.planning.world.planes.THIN_CELL` cube) less those within :data:`BOARD_CLEAR` of
+    the estimate's support plane or of a ``replace`` shape (the target, the other objects, the support box) and
+    those within ``robot_margin`` of the arm's shapes of their view."""
+    lo, hi = np.asarray(grid.lo) - 0.05, np.asarray(grid.hi) + 0.05
+    pts, view_of = [], []
+    for k, v in enumerate(views):
+        p = v.points(BOARD_STRIDE)
+        p = p[np.all((p >= lo) & (p <= hi), axis=1)]
+        pts.append(p)
+        view_of.append(np.full(len(p), k))
+    if not pts:
+        return []
+    p, vk = np.concatenate(pts), np.concatenate(view_of)
+    keep = thin_points(p, THIN_CELL)
+    p, vk = p[keep], vk[keep]
+    plane = getattr(estimate, "plane", None)
+    if plane is not None and len(p):
+        n = np.asarray(plane[:3], dtype=float)
+        far = np.abs(p @ n + float(plane[3])) / float(np.linalg.norm(n)) > BOARD_CLEAR
+        p, vk = p[far], vk[far]
+    for shape, X, _m in replace:
+        if len(p):
+            far = shape_distance(p, shape, X) > BOARD_CLEAR
+            p, vk = p[far], vk[far]
+    for k, v in enumerate(views):
+        mine = np.flatnonzero(vk == k)
+        on_arm = np.zeros(len(mine), dtype=bool)
+        for shape, X_G in v.robot:
+            if len(mine):
+                on_arm |= shape_distance(p[mine], shape, X_G) <= robot_margin
+        vk[mine[on_arm]] = -1
+    p, vk = p[vk >= 0], vk[vk >= 0]
+    eyes = np.array([v.X_WC[:3, 3] for v in views])
+    return find_boards(p, eyes[vk])
+
+
 def _world_of(
     scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
     was_at: tuple[NDArray[np.float64], ...] = (), drop_outliers: bool = True,
@@ -589,7 +640,8 @@ def _world_of(
     unchanged scene) with the target (its estimated pose in ``scene``, and each of the poses
     ``was_at`` it stood at in earlier views), the scene's other objects and the support replaced, the finer grids'
     unseen voxels carved again in sub-cells (:func:`~kejia_arm.planning.world.perceived.refine_unseen`); its
-    obstacles (the support box first)."""
+    obstacles (the support box first, then the boards of :func:`board_boxes` with ``perceived.fit_planes``, each
+    replaced as the support is)."""
     s = scenario.perceived
     if drop_outliers:
         from kejia_arm.control.depth_outliers import drop_seen_through
@@ -606,9 +658,13 @@ def _world_of(
     support = support_box(est, views, 0.01, robot_margin=s.robot_margin)
     if support is not None:
         replace.append((support[0], support[1], s.replace_margin))
+    grid = grid_for(scenario, scene, support, obj.X_WO, views)
+    boards = board_boxes(views, grid, est, replace, s.robot_margin) if s.fit_planes else []
+    h = grid.voxel * np.sqrt(3.0) / 2.0  # the coarse voxel's half-diagonal (the fine grids' is smaller)
+    replace += [(*accounted_shape(b, s.replace_margin, h), s.replace_margin) for b in boards]
     kw: dict[str, Any] = dict(robot_margin=s.robot_margin, replace=replace, replace_margin=s.replace_margin,
                               depth_tol=s.depth_tol, unseen_occupied=s.unseen_occupied)
-    world = build_perceived_world(views, grid_for(scenario, scene, support, obj.X_WO, views), **kw)
+    world = build_perceived_world(views, grid, **kw)
     fine: list[PerceivedWorld] = []
     if s.fine_voxel > 0:
         for lo, hi in fine_boxes(world.grid, [obj.X_WO[:3, 3], obj.X_WO_place[:3, 3], *[X[:3, 3] for X in was_at]]):
@@ -622,6 +678,7 @@ def _world_of(
     seen: tuple[Obstacle, ...] = world.obstacles()
     for k, f in enumerate(fine):
         seen += f.obstacles(f"perceived_fine{k}")
+    seen = (*[Obstacle(f"perceived_board{k}", b.box, b.X, BOARD_COLOR) for k, b in enumerate(boards)], *seen)
     if support is not None:
         seen = (Obstacle("perceived_support", support[0], support[1], (0.5, 0.4, 0.3, 1.0)), *seen)
     return world, seen, support is not None

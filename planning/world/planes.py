@@ -1,0 +1,307 @@
+"""Large flat surfaces in a point cloud, each modelled as one thin box: a shelf's boards and walls.
+
+A perceived world made of voxels puts a board's face up to a cell in front of where it is (a voxel holding a
+point of the face blocks whole). :func:`find_boards` finds the points of flat, large, well-filled patches and
+gives each patch a :class:`~kejia_arm.planning.world.scene.Box` whose *face* lies on the fitted plane, moved
+toward the cameras that saw it by the fit's spread, and which reaches :data:`BOARD_THICKNESS` behind it (less
+where the patch's other face was seen too, see below). The caller hands such boxes to the planner as modelled
+geometry and removes their points from the voxel world, as it does with the support surface.
+
+Steps (numpy and scipy only; the caller passes strided points, a few thousand to a few tens of thousands):
+
+1. **Hypotheses** (RANSAC, on the points thinned to one a :data:`THIN_CELL` cube, at most
+   :data:`MAX_POINTS` of them): a seed point and two drawn within :data:`SAMPLE_RADIUS` of it give a plane;
+   the one with the most points within :data:`INLIER_TOL` wins, and is refitted to those points by least squares
+   (the smallest singular vector of the centred points) and its inliers taken again.
+2. **Patch**: the inliers in the plane's coordinates (axes: their principal directions) are binned in cells of
+   :data:`CELL`; the largest 8-connected set of occupied cells is the patch. It is kept when both of its extents
+   are at least ``min_extent`` and its cells fill at least ``min_fill`` of its bounding rectangle. Kept or not,
+   its points leave the pool, and the next plane is sought among the rest, up to ``max_planes`` patches kept
+   (and ``2 max_planes + 4`` tried).
+3. **Front**: the patch's normal is turned toward the cameras that saw its points (the majority of the points'
+   ``eyes``: a face is only seen from its front side).
+4. **Box**: in the plane, the patch's points' bounding rectangle; the face at the fitted plane moved forward by
+   the patch's residual spread (RMS, at least :data:`MIN_OFFSET`): with zero-mean depth noise the real face lies
+   behind the box's face. Behind it the box reaches :data:`BOARD_THICKNESS`, except where another kept patch
+   faces the opposite way, overlaps it in the plane and lies within that thickness behind it (a board seen from
+   both sides): the box then reaches that patch's face, so the two boxes together fill the board and neither
+   sticks out of the other side.
+
+:func:`accounted_shape` gives the shape to pass to the perceived world's ``replace`` so that the space the build
+counts as accounted for (the shape grown by the margin and a voxel's half-diagonal) stays inside the box where
+the box is thick enough.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from kejia_arm.errors import InputError
+from kejia_arm.planning.world.scene import Box
+
+#: distance (m) from a plane hypothesis within which a point is its inlier (the camera's depth noise at 1-1.5 m
+#: is 2-4 mm, one sigma)
+INLIER_TOL = 0.008
+#: radius (m) round a hypothesis' seed point the other two points are drawn within
+SAMPLE_RADIUS = 0.08
+#: hypotheses drawn for each plane sought
+HYPOTHESES = 48
+#: edge (m) of the cubes the points are thinned to one in before the search (:func:`thin_points`)
+THIN_CELL = 0.02
+#: most points searched (more: a seeded draw of that many)
+MAX_POINTS = 8_000
+#: edge (m) of the cells a patch's inliers are binned in for its connected set and fill
+CELL = 0.04
+#: least in-plane extent (m), both ways, of a patch kept as a board
+MIN_EXTENT = 0.12
+#: least share of its bounding rectangle a patch's cells fill
+MIN_FILL = 0.6
+#: most patches kept
+MAX_PLANES = 8
+#: least points of a patch (fewer: the search stops)
+MIN_POINTS = 60
+#: how far (m) behind its face a board's box reaches when its other side is not seen
+BOARD_THICKNESS = 0.04
+#: least forward move (m) of a box's face from its fitted plane
+MIN_OFFSET = 0.001
+#: most angle (deg) between a patch's normal and the opposite of another's for the two to be one board's faces
+PAIR_ANGLE_DEG = 5.0
+
+
+@dataclass(frozen=True)
+class Board:
+    """One kept patch: its box and pose (box frame: x, y in the plane, z the front normal; the face at local
+    ``z = +size[2] / 2``), the fitted plane (``normal``, unit, toward the front, and ``offset``: a point ``p`` of
+    the plane has ``normal @ p + offset == 0``), the residuals' RMS ``spread`` (m), the in-plane ``extent``
+    (m, 2), the ``fill`` and the ``points`` it holds."""
+
+    box: Box
+    X: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    offset: float
+    spread: float
+    extent: tuple[float, float]
+    fill: float
+    points: int
+
+
+def _axes(p: NDArray[np.float64], n: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Two unit axes (2, 3) in the plane of normal ``n``, the second ``n x`` the first: the sides of the smallest
+    rectangle holding ``p`` projected on the plane (one side lies along an edge of their convex hull)."""
+    ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(n, ref)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    ab = p @ np.column_stack([e1, e2])
+    try:
+        hull = ab[ConvexHull(ab).vertices]
+    except QhullError:  # all on a line
+        hull = ab
+    edges = np.roll(hull, -1, axis=0) - hull
+    ang = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
+    c, s = np.cos(ang), np.sin(ang)
+    u = hull @ np.vstack([c, s])  # (hull, angles): along each candidate side
+    v = hull @ np.vstack([-s, c])
+    area = (u.max(axis=0) - u.min(axis=0)) * (v.max(axis=0) - v.min(axis=0))
+    k = int(np.argmin(area))
+    x = c[k] * e1 + s[k] * e2
+    return np.vstack([x, np.cross(n, x)])
+
+
+def _principal_axes(p: NDArray[np.float64], n: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Two unit axes (2, 3) in the plane of normal ``n``: the principal directions of ``p`` in it (cheaper than
+    :func:`_axes`; for binning a patch)."""
+    ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(n, ref)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    ab = p @ np.column_stack([e1, e2])
+    _, vec = np.linalg.eigh(np.cov(ab.T) if len(ab) > 2 else np.eye(2))
+    x = vec[0, 1] * e1 + vec[1, 1] * e2
+    return np.vstack([x, np.cross(n, x)])
+
+
+def _patch(p: NDArray[np.float64], n: NDArray[np.float64]) -> tuple[NDArray[np.int64], float]:
+    """The largest 8-connected set of :data:`CELL` cells of the (inlier) points ``p`` binned in the plane of
+    normal ``n``: the indices of its points and the fill of its cells' bounding rectangle."""
+    ab = p @ _principal_axes(p, n).T
+    cell = np.floor((ab - ab.min(axis=0)) / CELL).astype(np.int64)
+    dims = cell.max(axis=0) + 1
+    occ = np.zeros((int(dims[0]), int(dims[1])), dtype=bool)
+    occ[cell[:, 0], cell[:, 1]] = True
+    lab, k = ndimage.label(occ, structure=np.ones((3, 3), dtype=bool))
+    if k == 0:
+        return np.zeros(0, dtype=np.int64), 0.0
+    sizes = np.bincount(lab.ravel())[1:]
+    best = int(np.argmax(sizes)) + 1
+    mine = np.flatnonzero(lab[cell[:, 0], cell[:, 1]] == best)
+    cells = np.argwhere(lab == best)
+    span = cells.max(axis=0) - cells.min(axis=0) + 1
+    return mine, float(sizes[best - 1]) / float(span[0] * span[1])
+
+
+def thin_points(points: NDArray[np.float64], cell: float) -> NDArray[np.int64]:
+    """The indices (ascending) of the first of ``points`` (n, 3) in each cube of edge ``cell`` (m) of a grid at the
+    origin: one point a cell, whatever the views' overlap."""
+    if len(points) == 0:
+        return np.zeros(0, dtype=np.int64)
+    ijk = np.floor(np.asarray(points) / cell).astype(np.int64)
+    ijk -= ijk.min(axis=0)
+    dims = ijk.max(axis=0) + 1
+    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]  # one integer a cell (sorts faster than rows)
+    _, first = np.unique(key, return_index=True)
+    return np.sort(first)
+
+
+def _fit(p: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    """The least-squares plane of ``p``: unit normal and offset (``n @ x + d == 0``)."""
+    c = p.mean(axis=0)
+    _, _, vt = np.linalg.svd(p - c, full_matrices=False)
+    n = vt[2]
+    return n, -float(n @ c)
+
+
+def find_boards(
+    points: NDArray[np.float64],
+    eyes: NDArray[np.float64],
+    *,
+    min_extent: float = MIN_EXTENT,
+    min_fill: float = MIN_FILL,
+    max_planes: int = MAX_PLANES,
+    thickness: float = BOARD_THICKNESS,
+    seed: int = 0,
+) -> list[Board]:
+    """The large flat patches of ``points`` (n, 3; m, W) as boxes (see the module docstring); ``eyes`` (n, 3) is
+    the position of the camera each point was seen from (one row for all points is also accepted). ``seed``
+    seeds the hypotheses' draws (the answer is repeatable)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    e = np.asarray(eyes, dtype=float).reshape(-1, 3)
+    if len(e) == 1:
+        e = np.broadcast_to(e, p.shape)
+    if e.shape != p.shape:
+        raise InputError(f"find_boards needs one eye a point: {len(e)} eyes for {len(p)} points")
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(e))):
+        raise InputError("find_boards needs finite points and eyes")
+    for name, v, lo, hi in (("min_extent", min_extent, 0.01, 5.0), ("min_fill", min_fill, 0.0, 1.0),
+                            ("thickness", thickness, 0.001, 0.5)):
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise InputError(f"{name} {v!r} is outside [{lo}, {hi}]")
+    rng = np.random.default_rng(seed)
+    first = thin_points(p, THIN_CELL)
+    p, e = p[first], e[first]
+    if len(p) > MAX_POINTS:
+        keep = np.sort(rng.choice(len(p), MAX_POINTS, replace=False))
+        p, e = p[keep], e[keep]
+    found: list[tuple[NDArray[np.float64], float, float, NDArray[np.float64], NDArray[np.float64], float, int]] = []
+    alive = np.ones(len(p), dtype=bool)
+    tree = cKDTree(p) if len(p) >= MIN_POINTS else None
+    tries = 0
+    while tree is not None and len(found) < max_planes and tries < 2 * max_planes + 4:
+        tries += 1
+        pool = np.flatnonzero(alive)
+        if len(pool) < MIN_POINTS:
+            break
+        q = p[pool]
+        seeds = pool[rng.integers(0, len(pool), HYPOTHESES)]
+        # per seed, two points drawn among those still in the pool within SAMPLE_RADIUS of it
+        trip = []
+        for s_, ball in zip(seeds, tree.query_ball_point(p[seeds], SAMPLE_RADIUS), strict=True):
+            cand = np.asarray(ball, dtype=np.int64)
+            cand = cand[alive[cand]]
+            if len(cand) >= 3:
+                trip.append((s_, *rng.choice(cand, 2, replace=False)))
+        if not trip:
+            break
+        t3 = np.array(trip)
+        nv = np.cross(p[t3[:, 1]] - p[t3[:, 0]], p[t3[:, 2]] - p[t3[:, 0]])
+        norm = np.linalg.norm(nv, axis=1)
+        good = norm > 1e-9
+        seeds = t3[:, 0]
+        best_n, best_d, best_count = None, 0.0, 0
+        if good.any():
+            nv = nv[good] / norm[good, None]
+            dv = -np.einsum("ij,ij->i", nv, p[seeds[good]])
+            counts = np.count_nonzero(np.abs(q @ nv.T + dv) <= INLIER_TOL, axis=0)
+            k = int(np.argmax(counts))
+            best_n, best_d, best_count = nv[k], float(dv[k]), int(counts[k])
+        if best_n is None or best_count < MIN_POINTS:
+            break
+        n, d = best_n, best_d
+        for _ in range(2):  # refit to the inliers, take them again
+            inl = np.flatnonzero(np.abs(q @ n + d) <= INLIER_TOL)
+            n, d = _fit(q[inl])
+        inl = np.flatnonzero(np.abs(q @ n + d) <= INLIER_TOL)
+        mine, fill = _patch(q[inl], n)
+        idx = inl[mine]
+        if len(idx) < 3:
+            alive[pool[inl]] = False
+            continue
+        n, d = _fit(q[idx])  # the patch's own plane
+        # its front: the side most of its points' cameras are on
+        if np.count_nonzero(np.einsum("ij,j->i", e[pool[idx]] - q[idx], n) > 0) * 2 < len(idx):
+            n, d = -n, -d
+        ab = q[idx] @ _principal_axes(q[idx], n).T
+        if len(idx) >= MIN_POINTS and (ab.max(axis=0) - ab.min(axis=0)).min() >= min_extent and fill >= min_fill:
+            axes = _axes(q[idx], n)
+            ab = q[idx] @ axes.T
+            bounds = np.array([ab.min(axis=0), ab.max(axis=0)])
+            r = q[idx] @ n + d
+            spread = float(np.sqrt(np.mean(r * r)))
+            found.append((n, d, spread, axes, bounds, fill, len(idx)))
+        alive[pool[idx]] = False
+    return _boxes(found, thickness)
+
+
+def _boxes(
+    found: list[tuple[NDArray[np.float64], float, float, NDArray[np.float64], NDArray[np.float64], float, int]],
+    thickness: float,
+) -> list[Board]:
+    """Each kept patch's box: its depth behind the face :data:`BOARD_THICKNESS` (``thickness``), or the distance
+    to an opposite face that overlaps it in the plane, if nearer."""
+    cos_pair = math.cos(math.radians(PAIR_ANGLE_DEG))
+    out = []
+    for i, (n, d, spread, axes, bounds, fill, count) in enumerate(found):
+        off = max(spread, MIN_OFFSET)
+        depth = thickness + off
+        centre_i = (bounds[0] + bounds[1]) / 2 @ axes - d * n  # the rectangle's centre on the plane
+        for j, (n2, d2, spread2, axes2, bounds2, _, _) in enumerate(found):
+            if j == i or float(n @ n2) > -cos_pair:
+                continue
+            # the distance behind face i to the plane of face j, along -n, at i's rectangle centre
+            behind = -(float(n2 @ centre_i) + d2) / float(n2 @ -n)
+            if not (0.0 < behind < thickness):
+                continue
+            # overlap in i's plane: j's rectangle corners projected onto i's axes
+            corners = np.array([[bounds2[a][0], bounds2[b][1]] for a in (0, 1) for b in (0, 1)]) @ axes2
+            uv = corners @ axes.T
+            if (uv[:, 0].max() < bounds[0][0] or uv[:, 0].min() > bounds[1][0]
+                    or uv[:, 1].max() < bounds[0][1] or uv[:, 1].min() > bounds[1][1]):
+                continue
+            depth = min(depth, behind + off + max(spread2, MIN_OFFSET))
+        size = bounds[1] - bounds[0]
+        X = np.eye(4)
+        X[:3, :3] = np.column_stack([axes[0], axes[1], n])  # axes[1] is n x axes[0]: a right-handed frame
+        X[:3, 3] = centre_i + (off - depth / 2) * n
+        out.append(Board(Box((float(size[0]), float(size[1]), float(depth))), X, n.copy(), float(d), spread,
+                         (float(size[0]), float(size[1])), fill, count))
+    return out
+
+
+def accounted_shape(board: Board, margin: float, half_diagonal: float) -> tuple[Box, NDArray[np.float64]]:
+    """The shape (and pose) to pass to the perceived world's ``replace`` for ``board`` with ``margin``: the box with
+    the same face, shrunk by ``margin + half_diagonal`` at its back and its four edges (to at least 1 mm), so that
+    the space the build counts as accounted for (that shape grown by ``margin`` and a voxel's ``half_diagonal``)
+    lies inside the board's box wherever the box is thicker than that growth. The face stays where it is: the
+    readings of the face within ``margin`` of it are removed."""
+    g = margin + half_diagonal
+    sx, sy, sz = board.box.size
+    nx, ny, nz = max(sx - 2 * g, 0.001), max(sy - 2 * g, 0.001), max(sz - g, 0.001)
+    X = board.X.copy()
+    X[:3, 3] = board.X[:3, 3] + ((sz - nz) / 2) * board.X[:3, 2]
+    return Box((nx, ny, nz)), X
