@@ -11,7 +11,7 @@ Steps (numpy and scipy only; the caller passes strided points, a few thousand to
 
 1. **Hypotheses** (RANSAC, on the points thinned to one a :data:`THIN_CELL` cube, at most
    :data:`MAX_POINTS` of them): a seed point and two drawn within :data:`SAMPLE_RADIUS` of it give a plane;
-   the one with the most points within :data:`INLIER_TOL` wins, and is refitted to those points by least squares
+   the one whose points within :data:`INLIER_TOL` score most (each ``1 - (r / tol)^2``, r its distance) wins, and is refitted to those points by least squares
    (the smallest singular vector of the centred points) and its inliers taken again.
 2. **Patch**: the inliers in the plane's coordinates (axes: their principal directions) are binned in cells of
    :data:`CELL`; the largest 8-connected set of occupied cells is the patch. It is kept when both of its extents
@@ -127,23 +127,31 @@ def _principal_axes(p: NDArray[np.float64], n: NDArray[np.float64]) -> NDArray[n
     return np.vstack([x, np.cross(n, x)])
 
 
-def _patch(p: NDArray[np.float64], n: NDArray[np.float64]) -> tuple[NDArray[np.int64], float]:
-    """The largest 8-connected set of :data:`CELL` cells of the (inlier) points ``p`` binned in the plane of
-    normal ``n``: the indices of its points and the fill of its cells' bounding rectangle."""
-    ab = p @ _principal_axes(p, n).T
-    cell = np.floor((ab - ab.min(axis=0)) / CELL).astype(np.int64)
+def _cells(ab: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The :data:`CELL` cell (row, column) of each in-plane point (n, 2), counted from the points' lowest corner."""
+    return np.floor((ab - ab.min(axis=0)) / CELL).astype(np.int64)
+
+
+def _patch(p: NDArray[np.float64], n: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The indices of the points of ``p`` (inliers of the plane of normal ``n``) in the largest 8-connected set of
+    the :data:`CELL` cells they fall in, binned along their principal directions in the plane."""
+    cell = _cells(p @ _principal_axes(p, n).T)
     dims = cell.max(axis=0) + 1
     occ = np.zeros((int(dims[0]), int(dims[1])), dtype=bool)
     occ[cell[:, 0], cell[:, 1]] = True
     lab, k = ndimage.label(occ, structure=np.ones((3, 3), dtype=bool))
     if k == 0:
-        return np.zeros(0, dtype=np.int64), 0.0
-    sizes = np.bincount(lab.ravel())[1:]
-    best = int(np.argmax(sizes)) + 1
-    mine = np.flatnonzero(lab[cell[:, 0], cell[:, 1]] == best)
-    cells = np.argwhere(lab == best)
-    span = cells.max(axis=0) - cells.min(axis=0) + 1
-    return mine, float(sizes[best - 1]) / float(span[0] * span[1])
+        return np.zeros(0, dtype=np.int64)
+    best = int(np.argmax(np.bincount(lab.ravel())[1:])) + 1
+    return np.flatnonzero(lab[cell[:, 0], cell[:, 1]] == best)
+
+
+def _fill(ab: NDArray[np.float64]) -> float:
+    """The share of the :data:`CELL` cells of the points' (n, 2; along the sides of their smallest rectangle)
+    bounding rectangle that hold a point."""
+    cell = _cells(ab)
+    dims = cell.max(axis=0) + 1
+    return float(len(np.unique(cell[:, 0] * dims[1] + cell[:, 1]))) / float(dims[0] * dims[1])
 
 
 def thin_points(points: NDArray[np.float64], cell: float) -> NDArray[np.int64]:
@@ -227,9 +235,12 @@ def find_boards(
         if good.any():
             nv = nv[good] / norm[good, None]
             dv = -np.einsum("ij,ij->i", nv, p[seeds[good]])
-            counts = np.count_nonzero(np.abs(q @ nv.T + dv) <= INLIER_TOL, axis=0)
-            k = int(np.argmax(counts))
-            best_n, best_d, best_count = nv[k], float(dv[k]), int(counts[k])
+            # each point within the tolerance scores 1 - (r / tol)^2: a plane through a face's points scores more
+            # than one that cuts across two faces (its inliers spread over the whole band)
+            r2 = np.square((q @ nv.T + dv) / INLIER_TOL)
+            score = np.sum(np.maximum(0.0, 1.0 - r2), axis=0)
+            k = int(np.argmax(score))
+            best_n, best_d, best_count = nv[k], float(dv[k]), int(np.count_nonzero(r2[:, k] <= 1.0))
         if best_n is None or best_count < MIN_POINTS:
             break
         n, d = best_n, best_d
@@ -237,20 +248,26 @@ def find_boards(
             inl = np.flatnonzero(np.abs(q @ n + d) <= INLIER_TOL)
             n, d = _fit(q[inl])
         inl = np.flatnonzero(np.abs(q @ n + d) <= INLIER_TOL)
-        mine, fill = _patch(q[inl], n)
+        mine = _patch(q[inl], n)
+        bounds, fill = np.zeros((2, 2)), 0.0
         idx = inl[mine]
         if len(idx) < 3:
             alive[pool[inl]] = False
             continue
-        n, d = _fit(q[idx])  # the patch's own plane
+        n, d = _fit(q[idx])  # the patch's own plane, and its inliers and patch again
+        inl = np.flatnonzero(np.abs(q @ n + d) <= INLIER_TOL)
+        idx = inl[_patch(q[inl], n)]
+        n, d = _fit(q[idx])
         # its front: the side most of its points' cameras are on
         if np.count_nonzero(np.einsum("ij,j->i", e[pool[idx]] - q[idx], n) > 0) * 2 < len(idx):
             n, d = -n, -d
         ab = q[idx] @ _principal_axes(q[idx], n).T
-        if len(idx) >= MIN_POINTS and (ab.max(axis=0) - ab.min(axis=0)).min() >= min_extent and fill >= min_fill:
+        if len(idx) >= MIN_POINTS and (ab.max(axis=0) - ab.min(axis=0)).min() >= min_extent:
             axes = _axes(q[idx], n)
             ab = q[idx] @ axes.T
             bounds = np.array([ab.min(axis=0), ab.max(axis=0)])
+            fill = _fill(ab)
+        if len(idx) >= MIN_POINTS and (bounds[1] - bounds[0]).min() >= min_extent and fill >= min_fill:
             r = q[idx] @ n + d
             spread = float(np.sqrt(np.mean(r * r)))
             found.append((n, d, spread, axes, bounds, fill, len(idx)))
