@@ -40,7 +40,7 @@ from kejia_arm.planning.world.perceived import (
     refine_unseen,
     shape_distance,
 )
-from kejia_arm.planning.world.planes import THIN_CELL, Board, accounted_shape, find_boards, thin_points
+from kejia_arm.planning.world.planes import BOARD_THICKNESS, THIN_CELL, Board, accounted_shape, find_boards, thin_points
 from kejia_arm.planning.world.scene import Box, Obstacle, Scene, Shape, bounding_radius
 from kejia_arm.planning.world.unmodelled import NAME_PREFIX as UNMODELLED_PREFIX
 
@@ -591,13 +591,15 @@ BOARD_COLOR = (0.5, 0.4, 0.3, 0.8)
 
 def board_boxes(
     views: list[DepthView], grid: GridSpec, estimate: Any, replace: list[tuple[Shape, NDArray[np.float64], float]],
-    robot_margin: float,
+    robot_margin: float, replace_margin: float,
 ) -> list[Board]:
     """The large flat surfaces the views show inside ``grid`` (5 cm wider each side), besides the support:
     :func:`~kejia_arm.planning.world.planes.find_boards` on every view's points (every :data:`BOARD_STRIDE`-th
     pixel, one a :data:`~kejia_arm.planning.world.planes.THIN_CELL` cube) less those within :data:`BOARD_CLEAR` of
     the estimate's support plane or of a ``replace`` shape (the target, the other objects, the support box) and
-    those within ``robot_margin`` of the arm's shapes of their view."""
+    those within ``robot_margin`` of the arm's shapes of their view. Each box reaches
+    :data:`~kejia_arm.planning.world.planes.BOARD_THICKNESS` behind its face, or ``replace_margin`` if more (the
+    readings that near a board are removed with it)."""
     lo, hi = np.asarray(grid.lo) - 0.05, np.asarray(grid.hi) + 0.05
     pts, view_of = [], []
     for k, v in enumerate(views):
@@ -628,7 +630,8 @@ def board_boxes(
         vk[mine[on_arm]] = -1
     p, vk = p[vk >= 0], vk[vk >= 0]
     eyes = np.array([v.X_WC[:3, 3] for v in views])
-    return find_boards(p, eyes[vk])
+    # at least the margin within which a board's readings are removed: what lies that near behind its face is in it
+    return find_boards(p, eyes[vk], thickness=max(BOARD_THICKNESS, replace_margin))
 
 
 def _world_of(
@@ -659,7 +662,7 @@ def _world_of(
     if support is not None:
         replace.append((support[0], support[1], s.replace_margin))
     grid = grid_for(scenario, scene, support, obj.X_WO, views)
-    boards = board_boxes(views, grid, est, replace, s.robot_margin) if s.fit_planes else []
+    boards = board_boxes(views, grid, est, replace, s.robot_margin, s.replace_margin) if s.fit_planes else []
     h = grid.voxel * np.sqrt(3.0) / 2.0  # the coarse voxel's half-diagonal (the fine grids' is smaller)
     replace += [(*accounted_shape(b, s.replace_margin, h), s.replace_margin) for b in boards]
     kw: dict[str, Any] = dict(robot_margin=s.robot_margin, replace=replace, replace_margin=s.replace_margin,

@@ -27,9 +27,8 @@ Steps (numpy and scipy only; the caller passes strided points, a few thousand to
    both sides): the box then reaches that patch's face, so the two boxes together fill the board and neither
    sticks out of the other side.
 
-:func:`accounted_shape` gives the shape to pass to the perceived world's ``replace`` so that the space the build
-counts as accounted for (the shape grown by the margin and a voxel's half-diagonal) stays inside the box where
-the box is thick enough.
+:func:`accounted_shape` gives the shape to pass to the perceived world's ``replace``: the space the build counts as
+accounted for (the shape grown by the margin and a voxel's half-diagonal) stays within the box's rectangle.
 """
 
 from __future__ import annotations
@@ -66,8 +65,9 @@ MIN_FILL = 0.6
 MAX_PLANES = 8
 #: least points of a patch (fewer: the search stops)
 MIN_POINTS = 60
-#: how far (m) behind its face a board's box reaches when its other side is not seen
-BOARD_THICKNESS = 0.04
+#: how far (m) behind its face a board's box reaches when its other side is not seen (a shelf board's usual
+#: thickness; the caller keeps it at least the margin within which the face's readings are removed)
+BOARD_THICKNESS = 0.02
 #: least forward move (m) of a box's face from its fitted plane
 MIN_OFFSET = 0.001
 #: most angle (deg) between a patch's normal and the opposite of another's for the two to be one board's faces
@@ -312,10 +312,14 @@ def _boxes(
 
 def accounted_shape(board: Board, margin: float, half_diagonal: float) -> tuple[Box, NDArray[np.float64]]:
     """The shape (and pose) to pass to the perceived world's ``replace`` for ``board`` with ``margin``: the box with
-    the same face, shrunk by ``margin + half_diagonal`` at its back and its four edges (to at least 1 mm), so that
-    the space the build counts as accounted for (that shape grown by ``margin`` and a voxel's ``half_diagonal``)
-    lies inside the board's box wherever the box is thicker than that growth. The face stays where it is: the
-    readings of the face within ``margin`` of it are removed."""
+    the same face, shrunk by ``margin + half_diagonal`` at its four edges and its back (to at least 1 mm). The space
+    the build counts as accounted for (that shape grown by ``margin`` and a voxel's ``half_diagonal``) then stays
+    within the board's rectangle, and behind the face reaches the box's back or ``margin + half_diagonal``, if
+    deeper. The band between is left out of the box on purpose: the box reaches at least ``margin`` behind the face
+    (the readings removed with the board lie in it), so a surface in the band that any view saw keeps its readings
+    (occupied voxels), and one nobody saw can be reached only through the box or the unseen space round the band
+    (the band lies within the rectangle), which blocks. The face stays where it is: the readings of the face
+    within ``margin`` of it are removed."""
     g = margin + half_diagonal
     sx, sy, sz = board.box.size
     nx, ny, nz = max(sx - 2 * g, 0.001), max(sy - 2 * g, 0.001), max(sz - g, 0.001)

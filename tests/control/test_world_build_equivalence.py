@@ -242,6 +242,9 @@ def test_the_picks_world_is_the_whole_image_builds(scene_name: str, seed: int) -
     """From one view, then from all of them: the coarse and the finer worlds' voxels, the coarse world's points,
     the finer worlds' points inside them, and every obstacle (name, size, pose) exactly the reference's."""
     sc, scene, name, est, views = _pick_views(scene_name, seed)
+    # the reference below replaces the support only: the boards (perceived.fit_planes) are
+    # tests/control/test_world_view_boards.py's
+    sc = apply_overrides(sc, ["perceived.fit_planes=false"])
     for some in (views[:1], views):
         fresh = [DepthView(v.depth, v.camera, v.X_WC, v.robot) for v in some]  # nothing read before
         world, seen, _ = _world_of(sc, scene, name, est, fresh)

@@ -133,9 +133,11 @@ def test_a_narrow_strip_or_a_sparse_patch_is_no_board(seed: int) -> None:
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_the_accounted_space_of_the_replaced_shape_lies_in_the_box(seed: int) -> None:
+def test_the_accounted_space_of_the_replaced_shape_stays_within_the_boards_rectangle(seed: int) -> None:
     """Seeded points within margin + half-diagonal of the shape :func:`accounted_shape` gives (the space the
-    perceived world counts as accounted for) lie in the board's box (1e-9), where the box is thicker than that."""
+    perceived world counts as accounted for) that lie behind the board's face lie within its rectangle (1e-9) and
+    no deeper behind the face than the box or margin + half-diagonal + 1 mm: the space the box leaves out is a
+    band behind the box that only blocked (unseen) space or kept readings reach (see planes.accounted_shape)."""
     from kejia_arm.planning.world.perceived import shape_distance
 
     rng = np.random.default_rng([seed, 17])
@@ -147,12 +149,14 @@ def test_the_accounted_space_of_the_replaced_shape_lies_in_the_box(seed: int) ->
     margin, h = 0.015, 0.01 * np.sqrt(3)
     shape, X = accounted_shape(b, margin, h)
     half = np.asarray(b.box.size) / 2
-    q = b.X[:3, 3] + rng.uniform(-1.5, 1.5, (20000, 3)) * half @ b.X[:3, :3].T
+    q = b.X[:3, 3] + (rng.uniform(-1.5, 1.5, (20000, 3)) * (half + [0, 0, 0.05])) @ b.X[:3, :3].T
     near = shape_distance(q, shape, X) <= margin + h
     loc = _local(b, q[near])
-    behind_face = loc[:, 2] <= half[2]  # the grown shape also reaches in front of the face: that space is seen
-    assert near.sum() > 100
-    assert np.all(np.abs(loc[behind_face]) <= half + 1e-9)
+    behind = loc[:, 2] <= half[2]  # the grown shape also reaches in front of the face: that space is seen
+    assert behind.sum() > 100
+    assert np.all(np.abs(loc[behind, :2]) <= half[:2] + 1e-9)
+    depth = half[2] - loc[behind, 2]
+    assert depth.max() <= max(b.box.size[2], margin + h + 0.001) + 1e-9
 
 
 def test_bad_input_is_one_error() -> None:

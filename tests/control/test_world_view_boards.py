@@ -1,0 +1,102 @@
+"""The boards of the perceived world (``perceived.fit_planes``: control/world_view.py ``board_boxes``) on the pick's
+own rendered views (every head camera position, depth noise, seeded unmodelled obstacles: the views the build
+equivalence test uses): on shelf_pick the shelf's boards are found as boxes; every point of the true shelf (sampled
+on its boxes' faces, inside the grid) lies inside a board's box or a remaining perceived box (each grown by
+TOL); each board's face lies on a true surface; the world has fewer boxes than without the boards. On the
+table scenes any board found lies on a true flat surface too."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from kejia_arm.control.scenario import apply_overrides
+from kejia_arm.control.world_view import _world_of
+from kejia_arm.planning.world import planes
+from kejia_arm.planning.world.perceived import shape_distance
+from kejia_arm.planning.world.scene import Box
+from kejia_arm.planning.world.unmodelled import unmodelled_obstacles
+from tests.control.test_world_build_equivalence import _pick_views
+
+#: how far (m) a true surface point may lie outside the obstacles that stand for it
+TOL = 0.001
+#: how far (m) a board's face may lie from the true surfaces (the fit's spread, its forward move, the noise)
+FACE_TOL = 0.008
+
+
+def _surface_points(box: Box, X: np.ndarray, step: float = 0.01) -> np.ndarray:
+    """Points every ``step`` on the six faces of a box at pose ``X`` (W)."""
+    half = np.asarray(box.size) / 2
+    out = []
+    for ax in range(3):
+        others = [a for a in range(3) if a != ax]
+        g = [np.linspace(-half[a], half[a], max(2, int(np.ceil(2 * half[a] / step)) + 1)) for a in others]
+        A, B = np.meshgrid(*g, indexing="ij")
+        for s in (-1.0, 1.0):
+            p = np.zeros((A.size, 3))
+            p[:, others[0]], p[:, others[1]], p[:, ax] = A.ravel(), B.ravel(), s * half[ax]
+            out.append(p)
+    loc = np.concatenate(out)
+    return loc @ X[:3, :3].T + X[:3, 3]
+
+
+def _inside_any(p: np.ndarray, obstacles, tol: float) -> np.ndarray:
+    inside = np.zeros(len(p), dtype=bool)
+    for o in obstacles:
+        rest = np.flatnonzero(~inside)
+        if not len(rest):
+            break
+        inside[rest] = shape_distance(p[rest], o.shape, o.X_WG) <= tol
+    return inside
+
+
+def _truth(scene, name, seed):
+    return dataclasses.replace(scene, obstacles=scene.obstacles + unmodelled_obstacles(scene, name, 5, seed))
+
+
+@pytest.mark.parametrize("seed", [2, 5])
+def test_the_shelfs_boards_are_boxes_that_hold_the_shelf(seed: int) -> None:
+    sc, scene, name, est, views = _pick_views("shelf_pick", seed)
+    world, seen, has_support = _world_of(sc, scene, name, est, views)
+    off = apply_overrides(sc, ["perceived.fit_planes=false"])
+    _, seen_off, _ = _world_of(off, scene, name, est, views)
+    boards = [o for o in seen if o.name.startswith("perceived_board")]
+    assert has_support and not any(o.name.startswith("perceived_board") for o in seen_off)
+    # the top board's top face, the back wall's front and both side walls' inner faces face the head cameras
+    normals = np.array([o.X_WG[:3, 2] for o in boards])
+    for want in ([0, 0, 1], [-1, 0, 0], [0, 1, 0], [0, -1, 0]):
+        assert np.any(normals @ np.array(want, dtype=float) > np.cos(np.radians(3))), want
+    assert len(seen) < 0.7 * len(seen_off), (len(seen), len(seen_off))
+    # every true shelf point inside the grid is inside an obstacle
+    g = world.grid
+    shelf = [o for o in scene.obstacles if o.name.startswith("shelf_") and o.name != "shelf_bottom"]
+    for o in shelf:
+        p = _surface_points(o.shape, o.X_WG)
+        p = p[np.all((p > np.asarray(g.lo)) & (p < np.asarray(g.hi)), axis=1)]
+        ok = _inside_any(p, seen, TOL)
+        assert ok.all(), (o.name, p[~ok][:5])
+    # each board's face (inside its rim) lies on a true surface
+    truth = _truth(scene, name, seed)
+    for b in boards:
+        half = np.asarray(b.shape.size) / 2
+        a, c = (np.linspace(-h + planes.THIN_CELL, h - planes.THIN_CELL, 9) for h in half[:2])
+        A, C = np.meshgrid(a, c, indexing="ij")
+        face = np.column_stack([A.ravel(), C.ravel(), np.full(A.size, half[2])]) @ b.X_WG[:3, :3].T + b.X_WG[:3, 3]
+        d = np.min([np.abs(shape_distance(face, o.shape, o.X_WG)) for o in truth.obstacles], axis=0)
+        assert d.max() <= FACE_TOL, (b.name, d.max())
+
+
+@pytest.mark.parametrize("scene_name,seed", [("table_pick", 2), ("cluttered_table", 3)])
+def test_on_a_table_any_board_lies_on_a_true_flat_surface(scene_name: str, seed: int) -> None:
+    sc, scene, name, est, views = _pick_views(scene_name, seed)
+    _, seen, _ = _world_of(sc, scene, name, est, views)
+    truth = _truth(scene, name, seed)
+    for b in (o for o in seen if o.name.startswith("perceived_board")):
+        half = np.asarray(b.shape.size) / 2
+        a, c = (np.linspace(-h + planes.THIN_CELL, h - planes.THIN_CELL, 9) for h in half[:2])
+        A, C = np.meshgrid(a, c, indexing="ij")
+        face = np.column_stack([A.ravel(), C.ravel(), np.full(A.size, half[2])]) @ b.X_WG[:3, :3].T + b.X_WG[:3, 3]
+        d = np.min([np.abs(shape_distance(face, o.shape, o.X_WG)) for o in truth.obstacles], axis=0)
+        assert d.max() <= FACE_TOL, (b.name, d.max())
