@@ -634,6 +634,22 @@ def board_boxes(
     return find_boards(p, eyes[vk], thickness=max(BOARD_THICKNESS, replace_margin))
 
 
+def _occlude(world: PerceivedWorld, boards: list[Board]) -> None:
+    """Mark ``world``'s voxels whose centres lie in a board's box occupied, after its box obstacles were made: what
+    reads the voxels (the next views' rays, which a board's voxels stopped before its readings were removed; the
+    clearance queries) sees the board there again."""
+    if not boards:
+        return
+    c = world.grid.centres().reshape(-1, 3)
+    inside = np.zeros(len(c), dtype=bool)
+    for b in boards:
+        inside |= shape_distance(c, b.box, b.X) <= 0.0
+    world.occupied |= inside.reshape(world.grid.shape)
+    world.seen_free &= ~world.occupied
+    for key in ("_field", "_lookup_cache"):
+        world.__dict__.pop(key, None)
+
+
 def _world_of(
     scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
     was_at: tuple[NDArray[np.float64], ...] = (), drop_outliers: bool = True,
@@ -681,6 +697,8 @@ def _world_of(
     seen: tuple[Obstacle, ...] = world.obstacles()
     for k, f in enumerate(fine):
         seen += f.obstacles(f"perceived_fine{k}")
+    for g in (world, *fine):
+        _occlude(g, boards)
     seen = (*[Obstacle(f"perceived_board{k}", b.box, b.X, BOARD_COLOR) for k, b in enumerate(boards)], *seen)
     if support is not None:
         seen = (Obstacle("perceived_support", support[0], support[1], (0.5, 0.4, 0.3, 1.0)), *seen)
