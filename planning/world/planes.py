@@ -11,11 +11,13 @@ Steps (numpy and scipy only; the caller passes strided points, a few thousand to
 
 1. **Hypotheses** (RANSAC, on the points thinned to one a :data:`THIN_CELL` cube, at most
    :data:`MAX_POINTS` of them): a seed point and two drawn within :data:`SAMPLE_RADIUS` of it give a plane;
-   the one whose points within :data:`INLIER_TOL` score most (each ``1 - (r / tol)^2``, r its distance) wins, and is refitted to those points by least squares
-   (the smallest singular vector of the centred points) and its inliers taken again.
+   the one whose points within :data:`INLIER_TOL` score most (each ``1 - (r / tol)^2``, r its distance) wins,
+   and is refitted to those points by least squares (the smallest singular vector of the centred points) and its
+   inliers taken again (twice).
 2. **Patch**: the inliers in the plane's coordinates (axes: their principal directions) are binned in cells of
-   :data:`CELL`; the largest 8-connected set of occupied cells is the patch. It is kept when both of its extents
-   are at least ``min_extent`` and its cells fill at least ``min_fill`` of its bounding rectangle. Kept or not,
+   :data:`CELL`; the largest 8-connected set of occupied cells is the patch, refitted and taken again once. It is
+   kept when both sides of its points' smallest bounding rectangle are at least ``min_extent`` and its points
+   fill (by :data:`CELL` cells) at least ``min_fill`` of that rectangle. Kept or not,
    its points leave the pool, and the next plane is sought among the rest, up to ``max_planes`` patches kept
    (and ``2 max_planes + 4`` tried).
 3. **Front**: the patch's normal is turned toward the cameras that saw its points (the majority of the points'
@@ -285,7 +287,7 @@ def _boxes(
     out = []
     for i, (n, d, spread, axes, bounds, fill, count) in enumerate(found):
         off = max(spread, MIN_OFFSET)
-        depth = thickness + off
+        depth = thickness + 2 * off  # the back moved back by the spread too: a board that thick lies inside
         centre_i = (bounds[0] + bounds[1]) / 2 @ axes - d * n  # the rectangle's centre on the plane
         for j, (n2, d2, spread2, axes2, bounds2, _, _) in enumerate(found):
             if j == i or float(n @ n2) > -cos_pair:
@@ -312,17 +314,18 @@ def _boxes(
 
 def accounted_shape(board: Board, margin: float, half_diagonal: float) -> tuple[Box, NDArray[np.float64]]:
     """The shape (and pose) to pass to the perceived world's ``replace`` for ``board`` with ``margin``: the box with
-    the same face, shrunk by ``margin + half_diagonal`` at its four edges and its back (to at least 1 mm). The space
-    the build counts as accounted for (that shape grown by ``margin`` and a voxel's ``half_diagonal``) then stays
-    within the board's rectangle, and behind the face reaches the box's back or ``margin + half_diagonal``, if
-    deeper. The band between is left out of the box on purpose: the box reaches at least ``margin`` behind the face
+    the same face, shrunk by ``margin + 2 half_diagonal`` at its four edges and by ``margin + half_diagonal`` at its
+    back (to at least 1 mm). The voxels the build counts as accounted for (their centres within ``margin`` and a
+    voxel's ``half_diagonal`` of that shape) then stay, cubes and all, within the board's rectangle, and their
+    centres behind the face reach the box's back or ``margin + half_diagonal``, if deeper. The band between is left out of the box on purpose: the box reaches at least ``margin`` behind the face
     (the readings removed with the board lie in it), so a surface in the band that any view saw keeps its readings
     (occupied voxels), and one nobody saw can be reached only through the box or the unseen space round the band
     (the band lies within the rectangle), which blocks. The face stays where it is: the readings of the face
     within ``margin`` of it are removed."""
     g = margin + half_diagonal
+    side = g + half_diagonal  # an accounted voxel's centre within g of the shape, its cube half a diagonal more
     sx, sy, sz = board.box.size
-    nx, ny, nz = max(sx - 2 * g, 0.001), max(sy - 2 * g, 0.001), max(sz - g, 0.001)
+    nx, ny, nz = max(sx - 2 * side, 0.001), max(sy - 2 * side, 0.001), max(sz - g, 0.001)
     X = board.X.copy()
     X[:3, 3] = board.X[:3, 3] + ((sz - nz) / 2) * board.X[:3, 2]
     return Box((nx, ny, nz)), X

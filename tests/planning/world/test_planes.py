@@ -75,7 +75,7 @@ def test_a_plate_is_found_where_it_is_and_its_box_holds_its_face(seed: int) -> N
     assert face.max() <= 0.001 and face.min() >= -(3 * SIGMA + 0.001), (face.min(), face.max())
     assert np.all(np.abs(loc[:, :2]) <= half[:2] + planes.THIN_CELL)
     np.testing.assert_allclose(sorted(b.extent), sorted(size), atol=2 * planes.THIN_CELL)
-    assert b.box.size[2] == pytest.approx(planes.BOARD_THICKNESS + max(b.spread, planes.MIN_OFFSET))
+    assert b.box.size[2] == pytest.approx(planes.BOARD_THICKNESS + 2 * max(b.spread, planes.MIN_OFFSET))
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -135,7 +135,7 @@ def test_a_narrow_strip_or_a_sparse_patch_is_no_board(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(6))
 def test_the_accounted_space_of_the_replaced_shape_stays_within_the_boards_rectangle(seed: int) -> None:
     """Seeded points within margin + half-diagonal of the shape :func:`accounted_shape` gives (the space the
-    perceived world counts as accounted for) that lie behind the board's face lie within its rectangle (1e-9) and
+    perceived world counts as accounted for) that lie behind the board's face lie within its rectangle shrunk by a half-diagonal (1e-9) and
     no deeper behind the face than the box or margin + half-diagonal + 1 mm: the space the box leaves out is a
     band behind the box that only blocked (unseen) space or kept readings reach (see planes.accounted_shape)."""
     from kejia_arm.planning.world.perceived import shape_distance
@@ -154,7 +154,8 @@ def test_the_accounted_space_of_the_replaced_shape_stays_within_the_boards_recta
     loc = _local(b, q[near])
     behind = loc[:, 2] <= half[2]  # the grown shape also reaches in front of the face: that space is seen
     assert behind.sum() > 100
-    assert np.all(np.abs(loc[behind, :2]) <= half[:2] + 1e-9)
+    # a voxel with its centre there has its whole cube (half a diagonal round it) within the rectangle
+    assert np.all(np.abs(loc[behind, :2]) <= half[:2] - h + 1e-9)
     depth = half[2] - loc[behind, 2]
     assert depth.max() <= max(b.box.size[2], margin + h + 0.001) + 1e-9
 
