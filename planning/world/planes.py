@@ -317,10 +317,11 @@ def accounted_shape(board: Board, margin: float, half_diagonal: float) -> tuple[
     the same face, shrunk by ``margin + 2 half_diagonal`` at its four edges and by ``margin + half_diagonal`` at its
     back (to at least 1 mm). The voxels the build counts as accounted for (their centres within ``margin`` and a
     voxel's ``half_diagonal`` of that shape) then stay, cubes and all, within the board's rectangle, and their
-    centres behind the face reach the box's back or ``margin + half_diagonal``, if deeper. The band between is left out of the box on purpose: the box reaches at least ``margin`` behind the face
-    (the readings removed with the board lie in it), so a surface in the band that any view saw keeps its readings
-    (occupied voxels), and one nobody saw can be reached only through the box or the unseen space round the band
-    (the band lies within the rectangle), which blocks. The face stays where it is: the readings of the face
+    centres behind the face reach the box's back or ``margin + half_diagonal``, if deeper. The band between is left
+    out of the box on purpose: the box reaches at least ``margin`` behind the face (the readings removed with the
+    board lie in it), so a surface in the band that any view saw keeps its readings (occupied voxels), and one
+    nobody saw can be reached only through the box or the unseen space round the band (the band lies within the
+    rectangle), which blocks. The face stays where it is: the readings of the face
     within ``margin`` of it are removed."""
     g = margin + half_diagonal
     side = g + half_diagonal  # an accounted voxel's centre within g of the shape, its cube half a diagonal more

@@ -2,8 +2,8 @@
 own rendered views (every head camera position, depth noise, seeded unmodelled obstacles: the views the build
 equivalence test uses): on shelf_pick the shelf's boards are found as boxes; every point of the true shelf (sampled
 on its boxes' faces, inside the grid) lies no farther outside the obstacles than without the boards, give or
-take TOL, and fewer of them lie outside; each board's face lies on a true surface; the world has fewer boxes than without the boards. On the
-table scenes the boards are few and mostly on true surfaces."""
+take TOL, and fewer of them lie outside; each board's face lies on a true surface; the world has fewer boxes than
+without the boards. On the table scenes the boards are few and mostly on true surfaces."""
 
 from __future__ import annotations
 
