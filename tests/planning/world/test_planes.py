@@ -134,10 +134,11 @@ def test_a_narrow_strip_or_a_sparse_patch_is_no_board(seed: int) -> None:
 
 @pytest.mark.parametrize("seed", range(6))
 def test_the_accounted_space_of_the_replaced_shape_stays_within_the_boards_rectangle(seed: int) -> None:
-    """Seeded points within margin + half-diagonal of the shape :func:`accounted_shape` gives (the space the
-    perceived world counts as accounted for) that lie behind the board's face lie within its rectangle shrunk by a half-diagonal (1e-9) and
-    no deeper behind the face than the box or margin + half-diagonal + 1 mm: the space the box leaves out is a
-    band behind the box that only blocked (unseen) space or kept readings reach (see planes.accounted_shape)."""
+    """Seeded points within margin + half-diagonal of the shape :func:`accounted_shape` gives (the voxel centres the
+    perceived world counts as accounted for) that lie behind the board's face lie within its rectangle shrunk by a
+    half-diagonal (1e-9) and no deeper behind the face than the box or margin + half-diagonal + 1 mm: the space the
+    box leaves out is a band behind it that only blocked (unseen) space or kept readings reach
+    (planes.accounted_shape)."""
     from kejia_arm.planning.world.perceived import shape_distance
 
     rng = np.random.default_rng([seed, 17])
