@@ -107,3 +107,13 @@ def _face(b) -> np.ndarray:
     a, c = (np.linspace(-h + planes.THIN_CELL, h - planes.THIN_CELL, 9) for h in half[:2])
     A, C = np.meshgrid(a, c, indexing="ij")
     return np.column_stack([A.ravel(), C.ravel(), np.full(A.size, half[2])]) @ b.X_WG[:3, :3].T + b.X_WG[:3, 3]
+
+
+def test_the_switch_is_a_checked_bool_and_on_by_default() -> None:
+    from kejia_arm.control.scenario import load_scenario
+
+    sc = load_scenario()
+    assert sc.perceived.fit_planes is True
+    assert apply_overrides(sc, ["perceived.fit_planes=false"]).perceived.fit_planes is False
+    with pytest.raises(Exception, match="needs a bool"):
+        apply_overrides(load_scenario(), ["perceived.fit_planes=maybe"])
