@@ -59,8 +59,11 @@ THIN_CELL = 0.02
 MAX_POINTS = 8_000
 #: edge (m) of the cells a patch's inliers are binned in for its connected set and fill
 CELL = 0.04
-#: least in-plane extent (m), both ways, of a patch kept as a board
-MIN_EXTENT = 0.12
+#: least in-plane extent (m), both ways, of a patch kept as a board: more than either side of any face of the
+#: unmodelled obstacles' generator (at most 8 x 18 cm) and of the table scenes' objects (a 14 x 10 cm book stack),
+#: so that clutter stays voxels (at 12 cm cluttered_table seed 3 made one box of the book stack's top and the air
+#: beside it); a shelf's boards and walls are 26-44 cm each way
+MIN_EXTENT = 0.18
 #: least share of its bounding rectangle a patch's cells fill
 MIN_FILL = 0.6
 #: most patches kept
