@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -54,11 +54,12 @@ from kejia_arm.planning.grasping.straight_moves import (
     thin_path,
 )
 from kejia_arm.planning.motion.ompl_planner import JointSpacePlanner
+from kejia_arm.planning.trajectory.timed_trajectory import TimedTrajectory, TimingResult
 from kejia_arm.planning.world.scene import GraspableObject, Scene, invert
 from kejia_arm.system.kinematics.dh import DHParameters, fk, nominal
 
 if TYPE_CHECKING:
-    from kejia_arm.planning.trajectory.timed_trajectory import TimedTrajectory
+    from kejia_arm.system.model.arm_limits import ArmLimits
 
 #: m the retreat rises at the least
 RETREAT_UP = 0.01
@@ -516,8 +517,78 @@ def time_segments(plan: PickPlan, settings: PickPlanSettings) -> tuple[bool, str
     )
     for seg in plan.segments:
         res = time_path_in_limits(seg.path, s.timing, lim, payload_kg=seg.payload_kg)
+        if res.ok and len(seg.path) > 2:
+            res = _held_to_path(res, np.asarray(seg.path, dtype=float), s.timing, lim, seg.payload_kg)
         seg.timing_message = res.message
         if not res.ok:
             return False, f"segment {seg.name}: {res.status.value}: {res.message}"
         seg.trajectory = res.trajectory
     return True, ""
+
+
+#: most distance (rad, joint space) the timed curve of a segment may stray from the polyline of its path, which the
+#: collision checks checked: the dense check's step (:func:`~kejia_arm.planning.grasping.straight_moves.dense_path`)
+PATH_TOLERANCE = math.radians(0.5)
+#: samples of a timed curve per second for :func:`path_stray`
+STRAY_SAMPLES_PER_S = 1000
+
+
+def path_stray(traj: TimedTrajectory, path: NDArray[np.float64]) -> float:
+    """The largest distance (rad, Euclidean in joint space) from the polyline through ``path``'s configurations of
+    ``traj``'s positions, sampled :data:`STRAY_SAMPLES_PER_S` a second (at least 200 samples)."""
+    n = max(200, int(math.ceil(traj.duration * STRAY_SAMPLES_PER_S)))
+    Q = np.asarray(traj.value(np.linspace(traj.start_time, traj.start_time + traj.duration, n)), dtype=float)
+    A, AB = path[:-1], np.diff(path, axis=0)
+    best = np.full(len(Q), np.inf)
+    for a, ab in zip(A, AB, strict=True):
+        t = np.clip((Q - a) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(Q - (a + t[:, None] * ab), axis=1))
+    return float(best.max())
+
+
+def _held_to_path(
+    res: TimingResult, path: NDArray[np.float64], method: str, lim: ArmLimits, payload: float
+) -> TimingResult:
+    """``res`` (the timing of ``path`` through its via points) where its curve keeps within :data:`PATH_TOLERANCE` of
+    the path's polyline; else the path timed leg by leg, at rest at each via point (a rest-to-rest leg runs along its
+    straight joint line), the legs' pieces joined in one trajectory. Through via points a 4-3-4 curve swings wide of
+    an OMPL path's corners: 3.8-4.0 deg on cluttered_table seed 41's transits, where the fingers then pushed the box
+    14 mm before the grasp."""
+    from kejia_arm.planning.trajectory.timing import time_path_in_limits
+
+    assert res.trajectory is not None
+    stray = path_stray(res.trajectory, path)
+    if stray <= PATH_TOLERANCE:
+        return res
+    legs = []
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        r = time_path_in_limits(np.array([a, b]), method, lim, payload_kg=payload)
+        if not r.ok or r.trajectory is None:
+            return replace(res, message=f"{res.message}; strays {math.degrees(stray):.1f} deg from the checked path"
+                           f" (a leg alone could not be timed: {r.message})")
+        legs.append(r.trajectory)
+    traj = _joined(legs)
+    leg_stray = path_stray(traj, path)
+    if leg_stray >= stray:
+        return replace(res, message=f"{res.message}; strays {math.degrees(stray):.1f} deg from the checked path")
+    return replace(res, trajectory=traj, message=(
+        f"{res.message}; timed leg by leg, at rest at each of {len(path) - 2} via points (through them the curve"
+        f" strayed {math.degrees(stray):.1f} deg from the checked path; leg by leg {math.degrees(leg_stray):.2f} deg)"
+    ), info={**res.info, "legs": len(legs), "stray_through_vias": stray, "stray": leg_stray})
+
+
+def _joined(legs: list[TimedTrajectory]) -> TimedTrajectory:
+    """One trajectory of ``legs`` played one after the other (each shifted to start where the one before ends)."""
+    breaks, coeffs, knots, t = [np.array([0.0])], [], [], 0.0
+    deg = max(tr.coeffs.shape[1] for tr in legs)
+    for tr in legs:
+        b = tr.breaks - tr.breaks[0]
+        breaks.append(t + b[1:])
+        c = tr.coeffs
+        if c.shape[1] < deg:  # the same polynomials, zero coefficients of the higher powers (ascending powers)
+            c = np.concatenate([c, np.zeros((c.shape[0], deg - c.shape[1], c.shape[2]))], axis=1)
+        coeffs.append(c)
+        knots.append(t + tr.knot_times - tr.breaks[0])
+        t += tr.duration
+    return TimedTrajectory(np.concatenate(breaks), np.concatenate(coeffs), legs[0].method,
+                           f"{len(legs)} rest-to-rest legs joined", np.concatenate(knots))
