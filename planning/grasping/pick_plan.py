@@ -535,7 +535,8 @@ STRAY_SAMPLES_PER_S = 1000
 
 def path_stray(traj: TimedTrajectory, path: NDArray[np.float64]) -> float:
     """The largest distance (rad, Euclidean in joint space) from the polyline through ``path``'s configurations of
-    ``traj``'s positions, sampled :data:`STRAY_SAMPLES_PER_S` a second (at least 200 samples)."""
+    ``traj``'s positions, sampled :data:`STRAY_SAMPLES_PER_S` a second (at least 200 samples; between two samples
+    the distance grows by at most half a step's motion, ~0.03 deg at the pick's scaled speeds)."""
     n = max(200, int(math.ceil(traj.duration * STRAY_SAMPLES_PER_S)))
     Q = np.asarray(traj.value(np.linspace(traj.start_time, traj.start_time + traj.duration, n)), dtype=float)
     A, AB = path[:-1], np.diff(path, axis=0)

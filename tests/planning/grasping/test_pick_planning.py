@@ -194,3 +194,63 @@ def test_the_way_to_the_pre_grasp_keeps_clear_of_the_target_by_the_estimate_s_er
                 grazed_before += not path_free(old, free)
     assert checked >= 35 and fell_back <= 6
     assert grazed_before >= 5
+
+
+@pytest.mark.parametrize("method", ["434", "toppra"])
+def test_a_timed_segment_keeps_to_the_polyline_that_was_checked(method: str) -> None:
+    """Seeded joint paths of 3-6 configurations (an OMPL path's corners), timed as a pick times its segments: the
+    timed curve never strays more than PATH_TOLERANCE (0.5 deg, the dense check's step) from the path's polyline
+    - measured here independently on a 0.5 ms grid by the distance to every leg - it starts and ends at rest at
+    the path's ends, and the joints' limits (position, velocity, acceleration) hold on that grid. Through the via
+    points the 434 curve strays more than that on most of these paths (so the test would fail without the hold).
+    Not ruckig: its rest-to-rest legs are not phase-synchronised and leave the straight line by 0.35-0.59 deg."""
+    from kejia_arm.planning.grasping.pick_plan import (
+        PATH_TOLERANCE,
+        PickPlan,
+        PickPlanSettings,
+        PickSegment,
+        time_segments,
+    )
+    from kejia_arm.planning.trajectory.timing import time_path_in_limits
+    from kejia_arm.system.model.arm_limits import ArmLimits
+
+    s = PickPlanSettings(timing=method)
+    lim = ArmLimits.default().scaled(velocity=s.velocity_scale, acceleration=s.acceleration_scale,
+                                     jerk=s.acceleration_scale)
+    lo, hi = s.params.limits.lower, s.params.limits.upper
+    rng = np.random.default_rng(41)
+    strayed = 0
+    for _ in range(12):
+        k = int(rng.integers(3, 7))
+        q = np.clip(rng.uniform(lo, hi), lo + 0.3, hi - 0.3)
+        path = [q]
+        for _ in range(k - 1):
+            path.append(np.clip(path[-1] + rng.uniform(-0.6, 0.6, 6), lo + 0.05, hi - 0.05))
+        P = np.array(path)
+        plan = PickPlan(True, "", "box", segments=[PickSegment("to_pregrasp", P, "test")])
+        ok, msg = time_segments(plan, s)
+        assert ok, msg
+        tr = plan.segments[0].timed()
+        t = np.arange(tr.start_time, tr.start_time + tr.duration, 0.0005)
+        Q = np.asarray(tr.value(t))
+        dist = np.full(len(Q), np.inf)
+        for a, b in zip(P[:-1], P[1:], strict=True):
+            u = np.clip((Q - a) @ (b - a) / float((b - a) @ (b - a)), 0.0, 1.0)
+            dist = np.minimum(dist, np.linalg.norm(Q - (a + u[:, None] * (b - a)), axis=1))
+        assert dist.max() <= PATH_TOLERANCE + 1e-6
+        np.testing.assert_allclose(Q[0], P[0], atol=1e-6)
+        np.testing.assert_allclose(np.asarray(tr.value(tr.start_time + tr.duration)), P[-1], atol=1e-6)
+        v, acc = np.asarray(tr.derivative(t, 1)), np.asarray(tr.derivative(t, 2))
+        assert np.all(np.abs(v) <= np.asarray(lim.velocity) * 1.01 + 1e-9)
+        assert np.all(np.abs(acc) <= np.asarray(lim.acceleration) * 1.01 + 1e-9)
+        through = time_path_in_limits(P, method, lim)
+        if through.ok and through.trajectory is not None:
+            tt = through.trajectory
+            Qt = np.asarray(tt.value(np.arange(tt.start_time, tt.start_time + tt.duration, 0.0005)))
+            d2 = np.full(len(Qt), np.inf)
+            for a, b in zip(P[:-1], P[1:], strict=True):
+                u = np.clip((Qt - a) @ (b - a) / float((b - a) @ (b - a)), 0.0, 1.0)
+                d2 = np.minimum(d2, np.linalg.norm(Qt - (a + u[:, None] * (b - a)), axis=1))
+            strayed += d2.max() > PATH_TOLERANCE
+    if method == "434":
+        assert strayed >= 6
