@@ -98,12 +98,14 @@ def _fresh(call: str) -> dict[str, Any]:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize(("scene", "seed", "n"), [("table_pick", 6, 6), ("cluttered_table", 35, 6)])
+@pytest.mark.parametrize(("scene", "seed", "n"), [("cluttered_table", 35, 6)])
 def test_a_set_that_plans_but_whose_pick_fails_or_touches_is_drawn_again(scene: str, seed: int, n: int) -> None:
-    """table_pick seed 6 and cluttered_table seed 35 (6 obstacles each; no room asked). Their first set plans with
-    it modelled, so the plan-only screen kept it; played, the pick touched a drawn obstacle (the plant's contacts) or
-    failed. The screen refuses that set for what the plant showed and keeps the generator's second set, whose played
-    pick placed the box untouched."""
+    """cluttered_table seed 35 (6 obstacles; no room asked). Its first set plans with it modelled, so the plan-only
+    screen kept it; played, the pick touched a drawn obstacle (the plant's contacts) or failed. The screen refuses
+    that set for what the plant showed and keeps the generator's second set, whose played pick placed the box
+    untouched. (table_pick seed 6, the other case until 12-25, now plays its first set cleanly, since the way to the
+    pre-grasp keeps the estimate's margin and the timed curves keep to the checked paths; of table_pick seeds 1-29
+    and cluttered_table seeds 1-30 with 6 obstacles none has a first set that plans and then fails or touches.)"""
     old = _fresh(f"play_first_set({scene!r}, {seed}, {n})")
     assert old["planned"], "the old screen would have drawn again: not the case this test is about"
     assert old["status"] != "success" or old["contacts"] > 0, old
