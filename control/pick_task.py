@@ -26,10 +26,10 @@ station session):
    failed run says which phase failed and why.
 5. :func:`~kejia_arm.control.station_session.tracking` and the :class:`PickResult` (:func:`pick_result`).
 
-Size: the module is past the layout's 800 lines (about 1,000 with the unmodelled obstacles' screen, 12-25) since
-the additions of 12-24 (the look after a recovered stop and the second pick, the refusal look); they belong with the
-pick's steps they call, and moving them to a module of their own (e.g. ``control/place_check.py``) is the next step,
-not done here.
+Size: the module is past the layout's 800 lines (about 1,040 with the unmodelled obstacles' screen and the survey's way
+back, 12-25) since the additions of 12-24 (the look after a recovered stop and the second pick, the refusal look);
+they belong with the pick's steps they call, and moving them to a module of their own (e.g.
+``control/place_check.py``) is the next step, not done here.
 """
 
 from __future__ import annotations

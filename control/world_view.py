@@ -11,9 +11,9 @@ plan, :func:`look_where_refused` looks at the unseen cells its refused grasps me
 The blocking voxels become box obstacles (:meth:`~kejia_arm.planning.world.perceived.PerceivedWorld.obstacles`),
 so every check of the planner - OMPL's, the straight moves', the dense re-checks - sees them as it sees a scene's.
 
-Size: the module is past the layout's 800 lines (about 900) since the corridor views and the refusal look were
-added beside the survey; splitting the view choice (survey, next-best, corridor, refusal) into a module of its
-own is the next step, not done here.
+Size: the module is past the layout's 800 lines (about 1,050 with the boards of 12-25) since the corridor views and
+the refusal look were added beside the survey; splitting the view choice (survey, next-best, corridor, refusal) into
+a module of its own is the next step, not done here.
 """
 
 from __future__ import annotations
