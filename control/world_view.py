@@ -36,6 +36,7 @@ from kejia_arm.planning.world.perceived import (
     DepthView,
     GridSpec,
     PerceivedWorld,
+    _near_any,
     build_perceived_world,
     refine_unseen,
     shape_distance,
@@ -617,17 +618,13 @@ def board_boxes(
         n = np.asarray(plane[:3], dtype=float)
         far = np.abs(p @ n + float(plane[3])) / float(np.linalg.norm(n)) > BOARD_CLEAR
         p, vk = p[far], vk[far]
-    for shape, X, _m in replace:
-        if len(p):
-            far = shape_distance(p, shape, X) > BOARD_CLEAR
-            p, vk = p[far], vk[far]
+    if len(p):
+        far = ~_near_any(p, [(shape, X) for shape, X, _m in replace], BOARD_CLEAR)
+        p, vk = p[far], vk[far]
     for k, v in enumerate(views):
         mine = np.flatnonzero(vk == k)
-        on_arm = np.zeros(len(mine), dtype=bool)
-        for shape, X_G in v.robot:
-            if len(mine):
-                on_arm |= shape_distance(p[mine], shape, X_G) <= robot_margin
-        vk[mine[on_arm]] = -1
+        if len(mine):
+            vk[mine[_near_any(p[mine], v.robot, robot_margin)]] = -1
     p, vk = p[vk >= 0], vk[vk >= 0]
     eyes = np.array([v.X_WC[:3, 3] for v in views])
     # at least the margin within which a board's readings are removed: what lies that near behind its face is in it
@@ -640,10 +637,7 @@ def _occlude(world: PerceivedWorld, boards: list[Board]) -> None:
     clearance queries) sees the board there again."""
     if not boards:
         return
-    c = world.grid.centres().reshape(-1, 3)
-    inside = np.zeros(len(c), dtype=bool)
-    for b in boards:
-        inside |= shape_distance(c, b.box, b.X) <= 0.0
+    inside = _near_any(world.grid.centres().reshape(-1, 3), [(b.box, b.X) for b in boards], 0.0)
     world.occupied |= inside.reshape(world.grid.shape)
     world.seen_free &= ~world.occupied
     for key in ("_field", "_lookup_cache"):
