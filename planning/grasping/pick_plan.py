@@ -174,10 +174,20 @@ class _Pick:
     settings: PickPlanSettings
     X_BW: NDArray[np.float64]
     cm: CollisionModel
+    cm_grown: CollisionModel | None = None
 
     @property
     def params(self) -> DHParameters:
         return self.settings.params
+
+    def grown_target(self, finger: float) -> CollisionModel:
+        """A collision model of ``scene`` with the target grown by PLACED_MARGIN, the fingers at ``finger`` (made once
+        a pick, for every grasp's way to its pre-grasp)."""
+        if self.cm_grown is None:
+            self.cm_grown = CollisionModel(inflated(self.scene, self.name, PLACED_MARGIN), self.params,
+                                           finger_position=finger)
+        self.cm_grown.set_finger_position(finger)
+        return self.cm_grown
 
 
 @dataclass
@@ -338,10 +348,10 @@ def _to_pregrasp(
     open fingers must not tip it on the way. ``given`` (plan_grasp's path, planned against the exact shape) is
     kept if it is free of the grown target, else the transit is planned against the grown target; the exact
     shape is used (``given`` first) where the start or the pre-grasp lies within the margin or no such path is
-    found."""
-    params, s = pick.params, pick.settings
+    found: ``pick.cm``, which the caller leaves with nothing attached, no touch allowed and the fingers open."""
+    s = pick.settings
     mm = f"{PLACED_MARGIN * 1000:.0f} mm"
-    cm_grown = CollisionModel(inflated(pick.scene, pick.name, PLACED_MARGIN), params, finger_position=c.finger_open)
+    cm_grown = pick.grown_target(c.finger_open)
     if not cm_grown.in_collision(pick.q_start) and not cm_grown.in_collision(c.q_pre):
         if given is not None and path_free(cm_grown, given):
             return given, f"plan_grasp free-space path (OMPL), clear of the target grown by {mm}"
@@ -353,7 +363,7 @@ def _to_pregrasp(
         exact = f"the target's exact shape (the start or the pre-grasp within {mm} of it)"
     if given is not None:
         return given, f"plan_grasp free-space path (OMPL), {exact}"
-    path, src = transit(CollisionModel(pick.scene, params, finger_position=c.finger_open), pick.q_start, c.q_pre, s)
+    path, src = transit(pick.cm, pick.q_start, c.q_pre, s)
     return path, f"{src}, {exact}" if path is not None else src
 
 
