@@ -70,11 +70,14 @@ def seen_through(view: DepthView, points: NDArray[np.float64], tol: float) -> ND
 def drop_seen_through(views: list[DepthView], tol: float, gate: float = ISOLATED_GATE) -> tuple[list[DepthView], int]:
     """``views`` with each isolated reading (:func:`isolated_readings`) that another view saw through
     (:func:`seen_through` with ``tol``, m) made "no reading" (0), and how many were; views with none are
-    returned as they are (the same objects).
+    returned as they are (the same objects); a single view has no other to be seen through by, so it is returned
+    without its isolated readings being looked for.
 
     What is found is kept with each view (its isolated readings, the verdict of every other view on them, the
     filtered view itself), so a later build from more views only looks at the new pairs and gets back the same
     filtered view, whose readings the build keeps with it."""
+    if len(views) < 2:
+        return list(views), 0
     out: list[DepthView] = []
     n_drop = 0
     for i, v in enumerate(views):
