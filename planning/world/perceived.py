@@ -239,9 +239,11 @@ def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], marg
     for entry in shapes:
         shape, X = entry[0], entry[1]
         m = float(entry[2]) if len(entry) > 2 else margin
-        reach = bounding_radius(shape) + m
-        if isinstance(shape, Mesh):
-            reach += float(np.linalg.norm(shape.vertices.max(axis=0) + shape.vertices.min(axis=0)) / 2)
+        if isinstance(shape, Mesh):  # shape_distance takes a mesh by its vertices' box: the farthest corner's
+            lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
+            reach = float(np.linalg.norm((lo + hi) / 2) + np.linalg.norm((hi - lo) / 2)) + m
+        else:
+            reach = bounding_radius(shape) + m
         spheres.append((shape, np.asarray(X, dtype=float), m, reach))
     if not spheres:
         return near
@@ -292,6 +294,50 @@ def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], marg
     if sub is not None:
         near[sub[hit]] = True
     return near
+
+
+def _half_extent(shape: Shape, X: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The centre in W and the half extents along W's axes of a box holding every point at which
+    :func:`shape_distance` is at most 0 (the shape; a mesh's vertex bounding box): grown by a margin m, the box
+    grown by m holds every point within m."""
+    R = X[:3, :3]
+    if isinstance(shape, Sphere):
+        return X[:3, 3], np.full(3, float(shape.radius))
+    if isinstance(shape, Cylinder):
+        a = R[:, 2]
+        return X[:3, 3], np.abs(a) * (shape.length / 2) + shape.radius * np.sqrt(np.maximum(1.0 - a * a, 0.0))
+    if isinstance(shape, Mesh):
+        lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
+        return X[:3, 3] + R @ ((lo + hi) / 2), np.abs(R) @ ((hi - lo) / 2)
+    if isinstance(shape, Box):
+        return X[:3, 3], np.abs(R) @ (np.asarray(shape.size, dtype=float) / 2)
+    raise InputError(f"unsupported shape {shape!r}")
+
+
+def _near_centres(
+    grid: GridSpec, centres: NDArray[np.float64], shapes: Sequence[Sequence[Any]], margin: float
+) -> NDArray[np.bool_]:
+    """:func:`_near_any` of the grid's voxel centres (``centres``: :meth:`GridSpec.centres`, (nx, ny, nz, 3)), flat
+    in their order: each shape's exact distances computed only for the centres in the block of voxels round the
+    box along W's axes that holds the shape grown by its margin (:func:`_half_extent`; one voxel more each way, so
+    no rounding leaves a centre out), where a slab of x takes every y and z. The same test of the same centres by
+    the same distance function: the same mask."""
+    n = np.asarray(grid.shape)
+    g0, v = np.asarray(grid.lo, dtype=float), grid.voxel
+    near = np.zeros(grid.shape, dtype=bool)
+    for entry in shapes:
+        shape, X = entry[0], np.asarray(entry[1], dtype=float)
+        m = float(entry[2]) if len(entry) > 2 else margin
+        c, e = _half_extent(shape, X)
+        e = e + m + 1e-9 * (1.0 + np.abs(c))
+        a = np.clip(np.floor((c - e - g0) / v - 0.5).astype(np.int64) - 1, 0, n)
+        b = np.clip(np.ceil((c + e - g0) / v - 0.5).astype(np.int64) + 2, 0, n)
+        if np.any(b <= a):
+            continue
+        sl = (slice(a[0], b[0]), slice(a[1], b[1]), slice(a[2], b[2]))
+        block = centres[sl]
+        near[sl] |= (shape_distance(block.reshape(-1, 3), shape, X) <= m).reshape(block.shape[:3])
+    return near.reshape(-1)
 
 
 def _grown(shapes: Sequence[Sequence[Any]], default: float, extra: float) -> list[tuple[Any, Any, float]]:
@@ -791,7 +837,8 @@ def build_perceived_world(
         raise InputError("a perceived world needs at least one depth view")
     if not (math.isfinite(smooth_gate) and 0.0 <= smooth_gate <= 0.05):
         raise InputError(f"smooth_gate {smooth_gate!r} m is outside [0, 0.05]")
-    centres = grid.centres().reshape(-1, 3)
+    centres4 = grid.centres()
+    centres = centres4.reshape(-1, 3)
     h = grid.voxel * math.sqrt(3.0) / 2.0
     seen = np.zeros(centres.shape[0], dtype=bool)
     kept, n_self, n_rep = [], 0, 0
@@ -829,9 +876,9 @@ def build_perceived_world(
     occupied[i[:, 0], i[:, 1], i[:, 2]] = True
     # the voxels at the robot's (at every view's pose: it stood there, so nothing else does) and the replaced
     # shapes' surfaces, which their own readings cannot clear
-    accounted = _near_any(centres, _grown(replace, replace_margin, h), 0.0)
+    accounted = _near_centres(grid, centres4, _grown(replace, replace_margin, h), 0.0)
     for robot_v in poses.values():
-        accounted |= _near_any(centres, _grown(robot_v, robot_margin, h), 0.0)
+        accounted |= _near_centres(grid, centres4, _grown(robot_v, robot_margin, h), 0.0)
     world = PerceivedWorld(
         grid,
         occupied,
