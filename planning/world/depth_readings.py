@@ -4,10 +4,12 @@ made only at the pixels a build reads (kept with the view, shared by the builds 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+from kejia_arm.planning.world import _depth
 
 if TYPE_CHECKING:
     from kejia_arm.planning.world.perceived import DepthView
@@ -80,6 +82,8 @@ class _Readings:
         z = view.depth
         self.valid = np.isfinite(z) & (z > 0)
         self._z = z
+        # the image and its validity as the compiled smoothing reads them (C order, a byte a pixel)
+        self._zc, self._okc = np.ascontiguousarray(z, dtype=np.float64), np.ascontiguousarray(self.valid)
         self._raw_max = float(z[self.valid].max()) if self.valid.any() else None
         if gate > 0:
             self._out = np.empty(z.shape)
@@ -104,39 +108,14 @@ class _Readings:
             self._done[r, c] = True
         return self._out[rows, cols]
 
-    def _sums(self, own: Any, own_ok: Any, neighbour: Any) -> NDArray[np.float64]:
-        """smooth_depth's mean for pixels whose own depth (0 without a reading) and validity are ``own``,
-        ``own_ok``; ``neighbour(dr, dc)`` gives the (depth, has a reading) of each one's neighbour at that offset
-        (0, False outside the image). The sums in smooth_depth's order."""
-        total = np.zeros(own.shape)
-        count = np.zeros(own.shape)
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                n, n_ok = neighbour(dr, dc)
-                use = n_ok & (np.abs(n - own) <= self.gate)
-                total += np.where(use, n, 0.0)
-                count += use
-        return total / np.maximum(count, 1.0)
-
     def _smooth_pixels(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.float64]:
-        z, ok, (h, w) = self._z.ravel(), self.valid.ravel(), self._z.shape
-        at = r * w + c
-        own_ok = ok[at]
-        own = np.where(own_ok, z[at], 0.0)
-
-        # whether the row (column) one before and one after each pixel's lies in the image (its own always does)
-        rows_in = {-1: r >= 1, 0: None, 1: r < h - 1}
-        cols_in = {-1: c >= 1, 0: None, 1: c < w - 1}
-
-        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-            q = at + (dr * w + dc)
-            n_ok = np.take(ok, q, mode="clip")
-            for inside in (rows_in[dr], cols_in[dc]):
-                if inside is not None:
-                    n_ok &= inside
-            return np.where(n_ok, np.take(z, q, mode="clip"), 0.0), n_ok
-
-        return np.where(own_ok, self._sums(own, own_ok, neighbour), z[at])
+        """smooth_depth's value at pixels (r, c), by the compiled sums (``_depth.smooth_at``: smooth_depth's operations
+        in its order, the same numbers)."""
+        out = np.empty(r.shape[0])
+        h, w = self._zc.shape
+        _depth.smooth_at(self._zc, self._okc, h, w, np.ascontiguousarray(r, dtype=np.int64),
+                         np.ascontiguousarray(c, dtype=np.int64), float(self.gate), out)
+        return out
 
     def smooth_lattice(self, stride: int, window: tuple[int, int, int, int] | None = None) -> None:
         """Smooth every ``stride``-th row and column (of the ``window``, as :meth:`lattice`) at once, by slices."""
@@ -148,36 +127,26 @@ class _Readings:
         if a > r1 or b > c1 or self._done[a : r1 + 1 : stride, b : c1 + 1 : stride].all():
             return
         ra, ca = (r1 - a) // stride * stride + a, (c1 - b) // stride * stride + b  # the last ones
-        # the rows a-1 .. ra+1 and columns b-1 .. ca+1, nothing (0, no reading) outside the image
-        pad = np.zeros((ra - a + 3, ca - b + 3))
-        okp = np.zeros(pad.shape, dtype=bool)
-        top, bottom, left, right = max(a - 1, 0), min(ra + 2, h), max(b - 1, 0), min(ca + 2, w)
-        sub = (slice(top - a + 1, bottom - a + 1), slice(left - b + 1, right - b + 1))
-        okp[sub] = self.valid[top:bottom, left:right]
-        pad[sub] = np.where(okp[sub], self._z[top:bottom, left:right], 0.0)
-        nr, nc = (ra - a) // stride + 1, (ca - b) // stride + 1
-
-        def neighbour(dr: int, dc: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-            rs, cs = 1 + dr, 1 + dc
-            cut = (slice(rs, rs + (nr - 1) * stride + 1, stride), slice(cs, cs + (nc - 1) * stride + 1, stride))
-            return pad[cut], okp[cut]
-
-        own, own_ok = neighbour(0, 0)
+        rr, cc = np.meshgrid(np.arange(a, ra + 1, stride, dtype=np.int64), np.arange(b, ca + 1, stride, dtype=np.int64),
+                             indexing="ij")
         lat = (slice(a, ra + 1, stride), slice(b, ca + 1, stride))
-        self._out[lat] = np.where(own_ok, self._sums(own, own_ok, neighbour), self._z[lat])
+        self._out[lat] = self._smooth_pixels(rr.ravel(), cc.ravel()).reshape(rr.shape)
         self._done[lat] = True
 
     def farthest(self, cap: float) -> float | None:
         """The farthest (smoothed) reading, or ``cap`` if that is nearer (None without a reading). A smoothed
         reading is a mean of raw ones within the gate of it, so the farthest lies within the gate under the raw
-        farthest: where that is still beyond ``cap`` by two gates, no pixel needs smoothing to know it."""
+        farthest: where that is still beyond ``cap`` by two gates, no pixel needs smoothing to know it. Otherwise only
+        the pixels read within two gates of the raw farthest are smoothed: the smoothed reading at the raw farthest
+        pixel is at least a gate under it, and no pixel read farther than two gates under it can come higher (its
+        smoothed reading stays within a gate of its own), so the farthest is among them."""
         raw = self._raw_max
         if raw is None:
             return None
         if self.gate <= 0 or raw - 2.0 * self.gate >= cap:
             return min(raw, cap)
-        self.smooth_lattice(1)
-        return min(float(self._out[self.valid].max()), cap)
+        rows, cols = np.nonzero(self.valid & (self._z >= raw - 2.0 * self.gate - 1e-9))  # (a nanometre for rounding)
+        return min(float(self.depth_at(rows, cols).max()), cap)
 
     def lattice(
         self, stride: int, window: tuple[int, int, int, int] | None = None

@@ -82,3 +82,31 @@ def test_readings_at_any_pixels_are_the_whole_images_smoothing() -> None:
         lr, lc, lz = rd2.lattice(stride)
         np.testing.assert_array_equal(lz, want[lr, lc])
         np.testing.assert_array_equal(rd2.depth_at(rows, cols), want.ravel())
+
+
+def test_the_farthest_smoothed_reading_is_the_whole_images() -> None:
+    """_Readings.farthest smooths only the pixels read within two gates of the raw farthest: over seeded images
+    (steps, noise, holes; the cap below, at and above the readings) it must give the whole image's smoothed farthest
+    (capped) exactly."""
+    from types import SimpleNamespace
+
+    from kejia_arm.planning.world.depth_readings import _Readings, smooth_depth
+
+    rng = np.random.default_rng(2512)
+    below = 0
+    for _ in range(2000):
+        h, w = (int(x) for x in rng.integers(1, 25, 2))
+        gate = float(rng.choice([0.002, 0.005, 0.01]))
+        z = rng.uniform(0.5, 0.5 + float(rng.choice([0.002, 0.01, 0.05])), (h, w))
+        z[rng.random((h, w)) < 0.3] += float(rng.uniform(-0.02, 0.02))  # steps near the gate
+        z = np.round(z, int(rng.integers(3, 6)))  # ties and differences at the gate
+        z[rng.random((h, w)) < 0.15] = 0.0
+        ok = z > 0
+        if not ok.any():
+            continue
+        want_max = float(smooth_depth(z, gate)[ok].max())
+        cap = float(rng.uniform(z[ok].max() - 0.03, z[ok].max() + 0.01))
+        rd = _Readings(SimpleNamespace(depth=z), gate)  # type: ignore[arg-type]
+        assert rd.farthest(cap) == min(want_max, cap)
+        below += want_max < cap
+    assert below > 200
