@@ -78,9 +78,10 @@ MAX_GRASP_WIDTH = 0.07
 
 
 # ------------------------------------------------------------------ shapes
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Box:
-    """A box centred on its frame; ``size`` = full extents along x, y, z (m)."""
+    """A box centred on its frame; ``size`` = full extents along x, y, z (m). With slots: a perceived world's
+    thousands of boxes are an object each, without an instance dict for the garbage collector to track."""
 
     size: tuple[float, float, float]
     kind: str = "box"
@@ -145,9 +146,9 @@ def bounding_radius(shape: Shape) -> float:
 
 
 # ------------------------------------------------------------------ scene elements
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Obstacle:
-    """Static geometry welded to the world: ``X_WG`` is the geometry frame's pose in W."""
+    """Static geometry welded to the world: ``X_WG`` is the geometry frame's pose in W (slots, as :class:`Box`)."""
 
     name: str
     shape: Shape
@@ -174,16 +175,24 @@ def axis_aligned_boxes(
     n = lo.shape[0]
     X = np.tile(np.eye(4), (n, 1, 1))
     X[:, :3, 3] = (lo + hi) / 2
-    sizes, centres = (hi - lo).tolist(), X[:, :3, 3].tolist()
+    sizes, centres, poses = (hi - lo).tolist(), X[:, :3, 3].tolist(), list(X)
     new, hypot, out = object.__new__, math.hypot, []
+    # the slots' own setters (a frozen class refuses setattr)
+    size_, kind_ = Box.size.__set__, Box.kind.__set__  # type: ignore[attr-defined]
+    name_, shape_, pose_ = Obstacle.name.__set__, Obstacle.shape.__set__, Obstacle.X_WG.__set__  # type: ignore[attr-defined]
+    color_, bound_ = Obstacle.color.__set__, Obstacle.bound.__set__  # type: ignore[attr-defined]
     for k in range(n):
         a, b, c = sizes[k]
         shape = new(Box)
-        shape.__dict__.update(size=(a, b, c), kind="box")
+        size_(shape, (a, b, c))
+        kind_(shape, "box")
         x, y, z = centres[k]
         ob = new(Obstacle)
-        ob.__dict__.update(name=f"{prefix}_{k}", shape=shape, X_WG=X[k], color=color,
-                           bound=(x, y, z, hypot(a, b, c) / 2))
+        name_(ob, f"{prefix}_{k}")
+        shape_(ob, shape)
+        pose_(ob, poses[k])
+        color_(ob, color)
+        bound_(ob, (x, y, z, hypot(a, b, c) / 2))
         out.append(ob)
     return tuple(out)
 

@@ -190,9 +190,12 @@ def test_axis_aligned_boxes_are_the_obstacles_the_constructor_makes() -> None:
         X[:3, 3] = (lo[k] + hi[k]) / 2
         ref = Obstacle(f"p_{k}", Box(tuple((hi[k] - lo[k]).tolist())), X, color)
         assert (o.name, o.shape, o.color, o.bound) == (ref.name, ref.shape, ref.color, ref.bound)
-        assert hash(o.shape) == hash(ref.shape) and vars(o).keys() == vars(ref).keys()
+        assert hash(o.shape) == hash(ref.shape)
+        assert not hasattr(o, "__dict__") and not hasattr(o.shape, "__dict__")  # slots only, every one of them set
+        assert [getattr(o, f) for f in Obstacle.__slots__ if f != "X_WG"] == [
+            getattr(ref, f) for f in Obstacle.__slots__ if f != "X_WG"]
         assert np.array_equal(o.X_WG, ref.X_WG) and o.X_WG.dtype == ref.X_WG.dtype
-        assert type(o.shape.size[0]) is float and vars(o.shape) == vars(ref.shape)
+        assert type(o.shape.size[0]) is float and (o.shape.size, o.shape.kind) == (ref.shape.size, ref.shape.kind)
     try:
         got[0].name = "x"  # type: ignore[misc]
     except dataclasses.FrozenInstanceError:
