@@ -42,7 +42,8 @@ static PyObject *py_smooth_at(PyObject *self, PyObject *const *args, Py_ssize_t 
         if (get(src[n_held], held[n_held], n_held == 4) < 0)
             goto done;
     const Py_ssize_t n = br.len / (Py_ssize_t)sizeof(int64_t);
-    if (h < 1 || w < 1 || bz.len != h * w * (Py_ssize_t)sizeof(double) || bv.len != h * w ||
+    if (bz.itemsize != 8 || bv.itemsize != 1 || br.itemsize != 8 || bc.itemsize != 8 || bo.itemsize != 8 ||
+        h < 1 || w < 1 || bz.len != h * w * (Py_ssize_t)sizeof(double) || bv.len != h * w ||
         br.len != n * (Py_ssize_t)sizeof(int64_t) || bc.len != br.len || bo.len != n * (Py_ssize_t)sizeof(double)) {
         PyErr_SetString(PyExc_ValueError, "_depth.smooth_at: z must be (h, w) float64, valid (h, w) bytes, rows and "
                                           "cols (n,) int64, out (n,) float64");
