@@ -67,22 +67,17 @@ static PyObject *py_smooth_at(PyObject *self, PyObject *const *args, Py_ssize_t 
         }
         const double own = z[at];
         double total = 0.0, count = 0.0;
-        for (int dr = -1; dr <= 1; dr++) {
-            const Py_ssize_t rr = r + dr;
-            if (rr < 0 || rr >= h)
-                continue;
-            for (int dc = -1; dc <= 1; dc++) {
-                const Py_ssize_t cc = c + dc;
-                if (cc < 0 || cc >= w)
-                    continue;
-                const Py_ssize_t q = rr * w + cc;
-                if (!ok[q])
-                    continue;
-                const double v = z[q];
-                if (fabs(v - own) <= gate) {
-                    total += v;
-                    count += 1.0;
-                }
+        /* the neighbours inside the image, row by row; each used or not without a branch (a neighbour left out adds
+           0.0 to the total and to the count, which leaves them as they were) */
+        const int r0 = r > 0 ? -1 : 0, r1 = r < h - 1 ? 1 : 0, c0 = c > 0 ? -1 : 0, c1 = c < w - 1 ? 1 : 0;
+        for (int dr = r0; dr <= r1; dr++) {
+            const double *zr = z + (r + dr) * w + c;
+            const uint8_t *okr = ok + (r + dr) * w + c;
+            for (int dc = c0; dc <= c1; dc++) {
+                const double v = zr[dc];
+                const int use = (okr[dc] != 0) & (fabs(v - own) <= gate);
+                total += use ? v : 0.0;
+                count += (double)use;
             }
         }
         out[k] = total / (count > 1.0 ? count : 1.0);
