@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from kejia_arm.planning.world import _depth
+from kejia_arm.planning.world import _perceived
 
 if TYPE_CHECKING:
     from kejia_arm.planning.world.perceived import DepthView
@@ -109,11 +109,11 @@ class _Readings:
         return self._out[rows, cols]
 
     def _smooth_pixels(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.float64]:
-        """smooth_depth's value at pixels (r, c), by the compiled sums (``_depth.smooth_at``: smooth_depth's operations
-        in its order, the same numbers)."""
+        """smooth_depth's value at pixels (r, c), by the compiled sums (``_perceived.smooth_at``: smooth_depth's
+        operations in its order, the same numbers)."""
         out = np.empty(r.shape[0])
         h, w = self._zc.shape
-        _depth.smooth_at(self._zc, self._okc, h, w, np.ascontiguousarray(r, dtype=np.int64),
+        _perceived.smooth_at(self._zc, self._okc, h, w, np.ascontiguousarray(r, dtype=np.int64),
                          np.ascontiguousarray(c, dtype=np.int64), float(self.gate), out)
         return out
 

@@ -30,8 +30,8 @@ The depth readings (:class:`~kejia_arm.planning.world.depth_readings._Readings`,
 unseen voxels' refinement (:func:`~kejia_arm.planning.world.unseen_refine.refine_unseen`) have modules of their own;
 the names are imported here too.
 
-Size: past the layout's 800 lines (about 850 in session 13) by the exact column-wise distances, the in-order slab
-reads and the few-shape slabs that keep the self-filter's and the accounted-space tests' cost down; the grid, its
+Size: past the layout's 800 lines (about 850) by the exact column-wise distances and the accounted-space test's
+blocks of voxels (the self-filter's point test is compiled, in ``_perceived.c``); the grid, its
 filters, the carving, the distance field and the box decomposition work on the same arrays in one pass. The next
 part to move out is the box decomposition (``obstacles``, ``_merge_runs``) into a module of its own.
 """
@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from kejia_arm.errors import InputError
+from kejia_arm.planning.world import _perceived
 from kejia_arm.planning.world.depth_readings import SMOOTH_GATE as SMOOTH_GATE
 from kejia_arm.planning.world.depth_readings import _Readings
 from kejia_arm.planning.world.depth_readings import smooth_depth as smooth_depth
@@ -62,7 +63,6 @@ from kejia_arm.planning.world.scene import (
     Shape,
     Sphere,
     axis_aligned_boxes,
-    bounding_radius,
     grown_shape,
 )
 from kejia_arm.planning.world.unseen_refine import REFINE_MAX_RADIUS as REFINE_MAX_RADIUS
@@ -78,8 +78,6 @@ POINT_MARGIN_EXTRA = 0.001
 PIECE_SHARE = 0.5
 #: Grids of voxels this size or smaller (m) are read at a quarter of a voxel's spacing (:func:`_stride`).
 FINE_STRIDE_VOXEL = 0.01
-#: At most this many shapes, :func:`_near_any` finds each one's slab of points by comparing x, not by a sort.
-FEW_SHAPES = 4
 #: Colour of the perceived obstacles in pictures and recordings.
 PERCEIVED_COLOR = (0.9, 0.6, 0.1, 0.5)
 
@@ -230,69 +228,43 @@ def shape_distance(points: NDArray[np.float64], shape: Shape, X_WG: ArrayLike) -
     return d
 
 
+def _shape_rows(shapes: Sequence[Sequence[Any]], margin: float) -> NDArray[np.float64]:
+    """The shapes - ``(shape, X_WG)``, or ``(shape, X_WG, own_margin)`` - as the compiled test's rows (see
+    ``_perceived.near_any``): kind, R row major, t, dimensions, box centre offset, margin, reach."""
+    rows = np.zeros((len(shapes), 21))
+    for j, entry in enumerate(shapes):
+        shape, X = entry[0], np.asarray(entry[1], dtype=float)
+        m = float(entry[2]) if len(entry) > 2 else margin
+        rows[j, 1:10] = X[:3, :3].ravel()
+        rows[j, 10:13] = X[:3, 3]
+        if isinstance(shape, Sphere):
+            rows[j, 0], rows[j, 13], reach = 2, shape.radius, shape.radius
+        elif isinstance(shape, Cylinder):
+            rows[j, 0], rows[j, 13], rows[j, 14] = 1, shape.radius, shape.length / 2
+            reach = math.hypot(shape.radius, shape.length / 2)
+        elif isinstance(shape, Mesh):  # shape_distance takes a mesh by its vertices' box
+            lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
+            rows[j, 13:16], rows[j, 16:19] = (hi - lo) / 2, (lo + hi) / 2
+            reach = float(np.linalg.norm((lo + hi) / 2) + np.linalg.norm((hi - lo) / 2))
+        elif isinstance(shape, Box):
+            rows[j, 13:16] = np.asarray(shape.size, dtype=float) / 2
+            reach = float(np.linalg.norm(rows[j, 13:16]))
+        else:
+            raise InputError(f"unsupported shape {shape!r}")
+        rows[j, 19] = m
+        # the reach sphere only culls: widened so that no rounding culls a point within the margin
+        rows[j, 20] = (reach + m) * (1.0 + 1e-9) + 1e-9
+    return rows
+
+
 def _near_any(points: NDArray[np.float64], shapes: Sequence[Sequence[Any]], margin: float) -> NDArray[np.bool_]:
     """Which points lie within ``margin`` of any of the shapes - ``(shape, X_WG)``, or ``(shape, X_WG,
-    own_margin)`` for a shape with a margin of its own (exact distances, computed only for the points
-    inside each shape's bounding sphere plus the margin)."""
+    own_margin)`` for a shape with a margin of its own: :func:`shape_distance` at most the margin, compiled
+    (``_perceived.near_any``: each point against each shape's reach sphere, then the exact distance)."""
     near = np.zeros(points.shape[0], dtype=bool)
-    spheres = []
-    for entry in shapes:
-        shape, X = entry[0], entry[1]
-        m = float(entry[2]) if len(entry) > 2 else margin
-        if isinstance(shape, Mesh):  # shape_distance takes a mesh by its vertices' box: the farthest corner's
-            lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
-            reach = float(np.linalg.norm((lo + hi) / 2) + np.linalg.norm((hi - lo) / 2)) + m
-        else:
-            reach = bounding_radius(shape) + m
-        spheres.append((shape, np.asarray(X, dtype=float), m, reach))
-    if not spheres:
+    if not len(shapes) or not points.shape[0]:
         return near
-    # only the points in the box around every shape's reach sphere can be near one (a point set is cut once)
-    c = np.array([X[:3, 3] for _, X, _, _ in spheres])
-    r = np.array([reach for *_, reach in spheres])[:, None]
-    keep = _all3((points >= (c - r).min(axis=0)) & (points <= (c + r).max(axis=0)))
-    whole = bool(keep.all())  # (a shape as large as the support often reaches every point: nothing to cut)
-    sub = None if whole else np.flatnonzero(keep)
-    pts = points if sub is None else points[sub]
-    # each shape's distances are computed only in the slab of x its reach sphere spans (widened, so that every point
-    # the sphere's test would pass lies in it): for many shapes the points are sorted by x once, each slab then a
-    # slice (points already in that order, a grid's voxel centres, are read in place); for a few shapes each slab
-    # is found by comparing x (a sort of many points costs more than a few passes over them). The same points
-    # either way: those with x in [lo, hi) of each slab.
-    x = pts[:, 0]
-    in_order = x.size < 2 or bool(np.all(x[1:] >= x[:-1]))
-    hit = near if sub is None else np.zeros(pts.shape[0], dtype=bool)  # which of pts are near, found so far
-    if not in_order and len(spheres) <= FEW_SHAPES:
-        for shape, Xa, m, reach in spheres:
-            slack = 1e-9 * (reach + abs(float(Xa[0, 3]))) + 1e-12
-            lo, hi = Xa[0, 3] - reach - slack, Xa[0, 3] + reach + slack
-            cand = np.flatnonzero((x >= lo) & (x < hi) & ~hit)
-            if cand.size == 0:
-                continue
-            q = pts[cand] - Xa[:3, 3]
-            d2 = np.einsum("ij,ij->i", q, q)
-            rows = cand[d2 <= reach * reach]
-            if rows.size:
-                hit[rows[shape_distance(pts[rows], shape, Xa) <= m]] = True
-        if sub is not None:
-            near[sub[hit]] = True
-        return near
-    order = None if in_order else np.argsort(x, kind="stable")
-    xs = x if order is None else x[order]
-    for shape, Xa, m, reach in spheres:
-        slack = 1e-9 * (reach + abs(float(Xa[0, 3]))) + 1e-12
-        a, b = np.searchsorted(xs, [Xa[0, 3] - reach - slack, Xa[0, 3] + reach + slack], side="left")
-        if a >= b:
-            continue
-        slab = pts[a:b] if order is None else pts[order[a:b]]
-        q = slab - Xa[:3, 3]
-        d2 = np.einsum("ij,ij->i", q, q)  # as before (a sum by columns differs from it in the last bit)
-        rows = np.flatnonzero((d2 <= reach * reach) & ~(hit[a:b] if order is None else hit[order[a:b]]))
-        if rows.size:
-            close = rows[shape_distance(slab[rows], shape, Xa) <= m]
-            hit[a + close if order is None else order[a:b][close]] = True
-    if sub is not None:
-        near[sub[hit]] = True
+    _perceived.near_any(np.ascontiguousarray(points, dtype=np.float64), _shape_rows(shapes, margin), near)
     return near
 
 

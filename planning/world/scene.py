@@ -178,9 +178,10 @@ def axis_aligned_boxes(
     sizes, centres, poses = (hi - lo).tolist(), X[:, :3, 3].tolist(), list(X)
     new, hypot, out = object.__new__, math.hypot, []
     # the slots' own setters (a frozen class refuses setattr)
-    size_, kind_ = Box.size.__set__, Box.kind.__set__  # type: ignore[attr-defined]
-    name_, shape_, pose_ = Obstacle.name.__set__, Obstacle.shape.__set__, Obstacle.X_WG.__set__  # type: ignore[attr-defined]
-    color_, bound_ = Obstacle.color.__set__, Obstacle.bound.__set__  # type: ignore[attr-defined]
+    box, ob_slots = vars(Box), vars(Obstacle)
+    size_, kind_ = box["size"].__set__, box["kind"].__set__
+    name_, shape_, pose_ = ob_slots["name"].__set__, ob_slots["shape"].__set__, ob_slots["X_WG"].__set__
+    color_, bound_ = ob_slots["color"].__set__, ob_slots["bound"].__set__
     for k in range(n):
         a, b, c = sizes[k]
         shape = new(Box)

@@ -113,28 +113,28 @@ def test_the_farthest_smoothed_reading_is_the_whole_images() -> None:
 
 
 def test_the_compiled_smoothing_refuses_what_it_cannot_read() -> None:
-    """_depth.smooth_at takes its arrays as they are: a pixel outside the image, or arrays of the wrong sizes, are an
-    error (nothing written past an array), not a crash."""
+    """_perceived.smooth_at takes its arrays as they are: a pixel outside the image, or arrays of the wrong sizes, are
+    an error (nothing written past an array), not a crash."""
     import pytest
 
-    from kejia_arm.planning.world import _depth
+    from kejia_arm.planning.world import _perceived
 
     z, ok = np.full((4, 5), 0.5), np.ones((4, 5), dtype=bool)
     out = np.zeros(2)
     r, c = np.array([0, 3], dtype=np.int64), np.array([0, 4], dtype=np.int64)
-    _depth.smooth_at(z, ok, 4, 5, r, c, 0.005, out)
+    _perceived.smooth_at(z, ok, 4, 5, r, c, 0.005, out)
     assert out.tolist() == [0.5, 0.5]
     with pytest.raises(IndexError):
-        _depth.smooth_at(z, ok, 4, 5, np.array([0, 4], dtype=np.int64), c, 0.005, out)
+        _perceived.smooth_at(z, ok, 4, 5, np.array([0, 4], dtype=np.int64), c, 0.005, out)
     with pytest.raises(IndexError):
-        _depth.smooth_at(z, ok, 4, 5, r, np.array([-1, 0], dtype=np.int64), 0.005, out)
+        _perceived.smooth_at(z, ok, 4, 5, r, np.array([-1, 0], dtype=np.int64), 0.005, out)
     with pytest.raises(ValueError):
-        _depth.smooth_at(z, ok, 5, 5, r, c, 0.005, out)  # the image is not 5 x 5
+        _perceived.smooth_at(z, ok, 5, 5, r, c, 0.005, out)  # the image is not 5 x 5
     with pytest.raises(ValueError):
-        _depth.smooth_at(z, ok, 4, 5, r, c, 0.005, np.zeros(3))
+        _perceived.smooth_at(z, ok, 4, 5, r, c, 0.005, np.zeros(3))
     with pytest.raises(ValueError):
-        _depth.smooth_at(z, ok, 4, 5, r.astype(np.int32), c, 0.005, out)
+        _perceived.smooth_at(z, ok, 4, 5, r.astype(np.int32), c, 0.005, out)
     with pytest.raises(ValueError):  # int32 pixels of one int64's size: refused by their item size
-        _depth.smooth_at(z, ok, 4, 5, np.zeros(4, dtype=np.int32), np.zeros(4, dtype=np.int32), 0.005, out)
+        _perceived.smooth_at(z, ok, 4, 5, np.zeros(4, dtype=np.int32), np.zeros(4, dtype=np.int32), 0.005, out)
     with pytest.raises(ValueError):
-        _depth.smooth_at(z.astype(np.float32), ok, 4, 5, r, c, 0.005, out)
+        _perceived.smooth_at(z.astype(np.float32), ok, 4, 5, r, c, 0.005, out)

@@ -1,0 +1,200 @@
+/*
+ * kejia_arm.planning.world._perceived - the compiled loops of the perceived world's build
+ * (planning/world/perceived.py, depth_readings.py): the edge-keeping 3 x 3 smoothing of a depth image at
+ * given pixels, and which points lie within a margin of any of a few shapes.
+ *
+ * smooth_at(z, valid, h, w, rows, cols, gate, out) writes, for each pixel (rows[k], cols[k]) of the
+ * h x w image z (float64, C order) whose reading is valid (valid: one byte a pixel, nonzero = a
+ * reading), the mean of the valid readings of its 3 x 3 neighbourhood (inside the image) that lie
+ * within `gate` of its own; a pixel without a reading gets z as it is. The arithmetic is that of
+ * planning/world/depth_readings.py's numpy sums, in their order: the nine offsets row by row
+ * (dr = -1, 0, 1; dc = -1, 0, 1 within each), each neighbour used where |n - own| <= gate, the
+ * total and the count (as doubles) summed in that order from 0, then total / max(count, 1).
+ * Adding 0.0 for an unused neighbour (what the numpy sums do) leaves a total of readings (> 0)
+ * as it was, so skipping it here gives the same bits. Built with -ffp-contract=off: no fused
+ * multiply-add, the same roundings as numpy's separate operations.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+
+static int get(PyObject *o, Py_buffer *b, int writable)
+{
+    return PyObject_GetBuffer(o, b, PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0));
+}
+
+static PyObject *py_smooth_at(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 8) {
+        PyErr_Format(PyExc_TypeError, "_perceived.smooth_at: expected 8 arguments, got %zd", nargs);
+        return NULL;
+    }
+    const Py_ssize_t h = PyLong_AsSsize_t(args[2]), w = PyLong_AsSsize_t(args[3]);
+    const double gate = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred())
+        return NULL;
+    Py_buffer bz, bv, br, bc, bo;
+    Py_buffer *held[5] = {&bz, &bv, &br, &bc, &bo};
+    PyObject *src[5] = {args[0], args[1], args[4], args[5], args[7]};
+    int n_held = 0;
+    PyObject *res = NULL;
+    for (; n_held < 5; n_held++)
+        if (get(src[n_held], held[n_held], n_held == 4) < 0)
+            goto done;
+    const Py_ssize_t n = br.len / (Py_ssize_t)sizeof(int64_t);
+    if (bz.itemsize != 8 || bv.itemsize != 1 || br.itemsize != 8 || bc.itemsize != 8 || bo.itemsize != 8 ||
+        h < 1 || w < 1 || bz.len != h * w * (Py_ssize_t)sizeof(double) || bv.len != h * w ||
+        br.len != n * (Py_ssize_t)sizeof(int64_t) || bc.len != br.len || bo.len != n * (Py_ssize_t)sizeof(double)) {
+        PyErr_SetString(PyExc_ValueError, "_perceived.smooth_at: z must be (h, w) float64, valid (h, w) bytes, rows and "
+                                          "cols (n,) int64, out (n,) float64");
+        goto done;
+    }
+    const double *z = (const double *)bz.buf;
+    const uint8_t *ok = (const uint8_t *)bv.buf;
+    const int64_t *rows = (const int64_t *)br.buf, *cols = (const int64_t *)bc.buf;
+    double *out = (double *)bo.buf;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        if (rows[k] < 0 || rows[k] >= h || cols[k] < 0 || cols[k] >= w) {
+            PyErr_SetString(PyExc_IndexError, "_perceived.smooth_at: a pixel lies outside the image");
+            goto done;
+        }
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const Py_ssize_t r = (Py_ssize_t)rows[k], c = (Py_ssize_t)cols[k], at = r * w + c;
+        if (!ok[at]) {
+            out[k] = z[at];
+            continue;
+        }
+        const double own = z[at];
+        double total = 0.0, count = 0.0;
+        /* the neighbours inside the image, row by row; each used or not without a branch (a neighbour left out adds
+           0.0 to the total and to the count, which leaves them as they were) */
+        const int r0 = r > 0 ? -1 : 0, r1 = r < h - 1 ? 1 : 0, c0 = c > 0 ? -1 : 0, c1 = c < w - 1 ? 1 : 0;
+        for (int dr = r0; dr <= r1; dr++) {
+            const double *zr = z + (r + dr) * w + c;
+            const uint8_t *okr = ok + (r + dr) * w + c;
+            for (int dc = c0; dc <= c1; dc++) {
+                const double v = zr[dc];
+                const int use = (okr[dc] != 0) & (fabs(v - own) <= gate);
+                total += use ? v : 0.0;
+                count += (double)use;
+            }
+        }
+        out[k] = total / (count > 1.0 ? count : 1.0);
+    }
+    Py_INCREF(Py_None);
+    res = Py_None;
+done:
+    for (int i = 0; i < n_held; i++)
+        PyBuffer_Release(held[i]);
+    return res;
+}
+
+/* near_any(points, shapes, out): out[k] set to 1 (left as it is otherwise) for each point k (points: (n, 3) float64)
+ * within its margin of one of the shapes (shapes: (m, NEAR_ROW) float64, one row a shape, packed by perceived.py's
+ * _shape_rows): kind (0 a box, 1 a cylinder along its z, 2 a sphere), the rotation R of its frame in W (row major), its
+ * origin t in W, its dimensions (a box's half sizes; a cylinder's radius and half length; a sphere's radius), the
+ * offset of a box's centre in its frame (a mesh taken by its vertices' box), the margin, and the reach (a sphere about
+ * t holding every point within the margin of the shape: a cull only, widened by the packer). The signed distance is
+ * shape_distance's (perceived.py) by its operations in its order: the point in the shape's frame as the sum over i of
+ * (p_i - t_i) R_ij, then a box's max(|p| - h, 0) squared and summed x, y then z, its root plus the largest of
+ * |p| - h capped at 0; a cylinder's radial and axial excess by hypot; a sphere's distance from the centre. The frame
+ * change is not BLAS's (numpy's product may fuse or order its three terms otherwise), so a point whose distance
+ * lies within rounding (about 1e-16 m) of its margin may be judged otherwise than numpy's; no other. */
+#define NEAR_ROW 21
+
+static PyObject *py_near_any(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 3) {
+        PyErr_Format(PyExc_TypeError, "_perceived.near_any: expected 3 arguments, got %zd", nargs);
+        return NULL;
+    }
+    Py_buffer bp, bs, bo;
+    Py_buffer *held[3] = {&bp, &bs, &bo};
+    int n_held = 0;
+    PyObject *res = NULL;
+    for (; n_held < 3; n_held++)
+        if (get(args[n_held], held[n_held], n_held == 2) < 0)
+            goto done;
+    const Py_ssize_t n = bo.len, m = bs.len / (Py_ssize_t)(NEAR_ROW * sizeof(double));
+    if (bp.itemsize != 8 || bs.itemsize != 8 || bo.itemsize != 1 || bp.len != n * 3 * (Py_ssize_t)sizeof(double) ||
+        bs.len != m * NEAR_ROW * (Py_ssize_t)sizeof(double)) {
+        PyErr_SetString(PyExc_ValueError, "_perceived.near_any: points must be (n, 3) float64, shapes (m, 21) float64, "
+                                          "out (n,) bool");
+        goto done;
+    }
+    const double *P = (const double *)bp.buf, *S = (const double *)bs.buf;
+    uint8_t *out = (uint8_t *)bo.buf;
+    for (Py_ssize_t j = 0; j < m; j++) {
+        const double kind = S[j * NEAR_ROW];
+        if (kind != 0.0 && kind != 1.0 && kind != 2.0) {
+            PyErr_SetString(PyExc_ValueError, "_perceived.near_any: a shape's kind must be 0, 1 or 2");
+            goto done;
+        }
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        if (out[k])
+            continue;
+        const double x = P[3 * k], y = P[3 * k + 1], zz = P[3 * k + 2];
+        for (Py_ssize_t j = 0; j < m; j++) {
+            const double *s = S + j * NEAR_ROW;
+            const double q0 = x - s[10], q1 = y - s[11], q2 = zz - s[12], reach = s[20];
+            if (q0 > reach || q0 < -reach || q1 > reach || q1 < -reach || q2 > reach || q2 < -reach)
+                continue;
+            if (q0 * q0 + q1 * q1 + q2 * q2 > reach * reach)
+                continue;
+            const double *R = s + 1;
+            double p0 = q0 * R[0] + q1 * R[3] + q2 * R[6];
+            double p1 = q0 * R[1] + q1 * R[4] + q2 * R[7];
+            double p2 = q0 * R[2] + q1 * R[5] + q2 * R[8];
+            double d;
+            if (s[0] == 2.0) {
+                d = sqrt(p0 * p0 + p1 * p1 + p2 * p2) - s[13];
+            } else if (s[0] == 1.0) {
+                const double radial = sqrt(p0 * p0 + p1 * p1) - s[13], axial = fabs(p2) - s[14];
+                const double outside = hypot(radial > 0.0 ? radial : 0.0, axial > 0.0 ? axial : 0.0);
+                const double inner = radial > axial ? radial : axial;
+                d = outside + (inner < 0.0 ? inner : 0.0);
+            } else {
+                p0 -= s[16];
+                p1 -= s[17];
+                p2 -= s[18];
+                const double e0 = fabs(p0) - s[13], e1 = fabs(p1) - s[14], e2 = fabs(p2) - s[15];
+                const double o0 = e0 > 0.0 ? e0 : 0.0, o1 = e1 > 0.0 ? e1 : 0.0, o2 = e2 > 0.0 ? e2 : 0.0;
+                double sum = o0 * o0 + o1 * o1;
+                sum += o2 * o2;
+                double inner = e0 > e1 ? e0 : e1;
+                inner = inner > e2 ? inner : e2;
+                d = sqrt(sum) + (inner < 0.0 ? inner : 0.0);
+            }
+            if (d <= s[19]) {
+                out[k] = 1;
+                break;
+            }
+        }
+    }
+    Py_INCREF(Py_None);
+    res = Py_None;
+done:
+    for (int i = 0; i < n_held; i++)
+        PyBuffer_Release(held[i]);
+    return res;
+}
+
+static PyMethodDef methods[] = {
+    {"smooth_at", (PyCFunction)(void (*)(void))py_smooth_at, METH_FASTCALL,
+     "smooth_at(z, valid, h, w, rows, cols, gate, out) -> None. The gated 3 x 3 mean of a depth image at pixels."},
+    {"near_any", (PyCFunction)(void (*)(void))py_near_any, METH_FASTCALL,
+     "near_any(points, shapes, out) -> None. Marks in out the points within their margin of any of the shapes."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_perceived", "The compiled loops of the perceived world's build.", -1,
+    methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__perceived(void) { return PyModule_Create(&module); }
