@@ -16,7 +16,7 @@ the object from :func:`~kejia_arm.control.perceive.look_around`), for each voxel
   :class:`~kejia_arm.control.camera.ViewRenderer` (its construction timed once): the render alone
   (``clean_depth``), the depth-noise model alone (``noisy_depth`` on that image), the build (support box,
   voxel grid, filters, carving, box decomposition: the pick's ``_world_of``) and the collision model made from
-  the resulting scene; medians over the runs.
+  the resulting scene; medians over the runs (:data:`ONE_VIEW_RUNS` per ``--repeats``, each with its own noise).
 
 The world's size is reported with it: points kept (in the grid and in all), voxels, blocking voxels, boxes (the box
 obstacles the planner is given, the support box not counted; the one view's too).
@@ -40,6 +40,9 @@ RANGES: dict[str, tuple[float, float, str]] = {
 }
 #: configurations checked one at a time per run (and in batches of 64)
 SINGLE_CONFIGS = 2000
+#: one-view builds per ``--repeats`` (each with its own depth noise): a build takes ~50 ms, so five of them span a
+#: quarter of a second, over which this machine's speed moves by a third; the median of 15 holds still
+ONE_VIEW_RUNS = 3
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -237,7 +240,7 @@ def _problem(scene_name: str, voxel: float, args: argparse.Namespace) -> dict[st
         "scene": scene_name, "voxel": voxel, "status": "ok", "object": name, "seed": args.perceived_seed,
         "unmodelled_obstacles": len(extra), "world": size,
         "check": _check_costs(plan_scene, seen.scene, args.repeats, SINGLE_CONFIGS, 1),
-        "one_view": _one_view(sc, truth, plan_scene, name, sight, q0, max(3, args.repeats)),
+        "one_view": _one_view(sc, truth, plan_scene, name, sight, q0, ONE_VIEW_RUNS * max(1, args.repeats)),
     }
 
 
@@ -258,10 +261,12 @@ def perceived_report(args: argparse.Namespace) -> tuple[dict[str, Any], list[str
     bar.close()
     load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     data = {"problems": rows, "load_average_1min": [load0, load1], "configs": SINGLE_CONFIGS,
+            "one_view_runs": ONE_VIEW_RUNS * max(1, args.repeats),
             "goals": {"check_ratio": 2.0, "view_to_world_s": 0.05}}
     lines = [
         f"perceived world beside the modelled scene ({args.perceived_obstacles} unmodelled obstacles, seed "
-        f"{args.perceived_seed}; medians of {args.repeats} runs, load average {load0:.1f} -> {load1:.1f})",
+        f"{args.perceived_seed}; medians of {args.repeats} runs, of {ONE_VIEW_RUNS * max(1, args.repeats)} for one view; "
+        f"load average {load0:.1f} -> {load1:.1f})",
         f"{'scene':<16} {'voxel':>5} {'points':>8} {'in grid':>7} {'boxes':>5}  {'check us: modelled':>18} "
         f"{'perceived':>9} {'ratio':>5} {'free ratio':>10}  {'one view ms: render':>19} {'noise':>6} {'build':>6} "
         f"{'model':>6} {'(cpu)':>6}",
@@ -326,6 +331,7 @@ def render_table(rec: dict[str, Any] | None) -> str:
     load = data.get("load_average_1min", [None, None])
     lines.append(
         f"\n`{rec['command'] if rec else command}` ({rec['date'][:10] if rec else ''}; 1-min load average "
-        f"{load[0]:.1f} → {load[1]:.1f} during this part; {data['configs']} configurations per run)"
+        f"{load[0]:.1f} → {load[1]:.1f} during this part; {data['configs']} configurations per run"
+        + (f"; one view: medians of {data['one_view_runs']} builds)" if "one_view_runs" in data else ")")
     )
     return "\n".join(lines)
