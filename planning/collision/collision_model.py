@@ -139,6 +139,9 @@ def _object_spheres(shape: Shape) -> tuple[tuple[NDArray[np.float64], NDArray[np
 
 
 _ENV_IDS = itertools.count()
+#: the centre offset of a box's culling shape (none), shared by the environment entries of many boxes: read only
+_NO_OFFSET = np.zeros(3)
+_NO_OFFSET.flags.writeable = False
 
 
 @dataclass(slots=True)
@@ -264,22 +267,20 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         far[near] = False
         self._far = np.flatnonzero(far).tolist()
         obstacles = [scene.obstacles[i] for i in near]
-        boxes = [k for k, ob in enumerate(obstacles) if type(ob.shape) is Box]
+        boxes = [ob for ob in obstacles if type(ob.shape) is Box]
         if len(boxes) > 1:  # many boxes (a perceived world's): their half sizes in one array, not one by one
-            half = np.array([obstacles[k].shape.size for k in boxes], dtype=np.float64) / 2  # type: ignore[union-attr]
-            half_of = dict(zip(boxes, half, strict=True))
-        else:
-            half_of = {}
-        new, zero = object.__new__, np.zeros(3)
-        for k, ob in enumerate(obstacles):
-            h = half_of.get(k)
-            if h is None:
+            halves = iter(np.array([ob.shape.size for ob in boxes], dtype=np.float64) / 2)  # type: ignore[union-attr]
+        new, env, ids, asarray = object.__new__, self._env, _ENV_IDS, np.asarray
+        for ob in obstacles:
+            if len(boxes) < 2 or type(ob.shape) is not Box:
                 self._add_env(ob.name, ob.shape, ob.X_WG)
-            else:  # what _add_env makes of a box (cull_shape: kind 0, half the size, no offset), filled in directly
-                e = new(_Env)
-                e.name, e.shape, e.X_WG, e.kind, e.half = ob.name, ob.shape, np.asarray(ob.X_WG, dtype=float), 0, h
-                e.off, e.mesh, e.uid, e._geom, e._obj = zero.copy(), False, next(_ENV_IDS), None, None
-                self._env.append(e)
+                continue
+            # what _add_env makes of a box (cull_shape: kind 0, half the size, no offset), filled in directly; the
+            # offset is one zero vector, read only, shared by them all
+            e = new(_Env)
+            e.name, e.shape, e.X_WG, e.kind, e.half = ob.name, ob.shape, asarray(ob.X_WG, dtype=float), 0, next(halves)
+            e.off, e.mesh, e.uid, e._geom, e._obj = _NO_OFFSET, False, next(ids), None, None
+            env.append(e)
         self._env_manager = None
         for o in scene.objects:
             self._add_env(o.name, o.shape, o.X_WO)
