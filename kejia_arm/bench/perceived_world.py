@@ -265,8 +265,8 @@ def perceived_report(args: argparse.Namespace) -> tuple[dict[str, Any], list[str
             "goals": {"check_ratio": 2.0, "view_to_world_s": 0.05}}
     lines = [
         f"perceived world beside the modelled scene ({args.perceived_obstacles} unmodelled obstacles, seed "
-        f"{args.perceived_seed}; medians of {args.repeats} runs, of {ONE_VIEW_RUNS * max(1, args.repeats)} for one view; "
-        f"load average {load0:.1f} -> {load1:.1f})",
+        f"{args.perceived_seed}; medians of {args.repeats} runs, of {ONE_VIEW_RUNS * max(1, args.repeats)} for one "
+        f"view; load average {load0:.1f} -> {load1:.1f})",
         f"{'scene':<16} {'voxel':>5} {'points':>8} {'in grid':>7} {'boxes':>5}  {'check us: modelled':>18} "
         f"{'perceived':>9} {'ratio':>5} {'free ratio':>10}  {'one view ms: render':>19} {'noise':>6} {'build':>6} "
         f"{'model':>6} {'(cpu)':>6}",

@@ -184,11 +184,77 @@ done:
     return res;
 }
 
+/* disk_clear(d, rows, cols, radius, z, tol, out): out[k] = 1 where every pixel of the disk dx^2 + dy^2 <= r^2
+ * (r = radius[k]) round pixel (rows[k], cols[k]) of the image d (h, w float64, C order; 0 where no reading) reads
+ * beyond z[k] by more than tol: d - z[k] > tol at each (the least of the disk minus z, as rounding to doubles is
+ * monotonic: the same verdict as unseen_refine's disk minimum); 0 otherwise, or where the disk leaves the image.
+ * Stops at the first pixel that is not beyond. */
+static PyObject *py_disk_clear(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 9) {
+        PyErr_Format(PyExc_TypeError, "_perceived.disk_clear: expected 9 arguments, got %zd", nargs);
+        return NULL;
+    }
+    const Py_ssize_t h = PyLong_AsSsize_t(args[1]), w = PyLong_AsSsize_t(args[2]);
+    const double tol = PyFloat_AsDouble(args[7]);
+    if (PyErr_Occurred())
+        return NULL;
+    Py_buffer bd, br, bc, brad, bz, bo;
+    Py_buffer *held[6] = {&bd, &br, &bc, &brad, &bz, &bo};
+    PyObject *src[6] = {args[0], args[3], args[4], args[5], args[6], args[8]};
+    int n_held = 0;
+    PyObject *res = NULL;
+    for (; n_held < 6; n_held++)
+        if (get(src[n_held], held[n_held], n_held == 5) < 0)
+            goto done;
+    const Py_ssize_t n = bo.len;
+    if (bd.itemsize != 8 || br.itemsize != 8 || bc.itemsize != 8 || brad.itemsize != 8 || bz.itemsize != 8 ||
+        bo.itemsize != 1 || h < 1 || w < 1 || bd.len != h * w * (Py_ssize_t)sizeof(double) ||
+        br.len != n * (Py_ssize_t)sizeof(int64_t) || bc.len != br.len || brad.len != br.len ||
+        bz.len != n * (Py_ssize_t)sizeof(double)) {
+        PyErr_SetString(PyExc_ValueError, "_perceived.disk_clear: d must be (h, w) float64, rows, cols and radius (n,) "
+                                          "int64, z (n,) float64, out (n,) bool");
+        goto done;
+    }
+    const double *d = (const double *)bd.buf, *z = (const double *)bz.buf;
+    const int64_t *rows = (const int64_t *)br.buf, *cols = (const int64_t *)bc.buf, *rad = (const int64_t *)brad.buf;
+    uint8_t *out = (uint8_t *)bo.buf;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const int64_t r = rad[k], r0 = rows[k], c0 = cols[k];
+        const double zk = z[k];
+        int clear = r >= 0 && r <= 4096 && r0 - r >= 0 && r0 + r < h && c0 - r >= 0 && c0 + r < w;
+        for (int64_t dy = -r; clear && dy <= r; dy++) {
+            const int64_t left = r * r - dy * dy;
+            int64_t half = (int64_t)sqrt((double)left);
+            while (half * half > left)
+                half--;
+            while ((half + 1) * (half + 1) <= left)
+                half++;
+            const double *row = d + (r0 + dy) * w + c0;
+            for (int64_t dx = -half; dx <= half; dx++)
+                if (!(row[dx] - zk > tol)) {
+                    clear = 0;
+                    break;
+                }
+        }
+        out[k] = (uint8_t)clear;
+    }
+    Py_INCREF(Py_None);
+    res = Py_None;
+done:
+    for (int i = 0; i < n_held; i++)
+        PyBuffer_Release(held[i]);
+    return res;
+}
+
 static PyMethodDef methods[] = {
     {"smooth_at", (PyCFunction)(void (*)(void))py_smooth_at, METH_FASTCALL,
      "smooth_at(z, valid, h, w, rows, cols, gate, out) -> None. The gated 3 x 3 mean of a depth image at pixels."},
     {"near_any", (PyCFunction)(void (*)(void))py_near_any, METH_FASTCALL,
      "near_any(points, shapes, out) -> None. Marks in out the points within their margin of any of the shapes."},
+    {"disk_clear", (PyCFunction)(void (*)(void))py_disk_clear, METH_FASTCALL,
+     "disk_clear(d, h, w, rows, cols, radius, z, tol, out) -> None. Whether each disk of pixels reads beyond z + tol."},
     {NULL, NULL, 0, NULL},
 };
 

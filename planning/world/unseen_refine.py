@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kejia_arm.errors import InputError
+from kejia_arm.planning.world import _perceived
 from kejia_arm.planning.world.depth_readings import SMOOTH_GATE, _Readings
 
 if TYPE_CHECKING:
@@ -56,44 +57,14 @@ def _carve_footprint(
     c0, c1 = int((iu - radius)[ok].min()), int((iu + radius)[ok].max())
     rd.smooth_lattice(1, (r0, r1, c0, c1))
     part = (slice(r0, r1 + 1), slice(c0, c1 + 1))
-    d = np.where(rd.valid[part], rd._out[part] if rd.gate > 0 else rd._z[part], 0.0)
-    for r in np.unique(radius[ok]):
-        sel = np.flatnonzero(ok & (radius == r))
-        least = _disk_minimum(d, int(r))
-        out[front[sel]] = least[iv[sel] - r0, iu[sel] - c0] - zf[sel] > tol + half
-    return out
-
-
-def _disk_minimum(d: NDArray[np.float64], r: int) -> NDArray[np.float64]:
-    """The least value of ``d`` (2-D) over the disk of pixels ``dx * dx + dy * dy <= r * r`` round each pixel, 0
-    past the border: ``scipy.ndimage.minimum_filter`` with that footprint and ``mode="constant"``, made by rows -
-    the disk is, for each row offset ``dy``, a run of ``2 w + 1`` pixels with ``w`` the largest integer whose square
-    is at most ``r * r - dy * dy``; the least values of the runs along the rows are grown one width at a time by
-    their two end pixels, and each width's taken into the answer shifted by its row offsets. Minima take no
-    rounding: the same numbers, in two arrays of the image's size (a large new array costs its page faults)."""
-    h, w = d.shape
-    offsets: dict[int, list[int]] = {}
-    for dy in range(-r, r + 1):
-        offsets.setdefault(math.isqrt(r * r - dy * dy), []).append(dy)
-    run = d.copy()  # the least over the run of width 2 k + 1 round each pixel
-    out = np.full(d.shape, np.inf)
-    for k in range(r + 1):
-        if k > 0:
-            if k < w:
-                np.minimum(run[:, k:], d[:, : w - k], out=run[:, k:])  # the pixel k to the left
-                np.minimum(run[:, : w - k], d[:, k:], out=run[:, : w - k])  # and k to the right
-            np.minimum(run[:, : min(k, w)], 0.0, out=run[:, : min(k, w)])  # past the left border
-            np.minimum(run[:, max(w - k, 0) :], 0.0, out=run[:, max(w - k, 0) :])  # past the right one
-        for dy in offsets.get(k, ()):
-            n = h - abs(dy)  # the rows whose row dy away lies in the image
-            if n <= 0:
-                np.minimum(out, 0.0, out=out)
-            elif dy >= 0:
-                np.minimum(out[:n], run[dy:], out=out[:n])
-                np.minimum(out[n:], 0.0, out=out[n:])
-            else:
-                np.minimum(out[-dy:], run[:n], out=out[-dy:])
-                np.minimum(out[:-dy], 0.0, out=out[:-dy])
+    d = np.ascontiguousarray(np.where(rd.valid[part], rd._out[part] if rd.gate > 0 else rd._z[part], 0.0))
+    sel = np.flatnonzero(ok)
+    clear = np.zeros(sel.size, dtype=bool)
+    # each disk's pixels against its centre's depth, compiled (stopping at the first that is not beyond)
+    _perceived.disk_clear(d, d.shape[0], d.shape[1], np.ascontiguousarray(iv[sel] - r0),
+                          np.ascontiguousarray(iu[sel] - c0), np.ascontiguousarray(radius[sel]),
+                          np.ascontiguousarray(zf[sel]), float(tol + half), clear)
+    out[front[sel]] = clear
     return out
 
 

@@ -238,22 +238,44 @@ def test_footprint_carving_reads_only_its_window_of_the_whole_smoothed_image(gat
         assert 0 < want.sum() < len(want)
 
 
-def test_disk_minimum_is_scipys_footprint_filter_bit_for_bit() -> None:
-    """_disk_minimum (the disk's least value by rows) on seeded images of every shape from one pixel up, with
-    readings and holes (0), and every radius the refinement uses (and past an image's size): exactly
-    ``scipy.ndimage.minimum_filter`` with the disk footprint and a border of zeros."""
+def test_the_compiled_disk_test_is_scipys_footprint_minimum() -> None:
+    """_perceived.disk_clear (every pixel of a disk beyond a depth by more than a tolerance) on seeded images of
+    every shape from one pixel up, with readings and holes (0), every radius the refinement uses (and more), at
+    pixels near and on the border: exactly whether ``scipy.ndimage.minimum_filter`` with the disk footprint, minus
+    the depth, exceeds the tolerance - and not clear wherever the disk leaves the image. Bad arrays are refused."""
     from scipy.ndimage import minimum_filter
 
-    from kejia_arm.planning.world.unseen_refine import _disk_minimum
+    from kejia_arm.planning.world import _perceived
 
     rng = np.random.default_rng(613)
+    clear = 0
     for _ in range(400):
         h, w = (int(x) for x in rng.integers(1, 70, 2))
-        d = rng.uniform(0.2, 2.0, (h, w))
-        d[rng.random((h, w)) < 0.25] = 0.0
-        if rng.random() < 0.3:  # some values below the border's 0 too
-            d -= 0.5
+        d = np.round(rng.uniform(0.2, 2.0, (h, w)), 2)  # ties with the depth plus the tolerance
+        d[rng.random((h, w)) < float(rng.choice([0.0, 0.02, 0.25]))] = 0.0
         r = int(rng.integers(0, P.REFINE_MAX_RADIUS + 3))
         yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-        want = minimum_filter(d, footprint=(xx * xx + yy * yy) <= r * r, mode="constant", cval=0.0)
-        np.testing.assert_array_equal(_disk_minimum(d, r), want, err_msg=f"{h} x {w}, r {r}")
+        least = minimum_filter(d, footprint=(xx * xx + yy * yy) <= r * r, mode="constant", cval=0.0)
+        n = 300
+        rows, cols = rng.integers(-2, h + 2, n), rng.integers(-2, w + 2, n)
+        z = np.round(rng.uniform(0.1, 1.5, n), 2)
+        tol = float(rng.choice([0.0, 0.004, 0.01]))
+        got = np.zeros(n, dtype=bool)
+        _perceived.disk_clear(d, h, w, rows, cols, np.full(n, r, dtype=np.int64), z, tol, got)
+        inside = (rows - r >= 0) & (rows + r < h) & (cols - r >= 0) & (cols + r < w)
+        want = np.zeros(n, dtype=bool)
+        want[inside] = least[rows[inside], cols[inside]] - z[inside] > tol
+        np.testing.assert_array_equal(got, want, err_msg=f"{h} x {w}, r {r}")
+        clear += int(got.sum())
+    assert clear > 1000
+    d, one = np.ones((5, 5)), np.ones(1, dtype=np.int64)
+    out = np.zeros(1, dtype=bool)
+    _perceived.disk_clear(d, 5, 5, 2 * one, 2 * one, 2 * one, np.zeros(1), 0.5, out)
+    assert out[0]
+    with pytest.raises(ValueError):
+        _perceived.disk_clear(d, 4, 5, one, one, one, np.zeros(1), 0.5, out)
+    with pytest.raises(ValueError):
+        _perceived.disk_clear(d, 5, 5, one, one, one, np.zeros(2), 0.5, out)
+    with pytest.raises(ValueError):
+        _perceived.disk_clear(d, 5, 5, one.astype(np.int32), one, one, np.zeros(1), 0.5, out)
+
