@@ -25,7 +25,7 @@
  * obstacle first, the link's spheres only where it is near; obstacles beyond the arm's reach
  * are dropped by the packer, and above GRID_MIN_OBSTACLES a uniform grid over the obstacles'
  * bounds gives each link only those near its coarse sphere (the broad phase: cells twice the median
- * obstacle's largest edge, 0.04 to 0.15 m; a link hanging from the mount frame, whose ball never
+ * obstacle's largest edge, 0.06 to 0.15 m; a link hanging from the mount frame, whose ball never
  * moves, has its candidates looked up once, when the grid is made, and cut to those its ball is near
  * at their first use). Configurations are taken four at a time ("lanes"); the lane code
  * is compiled twice, for AVX2 and for plain scalar code, from the same source (the file
@@ -61,7 +61,8 @@
 #define GRID_MIN_OBSTACLES 24
 #define GRID_MAX_CELLS 48 /* per axis */
 #define GRID_MIN_CELL 0.15 /* m: about a link's coarse ball */
-#define GRID_SMALL_CELL 0.04 /* m: the smallest cell, for scenes of many small obstacles (a perceived world's boxes) */
+#define GRID_SMALL_CELL 0.06 /* m: the smallest cell, for scenes of many small obstacles (a perceived world's boxes) */
+static double grid_small_cell = GRID_SMALL_CELL; /* set_small_cell changes it (measurement) */
 
 enum { V_FREE = 0, V_HIT = 1, V_UNSURE = 2, V_SKIPPED = 3 };
 
@@ -1249,7 +1250,7 @@ static int grid_build(Model *m)
     qsort(edge, (size_t)m->E, sizeof(double), cmp_double);
     double cell = 2.0 * edge[m->E / 2];
     free(edge);
-    cell = cell < GRID_SMALL_CELL ? GRID_SMALL_CELL : (cell > GRID_MIN_CELL ? GRID_MIN_CELL : cell);
+    cell = cell < grid_small_cell ? grid_small_cell : (cell > GRID_MIN_CELL ? GRID_MIN_CELL : cell);
     m->gcell = ext / GRID_MAX_CELLS > cell ? ext / GRID_MAX_CELLS : cell;
     size_t cells = 1;
     for (int r = 0; r < 3; r++) {
@@ -2060,6 +2061,23 @@ static int cpu_has_avx2(void)
 #endif
 }
 
+/* set_small_cell(m) -> the smallest broad-phase cell (m) of the models made from now on, for measurement: within
+ * [0.01, GRID_MIN_CELL]; returns the one before */
+static PyObject *py_set_small_cell(PyObject *self, PyObject *arg)
+{
+    (void)self;
+    const double v = PyFloat_AsDouble(arg);
+    if (v == -1.0 && PyErr_Occurred())
+        return NULL;
+    if (!(v >= 0.01 && v <= GRID_MIN_CELL)) {
+        PyErr_SetString(PyExc_ValueError, "set_small_cell: the cell must lie in [0.01, 0.15] m");
+        return NULL;
+    }
+    const double was = grid_small_cell;
+    grid_small_cell = v;
+    return PyFloat_FromDouble(was);
+}
+
 /* set_avx2(flag) -> whether the AVX2 lane code is now in use (never where the CPU lacks it) */
 static PyObject *py_set_avx2(PyObject *self, PyObject *arg)
 {
@@ -2093,6 +2111,7 @@ static PyMethodDef module_methods[] = {
     {"set_claims", py_set_claims, METH_O,
      "set_claims(flag) -> flag. False: FCL confirms every collision too (the kernel only clears)."},
     {"set_avx2", py_set_avx2, METH_O, "set_avx2(flag) -> True if the AVX2 lane code is in use."},
+    {"set_small_cell", py_set_small_cell, METH_O, "set_small_cell(m) -> the smallest broad-phase cell before (m)."},
     {"avx2", py_avx2, METH_NOARGS, "True if the AVX2 lane code is in use."},
     {NULL, NULL, 0, NULL},
 };

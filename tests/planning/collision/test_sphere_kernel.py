@@ -330,8 +330,8 @@ def test_checks_count_every_configuration(rng: np.random.Generator) -> None:
 
 def test_many_obstacles_in_reach_go_through_the_grid(rng: np.random.Generator) -> None:
     """300 small boxes, cylinders and spheres scattered in the arm's reach (the kernel's grid broad phase
-    takes over above 24 obstacles): verdicts = plain FCL on uniform and near-contact configurations, and
-    both lane codes agree."""
+    takes over above 24 obstacles): verdicts = plain FCL on uniform and near-contact configurations, both lane
+    codes agree; with 600 boxes of 1-2 cm, so do models whose grid's smallest cell is 1, 4 or 15 cm."""
     scene = load_scene("table_pick")
     X_WB = np.asarray(scene.X_WB)
     extra = []
@@ -354,6 +354,26 @@ def test_many_obstacles_in_reach_go_through_the_grid(rng: np.random.Generator) -
         scalar = model.kernel_verdicts(Q)
     with _lanes(True):
         assert np.array_equal(model.kernel_verdicts(Q), scalar)
+    # the broad phase's smallest cell changes which obstacles a link is handed, never a verdict: 600 boxes of 1-2 cm
+    # (a perceived world's; cells of twice the median edge, so the smallest cell decides) in the arm's reach
+    tiny = []
+    for i in range(600):
+        d = rng.normal(size=3)
+        p_B = d / np.linalg.norm(d) * rng.uniform(0.25, 0.9)
+        tiny.append(Obstacle(f"t{i}", Box(tuple(rng.uniform(0.01, 0.02, 3))), pose((X_WB @ np.append(p_B, 1.0))[:3])))
+    small = dataclasses.replace(scene, obstacles=scene.obstacles + tuple(tiny))
+    want = np.array([CollisionModel(small).in_collision_fcl(q) for q in Q[:800]])
+    assert 0.2 < want.mean() < 0.95
+    for cell in (0.01, 0.04, 0.15):
+        before = _sphere_kernel.set_small_cell(cell)
+        try:
+            other = CollisionModel(small)
+        finally:
+            _sphere_kernel.set_small_cell(before)
+        assert np.array_equal(other.in_collision_batch(Q[:800]), want), cell
+    for bad in (0.0, 0.2, float("nan")):
+        with pytest.raises(ValueError):
+            _sphere_kernel.set_small_cell(bad)
 
 
 def _touch_depths_by_fcl(model: CollisionModel, q: np.ndarray) -> list[tuple[str, str, float]]:
