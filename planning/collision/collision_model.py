@@ -75,7 +75,7 @@ from kejia_arm.planning.collision.kernel_pack import arm_reach
 from kejia_arm.planning.collision.numpy_culling import NumpyCulling
 from kejia_arm.planning.collision.sphere_fit import SphereFit, fit_spheres
 from kejia_arm.planning.world.broad_phase import obstacles_near
-from kejia_arm.planning.world.scene import Box, Mesh, Scene, Shape, pose
+from kejia_arm.planning.world.scene import Box, Mesh, Scene, Shape, collector_paused, pose
 from kejia_arm.system.kinematics import _kinematics
 from kejia_arm.system.kinematics.dh import N_JOINTS, DHParameters, check_q, fk_frames, nominal
 from kejia_arm.system.model.frames import BASE_FRAME, FINGER_LINKS, GRIPPER_BASE, GRIPPER_LINKS
@@ -271,16 +271,17 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         if len(boxes) > 1:  # many boxes (a perceived world's): their half sizes in one array, not one by one
             halves = iter(np.array([ob.shape.size for ob in boxes], dtype=np.float64) / 2)  # type: ignore[union-attr]
         new, env, ids, asarray = object.__new__, self._env, _ENV_IDS, np.asarray
-        for ob in obstacles:
-            if len(boxes) < 2 or type(ob.shape) is not Box:
-                self._add_env(ob.name, ob.shape, ob.X_WG)
-                continue
-            # what _add_env makes of a box (cull_shape: kind 0, half the size, no offset), filled in directly; the
-            # offset is one zero vector, read only, shared by them all
-            e = new(_Env)
-            e.name, e.shape, e.X_WG, e.kind, e.half = ob.name, ob.shape, asarray(ob.X_WG, dtype=float), 0, next(halves)
-            e.off, e.mesh, e.uid, e._geom, e._obj = _NO_OFFSET, False, next(ids), None, None
-            env.append(e)
+        with collector_paused():  # an entry a box, thousands for a perceived world: see collector_paused
+            for ob in obstacles:
+                if len(boxes) < 2 or type(ob.shape) is not Box:
+                    self._add_env(ob.name, ob.shape, ob.X_WG)
+                    continue
+                # what _add_env makes of a box (cull_shape: kind 0, half the size, no offset), filled in directly;
+                # the offset is one zero vector, read only, shared by them all
+                e = new(_Env)
+                e.name, e.shape, e.X_WG, e.kind = ob.name, ob.shape, asarray(ob.X_WG, dtype=float), 0
+                e.half, e.off, e.mesh, e.uid, e._geom, e._obj = next(halves), _NO_OFFSET, False, next(ids), None, None
+                env.append(e)
         self._env_manager = None
         for o in scene.objects:
             self._add_env(o.name, o.shape, o.X_WO)

@@ -52,7 +52,10 @@ at z_W = 1.0), and the place targets are positions some pick grasp can also reac
 
 from __future__ import annotations
 
+import gc
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -165,6 +168,23 @@ class Obstacle:
         object.__setattr__(self, "bound", (float(X[0][3]), float(X[1][3]), float(X[2][3]), float(r)))
 
 
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """The cyclic garbage collector held off while thousands of small objects without reference cycles are made (a
+    perceived world's box obstacles, the collision model's entries for them), and given back as it was (on, or off if
+    the caller had it off), whatever happens inside. Left on, it runs a young collection every 700 new objects and
+    walks the ones just made again and again while they are still being made (and moves them up a generation each
+    time); held off, the first collection after looks at each of them once. Nothing is freed later than it would be:
+    objects without cycles go when their last reference does, the collector or not."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def axis_aligned_boxes(
     prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64], color: tuple[float, float, float, float]
 ) -> tuple[Obstacle, ...]:
@@ -176,25 +196,26 @@ def axis_aligned_boxes(
     X = np.tile(np.eye(4), (n, 1, 1))
     X[:, :3, 3] = (lo + hi) / 2
     sizes, centres, poses = (hi - lo).tolist(), X[:, :3, 3].tolist(), list(X)
-    new, hypot, out = object.__new__, math.hypot, []
     # the slots' own setters (a frozen class refuses setattr)
     box, ob_slots = vars(Box), vars(Obstacle)
     size_, kind_ = box["size"].__set__, box["kind"].__set__
     name_, shape_, pose_ = ob_slots["name"].__set__, ob_slots["shape"].__set__, ob_slots["X_WG"].__set__
     color_, bound_ = ob_slots["color"].__set__, ob_slots["bound"].__set__
-    for k in range(n):
-        a, b, c = sizes[k]
-        shape = new(Box)
-        size_(shape, (a, b, c))
-        kind_(shape, "box")
-        x, y, z = centres[k]
-        ob = new(Obstacle)
-        name_(ob, f"{prefix}_{k}")
-        shape_(ob, shape)
-        pose_(ob, poses[k])
-        color_(ob, color)
-        bound_(ob, (x, y, z, hypot(a, b, c) / 2))
-        out.append(ob)
+    new, hypot, out = object.__new__, math.hypot, []
+    with collector_paused():  # thousands of objects without cycles: see collector_paused
+        for k in range(n):
+            a, b, c = sizes[k]
+            shape = new(Box)
+            size_(shape, (a, b, c))
+            kind_(shape, "box")
+            x, y, z = centres[k]
+            ob = new(Obstacle)
+            name_(ob, f"{prefix}_{k}")
+            shape_(ob, shape)
+            pose_(ob, poses[k])
+            color_(ob, color)
+            bound_(ob, (x, y, z, hypot(a, b, c) / 2))
+            out.append(ob)
     return tuple(out)
 
 

@@ -202,3 +202,31 @@ def test_axis_aligned_boxes_are_the_obstacles_the_constructor_makes() -> None:
         pass
     else:
         raise AssertionError("not frozen")
+
+
+def test_the_collector_is_given_back_as_it_was() -> None:
+    """scene.collector_paused holds the cyclic collector off inside and leaves it as the caller had it - on, or off -
+    after, also when what runs inside raises; axis_aligned_boxes (which holds it off while it makes its boxes) leaves
+    it on."""
+    import gc
+
+    import pytest
+
+    from kejia_arm.planning.world.scene import axis_aligned_boxes, collector_paused
+
+    assert gc.isenabled()
+    with collector_paused():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    with pytest.raises(RuntimeError), collector_paused():
+        raise RuntimeError("inside")
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with collector_paused():
+            pass
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    axis_aligned_boxes("p", np.zeros((3, 3)), np.ones((3, 3)), (1.0, 1.0, 1.0, 1.0))
+    assert gc.isenabled()
