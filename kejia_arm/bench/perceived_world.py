@@ -9,7 +9,8 @@ the object from :func:`~kejia_arm.control.perceive.look_around`), for each voxel
   :func:`~kejia_arm.control.world_view.perceived_plan_scene`, the support box, the objects), each a
   :class:`~kejia_arm.planning.collision.collision_model.CollisionModel` (the path the planner uses); the same
   seeded in-limit configurations checked by both, one per call (``in_collision``, what OMPL's validity checker
-  calls) and in batches of 64 (``in_collision_batch``), interleaved run by run in one process; also the
+  calls) and in batches of 64 (``in_collision_batch``), interleaved run by run in one process (the one-at-a-time checks
+  taking turns every :data:`CHECK_CHUNK` configurations); also the
   configurations free in both (a free configuration is the one a check cannot end early on). Medians of the
   runs, and the ratio perceived / modelled of the medians.
 * **one view into the collision world**: the head camera's view from its first position, rendered by one
@@ -40,6 +41,8 @@ RANGES: dict[str, tuple[float, float, str]] = {
 }
 #: configurations checked one at a time per run (and in batches of 64)
 SINGLE_CONFIGS = 2000
+#: the one-at-a-time checks of the two scenes take turns every this many configurations (:func:`_check_costs`)
+CHECK_CHUNK = 100
 #: one-view builds per ``--repeats`` (each with its own depth noise): a build takes ~50 ms, so five of them span a
 #: quarter of a second, over which this machine's speed moves by a third; the median of 15 holds still
 ONE_VIEW_RUNS = 3
@@ -96,7 +99,8 @@ def _timed(fn: Callable[[], Any]) -> tuple[float, Any]:
 
 def _check_costs(modelled: Any, perceived: Any, repeats: int, n: int, seed: int) -> dict[str, Any]:
     """Seconds per configuration (median of ``repeats`` interleaved runs) of both scenes' collision models on
-    the same seeded in-limit configurations: one per call, batches of 64, and one per call on those free in both."""
+    the same seeded in-limit configurations: one per call (the two models taking turns every :data:`CHECK_CHUNK`
+    configurations), batches of 64, and one per call on those free in both."""
     from kejia_arm.planning.collision.collision_model import CollisionModel
 
     models = {"modelled": CollisionModel(modelled), "perceived": CollisionModel(perceived)}
@@ -108,25 +112,35 @@ def _check_costs(modelled: Any, perceived: Any, repeats: int, n: int, seed: int)
         k: {"single": [], "batch64": [], "single_free": [], "kernel_only": [], "single_cpu": []} for k in models
     }
     clock = time.perf_counter
+    chunks = [Q[i : i + CHECK_CHUNK] for i in range(0, len(Q), CHECK_CHUNK)]
+    free_chunks = [free[i : i + CHECK_CHUNK] for i in range(0, len(free), CHECK_CHUNK)]
     for _ in range(repeats):
         for k, m in models.items():
             t = clock()
             m.kernel_verdicts(Q)  # the compiled kernel alone, without FCL
             runs[k]["kernel_only"].append((clock() - t) / len(Q))
-            t, c = clock(), time.process_time()
-            for q in Q:
-                m.in_collision(q)
-            runs[k]["single"].append((clock() - t) / len(Q))
-            runs[k]["single_cpu"].append((time.process_time() - c) / len(Q))
             t = clock()
             for i in range(0, len(Q), 64):
                 m.in_collision_batch(Q[i : i + 64])
             runs[k]["batch64"].append((clock() - t) / len(Q))
-            if len(free):
-                t = clock()
-                for q in free:
-                    m.in_collision(q)
-                runs[k]["single_free"].append((clock() - t) / len(free))
+        # one at a time, the two models taking turns every CHECK_CHUNK configurations: both are timed over the same
+        # stretch of the run, so a change of the machine's speed within it falls on both
+        for name, parts, n, key in (("all", chunks, len(Q), "single"), ("free", free_chunks, len(free), "single_free")):
+            if not n:
+                continue
+            wall = dict.fromkeys(models, 0.0)
+            cpu = dict.fromkeys(models, 0.0)
+            for part in parts:
+                for k, m in models.items():
+                    t, c = clock(), time.process_time()
+                    for q in part:
+                        m.in_collision(q)
+                    wall[k] += clock() - t
+                    cpu[k] += time.process_time() - c
+            for k in models:
+                runs[k][key].append(wall[k] / n)
+                if name == "all":
+                    runs[k]["single_cpu"].append(cpu[k] / n)
     med: dict[str, dict[str, float | None]] = {
         k: {f: float(np.median(v)) if v else None for f, v in r.items()} for k, r in runs.items()
     }
