@@ -19,9 +19,21 @@
 #include <math.h>
 #include <stdint.h>
 
-static int get(PyObject *o, Py_buffer *b, int writable)
+/* The n arrays' buffers, C-contiguous, the last (the output) writable: how many are held (n, or fewer after an error,
+ * which is then set); release_all gives back that many. */
+static int get_all(PyObject *const *src, Py_buffer *const *held, int n)
 {
-    return PyObject_GetBuffer(o, b, PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0));
+    int k = 0;
+    for (; k < n; k++)
+        if (PyObject_GetBuffer(src[k], held[k], PyBUF_C_CONTIGUOUS | (k == n - 1 ? PyBUF_WRITABLE : 0)) < 0)
+            break;
+    return k;
+}
+
+static void release_all(Py_buffer *const *held, int n)
+{
+    for (int k = 0; k < n; k++)
+        PyBuffer_Release(held[k]);
 }
 
 static PyObject *py_smooth_at(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -38,11 +50,10 @@ static PyObject *py_smooth_at(PyObject *self, PyObject *const *args, Py_ssize_t 
     Py_buffer bz, bv, br, bc, bo;
     Py_buffer *held[5] = {&bz, &bv, &br, &bc, &bo};
     PyObject *src[5] = {args[0], args[1], args[4], args[5], args[7]};
-    int n_held = 0;
     PyObject *res = NULL;
-    for (; n_held < 5; n_held++)
-        if (get(src[n_held], held[n_held], n_held == 4) < 0)
-            goto done;
+    const int n_held = get_all(src, held, 5);
+    if (n_held < 5)
+        goto done;
     const Py_ssize_t n = br.len / (Py_ssize_t)sizeof(int64_t);
     if (bz.itemsize != 8 || bv.itemsize != 1 || br.itemsize != 8 || bc.itemsize != 8 || bo.itemsize != 8 ||
         h < 1 || w < 1 || bz.len != h * w * (Py_ssize_t)sizeof(double) || bv.len != h * w ||
@@ -87,8 +98,7 @@ static PyObject *py_smooth_at(PyObject *self, PyObject *const *args, Py_ssize_t 
     Py_INCREF(Py_None);
     res = Py_None;
 done:
-    for (int i = 0; i < n_held; i++)
-        PyBuffer_Release(held[i]);
+    release_all(held, n_held);
     return res;
 }
 
@@ -114,11 +124,10 @@ static PyObject *py_near_any(PyObject *self, PyObject *const *args, Py_ssize_t n
     }
     Py_buffer bp, bs, bo;
     Py_buffer *held[3] = {&bp, &bs, &bo};
-    int n_held = 0;
     PyObject *res = NULL;
-    for (; n_held < 3; n_held++)
-        if (get(args[n_held], held[n_held], n_held == 2) < 0)
-            goto done;
+    const int n_held = get_all(args, held, 3);
+    if (n_held < 3)
+        goto done;
     const Py_ssize_t n = bo.len, m = bs.len / (Py_ssize_t)(NEAR_ROW * sizeof(double));
     if (bp.itemsize != 8 || bs.itemsize != 8 || bo.itemsize != 1 || bp.len != n * 3 * (Py_ssize_t)sizeof(double) ||
         bs.len != m * NEAR_ROW * (Py_ssize_t)sizeof(double)) {
@@ -179,8 +188,7 @@ static PyObject *py_near_any(PyObject *self, PyObject *const *args, Py_ssize_t n
     Py_INCREF(Py_None);
     res = Py_None;
 done:
-    for (int i = 0; i < n_held; i++)
-        PyBuffer_Release(held[i]);
+    release_all(held, n_held);
     return res;
 }
 
@@ -203,11 +211,10 @@ static PyObject *py_disk_clear(PyObject *self, PyObject *const *args, Py_ssize_t
     Py_buffer bd, br, bc, brad, bz, bo;
     Py_buffer *held[6] = {&bd, &br, &bc, &brad, &bz, &bo};
     PyObject *src[6] = {args[0], args[3], args[4], args[5], args[6], args[8]};
-    int n_held = 0;
     PyObject *res = NULL;
-    for (; n_held < 6; n_held++)
-        if (get(src[n_held], held[n_held], n_held == 5) < 0)
-            goto done;
+    const int n_held = get_all(src, held, 6);
+    if (n_held < 6)
+        goto done;
     const Py_ssize_t n = bo.len;
     if (bd.itemsize != 8 || br.itemsize != 8 || bc.itemsize != 8 || brad.itemsize != 8 || bz.itemsize != 8 ||
         bo.itemsize != 1 || h < 1 || w < 1 || bd.len != h * w * (Py_ssize_t)sizeof(double) ||
@@ -243,8 +250,7 @@ static PyObject *py_disk_clear(PyObject *self, PyObject *const *args, Py_ssize_t
     Py_INCREF(Py_None);
     res = Py_None;
 done:
-    for (int i = 0; i < n_held; i++)
-        PyBuffer_Release(held[i]);
+    release_all(held, n_held);
     return res;
 }
 
