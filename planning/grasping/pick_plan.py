@@ -593,13 +593,13 @@ def _joined(legs: list[TimedTrajectory]) -> TimedTrajectory:
     breaks, coeffs, knots, t = [np.array([0.0])], [], [], 0.0
     deg = max(tr.coeffs.shape[1] for tr in legs)
     for tr in legs:
-        b = tr.breaks - tr.breaks[0]
-        breaks.append(t + b[1:])
+        at = tr.shifted(t)
+        breaks.append(at.breaks[1:])
         c = tr.coeffs
         if c.shape[1] < deg:  # the same polynomials, zero coefficients of the higher powers (ascending powers)
             c = np.concatenate([c, np.zeros((c.shape[0], deg - c.shape[1], c.shape[2]))], axis=1)
         coeffs.append(c)
-        knots.append(t + tr.knot_times - tr.breaks[0])
+        knots.append(at.knot_times)
         t += tr.duration
     return TimedTrajectory(np.concatenate(breaks), np.concatenate(coeffs), legs[0].method,
                            f"{len(legs)} rest-to-rest legs joined", np.concatenate(knots))
