@@ -32,6 +32,7 @@ from kejia_arm.errors import ScenarioError
 from kejia_arm.planning.collision.arm_geometry import load_arm_geometry
 from kejia_arm.planning.collision.collision_model import CollisionModel
 from kejia_arm.planning.grasping.grasps import LIFT_HEIGHT
+from kejia_arm.planning.world.obstacle_blocks import Obstacles, map_obstacles
 from kejia_arm.planning.world.perceived import (
     DepthView,
     GridSpec,
@@ -298,12 +299,17 @@ SURVEY_LINES = 60
 SURVEY_SUPPORT_GROWTH = 0.05
 
 
-def grown_support(obstacles: tuple[Obstacle, ...]) -> tuple[Obstacle, ...]:
+def grown_support(obstacles: Obstacles) -> Obstacles:
     """``obstacles`` with the support box (``perceived_support``) grown by :data:`SURVEY_SUPPORT_GROWTH` each side in
     its plane, for the checks of a survey move: a later look may see more of the support and widen its box."""
     g = 2 * SURVEY_SUPPORT_GROWTH
-    return tuple(dataclasses.replace(o, shape=Box((o.shape.size[0] + g, o.shape.size[1] + g, o.shape.size[2])))
-                 if o.name == "perceived_support" and isinstance(o.shape, Box) else o for o in obstacles)
+
+    def grow(o: Obstacle) -> Obstacle:
+        if o.name == "perceived_support" and isinstance(o.shape, Box):
+            return dataclasses.replace(o, shape=Box((o.shape.size[0] + g, o.shape.size[1] + g, o.shape.size[2])))
+        return o
+
+    return map_obstacles(obstacles, grow)
 
 
 def support_top(scene: Scene) -> float:
@@ -408,9 +414,9 @@ def corridor_unseen(
 
 def _look_where_unseen(
     scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
-    current: tuple[PerceivedWorld, tuple[Obstacle, ...], bool], renderer: Any,
+    current: tuple[PerceivedWorld, Obstacles, bool], renderer: Any,
     robot: tuple[tuple[Shape, NDArray[np.float64]], ...], q: NDArray[np.float64], finger: float,
-) -> tuple[PerceivedWorld, tuple[Obstacle, ...], bool, tuple[list[dict[str, Any]], float]]:
+) -> tuple[PerceivedWorld, Obstacles, bool, tuple[list[dict[str, Any]], float]]:
     """Further views where the pick's region is still unseen (:func:`~kejia_arm.control.view_planning.next_views`,
     the arm at ``q``, its shapes ``robot``), :data:`NBV_ROUNDS` rounds, the world rebuilt from every view after
     each; ``views`` is extended. Returns the world, its obstacles, whether it has a support box, and (each
@@ -480,9 +486,9 @@ def _render_chosen(
 
 def survey_walk(
     scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
-    current: tuple[PerceivedWorld, tuple[Obstacle, ...], bool], renderer: Any, poses: list[NDArray[np.float64]],
+    current: tuple[PerceivedWorld, Obstacles, bool], renderer: Any, poses: list[NDArray[np.float64]],
     q: NDArray[np.float64], finger: float,
-) -> tuple[tuple[PerceivedWorld, tuple[Obstacle, ...], bool], list[NDArray[np.float64]], dict[str, Any]]:
+) -> tuple[tuple[PerceivedWorld, Obstacles, bool], list[NDArray[np.float64]], dict[str, Any]]:
     """Where no survey pose is reached by one joint line free in the first world: up to :data:`SURVEY_STEPS` steps
     (:func:`survey_step`), each a joint line free in the world seen so far, the arm then looking again from every
     head camera position (``poses``) and the world rebuilt from every view (``views`` is extended; each view is
@@ -647,7 +653,7 @@ def _occlude(world: PerceivedWorld, boards: list[Board]) -> None:
 def _world_of(
     scenario: Scenario, scene: Scene, name: str, est: Any, views: list[DepthView],
     was_at: tuple[NDArray[np.float64], ...] = (), drop_outliers: bool = True,
-) -> tuple[PerceivedWorld, tuple[Obstacle, ...], bool]:
+) -> tuple[PerceivedWorld, Obstacles, bool]:
     """The perceived world of ``views`` (with ``drop_outliers``, every view's isolated readings that another view
     saw through removed: :func:`~kejia_arm.control.depth_outliers.drop_seen_through`; only for views of one
     unchanged scene) with the target (its estimated pose in ``scene``, and each of the poses
@@ -688,14 +694,13 @@ def _world_of(
                 refine_unseen(f, views, s.fine_depth_tol, s.unseen_split)
             fine.append(f)
     world.fine = fine
-    seen: tuple[Obstacle, ...] = world.obstacles()
-    for k, f in enumerate(fine):
-        seen += f.obstacles(f"perceived_fine{k}")
+    # the grids' boxes stay arrays (box blocks) until something asks for them one by one
+    seen = Obstacles(world.obstacles(), *[f.obstacles(f"perceived_fine{k}") for k, f in enumerate(fine)])
     for g in (world, *fine):
         _occlude(g, boards)
-    seen = (*[Obstacle(f"perceived_board{k}", b.box, b.X, BOARD_COLOR) for k, b in enumerate(boards)], *seen)
+    seen = Obstacles(*[Obstacle(f"perceived_board{k}", b.box, b.X, BOARD_COLOR) for k, b in enumerate(boards)], seen)
     if support is not None:
-        seen = (Obstacle("perceived_support", support[0], support[1], (0.5, 0.4, 0.3, 1.0)), *seen)
+        seen = Obstacles(Obstacle("perceived_support", support[0], support[1], (0.5, 0.4, 0.3, 1.0)), seen)
     return world, seen, support is not None
 
 
@@ -722,7 +727,7 @@ def perceived_plan_scene(
     K = intrinsics(scenario.camera)
     modelled = tuple(o for o in scene.obstacles if not o.name.startswith(UNMODELLED_PREFIX))
 
-    def planning_scene(seen: tuple[Obstacle, ...]) -> Scene:
+    def planning_scene(seen: Obstacles) -> Scene:
         return dataclasses.replace(scene, obstacles=seen if scenario.world == "perceived" else modelled + seen)
 
     cm = CollisionModel(dataclasses.replace(scene, obstacles=(), objects=()))

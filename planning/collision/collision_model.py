@@ -50,9 +50,7 @@ the links other than the gripper, and is no longer part of the environment).
 
 from __future__ import annotations
 
-import itertools
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import fcl
@@ -63,10 +61,11 @@ from kejia_arm.errors import InputError
 from kejia_arm.paths import ARM_URDF
 from kejia_arm.planning.collision.arm_geometry import FINGER_STROKE, ArmGeometry, load_arm_geometry
 from kejia_arm.planning.collision.bounding_spheres import CULL_MARGIN, bounding_spheres, cull_shape
+from kejia_arm.planning.collision.environment import _ENV_IDS, NO_OFFSET, EnvBlock, EnvEntry, Environment
 from kejia_arm.planning.collision.fcl_checks import CollisionDetail as CollisionDetail
 from kejia_arm.planning.collision.fcl_checks import DistancePair as DistancePair
 from kejia_arm.planning.collision.fcl_checks import FclChecks
-from kejia_arm.planning.collision.fcl_geometry import fcl_geometry, fcl_transform
+from kejia_arm.planning.collision.fcl_geometry import fcl_geometry
 from kejia_arm.planning.collision.kernel_checks import DENSE_CARTESIAN_STEP as DENSE_CARTESIAN_STEP
 from kejia_arm.planning.collision.kernel_checks import DENSE_JOINT_STEP as DENSE_JOINT_STEP
 from kejia_arm.planning.collision.kernel_checks import EDGE_STEP as EDGE_STEP
@@ -75,7 +74,8 @@ from kejia_arm.planning.collision.kernel_pack import arm_reach
 from kejia_arm.planning.collision.numpy_culling import NumpyCulling
 from kejia_arm.planning.collision.sphere_fit import SphereFit, fit_spheres
 from kejia_arm.planning.world.broad_phase import obstacles_near
-from kejia_arm.planning.world.scene import Box, Mesh, Scene, Shape, collector_paused, pose
+from kejia_arm.planning.world.obstacle_blocks import BoxBlock, obstacle_parts
+from kejia_arm.planning.world.scene import Box, Mesh, Obstacle, Scene, Shape, collector_paused
 from kejia_arm.system.kinematics import _kinematics
 from kejia_arm.system.kinematics.dh import N_JOINTS, DHParameters, check_q, fk_frames, nominal
 from kejia_arm.system.model.frames import BASE_FRAME, FINGER_LINKS, GRIPPER_BASE, GRIPPER_LINKS
@@ -138,53 +138,6 @@ def _object_spheres(shape: Shape) -> tuple[tuple[NDArray[np.float64], NDArray[np
     return hit
 
 
-_ENV_IDS = itertools.count()
-#: the centre offset of a box's culling shape (none), shared by the environment entries of many boxes: read only
-_NO_OFFSET = np.zeros(3)
-_NO_OFFSET.flags.writeable = False
-
-
-@dataclass(slots=True)
-class _Env:
-    """One environment object (an obstacle or a graspable object): its shape and pose in W, its culling shape's kind,
-    half sizes and centre offset, and its FCL objects (made when first asked for). With slots: a perceived world's
-    thousands of boxes make one object each (no instance dict), which the garbage collector then tracks once."""
-
-    name: str
-    shape: Shape
-    X_WG: NDArray[np.float64]
-    kind: int
-    half: NDArray[np.float64]
-    off: NDArray[np.float64]  # centre of the culling shape in the geometry frame
-    mesh: bool = False  # taken by its bounds: the compiled filter only clears with it
-    uid: int = field(default_factory=lambda: next(_ENV_IDS))  # identity for the constants' cache
-    _geom: fcl.CollisionGeometry | None = None
-    _obj: fcl.CollisionObject | None = None
-
-    @property
-    def X_CW(self) -> NDArray[np.float64]:
-        """W in the frame of the culling shape (the geometry frame shifted by its centre)."""
-        X_WC = self.X_WG @ pose(self.off) if self.off.any() else self.X_WG
-        out = np.eye(4)
-        out[:3, :3] = X_WC[:3, :3].T
-        out[:3, 3] = -(out[:3, :3] @ X_WC[:3, 3])
-        return out
-
-    @property
-    def geom(self) -> fcl.CollisionGeometry:
-        """The FCL geometry (kept: FCL contacts name the geometry, not the object), made when first asked for:
-        an obstacle out of the arm's reach never is, by the fast paths."""
-        if self._geom is None:
-            self._geom = fcl_geometry(self.shape)
-        return self._geom
-
-    @property
-    def obj(self) -> fcl.CollisionObject:
-        if self._obj is None:
-            self._obj = fcl.CollisionObject(self.geom, fcl_transform(self.X_WG))
-        return self._obj
-
-
 # ------------------------------------------------------------------ the model
 #: Deepest overlap (m) an allowed touch may have: fingers on the object they grasp, a held object in
 #: the gripper or on the surface it is lifted from. The same as the scene's tolerance for an
@@ -241,7 +194,7 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         self._n_robot_geoms = len(self._g_link)
         self._attached: tuple[str, int] | None = None  # (object name, geometry index)
         self._touch: set[tuple[str, str]] = set()
-        self._env: list[_Env] = []
+        self._env = Environment()
         self._env_manager: fcl.DynamicAABBTreeCollisionManager | None = None
         self._far: list[int] = []  # scene obstacles left out: beyond the arm's reach (see _add_scene)
         self.far_radius = float("inf")
@@ -266,34 +219,51 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         far = np.ones(len(scene.obstacles), dtype=bool)
         far[near] = False
         self._far = np.flatnonzero(far).tolist()
-        obstacles = [scene.obstacles[i] for i in near]
+        near_ix = np.asarray(near, dtype=np.int64)
+        for start, part in obstacle_parts(scene.obstacles):
+            mine = near_ix[(near_ix >= start) & (near_ix < start + len(part))] - start
+            if isinstance(part, BoxBlock):  # a block's boxes in reach stay arrays: see environment.EnvBlock
+                if mine.size:
+                    self._env.add_block(EnvBlock(part, mine))
+            else:
+                self._add_singles([part[i] for i in mine.tolist()])
+        self._env_manager = None
+        for o in scene.objects:
+            self._add_env(o.name, o.shape, o.X_WO)
+
+    def _add_singles(self, obstacles: list[Obstacle]) -> None:
+        """Environment entries for ``obstacles``, in order; many boxes given one by one (a tuple of them) are filled
+        in directly, as :meth:`_add_env` would make them."""
         boxes = [ob for ob in obstacles if type(ob.shape) is Box]
-        if len(boxes) > 1:  # many boxes (a perceived world's): their half sizes in one array, not one by one
+        if len(boxes) > 1:  # their half sizes in one array, not one by one
             halves = iter(np.array([ob.shape.size for ob in boxes], dtype=np.float64) / 2)  # type: ignore[union-attr]
         new, env, ids, asarray = object.__new__, self._env, _ENV_IDS, np.asarray
-        with collector_paused():  # an entry a box, thousands for a perceived world: see collector_paused
+        with collector_paused():  # an entry a box: see collector_paused
             for ob in obstacles:
                 if len(boxes) < 2 or type(ob.shape) is not Box:
                     self._add_env(ob.name, ob.shape, ob.X_WG)
                     continue
                 # what _add_env makes of a box (cull_shape: kind 0, half the size, no offset), filled in directly;
                 # the offset is one zero vector, read only, shared by them all
-                e = new(_Env)
+                e = new(EnvEntry)
                 e.name, e.shape, e.X_WG, e.kind = ob.name, ob.shape, asarray(ob.X_WG, dtype=float), 0
-                e.half, e.off, e.mesh, e.uid, e._geom, e._obj = next(halves), _NO_OFFSET, False, next(ids), None, None
+                e.half, e.off, e.mesh, e.uid, e._geom, e._obj = next(halves), NO_OFFSET, False, next(ids), None, None
                 env.append(e)
-        self._env_manager = None
-        for o in scene.objects:
-            self._add_env(o.name, o.shape, o.X_WO)
 
     def _restore_far(self) -> None:
         """Put the obstacles the broad phase left out back into the environment (after the others)."""
         if not self._far or self.scene is None:
             return
-        far, self._far = self._far, []
-        for i in far:
-            ob = self.scene.obstacles[i]
-            self._add_env(ob.name, ob.shape, ob.X_WG)
+        far, self._far = np.asarray(self._far, dtype=np.int64), []
+        for start, part in obstacle_parts(self.scene.obstacles):
+            mine = far[(far >= start) & (far < start + len(part))] - start
+            if isinstance(part, BoxBlock):
+                if mine.size:
+                    self._env.add_block(EnvBlock(part, mine))
+            else:
+                for i in mine.tolist():
+                    ob = part[i]
+                    self._add_env(ob.name, ob.shape, ob.X_WG)
 
     # ---- construction helpers
     def _parent_of(self, link: str) -> int:
@@ -324,7 +294,7 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
     def _add_env(self, name: str, shape: Shape, X_WG: NDArray[np.float64]) -> None:
         X_WG = np.asarray(X_WG, dtype=float)
         kind, half, off = cull_shape(shape)
-        self._env.append(_Env(name, shape, X_WG, kind, half, off, isinstance(shape, Mesh)))
+        self._env.append(EnvEntry(name, shape, X_WG, kind, half, off, isinstance(shape, Mesh)))
         self._env_manager = None
 
     def _link_frame_in_parent(self, link: str) -> NDArray[np.float64]:
@@ -349,10 +319,10 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         environment; the kernel's tables also by the attached object's pose). The numpy path's sphere
         and obstacle tables are made from them when that path is first used in a state
         (:meth:`_sphere_tables`)."""
-        if self._far and self._touch and not {n for _, n in self._touch} <= {e.name for e in self._env}:
+        if self._far and self._touch and any(self._env.position(n) is None for _, n in self._touch):
             self._restore_far()  # a touch names an obstacle left out
         att = None if self._attached is None else self._attached[0]
-        key = (self._finger, frozenset(self._touch), att, tuple(e.uid for e in self._env))
+        key = (self._finger, frozenset(self._touch), att, self._env.key())
         cache = self.__dict__.setdefault("_rebuild_cache", {})
         hit = cache.get(key)
         self._numpy_ready = False  # the numpy path's tables, made when that path is used
@@ -480,11 +450,12 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         E = len(self._env)
         self._g_env_pairs = np.ones((n, E), dtype=bool)
         if self._touch:
-            env_index = {e.name: j for j, e in enumerate(self._env)}
+            env_index = {en: self._env.position(en) for _, en in self._touch}
             for i in range(n):
                 for lk, en in self._touch:
-                    if lk == self._g_link[i] and en in env_index:
-                        self._g_env_pairs[i, env_index[en]] = False
+                    j = env_index[en]
+                    if lk == self._g_link[i] and j is not None:
+                        self._g_env_pairs[i, j] = False
 
     def _allowed(self, a: str, b: str) -> bool:
         if self._attached is not None:
@@ -581,10 +552,10 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         self._attached = (object_name, idx)
         for finger in FINGER_LINKS:
             self._touch.discard((finger, object_name))
-        for k, e in enumerate(self._env):
-            if e.name == object_name:  # kept, with its place in the list, for the return
-                self.__dict__.setdefault("_env_objects", {})[object_name] = (k, e)
-        self._env = [e for e in self._env if e.name != object_name]
+        k = self._env.position(object_name)
+        if k is not None:  # kept, with its place in the list, for the return
+            self.__dict__.setdefault("_env_objects", {})[object_name] = (k, self._env[k])
+        self._env.remove_named(object_name)
         self._env_manager = None
 
     def _detach_only(self, X_WO: ArrayLike | None = None) -> None:
@@ -623,15 +594,21 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
 
     def remove_environment_object(self, name: str) -> None:
         self._restore_far()  # the name may be one left out
-        self._env = [e for e in self._env if e.name != name]
+        self._env.remove_named(name)
         self._env_manager = None
         self._rebuild()
 
     @property
     def environment_names(self) -> list[str]:
         """Every object and obstacle of the environment (those the broad phase left out last)."""
-        far = [] if self.scene is None else [self.scene.obstacles[i].name for i in self._far]
-        return [e.name for e in self._env] + far
+        far = []
+        if self.scene is not None and self._far:
+            names = self.scene.obstacles  # a box block's names without making its obstacles
+            for start, part in obstacle_parts(names):
+                mine = [i - start for i in self._far if start <= i < start + len(part)]
+                far += ([f"{part.prefix}_{i}" for i in mine] if isinstance(part, BoxBlock) else
+                        [part[i].name for i in mine])
+        return self._env.names() + far
 
     @property
     def self_pairs(self) -> list[tuple[str, str]]:

@@ -26,6 +26,7 @@ Rebuilt when the model's finger opening, touches, attached object or environment
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -34,6 +35,7 @@ from numpy.typing import NDArray
 from kejia_arm.errors import ModelError
 from kejia_arm.planning.collision import _sphere_kernel
 from kejia_arm.planning.collision.bounding_spheres import CULL_MARGIN
+from kejia_arm.planning.collision.environment import Environment
 from kejia_arm.planning.collision.sphere_fit import SphereFit
 
 if TYPE_CHECKING:
@@ -89,7 +91,7 @@ _ROWS_KEPT = 4096
 _ROWS_KEPT_MAX_ENV = 256
 
 
-def _row_keys(envs: list[Any], mount: bytes) -> list[bytes]:
+def _row_keys(envs: Sequence[Any], mount: bytes) -> list[bytes]:
     """Each environment object's key in :data:`_ROWS`: what its row is made from (kind, mesh flag, half sizes,
     centre offset, pose in W) as the bytes of one float64 row, and the mount's pose; all rows in one array."""
     E = len(envs)
@@ -110,8 +112,8 @@ def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArra
     envs = model._env
     if not envs:
         return np.zeros((0, 16)), np.zeros((0, 8)), np.zeros(0)
-    if len(envs) > _ROWS_KEPT_MAX_ENV:
-        return _new_obstacle_tables(model, envs)
+    if len(envs) > _ROWS_KEPT_MAX_ENV or envs.has_blocks():  # a block's rows from its arrays, its entries not made
+        return _tables_of(model, *envs.arrays())
     keys = _row_keys(envs, model.X_WB.tobytes())
     new = [k for k, key in enumerate(keys) if key not in _ROWS]
     if new:
@@ -130,15 +132,22 @@ def _obstacle_tables(model: CollisionModel) -> tuple[NDArray[np.float64], NDArra
 
 
 def _new_obstacle_tables(
-    model: CollisionModel, envs: list[Any]
+    model: CollisionModel, envs: Iterable[Any]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    E = len(envs)
-    # the equal-shaped arrays joined end to end: np.stack's result, at a third of its cost for thousands of small ones
-    X_WG = np.concatenate([e.X_WG for e in envs], dtype=np.float64).reshape(E, 4, 4)
-    off = np.concatenate([e.off for e in envs], dtype=np.float64).reshape(E, 3)
-    kind = np.fromiter((e.kind for e in envs), dtype=np.int64, count=E)
-    half = np.concatenate([e.half for e in envs], dtype=np.float64).reshape(E, 3)
-    mesh = np.fromiter((e.mesh for e in envs), dtype=bool, count=E)
+    """The tables of the entries ``envs`` (any of them, in their order)."""
+    env = Environment()
+    for e in envs:
+        env.append(e)
+    return _tables_of(model, *env.arrays())
+
+
+def _tables_of(
+    model: CollisionModel, X_WG: NDArray[np.float64], off: NDArray[np.float64], kind: NDArray[np.int64],
+    half: NDArray[np.float64], mesh: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Rows (E, 16), boxes (E, 8) and distance from B's origin (E,) of entries given by their arrays
+    (:meth:`~kejia_arm.planning.collision.environment.Environment.arrays`)."""
+    E = kind.shape[0]
     R_WC = X_WG[:, :3, :3]
     p_WC = X_WG[:, :3, 3] + np.einsum("eij,ej->ei", R_WC, off)
     X_WB = model.X_WB
@@ -290,7 +299,7 @@ def pack_kernel(model: CollisionModel, fits: list[SphereFit], margin: float) -> 
     # the scene, in B; obstacles out of reach are left out
     E = len(model._env)
     mount = model.X_WB.tobytes()
-    env_key = (mount, tuple(e.uid for e in model._env))
+    env_key = (mount, model._env.key())
     hit = _SCENES.get(env_key)
     if hit is None:
         if len(_SCENES) > 64:

@@ -18,13 +18,14 @@ import itertools
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from kejia_arm.planning.world.obstacle_blocks import Obstacles
 from kejia_arm.planning.world.scene import Obstacle, Scene
 
 #: Added to every bounding radius (m), so that rounding in the vectorised norms cannot make a sphere
 #: smaller than its shape.
 SLACK = 1e-9
 
-_SPHERES: dict[int, tuple[tuple[Obstacle, ...], NDArray[np.float64], NDArray[np.float64]]] = {}
+_SPHERES: dict[int, tuple[tuple[Obstacle, ...] | Obstacles, NDArray[np.float64], NDArray[np.float64]]] = {}
 _KEEP = 16
 
 
@@ -37,8 +38,10 @@ def obstacle_spheres(scene: Scene) -> tuple[NDArray[np.float64], NDArray[np.floa
     E = len(obs)
     if E == 0:
         return np.zeros((0, 3)), np.zeros(0)
-    # each obstacle's bound is made with it (Obstacle.bound): one pass that reads four numbers an obstacle
-    rows = np.fromiter(itertools.chain.from_iterable([o.bound for o in obs]), np.float64, count=4 * E).reshape(E, 4)
+    if isinstance(obs, Obstacles):  # singles' bounds and box blocks' from their arrays, no obstacle made
+        rows = obs.bounds()
+    else:  # each obstacle's bound is made with it (Obstacle.bound): one pass that reads four numbers an obstacle
+        rows = np.fromiter(itertools.chain.from_iterable([o.bound for o in obs]), np.float64, count=4 * E).reshape(E, 4)
     centres = rows[:, :3].copy()
     radii = rows[:, 3].copy()
     radii += SLACK

@@ -54,6 +54,7 @@ from kejia_arm.planning.world import _perceived
 from kejia_arm.planning.world.depth_readings import SMOOTH_GATE as SMOOTH_GATE
 from kejia_arm.planning.world.depth_readings import _Readings
 from kejia_arm.planning.world.depth_readings import smooth_depth as smooth_depth
+from kejia_arm.planning.world.obstacle_blocks import BoxBlock, Obstacles, map_obstacles
 from kejia_arm.planning.world.scene import (
     Box,
     Cylinder,
@@ -62,7 +63,6 @@ from kejia_arm.planning.world.scene import (
     Scene,
     Shape,
     Sphere,
-    axis_aligned_boxes,
     grown_shape,
 )
 from kejia_arm.planning.world.unseen_refine import REFINE_MAX_RADIUS as REFINE_MAX_RADIUS
@@ -448,7 +448,7 @@ class PerceivedWorld:
     def obstacles(
         self, prefix: str = "perceived", *, whole_cells: bool = False, point_margin: float | None = None,
         piece_share: float = PIECE_SHARE,
-    ) -> tuple[Obstacle, ...]:
+    ) -> Obstacles:
         """The blocking voxels as box obstacles of a scene (``{prefix}_0``, ...), for a planner that knows boxes.
 
         With ``whole_cells``, each box is a block of whole blocking voxels (:meth:`boxes`). Otherwise (the
@@ -471,7 +471,9 @@ class PerceivedWorld:
         if not (math.isfinite(piece_share) and 0.0 <= piece_share <= 1.0):
             raise InputError(f"piece_share {piece_share!r} is outside [0, 1]")
         piece = piece_share * self.grid.voxel if piece_share > 0 else None
-        out = self._box_obstacles(prefix, *self._cut_to_points(olo, ohi, point_margin, piece)) if olo.shape[0] else ()
+        out = Obstacles()
+        if olo.shape[0]:
+            out = self._box_obstacles(prefix, *self._cut_to_points(olo, ohi, point_margin, piece))
         if self.unseen_occupied:
             if self.unseen_cells is None:
                 out += self._box_obstacles(f"{prefix}_unseen", *self._metric(*voxel_boxes(self.unseen)))
@@ -560,8 +562,8 @@ class PerceivedWorld:
         return lo2, hi2
 
     @staticmethod
-    def _box_obstacles(prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[Obstacle, ...]:
-        return axis_aligned_boxes(prefix, lo, hi, PERCEIVED_COLOR)
+    def _box_obstacles(prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> Obstacles:
+        return Obstacles(BoxBlock.from_corners(prefix, lo, hi, PERCEIVED_COLOR))
 
     def summary(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -592,6 +594,11 @@ def grown_perceived(scene: Scene, margin: float) -> Scene:
             return o
         return dataclasses.replace(o, shape=grown_shape(o.shape, margin))
 
+    def grow_block(b: BoxBlock) -> BoxBlock:  # its boxes are named {prefix}_{k}, never the support's
+        return b.grown(margin) if f"{b.prefix}_".startswith("perceived_") else b
+
+    if isinstance(scene.obstacles, Obstacles):
+        return dataclasses.replace(scene, obstacles=map_obstacles(scene.obstacles, grow, grow_block))
     return dataclasses.replace(scene, obstacles=tuple(grow(o) for o in scene.obstacles))
 
 

@@ -58,7 +58,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -67,6 +67,9 @@ from kejia_arm.errors import ScenarioError, shown
 from kejia_arm.paths import SCENES_DIR
 from kejia_arm.system import input_files
 from kejia_arm.system.kinematics.spatial import rpy_to_rotation
+
+if TYPE_CHECKING:
+    from kejia_arm.planning.world.obstacle_blocks import Obstacles
 
 #: The "ready" start configuration of the built-in scenes (rad): Table 3.1's folded home pose
 #: (``dh.HOME_Q``) puts the wrist onto the shoulder - its collision geometry overlaps - so the
@@ -188,14 +191,22 @@ def collector_paused() -> Iterator[None]:
 def axis_aligned_boxes(
     prefix: str, lo: NDArray[np.float64], hi: NDArray[np.float64], color: tuple[float, float, float, float]
 ) -> tuple[Obstacle, ...]:
-    """Axis-aligned box obstacles ``{prefix}_0``, ... from their corners in W (lo, hi (n, 3)): the obstacles
-    ``Obstacle(name, Box(size), X_WG, color)`` makes (size ``hi - lo``, ``X_WG`` the translation to the centre
-    ``(lo + hi) / 2``, the same bound), made for thousands of boxes (a perceived world's) with their poses in one
-    array and each object filled in directly, without the frozen classes' field-by-field construction."""
-    n = lo.shape[0]
+    """Axis-aligned box obstacles ``{prefix}_0``, ... from their corners in W (lo, hi (n, 3)): :func:`boxes_at` of
+    the centres ``(lo + hi) / 2`` and sizes ``hi - lo``."""
+    return boxes_at(prefix, (lo + hi) / 2, hi - lo, color)
+
+
+def boxes_at(
+    prefix: str, centres: NDArray[np.float64], sizes: NDArray[np.float64], color: tuple[float, float, float, float]
+) -> tuple[Obstacle, ...]:
+    """Axis-aligned box obstacles ``{prefix}_0``, ... from their centres in W and sizes (n, 3): the obstacles
+    ``Obstacle(name, Box(size), X_WG, color)`` makes (``X_WG`` the translation to the centre, the same bound), made
+    for thousands of boxes (a perceived world's) with their poses in one array and each object filled in directly,
+    without the frozen classes' field-by-field construction."""
+    n = centres.shape[0]
     X = np.tile(np.eye(4), (n, 1, 1))
-    X[:, :3, 3] = (lo + hi) / 2
-    sizes, centres, poses = (hi - lo).tolist(), X[:, :3, 3].tolist(), list(X)
+    X[:, :3, 3] = centres
+    sizes, centres, poses = np.asarray(sizes).tolist(), X[:, :3, 3].tolist(), list(X)
     # the slots' own setters (a frozen class refuses setattr)
     box, ob_slots = vars(Box), vars(Obstacle)
     size_, kind_ = box["size"].__set__, box["kind"].__set__
@@ -263,7 +274,9 @@ class Scene:
     name: str
     source: str
     X_WB: NDArray[np.float64]
-    obstacles: tuple[Obstacle, ...]
+    #: a tuple, or an :class:`~kejia_arm.planning.world.obstacle_blocks.Obstacles` sequence that keeps thousands of
+    #: axis-aligned boxes (a perceived world's) as arrays
+    obstacles: tuple[Obstacle, ...] | Obstacles
     objects: tuple[GraspableObject, ...]
     regions: tuple[PlacementRegion, ...] = ()
     q_start: NDArray[np.float64] | None = None
