@@ -92,10 +92,7 @@ def support_box(
     for view in views:
         q = view.points(SUPPORT_STRIDE)
         q = q[np.abs(q @ n + d) <= near]
-        for shape, X_G in view.robot:
-            if len(q):
-                q = q[shape_distance(q, shape, X_G) > robot_margin]
-        kept.append(q)
+        kept.append(q[~_near_any(q, view.robot, robot_margin)])  # farther than the margin from every arm shape
     p = np.concatenate(kept)
     if len(p) < 3:
         return None
@@ -125,8 +122,6 @@ def standing_height(views: list[DepthView], support: tuple[Box, NDArray[np.float
     """How high (m) above the support box's top the highest reading over its footprint (5 cm wider each side)
     stands, leaving out the readings within ``margin`` of the arm's collision shapes of their view: a shelf's walls
     and top board, which a grid of ``perceived.height`` would leave out (and the planner would not see). 0 if none."""
-    from kejia_arm.planning.world.perceived import shape_distance
-
     box, X = support
     half = np.asarray(box.size, dtype=float) / 2
     best = 0.0
@@ -135,10 +130,7 @@ def standing_height(views: list[DepthView], support: tuple[Box, NDArray[np.float
         local = (p - X[:3, 3]) @ X[:3, :3]
         over = np.all(np.abs(local[:, :2]) <= half[:2] + 0.05, axis=1) & (local[:, 2] > half[2])
         p, h = p[over], local[over, 2] - half[2]
-        for shape, X_G in v.robot:
-            if len(p):
-                keep = shape_distance(p, shape, X_G) > margin
-                p, h = p[keep], h[keep]
+        h = h[~_near_any(p, v.robot, margin)]
         if len(h):
             best = max(best, float(h.max()))
     return best

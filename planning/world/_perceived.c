@@ -18,6 +18,7 @@
 #include <Python.h>
 #include <math.h>
 #include <stdint.h>
+#include <string.h>
 
 /* The n arrays' buffers, C-contiguous, the last (the output) writable: how many are held (n, or fewer after an error,
  * which is then set); release_all gives back that many. */
@@ -34,6 +35,62 @@ static void release_all(Py_buffer *const *held, int n)
 {
     for (int k = 0; k < n; k++)
         PyBuffer_Release(held[k]);
+}
+
+/* v where use is 1, +0.0 where it is 0: by masking v's bits, without a branch (a reading is used or not as the scene
+ * has it, which no branch predictor foresees; a branch there took three times as long). */
+static inline double kept_if(double v, int use)
+{
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    bits &= (uint64_t)0 - (uint64_t)use;
+    memcpy(&v, &bits, sizeof v);
+    return v;
+}
+
+/* smooth_at's value at one pixel (r, c) inside the image. A neighbour is used where it holds a reading within the
+ * gate of the pixel's own (one left out adds +0.0 to the total, which leaves a total of readings as it was). The count is an integer (at most 9, so its double is exact: the same quotient). A pixel off
+ * the image's border has all nine neighbours: those are summed unrolled, in the same order. */
+static inline double smooth_pixel(const double *z, const uint8_t *ok, Py_ssize_t h, Py_ssize_t w, Py_ssize_t r,
+                                  Py_ssize_t c, double gate)
+{
+    const Py_ssize_t at = r * w + c;
+    if (!ok[at])
+        return z[at];
+    const double own = z[at];
+    double total = 0.0;
+    int count = 0;
+#define SMOOTH_ADD(zp, okp, o)                                                                                        \
+    do {                                                                                                               \
+        const double v_ = (zp)[o];                                                                                     \
+        const int use_ = ((okp)[o] != 0) & (fabs(v_ - own) <= gate);                                                   \
+        total += kept_if(v_, use_);                                                                                    \
+        count += use_;                                                                                                 \
+    } while (0)
+    if (r > 0 && r < h - 1 && c > 0 && c < w - 1) {
+        const double *zp = z + at - w - 1;
+        const uint8_t *okp = ok + at - w - 1;
+        SMOOTH_ADD(zp, okp, 0);
+        SMOOTH_ADD(zp, okp, 1);
+        SMOOTH_ADD(zp, okp, 2);
+        SMOOTH_ADD(zp, okp, w);
+        SMOOTH_ADD(zp, okp, w + 1);
+        SMOOTH_ADD(zp, okp, w + 2);
+        SMOOTH_ADD(zp, okp, 2 * w);
+        SMOOTH_ADD(zp, okp, 2 * w + 1);
+        SMOOTH_ADD(zp, okp, 2 * w + 2);
+    } else {
+        /* the neighbours inside the image, row by row */
+        const int r0 = r > 0 ? -1 : 0, r1 = r < h - 1 ? 1 : 0, c0 = c > 0 ? -1 : 0, c1 = c < w - 1 ? 1 : 0;
+        for (int dr = r0; dr <= r1; dr++) {
+            const double *zr = z + (r + dr) * w + c;
+            const uint8_t *okr = ok + (r + dr) * w + c;
+            for (int dc = c0; dc <= c1; dc++)
+                SMOOTH_ADD(zr, okr, dc);
+        }
+    }
+#undef SMOOTH_ADD
+    return total / (count > 1 ? (double)count : 1.0);
 }
 
 static PyObject *py_smooth_at(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -72,29 +129,8 @@ static PyObject *py_smooth_at(PyObject *self, PyObject *const *args, Py_ssize_t 
             goto done;
         }
     }
-    for (Py_ssize_t k = 0; k < n; k++) {
-        const Py_ssize_t r = (Py_ssize_t)rows[k], c = (Py_ssize_t)cols[k], at = r * w + c;
-        if (!ok[at]) {
-            out[k] = z[at];
-            continue;
-        }
-        const double own = z[at];
-        double total = 0.0, count = 0.0;
-        /* the neighbours inside the image, row by row; each used or not without a branch (a neighbour left out adds
-           0.0 to the total and to the count, which leaves them as they were) */
-        const int r0 = r > 0 ? -1 : 0, r1 = r < h - 1 ? 1 : 0, c0 = c > 0 ? -1 : 0, c1 = c < w - 1 ? 1 : 0;
-        for (int dr = r0; dr <= r1; dr++) {
-            const double *zr = z + (r + dr) * w + c;
-            const uint8_t *okr = ok + (r + dr) * w + c;
-            for (int dc = c0; dc <= c1; dc++) {
-                const double v = zr[dc];
-                const int use = (okr[dc] != 0) & (fabs(v - own) <= gate);
-                total += use ? v : 0.0;
-                count += (double)use;
-            }
-        }
-        out[k] = total / (count > 1.0 ? count : 1.0);
-    }
+    for (Py_ssize_t k = 0; k < n; k++)
+        out[k] = smooth_pixel(z, ok, h, w, (Py_ssize_t)rows[k], (Py_ssize_t)cols[k], gate);
     Py_INCREF(Py_None);
     res = Py_None;
 done:

@@ -84,7 +84,8 @@ class _Readings:
         self._z = z
         # the image and its validity as the compiled smoothing reads them (C order, a byte a pixel)
         self._zc, self._okc = np.ascontiguousarray(z, dtype=np.float64), np.ascontiguousarray(self.valid)
-        self._raw_max = float(z[self.valid].max()) if self.valid.any() else None
+        # the largest reading, without gathering the readings first (a maximum is exact: the same number)
+        self._raw_max = float(np.max(z, where=self.valid, initial=-np.inf)) if self.valid.any() else None
         if gate > 0:
             self._out = np.empty(z.shape)
             self._done = np.zeros(z.shape, dtype=bool)
