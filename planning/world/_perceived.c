@@ -290,6 +290,85 @@ done:
     return res;
 }
 
+/* merge_runs(lo, hi, follows, factor, out_lo, out_hi, head, tail) -> m: perceived.py's _merge_runs walk. Boxes (lo,
+ * hi: (n, 3) float64) in chains: box k starts a chain unless follows[k] (one byte a box; follows[0] is read as 0).
+ * Along each chain the boxes are joined into the box so far while the joined box's volume is at most factor times
+ * the volume of the boxes it replaces (their running sum, in the chain's order); a box that does not join ends the
+ * box so far and starts the next. Writes the m merged boxes in the order of their first boxes (out_lo, out_hi (n, 3),
+ * the first m rows), the first and last box of each (head, tail (n,) int64). The numpy walk's operations in its
+ * order: a volume is ((x1 - x0) * (y1 - y0)) * (z1 - z0), a joined box the coordinate-wise min and max, the running
+ * sum vol + v; so the same numbers. */
+static double box_volume(const double *a, const double *b)
+{
+    return (b[0] - a[0]) * (b[1] - a[1]) * (b[2] - a[2]);
+}
+
+static PyObject *py_merge_runs(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 8) {
+        PyErr_Format(PyExc_TypeError, "_perceived.merge_runs: expected 8 arguments, got %zd", nargs);
+        return NULL;
+    }
+    const double factor = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred())
+        return NULL;
+    Py_buffer blo, bhi, bf, bol, boh, bhd, btl;
+    Py_buffer *held[7] = {&blo, &bhi, &bf, &bol, &boh, &bhd, &btl};
+    PyObject *src[7] = {args[0], args[1], args[2], args[4], args[5], args[6], args[7]};
+    PyObject *res = NULL;
+    /* get_all asks only the last for a writable buffer: the outputs are checked here */
+    const int n_held = get_all(src, held, 7);
+    if (n_held < 7)
+        goto done;
+    const Py_ssize_t n = bf.len;
+    if (blo.itemsize != 8 || bhi.itemsize != 8 || bf.itemsize != 1 || bol.itemsize != 8 || boh.itemsize != 8 ||
+        bhd.itemsize != 8 || btl.itemsize != 8 || blo.len != n * 3 * (Py_ssize_t)sizeof(double) ||
+        bhi.len != blo.len || bol.len != blo.len || boh.len != blo.len || bhd.len != n * (Py_ssize_t)sizeof(int64_t) ||
+        btl.len != bhd.len || bol.readonly || boh.readonly || bhd.readonly) {
+        PyErr_SetString(PyExc_ValueError, "_perceived.merge_runs: lo, hi (n, 3) float64, follows (n,) bool, out_lo, "
+                                          "out_hi (n, 3) float64 and head, tail (n,) int64, writable");
+        goto done;
+    }
+    const double *lo = (const double *)blo.buf, *hi = (const double *)bhi.buf;
+    const uint8_t *follows = (const uint8_t *)bf.buf;
+    double *olo = (double *)bol.buf, *ohi = (double *)boh.buf;
+    int64_t *head = (int64_t *)bhd.buf, *tail = (int64_t *)btl.buf;
+    Py_ssize_t m = -1;
+    double vol = 0.0;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const double *c = lo + 3 * k, *d = hi + 3 * k;
+        const double v = box_volume(c, d);
+        if (k > 0 && follows[k]) {
+            double a[3], b[3];
+            for (int i = 0; i < 3; i++) {
+                a[i] = olo[3 * m + i] < c[i] ? olo[3 * m + i] : c[i];
+                b[i] = ohi[3 * m + i] > d[i] ? ohi[3 * m + i] : d[i];
+            }
+            if (box_volume(a, b) <= factor * (vol + v)) {
+                for (int i = 0; i < 3; i++) {
+                    olo[3 * m + i] = a[i];
+                    ohi[3 * m + i] = b[i];
+                }
+                vol = vol + v;
+                tail[m] = k;
+                continue;
+            }
+        }
+        m++;
+        for (int i = 0; i < 3; i++) {
+            olo[3 * m + i] = c[i];
+            ohi[3 * m + i] = d[i];
+        }
+        vol = v;
+        head[m] = tail[m] = k;
+    }
+    res = PyLong_FromSsize_t(m + 1);
+done:
+    release_all(held, n_held);
+    return res;
+}
+
 static PyMethodDef methods[] = {
     {"smooth_at", (PyCFunction)(void (*)(void))py_smooth_at, METH_FASTCALL,
      "smooth_at(z, valid, h, w, rows, cols, gate, out) -> None. The gated 3 x 3 mean of a depth image at pixels."},
@@ -297,6 +376,8 @@ static PyMethodDef methods[] = {
      "near_any(points, shapes, out) -> None. Marks in out the points within their margin of any of the shapes."},
     {"disk_clear", (PyCFunction)(void (*)(void))py_disk_clear, METH_FASTCALL,
      "disk_clear(d, h, w, rows, cols, radius, z, tol, out) -> None. Whether each disk of pixels reads beyond z + tol."},
+    {"merge_runs", (PyCFunction)(void (*)(void))py_merge_runs, METH_FASTCALL,
+     "merge_runs(lo, hi, follows, factor, out_lo, out_hi, head, tail) -> m. Chains of boxes merged while compact."},
     {NULL, NULL, 0, NULL},
 };
 

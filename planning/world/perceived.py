@@ -615,51 +615,17 @@ def _merge_runs(
     volume of the boxes it replaces. Returns the merged boxes and, for each, the index of its first and last box.
 
     The walk along a chain of boxes that follow one another is sequential (whether a box joins depends on what
-    joined before it), but chains are apart from each other: all chains are walked at once, one box of each per
-    step, in array operations (a volume is ``(x1 - x0) * (y1 - y0) * (z1 - z0)``, the running sum of the parts'
-    volumes added in the chain's order, as a walk box by box would)."""
+    joined before it): compiled (``_perceived.merge_runs``), a volume ``(x1 - x0) * (y1 - y0) * (z1 - z0)``, the
+    running sum of the parts' volumes added in the chain's order."""
     n = lo.shape[0]
     follows = np.zeros(n, dtype=bool)
     if n > 1:
         follows[1:] = (step[1:] == step[:-1] + 1) & np.all(group[1:] == group[:-1], axis=1)
-    first = np.flatnonzero(~follows)  # each chain's first box (box 0 starts one)
-    length = np.diff(np.append(first, n))
-
-    def volume(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-        return (b[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]) * (b[:, 2] - a[:, 2])
-
-    cur_lo, cur_hi = lo[first].copy(), hi[first].copy()
-    vol, head = volume(cur_lo, cur_hi), first.copy()
-    out_lo: list[NDArray[np.float64]] = []
-    out_hi: list[NDArray[np.float64]] = []
-    heads: list[NDArray[np.int64]] = []
-    tails: list[NDArray[np.int64]] = []
-    live = np.flatnonzero(length > 1)  # the chains with a box at offset t
-    t = 1
-    while live.size:
-        j = first[live] + t
-        c, d = lo[j], hi[j]
-        v_j = volume(c, d)
-        m_lo, m_hi = np.minimum(cur_lo[live], c), np.maximum(cur_hi[live], d)
-        ok = volume(m_lo, m_hi) <= PIECE_MERGE * (vol[live] + v_j)
-        joined, left = live[ok], live[~ok]
-        cur_lo[joined], cur_hi[joined], vol[joined] = m_lo[ok], m_hi[ok], vol[joined] + v_j[ok]
-        if left.size:  # the box at t does not join: the merged box so far is done, and a new one starts at t
-            out_lo.append(cur_lo[left].copy())
-            out_hi.append(cur_hi[left].copy())
-            heads.append(head[left].copy())
-            tails.append((j[~ok] - 1).astype(np.int64))
-            cur_lo[left], cur_hi[left], vol[left], head[left] = c[~ok], d[~ok], v_j[~ok], j[~ok]
-        t += 1
-        live = live[length[live] > t]
-    out_lo.append(cur_lo)
-    out_hi.append(cur_hi)
-    heads.append(head)
-    tails.append((first + length - 1).astype(np.int64))
-    h = np.concatenate(heads)
-    order = np.argsort(h, kind="stable")
-    return (np.concatenate(out_lo)[order], np.concatenate(out_hi)[order], h[order].astype(np.int64),
-            np.concatenate(tails)[order].astype(np.int64))
+    out_lo, out_hi = np.empty((n, 3)), np.empty((n, 3))
+    head, tail = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    m = _perceived.merge_runs(np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64),
+                              follows, float(PIECE_MERGE), out_lo, out_hi, head, tail)
+    return out_lo[:m], out_hi[:m], head[:m], tail[:m]
 
 
 def _runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
@@ -683,8 +649,9 @@ def voxel_boxes(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.
     lines = np.ascontiguousarray(mask.transpose(1, 2, 0)).reshape(ny * nz, nx)
     row, x0, x1 = _runs(lines)
     y, z = row // nz, row % nz
-    # 2. merge along y: the same (z, x0, x1) on consecutive y
-    order = np.lexsort((y, x1, x0, z))
+    # 2. merge along y: the same (z, x0, x1) on consecutive y. The runs sorted by (z, x0, x1, y), as one integer
+    # key (each run has its own: a run is its y, z and x0), which one argsort orders as a lexsort of the four would
+    order = np.argsort(((z * (nx + 1) + x0) * (nx + 1) + x1) * ny + y)
     y, z, x0, x1 = y[order], z[order], x0[order], x1[order]
     new = np.ones(y.size, dtype=bool)
     if y.size > 1:
@@ -695,8 +662,9 @@ def voxel_boxes(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.
     y1 = np.zeros(y0.size, dtype=np.int64)
     np.maximum.at(y1, gid, y + 1)
     z, x0, x1 = z[new], x0[new], x1[new]
-    # 3. merge along z: the same (x0, x1, y0, y1) on consecutive z
-    order = np.lexsort((z, y1, y0, x1, x0))
+    # 3. merge along z: the same (x0, x1, y0, y1) on consecutive z; sorted by (x0, x1, y0, y1, z) as one key (a
+    # rectangle is its own: one z holds disjoint ones)
+    order = np.argsort((((x0 * (nx + 1) + x1) * (ny + 1) + y0) * (ny + 1) + y1) * nz + z)
     z, x0, x1, y0, y1 = z[order], x0[order], x1[order], y0[order], y1[order]
     new = np.ones(z.size, dtype=bool)
     if z.size > 1:

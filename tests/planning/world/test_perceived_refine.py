@@ -279,3 +279,23 @@ def test_the_compiled_disk_test_is_scipys_footprint_minimum() -> None:
     with pytest.raises(ValueError):
         _perceived.disk_clear(d, 5, 5, one.astype(np.int32), one, one, np.zeros(1), 0.5, out)
 
+
+
+def test_the_compiled_merge_refuses_what_it_cannot_read() -> None:
+    """Wrong item sizes, lengths that disagree, read-only outputs and a wrong number of arguments: one clear error
+    each, nothing written."""
+    from kejia_arm.planning.world import _perceived
+
+    n = 4
+    lo, hi, f = np.zeros((n, 3)), np.ones((n, 3)), np.zeros(n, dtype=bool)
+    olo, ohi, hd, tl = np.empty((n, 3)), np.empty((n, 3)), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    assert _perceived.merge_runs(lo, hi, f, 1.15, olo, ohi, hd, tl) == n
+    ro = np.empty((n, 3))
+    ro.flags.writeable = False
+    for args in ((lo.astype(np.float32), hi, f, 1.15, olo, ohi, hd, tl), (lo, hi[:3], f, 1.15, olo, ohi, hd, tl),
+                 (lo, hi, f.astype(np.int64), 1.15, olo, ohi, hd, tl), (lo, hi, f, 1.15, ro, ohi, hd, tl),
+                 (lo, hi, f, 1.15, olo, ohi, hd, tl[:2])):
+        with pytest.raises(ValueError, match="merge_runs"):
+            _perceived.merge_runs(*args)
+    with pytest.raises(TypeError, match="expected 8 arguments"):
+        _perceived.merge_runs(lo, hi, f)  # type: ignore[call-arg]
