@@ -306,7 +306,8 @@ def grown_support(obstacles: Obstacles) -> Obstacles:
 
 def support_top(scene: Scene) -> float:
     """The height (m, W) of the top of the scene's support box (``perceived_support``); -inf without one."""
-    sup = [o for o in scene.obstacles if o.name == "perceived_support" and isinstance(o.shape, Box)]
+    obs = scene.obstacles.singles() if isinstance(scene.obstacles, Obstacles) else scene.obstacles  # not the boxes'
+    sup = [o for o in obs if o.name == "perceived_support" and isinstance(o.shape, Box)]
     return max((float(o.X_WG[2, 3]) + o.shape.size[2] / 2 for o in sup), default=-np.inf)  # type: ignore[union-attr]
 
 

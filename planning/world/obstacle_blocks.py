@@ -29,7 +29,7 @@ class BoxBlock:
     colour, kept as arrays (read-only copies); their :class:`Obstacle` objects are made when first asked for
     (:meth:`obstacles`: :func:`~kejia_arm.planning.world.scene.boxes_at`, the same numbers)."""
 
-    __slots__ = ("prefix", "centres", "sizes", "color", "_made")
+    __slots__ = ("prefix", "centres", "sizes", "color", "_made", "_single")
 
     def __init__(
         self, prefix: str, centres: ArrayLike, sizes: ArrayLike, color: tuple[float, float, float, float]
@@ -50,6 +50,7 @@ class BoxBlock:
         self.prefix, self.centres, self.sizes = str(prefix), c, z
         self.color: tuple[float, float, float, float] = color
         self._made: tuple[Obstacle, ...] | None = None
+        self._single: dict[int, Obstacle] = {}  # obstacles asked for one by one before the block was made
 
     @classmethod
     def from_corners(
@@ -73,13 +74,27 @@ class BoxBlock:
 
     def __setstate__(self, state: tuple[str, NDArray[np.float64], NDArray[np.float64], tuple[float, ...]]) -> None:
         self.prefix, self.centres, self.sizes, self.color = state  # type: ignore[assignment]
-        self._made = None
+        self._made, self._single = None, {}
 
     def obstacles(self) -> tuple[Obstacle, ...]:
-        """The block's obstacles, made on the first call and kept."""
+        """The block's obstacles, made on the first call and kept (those already asked for one by one, the same
+        objects)."""
         if self._made is None:
-            self._made = boxes_at(self.prefix, self.centres, self.sizes, self.color)
+            made = boxes_at(self.prefix, self.centres, self.sizes, self.color)
+            if self._single:
+                made = tuple(self._single.get(k, o) for k, o in enumerate(made))
+            self._made = made
         return self._made
+
+    def obstacle(self, k: int) -> Obstacle:
+        """The box ``k``'s obstacle (0 <= k < n), made alone if the block is not (and kept)."""
+        if self._made is not None:
+            return self._made[k]
+        got = self._single.get(k)
+        if got is None:
+            got = self._single[k] = boxes_at(self.prefix, self.centres[k : k + 1], self.sizes[k : k + 1],
+                                             self.color, first=k)[0]
+        return got
 
     def half_sizes(self) -> NDArray[np.float64]:
         """Half of each box's size (n, 3): half its obstacle's ``Box.size``, the same numbers."""
@@ -166,7 +181,14 @@ class Obstacles(Sequence[Obstacle]):
             raise IndexError(f"obstacle index {i} out of range for {self._n} obstacles")
         j = bisect.bisect_right(self._starts, k) - 1
         part = self._parts[j]
-        return (part.obstacles() if isinstance(part, BoxBlock) else part)[k - self._starts[j]]
+        return part.obstacle(k - self._starts[j]) if isinstance(part, BoxBlock) else part[k - self._starts[j]]
+
+    def singles(self) -> Iterator[Obstacle]:
+        """The single obstacles, in order, without the box blocks' (which are never a support, a board or a
+        modelled obstacle)."""
+        for part in self._parts:
+            if not isinstance(part, BoxBlock):
+                yield from part
 
     def __iter__(self) -> Iterator[Obstacle]:
         for part in self._parts:

@@ -197,9 +197,10 @@ def axis_aligned_boxes(
 
 
 def boxes_at(
-    prefix: str, centres: NDArray[np.float64], sizes: NDArray[np.float64], color: tuple[float, float, float, float]
+    prefix: str, centres: NDArray[np.float64], sizes: NDArray[np.float64], color: tuple[float, float, float, float],
+    first: int = 0,
 ) -> tuple[Obstacle, ...]:
-    """Axis-aligned box obstacles ``{prefix}_0``, ... from their centres in W and sizes (n, 3): the obstacles
+    """Axis-aligned box obstacles ``{prefix}_{first}``, ... from their centres in W and sizes (n, 3): the obstacles
     ``Obstacle(name, Box(size), X_WG, color)`` makes (``X_WG`` the translation to the centre, the same bound), made
     for thousands of boxes (a perceived world's) with their poses in one array and each object filled in directly,
     without the frozen classes' field-by-field construction."""
@@ -221,7 +222,7 @@ def boxes_at(
             kind_(shape, "box")
             x, y, z = centres[k]
             ob = new(Obstacle)
-            name_(ob, f"{prefix}_{k}")
+            name_(ob, f"{prefix}_{first + k}")
             shape_(ob, shape)
             pose_(ob, poses[k])
             color_(ob, color)

@@ -144,3 +144,21 @@ def test_a_block_keeps_its_own_arrays() -> None:
         b.centres[0, 0] = 1.0  # read only
     with pytest.raises(InputError, match="holds obstacles"):
         Obstacles([1, 2])  # type: ignore[list-item]
+
+
+def test_an_obstacle_asked_for_alone_is_the_one_the_block_makes(rng: np.random.Generator) -> None:
+    """Indexing a block's obstacles one at a time makes only those (the same obstacle as the whole block's), and
+    the block made afterwards holds those very objects; ``singles`` walks the single obstacles only."""
+    lo = rng.uniform(-1, 1, (50, 3))
+    hi = lo + rng.uniform(0, 0.1, (50, 3))
+    block = BoxBlock.from_corners("p", lo, hi, COLOR)
+    support = Obstacle("perceived_support", Box((1.0, 1.0, 0.02)), np.eye(4))
+    obs = Obstacles(support, block)
+    picked = {k: obs[1 + k] for k in (0, 7, 49)}
+    assert block._made is None and sorted(block._single) == [0, 7, 49]
+    made = axis_aligned_boxes("p", lo, hi, COLOR)
+    for k, o in picked.items():
+        assert _same(o, made[k])
+        assert block.obstacles()[k] is o
+    assert all(_same(a, b) for a, b in zip(block.obstacles(), made, strict=True))
+    assert list(obs.singles()) == [support]
