@@ -290,10 +290,10 @@ def _near_centres(
     grid: GridSpec, centres: NDArray[np.float64], shapes: Sequence[Sequence[Any]], margin: float
 ) -> NDArray[np.bool_]:
     """:func:`_near_any` of the grid's voxel centres (``centres``: :meth:`GridSpec.centres`, (nx, ny, nz, 3)), flat
-    in their order: each shape's exact distances computed only for the centres in the block of voxels round the
+    in their order: each shape tested (by :func:`_near_any`) only on the centres in the block of voxels round the
     box along W's axes that holds the shape grown by its margin (:func:`_half_extent`; one voxel more each way, so
-    no rounding leaves a centre out), where a slab of x takes every y and z. The same test of the same centres by
-    the same distance function: the same mask."""
+    no rounding leaves a centre out), where a slab of x takes every y and z. The same test of the same centres: the
+    same mask."""
     n = np.asarray(grid.shape)
     g0, v = np.asarray(grid.lo, dtype=float), grid.voxel
     near = np.zeros(grid.shape, dtype=bool)
@@ -308,7 +308,7 @@ def _near_centres(
             continue
         sl = (slice(a[0], b[0]), slice(a[1], b[1]), slice(a[2], b[2]))
         block = centres[sl]
-        near[sl] |= (shape_distance(block.reshape(-1, 3), shape, X) <= m).reshape(block.shape[:3])
+        near[sl] |= _near_any(block.reshape(-1, 3), [(shape, X, m)], 0.0).reshape(block.shape[:3])
     return near.reshape(-1)
 
 

@@ -3,7 +3,8 @@
 random poses, margins from 0 to 5 cm):
 
 * the accounted-space test reads, for each shape, only the block of voxel centres round its box along W's axes
-  (perceived._near_centres, numpy): the same distances of the same centres, so the same mask exactly;
+  (perceived._near_centres): the compiled test of the same centres, so the same mask as that test of every centre
+  exactly;
 * the self-filter's and the replacement's point test is compiled (perceived._near_any, _perceived.near_any): its
   frame change is not numpy's BLAS product, so a point whose distance lies within 1e-12 m of its margin may go either
   way; every other point must get the exact distances' verdict."""
@@ -57,9 +58,9 @@ def test_the_block_test_is_every_centres_test() -> None:
             want |= d <= m
             gap = np.minimum(gap, np.abs(d - m))
             edge += int(np.sum(np.abs(d - m) < voxel))  # centres near the boundary: where a missed block would show
-        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(got, P._near_any(flat, shapes, margin))  # the compiled test of every centre
         sure = gap > 1e-12
-        np.testing.assert_array_equal(got[sure], P._near_any(flat, shapes, margin)[sure])
+        np.testing.assert_array_equal(got[sure], want[sure])  # and the exact distances' verdict off the boundary
         hits += int(got.sum())
     assert hits > 1000 and edge > 1000
 
