@@ -61,7 +61,7 @@ from kejia_arm.errors import InputError
 from kejia_arm.paths import ARM_URDF
 from kejia_arm.planning.collision.arm_geometry import FINGER_STROKE, ArmGeometry, load_arm_geometry
 from kejia_arm.planning.collision.bounding_spheres import CULL_MARGIN, bounding_spheres, cull_shape
-from kejia_arm.planning.collision.environment import _ENV_IDS, NO_OFFSET, EnvBlock, EnvEntry, Environment
+from kejia_arm.planning.collision.environment import ENV_IDS, NO_OFFSET, EnvBlock, EnvEntry, Environment
 from kejia_arm.planning.collision.fcl_checks import CollisionDetail as CollisionDetail
 from kejia_arm.planning.collision.fcl_checks import DistancePair as DistancePair
 from kejia_arm.planning.collision.fcl_checks import FclChecks
@@ -74,7 +74,7 @@ from kejia_arm.planning.collision.kernel_pack import arm_reach
 from kejia_arm.planning.collision.numpy_culling import NumpyCulling
 from kejia_arm.planning.collision.sphere_fit import SphereFit, fit_spheres
 from kejia_arm.planning.world.broad_phase import obstacles_near
-from kejia_arm.planning.world.obstacle_blocks import BoxBlock, obstacle_parts
+from kejia_arm.planning.world.obstacle_blocks import BoxBlock, obstacle_name, parts_at
 from kejia_arm.planning.world.scene import Box, Mesh, Obstacle, Scene, Shape, collector_paused
 from kejia_arm.system.kinematics import _kinematics
 from kejia_arm.system.kinematics.dh import N_JOINTS, DHParameters, check_q, fk_frames, nominal
@@ -219,17 +219,19 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         far = np.ones(len(scene.obstacles), dtype=bool)
         far[near] = False
         self._far = np.flatnonzero(far).tolist()
-        near_ix = np.asarray(near, dtype=np.int64)
-        for start, part in obstacle_parts(scene.obstacles):
-            mine = near_ix[(near_ix >= start) & (near_ix < start + len(part))] - start
-            if isinstance(part, BoxBlock):  # a block's boxes in reach stay arrays: see environment.EnvBlock
-                if mine.size:
-                    self._env.add_block(EnvBlock(part, mine))
-            else:
-                self._add_singles([part[i] for i in mine.tolist()])
+        self._add_obstacles(scene, near)
         self._env_manager = None
         for o in scene.objects:
             self._add_env(o.name, o.shape, o.X_WO)
+
+    def _add_obstacles(self, scene: Scene, indices: list[int]) -> None:
+        """Environment entries for the scene's obstacles ``indices`` (ascending), in order: a box block's boxes
+        among them as one block of arrays (see environment.EnvBlock), the others one entry each."""
+        for part, mine in parts_at(scene.obstacles, indices):
+            if isinstance(part, BoxBlock):
+                self._env.add_block(EnvBlock(part, mine))
+            else:
+                self._add_singles([part[i] for i in mine.tolist()])
 
     def _add_singles(self, obstacles: list[Obstacle]) -> None:
         """Environment entries for ``obstacles``, in order; many boxes given one by one (a tuple of them) are filled
@@ -237,7 +239,7 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         boxes = [ob for ob in obstacles if type(ob.shape) is Box]
         if len(boxes) > 1:  # their half sizes in one array, not one by one
             halves = iter(np.array([ob.shape.size for ob in boxes], dtype=np.float64) / 2)  # type: ignore[union-attr]
-        new, env, ids, asarray = object.__new__, self._env, _ENV_IDS, np.asarray
+        new, env, ids, asarray = object.__new__, self._env, ENV_IDS, np.asarray
         with collector_paused():  # an entry a box: see collector_paused
             for ob in obstacles:
                 if len(boxes) < 2 or type(ob.shape) is not Box:
@@ -254,16 +256,9 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
         """Put the obstacles the broad phase left out back into the environment (after the others)."""
         if not self._far or self.scene is None:
             return
-        far, self._far = np.asarray(self._far, dtype=np.int64), []
-        for start, part in obstacle_parts(self.scene.obstacles):
-            mine = far[(far >= start) & (far < start + len(part))] - start
-            if isinstance(part, BoxBlock):
-                if mine.size:
-                    self._env.add_block(EnvBlock(part, mine))
-            else:
-                for i in mine.tolist():
-                    ob = part[i]
-                    self._add_env(ob.name, ob.shape, ob.X_WG)
+        far, self._far = self._far, []
+        self._add_obstacles(self.scene, far)
+        self._env_manager = None
 
     # ---- construction helpers
     def _parent_of(self, link: str) -> int:
@@ -601,13 +596,10 @@ class CollisionModel(KernelChecks, NumpyCulling, FclChecks):
     @property
     def environment_names(self) -> list[str]:
         """Every object and obstacle of the environment (those the broad phase left out last)."""
-        far = []
-        if self.scene is not None and self._far:
-            names = self.scene.obstacles  # a box block's names without making its obstacles
-            for start, part in obstacle_parts(names):
-                mine = [i - start for i in self._far if start <= i < start + len(part)]
-                far += ([f"{part.prefix}_{i}" for i in mine] if isinstance(part, BoxBlock) else
-                        [part[i].name for i in mine])
+        far: list[str] = []
+        if self.scene is not None and self._far:  # a box block's names, without making its obstacles
+            far = [obstacle_name(part, k) for part, mine in parts_at(self.scene.obstacles, self._far)
+                   for k in mine.tolist()]
         return self._env.names() + far
 
     @property

@@ -26,7 +26,8 @@ from kejia_arm.planning.collision.fcl_geometry import fcl_geometry, fcl_transfor
 from kejia_arm.planning.world.obstacle_blocks import BoxBlock
 from kejia_arm.planning.world.scene import Box, Shape, pose
 
-_ENV_IDS = itertools.count()
+#: the entries' (and blocks') identities, for the model's cache keys
+ENV_IDS = itertools.count()
 #: the centre offset of a box's culling shape (none), shared by the environment entries of many boxes: read only
 NO_OFFSET = np.zeros(3)
 NO_OFFSET.flags.writeable = False
@@ -45,7 +46,7 @@ class EnvEntry:
     half: NDArray[np.float64]
     off: NDArray[np.float64]  # centre of the culling shape in the geometry frame
     mesh: bool = False  # taken by its bounds: the compiled filter only clears with it
-    uid: int = field(default_factory=lambda: next(_ENV_IDS))  # identity for the constants' cache
+    uid: int = field(default_factory=lambda: next(ENV_IDS))  # identity for the constants' cache
     _geom: fcl.CollisionGeometry | None = None
     _obj: fcl.CollisionObject | None = None
 
@@ -86,7 +87,7 @@ class EnvBlock:
         self.index = np.asarray(index, dtype=np.int64)
         self.centres = block.centres[self.index]
         self.halves = block.half_sizes()[self.index]
-        self.uid = next(_ENV_IDS)  # the block's identity in the model's cache keys (its entries' are not used)
+        self.uid = next(ENV_IDS)  # the block's identity in the model's cache keys (its entries' are not used)
         self._made: dict[int, EnvEntry] = {}
 
     def __len__(self) -> int:
