@@ -93,9 +93,6 @@ class EnvBlock:
     def __len__(self) -> int:
         return int(self.index.size)
 
-    def name(self, j: int) -> str:
-        return f"{self.block.prefix}_{int(self.index[j])}"
-
     def names(self) -> list[str]:
         p = self.block.prefix
         return [f"{p}_{k}" for k in self.index.tolist()]
@@ -103,9 +100,11 @@ class EnvBlock:
     def find(self, name: str) -> int | None:
         """The position of the box named ``name`` in this block, or None."""
         p = self.block.prefix + "_"
-        if not name.startswith(p) or not name[len(p) :].isdigit() or name[len(p) :] != str(int(name[len(p) :])):
+        tail = name[len(p) :]
+        # a box's name ends in its index as str() writes it: ASCII digits, no sign, no leading zero
+        if not name.startswith(p) or not (tail.isascii() and tail.isdigit()) or tail != str(int(tail)):
             return None
-        k = int(name[len(p) :])
+        k = int(tail)
         j = int(np.searchsorted(self.index, k))
         return j if j < self.index.size and int(self.index[j]) == k else None
 
@@ -120,17 +119,15 @@ class EnvBlock:
                                          self.halves[j], NO_OFFSET, False)
         return e
 
-    def without(self, j: int) -> list[EnvBlock]:
-        """This block with its box ``j`` left out: the blocks before and after it (the non-empty ones), each a
-        new block (its own identity) that keeps the entries already made."""
-        out = []
-        for sel, base in ((slice(0, j), 0), (slice(j + 1, None), j + 1)):
-            idx = self.index[sel]
-            if idx.size:
-                b = EnvBlock(self.block, idx)
-                b._made = {i - base: e for i, e in self._made.items() if base <= i < base + idx.size}
-                out.append(b)
+    def part(self, a: int, b: int) -> EnvBlock:
+        """Its boxes ``a`` .. ``b - 1`` as a new block (its own identity) that keeps the entries already made."""
+        out = EnvBlock(self.block, self.index[a:b])
+        out._made = {i - a: e for i, e in self._made.items() if a <= i < b}
         return out
+
+    def without(self, j: int) -> list[EnvBlock]:
+        """This block with its box ``j`` left out: the blocks before and after it, the non-empty ones."""
+        return [b for b in (self.part(0, j), self.part(j + 1, len(self))) if len(b)]
 
 
 _Seg = list[EnvEntry] | EnvBlock
@@ -286,11 +283,7 @@ class Environment(Sequence[EnvEntry]):
         elif j == 0:
             new = [[e], s]
         else:
-            head = EnvBlock(s.block, s.index[:j])
-            tail = EnvBlock(s.block, s.index[j:])
-            head._made = {a: x for a, x in s._made.items() if a < j}
-            tail._made = {a - j: x for a, x in s._made.items() if a >= j}
-            new = [head, [e], tail]
+            new = [s.part(0, j), [e], s.part(j, len(s))]
         self._segs[i : i + 1] = new
         self._reindex()
 

@@ -3,11 +3,12 @@
 A perceived world (:mod:`kejia_arm.planning.world.perceived`) turns one view into two or three thousand box
 obstacles. Made one by one, as :class:`~kejia_arm.planning.world.scene.Obstacle` objects, and then once more as the
 collision model's entries, those boxes cost more than the rest of the view's build. :class:`BoxBlock` keeps such
-boxes as two corner arrays, and :class:`Obstacles` is the scene's obstacle sequence made of single obstacles and
-blocks, in order. It reads like the tuple it stands for: ``len``, indexing, iteration and ``+`` with a tuple or
-another sequence. The collision model and the broad phase read a block's arrays directly. Anything else that asks
-for a block's obstacles gets them made once (:func:`~kejia_arm.planning.world.scene.axis_aligned_boxes`: ``Obstacle``
-``{prefix}_{k}``, a ``Box`` of size ``hi - lo`` centred at ``(lo + hi) / 2``, axis-aligned in W) and kept.
+boxes as two arrays, their centres and sizes, and :class:`Obstacles` is the scene's obstacle sequence made of single
+obstacles and blocks, in order. It reads like the tuple it stands for: ``len``, indexing, iteration and ``+`` with a
+tuple or another sequence. The collision model and the broad phase read a block's arrays directly. Anything else
+that asks for a block's obstacles gets them made (:func:`~kejia_arm.planning.world.scene.boxes_at`: ``Obstacle``
+``{prefix}_{k}``, a ``Box`` of its size at its centre, axis-aligned in W; one alone when asked for by index, all of
+them when walked through) and kept.
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ from kejia_arm.planning.world.scene import Obstacle, boxes_at
 
 
 class BoxBlock:
-    """Axis-aligned box obstacles ``{prefix}_0`` .. ``{prefix}_{n-1}`` with centres in W and sizes (n, 3, m) and one
-    colour, kept as arrays (read-only copies); their :class:`Obstacle` objects are made when first asked for
+    """Axis-aligned box obstacles ``{prefix}_0`` .. ``{prefix}_{n-1}`` with centres in W and sizes ((n, 3) each, m)
+    and one colour, kept as arrays (read-only copies); their :class:`Obstacle` objects are made when first asked for
     (:meth:`obstacles`: :func:`~kejia_arm.planning.world.scene.boxes_at`, the same numbers)."""
 
     __slots__ = ("prefix", "centres", "sizes", "color", "_made", "_single")
@@ -88,6 +89,8 @@ class BoxBlock:
 
     def obstacle(self, k: int) -> Obstacle:
         """The box ``k``'s obstacle (0 <= k < n), made alone if the block is not (and kept)."""
+        if not 0 <= k < len(self):
+            raise IndexError(f"box {k} out of range for the {len(self)} boxes of block {self.prefix!r}")
         if self._made is not None:
             return self._made[k]
         got = self._single.get(k)

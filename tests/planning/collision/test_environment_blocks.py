@@ -148,3 +148,14 @@ def test_environment_edits_keep_a_lists_order(rng: np.random.Generator) -> None:
         assert env.position("nope") is None and env.position("b_x") is None and env.position("b_01") is None
     with pytest.raises(IndexError):
         Environment()[0]
+
+
+def test_names_that_only_look_like_a_boxs_are_not_found() -> None:
+    """A box is found by its name as the model writes it; other digits, signs, leading zeros, another block's prefix
+    and names past the block's boxes find nothing (and raise nothing)."""
+    block = BoxBlock.from_corners("perceived", np.zeros((12, 3)), np.ones((12, 3)), (1.0, 1.0, 1.0, 1.0))
+    b = EnvBlock(block, np.array([0, 3, 11]))
+    assert [b.find(n) for n in ("perceived_0", "perceived_3", "perceived_11")] == [0, 1, 2]
+    for name in ("perceived_1", "perceived_12", "perceived_03", "perceived_+3", "perceived_-3", "perceived_\u00b3",
+                 "perceived_\u0663", "perceived_", "perceived", "perceived_unseen_3", "other_3", ""):
+        assert b.find(name) is None, name

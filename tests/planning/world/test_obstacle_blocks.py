@@ -162,3 +162,6 @@ def test_an_obstacle_asked_for_alone_is_the_one_the_block_makes(rng: np.random.G
         assert block.obstacles()[k] is o
     assert all(_same(a, b) for a, b in zip(block.obstacles(), made, strict=True))
     assert list(obs.singles()) == [support]
+    for k in (-1, 50):
+        with pytest.raises(IndexError, match="out of range"):
+            BoxBlock.from_corners("q", lo, hi, COLOR).obstacle(k)
