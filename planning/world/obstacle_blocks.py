@@ -151,6 +151,9 @@ class Obstacles(Sequence[Obstacle]):
                     else:
                         singles.extend(q)
             else:
+                if not isinstance(p, Iterable) or isinstance(p, (str, bytes)):
+                    raise InputError(f"an obstacle sequence is made of obstacles, box blocks and sequences of "
+                                     f"obstacles, got {type(p).__name__}")
                 for o in p:
                     if not isinstance(o, Obstacle):
                         raise InputError(f"an obstacle sequence holds obstacles, got {type(o).__name__}")

@@ -144,6 +144,9 @@ def test_a_block_keeps_its_own_arrays() -> None:
         b.centres[0, 0] = 1.0  # read only
     with pytest.raises(InputError, match="holds obstacles"):
         Obstacles([1, 2])  # type: ignore[list-item]
+    for bad in (None, 3.0, "box", b"box"):
+        with pytest.raises(InputError, match="is made of obstacles"):
+            Obstacles(bad)  # type: ignore[arg-type]
 
 
 def test_an_obstacle_asked_for_alone_is_the_one_the_block_makes(rng: np.random.Generator) -> None:
