@@ -49,8 +49,9 @@ static inline double kept_if(double v, int use)
 }
 
 /* smooth_at's value at one pixel (r, c) inside the image. A neighbour is used where it holds a reading within the
- * gate of the pixel's own (one left out adds +0.0 to the total, which leaves a total of readings as it was). The count is an integer (at most 9, so its double is exact: the same quotient). A pixel off
- * the image's border has all nine neighbours: those are summed unrolled, in the same order. */
+ * gate of the pixel's own (one left out adds +0.0 to the total, which leaves a total of readings as it was). The
+ * count is an integer (at most 9, so its double is exact: the same quotient). A pixel not on the image's border has
+ * all nine neighbours: those are summed unrolled, in the same order. */
 static inline double smooth_pixel(const double *z, const uint8_t *ok, Py_ssize_t h, Py_ssize_t w, Py_ssize_t r,
                                   Py_ssize_t c, double gate)
 {
