@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from kejia_arm.planning.collision.fcl_geometry import fcl_geometry, fcl_transform
 from kejia_arm.planning.world.obstacle_blocks import BoxBlock
-from kejia_arm.planning.world.scene import Box, Shape, pose
+from kejia_arm.planning.world.scene import Box, Shape, pose, translations
 
 #: the entries' (and blocks') identities, for the model's cache keys
 ENV_IDS = itertools.count()
@@ -113,10 +113,9 @@ class EnvBlock:
         if e is None:
             k = int(self.index[j])
             size = self.block.sizes[k].tolist()
-            X = np.eye(4)
-            X[:3, 3] = self.centres[j]
-            e = self._made[j] = EnvEntry(f"{self.block.prefix}_{k}", Box((size[0], size[1], size[2])), X, 0,
-                                         self.halves[j], NO_OFFSET, False)
+            e = self._made[j] = EnvEntry(f"{self.block.prefix}_{k}", Box((size[0], size[1], size[2])),
+                                         translations(self.centres[j : j + 1])[0], 0, self.halves[j], NO_OFFSET,
+                                         False)
         return e
 
     def part(self, a: int, b: int) -> EnvBlock:
@@ -234,9 +233,7 @@ class Environment(Sequence[EnvEntry]):
         for s in self._segs:
             if isinstance(s, EnvBlock):
                 m = len(s)
-                Xb = np.tile(np.eye(4), (m, 1, 1))
-                Xb[:, :3, 3] = s.centres
-                X.append(Xb)
+                X.append(translations(s.centres))
                 off.append(np.zeros((m, 3)))
                 kind.append(np.zeros(m, dtype=np.int64))
                 half.append(s.halves)
@@ -292,7 +289,6 @@ class Environment(Sequence[EnvEntry]):
         s = self._segs[i]
         if isinstance(s, list):
             del s[j]
-            self._segs[i : i + 1] = [s]
         else:
             self._segs[i : i + 1] = s.without(j)
         self._reindex()

@@ -244,10 +244,10 @@ def obstacle_parts(obstacles: Sequence[Obstacle]) -> list[tuple[int, _Part]]:
     return [(0, tuple(obstacles))] if len(obstacles) else []
 
 
-def parts_at(obstacles: Sequence[Obstacle], indices: Iterable[int]) -> list[tuple[_Part, NDArray[np.int64]]]:
+def parts_at(obstacles: Sequence[Obstacle], indices: Sequence[int]) -> list[tuple[_Part, NDArray[np.int64]]]:
     """The parts of ``obstacles`` (:func:`obstacle_parts`) that hold some of ``indices`` (positions in the whole
     sequence, ascending), each with those positions within it, in order."""
-    ix = np.asarray(list(indices) if not isinstance(indices, np.ndarray) else indices, dtype=np.int64)
+    ix = np.asarray(indices, dtype=np.int64)
     out = []
     for start, part in obstacle_parts(obstacles):
         mine = ix[(ix >= start) & (ix < start + len(part))] - start

@@ -196,6 +196,14 @@ def axis_aligned_boxes(
     return boxes_at(prefix, (lo + hi) / 2, hi - lo, color)
 
 
+def translations(p: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The poses (n, 4, 4) that translate by each of ``p`` (n, 3): an axis-aligned box's pose at its centre (the
+    obstacles' and the collision model's entries', the same numbers)."""
+    X = np.tile(np.eye(4), (p.shape[0], 1, 1))
+    X[:, :3, 3] = p
+    return X
+
+
 def boxes_at(
     prefix: str, centres: NDArray[np.float64], sizes: NDArray[np.float64], color: tuple[float, float, float, float],
     first: int = 0,
@@ -204,9 +212,8 @@ def boxes_at(
     ``Obstacle(name, Box(size), X_WG, color)`` makes (``X_WG`` the translation to the centre, the same bound), made
     for thousands of boxes (a perceived world's) with their poses in one array and each object filled in directly,
     without the frozen classes' field-by-field construction."""
-    n = centres.shape[0]
-    X = np.tile(np.eye(4), (n, 1, 1))
-    X[:, :3, 3] = centres
+    X = translations(centres)
+    n = X.shape[0]
     sizes, centres, poses = np.asarray(sizes).tolist(), X[:, :3, 3].tolist(), list(X)
     # the slots' own setters (a frozen class refuses setattr)
     box, ob_slots = vars(Box), vars(Obstacle)
